@@ -1,0 +1,120 @@
+"""Command line: ``python -m point2skeleton_addon {skeletonize,envelope} ...``.
+
+User errors print one line ``error: ...`` to stderr and exit with status 2; a batch exits
+with status 1 when any file failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+from .engine import skeletonize
+from .envelope import envelope
+from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
+from .prepare import InputError
+from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
+from .weights import WeightsError
+
+USER_ERRORS = (InputError, WeightsError, ValueError, OSError)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m point2skeleton_addon", description="Point2Skeleton skeletal meshes.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("skeletonize", help="point cloud or mesh -> skeletal mesh")
+    s.add_argument("input", type=Path, help=f"a file ({', '.join(INPUT_FORMATS)}) or a folder of them (batch)")
+    s.add_argument("--output", "-o", type=Path, required=True,
+                   help=f"skeletal mesh file ({', '.join(SKELETON_FORMATS)}); a folder for a batch")
+    s.add_argument("--format", choices=[f[1:] for f in SKELETON_FORMATS], default="npz",
+                   help="batch output format (default npz)")
+    s.add_argument("--envelope", type=Path,
+                   help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)")
+    s.add_argument("--skeletal-points", type=int, help="number of skeletal spheres (default: the model's)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--device", default="cpu")
+    s.add_argument("--weights", type=Path, help="model file (default: the bundled one)")
+    s.add_argument("--vertices-only", action="store_true", help="use a mesh's vertices instead of its surface")
+    _envelope_options(s)
+
+    e = sub.add_parser("envelope", help="skeletal mesh -> interpolated sphere/cone/slab surface")
+    e.add_argument("skeleton", type=Path, help=f"skeletal mesh ({', '.join(SKELETON_FORMATS)})")
+    e.add_argument("--output", "-o", type=Path, required=True, help=f"mesh file ({', '.join(ENVELOPE_FORMATS)})")
+    _envelope_options(e)
+    return p
+
+
+def _envelope_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--resolution", type=int, default=2, help="icosphere subdivisions per primitive (0-5)")
+    p.add_argument("--primitives", action="store_true", help="overlapping closed primitives, no union (faster)")
+
+
+def _check_suffix(path: Path, allowed: tuple[str, ...], what: str) -> None:
+    if path.suffix.lower() not in allowed:
+        raise ValueError(f"{what} '{path}' must end in one of {', '.join(allowed)}")
+
+
+def _skeletonize_file(src: Path, out: Path, env: Path | None, args: argparse.Namespace) -> SkeletalMesh:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        skel = skeletonize(read_geometry(src), skeletal_points=args.skeletal_points, seed=args.seed,
+                           device=args.device, weights=args.weights, vertices_only=args.vertices_only)
+    for w in caught:
+        print(f"warning: {src.name}: {w.message}", file=sys.stderr)
+    if env is not None:
+        write_envelope(envelope(skel, resolution=args.resolution, watertight=not args.primitives), env)
+    skel.save(out)
+    return skel
+
+
+def _run_skeletonize(args: argparse.Namespace) -> int:
+    if not args.input.is_dir():
+        _check_suffix(args.output, SKELETON_FORMATS, "output")
+        if args.envelope is not None:
+            _check_suffix(args.envelope, ENVELOPE_FORMATS, "envelope")
+        skel = _skeletonize_file(args.input, args.output, args.envelope, args)
+        print(f"{args.input.name}: {skel.num_vertices} spheres, {len(skel.edges)} edges, "
+              f"{len(skel.faces)} faces -> {args.output}")
+        return 0
+
+    from tqdm import tqdm
+
+    files = sorted(f for f in args.input.iterdir() if f.is_file() and f.suffix.lower() in INPUT_FORMATS)
+    if not files:
+        raise InputError(f"{args.input}: no {', '.join(INPUT_FORMATS)} files in this folder")
+    if args.output.suffix.lower() in SKELETON_FORMATS:
+        raise ValueError(f"for a folder input, --output must be a folder, not '{args.output}'")
+    args.output.mkdir(parents=True, exist_ok=True)
+    failed = []
+    for src in tqdm(files, desc="skeletonize", unit="file", file=sys.stderr):
+        env = args.envelope / f"{src.stem}.ply" if args.envelope is not None else None
+        try:
+            _skeletonize_file(src, args.output / f"{src.stem}.{args.format}", env, args)
+        except USER_ERRORS as e:
+            failed.append(src.name)
+            tqdm.write(f"error: {e}", file=sys.stderr)
+    print(f"{len(files) - len(failed)} of {len(files)} files skeletonized into {args.output}")
+    if failed:
+        print(f"failed: {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _run_envelope(args: argparse.Namespace) -> int:
+    _check_suffix(args.output, ENVELOPE_FORMATS, "output")
+    mesh = envelope(SkeletalMesh.load(args.skeleton), resolution=args.resolution, watertight=not args.primitives)
+    write_envelope(mesh, args.output)
+    print(f"{args.skeleton.name}: envelope with {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
+          f"watertight={mesh.is_watertight} -> {args.output}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run_skeletonize(args) if args.command == "skeletonize" else _run_envelope(args)
+    except USER_ERRORS as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2

@@ -1,0 +1,129 @@
+"""``skeletonize``: point cloud or mesh -> skeletal spheres -> skeletal mesh."""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .graph import initial_graph
+from .meshing import MeshingOptions, build_mesh, reestimate_radii
+from .model import node_features
+from .ops import farthest_point_order, nearest_distance
+from .prepare import InputError, prepare_points, sample_surface
+from .skeletal_mesh import SkeletalMesh
+from .weights import load_model
+
+MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
+SURFACE_SAMPLES_PER_INPUT_POINT = 4
+
+
+@contextmanager
+def _timed(timings: dict | None, stage: str):
+    start = time.perf_counter()
+    yield
+    if timings is not None:
+        timings[stage] = timings.get(stage, 0.0) + 1000 * (time.perf_counter() - start)
+
+
+def _as_points(data, k: int, seed: int, vertices_only: bool) -> np.ndarray:
+    """An ``(M, 3)`` array from points or a trimesh geometry (surface-sampled when it has faces)."""
+    import trimesh
+
+    if isinstance(data, trimesh.Trimesh):
+        if len(data.faces) and not vertices_only:
+            return sample_surface(data.vertices, data.faces, SURFACE_SAMPLES_PER_INPUT_POINT * k, seed=seed)
+        return np.asarray(data.vertices)
+    if isinstance(data, trimesh.PointCloud):
+        return np.asarray(data.vertices)
+    return data
+
+
+def skeletonize(
+    data,
+    *,
+    skeletal_points: int | None = None,
+    seed: int = 0,
+    device: str = "cpu",
+    weights: str | Path | None = None,
+    vertices_only: bool = False,
+    drop_nonfinite: bool = True,
+    options: MeshingOptions = MeshingOptions(),
+    timings: dict | None = None,
+) -> SkeletalMesh:
+    """Predict the skeletal mesh of a point cloud or a mesh.
+
+    Args:
+        data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
+            vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
+        skeletal_points: number of skeletal spheres N' <= the model's N (default N); fewer are
+            a farthest-point subset of the predicted spheres.
+        seed: seeds the subsampling; the same input and seed give the same output.
+        device: torch device for the networks.
+        weights: model file (default: the bundled model).
+        drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
+        timings: if given, filled with per-stage milliseconds (prepare, network, graph, mesh).
+
+    Returns:
+        A ``SkeletalMesh`` in the input's frame and units.
+
+    Raises:
+        InputError (a ``ValueError``): unusable input, with the problem named.
+        WeightsError: missing or corrupt model file, with the file named.
+    """
+    model = load_model(weights)
+    cfg = model.config
+    n_model = cfg.skeletal_points
+    n = n_model if skeletal_points is None else int(skeletal_points)
+    if not 1 <= n <= n_model:
+        raise InputError(f"skeletal_points must be between 1 and {n_model} for this model, got {n}")
+    dev = torch.device(device)
+
+    with _timed(timings, "prepare"):
+        raw = _as_points(data, cfg.input_points, seed, vertices_only)
+        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite)
+        pts = torch.from_numpy(prep.points)[None].to(dev)
+
+    with _timed(timings, "network"), torch.inference_mode():
+        model.to(dev)
+        pred = model.points(pts)
+        if n < n_model:
+            keep = farthest_point_order(pred.centers, n)[0]
+            pred.weights = pred.weights[:, :, keep]
+            pred.centers = pred.centers[:, keep]
+            closest, _ = nearest_distance(pred.context_xyz, pred.centers)
+            pred.radii = (pred.weights.transpose(1, 2) @ closest[..., None])[..., 0]
+
+    with _timed(timings, "graph"), torch.inference_mode():
+        graph = initial_graph(pred.centers, pts)
+        prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
+
+    with _timed(timings, "mesh"):
+        centers = pred.centers[0].cpu().numpy().astype(np.float64)
+        weights_np = pred.weights[0].cpu().numpy().astype(np.float64)
+        context = pred.context_xyz[0].cpu().numpy().astype(np.float64)
+        topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,
+                          pred.radii[0].cpu().numpy(), prep.points.astype(np.float64), options)
+        radii = reestimate_radii(weights_np, context, centers, topo.edges, topo.faces)
+        radii = np.maximum(radii, MIN_RADIUS)
+
+    return SkeletalMesh(
+        centers=prep.to_world(centers),
+        radii=(radii * prep.scale).astype(np.float32),
+        edges=topo.edges,
+        faces=topo.faces,
+    )
+
+
+def model_info(weights: str | Path | None = None) -> dict:
+    """Name, training data and size of the model, for display and provenance."""
+    model = load_model(weights)
+    return {
+        "name": model.meta.get("name", model.config.name),
+        "data": model.meta.get("data", "unknown"),
+        "skeletal_points": model.config.skeletal_points,
+        "input_points": model.config.input_points,
+    }

@@ -1,0 +1,52 @@
+"""Small vectorized geometry helpers (numpy): distances to segments and triangles, metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances ``(P, S)`` from points ``(P, 3)`` to segments ``a``-``b`` ``(S, 3)``, and the
+    segment parameters ``t`` ``(P, S)`` in [0, 1] of the closest points."""
+    ab = b - a
+    l2 = np.maximum((ab * ab).sum(-1), 1e-20)
+    t = np.clip(((p[:, None] - a[None]) * ab[None]).sum(-1) / l2, 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(p[:, None] - closest, axis=-1), t
+
+
+def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distances ``(P, T)`` from points ``(P, 3)`` to triangles ``(a, b, c)``, each ``(T, 3)``.
+
+    Inside the triangle's prism it is the distance to the plane, elsewhere the distance to the
+    nearest edge; degenerate (collinear) triangles reduce to their edges.
+    """
+    n = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(n, axis=-1)
+    n = n / np.maximum(area2, 1e-20)[:, None]
+    ap = p[:, None] - a[None]  # (P, T, 3)
+    h = (ap * n[None]).sum(-1)
+    q = p[:, None] - h[..., None] * n[None]
+    inside = np.broadcast_to(area2[None] > 1e-12, h.shape).copy()
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= (np.cross(v - u, q - u[None]) * n[None]).sum(-1) >= 0
+    edge = np.minimum.reduce([point_segment_distance(p, u, v)[0] for u, v in ((a, b), (b, c), (c, a))])
+    return np.where(inside, np.abs(h), edge)
+
+
+def nearest_distances(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``."""
+    out = np.empty(len(a))
+    bb = (b * b).sum(-1)
+    for s in range(0, len(a), chunk):
+        x = a[s : s + chunk]
+        d = (x * x).sum(-1)[:, None] + bb[None] - 2 * x @ b.T
+        out[s : s + chunk] = np.sqrt(np.maximum(d.min(1), 0))
+    return out
+
+
+def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Symmetric Chamfer distance (mean of the two mean nearest distances, unsquared) and
+    Hausdorff distance (the larger of the two maximum nearest distances) between point sets."""
+    ab, ba = nearest_distances(a, b), nearest_distances(b, a)
+    return float((ab.mean() + ba.mean()) / 2), float(max(ab.max(), ba.max()))

@@ -1,0 +1,76 @@
+"""Batched point-cloud tensor operations: sampling, neighbour search and gathering.
+
+All functions are pure PyTorch and run on any device. Shapes use B for the batch,
+M or N for point counts and C for channels.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def farthest_point_order(points: Tensor, n: int) -> Tensor:
+    """Indices of ``n`` farthest-point samples, in sampling order.
+
+    The first sample is point 0, so the result is deterministic. Because farthest point
+    sampling is greedy, every prefix ``order[:, :m]`` is itself the FPS sample of size ``m``;
+    the encoder relies on this to take all its levels from one ordering.
+
+    Args:
+        points: ``(B, M, 3)`` float coordinates.
+        n: number of samples, ``1 <= n <= M``.
+
+    Returns:
+        ``(B, n)`` int64 indices into ``M``.
+    """
+    b, m, _ = points.shape
+    if not 1 <= n <= m:
+        raise ValueError(f"cannot take {n} farthest points from {m}")
+    order = torch.empty(b, n, dtype=torch.long, device=points.device)
+    nearest = torch.full((b, m), float("inf"), dtype=points.dtype, device=points.device)
+    farthest = torch.zeros(b, dtype=torch.long, device=points.device)
+    rows = torch.arange(b, device=points.device)
+    for i in range(n):
+        order[:, i] = farthest
+        d = (points - points[rows, farthest, None]).square().sum(-1)
+        nearest = torch.minimum(nearest, d)
+        farthest = nearest.argmax(-1)
+    return order
+
+
+def gather(values: Tensor, index: Tensor) -> Tensor:
+    """Gather rows of ``values`` ``(B, M, C)`` with ``index`` ``(B, ...)`` -> ``(B, ..., C)``."""
+    b = values.shape[0]
+    flat = index.reshape(b, -1)
+    out = torch.gather(values, 1, flat[..., None].expand(-1, -1, values.shape[-1]))
+    return out.reshape(*index.shape, values.shape[-1])
+
+
+def square_distance(a: Tensor, b: Tensor) -> Tensor:
+    """Pairwise squared distances between ``(B, N, 3)`` and ``(B, M, 3)`` -> ``(B, N, M)``."""
+    d = a.square().sum(-1)[..., :, None] + b.square().sum(-1)[..., None, :] - 2 * a @ b.transpose(1, 2)
+    return d.clamp_min_(0.0)
+
+
+def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor:
+    """Up to ``k`` neighbours of each center within ``radius``, padded with the nearest one.
+
+    Args:
+        centers: ``(B, S, 3)`` query points.
+        points: ``(B, M, 3)`` searched points.
+        radius: ball radius, in the units of ``points``.
+        k: neighbours per ball (clamped to ``M``).
+
+    Returns:
+        ``(B, S, k)`` int64 indices into ``M``; the nearest neighbour comes first.
+    """
+    k = min(k, points.shape[1])
+    d, idx = square_distance(centers, points).topk(k, dim=-1, largest=False)
+    return torch.where(d > radius * radius, idx[..., :1], idx)
+
+
+def nearest_distance(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+    """For each point of ``a`` ``(B, N, 3)``, distance ``(B, N)`` and index ``(B, N)`` of its nearest in ``b``."""
+    d, idx = square_distance(a, b).min(-1)
+    return d.clamp_min(1e-12).sqrt(), idx

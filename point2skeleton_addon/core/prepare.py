@@ -1,0 +1,111 @@
+"""Input preparation: validation, normalization and subsampling to the model's K points."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .ops import farthest_point_order
+
+MIN_POINTS = 4
+# Above this many points a seeded random subset is taken before farthest point sampling,
+# which keeps FPS cost independent of M (FPS of K from 8K points is as even as from M).
+PRESAMPLE_FACTOR = 8
+
+
+class InputError(ValueError):
+    """The input geometry cannot be skeletonized; the message names the problem."""
+
+
+@dataclass
+class PreparedInput:
+    """K points ``(K, 3)`` float32 in the normalized frame (bounding box centered, longest side
+    [-1, 1]); the first ``ordered`` are a farthest-point sample in sampling order.
+    ``world = points * scale + offset``."""
+
+    points: np.ndarray
+    offset: np.ndarray
+    scale: float
+    ordered: int
+
+    def to_world(self, xyz: np.ndarray) -> np.ndarray:
+        return (xyz * self.scale + self.offset).astype(np.float32)
+
+
+def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.ndarray:
+    """Check an ``(M, 3)`` array and return its finite rows as float64.
+
+    Raises:
+        InputError: wrong shape, fewer than 4 finite points, non-finite rows when
+            ``drop_nonfinite`` is False, or all points identical.
+    """
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"points are not numeric: {e}") from e
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"expected an (M, 3) array of points, got shape {arr.shape}")
+    if len(arr) == 0:
+        raise InputError("the input has no points")
+    finite = np.isfinite(arr).all(axis=1)
+    bad = int((~finite).sum())
+    if bad:
+        if not drop_nonfinite:
+            raise InputError(f"{bad} of {len(arr)} points have NaN or inf coordinates")
+        if bad == len(arr):
+            raise InputError(f"all {len(arr)} points have NaN or inf coordinates")
+        warnings.warn(f"dropped {bad} of {len(arr)} points with NaN or inf coordinates", stacklevel=3)
+        arr = arr[finite]
+    if len(arr) < MIN_POINTS:
+        raise InputError(f"need at least {MIN_POINTS} points, got {len(arr)}")
+    extent = arr.max(0) - arr.min(0)
+    if extent.max() <= 1e-9 * max(1.0, np.abs(arr).max()):
+        raise InputError("all points are identical: the input has zero size")
+    return arr
+
+
+def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
+                   drop_nonfinite: bool = True) -> PreparedInput:
+    """Validate, normalize and subsample ``(M, 3)`` points to exactly ``k``.
+
+    M > k: farthest point sampling (after a seeded random subset of ``PRESAMPLE_FACTOR * k``
+    when M is larger still). M < k: the points plus a seeded resample with replacement. The
+    first ``ordered`` points of the result are farthest-point ordered.
+    """
+    arr = validate_points(points, drop_nonfinite=drop_nonfinite)
+    rng = np.random.default_rng(seed)
+    lo, hi = arr.min(0), arr.max(0)
+    offset = (lo + hi) / 2
+    scale = float((hi - lo).max() / 2)
+    x = ((arr - offset) / scale).astype(np.float32)
+    if len(x) > PRESAMPLE_FACTOR * k:
+        x = x[rng.choice(len(x), PRESAMPLE_FACTOR * k, replace=False)]
+    elif len(x) < k:
+        x = np.concatenate([x, x[rng.integers(len(x), size=k - len(x))]])
+    x = x[rng.permutation(len(x))]
+    first = min(k, len(x)) if len(x) > k else ordered
+    order = farthest_point_order(torch.from_numpy(x)[None], first)[0].numpy()
+    if len(x) > k:
+        x = x[order]
+    else:
+        rest = np.ones(len(x), dtype=bool)
+        rest[order] = False
+        x = np.concatenate([x[order], x[rest]])
+    return PreparedInput(points=np.ascontiguousarray(x), offset=offset.astype(np.float32), scale=scale,
+                         ordered=ordered)
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *, seed: int = 0) -> np.ndarray:
+    """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh)."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=False)
+    if not np.isfinite(mesh.vertices).all():
+        raise InputError("the mesh has vertices with NaN or inf coordinates")
+    if mesh.area <= 0:
+        raise InputError("the mesh's faces have zero area")
+    pts, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(pts)

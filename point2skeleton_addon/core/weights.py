@@ -1,0 +1,55 @@
+"""Saving and loading the bundled model file (``torch.load(..., weights_only=True)``)."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import torch
+
+from .config import ModelConfig
+from .model import Point2Skeleton
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "point2skeleton_cpu.pt"
+
+
+class WeightsError(RuntimeError):
+    """The model file is missing, unreadable or does not match the code."""
+
+
+def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> None:
+    """Write ``{"config", "state_dict", "meta"}``, loadable with ``weights_only=True``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    torch.save({"config": model.config.to_dict(), "state_dict": state, "meta": meta or {}}, path)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_cached(path: str, mtime: float) -> Point2Skeleton:
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError as e:
+        raise WeightsError(f"model file not found: {path}") from e
+    except Exception as e:  # torch raises many types for a damaged file
+        raise WeightsError(f"model file is corrupt or unreadable: {path} ({type(e).__name__})") from e
+    try:
+        model = Point2Skeleton(ModelConfig.from_dict(blob["config"]))
+        model.load_state_dict(blob["state_dict"])
+    except Exception as e:
+        raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
+    model.meta = dict(blob.get("meta", {}))
+    return model.eval()
+
+
+def load_model(path: Path | str | None = None) -> Point2Skeleton:
+    """Load (and cache) a model in eval mode; ``model.meta`` holds the model card fields.
+
+    Raises:
+        WeightsError: naming the file, when it is missing, corrupt or incompatible.
+    """
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if not path.is_file():
+        raise WeightsError(f"model file not found: {path}")
+    return _load_cached(str(path.resolve()), path.stat().st_mtime)

@@ -1,0 +1,39 @@
+"""Shared analytic shapes for the tests (surface samples, in arbitrary units)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def capsule_points(n: int = 4000, radius: float = 0.25, length: float = 1.6, seed: int = 0) -> np.ndarray:
+    """Surface samples ``(n, 3)`` of a capsule along x, centered at the origin."""
+    mesh = trimesh.creation.capsule(height=length, radius=radius, count=[32, 32])
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    return trimesh.sample.sample_surface(mesh, n, seed=seed)[0]
+
+
+def box_points(extents, n: int = 4000, seed: int = 0) -> np.ndarray:
+    """Surface samples ``(n, 3)`` of an axis-aligned box centered at the origin."""
+    return trimesh.sample.sample_surface(trimesh.creation.box(extents=extents), n, seed=seed)[0]
+
+
+def torus_arc_points(n: int = 4000, major: float = 1.0, minor: float = 0.05, seed: int = 0) -> np.ndarray:
+    """Surface samples of a thin tube bent into three quarters of a circle in the xy plane."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0, 1.5 * np.pi, n)
+    v = rng.uniform(0, 2 * np.pi, n)
+    ring = major + minor * np.cos(v)
+    return np.column_stack([ring * np.cos(u), ring * np.sin(u), minor * np.sin(v)])
+
+
+@pytest.fixture(scope="session")
+def capsule() -> np.ndarray:
+    return capsule_points()

@@ -1,0 +1,52 @@
+import torch
+
+from point2skeleton_addon.core import losses
+
+
+def _sphere_points(center, radius, n=500):
+    torch.manual_seed(0)
+    v = torch.nn.functional.normalize(torch.randn(n, 3), dim=1)
+    return (torch.tensor(center) + radius * v)[None]
+
+
+def test_sampling_loss_uses_the_eight_diagonal_directions():
+    c = torch.zeros(1, 1, 3)
+    r = torch.full((1, 1), 0.5)
+    pts = (losses.SPHERE_DIRECTIONS * 0.5)[None]
+    assert losses.sampling_loss(pts, c, r).item() < 1e-5
+    assert losses.sampling_loss(pts * 2, c, r).item() > 0.4
+
+
+def test_point_to_sphere_loss_is_zero_on_the_sphere_and_grows_off_it():
+    pts = _sphere_points([0.0, 0, 0], 0.3)
+    c = torch.zeros(1, 1, 3)
+    assert losses.point_to_sphere_loss(pts, c, torch.full((1, 1), 0.3)).item() < 1e-3
+    assert losses.point_to_sphere_loss(pts, c, torch.full((1, 1), 0.1)).item() > 0.3
+
+
+def test_skeletal_loss_combines_with_the_paper_weights():
+    pts = _sphere_points([0.0, 0, 0], 0.3)
+    c, r = torch.zeros(1, 1, 3), torch.full((1, 1), 0.25)
+    expected = (losses.sampling_loss(pts, c, r) + 0.3 * losses.point_to_sphere_loss(pts, c, r)
+                - 0.4 * r.mean())
+    assert torch.allclose(losses.skeletal_loss(pts, c, r), expected)
+
+
+def test_pretrain_loss_is_chamfer():
+    a = torch.tensor([[[0.0, 0, 0]]])
+    b = torch.tensor([[[1.0, 0, 0], [0, 2, 0]]])
+    assert abs(losses.pretrain_loss(b, a).item() - (1 + 1.5)) < 1e-5
+
+
+def test_masked_balanced_bce():
+    logits = torch.tensor([[[0.0, 2.0], [2.0, -1.0]]])
+    target = torch.tensor([[[0, 1], [1, 0]]])
+    known = torch.tensor([[[1, 1], [1, 0]]])
+    xi = 1 / 2  # one known absent link over two known existing ones
+    sp = torch.nn.functional.softplus
+    expected = (sp(torch.tensor(0.0)) + 2 * xi * sp(torch.tensor(-2.0))) / 4
+    assert torch.allclose(losses.masked_balanced_bce(logits, target, known), expected)
+    # Unknown entries do not matter.
+    logits2 = logits.clone()
+    logits2[0, 1, 1] = 50
+    assert torch.allclose(losses.masked_balanced_bce(logits2, target, known), expected)

@@ -1,0 +1,46 @@
+"""Write the bundled model file from a training checkpoint (e.g. one taken part way).
+
+    python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from point2skeleton_addon.core.config import ModelConfig  # noqa: E402
+from point2skeleton_addon.core.model import Point2Skeleton  # noqa: E402
+from point2skeleton_addon.core.weights import save_model  # noqa: E402
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("checkpoint", type=Path)
+    p.add_argument("out", type=Path)
+    args = p.parse_args(argv)
+    state = torch.load(args.checkpoint, map_location="cpu", weights_only=True)
+    config = ModelConfig.from_dict(state["config"])
+    model = Point2Skeleton(config)
+    model.load_state_dict(state["model"])
+    targs = state["args"]
+    meta = {
+        "name": f"point2skeleton-{config.name}",
+        "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
+                "ShapeNet non-commercial research terms",
+        "steps": int(state["step"]),
+        "schedule_epochs": list(targs["epochs"]),
+        "batch_size": int(targs["batch_size"]),
+        "seed": int(targs["seed"]),
+        "history": state["history"],
+    }
+    save_model(model, args.out, meta)
+    print(f"wrote {args.out} (step {state['step']})")
+
+
+if __name__ == "__main__":
+    main()

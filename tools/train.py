@@ -1,0 +1,233 @@
+"""Train Point2Skeleton in the paper's three phases (§4, "Implementation details").
+
+1. ``pretrain``: the skeletal point network with the CD loss only;
+2. ``skeletal``: the same network with L_skel = L_s + λ1 L_p + λ2 L_r;
+3. ``gae``: the point network frozen, the graph auto-encoder with the masked balanced BCE.
+
+Phase lengths are in epochs over the training split (fractions allowed). The run checkpoints
+every ``--checkpoint-every`` steps and resumes from ``--checkpoint`` when it exists; the data
+order and augmentation depend only on ``--seed`` and the step, so a resumed run matches an
+uninterrupted one. Scale out with ``torchrun --nproc-per-node P tools/train.py ...``
+(DistributedDataParallel; gloo on CPU, nccl on CUDA).
+
+    python tools/train.py --config cpu --out point2skeleton_addon/weights/point2skeleton_cpu.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import shapenet  # noqa: E402
+
+from point2skeleton_addon.core import losses  # noqa: E402
+from point2skeleton_addon.core.config import CONFIGS  # noqa: E402
+from point2skeleton_addon.core.graph import initial_graph  # noqa: E402
+from point2skeleton_addon.core.model import Point2Skeleton, node_features  # noqa: E402
+from point2skeleton_addon.core.ops import farthest_point_order  # noqa: E402
+from point2skeleton_addon.core.weights import save_model  # noqa: E402
+
+PHASES = ("pretrain", "skeletal", "gae")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
+    p.add_argument("--config", choices=sorted(CONFIGS), default="cpu")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=8, help="per process")
+    p.add_argument("--epochs", type=float, nargs=3, default=(1.0, 5.0, 2.0), metavar=("PRE", "SKEL", "GAE"))
+    p.add_argument("--lr", type=float, default=1e-3, help="point network")
+    p.add_argument("--lr-gae", type=float, default=5e-4)
+    p.add_argument("--checkpoint", type=Path, default=ROOT / "tools" / "checkpoints" / "train_last.pt")
+    p.add_argument("--checkpoint-every", type=int, default=100, help="steps")
+    p.add_argument("--out", type=Path, help="write the bundled model file here when done")
+    p.add_argument("--max-steps", type=int, help="stop after this many steps (for tests)")
+    p.add_argument("--limit-shapes", type=int, help="train on the first S training shapes only")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch default)")
+    return p.parse_args(argv)
+
+
+class Trainer:
+    def __init__(self, args: argparse.Namespace):
+        self.args = args
+        self.distributed = "WORLD_SIZE" in os.environ and int(os.environ["WORLD_SIZE"]) > 1
+        self.rank, self.world = 0, 1
+        self.device = torch.device(args.device)
+        if self.distributed:
+            backend = "nccl" if self.device.type == "cuda" else "gloo"
+            dist.init_process_group(backend)
+            self.rank, self.world = dist.get_rank(), dist.get_world_size()
+            if self.device.type == "cuda":
+                self.device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", 0)))
+                torch.cuda.set_device(self.device)
+        if args.threads:
+            torch.set_num_threads(args.threads)
+        torch.manual_seed(args.seed)
+        self.config = CONFIGS[args.config]
+        self.model = Point2Skeleton(self.config).to(self.device)
+
+        data = shapenet.load(args.data, "train")
+        pts = data.points[: args.limit_shapes] if args.limit_shapes else data.points
+        self.points = torch.from_numpy(self.fps_reorder(pts))
+        self.steps_per_epoch = max(1, len(self.points) // (args.batch_size * self.world))
+        ends = np.cumsum([math.ceil(e * self.steps_per_epoch) for e in args.epochs])
+        self.phase_ends = dict(zip(PHASES, ends.tolist()))
+        self.total = int(ends[-1]) if args.max_steps is None else min(int(ends[-1]), args.max_steps)
+        self.step = 0
+        self.optimizers = {
+            "points": torch.optim.Adam(self.model.points.parameters(), lr=args.lr),
+            "gae": torch.optim.Adam(self.model.gae.parameters(), lr=args.lr_gae),
+        }
+        self.history: list[dict] = []
+        self.resume()
+        self.points_net = self.model.points
+        self.gae_net = self.model.gae
+        if self.distributed:
+            self.points_net = DistributedDataParallel(self.model.points)
+            self.gae_net = DistributedDataParallel(self.model.gae)
+
+    def fps_reorder(self, pts: np.ndarray) -> np.ndarray:
+        """Put each shape's first-level FPS sample first, as the encoder expects."""
+        n1 = self.config.levels[0].npoint
+        out = np.empty_like(pts)
+        for s in range(0, len(pts), 512):
+            chunk = torch.from_numpy(pts[s : s + 512])
+            first = farthest_point_order(chunk, n1)
+            rest = torch.ones(chunk.shape[:2], dtype=torch.bool).scatter_(1, first, False)
+            order = torch.cat([first, rest.nonzero()[:, 1].view(len(chunk), -1)], dim=1)
+            out[s : s + 512] = torch.gather(chunk, 1, order[..., None].expand(-1, -1, 3)).numpy()
+        return out
+
+    def phase(self, step: int) -> str:
+        return next(p for p in PHASES if step < self.phase_ends[p])
+
+    def batch(self, step: int) -> torch.Tensor:
+        """The ``(B, K, 3)`` batch of this process at ``step``; depends on seed and step only."""
+        epoch, within = divmod(step, self.steps_per_epoch)
+        perm = np.random.default_rng((self.args.seed, epoch)).permutation(len(self.points))
+        b = self.args.batch_size
+        start = (within * self.world + self.rank) * b
+        idx = perm[start : start + b]
+        rng = np.random.default_rng((self.args.seed, epoch, within, self.rank))
+        return torch.from_numpy(shapenet.augment(self.points[idx].numpy(), rng)).to(self.device)
+
+    def train_step(self, step: int) -> float:
+        phase = self.phase(step)
+        pts = self.batch(step)
+        if phase == "gae":
+            self.model.points.eval()
+            self.model.gae.train()
+            with torch.no_grad():
+                pred = self.model.points(pts)
+                graph = initial_graph(pred.centers, pts)
+                feats = node_features(pred)
+            logits = self.gae_net(feats, graph.existing.float())
+            loss = losses.masked_balanced_bce(logits, graph.existing, graph.known)
+            opt = self.optimizers["gae"]
+        else:
+            self.model.points.train()
+            pred = self.points_net(pts)
+            if phase == "pretrain":
+                loss = losses.pretrain_loss(pts, pred.centers)
+            else:
+                loss = losses.skeletal_loss(pts, pred.centers, pred.radii)
+            opt = self.optimizers["points"]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return loss.item()
+
+    def state(self) -> dict:
+        return {
+            "config": self.config.to_dict(),
+            "model": self.model.state_dict(),
+            "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+            "step": self.step,
+            "args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(self.args).items()},
+            "history": self.history,
+        }
+
+    def save_checkpoint(self) -> None:
+        if self.rank != 0:
+            return
+        path = self.args.checkpoint
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        torch.save(self.state(), tmp)
+        tmp.replace(path)
+
+    def resume(self) -> None:
+        path = self.args.checkpoint
+        if not path.is_file():
+            return
+        state = torch.load(path, map_location=self.device, weights_only=True)
+        if state["config"] != self.config.to_dict():
+            raise SystemExit(f"checkpoint {path} was made with another config; pass a new --checkpoint")
+        self.model.load_state_dict(state["model"])
+        for k, o in self.optimizers.items():
+            o.load_state_dict(state["optimizers"][k])
+        self.step = int(state["step"])
+        self.history = list(state["history"])
+        if self.rank == 0:
+            print(f"resumed from {path} at step {self.step}", flush=True)
+
+    def run(self) -> None:
+        bar = tqdm(total=self.total, initial=self.step, disable=self.rank != 0, dynamic_ncols=True)
+        window: list[float] = []
+        started = time.time()
+        while self.step < self.total:
+            phase = self.phase(self.step)
+            loss = self.train_step(self.step)
+            self.step += 1
+            window = (window + [loss])[-50:]
+            bar.set_description(phase)
+            bar.set_postfix(loss=f"{np.mean(window):.4f}")
+            bar.update()
+            boundary = self.step in self.phase_ends.values()
+            if boundary or self.step % 50 == 0:
+                self.history.append({"step": self.step, "phase": phase, "loss": float(np.mean(window)),
+                                     "seconds": round(time.time() - started, 1)})
+            if boundary or self.step % self.args.checkpoint_every == 0 or self.step == self.total:
+                self.save_checkpoint()
+        bar.close()
+        if self.rank == 0 and self.args.out and self.step >= self.phase_ends["gae"]:
+            meta = {
+                "name": f"point2skeleton-{self.config.name}",
+                "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
+                        "ShapeNet non-commercial research terms",
+                "steps": self.step,
+                "schedule_epochs": list(self.args.epochs),
+                "batch_size": self.args.batch_size * self.world,
+                "seed": self.args.seed,
+                "history": self.history,
+            }
+            save_model(self.model, self.args.out, meta)
+            print(f"wrote {self.args.out}")
+            print(json.dumps(self.history[-3:], indent=1))
+        if self.distributed:
+            dist.barrier()
+            dist.destroy_process_group()
+
+
+def main(argv=None) -> None:
+    Trainer(parse_args(argv)).run()
+
+
+if __name__ == "__main__":
+    main()
