@@ -98,40 +98,79 @@ def envelope(skel: SkeletalMesh, *, resolution: int = 2, watertight: bool = True
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 
 
-def _ternary(f, lo, hi, iters: int = 40):
-    """Minimize a convex function elementwise over ``[lo, hi]`` (arrays); returns the minimum."""
-    for _ in range(iters):
-        a = lo + (hi - lo) / 3
-        b = hi - (hi - lo) / 3
-        left = f(a) < f(b)
-        hi = np.where(left, b, hi)
-        lo = np.where(left, lo, a)
-    return f((lo + hi) / 2)
+def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray,
+                         r2: np.ndarray) -> np.ndarray:
+    """Signed distance ``(Q, P)`` from points ``(Q, 3)`` to the hulls of sphere pairs ``(P, ...)``.
+
+    In the plane of the axis, the tangent line touches sphere 1 at ``r1 (s, k)`` and sphere 2 at
+    ``(L, 0) + r2 (s, k)`` with ``s = (r1 - r2) / L``; points whose projection falls between the
+    two tangent points are measured to that line, the others to their nearer sphere.
+    """
+    d = c2 - c1
+    length = np.linalg.norm(d, axis=-1)
+    axis = d / np.maximum(length, 1e-20)[:, None]
+    w = q[:, None] - c1[None]  # (Q, P, 3)
+    to1 = np.linalg.norm(w, axis=-1) - r1
+    to2 = np.linalg.norm(q[:, None] - c2[None], axis=-1) - r2
+    x = (w * axis).sum(-1)
+    y = np.sqrt(np.maximum((w * w).sum(-1) - x * x, 0.0))
+    s = (r1 - r2) / np.maximum(length, 1e-20)
+    k = np.sqrt(np.maximum(1 - s * s, 0.0))
+    u = x * k - y * s
+    side = x * s + y * k - r1
+    cone = np.where(u < 0, to1, np.where(u > length * k, to2, side))
+    return np.where(np.abs(r1 - r2) >= length, np.minimum(to1, to2), cone)
+
+
+def _slab_plane_distance(q: np.ndarray, c: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Signed distance ``(Q, P)`` to the two planes tangent to each sphere triple ``(P, 3, 3)``,
+    where the point's foot lies inside the triangle of tangent points; ``inf`` elsewhere."""
+    u, v = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
+    m = np.cross(u, v)
+    m_len = np.linalg.norm(m, axis=-1)
+    gram = np.stack([np.stack([(u * u).sum(-1), (u * v).sum(-1)], -1),
+                     np.stack([(u * v).sum(-1), (v * v).sum(-1)], -1)], -2)
+    rhs = np.stack([r[:, 0] - r[:, 1], r[:, 0] - r[:, 2]], -1)
+    ok = m_len > 1e-12
+    gram[~ok] = np.eye(2)
+    ab = np.linalg.solve(gram, rhs[..., None])[..., 0]
+    n_plane = ab[:, :1] * u + ab[:, 1:] * v
+    gamma2 = 1 - (n_plane * n_plane).sum(-1)
+    ok &= gamma2 > 0
+    m_hat = m / np.maximum(m_len, 1e-20)[:, None]
+    out = np.full((len(q), len(c)), np.inf)
+    for sign in (1.0, -1.0):
+        n = n_plane + sign * np.sqrt(np.maximum(gamma2, 0))[:, None] * m_hat
+        t = c + r[..., None] * n[:, None]  # tangent points (P, 3, 3)
+        val = q @ n.T - ((n * c[:, 0]).sum(-1) + r[:, 0])[None]  # (Q, P)
+        foot = q[:, None] - val[..., None] * n[None]
+        # Barycentric coordinates of the foot in the tangent triangle.
+        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        f = foot - t[None, :, 0]
+        d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
+        det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
+        f1, f2 = (f * e1[None]).sum(-1), (f * e2[None]).sum(-1)
+        b1 = (d22 * f1 - d12 * f2) / det
+        b2 = (d11 * f2 - d12 * f1) / det
+        b0 = 1 - b1 - b2
+        r_w = b0 * r[:, 0] + b1 * r[:, 1] + b2 * r[:, 2]
+        valid = ok[None] & (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + r_w >= 0)
+        out = np.where(valid, np.minimum(out, val), out)
+    return out
 
 
 def envelope_distance(skel: SkeletalMesh, query: np.ndarray) -> np.ndarray:
-    """Signed distance-like value ``(Q,)`` of points ``(Q, 3)`` to the true envelope.
+    """Signed distance ``(Q,)`` of points ``(Q, 3)`` to the true envelope, in closed form.
 
-    For each primitive, ``min over interpolation weights w of |q - Σ w_i c_i| - Σ w_i r_i``
-    (convex in ``w``, minimized by nested ternary search), then the minimum over primitives:
-    0 on the envelope, negative inside, and equal to the Euclidean distance outside a
-    round cone. Radii are used as given.
+    Per primitive, ``min over interpolation weights w of |q - Σ w_i c_i| - Σ w_i r_i``: the
+    three round cones of its sphere pairs and its two tangent planes; then the minimum over
+    primitives. 0 on the envelope, negative inside. Radii are used as given.
     """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
     r = np.maximum(skel.radii.astype(np.float64), 0)[prims]
-    q = np.asarray(query, dtype=np.float64)[:, None, None]  # (Q, 1, 1, 3)
-
-    def value(u, v):
-        w0 = 1 - u - v
-        cw = w0[..., None] * c[:, 0] + u[..., None] * c[:, 1] + v[..., None] * c[:, 2]
-        rw = w0 * r[:, 0] + u * r[:, 1] + v * r[:, 2]
-        return np.linalg.norm(q[:, :, 0] - cw, axis=-1) - rw
-
-    shape = (len(q), len(prims))
-    zeros, ones = np.zeros(shape), np.ones(shape)
-
-    def inner(u):
-        return _ternary(lambda v: value(u, v), zeros, 1 - u, iters=30)
-
-    return _ternary(inner, zeros, ones, iters=30).min(1)
+    q = np.asarray(query, dtype=np.float64).reshape(-1, 3)
+    best = _slab_plane_distance(q, c, r)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        best = np.minimum(best, _round_cone_distance(q, c[:, a], c[:, b], r[:, a], r[:, b]))
+    return best.min(1)

@@ -93,7 +93,9 @@ def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
     else:
         rest = np.ones(len(x), dtype=bool)
         rest[order] = False
-        x = np.concatenate([x[order], x[rest]])
+        # Once FPS has covered every distinct position it repeats index 0; the remaining
+        # points are then duplicates, so trimming the tail keeps every distinct point.
+        x = np.concatenate([x[order], x[rest]])[:k]
     return PreparedInput(points=np.ascontiguousarray(x), offset=offset.astype(np.float32), scale=scale,
                          ordered=ordered)
 

@@ -1,0 +1,118 @@
+import numpy as np
+import pytest
+
+from point2skeleton_addon.core.envelope import envelope, envelope_distance, primitive_spheres
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+
+
+def _closed(mesh):
+    return mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+
+
+def _diag(mesh):
+    return float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+
+
+@pytest.mark.parametrize(("r", "d"), [(0.3, 1.0), (0.1, 2.0)])
+def test_two_spheres_give_the_capsule(r, d):
+    mesh = envelope(SkeletalMesh([[0, 0, 0], [d, 0, 0]], [r, r], [[0, 1]]), resolution=4)
+    assert _closed(mesh)
+    volume = 4 / 3 * np.pi * r**3 + np.pi * r * r * d
+    area = 4 * np.pi * r * r + 2 * np.pi * r * d
+    assert abs(mesh.volume / volume - 1) < 0.02
+    assert abs(mesh.area / area - 1) < 0.02
+
+
+def test_unequal_spheres_give_the_tangent_cone():
+    skel = SkeletalMesh([[0, 0, 0], [1, 0, 0]], [0.4, 0.1], [[0, 1]])
+    mesh = envelope(skel, resolution=4)
+    assert _closed(mesh)
+    assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 1e-6
+    # A point on the tangent line between the spheres' tops is on the surface.
+    s = (0.4 - 0.1) / 1.0
+    top0 = np.array([0.4 * s, 0.4 * np.sqrt(1 - s * s), 0])
+    assert abs(envelope_distance(skel, top0[None])[0]) < 1e-6
+
+
+def test_three_equal_spheres_give_a_flat_plate_of_thickness_2r():
+    r = 0.05
+    skel = SkeletalMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [r, r, r], faces=[[0, 1, 2]])
+    mesh = envelope(skel, resolution=3)
+    assert _closed(mesh)
+    assert np.isclose(mesh.bounds[1, 2] - mesh.bounds[0, 2], 2 * r, rtol=1e-6)
+    # Probe the plate: at the triangle's centroid it spans exactly z in [-r, r].
+    probe = np.array([[1 / 3, 1 / 3, z] for z in (-r, 0.0, r, 1.5 * r)])
+    np.testing.assert_allclose(envelope_distance(skel, probe), [0, -r, 0, 0.5 * r], atol=1e-6)
+    # Volume: the plate (area 1/2 times 2r), half-cylinder rims along the perimeter and the
+    # corner caps, which together make one sphere: V = A·2r + (π r²/2)·P + 4/3 π r³.
+    perimeter = 2 + np.sqrt(2)
+    expected = 0.5 * 2 * r + np.pi * r * r / 2 * perimeter + 4 / 3 * np.pi * r**3
+    assert abs(mesh.volume / expected - 1) < 0.02
+
+
+def _mixed():
+    t = np.linspace(0, 3, 30)
+    chain = np.column_stack([np.cos(t), np.sin(t), 0.2 * t])
+    g = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5)), -1).reshape(-1, 2)
+    sheet = np.column_stack([g + 2, np.zeros(25)])
+    idx = np.arange(25).reshape(5, 5) + 30
+    faces = [[idx[i, j], idx[i, j + 1], idx[i + 1, j + 1]] for i in range(4) for j in range(4)]
+    faces += [[idx[i, j], idx[i + 1, j + 1], idx[i + 1, j]] for i in range(4) for j in range(4)]
+    radii = np.concatenate([np.linspace(0.05, 0.15, 30), np.full(25, 0.06)])
+    edges = np.column_stack([np.arange(29), np.arange(1, 30)])
+    return SkeletalMesh(np.vstack([chain, sheet, [[4, 4, 4]]]), np.append(radii, 0.2), edges, faces)
+
+
+def test_watertight_vertices_lie_on_the_true_envelope():
+    skel = _mixed()
+    mesh = envelope(skel, watertight=True)
+    assert _closed(mesh)
+    err = np.abs(envelope_distance(skel, mesh.vertices))
+    assert err.max() < 0.01 * _diag(mesh)
+    assert len(mesh.split(only_watertight=False)) == 3  # the curve, the sheet and the lone sphere
+
+
+def test_primitive_vertices_lie_on_their_own_primitive():
+    skel = _mixed()
+    mesh = envelope(skel, watertight=False)
+    prims = primitive_spheres(skel)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    per = len(mesh.vertices) // len(prims)
+    for p in range(len(prims)):
+        one = SkeletalMesh(skel.centers[prims[p]], skel.radii[prims[p]], faces=[[0, 1, 2]])
+        assert np.abs(envelope_distance(one, mesh.vertices[p * per : (p + 1) * per])).max() < 1e-5
+    assert all(part.is_watertight and part.volume > 0 for part in mesh.split(only_watertight=False))
+
+
+def test_union_removes_the_inside():
+    skel = _mixed()
+    union = envelope(skel, watertight=True)
+    parts = envelope(skel, watertight=False)
+    assert union.volume < parts.volume
+    inside = envelope_distance(skel, union.vertices) < -0.005 * _diag(union)
+    assert not inside.any()
+
+
+@pytest.mark.parametrize(
+    "skel",
+    [
+        SkeletalMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [0, 0, 0], [[0, 1]], [[0, 1, 2]]),
+        SkeletalMesh([[0, 0, 0], [1, 0, 0]], [1e-9, 0.2], [[0, 1]]),
+        SkeletalMesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [0.1, 0.1, 0.1], faces=[[0, 1, 2]]),
+        SkeletalMesh([[0, 0, 0], [0, 0, 0], [1, 0, 0]], [0.1, 0.1, 0.1], [[0, 1], [1, 2]]),
+        SkeletalMesh([[0, 0, 0], [0.1, 0, 0]], [1.0, 0.2], [[0, 1]]),
+        SkeletalMesh([[0, 0, 0], [1, 0, 0], [5, 5, 5]], [0.1, 0.1, 0.3], [[0, 1]]),
+        SkeletalMesh([[0, 0, 0]], [0.5]),
+    ],
+    ids=["zero-radii", "tiny-radius", "collinear-face", "duplicate-centers", "sphere-in-sphere",
+         "isolated-vertex", "single-sphere"],
+)
+def test_degenerate_skeletons_still_give_a_closed_surface(skel):
+    for watertight in (True, False):
+        mesh = envelope(skel, watertight=watertight)
+        assert _closed(mesh)
+
+
+def test_empty_skeleton_is_a_clear_error():
+    with pytest.raises(ValueError, match="empty"):
+        envelope(SkeletalMesh(np.empty((0, 3)), np.empty(0)))

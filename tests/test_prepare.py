@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+import trimesh
+
+from point2skeleton_addon.core.prepare import InputError, prepare_points, sample_surface, validate_points
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [
+        (np.empty((0, 3)), "no points"),
+        (np.zeros((3, 3)) + np.arange(3)[:, None], "at least 4"),
+        (np.ones((10, 3)), "identical"),
+        (np.full((10, 3), np.nan), "NaN or inf"),
+        (np.zeros((10, 2)), "(M, 3)"),
+        (np.zeros((2, 5, 3)), "(M, 3)"),
+        ([["a", "b", "c"]], "not numeric"),
+    ],
+)
+def test_bad_input_names_the_problem(points, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        validate_points(points)
+
+
+def test_nonfinite_rows_dropped_with_warning_or_refused():
+    pts = np.random.default_rng(0).random((20, 3))
+    pts[3] = np.inf
+    with pytest.warns(UserWarning, match="dropped 1 of 20"):
+        assert len(validate_points(pts)) == 19
+    with pytest.raises(InputError, match="1 of 20 points have NaN"):
+        validate_points(pts, drop_nonfinite=False)
+
+
+@pytest.mark.parametrize("m", [7, 2000, 5000, 100_000])
+def test_prepare_gives_k_points_in_the_normalized_frame(m):
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(m, 3)) * [3, 1, 0.5] + [10, -4, 2]
+    prep = prepare_points(pts, 2000, 512, seed=0)
+    assert prep.points.shape == (2000, 3) and prep.points.dtype == np.float32
+    assert np.abs(prep.points).max() <= 1 + 1e-6
+    assert np.isclose(np.abs(prep.points).max(0).max(), 1, atol=0.05 if m > 2000 else 1e-6)
+    world = prep.to_world(prep.points)
+    lo, hi = pts.min(0), pts.max(0)
+    assert (world >= lo - 1e-3).all() and (world <= hi + 1e-3).all()
+    # Every prepared point is one of the inputs.
+    if m <= 5000:
+        d = np.linalg.norm(world[:50, None] - pts[None], axis=-1).min(1)
+        assert d.max() < 1e-4 * np.abs(pts).max()
+
+
+def test_prepare_is_deterministic_per_seed():
+    pts = np.random.default_rng(2).random((30_000, 3))
+    a = prepare_points(pts, 2000, 512, seed=3).points
+    b = prepare_points(pts, 2000, 512, seed=3).points
+    c = prepare_points(pts, 2000, 512, seed=4).points
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_surface_sampling_is_area_weighted():
+    box = trimesh.creation.box(extents=[4, 1, 1])
+    pts = sample_surface(box.vertices, box.faces, 20_000, seed=0)
+    on_big_faces = (np.abs(np.abs(pts[:, 1]) - 0.5) < 1e-9) | (np.abs(np.abs(pts[:, 2]) - 0.5) < 1e-9)
+    assert abs(on_big_faces.mean() - 16 / 18) < 0.02
