@@ -1,0 +1,31 @@
+"""Blender layer: operators, panel and settings. ``register(package)`` takes the extension's
+package name, which keys the add-on preferences."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import operators, panel, properties
+
+CLASSES = (
+    properties.P2S_SceneSettings,
+    properties.P2S_Preferences,
+    operators.P2S_OT_skeletonize,
+    panel.P2S_PT_skeleton,
+)
+
+
+def register(package: str) -> None:
+    operators.PACKAGE["name"] = package
+    properties.P2S_Preferences.bl_idname = package
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.point2skeleton = bpy.props.PointerProperty(type=properties.P2S_SceneSettings)
+    bpy.types.VIEW3D_MT_object.append(operators.menu_func)
+
+
+def unregister() -> None:
+    bpy.types.VIEW3D_MT_object.remove(operators.menu_func)
+    del bpy.types.Scene.point2skeleton
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

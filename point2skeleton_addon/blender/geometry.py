@@ -1,0 +1,69 @@
+"""Moving arrays between Blender data and numpy: reading evaluated objects, writing meshes."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+SUPPORTED_TYPES = {"MESH", "POINTCLOUD"}
+
+
+def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tuple[np.ndarray, np.ndarray]:
+    """World-space vertices ``(M, 3)`` and triangles ``(F, 3)`` of the evaluated object
+    (modifiers applied); a point cloud or a vertex-only mesh has no triangles."""
+    evaluated = obj.evaluated_get(depsgraph)
+    matrix = np.array(evaluated.matrix_world, dtype=np.float64)
+    if obj.type == "POINTCLOUD":
+        pos = evaluated.data.attributes.get("position")
+        co = np.empty(len(pos.data) * 3 if pos else 0, dtype=np.float32)
+        if pos:
+            pos.data.foreach_get("vector", co)
+        tris = np.empty((0, 3), dtype=np.int64)
+    else:
+        mesh = evaluated.to_mesh()
+        try:
+            co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+            mesh.vertices.foreach_get("co", co)
+            mesh.calc_loop_triangles()
+            tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+            mesh.loop_triangles.foreach_get("vertices", tris)
+        finally:
+            evaluated.to_mesh_clear()
+    co = co.reshape(-1, 3).astype(np.float64)
+    world = co @ matrix[:3, :3].T + matrix[:3, 3]
+    return world, tris.reshape(-1, 3).astype(np.int64)
+
+
+def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.ndarray = ()) -> bpy.types.Mesh:
+    """A mesh datablock from arrays (vertices ``(V, 3)``, edges ``(E, 2)``, faces ``(F, 3)``)."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(np.asarray(vertices).tolist(), np.asarray(edges, dtype=int).reshape(-1, 2).tolist(),
+                     np.asarray(faces, dtype=int).reshape(-1, 3).tolist())
+    mesh.validate(clean_customdata=False)
+    mesh.update()
+    return mesh
+
+
+def set_point_float(mesh: bpy.types.Mesh, name: str, values: np.ndarray) -> None:
+    """Store ``values`` ``(V,)`` as a float POINT attribute."""
+    attr = mesh.attributes.get(name) or mesh.attributes.new(name, "FLOAT", "POINT")
+    attr.data.foreach_set("value", np.asarray(values, dtype=np.float32))
+
+
+def get_point_float(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
+    attr = mesh.attributes.get(name)
+    if attr is None or attr.domain != "POINT" or attr.data_type != "FLOAT":
+        return None
+    out = np.empty(len(mesh.vertices), dtype=np.float32)
+    attr.data.foreach_get("value", out)
+    return out
+
+
+def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
+    """The named collection, created and linked to the scene when missing."""
+    coll = bpy.data.collections.get(name)
+    if coll is None:
+        coll = bpy.data.collections.new(name)
+    if coll.name not in scene.collection.children and scene.collection.children.get(coll.name) is None:
+        scene.collection.children.link(coll)
+    return coll

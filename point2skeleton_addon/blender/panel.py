@@ -1,0 +1,54 @@
+"""The View3D ▸ Sidebar ▸ Skeleton panel."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import properties
+from .operators import PACKAGE, P2S_OT_skeletonize
+
+_MODEL_LINE = {}
+
+
+def _model_line(context) -> str:
+    prefs = properties.preferences(context, PACKAGE["name"])
+    path = bpy.path.abspath(prefs.weights) if prefs and prefs.weights else ""
+    if path not in _MODEL_LINE:
+        try:
+            from ..core import model_info
+
+            info = model_info(path or None)
+            _MODEL_LINE[path] = f"{info['name']}, trained on {info['data'].split(';')[0]}"
+        except Exception as e:  # shown, not raised: the panel must draw
+            _MODEL_LINE[path] = f"Model unavailable: {e}"
+    return _MODEL_LINE[path]
+
+
+class P2S_PT_skeleton(bpy.types.Panel):
+    bl_label = "Point2Skeleton"
+    bl_idname = "P2S_PT_skeleton"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Skeleton"
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.point2skeleton
+        col = layout.column()
+        col.prop(s, "skeletal_points")
+        col.prop(s, "seed")
+        col.prop(s, "vertices_only")
+        col.prop(s, "sphere_preview")
+        col.prop(s, "envelope")
+        sub = col.column()
+        sub.enabled = s.envelope
+        sub.prop(s, "envelope_mode")
+        sub.prop(s, "envelope_resolution")
+        row = layout.row()
+        row.scale_y = 1.4
+        op = row.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
+        for key in properties.SETTINGS_ANNOTATIONS:
+            setattr(op, key, getattr(s, key))
+        if not P2S_OT_skeletonize.poll(context):
+            layout.label(text="Select a mesh or point cloud object", icon="INFO")
+        layout.label(text=_model_line(context), icon="FILE_3D")

@@ -1,0 +1,58 @@
+"""One call from raw geometry arrays to a skeletal mesh and, optionally, its envelope.
+
+This is the function the Blender operators and the batch script call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .engine import skeletonize
+from .envelope import envelope
+from .prepare import InputError
+from .skeletal_mesh import SkeletalMesh
+
+ENVELOPE_MODES = ("watertight", "primitives")
+
+
+@dataclass
+class JobResult:
+    skeleton: SkeletalMesh
+    envelope: trimesh.Trimesh | None
+
+
+def skeletonize_geometry(
+    vertices: np.ndarray,
+    faces: np.ndarray | None = None,
+    *,
+    vertices_only: bool = False,
+    skeletal_points: int | None = None,
+    seed: int = 0,
+    envelope_mode: str | None = None,
+    envelope_resolution: int = 2,
+    weights: str | Path | None = None,
+) -> JobResult:
+    """Skeletonize world-space ``vertices`` ``(M, 3)``, with optional triangle ``faces`` ``(F, 3)``.
+
+    A mesh with faces is surface-sampled unless ``vertices_only``. NaN or inf coordinates are
+    refused (``InputError``) rather than dropped, so a broken object is reported, not guessed.
+    ``envelope_mode`` is None, "watertight" or "primitives".
+    """
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if len(v) and not np.isfinite(v).all():
+        bad = int((~np.isfinite(v).all(1)).sum())
+        raise InputError(f"{bad} of {len(v)} vertices have NaN or inf coordinates")
+    if envelope_mode not in (None, *ENVELOPE_MODES):
+        raise ValueError(f"envelope_mode must be one of {ENVELOPE_MODES} or None, got {envelope_mode!r}")
+    has_faces = faces is not None and len(faces) > 0
+    data = trimesh.Trimesh(v, np.asarray(faces).reshape(-1, 3), process=False) if has_faces else v
+    skel = skeletonize(data, skeletal_points=skeletal_points, seed=seed, weights=weights,
+                       vertices_only=vertices_only, drop_nonfinite=False)
+    env = None
+    if envelope_mode is not None:
+        env = envelope(skel, resolution=envelope_resolution, watertight=envelope_mode == "watertight")
+    return JobResult(skel, env)

@@ -1,0 +1,194 @@
+"""The installed extension: operator, geometry, placement, attributes, undo, envelope, errors."""
+
+from __future__ import annotations
+
+import addon_utils
+import bmesh
+import bpy
+import numpy as np
+import pytest
+from conftest import MODULE, USER_RESOURCES, capsule_points, mesh_object, select, skeleton_arrays
+
+
+def _run(**props):
+    return bpy.ops.point2skeleton.skeletonize(**props)
+
+
+def _cancelled(match: str, **props) -> None:
+    """Run expecting CANCELLED with an ERROR report (bpy.ops raises it as RuntimeError) that
+    matches ``match``, and check nothing was left behind."""
+    before = _count()
+    with pytest.raises(RuntimeError, match=match):
+        _run(**props)
+    assert _count() == before
+
+
+def _axis_distance(points, start, end):
+    d = end - start
+    t = np.clip(((points - start) @ d) / (d @ d), 0, 1)
+    return np.linalg.norm(points - (start + t[:, None] * d), axis=1)
+
+
+def test_torch_comes_from_the_bundled_wheels(extension):
+    import torch
+
+    assert torch.__file__.startswith(USER_RESOURCES)
+    assert "extensions" in torch.__file__
+
+
+def test_point_cloud_mesh_gives_a_skeleton_on_the_capsule_axis(scene):
+    src = mesh_object("capsule", capsule_points(), location=(2.0, 1.0, 0.5))
+    select(src)
+    assert _run(skeletal_points=100, seed=0) == {"FINISHED"}
+    skel = bpy.data.objects["capsule_skeleton"]
+    assert skel.users_collection[0].name == "Skeletons"
+    assert np.allclose(np.array(skel.matrix_world), np.eye(4))
+    attr = skel.data.attributes["radius"]
+    assert attr.domain == "POINT" and attr.data_type == "FLOAT"
+    centers, radii = skeleton_arrays(skel)
+    assert 4 <= len(centers) <= 100 and (radii > 0).all()
+    offset = np.array([2.0, 1.0, 0.5])
+    dist = _axis_distance(centers, offset + [-0.8, 0, 0], offset + [0.8, 0, 0])
+    assert np.median(dist) < 0.1
+    assert 0.1 < np.median(radii) < 0.4
+    assert skel["p2s_seed"] == 0 and skel["p2s_skeletal_points"] == 100
+    assert skel["p2s_model"].startswith("point2skeleton")
+    assert skel["p2s_source"] == "capsule"
+
+
+def test_surface_mesh_uses_modifiers_and_the_world_transform(scene):
+    bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=0.2, depth=1.0)
+    src = bpy.context.active_object
+    src.name = "rod"
+    mod = src.modifiers.new("array", "ARRAY")
+    mod.count = 3
+    mod.relative_offset_displace = (0, 0, 1)  # three cylinders stacked along local z: 3 long
+    src.rotation_euler = (0, np.pi / 2, 0)  # local z -> world x
+    src.location = (0, 5, 0)
+    bpy.context.view_layer.update()
+    select(src)
+    assert _run(skeletal_points=64) == {"FINISHED"}
+    centers, radii = skeleton_arrays(bpy.data.objects["rod_skeleton"])
+    assert len(centers) == 64
+    np.testing.assert_allclose(np.median(centers[:, 1]), 5.0, atol=0.05)
+    assert np.abs(centers[:, 2]).max() < 0.2
+    assert centers[:, 0].max() - centers[:, 0].min() > 2.0  # the array modifier was applied
+    assert 0.08 < np.median(radii) < 0.3
+
+
+def test_pointcloud_object(scene):
+    src = mesh_object("cloud", capsule_points(seed=1))
+    select(src)
+    bpy.ops.object.convert(target="POINTCLOUD")
+    cloud = bpy.context.active_object
+    assert cloud.type == "POINTCLOUD"
+    select(cloud)
+    assert _run() == {"FINISHED"}
+    centers, _ = skeleton_arrays(bpy.data.objects[f"{cloud.name}_skeleton"])
+    assert np.median(_axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0]))) < 0.1
+
+
+def test_envelope_and_sphere_preview(scene):
+    src = mesh_object("capsule", capsule_points())
+    select(src)
+    assert _run(envelope=True, envelope_mode="watertight", sphere_preview=True) == {"FINISHED"}
+    env = bpy.data.objects["capsule_envelope"]
+    bm = bmesh.new()
+    bm.from_mesh(env.data)
+    assert all(e.is_manifold for e in bm.edges)
+    assert bm.calc_volume(signed=True) > 0.5 * (np.pi * 0.25**2 * 1.6)
+    bm.free()
+    skel = bpy.data.objects["capsule_skeleton"]
+    assert skel.modifiers[0].type == "NODES" and skel.modifiers[0].node_group is not None
+    _, radii = skeleton_arrays(skel)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    scales = [inst.matrix_world.to_scale()[0] for inst in depsgraph.object_instances
+              if inst.is_instance and inst.parent and inst.parent.original == skel]
+    assert len(scales) == len(radii)
+    np.testing.assert_allclose(sorted(scales), sorted(radii), rtol=1e-4)
+
+
+def test_primitives_envelope(scene):
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(envelope=True, envelope_mode="primitives") == {"FINISHED"}
+    assert len(bpy.data.objects["capsule_envelope"].data.polygons) > 0
+
+
+def test_operator_supports_undo_and_redo(extension):
+    # Background Blender has no window to undo in; the flags are what the undo system reads.
+    assert {"REGISTER", "UNDO"} <= bpy.types.POINT2SKELETON_OT_skeletonize.bl_options
+
+
+def _count():
+    return len(bpy.data.objects), len(bpy.data.meshes)
+
+
+def test_poll_refuses_an_empty_or_wrong_selection(scene):
+    select()
+    with pytest.raises(RuntimeError, match="poll"):
+        _run()
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    bpy.context.scene.collection.objects.link(cam)
+    select(cam)
+    with pytest.raises(RuntimeError, match="poll"):
+        _run()
+
+
+@pytest.mark.parametrize(
+    ("vertices", "message"),
+    [
+        (np.empty((0, 3)), "no points"),
+        (np.eye(3), "at least 4 points"),
+        (np.ones((50, 3)), "zero size"),
+        (np.vstack([capsule_points(200), [[np.nan, 0, 0]]]), "NaN or inf"),
+        (np.vstack([capsule_points(200), [[np.inf, 0, 0]]]), "NaN or inf"),
+    ],
+    ids=["empty", "three-points", "zero-size", "nan", "inf"],
+)
+def test_bad_geometry_is_cancelled_and_leaves_nothing(scene, vertices, message):
+    select(mesh_object("bad", vertices))
+    _cancelled(f"'bad': .*{message}")
+
+
+def test_multi_object_run_skips_the_bad_object(scene):
+    good = mesh_object("good", capsule_points())
+    bad = mesh_object("bad", np.ones((10, 3)))
+    select(good, bad)
+    assert _run() == {"FINISHED"}
+    assert "good_skeleton" in bpy.data.objects and "bad_skeleton" not in bpy.data.objects
+
+
+@pytest.mark.parametrize("content", [None, b"definitely not a torch file"], ids=["missing", "corrupt"])
+def test_missing_or_corrupt_weights_are_cancelled(scene, tmp_path, content):
+    path = tmp_path / "model.pt"
+    if content is not None:
+        path.write_bytes(content)
+    bpy.context.preferences.addons[MODULE].preferences.weights = str(path)
+    select(mesh_object("capsule", capsule_points()))
+    _cancelled(f"model file .*{path.name}")
+
+
+def test_failed_torch_import_is_cancelled(scene, monkeypatch):
+    import sys
+
+    for name in [m for m in sys.modules if m.startswith(f"{MODULE}.point2skeleton_addon.core")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "torch", None)
+    select(mesh_object("capsule", capsule_points()))
+    _cancelled("cannot import the skeletonization engine")
+
+
+def test_unregister_and_register_twice(scene):
+    for _ in range(2):
+        addon_utils.disable(MODULE)
+        assert not hasattr(bpy.types.Scene, "point2skeleton")
+        addon_utils.enable(MODULE)
+        assert hasattr(bpy.types.Scene, "point2skeleton")
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(skeletal_points=32) == {"FINISHED"}
+
+
+def test_panel_and_menu_are_registered(extension):
+    assert bpy.types.P2S_PT_skeleton.bl_category == "Skeleton"
+    draw_funcs = bpy.types.VIEW3D_MT_object._dyn_ui_initialize()
+    assert any(getattr(f, "__module__", "").startswith(MODULE) for f in draw_funcs)
