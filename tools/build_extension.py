@@ -43,7 +43,8 @@ def blender_ext_command(blender: str | None) -> list[str]:
     spec = importlib.util.find_spec("bpy")
     if spec is None or spec.origin is None:
         raise SystemExit("need the bpy module (pip install bpy==5.0.1) or --blender PATH")
-    found = glob.glob(str(Path(spec.origin).parent / "*" / "scripts" / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"))
+    pattern = Path(spec.origin).parent / "*" / "scripts" / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+    found = glob.glob(str(pattern))
     if not found:
         raise SystemExit(f"blender_ext.py not found under {Path(spec.origin).parent}")
     return [sys.executable, found[0]]
