@@ -1,0 +1,39 @@
+"""Make the bundled sample: a procedurally built chair (sheets: seat and back; curves: legs),
+sampled to 2000 surface points, written as a point-cloud PLY.
+
+    python tools/make_sample.py tools/samples/chair.ply
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+
+def chair() -> trimesh.Trimesh:
+    seat = trimesh.creation.box(extents=[1.0, 1.0, 0.08])
+    seat.apply_translation([0, 0, 0.9])
+    back = trimesh.creation.box(extents=[1.0, 0.08, 1.0])
+    back.apply_translation([0, 0.46, 1.44])
+    legs = []
+    for x in (-0.42, 0.42):
+        for y in (-0.42, 0.42):
+            leg = trimesh.creation.cylinder(radius=0.05, height=0.88, sections=24)
+            leg.apply_translation([x, y, 0.44])
+            legs.append(leg)
+    return trimesh.boolean.union([seat, back, *legs], engine="manifold")
+
+
+def main(out: str) -> None:
+    mesh = chair()
+    points = trimesh.sample.sample_surface(mesh, 2000, seed=7)[0]
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    trimesh.PointCloud(points).export(out)
+    print(f"wrote {out}: {len(points)} points")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "tools/samples/chair.ply")
