@@ -11,6 +11,8 @@ CLASSES = (
     properties.P2S_SceneSettings,
     properties.P2S_Preferences,
     operators.P2S_OT_skeletonize,
+    operators.P2S_OT_armature,
+    operators.P2S_OT_skin_modifier,
     panel.P2S_PT_skeleton,
 )
 

@@ -80,3 +80,94 @@ class P2S_OT_skeletonize(bpy.types.Operator):
 
 def menu_func(self, context):
     self.layout.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
+
+
+def _skeleton_and_source(context) -> tuple[bpy.types.Object | None, bpy.types.Object | None]:
+    """The active ``*_skeleton`` object and its source, or (None, source) for a plain source."""
+    obj = context.active_object
+    if obj is None:
+        return None, None
+    if obj.type == "MESH" and "p2s_source" in obj and obj.data.attributes.get("radius") is not None:
+        return obj, bpy.data.objects.get(obj["p2s_source"])
+    return None, obj if unusable_reason(obj) is None else None
+
+
+class P2S_OT_armature(bpy.types.Operator):
+    """Build an armature from the active skeletal mesh (or skeletonize the active object first) and skin the source"""
+
+    bl_idname = "point2skeleton.armature"
+    bl_label = "Armature from Skeleton"
+    bl_options = {"REGISTER", "UNDO"}
+
+    max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)
+    min_bone_length: bpy.props.FloatProperty(
+        name="Min Bone Length", default=0.04, min=0.0, max=1.0, subtype="FACTOR",
+        description="Shorter bones are merged (fraction of the skeleton's size)")
+    root: bpy.props.EnumProperty(name="Root", items=[
+        ("center", "Most Central", "The junction closest to every end of the skeleton"),
+        ("radius", "Largest Radius", "The junction with the largest sphere"),
+        ("vertex", "Vertex", "The skeletal vertex given by Root Vertex")], default="center")
+    root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)
+    weights: bpy.props.EnumProperty(name="Weights", items=[
+        ("AUTO", "Automatic", "Blender's bone heat weights, or radius-aware weights where they fail"),
+        ("RADIUS", "Radius", "Distance to each bone over the skeletal radius there")], default="AUTO")
+
+    @classmethod
+    def poll(cls, context):
+        skeleton, source = _skeleton_and_source(context)
+        if skeleton is None and source is None:
+            cls.poll_message_set("Make a skeletal mesh (or a mesh or point cloud) the active object")
+            return False
+        return True
+
+    def execute(self, context):
+        from ..core.rig import RigOptions
+        from .rigging import rig_from_skeleton
+
+        skeleton, source = _skeleton_and_source(context)
+        made = []
+        if skeleton is None:
+            result = bpy.ops.point2skeleton.skeletonize("INVOKE_DEFAULT")
+            if result != {"FINISHED"}:
+                return {"CANCELLED"}
+            skeleton = bpy.data.objects.get(f"{source.name}_skeleton")
+            made = [o for o in context.selected_objects]
+        envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
+        root = self.root_vertex if self.root == "vertex" else self.root
+        options = RigOptions(max_bones=self.max_bones, min_bone_length=self.min_bone_length, root=root)
+        try:
+            armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.weights)
+        except (ValueError, RuntimeError) as e:
+            from .objects import remove_objects
+
+            remove_objects(made)
+            self.report({"ERROR"}, f"'{skeleton.name}': {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{len(armature.data.bones)} bones; '{target.name}' skinned with {used} weights")
+        return {"FINISHED"}
+
+
+class P2S_OT_skin_modifier(bpy.types.Operator):
+    """Copy the skeletal radii into a Skin modifier, so Blender's Skin modifier and Create Armature work on it"""
+
+    bl_idname = "point2skeleton.skin_modifier"
+    bl_label = "Skin Modifier from Radii"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if _skeleton_and_source(context)[0] is None:
+            cls.poll_message_set("Make a skeletal mesh the active object")
+            return False
+        return True
+
+    def execute(self, context):
+        from .rigging import skin_modifier_handoff
+
+        skeleton = context.active_object
+        try:
+            skin_modifier_handoff(skeleton)
+        except ValueError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return {"FINISHED"}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from . import properties
-from .operators import PACKAGE, P2S_OT_skeletonize
+from .operators import PACKAGE, P2S_OT_armature, P2S_OT_skeletonize, P2S_OT_skin_modifier
 
 _MODEL_LINE = {}
 
@@ -49,6 +49,10 @@ class P2S_PT_skeleton(bpy.types.Panel):
         op = row.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
         for key in properties.SETTINGS_ANNOTATIONS:
             setattr(op, key, getattr(s, key))
+        col = layout.column(align=True)
+        col.label(text="Rig")
+        col.operator(P2S_OT_armature.bl_idname, icon="ARMATURE_DATA")
+        col.operator(P2S_OT_skin_modifier.bl_idname, icon="MOD_SKIN")
         if not P2S_OT_skeletonize.poll(context):
             layout.label(text="Select a mesh or point cloud object", icon="INFO")
         layout.label(text=_model_line(context), icon="FILE_3D")

@@ -1,0 +1,151 @@
+"""Armatures from skeletal meshes, skinning, and the Skin-modifier handoff (Blender side).
+
+The bone layout and the fallback weights are computed by ``core.rig``; this module only turns
+them into Blender data.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from .objects import RADIUS, remove_objects
+from .run import skeleton_from_object
+
+WEIGHT_LEVELS = 64  # fallback weights are written in this many steps, one vertex-group call each
+
+
+def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bpy.types.Object:
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    collection.objects.link(obj)
+    view_layer = bpy.context.view_layer
+    previous = view_layer.objects.active
+    view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        edit = []
+        for i in range(len(bones)):
+            eb = arm.edit_bones.new(bones.names[i])
+            eb.head = Vector(bones.heads[i])
+            eb.tail = Vector(bones.tails[i])
+            eb.align_roll(Vector(bones.ups[i]))
+            edit.append(eb)
+        for i, p in enumerate(bones.parents.tolist()):
+            if p >= 0:
+                edit[i].parent = edit[p]
+                edit[i].use_connect = bool(np.allclose(bones.tails[p], bones.heads[i]))
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+        view_layer.objects.active = previous
+    return obj
+
+
+def _unweighted(obj: bpy.types.Object, deform: set[str]) -> int:
+    """How many vertices have no weight in a deforming bone's vertex group."""
+    groups = {g.index for g in obj.vertex_groups if g.name in deform}
+    return sum(1 for v in obj.data.vertices if not any(g.group in groups and g.weight > 0 for g in v.groups))
+
+
+def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
+    """Vertex groups from a dense ``(M, B)`` weight matrix, quantized to WEIGHT_LEVELS steps."""
+    for g in list(obj.vertex_groups):
+        if g.name in names:
+            obj.vertex_groups.remove(g)
+    q = np.round(weights * WEIGHT_LEVELS).astype(np.int64)
+    best = weights.argmax(1)
+    q[np.arange(len(q)), best] = np.maximum(q[np.arange(len(q)), best], 1)  # no vertex left out
+    for b, name in enumerate(names):
+        group = obj.vertex_groups.new(name=name)
+        col = q[:, b]
+        for level in np.unique(col[col > 0]).tolist():
+            group.add(np.flatnonzero(col == level).tolist(), level / WEIGHT_LEVELS, "REPLACE")
+
+
+def _world_vertices(obj: bpy.types.Object) -> np.ndarray:
+    co = np.empty(len(obj.data.vertices) * 3)
+    obj.data.vertices.foreach_get("co", co)
+    m = np.array(obj.matrix_world)
+    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+
+
+def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, method: str = "AUTO") -> str:
+    """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
+    falling back to radius-aware weights when bone heat leaves a vertex unweighted.
+    Returns the method used: "automatic" or "radius"."""
+    view_layer = context.view_layer
+    for obj in context.scene.objects:
+        obj.select_set(False)
+    target.select_set(True)
+    armature.select_set(True)
+    view_layer.objects.active = armature
+    used = "radius"
+    if method == "AUTO":
+        bpy.ops.object.parent_set(type="ARMATURE_AUTO")
+        if _unweighted(target, set(bones.names)) == 0:
+            used = "automatic"
+    else:
+        bpy.ops.object.parent_set(type="ARMATURE_NAME")
+    if used == "radius":
+        from ..core.rig import radius_weights
+
+        _write_weights(target, bones.names, radius_weights(_world_vertices(target), bones))
+    return used
+
+
+def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Object | None,
+                      envelope: bpy.types.Object | None = None, options=None, method: str = "AUTO"):
+    """Build ``<source>_rig`` from a ``*_skeleton`` object and skin the source mesh, or the
+    envelope when the source is only points (an envelope is built if there is none).
+
+    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable skeleton;
+    nothing is left behind on failure.
+    """
+    from ..core.envelope import envelope as make_envelope
+    from ..core.rig import RigOptions, build_bones
+    from .objects import envelope_object
+
+    skel = skeleton_from_object(skeleton)
+    bones = build_bones(skel, options or RigOptions())
+    base = source.name if source is not None else skeleton.name.removesuffix("_skeleton")
+    made = []
+    try:
+        target = source
+        if source is None or source.type != "MESH" or len(source.data.polygons) == 0:
+            target = envelope
+            if target is None:
+                target = envelope_object(base, make_envelope(skel), context.scene, {"p2s_source": base})
+                made.append(target)
+        armature = _armature_object(f"{base}_rig", bones, context.scene, skeleton.users_collection[0])
+        made.append(armature)
+        armature["p2s_source"] = base
+        used = skin(context, armature, target, bones, method)
+    except Exception:
+        remove_objects(made)
+        raise
+    return armature, target, used
+
+
+def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:
+    """Copy ``radius`` into the Skin modifier's vertex radii, mark one root per connected part
+    (its largest sphere) and add a Skin modifier, ready for Blender's Create Armature."""
+    from ..core.rig import component_roots
+
+    mesh = skeleton.data
+    attr = mesh.attributes.get(RADIUS)
+    if attr is None:
+        raise ValueError(f"'{skeleton.name}' has no '{RADIUS}' attribute: run Skeletonize first")
+    if len(mesh.edges) == 0:
+        raise ValueError(f"'{skeleton.name}' has no edges for the Skin modifier to follow")
+    skel = skeleton_from_object(skeleton)
+    mod = skeleton.modifiers.get("Skin") or skeleton.modifiers.new("Skin", "SKIN")
+    layer = mesh.skin_vertices[0].data
+    r = np.empty(len(mesh.vertices), dtype=np.float32)
+    attr.data.foreach_get("value", r)
+    layer.foreach_set("radius", np.repeat(r, 2))
+    roots = np.zeros(len(mesh.vertices), dtype=bool)
+    roots[component_roots(skel)] = True
+    layer.foreach_set("use_root", roots)
+    mesh.update()
+    return mod

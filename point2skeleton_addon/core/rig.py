@@ -1,0 +1,271 @@
+"""Bones from a skeletal mesh (paper §3, "Structure awareness"), and radius-aware skin weights.
+
+Curve parts become bone chains between junctions and end points; each sheet (faces connected
+by edges) contributes its medial curve, a polyline along its principal axis. Graph algorithms
+are networkx's (bundled with torch); geometry is vectorized numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from .geometry import point_segment_distance
+from .skeletal_mesh import SkeletalMesh
+
+
+@dataclass(frozen=True)
+class RigOptions:
+    """``max_bones``: at most this many bones (short end branches are pruned, then bones merged).
+    ``min_bone_length``: shorter bones are merged, as a fraction of the bounding-box diagonal.
+    ``min_branch_length``: end branches shorter than this many junction radii are pruned.
+    ``root``: "center" (the most central junction), "radius" (the largest-radius junction) or a
+    skeletal vertex index."""
+
+    max_bones: int = 64
+    min_bone_length: float = 0.04
+    min_branch_length: float = 1.5
+    root: str | int = "center"
+
+
+@dataclass
+class Bones:
+    """Bones ``(B,)``: heads and tails ``(B, 3)``, the up vectors ``(B, 3)`` that fix their roll,
+    radii at head and tail ``(B, 2)``, parent index ``(B,)`` (-1 for none), names, and the
+    chain index of each bone. Units are the skeletal mesh's."""
+
+    heads: np.ndarray
+    tails: np.ndarray
+    ups: np.ndarray
+    radii: np.ndarray
+    parents: np.ndarray
+    names: list[str]
+    chains: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.heads)
+
+
+def _sheets(skel: SkeletalMesh) -> list[np.ndarray]:
+    """The vertex indices of each sheet: faces connected through shared edges."""
+    g = nx.Graph()
+    f = skel.faces
+    g.add_nodes_from(range(len(f)))
+    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = e[:, 0] * skel.num_vertices + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    face_of = order // 3
+    g.add_edges_from(zip(face_of[:-1][same].tolist(), face_of[1:][same].tolist()))
+    return [np.unique(f[list(c)]) for c in nx.connected_components(g)]
+
+
+def _medial_polyline(points: np.ndarray, radii: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Polyline nodes ``(S, 3)`` and radii ``(S,)`` along the principal axis of a sheet."""
+    mean = points.mean(0)
+    _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
+    t = (points - mean) @ vt[0]
+    count = int(np.clip(np.ceil((t.max() - t.min()) / step), 1, 16)) + 1
+    edges = np.linspace(t.min(), t.max(), count)
+    nodes = mean + edges[:, None] * vt[0]
+    # Each node sits at the mean cross-section position and radius of the vertices near it.
+    w = np.exp(-(((t[None] - edges[:, None]) / max(step, 1e-12)) ** 2))  # (S, V)
+    w /= w.sum(1, keepdims=True)
+    cross = points - t[:, None] * vt[0]
+    nodes = nodes - mean + w @ cross
+    return nodes, w @ radii
+
+
+def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tuple[nx.Graph, np.ndarray, np.ndarray]:
+    """A tree over curve vertices and sheet medial curves: (graph, positions ``(P, 3)``, radii ``(P,)``).
+
+    Nodes ``0..N-1`` are skeletal vertices (sheet vertices stay unused), then the medial nodes.
+    Disconnected parts are joined by their shortest links; cycles are cut by a minimum
+    spanning tree of edge lengths.
+    """
+    c = skel.centers.astype(np.float64)
+    r = skel.radii.astype(np.float64)
+    diag = float(np.linalg.norm(c.max(0) - c.min(0))) or 1.0
+    pos, rad = [c], [r]
+    g = nx.Graph()
+    in_sheet = np.zeros(len(c), dtype=bool)
+    redirect = np.arange(len(c))
+    if len(skel.faces):
+        sheets = _sheets(skel)
+        offset = len(c)
+        for verts in sheets:
+            step = max(options.min_bone_length * diag, 2 * r[verts].mean())
+            nodes, nr = _medial_polyline(c[verts], r[verts], step)
+            ids = np.arange(offset, offset + len(nodes))
+            g.add_nodes_from(ids.tolist())
+            g.add_edges_from(zip(ids[:-1].tolist(), ids[1:].tolist()))
+            d = np.linalg.norm(c[verts][:, None] - nodes[None], axis=-1)
+            redirect[verts] = ids[d.argmin(1)]
+            in_sheet[verts] = True
+            pos.append(nodes)
+            rad.append(nr)
+            offset += len(nodes)
+    pos, rad = np.concatenate(pos), np.concatenate(rad)
+    used = np.unique(np.concatenate([np.flatnonzero(~in_sheet), np.arange(len(c), len(pos))]))
+    g.add_nodes_from(np.flatnonzero(~in_sheet).tolist())
+    e = redirect[skel.edges]
+    e = e[e[:, 0] != e[:, 1]]
+    g.add_edges_from(e.tolist())
+    # Join the connected parts by their closest node pairs (a spanning tree over the parts).
+    parts = [np.array(sorted(p)) for p in nx.connected_components(g)]
+    if len(parts) > 1:
+        label = np.full(len(pos), -1)
+        for i, p in enumerate(parts):
+            label[p] = i
+        nodes = used[label[used] >= 0]
+        d = np.linalg.norm(pos[nodes][:, None] - pos[nodes][None], axis=-1)
+        d[label[nodes][:, None] == label[nodes][None]] = np.inf
+        la = lb = label[nodes]
+        comp = np.full((len(parts), len(parts)), np.inf)
+        np.minimum.at(comp, (la[:, None].repeat(len(nodes), 1), la[None].repeat(len(nodes), 0)), d)
+        meta = nx.from_numpy_array(np.where(np.isfinite(comp), comp, 0))
+        for pa, pb in nx.minimum_spanning_edges(meta, data=False):
+            block = np.where((la[:, None] == pa) & (lb[None] == pb), d, np.inf)
+            i, j = np.unravel_index(block.argmin(), block.shape)
+            g.add_edge(int(nodes[i]), int(nodes[j]))
+    for u, v in g.edges:
+        g.edges[u, v]["weight"] = float(np.linalg.norm(pos[u] - pos[v]))
+    return nx.minimum_spanning_tree(g), pos, rad
+
+
+def _chains(tree: nx.Graph, root: int) -> list[list[int]]:
+    """Paths between key nodes (root, junctions, ends), each ordered away from the root, in
+    breadth-first order so that a chain's parent chain comes before it."""
+    chains = []
+    for start, nxt in nx.bfs_edges(tree, root):
+        if start != root and tree.degree(start) == 2:
+            continue
+        path = [start, nxt]
+        while tree.degree(path[-1]) == 2:
+            a, b = tree.neighbors(path[-1])
+            path.append(b if a == path[-2] else a)
+        chains.append(path)
+    return chains
+
+
+def _pick_root(tree: nx.Graph, rad: np.ndarray, root: str | int) -> int:
+    if isinstance(root, int | np.integer):
+        if root not in tree:
+            raise ValueError(f"root vertex {root} is not on the curve skeleton")
+        return int(root)
+    junctions = [n for n in tree if tree.degree(n) >= 3] or list(tree)
+    if root == "radius":
+        return max(junctions, key=lambda n: rad[n])
+    if root != "center":
+        raise ValueError(f"root must be 'center', 'radius' or a vertex index, got {root!r}")
+    ecc = nx.eccentricity(tree, sp=dict(nx.all_pairs_dijkstra_path_length(tree)))
+    return min(junctions, key=lambda n: (ecc[n], -rad[n]))
+
+
+def _prune(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions) -> nx.Graph:
+    """Remove end branches shorter than ``min_branch_length`` radii of their junction."""
+    tree = tree.copy()
+    changed = True
+    while changed and tree.number_of_nodes() > 2:
+        changed = False
+        for end in [n for n in tree if tree.degree(n) == 1]:
+            path = [end]
+            while tree.degree(path[-1]) <= 2 and len(path) < tree.number_of_nodes():
+                nbrs = [m for m in tree.neighbors(path[-1]) if len(path) < 2 or m != path[-2]]
+                if not nbrs:
+                    break
+                path.append(nbrs[0])
+            junction = path[-1]
+            if tree.degree(junction) < 3:
+                continue
+            length = sum(tree.edges[a, b]["weight"] for a, b in zip(path[:-1], path[1:]))
+            if length < options.min_branch_length * rad[junction]:
+                tree.remove_nodes_from(path[:-1])
+                changed = True
+                break
+    return tree
+
+
+def _split_chain(points: np.ndarray, min_len: float) -> list[tuple[int, int]]:
+    """Bone (start, end) index pairs along a chain polyline, merging segments shorter than min_len."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0], np.cumsum(seg)])
+    total = cum[-1]
+    count = max(1, int(total // max(min_len, 1e-12)))
+    targets = np.linspace(0, total, count + 1)[1:-1]
+    cuts = np.unique(np.concatenate([[0], np.searchsorted(cum, targets), [len(points) - 1]]))
+    return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+
+
+def _up_vectors(heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
+    """Unit vectors orthogonal to each bone from world Z (world Y for near-vertical bones)."""
+    d = tails - heads
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    ref = np.where(np.abs(d[:, 2:3]) > 0.9, [[0.0, 1.0, 0.0]], [[0.0, 0.0, 1.0]])
+    up = ref - (ref * d).sum(1, keepdims=True) * d
+    return up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-12)
+
+
+def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones:
+    """Bone chains for a skeletal mesh.
+
+    Raises:
+        ValueError: the skeleton is empty or has no edges or faces to follow.
+    """
+    if skel.num_vertices == 0:
+        raise ValueError("the skeletal mesh is empty")
+    if len(skel.edges) == 0 and len(skel.faces) == 0:
+        raise ValueError("the skeletal mesh has no edges or faces to build bones along")
+    tree, pos, rad = skeleton_graph(skel, options)
+    tree = _prune(tree, pos, rad, options)
+    root = _pick_root(tree, rad, options.root)
+    chains = _chains(tree, root)
+    diag = float(np.linalg.norm(pos.max(0) - pos.min(0))) or 1.0
+    min_len = options.min_bone_length * diag
+    while True:
+        pieces = [_split_chain(pos[ch], min_len) for ch in chains]
+        if sum(map(len, pieces)) <= options.max_bones or all(len(p) == 1 for p in pieces):
+            break
+        min_len *= 1.25
+    if len(chains) > options.max_bones:
+        raise ValueError(f"the skeleton has {len(chains)} branches, more than max_bones={options.max_bones}")
+    heads, tails, radii, parents, names, chain_ids = [], [], [], [], [], []
+    last_bone_at: dict[int, int] = {}
+    for ci, (chain, cuts) in enumerate(zip(chains, pieces)):
+        parent = last_bone_at.get(chain[0], -1)
+        for bi, (a, b) in enumerate(cuts):
+            heads.append(pos[chain[a]])
+            tails.append(pos[chain[b]])
+            radii.append((rad[chain[a]], rad[chain[b]]))
+            parents.append(parent)
+            names.append(f"branch_{ci:02d}.{bi:03d}")
+            chain_ids.append(ci)
+            parent = len(heads) - 1
+        last_bone_at[chain[-1]] = parent
+    heads, tails = np.array(heads), np.array(tails)
+    return Bones(heads, tails, _up_vectors(heads, tails), np.array(radii), np.array(parents), names,
+                 np.array(chain_ids))
+
+
+def radius_weights(vertices: np.ndarray, bones: Bones, max_influences: int = 4, sharpness: float = 4.0) -> np.ndarray:
+    """Skin weights ``(M, B)`` from the distance to each bone segment over the radius interpolated
+    there: ``w ∝ (d / r)^-sharpness``, the ``max_influences`` largest kept, rows summing to 1.
+    Every vertex gets at least its best bone."""
+    d, t = point_segment_distance(np.asarray(vertices, dtype=np.float64), bones.heads, bones.tails)
+    r = (1 - t) * bones.radii[None, :, 0] + t * bones.radii[None, :, 1]
+    score = d / np.maximum(r, 1e-9)
+    w = np.maximum(score, 1e-6) ** -sharpness
+    if bones.heads.shape[0] > max_influences:
+        cut = np.partition(w, -max_influences, axis=1)[:, -max_influences][:, None]
+        w = np.where(w >= cut, w, 0.0)
+    return w / w.sum(1, keepdims=True)
+
+
+def component_roots(skel: SkeletalMesh) -> np.ndarray:
+    """One vertex per connected part of the skeletal mesh: its largest sphere ``(P,)`` int64."""
+    g = nx.Graph()
+    g.add_nodes_from(range(skel.num_vertices))
+    g.add_edges_from(skel.all_edges().tolist())
+    return np.array([max(c, key=lambda n: skel.radii[n]) for c in nx.connected_components(g)], dtype=np.int64)
