@@ -16,6 +16,7 @@ uninterrupted one. Scale out with ``torchrun --nproc-per-node P tools/train.py .
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -60,6 +61,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--max-steps", type=int, help="stop after this many steps (for tests)")
     p.add_argument("--limit-shapes", type=int, help="train on the first S training shapes only")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch default)")
+    p.add_argument("--report-weights", action="store_true", help="print a digest of each process's weights at the end")
     return p.parse_args(argv)
 
 
@@ -130,6 +132,7 @@ class Trainer:
     def train_step(self, step: int) -> float:
         phase = self.phase(step)
         pts = self.batch(step)
+        torch.manual_seed(self.args.seed * 1_000_003 + step)  # dropout depends on seed and step only
         if phase == "gae":
             self.model.points.eval()
             self.model.gae.train()
@@ -220,6 +223,11 @@ class Trainer:
             save_model(self.model, self.args.out, meta)
             print(f"wrote {self.args.out}")
             print(json.dumps(self.history[-3:], indent=1))
+        if self.args.report_weights:
+            digest = hashlib.sha256()
+            for v in self.model.parameters():  # BatchNorm statistics are rank 0's, broadcast each step
+                digest.update(v.detach().cpu().contiguous().numpy().tobytes())
+            print(f"weights digest rank {self.rank}: {digest.hexdigest()}", flush=True)
         if self.distributed:
             dist.barrier()
             dist.destroy_process_group()

@@ -1,0 +1,82 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import ROOT, capsule_points
+
+from point2skeleton_addon.core.cli import main
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "point2skeleton_addon", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True)
+
+
+def test_single_file_with_envelope(tmp_path):
+    src = tmp_path / "capsule.xyz"
+    np.savetxt(src, capsule_points(2500))
+    out, env = tmp_path / "skel.ply", tmp_path / "env.stl"
+    r = _cli("skeletonize", src, "--output", out, "--envelope", env, "--skeletal-points", 50, "--seed", 3)
+    assert r.returncode == 0, r.stderr
+    skel = SkeletalMesh.load(out)
+    assert skel.num_vertices == 50 and (skel.radii > 0).all()
+    mesh = trimesh.load(env)
+    assert mesh.is_watertight
+
+
+def test_envelope_command(tmp_path):
+    skel = SkeletalMesh([[0, 0, 0], [1, 0, 0]], [0.2, 0.1], [[0, 1]])
+    skel.save(tmp_path / "s.npz")
+    assert main(["envelope", str(tmp_path / "s.npz"), "--output", str(tmp_path / "e.obj"), "--resolution", "3"]) == 0
+    assert trimesh.load(tmp_path / "e.obj").is_watertight
+
+
+def test_batch_skips_a_bad_file_and_keeps_going(tmp_path):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    np.save(folder / "a.npy", capsule_points(2000, seed=1))
+    trimesh.creation.box(extents=[1, 0.2, 0.1]).export(folder / "b.off")
+    (folder / "c.ply").write_bytes(b"ply\nthis is not a ply file\n")
+    (folder / "d.obj").write_text("")
+    out = tmp_path / "out"
+    r = _cli("skeletonize", folder, "--output", out, "--format", "obj")
+    assert r.returncode == 1
+    assert sorted(p.name for p in out.iterdir()) == ["a.obj", "b.obj"]
+    assert "c.ply" in r.stderr and "d.obj" in r.stderr and "empty" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert SkeletalMesh.load(out / "b.obj").num_vertices > 0
+
+
+@pytest.mark.parametrize(
+    ("content", "name", "message"),
+    [
+        (None, "missing.ply", "file not found"),
+        (b"", "empty.xyz", "file is empty"),
+        (b"garbage", "bad.npy", "cannot read"),
+        (np.ones((10, 3)), "same.npy", "identical"),
+        (np.full((10, 3), np.nan), "nan.npy", "NaN or inf"),
+        (np.zeros((10, 2)), "flat.npy", "(M, 3)"),
+        (np.eye(3), "three.npy", "at least 4"),
+        (np.empty((0, 3)), "none.npy", "no points"),
+    ],
+)
+def test_user_errors_are_one_line_with_a_nonzero_status(tmp_path, content, name, message):
+    path = tmp_path / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        np.save(path, content)
+    r = _cli("skeletonize", path, "--output", tmp_path / "o.npz")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], r.stderr
+    assert not (tmp_path / "o.npz").exists()
+
+
+def test_bad_output_suffix_is_refused(tmp_path):
+    np.save(tmp_path / "a.npy", capsule_points(500))
+    r = _cli("skeletonize", tmp_path / "a.npy", "--output", tmp_path / "o.txt")
+    assert r.returncode == 2 and "must end in one of" in r.stderr

@@ -1,0 +1,75 @@
+"""Training: a few steps, resuming, determinism, and DistributedDataParallel on 2 CPU processes."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from conftest import ROOT
+
+from point2skeleton_addon.core.weights import load_model
+
+TRAIN = ROOT / "tools" / "train.py"
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    """A file in the format of shapenet8_train.npz with 24 random boxes and capsules."""
+    import trimesh
+
+    rng = np.random.default_rng(0)
+    pts, cats = [], []
+    for i in range(24):
+        if i % 2:
+            mesh = trimesh.creation.box(extents=rng.uniform(0.2, 1.0, 3))
+        else:
+            mesh = trimesh.creation.capsule(height=rng.uniform(0.5, 1.5), radius=rng.uniform(0.1, 0.3))
+        pts.append(trimesh.sample.sample_surface(mesh, 2000, seed=i)[0])
+        cats.append("box" if i % 2 else "capsule")
+    path = tmp_path_factory.mktemp("data") / "tiny.npz"
+    np.savez(path, points=np.array(pts, dtype=np.float16), normals=np.zeros((24, 2000, 3), np.int8),
+             ids=np.array([f"x/{i}" for i in range(24)]), categories=np.array(cats))
+    return path
+
+
+def _train(data, ckpt, *extra, nproc=None):
+    args = [str(TRAIN), "--data", str(data), "--checkpoint", str(ckpt), "--batch-size", "2",
+            "--epochs", "0.2", "0.2", "0.2", "--checkpoint-every", "1", "--threads", "1", *map(str, extra)]
+    if nproc:
+        cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", str(nproc), "--master-port",
+               str(29500 + os.getpid() % 1000), *args]
+    else:
+        cmd = [sys.executable, *args]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
+
+
+def test_three_phases_then_a_loadable_model(tiny_data, tmp_path):
+    out = tmp_path / "model.pt"
+    r = _train(tiny_data, tmp_path / "ck.pt", "--out", out)
+    assert "wrote" in r.stdout
+    model = load_model(out)
+    phases = [h["phase"] for h in model.meta["history"]]
+    assert phases[-1] == "gae" and "skeletal" in phases and "pretrain" in phases
+
+
+def test_resume_matches_an_uninterrupted_run(tiny_data, tmp_path):
+    _train(tiny_data, tmp_path / "full.pt", "--seed", "5")
+    _train(tiny_data, tmp_path / "part.pt", "--seed", "5", "--max-steps", "3")
+    r = _train(tiny_data, tmp_path / "part.pt", "--seed", "5")
+    assert "resumed" in r.stdout
+    full = torch.load(tmp_path / "full.pt", weights_only=True)["model"]
+    part = torch.load(tmp_path / "part.pt", weights_only=True)["model"]
+    for k in full:
+        torch.testing.assert_close(full[k], part[k], rtol=1e-4, atol=1e-5, msg=k)
+
+
+def test_ddp_on_two_cpu_processes_keeps_the_copies_equal(tiny_data, tmp_path):
+    r = _train(tiny_data, tmp_path / "ddp.pt", "--max-steps", "3", "--report-weights", nproc=2)
+    digests = [line.split()[-1] for line in r.stdout.splitlines() if line.startswith("weights digest rank")]
+    assert len(digests) == 2 and digests[0] == digests[1]
+    single = torch.load(tmp_path / "ddp.pt", weights_only=True)
+    assert single["step"] == 3
