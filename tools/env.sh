@@ -1,0 +1,15 @@
+# Sourced by tools/demo.sh and tools/test.sh: create the two virtual environments once.
+#   .venv          runtime + bpy + test tools (the engine, CLI, render, benchmarks)
+#   .venv-blender  bpy + pytest only, no torch: the extension must bring its own wheels
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+PY="${PYTHON:-python3.11}"
+command -v "$PY" >/dev/null || PY=python3
+if [ ! -x "$ROOT/.venv/bin/python" ]; then
+  "$PY" -m venv "$ROOT/.venv"
+  "$ROOT/.venv/bin/pip" install --quiet -r "$ROOT/tools/requirements-dev.txt"
+fi
+if [ "${NEED_BLENDER_VENV:-0}" = 1 ] && [ ! -x "$ROOT/.venv-blender/bin/python" ]; then
+  "$PY" -m venv "$ROOT/.venv-blender"
+  "$ROOT/.venv-blender/bin/pip" install --quiet bpy==5.0.1 pytest==9.2.0
+fi

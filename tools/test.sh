@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Every test: lint, the engine (plain pytest), then the extension zip installed into bpy.
+NEED_BLENDER_VENV=1 source "$(dirname "$0")/env.sh"
+cd "$ROOT"
+.venv/bin/ruff check .
+.venv/bin/python -m pytest -q tests/core
+cd tests/blender && ../../.venv-blender/bin/python -m pytest -q -p no:cacheprovider .
