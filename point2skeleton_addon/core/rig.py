@@ -155,7 +155,8 @@ def _pick_root(tree: nx.Graph, rad: np.ndarray, root: str | int) -> int:
         if root not in tree:
             raise ValueError(f"root vertex {root} is not on the curve skeleton")
         return int(root)
-    junctions = [n for n in tree if tree.degree(n) >= 3] or list(tree)
+    # Without junctions the skeleton is one path: root it at an end so that it is one chain.
+    junctions = [n for n in tree if tree.degree(n) >= 3] or [n for n in tree if tree.degree(n) <= 1]
     if root == "radius":
         return max(junctions, key=lambda n: rad[n])
     if root != "center":
@@ -193,7 +194,7 @@ def _split_chain(points: np.ndarray, min_len: float) -> list[tuple[int, int]]:
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     cum = np.concatenate([[0], np.cumsum(seg)])
     total = cum[-1]
-    count = max(1, int(total // max(min_len, 1e-12)))
+    count = int(np.clip(total // max(min_len, 1e-12), 1, len(points) - 1))
     targets = np.linspace(0, total, count + 1)[1:-1]
     cuts = np.unique(np.concatenate([[0], np.searchsorted(cum, targets), [len(points) - 1]]))
     return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
@@ -258,8 +259,8 @@ def radius_weights(vertices: np.ndarray, bones: Bones, max_influences: int = 4, 
     score = d / np.maximum(r, 1e-9)
     w = np.maximum(score, 1e-6) ** -sharpness
     if bones.heads.shape[0] > max_influences:
-        cut = np.partition(w, -max_influences, axis=1)[:, -max_influences][:, None]
-        w = np.where(w >= cut, w, 0.0)
+        weakest = np.argpartition(w, -max_influences, axis=1)[:, :-max_influences]
+        np.put_along_axis(w, weakest, 0.0, axis=1)
     return w / w.sum(1, keepdims=True)
 
 
