@@ -127,11 +127,18 @@ class P2S_OT_armature(bpy.types.Operator):
         skeleton, source = _skeleton_and_source(context)
         made = []
         if skeleton is None:
-            result = bpy.ops.point2skeleton.skeletonize("INVOKE_DEFAULT")
+            skeleton = next((o for o in bpy.data.objects if o.get("p2s_source") == source.name
+                             and o.name.endswith("_skeleton")), None)
+        if skeleton is None:
+            try:
+                result = bpy.ops.point2skeleton.skeletonize("INVOKE_DEFAULT")
+            except RuntimeError as e:
+                self.report({"ERROR"}, str(e).removeprefix("Error: ").strip())
+                return {"CANCELLED"}
             if result != {"FINISHED"}:
                 return {"CANCELLED"}
-            skeleton = bpy.data.objects.get(f"{source.name}_skeleton")
-            made = [o for o in context.selected_objects]
+            made = list(context.selected_objects)
+            skeleton = next(o for o in made if o.name.endswith("_skeleton"))
         envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
         root = self.root_vertex if self.root == "vertex" else self.root
         options = RigOptions(max_bones=self.max_bones, min_bone_length=self.min_bone_length, root=root)

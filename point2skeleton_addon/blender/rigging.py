@@ -121,6 +121,7 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
         made.append(armature)
         armature["p2s_source"] = base
         used = skin(context, armature, target, bones, method)
+        armature["p2s_weights"] = used
     except Exception:
         remove_objects(made)
         raise

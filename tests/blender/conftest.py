@@ -12,12 +12,14 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))  # procedural shapes
 USER_RESOURCES = tempfile.mkdtemp(prefix="p2s-blender-user-")
 os.environ["BLENDER_USER_RESOURCES"] = USER_RESOURCES  # before bpy starts: never the real config
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from procedural import select  # noqa: E402, F401  (re-exported for the tests)
 
 MODULE = "bl_ext.user_default.point2skeleton"
 
@@ -57,14 +59,6 @@ def mesh_object(name: str, vertices, faces=(), location=(0, 0, 0)) -> bpy.types.
     bpy.context.scene.collection.objects.link(obj)
     bpy.context.view_layer.update()
     return obj
-
-
-def select(*objects) -> None:
-    for obj in bpy.context.scene.objects:
-        obj.select_set(False)
-    for obj in objects:
-        obj.select_set(True)
-    bpy.context.view_layer.objects.active = objects[0] if objects else None
 
 
 def capsule_points(n=3000, radius=0.25, length=1.6, seed=0) -> np.ndarray:

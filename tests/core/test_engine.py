@@ -1,0 +1,104 @@
+"""The bundled model end to end, asserting on geometry."""
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import box_points, capsule_points, torus_arc_points
+
+from point2skeleton_addon.core import InputError, SkeletalMesh, WeightsError, skeletonize
+
+
+def _axis_distance(points, a, b):
+    d = np.asarray(b, float) - a
+    t = np.clip(((points - a) @ d) / (d @ d), 0, 1)
+    return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
+
+
+@pytest.fixture(scope="module")
+def capsule_skeleton(capsule):
+    return skeletonize(capsule)
+
+
+def test_capsule_centers_lie_near_the_axis_with_the_tube_radius(capsule_skeleton):
+    s = capsule_skeleton
+    assert isinstance(s, SkeletalMesh)
+    assert s.centers.dtype == np.float32 and s.centers.shape == (100, 3) and s.radii.shape == (100,)
+    dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
+    assert np.median(dist) < 0.4 * 0.25
+    assert np.median(np.abs(s.radii - 0.25)) < 0.4 * 0.25
+    assert np.ptp(s.centers[:, 0]) > 1.2  # spread along the whole axis
+
+
+def test_mesh_indices_are_valid_and_radii_positive(capsule_skeleton):
+    s = capsule_skeleton
+    assert (s.radii > 0).all()
+    for idx in (s.edges, s.faces):
+        assert idx.size == 0 or (idx.min() >= 0 and idx.max() < s.num_vertices)
+    assert len(np.unique(np.sort(s.faces, axis=1), axis=0)) == len(s.faces)
+
+
+def test_centers_stay_inside_the_bounding_box(capsule):
+    s = skeletonize(capsule)
+    assert ((s.centers >= capsule.min(0) - 1e-5) & (s.centers <= capsule.max(0) + 1e-5)).all()
+
+
+def test_thin_plate_produces_faces():
+    s = skeletonize(box_points([2.0, 1.2, 0.04]))
+    assert len(s.faces) > 10
+    assert np.abs(s.centers[:, 2]).max() < 0.05  # the sheet lies in the plate's mid-plane
+
+
+def test_thin_tube_produces_edges():
+    pts = torus_arc_points()
+    s = skeletonize(pts)
+    assert len(s.edges) > 10
+    ring = np.hypot(s.centers[:, 0], s.centers[:, 1])
+    assert np.median(np.abs(ring - 1.0)) < 0.05
+
+
+def test_same_input_and_seed_give_identical_output(capsule):
+    a, b = skeletonize(capsule, seed=4), skeletonize(capsule, seed=4)
+    for k in ("centers", "radii", "edges", "faces"):
+        assert np.array_equal(getattr(a, k), getattr(b, k))
+
+
+def test_results_follow_the_input_frame_and_units(capsule):
+    a = skeletonize(capsule)
+    b = skeletonize(capsule * 30.0 + [100, -5, 7])
+    np.testing.assert_allclose(b.centers, a.centers * 30.0 + [100, -5, 7], atol=1e-2)
+    np.testing.assert_allclose(b.radii, a.radii * 30.0, rtol=1e-3, atol=1e-3)
+    assert np.array_equal(a.faces, b.faces) and np.array_equal(a.edges, b.edges)
+
+
+def test_fewer_skeletal_points():
+    s = skeletonize(capsule_points(), skeletal_points=30)
+    assert s.num_vertices == 30 and (s.radii > 0).all()
+    with pytest.raises(InputError, match="between 1 and 100"):
+        skeletonize(capsule_points(), skeletal_points=101)
+
+
+def test_mesh_input_is_surface_sampled_or_uses_vertices():
+    box = trimesh.creation.box(extents=[2.0, 0.3, 0.3])
+    s = skeletonize(box)
+    assert np.ptp(s.centers[:, 0]) > 1.0
+    with pytest.raises(InputError, match="identical|at least 4"):
+        skeletonize(trimesh.Trimesh(np.zeros((3, 3)), [[0, 1, 2]]), vertices_only=True)
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [(np.empty((0, 3)), "no points"), (np.eye(3), "at least 4"), (np.ones((9, 3)), "identical"),
+     (np.full((9, 3), np.inf), "NaN or inf"), (np.zeros((9, 4)), "shape")],
+)
+def test_bad_input_is_a_value_error(points, message):
+    with pytest.raises(ValueError, match=message):
+        skeletonize(points)
+
+
+def test_missing_and_corrupt_weights_name_the_file(tmp_path, capsule):
+    with pytest.raises(WeightsError, match="nope.pt"):
+        skeletonize(capsule, weights=tmp_path / "nope.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00not a model")
+    with pytest.raises(WeightsError, match="bad.pt"):
+        skeletonize(capsule, weights=bad)

@@ -1,0 +1,67 @@
+"""Time the Skeletonize operator from click to result under the bpy module (this checkout's code).
+
+    python tools/bench_blender.py              # a 100k-point cloud, without and with a watertight envelope
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from point2skeleton_addon import blender  # noqa: E402
+
+
+def cloud(n: int, seed: int) -> bpy.types.Object:
+    """A vertex-only mesh of ``n`` points on a chair-like shape (a seat plate and four legs)."""
+    rng = np.random.default_rng(seed)
+    k = n // 2
+    seat = rng.uniform([-0.5, -0.5, 0.86], [0.5, 0.5, 0.94], size=(k, 3))
+    a = rng.uniform(0, 2 * np.pi, n - k)
+    leg = rng.integers(4, size=n - k)
+    cx, cy = np.where(leg % 2, 0.42, -0.42), np.where(leg // 2, 0.42, -0.42)
+    legs = np.column_stack([cx + 0.05 * np.cos(a), cy + 0.05 * np.sin(a), rng.uniform(0, 0.86, n - k)])
+    mesh = bpy.data.meshes.new("cloud")
+    pts = np.vstack([seat, legs]).astype(np.float32)
+    mesh.vertices.add(len(pts))
+    mesh.vertices.foreach_set("co", pts.ravel())
+    obj = bpy.data.objects.new("cloud", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def main() -> None:
+    blender.register("point2skeleton_addon")
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    rows = {"100k points": [], "100k points + watertight envelope": []}
+    for rep in range(6):
+        obj = cloud(100_000, rep)
+        for label, env in (("100k points", False), ("100k points + watertight envelope", True)):
+            for o in bpy.context.scene.objects:
+                o.select_set(False)
+            obj.select_set(True)
+            bpy.context.view_layer.objects.active = obj
+            start = time.perf_counter()
+            assert bpy.ops.point2skeleton.skeletonize(envelope=env) == {"FINISHED"}
+            elapsed = time.perf_counter() - start
+            if rep:  # the first run loads the model
+                rows[label].append(1000 * elapsed)
+            for o in list(bpy.data.objects):
+                if o.name.startswith("cloud_"):
+                    bpy.data.objects.remove(o)
+        bpy.data.objects.remove(obj)
+    print("| operator run (click to result) | median ms | max ms |")
+    print("| --- | --- | --- |")
+    for label, v in rows.items():
+        print(f"| {label} | {np.median(v):.0f} | {np.max(v):.0f} |")
+
+
+if __name__ == "__main__":
+    main()
