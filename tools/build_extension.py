@@ -60,7 +60,9 @@ def download_wheels(platform: str, python: str, dest: Path) -> list[Path]:
            "--abi", f"cp{tag}", "--abi", "abi3", "--abi", "none"]
     for p in PIP_PLATFORMS[platform]:
         cmd += ["--platform", p]
-    subprocess.run(cmd, check=True)
+    if subprocess.run(cmd).returncode != 0:
+        raise SystemExit(f"error: the runtime wheels for {platform}, Python {python} are not reachable from here "
+                         "(pip's message is above); build this target where they are")
     wheels = sorted(dest.glob("*.whl"))
     for w in wheels:
         if w.name.split("-")[0].lower() in NOT_BUNDLED:
