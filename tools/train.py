@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import shapenet  # noqa: E402
+import synthetic  # noqa: E402
 
 from point2skeleton_addon.core import losses  # noqa: E402
 from point2skeleton_addon.core.config import CONFIGS  # noqa: E402
@@ -60,6 +61,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, help="write the bundled model file here when done")
     p.add_argument("--max-steps", type=int, help="stop after this many steps (for tests)")
     p.add_argument("--limit-shapes", type=int, help="train on the first S training shapes only")
+    p.add_argument("--synthetic", type=float, default=0.0,
+                   help="fraction of each batch replaced by procedural shapes (tools/synthetic.py)")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch default)")
     p.add_argument("--report-weights", action="store_true", help="print a digest of each process's weights at the end")
     return p.parse_args(argv)
@@ -127,7 +130,12 @@ class Trainer:
         start = (within * self.world + self.rank) * b
         idx = perm[start : start + b]
         rng = np.random.default_rng((self.args.seed, epoch, within, self.rank))
-        return torch.from_numpy(shapenet.augment(self.points[idx].numpy(), rng)).to(self.device)
+        pts = self.points[idx].numpy()
+        n_syn = int(round(self.args.synthetic * b))
+        if n_syn:
+            syn = shapenet.normalize(np.stack([synthetic.random_shape(rng) for _ in range(n_syn)]))
+            pts = np.concatenate([pts[: b - n_syn], self.fps_reorder(syn)])
+        return torch.from_numpy(shapenet.augment(pts, rng)).to(self.device)
 
     def train_step(self, step: int) -> float:
         phase = self.phase(step)
