@@ -55,6 +55,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--batch-size", type=int, default=8, help="per process")
     p.add_argument("--epochs", type=float, nargs=3, default=(1.0, 5.0, 2.0), metavar=("PRE", "SKEL", "GAE"))
     p.add_argument("--lr", type=float, default=1e-3, help="point network")
+    p.add_argument("--lambda-point", type=float, default=losses.LAMBDA_POINT, help="λ1 of L_skel")
+    p.add_argument("--lambda-radius", type=float, default=losses.LAMBDA_RADIUS,
+                   help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
     p.add_argument("--lr-gae", type=float, default=5e-4)
     p.add_argument("--checkpoint", type=Path, default=ROOT / "tools" / "checkpoints" / "train_last.pt")
     p.add_argument("--checkpoint-every", type=int, default=100, help="steps")
@@ -157,7 +160,8 @@ class Trainer:
             if phase == "pretrain":
                 loss = losses.pretrain_loss(pts, pred.centers)
             else:
-                loss = losses.skeletal_loss(pts, pred.centers, pred.radii)
+                loss = losses.skeletal_loss(pts, pred.centers, pred.radii, self.args.lambda_point,
+                                            self.args.lambda_radius)
             opt = self.optimizers["points"]
         opt.zero_grad(set_to_none=True)
         loss.backward()

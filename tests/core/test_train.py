@@ -73,3 +73,15 @@ def test_ddp_on_two_cpu_processes_keeps_the_copies_equal(tiny_data, tmp_path):
     assert len(digests) == 2 and digests[0] == digests[1]
     single = torch.load(tmp_path / "ddp.pt", weights_only=True)
     assert single["step"] == 3
+
+
+def test_paper_config_trains_with_the_same_script(tiny_data, tmp_path):
+    r = _train(tiny_data, tmp_path / "paper.pt", "--config", "paper", "--max-steps", "2")
+    state = torch.load(tmp_path / "paper.pt", weights_only=True)
+    assert state["step"] == 2 and state["config"]["name"] == "paper"
+    assert "Traceback" not in r.stderr
+
+
+def test_synthetic_shapes_fill_part_of_each_batch(tiny_data, tmp_path):
+    _train(tiny_data, tmp_path / "syn.pt", "--synthetic", "0.5", "--max-steps", "2")
+    assert torch.load(tmp_path / "syn.pt", weights_only=True)["step"] == 2
