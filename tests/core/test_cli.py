@@ -18,20 +18,20 @@ def _cli(*args):
 def test_single_file_with_envelope(tmp_path):
     src = tmp_path / "capsule.xyz"
     np.savetxt(src, capsule_points(2500))
-    out, env = tmp_path / "skel.ply", tmp_path / "env.stl"
+    out, env = tmp_path / "skel.ply", tmp_path / "env.ply"
     r = _cli("skeletonize", src, "--output", out, "--envelope", env, "--skeletal-points", 50, "--seed", 3)
     assert r.returncode == 0, r.stderr
     skel = SkeletalMesh.load(out)
     assert skel.num_vertices == 50 and (skel.radii > 0).all()
-    mesh = trimesh.load(env)
-    assert mesh.is_watertight
+    mesh = trimesh.load(env, process=False)  # keep the union's vertices (touching parts share no vertex)
+    assert mesh.is_watertight and mesh.volume > 0
 
 
 def test_envelope_command(tmp_path):
     skel = SkeletalMesh([[0, 0, 0], [1, 0, 0]], [0.2, 0.1], [[0, 1]])
     skel.save(tmp_path / "s.npz")
     assert main(["envelope", str(tmp_path / "s.npz"), "--output", str(tmp_path / "e.obj"), "--resolution", "3"]) == 0
-    assert trimesh.load(tmp_path / "e.obj").is_watertight
+    assert trimesh.load(tmp_path / "e.obj", process=False).is_watertight
 
 
 def test_batch_skips_a_bad_file_and_keeps_going(tmp_path):
