@@ -26,7 +26,7 @@ class RigOptions:
 
     max_bones: int = 64
     min_bone_length: float = 0.04
-    min_branch_length: float = 1.5
+    min_branch_length: float = 5.0
     root: str | int = "center"
 
 

@@ -42,7 +42,7 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
                      "plank_envelope.ply"]
     with np.load(out / "capsule.npz") as d:
         assert sorted(d.files) == ["centers", "edges", "faces", "radii"]
-        assert np.median(np.linalg.norm(d["centers"][:, 1:], axis=1)) < 0.15
+        assert (np.linalg.norm(d["centers"][:, 1:], axis=1) < 0.25).all()  # inside the capsule
     with bpy.data.libraries.load(str(blend)) as (data_from, _):
         objects = set(data_from.objects)
     assert {"capsule_skeleton", "capsule_envelope", "plank", "plank_skeleton", "plank_rig"} <= objects

@@ -107,7 +107,7 @@ def test_bone_count_and_length_controls():
 def test_root_choice():
     skel = stick_figure()
     r = skel.radii.copy()
-    r[0] = 0.3  # the hip becomes the largest sphere
+    r[0] = 0.12  # the hip becomes the largest sphere
     bones = build_bones(SkeletalMesh(skel.centers, r, skel.edges), RigOptions(root="radius"))
     np.testing.assert_allclose(bones.heads[bones.parents < 0][0], skel.centers[0])
     chosen = build_bones(skel, RigOptions(root=30))
