@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
-from point2skeleton_addon.blender.objects import add_sphere_preview, skeleton_object  # noqa: E402
+from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object  # noqa: E402
 from point2skeleton_addon.core.io import read_geometry  # noqa: E402
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh  # noqa: E402
 
@@ -40,11 +40,8 @@ def _points_object(points: np.ndarray, radius: float) -> bpy.types.Object:
     """The cloud as small spheres (a Geometry Nodes instance per point)."""
     obj = bpy.data.objects.new("points", new_mesh("points", points))
     bpy.context.scene.collection.objects.link(obj)
-    group = bpy.data.node_groups.new("points as spheres", "GeometryNodeTree")
-    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group, inp, out = geometry_node_group("points as spheres")
     n = group.nodes
-    inp, out = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     sphere = n.new("GeometryNodeMeshIcoSphere")
     sphere.inputs["Radius"].default_value = radius
     sphere.inputs["Subdivisions"].default_value = 1
@@ -58,11 +55,8 @@ def _points_object(points: np.ndarray, radius: float) -> bpy.types.Object:
 
 def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     """Curve edges as tubes, faces as they are (a Geometry Nodes modifier before the spheres)."""
-    group = bpy.data.node_groups.new("skeleton look", "GeometryNodeTree")
-    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group, inp, out = geometry_node_group("skeleton look")
     n = group.nodes
-    inp, out = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     to_curve = n.new("GeometryNodeMeshToCurve")
     circle = n.new("GeometryNodeCurvePrimitiveCircle")
     circle.inputs["Radius"].default_value = tube

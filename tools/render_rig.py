@@ -54,10 +54,7 @@ def main(argv=None) -> None:
     select(figure)
     assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
     arm = bpy.data.objects["figure_rig"]
-    skel = bpy.data.objects["figure_skeleton"]
-    skel.location.x = -3.0  # the skeleton overlays the source; move a copy next to the rest pose
-    skel.location.x = 0.0
-    skel.hide_render = True
+    bpy.data.objects["figure_skeleton"].hide_render = True  # only the bones are drawn
     # Pose: raise the right arm and swing the left leg.
     for bone in arm.pose.bones:
         d = (bone.tail - bone.head).normalized()
@@ -70,10 +67,8 @@ def main(argv=None) -> None:
                 bone.rotation_euler = Euler((0.6, 0, 0))
     bpy.context.view_layer.update()
     sticks = _bone_sticks(arm, "bones")
-    rest_sticks = _bone_sticks(arm, "bones_rest")
     arm.data.pose_position = "REST"
     bpy.context.view_layer.update()
-    bpy.data.objects.remove(rest_sticks)
     rest_sticks = _bone_sticks(arm, "bones_rest")
     arm.data.pose_position = "POSE"
     rest_sticks.location.x = -3.0

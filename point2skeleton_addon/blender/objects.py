@@ -38,16 +38,20 @@ def envelope_object(name: str, env, scene: bpy.types.Scene, props: dict) -> bpy.
     return obj
 
 
+def geometry_node_group(name: str):
+    """A new Geometry Nodes group with one geometry input and output: (group, input, output)."""
+    group = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    return group, group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+
+
 def _preview_group() -> bpy.types.NodeTree:
     group = bpy.data.node_groups.get(PREVIEW_GROUP)
     if group is not None:
         return group
-    group = bpy.data.node_groups.new(PREVIEW_GROUP, "GeometryNodeTree")
-    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group, inp, out = geometry_node_group(PREVIEW_GROUP)
     nodes, links = group.nodes, group.links
-    inp = nodes.new("NodeGroupInput")
-    out = nodes.new("NodeGroupOutput")
     sphere = nodes.new("GeometryNodeMeshUVSphere")
     sphere.inputs["Segments"].default_value = 24
     sphere.inputs["Rings"].default_value = 12
