@@ -35,16 +35,16 @@ def main(argv=None) -> None:
     data = shapenet.load(args.data, "val")
     pick = np.random.default_rng(0).choice(len(data.points), args.shapes, replace=False)
     skeletonize(data.points[pick[0]])  # load the model, warm up
-    rows, env_wt, env_prim = [], [], []
+    rows, env_wt, env_wt1, env_prim = [], [], [], []
     for i in pick:
         t: dict = {}
         skel = skeletonize(data.points[i], timings=t)
         t["total"] = sum(t[s] for s in STAGES)
         t["network+graph+mesh"] = t["network"] + t["graph"] + t["mesh"]
         rows.append(t)
-        for watertight, out in ((True, env_wt), (False, env_prim)):
+        for watertight, resolution, out in ((True, 2, env_wt), (True, 1, env_wt1), (False, 2, env_prim)):
             start = time.perf_counter()
-            envelope(skel, watertight=watertight)
+            envelope(skel, watertight=watertight, resolution=resolution)
             out.append(1000 * (time.perf_counter() - start))
     big = np.random.default_rng(1).normal(size=(100_000, 3))
     t_big: dict = {}
@@ -57,6 +57,7 @@ def main(argv=None) -> None:
         v = [r[key] for r in rows]
         print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
     print(f"| envelope, watertight | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
+    print(f"| envelope, watertight, resolution 1 | {np.median(env_wt1):.1f} | {np.percentile(env_wt1, 90):.1f} |")
     print(f"| envelope, primitives | {np.median(env_prim):.1f} | {np.percentile(env_prim, 90):.1f} |")
     print(f"| prepare, 100k points | {t_big['prepare']:.1f} | |")
 
