@@ -193,3 +193,15 @@ def test_panel_and_menu_are_registered(extension):
     assert bpy.types.P2S_PT_skeleton.bl_category == "Skeleton"
     draw_funcs = bpy.types.VIEW3D_MT_object._dyn_ui_initialize()
     assert any(getattr(f, "__module__", "").startswith(MODULE) for f in draw_funcs)
+
+
+def test_zip_bundles_the_wheels_and_leaves_out_development_files(extension_zip):
+    import zipfile
+
+    names = zipfile.ZipFile(extension_zip).namelist()
+    wheels = [n for n in names if n.startswith("wheels/")]
+    assert any(n.startswith("wheels/torch-2.13.0") for n in wheels)
+    assert any(n.startswith("wheels/trimesh-") for n in wheels) and any("manifold3d" in n for n in wheels)
+    assert not any(n.startswith("wheels/numpy-") for n in wheels)
+    assert "point2skeleton_addon/weights/point2skeleton_cpu.pt" in names
+    assert not any(n.startswith(("tests/", "tools/")) or "__pycache__" in n for n in names)
