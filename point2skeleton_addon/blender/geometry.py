@@ -34,6 +34,15 @@ def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tup
     return world, tris.reshape(-1, 3).astype(np.int64)
 
 
+def world_vertices(obj: bpy.types.Object) -> np.ndarray:
+    """World-space coordinates ``(V, 3)`` of a mesh object's own (unevaluated) vertices, the
+    ones vertex groups and attributes index."""
+    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float64)
+    obj.data.vertices.foreach_get("co", co)
+    m = np.array(obj.matrix_world)
+    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+
+
 def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.ndarray = ()) -> bpy.types.Mesh:
     """A mesh datablock from arrays (vertices ``(V, 3)``, edges ``(E, 2)``, faces ``(F, 3)``)."""
     mesh = bpy.data.meshes.new(name)

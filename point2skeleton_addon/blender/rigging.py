@@ -10,6 +10,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from .geometry import get_point_float, world_vertices
 from .objects import RADIUS, remove_objects
 from .run import skeleton_from_object
 
@@ -63,13 +64,6 @@ def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray)
             group.add(np.flatnonzero(col == level).tolist(), level / WEIGHT_LEVELS, "REPLACE")
 
 
-def _world_vertices(obj: bpy.types.Object) -> np.ndarray:
-    co = np.empty(len(obj.data.vertices) * 3)
-    obj.data.vertices.foreach_get("co", co)
-    m = np.array(obj.matrix_world)
-    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
-
-
 def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, method: str = "AUTO") -> str:
     """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
     falling back to radius-aware weights when bone heat leaves a vertex unweighted.
@@ -90,7 +84,7 @@ def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, m
     if used == "radius":
         from ..core.rig import radius_weights
 
-        _write_weights(target, bones.names, radius_weights(_world_vertices(target), bones))
+        _write_weights(target, bones.names, radius_weights(world_vertices(target), bones))
     return used
 
 
@@ -134,16 +128,14 @@ def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:
     from ..core.rig import component_roots
 
     mesh = skeleton.data
-    attr = mesh.attributes.get(RADIUS)
-    if attr is None:
+    r = get_point_float(mesh, RADIUS)
+    if r is None:
         raise ValueError(f"'{skeleton.name}' has no '{RADIUS}' attribute: run Skeletonize first")
     if len(mesh.edges) == 0:
         raise ValueError(f"'{skeleton.name}' has no edges for the Skin modifier to follow")
     skel = skeleton_from_object(skeleton)
     mod = skeleton.modifiers.get("Skin") or skeleton.modifiers.new("Skin", "SKIN")
     layer = mesh.skin_vertices[0].data
-    r = np.empty(len(mesh.vertices), dtype=np.float32)
-    attr.data.foreach_get("value", r)
     layer.foreach_set("radius", np.repeat(r, 2))
     roots = np.zeros(len(mesh.vertices), dtype=bool)
     roots[component_roots(skel)] = True

@@ -113,7 +113,7 @@ def skeleton_from_object(obj: bpy.types.Object):
     import numpy as np
 
     from ..core.skeletal_mesh import SkeletalMesh
-    from .geometry import get_point_float
+    from .geometry import get_point_float, world_vertices
     from .objects import RADIUS
 
     mesh = obj.data
@@ -121,9 +121,7 @@ def skeleton_from_object(obj: bpy.types.Object):
     if radii is None:
         raise ValueError(f"'{obj.name}' has no float point attribute '{RADIUS}'")
     m = np.array(obj.matrix_world)
-    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", co)
-    centers = co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    centers = world_vertices(obj)
     scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3])))) or 1.0
     edges = np.empty(len(mesh.edges) * 2, dtype=np.int64)
     mesh.edges.foreach_get("vertices", edges)
