@@ -131,7 +131,10 @@ class P2S_OT_armature(bpy.types.Operator):
                              and o.name.endswith("_skeleton")), None)
         if skeleton is None:
             try:
-                result = bpy.ops.point2skeleton.skeletonize("INVOKE_DEFAULT")
+                # The panel's settings, not the operator's remembered last-used values.
+                settings = context.scene.point2skeleton
+                result = bpy.ops.point2skeleton.skeletonize(
+                    **{k: getattr(settings, k) for k in properties.SETTINGS_ANNOTATIONS})
             except RuntimeError as e:
                 self.report({"ERROR"}, str(e).removeprefix("Error: ").strip())
                 return {"CANCELLED"}
