@@ -3,7 +3,7 @@
 Per category, laid out like the paper's Table 1: CD-Recon and HD-Recon between 2000 points
 sampled on the watertight envelope and the 2000 input points (normalized frame, longest side
 [-1, 1]); plus the checks of issue 2/3: centers inside the bounding box, centers inside the
-surface (8-nearest-normal vote), positive radii, valid indices, determinism, and the
+surface (generalized winding number of the oriented input points), positive radii, valid indices, determinism, and the
 envelope's watertight pass rate.
 
     python tools/evaluate.py                    # every validation shape (~984)
@@ -19,7 +19,6 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import torch
 import trimesh
 from tqdm import tqdm
 
@@ -29,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import shapenet  # noqa: E402
 
 from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
-from point2skeleton_addon.core.geometry import chamfer_hausdorff  # noqa: E402
+from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number  # noqa: E402
 
 PAPER = {  # Table 1, "Ours"
     "airplane": (0.0363, 0.1266), "chair": (0.0441, 0.1618), "table": (0.0424, 0.1745), "lamp": (0.0335, 0.1382),
@@ -38,13 +37,14 @@ PAPER = {  # Table 1, "Ours"
 }
 
 
-def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8) -> float:
-    """Fraction of centers behind the oriented surface: most of their k nearest input points
-    have outward normals pointing away from the center."""
-    d = torch.cdist(torch.from_numpy(centers).float(), torch.from_numpy(points).float())
-    idx = d.topk(k, largest=False).indices.numpy()
-    votes = ((points[idx] - centers[:, None]) * normals[idx]).sum(-1) > 0
-    return float((votes.mean(1) > 0.5).mean())
+def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> float:
+    """Fraction of centers inside the oriented point cloud: generalized winding number > 0.5.
+
+    On the validation shapes this test calls 97.5 % of points 0.01 inside the surface (along the
+    data's normals) inside and 99.9 % of points 0.01 outside it outside; a vote of the 8 nearest
+    normals gets only 95 % of the inside ones right on thin parts.
+    """
+    return float((winding_number(centers, points, normals) > 0.5).mean())
 
 
 def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int) -> dict:

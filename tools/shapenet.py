@@ -62,8 +62,13 @@ def load(path: Path = DEFAULT_DATA, split: str = "train") -> ShapeSet:
     )
 
 
-def augment(points: np.ndarray, rng: np.random.Generator, scale: float = 0.15) -> np.ndarray:
-    """Random cube rotation and anisotropic scaling of ``(B, M, 3)`` shapes, renormalized."""
+def augment(
+    points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, scale: float = 0.15
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random cube rotation and anisotropic scaling of ``(B, M, 3)`` shapes, renormalized, and
+    their ``(B, M, 3)`` normals transformed to match (zero normals stay zero)."""
     rot = CUBE_ROTATIONS[rng.integers(len(CUBE_ROTATIONS), size=len(points))]
     s = rng.uniform(1 - scale, 1 + scale, size=(len(points), 1, 3)).astype(np.float32)
-    return normalize(np.einsum("bmj,bkj->bmk", points, rot) * s)
+    n = np.einsum("bmj,bkj->bmk", normals, rot) / s  # normals transform by the inverse transpose
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    return normalize(np.einsum("bmj,bkj->bmk", points, rot) * s), n.astype(np.float32)

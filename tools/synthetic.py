@@ -83,8 +83,14 @@ def _sdf(kind, p, x) -> np.ndarray:
     return np.linalg.norm(x - center, axis=1) - small
 
 
-def random_shape(rng: np.random.Generator, n: int = 2000) -> np.ndarray:
-    """One shape of 1-4 random primitives, ``(n, 3)`` surface samples."""
+def _normals(kind, p, x, eps: float = 1e-4) -> np.ndarray:
+    """Outward unit normals of a primitive at local points ``x`` (central differences of its SDF)."""
+    g = np.column_stack([_sdf(kind, p, x + e) - _sdf(kind, p, x - e) for e in np.eye(3) * eps])
+    return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+
+
+def random_shape(rng: np.random.Generator, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """One shape of 1-4 random primitives: ``(n, 3)`` surface samples and their ``(n, 3)`` outward normals."""
     makers = (_capsule, _box, _torus)
     parts = []
     anchor = np.zeros(3)
@@ -96,13 +102,16 @@ def random_shape(rng: np.random.Generator, n: int = 2000) -> np.ndarray:
         anchor = offset
     areas = np.array([_area(k, p) for k, p, _, _ in parts])
     counts = np.maximum(1, np.round(3 * n * areas / areas.sum())).astype(int)
-    clouds = []
+    clouds, normals = [], []
     for i, ((kind, p, rot, off), m) in enumerate(zip(parts, counts)):
-        pts = _sample(kind, p, m, rng) @ rot.T + off
+        local = _sample(kind, p, m, rng)
+        pts = local @ rot.T + off
         keep = np.ones(len(pts), dtype=bool)
         for j, (k2, p2, r2, o2) in enumerate(parts):
             if j != i:
                 keep &= _sdf(k2, p2, (pts - o2) @ r2) >= 0
         clouds.append(pts[keep])
-    pts = np.concatenate(clouds)
-    return pts[rng.choice(len(pts), n, replace=len(pts) < n)].astype(np.float32)
+        normals.append(_normals(kind, p, local[keep]) @ rot.T)
+    pts, nrm = np.concatenate(clouds), np.concatenate(normals)
+    pick = rng.choice(len(pts), n, replace=len(pts) < n)
+    return pts[pick].astype(np.float32), nrm[pick].astype(np.float32)

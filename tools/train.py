@@ -58,6 +58,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--lambda-point", type=float, default=losses.LAMBDA_POINT, help="λ1 of L_skel")
     p.add_argument("--lambda-radius", type=float, default=losses.LAMBDA_RADIUS,
                    help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
+    p.add_argument("--lambda-inside", type=float, default=0.0,
+                   help="weight of the inside hinge (losses.inside_loss, uses the data's normals; 0: the paper's L_skel)")
+    p.add_argument("--init", type=Path,
+                   help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint")
     p.add_argument("--lr-gae", type=float, default=5e-4)
     p.add_argument("--checkpoint", type=Path, default=ROOT / "tools" / "checkpoints" / "train_last.pt")
     p.add_argument("--checkpoint-every", type=int, default=100, help="steps")
@@ -92,7 +96,9 @@ class Trainer:
 
         data = shapenet.load(args.data, "train")
         pts = data.points[: args.limit_shapes] if args.limit_shapes else data.points
-        self.points = torch.from_numpy(self.fps_reorder(pts))
+        nrm = data.normals[: len(pts)]
+        pts, nrm = self.fps_reorder(pts, nrm)
+        self.points, self.normals = torch.from_numpy(pts), torch.from_numpy(nrm)
         self.steps_per_epoch = max(1, len(self.points) // (args.batch_size * self.world))
         ends = np.cumsum([math.ceil(e * self.steps_per_epoch) for e in args.epochs])
         self.phase_ends = dict(zip(PHASES, ends.tolist()))
@@ -110,39 +116,42 @@ class Trainer:
             self.points_net = DistributedDataParallel(self.model.points)
             self.gae_net = DistributedDataParallel(self.model.gae)
 
-    def fps_reorder(self, pts: np.ndarray) -> np.ndarray:
-        """Put each shape's first-level FPS sample first, as the encoder expects."""
+    def fps_reorder(self, pts: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Put each shape's first-level FPS sample first, as the encoder expects; normals follow."""
         n1 = self.config.levels[0].npoint
-        out = np.empty_like(pts)
+        out, out_n = np.empty_like(pts), np.empty_like(normals)
         for s in range(0, len(pts), 512):
             chunk = torch.from_numpy(pts[s : s + 512])
             first = farthest_point_order(chunk, n1)
             rest = torch.ones(chunk.shape[:2], dtype=torch.bool).scatter_(1, first, False)
-            order = torch.cat([first, rest.nonzero()[:, 1].view(len(chunk), -1)], dim=1)
-            out[s : s + 512] = torch.gather(chunk, 1, order[..., None].expand(-1, -1, 3)).numpy()
-        return out
+            order = torch.cat([first, rest.nonzero()[:, 1].view(len(chunk), -1)], dim=1).numpy()
+            out[s : s + 512] = np.take_along_axis(pts[s : s + 512], order[..., None], 1)
+            out_n[s : s + 512] = np.take_along_axis(normals[s : s + 512], order[..., None], 1)
+        return out, out_n
 
     def phase(self, step: int) -> str:
         return next(p for p in PHASES if step < self.phase_ends[p])
 
-    def batch(self, step: int) -> torch.Tensor:
-        """The ``(B, K, 3)`` batch of this process at ``step``; depends on seed and step only."""
+    def batch(self, step: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The ``(B, K, 3)`` points and normals of this process at ``step``; depend on seed and step only."""
         epoch, within = divmod(step, self.steps_per_epoch)
         perm = np.random.default_rng((self.args.seed, epoch)).permutation(len(self.points))
         b = self.args.batch_size
         start = (within * self.world + self.rank) * b
         idx = perm[start : start + b]
         rng = np.random.default_rng((self.args.seed, epoch, within, self.rank))
-        pts = self.points[idx].numpy()
+        pts, nrm = self.points[idx].numpy(), self.normals[idx].numpy()
         n_syn = int(round(self.args.synthetic * b))
         if n_syn:
-            syn = shapenet.normalize(np.stack([synthetic.random_shape(rng) for _ in range(n_syn)]))
-            pts = np.concatenate([pts[: b - n_syn], self.fps_reorder(syn)])
-        return torch.from_numpy(shapenet.augment(pts, rng)).to(self.device)
+            syn, syn_n = map(np.stack, zip(*(synthetic.random_shape(rng) for _ in range(n_syn))))
+            syn, syn_n = self.fps_reorder(shapenet.normalize(syn), syn_n)
+            pts, nrm = np.concatenate([pts[: b - n_syn], syn]), np.concatenate([nrm[: b - n_syn], syn_n])
+        pts, nrm = shapenet.augment(pts, nrm, rng)
+        return torch.from_numpy(pts).to(self.device), torch.from_numpy(nrm).to(self.device)
 
     def train_step(self, step: int) -> float:
         phase = self.phase(step)
-        pts = self.batch(step)
+        pts, normals = self.batch(step)
         torch.manual_seed(self.args.seed * 1_000_003 + step)  # dropout depends on seed and step only
         if phase == "gae":
             self.model.points.eval()
@@ -162,6 +171,8 @@ class Trainer:
             else:
                 loss = losses.skeletal_loss(pts, pred.centers, pred.radii, self.args.lambda_point,
                                             self.args.lambda_radius)
+                if self.args.lambda_inside:
+                    loss = loss + self.args.lambda_inside * losses.inside_loss(pts, normals, pred.centers)
             opt = self.optimizers["points"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -190,6 +201,13 @@ class Trainer:
     def resume(self) -> None:
         path = self.args.checkpoint
         if not path.is_file():
+            if self.args.init:
+                state = torch.load(self.args.init, map_location=self.device, weights_only=True)
+                if state["config"] != self.config.to_dict():
+                    raise SystemExit(f"--init {self.args.init} was made with another config")
+                self.model.load_state_dict(state["model"])
+                if self.rank == 0:
+                    print(f"initialized the model from {self.args.init}", flush=True)
             return
         state = torch.load(path, map_location=self.device, weights_only=True)
         if state["config"] != self.config.to_dict():

@@ -20,10 +20,16 @@ from .skeletal_mesh import SkeletalMesh
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 
 
+MAX_RESOLUTION = 5
+EDGE_FRACTION = 0.02  # default longest edge on a primitive's spheres, of the bounding-box diagonal
+
+
 @functools.lru_cache(maxsize=8)
-def _unit_sphere(resolution: int) -> tuple[np.ndarray, np.ndarray]:
+def _unit_sphere(resolution: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Icosphere vertices and faces, and its longest edge (unit radius)."""
     s = trimesh.creation.icosphere(subdivisions=resolution)
-    return np.asarray(s.vertices), np.asarray(s.faces, dtype=np.int64)
+    v, f = np.asarray(s.vertices), np.asarray(s.faces, dtype=np.int64)
+    return v, f, float(s.edges_unique_length.max())
 
 
 def primitive_spheres(skel: SkeletalMesh) -> np.ndarray:
@@ -41,37 +47,58 @@ def primitive_spheres(skel: SkeletalMesh) -> np.ndarray:
     ]).astype(np.int64)
 
 
-def _safe_radii(skel: SkeletalMesh) -> np.ndarray:
+def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
+    """Radii raised to a minimum, and the bounding-box diagonal of the spheres."""
     c = skel.centers.astype(np.float64)
     r = np.maximum(np.nan_to_num(skel.radii.astype(np.float64)), 0.0)
-    diag = np.linalg.norm((c + r[:, None]).max(0) - (c - r[:, None]).min(0))
-    return np.maximum(r, max(MIN_RADIUS_FRACTION * diag, 1e-9))
+    diag = float(np.linalg.norm((c + r[:, None]).max(0) - (c - r[:, None]).min(0)))
+    return np.maximum(r, max(MIN_RADIUS_FRACTION * diag, 1e-9)), diag
 
 
-def _primitive_meshes(skel: SkeletalMesh, resolution: int) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices ``(P, V, 3)`` and the shared faces ``(T, 3)`` of every primitive."""
-    dirs, tris = _unit_sphere(resolution)
+def _primitive_meshes(
+    skel: SkeletalMesh, resolution: int, edge_fraction: float
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Closed meshes of every primitive, grouped by subdivision level: a list of vertices
+    ``(P_l, V_l, 3)`` with the faces ``(T_l, 3)`` they share.
+
+    A primitive gets the coarsest level whose edges on its largest sphere are at most
+    ``edge_fraction`` times the diagonal long, and at most ``resolution``.
+    """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
-    r = _safe_radii(skel)[prims]  # (P, 3)
-    support = np.einsum("psk,vk->psv", c, dirs) + r[..., None]  # (P, 3, V)
-    best = support.argmax(1)  # (P, V)
-    cb = np.take_along_axis(c, best[..., None], axis=1)  # (P, V, 3)
-    rb = np.take_along_axis(r, best, axis=1)  # (P, V)
-    return cb + rb[..., None] * dirs[None], tris
+    radii, diag = _safe_radii(skel)
+    r = radii[prims]  # (P, 3)
+    edge = np.array([_unit_sphere(level)[2] for level in range(resolution + 1)])
+    fine_enough = edge[None] * r.max(1)[:, None] <= edge_fraction * diag  # (P, levels)
+    level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+    groups = []
+    for lv in np.unique(level):
+        dirs, tris, _ = _unit_sphere(int(lv))
+        cl, rl = c[level == lv], r[level == lv]
+        best = (np.einsum("psk,vk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
+        cb = np.take_along_axis(cl, best[..., None], axis=1)  # (P_l, V, 3)
+        rb = np.take_along_axis(rl, best, axis=1)  # (P_l, V)
+        groups.append((cb + rb[..., None] * dirs[None], tris))
+    return groups
 
 
-def envelope(skel: SkeletalMesh, *, resolution: int = 2, watertight: bool = True) -> trimesh.Trimesh:
+def envelope(
+    skel: SkeletalMesh, *, resolution: int = 3, edge_fraction: float = EDGE_FRACTION, watertight: bool = True
+) -> trimesh.Trimesh:
     """The interpolated sphere/cone/slab surface of a skeletal mesh.
 
     Args:
         skel: the skeletal mesh (its units are kept).
-        resolution: icosphere subdivisions per primitive (0-5; 2 has 162 directions).
+        resolution: the finest icosphere subdivision of a primitive (0-5; 2 has 162 directions).
+        edge_fraction: the longest edge wanted on a primitive's spheres, as a fraction of the
+            bounding-box diagonal; each primitive takes the coarsest subdivision (at most
+            ``resolution``) that meets it, so small spheres get few triangles. 0 gives every
+            primitive ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented
             surface (manifold3d). False: the closed primitives concatenated, overlapping.
 
-    Zero or tiny radii are raised to 0.1% of the bounding-box diagonal so every primitive
-    has volume.
+    Every vertex lies on the true envelope. Zero or tiny radii are raised to 0.1% of the
+    bounding-box diagonal so every primitive has volume.
 
     Raises:
         ValueError: the skeletal mesh has no vertices, or ``resolution`` is out of range.
@@ -80,19 +107,24 @@ def envelope(skel: SkeletalMesh, *, resolution: int = 2, watertight: bool = True
         raise ValueError("the skeletal mesh is empty: it has no vertices")
     if not np.isfinite(skel.centers).all():
         raise ValueError("the skeletal mesh has NaN or inf centers")
-    if not 0 <= resolution <= 5:
-        raise ValueError(f"resolution must be 0..5, got {resolution}")
-    verts, tris = _primitive_meshes(skel, resolution)
-    p, v, _ = verts.shape
+    if not 0 <= resolution <= MAX_RESOLUTION:
+        raise ValueError(f"resolution must be 0..{MAX_RESOLUTION}, got {resolution}")
+    if not edge_fraction >= 0:
+        raise ValueError(f"edge_fraction must be >= 0, got {edge_fraction}")
+    groups = _primitive_meshes(skel, resolution, edge_fraction)
     if not watertight:
-        faces = (tris[None] + v * np.arange(p)[:, None, None]).reshape(-1, 3)
-        return trimesh.Trimesh(verts.reshape(-1, 3), faces, process=False)
+        verts, faces, offset = [], [], 0
+        for v, tris in groups:
+            p, n, _ = v.shape
+            verts.append(v.reshape(-1, 3))
+            faces.append((tris[None] + offset + n * np.arange(p)[:, None, None]).reshape(-1, 3))
+            offset += p * n
+        return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
 
     import manifold3d
 
-    tri32 = tris.astype(np.uint32)
-    parts = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tri32))
-             for vp in verts.astype(np.float32)]
+    parts = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tris.astype(np.uint32)))
+             for v, tris in groups for vp in v.astype(np.float32)]
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
     out = union.to_mesh()
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)

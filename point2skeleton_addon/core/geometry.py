@@ -50,3 +50,26 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     Hausdorff distance (the larger of the two maximum nearest distances) between point sets."""
     ab, ba = nearest_distances(a, b), nearest_distances(b, a)
     return float((ab.mean() + ba.mean()) / 2), float(max(ab.max(), ba.max()))
+
+
+def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8) -> np.ndarray:
+    """Generalized winding number ``(Q,)`` of an oriented point cloud at ``query`` ``(Q, 3)``.
+
+    The dipole sum of Barill et al. 2018 ("Fast winding numbers for soups and clouds"):
+    ``w(q) = sum_i a_i (p_i - q) . n_i / (4 pi |p_i - q|^3)`` over points ``(P, 3)`` with outward
+    unit ``normals`` ``(P, 3)``; each point's area ``a_i`` is ``pi r_i^2 / k`` with ``r_i`` the
+    distance to its ``k``-th neighbour. About 1 inside the sampled surface and 0 outside; the
+    robust inside test is ``w > 0.5``. Exact sum, O(Q P) time; use for up to ~10^4 points.
+    """
+    p = np.asarray(points, np.float64)
+    n = np.asarray(normals, np.float64)
+    q = np.asarray(query, np.float64)
+    sq = (p * p).sum(-1)
+    r2 = np.empty(len(p))
+    for s in range(0, len(p), 2048):
+        d = np.maximum(sq[s : s + 2048, None] + sq[None] - 2 * p[s : s + 2048] @ p.T, 0)
+        r2[s : s + 2048] = np.partition(d, min(k, len(p) - 1), axis=1)[:, min(k, len(p) - 1)]
+    area = np.pi * r2 / k
+    v = p[None] - q[:, None]  # (Q, P, 3)
+    dist = np.maximum(np.linalg.norm(v, axis=-1), 1e-9)
+    return ((v * n[None]).sum(-1) * area[None] / (4 * np.pi * dist**3)).sum(1)

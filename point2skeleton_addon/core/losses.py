@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .ops import gather, nearest_distance
+from .ops import gather, nearest_distance, square_distance
 
 LAMBDA_POINT = 0.3
 LAMBDA_RADIUS = 0.4
@@ -60,6 +60,20 @@ def skeletal_loss(
         + lambda_point * point_to_sphere_loss(points, centers, radii)
         + lambda_radius * radius_loss(radii)
     )
+
+
+def inside_loss(points: Tensor, normals: Tensor, centers: Tensor, k: int = 4) -> Tensor:
+    """Hinge on centers in front of the oriented surface (training only; not in the paper).
+
+    For each center, the mean signed distance ``(c - p) · n`` to the tangent planes of its ``k``
+    nearest input points ``p`` with outward unit normals ``n`` ``(B, K, 3)``; positive means
+    outside. Zero normals (shapes without normals) contribute nothing. Keeps skeletal points
+    behind the surface of thin and concave parts, where a convex combination can leave the shape.
+    """
+    idx = square_distance(centers, points).topk(k, dim=-1, largest=False).indices  # (B, N, k)
+    p, n = gather(points, idx), gather(normals, idx)
+    signed = ((centers[:, :, None] - p) * n).sum(-1).mean(-1)
+    return signed.clamp_min(0).mean()
 
 
 def pretrain_loss(points: Tensor, centers: Tensor) -> Tensor:

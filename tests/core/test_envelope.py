@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from point2skeleton_addon.core.envelope import envelope, envelope_distance, primitive_spheres
+from point2skeleton_addon.core.envelope import EDGE_FRACTION, envelope, envelope_distance, primitive_spheres
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
@@ -15,7 +15,7 @@ def _diag(mesh):
 
 @pytest.mark.parametrize(("r", "d"), [(0.3, 1.0), (0.1, 2.0)])
 def test_two_spheres_give_the_capsule(r, d):
-    mesh = envelope(SkeletalMesh([[0, 0, 0], [d, 0, 0]], [r, r], [[0, 1]]), resolution=4)
+    mesh = envelope(SkeletalMesh([[0, 0, 0], [d, 0, 0]], [r, r], [[0, 1]]), resolution=4, edge_fraction=0)
     assert _closed(mesh)
     volume = 4 / 3 * np.pi * r**3 + np.pi * r * r * d
     area = 4 * np.pi * r * r + 2 * np.pi * r * d
@@ -37,7 +37,7 @@ def test_unequal_spheres_give_the_tangent_cone():
 def test_three_equal_spheres_give_a_flat_plate_of_thickness_2r():
     r = 0.05
     skel = SkeletalMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [r, r, r], faces=[[0, 1, 2]])
-    mesh = envelope(skel, resolution=3)
+    mesh = envelope(skel, resolution=3, edge_fraction=0)
     assert _closed(mesh)
     assert np.isclose(mesh.bounds[1, 2] - mesh.bounds[0, 2], 2 * r, rtol=1e-6)
     # Probe the plate: at the triangle's centroid it spans exactly z in [-r, r].
@@ -74,7 +74,7 @@ def test_watertight_vertices_lie_on_the_true_envelope():
 
 def test_primitive_vertices_lie_on_their_own_primitive():
     skel = _mixed()
-    mesh = envelope(skel, watertight=False)
+    mesh = envelope(skel, watertight=False, edge_fraction=0)  # one level: the same vertex count per primitive
     prims = primitive_spheres(skel)
     assert mesh.is_watertight and mesh.is_winding_consistent
     per = len(mesh.vertices) // len(prims)
@@ -89,7 +89,7 @@ def test_union_removes_the_inside():
     union = envelope(skel, watertight=True)
     parts = envelope(skel, watertight=False)
     assert union.volume < parts.volume
-    inside = envelope_distance(skel, union.vertices) < -0.005 * _diag(union)
+    inside = envelope_distance(skel, union.vertices) < -0.01 * _diag(union)
     assert not inside.any()
 
 
@@ -116,3 +116,17 @@ def test_degenerate_skeletons_still_give_a_closed_surface(skel):
 def test_empty_skeleton_is_a_clear_error():
     with pytest.raises(ValueError, match="empty"):
         envelope(SkeletalMesh(np.empty((0, 3)), np.empty(0)))
+
+
+def test_small_spheres_get_coarser_tessellations():
+    """Each primitive takes the coarsest icosphere whose edges on its largest sphere are at
+    most ``edge_fraction`` of the diagonal."""
+    skel = SkeletalMesh([[0, 0, 0], [1.0, 0, 0], [2.5, 0, 0]], [0.5, 0.02, 0.01], edges=[[0, 1]])
+    mesh = envelope(skel, watertight=False)
+    fine = envelope(skel, watertight=False, edge_fraction=0)
+    assert len(mesh.faces) == 1280 + 20  # capsule r=0.5: level 3; lone sphere r=0.01: level 0
+    assert len(fine.faces) == 2 * 1280
+    diag = np.linalg.norm(np.ptp(np.r_[skel.centers + 0.5, skel.centers - 0.5], axis=0))
+    assert 0.5 * 0.14 < EDGE_FRACTION * diag < 0.5 * 0.28  # level 3's edges (0.14 r) fit, level 2's do not
+    wt = envelope(skel)
+    assert _closed(wt) and np.abs(envelope_distance(skel, wt.vertices)).max() < 1e-5

@@ -50,3 +50,16 @@ def test_masked_balanced_bce():
     logits2 = logits.clone()
     logits2[0, 1, 1] = 50
     assert torch.allclose(losses.masked_balanced_bce(logits2, target, known), expected)
+
+
+def test_inside_loss_penalizes_only_centers_in_front_of_the_surface():
+    pts = _sphere_points([0.0, 0, 0], 0.5)
+    normals = pts / 0.5
+    inside = torch.tensor([[[0.0, 0, 0], [0.2, 0.1, 0]]])
+    outside = torch.tensor([[[0.0, 0, 0.7]]])
+    assert losses.inside_loss(pts, normals, inside).item() == 0.0
+    assert abs(losses.inside_loss(pts, normals, outside).item() - 0.2) < 0.02
+    assert losses.inside_loss(pts, torch.zeros_like(pts), outside).item() == 0.0
+    c = outside.clone().requires_grad_()
+    losses.inside_loss(pts, normals, c).backward()
+    assert c.grad[0, 0, 2] > 0  # descending the gradient moves the center back inside

@@ -5,7 +5,7 @@ from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "tools"))
 
-from synthetic import _sample, _sdf, random_shape  # noqa: E402
+from synthetic import _normals, _sample, _sdf, random_shape  # noqa: E402
 
 
 def test_primitive_samples_lie_on_their_surface():
@@ -15,7 +15,17 @@ def test_primitive_samples_lie_on_their_surface():
 
 
 def test_random_shapes_are_deterministic_and_finite():
-    a = random_shape(np.random.default_rng(3))
-    b = random_shape(np.random.default_rng(3))
-    assert a.shape == (2000, 3) and np.array_equal(a, b)
+    a, na = random_shape(np.random.default_rng(3))
+    b, nb = random_shape(np.random.default_rng(3))
+    assert a.shape == na.shape == (2000, 3) and np.array_equal(a, b) and np.array_equal(na, nb)
     assert np.isfinite(a).all() and np.ptp(a, axis=0).max() > 0.1
+    np.testing.assert_allclose(np.linalg.norm(na, axis=1), 1.0, atol=1e-5)
+
+
+def test_normals_point_outward():
+    """Stepping along a normal leaves a capsule; stepping against it enters."""
+    rng = np.random.default_rng(1)
+    p = (0.2, 1.0)
+    x = _sample("capsule", p, 300, rng)
+    n = _normals("capsule", p, x)
+    assert (_sdf("capsule", p, x + 0.01 * n) > 0.009).all() and (_sdf("capsule", p, x - 0.01 * n) < -0.009).all()
