@@ -22,6 +22,7 @@ import shapenet  # noqa: E402
 from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
 
 STAGES = ("prepare", "network", "graph", "mesh")
+FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every primitive an icosphere of level 2
 
 
 def main(argv=None) -> None:
@@ -42,9 +43,9 @@ def main(argv=None) -> None:
         t["total"] = sum(t[s] for s in STAGES)
         t["network+graph+mesh"] = t["network"] + t["graph"] + t["mesh"]
         rows.append(t)
-        for watertight, resolution, out in ((True, 2, env_wt), (True, 1, env_wt1), (False, 2, env_prim)):
+        for watertight, kw, out in ((True, {}, env_wt), (True, FIXED_LEVEL_2, env_wt1), (False, {}, env_prim)):
             start = time.perf_counter()
-            envelope(skel, watertight=watertight, resolution=resolution)
+            envelope(skel, watertight=watertight, **kw)
             out.append(1000 * (time.perf_counter() - start))
     big = np.random.default_rng(1).normal(size=(100_000, 3))
     t_big: dict = {}
@@ -56,8 +57,9 @@ def main(argv=None) -> None:
     for key in (*STAGES, "network+graph+mesh", "total"):
         v = [r[key] for r in rows]
         print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
-    print(f"| envelope, watertight | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
-    print(f"| envelope, watertight, resolution 1 | {np.median(env_wt1):.1f} | {np.percentile(env_wt1, 90):.1f} |")
+    print(f"| envelope, watertight (default levels) | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
+    print(f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
+          f"{np.percentile(env_wt1, 90):.1f} |")
     print(f"| envelope, primitives | {np.median(env_prim):.1f} | {np.percentile(env_prim, 90):.1f} |")
     print(f"| prepare, 100k points | {t_big['prepare']:.1f} | |")
 

@@ -59,7 +59,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--lambda-radius", type=float, default=losses.LAMBDA_RADIUS,
                    help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
     p.add_argument("--lambda-inside", type=float, default=0.0,
-                   help="weight of the inside hinge (losses.inside_loss, uses the data's normals; 0: the paper's L_skel)")
+                   help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)")
     p.add_argument("--init", type=Path,
                    help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint")
     p.add_argument("--lr-gae", type=float, default=5e-4)

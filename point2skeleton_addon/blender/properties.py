@@ -20,8 +20,9 @@ SETTINGS_ANNOTATIONS = {
     "envelope": BoolProperty(name="Envelope", default=False,
                              description="Also build the interpolated sphere/cone/slab surface as an object"),
     "envelope_mode": EnumProperty(name="Mode", items=ENVELOPE_ITEMS, default="watertight"),
-    "envelope_resolution": IntProperty(name="Resolution", default=2, min=0, max=4,
-                                       description="Icosphere subdivisions per envelope primitive"),
+    "envelope_resolution": IntProperty(name="Resolution", default=3, min=0, max=4,
+                                       description="Finest icosphere subdivision of an envelope primitive; "
+                                                   "small spheres use coarser ones"),
     "sphere_preview": BoolProperty(name="Sphere Preview", default=False,
                                    description="Show the skeletal spheres with a Geometry Nodes modifier"),
 }

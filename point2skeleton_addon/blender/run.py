@@ -23,7 +23,7 @@ class Settings:
     vertices_only: bool = False
     envelope: bool = False
     envelope_mode: str = "watertight"
-    envelope_resolution: int = 2
+    envelope_resolution: int = 3
     sphere_preview: bool = False
     weights: str = ""
 

@@ -12,7 +12,7 @@ import warnings
 from pathlib import Path
 
 from .engine import skeletonize
-from .envelope import envelope
+from .envelope import EDGE_FRACTION, envelope
 from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
 from .prepare import InputError
 from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
@@ -48,7 +48,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _envelope_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--resolution", type=int, default=2, help="icosphere subdivisions per primitive (0-5)")
+    p.add_argument("--resolution", type=int, default=3,
+                   help="finest icosphere subdivision of a primitive (0-5); small spheres use coarser ones")
+    p.add_argument("--edge-fraction", type=float, default=EDGE_FRACTION,
+                   help="longest edge on a primitive's spheres, as a fraction of the bounding-box diagonal "
+                        "(0: every primitive at --resolution)")
     p.add_argument("--primitives", action="store_true", help="overlapping closed primitives, no union (faster)")
 
 
@@ -65,7 +69,8 @@ def _skeletonize_file(src: Path, out: Path, env: Path | None, args: argparse.Nam
     for w in caught:
         print(f"warning: {src.name}: {w.message}", file=sys.stderr)
     if env is not None:
-        write_envelope(envelope(skel, resolution=args.resolution, watertight=not args.primitives), env)
+        write_envelope(envelope(skel, resolution=args.resolution, edge_fraction=args.edge_fraction,
+                                watertight=not args.primitives), env)
     skel.save(out)
     return skel
 
@@ -104,7 +109,8 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
 
 def _run_envelope(args: argparse.Namespace) -> int:
     _check_suffix(args.output, ENVELOPE_FORMATS, "output")
-    mesh = envelope(SkeletalMesh.load(args.skeleton), resolution=args.resolution, watertight=not args.primitives)
+    mesh = envelope(SkeletalMesh.load(args.skeleton), resolution=args.resolution, edge_fraction=args.edge_fraction,
+                    watertight=not args.primitives)
     write_envelope(mesh, args.output)
     print(f"{args.skeleton.name}: envelope with {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
           f"watertight={mesh.is_watertight} -> {args.output}")

@@ -21,7 +21,7 @@ MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 
 
 MAX_RESOLUTION = 5
-EDGE_FRACTION = 0.02  # default longest edge on a primitive's spheres, of the bounding-box diagonal
+EDGE_FRACTION = 0.03  # default longest edge on a primitive's spheres, of the bounding-box diagonal
 
 
 @functools.lru_cache(maxsize=8)

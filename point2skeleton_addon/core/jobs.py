@@ -33,7 +33,7 @@ def skeletonize_geometry(
     skeletal_points: int | None = None,
     seed: int = 0,
     envelope_mode: str | None = None,
-    envelope_resolution: int = 2,
+    envelope_resolution: int = 3,
     weights: str | Path | None = None,
 ) -> JobResult:
     """Skeletonize world-space ``vertices`` ``(M, 3)``, with optional triangle ``faces`` ``(F, 3)``.
