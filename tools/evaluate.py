@@ -47,9 +47,9 @@ def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray
     return float((winding_number(centers, points, normals) > 0.5).mean())
 
 
-def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int) -> dict:
-    skel = skeletonize(points, seed=seed)
-    again = skeletonize(points, seed=seed)
+def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None) -> dict:
+    skel = skeletonize(points, seed=seed, weights=weights)
+    again = skeletonize(points, seed=seed, weights=weights)
     env = envelope(skel, watertight=True)
     lo, hi = points.min(0), points.max(0)
     surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
@@ -77,6 +77,7 @@ def main(argv=None) -> None:
     p.add_argument("--samples", type=int, default=2000, help="points sampled on the envelope")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, help="also write the per-category results here")
+    p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
@@ -86,7 +87,8 @@ def main(argv=None) -> None:
                               for c in sorted(set(data.categories))])
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
-        rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples))
+        rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
+                                                              args.weights))
 
     table = {}
     for cat in sorted(rows):
