@@ -100,11 +100,24 @@ def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
                          ordered=ordered)
 
 
+def canonical_faces(faces: np.ndarray) -> np.ndarray:
+    """Triangles ``(F, 3)`` int64, each rotated to start at its smallest index (winding kept),
+    sorted by rows."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    f = np.take_along_axis(f, (f.argmin(1)[:, None] + np.arange(3)) % 3, axis=1)
+    return f[np.lexsort(f.T[::-1])]
+
+
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *, seed: int = 0) -> np.ndarray:
-    """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh)."""
+    """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh).
+
+    The samples do not depend on the order of the faces or on which corner each face lists
+    first (Blender, for one, triangulates n-gons in a different order from run to run): faces
+    are put in a canonical order before sampling.
+    """
     import trimesh
 
-    mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=False)
+    mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), canonical_faces(faces), process=False)
     if not np.isfinite(mesh.vertices).all():
         raise InputError("the mesh has vertices with NaN or inf coordinates")
     if mesh.area <= 0:

@@ -61,3 +61,15 @@ def test_surface_sampling_is_area_weighted():
     pts = sample_surface(box.vertices, box.faces, 20_000, seed=0)
     on_big_faces = (np.abs(np.abs(pts[:, 1]) - 0.5) < 1e-9) | (np.abs(np.abs(pts[:, 2]) - 0.5) < 1e-9)
     assert abs(on_big_faces.mean() - 16 / 18) < 0.02
+
+
+def test_surface_samples_do_not_depend_on_face_order():
+    """Blender triangulates n-gons in a different order from run to run; the samples (and so
+    the skeleton) must not change."""
+    mesh = trimesh.creation.capsule(height=1.0, radius=0.3)
+    f = np.asarray(mesh.faces)
+    rng = np.random.default_rng(0)
+    shuffled = np.roll(f[rng.permutation(len(f))], 1, axis=1)  # other order, other first corner
+    a = sample_surface(mesh.vertices, f, 500, seed=3)
+    b = sample_surface(mesh.vertices, shuffled, 500, seed=3)
+    np.testing.assert_array_equal(a, b)
