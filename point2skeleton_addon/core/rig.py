@@ -21,12 +21,15 @@ class RigOptions:
     """``max_bones``: at most this many bones (short end branches are pruned, then bones merged).
     ``min_bone_length``: shorter bones are merged, as a fraction of the bounding-box diagonal.
     ``min_branch_length``: end branches shorter than this many junction radii are pruned.
+    ``junction_merge``: two junctions joined by a chain shorter than this many times the sum of
+    their radii become one (a noisy skeleton often splits one junction, e.g. a shoulder, in two).
     ``root``: "center" (the most central junction), "radius" (the largest-radius junction) or a
     skeletal vertex index."""
 
     max_bones: int = 64
     min_bone_length: float = 0.04
     min_branch_length: float = 5.0
+    junction_merge: float = 2.0
     root: str | int = "center"
 
 
@@ -189,6 +192,36 @@ def _prune(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions
     return tree
 
 
+def _merge_junctions(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions) -> nx.Graph:
+    """Contract each chain between two junctions that is shorter than ``junction_merge`` times
+    the sum of their radii into the junction of larger radius."""
+    tree = tree.copy()
+    changed = True
+    while changed:
+        changed = False
+        for a in [n for n in tree if tree.degree(n) >= 3]:
+            for first in list(tree.neighbors(a)):
+                path = [a, first]
+                while tree.degree(path[-1]) == 2:
+                    path.append(next(m for m in tree.neighbors(path[-1]) if m != path[-2]))
+                b = path[-1]
+                if tree.degree(b) < 3 or b == a:
+                    continue
+                length = sum(tree.edges[u, v]["weight"] for u, v in zip(path[:-1], path[1:]))
+                if length < options.junction_merge * (rad[a] + rad[b]):
+                    keep, drop = (a, b) if rad[a] >= rad[b] else (b, a)
+                    for m in list(tree.neighbors(drop)):
+                        if m not in path:
+                            w = float(np.linalg.norm(pos[keep] - pos[m]))
+                            tree.add_edge(keep, m, weight=w)
+                    tree.remove_nodes_from([n for n in path if n != keep])
+                    changed = True
+                    break
+            if changed:
+                break
+    return tree
+
+
 def _split_chain(points: np.ndarray, min_len: float) -> list[tuple[int, int]]:
     """Bone (start, end) index pairs along a chain polyline, merging segments shorter than min_len."""
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -220,7 +253,7 @@ def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones
     if len(skel.edges) == 0 and len(skel.faces) == 0:
         raise ValueError("the skeletal mesh has no edges or faces to build bones along")
     tree, pos, rad = skeleton_graph(skel, options)
-    tree = _prune(tree, pos, rad, options)
+    tree = _merge_junctions(_prune(tree, pos, rad, options), pos, rad, options)
     root = _pick_root(tree, rad, options.root)
     chains = _chains(tree, root)
     diag = float(np.linalg.norm(pos.max(0) - pos.min(0))) or 1.0

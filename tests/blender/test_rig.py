@@ -57,7 +57,6 @@ def test_stick_figure_is_parented_to_its_armature(figure):
     assert figure.parent == arm and any(m.type == "ARMATURE" and m.object == arm for m in figure.modifiers)
 
 
-@XFAIL_MODEL
 def test_stick_figure_poses_cleanly(figure):
     rest = _vertices(figure)
     arm = _rig(figure)

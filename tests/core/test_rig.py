@@ -145,3 +145,19 @@ def test_component_roots_pick_the_largest_sphere_per_part():
 def test_bad_skeletons(skel, message):
     with pytest.raises(ValueError, match=message):
         build_bones(skel)
+
+
+def test_a_split_junction_is_merged():
+    """A shoulder split into two junctions 0.1 apart (radius 0.08) becomes one; far apart, both stay."""
+    def figure(gap):
+        return _polylines(
+            [((0, 0, 1), (0, 0, 1.9), 8), ((0, 0, 1.9 + gap), (0, 0, 2.9), 8), ((0.1, 0, 1.9), (1, 0, 1.9), 6),
+             ((-0.1, 0, 1.9 + gap), (-1, 0, 1.9 + gap), 6)],
+            joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((1, 0), (3, 0))])
+
+    merged = build_bones(figure(0.1))
+    assert len(set(merged.chains.tolist())) == 4 and len(_junctions(merged)) == 1
+    kept = build_bones(figure(0.1), RigOptions(junction_merge=0.0))
+    assert len(set(kept.chains.tolist())) == 5 and len(_junctions(kept)) == 2
+    far = build_bones(figure(0.5))
+    assert len(set(far.chains.tolist())) == 5 and len(_junctions(far)) == 2
