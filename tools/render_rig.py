@@ -14,7 +14,7 @@ from pathlib import Path
 
 import bpy
 import numpy as np
-from mathutils import Euler
+from mathutils import Vector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -25,6 +25,8 @@ from render import _skeleton_look  # noqa: E402
 
 from point2skeleton_addon import blender  # noqa: E402
 from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
+
+SHIFT = 3.0  # the posed figure's x offset from the rest one
 
 
 def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
@@ -49,22 +51,21 @@ def main(argv=None) -> None:
 
     rest = capsules("rest", STICK_FIGURE)
     figure = capsules("figure", STICK_FIGURE)
-    figure.location.x = 3.0
+    figure.location.x = SHIFT
     bpy.context.view_layer.update()
     select(figure)
     assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
     arm = bpy.data.objects["figure_rig"]
     bpy.data.objects["figure_skeleton"].hide_render = True  # only the bones are drawn
-    # Pose: raise the right arm and swing the left leg.
-    for bone in arm.pose.bones:
-        d = (bone.tail - bone.head).normalized()
-        if bone.parent is not None and bone.parent.name.split(".")[0] != bone.name.split(".")[0]:
-            if d.x > 0.8:
-                bone.rotation_mode = "XYZ"
-                bone.rotation_euler = Euler((0, 0, 0.9))
-            elif d.z < -0.8 and bone.head.x < -0.01:
-                bone.rotation_mode = "XYZ"
-                bone.rotation_euler = Euler((0.6, 0, 0))
+    # Pose: raise the arm whose chain reaches its hand (about the world y axis, which faces the
+    # camera), rotating the chain's first bone.
+    hands = [Vector((SHIFT + x, 0, 1.85)) for x in (1.0, -1.0)]  # world space
+    end = min(arm.data.bones, key=lambda b: min((arm.matrix_world @ b.tail_local - h).length for h in hands))
+    upper = arm.pose.bones[end.name.split(".")[0] + ".000"]
+    side = 1.0 if (arm.matrix_world @ end.tail_local).x > SHIFT else -1.0
+    axis = (arm.matrix_world.to_3x3() @ upper.bone.matrix_local.to_3x3()).inverted() @ Vector((0, 1, 0))
+    upper.rotation_mode = "AXIS_ANGLE"
+    upper.rotation_axis_angle = (-0.9 * side, *axis)
     bpy.context.view_layer.update()
     sticks = _bone_sticks(arm, "bones")
     arm.data.pose_position = "REST"
