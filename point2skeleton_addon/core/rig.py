@@ -138,6 +138,20 @@ def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tu
     return nx.minimum_spanning_tree(g), pos, rad
 
 
+def _walk(tree: nx.Graph, start: int, first: int) -> list[int]:
+    """The path from ``start`` through its neighbour ``first`` on to the next node whose degree
+    is not 2 (a junction or an end)."""
+    path = [start, first]
+    while tree.degree(path[-1]) == 2:
+        a, b = tree.neighbors(path[-1])
+        path.append(b if a == path[-2] else a)
+    return path
+
+
+def _path_length(tree: nx.Graph, path: list[int]) -> float:
+    return sum(tree.edges[a, b]["weight"] for a, b in zip(path[:-1], path[1:]))
+
+
 def _chains(tree: nx.Graph, root: int) -> list[list[int]]:
     """Paths between key nodes (root, junctions, ends), each ordered away from the root, in
     breadth-first order so that a chain's parent chain comes before it."""
@@ -145,11 +159,7 @@ def _chains(tree: nx.Graph, root: int) -> list[list[int]]:
     for start, nxt in nx.bfs_edges(tree, root):
         if start != root and tree.degree(start) == 2:
             continue
-        path = [start, nxt]
-        while tree.degree(path[-1]) == 2:
-            a, b = tree.neighbors(path[-1])
-            path.append(b if a == path[-2] else a)
-        chains.append(path)
+        chains.append(_walk(tree, start, nxt))
     return chains
 
 
@@ -175,50 +185,39 @@ def _prune(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions
     while changed and tree.number_of_nodes() > 2:
         changed = False
         for end in [n for n in tree if tree.degree(n) == 1]:
-            path = [end]
-            while tree.degree(path[-1]) <= 2 and len(path) < tree.number_of_nodes():
-                nbrs = [m for m in tree.neighbors(path[-1]) if len(path) < 2 or m != path[-2]]
-                if not nbrs:
-                    break
-                path.append(nbrs[0])
+            path = _walk(tree, end, next(iter(tree.neighbors(end))))
             junction = path[-1]
             if tree.degree(junction) < 3:
                 continue
-            length = sum(tree.edges[a, b]["weight"] for a, b in zip(path[:-1], path[1:]))
-            if length < options.min_branch_length * rad[junction]:
+            if _path_length(tree, path) < options.min_branch_length * rad[junction]:
                 tree.remove_nodes_from(path[:-1])
                 changed = True
                 break
     return tree
 
 
+def _short_junction_chain(tree: nx.Graph, rad: np.ndarray, options: RigOptions) -> list[int] | None:
+    """The first chain between two junctions shorter than ``junction_merge`` times the sum of
+    their radii, or None."""
+    for a in [n for n in tree if tree.degree(n) >= 3]:
+        for first in tree.neighbors(a):
+            path = _walk(tree, a, first)
+            b = path[-1]
+            if b != a and tree.degree(b) >= 3 and _path_length(tree, path) < options.junction_merge * (rad[a] + rad[b]):
+                return path
+    return None
+
+
 def _merge_junctions(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions) -> nx.Graph:
     """Contract each chain between two junctions that is shorter than ``junction_merge`` times
     the sum of their radii into the junction of larger radius."""
     tree = tree.copy()
-    changed = True
-    while changed:
-        changed = False
-        for a in [n for n in tree if tree.degree(n) >= 3]:
-            for first in list(tree.neighbors(a)):
-                path = [a, first]
-                while tree.degree(path[-1]) == 2:
-                    path.append(next(m for m in tree.neighbors(path[-1]) if m != path[-2]))
-                b = path[-1]
-                if tree.degree(b) < 3 or b == a:
-                    continue
-                length = sum(tree.edges[u, v]["weight"] for u, v in zip(path[:-1], path[1:]))
-                if length < options.junction_merge * (rad[a] + rad[b]):
-                    keep, drop = (a, b) if rad[a] >= rad[b] else (b, a)
-                    for m in list(tree.neighbors(drop)):
-                        if m not in path:
-                            w = float(np.linalg.norm(pos[keep] - pos[m]))
-                            tree.add_edge(keep, m, weight=w)
-                    tree.remove_nodes_from([n for n in path if n != keep])
-                    changed = True
-                    break
-            if changed:
-                break
+    while (path := _short_junction_chain(tree, rad, options)) is not None:
+        a, b = path[0], path[-1]
+        keep, drop = (a, b) if rad[a] >= rad[b] else (b, a)
+        moved = [m for m in tree.neighbors(drop) if m not in path]
+        tree.add_weighted_edges_from((keep, m, float(np.linalg.norm(pos[keep] - pos[m]))) for m in moved)
+        tree.remove_nodes_from([n for n in path if n != keep])
     return tree
 
 
