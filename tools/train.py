@@ -198,20 +198,22 @@ class Trainer:
         torch.save(self.state(), tmp)
         tmp.replace(path)
 
+    def load_state(self, path: Path, what: str, advice: str = "") -> dict:
+        """A training checkpoint, refused unless it was made with this run's config."""
+        state = torch.load(path, map_location=self.device, weights_only=True)
+        if state["config"] != self.config.to_dict():
+            raise SystemExit(f"{what} {path} was made with another config{advice}")
+        return state
+
     def resume(self) -> None:
         path = self.args.checkpoint
         if not path.is_file():
             if self.args.init:
-                state = torch.load(self.args.init, map_location=self.device, weights_only=True)
-                if state["config"] != self.config.to_dict():
-                    raise SystemExit(f"--init {self.args.init} was made with another config")
-                self.model.load_state_dict(state["model"])
+                self.model.load_state_dict(self.load_state(self.args.init, "--init")["model"])
                 if self.rank == 0:
                     print(f"initialized the model from {self.args.init}", flush=True)
             return
-        state = torch.load(path, map_location=self.device, weights_only=True)
-        if state["config"] != self.config.to_dict():
-            raise SystemExit(f"checkpoint {path} was made with another config; pass a new --checkpoint")
+        state = self.load_state(path, "checkpoint", "; pass a new --checkpoint")
         self.model.load_state_dict(state["model"])
         for k, o in self.optimizers.items():
             o.load_state_dict(state["optimizers"][k])

@@ -85,3 +85,16 @@ def test_paper_config_trains_with_the_same_script(tiny_data, tmp_path):
 def test_synthetic_shapes_fill_part_of_each_batch(tiny_data, tmp_path):
     _train(tiny_data, tmp_path / "syn.pt", "--synthetic", "0.5", "--max-steps", "2")
     assert torch.load(tmp_path / "syn.pt", weights_only=True)["step"] == 2
+
+
+def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
+    _train(tiny_data, tmp_path / "a.pt", "--max-steps", "2")
+    r = _train(tiny_data, tmp_path / "b.pt", "--init", tmp_path / "a.pt", "--epochs", "0", "1", "0",
+               "--max-steps", "1", "--synthetic", "0.5", "--lambda-inside", "3")
+    assert "initialized the model from" in r.stdout
+    b = torch.load(tmp_path / "b.pt", weights_only=True)
+    assert b["step"] == 1 and b["args"]["init"] == str(tmp_path / "a.pt")
+    bad = subprocess.run([sys.executable, str(TRAIN), "--data", str(tiny_data), "--checkpoint", str(tmp_path / "c.pt"),
+                          "--init", str(tmp_path / "a.pt"), "--config", "paper", "--max-steps", "1"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert bad.returncode != 0 and "--init" in bad.stderr and "another config" in bad.stderr
