@@ -47,9 +47,12 @@ def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray
     return float((winding_number(centers, points, normals) > 0.5).mean())
 
 
-def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None) -> dict:
-    skel = skeletonize(points, seed=seed, weights=weights)
-    again = skeletonize(points, seed=seed, weights=weights)
+def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None,
+                   refine: bool = True) -> dict:
+    """Metrics of one validation shape; the engine sees the data's normals when ``refine``."""
+    given = normals if refine else None
+    skel = skeletonize(points, normals=given, seed=seed, weights=weights)
+    again = skeletonize(points, normals=given, seed=seed, weights=weights)
     env = envelope(skel, watertight=True)
     lo, hi = points.min(0), points.max(0)
     surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
@@ -78,6 +81,8 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, help="also write the per-category results here")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    p.add_argument("--no-refine", action="store_true",
+                   help="do not give the engine the data's normals: the network's spheres, unrefined")
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
@@ -88,7 +93,7 @@ def main(argv=None) -> None:
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
         rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
-                                                              args.weights))
+                                                              args.weights, not args.no_refine))
 
     table = {}
     for cat in sorted(rows):

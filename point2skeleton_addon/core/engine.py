@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from .graph import initial_graph
+from .medial import medial_refine
 from .meshing import MeshingOptions, build_mesh, reestimate_radii
 from .model import node_features
 from .ops import farthest_point_order, nearest_distance
@@ -29,22 +30,25 @@ def _timed(timings: dict | None, stage: str):
         timings[stage] = timings.get(stage, 0.0) + 1000 * (time.perf_counter() - start)
 
 
-def _as_points(data, k: int, seed: int, vertices_only: bool) -> np.ndarray:
-    """An ``(M, 3)`` array from points or a trimesh geometry (surface-sampled when it has faces)."""
+def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(M, 3)`` points and their normals (or None) from points or a trimesh geometry
+    (surface-sampled, with face normals, when it has faces)."""
     import trimesh
 
     if isinstance(data, trimesh.Trimesh):
         if len(data.faces) and not vertices_only:
             return sample_surface(data.vertices, data.faces, SURFACE_SAMPLES_PER_INPUT_POINT * k, seed=seed)
-        return np.asarray(data.vertices)
+        return np.asarray(data.vertices), normals
     if isinstance(data, trimesh.PointCloud):
-        return np.asarray(data.vertices)
-    return data
+        return np.asarray(data.vertices), normals
+    return data, normals
 
 
 def skeletonize(
     data,
     *,
+    normals: np.ndarray | None = None,
+    refine: bool = True,
     skeletal_points: int | None = None,
     seed: int = 0,
     device: str = "cpu",
@@ -59,6 +63,10 @@ def skeletonize(
     Args:
         data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
             vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
+        normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
+        refine: with normals, move each sphere onto the maximal inscribed ball at its nearest
+            surface point (``medial.medial_refine``): centers inside the shape, on its medial
+            axis. Without normals nothing is refined.
         skeletal_points: number of skeletal spheres N' <= the model's N (default N); fewer are
             a farthest-point subset of the predicted spheres.
         seed: seeds the subsampling; the same input and seed give the same output.
@@ -83,8 +91,9 @@ def skeletonize(
     dev = torch.device(device)
 
     with _timed(timings, "prepare"):
-        raw = _as_points(data, cfg.input_points, seed, vertices_only)
-        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite)
+        raw, raw_normals = _as_points(data, normals, cfg.input_points, seed, vertices_only)
+        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite,
+                              normals=raw_normals if refine else None)
         pts = torch.from_numpy(prep.points)[None].to(dev)
 
     with _timed(timings, "network"), torch.inference_mode():
@@ -101,8 +110,12 @@ def skeletonize(
         graph = initial_graph(pred.centers, pts)
         prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
 
+    centers = pred.centers[0].cpu().numpy().astype(np.float64)
+    if prep.normals is not None:
+        with _timed(timings, "refine"):
+            centers = medial_refine(centers, prep.points, prep.normals).centers
+
     with _timed(timings, "mesh"):
-        centers = pred.centers[0].cpu().numpy().astype(np.float64)
         weights_np = pred.weights[0].cpu().numpy().astype(np.float64)
         context = pred.context_xyz[0].cpu().numpy().astype(np.float64)
         topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,

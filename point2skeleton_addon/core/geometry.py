@@ -52,24 +52,38 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float((ab.mean() + ba.mean()) / 2), float(max(ab.max(), ba.max()))
 
 
-def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8) -> np.ndarray:
-    """Generalized winding number ``(Q,)`` of an oriented point cloud at ``query`` ``(Q, 3)``.
-
-    The dipole sum of Barill et al. 2018 ("Fast winding numbers for soups and clouds"):
-    ``w(q) = sum_i a_i (p_i - q) . n_i / (4 pi |p_i - q|^3)`` over points ``(P, 3)`` with outward
-    unit ``normals`` ``(P, 3)``; each point's area ``a_i`` is ``pi r_i^2 / k`` with ``r_i`` the
-    distance to its ``k``-th neighbour. About 1 inside the sampled surface and 0 outside; the
-    robust inside test is ``w > 0.5``. Exact sum, O(Q P) time; use for up to ~10^4 points.
-    """
+def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
+    """Surface area ``(P,)`` each point of a cloud ``(P, 3)`` stands for: ``pi r^2 / k`` with ``r``
+    the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
     p = np.asarray(points, np.float64)
-    n = np.asarray(normals, np.float64)
-    q = np.asarray(query, np.float64)
+    kk = min(k, len(p) - 1)
     sq = (p * p).sum(-1)
     r2 = np.empty(len(p))
     for s in range(0, len(p), 2048):
         d = np.maximum(sq[s : s + 2048, None] + sq[None] - 2 * p[s : s + 2048] @ p.T, 0)
-        r2[s : s + 2048] = np.partition(d, min(k, len(p) - 1), axis=1)[:, min(k, len(p) - 1)]
-    area = np.pi * r2 / k
-    v = p[None] - q[:, None]  # (Q, P, 3)
-    dist = np.maximum(np.linalg.norm(v, axis=-1), 1e-9)
-    return ((v * n[None]).sum(-1) * area[None] / (4 * np.pi * dist**3)).sum(1)
+        r2[s : s + 2048] = np.partition(d, kk, axis=1)[:, kk]
+    return np.pi * r2 / k
+
+
+def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8,
+                   areas: np.ndarray | None = None) -> np.ndarray:
+    """Generalized winding number ``(Q,)`` of an oriented point cloud at ``query`` ``(Q, 3)``.
+
+    The dipole sum of Barill et al. 2018 ("Fast winding numbers for soups and clouds"):
+    ``w(q) = sum_i a_i (p_i - q) . n_i / (4 pi |p_i - q|^3)`` over points ``(P, 3)`` with outward
+    unit ``normals`` ``(P, 3)``; each point's area ``a_i`` is ``point_areas(points, k)`` unless
+    ``areas`` ``(P,)`` are given. About 1 inside the sampled surface and 0 outside; the robust
+    inside test is ``w > 0.5``. Exact sum, O(Q P) time; use for up to ~10^4 points.
+    """
+    p = np.asarray(points, np.float64)
+    n = np.asarray(normals, np.float64)
+    q = np.asarray(query, np.float64).reshape(-1, 3)
+    a = point_areas(p, k) if areas is None else np.asarray(areas, np.float64)
+    pn = (p * n).sum(-1)
+    sq = (p * p).sum(-1)
+    out = np.empty(len(q))
+    for s in range(0, len(q), 1024):
+        x = q[s : s + 1024]
+        dist2 = np.maximum((x * x).sum(-1)[:, None] + sq[None] - 2 * x @ p.T, 1e-18)
+        out[s : s + 1024] = ((pn[None] - x @ n.T) * (a / (4 * np.pi))[None] / dist2**1.5).sum(1)
+    return out

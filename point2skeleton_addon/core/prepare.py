@@ -23,13 +23,15 @@ class InputError(ValueError):
 @dataclass
 class PreparedInput:
     """K points ``(K, 3)`` float32 in the normalized frame (bounding box centered, longest side
-    [-1, 1]); the first ``ordered`` are a farthest-point sample in sampling order.
+    [-1, 1]); the first ``ordered`` are a farthest-point sample in sampling order. ``normals``:
+    their outward unit normals ``(K, 3)`` float32, when the input had them.
     ``world = points * scale + offset``."""
 
     points: np.ndarray
     offset: np.ndarray
     scale: float
     ordered: int
+    normals: np.ndarray | None = None
 
     def to_world(self, xyz: np.ndarray) -> np.ndarray:
         return (xyz * self.scale + self.offset).astype(np.float32)
@@ -68,36 +70,62 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
 
 
 def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
-                   drop_nonfinite: bool = True) -> PreparedInput:
+                   drop_nonfinite: bool = True, normals: np.ndarray | None = None) -> PreparedInput:
     """Validate, normalize and subsample ``(M, 3)`` points to exactly ``k``.
 
     M > k: farthest point sampling (after a seeded random subset of ``PRESAMPLE_FACTOR * k``
     when M is larger still). M < k: the points plus a seeded resample with replacement. The
-    first ``ordered`` points of the result are farthest-point ordered.
+    first ``ordered`` points of the result are farthest-point ordered. ``normals`` ``(M, 3)``,
+    if given, follow their points; they come back unit length, or zero where unknown.
     """
+    if normals is not None:
+        points, normals = _with_normals(points, normals)
     arr = validate_points(points, drop_nonfinite=drop_nonfinite)
     rng = np.random.default_rng(seed)
     lo, hi = arr.min(0), arr.max(0)
     offset = (lo + hi) / 2
     scale = float((hi - lo).max() / 2)
     x = ((arr - offset) / scale).astype(np.float32)
-    if len(x) > PRESAMPLE_FACTOR * k:
-        x = x[rng.choice(len(x), PRESAMPLE_FACTOR * k, replace=False)]
-    elif len(x) < k:
-        x = np.concatenate([x, x[rng.integers(len(x), size=k - len(x))]])
-    x = x[rng.permutation(len(x))]
-    first = min(k, len(x)) if len(x) > k else ordered
-    order = farthest_point_order(torch.from_numpy(x)[None], first)[0].numpy()
-    if len(x) > k:
-        x = x[order]
+    sel = np.arange(len(x))
+    if len(sel) > PRESAMPLE_FACTOR * k:
+        sel = rng.choice(len(sel), PRESAMPLE_FACTOR * k, replace=False)
+    elif len(sel) < k:
+        sel = np.concatenate([sel, rng.integers(len(sel), size=k - len(sel))])
+    sel = sel[rng.permutation(len(sel))]
+    first = min(k, len(sel)) if len(sel) > k else ordered
+    order = farthest_point_order(torch.from_numpy(x[sel])[None], first)[0].numpy()
+    if len(sel) > k:
+        sel = sel[order]
     else:
-        rest = np.ones(len(x), dtype=bool)
+        rest = np.ones(len(sel), dtype=bool)
         rest[order] = False
         # Once FPS has covered every distinct position it repeats index 0; the remaining
         # points are then duplicates, so trimming the tail keeps every distinct point.
-        x = np.concatenate([x[order], x[rest]])[:k]
-    return PreparedInput(points=np.ascontiguousarray(x), offset=offset.astype(np.float32), scale=scale,
-                         ordered=ordered)
+        sel = np.concatenate([sel[order], sel[rest]])[:k]
+    unit = None
+    if normals is not None:
+        m = normals[sel]
+        length = np.linalg.norm(m, axis=1, keepdims=True)
+        unit = np.where(length > 1e-12, m / np.maximum(length, 1e-12), 0.0).astype(np.float32)
+    return PreparedInput(points=np.ascontiguousarray(x[sel]), offset=offset.astype(np.float32), scale=scale,
+                         ordered=ordered, normals=unit)
+
+
+def _with_normals(points, normals) -> tuple[np.ndarray, np.ndarray]:
+    """Points and normals as float64, shapes checked, with the normals of non-finite points
+    dropped (as ``validate_points`` drops those points). A NaN or inf normal becomes zero:
+    unknown, so the point is still used but never as a surface point to refine from."""
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+        nrm = np.asarray(normals, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"points or normals are not numeric: {e}") from e
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"expected an (M, 3) array of points, got shape {pts.shape}")
+    if nrm.shape != pts.shape:
+        raise InputError(f"expected normals of shape {pts.shape} to match the points, got {nrm.shape}")
+    nrm = np.where(np.isfinite(nrm).all(1, keepdims=True), nrm, 0.0)
+    return pts, nrm[np.isfinite(pts).all(1)]
 
 
 def canonical_faces(faces: np.ndarray) -> np.ndarray:
@@ -108,8 +136,11 @@ def canonical_faces(faces: np.ndarray) -> np.ndarray:
     return f[np.lexsort(f.T[::-1])]
 
 
-def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *, seed: int = 0) -> np.ndarray:
-    """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh).
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh), and
+    the unit normals ``(count, 3)`` of the faces they lie on (outward for a mesh wound
+    counter-clockwise seen from outside, as Blender and most formats do).
 
     The samples do not depend on the order of the faces or on which corner each face lists
     first (Blender, for one, triangulates n-gons in a different order from run to run): faces
@@ -122,5 +153,5 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *, seed:
         raise InputError("the mesh has vertices with NaN or inf coordinates")
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")
-    pts, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.asarray(pts)
+    pts, face = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(pts), np.asarray(mesh.face_normals)[face]

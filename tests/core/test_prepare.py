@@ -58,9 +58,34 @@ def test_prepare_is_deterministic_per_seed():
 
 def test_surface_sampling_is_area_weighted():
     box = trimesh.creation.box(extents=[4, 1, 1])
-    pts = sample_surface(box.vertices, box.faces, 20_000, seed=0)
+    pts, normals = sample_surface(box.vertices, box.faces, 20_000, seed=0)
     on_big_faces = (np.abs(np.abs(pts[:, 1]) - 0.5) < 1e-9) | (np.abs(np.abs(pts[:, 2]) - 0.5) < 1e-9)
     assert abs(on_big_faces.mean() - 16 / 18) < 0.02
+    # each sample's normal is its face's outward normal: +-x on the ends, +-y/z on the sides
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
+    assert ((pts * normals).sum(1) > 0).all()
+    on_end = np.abs(np.abs(pts[:, 0]) - 2) < 1e-9
+    np.testing.assert_allclose(np.abs(normals[on_end, 0]), 1.0, atol=1e-9)
+
+
+def test_normals_follow_their_points_through_preparation():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(5000, 3))
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    normals = pts.copy()
+    pts[7] = np.nan  # dropped with its normal
+    normals[11] = np.nan  # unknown: the point stays, with a zero normal
+    normals[12] *= 5
+    with pytest.warns(UserWarning, match="dropped 1 of 5000"):
+        prep = prepare_points(pts * 3 + 1, 5000, 512, normals=normals)
+    assert len(prep.points) == 5000 and len(prep.normals) == 5000
+    known = np.linalg.norm(prep.normals, axis=1) > 0
+    assert (~known).sum() == 1  # point 11 (point 7 is replaced by a resampled copy of another)
+    world = prep.to_world(prep.points) - 1
+    unit = world / np.linalg.norm(world, axis=1, keepdims=True)
+    np.testing.assert_allclose(prep.normals[known], unit[known], atol=1e-6)
+    with pytest.raises(InputError, match="normals of shape"):
+        prepare_points(pts, 2000, 512, normals=normals[:10])
 
 
 def test_surface_samples_do_not_depend_on_face_order():
@@ -70,6 +95,6 @@ def test_surface_samples_do_not_depend_on_face_order():
     f = np.asarray(mesh.faces)
     rng = np.random.default_rng(0)
     shuffled = np.roll(f[rng.permutation(len(f))], 1, axis=1)  # other order, other first corner
-    a = sample_surface(mesh.vertices, f, 500, seed=3)
-    b = sample_surface(mesh.vertices, shuffled, 500, seed=3)
+    a, _ = sample_surface(mesh.vertices, f, 500, seed=3)
+    b, _ = sample_surface(mesh.vertices, shuffled, 500, seed=3)
     np.testing.assert_array_equal(a, b)
