@@ -76,7 +76,7 @@ def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, en
            sphere_alpha: bool = False) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    pts = np.asarray(read_geometry(points) if points.suffix != ".npy" else np.load(points), dtype=float)
+    pts = np.asarray(read_geometry(points)[0] if points.suffix != ".npy" else np.load(points), dtype=float)
     if not isinstance(pts, np.ndarray) or pts.ndim != 2:
         pts = np.asarray(pts.vertices)
     skel = SkeletalMesh.load(skeleton)

@@ -38,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--device", default="cpu")
     s.add_argument("--weights", type=Path, help="model file (default: the bundled one)")
     s.add_argument("--vertices-only", action="store_true", help="use a mesh's vertices instead of its surface")
+    s.add_argument("--no-refine", action="store_true",
+                   help="keep the network's spheres: no move onto the inscribed balls of the surface (which needs "
+                        "normals: a mesh's faces, or nx ny nz / columns 4-6 of a point cloud)")
     _envelope_options(s)
 
     e = sub.add_parser("envelope", help="skeletal mesh -> interpolated sphere/cone/slab surface")
@@ -64,8 +67,9 @@ def _check_suffix(path: Path, allowed: tuple[str, ...], what: str) -> None:
 def _skeletonize_file(src: Path, out: Path, env: Path | None, args: argparse.Namespace) -> SkeletalMesh:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        skel = skeletonize(read_geometry(src), skeletal_points=args.skeletal_points, seed=args.seed,
-                           device=args.device, weights=args.weights, vertices_only=args.vertices_only)
+        data, normals = read_geometry(src)
+        skel = skeletonize(data, normals=normals, refine=not args.no_refine, skeletal_points=args.skeletal_points,
+                           seed=args.seed, device=args.device, weights=args.weights, vertices_only=args.vertices_only)
     for w in caught:
         print(f"warning: {src.name}: {w.message}", file=sys.stderr)
     if env is not None:

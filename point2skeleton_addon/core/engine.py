@@ -65,8 +65,8 @@ def skeletonize(
             vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
         refine: with normals, move each sphere onto the maximal inscribed ball at its nearest
-            surface point (``medial.medial_refine``): centers inside the shape, on its medial
-            axis. Without normals nothing is refined.
+            surface point, with that ball's radius (``medial.medial_refine``): centers inside
+            the shape, on its medial axis. Without normals nothing is refined.
         skeletal_points: number of skeletal spheres N' <= the model's N (default N); fewer are
             a farthest-point subset of the predicted spheres.
         seed: seeds the subsampling; the same input and seed give the same output.
@@ -111,9 +111,11 @@ def skeletonize(
         prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
 
     centers = pred.centers[0].cpu().numpy().astype(np.float64)
-    if prep.normals is not None:
+    refined = prep.normals is not None
+    if refined:
         with _timed(timings, "refine"):
-            centers = medial_refine(centers, prep.points, prep.normals).centers
+            medial = medial_refine(centers, prep.points, prep.normals)
+            centers = medial.centers
 
     with _timed(timings, "mesh"):
         weights_np = pred.weights[0].cpu().numpy().astype(np.float64)
@@ -121,6 +123,8 @@ def skeletonize(
         topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,
                           pred.radii[0].cpu().numpy(), prep.points.astype(np.float64), options)
         radii = reestimate_radii(weights_np, context, centers, topo.edges, topo.faces)
+        if refined:  # a moved sphere is its inscribed ball
+            radii = np.where(medial.moved, medial.depth, radii)
         radii = np.maximum(radii, MIN_RADIUS)
 
     return SkeletalMesh(

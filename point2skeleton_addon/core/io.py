@@ -13,8 +13,32 @@ INPUT_FORMATS = (".ply", ".obj", ".off", ".xyz", ".npy")
 ENVELOPE_FORMATS = (".ply", ".obj", ".stl")
 
 
-def read_geometry(path: str | Path) -> np.ndarray | trimesh.Trimesh:
-    """A point cloud ``(M, 3)`` or a ``trimesh.Trimesh`` (when the file has faces).
+def _split_columns(table: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(M, 3)`` points and, for a table of 6 or more columns, ``(M, 3)`` normals from columns 3-5."""
+    if table.ndim == 2 and table.shape[1] >= 6:
+        return table[:, :3], table[:, 3:6]
+    return table, None
+
+
+def _ply_normals(path: Path, count: int) -> np.ndarray | None:
+    """Vertex normals ``(count, 3)`` (``nx``, ``ny``, ``nz``) of a PLY file, or None."""
+    from plyfile import PlyData
+
+    vertex = PlyData.read(str(path))["vertex"]
+    names = vertex.data.dtype.names or ()
+    if not {"nx", "ny", "nz"} <= set(names) or len(vertex.data) != count:
+        return None
+    return np.column_stack([vertex.data[k] for k in ("nx", "ny", "nz")]).astype(np.float64)
+
+
+def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.ndarray | None]:
+    """The geometry in a file, and the normals of a point cloud when the file has them.
+
+    Returns ``(points, normals)``: points ``(M, 3)`` (or a wrong-shaped array, for the engine to
+    report) and normals ``(M, 3)`` or None; or ``(mesh, None)`` with a ``trimesh.Trimesh`` when
+    the file has faces (the engine takes a mesh's normals from its faces). Point normals come
+    from PLY ``nx ny nz`` properties, or from columns 4-6 of an ``.xyz`` file or an ``(M, 6)``
+    ``.npy`` array.
 
     Raises:
         InputError: unknown suffix, missing, unreadable or empty file.
@@ -27,26 +51,33 @@ def read_geometry(path: str | Path) -> np.ndarray | trimesh.Trimesh:
         raise InputError(f"{path}: file not found")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: file is empty")
+    normals = None
     try:
         if suffix == ".npy":
-            data = np.load(path, allow_pickle=False)
+            data, normals = _split_columns(np.load(path, allow_pickle=False))
         elif suffix == ".xyz":
-            data = np.loadtxt(path, ndmin=2, comments="#")[:, :3]
+            data, normals = _split_columns(np.loadtxt(path, ndmin=2, comments="#"))
+            data = data[:, :3]
         else:
             data = trimesh.load(path, file_type=suffix[1:], force=None, process=False)
             if isinstance(data, trimesh.Scene):
                 data = data.to_geometry() if data.geometry else trimesh.PointCloud(np.empty((0, 3)))
+            if suffix == ".ply" and not (isinstance(data, trimesh.Trimesh) and len(data.faces)):
+                normals = _ply_normals(path, len(data.vertices))
     except Exception as e:  # every reader raises its own types for a damaged file
         raise InputError(f"{path}: cannot read file ({type(e).__name__}: {e})") from e
     if isinstance(data, trimesh.Trimesh):
         if len(data.vertices) == 0:
             raise InputError(f"{path}: file has no vertices")
-        return data if len(data.faces) else np.asarray(data.vertices)
+        if len(data.faces):
+            return data, None
+        data = data.vertices
     if isinstance(data, trimesh.PointCloud):
-        data = np.asarray(data.vertices)
-    if not isinstance(data, np.ndarray) or data.size == 0:
+        data = data.vertices
+    data = np.asarray(data)
+    if data.size == 0:
         raise InputError(f"{path}: file holds no points")
-    return data
+    return data, normals
 
 
 def write_envelope(mesh: trimesh.Trimesh, path: str | Path) -> Path:

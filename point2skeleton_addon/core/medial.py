@@ -3,18 +3,21 @@
 The skeletal point network places each center as a convex combination of input points, which
 puts some of them outside the shape (in the concave space between a chair's legs, in a mug's
 cavity) and others off the medial axis (shifted towards one side of a tube). When the input has
-outward normals (every mesh does), each center can be moved to the maximal inscribed ball that
-touches the surface at the input point nearest to it:
+outward normals (every mesh does), each center is moved onto the medial points of the input
+points nearest to it. The medial point of surface point ``p`` is the center of the maximal
+inscribed ball that touches the surface at ``p``:
 
 - the ball tangent at ``p`` with inward normal ``-n`` has center ``p - t n``; input point ``q``
   falls inside it once ``t > |q - p|^2 / (2 (p - q) . n)``, so the shrinking-ball radius
-  (Ma et al. 2012) is the smallest such ``t`` over all ``q``, in closed form;
+  (Ma et al. 2012) is the smallest such ``t`` over all ``q``, in closed form (with a small
+  margin, so that a mesh's facets do not stop the ball at every vertex);
 - on a sparse sample a thin part's opposite side can slip between samples, so ``t`` is also
   capped at half the chord that the inward ray cuts through the shape, with inside decided by
   the winding number of the oriented points (Barill et al. 2018).
 
-The center keeps its offset along the tangent plane (so neighbouring centers stay apart) and
-takes the ball's depth. A move that does not land inside the surface is not made.
+A center takes the inverse-distance-weighted mean of the medial points (and radii) of its
+``FEET`` nearest input points, or, if that mean is not inside, the medial point of the nearest
+one. A move that does not land inside the surface and the bounding box is not made.
 """
 
 from __future__ import annotations
@@ -28,14 +31,15 @@ from .geometry import point_areas, winding_number
 RAY_SAMPLES = 24  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 8
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
+FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 
 
 @dataclass
 class MedialRefinement:
-    """Refined centers ``(N, 3)``, depth ``(N,)`` of each center's ball (its radius, in the
-    points' units; NaN where unchanged) and which centers moved ``(N,)`` bool."""
+    """Refined centers ``(N, 3)``, the radius ``(N,)`` of each moved center's inscribed ball
+    (the points' units; NaN where unchanged) and which centers moved ``(N,)`` bool."""
 
     centers: np.ndarray
     depth: np.ndarray
@@ -119,16 +123,19 @@ def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) 
         return winding_number(x, p, n, areas=areas) > 0.5
 
     ps, ns = p[known], n[known]
-    d2 = (c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T
-    foot = d2.argmin(1)
-    origin, normal = ps[foot], ns[foot]
+    k = min(FEET, len(ps))
+    d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
+    feet = np.argsort(d2, axis=1)[:, :k]  # (N, k), nearest first
+    origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
     ball = shrinking_ball_radius(origin, normal, p, MARGIN * diag)
-    depth = np.minimum(ball, inside_chord(origin, -normal, inside, diag) / 2)
-    offset = c - origin
-    tangential = offset - (offset * normal).sum(-1, keepdims=True) * normal
-    on_ball = origin - np.nan_to_num(depth)[:, None] * normal
-    valid = np.isfinite(depth)
-    for cand in (on_ball + tangential, on_ball):
+    depth = np.minimum(ball, inside_chord(origin, -normal, inside, diag) / 2).reshape(-1, k)
+    medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
+    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + 1e-3 * diag), 0.0)
+    total = weight.sum(1)
+    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, 1e-30)[:, None]
+    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, 1e-30)
+    nearest_foot = (medial[:, 0], depth[:, 0], np.isfinite(depth[:, 0]))
+    for cand, cand_depth, valid in ((blended, blended_depth, total > 0), nearest_foot):
         todo = valid & ~out.moved
         todo[todo] &= ((cand[todo] >= lo) & (cand[todo] <= hi)).all(1)
         if not todo.any():
@@ -136,6 +143,6 @@ def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) 
         ok = np.zeros(len(c), dtype=bool)
         ok[todo] = inside(cand[todo])
         out.centers[ok] = cand[ok]
-        out.depth[ok] = depth[ok]
+        out.depth[ok] = cand_depth[ok]
         out.moved |= ok
     return out

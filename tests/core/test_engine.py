@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
-from conftest import box_points, capsule_points, torus_arc_points
+from conftest import box_points, capsule_mesh, capsule_points, torus_arc_points
 
 from point2skeleton_addon.core import InputError, SkeletalMesh, WeightsError, skeletonize
 
@@ -15,24 +15,31 @@ def _axis_distance(points, a, b):
 
 
 @pytest.fixture(scope="module")
-def capsule_skeleton(capsule):
-    return skeletonize(capsule)
+def capsule_skeleton():
+    """The capsule as a mesh: surface samples with face normals, so the spheres are refined."""
+    return skeletonize(capsule_mesh())
 
 
-def test_capsule_spheres_are_inscribed_and_span_the_axis(capsule_skeleton):
-    """Every center is inside the capsule and each sphere nearly touches its surface.
-
-    The bundled CPU model does not yet center the spheres on the axis of thick tubes: its
-    spheres sit between the axis and the surface with about half the tube's radius.
-    """
+def test_capsule_spheres_lie_on_the_axis_with_the_capsule_radius(capsule_skeleton):
     s = capsule_skeleton
     assert isinstance(s, SkeletalMesh)
     assert s.centers.dtype == np.float32 and s.centers.shape == (100, 3) and s.radii.shape == (100,)
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
-    assert (dist < 0.25).all()
-    assert np.median(np.abs(dist + s.radii - 0.25)) < 0.3 * 0.25  # inscribed: touching the surface
-    assert 0.2 * 0.25 < np.median(s.radii) <= 0.25
+    assert np.median(dist) < 0.04 * 0.25 * 4 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
+    assert np.median(np.abs(s.radii - 0.25)) < 0.1 * 0.25
     assert np.ptp(s.centers[:, 0]) > 1.2  # spread along the whole axis
+
+
+def test_without_normals_the_network_spheres_are_inscribed(capsule):
+    """A bare point cloud is not refined: the network's spheres sit inside, between the axis
+    and the surface, each nearly touching the surface."""
+    s = skeletonize(capsule)
+    dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
+    assert (dist < 0.25).all()
+    assert np.median(np.abs(dist + s.radii - 0.25)) < 0.3 * 0.25
+    assert 0.2 * 0.25 < np.median(s.radii) <= 0.25
+    refined = skeletonize(capsule, normals=capsule / np.linalg.norm(capsule, axis=1, keepdims=True), refine=False)
+    assert np.array_equal(refined.centers, s.centers)  # refine=False ignores the normals
 
 
 def test_mesh_indices_are_valid_and_radii_positive(capsule_skeleton):
@@ -43,23 +50,31 @@ def test_mesh_indices_are_valid_and_radii_positive(capsule_skeleton):
     assert len(np.unique(np.sort(s.faces, axis=1), axis=0)) == len(s.faces)
 
 
-def test_centers_stay_inside_the_bounding_box(capsule):
-    s = skeletonize(capsule)
-    assert ((s.centers >= capsule.min(0) - 1e-5) & (s.centers <= capsule.max(0) + 1e-5)).all()
+def test_centers_stay_inside_the_bounding_box(capsule, capsule_skeleton):
+    lo, hi = capsule_mesh().bounds
+    for s in (skeletonize(capsule), capsule_skeleton):
+        assert ((s.centers >= lo - 1e-5) & (s.centers <= hi + 1e-5)).all()
 
 
-def test_thin_plate_produces_faces():
-    s = skeletonize(box_points([2.0, 1.2, 0.04]))
+@pytest.mark.parametrize("as_mesh", [False, True])
+def test_thin_plate_produces_faces(as_mesh):
+    plate = trimesh.creation.box(extents=[2.0, 1.2, 0.04])
+    s = skeletonize(plate if as_mesh else box_points([2.0, 1.2, 0.04]))
     assert len(s.faces) > 10
-    assert np.abs(s.centers[:, 2]).max() < 0.05  # the sheet lies in the plate's mid-plane
+    assert np.abs(s.centers[:, 2]).max() < 0.02 + 1e-6  # the sheet lies inside the plate, near its mid-plane
 
 
-def test_thin_tube_produces_edges():
-    pts = torus_arc_points()
-    s = skeletonize(pts)
+@pytest.mark.parametrize("with_normals", [False, True])
+def test_thin_tube_produces_edges(with_normals):
+    pts, normals = torus_arc_points(normals=True)
+    s = skeletonize(pts, normals=normals if with_normals else None)
     assert len(s.edges) > 10
     ring = np.hypot(s.centers[:, 0], s.centers[:, 1])
-    assert (np.abs(ring - 1.0) < 2 * 0.05).mean() >= 0.5  # most centers on the tube's centerline
+    off_axis = np.hypot(ring - 1.0, s.centers[:, 2])
+    if with_normals:
+        assert np.quantile(off_axis, 0.9) < 0.05 / 2  # on the tube's centerline (minor radius 0.05)
+    else:
+        assert (off_axis < 2 * 0.05).mean() >= 0.5  # most centers near the centerline
 
 
 def test_same_input_and_seed_give_identical_output(capsule):
