@@ -38,6 +38,7 @@ class P2S_PT_skeleton(bpy.types.Panel):
         col.prop(s, "skeletal_points")
         col.prop(s, "seed")
         col.prop(s, "vertices_only")
+        col.prop(s, "refine")
         col.prop(s, "sphere_preview")
         col.prop(s, "envelope")
         sub = col.column()

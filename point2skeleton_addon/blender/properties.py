@@ -17,6 +17,9 @@ SETTINGS_ANNOTATIONS = {
     "seed": IntProperty(name="Seed", default=0, min=0, description="Seed of the point subsampling"),
     "vertices_only": BoolProperty(name="Vertices Only", default=False,
                                   description="Use a mesh's vertices instead of sampling its surface"),
+    "refine": BoolProperty(name="Refine Spheres", default=True,
+                           description="Move each sphere onto the largest ball inside the surface at its nearest "
+                                       "surface point (meshes: uses their face normals; point clouds are not refined)"),
     "envelope": BoolProperty(name="Envelope", default=False,
                              description="Also build the interpolated sphere/cone/slab surface as an object"),
     "envelope_mode": EnumProperty(name="Mode", items=ENVELOPE_ITEMS, default="watertight"),

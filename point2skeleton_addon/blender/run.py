@@ -21,6 +21,7 @@ class Settings:
     skeletal_points: int = 100
     seed: int = 0
     vertices_only: bool = False
+    refine: bool = True
     envelope: bool = False
     envelope_mode: str = "watertight"
     envelope_resolution: int = 3
@@ -81,8 +82,9 @@ def skeletonize_objects(
         try:
             vertices, tris = world_geometry(obj, depsgraph)
             result = jobs.skeletonize_geometry(
-                vertices, tris, vertices_only=settings.vertices_only, skeletal_points=settings.skeletal_points,
-                seed=settings.seed, envelope_mode=settings.envelope_mode if settings.envelope else None,
+                vertices, tris, vertices_only=settings.vertices_only, refine=settings.refine,
+                skeletal_points=settings.skeletal_points, seed=settings.seed,
+                envelope_mode=settings.envelope_mode if settings.envelope else None,
                 envelope_resolution=settings.envelope_resolution, weights=weights)
         except (InputError, ValueError) as e:
             outcome.failed[obj.name] = f"'{obj.name}': {e}"

@@ -30,6 +30,7 @@ def skeletonize_geometry(
     faces: np.ndarray | None = None,
     *,
     vertices_only: bool = False,
+    refine: bool = True,
     skeletal_points: int | None = None,
     seed: int = 0,
     envelope_mode: str | None = None,
@@ -38,7 +39,8 @@ def skeletonize_geometry(
 ) -> JobResult:
     """Skeletonize world-space ``vertices`` ``(M, 3)``, with optional triangle ``faces`` ``(F, 3)``.
 
-    A mesh with faces is surface-sampled unless ``vertices_only``. NaN or inf coordinates are
+    A mesh with faces is surface-sampled unless ``vertices_only``, and with ``refine`` its
+    spheres are moved onto the inscribed balls of the surface (``engine.skeletonize``). NaN or inf coordinates are
     refused (``InputError``) rather than dropped, so a broken object is reported, not guessed.
     ``envelope_mode`` is None, "watertight" or "primitives".
     """
@@ -51,7 +53,7 @@ def skeletonize_geometry(
     has_faces = faces is not None and len(faces) > 0
     data = trimesh.Trimesh(v, np.asarray(faces).reshape(-1, 3), process=False) if has_faces else v
     skel = skeletonize(data, skeletal_points=skeletal_points, seed=seed, weights=weights,
-                       vertices_only=vertices_only, drop_nonfinite=False)
+                       vertices_only=vertices_only, refine=refine, drop_nonfinite=False)
     env = None
     if envelope_mode is not None:
         env = envelope(skel, resolution=envelope_resolution, watertight=envelope_mode == "watertight")

@@ -99,8 +99,8 @@ def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) 
         centers: skeletal sphere centers ``(N, 3)``.
         points: surface samples ``(P, 3)``, same frame and units.
         normals: outward unit normals ``(P, 3)`` of ``points``; zero where unknown. A cloud
-            whose normals point inwards (the centers' mean winding number is negative) is
-            flipped first.
+            whose normals point inwards (negative enclosed volume, by the divergence theorem
+            on the points' areas) is flipped first.
 
     A center moves only where the new position is inside the surface (winding number > 0.5)
     and inside the points' bounding box.
@@ -116,7 +116,7 @@ def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) 
     lo, hi = p.min(0), p.max(0)
     diag = float(np.linalg.norm(hi - lo))
     areas = point_areas(p)
-    if winding_number(c, p, n, areas=areas).mean() < 0:
+    if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume: < 0 if inward
         n = -n
 
     def inside(x: np.ndarray) -> np.ndarray:

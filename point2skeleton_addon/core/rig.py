@@ -1,8 +1,10 @@
 """Bones from a skeletal mesh (paper §3, "Structure awareness"), and radius-aware skin weights.
 
 Curve parts become bone chains between junctions and end points; each sheet (faces connected
-by edges) contributes its medial curve, a polyline along its principal axis. Graph algorithms
-are networkx's (bundled with torch); geometry is vectorized numpy.
+by edges) contributes its medial curve, a polyline along its principal axis, unless it is a
+ribbon around a curve (its triangles lower than their spheres), which counts as curve. From
+that graph, ``limb_tree`` keeps one shortest path per limb. Graph algorithms are networkx's
+(bundled with torch); geometry is vectorized numpy.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from .skeletal_mesh import SkeletalMesh
 class RigOptions:
     """``max_bones``: at most this many bones (short end branches are pruned, then bones merged).
     ``min_bone_length``: shorter bones are merged, as a fraction of the bounding-box diagonal.
-    ``min_branch_length``: end branches shorter than this many junction radii are pruned.
+    ``min_branch_length``: an end branch is kept only where it sticks out of the rest of the
+    tree by more than this many radii (of the tree's sphere nearest to its end).
     ``junction_merge``: two junctions joined by a chain shorter than this many times the sum of
     their radii become one (a noisy skeleton often splits one junction, e.g. a shoulder, in two).
     ``root``: "center" (the most central junction), "radius" (the largest-radius junction) or a
@@ -28,7 +31,7 @@ class RigOptions:
 
     max_bones: int = 64
     min_bone_length: float = 0.04
-    min_branch_length: float = 5.0
+    min_branch_length: float = 2.5
     junction_merge: float = 2.0
     root: str | int = "center"
 
@@ -51,8 +54,12 @@ class Bones:
         return len(self.heads)
 
 
+COLLAPSED_HEIGHT = 1.0  # a sheet whose triangles are mostly lower than this many radii is a curve
+LONG_LINK = 2.0  # links longer than this many times their two radii are left out (parts are rejoined)
+
+
 def _sheets(skel: SkeletalMesh) -> list[np.ndarray]:
-    """The vertex indices of each sheet: faces connected through shared edges."""
+    """The face indices of each sheet: faces connected through shared edges."""
     g = nx.Graph()
     f = skel.faces
     g.add_nodes_from(range(len(f)))
@@ -62,7 +69,18 @@ def _sheets(skel: SkeletalMesh) -> list[np.ndarray]:
     same = key[order][1:] == key[order][:-1]
     face_of = order // 3
     g.add_edges_from(zip(face_of[:-1][same].tolist(), face_of[1:][same].tolist()))
-    return [np.unique(f[list(c)]) for c in nx.connected_components(g)]
+    return [np.array(sorted(c)) for c in nx.connected_components(g)]
+
+
+def _is_collapsed(skel: SkeletalMesh, faces: np.ndarray) -> bool:
+    """Whether a sheet is a ribbon around a curve rather than a surface: its triangles' heights
+    (twice the area over the longest edge) are mostly smaller than their spheres' radii, as when
+    the spheres of a tube sit on its axis."""
+    c = skel.centers.astype(np.float64)[faces]  # (F, 3, 3)
+    area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    longest = np.linalg.norm(c - c[:, [1, 2, 0]], axis=2).max(1)
+    height = area2 / np.maximum(longest, 1e-12)
+    return bool(np.median(height / np.maximum(skel.radii[faces].mean(1), 1e-12)) < COLLAPSED_HEIGHT)
 
 
 def _medial_polyline(points: np.ndarray, radii: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -82,11 +100,12 @@ def _medial_polyline(points: np.ndarray, radii: np.ndarray, step: float) -> tupl
 
 
 def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tuple[nx.Graph, np.ndarray, np.ndarray]:
-    """A tree over curve vertices and sheet medial curves: (graph, positions ``(P, 3)``, radii ``(P,)``).
+    """A connected graph over curve vertices and sheet medial curves: (graph, positions
+    ``(P, 3)``, radii ``(P,)``), edges weighted by length.
 
-    Nodes ``0..N-1`` are skeletal vertices (sheet vertices stay unused), then the medial nodes.
-    Disconnected parts are joined by their shortest links; cycles are cut by a minimum
-    spanning tree of edge lengths.
+    Nodes ``0..N-1`` are skeletal vertices, then the medial nodes of the surface-like sheets
+    (whose own vertices stay unused). Ribbon-like sheets (``_is_collapsed``) count as curves: their
+    triangle edges join the graph. Disconnected parts are joined by their shortest links.
     """
     c = skel.centers.astype(np.float64)
     r = skel.radii.astype(np.float64)
@@ -95,10 +114,15 @@ def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tu
     g = nx.Graph()
     in_sheet = np.zeros(len(c), dtype=bool)
     redirect = np.arange(len(c))
+    curve_edges = [skel.edges]
     if len(skel.faces):
-        sheets = _sheets(skel)
         offset = len(c)
-        for verts in sheets:
+        for sheet in _sheets(skel):
+            faces = skel.faces[sheet]
+            verts = np.unique(faces)
+            if _is_collapsed(skel, faces):
+                curve_edges.append(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2))
+                continue
             step = max(options.min_bone_length * diag, 2 * r[verts].mean())
             nodes, nr = _medial_polyline(c[verts], r[verts], step)
             ids = np.arange(offset, offset + len(nodes))
@@ -113,9 +137,11 @@ def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tu
     pos, rad = np.concatenate(pos), np.concatenate(rad)
     used = np.unique(np.concatenate([np.flatnonzero(~in_sheet), np.arange(len(c), len(pos))]))
     g.add_nodes_from(np.flatnonzero(~in_sheet).tolist())
-    e = redirect[skel.edges]
+    e = redirect[np.concatenate(curve_edges).astype(np.int64).reshape(-1, 2)]
     e = e[e[:, 0] != e[:, 1]]
-    g.add_edges_from(e.tolist())
+    # A link between spheres far apart for their size cuts across the shape: not followed.
+    near = np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1) <= LONG_LINK * (rad[e[:, 0]] + rad[e[:, 1]])
+    g.add_edges_from(e[near].tolist())
     # Join the connected parts by their closest node pairs (a spanning tree over the parts).
     parts = [np.array(sorted(p)) for p in nx.connected_components(g)]
     if len(parts) > 1:
@@ -135,7 +161,7 @@ def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tu
             g.add_edge(int(nodes[i]), int(nodes[j]))
     for u, v in g.edges:
         g.edges[u, v]["weight"] = float(np.linalg.norm(pos[u] - pos[v]))
-    return nx.minimum_spanning_tree(g), pos, rad
+    return g, pos, rad
 
 
 def _walk(tree: nx.Graph, start: int, first: int) -> list[int]:
@@ -178,22 +204,34 @@ def _pick_root(tree: nx.Graph, rad: np.ndarray, root: str | int) -> int:
     return min(junctions, key=lambda n: (ecc[n], -rad[n]))
 
 
-def _prune(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions) -> nx.Graph:
-    """Remove end branches shorter than ``min_branch_length`` radii of their junction."""
-    tree = tree.copy()
-    changed = True
-    while changed and tree.number_of_nodes() > 2:
-        changed = False
-        for end in [n for n in tree if tree.degree(n) == 1]:
-            path = _walk(tree, end, next(iter(tree.neighbors(end))))
-            junction = path[-1]
-            if tree.degree(junction) < 3:
-                continue
-            if _path_length(tree, path) < options.min_branch_length * rad[junction]:
-                tree.remove_nodes_from(path[:-1])
-                changed = True
-                break
-    return tree
+def limb_tree(g: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions = RigOptions()) -> nx.Graph:
+    """A tree of one path per limb: the graph's longest shortest path, then, greedily, the path
+    from the tree to the node that sticks out of it most, while that node is farther from the
+    tree (straight-line, to its nearest segment) than ``min_branch_length`` radii interpolated
+    there.
+
+    A limb joins where its shortest path meets the tree, so junctions fall where branches part;
+    the side strands of a ribbon and small bumps stay within about a radius of the tree and are
+    left out.
+    """
+    lengths = dict(nx.all_pairs_dijkstra_path_length(g))
+    u, v = max(((a, b) for a in sorted(lengths) for b in lengths[a]), key=lambda ab: lengths[ab[0]][ab[1]])
+    tree = nx.Graph()
+    nodes = np.array(sorted(g))
+    path = nx.dijkstra_path(g, u, v)
+    while True:
+        tree.add_weighted_edges_from((a, b, g.edges[a, b]["weight"]) for a, b in zip(path[:-1], path[1:]))
+        if not tree.number_of_edges():
+            return tree
+        a, b = np.array(list(tree.edges)).T
+        d, t = point_segment_distance(pos[nodes], pos[a], pos[b])  # (P, E)
+        rows, nearest = np.arange(len(nodes)), d.argmin(1)
+        protrusion, t = d[rows, nearest], t[rows, nearest]
+        radius = (1 - t) * rad[a[nearest]] + t * rad[b[nearest]]
+        best = int((protrusion / np.maximum(options.min_branch_length * radius, 1e-12)).argmax())
+        if protrusion[best] <= options.min_branch_length * radius[best]:
+            return tree
+        _, path = nx.multi_source_dijkstra(g, set(tree), target=int(nodes[best]))
 
 
 def _short_junction_chain(tree: nx.Graph, rad: np.ndarray, options: RigOptions) -> list[int] | None:
@@ -251,8 +289,8 @@ def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones
         raise ValueError("the skeletal mesh is empty")
     if len(skel.edges) == 0 and len(skel.faces) == 0:
         raise ValueError("the skeletal mesh has no edges or faces to build bones along")
-    tree, pos, rad = skeleton_graph(skel, options)
-    tree = _merge_junctions(_prune(tree, pos, rad, options), pos, rad, options)
+    graph, pos, rad = skeleton_graph(skel, options)
+    tree = _merge_junctions(limb_tree(graph, pos, rad, options), pos, rad, options)
     root = _pick_root(tree, rad, options.root)
     chains = _chains(tree, root)
     diag = float(np.linalg.norm(pos.max(0) - pos.min(0))) or 1.0

@@ -25,8 +25,13 @@ def _chains(armature):
 
 
 def _junctions(armature):
-    starts = [b for b in armature.data.bones if b.name.endswith(".000") and b.parent is not None]
-    return {tuple(np.round(b.head_local, 4)) for b in starts}
+    """Points where three or more chains end (a chain's first head or last tail)."""
+    chains: dict[str, list] = {}
+    for b in armature.data.bones:
+        chains.setdefault(b.name.split(".")[0], []).append(b)
+    ends = [tuple(np.round(end, 4)) for bones in chains.values()
+            for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)]
+    return {e for e in set(ends) if ends.count(e) >= 3}
 
 
 def _rig(obj, **props):
@@ -40,12 +45,6 @@ def figure(scene):
     return capsules("figure", STICK_FIGURE)
 
 
-XFAIL_MODEL = pytest.mark.xfail(
-    strict=True, reason="the bundled CPU model's skeletons of thick tubes hold sheets and short spurs, "
-                        "which leave extra branches after pruning (see README, Rig)")
-
-
-@XFAIL_MODEL
 def test_stick_figure_gives_six_chains_at_two_junctions(figure):
     arm = _rig(figure)
     assert len(_chains(arm)) == 6
@@ -61,11 +60,14 @@ def test_stick_figure_poses_cleanly(figure):
     rest = _vertices(figure)
     arm = _rig(figure)
     diag = float(np.linalg.norm(rest.max(0) - rest.min(0)))
-    # The right arm's chain is the one whose bone ends nearest the hand; rotate its first bone.
+    # The right arm's chain is the one whose bone ends nearest the hand; rotate its first bone
+    # (the upper arm, from the shoulder junction).
     hand_bone = min(arm.data.bones, key=lambda b: (b.tail_local - Vector((1.0, 0, 1.85))).length)
     upper = arm.pose.bones[hand_bone.name.split(".")[0] + ".000"]
-    upper.rotation_mode = "XYZ"
-    upper.rotation_euler = Euler((0, 0.8, 0))
+    # Raise it: rotate about the world y axis (across the arm), written in the bone's own frame.
+    axis = (arm.matrix_world.to_3x3() @ upper.bone.matrix_local.to_3x3()).inverted() @ Vector((0, 1, 0))
+    upper.rotation_mode = "AXIS_ANGLE"
+    upper.rotation_axis_angle = (-0.8, *axis)
     bpy.context.view_layer.update()
     moved = np.linalg.norm(_vertices(figure, evaluated=True) - rest, axis=1)
     hand = rest[:, 0] > 0.8
@@ -102,7 +104,6 @@ def test_automatic_weights_path(scene):
     assert arm["p2s_weights"] == "automatic"
 
 
-@XFAIL_MODEL
 def test_u_tube_gives_one_chain(scene):
     s = np.linspace(0, np.pi, 40)
     tube_obj = tube("u", np.column_stack([np.cos(s), np.zeros(40), -np.sin(s)]) * 1.0, 0.08)
@@ -120,7 +121,8 @@ def test_flat_plate_gets_a_bone_along_its_long_axis(scene):
     assert long and sum(b.length for b in long) > 0.8
 
 
-@XFAIL_MODEL
+@pytest.mark.xfail(strict=True, reason="the bundled model's 100 spheres miss one hind leg of this quadruped "
+                                       "entirely (no sphere there), so no chain can follow it (see README, Rig)")
 def test_quadruped_gives_one_chain_per_limb(scene):
     animal = capsules("animal", QUADRUPED)
     arm = _rig(animal)

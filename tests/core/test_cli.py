@@ -80,3 +80,50 @@ def test_bad_output_suffix_is_refused(tmp_path):
     np.save(tmp_path / "a.npy", capsule_points(500))
     r = _cli("skeletonize", tmp_path / "a.npy", "--output", tmp_path / "o.txt")
     assert r.returncode == 2 and "must end in one of" in r.stderr
+
+
+def _capsule_with_normals(n=3000):
+    from conftest import capsule_mesh
+
+    mesh = capsule_mesh()
+    pts, face = trimesh.sample.sample_surface(mesh, n, seed=2)
+    return np.asarray(pts), np.asarray(mesh.face_normals)[face]
+
+
+def test_point_normals_are_read_from_ply_xyz_and_npy(tmp_path):
+    from plyfile import PlyData, PlyElement
+
+    from point2skeleton_addon.core.io import read_geometry
+
+    pts, normals = _capsule_with_normals(300)
+    table = np.hstack([pts, normals])
+    vertex = np.array([tuple(r) for r in table], dtype=[(k, "f4") for k in ("x", "y", "z", "nx", "ny", "nz")])
+    PlyData([PlyElement.describe(vertex, "vertex")]).write(str(tmp_path / "a.ply"))
+    np.savetxt(tmp_path / "a.xyz", table)
+    np.save(tmp_path / "a.npy", table)
+    np.save(tmp_path / "bare.npy", pts)
+    for name in ("a.ply", "a.xyz", "a.npy"):
+        data, got = read_geometry(tmp_path / name)
+        np.testing.assert_allclose(data, pts, atol=1e-6)
+        np.testing.assert_allclose(got, normals, atol=1e-6)
+    assert read_geometry(tmp_path / "bare.npy")[1] is None
+    mesh, none = read_geometry(_write_box(tmp_path))
+    assert isinstance(mesh, trimesh.Trimesh) and none is None
+
+
+def _write_box(tmp_path):
+    path = tmp_path / "box.ply"
+    trimesh.creation.box(extents=[1, 0.2, 0.1]).export(path)
+    return path
+
+
+def test_a_cloud_with_normals_is_refined_unless_told_not_to(tmp_path):
+    pts, normals = _capsule_with_normals()
+    np.savetxt(tmp_path / "c.xyz", np.hstack([pts, normals]))
+    axis = {}
+    for flag in ((), ("--no-refine",)):
+        out = tmp_path / f"s{len(flag)}.npz"
+        assert main(["skeletonize", str(tmp_path / "c.xyz"), "--output", str(out), *flag]) == 0
+        c = SkeletalMesh.load(out).centers
+        axis[flag] = np.median(np.hypot(c[:, 1], c[:, 2]))
+    assert axis[()] < 0.02 < 0.1 < axis[("--no-refine",)]  # capsule radius 0.25

@@ -161,3 +161,22 @@ def test_a_split_junction_is_merged():
     assert len(set(kept.chains.tolist())) == 5 and len(_junctions(kept)) == 2
     far = build_bones(figure(0.5))
     assert len(set(far.chains.tolist())) == 5 and len(_junctions(far)) == 2
+
+
+def test_a_ribbon_around_a_curve_with_a_shortcut_is_one_chain():
+    """The model's skeleton of a thin tube is often a ribbon of two zig-zag strands, with a few
+    links that cut across the shape; it is one curve."""
+    t = np.linspace(0, np.pi, 30)
+    axis = np.column_stack([np.cos(t), np.zeros(30), -np.sin(t)])
+    a = axis + [0, 0.02, 0]
+    b = (axis[:-1] + axis[1:]) / 2 - [0, 0.02, 0]
+    c = np.vstack([a, b])
+    i = np.arange(29)
+    faces = np.vstack([np.column_stack([i, i + 1, 30 + i]), np.column_stack([i + 1, 30 + i + 1, 30 + i])[:-1]])
+    skel = SkeletalMesh(c, np.full(len(c), 0.08), edges=[[5, 24]], faces=faces)
+    bones = build_bones(skel)
+    assert len(set(bones.chains.tolist())) == 1
+    ends = np.vstack([bones.heads, bones.tails])
+    assert np.ptp(ends[:, 0]) > 1.8  # from one end of the U to the other
+    assert np.abs(np.hypot(ends[:, 0], ends[:, 2]) - 1).max() < 0.01  # on the bend (a straight fit is 0.05 off)
+    assert len(bones) >= 3

@@ -1,0 +1,86 @@
+"""Medial refinement on analytic shapes: inscribed balls, chords, moved centers."""
+
+import numpy as np
+import trimesh
+from conftest import capsule_mesh
+
+from point2skeleton_addon.core.geometry import winding_number
+from point2skeleton_addon.core.medial import inside_chord, medial_refine, shrinking_ball_radius
+
+
+def _samples(mesh, n=2000, seed=0):
+    pts, face = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return np.asarray(pts), np.asarray(mesh.face_normals)[face]
+
+
+def _axis_distance(x):
+    """Distance ``(N,)`` from points to the capsule's axis segment x in [-0.8, 0.8]."""
+    return np.hypot(np.hypot(x[:, 1], x[:, 2]), np.maximum(np.abs(x[:, 0]) - 0.8, 0))
+
+
+def test_the_ball_at_any_point_of_a_sphere_is_the_sphere():
+    u = np.random.default_rng(0).normal(size=(1500, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    np.testing.assert_allclose(shrinking_ball_radius(u[:50], u[:50], u), 1.0, rtol=1e-6)
+
+
+def test_the_margin_keeps_mesh_facets_from_stopping_the_ball():
+    """On a 24-sided prism the exact ball stops at the nearest facet edge; with a margin it
+    reaches the inscribed circle (radius 0.5 cos 7.5 deg), and no further."""
+    prism = trimesh.creation.cylinder(radius=0.5, height=3.0, sections=24)
+    pts, normals = _samples(prism, 3000)
+    side = (np.abs(normals[:, 2]) < 1e-6) & (np.abs(pts[:, 2]) < 0.8)  # away from the caps
+    o, n = pts[side][:200], normals[side][:200]
+    inscribed = 0.5 * np.cos(np.pi / 24)
+    exact = shrinking_ball_radius(o, n, pts)
+    robust = shrinking_ball_radius(o, n, pts, margin=0.01 * np.linalg.norm(prism.extents))
+    assert np.median(exact) < 0.6 * inscribed
+    assert np.median(np.abs(robust - inscribed)) < 0.05 * inscribed
+
+
+def test_the_inward_chord_of_a_plate_is_its_thickness():
+    plate = trimesh.creation.box(extents=[2.0, 2.0, 0.1])
+    pts, normals = _samples(plate, 4000)
+    top = np.flatnonzero((normals[:, 2] > 0.5) & (np.abs(pts[:, :2]) < 0.7).all(1))[:40]
+    diag = float(np.linalg.norm(plate.extents))
+    chord = inside_chord(pts[top], -normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag)
+    np.testing.assert_allclose(chord, 0.1, atol=0.02)
+    away = inside_chord(pts[top], normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag)
+    assert np.isnan(away).all()  # a ray that points out of the shape never enters it
+
+
+def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
+    pts, normals = _samples(capsule_mesh())
+    rng = np.random.default_rng(1)
+    centers = np.column_stack([rng.uniform(-0.9, 0.9, 60), rng.uniform(-0.3, 0.3, (60, 2))])
+    r = medial_refine(centers, pts, normals)
+    assert r.moved.all()
+    assert np.quantile(_axis_distance(r.centers), 0.9) < 0.03  # radius 0.25
+    np.testing.assert_allclose(np.median(r.depth), 0.25, atol=0.01)
+    assert np.ptp(r.centers[:, 0]) > 1.2  # the centers keep their places along the axis
+
+
+def test_centers_in_a_concavity_move_inside_the_shape():
+    """A U of three boxes; centers in the gap between its arms are outside until refined."""
+    arms = [trimesh.creation.box(extents=[0.3, 0.3, 1.5]) for _ in range(2)]
+    arms[0].apply_translation([-0.6, 0, 0.75])
+    arms[1].apply_translation([0.6, 0, 0.75])
+    base = trimesh.creation.box(extents=[1.5, 0.3, 0.3])
+    u = trimesh.boolean.union([*arms, base], engine="manifold")
+    pts, normals = _samples(u, 3000)
+    gap = np.column_stack([np.linspace(-0.3, 0.3, 7), np.zeros(7), np.linspace(0.5, 1.3, 7)])
+    assert (winding_number(gap, pts, normals) < 0.5).all()
+    r = medial_refine(gap, pts, normals)
+    assert r.moved.all()
+    assert (winding_number(r.centers, pts, normals) > 0.5).all()
+    assert (np.abs(np.abs(r.centers[:, 0]) - 0.6) < 0.05).all()  # onto an arm's axis
+    np.testing.assert_allclose(r.depth, 0.15, atol=0.03)
+
+
+def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
+    pts, normals = _samples(capsule_mesh())
+    centers = np.array([[0.0, 0.1, 0.0], [0.5, -0.1, 0.1], [-0.6, 0.0, -0.15]])
+    outward = medial_refine(centers, pts, normals).centers
+    np.testing.assert_allclose(medial_refine(centers, pts, -normals).centers, outward)
+    r = medial_refine(centers, pts, np.zeros_like(normals))
+    assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.depth).all()
