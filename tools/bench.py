@@ -1,5 +1,7 @@
 """Per-stage CPU timings of skeletonize and envelope, medians over validation shapes.
 
+The engine gets each shape's normals, so the medial refinement runs, as for a mesh.
+
     python tools/bench.py            # 30 shapes, torch's default thread count
     python tools/bench.py --threads 1
 """
@@ -21,7 +23,8 @@ import shapenet  # noqa: E402
 
 from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
 
-STAGES = ("prepare", "network", "graph", "mesh")
+STAGES = ("prepare", "network", "graph", "refine", "mesh")
+ENGINE = "network+graph+refine+mesh"
 FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every primitive an icosphere of level 2
 
 
@@ -35,13 +38,13 @@ def main(argv=None) -> None:
         torch.set_num_threads(args.threads)
     data = shapenet.load(args.data, "val")
     pick = np.random.default_rng(0).choice(len(data.points), args.shapes, replace=False)
-    skeletonize(data.points[pick[0]])  # load the model, warm up
+    skeletonize(data.points[pick[0]], normals=data.normals[pick[0]])  # load the model, warm up
     rows, env_wt, env_wt1, env_prim = [], [], [], []
     for i in pick:
         t: dict = {}
-        skel = skeletonize(data.points[i], timings=t)
+        skel = skeletonize(data.points[i], normals=data.normals[i], timings=t)
         t["total"] = sum(t[s] for s in STAGES)
-        t["network+graph+mesh"] = t["network"] + t["graph"] + t["mesh"]
+        t[ENGINE] = t["total"] - t["prepare"]
         rows.append(t)
         for watertight, kw, out in ((True, {}, env_wt), (True, FIXED_LEVEL_2, env_wt1), (False, {}, env_prim)):
             start = time.perf_counter()
@@ -54,7 +57,7 @@ def main(argv=None) -> None:
     print(f"torch threads: {torch.get_num_threads()}, {len(rows)} validation shapes of 2000 points, median ms")
     print("| stage | median ms | p90 ms |")
     print("| --- | --- | --- |")
-    for key in (*STAGES, "network+graph+mesh", "total"):
+    for key in (*STAGES, ENGINE, "total"):
         v = [r[key] for r in rows]
         print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
     print(f"| envelope, watertight (default levels) | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")

@@ -1,5 +1,6 @@
 """Make the bundled sample: a procedurally built chair (sheets: seat and back; curves: legs),
-sampled to 2000 surface points, written as a point-cloud PLY.
+sampled to 2000 surface points with their outward normals, written as a point-cloud PLY
+(``x y z nx ny nz``).
 
     python tools/make_sample.py tools/samples/chair.ply
 """
@@ -9,7 +10,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import trimesh
+from plyfile import PlyData, PlyElement
 
 
 def chair() -> trimesh.Trimesh:
@@ -28,9 +31,13 @@ def chair() -> trimesh.Trimesh:
 
 def main(out: str) -> None:
     mesh = chair()
-    points = trimesh.sample.sample_surface(mesh, 2000, seed=7)[0]
+    points, face = trimesh.sample.sample_surface(mesh, 2000, seed=7)
+    table = np.hstack([points, mesh.face_normals[face]]).astype(np.float32)
+    vertex = np.empty(len(table), dtype=[(k, "f4") for k in ("x", "y", "z", "nx", "ny", "nz")])
+    for i, k in enumerate(vertex.dtype.names):
+        vertex[k] = table[:, i]
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    trimesh.PointCloud(points).export(out)
+    PlyData([PlyElement.describe(vertex, "vertex")]).write(out)
     print(f"wrote {out}: {len(points)} points")
 
 

@@ -13,13 +13,17 @@ ENVELOPE_ITEMS = [
 # Shared by the scene settings and the operator, so Adjust Last Operation shows the same options.
 SETTINGS_ANNOTATIONS = {
     "skeletal_points": IntProperty(name="Skeletal Points", default=100, min=4, max=100,
-                                   description="Number of skeletal spheres (the bundled model predicts up to 100)"),
+                                   description="Number of skeletal spheres the network predicts (up to 100); "
+                                               "Refine Spheres adds up to a quarter more where the surface is "
+                                               "uncovered"),
     "seed": IntProperty(name="Seed", default=0, min=0, description="Seed of the point subsampling"),
     "vertices_only": BoolProperty(name="Vertices Only", default=False,
                                   description="Use a mesh's vertices instead of sampling its surface"),
     "refine": BoolProperty(name="Refine Spheres", default=True,
                            description="Move each sphere onto the largest ball inside the surface at its nearest "
-                                       "surface point (meshes: uses their face normals; point clouds are not refined)"),
+                                       "surface point, drop links that leave the surface and add spheres where the "
+                                       "surface is uncovered (meshes: uses their face normals; point clouds without "
+                                       "normals are not refined)"),
     "envelope": BoolProperty(name="Envelope", default=False,
                              description="Also build the interpolated sphere/cone/slab surface as an object"),
     "envelope_mode": EnumProperty(name="Mode", items=ENVELOPE_ITEMS, default="watertight"),

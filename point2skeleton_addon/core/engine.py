@@ -10,8 +10,8 @@ import numpy as np
 import torch
 
 from .graph import initial_graph
-from .medial import medial_refine
-from .meshing import MeshingOptions, build_mesh, reestimate_radii
+from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
+from .meshing import MeshingOptions, MeshTopology, build_mesh, reestimate_radii
 from .model import node_features
 from .ops import farthest_point_order, nearest_distance
 from .prepare import InputError, prepare_points, sample_surface
@@ -20,6 +20,8 @@ from .weights import load_model
 
 MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
+COVER_GAP = 0.03  # refinement adds spheres where the surface is this far (x diagonal) from every sphere
+COVER_MAX_NEW = 0.25  # ... at most this fraction of the network's spheres
 
 
 @contextmanager
@@ -64,11 +66,13 @@ def skeletonize(
         data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
             vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
-        refine: with normals, move each sphere onto the maximal inscribed ball at its nearest
-            surface point, with that ball's radius (``medial.medial_refine``): centers inside
-            the shape, on its medial axis. Without normals nothing is refined.
-        skeletal_points: number of skeletal spheres N' <= the model's N (default N); fewer are
-            a farthest-point subset of the predicted spheres.
+        refine: with normals (``medial``): move each sphere onto the maximal inscribed ball at
+            its nearest surface point, with that ball's radius (centers inside the shape, on its
+            medial axis); drop the links that leave the surface; and add up to a quarter more
+            spheres, linked to their neighbours, where the surface is uncovered. Without
+            normals nothing is refined.
+        skeletal_points: number of network spheres N' <= the model's N (default N); fewer are
+            a farthest-point subset of the predicted spheres. Refinement may add up to N'/4.
         seed: seeds the subsampling; the same input and seed give the same output.
         device: torch device for the networks.
         weights: model file (default: the bundled model).
@@ -114,7 +118,8 @@ def skeletonize(
     refined = prep.normals is not None
     if refined:
         with _timed(timings, "refine"):
-            medial = medial_refine(centers, prep.points, prep.normals)
+            cloud = OrientedCloud.from_arrays(prep.points, prep.normals)
+            medial = medial_refine(centers, cloud)
             centers = medial.centers
 
     with _timed(timings, "mesh"):
@@ -122,10 +127,25 @@ def skeletonize(
         context = pred.context_xyz[0].cpu().numpy().astype(np.float64)
         topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,
                           pred.radii[0].cpu().numpy(), prep.points.astype(np.float64), options)
+    if refined:
+        with _timed(timings, "refine"):
+            edges, faces = inside_links(centers, topo.edges, topo.faces, cloud)
+            topo = MeshTopology(faces=faces, edges=edges)
+    with _timed(timings, "mesh"):
         radii = reestimate_radii(weights_np, context, centers, topo.edges, topo.faces)
         if refined:  # a moved sphere is its inscribed ball
             radii = np.where(medial.moved, medial.depth, radii)
         radii = np.maximum(radii, MIN_RADIUS)
+    if refined:
+        with _timed(timings, "refine"):
+            diag = float(np.linalg.norm(np.ptp(prep.points, axis=0)))
+            most = max(1, int(COVER_MAX_NEW * len(centers)))
+            add_c, add_r = cover_gaps(centers, radii, cloud, COVER_GAP * diag, most)
+            if len(add_c):
+                first = len(centers)
+                centers, radii = np.vstack([centers, add_c]), np.concatenate([radii, np.maximum(add_r, MIN_RADIUS)])
+                topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2),
+                                                                       link_new_spheres(centers, radii, first, cloud)]))
 
     return SkeletalMesh(
         centers=prep.to_world(centers),

@@ -32,6 +32,8 @@ RAY_SAMPLES = 24  # geometric depth steps from MIN_DEPTH to the bounding-box dia
 BISECTIONS = 8
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
+CORNER = 0.75  # a sphere covers the surface up to this many radii outside it (a cube's corner: 0.73)
+SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 
@@ -92,36 +94,52 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     return np.where(ok, hi, np.nan)
 
 
-def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> MedialRefinement:
-    """Move centers ``(N, 3)`` onto the maximal inscribed balls of an oriented point sample.
+@dataclass
+class OrientedCloud:
+    """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
+    the area ``(P,)`` each stands for; ``inside`` is the winding-number test."""
 
-    Args:
-        centers: skeletal sphere centers ``(N, 3)``.
-        points: surface samples ``(P, 3)``, same frame and units.
-        normals: outward unit normals ``(P, 3)`` of ``points``; zero where unknown. A cloud
-            whose normals point inwards (negative enclosed volume, by the divergence theorem
-            on the points' areas) is flipped first.
+    points: np.ndarray
+    normals: np.ndarray
+    areas: np.ndarray
+
+    @classmethod
+    def from_arrays(cls, points: np.ndarray, normals: np.ndarray) -> OrientedCloud:
+        """Normalize the normals; flip them all if they point inwards (negative enclosed volume
+        by the divergence theorem on the points' areas)."""
+        p = np.asarray(points, np.float64)
+        n = np.asarray(normals, np.float64)
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.where(length > 1e-12, n / np.maximum(length, 1e-12), 0.0)
+        areas = point_areas(p)
+        if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
+            n = -n
+        return cls(p, n, areas)
+
+    @property
+    def known(self) -> np.ndarray:
+        """``(P,)`` bool: points with a normal."""
+        return np.abs(self.normals).sum(1) > 0
+
+    def inside(self, x: np.ndarray) -> np.ndarray:
+        """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
+        return winding_number(x, self.points, self.normals, areas=self.areas) > 0.5
+
+
+def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
+    """Move centers ``(N, 3)`` onto the maximal inscribed balls of an oriented point sample.
 
     A center moves only where the new position is inside the surface (winding number > 0.5)
     and inside the points' bounding box.
     """
     c = np.asarray(centers, np.float64)
-    p = np.asarray(points, np.float64)
-    n = np.asarray(normals, np.float64)
-    known = np.linalg.norm(n, axis=1) > 1e-12
+    p, n, known = cloud.points, cloud.normals, cloud.known
     out = MedialRefinement(centers=c.copy(), depth=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
     if known.sum() < 4:
         return out
-    n = np.where(known[:, None], n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12), 0.0)
     lo, hi = p.min(0), p.max(0)
     diag = float(np.linalg.norm(hi - lo))
-    areas = point_areas(p)
-    if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume: < 0 if inward
-        n = -n
-
-    def inside(x: np.ndarray) -> np.ndarray:
-        return winding_number(x, p, n, areas=areas) > 0.5
-
+    inside = cloud.inside
     ps, ns = p[known], n[known]
     k = min(FEET, len(ps))
     d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
@@ -146,3 +164,100 @@ def medial_refine(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) 
         out.depth[ok] = cand_depth[ok]
         out.moved |= ok
     return out
+
+
+def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
+                 cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray]:
+    """The curve edges ``(E', 2)`` and faces ``(F', 3)`` of a skeletal mesh that stay inside the
+    surface.
+
+    Once the centers are inside, a link that crosses empty space (a face spanning the gap
+    between a chair's legs) is the network's guess, not the shape. A segment is inside when its
+    points at 1/4, 1/2 and 3/4 are; a face when its centroid and its three edges are. A dropped
+    face's edge that is inside and in no kept face becomes a curve edge; a curve edge is kept if
+    it is inside.
+    """
+    c = np.asarray(centers, np.float64)
+    e = np.asarray(edges, np.int64).reshape(-1, 2)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    face_edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3F, 2)
+    segments = np.concatenate([face_edges, e])
+    t = np.array([0.25, 0.5, 0.75])[None, :, None]
+    probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
+    ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
+    segment_in = ok[len(f):].reshape(-1, 3).all(1)
+    edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
+    keep = ok[: len(f)] & edge_in.all(1)
+    covered = {tuple(x) for x in face_edges.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
+    freed = face_edges.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
+    curve = np.concatenate([e[segment_in[3 * len(f):]], freed])
+    curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
+    curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
+    return curve.reshape(-1, 2).astype(np.int64), f[keep]
+
+
+def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float,
+               max_new: int) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres on the medial axis for the parts of the surface that no sphere reaches.
+
+    The network sometimes leaves a thin part (a chair leg) without any sphere. A surface point
+    is covered by a sphere when it is within ``gap`` of it or within ``CORNER`` times its
+    radius (a box's corners stay 0.41-0.73 radii outside the spheres on its axis, and need no
+    sphere of their own).
+    Greedily, an uncovered point gets the inscribed ball that ``medial_refine`` finds for a
+    center just inside it, until every point is covered or ``max_new`` spheres were added.
+    The point that goes first is the one farthest outside the spheres, with that distance
+    capped at ``SEED_REACH`` times its shrinking-ball radius: the far end of a missing leg
+    comes before a point near the spheres, and a point in the middle of a face before one
+    near an edge or a corner, whose inscribed balls are small and cover little.
+    Returns the new centers ``(A, 3)`` and radii ``(A,)``.
+    """
+    known = cloud.known
+    p, n = cloud.points[known], cloud.normals[known]
+    if len(p) < 4 or max_new < 1:
+        return np.empty((0, 3)), np.empty(0)
+    step = 1e-3 * float(np.linalg.norm(p.max(0) - p.min(0)))
+    c = np.asarray(centers, np.float64).reshape(-1, 3)
+    r = np.asarray(radii, np.float64).reshape(-1)
+    outside, covered = np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
+    if len(c):
+        d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
+        outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
+    margin = MARGIN * float(np.linalg.norm(p.max(0) - p.min(0)))
+    size = np.zeros(len(p))
+    new_c, new_r = [], []
+    while len(new_c) < max_new and not covered.all():
+        fresh = ~covered & (size == 0)
+        for start in range(0, int(fresh.sum()), 512):  # shrinking-ball radius, once per point
+            idx = np.flatnonzero(fresh)[start : start + 512]
+            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), 1e30) + 1e-12
+        i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
+        ball = medial_refine((p[i] - step * n[i])[None], cloud)
+        if not ball.moved[0]:
+            covered[i] = True  # no inscribed ball found here: do not try this point again
+            continue
+        new_c.append(ball.centers[0])
+        new_r.append(ball.depth[0])
+        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.depth[0]
+        outside = np.minimum(outside, d)
+        covered |= d <= max(gap, CORNER * ball.depth[0])
+    return np.array(new_c).reshape(-1, 3), np.array(new_r)
+
+
+def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, cloud: OrientedCloud,
+                     neighbours: int = 2) -> np.ndarray:
+    """Curve edges ``(E, 2)`` from each sphere ``first_new..N-1`` to its ``neighbours`` nearest
+    spheres (by the gap between their surfaces), kept where the link stays inside the surface
+    (``inside_links``)."""
+    c, r = np.asarray(centers, np.float64), np.asarray(radii, np.float64)
+    new = np.arange(first_new, len(c))
+    if len(new) == 0 or len(c) < 2:
+        return np.empty((0, 2), np.int64)
+    dist = np.linalg.norm(c[new][:, None] - c[None], axis=-1)
+    surface_gap = dist - r[new][:, None] - r[None]
+    surface_gap[np.arange(len(new)), new] = np.inf
+    k = min(neighbours, len(c) - 1)
+    nearest = np.argsort(surface_gap, axis=1)[:, :k]
+    e = np.unique(np.sort(np.column_stack([np.repeat(new, k), nearest.ravel()]), axis=1), axis=0)
+    edges, _ = inside_links(c, e, np.empty((0, 3), np.int64), cloud)
+    return edges

@@ -121,8 +121,6 @@ def test_flat_plate_gets_a_bone_along_its_long_axis(scene):
     assert long and sum(b.length for b in long) > 0.8
 
 
-@pytest.mark.xfail(strict=True, reason="the bundled model's 100 spheres miss one hind leg of this quadruped "
-                                       "entirely (no sphere there), so no chain can follow it (see README, Rig)")
 def test_quadruped_gives_one_chain_per_limb(scene):
     animal = capsules("animal", QUADRUPED)
     arm = _rig(animal)

@@ -23,9 +23,10 @@ def capsule_skeleton():
 def test_capsule_spheres_lie_on_the_axis_with_the_capsule_radius(capsule_skeleton):
     s = capsule_skeleton
     assert isinstance(s, SkeletalMesh)
-    assert s.centers.dtype == np.float32 and s.centers.shape == (100, 3) and s.radii.shape == (100,)
+    # the network's 100 spheres, and a few more where they leave the surface uncovered
+    assert s.centers.dtype == np.float32 and 100 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
-    assert np.median(dist) < 0.04 * 0.25 * 4 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
+    assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
     assert np.median(np.abs(s.radii - 0.25)) < 0.1 * 0.25
     assert np.ptp(s.centers[:, 0]) > 1.2  # spread along the whole axis
 

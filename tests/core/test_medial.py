@@ -5,7 +5,15 @@ import trimesh
 from conftest import capsule_mesh
 
 from point2skeleton_addon.core.geometry import winding_number
-from point2skeleton_addon.core.medial import inside_chord, medial_refine, shrinking_ball_radius
+from point2skeleton_addon.core.medial import (
+    OrientedCloud,
+    cover_gaps,
+    inside_chord,
+    inside_links,
+    link_new_spheres,
+    medial_refine,
+    shrinking_ball_radius,
+)
 
 
 def _samples(mesh, n=2000, seed=0):
@@ -53,7 +61,7 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
     pts, normals = _samples(capsule_mesh())
     rng = np.random.default_rng(1)
     centers = np.column_stack([rng.uniform(-0.9, 0.9, 60), rng.uniform(-0.3, 0.3, (60, 2))])
-    r = medial_refine(centers, pts, normals)
+    r = medial_refine(centers, OrientedCloud.from_arrays(pts, normals))
     assert r.moved.all()
     assert np.quantile(_axis_distance(r.centers), 0.9) < 0.03  # radius 0.25
     np.testing.assert_allclose(np.median(r.depth), 0.25, atol=0.01)
@@ -62,15 +70,10 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
 
 def test_centers_in_a_concavity_move_inside_the_shape():
     """A U of three boxes; centers in the gap between its arms are outside until refined."""
-    arms = [trimesh.creation.box(extents=[0.3, 0.3, 1.5]) for _ in range(2)]
-    arms[0].apply_translation([-0.6, 0, 0.75])
-    arms[1].apply_translation([0.6, 0, 0.75])
-    base = trimesh.creation.box(extents=[1.5, 0.3, 0.3])
-    u = trimesh.boolean.union([*arms, base], engine="manifold")
-    pts, normals = _samples(u, 3000)
+    pts, normals = _samples(_u_shape(), 3000)
     gap = np.column_stack([np.linspace(-0.3, 0.3, 7), np.zeros(7), np.linspace(0.5, 1.3, 7)])
     assert (winding_number(gap, pts, normals) < 0.5).all()
-    r = medial_refine(gap, pts, normals)
+    r = medial_refine(gap, OrientedCloud.from_arrays(pts, normals))
     assert r.moved.all()
     assert (winding_number(r.centers, pts, normals) > 0.5).all()
     assert (np.abs(np.abs(r.centers[:, 0]) - 0.6) < 0.05).all()  # onto an arm's axis
@@ -80,7 +83,49 @@ def test_centers_in_a_concavity_move_inside_the_shape():
 def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
     pts, normals = _samples(capsule_mesh())
     centers = np.array([[0.0, 0.1, 0.0], [0.5, -0.1, 0.1], [-0.6, 0.0, -0.15]])
-    outward = medial_refine(centers, pts, normals).centers
-    np.testing.assert_allclose(medial_refine(centers, pts, -normals).centers, outward)
-    r = medial_refine(centers, pts, np.zeros_like(normals))
+    outward = medial_refine(centers, OrientedCloud.from_arrays(pts, normals)).centers
+    np.testing.assert_allclose(medial_refine(centers, OrientedCloud.from_arrays(pts, -normals)).centers, outward)
+    r = medial_refine(centers, OrientedCloud.from_arrays(pts, np.zeros_like(normals)))
     assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.depth).all()
+
+
+def _u_shape():
+    """A U of three boxes: arms at x = +-0.6 (0.3 thick, 1.5 tall) on a base along x."""
+    arms = [trimesh.creation.box(extents=[0.3, 0.3, 1.5]) for _ in range(2)]
+    arms[0].apply_translation([-0.6, 0, 0.75])
+    arms[1].apply_translation([0.6, 0, 0.75])
+    base = trimesh.creation.box(extents=[1.5, 0.3, 0.3])
+    return trimesh.boolean.union([*arms, base], engine="manifold")
+
+
+def test_links_across_empty_space_are_dropped():
+    pts, normals = _samples(_u_shape(), 3000)
+    cloud = OrientedCloud.from_arrays(pts, normals)
+    c = np.array([[-0.6, 0, 0.1], [-0.6, 0, 1.2], [0.6, 0, 1.2], [0.6, 0, 0.1], [0, 0, 0]])
+    # two faces spanning the gap between the arms, a curve edge across it, two along the arms
+    edges, faces = inside_links(c, [[1, 2], [0, 1], [2, 3], [0, 4]], [[0, 1, 2], [0, 2, 3]], cloud)
+    assert len(faces) == 0
+    assert sorted(map(tuple, edges.tolist())) == [(0, 1), (0, 3), (0, 4), (2, 3)]  # face edges inside are kept
+    inside_face = np.array([[-0.6, 0, 0.4], [-0.6, 0, 1.2], [-0.65, 0.05, 0.8]])
+    edges, faces = inside_links(inside_face, np.empty((0, 2)), [[0, 1, 2]], cloud)
+    assert len(faces) == 1 and len(edges) == 0
+
+
+def test_uncovered_parts_get_spheres_on_their_axis():
+    """Spheres only in the base: the arms get new spheres inside them, on their axes first, until
+    every surface point is within the gap (or its nearest sphere's radius) of a sphere."""
+    pts, normals = _samples(_u_shape(), 3000)
+    cloud = OrientedCloud.from_arrays(pts, normals)
+    base = np.column_stack([np.linspace(-0.45, 0.45, 4), np.zeros(4), np.zeros(4)])
+    c, r = cover_gaps(base, np.full(4, 0.15), cloud, gap=0.05, max_new=80)
+    assert 4 <= len(c) < 80
+    assert cloud.inside(c).all()
+    on_axis = (np.abs(np.abs(c[:, 0]) - 0.6) < 0.05) & (np.abs(c[:, 1]) < 0.05) & (np.abs(r - 0.15) < 0.02)
+    assert on_axis[:2].all() and (c[:2, 0] < 0).sum() == 1  # the first two: one on each arm's axis
+    all_c, all_r = np.vstack([base, c]), np.r_[np.full(4, 0.15), r]
+    outside = np.linalg.norm(pts[:, None] - all_c[None], axis=-1) - all_r[None]
+    assert (outside <= np.maximum(0.05, 0.75 * all_r)[None] + 1e-9).any(1).all()  # every point covered
+    links = link_new_spheres(all_c, all_r, 4, cloud)
+    assert len(links) >= len(c) - 2
+    assert cloud.inside(all_c[links].mean(1)).all()
+    assert not (np.sign(all_c[links[:, 0], 0]) * np.sign(all_c[links[:, 1], 0]) < 0).any()  # never across the gap
