@@ -14,6 +14,7 @@ from .geometry import get_point_float, world_vertices
 from .objects import RADIUS, remove_objects
 from .run import skeleton_from_object
 
+IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or far off
 WEIGHT_LEVELS = 64  # fallback weights are written in this many steps, one vertex-group call each
 
 
@@ -32,6 +33,7 @@ def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bp
             eb.head = Vector(bones.heads[i])
             eb.tail = Vector(bones.tails[i])
             eb.align_roll(Vector(bones.ups[i]))
+            eb.use_deform = bool(bones.deform[i])
             edit.append(eb)
         for i, p in enumerate(bones.parents.tolist()):
             if p >= 0:
@@ -43,10 +45,15 @@ def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bp
     return obj
 
 
-def _unweighted(obj: bpy.types.Object, deform: set[str]) -> int:
-    """How many vertices have no weight in a deforming bone's vertex group."""
-    groups = {g.index for g in obj.vertex_groups if g.name in deform}
-    return sum(1 for v in obj.data.vertices if not any(g.group in groups and g.weight > 0 for g in v.groups))
+def _weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
+    """The ``(M, B)`` weights of the mesh's vertices in the vertex groups named ``names``."""
+    column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
+    w = np.zeros((len(obj.data.vertices), len(names)))
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group in column:
+                w[v.index, column[g.group]] = g.weight
+    return w
 
 
 def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
@@ -66,7 +73,8 @@ def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray)
 
 def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, method: str = "AUTO") -> str:
     """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
-    falling back to radius-aware weights when bone heat leaves a vertex unweighted.
+    falling back to radius-aware weights when bone heat leaves a vertex unweighted or gives
+    more than 1 % of the vertices to a bone far away (``core.rig.implausible_weights``).
     Returns the method used: "automatic" or "radius"."""
     view_layer = context.view_layer
     for obj in context.scene.objects:
@@ -77,7 +85,10 @@ def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, m
     used = "radius"
     if method == "AUTO":
         bpy.ops.object.parent_set(type="ARMATURE_AUTO")
-        if _unweighted(target, set(bones.names)) == 0:
+        from ..core.rig import implausible_weights
+
+        bad = implausible_weights(world_vertices(target), bones, _weights(target, bones.names))
+        if bad.mean() <= IMPLAUSIBLE:
             used = "automatic"
     else:
         bpy.ops.object.parent_set(type="ARMATURE_NAME")

@@ -39,8 +39,9 @@ class RigOptions:
 @dataclass
 class Bones:
     """Bones ``(B,)``: heads and tails ``(B, 3)``, the up vectors ``(B, 3)`` that fix their roll,
-    radii at head and tail ``(B, 2)``, parent index ``(B,)`` (-1 for none), names, and the
-    chain index of each bone. Units are the skeletal mesh's."""
+    radii at head and tail ``(B, 2)``, parent index ``(B,)`` (-1 for none), names, the chain
+    index of each bone, and whether it deforms ``(B,)`` bool (a chain's connector inside its
+    junction's sphere does not). Units are the skeletal mesh's."""
 
     heads: np.ndarray
     tails: np.ndarray
@@ -49,6 +50,7 @@ class Bones:
     parents: np.ndarray
     names: list[str]
     chains: np.ndarray
+    deform: np.ndarray
 
     def __len__(self) -> int:
         return len(self.heads)
@@ -294,44 +296,81 @@ def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones
     root = _pick_root(tree, rad, options.root)
     chains = _chains(tree, root)
     diag = float(np.linalg.norm(pos.max(0) - pos.min(0))) or 1.0
-    min_len = options.min_bone_length * diag
-    while True:
-        pieces = [_split_chain(pos[ch], min_len) for ch in chains]
-        if sum(map(len, pieces)) <= options.max_bones or all(len(p) == 1 for p in pieces):
-            break
-        min_len *= 1.25
     if len(chains) > options.max_bones:
         raise ValueError(f"the skeleton has {len(chains)} branches, more than max_bones={options.max_bones}")
-    heads, tails, radii, parents, names, chain_ids = [], [], [], [], [], []
+    connectors = [_connector(tree, pos, rad, ch) for ch in chains]
+    for use_connectors in (True, False):
+        starts = [k if use_connectors else 0 for k in connectors]
+        budget = options.max_bones - sum(k > 0 for k in starts)
+        min_len = options.min_bone_length * diag
+        while True:
+            pieces = [[(k + a, k + b) for a, b in _split_chain(pos[ch[k:]], min_len)] for ch, k in zip(chains, starts)]
+            if sum(map(len, pieces)) <= budget or all(len(p) == 1 for p in pieces):
+                break
+            min_len *= 1.25
+        if sum(map(len, pieces)) <= budget:
+            break
+    heads, tails, radii, parents, names, chain_ids, deform = [], [], [], [], [], [], []
     last_bone_at: dict[int, int] = {}
-    for ci, (chain, cuts) in enumerate(zip(chains, pieces)):
+    for ci, (chain, cuts, k) in enumerate(zip(chains, pieces, starts)):
         parent = last_bone_at.get(chain[0], -1)
-        for bi, (a, b) in enumerate(cuts):
+        for bi, (a, b) in enumerate(([(0, k)] if k else []) + cuts):
             heads.append(pos[chain[a]])
             tails.append(pos[chain[b]])
             radii.append((rad[chain[a]], rad[chain[b]]))
             parents.append(parent)
             names.append(f"branch_{ci:02d}.{bi:03d}")
             chain_ids.append(ci)
+            deform.append(not (k and bi == 0))
             parent = len(heads) - 1
         last_bone_at[chain[-1]] = parent
     heads, tails = np.array(heads), np.array(tails)
     return Bones(heads, tails, _up_vectors(heads, tails), np.array(radii), np.array(parents), names,
-                 np.array(chain_ids))
+                 np.array(chain_ids), np.array(deform))
+
+
+def _connector(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, chain: list[int]) -> int:
+    """For a chain that starts at a junction and has nodes inside the junction's sphere: the
+    index of its first node outside, where its deforming bones begin (else 0). The part inside
+    becomes a non-deforming connector bone, so that the limb's first bone does not pull the body's
+    surface around the junction along with the limb."""
+    if tree.degree(chain[0]) < 3 or len(chain) < 3:
+        return 0
+    out = np.flatnonzero(np.linalg.norm(pos[chain] - pos[chain[0]], axis=1) >= rad[chain[0]])
+    k = int(out[0]) if len(out) else 0
+    return k if 1 < k < len(chain) - 1 else 0
+
+
+def _radius_scores(vertices: np.ndarray, bones: Bones) -> np.ndarray:
+    """``(M, B)``: each vertex's distance to each bone segment over the radius interpolated there."""
+    d, t = point_segment_distance(np.asarray(vertices, dtype=np.float64), bones.heads, bones.tails)
+    r = (1 - t) * bones.radii[None, :, 0] + t * bones.radii[None, :, 1]
+    return d / np.maximum(r, 1e-9)
 
 
 def radius_weights(vertices: np.ndarray, bones: Bones, max_influences: int = 4, sharpness: float = 4.0) -> np.ndarray:
     """Skin weights ``(M, B)`` from the distance to each bone segment over the radius interpolated
     there: ``w ∝ (d / r)^-sharpness``, the ``max_influences`` largest kept, rows summing to 1.
-    Every vertex gets at least its best bone."""
-    d, t = point_segment_distance(np.asarray(vertices, dtype=np.float64), bones.heads, bones.tails)
-    r = (1 - t) * bones.radii[None, :, 0] + t * bones.radii[None, :, 1]
-    score = d / np.maximum(r, 1e-9)
-    w = np.maximum(score, 1e-6) ** -sharpness
+    Every vertex gets at least its best deforming bone; non-deforming bones get none."""
+    score = _radius_scores(vertices, bones)
+    w = np.where(bones.deform[None], np.maximum(score, 1e-6) ** -sharpness, 0.0)
     if bones.heads.shape[0] > max_influences:
         weakest = np.argpartition(w, -max_influences, axis=1)[:, :-max_influences]
         np.put_along_axis(w, weakest, 0.0, axis=1)
     return w / w.sum(1, keepdims=True)
+
+
+def implausible_weights(vertices: np.ndarray, bones: Bones, weights: np.ndarray, factor: float = 3.0,
+                        share: float = 0.25) -> np.ndarray:
+    """``(M,)`` bool: vertices with no weight, or with more than ``share`` of their weight in
+    ``weights`` ``(M, B)`` on bones more than ``factor`` times as far (distance over radius) as
+    their nearest deforming bone. Blender's bone heat sometimes gives part of a body to a limb's
+    bones (a belly that follows a raised arm); this tells such a result from a sound one."""
+    score = np.where(bones.deform[None], _radius_scores(vertices, bones), np.inf)
+    w = np.asarray(weights, dtype=np.float64)
+    total = w.sum(1)
+    far = score > factor * np.maximum(score.min(1, keepdims=True), 1e-9)
+    return (total <= 0) | ((w * far).sum(1) > share * np.maximum(total, 1e-12))
 
 
 def component_roots(skel: SkeletalMesh) -> np.ndarray:

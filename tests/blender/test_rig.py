@@ -72,8 +72,10 @@ def test_stick_figure_poses_cleanly(figure):
     moved = np.linalg.norm(_vertices(figure, evaluated=True) - rest, axis=1)
     hand = rest[:, 0] > 0.8
     legs = rest[:, 2] < 0.6
+    belly = (np.abs(rest[:, 0]) < 0.17) & (rest[:, 2] > 1.0) & (rest[:, 2] < 1.5)
     assert np.median(moved[hand]) > 0.1 * diag
     assert moved[legs].max() < 0.01 * diag
+    assert moved[belly].max() < 0.01 * diag  # the body does not follow the arm
 
 
 def test_every_vertex_is_weighted_to_a_deforming_bone(figure):

@@ -1,7 +1,13 @@
 import numpy as np
 import pytest
 
-from point2skeleton_addon.core.rig import RigOptions, build_bones, component_roots, radius_weights
+from point2skeleton_addon.core.rig import (
+    RigOptions,
+    build_bones,
+    component_roots,
+    implausible_weights,
+    radius_weights,
+)
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
@@ -180,3 +186,35 @@ def test_a_ribbon_around_a_curve_with_a_shortcut_is_one_chain():
     assert np.ptp(ends[:, 0]) > 1.8  # from one end of the U to the other
     assert np.abs(np.hypot(ends[:, 0], ends[:, 2]) - 1).max() < 0.01  # on the bend (a straight fit is 0.05 off)
     assert len(bones) >= 3
+
+
+def test_limbs_start_with_a_non_deforming_connector_inside_the_junction_sphere():
+    skel = stick_figure()
+    big = skel.radii.copy()
+    big[7] = 0.15  # the shoulder junction's sphere holds the first node of each chain from it
+    assert build_bones(skel).deform.all()  # spheres smaller than the node spacing: no connectors
+    bones = build_bones(SkeletalMesh(skel.centers, big, skel.edges))
+    connectors = np.flatnonzero(~bones.deform)
+    assert len(connectors) >= 3  # the head, both arms (and the torso, when rooted at the shoulder)
+    shoulder = skel.centers[7]
+    np.testing.assert_allclose(bones.heads[connectors], np.repeat(shoulder[None], len(connectors), 0))
+    assert all(bones.names[i].endswith(".000") for i in connectors)
+    assert (np.linalg.norm(bones.tails[connectors] - shoulder, axis=1) >= 0.15).all()  # they end outside it
+    w = radius_weights(skel.centers + 0.01, bones)
+    assert (w[:, connectors] == 0).all() and np.allclose(w.sum(1), 1)
+    assert len(set(bones.chains.tolist())) == 6
+
+
+def test_weights_given_to_a_far_bone_are_implausible():
+    bones = build_bones(stick_figure())
+    rng = np.random.default_rng(0)
+    arm_tip = np.array([0.9, 0, 1.9]) + rng.normal(scale=0.03, size=(50, 3))
+    w = radius_weights(arm_tip, bones)
+    assert not implausible_weights(arm_tip, bones, w).any()
+    far = np.zeros_like(w)
+    far[:, np.argmin(bones.heads[:, 2])] = 1.0  # every vertex to a bone down the legs
+    assert implausible_weights(arm_tip, bones, far).all()
+    assert implausible_weights(arm_tip, bones, np.zeros_like(w)).all()  # unweighted
+    split = 0.5 * w + 0.5 * far  # half the weight on the far bone
+    assert implausible_weights(arm_tip, bones, split).all()
+    assert not implausible_weights(arm_tip, bones, 0.9 * w + 0.1 * far).any()
