@@ -1,6 +1,7 @@
 """Time the Skeletonize operator from click to result under the bpy module (this checkout's code).
 
-    python tools/bench_blender.py              # a 100k-point cloud, without and with a watertight envelope
+    python tools/bench_blender.py   # a 100k-point cloud (not refined: no normals) and a capsule quadruped
+                                    # mesh (refined with its face normals), without and with an envelope
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+sys.path.insert(0, str(ROOT / "tools"))
+
+from procedural import QUADRUPED, capsules  # noqa: E402
 
 from point2skeleton_addon import blender  # noqa: E402
 
@@ -40,23 +45,25 @@ def main() -> None:
     blender.register("point2skeleton_addon")
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
-    rows = {"100k points": [], "100k points + watertight envelope": []}
+    rows: dict[str, list[float]] = {}
     for rep in range(6):
-        obj = cloud(100_000, rep)
-        for label, env in (("100k points", False), ("100k points + watertight envelope", True)):
-            for o in bpy.context.scene.objects:
-                o.select_set(False)
-            obj.select_set(True)
-            bpy.context.view_layer.objects.active = obj
-            start = time.perf_counter()
-            assert bpy.ops.point2skeleton.skeletonize(envelope=env) == {"FINISHED"}
-            elapsed = time.perf_counter() - start
-            if rep:  # the first run loads the model
-                rows[label].append(1000 * elapsed)
-            for o in list(bpy.data.objects):
-                if o.name.startswith("cloud_"):
-                    bpy.data.objects.remove(o)
-        bpy.data.objects.remove(obj)
+        animal = capsules("animal", QUADRUPED)
+        faces = len(animal.data.polygons)
+        for obj, what in ((cloud(100_000, rep), "100k-point cloud"), (animal, f"mesh of {faces} faces, refined")):
+            for label, env in ((what, False), (f"{what} + watertight envelope", True)):
+                for o in bpy.context.scene.objects:
+                    o.select_set(False)
+                obj.select_set(True)
+                bpy.context.view_layer.objects.active = obj
+                start = time.perf_counter()
+                assert bpy.ops.point2skeleton.skeletonize(envelope=env) == {"FINISHED"}
+                elapsed = time.perf_counter() - start
+                if rep:  # the first run loads the model
+                    rows.setdefault(label, []).append(1000 * elapsed)
+                for o in list(bpy.data.objects):
+                    if o.name.startswith(f"{obj.name}_"):
+                        bpy.data.objects.remove(o)
+            bpy.data.objects.remove(obj)
     print("| operator run (click to result) | median ms | max ms |")
     print("| --- | --- | --- |")
     for label, v in rows.items():

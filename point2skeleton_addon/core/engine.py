@@ -144,8 +144,9 @@ def skeletonize(
             if len(add_c):
                 first = len(centers)
                 centers, radii = np.vstack([centers, add_c]), np.concatenate([radii, np.maximum(add_r, MIN_RADIUS)])
-                topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2),
-                                                                       link_new_spheres(centers, radii, first, cloud)]))
+                links = np.vstack([topo.edges.reshape(-1, 2), topo.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)])
+                added = link_new_spheres(centers, radii, first, cloud, links)
+                topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2), added]))
 
     return SkeletalMesh(
         centers=prep.to_world(centers),

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import networkx as nx
 import numpy as np
 
 from .geometry import point_areas, winding_number
@@ -245,10 +246,15 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
 
 
 def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, cloud: OrientedCloud,
-                     neighbours: int = 2) -> np.ndarray:
-    """Curve edges ``(E, 2)`` from each sphere ``first_new..N-1`` to its ``neighbours`` nearest
-    spheres (by the gap between their surfaces), kept where the link stays inside the surface
-    (``inside_links``)."""
+                     links: np.ndarray, neighbours: int = 2, tries: int = 16) -> np.ndarray:
+    """Curve edges ``(E, 2)`` for the spheres ``first_new..N-1``.
+
+    Each new sphere links to its ``neighbours`` nearest spheres (by the gap between their
+    surfaces) where the link stays inside the surface (``inside_links``). A group of new spheres
+    left apart from the rest (a leg whose spheres only reach each other) then links to the
+    nearest other sphere along the shortest of ``tries`` candidate links that stays inside.
+    ``links`` ``(L, 2)``: the existing mesh's edges, curve and face, for the connectivity.
+    """
     c, r = np.asarray(centers, np.float64), np.asarray(radii, np.float64)
     new = np.arange(first_new, len(c))
     if len(new) == 0 or len(c) < 2:
@@ -260,4 +266,27 @@ def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, clo
     nearest = np.argsort(surface_gap, axis=1)[:, :k]
     e = np.unique(np.sort(np.column_stack([np.repeat(new, k), nearest.ravel()]), axis=1), axis=0)
     edges, _ = inside_links(c, e, np.empty((0, 3), np.int64), cloud)
-    return edges
+    g = nx.Graph()
+    g.add_nodes_from(range(len(c)))
+    g.add_edges_from(np.asarray(links, np.int64).reshape(-1, 2).tolist() + edges.tolist())
+    parts = sorted(nx.connected_components(g), key=len, reverse=True)
+    joins = []
+    for part in parts[1:]:
+        members = np.array(sorted(part))
+        rows = members[members >= first_new] - first_new
+        if len(rows) == 0:
+            continue
+        gaps = surface_gap[rows].copy()
+        gaps[:, members] = np.inf
+        order = np.argsort(gaps, axis=None)[:tries]
+        order = order[np.isfinite(gaps.ravel()[order])]
+        if len(order) == 0:
+            continue
+        i, j = np.unravel_index(order, gaps.shape)
+        candidates = np.column_stack([new[rows[i]], j])
+        ok, _ = inside_links(c, candidates, np.empty((0, 3), np.int64), cloud)
+        if len(ok):
+            inside = {tuple(x) for x in ok.tolist()}
+            joins.append(next(x for x in np.sort(candidates, axis=1).tolist() if tuple(x) in inside))
+    out = np.vstack([edges, np.array(joins, np.int64).reshape(-1, 2)])
+    return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out

@@ -1,5 +1,6 @@
 """Medial refinement on analytic shapes: inscribed balls, chords, moved centers."""
 
+import networkx as nx
 import numpy as np
 import trimesh
 from conftest import capsule_mesh
@@ -125,7 +126,20 @@ def test_uncovered_parts_get_spheres_on_their_axis():
     all_c, all_r = np.vstack([base, c]), np.r_[np.full(4, 0.15), r]
     outside = np.linalg.norm(pts[:, None] - all_c[None], axis=-1) - all_r[None]
     assert (outside <= np.maximum(0.05, 0.75 * all_r)[None] + 1e-9).any(1).all()  # every point covered
-    links = link_new_spheres(all_c, all_r, 4, cloud)
+    links = link_new_spheres(all_c, all_r, 4, cloud, [[0, 1], [1, 2], [2, 3]])
     assert len(links) >= len(c) - 2
     assert cloud.inside(all_c[links].mean(1)).all()
     assert not (np.sign(all_c[links[:, 0], 0]) * np.sign(all_c[links[:, 1], 0]) < 0).any()  # never across the gap
+
+
+def test_a_group_of_new_spheres_apart_from_the_rest_is_joined_to_it():
+    pts, normals = _samples(_u_shape(), 3000)
+    cloud = OrientedCloud.from_arrays(pts, normals)
+    base = np.column_stack([np.linspace(-0.6, 0.6, 5), np.zeros(5), np.zeros(5)])
+    arm = np.column_stack([np.full(4, 0.6), np.zeros(4), [1.35, 1.05, 0.75, 0.45]])  # bottom one 0.45 up
+    c, r = np.vstack([base, arm]), np.full(9, 0.15)
+    base_links = [[0, 1], [1, 2], [2, 3], [3, 4]]
+    links = link_new_spheres(c, r, 5, cloud, base_links, neighbours=1)
+    g = nx.Graph(base_links + links.tolist())
+    assert nx.is_connected(g) and g.number_of_nodes() == 9
+    assert cloud.inside(c[links].mean(1)).all()
