@@ -6,8 +6,12 @@ sampled on the watertight envelope and the 2000 input points (normalized frame, 
 surface (generalized winding number of the oriented input points), positive radii, valid indices, determinism, and the
 envelope's watertight pass rate.
 
+The engine is given the data's normals, as a mesh's face normals would be, so the medial
+refinement runs; ``--no-refine`` measures the network's spheres alone.
+
     python tools/evaluate.py                    # every validation shape (~984)
     python tools/evaluate.py --per-category 10  # a quick look
+    python tools/evaluate.py --no-refine        # without the medial refinement
 """
 
 from __future__ import annotations
