@@ -1,8 +1,12 @@
-"""Small vectorized geometry helpers (numpy): distances to segments and triangles, metrics."""
+"""Small vectorized geometry helpers (numpy; torch for the O(N^2) ones): distances to segments
+and triangles, metrics, point areas and the winding number."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+import torch
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,14 +59,32 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
     """Surface area ``(P,)`` each point of a cloud ``(P, 3)`` stands for: ``pi r^2 / k`` with ``r``
     the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
-    p = np.asarray(points, np.float64)
+    p = torch.as_tensor(np.asarray(points, np.float64))
     kk = min(k, len(p) - 1)
-    sq = (p * p).sum(-1)
-    r2 = np.empty(len(p))
-    for s in range(0, len(p), 2048):
-        d = np.maximum(sq[s : s + 2048, None] + sq[None] - 2 * p[s : s + 2048] @ p.T, 0)
-        r2[s : s + 2048] = np.partition(d, kk, axis=1)[:, kk]
-    return np.pi * r2 / k
+    r2 = torch.cat([torch.cdist(p[s : s + 2048], p).topk(kk + 1, largest=False).values[:, kk]
+                    for s in range(0, len(p), 2048)]).square()
+    return (np.pi * r2 / k).numpy()
+
+
+def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
+                  areas: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """``w(query)``: the generalized winding number ``(Q,)`` of an oriented point cloud at
+    points ``(Q, 3)``, with the cloud's tensors prepared once (see ``winding_number``)."""
+    p = torch.as_tensor(np.asarray(points, np.float32))
+    n = torch.as_tensor(np.asarray(normals, np.float32))
+    a = torch.as_tensor(np.asarray(point_areas(points, k) if areas is None else areas, np.float32)) / (4 * np.pi)
+    pn, sq, pt, nt = (p * n).sum(1), (p * p).sum(1), p.T.contiguous(), n.T.contiguous()
+
+    def field(query: np.ndarray) -> np.ndarray:
+        q = torch.as_tensor(np.asarray(query, np.float32).reshape(-1, 3))
+        out = []
+        for s in range(0, len(q), 2048):
+            x = q[s : s + 2048]
+            dist2 = ((x * x).sum(1)[:, None] + sq[None] - 2 * x @ pt).clamp_min_(1e-12)
+            out.append(((pn[None] - x @ nt) * a[None] / (dist2 * dist2.sqrt())).sum(1))
+        return torch.cat(out).double().numpy() if out else np.zeros(0)
+
+    return field
 
 
 def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8,
@@ -73,17 +95,7 @@ def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k
     ``w(q) = sum_i a_i (p_i - q) . n_i / (4 pi |p_i - q|^3)`` over points ``(P, 3)`` with outward
     unit ``normals`` ``(P, 3)``; each point's area ``a_i`` is ``point_areas(points, k)`` unless
     ``areas`` ``(P,)`` are given. About 1 inside the sampled surface and 0 outside; the robust
-    inside test is ``w > 0.5``. Exact sum, O(Q P) time; use for up to ~10^4 points.
+    inside test is ``w > 0.5``. Exact sum in float32 (torch, all threads), O(Q P) time; use for up
+    to ~10^4 points.
     """
-    p = np.asarray(points, np.float64)
-    n = np.asarray(normals, np.float64)
-    q = np.asarray(query, np.float64).reshape(-1, 3)
-    a = point_areas(p, k) if areas is None else np.asarray(areas, np.float64)
-    pn = (p * n).sum(-1)
-    sq = (p * p).sum(-1)
-    out = np.empty(len(q))
-    for s in range(0, len(q), 1024):
-        x = q[s : s + 1024]
-        dist2 = np.maximum((x * x).sum(-1)[:, None] + sq[None] - 2 * x @ p.T, 1e-18)
-        out[s : s + 1024] = ((pn[None] - x @ n.T) * (a / (4 * np.pi))[None] / dist2**1.5).sum(1)
-    return out
+    return winding_field(points, normals, k, areas)(query)

@@ -26,11 +26,12 @@ from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
+import torch
 
-from .geometry import point_areas, winding_number
+from .geometry import point_areas, winding_field
 
-RAY_SAMPLES = 24  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
-BISECTIONS = 8
+RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
+BISECTIONS = 6
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
 CORNER = 0.75  # a sphere covers the surface up to this many radii outside it (a cube's corner: 0.73)
@@ -60,12 +61,13 @@ def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.n
     then no longer stop the ball at every vertex (the instability of the exact medial axis),
     while a wall farther than ``d`` does.
     """
-    diff = origins[:, None] - points[None]  # (Q, P, 3): p - q
-    along = (diff * normals[:, None]).sum(-1) - margin  # > 0 for q deeper than the margin behind the tangent plane
-    sq = (diff * diff).sum(-1) - margin**2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where((along > 1e-12) & (sq > 1e-18), sq / (2 * along), np.inf)
-    return t.min(1)
+    o = torch.as_tensor(np.asarray(origins, np.float64))
+    n = torch.as_tensor(np.asarray(normals, np.float64))
+    q = torch.as_tensor(np.asarray(points, np.float64))
+    along = (o * n).sum(1, keepdim=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
+    sq = (o * o).sum(1, keepdim=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
+    t = torch.where((along > 1e-12) & (sq > 1e-12), sq / along.clamp_min(1e-12) / 2, torch.inf)
+    return t.min(1).values.numpy() if t.shape[1] else np.full(len(o), np.inf)
 
 
 def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:
@@ -122,9 +124,12 @@ class OrientedCloud:
         """``(P,)`` bool: points with a normal."""
         return np.abs(self.normals).sum(1) > 0
 
+    def __post_init__(self) -> None:
+        self._winding = winding_field(self.points, self.normals, areas=self.areas)
+
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
-        return winding_number(x, self.points, self.normals, areas=self.areas) > 0.5
+        return self._winding(x) > 0.5
 
 
 def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
@@ -147,7 +152,19 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     feet = np.argsort(d2, axis=1)[:, :k]  # (N, k), nearest first
     origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
     ball = shrinking_ball_radius(origin, normal, p, MARGIN * diag)
-    depth = np.minimum(ball, inside_chord(origin, -normal, inside, diag) / 2).reshape(-1, k)
+    # The ball stands when its center and the point 1.9 radii deep are inside; elsewhere (it
+    # slipped between the samples of a thin part, or nothing bounds it) the chord caps it.
+    finite = np.isfinite(ball)
+    confirmed = np.zeros(len(ball), dtype=bool)
+    if finite.any():
+        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (ball[finite, None, None]
+                                                                                 * normal[finite][:, None])
+        confirmed[finite] = inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
+    depth = ball.copy()
+    if (~confirmed).any():
+        depth[~confirmed] = np.minimum(ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed],
+                                                                      inside, diag) / 2)
+    depth = depth.reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
     weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + 1e-3 * diag), 0.0)
     total = weight.sum(1)

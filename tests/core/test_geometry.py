@@ -19,5 +19,5 @@ def test_winding_number_flips_with_the_normals_and_needs_no_order():
     p = _sphere(2000, seed=1)
     q = np.random.default_rng(2).uniform(-0.7, 0.7, size=(50, 3)) / np.sqrt(3)
     perm = np.random.default_rng(3).permutation(len(p))
-    np.testing.assert_allclose(winding_number(q, p, -p), -winding_number(q, p, p))
-    np.testing.assert_allclose(winding_number(q, p[perm], p[perm]), winding_number(q, p, p))
+    np.testing.assert_allclose(winding_number(q, p, -p), -winding_number(q, p, p), atol=1e-5)
+    np.testing.assert_allclose(winding_number(q, p[perm], p[perm]), winding_number(q, p, p), atol=1e-5)
