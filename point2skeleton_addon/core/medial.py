@@ -18,6 +18,11 @@ inscribed ball that touches the surface at ``p``:
 A center takes the inverse-distance-weighted mean of the medial points (and radii) of its
 ``FEET`` nearest input points, or, if that mean is not inside, the medial point of the nearest
 one. A move that does not land inside the surface and the bounding box is not made.
+
+Then ``inside_links`` drops the faces and edges that cross empty space, and ``cover_gaps`` /
+``link_new_spheres`` add inscribed balls where no sphere reaches the surface (a thin part the
+network left empty) and link them in. ``OrientedCloud`` holds the oriented points and their
+winding-number inside test for all of these.
 """
 
 from __future__ import annotations
