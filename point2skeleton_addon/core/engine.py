@@ -11,7 +11,7 @@ import torch
 
 from .graph import initial_graph
 from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
-from .meshing import MeshingOptions, MeshTopology, build_mesh, reestimate_radii
+from .meshing import MeshingOptions, MeshTopology, build_mesh, face_edges, reestimate_radii
 from .model import node_features
 from .ops import farthest_point_order, nearest_distance
 from .prepare import InputError, prepare_points, sample_surface
@@ -138,13 +138,12 @@ def skeletonize(
         radii = np.maximum(radii, MIN_RADIUS)
     if refined:
         with _timed(timings, "refine"):
-            diag = float(np.linalg.norm(np.ptp(prep.points, axis=0)))
             most = max(1, int(COVER_MAX_NEW * len(centers)))
-            add_c, add_r = cover_gaps(centers, radii, cloud, COVER_GAP * diag, most)
+            add_c, add_r = cover_gaps(centers, radii, cloud, COVER_GAP * cloud.diag, most)
             if len(add_c):
                 first = len(centers)
                 centers, radii = np.vstack([centers, add_c]), np.concatenate([radii, np.maximum(add_r, MIN_RADIUS)])
-                links = np.vstack([topo.edges.reshape(-1, 2), topo.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)])
+                links = np.vstack([topo.edges.reshape(-1, 2), face_edges(topo.faces)])
                 added = link_new_spheres(centers, radii, first, cloud, links)
                 topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2), added]))
 

@@ -27,13 +27,14 @@ winding-number inside test for all of these.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
 import torch
 
 from .geometry import point_areas, winding_field
+from .meshing import face_edges
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 6
@@ -105,11 +106,14 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
 @dataclass
 class OrientedCloud:
     """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
-    the area ``(P,)`` each stands for; ``inside`` is the winding-number test."""
+    the area ``(P,)`` each stands for; ``known`` ``(P,)`` marks the points with a normal,
+    ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test."""
 
     points: np.ndarray
     normals: np.ndarray
     areas: np.ndarray
+    known: np.ndarray = field(init=False)
+    diag: float = field(init=False)
 
     @classmethod
     def from_arrays(cls, points: np.ndarray, normals: np.ndarray) -> OrientedCloud:
@@ -124,12 +128,9 @@ class OrientedCloud:
             n = -n
         return cls(p, n, areas)
 
-    @property
-    def known(self) -> np.ndarray:
-        """``(P,)`` bool: points with a normal."""
-        return np.abs(self.normals).sum(1) > 0
-
     def __post_init__(self) -> None:
+        self.known = np.abs(self.normals).sum(1) > 0
+        self.diag = float(np.linalg.norm(self.points.max(0) - self.points.min(0)))
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
@@ -148,8 +149,7 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     out = MedialRefinement(centers=c.copy(), depth=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
     if known.sum() < 4:
         return out
-    lo, hi = p.min(0), p.max(0)
-    diag = float(np.linalg.norm(hi - lo))
+    lo, hi, diag = p.min(0), p.max(0), cloud.diag
     inside = cloud.inside
     ps, ns = p[known], n[known]
     k = min(FEET, len(ps))
@@ -203,16 +203,16 @@ def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
     c = np.asarray(centers, np.float64)
     e = np.asarray(edges, np.int64).reshape(-1, 2)
     f = np.asarray(faces, np.int64).reshape(-1, 3)
-    face_edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3F, 2)
-    segments = np.concatenate([face_edges, e])
+    sides = face_edges(f)  # (3F, 2)
+    segments = np.concatenate([sides, e])
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
     probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
     segment_in = ok[len(f):].reshape(-1, 3).all(1)
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
-    covered = {tuple(x) for x in face_edges.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
-    freed = face_edges.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
+    covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
+    freed = sides.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
     curve = np.concatenate([e[segment_in[3 * len(f):]], freed])
     curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
     curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
@@ -239,14 +239,14 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
     p, n = cloud.points[known], cloud.normals[known]
     if len(p) < 4 or max_new < 1:
         return np.empty((0, 3)), np.empty(0)
-    step = 1e-3 * float(np.linalg.norm(p.max(0) - p.min(0)))
+    step = 1e-3 * cloud.diag
     c = np.asarray(centers, np.float64).reshape(-1, 3)
     r = np.asarray(radii, np.float64).reshape(-1)
     outside, covered = np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
     if len(c):
         d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
         outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-    margin = MARGIN * float(np.linalg.norm(p.max(0) - p.min(0)))
+    margin = MARGIN * cloud.diag
     size = np.zeros(len(p))
     new_c, new_r = [], []
     while len(new_c) < max_new and not covered.all():

@@ -15,12 +15,14 @@ import networkx as nx
 import numpy as np
 
 from .geometry import point_segment_distance
+from .meshing import face_edges
 from .skeletal_mesh import SkeletalMesh
 
 
 @dataclass(frozen=True)
 class RigOptions:
-    """``max_bones``: at most this many bones (short end branches are pruned, then bones merged).
+    """``max_bones``: at most this many bones (short bones are merged, and connector bones
+    dropped when the merged chains alone still exceed it).
     ``min_bone_length``: shorter bones are merged, as a fraction of the bounding-box diagonal.
     ``min_branch_length``: an end branch is kept only where it sticks out of the rest of the
     tree by more than this many radii (of the tree's sphere nearest to its end).
@@ -123,7 +125,7 @@ def skeleton_graph(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> tu
             faces = skel.faces[sheet]
             verts = np.unique(faces)
             if _is_collapsed(skel, faces):
-                curve_edges.append(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2))
+                curve_edges.append(face_edges(faces))
                 continue
             step = max(options.min_bone_length * diag, 2 * r[verts].mean())
             nodes, nr = _medial_polyline(c[verts], r[verts], step)
