@@ -13,9 +13,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from point2skeleton_addon.core.config import ModelConfig  # noqa: E402
-from point2skeleton_addon.core.model import Point2Skeleton  # noqa: E402
-from point2skeleton_addon.core.weights import save_model  # noqa: E402
+from point2skeleton_addon.core.net.config import ModelConfig  # noqa: E402
+from point2skeleton_addon.core.net.model import Point2Skeleton  # noqa: E402
+from point2skeleton_addon.core.net.weights import save_model  # noqa: E402
 
 
 def main(argv=None) -> None:

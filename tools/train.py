@@ -36,12 +36,12 @@ sys.path.insert(0, str(ROOT))
 import shapenet  # noqa: E402
 import synthetic  # noqa: E402
 
-from point2skeleton_addon.core import losses  # noqa: E402
-from point2skeleton_addon.core.config import CONFIGS  # noqa: E402
-from point2skeleton_addon.core.graph import initial_graph  # noqa: E402
-from point2skeleton_addon.core.model import Point2Skeleton, node_features  # noqa: E402
-from point2skeleton_addon.core.ops import farthest_point_order  # noqa: E402
-from point2skeleton_addon.core.weights import save_model  # noqa: E402
+from point2skeleton_addon.core.net import losses  # noqa: E402
+from point2skeleton_addon.core.net.config import CONFIGS  # noqa: E402
+from point2skeleton_addon.core.net.graph import initial_graph  # noqa: E402
+from point2skeleton_addon.core.net.model import Point2Skeleton, node_features  # noqa: E402
+from point2skeleton_addon.core.net.ops import farthest_point_order  # noqa: E402
+from point2skeleton_addon.core.net.weights import save_model  # noqa: E402
 
 PHASES = ("pretrain", "skeletal", "gae")
 

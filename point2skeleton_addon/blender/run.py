@@ -57,8 +57,8 @@ def skeletonize_objects(
     """
     try:
         from ..core import jobs, model_info
+        from ..core.net.weights import WeightsError
         from ..core.prepare import InputError
-        from ..core.weights import WeightsError
     except ImportError as e:
         raise RuntimeError(f"cannot import the skeletonization engine (torch or trimesh): {e}") from e
 

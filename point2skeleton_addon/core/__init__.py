@@ -2,8 +2,8 @@
 
 from .engine import model_info, skeletonize
 from .envelope import envelope
+from .net.weights import WeightsError
 from .prepare import InputError
 from .skeletal_mesh import SkeletalMesh
-from .weights import WeightsError
 
 __all__ = ["InputError", "SkeletalMesh", "WeightsError", "envelope", "model_info", "skeletonize"]

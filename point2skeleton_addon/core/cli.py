@@ -14,9 +14,9 @@ from pathlib import Path
 from .engine import skeletonize
 from .envelope import EDGE_FRACTION, envelope
 from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
+from .net.weights import WeightsError
 from .prepare import InputError
 from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
-from .weights import WeightsError
 
 USER_ERRORS = (InputError, WeightsError, ValueError, OSError)
 

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .graph import initial_graph
 from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
-from .meshing import MeshingOptions, MeshTopology, build_mesh, face_edges, reestimate_radii
-from .model import node_features
-from .ops import farthest_point_order, nearest_distance
+from .meshing import MeshingOptions, MeshTopology, build_mesh, reestimate_radii
+from .net.graph import initial_graph
+from .net.model import node_features
+from .net.ops import farthest_point_order, nearest_distance
+from .net.weights import load_model
 from .prepare import InputError, prepare_points, sample_surface
-from .skeletal_mesh import SkeletalMesh
-from .weights import load_model
+from .skeletal_mesh import SkeletalMesh, face_edges
 
 MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 SURFACE_SAMPLES_PER_INPUT_POINT = 4

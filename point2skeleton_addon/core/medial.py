@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from .geometry import point_areas, winding_field
-from .meshing import face_edges
+from .skeletal_mesh import face_edges
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 6

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import point_segment_distance, point_triangle_distance
+from .skeletal_mesh import face_edges
 
 
 @dataclass(frozen=True)
@@ -36,12 +37,6 @@ def triangles(adj: np.ndarray) -> np.ndarray:
     common &= np.arange(len(adj))[None] > e[:, 1:2]
     row, k = np.nonzero(common)
     return np.column_stack([e[row], k])
-
-
-def face_edges(faces: np.ndarray) -> np.ndarray:
-    """The ``(3F, 2)`` sorted edges of ``faces`` ``(F, 3)``, with repeats."""
-    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    return np.sort(e, axis=1)
 
 
 def chordless_quads(adj: np.ndarray) -> np.ndarray:

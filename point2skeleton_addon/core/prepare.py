@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .ops import farthest_point_order
+from .net.ops import farthest_point_order
 
 MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,

@@ -15,8 +15,7 @@ import networkx as nx
 import numpy as np
 
 from .geometry import point_segment_distance
-from .meshing import face_edges
-from .skeletal_mesh import SkeletalMesh
+from .skeletal_mesh import SkeletalMesh, face_edges
 
 
 @dataclass(frozen=True)
@@ -67,7 +66,7 @@ def _sheets(skel: SkeletalMesh) -> list[np.ndarray]:
     g = nx.Graph()
     f = skel.faces
     g.add_nodes_from(range(len(f)))
-    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    e = face_edges(f)
     key = e[:, 0] * skel.num_vertices + e[:, 1]
     order = np.argsort(key, kind="stable")
     same = key[order][1:] == key[order][:-1]

@@ -10,6 +10,12 @@ import numpy as np
 SKELETON_FORMATS = (".npz", ".obj", ".ply")
 
 
+def face_edges(faces: np.ndarray) -> np.ndarray:
+    """The ``(3F, 2)`` sorted edges of ``faces`` ``(F, 3)``, with repeats."""
+    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    return np.sort(e, axis=1)
+
+
 @dataclass
 class SkeletalMesh:
     """Skeletal spheres connected by curve edges and sheet triangles, in world units.
@@ -41,8 +47,8 @@ class SkeletalMesh:
 
     def all_edges(self) -> np.ndarray:
         """Unique sorted ``(E', 2)`` edges: the curve edges and the faces' edges."""
-        e = np.concatenate([self.edges, self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)])
-        return np.unique(np.sort(e, axis=1), axis=0) if len(e) else e
+        e = np.concatenate([np.sort(self.edges, axis=1), face_edges(self.faces)])
+        return np.unique(e, axis=0) if len(e) else e
 
     def save(self, path: str | Path) -> Path:
         """Write ``.npz`` (keys centers, radii, edges, faces), ``.obj`` (radius as the vertex's

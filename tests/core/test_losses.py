@@ -1,6 +1,6 @@
 import torch
 
-from point2skeleton_addon.core import losses
+from point2skeleton_addon.core.net import losses
 
 
 def _sphere_points(center, radius, n=500):

@@ -9,7 +9,7 @@ import pytest
 import torch
 from conftest import ROOT
 
-from point2skeleton_addon.core.weights import load_model
+from point2skeleton_addon.core.net.weights import load_model
 
 TRAIN = ROOT / "tools" / "train.py"
 

@@ -10,7 +10,7 @@ import torch
 from .config import ModelConfig
 from .model import Point2Skeleton
 
-WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "point2skeleton_cpu.pt"
 
 
