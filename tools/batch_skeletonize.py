@@ -45,12 +45,11 @@ def _args(argv: list[str]) -> argparse.Namespace:
 
 def _extension() -> str:
     """Package name of ``point2skeleton_addon``: the installed extension's if Blender has it
-    enabled or can enable it, else this checkout's (registered here)."""
+    enabled or can enable it, else the project's own (``pip install -e .``, registered here)."""
     import addon_utils
 
     if addon_utils.enable(EXTENSION_MODULE, default_set=False) is not None:
         return f"{EXTENSION_MODULE}.point2skeleton_addon"
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     blender = importlib.import_module("point2skeleton_addon.blender")
     blender.register("point2skeleton_addon")
     return "point2skeleton_addon"

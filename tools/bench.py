@@ -9,19 +9,14 @@ The engine gets each shape's normals, so the medial refinement runs, as for a me
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import shapenet
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import shapenet  # noqa: E402
-
-from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
+from point2skeleton_addon.core import envelope, skeletonize
 
 STAGES = ("prepare", "network", "graph", "refine", "mesh")
 ENGINE = "network+graph+refine+mesh"

@@ -6,21 +6,13 @@
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import bpy
 import numpy as np
+from procedural import QUADRUPED, capsules
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-sys.path.insert(0, str(ROOT / "tools"))
-
-from procedural import QUADRUPED, capsules  # noqa: E402
-
-from point2skeleton_addon import blender  # noqa: E402
+from point2skeleton_addon import blender
 
 
 def cloud(n: int, seed: int) -> bpy.types.Object:

@@ -1,5 +1,6 @@
 # Sourced by tools/demo.sh and tools/test.sh: create the two virtual environments once.
-#   .venv          runtime + bpy + test tools (the engine, CLI, render, benchmarks)
+#   .venv          runtime + bpy + test tools (the engine, CLI, render, benchmarks), and this
+#                  project installed editable (pip install -e .), so tests and tools import it
 #   .venv-blender  bpy + pytest only, no torch: the extension must bring its own wheels
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -8,6 +9,10 @@ command -v "$PY" >/dev/null || PY=python3
 if [ ! -x "$ROOT/.venv/bin/python" ]; then
   "$PY" -m venv "$ROOT/.venv"
   "$ROOT/.venv/bin/pip" install --quiet -r "$ROOT/tools/requirements-dev.txt"
+fi
+if [ ! -f "$ROOT/.venv/.editable" ]; then  # the dependencies are pinned above; no resolver, no download
+  "$ROOT/.venv/bin/pip" install --quiet --no-deps --no-build-isolation -e "$ROOT"
+  touch "$ROOT/.venv/.editable"
 fi
 if [ "${NEED_BLENDER_VENV:-0}" = 1 ] && [ ! -x "$ROOT/.venv-blender/bin/python" ]; then
   "$PY" -m venv "$ROOT/.venv-blender"

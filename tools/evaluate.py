@@ -18,21 +18,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+import shapenet
 import trimesh
 from tqdm import tqdm
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import shapenet  # noqa: E402
-
-from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
-from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number  # noqa: E402
+from point2skeleton_addon.core import envelope, skeletonize
+from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number
 
 PAPER = {  # Table 1, "Ours"
     "airplane": (0.0363, 0.1266), "chair": (0.0441, 0.1618), "table": (0.0424, 0.1745), "lamp": (0.0335, 0.1382),

@@ -6,16 +6,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from point2skeleton_addon.core.net.config import ModelConfig  # noqa: E402
-from point2skeleton_addon.core.net.model import Point2Skeleton  # noqa: E402
-from point2skeleton_addon.core.net.weights import save_model  # noqa: E402
+from point2skeleton_addon.core.net.config import ModelConfig
+from point2skeleton_addon.core.net.model import Point2Skeleton
+from point2skeleton_addon.core.net.weights import save_model
 
 
 def main(argv=None) -> None:

@@ -16,13 +16,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
-from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object  # noqa: E402
-from point2skeleton_addon.core.io import read_geometry  # noqa: E402
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh  # noqa: E402
+from point2skeleton_addon.blender.geometry import new_mesh
+from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object
+from point2skeleton_addon.core.io import read_geometry
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
 def _material(name: str, rgba) -> bpy.types.Material:

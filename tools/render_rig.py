@@ -9,22 +9,18 @@ Left: the figure at rest with its skeletal mesh; right: posed through the genera
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import bpy
 import numpy as np
 from mathutils import Vector
+from procedural import STICK_FIGURE, capsules, select
+from render import _skeleton_look
+
+from point2skeleton_addon import blender
+from point2skeleton_addon.blender.geometry import new_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
-
-from procedural import STICK_FIGURE, capsules, select  # noqa: E402
-from render import _skeleton_look  # noqa: E402
-
-from point2skeleton_addon import blender  # noqa: E402
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
 
 SHIFT = 3.0  # the posed figure's x offset from the rest one
 

@@ -44,7 +44,7 @@ def _area(kind, p):
     return arc * big * 2 * np.pi * small
 
 
-def _sample(kind, p, n, rng) -> np.ndarray:
+def surface_samples(kind, p, n, rng) -> np.ndarray:
     """``n`` local-frame surface samples of a primitive (roughly uniform by area)."""
     if kind == "capsule":
         r, h = p
@@ -69,7 +69,8 @@ def _sample(kind, p, n, rng) -> np.ndarray:
     return np.column_stack([ring * np.cos(u), ring * np.sin(u), small * np.sin(v)])
 
 
-def _sdf(kind, p, x) -> np.ndarray:
+def signed_distance(kind, p, x) -> np.ndarray:
+    """Signed distance `(X,)` of local points `x` `(X, 3)` to a primitive (negative inside)."""
     if kind == "capsule":
         r, h = p
         z = np.clip(x[:, 2], -h / 2, h / 2)
@@ -83,9 +84,9 @@ def _sdf(kind, p, x) -> np.ndarray:
     return np.linalg.norm(x - center, axis=1) - small
 
 
-def _normals(kind, p, x, eps: float = 1e-4) -> np.ndarray:
+def surface_normals(kind, p, x, eps: float = 1e-4) -> np.ndarray:
     """Outward unit normals of a primitive at local points ``x`` (central differences of its SDF)."""
-    g = np.column_stack([_sdf(kind, p, x + e) - _sdf(kind, p, x - e) for e in np.eye(3) * eps])
+    g = np.column_stack([signed_distance(kind, p, x + e) - signed_distance(kind, p, x - e) for e in np.eye(3) * eps])
     return g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
 
 
@@ -104,14 +105,14 @@ def random_shape(rng: np.random.Generator, n: int = 2000) -> tuple[np.ndarray, n
     counts = np.maximum(1, np.round(3 * n * areas / areas.sum())).astype(int)
     clouds, normals = [], []
     for i, ((kind, p, rot, off), m) in enumerate(zip(parts, counts)):
-        local = _sample(kind, p, m, rng)
+        local = surface_samples(kind, p, m, rng)
         pts = local @ rot.T + off
         keep = np.ones(len(pts), dtype=bool)
         for j, (k2, p2, r2, o2) in enumerate(parts):
             if j != i:
-                keep &= _sdf(k2, p2, (pts - o2) @ r2) >= 0
+                keep &= signed_distance(k2, p2, (pts - o2) @ r2) >= 0
         clouds.append(pts[keep])
-        normals.append(_normals(kind, p, local[keep]) @ rot.T)
+        normals.append(surface_normals(kind, p, local[keep]) @ rot.T)
     pts, nrm = np.concatenate(clouds), np.concatenate(normals)
     pick = rng.choice(len(pts), n, replace=len(pts) < n)
     return pts[pick].astype(np.float32), nrm[pick].astype(np.float32)

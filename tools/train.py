@@ -20,28 +20,25 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import shapenet
+import synthetic
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
+from point2skeleton_addon.core.net import losses
+from point2skeleton_addon.core.net.config import CONFIGS
+from point2skeleton_addon.core.net.graph import initial_graph
+from point2skeleton_addon.core.net.model import Point2Skeleton, node_features
+from point2skeleton_addon.core.net.ops import farthest_point_order
+from point2skeleton_addon.core.net.weights import save_model
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import shapenet  # noqa: E402
-import synthetic  # noqa: E402
-
-from point2skeleton_addon.core.net import losses  # noqa: E402
-from point2skeleton_addon.core.net.config import CONFIGS  # noqa: E402
-from point2skeleton_addon.core.net.graph import initial_graph  # noqa: E402
-from point2skeleton_addon.core.net.model import Point2Skeleton, node_features  # noqa: E402
-from point2skeleton_addon.core.net.ops import farthest_point_order  # noqa: E402
-from point2skeleton_addon.core.net.weights import save_model  # noqa: E402
 
 PHASES = ("pretrain", "skeletal", "gae")
 

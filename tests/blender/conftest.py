@@ -11,17 +11,15 @@ import sys
 import tempfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))  # procedural shapes
-USER_RESOURCES = tempfile.mkdtemp(prefix="p2s-blender-user-")
-os.environ["BLENDER_USER_RESOURCES"] = USER_RESOURCES  # before bpy starts: never the real config
-
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from procedural import select  # noqa: E402, F401  (re-exported for the tests)
-
 MODULE = "bl_ext.user_default.point2skeleton"
+
+
+def pytest_configure(config) -> None:
+    """Before any test module imports bpy: a temporary user folder, never the real configuration."""
+    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="p2s-blender-user-")
 
 
 @pytest.fixture(scope="session")
@@ -34,6 +32,8 @@ def extension_zip(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def extension(extension_zip):
+    import bpy
+
     result = bpy.ops.extensions.package_install_files(filepath=str(extension_zip), repo="user_default",
                                                       enable_on_install=True)
     assert result == {"FINISHED"}
@@ -42,42 +42,10 @@ def extension(extension_zip):
 
 @pytest.fixture
 def scene(extension):
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
-    for mesh in list(bpy.data.meshes):
-        bpy.data.meshes.remove(mesh)
-    prefs = bpy.context.preferences.addons[MODULE].preferences
-    prefs.weights = ""
+    """An empty file: every object, mesh, collection, node group and armature of the test before
+    is gone (the extension and its preferences stay)."""
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.context.preferences.addons[MODULE].preferences.weights = ""
     return bpy.context.scene
-
-
-def mesh_object(name: str, vertices, faces=(), location=(0, 0, 0)) -> bpy.types.Object:
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(np.asarray(vertices, dtype=float).tolist(), [], [list(f) for f in faces])
-    obj = bpy.data.objects.new(name, mesh)
-    obj.location = location
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.update()
-    return obj
-
-
-def capsule_points(n=3000, radius=0.25, length=1.6, seed=0) -> np.ndarray:
-    """Area-weighted samples of a capsule along x (numpy only: no trimesh in this environment)."""
-    rng = np.random.default_rng(seed)
-    side, caps = 2 * np.pi * radius * length, 4 * np.pi * radius**2
-    n_side = int(n * side / (side + caps))
-    a = rng.uniform(0, 2 * np.pi, n_side)
-    cyl = np.column_stack([rng.uniform(-length / 2, length / 2, n_side), radius * np.cos(a), radius * np.sin(a)])
-    d = rng.normal(size=(n - n_side, 3))
-    d = radius * d / np.linalg.norm(d, axis=1, keepdims=True)
-    d[:, 0] += np.sign(d[:, 0]) * length / 2
-    return np.vstack([cyl, d])
-
-
-def skeleton_arrays(obj):
-    mesh = obj.data
-    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
-    mesh.vertices.foreach_get("co", co)
-    radius = np.empty(len(mesh.vertices), dtype=np.float32)
-    mesh.attributes["radius"].data.foreach_get("value", radius)
-    return co.reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3], radius

@@ -8,7 +8,7 @@ import sys
 
 import bpy
 import numpy as np
-from conftest import ROOT, USER_RESOURCES, capsule_points
+from blender_helpers import ROOT, USER_RESOURCES, capsule_points
 
 
 def _ply_points(path, points):

@@ -7,7 +7,8 @@ import bmesh
 import bpy
 import numpy as np
 import pytest
-from conftest import MODULE, USER_RESOURCES, capsule_points, mesh_object, select, skeleton_arrays
+from blender_helpers import MODULE, USER_RESOURCES, capsule_points, mesh_object, skeleton_arrays
+from procedural import select
 
 
 def _run(**props):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-from conftest import mesh_object, select
+from blender_helpers import mesh_object
 from mathutils import Euler, Vector
-from procedural import QUADRUPED, STICK_FIGURE, capsules, tube
+from procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
 
 
 def _vertices(obj, evaluated=False):

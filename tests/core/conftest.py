@@ -1,47 +1,10 @@
-"""Shared analytic shapes for the tests (surface samples, in arbitrary units)."""
+"""Fixtures of the engine tests; the shapes themselves are in ``shapes.py``."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-import trimesh
-
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-
-
-def capsule_mesh(radius: float = 0.25, length: float = 1.6) -> trimesh.Trimesh:
-    """A capsule along x, centered at the origin (cylinder part from -length/2 to length/2)."""
-    mesh = trimesh.creation.capsule(height=length, radius=radius, count=[32, 32])
-    mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
-    return mesh
-
-
-def capsule_points(n: int = 4000, radius: float = 0.25, length: float = 1.6, seed: int = 0) -> np.ndarray:
-    """Surface samples ``(n, 3)`` of a capsule along x, centered at the origin."""
-    return trimesh.sample.sample_surface(capsule_mesh(radius, length), n, seed=seed)[0]
-
-
-def box_points(extents, n: int = 4000, seed: int = 0) -> np.ndarray:
-    """Surface samples ``(n, 3)`` of an axis-aligned box centered at the origin."""
-    return trimesh.sample.sample_surface(trimesh.creation.box(extents=extents), n, seed=seed)[0]
-
-
-def torus_arc_points(n: int = 4000, major: float = 1.0, minor: float = 0.05, seed: int = 0,
-                     normals: bool = False):
-    """Surface samples ``(n, 3)`` of a thin tube bent into three quarters of a circle in the xy
-    plane; with ``normals``, also their outward unit normals ``(n, 3)``."""
-    rng = np.random.default_rng(seed)
-    u = rng.uniform(0, 1.5 * np.pi, n)
-    v = rng.uniform(0, 2 * np.pi, n)
-    ring = major + minor * np.cos(v)
-    pts = np.column_stack([ring * np.cos(u), ring * np.sin(u), minor * np.sin(v)])
-    if not normals:
-        return pts
-    return pts, np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
+from shapes import capsule_points
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 import trimesh
-from conftest import ROOT, capsule_points
+from shapes import ROOT, capsule_mesh, capsule_points, mesh_samples
 
 from point2skeleton_addon.core.cli import main
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
@@ -83,11 +83,7 @@ def test_bad_output_suffix_is_refused(tmp_path):
 
 
 def _capsule_with_normals(n=3000):
-    from conftest import capsule_mesh
-
-    mesh = capsule_mesh()
-    pts, face = trimesh.sample.sample_surface(mesh, n, seed=2)
-    return np.asarray(pts), np.asarray(mesh.face_normals)[face]
+    return mesh_samples(capsule_mesh(), n, seed=2)
 
 
 def test_point_normals_are_read_from_ply_xyz_and_npy(tmp_path):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
-from conftest import box_points, capsule_mesh, capsule_points, torus_arc_points
+from shapes import box_points, capsule_mesh, capsule_points, torus_arc_points
 
 from point2skeleton_addon.core import InputError, SkeletalMesh, WeightsError, skeletonize
 

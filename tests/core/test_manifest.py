@@ -3,7 +3,7 @@
 import ast
 import tomllib
 
-from conftest import ROOT
+from shapes import ROOT
 
 
 def test_manifest_fields():

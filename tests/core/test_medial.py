@@ -3,7 +3,7 @@
 import networkx as nx
 import numpy as np
 import trimesh
-from conftest import capsule_mesh
+from shapes import capsule_mesh, mesh_samples
 
 from point2skeleton_addon.core.geometry import winding_number
 from point2skeleton_addon.core.medial import (
@@ -15,11 +15,6 @@ from point2skeleton_addon.core.medial import (
     medial_refine,
     shrinking_ball_radius,
 )
-
-
-def _samples(mesh, n=2000, seed=0):
-    pts, face = trimesh.sample.sample_surface(mesh, n, seed=seed)
-    return np.asarray(pts), np.asarray(mesh.face_normals)[face]
 
 
 def _axis_distance(x):
@@ -37,7 +32,7 @@ def test_the_margin_keeps_mesh_facets_from_stopping_the_ball():
     """On a 24-sided prism the exact ball stops at the nearest facet edge; with a margin it
     reaches the inscribed circle (radius 0.5 cos 7.5 deg), and no further."""
     prism = trimesh.creation.cylinder(radius=0.5, height=3.0, sections=24)
-    pts, normals = _samples(prism, 3000)
+    pts, normals = mesh_samples(prism, 3000)
     side = (np.abs(normals[:, 2]) < 1e-6) & (np.abs(pts[:, 2]) < 0.8)  # away from the caps
     o, n = pts[side][:200], normals[side][:200]
     inscribed = 0.5 * np.cos(np.pi / 24)
@@ -49,7 +44,7 @@ def test_the_margin_keeps_mesh_facets_from_stopping_the_ball():
 
 def test_the_inward_chord_of_a_plate_is_its_thickness():
     plate = trimesh.creation.box(extents=[2.0, 2.0, 0.1])
-    pts, normals = _samples(plate, 4000)
+    pts, normals = mesh_samples(plate, 4000)
     top = np.flatnonzero((normals[:, 2] > 0.5) & (np.abs(pts[:, :2]) < 0.7).all(1))[:40]
     diag = float(np.linalg.norm(plate.extents))
     chord = inside_chord(pts[top], -normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag)
@@ -59,7 +54,7 @@ def test_the_inward_chord_of_a_plate_is_its_thickness():
 
 
 def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
-    pts, normals = _samples(capsule_mesh())
+    pts, normals = mesh_samples(capsule_mesh())
     rng = np.random.default_rng(1)
     centers = np.column_stack([rng.uniform(-0.9, 0.9, 60), rng.uniform(-0.3, 0.3, (60, 2))])
     r = medial_refine(centers, OrientedCloud.from_arrays(pts, normals))
@@ -71,7 +66,7 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
 
 def test_centers_in_a_concavity_move_inside_the_shape():
     """A U of three boxes; centers in the gap between its arms are outside until refined."""
-    pts, normals = _samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(_u_shape(), 3000)
     gap = np.column_stack([np.linspace(-0.3, 0.3, 7), np.zeros(7), np.linspace(0.5, 1.3, 7)])
     assert (winding_number(gap, pts, normals) < 0.5).all()
     r = medial_refine(gap, OrientedCloud.from_arrays(pts, normals))
@@ -82,7 +77,7 @@ def test_centers_in_a_concavity_move_inside_the_shape():
 
 
 def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
-    pts, normals = _samples(capsule_mesh())
+    pts, normals = mesh_samples(capsule_mesh())
     centers = np.array([[0.0, 0.1, 0.0], [0.5, -0.1, 0.1], [-0.6, 0.0, -0.15]])
     outward = medial_refine(centers, OrientedCloud.from_arrays(pts, normals)).centers
     np.testing.assert_allclose(medial_refine(centers, OrientedCloud.from_arrays(pts, -normals)).centers, outward)
@@ -100,7 +95,7 @@ def _u_shape():
 
 
 def test_links_across_empty_space_are_dropped():
-    pts, normals = _samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(_u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     c = np.array([[-0.6, 0, 0.1], [-0.6, 0, 1.2], [0.6, 0, 1.2], [0.6, 0, 0.1], [0, 0, 0]])
     # two faces spanning the gap between the arms, a curve edge across it, two along the arms
@@ -115,7 +110,7 @@ def test_links_across_empty_space_are_dropped():
 def test_uncovered_parts_get_spheres_on_their_axis():
     """Spheres only in the base: the arms get new spheres inside them, on their axes first, until
     every surface point is within the gap (or its nearest sphere's radius) of a sphere."""
-    pts, normals = _samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(_u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     base = np.column_stack([np.linspace(-0.45, 0.45, 4), np.zeros(4), np.zeros(4)])
     c, r = cover_gaps(base, np.full(4, 0.15), cloud, gap=0.05, max_new=80)
@@ -133,7 +128,7 @@ def test_uncovered_parts_get_spheres_on_their_axis():
 
 
 def test_a_group_of_new_spheres_apart_from_the_rest_is_joined_to_it():
-    pts, normals = _samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(_u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     base = np.column_stack([np.linspace(-0.6, 0.6, 5), np.zeros(5), np.zeros(5)])
     arm = np.column_stack([np.full(4, 0.6), np.zeros(4), [1.35, 1.05, 0.75, 0.45]])  # bottom one 0.45 up

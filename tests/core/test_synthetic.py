@@ -1,17 +1,11 @@
-import sys
-
 import numpy as np
-from conftest import ROOT
-
-sys.path.insert(0, str(ROOT / "tools"))
-
-from synthetic import _normals, _sample, _sdf, random_shape  # noqa: E402
+from synthetic import random_shape, signed_distance, surface_normals, surface_samples
 
 
 def test_primitive_samples_lie_on_their_surface():
     rng = np.random.default_rng(0)
     for kind, p in [("capsule", (0.2, 1.0)), ("box", (0.3, 0.2, 0.05)), ("torus", (0.5, 0.1, 4.0))]:
-        assert np.abs(_sdf(kind, p, _sample(kind, p, 500, rng))).max() < 1e-9
+        assert np.abs(signed_distance(kind, p, surface_samples(kind, p, 500, rng))).max() < 1e-9
 
 
 def test_random_shapes_are_deterministic_and_finite():
@@ -26,6 +20,7 @@ def test_normals_point_outward():
     """Stepping along a normal leaves a capsule; stepping against it enters."""
     rng = np.random.default_rng(1)
     p = (0.2, 1.0)
-    x = _sample("capsule", p, 300, rng)
-    n = _normals("capsule", p, x)
-    assert (_sdf("capsule", p, x + 0.01 * n) > 0.009).all() and (_sdf("capsule", p, x - 0.01 * n) < -0.009).all()
+    x = surface_samples("capsule", p, 300, rng)
+    n = surface_normals("capsule", p, x)
+    assert (signed_distance("capsule", p, x + 0.01 * n) > 0.009).all()
+    assert (signed_distance("capsule", p, x - 0.01 * n) < -0.009).all()

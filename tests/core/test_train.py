@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT
+from shapes import ROOT
 
 from point2skeleton_addon.core.net.weights import load_model
 
