@@ -28,18 +28,16 @@ IMPORTERS = {
 }
 
 
-def _args(argv: list[str]) -> argparse.Namespace:
+def _args(argv: list[str], options) -> argparse.Namespace:
+    """The command line; the skeleton and envelope settings come from ``core.options`` (``options``)."""
     p = argparse.ArgumentParser(prog="batch_skeletonize.py", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--input", type=Path, required=True, help="a file or a folder of .ply/.obj/.stl/.glb files")
     p.add_argument("--output", type=Path, required=True, help="output folder")
-    p.add_argument("--envelope", action="store_true", help="also build and write the watertight envelope")
-    p.add_argument("--primitives", action="store_true", help="envelope as overlapping primitives (faster)")
+    p.add_argument("--envelope", action="store_true", help="also build and write the envelope (NAME_envelope.ply)")
     p.add_argument("--blend", type=Path, help="save a .blend with sources, skeletons and envelopes")
     p.add_argument("--armature", action="store_true", help="also build an armature and skin the source (or envelope)")
-    p.add_argument("--skeletal-points", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--vertices-only", action="store_true")
+    options.add_arguments(p)
     return p.parse_args(argv)
 
 
@@ -56,9 +54,12 @@ def _extension() -> str:
 
 
 def main(argv: list[str]) -> int:
-    args = _args(argv)
     package = _extension()
+    options_module = importlib.import_module(f"{package}.core.options")
+    args = _args(argv, options_module)
+    options = options_module.from_arguments(args)
     run = importlib.import_module(f"{package}.blender.run")
+    objects = importlib.import_module(f"{package}.blender.objects")
     rig = importlib.import_module(f"{package}.blender.rigging") if args.armature else None
     from tqdm import tqdm
 
@@ -70,8 +71,6 @@ def main(argv: list[str]) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     for obj in list(bpy.data.objects):  # start from an empty scene (keeps the enabled extension)
         bpy.data.objects.remove(obj)
-    settings = run.Settings(skeletal_points=args.skeletal_points, seed=args.seed, vertices_only=args.vertices_only,
-                            envelope=args.envelope, envelope_mode="primitives" if args.primitives else "watertight")
     failed: list[str] = []
     for path in tqdm(files, desc="skeletonize", unit="file", file=sys.stderr):
         before = set(bpy.data.objects)
@@ -91,7 +90,7 @@ def main(argv: list[str]) -> int:
             tqdm.write(f"error: {path.name}: the file holds no mesh or points", file=sys.stderr)
             continue
         try:
-            outcome = run.skeletonize_objects(bpy.context, sources, settings)
+            outcome = run.skeletonize_objects(bpy.context, sources, options)
         except RuntimeError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
@@ -103,11 +102,11 @@ def main(argv: list[str]) -> int:
         for i, (source_name, made) in enumerate(outcome.created.items()):
             stem = path.stem if i == 0 else f"{path.stem}_{i}"
             skel_obj = made[0]
-            skel = run.skeleton_from_object(skel_obj)
+            skel = objects.skeleton_from_object(skel_obj)
             skel.save(args.output / f"{stem}.npz")
             skel.save(args.output / f"{stem}.ply")
             if len(made) > 1:
-                run.export_mesh_object(made[1], args.output / f"{stem}_envelope.ply")
+                objects.export_mesh_object(made[1], args.output / f"{stem}_envelope.ply")
             if rig is not None:
                 try:
                     rig.rig_from_skeleton(bpy.context, skel_obj, bpy.data.objects[source_name],

@@ -26,7 +26,7 @@ import shapenet
 import trimesh
 from tqdm import tqdm
 
-from point2skeleton_addon.core import envelope, skeletonize
+from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
 from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number
 
 PAPER = {  # Table 1, "Ours"
@@ -46,12 +46,13 @@ def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray
     return float((winding_number(centers, points, normals) > 0.5).mean())
 
 
-def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None,
+def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, model_file=None,
                    refine: bool = True) -> dict:
     """Metrics of one validation shape; the engine sees the data's normals when ``refine``."""
     given = normals if refine else None
-    skel = skeletonize(points, normals=given, seed=seed, weights=weights)
-    again = skeletonize(points, normals=given, seed=seed, weights=weights)
+    options = SkeletonizeOptions(seed=seed)
+    skel = skeletonize(points, given, options, model_file=model_file)
+    again = skeletonize(points, given, options, model_file=model_file)
     env = envelope(skel, watertight=True)
     lo, hi = points.min(0), points.max(0)
     surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
@@ -79,7 +80,7 @@ def main(argv=None) -> None:
     p.add_argument("--samples", type=int, default=2000, help="points sampled on the envelope")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, help="also write the per-category results here")
-    p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    p.add_argument("--model-file", type=Path, help="model file (default: the bundled model)")
     p.add_argument("--no-refine", action="store_true",
                    help="do not give the engine the data's normals: the network's spheres, unrefined")
     args = p.parse_args(argv)
@@ -92,7 +93,7 @@ def main(argv=None) -> None:
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
         rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
-                                                              args.weights, not args.no_refine))
+                                                              args.model_file, not args.no_refine))
 
     table = {}
     for cat in sorted(rows):

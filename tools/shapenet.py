@@ -42,7 +42,7 @@ def split_indices(categories: np.ndarray, seed: int = SPLIT_SEED) -> tuple[np.nd
     val = []
     for cat in sorted(set(categories.tolist())):
         idx = np.flatnonzero(categories == cat)
-        val.append(rng.permutation(idx)[: int(round(len(idx) * VAL_FRACTION))])
+        val.append(rng.permutation(idx)[: round(len(idx) * VAL_FRACTION)])
     val = np.sort(np.concatenate(val))
     train = np.setdiff1d(np.arange(len(categories)), val)
     return train, val

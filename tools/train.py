@@ -35,7 +35,7 @@ from point2skeleton_addon.core.net import losses
 from point2skeleton_addon.core.net.config import CONFIGS
 from point2skeleton_addon.core.net.graph import initial_graph
 from point2skeleton_addon.core.net.model import Point2Skeleton, node_features
-from point2skeleton_addon.core.net.ops import farthest_point_order
+from point2skeleton_addon.core.net.ops import farthest_first_order
 from point2skeleton_addon.core.net.weights import save_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -118,10 +118,7 @@ class Trainer:
         n1 = self.config.levels[0].npoint
         out, out_n = np.empty_like(pts), np.empty_like(normals)
         for s in range(0, len(pts), 512):
-            chunk = torch.from_numpy(pts[s : s + 512])
-            first = farthest_point_order(chunk, n1)
-            rest = torch.ones(chunk.shape[:2], dtype=torch.bool).scatter_(1, first, False)
-            order = torch.cat([first, rest.nonzero()[:, 1].view(len(chunk), -1)], dim=1).numpy()
+            order = farthest_first_order(torch.from_numpy(pts[s : s + 512]), n1).numpy()
             out[s : s + 512] = np.take_along_axis(pts[s : s + 512], order[..., None], 1)
             out_n[s : s + 512] = np.take_along_axis(normals[s : s + 512], order[..., None], 1)
         return out, out_n
@@ -138,7 +135,7 @@ class Trainer:
         idx = perm[start : start + b]
         rng = np.random.default_rng((self.args.seed, epoch, within, self.rank))
         pts, nrm = self.points[idx].numpy(), self.normals[idx].numpy()
-        n_syn = int(round(self.args.synthetic * b))
+        n_syn = round(self.args.synthetic * b)
         if n_syn:
             syn, syn_n = map(np.stack, zip(*(synthetic.random_shape(rng) for _ in range(n_syn))))
             syn, syn_n = self.fps_reorder(shapenet.normalize(syn), syn_n)

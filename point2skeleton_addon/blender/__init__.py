@@ -20,6 +20,9 @@ CLASSES = (
 def register(package: str) -> None:
     operators.PACKAGE["name"] = package
     properties.P2S_Preferences.bl_idname = package
+    annotations = properties.settings_annotations(properties.bundled_model_points())
+    properties.P2S_SceneSettings.__annotations__ = dict(annotations)
+    operators.P2S_OT_skeletonize.__annotations__ = dict(annotations)
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.point2skeleton = bpy.props.PointerProperty(type=properties.P2S_SceneSettings)

@@ -66,13 +66,3 @@ def get_point_float(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
     out = np.empty(len(mesh.vertices), dtype=np.float32)
     attr.data.foreach_get("value", out)
     return out
-
-
-def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
-    """The named collection, created and linked to the scene when missing."""
-    coll = bpy.data.collections.get(name)
-    if coll is None:
-        coll = bpy.data.collections.new(name)
-    if coll.name not in scene.collection.children and scene.collection.children.get(coll.name) is None:
-        scene.collection.children.link(coll)
-    return coll

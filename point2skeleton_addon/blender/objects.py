@@ -1,11 +1,20 @@
-"""Blender objects for skeletal meshes and envelopes, and the sphere-preview node group."""
+"""Blender objects for skeletal meshes and envelopes (both ways: made from and read back into
+core types), their collection, and the sphere-preview node group."""
 
 from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 
-from .geometry import collection, new_mesh, set_point_float
+from ..core.skeletal_mesh import SkeletalMesh, face_edges
+from .geometry import get_point_float, new_mesh, set_point_float, world_geometry, world_vertices
+
+if TYPE_CHECKING:
+    import trimesh
 
 COLLECTION = "Skeletons"
 RADIUS = "radius"
@@ -13,7 +22,17 @@ PREVIEW_GROUP = "Point2Skeleton Sphere Preview"
 PREVIEW_MODIFIER = "Sphere Preview"
 
 
-def skeleton_object(name: str, skel, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
+def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
+    """The named collection, created and linked to the scene when missing."""
+    coll = bpy.data.collections.get(name)
+    if coll is None:
+        coll = bpy.data.collections.new(name)
+    if coll.name not in scene.collection.children and scene.collection.children.get(coll.name) is None:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
     """A mesh object ``<name>_skeleton``: vertices at the centers, curve edges and faces, the
     float POINT attribute ``radius``, and ``props`` as custom properties. World placement is
     identity: the centers are already in world space."""
@@ -26,7 +45,31 @@ def skeleton_object(name: str, skel, scene: bpy.types.Scene, props: dict) -> bpy
     return obj
 
 
-def envelope_object(name: str, env, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
+def skeleton_from_object(obj: bpy.types.Object) -> SkeletalMesh:
+    """Read a ``*_skeleton`` mesh object back into a ``SkeletalMesh`` (world space): the
+    inverse of ``skeleton_object``. Raises ``InputError`` without the ``radius`` attribute."""
+    from ..core.errors import InputError
+
+    mesh = obj.data
+    radii = get_point_float(mesh, RADIUS)
+    if radii is None:
+        raise InputError(f"'{obj.name}' has no float point attribute '{RADIUS}'")
+    m = np.array(obj.matrix_world)
+    scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3])))) or 1.0
+    edges = np.empty(len(mesh.edges) * 2, dtype=np.int64)
+    mesh.edges.foreach_get("vertices", edges)
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    tris = tris.reshape(-1, 3)
+    n = len(mesh.vertices)
+    edges = edges.reshape(-1, 2)
+    key = np.sort(edges, axis=1) @ [n, 1]
+    curve = edges[~np.isin(key, face_edges(tris) @ [n, 1])]
+    return SkeletalMesh(world_vertices(obj), radii * scale, curve, tris)
+
+
+def envelope_object(name: str, env: trimesh.Trimesh, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
     """A mesh object ``<name>_envelope`` from a trimesh surface."""
     mesh = new_mesh(f"{name}_envelope", np.asarray(env.vertices), faces=np.asarray(env.faces))
     for poly in mesh.polygons:
@@ -38,7 +81,15 @@ def envelope_object(name: str, env, scene: bpy.types.Scene, props: dict) -> bpy.
     return obj
 
 
-def geometry_node_group(name: str):
+def export_mesh_object(obj: bpy.types.Object, path: str | Path) -> None:
+    """Write a mesh object's world-space triangles (modifiers applied) as PLY, OBJ or STL (trimesh)."""
+    import trimesh
+
+    vertices, tris = world_geometry(obj, bpy.context.evaluated_depsgraph_get())
+    trimesh.Trimesh(vertices, tris, process=False).export(path)
+
+
+def geometry_node_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node, bpy.types.Node]:
     """A new Geometry Nodes group with one geometry input and output: (group, input, output)."""
     group = bpy.data.node_groups.new(name, "GeometryNodeTree")
     group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
@@ -79,7 +130,7 @@ def add_sphere_preview(obj: bpy.types.Object) -> bpy.types.Modifier:
     return mod
 
 
-def remove_objects(objects) -> None:
+def remove_objects(objects: Iterable[bpy.types.Object]) -> None:
     """Delete objects and their now-unused meshes (cleanup after a failed run)."""
     for obj in objects:
         data = obj.data

@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import bpy
 
+from ..core.errors import InputError
 from . import properties
-from .run import Settings, skeletonize_objects, unusable_reason
+from .run import Outcome, skeletonize_objects, unusable_reason
 
 PACKAGE = {"name": __package__}  # set to the extension's package by register()
+
+
+def refuse(cls: type[bpy.types.Operator], reason: str) -> bool:
+    """``poll``'s False, with the reason Blender shows on the greyed-out button."""
+    cls.poll_message_set(reason)
+    return False
 
 
 def usable_selection(context: bpy.types.Context) -> list[bpy.types.Object]:
@@ -20,50 +27,33 @@ class P2S_OT_skeletonize(bpy.types.Operator):
     bl_idname = "point2skeleton.skeletonize"
     bl_label = "Skeletonize"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = dict(properties.SETTINGS_ANNOTATIONS)
+    # __annotations__: properties.settings_annotations(...), set by register()
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         if not context.selected_objects:
-            cls.poll_message_set("Select a mesh or point cloud object")
-            return False
+            return refuse(cls, "Select a mesh or point cloud object")
         if not usable_selection(context):
-            cls.poll_message_set("The selection has no mesh or point cloud object")
-            return False
+            return refuse(cls, "The selection has no mesh or point cloud object")
         return True
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         settings = context.scene.point2skeleton
-        for key in properties.SETTINGS_ANNOTATIONS:
+        for key in self.__annotations__:
             if not self.properties.is_property_set(key):
                 setattr(self, key, getattr(settings, key))
         return self.execute(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         objects = list(context.selected_objects)
         if not objects:
             self.report({"ERROR"}, "Nothing selected: select a mesh or point cloud object")
             return {"CANCELLED"}
-        prefs = properties.preferences(context, PACKAGE["name"])
-        settings = Settings(**{k: getattr(self, k) for k in properties.SETTINGS_ANNOTATIONS},
-                            weights=bpy.path.abspath(prefs.weights) if prefs and prefs.weights else "")
-        wm = context.window_manager
-        wm.progress_begin(0, len(objects))
-
-        def progress(i, n, name):
-            wm.progress_update(i)
-            if context.workspace is not None:
-                context.workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
-
         try:
-            outcome = skeletonize_objects(context, objects, settings, progress)
-        except RuntimeError as e:
+            outcome = skeletonize_with_progress(context, objects, self)
+        except (RuntimeError, InputError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        finally:
-            wm.progress_end()
-            if context.workspace is not None:
-                context.workspace.status_text_set(None)
         for message in outcome.failed.values():
             self.report({"WARNING"} if outcome.created else {"ERROR"}, message)
         if not outcome.created:
@@ -76,6 +66,27 @@ class P2S_OT_skeletonize(bpy.types.Operator):
         context.view_layer.objects.active = made[0]
         self.report({"INFO"}, f"Skeletonized {len(outcome.created)} of {len(objects)} objects")
         return {"FINISHED"}
+
+
+def skeletonize_with_progress(context: bpy.types.Context, objects: list[bpy.types.Object], settings) -> Outcome:
+    """``run.skeletonize_objects`` with the settings of an operator or of the scene (``settings``),
+    the preferences' model file, a progress bar and a status line."""
+    options = properties.core_options(settings)
+    wm = context.window_manager
+    wm.progress_begin(0, len(objects))
+
+    def progress(i: int, n: int, name: str) -> None:
+        wm.progress_update(i)
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
+
+    try:
+        return skeletonize_objects(context, objects, options, sphere_preview=settings.sphere_preview,
+                                   model_file=properties.model_file(context, PACKAGE["name"]), progress=progress)
+    finally:
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
 
 
 def menu_func(self, context):
@@ -108,16 +119,15 @@ class P2S_OT_armature(bpy.types.Operator):
         ("radius", "Largest Radius", "The junction with the largest sphere"),
         ("vertex", "Vertex", "The skeletal vertex given by Root Vertex")], default="center")
     root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)
-    weights: bpy.props.EnumProperty(name="Weights", items=[
+    skinning: bpy.props.EnumProperty(name="Skinning", items=[
         ("AUTO", "Automatic", "Blender's bone heat weights, or radius-aware weights where they fail"),
         ("RADIUS", "Radius", "Distance to each bone over the skeletal radius there")], default="AUTO")
 
     @classmethod
-    def poll(cls, context):
+    def poll(cls, context: bpy.types.Context) -> bool:
         skeleton, source = _skeleton_and_source(context)
         if skeleton is None and source is None:
-            cls.poll_message_set("Make a skeletal mesh (or a mesh or point cloud) the active object")
-            return False
+            return refuse(cls, "Make a skeletal mesh (or a mesh or point cloud) the active object")
         return True
 
     def execute(self, context):
@@ -130,23 +140,21 @@ class P2S_OT_armature(bpy.types.Operator):
             skeleton = next((o for o in bpy.data.objects if o.get("p2s_source") == source.name
                              and o.name.endswith("_skeleton")), None)
         if skeleton is None:
-            try:
-                # The panel's settings, not the operator's remembered last-used values.
-                settings = context.scene.point2skeleton
-                result = bpy.ops.point2skeleton.skeletonize(
-                    **{k: getattr(settings, k) for k in properties.SETTINGS_ANNOTATIONS})
-            except RuntimeError as e:
-                self.report({"ERROR"}, str(e).removeprefix("Error: ").strip())
+            try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
+                outcome = skeletonize_with_progress(context, [source], context.scene.point2skeleton)
+            except (RuntimeError, InputError) as e:
+                self.report({"ERROR"}, str(e))
                 return {"CANCELLED"}
-            if result != {"FINISHED"}:
+            if source.name not in outcome.created:
+                self.report({"ERROR"}, outcome.failed.get(source.name, f"'{source.name}' was not skeletonized"))
                 return {"CANCELLED"}
-            made = list(context.selected_objects)
-            skeleton = next(o for o in made if o.name.endswith("_skeleton"))
+            made = outcome.created[source.name]
+            skeleton = made[0]
         envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
         root = self.root_vertex if self.root == "vertex" else self.root
         options = RigOptions(max_bones=self.max_bones, min_bone_length=self.min_bone_length, root=root)
         try:
-            armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.weights)
+            armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.skinning)
         except (ValueError, RuntimeError) as e:
             from .objects import remove_objects
 
@@ -164,13 +172,6 @@ class P2S_OT_skin_modifier(bpy.types.Operator):
     bl_label = "Skin Modifier from Radii"
     bl_options = {"REGISTER", "UNDO"}
 
-    @classmethod
-    def poll(cls, context):
-        if _skeleton_and_source(context)[0] is None:
-            cls.poll_message_set("Make a skeletal mesh the active object")
-            return False
-        return True
-
     def execute(self, context):
         from .rigging import skin_modifier_handoff
 
@@ -181,3 +182,7 @@ class P2S_OT_skin_modifier(bpy.types.Operator):
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         return {"FINISHED"}
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _skeleton_and_source(context)[0] is not None or refuse(cls, "Make a skeletal mesh the active object")

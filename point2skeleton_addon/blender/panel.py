@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import bpy
 
+from ..core.options import settings
 from . import properties
 from .operators import PACKAGE, P2S_OT_armature, P2S_OT_skeletonize, P2S_OT_skin_modifier
 
-_MODEL_LINE = {}
+_MODEL_LINE: dict[str, str] = {}
 
 
-def _model_line(context) -> str:
-    prefs = properties.preferences(context, PACKAGE["name"])
-    path = bpy.path.abspath(prefs.weights) if prefs and prefs.weights else ""
+def _model_line(context: bpy.types.Context) -> str:
+    path = properties.model_file(context, PACKAGE["name"]) or ""
     if path not in _MODEL_LINE:
         try:
             from ..core import model_info
@@ -31,24 +31,24 @@ class P2S_PT_skeleton(bpy.types.Panel):
     bl_region_type = "UI"
     bl_category = "Skeleton"
 
-    def draw(self, context):
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         s = context.scene.point2skeleton
         col = layout.column()
-        col.prop(s, "skeletal_points")
-        col.prop(s, "seed")
-        col.prop(s, "vertices_only")
-        col.prop(s, "refine")
-        col.prop(s, "sphere_preview")
+        for f, _ in settings("skeleton"):
+            col.prop(s, f.name)
+        for name in properties.BLENDER_SETTINGS:
+            col.prop(s, name)
         col.prop(s, "envelope")
         sub = col.column()
         sub.enabled = s.envelope
-        sub.prop(s, "envelope_mode")
-        sub.prop(s, "envelope_resolution")
+        for f, _ in settings("envelope"):
+            if f.name != "envelope":
+                sub.prop(s, f.name)
         row = layout.row()
         row.scale_y = 1.4
         op = row.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
-        for key in properties.SETTINGS_ANNOTATIONS:
+        for key in P2S_OT_skeletonize.__annotations__:
             setattr(op, key, getattr(s, key))
         col = layout.column(align=True)
         col.label(text="Rig")

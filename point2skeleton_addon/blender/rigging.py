@@ -11,8 +11,7 @@ import numpy as np
 from mathutils import Vector
 
 from .geometry import get_point_float, world_vertices
-from .objects import RADIUS, remove_objects
-from .run import skeleton_from_object
+from .objects import RADIUS, remove_objects, skeleton_from_object
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or far off
 WEIGHT_LEVELS = 64  # fallback weights are written in this many steps, one vertex-group call each
@@ -126,7 +125,7 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
         made.append(armature)
         armature["p2s_source"] = base
         used = skin(context, armature, target, bones, method)
-        armature["p2s_weights"] = used
+        armature["p2s_skinning"] = used
     except Exception:
         remove_objects(made)
         raise

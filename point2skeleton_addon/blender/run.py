@@ -10,23 +10,10 @@ from dataclasses import asdict, dataclass, field
 
 import bpy
 
+from ..core.errors import USER_ERRORS, InputError
+from ..core.options import SkeletonizeOptions
 from .geometry import SUPPORTED_TYPES, world_geometry
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object
-
-
-@dataclass
-class Settings:
-    """What the user chose in the panel or operator; see ``core.jobs.skeletonize_geometry``."""
-
-    skeletal_points: int = 100
-    seed: int = 0
-    vertices_only: bool = False
-    refine: bool = True
-    envelope: bool = False
-    envelope_mode: str = "watertight"
-    envelope_resolution: int = 3
-    sphere_preview: bool = False
-    weights: str = ""
 
 
 @dataclass
@@ -47,30 +34,34 @@ def unusable_reason(obj: bpy.types.Object) -> str | None:
 def skeletonize_objects(
     context: bpy.types.Context,
     objects: Iterable[bpy.types.Object],
-    settings: Settings,
+    options: SkeletonizeOptions,
+    *,
+    sphere_preview: bool = False,
+    model_file: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> Outcome:
-    """Skeletonize each object; a bad object is recorded in ``failed`` and skipped.
+    """Skeletonize each object; an object with bad geometry is recorded in ``failed`` and skipped.
 
-    Nothing is created for a failed object. Raises only for problems that stop every object
-    (a missing or corrupt model file, or torch failing to import), after removing anything made.
+    Nothing is created for a failed object. Raises ``RuntimeError`` only for problems that stop
+    every object (a missing or corrupt model file, or torch failing to import), after removing
+    anything made; any other exception is a bug and propagates as it is.
     """
     try:
-        from ..core import jobs, model_info
-        from ..core.net.weights import WeightsError
-        from ..core.prepare import InputError
+        import trimesh
+
+        from ..core import envelope, model_info, skeletonize
     except ImportError as e:
         raise RuntimeError(f"cannot import the skeletonization engine (torch or trimesh): {e}") from e
 
-    weights = settings.weights or None
     try:
-        info = model_info(weights)
-    except WeightsError as e:
+        info = model_info(model_file)
+    except USER_ERRORS as e:
         raise RuntimeError(str(e)) from e
     objects = list(objects)
     depsgraph = context.evaluated_depsgraph_get()
     outcome = Outcome()
-    props = {f"p2s_{k}": v for k, v in asdict(settings).items() if k != "weights"}
+    props = {f"p2s_{k}": v for k, v in asdict(options).items() if v is not None}
+    props["p2s_sphere_preview"] = sphere_preview
     props["p2s_model"] = info["name"]
     for i, obj in enumerate(objects):
         if progress:
@@ -81,25 +72,24 @@ def skeletonize_objects(
             continue
         try:
             vertices, tris = world_geometry(obj, depsgraph)
-            result = jobs.skeletonize_geometry(
-                vertices, tris, vertices_only=settings.vertices_only, refine=settings.refine,
-                skeletal_points=settings.skeletal_points, seed=settings.seed,
-                envelope_mode=settings.envelope_mode if settings.envelope else None,
-                envelope_resolution=settings.envelope_resolution, weights=weights)
-        except (InputError, ValueError) as e:
+            # NaN or inf coordinates are refused, not dropped: a broken object is reported, not guessed.
+            data = trimesh.Trimesh(vertices, tris, process=False) if len(tris) else vertices
+            skel = skeletonize(data, None, options, model_file=model_file, drop_nonfinite=False)
+            env = envelope(skel, **options.envelope_arguments()) if options.envelope else None
+        except InputError as e:
             outcome.failed[obj.name] = f"'{obj.name}': {e}"
             continue
-        except WeightsError as e:
+        except USER_ERRORS as e:
             remove_objects([o for objs in outcome.created.values() for o in objs])
             raise RuntimeError(str(e)) from e
         made: list[bpy.types.Object] = []
         try:
-            skel_obj = skeleton_object(obj.name, result.skeleton, context.scene, {**props, "p2s_source": obj.name})
+            skel_obj = skeleton_object(obj.name, skel, context.scene, {**props, "p2s_source": obj.name})
             made.append(skel_obj)
-            if settings.sphere_preview:
+            if sphere_preview:
                 add_sphere_preview(skel_obj)
-            if result.envelope is not None:
-                made.append(envelope_object(obj.name, result.envelope, context.scene, {"p2s_source": obj.name}))
+            if env is not None:
+                made.append(envelope_object(obj.name, env, context.scene, {"p2s_source": obj.name}))
         except Exception:
             remove_objects(made)
             raise
@@ -107,42 +97,3 @@ def skeletonize_objects(
     if progress:
         progress(len(objects), len(objects), "")
     return outcome
-
-
-
-def skeleton_from_object(obj: bpy.types.Object):
-    """Read a ``*_skeleton`` mesh object back into a ``SkeletalMesh`` (world space)."""
-    import numpy as np
-
-    from ..core.skeletal_mesh import SkeletalMesh
-    from .geometry import get_point_float, world_vertices
-    from .objects import RADIUS
-
-    mesh = obj.data
-    radii = get_point_float(mesh, RADIUS)
-    if radii is None:
-        raise ValueError(f"'{obj.name}' has no float point attribute '{RADIUS}'")
-    m = np.array(obj.matrix_world)
-    centers = world_vertices(obj)
-    scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3])))) or 1.0
-    edges = np.empty(len(mesh.edges) * 2, dtype=np.int64)
-    mesh.edges.foreach_get("vertices", edges)
-    mesh.calc_loop_triangles()
-    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
-    mesh.loop_triangles.foreach_get("vertices", tris)
-    tris = tris.reshape(-1, 3)
-    n = len(mesh.vertices)
-    key = lambda e: e.min(1) * n + e.max(1)  # noqa: E731
-    edges = edges.reshape(-1, 2)
-    curve = edges[~np.isin(key(edges), key(tris[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)))]
-    return SkeletalMesh(centers, radii * scale, curve, tris)
-
-
-def export_mesh_object(obj: bpy.types.Object, path) -> None:
-    """Write a mesh object's world-space triangles as PLY (via trimesh)."""
-    import trimesh
-
-    from .geometry import world_geometry
-
-    vertices, tris = world_geometry(obj, bpy.context.evaluated_depsgraph_get())
-    trimesh.Trimesh(vertices, tris, process=False).export(path)

@@ -12,13 +12,11 @@ import warnings
 from pathlib import Path
 
 from .engine import skeletonize
-from .envelope import EDGE_FRACTION, envelope
+from .envelope import envelope
+from .errors import USER_ERRORS, InputError
 from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
-from .net.weights import WeightsError
-from .prepare import InputError
+from .options import SkeletonizeOptions, add_arguments, from_arguments
 from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
-
-USER_ERRORS = (InputError, WeightsError, ValueError, OSError)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,58 +31,43 @@ def _parser() -> argparse.ArgumentParser:
                    help="batch output format (default npz)")
     s.add_argument("--envelope", type=Path,
                    help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)")
-    s.add_argument("--skeletal-points", type=int, help="number of skeletal spheres (default: the model's)")
-    s.add_argument("--seed", type=int, default=0)
     s.add_argument("--device", default="cpu")
-    s.add_argument("--weights", type=Path, help="model file (default: the bundled one)")
-    s.add_argument("--vertices-only", action="store_true", help="use a mesh's vertices instead of its surface")
-    s.add_argument("--no-refine", action="store_true",
-                   help="keep the network's spheres: no move onto the inscribed balls of the surface (which needs "
-                        "normals: a mesh's faces, or nx ny nz / columns 4-6 of a point cloud)")
-    _envelope_options(s)
+    s.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
+    add_arguments(s)
 
     e = sub.add_parser("envelope", help="skeletal mesh -> interpolated sphere/cone/slab surface")
     e.add_argument("skeleton", type=Path, help=f"skeletal mesh ({', '.join(SKELETON_FORMATS)})")
     e.add_argument("--output", "-o", type=Path, required=True, help=f"mesh file ({', '.join(ENVELOPE_FORMATS)})")
-    _envelope_options(e)
+    add_arguments(e, "envelope")
     return p
-
-
-def _envelope_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--resolution", type=int, default=3,
-                   help="finest icosphere subdivision of a primitive (0-5); small spheres use coarser ones")
-    p.add_argument("--edge-fraction", type=float, default=EDGE_FRACTION,
-                   help="longest edge on a primitive's spheres, as a fraction of the bounding-box diagonal "
-                        "(0: every primitive at --resolution)")
-    p.add_argument("--primitives", action="store_true", help="overlapping closed primitives, no union (faster)")
 
 
 def _check_suffix(path: Path, allowed: tuple[str, ...], what: str) -> None:
     if path.suffix.lower() not in allowed:
-        raise ValueError(f"{what} '{path}' must end in one of {', '.join(allowed)}")
+        raise InputError(f"{what} '{path}' must end in one of {', '.join(allowed)}")
 
 
-def _skeletonize_file(src: Path, out: Path, env: Path | None, args: argparse.Namespace) -> SkeletalMesh:
+def _skeletonize_file(src: Path, out: Path, env: Path | None, options: SkeletonizeOptions,
+                      args: argparse.Namespace) -> SkeletalMesh:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         data, normals = read_geometry(src)
-        skel = skeletonize(data, normals=normals, refine=not args.no_refine, skeletal_points=args.skeletal_points,
-                           seed=args.seed, device=args.device, weights=args.weights, vertices_only=args.vertices_only)
+        skel = skeletonize(data, normals, options, device=args.device, model_file=args.model_file)
     for w in caught:
         print(f"warning: {src.name}: {w.message}", file=sys.stderr)
     if env is not None:
-        write_envelope(envelope(skel, resolution=args.resolution, edge_fraction=args.edge_fraction,
-                                watertight=not args.primitives), env)
+        write_envelope(envelope(skel, **options.envelope_arguments()), env)
     skel.save(out)
     return skel
 
 
 def _run_skeletonize(args: argparse.Namespace) -> int:
+    options = from_arguments(args, envelope=args.envelope is not None)
     if not args.input.is_dir():
         _check_suffix(args.output, SKELETON_FORMATS, "output")
         if args.envelope is not None:
             _check_suffix(args.envelope, ENVELOPE_FORMATS, "envelope")
-        skel = _skeletonize_file(args.input, args.output, args.envelope, args)
+        skel = _skeletonize_file(args.input, args.output, args.envelope, options, args)
         print(f"{args.input.name}: {skel.num_vertices} spheres, {len(skel.edges)} edges, "
               f"{len(skel.faces)} faces -> {args.output}")
         return 0
@@ -95,13 +78,13 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
     if not files:
         raise InputError(f"{args.input}: no {', '.join(INPUT_FORMATS)} files in this folder")
     if args.output.suffix.lower() in SKELETON_FORMATS:
-        raise ValueError(f"for a folder input, --output must be a folder, not '{args.output}'")
+        raise InputError(f"for a folder input, --output must be a folder, not '{args.output}'")
     args.output.mkdir(parents=True, exist_ok=True)
     failed = []
     for src in tqdm(files, desc="skeletonize", unit="file", file=sys.stderr):
         env = args.envelope / f"{src.stem}.ply" if args.envelope is not None else None
         try:
-            _skeletonize_file(src, args.output / f"{src.stem}.{args.format}", env, args)
+            _skeletonize_file(src, args.output / f"{src.stem}.{args.format}", env, options, args)
         except USER_ERRORS as e:
             failed.append(src.name)
             tqdm.write(f"error: {e}", file=sys.stderr)
@@ -113,8 +96,7 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
 
 def _run_envelope(args: argparse.Namespace) -> int:
     _check_suffix(args.output, ENVELOPE_FORMATS, "output")
-    mesh = envelope(SkeletalMesh.load(args.skeleton), resolution=args.resolution, edge_fraction=args.edge_fraction,
-                    watertight=not args.primitives)
+    mesh = envelope(SkeletalMesh.load(args.skeleton), **from_arguments(args).envelope_arguments())
     write_envelope(mesh, args.output)
     print(f"{args.skeleton.name}: envelope with {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
           f"watertight={mesh.is_watertight} -> {args.output}")

@@ -2,34 +2,23 @@
 
 from __future__ import annotations
 
-import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
-from .meshing import MeshingOptions, MeshTopology, build_mesh, reestimate_radii
+from .medial import OrientedCloud, RefineOptions, refine
+from .meshing import MeshingOptions, NetworkLinks
 from .net.graph import initial_graph
-from .net.model import node_features
-from .net.ops import farthest_point_order, nearest_distance
+from .net.model import Point2Skeleton, SkeletalPrediction, node_features
+from .net.ops import farthest_point_order, nearest_distance, sphere_radii
 from .net.weights import load_model
-from .prepare import InputError, prepare_points, sample_surface
-from .skeletal_mesh import SkeletalMesh, face_edges
+from .options import SkeletonizeOptions
+from .prepare import PreparedInput, prepare_points, sample_surface
+from .skeletal_mesh import SkeletalMesh
+from .timing import timed
 
-MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
-COVER_GAP = 0.03  # refinement adds spheres where the surface is this far (x diagonal) from every sphere
-COVER_MAX_NEW = 0.25  # ... at most this fraction of the network's spheres
-
-
-@contextmanager
-def _timed(timings: dict | None, stage: str):
-    start = time.perf_counter()
-    yield
-    if timings is not None:
-        timings[stage] = timings.get(stage, 0.0) + 1000 * (time.perf_counter() - start)
 
 
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -46,38 +35,57 @@ def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[n
     return data, normals
 
 
+def _predict(model: Point2Skeleton, points: torch.Tensor, n: int) -> SkeletalPrediction:
+    """The network's spheres for ``points`` ``(1, K, 3)``; for ``n`` below the model's N, a
+    farthest-point subset of them, with their radii taken over the subset."""
+    pred = model.points(points)
+    if n < model.config.skeletal_points:
+        keep = farthest_point_order(pred.centers, n)[0]
+        pred.combination = pred.combination[:, :, keep]
+        pred.centers = pred.centers[:, keep]
+        closest, _ = nearest_distance(pred.context_xyz, pred.centers)
+        pred.radii = sphere_radii(pred.combination, closest)
+    return pred
+
+
+def _links(model: Point2Skeleton, pred: SkeletalPrediction, prep: PreparedInput, points: torch.Tensor,
+           meshing: MeshingOptions) -> NetworkLinks:
+    """The initial graph and the GAE's link probabilities, as numpy, ready for meshing."""
+    graph = initial_graph(pred.centers, points)
+    prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
+    return NetworkLinks(
+        existing=graph.existing[0].cpu().numpy(),
+        link_prob=prob[0].cpu().numpy(),
+        points=prep.points.astype(np.float64),
+        combination=pred.combination[0].cpu().numpy().astype(np.float64),
+        context_xyz=pred.context_xyz[0].cpu().numpy().astype(np.float64),
+        options=meshing,
+    )
+
+
 def skeletonize(
     data,
-    *,
     normals: np.ndarray | None = None,
-    refine: bool = True,
-    skeletal_points: int | None = None,
-    seed: int = 0,
+    options: SkeletonizeOptions = SkeletonizeOptions(),
+    *,
     device: str = "cpu",
-    weights: str | Path | None = None,
-    vertices_only: bool = False,
+    model_file: str | Path | None = None,
     drop_nonfinite: bool = True,
-    options: MeshingOptions = MeshingOptions(),
-    timings: dict | None = None,
+    meshing: MeshingOptions = MeshingOptions(),
+    refinement: RefineOptions = RefineOptions(),
+    timings: dict[str, float] | None = None,
 ) -> SkeletalMesh:
     """Predict the skeletal mesh of a point cloud or a mesh.
 
     Args:
         data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
-            vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
+            vertices with ``options.vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
-        refine: with normals (``medial``): move each sphere onto the maximal inscribed ball at
-            its nearest surface point, with that ball's radius (centers inside the shape, on its
-            medial axis); drop the links that leave the surface; and add up to a quarter more
-            spheres, linked to their neighbours, where the surface is uncovered. Without
-            normals nothing is refined.
-        skeletal_points: number of network spheres N' <= the model's N (default N); fewer are
-            a farthest-point subset of the predicted spheres. Refinement may add up to N'/4.
-        seed: seeds the subsampling; the same input and seed give the same output.
-        device: torch device for the networks.
-        weights: model file (default: the bundled model).
+            With normals and ``options.refine``, the medial refinement runs (``medial.refine``).
+        options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``refine``).
+        device: torch device for the networks. ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
-        timings: if given, filled with per-stage milliseconds (prepare, network, graph, mesh).
+        timings: if given, filled with per-stage milliseconds (prepare, network, graph, refine, mesh).
 
     Returns:
         A ``SkeletalMesh`` in the input's frame and units.
@@ -86,78 +94,34 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
-    model = load_model(weights)
+    model = load_model(model_file)
     cfg = model.config
-    n_model = cfg.skeletal_points
-    n = n_model if skeletal_points is None else int(skeletal_points)
-    if not 1 <= n <= n_model:
-        raise InputError(f"skeletal_points must be between 1 and {n_model} for this model, got {n}")
-    dev = torch.device(device)
-
-    with _timed(timings, "prepare"):
-        raw, raw_normals = _as_points(data, normals, cfg.input_points, seed, vertices_only)
-        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite,
-                              normals=raw_normals if refine else None)
-        pts = torch.from_numpy(prep.points)[None].to(dev)
-
-    with _timed(timings, "network"), torch.inference_mode():
-        model.to(dev)
-        pred = model.points(pts)
-        if n < n_model:
-            keep = farthest_point_order(pred.centers, n)[0]
-            pred.weights = pred.weights[:, :, keep]
-            pred.centers = pred.centers[:, keep]
-            closest, _ = nearest_distance(pred.context_xyz, pred.centers)
-            pred.radii = (pred.weights.transpose(1, 2) @ closest[..., None])[..., 0]
-
-    with _timed(timings, "graph"), torch.inference_mode():
-        graph = initial_graph(pred.centers, pts)
-        prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
-
+    n = options.network_spheres(cfg.skeletal_points)
+    with timed(timings, "prepare"):
+        raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
+        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=options.seed,
+                              drop_nonfinite=drop_nonfinite, normals=raw_normals if options.refine else None)
+        points = torch.from_numpy(prep.points)[None].to(device)
+    with timed(timings, "network"), torch.inference_mode():
+        pred = _predict(model.to(device), points, n)
+    with timed(timings, "graph"), torch.inference_mode():
+        links = _links(model, pred, prep, points, meshing)
     centers = pred.centers[0].cpu().numpy().astype(np.float64)
-    refined = prep.normals is not None
-    if refined:
-        with _timed(timings, "refine"):
+    radii = pred.radii[0].cpu().numpy()
+    if prep.normals is None:
+        with timed(timings, "mesh"):
+            skel = links.skeleton(centers, radii)
+    else:
+        with timed(timings, "refine"):
             cloud = OrientedCloud.from_arrays(prep.points, prep.normals)
-            medial = medial_refine(centers, cloud)
-            centers = medial.centers
-
-    with _timed(timings, "mesh"):
-        weights_np = pred.weights[0].cpu().numpy().astype(np.float64)
-        context = pred.context_xyz[0].cpu().numpy().astype(np.float64)
-        topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,
-                          pred.radii[0].cpu().numpy(), prep.points.astype(np.float64), options)
-    if refined:
-        with _timed(timings, "refine"):
-            edges, faces = inside_links(centers, topo.edges, topo.faces, cloud)
-            topo = MeshTopology(faces=faces, edges=edges)
-    with _timed(timings, "mesh"):
-        radii = reestimate_radii(weights_np, context, centers, topo.edges, topo.faces)
-        if refined:  # a moved sphere is its inscribed ball
-            radii = np.where(medial.moved, medial.depth, radii)
-        radii = np.maximum(radii, MIN_RADIUS)
-    if refined:
-        with _timed(timings, "refine"):
-            most = max(1, int(COVER_MAX_NEW * len(centers)))
-            add_c, add_r = cover_gaps(centers, radii, cloud, COVER_GAP * cloud.diag, most)
-            if len(add_c):
-                first = len(centers)
-                centers, radii = np.vstack([centers, add_c]), np.concatenate([radii, np.maximum(add_r, MIN_RADIUS)])
-                links = np.vstack([topo.edges.reshape(-1, 2), face_edges(topo.faces)])
-                added = link_new_spheres(centers, radii, first, cloud, links)
-                topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2), added]))
-
-    return SkeletalMesh(
-        centers=prep.to_world(centers),
-        radii=(radii * prep.scale).astype(np.float32),
-        edges=topo.edges,
-        faces=topo.faces,
-    )
+        skel = refine(centers, radii, links, cloud, refinement, timings)
+    return SkeletalMesh(centers=prep.to_world(skel.centers), radii=(skel.radii * prep.scale).astype(np.float32),
+                        edges=skel.edges, faces=skel.faces)
 
 
-def model_info(weights: str | Path | None = None) -> dict:
+def model_info(model_file: str | Path | None = None) -> dict:
     """Name, training data and size of the model, for display and provenance."""
-    model = load_model(weights)
+    model = load_model(model_file)
     return {
         "name": model.meta.get("name", model.config.name),
         "data": model.meta.get("data", "unknown"),

@@ -8,12 +8,35 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+# Named tolerances (float64 unless said): below these a quantity counts as zero.
+ZERO_LENGTH = 1e-12  # a length, a squared length or an area
+ZERO_SQUARED = 1e-20  # a squared length or a cross product's norm, as a divisor
+ZERO_WEIGHT = 1e-30  # a sum of non-negative weights, as a divisor
+ZERO_EXTENT = 1e-9  # a bounding box's size relative to its coordinates' magnitude (at least 1)
+
+
+def unitize(v: np.ndarray, *, short: float = ZERO_LENGTH) -> np.ndarray:
+    """Unit vectors ``(..., 3)`` along the last axis; vectors not longer than ``short`` become zero
+    (an unknown direction)."""
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(length > short, v / np.maximum(length, short), 0.0)
+
+
+def bbox_diagonal(points: np.ndarray) -> float:
+    """Length of the bounding-box diagonal of points ``(P, 3)``."""
+    return float(np.linalg.norm(points.max(0) - points.min(0)))
+
+
+def nonfinite_rows(a: np.ndarray) -> np.ndarray:
+    """``(M,)`` bool: the rows of ``a`` ``(M, C)`` with a NaN or inf."""
+    return ~np.isfinite(a).all(axis=1)
+
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distances ``(P, S)`` from points ``(P, 3)`` to segments ``a``-``b`` ``(S, 3)``, and the
     segment parameters ``t`` ``(P, S)`` in [0, 1] of the closest points."""
     ab = b - a
-    l2 = np.maximum((ab * ab).sum(-1), 1e-20)
+    l2 = np.maximum((ab * ab).sum(-1), ZERO_SQUARED)
     t = np.clip(((p[:, None] - a[None]) * ab[None]).sum(-1) / l2, 0.0, 1.0)
     closest = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(p[:, None] - closest, axis=-1), t
@@ -27,11 +50,11 @@ def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.n
     """
     n = np.cross(b - a, c - a)
     area2 = np.linalg.norm(n, axis=-1)
-    n = n / np.maximum(area2, 1e-20)[:, None]
+    n = n / np.maximum(area2, ZERO_SQUARED)[:, None]
     ap = p[:, None] - a[None]  # (P, T, 3)
     h = (ap * n[None]).sum(-1)
     q = p[:, None] - h[..., None] * n[None]
-    inside = np.broadcast_to(area2[None] > 1e-12, h.shape).copy()
+    inside = np.broadcast_to(area2[None] > ZERO_LENGTH, h.shape).copy()
     for u, v in ((a, b), (b, c), (c, a)):
         inside &= (np.cross(v - u, q - u[None]) * n[None]).sum(-1) >= 0
     edge = np.minimum.reduce([point_segment_distance(p, u, v)[0] for u, v in ((a, b), (b, c), (c, a))])
@@ -80,7 +103,7 @@ def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
         out = []
         for s in range(0, len(q), 2048):
             x = q[s : s + 2048]
-            dist2 = ((x * x).sum(1)[:, None] + sq[None] - 2 * x @ pt).clamp_min_(1e-12)
+            dist2 = ((x * x).sum(1)[:, None] + sq[None] - 2 * x @ pt).clamp_min_(ZERO_LENGTH)
             out.append(((pn[None] - x @ nt) * a[None] / (dist2 * dist2.sqrt())).sum(1))
         return torch.cat(out).double().numpy() if out else np.zeros(0)
 

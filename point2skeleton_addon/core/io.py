@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .prepare import InputError
+from .errors import InputError, readable_file
 
 INPUT_FORMATS = (".ply", ".obj", ".off", ".xyz", ".npy")
 ENVELOPE_FORMATS = (".ply", ".obj", ".stl")
@@ -43,12 +43,7 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     Raises:
         InputError: unknown suffix, missing, unreadable or empty file.
     """
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in INPUT_FORMATS:
-        raise InputError(f"{path.name}: unsupported format '{suffix}' (use {', '.join(INPUT_FORMATS)})")
-    if not path.is_file():
-        raise InputError(f"{path}: file not found")
+    path, suffix = readable_file(path, INPUT_FORMATS, "a point cloud or a mesh")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: file is empty")
     normals = None
@@ -63,7 +58,7 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
             if isinstance(data, trimesh.Scene):
                 data = data.to_geometry() if data.geometry else trimesh.PointCloud(np.empty((0, 3)))
             if suffix == ".ply" and not (isinstance(data, trimesh.Trimesh) and len(data.faces)):
-                normals = _ply_normals(path, len(data.vertices))
+                normals = _ply_normals(path, len(np.asarray(getattr(data, "vertices", ()))))
     except Exception as e:  # every reader raises its own types for a damaged file
         raise InputError(f"{path}: cannot read file ({type(e).__name__}: {e})") from e
     if isinstance(data, trimesh.Trimesh):
@@ -85,7 +80,7 @@ def write_envelope(mesh: trimesh.Trimesh, path: str | Path) -> Path:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in ENVELOPE_FORMATS:
-        raise ValueError(f"cannot write an envelope as '{suffix}': use one of {', '.join(ENVELOPE_FORMATS)}")
+        raise InputError(f"cannot write an envelope as '{suffix}': use one of {', '.join(ENVELOPE_FORMATS)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     mesh.export(path)
     return path

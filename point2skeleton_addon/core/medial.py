@@ -33,8 +33,10 @@ import networkx as nx
 import numpy as np
 import torch
 
-from .geometry import point_areas, winding_field
+from .geometry import ZERO_LENGTH, ZERO_WEIGHT, bbox_diagonal, point_areas, unitize, winding_field
+from .meshing import MIN_RADIUS, NetworkLinks, NormalizedSkeleton
 from .skeletal_mesh import face_edges
+from .timing import timed
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 6
@@ -44,6 +46,19 @@ CORNER = 0.75  # a sphere covers the surface up to this many radii outside it (a
 SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
+FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
+SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
+UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """How the refinement adds spheres: where the surface is farther than ``cover_gap`` (a
+    fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
+    network's sphere count (at least one)."""
+
+    cover_gap: float = 0.03
+    cover_max_new: float = 0.25
 
 
 @dataclass
@@ -52,7 +67,7 @@ class MedialRefinement:
     (the points' units; NaN where unchanged) and which centers moved ``(N,)`` bool."""
 
     centers: np.ndarray
-    depth: np.ndarray
+    radius: np.ndarray
     moved: np.ndarray
 
 
@@ -72,7 +87,7 @@ def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.n
     q = torch.as_tensor(np.asarray(points, np.float64))
     along = (o * n).sum(1, keepdim=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
     sq = (o * o).sum(1, keepdim=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
-    t = torch.where((along > 1e-12) & (sq > 1e-12), sq / along.clamp_min(1e-12) / 2, torch.inf)
+    t = torch.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / along.clamp_min(ZERO_LENGTH) / 2, torch.inf)
     return t.min(1).values.numpy() if t.shape[1] else np.full(len(o), np.inf)
 
 
@@ -120,9 +135,7 @@ class OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
         by the divergence theorem on the points' areas)."""
         p = np.asarray(points, np.float64)
-        n = np.asarray(normals, np.float64)
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where(length > 1e-12, n / np.maximum(length, 1e-12), 0.0)
+        n = unitize(np.asarray(normals, np.float64))
         areas = point_areas(p)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
@@ -130,7 +143,7 @@ class OrientedCloud:
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
-        self.diag = float(np.linalg.norm(self.points.max(0) - self.points.min(0)))
+        self.diag = bbox_diagonal(self.points)
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
@@ -146,7 +159,7 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     """
     c = np.asarray(centers, np.float64)
     p, n, known = cloud.points, cloud.normals, cloud.known
-    out = MedialRefinement(centers=c.copy(), depth=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
+    out = MedialRefinement(centers=c.copy(), radius=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
     if known.sum() < 4:
         return out
     lo, hi, diag = p.min(0), p.max(0), cloud.diag
@@ -171,10 +184,10 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
                                                                       inside, diag) / 2)
     depth = depth.reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
-    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + 1e-3 * diag), 0.0)
+    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
     total = weight.sum(1)
-    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, 1e-30)[:, None]
-    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, 1e-30)
+    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, ZERO_WEIGHT)[:, None]
+    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, ZERO_WEIGHT)
     nearest_foot = (medial[:, 0], depth[:, 0], np.isfinite(depth[:, 0]))
     for cand, cand_depth, valid in ((blended, blended_depth, total > 0), nearest_foot):
         todo = valid & ~out.moved
@@ -184,7 +197,7 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
         ok = np.zeros(len(c), dtype=bool)
         ok[todo] = inside(cand[todo])
         out.centers[ok] = cand[ok]
-        out.depth[ok] = cand_depth[ok]
+        out.radius[ok] = cand_depth[ok]
         out.moved |= ok
     return out
 
@@ -239,7 +252,7 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
     p, n = cloud.points[known], cloud.normals[known]
     if len(p) < 4 or max_new < 1:
         return np.empty((0, 3)), np.empty(0)
-    step = 1e-3 * cloud.diag
+    step = SEED_STEP * cloud.diag
     c = np.asarray(centers, np.float64).reshape(-1, 3)
     r = np.asarray(radii, np.float64).reshape(-1)
     outside, covered = np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
@@ -253,17 +266,17 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
         fresh = ~covered & (size == 0)
         for start in range(0, int(fresh.sum()), 512):  # shrinking-ball radius, once per point
             idx = np.flatnonzero(fresh)[start : start + 512]
-            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), 1e30) + 1e-12
+            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), UNBOUNDED) + ZERO_LENGTH
         i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
         ball = medial_refine((p[i] - step * n[i])[None], cloud)
         if not ball.moved[0]:
             covered[i] = True  # no inscribed ball found here: do not try this point again
             continue
         new_c.append(ball.centers[0])
-        new_r.append(ball.depth[0])
-        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.depth[0]
+        new_r.append(ball.radius[0])
+        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.radius[0]
         outside = np.minimum(outside, d)
-        covered |= d <= max(gap, CORNER * ball.depth[0])
+        covered |= d <= max(gap, CORNER * ball.radius[0])
     return np.array(new_c).reshape(-1, 3), np.array(new_r)
 
 
@@ -312,3 +325,40 @@ def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, clo
             joins.append(next(x for x in np.sort(candidates, axis=1).tolist() if tuple(x) in inside))
     out = np.vstack([edges, np.array(joins, np.int64).reshape(-1, 2)])
     return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out
+
+
+def refine(centers: np.ndarray, radii: np.ndarray, network: NetworkLinks, cloud: OrientedCloud,
+           options: RefineOptions = RefineOptions(), timings: dict | None = None) -> NormalizedSkeleton:
+    """The medial refinement, in one call: the network's spheres and links in, a skeleton out.
+
+    Args:
+        centers: the network's ``(N, 3)`` centers and ``radii`` ``(N,)``, normalized frame.
+        network: its links (``meshing.NetworkLinks``), which mesh any placement of the spheres.
+        cloud: the oriented input points.
+        timings: if given, milliseconds are added to its "refine" and "mesh" stages.
+
+    Steps: each center moves onto the inscribed ball at its nearest surface points
+    (``medial_refine``); the network's links are meshed at the moved centers; faces and edges
+    that leave the surface are dropped (``inside_links``); the radii are re-estimated from the
+    final mesh, and a moved sphere takes its ball's radius; then spheres are added where the
+    surface is uncovered (``cover_gaps``) and linked in (``link_new_spheres``).
+    """
+    with timed(timings, "refine"):
+        medial = medial_refine(centers, cloud)
+        c = medial.centers
+    with timed(timings, "mesh"):
+        topo = network.mesh(c, radii)
+    with timed(timings, "refine"):
+        edges, faces = inside_links(c, topo.edges, topo.faces, cloud)
+    with timed(timings, "mesh"):
+        r = network.radii(c, edges, faces)
+        r = np.maximum(np.where(medial.moved, medial.radius, r), MIN_RADIUS)  # a moved sphere is its ball
+    with timed(timings, "refine"):
+        most = max(1, int(options.cover_max_new * len(c)))
+        add_c, add_r = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
+        if len(add_c):
+            first = len(c)
+            c, r = np.vstack([c, add_c]), np.concatenate([r, np.maximum(add_r, MIN_RADIUS)])
+            added = link_new_spheres(c, r, first, cloud, np.vstack([edges, face_edges(faces)]))
+            edges = np.vstack([edges, added])
+    return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

@@ -10,8 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import point_segment_distance, point_triangle_distance
+from .geometry import ZERO_SQUARED, point_segment_distance, point_triangle_distance
+from .net.ops import sphere_radii
 from .skeletal_mesh import face_edges
+
+MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ def loop_support(quads: np.ndarray, centers: np.ndarray, radii: np.ndarray, poin
     tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
     a, b, c = (centers[tris[:, m]] for m in range(3))
     n = np.cross(b - a, c - a)
-    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-20)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), ZERO_SQUARED)
     h = ((points[:, None] - a[None]) * n[None]).sum(-1)  # (K, 2Q)
     q = points[:, None] - h[..., None] * n[None]
     inside = np.ones(h.shape, dtype=bool)
@@ -154,8 +157,49 @@ def distance_to_mesh(points: np.ndarray, centers: np.ndarray, edges: np.ndarray,
     return d
 
 
-def reestimate_radii(weights: np.ndarray, context_xyz: np.ndarray, centers: np.ndarray,
+def reestimate_radii(combination: np.ndarray, context_xyz: np.ndarray, centers: np.ndarray,
                      edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Radii ``R = Wᵀ D`` ``(N,)`` with D the distances of the K' context points ``(K', 3)`` to
-    the final mesh; ``weights`` is W ``(K', N)``."""
-    return weights.T @ distance_to_mesh(context_xyz, centers, edges, faces)
+    the final mesh; ``combination`` is W ``(K', N)``."""
+    return sphere_radii(combination, distance_to_mesh(context_xyz, centers, edges, faces))
+
+
+@dataclass
+class NormalizedSkeleton:
+    """A skeleton in the normalized frame, float64: ``centers`` ``(N, 3)``, ``radii`` ``(N,)``,
+    curve ``edges`` ``(E, 2)`` and ``faces`` ``(F, 3)``."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+    edges: np.ndarray
+    faces: np.ndarray
+
+
+@dataclass
+class NetworkLinks:
+    """What the networks say about the links between N spheres, to mesh them wherever they are.
+
+    ``existing`` ``(N, N)`` bool: the initial graph; ``link_prob`` ``(N, N)``: the GAE's link
+    probabilities; ``points`` ``(K, 3)``: the input points; ``combination`` W ``(K', N)`` and
+    ``context_xyz`` ``(K', 3)``: the convex combination, for the radii ``R = Wᵀ D``.
+    """
+
+    existing: np.ndarray
+    link_prob: np.ndarray
+    points: np.ndarray
+    combination: np.ndarray
+    context_xyz: np.ndarray
+    options: MeshingOptions = MeshingOptions()
+
+    def mesh(self, centers: np.ndarray, radii: np.ndarray) -> MeshTopology:
+        """The skeletal mesh's faces and curve edges at spheres ``centers`` ``(N, 3)``, ``radii`` ``(N,)``."""
+        return build_mesh(self.existing, self.link_prob, centers, radii, self.points, self.options)
+
+    def radii(self, centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+        """Radii ``(N,)`` re-estimated from the final mesh, at least ``MIN_RADIUS``."""
+        return np.maximum(reestimate_radii(self.combination, self.context_xyz, centers, edges, faces), MIN_RADIUS)
+
+    def skeleton(self, centers: np.ndarray, radii: np.ndarray) -> NormalizedSkeleton:
+        """The network's skeleton, unrefined: its links meshed, radii re-estimated."""
+        topo = self.mesh(centers, radii)
+        return NormalizedSkeleton(centers, self.radii(centers, topo.edges, topo.faces), topo.edges, topo.faces)

@@ -8,16 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .net.ops import farthest_point_order
+from .errors import InputError
+from .geometry import ZERO_EXTENT, nonfinite_rows, unitize
+from .net.ops import farthest_first_order
 
 MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,
 # which keeps FPS cost independent of M (FPS of K from 8K points is as even as from M).
 PRESAMPLE_FACTOR = 8
-
-
-class InputError(ValueError):
-    """The input geometry cannot be skeletonized; the message names the problem."""
 
 
 @dataclass
@@ -37,6 +35,14 @@ class PreparedInput:
         return (xyz * self.scale + self.offset).astype(np.float32)
 
 
+def require_finite(a: np.ndarray, what: str) -> None:
+    """Raise ``InputError`` naming how many rows of ``a`` ``(M, 3)`` (``what``: "points",
+    "vertices") have NaN or inf coordinates."""
+    bad = int(nonfinite_rows(a).sum())
+    if bad:
+        raise InputError(f"{bad} of {len(a)} {what} have NaN or inf coordinates")
+
+
 def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.ndarray:
     """Check an ``(M, 3)`` array and return its finite rows as float64.
 
@@ -52,19 +58,19 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
         raise InputError(f"expected an (M, 3) array of points, got shape {arr.shape}")
     if len(arr) == 0:
         raise InputError("the input has no points")
-    finite = np.isfinite(arr).all(axis=1)
-    bad = int((~finite).sum())
-    if bad:
+    nonfinite = nonfinite_rows(arr)
+    if nonfinite.any():
         if not drop_nonfinite:
-            raise InputError(f"{bad} of {len(arr)} points have NaN or inf coordinates")
+            require_finite(arr, "points")
+        bad = int(nonfinite.sum())
         if bad == len(arr):
             raise InputError(f"all {len(arr)} points have NaN or inf coordinates")
         warnings.warn(f"dropped {bad} of {len(arr)} points with NaN or inf coordinates", stacklevel=3)
-        arr = arr[finite]
+        arr = arr[~nonfinite]
     if len(arr) < MIN_POINTS:
         raise InputError(f"need at least {MIN_POINTS} points, got {len(arr)}")
     extent = arr.max(0) - arr.min(0)
-    if extent.max() <= 1e-9 * max(1.0, np.abs(arr).max()):
+    if extent.max() <= ZERO_EXTENT * max(1.0, np.abs(arr).max()):
         raise InputError("all points are identical: the input has zero size")
     return arr
 
@@ -92,21 +98,11 @@ def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
     elif len(sel) < k:
         sel = np.concatenate([sel, rng.integers(len(sel), size=k - len(sel))])
     sel = sel[rng.permutation(len(sel))]
-    first = min(k, len(sel)) if len(sel) > k else ordered
-    order = farthest_point_order(torch.from_numpy(x[sel])[None], first)[0].numpy()
-    if len(sel) > k:
-        sel = sel[order]
-    else:
-        rest = np.ones(len(sel), dtype=bool)
-        rest[order] = False
-        # Once FPS has covered every distinct position it repeats index 0; the remaining
-        # points are then duplicates, so trimming the tail keeps every distinct point.
-        sel = np.concatenate([sel[order], sel[rest]])[:k]
-    unit = None
-    if normals is not None:
-        m = normals[sel]
-        length = np.linalg.norm(m, axis=1, keepdims=True)
-        unit = np.where(length > 1e-12, m / np.maximum(length, 1e-12), 0.0).astype(np.float32)
+    first = k if len(sel) > k else ordered
+    # Once FPS has covered every distinct position it repeats index 0; the remaining points are
+    # then duplicates, so trimming the tail keeps every distinct point.
+    sel = sel[farthest_first_order(torch.from_numpy(x[sel])[None], first)[0].numpy()[:k]]
+    unit = None if normals is None else unitize(normals[sel]).astype(np.float32)
     return PreparedInput(points=np.ascontiguousarray(x[sel]), offset=offset.astype(np.float32), scale=scale,
                          ordered=ordered, normals=unit)
 
@@ -124,8 +120,8 @@ def _with_normals(points, normals) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"expected an (M, 3) array of points, got shape {pts.shape}")
     if nrm.shape != pts.shape:
         raise InputError(f"expected normals of shape {pts.shape} to match the points, got {nrm.shape}")
-    nrm = np.where(np.isfinite(nrm).all(1, keepdims=True), nrm, 0.0)
-    return pts, nrm[np.isfinite(pts).all(1)]
+    nrm = np.where(nonfinite_rows(nrm)[:, None], 0.0, nrm)
+    return pts, nrm[~nonfinite_rows(pts)]
 
 
 def canonical_faces(faces: np.ndarray) -> np.ndarray:
@@ -149,9 +145,8 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *,
     import trimesh
 
     mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), canonical_faces(faces), process=False)
-    if not np.isfinite(mesh.vertices).all():
-        raise InputError("the mesh has vertices with NaN or inf coordinates")
+    require_finite(mesh.vertices, "vertices")
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")
-    pts, face = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.asarray(pts), np.asarray(mesh.face_normals)[face]
+    sample = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(sample[0]), np.asarray(mesh.face_normals)[sample[1]]

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError, readable_file
+
 SKELETON_FORMATS = (".npz", ".obj", ".ply")
 
 
@@ -57,7 +59,7 @@ class SkeletalMesh:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in SKELETON_FORMATS:
-            raise ValueError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
+            raise InputError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
         path.parent.mkdir(parents=True, exist_ok=True)
         if suffix == ".npz":
             np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces)
@@ -69,13 +71,12 @@ class SkeletalMesh:
 
     @classmethod
     def load(cls, path: str | Path) -> SkeletalMesh:
-        """Read a file written by ``save``."""
-        path = Path(path)
-        suffix = path.suffix.lower()
-        if suffix not in SKELETON_FORMATS:
-            raise ValueError(f"cannot read a skeletal mesh from '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
-        if not path.is_file():
-            raise ValueError(f"file not found: {path}")
+        """Read a file written by ``save``.
+
+        Raises:
+            InputError: unknown suffix, missing file, or not a readable skeletal mesh.
+        """
+        path, suffix = readable_file(path, SKELETON_FORMATS, "a skeletal mesh")
         try:
             if suffix == ".npz":
                 with np.load(path, allow_pickle=False) as d:
@@ -84,7 +85,7 @@ class SkeletalMesh:
                 return _read_obj(path)
             return _read_ply(path)
         except (KeyError, OSError, ValueError, IndexError) as e:
-            raise ValueError(f"not a readable skeletal mesh: {path} ({e})") from e
+            raise InputError(f"not a readable skeletal mesh: {path} ({e})") from e
 
 
 def _write_obj(s: SkeletalMesh, path: Path) -> None:

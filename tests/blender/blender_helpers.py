@@ -13,6 +13,13 @@ MODULE = "bl_ext.user_default.point2skeleton"
 USER_RESOURCES = os.environ["BLENDER_USER_RESOURCES"]  # set by conftest.pytest_configure
 
 
+def reset_file() -> None:
+    """An empty file (no objects, meshes, collections, node groups, armatures, ...), the extension
+    still enabled, its preferences back to the bundled model."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.context.preferences.addons[MODULE].preferences.model_file = ""
+
+
 def mesh_object(name: str, vertices, faces=(), location=(0, 0, 0)) -> bpy.types.Object:
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(np.asarray(vertices, dtype=float).tolist(), [], [list(f) for f in faces])

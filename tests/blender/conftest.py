@@ -45,7 +45,7 @@ def scene(extension):
     """An empty file: every object, mesh, collection, node group and armature of the test before
     is gone (the extension and its preferences stay)."""
     import bpy
+    from blender_helpers import reset_file
 
-    bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.context.preferences.addons[MODULE].preferences.weights = ""
+    reset_file()
     return bpy.context.scene

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib
+
 import addon_utils
 import bmesh
 import bpy
 import numpy as np
 import pytest
-from blender_helpers import MODULE, USER_RESOURCES, capsule_points, mesh_object, skeleton_arrays
+from blender_helpers import MODULE, USER_RESOURCES, capsule_points, mesh_object, reset_file, skeleton_arrays
 from procedural import select
 
 
@@ -110,15 +112,39 @@ def test_envelope_and_sphere_preview(scene):
     np.testing.assert_allclose(sorted(scales), sorted(radii), rtol=1e-4)
 
 
-def test_primitives_envelope(scene):
+def test_primitives_envelope(scene, extension):
+    """Closed primitives (every edge between two faces) whose vertices lie on the true envelope of
+    the skeleton: never outside it, and most of them on it (the others inside another primitive)."""
     select(mesh_object("capsule", capsule_points()))
     assert _run(envelope=True, envelope_mode="primitives") == {"FINISHED"}
-    assert len(bpy.data.objects["capsule_envelope"].data.polygons) > 0
+    env = bpy.data.objects["capsule_envelope"]
+    bm = bmesh.new()
+    bm.from_mesh(env.data)
+    assert len(bm.faces) > 0 and all(len(e.link_faces) == 2 for e in bm.edges)
+    bm.free()
+    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope")
+    objects = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.objects")
+    skel = objects.skeleton_from_object(bpy.data.objects["capsule_skeleton"])
+    co = np.empty(len(env.data.vertices) * 3)
+    env.data.vertices.foreach_get("co", co)
+    d = core.envelope_distance(skel, co.reshape(-1, 3))
+    diag = float(np.linalg.norm(np.ptp(skel.centers, axis=0)) + 2 * skel.radii.max())
+    assert d.max() < 1e-4 * diag
+    assert (np.abs(d) < 1e-4 * diag).mean() > 0.3
 
 
-def test_operator_supports_undo_and_redo(extension):
-    # Background Blender has no window to undo in; the flags are what the undo system reads.
+def test_operator_supports_undo_and_redo(scene):
+    """The flags the undo system and Adjust Last Operation read; and, where bpy has a window to
+    undo in, one real undo step that removes what the operator made."""
     assert {"REGISTER", "UNDO"} <= bpy.types.POINT2SKELETON_OT_skeletonize.bl_options
+    select(mesh_object("capsule", capsule_points()))
+    if not bpy.ops.ed.undo.poll():  # background bpy: no window, so no undo stack to step back in
+        assert bpy.app.background
+        return
+    bpy.ops.ed.undo_push(message="before skeletonize")
+    assert _run() == {"FINISHED"} and "capsule_skeleton" in bpy.data.objects
+    bpy.ops.ed.undo()
+    assert "capsule_skeleton" not in bpy.data.objects and "capsule" in bpy.data.objects
 
 
 def _count():
@@ -165,7 +191,7 @@ def test_missing_or_corrupt_weights_are_cancelled(scene, tmp_path, content):
     path = tmp_path / "model.pt"
     if content is not None:
         path.write_bytes(content)
-    bpy.context.preferences.addons[MODULE].preferences.weights = str(path)
+    bpy.context.preferences.addons[MODULE].preferences.model_file = str(path)
     select(mesh_object("capsule", capsule_points()))
     _cancelled(f"model file .*{path.name}")
 
@@ -206,3 +232,15 @@ def test_zip_bundles_the_wheels_and_leaves_out_development_files(extension_zip):
     assert not any(n.startswith("wheels/numpy-") for n in wheels)
     assert "point2skeleton_addon/weights/point2skeleton_cpu.pt" in names
     assert not any(n.startswith(("tests/", "tools/")) or "__pycache__" in n for n in names)
+
+
+def test_each_test_starts_from_an_empty_file(scene):
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(envelope=True, sphere_preview=True) == {"FINISHED"}
+    bpy.data.armatures.new("rig")
+    assert bpy.data.collections and bpy.data.node_groups and bpy.data.armatures
+    reset_file()
+    for kind in ("objects", "meshes", "collections", "node_groups", "armatures"):
+        assert len(getattr(bpy.data, kind)) == 0, kind
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(skeletal_points=16) == {"FINISHED"}  # still registered

@@ -83,13 +83,13 @@ def test_every_vertex_is_weighted_to_a_deforming_bone(figure):
     deform = {b.name for b in arm.data.bones if b.use_deform}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
-    assert arm["p2s_weights"] in {"automatic", "radius"}
+    assert arm["p2s_skinning"] in {"automatic", "radius"}
 
 
 def test_radius_weights_fallback(figure):
     rest = _vertices(figure)
-    arm = _rig(figure, weights="RADIUS")
-    assert arm["p2s_weights"] == "radius"
+    arm = _rig(figure, skinning="RADIUS")
+    assert arm["p2s_skinning"] == "radius"
     deform = {b.name for b in arm.data.bones}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
@@ -102,8 +102,8 @@ def test_radius_weights_fallback(figure):
 
 def test_automatic_weights_path(scene):
     obj = capsules("rod", [((0, 0, 0), (2, 0, 0), 0.2)])
-    arm = _rig(obj, weights="AUTO")
-    assert arm["p2s_weights"] == "automatic"
+    arm = _rig(obj, skinning="AUTO")
+    assert arm["p2s_skinning"] == "automatic"
 
 
 def test_u_tube_gives_one_chain(scene):

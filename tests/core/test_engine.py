@@ -5,7 +5,7 @@ import pytest
 import trimesh
 from shapes import box_points, capsule_mesh, capsule_points, torus_arc_points
 
-from point2skeleton_addon.core import InputError, SkeletalMesh, WeightsError, skeletonize
+from point2skeleton_addon.core import InputError, SkeletalMesh, SkeletonizeOptions, WeightsError, skeletonize
 
 
 def _axis_distance(points, a, b):
@@ -39,7 +39,8 @@ def test_without_normals_the_network_spheres_are_inscribed(capsule):
     assert (dist < 0.25).all()
     assert np.median(np.abs(dist + s.radii - 0.25)) < 0.3 * 0.25
     assert 0.2 * 0.25 < np.median(s.radii) <= 0.25
-    refined = skeletonize(capsule, normals=capsule / np.linalg.norm(capsule, axis=1, keepdims=True), refine=False)
+    normals = capsule / np.linalg.norm(capsule, axis=1, keepdims=True)
+    refined = skeletonize(capsule, normals, SkeletonizeOptions(refine=False))
     assert np.array_equal(refined.centers, s.centers)  # refine=False ignores the normals
 
 
@@ -79,7 +80,8 @@ def test_thin_tube_produces_edges(with_normals):
 
 
 def test_same_input_and_seed_give_identical_output(capsule):
-    a, b = skeletonize(capsule, seed=4), skeletonize(capsule, seed=4)
+    options = SkeletonizeOptions(seed=4)
+    a, b = skeletonize(capsule, options=options), skeletonize(capsule, options=options)
     for k in ("centers", "radii", "edges", "faces"):
         assert np.array_equal(getattr(a, k), getattr(b, k))
 
@@ -93,18 +95,18 @@ def test_results_follow_the_input_frame_and_units(capsule):
 
 
 def test_fewer_skeletal_points():
-    s = skeletonize(capsule_points(), skeletal_points=30)
+    s = skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=30))
     assert s.num_vertices == 30 and (s.radii > 0).all()
     with pytest.raises(InputError, match="between 1 and 100"):
-        skeletonize(capsule_points(), skeletal_points=101)
+        skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=101))
 
 
 def test_mesh_input_is_surface_sampled_or_uses_vertices():
     box = trimesh.creation.box(extents=[2.0, 0.3, 0.3])
     s = skeletonize(box)
     assert np.ptp(s.centers[:, 0]) > 1.0
-    with pytest.raises(InputError, match="identical|at least 4"):
-        skeletonize(trimesh.Trimesh(np.zeros((3, 3)), [[0, 1, 2]]), vertices_only=True)
+    with pytest.raises(InputError, match=r"identical|at least 4"):
+        skeletonize(trimesh.Trimesh(np.zeros((3, 3)), [[0, 1, 2]]), options=SkeletonizeOptions(vertices_only=True))
 
 
 @pytest.mark.parametrize(
@@ -118,9 +120,9 @@ def test_bad_input_is_a_value_error(points, message):
 
 
 def test_missing_and_corrupt_weights_name_the_file(tmp_path, capsule):
-    with pytest.raises(WeightsError, match="nope.pt"):
-        skeletonize(capsule, weights=tmp_path / "nope.pt")
+    with pytest.raises(WeightsError, match=r"nope\.pt"):
+        skeletonize(capsule, model_file=tmp_path / "nope.pt")
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00not a model")
-    with pytest.raises(WeightsError, match="bad.pt"):
-        skeletonize(capsule, weights=bad)
+    with pytest.raises(WeightsError, match=r"bad\.pt"):
+        skeletonize(capsule, model_file=bad)

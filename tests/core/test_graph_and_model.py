@@ -36,9 +36,9 @@ def test_networks_shapes_and_convex_combination():
     with torch.no_grad():
         pred = model.points(pts)
         assert pred.centers.shape == (2, CPU.skeletal_points, 3)
-        assert pred.weights.shape == (2, CPU.context_points, CPU.skeletal_points)
-        torch.testing.assert_close(pred.weights.sum(1), torch.ones(2, CPU.skeletal_points))
-        assert (pred.weights >= 0).all()
+        assert pred.combination.shape == (2, CPU.context_points, CPU.skeletal_points)
+        torch.testing.assert_close(pred.combination.sum(1), torch.ones(2, CPU.skeletal_points))
+        assert (pred.combination >= 0).all()
         lo, hi = pred.context_xyz.amin(1, keepdim=True), pred.context_xyz.amax(1, keepdim=True)
         assert ((pred.centers >= lo - 1e-6) & (pred.centers <= hi + 1e-6)).all()
         assert (pred.radii > 0).all()

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
@@ -35,9 +36,11 @@ def test_ply_has_a_radius_vertex_property(tmp_path, skel):
 def test_invalid_indices_and_formats_are_refused(tmp_path):
     with pytest.raises(ValueError, match="outside"):
         SkeletalMesh(np.zeros((2, 3)), [1, 1], [[0, 2]])
-    with pytest.raises(ValueError, match="'.stl'"):
+    with pytest.raises(InputError, match=r"'\.stl'"):
         SkeletalMesh(np.zeros((2, 3)), [1, 1]).save(tmp_path / "x.stl")
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
-    with pytest.raises(ValueError, match="not a readable"):
+    with pytest.raises(InputError, match="not a readable"):
         SkeletalMesh.load(bad)
+    with pytest.raises(InputError, match="file not found"):
+        SkeletalMesh.load(tmp_path / "missing.ply")

@@ -98,3 +98,20 @@ def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
                           "--init", str(tmp_path / "a.pt"), "--config", "paper", "--max-steps", "1"],
                          capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert bad.returncode != 0 and "--init" in bad.stderr and "another config" in bad.stderr
+
+
+def test_each_phase_lowers_its_loss(tiny_data, tmp_path):
+    """Three epochs of each phase on the tiny set: the last epoch's mean loss is below the first's."""
+    import train
+
+    args = train.parse_args(["--data", str(tiny_data), "--checkpoint", str(tmp_path / "ck.pt"), "--batch-size", "4",
+                             "--epochs", "3", "3", "3"])
+    trainer = train.Trainer(args)
+    per_epoch = trainer.steps_per_epoch
+    start = 0
+    for phase in train.PHASES:
+        losses = np.array([trainer.train_step(s) for s in range(start, start + 3 * per_epoch)])
+        assert {trainer.phase(s) for s in range(start, start + 3 * per_epoch)} == {phase}
+        first, last = losses[:per_epoch].mean(), losses[-per_epoch:].mean()
+        assert last < first, f"{phase}: {first:.4f} -> {last:.4f}"
+        start += 3 * per_epoch

@@ -8,12 +8,13 @@ the skeletal points with a residual GCN and an inner-product decoder.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
 from .config import LevelConfig, ModelConfig
-from .ops import ball_query, gather, nearest_distance
+from .ops import ball_query, gather, nearest_distance, sphere_radii
 
 
 def _mlp2d(dims: tuple[int, ...]) -> nn.Sequential:
@@ -55,19 +56,19 @@ class SetAbstractionMSG(nn.Module):
 class SkeletalPrediction:
     """Network output for a batch, in the normalized frame.
 
-    centers ``(B, N, 3)``, radii ``(B, N)``, weights W ``(B, K', N)`` (columns sum to 1),
+    centers ``(B, N, 3)``, radii ``(B, N)``, combination W ``(B, K', N)`` (columns sum to 1),
     context_xyz P' ``(B, K', 3)``, context_features F ``(B, K', D)``.
     """
 
     centers: Tensor
     radii: Tensor
-    weights: Tensor
+    combination: Tensor
     context_xyz: Tensor
     context_features: Tensor
 
 
 class SkeletalPointNet(nn.Module):
-    """PointNet++ encoder, shared MLP and softmax giving convex-combination weights."""
+    """PointNet++ encoder, shared MLP and softmax giving the convex combination W."""
 
     def __init__(self, config: ModelConfig):
         super().__init__()
@@ -89,13 +90,13 @@ class SkeletalPointNet(nn.Module):
         xyz, feats = points, None
         for level in self.levels:
             xyz, feats = level(xyz, feats)
+        assert feats is not None  # the config has at least one level
         global_feat = feats.amax(dim=1, keepdim=True).expand_as(feats)
         logits = self.head(torch.cat([feats, global_feat], dim=-1).transpose(1, 2))  # (B, N, K')
-        weights = logits.softmax(dim=-1).transpose(1, 2)  # (B, K', N)
-        centers = weights.transpose(1, 2) @ xyz
+        combination = logits.softmax(dim=-1).transpose(1, 2)  # (B, K', N)
+        centers = combination.transpose(1, 2) @ xyz
         closest, _ = nearest_distance(xyz, centers)  # D, (B, K')
-        radii = (weights.transpose(1, 2) @ closest[..., None])[..., 0]
-        return SkeletalPrediction(centers, radii, weights, xyz, feats)
+        return SkeletalPrediction(centers, sphere_radii(combination, closest), combination, xyz, feats)
 
 
 def normalize_adjacency(adj: Tensor) -> Tensor:
@@ -145,15 +146,19 @@ class GraphAutoEncoder(nn.Module):
 
 def node_features(pred: SkeletalPrediction) -> Tensor:
     """GAE input ``[C, R, WᵀF]`` ``(B, N, 4 + D)``."""
-    combined = pred.weights.transpose(1, 2) @ pred.context_features
+    combined = pred.combination.transpose(1, 2) @ pred.context_features
     return torch.cat([pred.centers, pred.radii[..., None], combined], dim=-1)
 
 
 class Point2Skeleton(nn.Module):
-    """The skeletal point network and the GAE, saved and loaded together."""
+    """The skeletal point network and the GAE, saved and loaded together; ``meta``: the model
+    card's fields (name, data, training history), set by ``weights.load_model``."""
+
+    meta: dict[str, Any]
 
     def __init__(self, config: ModelConfig):
         super().__init__()
         self.config = config
+        self.meta = {}
         self.points = SkeletalPointNet(config)
         self.gae = GraphAutoEncoder(4 + config.feature_dim, config.gcn)

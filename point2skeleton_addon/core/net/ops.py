@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from ..geometry import ZERO_LENGTH
+
 
 def farthest_point_order(points: Tensor, n: int) -> Tensor:
     """Indices of ``n`` farthest-point samples, in sampling order.
@@ -37,6 +39,20 @@ def farthest_point_order(points: Tensor, n: int) -> Tensor:
         nearest = torch.minimum(nearest, d)
         farthest = nearest.argmax(-1)
     return order
+
+
+def farthest_first_order(points: Tensor, n: int) -> Tensor:
+    """An order ``(B, M)`` of all the points ``(B, M, 3)``: the ``n`` farthest-point samples first,
+    in sampling order, then the others in their own order (the layout the encoder expects)."""
+    first = farthest_point_order(points, n)
+    rest = torch.ones(points.shape[:2], dtype=torch.bool, device=points.device).scatter_(1, first, False)
+    return torch.cat([first, rest.nonzero()[:, 1].view(len(points), -1)], dim=1)
+
+
+def sphere_radii(combination, distances):
+    """Radii ``R = Wᵀ D``: ``combination`` W ``(..., K', N)`` of the convex combination and the
+    context points' distances D ``(..., K')`` to the skeleton -> ``(..., N)`` (torch or numpy)."""
+    return (combination.swapaxes(-1, -2) @ distances[..., None])[..., 0]
 
 
 def gather(values: Tensor, index: Tensor) -> Tensor:
@@ -73,4 +89,4 @@ def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor
 def nearest_distance(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
     """For each point of ``a`` ``(B, N, 3)``, distance ``(B, N)`` and index ``(B, N)`` of its nearest in ``b``."""
     d, idx = square_distance(a, b).min(-1)
-    return d.clamp_min(1e-12).sqrt(), idx
+    return d.clamp_min(ZERO_LENGTH).sqrt(), idx

@@ -7,15 +7,12 @@ from pathlib import Path
 
 import torch
 
+from ..errors import WeightsError
 from .config import ModelConfig
 from .model import Point2Skeleton
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "point2skeleton_cpu.pt"
-
-
-class WeightsError(RuntimeError):
-    """The model file is missing, unreadable or does not match the code."""
 
 
 def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> None:

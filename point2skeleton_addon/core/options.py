@@ -1,0 +1,130 @@
+"""``SkeletonizeOptions``: every user setting, with its default, label, description and limits.
+
+The one source for the settings: the command line (``add_arguments`` / ``from_arguments``),
+the batch script and the Blender properties are all generated from these fields. A new setting
+is one new field with ``setting(...)``; the front ends pick it up. Light to import (no torch).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from .errors import InputError
+
+MODEL = "model"  # a ``Setting.max`` that the model decides (its number of skeletal points)
+
+
+@dataclass(frozen=True)
+class Setting:
+    """How a field shows up: ``label`` (the panel's name), ``doc`` (tooltip and ``--help``),
+    ``min`` / ``max`` (``MODEL``: the model's), ``choices`` (``(value, description)`` pairs),
+    ``group`` ("skeleton" or "envelope") and ``cli`` (the flag, if not ``--field-name``; "" for
+    none)."""
+
+    label: str
+    doc: str
+    min: float | None = None
+    max: float | str | None = None
+    choices: tuple[tuple[str, str], ...] = ()
+    group: str = "skeleton"
+    cli: str | None = None
+
+
+def setting(default: Any, label: str, doc: str, **kw: Any) -> Any:
+    """A dataclass field with its ``Setting``."""
+    return field(default=default, metadata={"setting": Setting(label, doc, **kw)})
+
+
+@dataclass(frozen=True)
+class SkeletonizeOptions:
+    """What the user chooses. ``skeletonize`` reads the "skeleton" group, ``envelope_arguments``
+    the "envelope" group. Values are checked on construction (``InputError``)."""
+
+    skeletal_points: int | None = setting(
+        None, "Skeletal Points", "Number of skeletal spheres the network predicts (default: all of the model's); "
+        "fewer are a farthest-point subset. Refine Spheres adds up to a quarter more where the surface is uncovered",
+        min=1, max=MODEL)
+    seed: int = setting(0, "Seed", "Seed of the point subsampling: the same input and seed give the same result",
+                        min=0)
+    vertices_only: bool = setting(False, "Vertices Only", "Use a mesh's vertices instead of sampling its surface")
+    refine: bool = setting(
+        True, "Refine Spheres", "Move each sphere onto the largest ball inside the surface at its nearest surface "
+        "point, drop links that leave the surface and add spheres where the surface is uncovered (needs normals: a "
+        "mesh's faces, or the normals of a point cloud; without them nothing is refined)")
+    envelope: bool = setting(False, "Envelope", "Also build the envelope: the interpolated sphere/cone/slab surface",
+                             group="envelope", cli="")
+    envelope_mode: str = setting(
+        "watertight", "Mode", "Watertight: one closed surface; primitives: overlapping closed primitives (faster)",
+        choices=(("watertight", "One closed 2-manifold surface: the union of all spheres, cones and slabs"),
+                 ("primitives", "The closed spheres, cones and slabs, overlapping (fast)")),
+        group="envelope", cli="--envelope-mode")
+    envelope_resolution: int = setting(
+        3, "Resolution", "Finest icosphere subdivision of an envelope primitive; small spheres use coarser ones",
+        min=0, max=5, group="envelope", cli="--resolution")
+    envelope_edge_fraction: float = setting(
+        0.03, "Edge Fraction", "Longest edge on a primitive's spheres, as a fraction of the bounding-box diagonal "
+        "(0: every primitive at the finest resolution)", min=0.0, max=1.0, group="envelope", cli="--edge-fraction")
+
+    def __post_init__(self) -> None:
+        for f, s in settings():
+            value = getattr(self, f.name)
+            if value is None and f.default is None:
+                continue
+            kind = type(f.default) if f.default is not None else int
+            if kind is float and isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, f.name, float(value))
+                value = float(value)
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise InputError(f"{f.name} must be a {kind.__name__}, got {value!r}")
+            if s.choices and value not in dict(s.choices):
+                raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}, got {value!r}")
+            if s.min is not None and float(value) < s.min:
+                raise InputError(f"{f.name} must be at least {s.min}, got {value}")
+            if isinstance(s.max, int | float) and float(value) > s.max:
+                raise InputError(f"{f.name} must be at most {s.max}, got {value}")
+
+    def network_spheres(self, model_points: int) -> int:
+        """The number of network spheres for a model of ``model_points`` (``InputError`` above it)."""
+        n = model_points if self.skeletal_points is None else self.skeletal_points
+        if not 1 <= n <= model_points:
+            raise InputError(f"skeletal_points must be between 1 and {model_points} for this model, got {n}")
+        return n
+
+    def envelope_arguments(self) -> dict[str, Any]:
+        """Keyword arguments of ``envelope.envelope`` for these settings."""
+        return {"resolution": self.envelope_resolution, "edge_fraction": self.envelope_edge_fraction,
+                "watertight": self.envelope_mode == "watertight"}
+
+
+def settings(group: str | None = None) -> list[tuple[Any, Setting]]:
+    """The ``(dataclasses.Field, Setting)`` pairs of ``SkeletonizeOptions``, in order, of one group or all."""
+    out = [(f, f.metadata["setting"]) for f in fields(SkeletonizeOptions)]
+    return [(f, s) for f, s in out if group is None or s.group == group]
+
+
+def add_arguments(parser: argparse.ArgumentParser, group: str | None = None) -> None:
+    """Command-line flags for the settings (of one group): ``--name`` (a bool that is on by
+    default becomes ``--no-name``), with the field's default, limits and doc."""
+    for f, s in settings(group):
+        if s.cli == "":
+            continue
+        flag = s.cli or "--" + f.name.replace("_", "-")
+        if isinstance(f.default, bool):
+            if f.default:
+                parser.add_argument(flag.replace("--", "--no-", 1), dest=f.name, action="store_false", help=s.doc)
+            else:
+                parser.add_argument(flag, dest=f.name, action="store_true", help=s.doc)
+            continue
+        limits = f" ({s.min}-{s.max})" if s.min is not None and isinstance(s.max, int | float) else ""
+        default = "" if f.default is None else f" (default {f.default})"
+        parser.add_argument(flag, dest=f.name, type=type(f.default) if f.default is not None else int,
+                            default=f.default, choices=[c for c, _ in s.choices] or None,
+                            help=f"{s.doc}{limits}{default}")
+
+
+def from_arguments(args: argparse.Namespace, **values: Any) -> SkeletonizeOptions:
+    """The options from parsed ``add_arguments`` flags (those present), updated with ``values``."""
+    given = {f.name: getattr(args, f.name) for f, _ in settings() if hasattr(args, f.name)}
+    return SkeletonizeOptions(**{**given, **values})
