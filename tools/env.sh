@@ -6,9 +6,12 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PY="${PYTHON:-python3.11}"
 command -v "$PY" >/dev/null || PY=python3
-if [ ! -x "$ROOT/.venv/bin/python" ]; then
-  "$PY" -m venv "$ROOT/.venv"
+[ -x "$ROOT/.venv/bin/python" ] || "$PY" -m venv "$ROOT/.venv"
+# (Re)install the pins whenever the requirement files change (a new tool in requirements-dev.txt).
+WANT="$(cat "$ROOT/tools/requirements-dev.txt" "$ROOT/tools/requirements-runtime.txt" | sha256sum | cut -c1-16)"
+if [ "$(cat "$ROOT/.venv/.requirements" 2>/dev/null)" != "$WANT" ]; then
   "$ROOT/.venv/bin/pip" install --quiet -r "$ROOT/tools/requirements-dev.txt"
+  echo "$WANT" > "$ROOT/.venv/.requirements"
 fi
 if [ ! -f "$ROOT/.venv/.editable" ]; then  # the dependencies are pinned above; no resolver, no download
   "$ROOT/.venv/bin/pip" install --quiet --no-deps --no-build-isolation -e "$ROOT"
