@@ -30,8 +30,9 @@ IMPORTERS = {
 
 def _args(argv: list[str], options) -> argparse.Namespace:
     """The command line; the skeleton and envelope settings come from ``core.options`` (``options``)."""
-    p = argparse.ArgumentParser(prog="batch_skeletonize.py", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="batch_skeletonize.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--input", type=Path, required=True, help="a file or a folder of .ply/.obj/.stl/.glb files")
     p.add_argument("--output", type=Path, required=True, help="output folder")
     p.add_argument("--envelope", action="store_true", help="also build and write the envelope (NAME_envelope.ply)")
@@ -63,8 +64,11 @@ def main(argv: list[str]) -> int:
     rig = importlib.import_module(f"{package}.blender.rigging") if args.armature else None
     from tqdm import tqdm
 
-    files = [args.input] if args.input.is_file() else sorted(
-        f for f in args.input.iterdir() if f.suffix.lower() in IMPORTERS)
+    files = (
+        [args.input]
+        if args.input.is_file()
+        else sorted(f for f in args.input.iterdir() if f.suffix.lower() in IMPORTERS)
+    )
     if not files:
         print(f"error: no .ply/.obj/.stl/.glb files at {args.input}", file=sys.stderr)
         return 2
@@ -109,8 +113,9 @@ def main(argv: list[str]) -> int:
                 objects.export_mesh_object(made[1], args.output / f"{stem}_envelope.ply")
             if rig is not None:
                 try:
-                    rig.rig_from_skeleton(bpy.context, skel_obj, bpy.data.objects[source_name],
-                                          made[1] if len(made) > 1 else None)
+                    rig.rig_from_skeleton(
+                        bpy.context, skel_obj, bpy.data.objects[source_name], made[1] if len(made) > 1 else None
+                    )
                 except (RuntimeError, ValueError) as e:
                     tqdm.write(f"warning: {path.name}: no armature ({e})", file=sys.stderr)
     if args.blend:

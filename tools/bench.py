@@ -56,8 +56,10 @@ def main(argv=None) -> None:
         v = [r[key] for r in rows]
         print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
     print(f"| envelope, watertight (default levels) | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
-    print(f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
-          f"{np.percentile(env_wt1, 90):.1f} |")
+    print(
+        f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
+        f"{np.percentile(env_wt1, 90):.1f} |"
+    )
     print(f"| envelope, primitives | {np.median(env_prim):.1f} | {np.percentile(env_prim, 90):.1f} |")
     print(f"| prepare, 100k points | {t_big['prepare']:.1f} | |")
 

@@ -55,14 +55,35 @@ def download_wheels(platform: str, python: str, dest: Path) -> list[Path]:
     if platform not in PIP_PLATFORMS:
         raise SystemExit(f"unknown platform {platform}; choose from {', '.join(PIP_PLATFORMS)}")
     tag = python.replace(".", "")
-    cmd = [sys.executable, "-m", "pip", "download", "--quiet", "-r", str(REQUIREMENTS), "--dest", str(dest),
-           "--only-binary=:all:", "--python-version", python, "--implementation", "cp",
-           "--abi", f"cp{tag}", "--abi", "abi3", "--abi", "none"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "--quiet",
+        "-r",
+        str(REQUIREMENTS),
+        "--dest",
+        str(dest),
+        "--only-binary=:all:",
+        "--python-version",
+        python,
+        "--implementation",
+        "cp",
+        "--abi",
+        f"cp{tag}",
+        "--abi",
+        "abi3",
+        "--abi",
+        "none",
+    ]
     for p in PIP_PLATFORMS[platform]:
         cmd += ["--platform", p]
     if subprocess.run(cmd).returncode != 0:
-        raise SystemExit(f"error: the runtime wheels for {platform}, Python {python} are not reachable from here "
-                         "(pip's message is above); build this target where they are")
+        raise SystemExit(
+            f"error: the runtime wheels for {platform}, Python {python} are not reachable from here "
+            "(pip's message is above); build this target where they are"
+        )
     wheels = sorted(dest.glob("*.whl"))
     for w in wheels:
         if w.name.split("-")[0].lower() in NOT_BUNDLED:

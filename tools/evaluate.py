@@ -30,8 +30,14 @@ from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
 from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number
 
 PAPER = {  # Table 1, "Ours"
-    "airplane": (0.0363, 0.1266), "chair": (0.0441, 0.1618), "table": (0.0424, 0.1745), "lamp": (0.0335, 0.1382),
-    "guitar": (0.0179, 0.0625), "earphone": (0.0399, 0.1125), "mug": (0.0417, 0.1419), "rifle": (0.0213, 0.0767),
+    "airplane": (0.0363, 0.1266),
+    "chair": (0.0441, 0.1618),
+    "table": (0.0424, 0.1745),
+    "lamp": (0.0335, 0.1382),
+    "guitar": (0.0179, 0.0625),
+    "earphone": (0.0399, 0.1125),
+    "mug": (0.0417, 0.1419),
+    "rifle": (0.0213, 0.0767),
     "average": (0.0372, 0.1424),
 }
 
@@ -46,8 +52,9 @@ def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray
     return float((winding_number(centers, points, normals) > 0.5).mean())
 
 
-def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, model_file=None,
-                   refine: bool = True) -> dict:
+def evaluate_shape(
+    points: np.ndarray, normals: np.ndarray, seed: int, samples: int, model_file=None, refine: bool = True
+) -> dict:
     """Metrics of one validation shape; the engine sees the data's normals when ``refine``."""
     given = normals if refine else None
     options = SkeletonizeOptions(seed=seed)
@@ -65,8 +72,12 @@ def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: 
         "inside": inside_fraction(skel.centers, points, normals),
         "radii_positive": bool((skel.radii > 0).all()),
         "indices_valid": bool(all(a.size == 0 or (a.min() >= 0 and a.max() < n) for a in (skel.edges, skel.faces))),
-        "deterministic": bool(np.array_equal(skel.centers, again.centers) and np.array_equal(skel.faces, again.faces)
-                              and np.array_equal(skel.edges, again.edges) and np.array_equal(skel.radii, again.radii)),
+        "deterministic": bool(
+            np.array_equal(skel.centers, again.centers)
+            and np.array_equal(skel.faces, again.faces)
+            and np.array_equal(skel.edges, again.edges)
+            and np.array_equal(skel.radii, again.radii)
+        ),
         "watertight": bool(env.is_watertight and env.is_winding_consistent and env.volume > 0),
         "edges": len(skel.edges),
         "faces": len(skel.faces),
@@ -81,19 +92,26 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, help="also write the per-category results here")
     p.add_argument("--model-file", type=Path, help="model file (default: the bundled model)")
-    p.add_argument("--no-refine", action="store_true",
-                   help="do not give the engine the data's normals: the network's spheres, unrefined")
+    p.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="do not give the engine the data's normals: the network's spheres, unrefined",
+    )
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
     idx = np.arange(len(data.points))
     if args.per_category:
-        idx = np.concatenate([np.flatnonzero(data.categories == c)[: args.per_category]
-                              for c in sorted(set(data.categories))])
+        idx = np.concatenate(
+            [np.flatnonzero(data.categories == c)[: args.per_category] for c in sorted(set(data.categories))]
+        )
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
-        rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
-                                                              args.model_file, not args.no_refine))
+        rows[str(data.categories[i])].append(
+            evaluate_shape(
+                data.points[i], data.normals[i], args.seed, args.samples, args.model_file, not args.no_refine
+            )
+        )
 
     table = {}
     for cat in sorted(rows):
@@ -115,10 +133,12 @@ def main(argv=None) -> None:
         wt = t.get("watertight", table["all shapes"]["watertight"])
         print(f"| {cat} | {shapes} | {t['cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | {ph:.4f} | {inside:.1%} | {wt:.1%} |")
     a = table["all shapes"]
-    print(f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
-          f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
-          f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
-          f"{a['watertight']:.1%}; mean {a['edges']:.1f} curve edges and {a['faces']:.1f} faces")
+    print(
+        f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
+        f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
+        f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
+        f"{a['watertight']:.1%}; mean {a['edges']:.1f} curve edges and {a['faces']:.1f} faces"
+    )
     if args.json:
         args.json.write_text(json.dumps(table, indent=1))
 

@@ -1,6 +1,6 @@
 """Write the bundled model file from a training checkpoint (e.g. one taken part way).
 
-    python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
+python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def main(argv=None) -> None:
     meta = {
         "name": f"point2skeleton-{config.name}",
         "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
-                "ShapeNet non-commercial research terms",
+        "ShapeNet non-commercial research terms",
         "steps": int(state["step"]),
         "schedule_epochs": list(targs["epochs"]),
         "batch_size": int(targs["batch_size"]),

@@ -69,8 +69,15 @@ def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     mod.node_group = group
 
 
-def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, engine: str, size: tuple[int, int],
-           sphere_alpha: bool = False) -> Path:
+def render(
+    points: Path,
+    skeleton: Path,
+    envelope: Path | None,
+    output: Path,
+    engine: str,
+    size: tuple[int, int],
+    sphere_alpha: bool = False,
+) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     pts = np.asarray(read_geometry(points)[0] if points.suffix != ".npy" else np.load(points), dtype=float)
@@ -100,8 +107,9 @@ def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, en
         import trimesh
 
         env = trimesh.load(envelope, process=False)
-        eobj = bpy.data.objects.new("envelope", new_mesh("envelope", np.asarray(env.vertices) - center,
-                                                         faces=np.asarray(env.faces)))
+        eobj = bpy.data.objects.new(
+            "envelope", new_mesh("envelope", np.asarray(env.vertices) - center, faces=np.asarray(env.faces))
+        )
         scene.collection.objects.link(eobj)
         eobj.location = (width, 0, 0)
         eobj.color = (0.75, 0.75, 0.72, 1)

@@ -69,8 +69,12 @@ def main(argv=None) -> None:
     rest_sticks = _bone_sticks(arm, "bones_rest")
     arm.data.pose_position = "POSE"
     rest_sticks.location.x = -3.0
-    for obj, color in ((rest, (0.75, 0.75, 0.72, 0.35)), (figure, (0.75, 0.75, 0.72, 0.35)),
-                       (sticks, (0.9, 0.45, 0.15, 1)), (rest_sticks, (0.9, 0.45, 0.15, 1))):
+    for obj, color in (
+        (rest, (0.75, 0.75, 0.72, 0.35)),
+        (figure, (0.75, 0.75, 0.72, 0.35)),
+        (sticks, (0.9, 0.45, 0.15, 1)),
+        (rest_sticks, (0.9, 0.45, 0.15, 1)),
+    ):
         obj.color = color
     bpy.context.view_layer.update()
 

@@ -14,9 +14,13 @@ def _rotation(rng: np.random.Generator) -> np.ndarray:
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _capsule(rng):
@@ -52,8 +56,9 @@ def surface_samples(kind, p, n, rng) -> np.ndarray:
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         side = rng.random(n) < (2 * np.pi * r * h) / _area(kind, p)
         z = np.where(side, rng.uniform(-h / 2, h / 2, n), np.sign(u[:, 2]) * h / 2)
-        xy = np.where(side[:, None], u[:, :2] / np.maximum(np.linalg.norm(u[:, :2], axis=1, keepdims=True), 1e-9),
-                      u[:, :2])
+        xy = np.where(
+            side[:, None], u[:, :2] / np.maximum(np.linalg.norm(u[:, :2], axis=1, keepdims=True), 1e-9), u[:, :2]
+        )
         zz = np.where(side, z, z + r * u[:, 2])
         return np.column_stack([r * xy, zz])
     if kind == "box":

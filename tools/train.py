@@ -53,20 +53,35 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--epochs", type=float, nargs=3, default=(1.0, 5.0, 2.0), metavar=("PRE", "SKEL", "GAE"))
     p.add_argument("--lr", type=float, default=1e-3, help="point network")
     p.add_argument("--lambda-point", type=float, default=losses.LAMBDA_POINT, help="λ1 of L_skel")
-    p.add_argument("--lambda-radius", type=float, default=losses.LAMBDA_RADIUS,
-                   help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
-    p.add_argument("--lambda-inside", type=float, default=0.0,
-                   help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)")
-    p.add_argument("--init", type=Path,
-                   help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint")
+    p.add_argument(
+        "--lambda-radius",
+        type=float,
+        default=losses.LAMBDA_RADIUS,
+        help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training",
+    )
+    p.add_argument(
+        "--lambda-inside",
+        type=float,
+        default=0.0,
+        help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)",
+    )
+    p.add_argument(
+        "--init",
+        type=Path,
+        help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint",
+    )
     p.add_argument("--lr-gae", type=float, default=5e-4)
     p.add_argument("--checkpoint", type=Path, default=ROOT / "tools" / "checkpoints" / "train_last.pt")
     p.add_argument("--checkpoint-every", type=int, default=100, help="steps")
     p.add_argument("--out", type=Path, help="write the bundled model file here when done")
     p.add_argument("--max-steps", type=int, help="stop after this many steps (for tests)")
     p.add_argument("--limit-shapes", type=int, help="train on the first S training shapes only")
-    p.add_argument("--synthetic", type=float, default=0.0,
-                   help="fraction of each batch replaced by procedural shapes (tools/synthetic.py)")
+    p.add_argument(
+        "--synthetic",
+        type=float,
+        default=0.0,
+        help="fraction of each batch replaced by procedural shapes (tools/synthetic.py)",
+    )
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch default)")
     p.add_argument("--report-weights", action="store_true", help="print a digest of each process's weights at the end")
     return p.parse_args(argv)
@@ -163,8 +178,9 @@ class Trainer:
             if phase == "pretrain":
                 loss = losses.pretrain_loss(pts, pred.centers)
             else:
-                loss = losses.skeletal_loss(pts, pred.centers, pred.radii, self.args.lambda_point,
-                                            self.args.lambda_radius)
+                loss = losses.skeletal_loss(
+                    pts, pred.centers, pred.radii, self.args.lambda_point, self.args.lambda_radius
+                )
                 if self.args.lambda_inside:
                     loss = loss + self.args.lambda_inside * losses.inside_loss(pts, normals, pred.centers)
             opt = self.optimizers["points"]
@@ -230,8 +246,14 @@ class Trainer:
             bar.update()
             boundary = self.step in self.phase_ends.values()
             if boundary or self.step % 50 == 0:
-                self.history.append({"step": self.step, "phase": phase, "loss": float(np.mean(window)),
-                                     "seconds": round(time.time() - started, 1)})
+                self.history.append(
+                    {
+                        "step": self.step,
+                        "phase": phase,
+                        "loss": float(np.mean(window)),
+                        "seconds": round(time.time() - started, 1),
+                    }
+                )
             if boundary or self.step % self.args.checkpoint_every == 0 or self.step == self.total:
                 self.save_checkpoint()
         bar.close()
@@ -239,7 +261,7 @@ class Trainer:
             meta = {
                 "name": f"point2skeleton-{self.config.name}",
                 "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
-                        "ShapeNet non-commercial research terms",
+                "ShapeNet non-commercial research terms",
                 "steps": self.step,
                 "schedule_epochs": list(self.args.epochs),
                 "batch_size": self.args.batch_size * self.world,

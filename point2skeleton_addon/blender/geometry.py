@@ -46,8 +46,11 @@ def world_vertices(obj: bpy.types.Object) -> np.ndarray:
 def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.ndarray = ()) -> bpy.types.Mesh:
     """A mesh datablock from arrays (vertices ``(V, 3)``, edges ``(E, 2)``, faces ``(F, 3)``)."""
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(np.asarray(vertices).tolist(), np.asarray(edges, dtype=int).reshape(-1, 2).tolist(),
-                     np.asarray(faces, dtype=int).reshape(-1, 3).tolist())
+    mesh.from_pydata(
+        np.asarray(vertices).tolist(),
+        np.asarray(edges, dtype=int).reshape(-1, 2).tolist(),
+        np.asarray(faces, dtype=int).reshape(-1, 3).tolist(),
+    )
     mesh.validate(clean_customdata=False)
     mesh.update()
     return mesh

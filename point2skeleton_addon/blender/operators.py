@@ -81,8 +81,14 @@ def skeletonize_with_progress(context: bpy.types.Context, objects: list[bpy.type
             context.workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
 
     try:
-        return skeletonize_objects(context, objects, options, sphere_preview=settings.sphere_preview,
-                                   model_file=properties.model_file(context, PACKAGE["name"]), progress=progress)
+        return skeletonize_objects(
+            context,
+            objects,
+            options,
+            sphere_preview=settings.sphere_preview,
+            model_file=properties.model_file(context, PACKAGE["name"]),
+            progress=progress,
+        )
     finally:
         wm.progress_end()
         if context.workspace is not None:
@@ -112,16 +118,31 @@ class P2S_OT_armature(bpy.types.Operator):
 
     max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)
     min_bone_length: bpy.props.FloatProperty(
-        name="Min Bone Length", default=0.04, min=0.0, max=1.0, subtype="FACTOR",
-        description="Shorter bones are merged (fraction of the skeleton's size)")
-    root: bpy.props.EnumProperty(name="Root", items=[
-        ("center", "Most Central", "The junction closest to every end of the skeleton"),
-        ("radius", "Largest Radius", "The junction with the largest sphere"),
-        ("vertex", "Vertex", "The skeletal vertex given by Root Vertex")], default="center")
+        name="Min Bone Length",
+        default=0.04,
+        min=0.0,
+        max=1.0,
+        subtype="FACTOR",
+        description="Shorter bones are merged (fraction of the skeleton's size)",
+    )
+    root: bpy.props.EnumProperty(
+        name="Root",
+        items=[
+            ("center", "Most Central", "The junction closest to every end of the skeleton"),
+            ("radius", "Largest Radius", "The junction with the largest sphere"),
+            ("vertex", "Vertex", "The skeletal vertex given by Root Vertex"),
+        ],
+        default="center",
+    )
     root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)
-    skinning: bpy.props.EnumProperty(name="Skinning", items=[
-        ("AUTO", "Automatic", "Blender's bone heat weights, or radius-aware weights where they fail"),
-        ("RADIUS", "Radius", "Distance to each bone over the skeletal radius there")], default="AUTO")
+    skinning: bpy.props.EnumProperty(
+        name="Skinning",
+        items=[
+            ("AUTO", "Automatic", "Blender's bone heat weights, or radius-aware weights where they fail"),
+            ("RADIUS", "Radius", "Distance to each bone over the skeletal radius there"),
+        ],
+        default="AUTO",
+    )
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
@@ -137,8 +158,10 @@ class P2S_OT_armature(bpy.types.Operator):
         skeleton, source = _skeleton_and_source(context)
         made = []
         if skeleton is None:
-            skeleton = next((o for o in bpy.data.objects if o.get("p2s_source") == source.name
-                             and o.name.endswith("_skeleton")), None)
+            skeleton = next(
+                (o for o in bpy.data.objects if o.get("p2s_source") == source.name and o.name.endswith("_skeleton")),
+                None,
+            )
         if skeleton is None:
             try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
                 outcome = skeletonize_with_progress(context, [source], context.scene.point2skeleton)

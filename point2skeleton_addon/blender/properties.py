@@ -15,8 +15,9 @@ from ..core.options import MODEL, SkeletonizeOptions, settings
 
 # Settings of the Blender layer only (the core does not see them).
 BLENDER_SETTINGS: dict[str, Any] = {
-    "sphere_preview": BoolProperty(name="Sphere Preview", default=False,
-                                   description="Show the skeletal spheres with a Geometry Nodes modifier"),
+    "sphere_preview": BoolProperty(
+        name="Sphere Preview", default=False, description="Show the skeletal spheres with a Geometry Nodes modifier"
+    ),
 }
 
 
@@ -30,8 +31,9 @@ def _property(f: Any, s: Any, model_points: int) -> Any:
     limits = {k: (model_points if v == MODEL else v) for k, v in (("min", s.min), ("max", s.max)) if v is not None}
     if isinstance(f.default, float):
         return FloatProperty(default=f.default, **common, **limits)
-    return IntProperty(default=model_points if f.default is None else f.default, **common,
-                       **{k: int(v) for k, v in limits.items()})
+    return IntProperty(
+        default=model_points if f.default is None else f.default, **common, **{k: int(v) for k, v in limits.items()}
+    )
 
 
 def settings_annotations(model_points: int) -> dict[str, Any]:
@@ -67,8 +69,12 @@ class P2S_SceneSettings(bpy.types.PropertyGroup):
 class P2S_Preferences(bpy.types.AddonPreferences):
     bl_idname = __package__  # replaced by the extension's package in register()
 
-    model_file: StringProperty(name="Model File", subtype="FILE_PATH", default="",  # type: ignore[valid-type]
-                               description="A custom Point2Skeleton model file; empty for the bundled model")
+    model_file: StringProperty(
+        name="Model File",
+        subtype="FILE_PATH",
+        default="",  # type: ignore[valid-type]
+        description="A custom Point2Skeleton model file; empty for the bundled model",
+    )
 
     def draw(self, context: bpy.types.Context) -> None:
         self.layout.prop(self, "model_file")

@@ -98,8 +98,14 @@ def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, m
     return used
 
 
-def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Object | None,
-                      envelope: bpy.types.Object | None = None, options=None, method: str = "AUTO"):
+def rig_from_skeleton(
+    context,
+    skeleton: bpy.types.Object,
+    source: bpy.types.Object | None,
+    envelope: bpy.types.Object | None = None,
+    options=None,
+    method: str = "AUTO",
+):
     """Build ``<source>_rig`` from a ``*_skeleton`` object and skin the source mesh, or the
     envelope when the source is only points (an envelope is built if there is none).
 

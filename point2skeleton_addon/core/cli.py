@@ -25,12 +25,21 @@ def _parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("skeletonize", help="point cloud or mesh -> skeletal mesh")
     s.add_argument("input", type=Path, help=f"a file ({', '.join(INPUT_FORMATS)}) or a folder of them (batch)")
-    s.add_argument("--output", "-o", type=Path, required=True,
-                   help=f"skeletal mesh file ({', '.join(SKELETON_FORMATS)}); a folder for a batch")
-    s.add_argument("--format", choices=[f[1:] for f in SKELETON_FORMATS], default="npz",
-                   help="batch output format (default npz)")
-    s.add_argument("--envelope", type=Path,
-                   help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)")
+    s.add_argument(
+        "--output",
+        "-o",
+        type=Path,
+        required=True,
+        help=f"skeletal mesh file ({', '.join(SKELETON_FORMATS)}); a folder for a batch",
+    )
+    s.add_argument(
+        "--format", choices=[f[1:] for f in SKELETON_FORMATS], default="npz", help="batch output format (default npz)"
+    )
+    s.add_argument(
+        "--envelope",
+        type=Path,
+        help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)",
+    )
     s.add_argument("--device", default="cpu")
     s.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
     add_arguments(s)
@@ -47,8 +56,9 @@ def _check_suffix(path: Path, allowed: tuple[str, ...], what: str) -> None:
         raise InputError(f"{what} '{path}' must end in one of {', '.join(allowed)}")
 
 
-def _skeletonize_file(src: Path, out: Path, env: Path | None, options: SkeletonizeOptions,
-                      args: argparse.Namespace) -> SkeletalMesh:
+def _skeletonize_file(
+    src: Path, out: Path, env: Path | None, options: SkeletonizeOptions, args: argparse.Namespace
+) -> SkeletalMesh:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         data, normals = read_geometry(src)
@@ -68,8 +78,10 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
         if args.envelope is not None:
             _check_suffix(args.envelope, ENVELOPE_FORMATS, "envelope")
         skel = _skeletonize_file(args.input, args.output, args.envelope, options, args)
-        print(f"{args.input.name}: {skel.num_vertices} spheres, {len(skel.edges)} edges, "
-              f"{len(skel.faces)} faces -> {args.output}")
+        print(
+            f"{args.input.name}: {skel.num_vertices} spheres, {len(skel.edges)} edges, "
+            f"{len(skel.faces)} faces -> {args.output}"
+        )
         return 0
 
     from tqdm import tqdm
@@ -98,8 +110,10 @@ def _run_envelope(args: argparse.Namespace) -> int:
     _check_suffix(args.output, ENVELOPE_FORMATS, "output")
     mesh = envelope(SkeletalMesh.load(args.skeleton), **from_arguments(args).envelope_arguments())
     write_envelope(mesh, args.output)
-    print(f"{args.skeleton.name}: envelope with {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
-          f"watertight={mesh.is_watertight} -> {args.output}")
+    print(
+        f"{args.skeleton.name}: envelope with {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
+        f"watertight={mesh.is_watertight} -> {args.output}"
+    )
     return 0
 
 

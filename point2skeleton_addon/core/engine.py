@@ -48,8 +48,9 @@ def _predict(model: Point2Skeleton, points: torch.Tensor, n: int) -> SkeletalPre
     return pred
 
 
-def _links(model: Point2Skeleton, pred: SkeletalPrediction, prep: PreparedInput, points: torch.Tensor,
-           meshing: MeshingOptions) -> NetworkLinks:
+def _links(
+    model: Point2Skeleton, pred: SkeletalPrediction, prep: PreparedInput, points: torch.Tensor, meshing: MeshingOptions
+) -> NetworkLinks:
     """The initial graph and the GAE's link probabilities, as numpy, ready for meshing."""
     graph = initial_graph(pred.centers, points)
     prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
@@ -99,8 +100,14 @@ def skeletonize(
     n = options.network_spheres(cfg.skeletal_points)
     with timed(timings, "prepare"):
         raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
-        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=options.seed,
-                              drop_nonfinite=drop_nonfinite, normals=raw_normals if options.refine else None)
+        prep = prepare_points(
+            raw,
+            cfg.input_points,
+            cfg.levels[0].npoint,
+            seed=options.seed,
+            drop_nonfinite=drop_nonfinite,
+            normals=raw_normals if options.refine else None,
+        )
         points = torch.from_numpy(prep.points)[None].to(device)
     with timed(timings, "network"), torch.inference_mode():
         pred = _predict(model.to(device), points, n)
@@ -115,8 +122,12 @@ def skeletonize(
         with timed(timings, "refine"):
             cloud = OrientedCloud.from_arrays(prep.points, prep.normals)
         skel = refine(centers, radii, links, cloud, refinement, timings)
-    return SkeletalMesh(centers=prep.to_world(skel.centers), radii=(skel.radii * prep.scale).astype(np.float32),
-                        edges=skel.edges, faces=skel.faces)
+    return SkeletalMesh(
+        centers=prep.to_world(skel.centers),
+        radii=(skel.radii * prep.scale).astype(np.float32),
+        edges=skel.edges,
+        faces=skel.faces,
+    )
 
 
 def model_info(model_file: str | Path | None = None) -> dict:

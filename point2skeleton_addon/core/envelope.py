@@ -40,11 +40,13 @@ def primitive_spheres(skel: SkeletalMesh) -> np.ndarray:
     used[skel.edges.ravel()] = True
     used[skel.faces.ravel()] = True
     lone = np.flatnonzero(~used)
-    return np.concatenate([
-        skel.faces,
-        skel.edges[:, [0, 1, 1]],
-        np.repeat(lone[:, None], 3, axis=1),
-    ]).astype(np.int64)
+    return np.concatenate(
+        [
+            skel.faces,
+            skel.edges[:, [0, 1, 1]],
+            np.repeat(lone[:, None], 3, axis=1),
+        ]
+    ).astype(np.int64)
 
 
 def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
@@ -55,9 +57,7 @@ def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
     return np.maximum(r, max(MIN_RADIUS_FRACTION * diag, 1e-9)), diag
 
 
-def _primitive_meshes(
-    skel: SkeletalMesh, resolution: int, edge_fraction: float
-) -> list[tuple[np.ndarray, np.ndarray]]:
+def _primitive_meshes(skel: SkeletalMesh, resolution: int, edge_fraction: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """Closed meshes of every primitive, grouped by subdivision level: a list of vertices
     ``(P_l, V_l, 3)`` with the faces ``(T_l, 3)`` they share.
 
@@ -123,15 +123,17 @@ def envelope(
 
     import manifold3d
 
-    parts = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tris.astype(np.uint32)))
-             for v, tris in groups for vp in v.astype(np.float32)]
+    parts = [
+        manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tris.astype(np.uint32)))
+        for v, tris in groups
+        for vp in v.astype(np.float32)
+    ]
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
     out = union.to_mesh()
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 
 
-def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray,
-                         r2: np.ndarray) -> np.ndarray:
+def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     """Signed distance ``(Q, P)`` from points ``(Q, 3)`` to the hulls of sphere pairs ``(P, ...)``.
 
     In the plane of the axis, the tangent line touches sphere 1 at ``r1 (s, k)`` and sphere 2 at
@@ -160,8 +162,9 @@ def _slab_plane_distance(q: np.ndarray, c: np.ndarray, r: np.ndarray) -> np.ndar
     u, v = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
     m = np.cross(u, v)
     m_len = np.linalg.norm(m, axis=-1)
-    gram = np.stack([np.stack([(u * u).sum(-1), (u * v).sum(-1)], -1),
-                     np.stack([(u * v).sum(-1), (v * v).sum(-1)], -1)], -2)
+    gram = np.stack(
+        [np.stack([(u * u).sum(-1), (u * v).sum(-1)], -1), np.stack([(u * v).sum(-1), (v * v).sum(-1)], -1)], -2
+    )
     rhs = np.stack([r[:, 0] - r[:, 1], r[:, 0] - r[:, 2]], -1)
     ok = m_len > 1e-12
     gram[~ok] = np.eye(2)

@@ -84,13 +84,15 @@ def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
     the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
     p = torch.as_tensor(np.asarray(points, np.float64))
     kk = min(k, len(p) - 1)
-    r2 = torch.cat([torch.cdist(p[s : s + 2048], p).topk(kk + 1, largest=False).values[:, kk]
-                    for s in range(0, len(p), 2048)]).square()
+    r2 = torch.cat(
+        [torch.cdist(p[s : s + 2048], p).topk(kk + 1, largest=False).values[:, kk] for s in range(0, len(p), 2048)]
+    ).square()
     return (np.pi * r2 / k).numpy()
 
 
-def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
-                  areas: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
+def winding_field(
+    points: np.ndarray, normals: np.ndarray, k: int = 8, areas: np.ndarray | None = None
+) -> Callable[[np.ndarray], np.ndarray]:
     """``w(query)``: the generalized winding number ``(Q,)`` of an oriented point cloud at
     points ``(Q, 3)``, with the cloud's tensors prepared once (see ``winding_number``)."""
     p = torch.as_tensor(np.asarray(points, np.float32))
@@ -110,8 +112,9 @@ def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
     return field
 
 
-def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8,
-                   areas: np.ndarray | None = None) -> np.ndarray:
+def winding_number(
+    query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8, areas: np.ndarray | None = None
+) -> np.ndarray:
     """Generalized winding number ``(Q,)`` of an oriented point cloud at ``query`` ``(Q, 3)``.
 
     The dipole sum of Barill et al. 2018 ("Fast winding numbers for soups and clouds"):

@@ -71,8 +71,9 @@ class MedialRefinement:
     moved: np.ndarray
 
 
-def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.ndarray,
-                          margin: float = 0.0) -> np.ndarray:
+def shrinking_ball_radius(
+    origins: np.ndarray, normals: np.ndarray, points: np.ndarray, margin: float = 0.0
+) -> np.ndarray:
     """Radius ``(Q,)`` of the largest ball tangent at each origin ``(Q, 3)`` on the inner side
     of its outward unit normal ``(Q, 3)`` that holds none of ``points`` ``(P, 3)`` deeper than
     ``margin`` (inf if nothing bounds it).
@@ -175,13 +176,15 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     finite = np.isfinite(ball)
     confirmed = np.zeros(len(ball), dtype=bool)
     if finite.any():
-        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (ball[finite, None, None]
-                                                                                 * normal[finite][:, None])
+        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
+            ball[finite, None, None] * normal[finite][:, None]
+        )
         confirmed[finite] = inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
     depth = ball.copy()
     if (~confirmed).any():
-        depth[~confirmed] = np.minimum(ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed],
-                                                                      inside, diag) / 2)
+        depth[~confirmed] = np.minimum(
+            ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed], inside, diag) / 2
+        )
     depth = depth.reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
     weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
@@ -202,8 +205,9 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     return out
 
 
-def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
-                 cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray]:
+def inside_links(
+    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, cloud: OrientedCloud
+) -> tuple[np.ndarray, np.ndarray]:
     """The curve edges ``(E', 2)`` and faces ``(F', 3)`` of a skeletal mesh that stay inside the
     surface.
 
@@ -221,19 +225,20 @@ def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
     probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    segment_in = ok[len(f):].reshape(-1, 3).all(1)
+    segment_in = ok[len(f) :].reshape(-1, 3).all(1)
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
     covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
     freed = sides.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
-    curve = np.concatenate([e[segment_in[3 * len(f):]], freed])
+    curve = np.concatenate([e[segment_in[3 * len(f) :]], freed])
     curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
     curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
     return curve.reshape(-1, 2).astype(np.int64), f[keep]
 
 
-def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float,
-               max_new: int) -> tuple[np.ndarray, np.ndarray]:
+def cover_gaps(
+    centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float, max_new: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Spheres on the medial axis for the parts of the surface that no sphere reaches.
 
     The network sometimes leaves a thin part (a chair leg) without any sphere. A surface point
@@ -280,8 +285,15 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
     return np.array(new_c).reshape(-1, 3), np.array(new_r)
 
 
-def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, cloud: OrientedCloud,
-                     links: np.ndarray, neighbours: int = 2, tries: int = 16) -> np.ndarray:
+def link_new_spheres(
+    centers: np.ndarray,
+    radii: np.ndarray,
+    first_new: int,
+    cloud: OrientedCloud,
+    links: np.ndarray,
+    neighbours: int = 2,
+    tries: int = 16,
+) -> np.ndarray:
     """Curve edges ``(E, 2)`` for the spheres ``first_new..N-1``.
 
     Each new sphere links to its ``neighbours`` nearest spheres (by the gap between their
@@ -327,8 +339,14 @@ def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, clo
     return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out
 
 
-def refine(centers: np.ndarray, radii: np.ndarray, network: NetworkLinks, cloud: OrientedCloud,
-           options: RefineOptions = RefineOptions(), timings: dict | None = None) -> NormalizedSkeleton:
+def refine(
+    centers: np.ndarray,
+    radii: np.ndarray,
+    network: NetworkLinks,
+    cloud: OrientedCloud,
+    options: RefineOptions = RefineOptions(),
+    timings: dict | None = None,
+) -> NormalizedSkeleton:
     """The medial refinement, in one call: the network's spheres and links in, a skeleton out.
 
     Args:

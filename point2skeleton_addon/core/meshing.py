@@ -59,8 +59,9 @@ def chordless_quads(adj: np.ndarray) -> np.ndarray:
     return np.column_stack([i[p], j, k[p], m])
 
 
-def loop_support(quads: np.ndarray, centers: np.ndarray, radii: np.ndarray, points: np.ndarray,
-                 depth: float) -> np.ndarray:
+def loop_support(
+    quads: np.ndarray, centers: np.ndarray, radii: np.ndarray, points: np.ndarray, depth: float
+) -> np.ndarray:
     """Number of input points ``(Q,)`` that project onto each quad (split along 0-2) within
     ``depth`` times the quad's largest radius from its plane."""
     if len(quads) == 0:
@@ -88,8 +89,14 @@ class MeshTopology:
     edges: np.ndarray
 
 
-def build_mesh(adj: np.ndarray, link_prob: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-               points: np.ndarray, options: MeshingOptions = MeshingOptions()) -> MeshTopology:
+def build_mesh(
+    adj: np.ndarray,
+    link_prob: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    points: np.ndarray,
+    options: MeshingOptions = MeshingOptions(),
+) -> MeshTopology:
     """Triangle extraction, hole filling and boundary refinement.
 
     Args:
@@ -129,10 +136,12 @@ def build_mesh(adj: np.ndarray, link_prob: np.ndarray, centers: np.ndarray, radi
         k_new2 = linked[boundary[:, 1]] & ~adj[boundary[:, 1]] & adj[boundary[:, 0]] & on_boundary[None]
         r1, k1 = np.nonzero(k_new)
         r2, k2 = np.nonzero(k_new2)
-        new = np.concatenate([
-            np.column_stack([boundary[r1], k1]),
-            np.column_stack([boundary[r2, ::-1], k2]),
-        ])
+        new = np.concatenate(
+            [
+                np.column_stack([boundary[r1], k1]),
+                np.column_stack([boundary[r2, ::-1], k2]),
+            ]
+        )
         if len(new):
             faces.append(new)
             adj[new[:, 0], new[:, 2]] = adj[new[:, 2], new[:, 0]] = True
@@ -157,8 +166,9 @@ def distance_to_mesh(points: np.ndarray, centers: np.ndarray, edges: np.ndarray,
     return d
 
 
-def reestimate_radii(combination: np.ndarray, context_xyz: np.ndarray, centers: np.ndarray,
-                     edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def reestimate_radii(
+    combination: np.ndarray, context_xyz: np.ndarray, centers: np.ndarray, edges: np.ndarray, faces: np.ndarray
+) -> np.ndarray:
     """Radii ``R = Wᵀ D`` ``(N,)`` with D the distances of the K' context points ``(K', 3)`` to
     the final mesh; ``combination`` is W ``(K', N)``."""
     return sphere_radii(combination, distance_to_mesh(context_xyz, centers, edges, faces))

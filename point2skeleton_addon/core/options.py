@@ -43,29 +43,59 @@ class SkeletonizeOptions:
     the "envelope" group. Values are checked on construction (``InputError``)."""
 
     skeletal_points: int | None = setting(
-        None, "Skeletal Points", "Number of skeletal spheres the network predicts (default: all of the model's); "
+        None,
+        "Skeletal Points",
+        "Number of skeletal spheres the network predicts (default: all of the model's); "
         "fewer are a farthest-point subset. Refine Spheres adds up to a quarter more where the surface is uncovered",
-        min=1, max=MODEL)
-    seed: int = setting(0, "Seed", "Seed of the point subsampling: the same input and seed give the same result",
-                        min=0)
+        min=1,
+        max=MODEL,
+    )
+    seed: int = setting(0, "Seed", "Seed of the point subsampling: the same input and seed give the same result", min=0)
     vertices_only: bool = setting(False, "Vertices Only", "Use a mesh's vertices instead of sampling its surface")
     refine: bool = setting(
-        True, "Refine Spheres", "Move each sphere onto the largest ball inside the surface at its nearest surface "
+        True,
+        "Refine Spheres",
+        "Move each sphere onto the largest ball inside the surface at its nearest surface "
         "point, drop links that leave the surface and add spheres where the surface is uncovered (needs normals: a "
-        "mesh's faces, or the normals of a point cloud; without them nothing is refined)")
-    envelope: bool = setting(False, "Envelope", "Also build the envelope: the interpolated sphere/cone/slab surface",
-                             group="envelope", cli="")
+        "mesh's faces, or the normals of a point cloud; without them nothing is refined)",
+    )
+    envelope: bool = setting(
+        False,
+        "Envelope",
+        "Also build the envelope: the interpolated sphere/cone/slab surface",
+        group="envelope",
+        cli="",
+    )
     envelope_mode: str = setting(
-        "watertight", "Mode", "Watertight: one closed surface; primitives: overlapping closed primitives (faster)",
-        choices=(("watertight", "One closed 2-manifold surface: the union of all spheres, cones and slabs"),
-                 ("primitives", "The closed spheres, cones and slabs, overlapping (fast)")),
-        group="envelope", cli="--envelope-mode")
+        "watertight",
+        "Mode",
+        "Watertight: one closed surface; primitives: overlapping closed primitives (faster)",
+        choices=(
+            ("watertight", "One closed 2-manifold surface: the union of all spheres, cones and slabs"),
+            ("primitives", "The closed spheres, cones and slabs, overlapping (fast)"),
+        ),
+        group="envelope",
+        cli="--envelope-mode",
+    )
     envelope_resolution: int = setting(
-        3, "Resolution", "Finest icosphere subdivision of an envelope primitive; small spheres use coarser ones",
-        min=0, max=5, group="envelope", cli="--resolution")
+        3,
+        "Resolution",
+        "Finest icosphere subdivision of an envelope primitive; small spheres use coarser ones",
+        min=0,
+        max=5,
+        group="envelope",
+        cli="--resolution",
+    )
     envelope_edge_fraction: float = setting(
-        0.03, "Edge Fraction", "Longest edge on a primitive's spheres, as a fraction of the bounding-box diagonal "
-        "(0: every primitive at the finest resolution)", min=0.0, max=1.0, group="envelope", cli="--edge-fraction")
+        0.03,
+        "Edge Fraction",
+        "Longest edge on a primitive's spheres, as a fraction of the bounding-box diagonal "
+        "(0: every primitive at the finest resolution)",
+        min=0.0,
+        max=1.0,
+        group="envelope",
+        cli="--edge-fraction",
+    )
 
     def __post_init__(self) -> None:
         for f, s in settings():
@@ -94,8 +124,11 @@ class SkeletonizeOptions:
 
     def envelope_arguments(self) -> dict[str, Any]:
         """Keyword arguments of ``envelope.envelope`` for these settings."""
-        return {"resolution": self.envelope_resolution, "edge_fraction": self.envelope_edge_fraction,
-                "watertight": self.envelope_mode == "watertight"}
+        return {
+            "resolution": self.envelope_resolution,
+            "edge_fraction": self.envelope_edge_fraction,
+            "watertight": self.envelope_mode == "watertight",
+        }
 
 
 def settings(group: str | None = None) -> list[tuple[Any, Setting]]:
@@ -119,9 +152,14 @@ def add_arguments(parser: argparse.ArgumentParser, group: str | None = None) -> 
             continue
         limits = f" ({s.min}-{s.max})" if s.min is not None and isinstance(s.max, int | float) else ""
         default = "" if f.default is None else f" (default {f.default})"
-        parser.add_argument(flag, dest=f.name, type=type(f.default) if f.default is not None else int,
-                            default=f.default, choices=[c for c, _ in s.choices] or None,
-                            help=f"{s.doc}{limits}{default}")
+        parser.add_argument(
+            flag,
+            dest=f.name,
+            type=type(f.default) if f.default is not None else int,
+            default=f.default,
+            choices=[c for c, _ in s.choices] or None,
+            help=f"{s.doc}{limits}{default}",
+        )
 
 
 def from_arguments(args: argparse.Namespace, **values: Any) -> SkeletonizeOptions:

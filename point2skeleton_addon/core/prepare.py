@@ -75,8 +75,15 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
     return arr
 
 
-def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
-                   drop_nonfinite: bool = True, normals: np.ndarray | None = None) -> PreparedInput:
+def prepare_points(
+    points: np.ndarray,
+    k: int,
+    ordered: int,
+    *,
+    seed: int = 0,
+    drop_nonfinite: bool = True,
+    normals: np.ndarray | None = None,
+) -> PreparedInput:
     """Validate, normalize and subsample ``(M, 3)`` points to exactly ``k``.
 
     M > k: farthest point sampling (after a seeded random subset of ``PRESAMPLE_FACTOR * k``
@@ -103,8 +110,13 @@ def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
     # then duplicates, so trimming the tail keeps every distinct point.
     sel = sel[farthest_first_order(torch.from_numpy(x[sel])[None], first)[0].numpy()[:k]]
     unit = None if normals is None else unitize(normals[sel]).astype(np.float32)
-    return PreparedInput(points=np.ascontiguousarray(x[sel]), offset=offset.astype(np.float32), scale=scale,
-                         ordered=ordered, normals=unit)
+    return PreparedInput(
+        points=np.ascontiguousarray(x[sel]),
+        offset=offset.astype(np.float32),
+        scale=scale,
+        ordered=ordered,
+        normals=unit,
+    )
 
 
 def _with_normals(points, normals) -> tuple[np.ndarray, np.ndarray]:
@@ -132,8 +144,9 @@ def canonical_faces(faces: np.ndarray) -> np.ndarray:
     return f[np.lexsort(f.T[::-1])]
 
 
-def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, *,
-                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def sample_surface(
+    vertices: np.ndarray, faces: np.ndarray, count: int, *, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Area-weighted random samples ``(count, 3)`` on a triangle mesh's surface (trimesh), and
     the unit normals ``(count, 3)`` of the faces they lie on (outward for a mesh wound
     counter-clockwise seen from outside, as Blender and most formats do).

@@ -326,8 +326,16 @@ def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones
             parent = len(heads) - 1
         last_bone_at[chain[-1]] = parent
     heads, tails = np.array(heads), np.array(tails)
-    return Bones(heads, tails, _up_vectors(heads, tails), np.array(radii), np.array(parents), names,
-                 np.array(chain_ids), np.array(deform))
+    return Bones(
+        heads,
+        tails,
+        _up_vectors(heads, tails),
+        np.array(radii),
+        np.array(parents),
+        names,
+        np.array(chain_ids),
+        np.array(deform),
+    )
 
 
 def _connector(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, chain: list[int]) -> int:
@@ -361,8 +369,9 @@ def radius_weights(vertices: np.ndarray, bones: Bones, max_influences: int = 4, 
     return w / w.sum(1, keepdims=True)
 
 
-def implausible_weights(vertices: np.ndarray, bones: Bones, weights: np.ndarray, factor: float = 3.0,
-                        share: float = 0.25) -> np.ndarray:
+def implausible_weights(
+    vertices: np.ndarray, bones: Bones, weights: np.ndarray, factor: float = 3.0, share: float = 0.25
+) -> np.ndarray:
     """``(M,)`` bool: vertices with no weight, or with more than ``share`` of their weight in
     ``weights`` ``(M, B)`` on bones more than ``factor`` times as far (distance over radius) as
     their nearest deforming bone. Blender's bone heat sometimes gives part of a body to a limb's

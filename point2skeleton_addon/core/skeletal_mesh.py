@@ -120,8 +120,9 @@ def _write_ply(s: SkeletalMesh, path: Path) -> None:
     edge["vertex1"], edge["vertex2"] = s.edges.T
     face = np.empty(len(s.faces), dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = s.faces
-    PlyData([PlyElement.describe(vert, "vertex"), PlyElement.describe(edge, "edge"),
-             PlyElement.describe(face, "face")]).write(str(path))
+    PlyData(
+        [PlyElement.describe(vert, "vertex"), PlyElement.describe(edge, "edge"), PlyElement.describe(face, "face")]
+    ).write(str(path))
 
 
 def _read_ply(path: Path) -> SkeletalMesh:
@@ -132,5 +133,9 @@ def _read_ply(path: Path) -> SkeletalMesh:
     names = {el.name for el in ply.elements}
     e = np.column_stack([ply["edge"]["vertex1"], ply["edge"]["vertex2"]]) if "edge" in names else None
     f = np.vstack(ply["face"]["vertex_indices"]) if "face" in names and len(ply["face"].data) else None
-    return SkeletalMesh(np.column_stack([v["x"], v["y"], v["z"]]), v["radius"],
-                        e if e is not None else np.empty((0, 2)), f if f is not None else np.empty((0, 3)))
+    return SkeletalMesh(
+        np.column_stack([v["x"], v["y"], v["z"]]),
+        v["radius"],
+        e if e is not None else np.empty((0, 2)),
+        f if f is not None else np.empty((0, 3)),
+    )

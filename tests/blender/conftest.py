@@ -25,8 +25,11 @@ def pytest_configure(config) -> None:
 @pytest.fixture(scope="session")
 def extension_zip(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"), "--output-dir", str(out)],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "build_extension.py"), "--output-dir", str(out)],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     return next(out.glob("*.zip"))
 
 
@@ -34,8 +37,9 @@ def extension_zip(tmp_path_factory) -> Path:
 def extension(extension_zip):
     import bpy
 
-    result = bpy.ops.extensions.package_install_files(filepath=str(extension_zip), repo="user_default",
-                                                      enable_on_install=True)
+    result = bpy.ops.extensions.package_install_files(
+        filepath=str(extension_zip), repo="user_default", enable_on_install=True
+    )
     assert result == {"FINISHED"}
     return importlib.import_module(MODULE)
 

@@ -12,8 +12,10 @@ from blender_helpers import ROOT, USER_RESOURCES, capsule_points
 
 
 def _ply_points(path, points):
-    header = f"ply\nformat ascii 1.0\nelement vertex {len(points)}\nproperty float x\nproperty float y\n" \
-             "property float z\nend_header\n"
+    header = (
+        f"ply\nformat ascii 1.0\nelement vertex {len(points)}\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n"
+    )
     path.write_text(header + "\n".join(" ".join(f"{v:.6f}" for v in p) for p in points) + "\n")
 
 
@@ -32,14 +34,35 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
     (src / "broken.stl").write_bytes(b"solid nothing\nthis is not an stl\n")
     out, blend = tmp_path / "out", tmp_path / "scene.blend"
     env = dict(os.environ, BLENDER_USER_RESOURCES=USER_RESOURCES)
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "batch_skeletonize.py"), "--input", str(src),
-                        "--output", str(out), "--envelope", "--armature", "--blend", str(blend)],
-                       env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "batch_skeletonize.py"),
+            "--input",
+            str(src),
+            "--output",
+            str(out),
+            "--envelope",
+            "--armature",
+            "--blend",
+            str(blend),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 1, r.stdout + r.stderr
     assert "broken.stl" in r.stderr
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["capsule.npz", "capsule.ply", "capsule_envelope.ply", "plank.npz", "plank.ply",
-                     "plank_envelope.ply"]
+    assert names == [
+        "capsule.npz",
+        "capsule.ply",
+        "capsule_envelope.ply",
+        "plank.npz",
+        "plank.ply",
+        "plank_envelope.ply",
+    ]
     with np.load(out / "capsule.npz") as d:
         assert sorted(d.files) == ["centers", "edges", "faces", "radii"]
         assert (np.linalg.norm(d["centers"][:, 1:], axis=1) < 0.25).all()  # inside the capsule

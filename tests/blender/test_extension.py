@@ -106,8 +106,11 @@ def test_envelope_and_sphere_preview(scene):
     assert skel.modifiers[0].type == "NODES" and skel.modifiers[0].node_group is not None
     _, radii = skeleton_arrays(skel)
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    scales = [inst.matrix_world.to_scale()[0] for inst in depsgraph.object_instances
-              if inst.is_instance and inst.parent and inst.parent.original == skel]
+    scales = [
+        inst.matrix_world.to_scale()[0]
+        for inst in depsgraph.object_instances
+        if inst.is_instance and inst.parent and inst.parent.original == skel
+    ]
     assert len(scales) == len(radii)
     np.testing.assert_allclose(sorted(scales), sorted(radii), rtol=1e-4)
 

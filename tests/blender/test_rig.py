@@ -29,8 +29,11 @@ def _junctions(armature):
     chains: dict[str, list] = {}
     for b in armature.data.bones:
         chains.setdefault(b.name.split(".")[0], []).append(b)
-    ends = [tuple(np.round(end, 4)) for bones in chains.values()
-            for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)]
+    ends = [
+        tuple(np.round(end, 4))
+        for bones in chains.values()
+        for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)
+    ]
     return {e for e in set(ends) if ends.count(e) >= 3}
 
 

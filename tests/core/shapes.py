@@ -33,8 +33,7 @@ def box_points(extents, n: int = 4000, seed: int = 0) -> np.ndarray:
     return trimesh.sample.sample_surface(trimesh.creation.box(extents=extents), n, seed=seed)[0]
 
 
-def torus_arc_points(n: int = 4000, major: float = 1.0, minor: float = 0.05, seed: int = 0,
-                     normals: bool = False):
+def torus_arc_points(n: int = 4000, major: float = 1.0, minor: float = 0.05, seed: int = 0, normals: bool = False):
     """Surface samples ``(n, 3)`` of a thin tube bent into three quarters of a circle in the xy
     plane; with ``normals``, also their outward unit normals ``(n, 3)``."""
     rng = np.random.default_rng(seed)

@@ -11,8 +11,9 @@ from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "point2skeleton_addon", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "point2skeleton_addon", *map(str, args)], cwd=ROOT, capture_output=True, text=True
+    )
 
 
 def test_single_file_with_envelope(tmp_path):

@@ -111,8 +111,13 @@ def test_mesh_input_is_surface_sampled_or_uses_vertices():
 
 @pytest.mark.parametrize(
     ("points", "message"),
-    [(np.empty((0, 3)), "no points"), (np.eye(3), "at least 4"), (np.ones((9, 3)), "identical"),
-     (np.full((9, 3), np.inf), "NaN or inf"), (np.zeros((9, 4)), "shape")],
+    [
+        (np.empty((0, 3)), "no points"),
+        (np.eye(3), "at least 4"),
+        (np.ones((9, 3)), "identical"),
+        (np.full((9, 3), np.inf), "NaN or inf"),
+        (np.zeros((9, 4)), "shape"),
+    ],
 )
 def test_bad_input_is_a_value_error(points, message):
     with pytest.raises(ValueError, match=message):

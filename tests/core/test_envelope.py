@@ -104,8 +104,15 @@ def test_union_removes_the_inside():
         SkeletalMesh([[0, 0, 0], [1, 0, 0], [5, 5, 5]], [0.1, 0.1, 0.3], [[0, 1]]),
         SkeletalMesh([[0, 0, 0]], [0.5]),
     ],
-    ids=["zero-radii", "tiny-radius", "collinear-face", "duplicate-centers", "sphere-in-sphere",
-         "isolated-vertex", "single-sphere"],
+    ids=[
+        "zero-radii",
+        "tiny-radius",
+        "collinear-face",
+        "duplicate-centers",
+        "sphere-in-sphere",
+        "isolated-vertex",
+        "single-sphere",
+    ],
 )
 def test_degenerate_skeletons_still_give_a_closed_surface(skel):
     for watertight in (True, False):

@@ -27,8 +27,7 @@ def test_point_to_sphere_loss_is_zero_on_the_sphere_and_grows_off_it():
 def test_skeletal_loss_combines_with_the_paper_weights():
     pts = _sphere_points([0.0, 0, 0], 0.3)
     c, r = torch.zeros(1, 1, 3), torch.full((1, 1), 0.25)
-    expected = (losses.sampling_loss(pts, c, r) + 0.3 * losses.point_to_sphere_loss(pts, c, r)
-                - 0.4 * r.mean())
+    expected = losses.sampling_loss(pts, c, r) + 0.3 * losses.point_to_sphere_loss(pts, c, r) - 0.4 * r.mean()
     assert torch.allclose(losses.skeletal_loss(pts, c, r), expected)
 
 

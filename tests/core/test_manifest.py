@@ -21,8 +21,9 @@ def test_entry_point_only_registers_and_has_no_bl_info():
     tree = ast.parse((ROOT / "__init__.py").read_text())
     names = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert names == {"register", "unregister"}
-    assert not any(isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "bl_info" for t in n.targets)
-                   for n in tree.body)
+    assert not any(
+        isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "bl_info" for t in n.targets) for n in tree.body
+    )
 
 
 def test_extension_imports_are_relative():

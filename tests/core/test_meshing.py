@@ -85,10 +85,14 @@ def test_boundary_refinement_closes_a_triangle_the_gae_predicts():
 def test_distance_to_mesh_and_radius_reestimation():
     centers = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0]], float)
     q = np.array([[0.5, 0.5, 0.3], [1, -1, 0], [5, 0, 0]])
-    np.testing.assert_allclose(distance_to_mesh(q, centers, np.empty((0, 2), int), np.array([[0, 1, 2]])),
-                               [0.3, 1.0, 3.0], atol=1e-9)
-    np.testing.assert_allclose(distance_to_mesh(q, centers, np.array([[0, 1]]), np.empty((0, 3), int)),
-                               [np.hypot(0.5, 0.3), 1.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(
+        distance_to_mesh(q, centers, np.empty((0, 2), int), np.array([[0, 1, 2]])), [0.3, 1.0, 3.0], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        distance_to_mesh(q, centers, np.array([[0, 1]]), np.empty((0, 3), int)),
+        [np.hypot(0.5, 0.3), 1.0, 3.0],
+        atol=1e-9,
+    )
     w = np.array([[1.0, 0, 0], [0, 0.5, 0], [0, 0.5, 1.0]])  # (K'=3, N=3), columns sum to 1
     r = reestimate_radii(w, q, centers, np.empty((0, 2), int), np.array([[0, 1, 2]]))
     np.testing.assert_allclose(r, [0.3, 2.0, 3.0], atol=1e-9)

@@ -11,8 +11,17 @@ from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.options import SkeletonizeOptions, add_arguments, from_arguments, settings
 
 
-@pytest.mark.parametrize("bad", [{"seed": -1}, {"envelope_mode": "blobs"}, {"envelope_resolution": 6},
-                                 {"skeletal_points": 0}, {"refine": "yes"}, {"envelope_edge_fraction": 2.0}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"seed": -1},
+        {"envelope_mode": "blobs"},
+        {"envelope_resolution": 6},
+        {"skeletal_points": 0},
+        {"refine": "yes"},
+        {"envelope_edge_fraction": 2.0},
+    ],
+)
 def test_out_of_range_settings_are_refused(bad):
     with pytest.raises(InputError, match=next(iter(bad))):
         SkeletonizeOptions(**bad)
@@ -35,11 +44,32 @@ def test_command_line_flags_follow_the_fields():
     p = argparse.ArgumentParser()
     add_arguments(p)
     assert from_arguments(p.parse_args([])) == SkeletonizeOptions()
-    args = p.parse_args(["--no-refine", "--vertices-only", "--skeletal-points", "40", "--seed", "3",
-                         "--envelope-mode", "primitives", "--resolution", "2", "--edge-fraction", "0"])
+    args = p.parse_args(
+        [
+            "--no-refine",
+            "--vertices-only",
+            "--skeletal-points",
+            "40",
+            "--seed",
+            "3",
+            "--envelope-mode",
+            "primitives",
+            "--resolution",
+            "2",
+            "--edge-fraction",
+            "0",
+        ]
+    )
     assert from_arguments(args, envelope=True) == SkeletonizeOptions(
-        refine=False, vertices_only=True, skeletal_points=40, seed=3, envelope=True, envelope_mode="primitives",
-        envelope_resolution=2, envelope_edge_fraction=0.0)
+        refine=False,
+        vertices_only=True,
+        skeletal_points=40,
+        seed=3,
+        envelope=True,
+        envelope_mode="primitives",
+        envelope_resolution=2,
+        envelope_edge_fraction=0.0,
+    )
     with pytest.raises(SystemExit):
         p.parse_args(["--envelope-mode", "blobs"])
     only = argparse.ArgumentParser()

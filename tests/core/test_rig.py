@@ -28,17 +28,28 @@ def _polylines(lines, radius=0.08, joins=()):
 
 def _junctions(bones):
     """Points where three or more chains meet."""
-    ends = np.vstack([bones.heads[np.r_[0, np.flatnonzero(np.diff(bones.chains)) + 1]],
-                      bones.tails[np.r_[np.flatnonzero(np.diff(bones.chains)), len(bones) - 1]]])
+    ends = np.vstack(
+        [
+            bones.heads[np.r_[0, np.flatnonzero(np.diff(bones.chains)) + 1]],
+            bones.tails[np.r_[np.flatnonzero(np.diff(bones.chains)), len(bones) - 1]],
+        ]
+    )
     keys, counts = np.unique(np.round(ends, 6), axis=0, return_counts=True)
     return keys[counts >= 3]
 
 
 def stick_figure():
     return _polylines(
-        [((0, 0, 1), (0, 0, 1.9), 8), ((0, 0, 2.0), (0, 0, 2.4), 3), ((0.1, 0, 1.9), (1, 0, 1.9), 6),
-         ((-0.1, 0, 1.9), (-1, 0, 1.9), 6), ((0.1, 0, 0.95), (0.35, 0, 0), 6), ((-0.1, 0, 0.95), (-0.35, 0, 0), 6)],
-        joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((0, 1), (3, 0)), ((0, 0), (4, 0)), ((0, 0), (5, 0))])
+        [
+            ((0, 0, 1), (0, 0, 1.9), 8),
+            ((0, 0, 2.0), (0, 0, 2.4), 3),
+            ((0.1, 0, 1.9), (1, 0, 1.9), 6),
+            ((-0.1, 0, 1.9), (-1, 0, 1.9), 6),
+            ((0.1, 0, 0.95), (0.35, 0, 0), 6),
+            ((-0.1, 0, 0.95), (-0.35, 0, 0), 6),
+        ],
+        joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((0, 1), (3, 0)), ((0, 0), (4, 0)), ((0, 0), (5, 0))],
+    )
 
 
 def test_stick_figure_gives_six_chains_meeting_at_two_junctions():
@@ -82,13 +93,24 @@ def test_plate_gets_a_bone_along_its_long_axis():
 
 def quadruped():
     return _polylines(
-        [((-1, 0, 1), (1, 0, 1), 12),  # body
-         ((1, 0, 1), (1, 0.0, 0), 6), ((1, 0.3, 1), (1, 0.3, 0), 6),  # front legs
-         ((-1, 0, 1), (-1, 0, 0), 6), ((-1, 0.3, 1), (-1, 0.3, 0), 6),  # hind legs
-         ((1.1, 0.15, 1.1), (1.5, 0.15, 1.6), 5),  # neck and head
-         ((-1.1, 0.15, 1.0), (-1.8, 0.15, 1.2), 5)],  # tail
-        joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((0, 0), (3, 0)), ((0, 0), (4, 0)), ((0, 1), (5, 0)),
-               ((0, 0), (6, 0))])
+        [
+            ((-1, 0, 1), (1, 0, 1), 12),  # body
+            ((1, 0, 1), (1, 0.0, 0), 6),
+            ((1, 0.3, 1), (1, 0.3, 0), 6),  # front legs
+            ((-1, 0, 1), (-1, 0, 0), 6),
+            ((-1, 0.3, 1), (-1, 0.3, 0), 6),  # hind legs
+            ((1.1, 0.15, 1.1), (1.5, 0.15, 1.6), 5),  # neck and head
+            ((-1.1, 0.15, 1.0), (-1.8, 0.15, 1.2), 5),
+        ],  # tail
+        joins=[
+            ((0, 1), (1, 0)),
+            ((0, 1), (2, 0)),
+            ((0, 0), (3, 0)),
+            ((0, 0), (4, 0)),
+            ((0, 1), (5, 0)),
+            ((0, 0), (6, 0)),
+        ],
+    )
 
 
 def test_quadruped_gives_one_chain_per_limb():
@@ -105,8 +127,11 @@ def test_bone_count_and_length_controls():
     few = build_bones(skel, RigOptions(max_bones=8))
     assert len(many) > len(few) and len(few) <= 8
     assert len(set(few.chains.tolist())) == 6  # merging never removes a branch
-    lengths = np.linalg.norm(build_bones(skel, RigOptions(min_bone_length=0.2)).tails
-                             - build_bones(skel, RigOptions(min_bone_length=0.2)).heads, axis=1)
+    lengths = np.linalg.norm(
+        build_bones(skel, RigOptions(min_bone_length=0.2)).tails
+        - build_bones(skel, RigOptions(min_bone_length=0.2)).heads,
+        axis=1,
+    )
     assert lengths.min() > 0.05
 
 
@@ -140,7 +165,7 @@ def test_radius_weights():
 
 
 def test_component_roots_pick_the_largest_sphere_per_part():
-    skel = SkeletalMesh(np.eye(4) [:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
+    skel = SkeletalMesh(np.eye(4)[:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
     assert sorted(component_roots(skel).tolist()) == [1, 3]
 
 
@@ -155,11 +180,17 @@ def test_bad_skeletons(skel, message):
 
 def test_a_split_junction_is_merged():
     """A shoulder split into two junctions 0.1 apart (radius 0.08) becomes one; far apart, both stay."""
+
     def figure(gap):
         return _polylines(
-            [((0, 0, 1), (0, 0, 1.9), 8), ((0, 0, 1.9 + gap), (0, 0, 2.9), 8), ((0.1, 0, 1.9), (1, 0, 1.9), 6),
-             ((-0.1, 0, 1.9 + gap), (-1, 0, 1.9 + gap), 6)],
-            joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((1, 0), (3, 0))])
+            [
+                ((0, 0, 1), (0, 0, 1.9), 8),
+                ((0, 0, 1.9 + gap), (0, 0, 2.9), 8),
+                ((0.1, 0, 1.9), (1, 0, 1.9), 6),
+                ((-0.1, 0, 1.9 + gap), (-1, 0, 1.9 + gap), 6),
+            ],
+            joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((1, 0), (3, 0))],
+        )
 
     merged = build_bones(figure(0.1))
     assert len(set(merged.chains.tolist())) == 4 and len(_junctions(merged)) == 1

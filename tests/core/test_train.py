@@ -29,17 +29,46 @@ def tiny_data(tmp_path_factory):
         pts.append(trimesh.sample.sample_surface(mesh, 2000, seed=i)[0])
         cats.append("box" if i % 2 else "capsule")
     path = tmp_path_factory.mktemp("data") / "tiny.npz"
-    np.savez(path, points=np.array(pts, dtype=np.float16), normals=np.zeros((24, 2000, 3), np.int8),
-             ids=np.array([f"x/{i}" for i in range(24)]), categories=np.array(cats))
+    np.savez(
+        path,
+        points=np.array(pts, dtype=np.float16),
+        normals=np.zeros((24, 2000, 3), np.int8),
+        ids=np.array([f"x/{i}" for i in range(24)]),
+        categories=np.array(cats),
+    )
     return path
 
 
 def _train(data, ckpt, *extra, nproc=None):
-    args = [str(TRAIN), "--data", str(data), "--checkpoint", str(ckpt), "--batch-size", "2",
-            "--epochs", "0.2", "0.2", "0.2", "--checkpoint-every", "1", "--threads", "1", *map(str, extra)]
+    args = [
+        str(TRAIN),
+        "--data",
+        str(data),
+        "--checkpoint",
+        str(ckpt),
+        "--batch-size",
+        "2",
+        "--epochs",
+        "0.2",
+        "0.2",
+        "0.2",
+        "--checkpoint-every",
+        "1",
+        "--threads",
+        "1",
+        *map(str, extra),
+    ]
     if nproc:
-        cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", str(nproc), "--master-port",
-               str(29500 + os.getpid() % 1000), *args]
+        cmd = [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--nproc-per-node",
+            str(nproc),
+            "--master-port",
+            str(29500 + os.getpid() % 1000),
+            *args,
+        ]
     else:
         cmd = [sys.executable, *args]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=600)
@@ -89,14 +118,45 @@ def test_synthetic_shapes_fill_part_of_each_batch(tiny_data, tmp_path):
 
 def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
     _train(tiny_data, tmp_path / "a.pt", "--max-steps", "2")
-    r = _train(tiny_data, tmp_path / "b.pt", "--init", tmp_path / "a.pt", "--epochs", "0", "1", "0",
-               "--max-steps", "1", "--synthetic", "0.5", "--lambda-inside", "3")
+    r = _train(
+        tiny_data,
+        tmp_path / "b.pt",
+        "--init",
+        tmp_path / "a.pt",
+        "--epochs",
+        "0",
+        "1",
+        "0",
+        "--max-steps",
+        "1",
+        "--synthetic",
+        "0.5",
+        "--lambda-inside",
+        "3",
+    )
     assert "initialized the model from" in r.stdout
     b = torch.load(tmp_path / "b.pt", weights_only=True)
     assert b["step"] == 1 and b["args"]["init"] == str(tmp_path / "a.pt")
-    bad = subprocess.run([sys.executable, str(TRAIN), "--data", str(tiny_data), "--checkpoint", str(tmp_path / "c.pt"),
-                          "--init", str(tmp_path / "a.pt"), "--config", "paper", "--max-steps", "1"],
-                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            str(TRAIN),
+            "--data",
+            str(tiny_data),
+            "--checkpoint",
+            str(tmp_path / "c.pt"),
+            "--init",
+            str(tmp_path / "a.pt"),
+            "--config",
+            "paper",
+            "--max-steps",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     assert bad.returncode != 0 and "--init" in bad.stderr and "another config" in bad.stderr
 
 
@@ -104,8 +164,20 @@ def test_each_phase_lowers_its_loss(tiny_data, tmp_path):
     """Three epochs of each phase on the tiny set: the last epoch's mean loss is below the first's."""
     import train
 
-    args = train.parse_args(["--data", str(tiny_data), "--checkpoint", str(tmp_path / "ck.pt"), "--batch-size", "4",
-                             "--epochs", "3", "3", "3"])
+    args = train.parse_args(
+        [
+            "--data",
+            str(tiny_data),
+            "--checkpoint",
+            str(tmp_path / "ck.pt"),
+            "--batch-size",
+            "4",
+            "--epochs",
+            "3",
+            "3",
+            "3",
+        ]
+    )
     trainer = train.Trainer(args)
     per_epoch = trainer.steps_per_epoch
     start = 0

@@ -16,9 +16,9 @@ LAMBDA_POINT = 0.3
 LAMBDA_RADIUS = 0.4
 
 # The 8 unit directions (±η, ±η, ±η), 3η² = 1, of the sampling loss.
-SPHERE_DIRECTIONS = torch.tensor(
-    [[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=torch.float32
-) / 3**0.5
+SPHERE_DIRECTIONS = (
+    torch.tensor([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=torch.float32) / 3**0.5
+)
 
 
 def chamfer(a: Tensor, b: Tensor) -> Tensor:
@@ -51,8 +51,11 @@ def radius_loss(radii: Tensor) -> Tensor:
 
 
 def skeletal_loss(
-    points: Tensor, centers: Tensor, radii: Tensor,
-    lambda_point: float = LAMBDA_POINT, lambda_radius: float = LAMBDA_RADIUS,
+    points: Tensor,
+    centers: Tensor,
+    radii: Tensor,
+    lambda_point: float = LAMBDA_POINT,
+    lambda_radius: float = LAMBDA_RADIUS,
 ) -> Tensor:
     """L_skel = L_s + λ1 L_p + λ2 L_r (λ1 = 0.3, λ2 = 0.4 by default)."""
     return (
