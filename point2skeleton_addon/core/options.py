@@ -99,7 +99,7 @@ class SkeletonizeOptions:
 
     def __post_init__(self) -> None:
         for f, s in settings():
-            value = getattr(self, f.name)
+            value: Any = getattr(self, f.name)
             if value is None and f.default is None:
                 continue
             kind = type(f.default) if f.default is not None else int

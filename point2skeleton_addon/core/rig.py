@@ -10,6 +10,7 @@ that graph, ``limb_tree`` keeps one shortest path per limb. Graph algorithms are
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import networkx as nx
 import numpy as np
@@ -203,7 +204,8 @@ def _pick_root(tree: nx.Graph, rad: np.ndarray, root: str | int) -> int:
         return max(junctions, key=lambda n: rad[n])
     if root != "center":
         raise ValueError(f"root must be 'center', 'radius' or a vertex index, got {root!r}")
-    ecc: dict = nx.eccentricity(tree, sp=dict(nx.all_pairs_dijkstra_path_length(tree)))  # pyright: ignore[reportArgumentType]
+    lengths = dict(nx.all_pairs_dijkstra_path_length(tree))
+    ecc = cast(dict, nx.eccentricity(tree, sp=lengths))  # pyright: ignore[reportArgumentType]
     return min(junctions, key=lambda n: (ecc[n], -rad[n]))
 
 
@@ -221,7 +223,7 @@ def limb_tree(g: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions
     u, v = max(((a, b) for a in sorted(lengths) for b in lengths[a]), key=lambda ab: lengths[ab[0]][ab[1]])
     tree = nx.Graph()
     nodes = np.array(sorted(g))
-    path: list = nx.dijkstra_path(g, u, v)  # pyright: ignore[reportAssignmentType]
+    path = cast(list, nx.dijkstra_path(g, u, v))
     while True:
         tree.add_weighted_edges_from((a, b, g.edges[a, b]["weight"]) for a, b in zip(path[:-1], path[1:]))
         if not tree.number_of_edges():
