@@ -1,16 +1,28 @@
 """Evaluate the bundled model on the held-out validation split (1/6 of each category).
 
-Per category, laid out like the paper's Table 1: CD-Recon and HD-Recon between 2000 points
-sampled on the watertight envelope and the 2000 input points (normalized frame, longest side
-[-1, 1]); plus the checks of issue 2/3: centers inside the bounding box, centers inside the
-surface (generalized winding number of the oriented input points), positive radii, valid indices, determinism, and the
-envelope's watertight pass rate.
+Per category, laid out like the paper's Table 1, two reconstruction metrics side by side
+(normalized frame, longest side [-1, 1]):
+
+- envelope: CD-Recon (mean of the two mean nearest distances) and HD-Recon between 2000 points
+  sampled on the watertight envelope and the 2000 input points;
+- authors: the Point2Skeleton authors' protocol (``metrics.authors_recon``): point-to-sphere
+  and sphere-to-point on 10000 dense sample spheres of the skeletal mesh plus its vertices
+  (isolated spheres count), CD the sum of the two means, HD the larger maximum.
+
+Then the defects a user sees (``metrics``): connected pieces, isolated spheres, share of
+spheres poking out of the surface by more than 2 % of the diagonal, median r / dist(center,
+surface) (1.0: maximal inscribed ball), centers inside the surface (generalized winding number
+of the oriented input points), curve-edge share, shapes with crossing triangles; and the checks
+of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
+the envelope's watertight pass rate. The surface is the data's points and normals.
 
 The engine is given the data's normals, as a mesh's face normals would be, so the medial
-refinement runs; ``--no-refine`` measures the network's spheres alone.
+refinement runs; ``--bare`` withholds them (``skeletonize(points)``, the normals only score);
+``--no-refine`` turns the medial refinement off.
 
     python tools/evaluate.py                    # every validation shape (~984)
     python tools/evaluate.py --per-category 10  # a quick look
+    python tools/evaluate.py --bare             # a bare point cloud, as a scan gives it
     python tools/evaluate.py --no-refine        # without the medial refinement
 """
 
@@ -19,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -29,6 +42,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import metrics  # noqa: E402
 import shapenet  # noqa: E402
 
 from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
@@ -41,39 +55,59 @@ PAPER = {  # Table 1, "Ours"
 }
 
 
-def inside_fraction(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> float:
-    """Fraction of centers inside the oriented point cloud: generalized winding number > 0.5.
+def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` True for centers inside the oriented point cloud: generalized winding number > 0.5.
 
     On the validation shapes this test calls 97.5 % of points 0.01 inside the surface (along the
     data's normals) inside and 99.9 % of points 0.01 outside it outside; a vote of the 8 nearest
     normals gets only 95 % of the inside ones right on thin parts.
     """
-    return float((winding_number(centers, points, normals) > 0.5).mean())
+    return winding_number(centers, points, normals) > 0.5
 
 
 def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None,
-                   refine: bool = True) -> dict:
-    """Metrics of one validation shape; the engine sees the data's normals when ``refine``."""
-    given = normals if refine else None
-    skel = skeletonize(points, normals=given, seed=seed, weights=weights)
-    again = skeletonize(points, normals=given, seed=seed, weights=weights)
+                   refine: bool = True, bare: bool = False) -> dict:
+    """Metrics of one validation shape. The engine sees the data's normals unless ``bare``; it
+    refines when ``refine``. The normals always score (inside, poking out, r / d)."""
+    kwargs = {"refine": refine, "seed": seed, "weights": weights}
+    if not bare:
+        kwargs["normals"] = normals
+    start = time.perf_counter()
+    skel = skeletonize(points, **kwargs)
+    seconds = time.perf_counter() - start
+    again = skeletonize(points, **kwargs)
     env = envelope(skel, watertight=True)
     lo, hi = points.min(0), points.max(0)
     surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
     cd, hd = chamfer_hausdorff(surf, points)
+    acd, ahd = metrics.authors_recon(points, skel, seed=seed)
     n = skel.num_vertices
+    count, isolated = metrics.pieces(skel)
+    inside = centers_inside(skel.centers, points, normals)
+    fit = metrics.sphere_fit(skel.centers, skel.radii, metrics.cloud_surface_distance(skel.centers, points, normals),
+                             inside, float(np.linalg.norm(hi - lo)))
     return {
         "cd": cd,
         "hd": hd,
+        "authors_cd": acd,
+        "authors_hd": ahd,
+        "pieces": count,
+        "isolated": isolated,
+        "poke": fit["poke"],
+        "ratio": fit["ratio"],
+        "inside": fit["inside"],
+        "curve_share": metrics.curve_share(skel),
+        "crossing": bool(len(metrics.crossing_triangles(skel.centers, skel.faces))),
         "in_bbox": float(((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all(1).mean()),
-        "inside": inside_fraction(skel.centers, points, normals),
         "radii_positive": bool((skel.radii > 0).all()),
         "indices_valid": bool(all(a.size == 0 or (a.min() >= 0 and a.max() < n) for a in (skel.edges, skel.faces))),
         "deterministic": bool(np.array_equal(skel.centers, again.centers) and np.array_equal(skel.faces, again.faces)
                               and np.array_equal(skel.edges, again.edges) and np.array_equal(skel.radii, again.radii)),
         "watertight": bool(env.is_watertight and env.is_winding_consistent and env.volume > 0),
+        "spheres": n,
         "edges": len(skel.edges),
         "faces": len(skel.faces),
+        "seconds": seconds,
     }
 
 
@@ -85,8 +119,9 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path, help="also write the per-category results here")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
-    p.add_argument("--no-refine", action="store_true",
-                   help="do not give the engine the data's normals: the network's spheres, unrefined")
+    p.add_argument("--no-refine", action="store_true", help="turn the engine's medial refinement off")
+    p.add_argument("--bare", action="store_true",
+                   help="withhold the data's normals from the engine (they only score), as for a scan")
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
@@ -97,34 +132,50 @@ def main(argv=None) -> None:
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
         rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
-                                                              args.weights, not args.no_refine))
+                                                              args.weights, not args.no_refine, args.bare))
 
     table = {}
     for cat in sorted(rows):
         r = rows[cat]
         table[cat] = {k: float(np.mean([x[k] for x in r])) for k in r[0]} | {"shapes": len(r)}
+        table[cat]["median_ratio"] = float(np.median([x["ratio"] for x in r]))
     everything = [x for r in rows.values() for x in r]
-    table["average"] = {k: float(np.mean([table[c][k] for c in rows])) for k in ("cd", "hd")}
+    table["average"] = {k: float(np.mean([table[c][k] for c in rows])) for k in everything[0]}
+    table["average"]["median_ratio"] = float(np.mean([table[c]["median_ratio"] for c in rows]))
     table["all shapes"] = {k: float(np.mean([x[k] for x in everything])) for k in everything[0]}
     table["all shapes"]["shapes"] = len(everything)
     table["all shapes"]["min_inside"] = float(min(x["inside"] for x in everything))
+    table["all shapes"]["median_ratio"] = float(np.median([x["ratio"] for x in everything]))
+    table["all shapes"]["max_pieces"] = int(max(x["pieces"] for x in everything))
+    mode = ("bare" if args.bare else "with normals") + (", no refinement" if args.no_refine else "")
+    table["mode"] = mode
 
-    print("| category | shapes | CD-Recon | paper | HD-Recon | paper | centers inside | watertight |")
+    print(f"engine {mode}; envelope metric and the authors' protocol (tools/metrics.py)\n")
+    print("| category | shapes | CD-Recon envelope | CD authors | paper | HD-Recon envelope | HD authors | paper |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    for cat in [*sorted(rows), "average"]:
+    cats = [*sorted(rows), "average"]
+    for cat in cats:
         t = table[cat]
         pc, ph = PAPER[cat]
-        shapes = t.get("shapes", len(everything))
-        inside = t.get("inside", table["all shapes"]["inside"])
-        wt = t.get("watertight", table["all shapes"]["watertight"])
-        print(f"| {cat} | {shapes} | {t['cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | {ph:.4f} | {inside:.1%} | {wt:.1%} |")
+        shapes = int(t.get("shapes", len(everything)))
+        print(f"| {cat} | {shapes} | {t['cd']:.4f} | {t['authors_cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | "
+              f"{t['authors_hd']:.4f} | {ph:.4f} |")
+    print("\n| category | pieces | isolated | poke out | r / d (median) | inside | curve edges | crossing | "
+          "watertight | s / shape |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for cat in cats:
+        t = table[cat]
+        print(f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
+              f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['watertight']:.1%} | "
+              f"{t['seconds']:.2f} |")
     a = table["all shapes"]
     print(f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
           f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
           f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
-          f"{a['watertight']:.1%}; mean {a['edges']:.1f} curve edges and {a['faces']:.1f} faces")
+          f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
+          f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated")
     if args.json:
-        args.json.write_text(json.dumps(table, indent=1))
+        args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,119 @@
+"""The evaluation yardsticks of tools/metrics.py on shapes whose answer is known."""
+
+import sys
+
+import numpy as np
+import trimesh
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "tools"))
+
+import metrics  # noqa: E402
+
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh  # noqa: E402
+
+
+def _sphere_points(n=3000, radius=1.0, seed=0):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return radius * d, d
+
+
+def test_authors_recon_is_zero_for_spheres_that_reproduce_the_surface():
+    points, _ = _sphere_points(radius=0.7)
+    exact = SkeletalMesh(centers=[[0, 0, 0]], radii=[0.7])  # one isolated sphere: it must be sampled
+    cd, hd = metrics.authors_recon(points, exact)
+    assert cd < 1e-6 and hd < 1e-6
+    cd2, hd2 = metrics.authors_recon(points, SkeletalMesh(centers=[[0, 0, 0]], radii=[0.6]))
+    assert abs(cd2 - 0.2) < 1e-5 and abs(hd2 - 0.1) < 1e-5  # 0.1 each way, summed
+
+
+def test_authors_recon_counts_an_isolated_sphere_and_samples_the_curve():
+    # points on a capsule of radius 0.2 around the segment (0,0,0)-(1,0,0)
+    mesh = trimesh.creation.capsule(height=1.0, radius=0.2, count=[32, 32])
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    mesh.apply_translation([0.5, 0, 0])
+    points = trimesh.sample.sample_surface(mesh, 4000, seed=0)[0]
+    axis = SkeletalMesh(centers=[[0, 0, 0], [1, 0, 0]], radii=[0.2, 0.2], edges=[[0, 1]])
+    cd, hd = metrics.authors_recon(points, axis)
+    assert cd < 0.03 and hd < 0.06
+    # the vertices alone miss the middle: the dense curve samples are what makes it small
+    ends = metrics.sphere_recon(points, np.hstack([axis.centers, axis.radii[:, None]]))
+    assert ends[1] > 0.2
+    stray = SkeletalMesh(centers=[[0, 0, 0], [1, 0, 0], [0.5, 2.0, 0]], radii=[0.2, 0.2, 0.1], edges=[[0, 1]])
+    _, hd_stray = metrics.authors_recon(points, stray)
+    assert hd_stray > 1.5  # the loose sphere 1.8 away from the surface is seen
+
+
+def test_sample_skeletal_mesh_lies_on_the_skeleton_with_interpolated_radii():
+    skel = SkeletalMesh(centers=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [3, 3, 3]], radii=[0.1, 0.3, 0.5, 1.0],
+                        faces=[[0, 1, 2]])
+    s = metrics.sample_skeletal_mesh(skel, 2000, seed=1)
+    assert len(s) == 2004
+    body = s[:-4] if np.allclose(s[-4:, :3], 0) else s[4:]
+    assert np.allclose(body[:, 2], 0) and (body[:, 0] >= -1e-9).all() and (body[:, :2].sum(1) <= 1 + 1e-9).all()
+    assert np.allclose(body[:, 3], 0.1 + 0.2 * body[:, 0] + 0.4 * body[:, 1])
+    assert (np.linalg.norm(s[:, :3] - [3, 3, 3], axis=1) < 1e-9).sum() == 1  # the isolated vertex, once
+
+
+def test_pieces_and_isolated_on_a_toy_graph():
+    # a triangle 0-1-2, a curve 3-4-5, and two loose spheres 6, 7
+    skel = SkeletalMesh(centers=np.zeros((8, 3)), radii=np.ones(8), edges=[[3, 4], [4, 5]], faces=[[0, 1, 2]])
+    assert metrics.pieces(skel) == (4, 2)
+    assert abs(metrics.curve_share(skel) - 2 / 5) < 1e-12
+    joined = SkeletalMesh(centers=np.zeros((8, 3)), radii=np.ones(8), edges=[[3, 4], [4, 5], [2, 3], [5, 6], [6, 7]],
+                          faces=[[0, 1, 2]])
+    assert metrics.pieces(joined) == (1, 0)
+
+
+def test_crossing_triangles_found_and_adjacent_ones_not():
+    v = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0],          # 0-2: in z = 0
+                  [0.5, 0.5, -1], [0.5, 0.5, 1], [3, 3, 0]  # 3-5: pierces the first one
+                  ], float)
+    assert metrics.crossing_triangles(v, [[0, 1, 2], [3, 4, 5]]).tolist() == [[0, 1]]
+    # shared edge 0-1, folded up to 90 degrees: adjacent, not a crossing
+    v2 = np.vstack([v[:3], [[1, 0, 1]]])
+    assert len(metrics.crossing_triangles(v2, [[0, 1, 2], [0, 1, 3]])) == 0
+    # a shared vertex only, and the other triangle leaves through the first one's interior
+    v3 = np.vstack([v[:3], [[1.0, 0.5, -1], [1.0, 0.5, 1]]])
+    assert len(metrics.crossing_triangles(v3, [[0, 1, 2], [0, 3, 4]])) == 1
+    # a shared vertex, the other triangle off to the side: they only touch
+    v4 = np.vstack([v[:3], [[-1, -1, 1], [-1, 0, 1]]])
+    assert len(metrics.crossing_triangles(v4, [[0, 1, 2], [0, 3, 4]])) == 0
+    # far apart, and parallel
+    assert len(metrics.crossing_triangles(np.vstack([v[:3], v[:3] + [0, 0, 0.5]]), [[0, 1, 2], [3, 4, 5]])) == 0
+
+
+def test_coplanar_overlap_is_a_crossing_and_a_shared_edge_strip_is_not():
+    v = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.5, 0.5, 0], [3, 0.5, 0], [0.5, 3, 0]], float)
+    assert len(metrics.crossing_triangles(v, [[0, 1, 2], [3, 4, 5]])) == 1
+    strip = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]], float)
+    assert len(metrics.crossing_triangles(strip, [[0, 1, 2], [1, 3, 2], [1, 4, 3]])) == 0
+
+
+def test_cloud_surface_distance_and_sphere_fit_on_a_sphere():
+    points, normals = _sphere_points(4000, radius=1.0)
+    q = np.array([[0, 0, 0], [0.5, 0, 0], [0, 0.9, 0], [0, 0, 1.3]])
+    d = metrics.cloud_surface_distance(q, points, normals)
+    assert np.allclose(d, [1.0, 0.5, 0.1, 0.3], atol=0.01)
+    diag = 2 * np.sqrt(3)
+    fit = metrics.sphere_fit(q, np.array([1.0, 0.5, 0.2, 0.01]), d, np.array([True, True, True, False]), diag)
+    # the third pokes out by 0.1 > 0.02 diag (0.069), the fourth lies outside by 0.3
+    assert abs(fit["poke"] - 0.5) < 1e-9 and abs(fit["inside"] - 0.75) < 1e-9
+    assert abs(fit["ratio"] - 1.0) < 0.05
+
+
+def test_mesh_distance_and_winding_on_a_box():
+    box = trimesh.creation.box(extents=[2, 1, 1])
+    q = np.array([[0, 0, 0], [0.9, 0, 0], [2, 0, 0], [0, 0, 0.75]])
+    assert np.allclose(metrics.mesh_surface_distance(q, box.vertices, box.faces), [0.5, 0.1, 1.0, 0.25])
+    w = metrics.mesh_winding_number(q, box.vertices, box.faces)
+    assert np.allclose(w, [1, 1, 0, 0], atol=1e-6)
+
+
+def test_orientation_agreement():
+    ref = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0], [0, 0, 0]], float)
+    est = np.array([[0, 0.2, 1], [-1, 0, 0], [0, 1, 0], [1, 0, 0]], float)
+    assert abs(metrics.orientation_agreement(est, ref) - 2 / 3) < 1e-12
+    assert metrics.orientation_agreement(-ref[:3], ref[:3]) == 0.0
