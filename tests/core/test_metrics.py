@@ -117,3 +117,47 @@ def test_orientation_agreement():
     est = np.array([[0, 0.2, 1], [-1, 0, 0], [0, 1, 0], [1, 0, 0]], float)
     assert abs(metrics.orientation_agreement(est, ref) - 2 / 3) < 1e-12
     assert metrics.orientation_agreement(-ref[:3], ref[:3]) == 0.0
+
+
+# ----------------------------------------------------------------------------- medial references
+
+import medial_reference  # noqa: E402
+
+
+def test_cd_mat_of_a_capsules_exact_axis_skeleton_is_about_zero():
+    axis = medial_reference.segment([0, 0, -0.68], [0, 0, 0.68], 5000)
+    skel = SkeletalMesh(centers=axis[np.linspace(0, 4999, 10).astype(int)], radii=np.full(10, 0.12),
+                        edges=[[i, i + 1] for i in range(9)])
+    sampled = metrics.sample_skeletal_mesh(skel, 5000)[:, :3]
+    cd, hd = metrics.chamfer_sum_hausdorff(sampled, axis)
+    assert cd < 1e-3 and hd < 0.005
+    bent = SkeletalMesh(centers=skel.centers + [[0.1 * (i % 2), 0, 0] for i in range(10)], radii=skel.radii,
+                        edges=skel.edges)
+    assert metrics.chamfer_sum_hausdorff(metrics.sample_skeletal_mesh(bent, 5000)[:, :3], axis)[1] > 0.09
+
+
+def test_box_medial_surface_is_where_two_faces_are_nearest():
+    ext = np.array([1.0, 0.6, 0.4])
+    x = medial_reference.box_medial_surface(ext, 6000, seed=2)
+    h = ext / 2
+    d = np.sort(np.concatenate([h - x, h + x], 1), 1)
+    assert len(x) == 6000 and (np.abs(x) <= h + 1e-12).all()
+    assert np.allclose(d[:, 0], d[:, 1], atol=1e-9)
+    # the mid-rectangle z = 0 (|x| <= 0.3, |y| <= 0.1) and the 45-degree pieces are both there
+    mid = np.abs(x[:, 2]) < 1e-9
+    assert 0.05 < mid.mean() < 0.9 and (np.abs(x[mid, 0]) <= 0.3 + 1e-9).all()
+    # a thin plate's medial surface is mostly its mid-rectangle (the rest: 45-degree strips 0.042 wide at the rim)
+    plate = medial_reference.box_medial_surface([1.6, 1.0, 0.06], 4000)
+    assert 0.7 < (np.abs(plate[:, 2]) < 1e-9).mean() < 0.85
+
+
+def test_voronoi_poles_of_a_capsule_and_a_torus_lie_on_their_axes():
+    capsule = trimesh.creation.capsule(height=1.0, radius=0.15, count=[32, 32])
+    poles = medial_reference.voronoi_poles(capsule, samples=6000)
+    axis = medial_reference.segment([0, 0, -0.5], [0, 0, 0.5])
+    cd, hd = metrics.chamfer_sum_hausdorff(poles, axis)
+    assert len(poles) > 100 and cd < 0.01 and hd < 0.03
+    torus = trimesh.creation.torus(major_radius=0.5, minor_radius=0.1, major_sections=64, minor_sections=24)
+    poles = medial_reference.voronoi_poles(torus, samples=6000)
+    ring = np.hypot(poles[:, 0], poles[:, 1])
+    assert np.percentile(np.abs(ring - 0.5), 95) < 0.02 and np.percentile(np.abs(poles[:, 2]), 95) < 0.02

@@ -1,0 +1,197 @@
+"""Evaluate the engine on procedural test shapes whose medial axis is known, each given as a mesh
+(``skeletonize(mesh)``: face normals, refined) and as a bare cloud of 2000 surface samples
+(``skeletonize(points)``).
+
+Shapes: a capsule (radius 0.12, 1.6 long tip to tip), a plate (1.6 x 1.0 x 0.06), a torus
+(radii 0.5 and 0.12), a box (1.0 x 0.6 x 0.4), a U-shaped tube (radius 0.1) and the organic
+characters of ``tools/characters.py`` (smooth unions of capsules and ellipsoids). Every shape
+is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
+
+Per shape and input: connected pieces, isolated spheres, curve-edge share, faces, crossing
+triangle pairs, median r / dist(center, surface) (exact distance to the mesh), share of spheres
+poking out by more than 2 % of the diagonal, share of centers inside (the mesh's winding
+number), CD-MAT / HD-MAT against the reference medial axis (``tools/medial_reference.py``:
+analytic for the capsule, plate, torus, box and U; inner Voronoi poles for the characters), the
+authors' CD / HD-Recon against the 2000 samples, and the seconds ``skeletonize`` took.
+
+    python tools/evaluate_shapes.py                       # all shapes, markdown table
+    python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import medial_reference  # noqa: E402
+import metrics  # noqa: E402
+
+from point2skeleton_addon.core import skeletonize  # noqa: E402
+
+try:
+    import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)
+except ImportError:  # not on this checkout: the analytic shapes still run
+    characters = None
+
+BARE_POINTS = 2000
+CHARACTER_FACES = 20000
+
+
+def _from_manifold(m) -> trimesh.Trimesh:
+    mesh = m.to_mesh()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts), process=True)
+
+
+def tube(path: np.ndarray, radius: float, segments: int = 48) -> trimesh.Trimesh:
+    """The watertight union of capsules of ``radius`` along a polyline ``path`` ``(P, 3)``."""
+    from manifold3d import Manifold, OpType
+
+    ball = Manifold.sphere(radius, segments)
+    caps = [Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))])
+            for a, b in zip(path[:-1], path[1:])]
+    return _from_manifold(Manifold.batch_boolean(caps, OpType.Add))
+
+
+def u_path(half_gap: float = 0.35, arm: float = 1.0, count: int = 64) -> np.ndarray:
+    """The center curve ``(P, 3)`` of the U: two vertical arms ``arm`` long at x = +-half_gap,
+    joined below by a half circle of radius ``half_gap``."""
+    u = np.linspace(np.pi, 2 * np.pi, count)
+    bend = np.stack([half_gap * np.cos(u), np.zeros_like(u), half_gap * np.sin(u)], 1)
+    return np.vstack([[[-half_gap, 0, arm]], bend, [[half_gap, 0, arm]]])
+
+
+def analytic_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
+    """name -> () -> (mesh, reference(count) -> (K, 3) medial-axis samples), in the shape's units."""
+    def capsule():
+        r, length = 0.12, 1.6
+        mesh = trimesh.creation.capsule(height=length - 2 * r, radius=r, count=[48, 48])
+        h = length / 2 - r
+        return mesh, lambda n: medial_reference.segment([0, 0, -h], [0, 0, h], n)
+
+    def plate():
+        ext = (1.6, 1.0, 0.06)
+        return trimesh.creation.box(extents=ext), lambda n: medial_reference.box_medial_surface(ext, n)
+
+    def torus():
+        mesh = trimesh.creation.torus(major_radius=0.5, minor_radius=0.12, major_sections=96, minor_sections=32)
+        return mesh, lambda n: medial_reference.circle(0.5, n)
+
+    def box():
+        ext = (1.0, 0.6, 0.4)
+        return trimesh.creation.box(extents=ext), lambda n: medial_reference.box_medial_surface(ext, n)
+
+    def u_shape():
+        path = u_path()
+        return tube(path, 0.1), lambda n: medial_reference.polyline(path, n)
+
+    return {"capsule": capsule, "plate": plate, "torus": torus, "box": box, "U": u_shape}
+
+
+def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
+    if characters is None:
+        return {}
+
+    def make(name):
+        mesh = characters.make(name, faces)
+        return mesh, lambda n, mesh=mesh: medial_reference.voronoi_poles(mesh, count=n)
+
+    return {name: (lambda name=name: make(name)) for name in characters.NAMES}
+
+
+def normalize(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The 4x4 similarity that centers ``mesh``'s bounding box and scales its longest side to 2."""
+    lo, hi = mesh.bounds
+    t = np.eye(4)
+    t[:3, :3] *= 2 / (hi - lo).max()
+    t[:3, 3] = -(lo + hi) / 2 * t[0, 0]
+    return t
+
+
+def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray, seed: int) -> dict:
+    """The metrics of one skeleton of ``mesh`` (module docstring)."""
+    count, isolated = metrics.pieces(skel)
+    d = metrics.mesh_surface_distance(skel.centers, mesh.vertices, mesh.faces)
+    inside = metrics.mesh_winding_number(skel.centers, mesh.vertices, mesh.faces) > 0.5
+    fit = metrics.sphere_fit(skel.centers, skel.radii, d, inside, float(np.linalg.norm(np.ptp(mesh.vertices, 0))))
+    mat_cd, mat_hd = metrics.chamfer_sum_hausdorff(metrics.sample_skeletal_mesh(skel, seed=seed)[:, :3], reference)
+    acd, ahd = metrics.authors_recon(points, skel, seed=seed)
+    return {
+        "spheres": skel.num_vertices, "pieces": count, "isolated": isolated,
+        "curve_share": metrics.curve_share(skel), "faces": len(skel.faces),
+        "crossing": len(metrics.crossing_triangles(skel.centers, skel.faces)),
+        "ratio": fit["ratio"], "poke": fit["poke"], "inside": fit["inside"],
+        "cd_mat": mat_cd, "hd_mat": mat_hd, "authors_cd": acd, "authors_hd": ahd,
+    }
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--shapes", nargs="*", help="names to run (default: all)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--character-faces", type=int, default=CHARACTER_FACES)
+    p.add_argument("--reference-samples", type=int, default=10000)
+    p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
+    p.add_argument("--json", type=Path, help="also write the results here")
+    args = p.parse_args(argv)
+
+    shapes = analytic_shapes() | character_shapes(args.character_faces)
+    if characters is None:
+        print("(tools/characters.py not found: the characters are left out)", file=sys.stderr)
+    names = args.shapes or list(shapes)
+    unknown = [n for n in names if n not in shapes]
+    if unknown:
+        p.error(f"unknown shapes {unknown}; known: {list(shapes)}")
+
+    rows = []
+    for name in names:
+        mesh, reference = shapes[name]()
+        t = normalize(mesh)
+        mesh = mesh.copy()
+        mesh.apply_transform(t)
+        ref = trimesh.transform_points(reference(args.reference_samples), t)
+        points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
+        for mode, data in (("mesh", mesh), ("bare", points)):
+            start = time.perf_counter()
+            skel = skeletonize(data, seed=args.seed, weights=args.weights)
+            seconds = time.perf_counter() - start
+            row = {"shape": name, "input": mode} | score(skel, mesh, points, ref, args.seed)
+            rows.append(row | {"seconds": seconds})
+            print(f"{name} {mode}: done", file=sys.stderr)
+
+    cols = [("pieces", "pieces", "d"), ("isolated", "isolated", "d"), ("curve edges", "curve_share", "%"),
+            ("faces", "faces", "d"), ("crossing pairs", "crossing", "d"), ("r / d", "ratio", ".2f"),
+            ("poke out", "poke", "%"), ("inside", "inside", "%"), ("CD-MAT", "cd_mat", ".4f"),
+            ("HD-MAT", "hd_mat", ".4f"), ("CD authors", "authors_cd", ".4f"), ("HD authors", "authors_hd", ".4f"),
+            ("s", "seconds", ".2f")]
+
+    def cell(v, f):
+        return f"{v:.0%}" if f == "%" else (f"{v:.1f}" if f == "d" and isinstance(v, float) else format(v, f))
+
+    print("| shape | input | " + " | ".join(c[0] for c in cols) + " |")
+    print("| --- | --- |" + " --- |" * len(cols))
+    summary = {}
+    for mode in ("mesh", "bare"):
+        sel = [r for r in rows if r["input"] == mode]
+        for r in sel:
+            print(f"| {r['shape']} | {mode} | " + " | ".join(cell(r[k], f) for _, k, f in cols) + " |")
+        summary[mode] = {k: float(np.mean([r[k] for r in sel])) for _, k, _ in cols}
+        summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
+        print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
+    print("\n(r / d: the median over all shapes' medians)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
