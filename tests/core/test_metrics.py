@@ -161,3 +161,12 @@ def test_voronoi_poles_of_a_capsule_and_a_torus_lie_on_their_axes():
     poles = medial_reference.voronoi_poles(torus, samples=6000)
     ring = np.hypot(poles[:, 0], poles[:, 1])
     assert np.percentile(np.abs(ring - 0.5), 95) < 0.02 and np.percentile(np.abs(poles[:, 2]), 95) < 0.02
+
+
+def test_hoppe_baseline_orients_a_sphere_and_a_flipped_estimate_scores_zero():
+    import evaluate_orientation
+
+    points, normals = _sphere_points(2000)
+    est = evaluate_orientation.hoppe_normals(points)
+    assert metrics.orientation_agreement(est, normals) > 0.99
+    assert metrics.orientation_agreement(-est, normals) < 0.01
