@@ -84,6 +84,7 @@ def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: 
     n = skel.num_vertices
     count, isolated = metrics.pieces(skel)
     inside = centers_inside(skel.centers, points, normals)
+    crossing = metrics.crossing_triangles(skel.centers, skel.faces)
     fit = metrics.sphere_fit(skel.centers, skel.radii, metrics.cloud_surface_distance(skel.centers, points, normals),
                              inside, float(np.linalg.norm(hi - lo)))
     return {
@@ -97,7 +98,8 @@ def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: 
         "ratio": fit["ratio"],
         "inside": fit["inside"],
         "curve_share": metrics.curve_share(skel),
-        "crossing": bool(len(metrics.crossing_triangles(skel.centers, skel.faces))),
+        "crossing": bool(len(crossing)),
+        "crossing_pairs": len(crossing),
         "in_bbox": float(((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all(1).mean()),
         "radii_positive": bool((skel.radii > 0).all()),
         "indices_valid": bool(all(a.size == 0 or (a.min() >= 0 and a.max() < n) for a in (skel.edges, skel.faces))),
@@ -161,12 +163,13 @@ def main(argv=None) -> None:
         print(f"| {cat} | {shapes} | {t['cd']:.4f} | {t['authors_cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | "
               f"{t['authors_hd']:.4f} | {ph:.4f} |")
     print("\n| category | pieces | isolated | poke out | r / d (median) | inside | curve edges | crossing | "
-          "watertight | s / shape |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "crossing pairs | watertight | s / shape |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for cat in cats:
         t = table[cat]
         print(f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
-              f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['watertight']:.1%} | "
+              f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['crossing_pairs']:.1f} | "
+              f"{t['watertight']:.1%} | "
               f"{t['seconds']:.2f} |")
     a = table["all shapes"]
     print(f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
