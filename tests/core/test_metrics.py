@@ -170,3 +170,23 @@ def test_hoppe_baseline_orients_a_sphere_and_a_flipped_estimate_scores_zero():
     est = evaluate_orientation.hoppe_normals(points)
     assert metrics.orientation_agreement(est, normals) > 0.99
     assert metrics.orientation_agreement(-est, normals) < 0.01
+
+
+def test_score_of_an_ideal_capsule_skeleton_and_the_u_tube_reference():
+    import evaluate_shapes
+
+    mesh, reference = evaluate_shapes.analytic_shapes()["capsule"]()
+    ref = reference(5000)
+    points = trimesh.sample.sample_surface(mesh, 2000, seed=0)[0]
+    ends = ref[[0, -1]]
+    centers = ends[0] + np.linspace(0, 1, 12)[:, None] * (ends[1] - ends[0])
+    ideal = SkeletalMesh(centers=centers, radii=np.full(12, 0.12), edges=[[i, i + 1] for i in range(11)])
+    s = evaluate_shapes.score(ideal, mesh, points, ref, seed=0)
+    assert (s["pieces"], s["isolated"], s["crossing"], s["faces"]) == (1, 0, 0, 0) and s["curve_share"] == 1.0
+    assert abs(s["ratio"] - 1) < 0.01 and s["poke"] == 0 and s["inside"] == 1
+    assert s["cd_mat"] < 1e-3 and s["hd_mat"] < 0.01 and s["authors_cd"] < 0.02
+    # the U: a closed tube whose reference curve lies 0.1 inside its surface everywhere
+    u, u_ref = evaluate_shapes.analytic_shapes()["U"]()
+    assert u.is_watertight and u.volume > 0
+    d = metrics.mesh_surface_distance(u_ref(200), u.vertices, u.faces)
+    assert np.allclose(d, 0.1, atol=0.003)
