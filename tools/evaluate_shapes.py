@@ -134,6 +134,28 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
     }
 
 
+def unmet(row: dict) -> list[str]:
+    """The done-when conditions of issues 10 and 11 that a row misses: one piece, no isolated
+    sphere, no crossing triangles, median r / d in [0.9, 1.1], <= 2 % poking out; a capsule
+    >= 90 % curve edges, a plate some faces."""
+    out = []
+    if row["pieces"] != 1:
+        out.append(f"{row['pieces']} pieces")
+    if row["isolated"]:
+        out.append(f"{row['isolated']} isolated")
+    if row["crossing"]:
+        out.append(f"{row['crossing']} crossing pairs")
+    if not 0.9 <= row["ratio"] <= 1.1:
+        out.append(f"r/d {row['ratio']:.2f}")
+    if row["poke"] > 0.02:
+        out.append(f"{row['poke']:.0%} poke out")
+    if row["shape"] == "capsule" and row["curve_share"] < 0.9:
+        out.append(f"{row['curve_share']:.0%} curve edges")
+    if row["shape"] == "plate" and not row["faces"]:
+        out.append("no faces")
+    return out
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--shapes", nargs="*", help="names to run (default: all)")
@@ -187,7 +209,10 @@ def main(argv=None) -> None:
         summary[mode] = {k: float(np.mean([r[k] for r in sel])) for _, k, _ in cols}
         summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
         print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
-    print("\n(r / d: the median over all shapes' medians)")
+    print("\n(r / d: the median over all shapes' medians)\n\nnot met (issues 10, 11):")
+    for r in rows:
+        r["unmet"] = unmet(r)
+        print(f"- {r['shape']} {r['input']}: {', '.join(r['unmet']) or 'all met'}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
