@@ -42,6 +42,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import baselines  # noqa: E402
 import metrics  # noqa: E402
 import shapenet  # noqa: E402
 
@@ -66,16 +67,21 @@ def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
 
 
 def evaluate_shape(points: np.ndarray, normals: np.ndarray, seed: int, samples: int, weights=None,
-                   refine: bool = True, bare: bool = False) -> dict:
+                   refine: bool = True, bare: bool = False, baseline: str | None = None) -> dict:
     """Metrics of one validation shape. The engine sees the data's normals unless ``bare``; it
-    refines when ``refine``. The normals always score (inside, poking out, r / d)."""
+    refines when ``refine``; a ``baseline`` (``baselines.BASELINES``) replaces it. The normals
+    always score (inside, poking out, r / d)."""
     kwargs = {"refine": refine, "seed": seed, "weights": weights}
     if not bare:
         kwargs["normals"] = normals
+
+    def run():
+        return baselines.BASELINES[baseline](points) if baseline else skeletonize(points, **kwargs)
+
     start = time.perf_counter()
-    skel = skeletonize(points, **kwargs)
+    skel = run()
     seconds = time.perf_counter() - start
-    again = skeletonize(points, **kwargs)
+    again = run()
     env = envelope(skel, watertight=True)
     lo, hi = points.min(0), points.max(0)
     surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
@@ -122,6 +128,8 @@ def main(argv=None) -> None:
     p.add_argument("--json", type=Path, help="also write the per-category results here")
     p.add_argument("--weights", type=Path, help="model file (default: the bundled model)")
     p.add_argument("--no-refine", action="store_true", help="turn the engine's medial refinement off")
+    p.add_argument("--baseline", choices=sorted(baselines.BASELINES),
+                   help="score a trivial skeleton (tools/baselines.py) instead of the engine")
     p.add_argument("--bare", action="store_true",
                    help="withhold the data's normals from the engine (they only score), as for a scan")
     args = p.parse_args(argv)
@@ -133,8 +141,9 @@ def main(argv=None) -> None:
                               for c in sorted(set(data.categories))])
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
-        rows[str(data.categories[i])].append(evaluate_shape(data.points[i], data.normals[i], args.seed, args.samples,
-                                                              args.weights, not args.no_refine, args.bare))
+        rows[str(data.categories[i])].append(evaluate_shape(
+            data.points[i], data.normals[i], args.seed, args.samples, args.weights, not args.no_refine, args.bare,
+            args.baseline))
 
     table = {}
     for cat in sorted(rows):
@@ -150,6 +159,8 @@ def main(argv=None) -> None:
     table["all shapes"]["median_ratio"] = float(np.median([x["ratio"] for x in everything]))
     table["all shapes"]["max_pieces"] = int(max(x["pieces"] for x in everything))
     mode = ("bare" if args.bare else "with normals") + (", no refinement" if args.no_refine else "")
+    if args.baseline:
+        mode = f"baseline {args.baseline} (no engine)"
     table["mode"] = mode
 
     print(f"engine {mode}; envelope metric and the authors' protocol (tools/metrics.py)\n")

@@ -190,3 +190,19 @@ def test_score_of_an_ideal_capsule_skeleton_and_the_u_tube_reference():
     assert u.is_watertight and u.volume > 0
     d = metrics.mesh_surface_distance(u_ref(200), u.vertices, u.faces)
     assert np.allclose(d, 0.1, atol=0.003)
+
+
+def test_trivial_baseline_spheres_touch_the_cloud_and_spread_over_it():
+    import baselines
+
+    points, _ = _sphere_points(2000)
+    order = baselines.farthest_points(points, 100)
+    assert order[0] == 0 and len(set(order.tolist())) == 100
+    chosen = points[order]
+    gaps = np.linalg.norm(chosen[:, None] - chosen[None], axis=-1) + np.eye(100) * 9
+    assert gaps.min() > 0.15  # 100 farthest points on a unit sphere are ~0.35 apart
+    skel = baselines.trivial_skeleton(points)
+    assert skel.num_vertices == 100 and len(skel.edges) == len(skel.faces) == 0
+    nearest = np.linalg.norm(skel.centers[:, None] - points[None], axis=-1).min(1)
+    assert np.allclose(skel.radii, nearest, atol=1e-6)
+    assert (np.linalg.norm(skel.centers, axis=1) < 1).all()  # the mean of a cap lies inside the sphere
