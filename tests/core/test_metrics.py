@@ -1,12 +1,14 @@
 """The evaluation yardsticks of tools/metrics.py on shapes whose answer is known."""
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import trimesh
-from conftest import ROOT
 
-sys.path.insert(0, str(ROOT / "tools"))
+TOOLS = str(Path(__file__).resolve().parents[2] / "tools")
+if TOOLS not in sys.path:  # pytest's pythonpath has it once the project is packaged (issue 14)
+    sys.path.insert(0, TOOLS)
 
 import metrics  # noqa: E402
 
