@@ -3,7 +3,8 @@
 (``skeletonize(points)``).
 
 Shapes: a capsule (radius 0.12, 1.6 long tip to tip), a plate (1.6 x 1.0 x 0.06), a torus
-(radii 0.5 and 0.12), a box (1.0 x 0.6 x 0.4), a U-shaped tube (radius 0.1) and the organic
+(radii 0.5 and 0.12), a box (1.0 x 0.6 x 0.4), a U-shaped tube (radius 0.1), two separate parts
+(a capsule beside a block: two skeletons expected) and the organic
 characters of ``tools/characters.py`` (smooth unions of capsules and ellipsoids). Every shape
 is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
 
@@ -94,7 +95,23 @@ def analytic_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]
         path = u_path()
         return tube(path, 0.1), lambda n: medial_reference.polyline(path, n)
 
-    return {"capsule": capsule, "plate": plate, "torus": torus, "box": box, "U": u_shape}
+    def two_parts():  # a capsule beside a smaller box: two skeletons expected (issue 11 item 3)
+        r = 0.1
+        cap = trimesh.creation.capsule(height=1.0 - 2 * r, radius=r, count=[32, 32])
+        cap.apply_translation([-0.4, 0, 0])
+        ext = (0.4, 0.4, 0.3)
+        block = trimesh.creation.box(extents=ext)
+        block.apply_translation([0.4, 0, 0])
+        mesh = trimesh.util.concatenate([cap, block])
+        h = 0.5 - r
+
+        def reference(n):
+            axis = medial_reference.segment([-0.4, 0, -h], [-0.4, 0, h], n // 2)
+            return np.vstack([axis, medial_reference.box_medial_surface(ext, n - n // 2) + [0.4, 0, 0]])
+
+        return mesh, reference
+
+    return {"capsule": capsule, "plate": plate, "torus": torus, "box": box, "U": u_shape, "two parts": two_parts}
 
 
 def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
@@ -135,12 +152,12 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
 
 
 def unmet(row: dict) -> list[str]:
-    """The done-when conditions of issues 10 and 11 that a row misses: one piece, no isolated
+    """The done-when conditions of issues 10 and 11 that a row misses: one piece per part, no isolated
     sphere, no crossing triangles, median r / d in [0.9, 1.1], <= 2 % poking out; a capsule
     >= 90 % curve edges, a plate some faces."""
     out = []
-    if row["pieces"] != 1:
-        out.append(f"{row['pieces']} pieces")
+    if row["pieces"] != row.get("parts", 1):
+        out.append(f"{row['pieces']} pieces for {row.get('parts', 1)} parts")
     if row["isolated"]:
         out.append(f"{row['isolated']} isolated")
     if row["crossing"]:
@@ -182,11 +199,13 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
+        parts = len(trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(mesh.faces)),
+                                                       min_len=1))
         for mode, data in (("mesh", mesh), ("bare", points)):
             start = time.perf_counter()
             skel = skeletonize(data, seed=args.seed, weights=args.weights)
             seconds = time.perf_counter() - start
-            row = {"shape": name, "input": mode} | score(skel, mesh, points, ref, args.seed)
+            row = {"shape": name, "input": mode, "parts": parts} | score(skel, mesh, points, ref, args.seed)
             rows.append(row | {"seconds": seconds})
             print(f"{name} {mode}: done", file=sys.stderr)
 
