@@ -125,6 +125,14 @@ def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh
     return {name: (lambda name=name: make(name)) for name in characters.NAMES}
 
 
+def count_parts(mesh: trimesh.Trimesh, min_share: float = 1e-3) -> int:
+    """Connected parts of ``mesh`` holding at least ``min_share`` of its area (marching cubes
+    can leave a few detached slivers, e.g. horn tips at coarse resolutions)."""
+    comps = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(mesh.faces)), min_len=1)
+    areas = np.array([mesh.area_faces[c].sum() for c in comps])
+    return int((areas >= min_share * mesh.area).sum())
+
+
 def normalize(mesh: trimesh.Trimesh) -> np.ndarray:
     """The 4x4 similarity that centers ``mesh``'s bounding box and scales its longest side to 2."""
     lo, hi = mesh.bounds
@@ -199,8 +207,7 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
-        parts = len(trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(mesh.faces)),
-                                                       min_len=1))
+        parts = count_parts(mesh)
         for mode, data in (("mesh", mesh), ("bare", points)):
             start = time.perf_counter()
             skel = skeletonize(data, seed=args.seed, weights=args.weights)

@@ -139,22 +139,18 @@ def curve_share(skel: Skeleton) -> float:
     return float(len(e) / total) if total else 0.0
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.cross(a, b)
-
-
 def _segment_hits_triangle(p0, p1, a, b, c, tol: float = 1e-7) -> np.ndarray:
     """``(P,)`` True where segment ``p0``-``p1`` crosses triangle ``a, b, c`` (all ``(P, 3)``)
     at a point strictly inside both (Moller-Trumbore; parallel segments never hit)."""
     d, e1, e2 = p1 - p0, b - a, c - a
-    h = _cross(d, e2)
+    h = np.cross(d, e2)
     det = (e1 * h).sum(-1)
     scale = np.linalg.norm(d, axis=-1) * np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
     ok = np.abs(det) > 1e-9 * np.maximum(scale, 1e-300)
     inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
     s = p0 - a
     u = (s * h).sum(-1) * inv
-    q = _cross(s, e1)
+    q = np.cross(s, e1)
     v = (d * q).sum(-1) * inv
     t = (e2 * q).sum(-1) * inv
     return ok & (u > tol) & (v > tol) & (u + v < 1 - tol) & (t > tol) & (t < 1 - tol)
@@ -204,7 +200,7 @@ def crossing_triangles(centers: np.ndarray, faces: np.ndarray, chunk: int = 200_
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
     tri = v[f]
-    normal = _cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area2 = np.linalg.norm(normal, axis=1)
     size = np.ptp(v, axis=0).max() + 1e-300
     good = area2 > 1e-12 * size**2
@@ -228,7 +224,7 @@ def crossing_triangles(centers: np.ndarray, faces: np.ndarray, chunk: int = 200_
         na = normal[i] / area2[i, None]
         nb = normal[j] / area2[j, None]
         off = np.abs(((tb - ta[:, :1]) * na[:, None]).sum(-1)).max(1)
-        coplanar = (np.linalg.norm(_cross(na, nb), axis=1) < 1e-6) & (off < 1e-7 * size)
+        coplanar = (np.linalg.norm(np.cross(na, nb), axis=1) < 1e-6) & (off < 1e-7 * size)
         if coplanar.any():
             hit[coplanar] |= _coplanar_overlap(ta[coplanar], tb[coplanar], na[coplanar])
         found.append(np.stack([i[hit], j[hit]], 1))
@@ -282,7 +278,7 @@ def mesh_winding_number(query: np.ndarray, vertices: np.ndarray, faces: np.ndarr
     for s in range(0, len(q), chunk):
         a, b, c = (v[f[:, k]][None] - q[s : s + chunk, None] for k in range(3))
         la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
-        num = (a * _cross(b, c)).sum(-1)
+        num = (a * np.cross(b, c)).sum(-1)
         den = la * lb * lc + (a * b).sum(-1) * lc + (b * c).sum(-1) * la + (c * a).sum(-1) * lb
         out[s : s + chunk] = 2 * np.arctan2(num, den).sum(1) / (4 * np.pi)
     return out
