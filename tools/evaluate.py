@@ -24,6 +24,7 @@ refinement runs; ``--bare`` withholds them (``skeletonize(points)``, the normals
     python tools/evaluate.py --per-category 10  # a quick look
     python tools/evaluate.py --bare             # a bare point cloud, as a scan gives it
     python tools/evaluate.py --no-refine        # without the medial refinement
+    python tools/evaluate.py --baseline trivial # the trivial skeleton of tools/baselines.py
 """
 
 from __future__ import annotations
