@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +15,18 @@ from .net.model import Point2Skeleton, SkeletalPrediction, node_features
 from .net.ops import farthest_point_order, nearest_distance, sphere_radii
 from .net.weights import load_model
 from .options import SkeletonizeOptions
+from .orient import orient_normals
 from .prepare import PreparedInput, prepare_points, sample_surface
 from .skeletal_mesh import SkeletalMesh
 from .timing import timed
 
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
+LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
+LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
+
+
+class OrientationWarning(UserWarning):
+    """A bare cloud's normals could not be oriented with confidence; the skeleton may be poor."""
 
 
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -64,6 +72,24 @@ def _links(
     )
 
 
+def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray) -> OrientedCloud:
+    """The prepared points with their normals, or, for a bare cloud, with normals oriented by
+    ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
+    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt."""
+    if prep.normals is not None:
+        return OrientedCloud.from_arrays(prep.points, prep.normals)
+    found = orient_normals(prep.points, centers, radii)
+    doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
+    if doubtful > LOW_CONFIDENCE_SHARE:
+        warnings.warn(
+            f"the orientation of {doubtful:.0%} of the points is in doubt (a thin or open surface without "
+            "normals): the skeleton may miss thin parts; give the points normals for a better result",
+            OrientationWarning,
+            stacklevel=3,
+        )
+    return OrientedCloud.from_arrays(prep.points, found.normals)
+
+
 def skeletonize(
     data,
     normals: np.ndarray | None = None,
@@ -82,11 +108,13 @@ def skeletonize(
         data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
             vertices with ``options.vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
-            With normals and ``options.refine``, the medial refinement runs (``medial.refine``).
+            With ``options.refine`` the medial refinement runs (``medial.refine``); without
+            normals, the points' normals are estimated and oriented first (``orient``).
         options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``refine``).
         device: torch device for the networks. ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
-        timings: if given, filled with per-stage milliseconds (prepare, network, graph, refine, mesh).
+        timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
+            graph and mesh without refinement).
 
     Returns:
         A ``SkeletalMesh`` in the input's frame and units.
@@ -111,17 +139,17 @@ def skeletonize(
         points = torch.from_numpy(prep.points)[None].to(device)
     with timed(timings, "network"), torch.inference_mode():
         pred = _predict(model.to(device), points, n)
-    with timed(timings, "graph"), torch.inference_mode():
-        links = _links(model, pred, prep, points, meshing)
     centers = pred.centers[0].cpu().numpy().astype(np.float64)
     radii = pred.radii[0].cpu().numpy()
-    if prep.normals is None:
+    if not options.refine:
+        with timed(timings, "graph"), torch.inference_mode():
+            links = _links(model, pred, prep, points, meshing)
         with timed(timings, "mesh"):
             skel = links.skeleton(centers, radii)
     else:
-        with timed(timings, "refine"):
-            cloud = OrientedCloud.from_arrays(prep.points, prep.normals)
-        skel = refine(centers, radii, links, cloud, refinement, timings)
+        with timed(timings, "orient"):
+            cloud = _oriented_cloud(prep, centers, radii)
+        skel = refine(centers, cloud, refinement, timings)
     return SkeletalMesh(
         centers=prep.to_world(skel.centers),
         radii=(skel.radii * prep.scale).astype(np.float32),

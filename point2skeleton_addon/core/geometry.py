@@ -61,15 +61,23 @@ def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.n
     return np.where(inside, np.abs(h), edge)
 
 
-def nearest_distances(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``."""
-    out = np.empty(len(a))
+def nearest_points(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``,
+    and that point's index ``(A,)``."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 3), np.asarray(b, np.float64).reshape(-1, 3)
+    dist, idx = np.empty(len(a)), np.empty(len(a), np.int64)
     bb = (b * b).sum(-1)
     for s in range(0, len(a), chunk):
         x = a[s : s + chunk]
         d = (x * x).sum(-1)[:, None] + bb[None] - 2 * x @ b.T
-        out[s : s + chunk] = np.sqrt(np.maximum(d.min(1), 0))
-    return out
+        idx[s : s + chunk] = d.argmin(1)
+        dist[s : s + chunk] = np.sqrt(np.maximum(np.take_along_axis(d, idx[s : s + chunk, None], 1)[:, 0], 0))
+    return dist, idx
+
+
+def nearest_distances(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``."""
+    return nearest_points(a, b, chunk)[0]
 
 
 def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

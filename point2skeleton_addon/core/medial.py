@@ -29,12 +29,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 import torch
 
-from .geometry import ZERO_LENGTH, ZERO_WEIGHT, bbox_diagonal, point_areas, unitize, winding_field
-from .meshing import MIN_RADIUS, NetworkLinks, NormalizedSkeleton
+from .geometry import (
+    ZERO_LENGTH,
+    ZERO_WEIGHT,
+    bbox_diagonal,
+    nearest_distances,
+    point_areas,
+    unitize,
+    winding_field,
+)
+from .meshing import MIN_RADIUS, NormalizedSkeleton
+from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
 
@@ -49,6 +57,8 @@ MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
+CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
+CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 
 
 @dataclass(frozen=True)
@@ -150,6 +160,17 @@ class OrientedCloud:
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
         return self._winding(x) > 0.5
+
+    def closed(self) -> bool:
+        """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
+        spacings along their normals) the winding number of a closed surface is 0, that of an
+        open sheet (a plane, a shell) about -1/2. Closed when the median there is below
+        ``CLOSED_OUTSIDE`` in magnitude."""
+        if self.known.sum() < 4:
+            return False
+        spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
+        probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
+        return bool(np.median(np.abs(self._winding(probe))) < CLOSED_OUTSIDE)
 
 
 def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
@@ -285,98 +306,42 @@ def cover_gaps(
     return np.array(new_c).reshape(-1, 3), np.array(new_r)
 
 
-def link_new_spheres(
-    centers: np.ndarray,
-    radii: np.ndarray,
-    first_new: int,
-    cloud: OrientedCloud,
-    links: np.ndarray,
-    neighbours: int = 2,
-    tries: int = 16,
-) -> np.ndarray:
-    """Curve edges ``(E, 2)`` for the spheres ``first_new..N-1``.
-
-    Each new sphere links to its ``neighbours`` nearest spheres (by the gap between their
-    surfaces) where the link stays inside the surface (``inside_links``). A group of new spheres
-    left apart from the rest (a leg whose spheres only reach each other) then links to the
-    nearest other sphere along the shortest of ``tries`` candidate links that stays inside.
-    ``links`` ``(L, 2)``: the existing mesh's edges, curve and face, for the connectivity.
-    """
-    c, r = np.asarray(centers, np.float64), np.asarray(radii, np.float64)
-    new = np.arange(first_new, len(c))
-    if len(new) == 0 or len(c) < 2:
-        return np.empty((0, 2), np.int64)
-    dist = np.linalg.norm(c[new][:, None] - c[None], axis=-1)
-    surface_gap = dist - r[new][:, None] - r[None]
-    surface_gap[np.arange(len(new)), new] = np.inf
-    k = min(neighbours, len(c) - 1)
-    nearest = np.argsort(surface_gap, axis=1)[:, :k]
-    e = np.unique(np.sort(np.column_stack([np.repeat(new, k), nearest.ravel()]), axis=1), axis=0)
-    edges, _ = inside_links(c, e, np.empty((0, 3), np.int64), cloud)
-    g = nx.Graph()
-    g.add_nodes_from(range(len(c)))
-    g.add_edges_from(np.asarray(links, np.int64).reshape(-1, 2).tolist() + edges.tolist())
-    parts = sorted(nx.connected_components(g), key=len, reverse=True)
-    joins = []
-    for part in parts[1:]:
-        members = np.array(sorted(part))
-        rows = members[members >= first_new] - first_new
-        if len(rows) == 0:
-            continue
-        gaps = surface_gap[rows].copy()
-        gaps[:, members] = np.inf
-        order = np.argsort(gaps, axis=None)[:tries]
-        order = order[np.isfinite(gaps.ravel()[order])]
-        if len(order) == 0:
-            continue
-        i, j = np.unravel_index(order, gaps.shape)
-        candidates = np.column_stack([new[rows[i]], j])
-        ok, _ = inside_links(c, candidates, np.empty((0, 3), np.int64), cloud)
-        if len(ok):
-            inside = {tuple(x) for x in ok.tolist()}
-            joins.append(next(x for x in np.sort(candidates, axis=1).tolist() if tuple(x) in inside))
-    out = np.vstack([edges, np.array(joins, np.int64).reshape(-1, 2)])
-    return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out
-
-
 def refine(
     centers: np.ndarray,
-    radii: np.ndarray,
-    network: NetworkLinks,
     cloud: OrientedCloud,
     options: RefineOptions = RefineOptions(),
     timings: dict | None = None,
 ) -> NormalizedSkeleton:
-    """The medial refinement, in one call: the network's spheres and links in, a skeleton out.
+    """The medial refinement, in one call: the network's sphere centers in, a skeleton out.
 
     Args:
-        centers: the network's ``(N, 3)`` centers and ``radii`` ``(N,)``, normalized frame.
-        network: its links (``meshing.NetworkLinks``), which mesh any placement of the spheres.
+        centers: the network's ``(N, 3)`` centers, normalized frame.
         cloud: the oriented input points.
-        timings: if given, milliseconds are added to its "refine" and "mesh" stages.
+        timings: if given, milliseconds are added to its "refine" stage.
 
-    Steps: each center moves onto the inscribed ball at its nearest surface points
-    (``medial_refine``); the network's links are meshed at the moved centers; faces and edges
-    that leave the surface are dropped (``inside_links``); the radii are re-estimated from the
-    final mesh, and a moved sphere takes its ball's radius; then spheres are added where the
-    surface is uncovered (``cover_gaps``) and linked in (``link_new_spheres``).
+    Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
+    surface points (``medial_refine``) and a center that is still outside is dropped; spheres
+    are added where the surface is uncovered (``cover_gaps``); every radius is the distance to
+    the nearest surface sample (the maximal ball inside the surface at that center, so no
+    sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
+    the surface (``power_links.power_links``), without the links that leave it
+    (``inside_links``). An open or flat surface (a plane, a shell) is its own medial surface:
+    its spheres are N evenly spread surface samples (the first of the farthest-point order),
+    linked the same way.
     """
     with timed(timings, "refine"):
-        medial = medial_refine(centers, cloud)
-        c = medial.centers
-    with timed(timings, "mesh"):
-        topo = network.mesh(c, radii)
-    with timed(timings, "refine"):
-        edges, faces = inside_links(c, topo.edges, topo.faces, cloud)
-    with timed(timings, "mesh"):
-        r = network.radii(c, edges, faces)
-        r = np.maximum(np.where(medial.moved, medial.radius, r), MIN_RADIUS)  # a moved sphere is its ball
-    with timed(timings, "refine"):
-        most = max(1, int(options.cover_max_new * len(c)))
-        add_c, add_r = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
-        if len(add_c):
-            first = len(c)
-            c, r = np.vstack([c, add_c]), np.concatenate([r, np.maximum(add_r, MIN_RADIUS)])
-            added = link_new_spheres(c, r, first, cloud, np.vstack([edges, face_edges(faces)]))
-            edges = np.vstack([edges, added])
-    return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)
+        closed = cloud.closed()
+        if closed:
+            c = medial_refine(centers, cloud).centers
+            inside = cloud.inside(c)
+            c = c[inside] if inside.any() else c
+            r = nearest_distances(c, cloud.points)
+            most = max(1, int(options.cover_max_new * len(centers)))
+            add_c, _ = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
+            c = np.vstack([c, add_c])
+        else:
+            c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
+        r = np.maximum(nearest_distances(c, cloud.points), MIN_RADIUS)
+        keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
+        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links)
+    return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)

@@ -1,0 +1,273 @@
+"""Skeletal-mesh links from geometry: the dual of the restricted power diagram of the spheres.
+
+Once the spheres are final, each surface sample belongs to the sphere of least power
+``|s - c|^2 - r^2`` (its cell of the power diagram restricted to the surface, as in Q-MAT and
+Coverage Axis). Two spheres are linked where their cells meet on the surface (two neighbouring
+samples of different cells), three make a triangle where three cells meet (a sample whose
+neighbourhood holds exactly its own three least-power spheres). Then:
+
+- a triangle lower than its spheres (a smallest altitude under ``RIBBON`` times their mean
+  radius: three spheres along a tube's axis) is not a sheet: it is dropped and its longest side
+  too, so a tube is a curve and a plate, whose triangles are wide and whose spheres are thin,
+  stays a sheet;
+- of two triangles that cross, the one with less support goes;
+- links that leave the shape (``inside``, when it is known) go;
+- the pieces of one connected part of the input are joined by their shortest links, so each
+  part has one connected skeleton, and a sphere whose cell is empty (no sample is nearest to
+  it: it covers nothing of its own) is removed.
+
+Everything is vectorized over samples, pairs and triangles; only the pieces are visited one by
+one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from .orient import square_distances
+from .skeletal_mesh import face_edges
+
+SAMPLE_NEIGHBOURS = 8
+JOIN_REACH = 2.5  # samples farther apart than this many local spacings are not neighbours
+RIBBON = 0.5  # a triangle whose smallest altitude is below this many mean radii is not a sheet
+MIN_FACE_SUPPORT = 2  # samples that must see a triple junction for it to be a triangle
+MIN_EDGE_SUPPORT = 3  # neighbouring sample pairs across two cells for them to be linked (fewer: cells that
+# only touch at a point, as two spheres of a tube's axis with one between them); pieces are joined later
+
+
+@dataclass
+class PowerMesh:
+    """The kept spheres ``keep`` ``(N,)`` bool of the input spheres, and the curve ``edges``
+    ``(E, 2)`` and ``faces`` ``(F, 3)`` int64 indexing the kept spheres (in order)."""
+
+    keep: np.ndarray
+    edges: np.ndarray
+    faces: np.ndarray
+
+
+def sample_graph(samples: np.ndarray, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Neighbour pairs ``(L, 2)`` of surface samples ``(M, 3)``: each sample and its
+    ``SAMPLE_NEIGHBOURS`` nearest within ``JOIN_REACH`` local spacings, not facing each other
+    (normals, when given, at more than 90 degrees: the two sides of a thin gap); and the
+    ``(M, k)`` neighbour indices."""
+    s = np.asarray(samples, np.float32)
+    k = min(SAMPLE_NEIGHBOURS + 1, len(s))
+    sq = square_distances(s, s)
+    idx = np.argpartition(sq, k - 1, axis=1)[:, :k]
+    d = np.sqrt(np.take_along_axis(sq, idx, 1))
+    order = np.argsort(d, axis=1)
+    idx, d = np.take_along_axis(idx, order, 1)[:, 1:], np.take_along_axis(d, order, 1)[:, 1:]
+    spacing = np.maximum(d[:, -1:], 1e-12)
+    ok = d <= JOIN_REACH * np.minimum(spacing, spacing[idx, 0])
+    if normals is not None:
+        n = np.asarray(normals, np.float32)
+        known = np.abs(n).sum(1) > 0
+        facing = ((n[:, None] * n[idx]).sum(-1) < 0) & known[:, None] & known[idx]
+        ok &= ~facing
+    rows = np.broadcast_to(np.arange(len(s))[:, None], idx.shape)
+    return np.column_stack([rows[ok], idx[ok]]).astype(np.int64), idx
+
+
+def _unique_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if len(rows) == 0:
+        return rows, np.zeros(0, np.int64)
+    return np.unique(np.sort(rows, axis=1), axis=0, return_counts=True)
+
+
+def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Smallest altitude ``(F,)`` of triangles with corners ``(F, 3)`` each: twice the area over
+    the longest side."""
+    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    longest = np.max(
+        [np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1)], axis=0
+    )
+    return area2 / np.maximum(longest, 1e-30)
+
+
+def crossing_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that share
+    no vertex and intersect (an edge of one passes through the other; Moller-Trumbore)."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) < 2:
+        return np.empty((0, 2), np.int64)
+    i, j = np.triu_indices(len(f), 1)
+    disjoint = ~(f[i][:, :, None] == f[j][:, None, :]).any((1, 2))
+    i, j = i[disjoint], j[disjoint]
+    v = np.asarray(vertices, np.float64)
+    tri = v[f]  # (F, 3, 3)
+    lo, hi = tri.min(1), tri.max(1)
+    overlap = ((lo[i] <= hi[j]) & (lo[j] <= hi[i])).all(1)  # bounding boxes first
+    i, j = i[overlap], j[overlap]
+    hit = np.zeros(len(i), dtype=bool)
+    for a, b in ((i, j), (j, i)):
+        for e0, e1 in ((0, 1), (1, 2), (2, 0)):
+            hit |= _segment_hits_triangle(tri[a, e0], tri[a, e1], tri[b])
+    return np.column_stack([i[hit], j[hit]])
+
+
+def _segment_hits_triangle(p: np.ndarray, q: np.ndarray, tri: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """``(S,)`` bool: segment ``p``-``q`` ``(S, 3)`` passes through the interior of ``tri`` ``(S, 3, 3)``."""
+    d = q - p
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    h = np.cross(d, e2)
+    det = (e1 * h).sum(1)
+    ok = np.abs(det) > eps * np.linalg.norm(d, axis=1) * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    inv = 1.0 / np.where(ok, det, 1.0)
+    s = p - tri[:, 0]
+    u = (s * h).sum(1) * inv
+    qv = np.cross(s, e1)
+    w = (d * qv).sum(1) * inv
+    t = (e2 * qv).sum(1) * inv
+    return ok & (u > eps) & (w > eps) & (u + w < 1 - eps) & (t > eps) & (t < 1 - eps)
+
+
+LinkFilter = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def power_links(
+    centers: np.ndarray,
+    radii: np.ndarray,
+    samples: np.ndarray,
+    normals: np.ndarray | None = None,
+    keep_links: LinkFilter | None = None,
+) -> PowerMesh:
+    """Link spheres ``(N, 3)``, ``(N,)`` by the dual of their power diagram restricted to the
+    surface samples ``(M, 3)`` (with outward ``normals`` ``(M, 3)`` when known).
+
+    ``keep_links(edges, faces)``, when given, returns the links to keep (``medial.inside_links``:
+    those inside the shape) before the pieces of each part are joined.
+    """
+    c = np.asarray(centers, np.float64)
+    r = np.asarray(radii, np.float64)
+    s = np.asarray(samples, np.float64)
+    power = square_distances(s, c) - (r * r)[None]
+    k3 = min(3, len(c))
+    order = np.argsort(power, axis=1)[:, :k3]  # (M, 3) least power first
+    label = order[:, 0]
+    pairs, neighbours = sample_graph(s, normals)
+
+    la, lb = label[pairs[:, 0]], label[pairs[:, 1]]
+    edges, edge_support = _unique_counts(np.column_stack([la, lb])[la != lb])
+    strong = edge_support >= MIN_EDGE_SUPPORT
+    edges, edge_support = edges[strong], edge_support[strong]
+    faces = np.empty((0, 3), np.int64)
+    if k3 == 3:
+        around = np.concatenate([label[:, None], label[neighbours]], axis=1)  # (M, k + 1)
+        present = (around[:, :, None] == order[:, None, :]).any(1).all(1)
+        distinct = np.sort(around, axis=1)
+        count = 1 + (np.diff(distinct, axis=1) != 0).sum(1)
+        faces, face_support = _unique_counts(order[present & (count == 3)])
+        faces = faces[face_support >= MIN_FACE_SUPPORT]
+        face_support = face_support[face_support >= MIN_FACE_SUPPORT]
+        faces, face_support = _drop_ribbons_and_crossings(c, r, faces, face_support)
+        edges = _drop_shortcuts(c, edges, faces)
+    if keep_links is not None:
+        curve, faces = keep_links(edges, faces)
+        edges = np.unique(np.concatenate([curve.reshape(-1, 2), face_edges(faces)]), axis=0)
+
+    used = np.zeros(len(c), dtype=bool)
+    used[label] = True
+    edges = _join_pieces(c, r, edges, faces, s, pairs, label, used)
+    keep = used.copy()
+    keep[edges.ravel()] = True
+    keep[faces.ravel()] = True
+    remap = np.cumsum(keep) - 1
+    curve = _minus(edges, face_edges(faces))
+    return PowerMesh(keep=keep, edges=remap[curve].reshape(-1, 2), faces=remap[faces].reshape(-1, 3))
+
+
+def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of sorted pairs ``a`` not in ``b``."""
+    if len(a) == 0 or len(b) == 0:
+        return a.reshape(-1, 2)
+    n = int(max(a.max(), b.max())) + 1
+    return a[~np.isin(a[:, 0] * n + a[:, 1], b[:, 0] * n + b[:, 1])]
+
+
+def _drop_ribbons_and_crossings(c, r, faces, support):
+    if len(faces) == 0:
+        return faces, support
+    alt = triangle_altitude(c[faces[:, 0]], c[faces[:, 1]], c[faces[:, 2]])
+    sheet = alt >= RIBBON * r[faces].mean(1)
+    faces, support = faces[sheet], support[sheet]
+    x = crossing_pairs(c, faces)
+    if len(x):
+        # Of two crossing triangles the one with less support goes (ties: the later one).
+        stronger_first = (support[x[:, 0]] > support[x[:, 1]]) | (
+            (support[x[:, 0]] == support[x[:, 1]]) & (x[:, 0] < x[:, 1])
+        )
+        loser = np.where(stronger_first, x[:, 1], x[:, 0])
+        keep = np.ones(len(faces), dtype=bool)
+        keep[loser] = False
+        faces, support = faces[keep], support[keep]
+    return faces, support
+
+
+def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Curve links ``(E', 2)`` without shortcuts: a link goes when a path of two or three links,
+    each shorter than it, joins its ends (the small loops that neighbouring spheres along a
+    tube's axis make; a face's sides stay). A link's shorter path always survives, so the
+    pieces stay connected; a true loop (a torus, a handle) has no shorter path and stays."""
+    e = np.asarray(edges, np.int64).reshape(-1, 2)
+    if len(e) < 3:
+        return e
+    n = len(c)
+    d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+    adj = np.zeros((n, n), dtype=bool)
+    adj[e[:, 0], e[:, 1]] = adj[e[:, 1], e[:, 0]] = True
+    length = d[e[:, 0], e[:, 1]]
+    short = adj[None] & (d[None] < length[:, None, None])  # (E, N, N): links shorter than link e
+    from_i = short[np.arange(len(e)), e[:, 0]]  # (E, N)
+    from_j = short[np.arange(len(e)), e[:, 1]]
+    two_hops = (from_i & from_j).any(1)
+    three_hops = np.einsum("ea,eab,eb->e", from_i.astype(np.int32), short.astype(np.int32), from_j.astype(np.int32)) > 0
+    protected = np.isin(e[:, 0] * n + e[:, 1], face_edges(faces) @ np.array([n, 1]))
+    return e[protected | ~(two_hops | three_hops)]
+
+
+def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
+    """Edges plus, within each connected part of the surface samples, the shortest link (gap
+    between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
+    m = len(samples)
+    surface = nx.Graph()
+    surface.add_nodes_from(range(m))
+    surface.add_edges_from(pairs.tolist())
+    part_of_sample = np.empty(m, np.int64)
+    for i, comp in enumerate(nx.connected_components(surface)):
+        part_of_sample[list(comp)] = i
+    # Each used sphere belongs to the part most of its cell's samples are on.
+    n = len(c)
+    votes = np.zeros((n, part_of_sample.max() + 1), np.int64)
+    np.add.at(votes, (label, part_of_sample), 1)
+    part = votes.argmax(1)
+    g = nx.Graph()
+    used_idx = np.flatnonzero(used)
+    g.add_nodes_from(used_idx.tolist())
+    g.add_edges_from(np.concatenate([edges.reshape(-1, 2), face_edges(faces)]).tolist())
+    piece = np.full(n, -1)
+    for i, comp in enumerate(nx.connected_components(g)):
+        piece[list(comp)] = i
+    pieces = piece[used_idx]
+    if len(np.unique(pieces)) <= 1:
+        return edges
+    gap = np.linalg.norm(c[used_idx][:, None] - c[used_idx][None], axis=-1) - r[used_idx][:, None] - r[used_idx][None]
+    gap[(pieces[:, None] == pieces[None]) | (part[used_idx][:, None] != part[used_idx][None])] = np.inf
+    best = nx.Graph()
+    # The shortest link between every two pieces of one part, then a minimum spanning tree.
+    flat = np.argsort(gap, axis=None)
+    flat = flat[np.isfinite(gap.ravel()[flat])]
+    a, b = np.unravel_index(flat, gap.shape)
+    pa, pb = pieces[a], pieces[b]
+    key = np.minimum(pa, pb) * (pieces.max() + 1) + np.maximum(pa, pb)
+    _, first = np.unique(key, return_index=True)
+    for i in first:
+        best.add_edge(
+            int(pa[i]), int(pb[i]), weight=float(gap.ravel()[flat[i]]), link=(int(used_idx[a[i]]), int(used_idx[b[i]]))
+        )
+    joins = [d["link"] for _, _, d in nx.minimum_spanning_edges(best, data=True)]
+    extra = np.sort(np.array(joins, np.int64).reshape(-1, 2), axis=1)
+    return np.unique(np.concatenate([edges.reshape(-1, 2), extra]), axis=0)
