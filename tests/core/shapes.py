@@ -44,3 +44,36 @@ def torus_arc_points(n: int = 4000, major: float = 1.0, minor: float = 0.05, see
     if not normals:
         return pts
     return pts, np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
+
+
+def u_shape() -> trimesh.Trimesh:
+    """A U of three boxes: arms at x = +-0.6 (0.3 thick, 1.5 tall) on a base along x."""
+    arms = [trimesh.creation.box(extents=[0.3, 0.3, 1.5]) for _ in range(2)]
+    arms[0].apply_translation([-0.6, 0, 0.75])
+    arms[1].apply_translation([0.6, 0, 0.75])
+    base = trimesh.creation.box(extents=[1.5, 0.3, 0.3])
+    return trimesh.boolean.union([*arms, base], engine="manifold")
+
+
+def plate_mesh(extents=(2.0, 1.2, 0.04)) -> trimesh.Trimesh:
+    """A thin axis-aligned box (a plate) centered at the origin."""
+    return trimesh.creation.box(extents=list(extents))
+
+
+def pieces(skel) -> int:
+    """Connected pieces of a skeletal mesh (curve edges and face sides), isolated spheres included."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(range(len(skel.centers)))
+    g.add_edges_from(np.asarray(skel.edges).reshape(-1, 2).tolist())
+    f = np.asarray(skel.faces).reshape(-1, 3)
+    g.add_edges_from(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).tolist())
+    return nx.number_connected_components(g)
+
+
+def curve_share(skel) -> float:
+    """Curve edges over all links (curve edges plus distinct face sides)."""
+    f = np.asarray(skel.faces).reshape(-1, 3)
+    sides = len(np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)) if len(f) else 0
+    return len(skel.edges) / max(1, len(skel.edges) + sides)

@@ -24,24 +24,24 @@ def test_capsule_spheres_lie_on_the_axis_with_the_capsule_radius(capsule_skeleto
     s = capsule_skeleton
     assert isinstance(s, SkeletalMesh)
     # the network's 100 spheres, and a few more where they leave the surface uncovered
-    assert s.centers.dtype == np.float32 and 100 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
+    assert s.centers.dtype == np.float32 and 80 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
     assert np.median(np.abs(s.radii - 0.25)) < 0.1 * 0.25
     assert np.ptp(s.centers[:, 0]) > 1.2  # spread along the whole axis
 
 
-def test_without_normals_the_network_spheres_are_inscribed(capsule):
-    """A bare point cloud is not refined: the network's spheres sit inside, between the axis
-    and the surface, each nearly touching the surface."""
-    s = skeletonize(capsule)
+def test_without_refinement_the_network_spheres_are_inscribed(capsule):
+    """The network alone (the paper's pipeline): its spheres sit inside, between the axis and
+    the surface, each nearly touching the surface; refine=False ignores the normals."""
+    s = skeletonize(capsule, options=SkeletonizeOptions(refine=False))
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert (dist < 0.25).all()
     assert np.median(np.abs(dist + s.radii - 0.25)) < 0.3 * 0.25
     assert 0.2 * 0.25 < np.median(s.radii) <= 0.25
     normals = capsule / np.linalg.norm(capsule, axis=1, keepdims=True)
-    refined = skeletonize(capsule, normals, SkeletonizeOptions(refine=False))
-    assert np.array_equal(refined.centers, s.centers)  # refine=False ignores the normals
+    with_normals = skeletonize(capsule, normals, SkeletonizeOptions(refine=False))
+    assert np.array_equal(with_normals.centers, s.centers)
 
 
 def test_mesh_indices_are_valid_and_radii_positive(capsule_skeleton):
@@ -73,10 +73,7 @@ def test_thin_tube_produces_edges(with_normals):
     assert len(s.edges) > 10
     ring = np.hypot(s.centers[:, 0], s.centers[:, 1])
     off_axis = np.hypot(ring - 1.0, s.centers[:, 2])
-    if with_normals:
-        assert np.quantile(off_axis, 0.9) < 0.05 / 2  # on the tube's centerline (minor radius 0.05)
-    else:
-        assert (off_axis < 2 * 0.05).mean() >= 0.5  # most centers near the centerline
+    assert np.quantile(off_axis, 0.9) < 0.05 / 2  # on the tube's centerline (minor radius 0.05)
 
 
 def test_same_input_and_seed_give_identical_output(capsule):
@@ -95,8 +92,10 @@ def test_results_follow_the_input_frame_and_units(capsule):
 
 
 def test_fewer_skeletal_points():
-    s = skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=30))
+    s = skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=30, refine=False))
     assert s.num_vertices == 30 and (s.radii > 0).all()
+    refined = skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=30))
+    assert 20 <= refined.num_vertices <= 30 + 30 // 4 and (refined.radii > 0).all()
     with pytest.raises(InputError, match="between 1 and 100"):
         skeletonize(capsule_points(), options=SkeletonizeOptions(skeletal_points=101))
 

@@ -1,9 +1,8 @@
 """Medial refinement on analytic shapes: inscribed balls, chords, moved centers."""
 
-import networkx as nx
 import numpy as np
 import trimesh
-from shapes import capsule_mesh, mesh_samples
+from shapes import capsule_mesh, mesh_samples, u_shape
 
 from point2skeleton_addon.core.geometry import winding_number
 from point2skeleton_addon.core.medial import (
@@ -11,7 +10,6 @@ from point2skeleton_addon.core.medial import (
     cover_gaps,
     inside_chord,
     inside_links,
-    link_new_spheres,
     medial_refine,
     shrinking_ball_radius,
 )
@@ -66,7 +64,7 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
 
 def test_centers_in_a_concavity_move_inside_the_shape():
     """A U of three boxes; centers in the gap between its arms are outside until refined."""
-    pts, normals = mesh_samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(u_shape(), 3000)
     gap = np.column_stack([np.linspace(-0.3, 0.3, 7), np.zeros(7), np.linspace(0.5, 1.3, 7)])
     assert (winding_number(gap, pts, normals) < 0.5).all()
     r = medial_refine(gap, OrientedCloud.from_arrays(pts, normals))
@@ -85,17 +83,8 @@ def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
     assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.depth).all()
 
 
-def _u_shape():
-    """A U of three boxes: arms at x = +-0.6 (0.3 thick, 1.5 tall) on a base along x."""
-    arms = [trimesh.creation.box(extents=[0.3, 0.3, 1.5]) for _ in range(2)]
-    arms[0].apply_translation([-0.6, 0, 0.75])
-    arms[1].apply_translation([0.6, 0, 0.75])
-    base = trimesh.creation.box(extents=[1.5, 0.3, 0.3])
-    return trimesh.boolean.union([*arms, base], engine="manifold")
-
-
 def test_links_across_empty_space_are_dropped():
-    pts, normals = mesh_samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     c = np.array([[-0.6, 0, 0.1], [-0.6, 0, 1.2], [0.6, 0, 1.2], [0.6, 0, 0.1], [0, 0, 0]])
     # two faces spanning the gap between the arms, a curve edge across it, two along the arms
@@ -110,7 +99,7 @@ def test_links_across_empty_space_are_dropped():
 def test_uncovered_parts_get_spheres_on_their_axis():
     """Spheres only in the base: the arms get new spheres inside them, on their axes first, until
     every surface point is within the gap (or its nearest sphere's radius) of a sphere."""
-    pts, normals = mesh_samples(_u_shape(), 3000)
+    pts, normals = mesh_samples(u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     base = np.column_stack([np.linspace(-0.45, 0.45, 4), np.zeros(4), np.zeros(4)])
     c, r = cover_gaps(base, np.full(4, 0.15), cloud, gap=0.05, max_new=80)
@@ -121,20 +110,3 @@ def test_uncovered_parts_get_spheres_on_their_axis():
     all_c, all_r = np.vstack([base, c]), np.r_[np.full(4, 0.15), r]
     outside = np.linalg.norm(pts[:, None] - all_c[None], axis=-1) - all_r[None]
     assert (outside <= np.maximum(0.05, 0.75 * all_r)[None] + 1e-9).any(1).all()  # every point covered
-    links = link_new_spheres(all_c, all_r, 4, cloud, [[0, 1], [1, 2], [2, 3]])
-    assert len(links) >= len(c) - 2
-    assert cloud.inside(all_c[links].mean(1)).all()
-    assert not (np.sign(all_c[links[:, 0], 0]) * np.sign(all_c[links[:, 1], 0]) < 0).any()  # never across the gap
-
-
-def test_a_group_of_new_spheres_apart_from_the_rest_is_joined_to_it():
-    pts, normals = mesh_samples(_u_shape(), 3000)
-    cloud = OrientedCloud.from_arrays(pts, normals)
-    base = np.column_stack([np.linspace(-0.6, 0.6, 5), np.zeros(5), np.zeros(5)])
-    arm = np.column_stack([np.full(4, 0.6), np.zeros(4), [1.35, 1.05, 0.75, 0.45]])  # bottom one 0.45 up
-    c, r = np.vstack([base, arm]), np.full(9, 0.15)
-    base_links = [[0, 1], [1, 2], [2, 3], [3, 4]]
-    links = link_new_spheres(c, r, 5, cloud, base_links, neighbours=1)
-    g = nx.Graph(base_links + links.tolist())
-    assert nx.is_connected(g) and g.number_of_nodes() == 9
-    assert cloud.inside(c[links].mean(1)).all()

@@ -1,0 +1,101 @@
+"""Links from the restricted power diagram, end to end through the engine, on shapes whose
+skeleton is known: a tube is a curve, a plate a sheet, a part one piece, no triangle crosses."""
+
+import numpy as np
+import pytest
+import trimesh
+from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
+
+from point2skeleton_addon.core import skeletonize
+from point2skeleton_addon.core.geometry import nearest_distances
+from point2skeleton_addon.core.power_links import crossing_pairs, power_links, triangle_altitude
+
+
+def test_crossing_triangles_are_found_and_neighbours_are_not():
+    v = np.array(
+        [
+            [0, 0, 0],
+            [2, 0, 0],
+            [0, 2, 0],
+            [0.5, 0.5, -1],
+            [0.5, 0.5, 1],
+            [1.5, 1.5, 1.0],
+            [3, 3, 3],
+            [4, 3, 3],
+            [3, 4, 3],
+        ],
+        float,
+    )
+    faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8], [1, 2, 6]])
+    assert crossing_pairs(v, faces).tolist() == [[0, 1]]  # [1, 2, 6] shares vertices: not a crossing
+
+
+def test_a_triangle_along_a_line_has_no_height():
+    a, b, c = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[2.0, 0.01, 0]])
+    assert triangle_altitude(a, b, c)[0] == pytest.approx(0.005, rel=1e-3)  # b to the line a-c
+
+
+def test_spheres_on_a_tube_axis_make_a_path():
+    pts, normals = mesh_samples(capsule_mesh(0.1, 1.6), 2000)
+    x = np.linspace(-0.85, 0.85, 30)
+    c = np.column_stack([x, np.zeros(30), np.zeros(30)])
+    mesh = power_links(c, nearest_distances(c, pts), pts, normals)
+    assert len(mesh.faces) == 0 and mesh.keep.all()
+    assert sorted(map(tuple, mesh.edges.tolist())) == [(i, i + 1) for i in range(29)]
+
+
+@pytest.fixture(scope="module")
+def capsule_skeleton():
+    return skeletonize(capsule_mesh(0.12, 1.6))
+
+
+def test_a_capsule_is_one_curve(capsule_skeleton):
+    s = capsule_skeleton
+    assert pieces(s) == 1
+    assert curve_share(s) >= 0.9
+    assert len(s.edges) <= 1.1 * (len(s.centers) - 1)  # a path, give or take a few small loops
+
+
+def test_radii_are_the_maximal_inscribed_balls(capsule_skeleton):
+    s = capsule_skeleton
+    pts, _ = mesh_samples(capsule_mesh(0.12, 1.6), 20000, seed=3)
+    ratio = s.radii / nearest_distances(s.centers, pts)
+    assert 0.9 <= np.median(ratio) <= 1.1
+    assert (ratio > 1 + 0.02 * 1.84 / 0.12).mean() <= 0.02  # none pokes out by 2 % of the diagonal
+
+
+def test_a_plate_is_a_sheet_without_crossings():
+    s = skeletonize(plate_mesh())
+    assert pieces(s) == 1 and len(s.faces) > 20
+    assert np.abs(s.centers[:, 2]).max() < 0.02 + 1e-6
+    assert len(crossing_pairs(s.centers, s.faces)) == 0
+
+
+def test_a_u_shape_is_one_piece_and_never_links_across_its_gap():
+    s = skeletonize(u_shape())
+    assert pieces(s) == 1
+    links = np.vstack([s.edges, s.faces[:, [0, 1]], s.faces[:, [1, 2]], s.faces[:, [0, 2]]])
+    mid = s.centers[links].mean(1)
+    assert not ((np.abs(mid[:, 0]) < 0.4) & (mid[:, 2] > 0.4)).any()  # nothing in the gap between the arms
+
+
+def test_two_parts_give_two_connected_skeletons_with_their_share_of_spheres():
+    a, b = capsule_mesh(0.12, 1.6), capsule_mesh(0.12, 1.6)
+    b.apply_translation([0, 1.0, 0])
+    s = skeletonize(trimesh.util.concatenate([a, b]))
+    assert pieces(s) == 2
+    side = s.centers[:, 1] > 0.5
+    assert 0.35 <= side.mean() <= 0.65
+
+
+@pytest.mark.parametrize(
+    "vertices,faces",
+    [
+        ([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]]),  # a plane
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]),  # one triangle
+    ],
+)
+def test_a_flat_mesh_is_a_sheet_not_loose_vertices(vertices, faces):
+    s = skeletonize(trimesh.Trimesh(vertices, faces))
+    assert pieces(s) == 1 and len(s.faces) > 20
+    assert np.abs(s.centers[:, 2]).max() < 1e-6
