@@ -1,67 +1,111 @@
 """Per-stage CPU timings of skeletonize and envelope, medians over validation shapes.
 
-The engine gets each shape's normals, so the medial refinement runs, as for a mesh.
+The engine gets each shape's normals (the refinement runs, as for a mesh), or none with
+``--bare`` (the normals are estimated and oriented first, as for a scan). ``--busy`` starts a
+second process that calls ``skeletonize`` in a loop while this one measures, as a second batch
+job or a batch beside Blender would: the speed a user sees on a machine that is never idle.
 
-    python tools/bench.py            # 30 shapes, torch's default thread count
-    python tools/bench.py --threads 1
+    python tools/bench.py                    # 30 shapes with normals, cores free
+    python tools/bench.py --bare --busy      # bare clouds, a competing process
+    python tools/bench.py --threads 2        # torch threads during a call (default: the engine's, 1)
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 import shapenet
-import torch
 
-from point2skeleton_addon.core import envelope, skeletonize
-
-STAGES = ("prepare", "network", "graph", "refine", "mesh")
-ENGINE = "network+graph+refine+mesh"
+STAGES = ("prepare", "network", "orient", "refine")
+ENGINE = "network+orient+refine"
 FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every primitive an icosphere of level 2
+
+
+def _competitor(data: Path, stop) -> None:
+    """Call skeletonize on bare validation shapes until ``stop`` is set."""
+    from point2skeleton_addon.core import skeletonize
+
+    shapes = shapenet.load(data, "val").points
+    i = 0
+    while not stop.is_set():
+        skeletonize(shapes[i % len(shapes)])
+        i += 1
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
     p.add_argument("--shapes", type=int, default=30)
-    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="torch threads during a call (0: the engine's default)")
+    p.add_argument("--bare", action="store_true", help="withhold the normals: bare clouds, oriented by the engine")
+    p.add_argument("--busy", action="store_true", help="a second process calls skeletonize in a loop meanwhile")
+    p.add_argument("--no-envelope", action="store_true", help="skip the envelope timings")
     args = p.parse_args(argv)
     if args.threads:
-        torch.set_num_threads(args.threads)
+        os.environ["POINT2SKELETON_THREADS"] = str(args.threads)
+
+    from point2skeleton_addon.core import envelope, skeletonize
+    from point2skeleton_addon.core.engine import THREADS
+
     data = shapenet.load(args.data, "val")
     pick = np.random.default_rng(0).choice(len(data.points), args.shapes, replace=False)
-    skeletonize(data.points[pick[0]], normals=data.normals[pick[0]])  # load the model, warm up
-    rows, env_wt, env_wt1, env_prim = [], [], [], []
-    for i in pick:
-        t: dict = {}
-        skel = skeletonize(data.points[i], normals=data.normals[i], timings=t)
-        t["total"] = sum(t[s] for s in STAGES)
-        t[ENGINE] = t["total"] - t["prepare"]
-        rows.append(t)
-        for watertight, kw, out in ((True, {}, env_wt), (True, FIXED_LEVEL_2, env_wt1), (False, {}, env_prim)):
+    stop, competitor = None, None
+    if args.busy:
+        ctx = mp.get_context("spawn")
+        stop = ctx.Event()
+        competitor = ctx.Process(target=_competitor, args=(args.data, stop), daemon=True)
+        competitor.start()
+        time.sleep(5)  # let it load the model and start working
+    try:
+        normals = (lambda i: None) if args.bare else (lambda i: data.normals[i])
+        skeletonize(data.points[pick[0]], normals(pick[0]))  # load the model, warm up
+        rows, wall, env_wt, env_wt1, env_prim = [], [], [], [], []
+        for i in pick:
+            t: dict = {}
             start = time.perf_counter()
-            envelope(skel, watertight=watertight, **kw)
-            out.append(1000 * (time.perf_counter() - start))
-    big = np.random.default_rng(1).normal(size=(100_000, 3))
-    t_big: dict = {}
-    skeletonize(big, timings=t_big)
+            skel = skeletonize(data.points[i], normals(i), timings=t)
+            wall.append(1000 * (time.perf_counter() - start))
+            t["total"] = sum(t.get(s, 0.0) for s in STAGES)
+            t[ENGINE] = t["total"] - t["prepare"]
+            rows.append(t)
+            if args.no_envelope:
+                continue
+            for watertight, kw, out in ((True, {}, env_wt), (True, FIXED_LEVEL_2, env_wt1), (False, {}, env_prim)):
+                start = time.perf_counter()
+                envelope(skel, watertight=watertight, **kw)
+                out.append(1000 * (time.perf_counter() - start))
+        big = np.random.default_rng(1).normal(size=(100_000, 3))
+        t_big: dict = {}
+        skeletonize(big, timings=t_big)
+    finally:
+        if competitor is not None:
+            stop.set()
+            competitor.join(timeout=30)
 
-    print(f"torch threads: {torch.get_num_threads()}, {len(rows)} validation shapes of 2000 points, median ms")
-    print("| stage | median ms | p90 ms |")
-    print("| --- | --- | --- |")
-    for key in (*STAGES, ENGINE, "total"):
-        v = [r[key] for r in rows]
-        print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
-    print(f"| envelope, watertight (default levels) | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
+    kind = "bare" if args.bare else "with normals"
     print(
-        f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
-        f"{np.percentile(env_wt1, 90):.1f} |"
+        f"torch threads per call: {args.threads or THREADS}; {len(rows)} validation shapes of 2000 points, {kind}; "
+        f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
     )
-    print(f"| envelope, primitives | {np.median(env_prim):.1f} | {np.percentile(env_prim, 90):.1f} |")
-    print(f"| prepare, 100k points | {t_big['prepare']:.1f} | |")
+    print("| stage | median ms | p90 ms | max ms |")
+    print("| --- | --- | --- | --- |")
+    for key in (*STAGES, ENGINE, "total"):
+        v = [r.get(key, 0.0) for r in rows]
+        print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
+    print(f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} |")
+    for name, v in (
+        ("envelope, watertight (default levels)", env_wt),
+        ("envelope, watertight, every primitive level 2", env_wt1),
+        ("envelope, primitives", env_prim),
+    ):
+        if v:
+            print(f"| {name} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
+    print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | |")
 
 
 if __name__ == "__main__":

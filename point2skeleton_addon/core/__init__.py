@@ -8,7 +8,13 @@ registration). ``envelope`` is imported here: the name is also its module's.
 
 from __future__ import annotations
 
+import os
 from typing import TYPE_CHECKING, Any
+
+# OpenMP threads that wait for work sleep instead of spinning, so that a second process (a batch
+# beside Blender, two batch jobs) does not make every call several times slower. Read by OpenMP
+# when torch first loads it; a value the user set is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .envelope import envelope
 from .errors import InputError, WeightsError

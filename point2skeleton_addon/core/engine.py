@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,23 @@ from .timing import timed
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
+
+
+THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
+
+
+@contextmanager
+def _torch_threads(n: int):
+    """Run with ``n`` torch CPU threads, then restore the caller's count. One thread: with
+    another process busy on the machine, more threads oversubscribe the cores and a call gets
+    several times slower, while with the cores free one thread costs little (the networks are
+    small)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class OrientationWarning(UserWarning):
@@ -123,39 +142,40 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
-    model = load_model(model_file)
-    cfg = model.config
-    n = options.network_spheres(cfg.skeletal_points)
-    with timed(timings, "prepare"):
-        raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
-        prep = prepare_points(
-            raw,
-            cfg.input_points,
-            cfg.levels[0].npoint,
-            seed=options.seed,
-            drop_nonfinite=drop_nonfinite,
-            normals=raw_normals if options.refine else None,
+    with _torch_threads(THREADS):
+        model = load_model(model_file)
+        cfg = model.config
+        n = options.network_spheres(cfg.skeletal_points)
+        with timed(timings, "prepare"):
+            raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
+            prep = prepare_points(
+                raw,
+                cfg.input_points,
+                cfg.levels[0].npoint,
+                seed=options.seed,
+                drop_nonfinite=drop_nonfinite,
+                normals=raw_normals if options.refine else None,
+            )
+            points = torch.from_numpy(prep.points)[None].to(device)
+        with timed(timings, "network"), torch.inference_mode():
+            pred = _predict(model.to(device), points, n)
+        centers = pred.centers[0].cpu().numpy().astype(np.float64)
+        radii = pred.radii[0].cpu().numpy()
+        if not options.refine:
+            with timed(timings, "graph"), torch.inference_mode():
+                links = _links(model, pred, prep, points, meshing)
+            with timed(timings, "mesh"):
+                skel = links.skeleton(centers, radii)
+        else:
+            with timed(timings, "orient"):
+                cloud = _oriented_cloud(prep, centers, radii)
+            skel = refine(centers, cloud, refinement, timings)
+        return SkeletalMesh(
+            centers=prep.to_world(skel.centers),
+            radii=(skel.radii * prep.scale).astype(np.float32),
+            edges=skel.edges,
+            faces=skel.faces,
         )
-        points = torch.from_numpy(prep.points)[None].to(device)
-    with timed(timings, "network"), torch.inference_mode():
-        pred = _predict(model.to(device), points, n)
-    centers = pred.centers[0].cpu().numpy().astype(np.float64)
-    radii = pred.radii[0].cpu().numpy()
-    if not options.refine:
-        with timed(timings, "graph"), torch.inference_mode():
-            links = _links(model, pred, prep, points, meshing)
-        with timed(timings, "mesh"):
-            skel = links.skeleton(centers, radii)
-    else:
-        with timed(timings, "orient"):
-            cloud = _oriented_cloud(prep, centers, radii)
-        skel = refine(centers, cloud, refinement, timings)
-    return SkeletalMesh(
-        centers=prep.to_world(skel.centers),
-        radii=(skel.radii * prep.scale).astype(np.float32),
-        edges=skel.edges,
-        faces=skel.faces,
-    )
 
 
 def model_info(model_file: str | Path | None = None) -> dict:
