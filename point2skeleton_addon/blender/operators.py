@@ -56,6 +56,8 @@ class P2S_OT_skeletonize(bpy.types.Operator):
             return {"CANCELLED"}
         for message in outcome.failed.values():
             self.report({"WARNING"} if outcome.created else {"ERROR"}, message)
+        for message in outcome.warned.values():
+            self.report({"WARNING"}, message)
         if not outcome.created:
             return {"CANCELLED"}
         for obj in context.selected_objects:

@@ -5,6 +5,7 @@ The operators and the batch script both go through ``skeletonize_objects``.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 
@@ -18,10 +19,12 @@ from .objects import add_sphere_preview, envelope_object, remove_objects, skelet
 
 @dataclass
 class Outcome:
-    """Objects made per source name, and one message per source that failed."""
+    """Objects made per source name, one message per source that failed, and the engine's
+    warnings per source that was made (a doubtful orientation of a bare cloud)."""
 
     created: dict[str, list[bpy.types.Object]] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)
+    warned: dict[str, str] = field(default_factory=dict)
 
 
 def unusable_reason(obj: bpy.types.Object) -> str | None:
@@ -74,7 +77,11 @@ def skeletonize_objects(
             vertices, tris = world_geometry(obj, depsgraph)
             # NaN or inf coordinates are refused, not dropped: a broken object is reported, not guessed.
             data = trimesh.Trimesh(vertices, tris, process=False) if len(tris) else vertices
-            skel = skeletonize(data, None, options, model_file=model_file, drop_nonfinite=False)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", UserWarning)
+                skel = skeletonize(data, None, options, model_file=model_file, drop_nonfinite=False)
+            if caught:
+                outcome.warned[obj.name] = f"'{obj.name}': " + "; ".join(str(w.message) for w in caught)
             env = envelope(skel, **options.envelope_arguments()) if options.envelope else None
         except InputError as e:
             outcome.failed[obj.name] = f"'{obj.name}': {e}"

@@ -55,9 +55,9 @@ class SkeletonizeOptions:
     refine: bool = setting(
         True,
         "Refine Spheres",
-        "Move each sphere onto the largest ball inside the surface at its nearest surface "
-        "point, drop links that leave the surface and add spheres where the surface is uncovered (needs normals: a "
-        "mesh's faces, or the normals of a point cloud; without them nothing is refined)",
+        "Move each sphere onto the largest ball inside the surface, add spheres where the surface is uncovered and "
+        "link them by where their cells meet on the surface (a mesh's face normals are used; a point cloud without "
+        "normals gets them estimated and oriented first). Off: the network's spheres and links alone, as in the paper",
     )
     envelope: bool = setting(
         False,
