@@ -7,6 +7,7 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+import networkx as nx
 import numpy as np
 import torch
 
@@ -18,11 +19,14 @@ from .net.ops import farthest_point_order, nearest_distance, sphere_radii
 from .net.weights import load_model
 from .options import SkeletonizeOptions
 from .orient import orient_normals
+from .power_links import sample_graph
 from .prepare import PreparedInput, prepare_points, sample_surface
 from .skeletal_mesh import SkeletalMesh
 from .timing import timed
 
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
+MIN_PART_SHARE = 0.02  # a connected part with at least this share of the points gets its own network run
+MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
 
@@ -73,6 +77,37 @@ def _predict(model: Point2Skeleton, points: torch.Tensor, n: int) -> SkeletalPre
         closest, _ = nearest_distance(pred.context_xyz, pred.centers)
         pred.radii = sphere_radii(pred.combination, closest)
     return pred
+
+
+def _part_spheres(
+    model: Point2Skeleton, prep: PreparedInput, pred: SkeletalPrediction, n: int, seed: int, device: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
+
+    An input of several connected parts (an Array modifier's copies, a scene of objects) has
+    each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
+    in its own frame, with spheres in proportion to its share of the points, so that no part is
+    starved; smaller parts get theirs from the refinement's gap covering.
+    """
+    one = pred.centers[0].cpu().numpy().astype(np.float64), pred.radii[0].cpu().numpy()
+    pairs, _ = sample_graph(prep.points)
+    surface = nx.Graph()
+    surface.add_nodes_from(range(len(prep.points)))
+    surface.add_edges_from(pairs.tolist())
+    parts = [np.array(sorted(c)) for c in nx.connected_components(surface)]
+    parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
+    if len(parts) < 2:
+        return one
+    cfg = model.config
+    total = sum(len(c) for c in parts)
+    centers, radii = [], []
+    for members in parts:
+        sub = prepare_points(prep.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
+        share = min(cfg.skeletal_points, max(MIN_PART_SPHERES, round(n * len(members) / total)))
+        part = _predict(model, torch.from_numpy(sub.points)[None].to(device), share)
+        centers.append(sub.to_world(part.centers[0].cpu().numpy()).astype(np.float64))
+        radii.append(part.radii[0].cpu().numpy() * sub.scale)
+    return np.concatenate(centers), np.concatenate(radii)
 
 
 def _links(
@@ -159,9 +194,10 @@ def skeletonize(
             points = torch.from_numpy(prep.points)[None].to(device)
         with timed(timings, "network"), torch.inference_mode():
             pred = _predict(model.to(device), points, n)
-        centers = pred.centers[0].cpu().numpy().astype(np.float64)
-        radii = pred.radii[0].cpu().numpy()
+            if options.refine:
+                centers, radii = _part_spheres(model, prep, pred, n, options.seed, device)
         if not options.refine:
+            centers, radii = pred.centers[0].cpu().numpy().astype(np.float64), pred.radii[0].cpu().numpy()
             with timed(timings, "graph"), torch.inference_mode():
                 links = _links(model, pred, prep, points, meshing)
             with timed(timings, "mesh"):
