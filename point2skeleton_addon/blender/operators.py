@@ -102,15 +102,18 @@ class P2S_OT_armature(bpy.types.Operator):
     max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)
     min_bone_length: bpy.props.FloatProperty(
         name="Min Bone Length", default=0.04, min=0.0, max=1.0, subtype="FACTOR",
-        description="Shorter bones are merged (fraction of the skeleton's size)")
+        description="Shorter bones are merged (fraction of the mesh's size)")
+    limb_bones: bpy.props.IntProperty(name="Bones per Limb", default=3, min=1, max=16)
+    spine_bones: bpy.props.IntProperty(name="Spine Bones", default=5, min=1, max=32)
     root: bpy.props.EnumProperty(name="Root", items=[
-        ("center", "Most Central", "The junction closest to every end of the skeleton"),
-        ("radius", "Largest Radius", "The junction with the largest sphere"),
-        ("vertex", "Vertex", "The skeletal vertex given by Root Vertex")], default="center")
+        ("hips", "Hips", "Where the legs join the body (the hind legs of a quadruped facing -Y)"),
+        ("center", "Center", "The middle of the body"),
+        ("vertex", "Vertex", "The skeletal vertex given by Root Vertex")], default="hips")
     root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)
     weights: bpy.props.EnumProperty(name="Weights", items=[
-        ("AUTO", "Automatic", "Blender's bone heat weights, or radius-aware weights where they fail"),
-        ("RADIUS", "Radius", "Distance to each bone over the skeletal radius there")], default="AUTO")
+        ("AUTO", "Automatic", "Blender's bone heat weights, or surface weights where they fail"),
+        ("SURFACE", "Surface", "Each vertex follows the bones of its own limb, by its distance along the surface")],
+        default="AUTO")
 
     @classmethod
     def poll(cls, context):
@@ -135,23 +138,34 @@ class P2S_OT_armature(bpy.types.Operator):
                 settings = context.scene.point2skeleton
                 result = bpy.ops.point2skeleton.skeletonize(
                     **{k: getattr(settings, k) for k in properties.SETTINGS_ANNOTATIONS})
-            except RuntimeError as e:
-                self.report({"ERROR"}, str(e).removeprefix("Error: ").strip())
-                return {"CANCELLED"}
+            except RuntimeError:
+                return {"CANCELLED"}  # Skeletonize has reported the error itself
             if result != {"FINISHED"}:
                 return {"CANCELLED"}
             made = list(context.selected_objects)
             skeleton = next(o for o in made if o.name.endswith("_skeleton"))
         envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
-        root = self.root_vertex if self.root == "vertex" else self.root
-        options = RigOptions(max_bones=self.max_bones, min_bone_length=self.min_bone_length, root=root)
+        root = self.root
+        if root == "vertex":
+            verts = skeleton.data.vertices
+            if self.root_vertex >= len(verts):
+                self.report({"ERROR"}, f"Root Vertex {self.root_vertex}: '{skeleton.name}' has {len(verts)} vertices")
+                return {"CANCELLED"}
+            root = tuple(skeleton.matrix_world @ verts[self.root_vertex].co)
+        options = RigOptions(max_bones=self.max_bones, min_bone_length=self.min_bone_length,
+                             limb_bones=self.limb_bones, spine_bones=self.spine_bones, root=root)
+        name = skeleton.name  # the skeleton may be removed below
         try:
             armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.weights)
         except (ValueError, RuntimeError) as e:
             from .objects import remove_objects
 
+            collections = {c for o in made for c in o.users_collection}
             remove_objects(made)
-            self.report({"ERROR"}, f"'{skeleton.name}': {e}")
+            for c in collections:  # a collection Skeletonize made for these only
+                if not c.objects and not c.children and c.name in bpy.data.collections:
+                    bpy.data.collections.remove(c)
+            self.report({"ERROR"}, f"'{name}': {e}")
             return {"CANCELLED"}
         self.report({"INFO"}, f"{len(armature.data.bones)} bones; '{target.name}' skinned with {used} weights")
         return {"FINISHED"}

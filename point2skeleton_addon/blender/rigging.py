@@ -1,7 +1,7 @@
 """Armatures from skeletal meshes, skinning, and the Skin-modifier handoff (Blender side).
 
-The bone layout and the fallback weights are computed by ``core.rig``; this module only turns
-them into Blender data.
+The bones and the surface weights are computed by ``core.rig``; this module only turns them
+into Blender data.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from .geometry import get_point_float, world_vertices
 from .objects import RADIUS, remove_objects
 from .run import skeleton_from_object
 
-IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or far off
-WEIGHT_LEVELS = 64  # fallback weights are written in this many steps, one vertex-group call each
+IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
+WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
 
 
 def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bpy.types.Object:
@@ -71,48 +71,75 @@ def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray)
             group.add(np.flatnonzero(col == level).tolist(), level / WEIGHT_LEVELS, "REPLACE")
 
 
-def skin(context, armature: bpy.types.Object, target: bpy.types.Object, bones, method: str = "AUTO") -> str:
+def _own_triangles(obj: bpy.types.Object) -> np.ndarray:
+    """``(F, 3)`` triangles of a mesh object's own (unevaluated) vertices."""
+    mesh = obj.data
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    return tris.reshape(-1, 3)
+
+
+def skin(context, armature: bpy.types.Object, target: bpy.types.Object, rig, method: str = "AUTO") -> str:
     """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
-    falling back to radius-aware weights when bone heat leaves a vertex unweighted or gives
-    more than 1 % of the vertices to a bone far away (``core.rig.implausible_weights``).
-    Returns the method used: "automatic" or "radius"."""
+    falling back to the rig's surface weights when bone heat leaves a vertex unweighted or
+    gives more than 1 % of the vertices to the bones of another limb
+    (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface"."""
+    from ..core.rig import implausible_weights
+
     view_layer = context.view_layer
     for obj in context.scene.objects:
         obj.select_set(False)
     target.select_set(True)
     armature.select_set(True)
     view_layer.objects.active = armature
-    used = "radius"
+    names = rig.bones.names
+    used = "surface"
     if method == "AUTO":
         bpy.ops.object.parent_set(type="ARMATURE_AUTO")
-        from ..core.rig import implausible_weights
-
-        bad = implausible_weights(world_vertices(target), bones, _weights(target, bones.names))
-        if bad.mean() <= IMPLAUSIBLE:
+        off = float(implausible_weights(rig, _weights(target, names)).mean())
+        armature["p2s_heat_off_limb"] = off  # the share of vertices bone heat got wrong
+        if off <= IMPLAUSIBLE:
             used = "automatic"
     else:
         bpy.ops.object.parent_set(type="ARMATURE_NAME")
-    if used == "radius":
-        from ..core.rig import radius_weights
-
-        _write_weights(target, bones.names, radius_weights(world_vertices(target), bones))
+    if used == "surface":
+        _write_weights(target, names, rig.weights)
     return used
+
+
+def remove_rig(target: bpy.types.Object | None, armature: bpy.types.Object) -> None:
+    """Undo a previous rig: the target's Armature modifiers and vertex groups for its bones,
+    its parenting (keeping its world placement), then the armature itself."""
+    if target is not None:
+        for mod in [m for m in target.modifiers if m.type == "ARMATURE" and m.object == armature]:
+            target.modifiers.remove(mod)
+        bones = {b.name for b in armature.data.bones}
+        for g in [g for g in target.vertex_groups if g.name in bones]:
+            target.vertex_groups.remove(g)
+        if target.parent == armature:
+            world = target.matrix_world.copy()
+            target.parent = None
+            target.matrix_world = world
+    data = armature.data
+    bpy.data.objects.remove(armature, do_unlink=True)
+    if data.users == 0:
+        bpy.data.armatures.remove(data)
 
 
 def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Object | None,
                       envelope: bpy.types.Object | None = None, options=None, method: str = "AUTO"):
-    """Build ``<source>_rig`` from a ``*_skeleton`` object and skin the source mesh, or the
-    envelope when the source is only points (an envelope is built if there is none).
+    """Build ``<source>_rig`` for the source mesh (or the envelope when the source is only
+    points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
+    ``<source>_rig`` is replaced.
 
-    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable skeleton;
-    nothing is left behind on failure.
+    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable mesh;
+    nothing is left behind on failure and the previous rig is kept.
     """
     from ..core.envelope import envelope as make_envelope
-    from ..core.rig import RigOptions, build_bones
+    from ..core.rig import RigOptions, build_rig
     from .objects import envelope_object
 
-    skel = skeleton_from_object(skeleton)
-    bones = build_bones(skel, options or RigOptions())
     base = source.name if source is not None else skeleton.name.removesuffix("_skeleton")
     made = []
     try:
@@ -120,12 +147,17 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
         if source is None or source.type != "MESH" or len(source.data.polygons) == 0:
             target = envelope
             if target is None:
-                target = envelope_object(base, make_envelope(skel), context.scene, {"p2s_source": base})
+                target = envelope_object(base, make_envelope(skeleton_from_object(skeleton)), context.scene,
+                                         {"p2s_source": base})
                 made.append(target)
-        armature = _armature_object(f"{base}_rig", bones, context.scene, skeleton.users_collection[0])
+        rig = build_rig(world_vertices(target), _own_triangles(target), options or RigOptions())
+        old = bpy.data.objects.get(f"{base}_rig")
+        if old is not None and old.type == "ARMATURE":
+            remove_rig(target, old)
+        armature = _armature_object(f"{base}_rig", rig.bones, context.scene, skeleton.users_collection[0])
         made.append(armature)
         armature["p2s_source"] = base
-        used = skin(context, armature, target, bones, method)
+        used = skin(context, armature, target, rig, method)
         armature["p2s_weights"] = used
     except Exception:
         remove_objects(made)

@@ -41,6 +41,8 @@ def unusable_reason(obj: bpy.types.Object) -> str | None:
     """Why an object cannot be skeletonized (a type check; geometry is checked by the core)."""
     if obj.type not in SUPPORTED_TYPES:
         return f"'{obj.name}' is a {obj.type.lower()} object; select a mesh or point cloud"
+    if "p2s_source" in obj:
+        return f"'{obj.name}' was made by Skeletonize (from '{obj['p2s_source']}'); select the source object"
     return None
 
 

@@ -103,6 +103,8 @@ BELT = 1.25  # the belt: the surface within this many radii of the largest inscr
 LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the lowest point is a leg
 MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's mirror image pair up
 EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
+TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
+TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
 ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail")  # a mirrored pair takes the first of its two roles
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 BLEND = 0.25  # joint blends span this fraction of the shorter adjacent bone on each side
@@ -224,7 +226,7 @@ class _Reeb:
     node_of_cluster: np.ndarray
 
 
-def _geodesic_field(s: _Surface) -> np.ndarray:
+def _geodesic_field(s: _Surface) -> tuple[np.ndarray, float]:
     """``f`` per cluster: the distance along the surface from a belt around the thickest part.
 
     A first field, from the clusters equally far from both ends of the (approximately) longest
@@ -249,7 +251,7 @@ def _geodesic_field(s: _Surface) -> np.ndarray:
     mirror = _mirror_clusters(s)
     if mirror is not None:  # a mirror-symmetric shape gets a mirror-symmetric field
         belt = np.union1d(belt, mirror[belt][mirror[belt] >= 0])
-    return g.distances(belt)
+    return g.distances(belt), radius
 
 
 def _mirror_clusters(s: _Surface) -> np.ndarray | None:
@@ -326,6 +328,7 @@ class _Chain:
     role: str = "limb"
     name: str = ""
     mirror: int = -1
+    extra: list[int] = field(default_factory=list)  # nodes weighted to the chain's first bone
 
 
 def _kept_tree(reeb: _Reeb, vertex_f: np.ndarray, vnode: np.ndarray, min_len: float):
@@ -532,7 +535,7 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     if np.linalg.norm(v[f[:, [1, 2, 0]]] - v[f], axis=2).max() > diag / CELLS:
         v, f = _subdivide(v0, f0, diag)
     s = _surface(v, f)
-    f_c = _geodesic_field(s)
+    f_c, _ = _geodesic_field(s)
     # Per-vertex f: the cluster's, plus the offset along the direction f grows there.
     grad = _cluster_gradient(s, f_c)
     vf = f_c[s.cluster] + ((v - s.centers[s.cluster]) * grad[s.cluster]).sum(1)
@@ -585,15 +588,24 @@ def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np
     leaves = [n for n in nodes if len(adj[n]) <= 1 and n != belt] or [belt]
     if len(adj[belt]) == 1 and belt not in leaves and len(nodes) > 1:
         leaves.append(belt)  # the belt at an end of a single tube
-    # Each leaf's extremity: its vertex of largest f (the belt's: of smallest).
+    # Each leaf's extremity: of the vertices of its last stretch (TIP_REACH of the diagonal, up
+    # to a junction), the farthest from where that stretch starts: a toe rather than a sole.
     tips = {}
     for leaf in leaves:
-        own = np.flatnonzero(vown == leaf)
+        stretch, ref = [leaf], leaf
+        while True:
+            up = next((m for m in adj.get(stretch[-1], []) if m not in stretch), None)
+            if up is None:
+                break
+            ref = up
+            if len(adj.get(up, [])) > 2 or up == belt or abs(reeb.f[leaf] - reeb.f[up]) > TIP_REACH * diag:
+                break
+            stretch.append(up)
+        own = np.flatnonzero(np.isin(vown, stretch))
         if len(own) == 0:
             tips[leaf] = reeb.pos[leaf]
             continue
-        k = own[vf[own].argmin()] if leaf == belt else own[vf[own].argmax()]
-        tips[leaf] = v[k]
+        tips[leaf] = v[own[np.linalg.norm(v[own] - reeb.pos[ref], axis=1).argmax()]]
     tip_arr = np.array([tips[leaf] for leaf in leaves])
     width = float(np.ptp(v[:, 0])) or 1.0
     zmin, height = float(v[:, 2].min()), float(np.ptp(v[:, 2])) or 1.0
@@ -666,6 +678,29 @@ def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np
     spine_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(reeb.pos[spine_path], axis=0), axis=1))])
     spine_frac = {n: spine_arc[k] / max(spine_arc[-1], 1e-12) for k, n in enumerate(spine_path)}
     todo = [(spine_path, -1, -1, "spine")]
+
+    def spawn(c: int, ci: int, n: int, role: str) -> None:
+        """Queue the chain that leaves chain ``ci`` at node ``n`` through child ``c``."""
+        sub = follow(c, False)
+        if sub[-1] in leg_leaves:
+            kind = "leg"
+        elif role == "spine" and spine_frac[n] <= TAIL_SPINE and not is_paired(c):
+            kind = "tail"
+        elif is_paired(c):
+            kind = "ear" if role == "spine" and spine_frac[n] >= EAR_SPINE else "arm"
+        else:
+            kind = "limb"
+        if kind == "tail":  # the rump before a thin tail belongs to the spine's root
+            thin = np.flatnonzero(reeb.radius[sub] < TAIL_NECK * reeb.radius[sub[0]])
+            cut = int(thin[0]) if len(thin) and thin[0] < len(sub) - 1 else 0
+            for j, t in enumerate(sub[:cut]):
+                chains[ci].extra.append(t)
+                for c2 in children[t]:
+                    if c2 != sub[j + 1]:
+                        spawn(c2, ci, n, role)
+            sub = sub[cut:]
+        todo.append((sub, ci, n, kind))
+
     on_chain: dict[int, int] = {}
     while todo:
         path, parent, attach, role = todo.pop(0)
@@ -679,17 +714,7 @@ def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np
             for c in children[n]:
                 if k + 1 < len(path) and c == path[k + 1]:
                     continue
-                sub = follow(c, False)
-                leaf = sub[-1]
-                if leaf in leg_leaves:
-                    kind = "leg"
-                elif role == "spine" and spine_frac[n] <= TAIL_SPINE and not is_paired(c):
-                    kind = "tail"
-                elif is_paired(c):
-                    kind = "ear" if role == "spine" and spine_frac[n] >= EAR_SPINE else "arm"
-                else:
-                    kind = "limb"
-                todo.append((sub, ci, n, kind))
+                spawn(c, ci, n, role)
     # Names: mirrored pairs share a base name with .L (+X) / .R; others are numbered by role.
     tip_of = np.array([c.tip for c in chains])
     chain_pairs = _mirror_pairs(tip_of, diag, width)
@@ -874,6 +899,10 @@ def _weights(reeb: _Reeb, chains: list[_Chain], bones: Bones, node_s, vown: np.n
                 nb = c.nodes[k + 1] if k + 1 < len(c.nodes) else (c.nodes[k - 1] if k > 0 else n)
                 df = reeb.f[nb] - reeb.f[n]
                 slope[n] = (1.0 if df >= 0 else -1.0) * (1.0 if k + 1 < len(c.nodes) else -1.0)
+    for ci, c in enumerate(chains):
+        for n in c.extra:
+            if chain_of[n] < 0:
+                chain_of[n], s_of[n], slope[n] = ci, 0.0, 0.0
     # Nodes off every chain (a fold that was not on any path) take their nearest chain node.
     missing = np.flatnonzero(chain_of < 0)
     if len(missing):

@@ -1,220 +1,162 @@
+"""The rig from a surface (core.rig): chains, names, roots, weights, on the procedural characters."""
+
+import sys
+from functools import cache
+
 import numpy as np
 import pytest
+import trimesh
+from conftest import ROOT, capsule_mesh
 
-from point2skeleton_addon.core.rig import (
-    RigOptions,
-    build_bones,
-    component_roots,
-    implausible_weights,
-    radius_weights,
-)
+from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
+sys.path.insert(0, str(ROOT / "tools"))
+import characters  # noqa: E402
 
-def _polylines(lines, radius=0.08, joins=()):
-    """A curve skeleton from polylines (each ``(a, b, n)``), plus extra joining edges."""
-    pts, edges, starts = [], [], []
-    for a, b, n in lines:
-        starts.append(sum(map(len, pts)))
-        p = np.linspace(a, b, n)
-        edges += [[starts[-1] + i, starts[-1] + i + 1] for i in range(n - 1)]
-        pts.append(p)
-    for (la, ia), (lb, ib) in joins:
-        ends = lambda li, i: starts[li] + (0 if i == 0 else len(pts[li]) - 1)  # noqa: E731
-        edges.append([ends(la, ia), ends(lb, ib)])
-    c = np.vstack(pts)
-    return SkeletalMesh(c, np.full(len(c), radius), edges)
+FACES = 15_000
 
 
-def _junctions(bones):
-    """Points where three or more chains meet."""
-    ends = np.vstack([bones.heads[np.r_[0, np.flatnonzero(np.diff(bones.chains)) + 1]],
-                      bones.tails[np.r_[np.flatnonzero(np.diff(bones.chains)), len(bones) - 1]]])
-    keys, counts = np.unique(np.round(ends, 6), axis=0, return_counts=True)
-    return keys[counts >= 3]
+@cache
+def character(name):
+    return characters.build(name, FACES)
 
 
-def stick_figure():
-    return _polylines(
-        [((0, 0, 1), (0, 0, 1.9), 8), ((0, 0, 2.0), (0, 0, 2.4), 3), ((0.1, 0, 1.9), (1, 0, 1.9), 6),
-         ((-0.1, 0, 1.9), (-1, 0, 1.9), 6), ((0.1, 0, 0.95), (0.35, 0, 0), 6), ((-0.1, 0, 0.95), (-0.35, 0, 0), 6)],
-        joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((0, 1), (3, 0)), ((0, 0), (4, 0)), ((0, 0), (5, 0))])
+@cache
+def rigged(name, **options):
+    ch = character(name)
+    return build_rig(ch.mesh.vertices, ch.mesh.faces, RigOptions(**options))
 
 
-def test_stick_figure_gives_six_chains_meeting_at_two_junctions():
-    bones = build_bones(stick_figure())
-    assert len(set(bones.chains.tolist())) == 6
-    assert len(_junctions(bones)) == 2
-    assert (bones.parents < np.arange(len(bones))).all()  # parents come first
-    assert all(n.startswith("branch_") for n in bones.names)
-    roots = np.flatnonzero(bones.parents < 0)
-    np.testing.assert_allclose(bones.heads[roots], bones.heads[roots[:1]].repeat(len(roots), 0))
+def chain_ends(rig):
+    return np.array([rig.bones.tails[np.flatnonzero(rig.bones.chains == c)[-1]] for c in range(len(rig.chain_names))])
 
 
-def test_disconnected_parts_are_joined():
-    skel = stick_figure()
-    keep = ~((skel.edges[:, 0] == 7) & (skel.edges[:, 1] == 8))  # cut the head off the torso
-    skel = SkeletalMesh(skel.centers, skel.radii, skel.edges[keep])
-    assert len(set(build_bones(skel).chains.tolist())) == 6
+def diag(ch):
+    return float(np.linalg.norm(ch.mesh.extents))
 
 
-def test_u_tube_is_one_chain():
-    t = np.linspace(0, np.pi, 30)
-    u = np.column_stack([np.cos(t), np.zeros(30), -np.sin(t)])
-    skel = SkeletalMesh(u, np.full(30, 0.05), np.column_stack([np.arange(29), np.arange(1, 30)]))
-    bones = build_bones(skel)
-    assert len(set(bones.chains.tolist())) == 1
-    assert len(bones) >= 3  # the bend is followed by several bones
+@pytest.mark.parametrize("name", characters.NAMES)
+def test_a_chain_ends_at_every_extremity(name):
+    ch, rig = character(name), rigged(name)
+    ends = np.array(list(ch.ends.values()))
+    gap = np.linalg.norm(ends[:, None] - chain_ends(rig)[None], axis=-1).min(1) / diag(ch)
+    assert (gap < 0.08).all(), dict(zip(ch.ends, gap.round(3)))
 
 
-def test_plate_gets_a_bone_along_its_long_axis():
-    g = np.stack(np.meshgrid(np.linspace(0, 2, 9), np.linspace(0, 0.5, 3)), -1).reshape(-1, 2)
-    c = np.column_stack([g, np.zeros(len(g))])
-    idx = np.arange(len(g)).reshape(3, 9)
-    faces = [[idx[i, j], idx[i, j + 1], idx[i + 1, j + 1]] for i in range(2) for j in range(8)]
-    faces += [[idx[i, j], idx[i + 1, j + 1], idx[i + 1, j]] for i in range(2) for j in range(8)]
-    bones = build_bones(SkeletalMesh(c, np.full(len(c), 0.05), faces=faces))
-    d = bones.tails - bones.heads
-    assert len(bones) >= 1
-    assert (np.abs(d[:, 0]) > 3 * np.abs(d[:, 1])).all()
-    assert np.ptp(np.concatenate([bones.heads[:, 0], bones.tails[:, 0]])) > 1.5
+@pytest.mark.parametrize("name", characters.NAMES)
+def test_every_vertex_follows_only_its_own_limb(name):
+    ch, rig = character(name), rigged(name)
+    w = rig.weights
+    assert w.shape == (len(ch.mesh.vertices), len(rig.bones))
+    assert np.allclose(w.sum(1), 1, atol=1e-5) and (w >= 0).all()
+    assert not implausible_weights(rig, w).any()
+    # Each chain's bones move (mostly) the character's own limb: few vertices of other limbs
+    # carry weight on a limb chain.
+    for c, role in enumerate(rig.chain_roles):
+        if role == "spine":
+            continue
+        on = w[:, rig.bones.chains == c].sum(1) > 0.05
+        limb = ch.limbs[np.bincount(ch.labels[on], minlength=len(ch.limbs)).argmax()]
+        outside = ~np.isin(ch.labels, [ch.limbs.index(x) for x in ch.subtree(limb)])
+        assert not outside.any() or on[outside].mean() < 0.03, (rig.chain_names[c], limb, on[outside].mean())
 
 
-def quadruped():
-    return _polylines(
-        [((-1, 0, 1), (1, 0, 1), 12),  # body
-         ((1, 0, 1), (1, 0.0, 0), 6), ((1, 0.3, 1), (1, 0.3, 0), 6),  # front legs
-         ((-1, 0, 1), (-1, 0, 0), 6), ((-1, 0.3, 1), (-1, 0.3, 0), 6),  # hind legs
-         ((1.1, 0.15, 1.1), (1.5, 0.15, 1.6), 5),  # neck and head
-         ((-1.1, 0.15, 1.0), (-1.8, 0.15, 1.2), 5)],  # tail
-        joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((0, 0), (3, 0)), ((0, 0), (4, 0)), ((0, 1), (5, 0)),
-               ((0, 0), (6, 0))])
+def test_biped_has_a_spine_from_the_hips_to_the_head_and_mirrored_limbs():
+    ch, rig = character("human"), rigged("human")
+    b = rig.bones
+    assert sorted(rig.chain_names) == ["arm.L", "arm.R", "leg.L", "leg.R", "spine"]
+    spine = np.flatnonzero(b.chains == rig.chain_names.index("spine"))
+    assert b.parents[spine[0]] == -1 and b.names[spine[0]] == "spine"
+    assert 0.6 < b.heads[spine[0], 2] < 1.0  # the root at the pelvis
+    assert np.linalg.norm(b.tails[spine[-1]] - ch.ends["head"]) < 0.05 * diag(ch)
+    for side in ("arm", "leg"):
+        left = np.flatnonzero(b.chains == rig.chain_names.index(f"{side}.L"))
+        right = np.flatnonzero(b.chains == rig.chain_names.index(f"{side}.R"))
+        assert [b.names[i] for i in left] == [n.replace(".R", ".L") for n in (b.names[i] for i in right)]
+        assert (b.heads[left, 0] > 0).all()
+        assert np.allclose(b.heads[left], b.heads[right] * [-1, 1, 1], atol=1e-9)
+        assert np.allclose(b.ups[left], b.ups[right] * [-1, 1, 1], atol=1e-9)  # mirrored rolls
+        assert b.names[b.parents[left[0]]].startswith("spine")  # a limb hangs from the spine
 
 
-def test_quadruped_gives_one_chain_per_limb():
-    bones = build_bones(quadruped())
-    chains = set(bones.chains.tolist())
-    leaves = {int(bones.chains[i]) for i in range(len(bones)) if i not in set(bones.parents.tolist())}
-    assert len(leaves) == 6  # four legs, head, tail
-    assert len(chains) == 7  # ... and the body between the two junctions
+def test_quadruped_is_rooted_at_the_hind_legs_with_a_tail_and_ears():
+    ch, rig = character("cow"), rigged("cow")
+    names = set(rig.chain_names)
+    assert {"spine", "tail", "ear.L", "ear.R"} <= names
+    assert sum(n.startswith("leg") for n in names) == 4
+    root = rig.bones.heads[0]
+    hind = [ch.ends["leg.hind.L"], ch.ends["leg.hind.R"]]
+    assert abs(root[1] - np.mean([h[1] for h in hind])) < 0.1 * diag(ch)  # above the hind legs
+    tail = np.flatnonzero(rig.bones.chains == rig.chain_names.index("tail"))
+    assert rig.bones.names[rig.bones.parents[tail[0]]] == "spine"
 
 
 def test_bone_count_and_length_controls():
-    skel = stick_figure()
-    many = build_bones(skel, RigOptions(min_bone_length=0.0))
-    few = build_bones(skel, RigOptions(max_bones=8))
-    assert len(many) > len(few) and len(few) <= 8
-    assert len(set(few.chains.tolist())) == 6  # merging never removes a branch
-    lengths = np.linalg.norm(build_bones(skel, RigOptions(min_bone_length=0.2)).tails
-                             - build_bones(skel, RigOptions(min_bone_length=0.2)).heads, axis=1)
-    assert lengths.min() > 0.05
+    one = rigged("human", limb_bones=1, spine_bones=1)
+    per_chain = np.bincount(one.bones.chains)
+    assert (per_chain[1:] == 1).all() and per_chain[0] <= 2  # the spine breaks where the arms leave
+    many = rigged("human", limb_bones=4, spine_bones=6, min_bone_length=0.0)
+    assert len(many.bones) > len(rigged("human").bones)
+    long = rigged("human", min_bone_length=0.2)
+    limbs = long.bones.chains != long.chain_names.index("spine")  # the spine also breaks where limbs leave
+    lengths = np.linalg.norm(long.bones.tails - long.bones.heads, axis=1)[limbs]
+    assert lengths.min() >= 0.2 * diag(character("human")) - 1e-9
+    capped = rigged("human", max_bones=8)
+    assert len(capped.bones) <= 8
+    with pytest.raises(ValueError, match="max_bones"):
+        rigged("human", max_bones=3)
 
 
 def test_root_choice():
-    skel = stick_figure()
-    r = skel.radii.copy()
-    r[0] = 0.12  # the hip becomes the largest sphere
-    bones = build_bones(SkeletalMesh(skel.centers, r, skel.edges), RigOptions(root="radius"))
-    np.testing.assert_allclose(bones.heads[bones.parents < 0][0], skel.centers[0])
-    chosen = build_bones(skel, RigOptions(root=30))
-    np.testing.assert_allclose(chosen.heads[chosen.parents < 0][0], skel.centers[30])
+    ch = character("human")
+    center = rigged("human", root="center").bones.heads[0]
+    hips = rigged("human").bones.heads[0]
+    assert center[2] > hips[2] + 0.05  # the belt around the chest or belly, above the hips
+    head = rigged("human", root=tuple(ch.ends["head"])).bones.heads[0]
+    assert np.linalg.norm(head - ch.ends["head"]) < 0.1 * diag(ch)
 
 
-def test_rolls_are_consistent():
-    bones = build_bones(stick_figure())
-    d = bones.tails - bones.heads
-    assert np.abs((bones.ups * d).sum(1)).max() < 1e-9
-    np.testing.assert_allclose(np.linalg.norm(bones.ups, axis=1), 1)
+def test_a_capsule_is_rigged_to_both_ends_and_weighted_along_it():
+    mesh = capsule_mesh(0.1, 1.6)
+    rig = build_rig(mesh.vertices, mesh.faces)
+    gap = np.linalg.norm(np.array([[-0.9, 0, 0], [0.9, 0, 0]])[:, None] - chain_ends(rig)[None], axis=-1).min(1)
+    assert (gap < 0.05).all()
+    x = mesh.vertices[:, 0]
+    # Weights vary along the capsule: its two ends follow different bones.
+    assert rig.weights[x < -0.7].argmax(1).tolist() != rig.weights[x > 0.7].argmax(1).tolist()
 
 
-def test_radius_weights():
-    bones = build_bones(stick_figure())
-    rng = np.random.default_rng(0)
-    v = rng.uniform([-1, -0.1, 0], [1, 0.1, 2.4], size=(500, 3))
-    w = radius_weights(v, bones)
-    assert w.shape == (500, len(bones)) and (w >= 0).all()
-    np.testing.assert_allclose(w.sum(1), 1)
-    assert ((w > 0).sum(1) <= 4).all()
-    hand = radius_weights(np.array([[0.95, 0, 1.9]]), bones)[0]
-    assert bones.chains[hand.argmax()] == bones.chains[np.argmin(np.linalg.norm(bones.tails - [1, 0, 1.9], axis=1))]
+def test_a_low_poly_box_and_a_plane_are_rigged():
+    box = trimesh.creation.box(extents=(2.0, 0.7, 0.04))
+    rig = build_rig(box.vertices, box.faces)
+    assert rig.weights.shape[0] == 8 and np.allclose(rig.weights.sum(1), 1, atol=1e-5)
+    assert np.ptp(np.vstack([rig.bones.heads, rig.bones.tails])[:, 0]) > 1.0  # along the long side
+    plane = build_rig(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+    assert np.allclose(plane.weights.sum(1), 1, atol=1e-5)
+
+
+@pytest.mark.parametrize(("vertices", "faces", "message"), [
+    (np.empty((0, 3)), np.empty((0, 3), dtype=int), "no triangles"),
+    (np.zeros((3, 3)), np.array([[0, 1, 2]]), "zero size"),
+    (np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.array([[0, 1, 2]]), "NaN"),
+])
+def test_bad_meshes(vertices, faces, message):
+    with pytest.raises(ValueError, match=message):
+        build_rig(vertices, faces)
+
+
+def test_weights_on_another_limb_are_implausible():
+    ch, rig = character("human"), rigged("human")
+    w = rig.weights.astype(np.float64).copy()
+    arm = ch.limb_of("arm.L")
+    leg = np.flatnonzero(rig.bones.chains == rig.chain_names.index("leg.R"))
+    w[arm] = 0.0
+    w[np.ix_(arm, leg[:1])] = 1.0  # the left arm given to the right thigh
+    bad = implausible_weights(rig, w)
+    assert bad[arm].mean() > 0.95 and not bad[~arm].any()
 
 
 def test_component_roots_pick_the_largest_sphere_per_part():
-    skel = SkeletalMesh(np.eye(4) [:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
+    skel = SkeletalMesh(np.eye(4)[:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
     assert sorted(component_roots(skel).tolist()) == [1, 3]
-
-
-@pytest.mark.parametrize(
-    ("skel", "message"),
-    [(SkeletalMesh(np.empty((0, 3)), []), "empty"), (SkeletalMesh(np.eye(3), [1, 1, 1]), "no edges")],
-)
-def test_bad_skeletons(skel, message):
-    with pytest.raises(ValueError, match=message):
-        build_bones(skel)
-
-
-def test_a_split_junction_is_merged():
-    """A shoulder split into two junctions 0.1 apart (radius 0.08) becomes one; far apart, both stay."""
-    def figure(gap):
-        return _polylines(
-            [((0, 0, 1), (0, 0, 1.9), 8), ((0, 0, 1.9 + gap), (0, 0, 2.9), 8), ((0.1, 0, 1.9), (1, 0, 1.9), 6),
-             ((-0.1, 0, 1.9 + gap), (-1, 0, 1.9 + gap), 6)],
-            joins=[((0, 1), (1, 0)), ((0, 1), (2, 0)), ((1, 0), (3, 0))])
-
-    merged = build_bones(figure(0.1))
-    assert len(set(merged.chains.tolist())) == 4 and len(_junctions(merged)) == 1
-    kept = build_bones(figure(0.1), RigOptions(junction_merge=0.0))
-    assert len(set(kept.chains.tolist())) == 5 and len(_junctions(kept)) == 2
-    far = build_bones(figure(0.5))
-    assert len(set(far.chains.tolist())) == 5 and len(_junctions(far)) == 2
-
-
-def test_a_ribbon_around_a_curve_with_a_shortcut_is_one_chain():
-    """The model's skeleton of a thin tube is often a ribbon of two zig-zag strands, with a few
-    links that cut across the shape; it is one curve."""
-    t = np.linspace(0, np.pi, 30)
-    axis = np.column_stack([np.cos(t), np.zeros(30), -np.sin(t)])
-    a = axis + [0, 0.02, 0]
-    b = (axis[:-1] + axis[1:]) / 2 - [0, 0.02, 0]
-    c = np.vstack([a, b])
-    i = np.arange(29)
-    faces = np.vstack([np.column_stack([i, i + 1, 30 + i]), np.column_stack([i + 1, 30 + i + 1, 30 + i])[:-1]])
-    skel = SkeletalMesh(c, np.full(len(c), 0.08), edges=[[5, 24]], faces=faces)
-    bones = build_bones(skel)
-    assert len(set(bones.chains.tolist())) == 1
-    ends = np.vstack([bones.heads, bones.tails])
-    assert np.ptp(ends[:, 0]) > 1.8  # from one end of the U to the other
-    assert np.abs(np.hypot(ends[:, 0], ends[:, 2]) - 1).max() < 0.01  # on the bend (a straight fit is 0.05 off)
-    assert len(bones) >= 3
-
-
-def test_limbs_start_with_a_non_deforming_connector_inside_the_junction_sphere():
-    skel = stick_figure()
-    big = skel.radii.copy()
-    big[7] = 0.15  # the shoulder junction's sphere holds the first node of each chain from it
-    assert build_bones(skel).deform.all()  # spheres smaller than the node spacing: no connectors
-    bones = build_bones(SkeletalMesh(skel.centers, big, skel.edges))
-    connectors = np.flatnonzero(~bones.deform)
-    assert len(connectors) >= 3  # the head, both arms (and the torso, when rooted at the shoulder)
-    shoulder = skel.centers[7]
-    np.testing.assert_allclose(bones.heads[connectors], np.repeat(shoulder[None], len(connectors), 0))
-    assert all(bones.names[i].endswith(".000") for i in connectors)
-    assert (np.linalg.norm(bones.tails[connectors] - shoulder, axis=1) >= 0.15).all()  # they end outside it
-    w = radius_weights(skel.centers + 0.01, bones)
-    assert (w[:, connectors] == 0).all() and np.allclose(w.sum(1), 1)
-    assert len(set(bones.chains.tolist())) == 6
-
-
-def test_weights_given_to_a_far_bone_are_implausible():
-    bones = build_bones(stick_figure())
-    rng = np.random.default_rng(0)
-    arm_tip = np.array([0.9, 0, 1.9]) + rng.normal(scale=0.03, size=(50, 3))
-    w = radius_weights(arm_tip, bones)
-    assert not implausible_weights(arm_tip, bones, w).any()
-    far = np.zeros_like(w)
-    far[:, np.argmin(bones.heads[:, 2])] = 1.0  # every vertex to a bone down the legs
-    assert implausible_weights(arm_tip, bones, far).all()
-    assert implausible_weights(arm_tip, bones, np.zeros_like(w)).all()  # unweighted
-    split = 0.5 * w + 0.5 * far  # half the weight on the far bone
-    assert implausible_weights(arm_tip, bones, split).all()
-    assert not implausible_weights(arm_tip, bones, 0.9 * w + 0.1 * far).any()

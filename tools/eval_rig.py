@@ -1,0 +1,171 @@
+"""Measure "Armature from Skeleton" on the procedural characters (tools/characters.py), with the
+extension's own operator in bpy, as a user would run it.
+
+    .venv/bin/python tools/eval_rig.py [--faces 40000] [--weights AUTO|SURFACE] [--only human cow]
+
+Per character:
+- ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
+  the bounding-box diagonal of a chain end (the last tail of a chain of bones);
+- top-6: of the 6 most prominent geodesic extremities (farthest-point sampling of the distance
+  along the surface, from the vertex nearest the centroid), how many lie that close to a chain end;
+- leak: the worst limb chain's share of the vertices outside its limb (the character's own limb
+  labels, a limb with what hangs from it) that move more than 0.5 % of the diagonal when its first
+  bone is rotated by 45 degrees;
+- unweighted: vertices without weight on a deforming bone; weights: what the operator used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+import bpy
+import networkx as nx
+import numpy as np
+from mathutils import Matrix
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+import characters  # noqa: E402
+
+from point2skeleton_addon import blender  # noqa: E402
+from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
+
+NEAR = 0.08  # a chain end reaches an extremity within this fraction of the diagonal
+MOVES = 0.005  # a vertex moves when displaced by more than this fraction of the diagonal
+ANGLE = np.pi / 4
+
+
+def geodesic_extremities(mesh, count: int = 6) -> np.ndarray:
+    """``(count, 3)``: farthest-point samples of the surface distance, from the vertex nearest
+    the centroid (the first sample is the farthest from it)."""
+    e = mesh.edges_unique
+    g = nx.Graph()
+    g.add_weighted_edges_from(zip(e[:, 0].tolist(), e[:, 1].tolist(), mesh.edges_unique_length.tolist()))
+    start = int(np.linalg.norm(mesh.vertices - mesh.vertices.mean(0), axis=1).argmin())
+
+    def dist(src: int) -> np.ndarray:
+        d = nx.single_source_dijkstra_path_length(g, src)
+        out = np.full(len(mesh.vertices), np.inf)
+        out[list(d)] = list(d.values())
+        return out
+
+    nearest = dist(start)
+    picks = []
+    for _ in range(count):
+        k = int(np.argmax(np.where(np.isfinite(nearest), nearest, -1)))
+        picks.append(k)
+        nearest = np.minimum(nearest, dist(k))
+    return mesh.vertices[picks]
+
+
+def _evaluated(obj) -> np.ndarray:
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    m = ev.to_mesh()
+    co = np.empty(len(m.vertices) * 3)
+    m.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def _chains(arm) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for b in arm.data.bones:
+        out.setdefault(re.sub(r"\.\d{3}$", "", b.name), []).append(b)
+    return {k: sorted(v, key=lambda b: b.name) for k, v in out.items()}
+
+
+def _weights(obj, names: list[str]) -> np.ndarray:
+    column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
+    w = np.zeros((len(obj.data.vertices), len(names)))
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group in column:
+                w[v.index, column[g.group]] = g.weight
+    return w
+
+
+def evaluate(name: str, faces: int, weights: str) -> dict:
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    ch = characters.build(name, faces)
+    mesh = ch.mesh
+    obj = bpy.data.objects.new(name, new_mesh(name, mesh.vertices, faces=mesh.faces))
+    bpy.context.scene.collection.objects.link(obj)
+    for o in bpy.context.scene.objects:
+        o.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.point2skeleton.armature(weights=weights) == {"FINISHED"}
+    arm = bpy.data.objects[f"{name}_rig"]
+    diag = float(np.linalg.norm(mesh.extents))
+    chains = _chains(arm)
+    ends = np.array([arm.matrix_world @ bones[-1].tail_local for bones in chains.values()])
+
+    def reached(points: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(points[:, None] - ends[None], axis=-1).min(1) < NEAR * diag
+
+    named = reached(np.array(list(ch.ends.values())))
+    top = reached(geodesic_extremities(mesh))
+    names = [b.name for b in arm.data.bones]
+    w = _weights(obj, names)
+    deform = np.array([b.use_deform for b in arm.data.bones])
+    unweighted = int(((w * deform).sum(1) <= 0).sum())
+    rest = _evaluated(obj)
+    best_bone = w.argmax(1)
+    leaks = {}
+    for chain, bones in chains.items():
+        if chain == "spine":
+            continue
+        ids = [names.index(b.name) for b in bones]
+        mine = np.isin(best_bone, ids)
+        if not mine.any():
+            continue
+        limb = ch.limbs[np.bincount(ch.labels[mine], minlength=len(ch.limbs)).argmax()]
+        outside = ~np.isin(ch.labels, [ch.limbs.index(x) for x in ch.subtree(limb)])
+        pb = arm.pose.bones[bones[0].name]
+        pb.rotation_mode = "QUATERNION"
+        pb.rotation_quaternion = Matrix.Rotation(ANGLE, 4, "X").to_quaternion()
+        bpy.context.view_layer.update()
+        moved = np.linalg.norm(_evaluated(obj) - rest, axis=1) > MOVES * diag
+        pb.rotation_quaternion = (1, 0, 0, 0)
+        bpy.context.view_layer.update()
+        leaks[chain] = float(moved[outside].mean()) if outside.any() else 0.0
+    worst = max(leaks, key=leaks.get) if leaks else "-"
+    return {"name": name, "faces": len(mesh.faces), "chains": len(chains), "bones": len(names),
+            "ends": f"{named.sum()}/{len(named)}", "ends_share": float(named.mean()), "top6": int(top.sum()),
+            "leak": leaks.get(worst, 0.0), "leak_chain": worst, "unweighted": unweighted,
+            "weights": arm["p2s_weights"], "chain_names": sorted(chains),
+            "heat_off": arm.get("p2s_heat_off_limb", float("nan"))}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--faces", type=int, default=40_000)
+    p.add_argument("--weights", choices=["AUTO", "SURFACE"], default="AUTO")
+    p.add_argument("--only", nargs="*", default=None)
+    args = p.parse_args(argv)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender.register("point2skeleton_addon")
+    rows = [evaluate(n, args.faces, args.weights) for n in (args.only or characters.NAMES)]
+    print("| character | faces | chains | bones | ends reached | top-6 reached | worst leak (chain) | unweighted "
+          "| bone heat off-limb | weights |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['name']} | {r['faces']} | {r['chains']} | {r['bones']} | {r['ends']} | {r['top6']}/6 | "
+              f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['unweighted']} | {100 * r['heat_off']:.1f} % "
+              f"| {r['weights']} |")
+    share = np.mean([r["ends_share"] for r in rows])
+    fallback = sum(r["weights"] != "automatic" for r in rows)
+    print(f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}")
+    for r in rows:
+        print(f"{r['name']}: {', '.join(r['chain_names'])}")
+
+
+if __name__ == "__main__":
+    main()
