@@ -1,9 +1,12 @@
-"""Rig a procedural stick figure in one click and render it posed (bpy, Workbench, headless).
+"""Rig a procedural biped and a quadruped in one click each and render them posed (bpy,
+Workbench, headless).
 
     python tools/render_rig.py --output docs/rig.png
 
-Left: the figure at rest with its skeletal mesh; right: posed through the generated armature
-(bones drawn as sticks).
+The characters are tools/characters.py's ``human`` and ``cow``; each is rigged by the extension's
+"Armature from Skeleton" and posed through its bones (drawn as orange sticks): the human raises
+its left arm and steps forward with its right leg, the cow lifts a front leg, lowers its head
+and swings its tail.
 """
 
 from __future__ import annotations
@@ -14,19 +17,18 @@ from pathlib import Path
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
-from procedural import STICK_FIGURE, capsules, select  # noqa: E402
+import characters  # noqa: E402
+from procedural import select  # noqa: E402
 from render import _skeleton_look  # noqa: E402
 
 from point2skeleton_addon import blender  # noqa: E402
 from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
-
-SHIFT = 3.0  # the posed figure's x offset from the rest one
 
 
 def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
@@ -37,7 +39,28 @@ def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
     edges = np.column_stack([np.arange(len(heads)), np.arange(len(heads)) + len(heads)])
     obj = bpy.data.objects.new(name, new_mesh(name, verts, edges))
     bpy.context.scene.collection.objects.link(obj)
-    _skeleton_look(obj, 0.02)
+    _skeleton_look(obj, 0.012)
+    return obj
+
+
+def _rotate(arm: bpy.types.Object, bone: str, axis, angle: float) -> None:
+    """Rotate a pose bone by ``angle`` about a world ``axis``."""
+    pb = arm.pose.bones[bone]
+    world = arm.matrix_world.to_3x3() @ pb.bone.matrix_local.to_3x3()
+    local = world.inverted() @ Vector(axis)
+    pb.rotation_mode = "QUATERNION"
+    pb.rotation_quaternion = Matrix.Rotation(angle, 4, local.normalized()).to_quaternion()
+
+
+def _character(name: str, x: float, yaw: float) -> bpy.types.Object:
+    mesh = characters.make(name, 30_000)
+    obj = bpy.data.objects.new(name, new_mesh(name, mesh.vertices, faces=mesh.faces))
+    bpy.context.scene.collection.objects.link(obj)
+    for poly in obj.data.polygons:
+        poly.use_smooth = True
+    obj.location.x = x
+    obj.rotation_euler.z = yaw
+    bpy.context.view_layer.update()
     return obj
 
 
@@ -49,39 +72,32 @@ def main(argv=None) -> None:
     blender.register("point2skeleton_addon")
     scene = bpy.context.scene
 
-    rest = capsules("rest", STICK_FIGURE)
-    figure = capsules("figure", STICK_FIGURE)
-    figure.location.x = SHIFT
+    human = _character("human", -1.2, 0.35)
+    cow = _character("cow", 1.3, -1.2)
+    for obj in (human, cow):
+        select(obj)
+        assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+        bpy.data.objects[f"{obj.name}_skeleton"].hide_render = True
+    h, c = bpy.data.objects["human_rig"], bpy.data.objects["cow_rig"]
+    _rotate(h, "arm.L", (0, 1, 0.3), -1.0)
+    _rotate(h, "arm.R.001", (0, 1, 0), -0.9)
+    _rotate(h, "leg.R", (1, 0, 0), 0.6)
+    _rotate(h, "leg.R.001", (1, 0, 0), -0.7)
+    _rotate(c, "leg2.L", (1, 0, 0), 0.7)
+    _rotate(c, "leg2.L.001", (1, 0, 0), -1.2)
+    _rotate(c, "tail", (0, 0, 1), 0.8)
+    last = max((b.name for b in c.data.bones if b.name.startswith("spine")), key=lambda n: n)
+    _rotate(c, last, (1, 0, 0), 0.5)
     bpy.context.view_layer.update()
-    select(figure)
-    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
-    arm = bpy.data.objects["figure_rig"]
-    bpy.data.objects["figure_skeleton"].hide_render = True  # only the bones are drawn
-    # Pose: raise the arm whose chain reaches its hand (about the world y axis, which faces the
-    # camera), rotating the chain's first bone.
-    hands = [Vector((SHIFT + x, 0, 1.85)) for x in (1.0, -1.0)]  # world space
-    end = min(arm.data.bones, key=lambda b: min((arm.matrix_world @ b.tail_local - h).length for h in hands))
-    upper = arm.pose.bones[end.name.split(".")[0] + ".000"]
-    side = 1.0 if (arm.matrix_world @ end.tail_local).x > SHIFT else -1.0
-    axis = (arm.matrix_world.to_3x3() @ upper.bone.matrix_local.to_3x3()).inverted() @ Vector((0, 1, 0))
-    upper.rotation_mode = "AXIS_ANGLE"
-    upper.rotation_axis_angle = (-0.9 * side, *axis)
-    bpy.context.view_layer.update()
-    sticks = _bone_sticks(arm, "bones")
-    arm.data.pose_position = "REST"
-    bpy.context.view_layer.update()
-    rest_sticks = _bone_sticks(arm, "bones_rest")
-    arm.data.pose_position = "POSE"
-    rest_sticks.location.x = -3.0
-    for obj, color in ((rest, (0.75, 0.75, 0.72, 0.35)), (figure, (0.75, 0.75, 0.72, 0.35)),
-                       (sticks, (0.9, 0.45, 0.15, 1)), (rest_sticks, (0.9, 0.45, 0.15, 1))):
-        obj.color = color
+    for obj, arm in ((human, h), (cow, c)):
+        obj.color = (0.75, 0.75, 0.72, 0.35)
+        _bone_sticks(arm, f"{obj.name}_bones").color = (0.9, 0.45, 0.15, 1)
     bpy.context.view_layer.update()
 
     cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
     cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 6.0
-    cam.location = (1.5, -10, 1.3)
+    cam.data.ortho_scale = 4.6
+    cam.location = (0.1, -10, 0.9)
     cam.rotation_euler = (np.pi / 2, 0, 0)
     scene.collection.objects.link(cam)
     scene.camera = cam
@@ -89,7 +105,7 @@ def main(argv=None) -> None:
     shading = scene.display.shading
     shading.light, shading.color_type = "STUDIO", "OBJECT"
     shading.show_xray, shading.xray_alpha = True, 0.6
-    scene.render.resolution_x, scene.render.resolution_y = 1200, 700
+    scene.render.resolution_x, scene.render.resolution_y = 1200, 620
     args.output.parent.mkdir(parents=True, exist_ok=True)
     scene.render.filepath = str(args.output.resolve())
     bpy.ops.render.render(write_still=True)

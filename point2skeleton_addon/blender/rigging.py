@@ -133,8 +133,9 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
     points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
     ``<source>_rig`` is replaced.
 
-    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable mesh;
-    nothing is left behind on failure and the previous rig is kept.
+    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable mesh or
+    skeleton; nothing is left behind on failure, and the previous rig stays when the new one
+    cannot be computed.
     """
     from ..core.envelope import envelope as make_envelope
     from ..core.rig import RigOptions, build_rig
@@ -147,8 +148,12 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
         if source is None or source.type != "MESH" or len(source.data.polygons) == 0:
             target = envelope
             if target is None:
-                target = envelope_object(base, make_envelope(skeleton_from_object(skeleton)), context.scene,
-                                         {"p2s_source": base})
+                skel = skeleton_from_object(skeleton)
+                if skel.num_vertices == 0:
+                    raise ValueError("the skeletal mesh is empty")
+                if len(skel.edges) == 0 and len(skel.faces) == 0:
+                    raise ValueError("the skeletal mesh has no edges or faces to build an envelope along")
+                target = envelope_object(base, make_envelope(skel), context.scene, {"p2s_source": base})
                 made.append(target)
         rig = build_rig(world_vertices(target), _own_triangles(target), options or RigOptions())
         old = bpy.data.objects.get(f"{base}_rig")

@@ -530,6 +530,14 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     diag = float(np.linalg.norm(v0.max(0) - v0.min(0)))
     if diag <= 0:
         raise ValueError("the mesh has zero size")
+    # Overlapping closed parts (a figure joined from separate capsules) are rigged as their
+    # union, whose weights go to each vertex from the nearest union vertex.
+    union = _union(v0, f0)
+    if union is not None:
+        rig = build_rig(union[0], union[1], options)
+        near = _nearest(v0, union[0], diag / CELLS)
+        rig.weights, rig.vertex_chain = rig.weights[near], rig.vertex_chain[near]
+        return rig
     # Long edges (a low-poly box) are split so that surface paths and bands have vertices.
     v, f = v0, f0
     if np.linalg.norm(v[f[:, [1, 2, 0]]] - v[f], axis=2).max() > diag / CELLS:
@@ -558,6 +566,44 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     parent_bone = np.array([bones.parents[np.flatnonzero(bones.chains == i)[0]] for i in range(len(chains))])
     return Rig(bones, weights.astype(np.float32), vchain, [c.name for c in chains], [c.role for c in chains],
                parents, parent_bone, np.array([c.tip for c in chains]))
+
+
+def _union(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The boolean union (manifold3d) of a mesh made of several closed parts, as vertices and
+    triangles; None for one part, or when a part is not closed."""
+    label = _components(len(v), np.unique(face_edges(f), axis=0))
+    if label.max() == 0:
+        return None
+    import manifold3d
+
+    parts = []
+    for k in range(label.max() + 1):
+        faces = f[label[f[:, 0]] == k]
+        used, local = np.unique(faces, return_inverse=True)
+        m = manifold3d.Manifold(manifold3d.Mesh(vert_properties=v[used].astype(np.float32),
+                                                tri_verts=local.reshape(-1, 3).astype(np.uint32)))
+        if m.status() != manifold3d.Error.NoError or m.is_empty():
+            return None
+        parts.append(m)
+    out = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add).to_mesh()
+    return np.asarray(out.vert_properties, dtype=np.float64)[:, :3], np.asarray(out.tri_verts, dtype=np.int64)
+
+
+def _nearest(points: np.ndarray, targets: np.ndarray, cell: float) -> np.ndarray:
+    """For each point ``(P, 3)`` a target ``(T, 3)`` index within about a grid cell of the
+    nearest (a target in the same cell, the cell doubled until one is found)."""
+    out = np.full(len(points), -1)
+    size = cell
+    while (out < 0).any() and size < 1e6 * cell:
+        todo = np.flatnonzero(out < 0)
+        keys = _cell_keys(targets, size)
+        order = np.argsort(keys)
+        k = _cell_keys(points[todo], size)
+        i = np.searchsorted(keys[order], k).clip(0, len(keys) - 1)
+        hit = keys[order][i] == k
+        out[todo[hit]] = order[i[hit]]
+        size *= 2
+    return np.maximum(out, 0)
 
 
 def _subdivide(v: np.ndarray, f: np.ndarray, diag: float) -> tuple[np.ndarray, np.ndarray]:

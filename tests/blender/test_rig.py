@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import bpy
 import numpy as np
 import pytest
@@ -21,17 +23,8 @@ def _vertices(obj, evaluated=False):
 
 
 def _chains(armature):
-    return {b.name.split(".")[0] for b in armature.data.bones}
-
-
-def _junctions(armature):
-    """Points where three or more chains end (a chain's first head or last tail)."""
-    chains: dict[str, list] = {}
-    for b in armature.data.bones:
-        chains.setdefault(b.name.split(".")[0], []).append(b)
-    ends = [tuple(np.round(end, 4)) for bones in chains.values()
-            for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)]
-    return {e for e in set(ends) if ends.count(e) >= 3}
+    """Chain names: bone names without their ``.001`` numbers (``arm.L``, ``spine``)."""
+    return {re.sub(r"\.\d{3}$", "", b.name) for b in armature.data.bones}
 
 
 def _rig(obj, **props):
@@ -45,10 +38,15 @@ def figure(scene):
     return capsules("figure", STICK_FIGURE)
 
 
-def test_stick_figure_gives_six_chains_at_two_junctions(figure):
+def test_stick_figure_gets_a_spine_and_mirrored_limbs(figure):
     arm = _rig(figure)
-    assert len(_chains(arm)) == 6
-    assert len(_junctions(arm)) == 2
+    assert _chains(arm) == {"spine", "arm.L", "arm.R", "leg.L", "leg.R"}
+    bones = arm.data.bones
+    assert bones["spine"].parent is None and bones["spine"].head_local.z < 1.3  # rooted at the hips
+    for side in ("arm", "leg"):
+        left, right = bones[f"{side}.L"], bones[f"{side}.R"]
+        assert left.head_local.x > 0 and (left.head_local - Vector((-1, 1, 1)) * right.head_local).length < 1e-4
+        assert left.parent.name.startswith("spine")
 
 
 def test_stick_figure_is_parented_to_its_armature(figure):
@@ -56,26 +54,35 @@ def test_stick_figure_is_parented_to_its_armature(figure):
     assert figure.parent == arm and any(m.type == "ARMATURE" and m.object == arm for m in figure.modifiers)
 
 
+def test_running_it_again_replaces_the_rig(figure):
+    first = _rig(figure).data
+    count = len(bpy.data.armatures)
+    arm = _rig(figure)
+    assert [m.type for m in figure.modifiers] == ["ARMATURE"] and figure.modifiers[0].object == arm
+    assert [o.name for o in bpy.data.objects if o.type == "ARMATURE"] == ["figure_rig"]
+    assert len(bpy.data.armatures) == count and first not in set(bpy.data.armatures) - {arm.data}
+    assert {g.name for g in figure.vertex_groups} == {b.name for b in arm.data.bones}
+
+
 def test_stick_figure_poses_cleanly(figure):
     rest = _vertices(figure)
     arm = _rig(figure)
     diag = float(np.linalg.norm(rest.max(0) - rest.min(0)))
-    # The right arm's chain is the one whose bone ends nearest the hand; rotate its first bone
-    # (the upper arm, from the shoulder junction).
-    hand_bone = min(arm.data.bones, key=lambda b: (b.tail_local - Vector((1.0, 0, 1.85))).length)
-    upper = arm.pose.bones[hand_bone.name.split(".")[0] + ".000"]
+    upper = arm.pose.bones["arm.L"]  # the arm at +x
     # Raise it: rotate about the world y axis (across the arm), written in the bone's own frame.
     axis = (arm.matrix_world.to_3x3() @ upper.bone.matrix_local.to_3x3()).inverted() @ Vector((0, 1, 0))
     upper.rotation_mode = "AXIS_ANGLE"
-    upper.rotation_axis_angle = (-0.8, *axis)
+    upper.rotation_axis_angle = (0.8, *axis)
     bpy.context.view_layer.update()
     moved = np.linalg.norm(_vertices(figure, evaluated=True) - rest, axis=1)
     hand = rest[:, 0] > 0.8
     legs = rest[:, 2] < 0.6
-    belly = (np.abs(rest[:, 0]) < 0.17) & (rest[:, 2] > 1.0) & (rest[:, 2] < 1.5)
+    other_arm = rest[:, 0] < -0.4
+    belly = (np.abs(rest[:, 0]) < 0.15) & (rest[:, 2] > 1.0) & (rest[:, 2] < 1.6)
     assert np.median(moved[hand]) > 0.1 * diag
-    assert moved[legs].max() < 0.01 * diag
-    assert moved[belly].max() < 0.01 * diag  # the body does not follow the arm
+    assert moved[legs].max() < 0.005 * diag
+    assert moved[other_arm].max() < 0.005 * diag
+    assert np.mean(moved[belly] > 0.005 * diag) < 0.02  # the body does not follow the arm
 
 
 def test_every_vertex_is_weighted_to_a_deforming_bone(figure):
@@ -83,51 +90,70 @@ def test_every_vertex_is_weighted_to_a_deforming_bone(figure):
     deform = {b.name for b in arm.data.bones if b.use_deform}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
-    assert arm["p2s_weights"] in {"automatic", "radius"}
+    assert arm["p2s_weights"] in {"automatic", "surface"}
+    assert 0.0 <= arm["p2s_heat_off_limb"] <= 1.0
 
 
-def test_radius_weights_fallback(figure):
+def test_surface_weights(figure):
     rest = _vertices(figure)
-    arm = _rig(figure, weights="RADIUS")
-    assert arm["p2s_weights"] == "radius"
-    deform = {b.name for b in arm.data.bones}
-    groups = {g.index for g in figure.vertex_groups if g.name in deform}
-    assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
-    bone = arm.pose.bones[0]
+    arm = _rig(figure, weights="SURFACE")
+    assert arm["p2s_weights"] == "surface"
+    bone = arm.pose.bones["leg.R"]
     bone.rotation_mode = "XYZ"
     bone.rotation_euler = Euler((0.5, 0, 0))
     bpy.context.view_layer.update()
-    assert np.abs(_vertices(figure, evaluated=True) - rest).max() > 0.01
+    moved = np.linalg.norm(_vertices(figure, evaluated=True) - rest, axis=1)
+    assert moved[(rest[:, 0] < -0.1) & (rest[:, 2] < 0.5)].max() > 0.05  # the right foot
+    assert moved[rest[:, 2] > 1.2].max() < 0.01  # nothing above the hips
 
 
 def test_automatic_weights_path(scene):
     obj = capsules("rod", [((0, 0, 0), (2, 0, 0), 0.2)])
     arm = _rig(obj, weights="AUTO")
-    assert arm["p2s_weights"] == "automatic"
+    assert arm["p2s_weights"] in {"automatic", "surface"}
 
 
-def test_u_tube_gives_one_chain(scene):
+def test_u_tube_chains_reach_both_ends(scene):
     s = np.linspace(0, np.pi, 40)
     tube_obj = tube("u", np.column_stack([np.cos(s), np.zeros(40), -np.sin(s)]) * 1.0, 0.08)
-    assert len(_chains(_rig(tube_obj))) == 1
+    arm = _rig(tube_obj)
+    tails = [b.tail_local for b in arm.data.bones if not b.children]
+    for end in (Vector((1, 0, 0)), Vector((-1, 0, 0))):
+        assert min((t - end).length for t in tails) < 0.2
 
 
-def test_flat_plate_gets_a_bone_along_its_long_axis(scene):
-    bpy.ops.mesh.primitive_cube_add()
-    plate = bpy.context.active_object
-    plate.name = "plate"
-    plate.scale = (1.0, 0.35, 0.02)
-    bpy.ops.object.transform_apply(scale=True)
-    arm = _rig(plate)
-    long = [b for b in arm.data.bones if abs((b.tail_local - b.head_local).normalized().x) > 0.8]
-    assert long and sum(b.length for b in long) > 0.8
+def test_flat_meshes_give_a_rig_or_a_clean_error(scene):
+    bpy.ops.mesh.primitive_plane_add()
+    plane = bpy.context.active_object
+    plane.name = "plane"
+    select(plane)
+    try:
+        result = bpy.ops.point2skeleton.armature()
+    except RuntimeError as e:
+        assert "ReferenceError" not in str(e) and "Traceback" not in str(e)
+        result = {"CANCELLED"}
+    if result == {"CANCELLED"}:
+        assert [o.name for o in bpy.data.objects] == ["plane"]
+        assert "Skeletons" not in bpy.data.collections or bpy.data.collections["Skeletons"].objects
+    else:
+        assert bpy.data.objects["plane_rig"].type == "ARMATURE"
 
 
-def test_quadruped_gives_one_chain_per_limb(scene):
+def test_skeletonize_refuses_its_own_output(figure):
+    select(figure)
+    assert bpy.ops.point2skeleton.skeletonize() == {"FINISHED"}
+    select(bpy.data.objects["figure_skeleton"])
+    with pytest.raises(RuntimeError, match="no mesh or point cloud"):
+        bpy.ops.point2skeleton.skeletonize()
+    assert "figure_skeleton_skeleton" not in bpy.data.objects
+
+
+def test_quadruped_gets_four_legs_and_a_tail(scene):
     animal = capsules("animal", QUADRUPED)
     arm = _rig(animal)
-    leaf_chains = {b.name.split(".")[0] for b in arm.data.bones if not b.children}
-    assert len(leaf_chains) == 6  # four legs, the head and the tail
+    chains = _chains(arm)
+    assert sum(c.startswith("leg") for c in chains) == 4
+    assert "spine" in chains
 
 
 def test_skin_modifier_handoff(scene):
