@@ -5,8 +5,8 @@ Workbench, headless).
 
 The characters are tools/characters.py's ``human`` and ``cow``; each is rigged by the extension's
 "Armature from Skeleton" and posed through its bones (drawn as orange sticks): the human raises
-its left arm and steps forward with its right leg, the cow lifts a front leg, lowers its head
-and swings its tail.
+its left arm, bends its right forearm and lifts its right leg sideways; the cow lifts a front
+leg, lowers its head and raises its tail.
 """
 
 from __future__ import annotations
@@ -44,23 +44,19 @@ def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
 
 
 def _rotate(arm: bpy.types.Object, bone: str, axis, angle: float) -> None:
-    """Rotate a pose bone by ``angle`` about a world ``axis``."""
+    """Rotate a pose bone by ``angle`` about an ``axis`` of the character's own frame."""
     pb = arm.pose.bones[bone]
-    world = arm.matrix_world.to_3x3() @ pb.bone.matrix_local.to_3x3()
-    local = world.inverted() @ Vector(axis)
+    local = pb.bone.matrix_local.to_3x3().inverted() @ Vector(axis)
     pb.rotation_mode = "QUATERNION"
     pb.rotation_quaternion = Matrix.Rotation(angle, 4, local.normalized()).to_quaternion()
 
 
-def _character(name: str, x: float, yaw: float) -> bpy.types.Object:
+def _character(name: str) -> bpy.types.Object:
     mesh = characters.make(name, 30_000)
     obj = bpy.data.objects.new(name, new_mesh(name, mesh.vertices, faces=mesh.faces))
     bpy.context.scene.collection.objects.link(obj)
     for poly in obj.data.polygons:
         poly.use_smooth = True
-    obj.location.x = x
-    obj.rotation_euler.z = yaw
-    bpy.context.view_layer.update()
     return obj
 
 
@@ -72,20 +68,23 @@ def main(argv=None) -> None:
     blender.register("point2skeleton_addon")
     scene = bpy.context.scene
 
-    human = _character("human", -1.2, 0.35)
-    cow = _character("cow", 1.3, -1.2)
+    # Rigged where they were modelled (symmetric about x = 0), then placed by moving the rigs.
+    human, cow = _character("human"), _character("cow")
     for obj in (human, cow):
         select(obj)
         assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
         bpy.data.objects[f"{obj.name}_skeleton"].hide_render = True
     h, c = bpy.data.objects["human_rig"], bpy.data.objects["cow_rig"]
-    _rotate(h, "arm.L", (0, 1, 0.3), -1.0)
-    _rotate(h, "arm.R.001", (0, 1, 0), -0.9)
-    _rotate(h, "leg.R", (1, 0, 0), 0.6)
-    _rotate(h, "leg.R.001", (1, 0, 0), -0.7)
-    _rotate(c, "leg2.L", (1, 0, 0), 0.7)
-    _rotate(c, "leg2.L.001", (1, 0, 0), -1.2)
-    _rotate(c, "tail", (0, 0, 1), 0.8)
+    h.location.x, h.rotation_euler.z = -1.2, 0.35
+    c.location.x, c.rotation_euler.z = 1.3, -1.2
+    bpy.context.view_layer.update()
+    _rotate(h, "arm.L", (0, 1, 0), -1.0)
+    _rotate(h, "arm.R.001", (0, 1, 0), -1.0)
+    _rotate(h, "leg.R", (0, 1, 0), 0.45)
+    _rotate(h, "leg.R.001", (1, 0, 0), -0.8)
+    _rotate(c, "leg2.L", (1, 0, 0), 0.6)
+    _rotate(c, "leg2.L.001", (1, 0, 0), -1.4)
+    _rotate(c, "tail", (1, 0, 0), 0.6)
     last = max((b.name for b in c.data.bones if b.name.startswith("spine")), key=lambda n: n)
     _rotate(c, last, (1, 0, 0), 0.5)
     bpy.context.view_layer.update()
@@ -96,8 +95,8 @@ def main(argv=None) -> None:
 
     cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
     cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 4.6
-    cam.location = (0.1, -10, 0.9)
+    cam.data.ortho_scale = 4.9
+    cam.location = (0.3, -10, 0.9)
     cam.rotation_euler = (np.pi / 2, 0, 0)
     scene.collection.objects.link(cam)
     scene.camera = cam

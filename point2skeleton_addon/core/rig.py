@@ -958,7 +958,6 @@ def _weights(reeb: _Reeb, chains: list[_Chain], bones: Bones, node_s, vown: np.n
     vchain = chain_of[vown]
     s = s_of[vown] + slope[vown] * (vf - reeb.f[vown])
     w = np.zeros((len(vown), len(bones)))
-    rows = np.arange(len(vown))
     for ci in range(len(chains)):
         sel = np.flatnonzero(vchain == ci)
         ids = np.flatnonzero(bones.chains == ci)
@@ -985,7 +984,6 @@ def _weights(reeb: _Reeb, chains: list[_Chain], bones: Bones, node_s, vown: np.n
             w[r] *= t[:, None]
             w[r, pb] += 1 - t
     w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
-    assert rows is not None
     return w, vchain
 
 
