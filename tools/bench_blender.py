@@ -1,26 +1,18 @@
 """Time the Skeletonize operator from click to result under the bpy module (this checkout's code).
 
-    python tools/bench_blender.py   # a 100k-point cloud (not refined: no normals) and a capsule quadruped
-                                    # mesh (refined with its face normals), without and with an envelope
+python tools/bench_blender.py   # a 100k-point cloud (not refined: no normals) and a capsule quadruped
+                                # mesh (refined with its face normals), without and with an envelope
 """
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import bpy
 import numpy as np
+from procedural import QUADRUPED, capsules
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-sys.path.insert(0, str(ROOT / "tools"))
-
-from procedural import QUADRUPED, capsules  # noqa: E402
-
-from point2skeleton_addon import blender  # noqa: E402
+from point2skeleton_addon import blender
 
 
 def cloud(n: int, seed: int) -> bpy.types.Object:

@@ -178,8 +178,9 @@ def _hand(wrist: np.ndarray, direction: np.ndarray, limb: str) -> tuple[list[Pri
     palm_c = wrist + 0.055 * d
     prims: list[Primitive] = [Ellipsoid(tuple(palm_c), (0.06, 0.05, 0.022), limb, _frame_along(d, np.cross(d, side)))]
     tip_mid = None
-    for k, (off, ang, length) in enumerate([(-0.033, -0.25, 0.07), (-0.011, -0.08, 0.085),
-                                            (0.011, 0.08, 0.08), (0.033, 0.25, 0.065)]):
+    for k, (off, ang, length) in enumerate(
+        [(-0.033, -0.25, 0.07), (-0.011, -0.08, 0.085), (0.011, 0.08, 0.08), (0.033, 0.25, 0.065)]
+    ):
         base = palm_c + 0.045 * d + off * side
         fd = np.cos(ang) * d + np.sin(ang) * side
         mid = base + 0.5 * length * fd
@@ -243,8 +244,14 @@ def _cow() -> Spec:
     tuft = Ellipsoid((0, 0.885, 0.53), (0.045, 0.045, 0.08), "tail")
     P += tail + [tuft]
     ends = _mirror_ends({"head": (0.0, -1.25, 1.17), "ear.L": _tip(ear), "tail": (0.0, 0.885, 0.45), **leg_ends})
-    parents = {"spine": None, "head": "spine", "ear.L": "head", "ear.R": "head", "tail": "spine",
-               **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")}}
+    parents = {
+        "spine": None,
+        "head": "spine",
+        "ear.L": "head",
+        "ear.R": "head",
+        "tail": "spine",
+        **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")},
+    }
     return Spec(tuple(P), 0.05, parents, ends)
 
 
@@ -258,12 +265,19 @@ def _cat() -> Spec:
     ear = Capsule((0.035, -0.29, 0.49), (0.06, -0.3, 0.6), 0.028, 0.006, "ear.L")
     legs, leg_ends = _quadruped_legs(0.06, -0.16, 0.17, 0.27, 0.025)
     P += _mirror([ear] + legs)
-    tail = _chain([(0, 0.22, 0.33), (0, 0.34, 0.38), (0, 0.4, 0.5), (0, 0.37, 0.62)],
-                  [0.025, 0.02, 0.018, 0.015], "tail")
+    tail = _chain(
+        [(0, 0.22, 0.33), (0, 0.34, 0.38), (0, 0.4, 0.5), (0, 0.37, 0.62)], [0.025, 0.02, 0.018, 0.015], "tail"
+    )
     P += tail
     ends = _mirror_ends({"head": (0.0, -0.39, 0.43), "ear.L": _tip(ear), "tail": _tip(tail[-1]), **leg_ends})
-    parents = {"spine": None, "head": "spine", "ear.L": "head", "ear.R": "head", "tail": "spine",
-               **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")}}
+    parents = {
+        "spine": None,
+        "head": "spine",
+        "ear.L": "head",
+        "ear.R": "head",
+        "tail": "spine",
+        **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")},
+    }
     return Spec(tuple(P), 0.02, parents, ends)
 
 
@@ -281,10 +295,26 @@ def _bear() -> Spec:
     P += _mirror([ear] + arm + leg + [foot])
     tail = Capsule((0, 0.14, 0.3), (0, 0.2, 0.28), 0.04, 0.035, "tail")
     P.append(tail)
-    ends = _mirror_ends({"head": (0.0, -0.01, 0.94), "ear.L": _tip(ear), "hand.L": _tip(arm[-1]),
-                         "foot.L": (0.13, -0.18, 0.05), "tail": _tip(tail)})
-    parents = {"spine": None, "head": "spine", "ear.L": "head", "ear.R": "head", "tail": "spine",
-               "arm.L": "spine", "arm.R": "spine", "leg.L": "spine", "leg.R": "spine"}
+    ends = _mirror_ends(
+        {
+            "head": (0.0, -0.01, 0.94),
+            "ear.L": _tip(ear),
+            "hand.L": _tip(arm[-1]),
+            "foot.L": (0.13, -0.18, 0.05),
+            "tail": _tip(tail),
+        }
+    )
+    parents = {
+        "spine": None,
+        "head": "spine",
+        "ear.L": "head",
+        "ear.R": "head",
+        "tail": "spine",
+        "arm.L": "spine",
+        "arm.R": "spine",
+        "leg.L": "spine",
+        "leg.R": "spine",
+    }
     return Spec(tuple(P), 0.03, parents, ends)
 
 
@@ -311,10 +341,18 @@ def _bird() -> Spec:
         Ellipsoid((0, 0.3, 0.22), (0.12, 0.07, 0.012), "tail", _frame_along((0, 1, -0.25), (0, 0, 1))),
     ]
     P += tail
-    ends = _mirror_ends({"head": _tip(beak), "wing.L": (0.598, 0.097, 0.421), "foot.L": _tip(toe),
-                         "tail": (0.0, 0.416, 0.19)})
-    parents = {"spine": None, "head": "spine", "tail": "spine",
-               "wing.L": "spine", "wing.R": "spine", "leg.L": "spine", "leg.R": "spine"}
+    ends = _mirror_ends(
+        {"head": _tip(beak), "wing.L": (0.598, 0.097, 0.421), "foot.L": _tip(toe), "tail": (0.0, 0.416, 0.19)}
+    )
+    parents = {
+        "spine": None,
+        "head": "spine",
+        "tail": "spine",
+        "wing.L": "spine",
+        "wing.R": "spine",
+        "leg.L": "spine",
+        "leg.R": "spine",
+    }
     return Spec(tuple(P), 0.025, parents, ends)
 
 
@@ -386,7 +424,7 @@ def _grid_field(spec: Spec, step: float) -> tuple[np.ndarray, np.ndarray]:
     for prim, box in zip(spec.primitives, boxes):
         i0 = np.floor((box[0] - spec.blend - lo) / step).astype(int).clip(0, shape - 1)
         i1 = np.ceil((box[1] + spec.blend - lo) / step).astype(int).clip(0, shape - 1) + 1
-        sub = np.stack(np.meshgrid(*[axes[i][i0[i]:i1[i]] for i in range(3)], indexing="ij"), axis=-1)
+        sub = np.stack(np.meshgrid(*[axes[i][i0[i] : i1[i]] for i in range(3)], indexing="ij"), axis=-1)
         block = (slice(i0[0], i1[0]), slice(i0[1], i1[1]), slice(i0[2], i1[2]))
         field[block] = _smin(field[block], prim.distance(sub), spec.blend)
     return field, lo

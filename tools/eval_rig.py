@@ -1,7 +1,7 @@
 """Measure "Armature from Skeleton" on the procedural characters (tools/characters.py), with the
 extension's own operator in bpy, as a user would run it.
 
-    .venv/bin/python tools/eval_rig.py [--faces 40000] [--weights AUTO|SURFACE] [--only human cow]
+    .venv/bin/python tools/eval_rig.py [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow]
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -18,22 +18,15 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
-from pathlib import Path
 
 import bpy
+import characters
 import networkx as nx
 import numpy as np
 from mathutils import Matrix
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
-
-import characters  # noqa: E402
-
-from point2skeleton_addon import blender  # noqa: E402
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
+from point2skeleton_addon import blender
+from point2skeleton_addon.blender.geometry import new_mesh
 
 NEAR = 0.08  # a chain end reaches an extremity within this fraction of the diagonal
 MOVES = 0.005  # a vertex moves when displaced by more than this fraction of the diagonal
@@ -90,7 +83,7 @@ def _weights(obj, names: list[str]) -> np.ndarray:
     return w
 
 
-def evaluate(name: str, faces: int, weights: str) -> dict:
+def evaluate(name: str, faces: int, skinning: str) -> dict:
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     ch = characters.build(name, faces)
@@ -101,7 +94,7 @@ def evaluate(name: str, faces: int, weights: str) -> dict:
         o.select_set(False)
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
-    assert bpy.ops.point2skeleton.armature(weights=weights) == {"FINISHED"}
+    assert bpy.ops.point2skeleton.armature(skinning=skinning) == {"FINISHED"}
     arm = bpy.data.objects[f"{name}_rig"]
     diag = float(np.linalg.norm(mesh.extents))
     chains = _chains(arm)
@@ -137,29 +130,43 @@ def evaluate(name: str, faces: int, weights: str) -> dict:
         bpy.context.view_layer.update()
         leaks[chain] = float(moved[outside].mean()) if outside.any() else 0.0
     worst = max(leaks, key=leaks.get) if leaks else "-"
-    return {"name": name, "faces": len(mesh.faces), "chains": len(chains), "bones": len(names),
-            "ends": f"{named.sum()}/{len(named)}", "ends_share": float(named.mean()), "top6": int(top.sum()),
-            "leak": leaks.get(worst, 0.0), "leak_chain": worst, "unweighted": unweighted,
-            "weights": arm["p2s_weights"], "chain_names": sorted(chains),
-            "heat_off": arm.get("p2s_heat_off_limb", float("nan"))}
+    return {
+        "name": name,
+        "faces": len(mesh.faces),
+        "chains": len(chains),
+        "bones": len(names),
+        "ends": f"{named.sum()}/{len(named)}",
+        "ends_share": float(named.mean()),
+        "top6": int(top.sum()),
+        "leak": leaks.get(worst, 0.0),
+        "leak_chain": worst,
+        "unweighted": unweighted,
+        "weights": arm["p2s_skinning"],
+        "chain_names": sorted(chains),
+        "heat_off": arm.get("p2s_heat_off_limb", float("nan")),
+    }
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--faces", type=int, default=40_000)
-    p.add_argument("--weights", choices=["AUTO", "SURFACE"], default="AUTO")
+    p.add_argument("--skinning", choices=["AUTO", "SURFACE"], default="AUTO")
     p.add_argument("--only", nargs="*", default=None)
     args = p.parse_args(argv)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blender.register("point2skeleton_addon")
-    rows = [evaluate(n, args.faces, args.weights) for n in (args.only or characters.NAMES)]
-    print("| character | faces | chains | bones | ends reached | top-6 reached | worst leak (chain) | unweighted "
-          "| bone heat off-limb | weights |")
+    rows = [evaluate(n, args.faces, args.skinning) for n in (args.only or characters.NAMES)]
+    print(
+        "| character | faces | chains | bones | ends reached | top-6 reached | worst leak (chain) | unweighted "
+        "| bone heat off-limb | weights |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['name']} | {r['faces']} | {r['chains']} | {r['bones']} | {r['ends']} | {r['top6']}/6 | "
-              f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['unweighted']} | {100 * r['heat_off']:.1f} % "
-              f"| {r['weights']} |")
+        print(
+            f"| {r['name']} | {r['faces']} | {r['chains']} | {r['bones']} | {r['ends']} | {r['top6']}/6 | "
+            f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['unweighted']} | {100 * r['heat_off']:.1f} % "
+            f"| {r['weights']} |"
+        )
     share = np.mean([r["ends_share"] for r in rows])
     fallback = sum(r["weights"] != "automatic" for r in rows)
     print(f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}")

@@ -1,21 +1,18 @@
 """Write the bundled model file from a training checkpoint (e.g. one taken part way).
 
-    python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
+python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from point2skeleton_addon.core.config import ModelConfig  # noqa: E402
-from point2skeleton_addon.core.model import Point2Skeleton  # noqa: E402
-from point2skeleton_addon.core.weights import save_model  # noqa: E402
+from point2skeleton_addon.core.net.config import ModelConfig
+from point2skeleton_addon.core.net.model import Point2Skeleton
+from point2skeleton_addon.core.net.weights import save_model
 
 
 def main(argv=None) -> None:
@@ -31,7 +28,7 @@ def main(argv=None) -> None:
     meta = {
         "name": f"point2skeleton-{config.name}",
         "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
-                "ShapeNet non-commercial research terms",
+        "ShapeNet non-commercial research terms",
         "steps": int(state["step"]),
         "schedule_epochs": list(targs["epochs"]),
         "batch_size": int(targs["batch_size"]),

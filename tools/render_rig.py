@@ -12,23 +12,19 @@ leg, lowers its head and raises its tail.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import bpy
+import characters
 import numpy as np
 from mathutils import Matrix, Vector
+from procedural import select
+from render import _skeleton_look
+
+from point2skeleton_addon import blender
+from point2skeleton_addon.blender.geometry import new_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
-
-import characters  # noqa: E402
-from procedural import select  # noqa: E402
-from render import _skeleton_look  # noqa: E402
-
-from point2skeleton_addon import blender  # noqa: E402
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
 
 
 def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:

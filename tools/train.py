@@ -20,28 +20,25 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import shapenet
+import synthetic
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
+from point2skeleton_addon.core.net import losses
+from point2skeleton_addon.core.net.config import CONFIGS
+from point2skeleton_addon.core.net.graph import initial_graph
+from point2skeleton_addon.core.net.model import Point2Skeleton, node_features
+from point2skeleton_addon.core.net.ops import farthest_first_order
+from point2skeleton_addon.core.net.weights import save_model
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import shapenet  # noqa: E402
-import synthetic  # noqa: E402
-
-from point2skeleton_addon.core import losses  # noqa: E402
-from point2skeleton_addon.core.config import CONFIGS  # noqa: E402
-from point2skeleton_addon.core.graph import initial_graph  # noqa: E402
-from point2skeleton_addon.core.model import Point2Skeleton, node_features  # noqa: E402
-from point2skeleton_addon.core.ops import farthest_point_order  # noqa: E402
-from point2skeleton_addon.core.weights import save_model  # noqa: E402
 
 PHASES = ("pretrain", "skeletal", "gae")
 
@@ -56,20 +53,35 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--epochs", type=float, nargs=3, default=(1.0, 5.0, 2.0), metavar=("PRE", "SKEL", "GAE"))
     p.add_argument("--lr", type=float, default=1e-3, help="point network")
     p.add_argument("--lambda-point", type=float, default=losses.LAMBDA_POINT, help="λ1 of L_skel")
-    p.add_argument("--lambda-radius", type=float, default=losses.LAMBDA_RADIUS,
-                   help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
-    p.add_argument("--lambda-inside", type=float, default=0.0,
-                   help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)")
-    p.add_argument("--init", type=Path,
-                   help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint")
+    p.add_argument(
+        "--lambda-radius",
+        type=float,
+        default=losses.LAMBDA_RADIUS,
+        help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training",
+    )
+    p.add_argument(
+        "--lambda-inside",
+        type=float,
+        default=0.0,
+        help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)",
+    )
+    p.add_argument(
+        "--init",
+        type=Path,
+        help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint",
+    )
     p.add_argument("--lr-gae", type=float, default=5e-4)
     p.add_argument("--checkpoint", type=Path, default=ROOT / "tools" / "checkpoints" / "train_last.pt")
     p.add_argument("--checkpoint-every", type=int, default=100, help="steps")
     p.add_argument("--out", type=Path, help="write the bundled model file here when done")
     p.add_argument("--max-steps", type=int, help="stop after this many steps (for tests)")
     p.add_argument("--limit-shapes", type=int, help="train on the first S training shapes only")
-    p.add_argument("--synthetic", type=float, default=0.0,
-                   help="fraction of each batch replaced by procedural shapes (tools/synthetic.py)")
+    p.add_argument(
+        "--synthetic",
+        type=float,
+        default=0.0,
+        help="fraction of each batch replaced by procedural shapes (tools/synthetic.py)",
+    )
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch default)")
     p.add_argument("--report-weights", action="store_true", help="print a digest of each process's weights at the end")
     return p.parse_args(argv)
@@ -121,10 +133,7 @@ class Trainer:
         n1 = self.config.levels[0].npoint
         out, out_n = np.empty_like(pts), np.empty_like(normals)
         for s in range(0, len(pts), 512):
-            chunk = torch.from_numpy(pts[s : s + 512])
-            first = farthest_point_order(chunk, n1)
-            rest = torch.ones(chunk.shape[:2], dtype=torch.bool).scatter_(1, first, False)
-            order = torch.cat([first, rest.nonzero()[:, 1].view(len(chunk), -1)], dim=1).numpy()
+            order = farthest_first_order(torch.from_numpy(pts[s : s + 512]), n1).numpy()
             out[s : s + 512] = np.take_along_axis(pts[s : s + 512], order[..., None], 1)
             out_n[s : s + 512] = np.take_along_axis(normals[s : s + 512], order[..., None], 1)
         return out, out_n
@@ -141,7 +150,7 @@ class Trainer:
         idx = perm[start : start + b]
         rng = np.random.default_rng((self.args.seed, epoch, within, self.rank))
         pts, nrm = self.points[idx].numpy(), self.normals[idx].numpy()
-        n_syn = int(round(self.args.synthetic * b))
+        n_syn = round(self.args.synthetic * b)
         if n_syn:
             syn, syn_n = map(np.stack, zip(*(synthetic.random_shape(rng) for _ in range(n_syn))))
             syn, syn_n = self.fps_reorder(shapenet.normalize(syn), syn_n)
@@ -169,8 +178,9 @@ class Trainer:
             if phase == "pretrain":
                 loss = losses.pretrain_loss(pts, pred.centers)
             else:
-                loss = losses.skeletal_loss(pts, pred.centers, pred.radii, self.args.lambda_point,
-                                            self.args.lambda_radius)
+                loss = losses.skeletal_loss(
+                    pts, pred.centers, pred.radii, self.args.lambda_point, self.args.lambda_radius
+                )
                 if self.args.lambda_inside:
                     loss = loss + self.args.lambda_inside * losses.inside_loss(pts, normals, pred.centers)
             opt = self.optimizers["points"]
@@ -236,8 +246,14 @@ class Trainer:
             bar.update()
             boundary = self.step in self.phase_ends.values()
             if boundary or self.step % 50 == 0:
-                self.history.append({"step": self.step, "phase": phase, "loss": float(np.mean(window)),
-                                     "seconds": round(time.time() - started, 1)})
+                self.history.append(
+                    {
+                        "step": self.step,
+                        "phase": phase,
+                        "loss": float(np.mean(window)),
+                        "seconds": round(time.time() - started, 1),
+                    }
+                )
             if boundary or self.step % self.args.checkpoint_every == 0 or self.step == self.total:
                 self.save_checkpoint()
         bar.close()
@@ -245,7 +261,7 @@ class Trainer:
             meta = {
                 "name": f"point2skeleton-{self.config.name}",
                 "data": "ShapeNet-derived point clouds (8 categories, Point2Skeleton split); "
-                        "ShapeNet non-commercial research terms",
+                "ShapeNet non-commercial research terms",
                 "steps": self.step,
                 "schedule_epochs": list(self.args.epochs),
                 "batch_size": self.args.batch_size * self.world,

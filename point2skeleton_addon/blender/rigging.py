@@ -11,8 +11,7 @@ import numpy as np
 from mathutils import Vector
 
 from .geometry import get_point_float, world_vertices
-from .objects import RADIUS, remove_objects
-from .run import skeleton_from_object
+from .objects import RADIUS, remove_objects, skeleton_from_object
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
 WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
@@ -127,8 +126,14 @@ def remove_rig(target: bpy.types.Object | None, armature: bpy.types.Object) -> N
         bpy.data.armatures.remove(data)
 
 
-def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Object | None,
-                      envelope: bpy.types.Object | None = None, options=None, method: str = "AUTO"):
+def rig_from_skeleton(
+    context,
+    skeleton: bpy.types.Object,
+    source: bpy.types.Object | None,
+    envelope: bpy.types.Object | None = None,
+    options=None,
+    method: str = "AUTO",
+):
     """Build ``<source>_rig`` for the source mesh (or the envelope when the source is only
     points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
     ``<source>_rig`` is replaced.
@@ -163,7 +168,7 @@ def rig_from_skeleton(context, skeleton: bpy.types.Object, source: bpy.types.Obj
         made.append(armature)
         armature["p2s_source"] = base
         used = skin(context, armature, target, rig, method)
-        armature["p2s_weights"] = used
+        armature["p2s_skinning"] = used
     except Exception:
         remove_objects(made)
         raise

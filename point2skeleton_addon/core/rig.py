@@ -28,8 +28,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .meshing import face_edges
-from .skeletal_mesh import SkeletalMesh
+from .skeletal_mesh import SkeletalMesh, face_edges
 
 
 @dataclass(frozen=True)
@@ -243,8 +242,9 @@ def _geodesic_field(s: _Surface) -> tuple[np.ndarray, float]:
     first = g.distances(np.flatnonzero(gap <= max(1.5 * s.cell, gap.min())))
     rings = _reeb(s, first, BAND * s.cell).pos
     sample = s.vertices[:: max(1, len(s.vertices) // 4000)]
-    depth = np.concatenate([np.linalg.norm(rings[i:i + 256, None] - sample[None], axis=-1).min(1)
-                            for i in range(0, len(rings), 256)])
+    depth = np.concatenate(
+        [np.linalg.norm(rings[i : i + 256, None] - sample[None], axis=-1).min(1) for i in range(0, len(rings), 256)]
+    )
     center, radius = rings[depth.argmax()], float(depth.max())
     dist = np.linalg.norm(s.centers - center, axis=1)
     belt = np.flatnonzero(dist <= max(BELT * radius, dist.min() + s.cell))
@@ -428,13 +428,13 @@ def _segment_costs(points: np.ndarray) -> np.ndarray:
     n = len(points)
     cost = np.full((n, n), np.inf)
     for a in range(n - 1):
-        ab = points[a + 1:] - points[a]  # (n-a-1, 3): segments a->b
-        rel = points[a + 1:] - points[a]  # the points after a
+        ab = points[a + 1 :] - points[a]  # (n-a-1, 3): segments a->b
+        rel = points[a + 1 :] - points[a]  # the points after a
         l2 = np.maximum((ab * ab).sum(1), 1e-20)
         t = np.clip((rel[None] * ab[:, None]).sum(-1) / l2[:, None], 0, 1)  # (b, point)
         d2 = ((rel[None] - t[..., None] * ab[:, None]) ** 2).sum(-1)
         inside = np.arange(len(ab))[None, :] < np.arange(len(ab))[:, None]  # points strictly before b
-        cost[a, a + 1:] = (d2 * inside).sum(1)
+        cost[a, a + 1 :] = (d2 * inside).sum(1)
     return cost
 
 
@@ -471,8 +471,11 @@ def _chain_joints(points: np.ndarray, count: int, fixed: list[int], min_len: flo
     its pieces between them share ``count`` bones by length (at least one each)."""
     keep = []
     for k in sorted(fixed):  # fixed joints closer than min_len to the last kept one are dropped
-        if 0 < k < len(points) - 1 and (not keep or np.linalg.norm(points[k] - points[keep[-1]]) >= min_len) \
-                and np.linalg.norm(points[k] - points[0]) >= 0.5 * min_len:
+        if (
+            0 < k < len(points) - 1
+            and (not keep or np.linalg.norm(points[k] - points[keep[-1]]) >= min_len)
+            and np.linalg.norm(points[k] - points[0]) >= 0.5 * min_len
+        ):
             keep.append(k)
     ends = [0, *keep, len(points) - 1]
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -481,7 +484,7 @@ def _chain_joints(points: np.ndarray, count: int, fixed: list[int], min_len: flo
     share = np.maximum(1, np.round(count * lengths / max(lengths.sum(), 1e-12))).astype(int)
     cuts = [0]
     for (a, b), m in zip(zip(ends[:-1], ends[1:]), share):
-        cuts += [a + j for j in _joints(points[a:b + 1], int(m), min_len)[1:]]
+        cuts += [a + j for j in _joints(points[a : b + 1], int(m), min_len)[1:]]
     return cuts
 
 
@@ -564,8 +567,16 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]
     parents = np.array([c.parent for c in chains])
     parent_bone = np.array([bones.parents[np.flatnonzero(bones.chains == i)[0]] for i in range(len(chains))])
-    return Rig(bones, weights.astype(np.float32), vchain, [c.name for c in chains], [c.role for c in chains],
-               parents, parent_bone, np.array([c.tip for c in chains]))
+    return Rig(
+        bones,
+        weights.astype(np.float32),
+        vchain,
+        [c.name for c in chains],
+        [c.role for c in chains],
+        parents,
+        parent_bone,
+        np.array([c.tip for c in chains]),
+    )
 
 
 def _union(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -580,8 +591,11 @@ def _union(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None
     for k in range(label.max() + 1):
         faces = f[label[f[:, 0]] == k]
         used, local = np.unique(faces, return_inverse=True)
-        m = manifold3d.Manifold(manifold3d.Mesh(vert_properties=v[used].astype(np.float32),
-                                                tri_verts=local.reshape(-1, 3).astype(np.uint32)))
+        m = manifold3d.Manifold(
+            manifold3d.Mesh(
+                vert_properties=v[used].astype(np.float32), tri_verts=local.reshape(-1, 3).astype(np.uint32)
+            )
+        )
         if m.status() != manifold3d.Error.NoError or m.is_empty():
             return None
         parts.append(m)
@@ -609,8 +623,8 @@ def _nearest(points: np.ndarray, targets: np.ndarray, cell: float) -> np.ndarray
 def _subdivide(v: np.ndarray, f: np.ndarray, diag: float) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
-    vs, fs = trimesh.remesh.subdivide_to_size(v, f, diag / CELLS, max_iter=12)
-    return np.asarray(vs, dtype=np.float64), np.asarray(fs, dtype=np.int64)
+    out = trimesh.remesh.subdivide_to_size(v, f, diag / CELLS, max_iter=12)
+    return np.asarray(out[0], dtype=np.float64), np.asarray(out[1], dtype=np.int64)
 
 
 def _cluster_gradient(s: _Surface, f: np.ndarray) -> np.ndarray:
@@ -620,15 +634,24 @@ def _cluster_gradient(s: _Surface, f: np.ndarray) -> np.ndarray:
     d = s.centers[b] - s.centers[a]
     df = np.nan_to_num(f[b] - f[a], posinf=0.0, neginf=0.0)
     g = np.zeros_like(s.centers)
-    contrib = d * (df / s.lengths ** 2)[:, None]
+    contrib = d * (df / s.lengths**2)[:, None]
     np.add.at(g, a, contrib)
     np.add.at(g, b, contrib)
     n = np.linalg.norm(g, axis=1, keepdims=True)
     return np.where(n > 1e-12, g / np.maximum(n, 1e-12), 0.0)
 
 
-def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np.ndarray, mass: np.ndarray,
-            diag: float, options: RigOptions) -> list[_Chain]:
+def _chains(
+    reeb: _Reeb,
+    adj,
+    belt: int,
+    v: np.ndarray,
+    vf: np.ndarray,
+    vown: np.ndarray,
+    mass: np.ndarray,
+    diag: float,
+    options: RigOptions,
+) -> list[_Chain]:
     """Chains of the kept Reeb tree, rooted at the hips, with roles and names."""
     nodes = sorted(adj)
     leaves = [n for n in nodes if len(adj[n]) <= 1 and n != belt] or [belt]
@@ -666,8 +689,10 @@ def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np
         point = np.asarray(options.root, dtype=np.float64)
         root = min(nodes, key=lambda n: float(np.linalg.norm(reeb.pos[n] - point)))
     elif options.root == "hips":
-        leg_pairs = sorted({tuple(sorted((i, pairs[i]))) for i in legs if pairs.get(i) in legs},
-                           key=lambda ij: -(tip_arr[ij[0], 1] + tip_arr[ij[1], 1]))
+        leg_pairs = sorted(
+            {tuple(sorted((i, pairs[i]))) for i in legs if pairs.get(i) in legs},
+            key=lambda ij: -(tip_arr[ij[0], 1] + tip_arr[ij[1], 1]),
+        )
         if leg_pairs:
             i, j = leg_pairs[0]
             root = _meeting(path_to_belt[leaves[i]], path_to_belt[leaves[j]])
@@ -703,8 +728,15 @@ def _chains(reeb: _Reeb, adj, belt: int, v: np.ndarray, vf: np.ndarray, vown: np
     # The spine: from the root to the head, the unpaired end (a tip, or a node where only
     # mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
     # (length times ring radius: a head through the chest beats a thin tail).
-    heads = [n for n in children if n != root and n not in leg_leaves and (
-        (not children[n] and not is_paired(n)) or (len(children[n]) >= 2 and all(is_paired(c) for c in children[n])))]
+    heads = [
+        n
+        for n in children
+        if n != root
+        and n not in leg_leaves
+        and (
+            (not children[n] and not is_paired(n)) or (len(children[n]) >= 2 and all(is_paired(c) for c in children[n]))
+        )
+    ]
     parent_of = {c: u for u, cs in children.items() for c in cs}
 
     def bulk(n: int) -> float:
@@ -920,8 +952,16 @@ def _bones(reeb: _Reeb, chains: list[_Chain], diag: float, options: RigOptions):
             chain_ids.append(ci)
             parent = len(heads) - 1
     heads, tails = np.array(heads), np.array(tails)
-    bones = Bones(heads, tails, _up_vectors(heads, tails), np.array(radii), np.array(parents), names,
-                  np.array(chain_ids), np.ones(len(heads), dtype=bool))
+    bones = Bones(
+        heads,
+        tails,
+        _up_vectors(heads, tails),
+        np.array(radii),
+        np.array(parents),
+        names,
+        np.array(chain_ids),
+        np.ones(len(heads), dtype=bool),
+    )
     return bones, list(zip(node_s, joint_s))
 
 

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError, readable_file
+
 SKELETON_FORMATS = (".npz", ".obj", ".ply")
+
+
+def face_edges(faces: np.ndarray) -> np.ndarray:
+    """The ``(3F, 2)`` sorted edges of ``faces`` ``(F, 3)``, with repeats."""
+    e = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    return np.sort(e, axis=1)
 
 
 @dataclass
@@ -41,8 +49,8 @@ class SkeletalMesh:
 
     def all_edges(self) -> np.ndarray:
         """Unique sorted ``(E', 2)`` edges: the curve edges and the faces' edges."""
-        e = np.concatenate([self.edges, self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)])
-        return np.unique(np.sort(e, axis=1), axis=0) if len(e) else e
+        e = np.concatenate([np.sort(self.edges, axis=1), face_edges(self.faces)])
+        return np.unique(e, axis=0) if len(e) else e
 
     def save(self, path: str | Path) -> Path:
         """Write ``.npz`` (keys centers, radii, edges, faces), ``.obj`` (radius as the vertex's
@@ -51,7 +59,7 @@ class SkeletalMesh:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in SKELETON_FORMATS:
-            raise ValueError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
+            raise InputError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
         path.parent.mkdir(parents=True, exist_ok=True)
         if suffix == ".npz":
             np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces)
@@ -63,13 +71,12 @@ class SkeletalMesh:
 
     @classmethod
     def load(cls, path: str | Path) -> SkeletalMesh:
-        """Read a file written by ``save``."""
-        path = Path(path)
-        suffix = path.suffix.lower()
-        if suffix not in SKELETON_FORMATS:
-            raise ValueError(f"cannot read a skeletal mesh from '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
-        if not path.is_file():
-            raise ValueError(f"file not found: {path}")
+        """Read a file written by ``save``.
+
+        Raises:
+            InputError: unknown suffix, missing file, or not a readable skeletal mesh.
+        """
+        path, suffix = readable_file(path, SKELETON_FORMATS, "a skeletal mesh")
         try:
             if suffix == ".npz":
                 with np.load(path, allow_pickle=False) as d:
@@ -78,7 +85,7 @@ class SkeletalMesh:
                 return _read_obj(path)
             return _read_ply(path)
         except (KeyError, OSError, ValueError, IndexError) as e:
-            raise ValueError(f"not a readable skeletal mesh: {path} ({e})") from e
+            raise InputError(f"not a readable skeletal mesh: {path} ({e})") from e
 
 
 def _write_obj(s: SkeletalMesh, path: Path) -> None:
@@ -113,8 +120,9 @@ def _write_ply(s: SkeletalMesh, path: Path) -> None:
     edge["vertex1"], edge["vertex2"] = s.edges.T
     face = np.empty(len(s.faces), dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = s.faces
-    PlyData([PlyElement.describe(vert, "vertex"), PlyElement.describe(edge, "edge"),
-             PlyElement.describe(face, "face")]).write(str(path))
+    PlyData(
+        [PlyElement.describe(vert, "vertex"), PlyElement.describe(edge, "edge"), PlyElement.describe(face, "face")]
+    ).write(str(path))
 
 
 def _read_ply(path: Path) -> SkeletalMesh:
@@ -125,5 +133,9 @@ def _read_ply(path: Path) -> SkeletalMesh:
     names = {el.name for el in ply.elements}
     e = np.column_stack([ply["edge"]["vertex1"], ply["edge"]["vertex2"]]) if "edge" in names else None
     f = np.vstack(ply["face"]["vertex_indices"]) if "face" in names and len(ply["face"].data) else None
-    return SkeletalMesh(np.column_stack([v["x"], v["y"], v["z"]]), v["radius"],
-                        e if e is not None else np.empty((0, 2)), f if f is not None else np.empty((0, 3)))
+    return SkeletalMesh(
+        np.column_stack([v["x"], v["y"], v["z"]]),
+        v["radius"],
+        e if e is not None else np.empty((0, 2)),
+        f if f is not None else np.empty((0, 3)),
+    )

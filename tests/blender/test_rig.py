@@ -7,9 +7,9 @@ import re
 import bpy
 import numpy as np
 import pytest
-from conftest import mesh_object, select
+from blender_helpers import mesh_object
 from mathutils import Euler, Vector
-from procedural import QUADRUPED, STICK_FIGURE, capsules, tube
+from procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
 
 
 def _vertices(obj, evaluated=False):
@@ -90,14 +90,14 @@ def test_every_vertex_is_weighted_to_a_deforming_bone(figure):
     deform = {b.name for b in arm.data.bones if b.use_deform}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
-    assert arm["p2s_weights"] in {"automatic", "surface"}
+    assert arm["p2s_skinning"] in {"automatic", "surface"}
     assert 0.0 <= arm["p2s_heat_off_limb"] <= 1.0
 
 
 def test_surface_weights(figure):
     rest = _vertices(figure)
-    arm = _rig(figure, weights="SURFACE")
-    assert arm["p2s_weights"] == "surface"
+    arm = _rig(figure, skinning="SURFACE")
+    assert arm["p2s_skinning"] == "surface"
     bone = arm.pose.bones["leg.R"]
     bone.rotation_mode = "XYZ"
     bone.rotation_euler = Euler((0.5, 0, 0))
@@ -109,8 +109,8 @@ def test_surface_weights(figure):
 
 def test_automatic_weights_path(scene):
     obj = capsules("rod", [((0, 0, 0), (2, 0, 0), 0.2)])
-    arm = _rig(obj, weights="AUTO")
-    assert arm["p2s_weights"] in {"automatic", "surface"}
+    arm = _rig(obj, skinning="AUTO")
+    assert arm["p2s_skinning"] in {"automatic", "surface"}
 
 
 def test_u_tube_chains_reach_both_ends(scene):

@@ -1,13 +1,8 @@
 """The procedural test characters (tools/characters.py): closed meshes of the asked size."""
 
-import sys
-
+import characters
 import numpy as np
 import pytest
-from conftest import ROOT
-
-sys.path.insert(0, str(ROOT / "tools"))
-import characters  # noqa: E402
 
 
 @pytest.mark.parametrize("name", characters.NAMES)

@@ -1,18 +1,15 @@
 """The rig from a surface (core.rig): chains, names, roots, weights, on the procedural characters."""
 
-import sys
 from functools import cache
 
+import characters
 import numpy as np
 import pytest
 import trimesh
-from conftest import ROOT, capsule_mesh
+from shapes import capsule_mesh
 
 from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
-
-sys.path.insert(0, str(ROOT / "tools"))
-import characters  # noqa: E402
 
 FACES = 15_000
 
@@ -136,11 +133,14 @@ def test_a_low_poly_box_and_a_plane_are_rigged():
     assert np.allclose(plane.weights.sum(1), 1, atol=1e-5)
 
 
-@pytest.mark.parametrize(("vertices", "faces", "message"), [
-    (np.empty((0, 3)), np.empty((0, 3), dtype=int), "no triangles"),
-    (np.zeros((3, 3)), np.array([[0, 1, 2]]), "zero size"),
-    (np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.array([[0, 1, 2]]), "NaN"),
-])
+@pytest.mark.parametrize(
+    ("vertices", "faces", "message"),
+    [
+        (np.empty((0, 3)), np.empty((0, 3), dtype=int), "no triangles"),
+        (np.zeros((3, 3)), np.array([[0, 1, 2]]), "zero size"),
+        (np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.array([[0, 1, 2]]), "NaN"),
+    ],
+)
 def test_bad_meshes(vertices, faces, message):
     with pytest.raises(ValueError, match=message):
         build_rig(vertices, faces)
