@@ -11,6 +11,7 @@ import networkx as nx
 import numpy as np
 import torch
 
+from .geometry import nearest_points
 from .medial import OrientedCloud, RefineOptions, refine
 from .meshing import MeshingOptions, NetworkLinks
 from .net.graph import initial_graph
@@ -212,6 +213,24 @@ def skeletonize(
             edges=skel.edges,
             faces=skel.faces,
         )
+
+
+def oriented_normals(
+    points: np.ndarray, options: SkeletonizeOptions = SkeletonizeOptions(), *, model_file: str | Path | None = None
+) -> np.ndarray:
+    """Outward unit normals ``(M, 3)`` float32 for a bare cloud ``(M, 3)``, as ``skeletonize``
+    estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
+    with the network's spheres as a prior), each point taking those of its nearest prepared point."""
+    with _torch_threads(THREADS):
+        model = load_model(model_file)
+        cfg = model.config
+        prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
+        with torch.inference_mode():
+            pred = _predict(model, torch.from_numpy(prep.points)[None], cfg.skeletal_points)
+        found = orient_normals(prep.points, pred.centers[0].numpy(), pred.radii[0].numpy())
+        cloud = OrientedCloud.from_arrays(prep.points, found.normals)  # flipped outwards as a whole if need be
+        normalized = (np.asarray(points, np.float64) - prep.offset) / prep.scale
+        return cloud.normals[nearest_points(normalized, prep.points)[1]].astype(np.float32)
 
 
 def model_info(model_file: str | Path | None = None) -> dict:
