@@ -22,7 +22,7 @@ from point2skeleton_addon.core.io import read_geometry
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
-def _material(name: str, rgba) -> bpy.types.Material:
+def material(name: str, rgba) -> bpy.types.Material:
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = rgba
     mat.use_nodes = True
@@ -50,7 +50,7 @@ def _points_object(points: np.ndarray, radius: float) -> bpy.types.Object:
     return obj
 
 
-def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
+def skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     """Curve edges as tubes, faces as they are (a Geometry Nodes modifier before the spheres)."""
     group, inp, out = geometry_node_group("skeleton look")
     n = group.nodes
@@ -92,16 +92,16 @@ def render(
     cloud = _points_object(pts - center, 0.006 * diag)
     cloud.location = (-width, 0, 0)
     cloud.color = (0.25, 0.45, 0.85, 1)
-    cloud.data.materials.append(_material("cloud", cloud.color))
+    cloud.data.materials.append(material("cloud", cloud.color))
 
     shifted = SkeletalMesh(skel.centers - center, skel.radii, skel.edges, skel.faces)
     sk = skeleton_object("result", shifted, scene, {})
-    _skeleton_look(sk, 0.004 * diag)
+    skeleton_look(sk, 0.004 * diag)
     add_sphere_preview(sk)
     sk.modifiers["Sphere Preview"].show_render = sphere_alpha
     sk.modifiers["Sphere Preview"].show_viewport = sphere_alpha
     sk.color = (0.9, 0.45, 0.15, 1)
-    sk.data.materials.append(_material("skeleton", sk.color))
+    sk.data.materials.append(material("skeleton", sk.color))
 
     if envelope is not None:
         import trimesh
@@ -113,7 +113,7 @@ def render(
         scene.collection.objects.link(eobj)
         eobj.location = (width, 0, 0)
         eobj.color = (0.75, 0.75, 0.72, 1)
-        eobj.data.materials.append(_material("envelope", eobj.color))
+        eobj.data.materials.append(material("envelope", eobj.color))
         for poly in eobj.data.polygons:
             poly.use_smooth = True
 

@@ -58,7 +58,7 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
     r = medial_refine(centers, OrientedCloud.from_arrays(pts, normals))
     assert r.moved.all()
     assert np.quantile(_axis_distance(r.centers), 0.9) < 0.03  # radius 0.25
-    np.testing.assert_allclose(np.median(r.depth), 0.25, atol=0.01)
+    np.testing.assert_allclose(np.median(r.radius), 0.25, atol=0.01)
     assert np.ptp(r.centers[:, 0]) > 1.2  # the centers keep their places along the axis
 
 

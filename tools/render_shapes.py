@@ -1,0 +1,89 @@
+"""Skeletal meshes of organic and CAD test shapes, overlaid on their surface in X-ray (bpy, headless).
+
+Each shape is skeletonized as a mesh (top row) and as a bare cloud of 2000 surface samples
+(bottom row); its surface is drawn see-through and the skeleton inside it (curves as tubes,
+sheets as faces, orange).
+
+    python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import bpy
+import characters
+import numpy as np
+import render
+from mathutils import Vector
+
+from point2skeleton_addon.blender.geometry import new_mesh
+from point2skeleton_addon.blender.objects import skeleton_object
+from point2skeleton_addon.core import SkeletalMesh, skeletonize
+from point2skeleton_addon.core.prepare import sample_surface
+
+
+def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, scene) -> None:
+    surf = bpy.data.objects.new("surface", new_mesh("surface", vertices + offset, faces=faces))
+    scene.collection.objects.link(surf)
+    surf.color = (0.55, 0.6, 0.7, 1)
+    surf.data.materials.append(render.material("surface", surf.color))
+    moved = SkeletalMesh(skel.centers + np.asarray(offset, np.float32), skel.radii, skel.edges, skel.faces)
+    sk = skeleton_object("skeleton", moved, scene, {})
+    render.skeleton_look(sk, 0.006)
+    sk.color = (0.95, 0.35, 0.05, 1)
+    sk.data.materials.append(render.material("skeleton", sk.color))
+
+
+def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    x = 0.0
+    for name in names:
+        mesh = characters.make(name, 20000)
+        v = np.asarray(mesh.vertices) - mesh.bounds.mean(0)
+        f = np.asarray(mesh.faces)
+        pts, _ = sample_surface(v, f, 2000, seed=0)
+        width = float(np.ptp(v[:, 0]))
+        for row, data in enumerate((type(mesh)(v, f, process=False), pts)):
+            _place(v, skeletonize(data), f, (x + width / 2, 0, -1.4 * row * float(np.ptp(v[:, 2]))), scene)
+        x += width * 1.25
+    lo = np.array([o.location for o in scene.objects]).min(0)
+    coords = np.concatenate([np.array([o.matrix_world @ Vector(c) for c in o.bound_box]) for o in scene.objects])
+    lo, hi = coords.min(0), coords.max(0)
+    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 1.08 * max(hi[0] - lo[0], (hi[2] - lo[2]) * size[0] / size[1])
+    scene.collection.objects.link(cam)
+    center = Vector(((lo + hi) / 2).tolist())
+    direction = Vector((0.25, -1.0, 0.2)).normalized()
+    cam.location = center + direction * 20
+    cam.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    scene.render.engine = "BLENDER_WORKBENCH"
+    shading = scene.display.shading
+    shading.light = "STUDIO"
+    shading.color_type = "OBJECT"
+    shading.show_xray = True
+    shading.xray_alpha = 0.35
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    output.parent.mkdir(parents=True, exist_ok=True)
+    scene.render.filepath = str(output.resolve())
+    bpy.ops.render.render(write_still=True)
+    return output
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--output", type=Path, default=Path("docs/shapes.png"))
+    p.add_argument("--shapes", nargs="+", default=["cow", "human", "bird", "cat"], choices=characters.NAMES)
+    p.add_argument("--size", type=int, nargs=2, default=(1600, 700))
+    args = p.parse_args(argv)
+    print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size))}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else None)
