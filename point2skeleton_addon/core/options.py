@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, cast
 
 from .errors import InputError
 
@@ -110,9 +110,10 @@ class SkeletonizeOptions:
                 raise InputError(f"{f.name} must be a {kind.__name__}, got {value!r}")
             if s.choices and value not in dict(s.choices):
                 raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}, got {value!r}")
-            if s.min is not None and float(value) < s.min:
+            number = cast(float, value)
+            if s.min is not None and number < s.min:
                 raise InputError(f"{f.name} must be at least {s.min}, got {value}")
-            if isinstance(s.max, int | float) and float(value) > s.max:
+            if isinstance(s.max, int | float) and number > s.max:
                 raise InputError(f"{f.name} must be at most {s.max}, got {value}")
 
     def network_spheres(self, model_points: int) -> int:

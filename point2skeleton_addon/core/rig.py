@@ -236,7 +236,7 @@ def limb_tree(g: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions
         best = int((protrusion / np.maximum(options.min_branch_length * radius, 1e-12)).argmax())
         if protrusion[best] <= options.min_branch_length * radius[best]:
             return tree
-        _, path = nx.multi_source_dijkstra(g, set(tree), target=int(nodes[best]))
+        path = cast(list, nx.multi_source_dijkstra(g, set(tree), target=int(nodes[best]))[1])
 
 
 def _short_junction_chain(tree: nx.Graph, rad: np.ndarray, options: RigOptions) -> list[int] | None:
