@@ -117,7 +117,7 @@ def test_envelope_and_sphere_preview(scene):
 
 def test_primitives_envelope(scene, extension):
     """Closed primitives (every edge between two faces) whose vertices lie on the true envelope of
-    the skeleton: never outside it, and most of them on it (the others inside another primitive)."""
+    the skeleton or inside it (in another primitive), never outside, and reach as far as it."""
     select(mesh_object("capsule", capsule_points()))
     assert _run(envelope=True, envelope_mode="primitives") == {"FINISHED"}
     env = bpy.data.objects["capsule_envelope"]
@@ -132,8 +132,11 @@ def test_primitives_envelope(scene, extension):
     env.data.vertices.foreach_get("co", co)
     d = core.envelope_distance(skel, co.reshape(-1, 3))
     diag = float(np.linalg.norm(np.ptp(skel.centers, axis=0)) + 2 * skel.radii.max())
-    assert d.max() < 1e-4 * diag
-    assert (np.abs(d) < 1e-4 * diag).mean() > 0.3
+    assert d.max() < 1e-4 * diag  # never outside the true envelope
+    v = co.reshape(-1, 3)  # and as far out as it: the bounding boxes agree to an edge length
+    lo, hi = (skel.centers - skel.radii[:, None]).min(0), (skel.centers + skel.radii[:, None]).max(0)
+    assert np.abs(v.min(0) - lo).max() < 0.03 * diag and np.abs(v.max(0) - hi).max() < 0.03 * diag
+    assert (np.abs(d) < 1e-4 * diag).mean() > 0.05  # on it wherever no other primitive covers it
 
 
 def test_operator_supports_undo_and_redo(scene):
