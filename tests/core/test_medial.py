@@ -60,7 +60,7 @@ def test_centers_anywhere_near_a_capsule_move_onto_its_axis():
     r = medial_refine(centers, OrientedCloud.from_arrays(pts, normals))
     assert r.moved.all()
     assert np.quantile(_axis_distance(r.centers), 0.9) < 0.03  # radius 0.25
-    np.testing.assert_allclose(np.median(r.depth), 0.25, atol=0.01)
+    np.testing.assert_allclose(np.median(r.radius), 0.25, atol=0.01)
     assert np.ptp(r.centers[:, 0]) > 1.2  # the centers keep their places along the axis
 
 
@@ -73,7 +73,7 @@ def test_centers_in_a_concavity_move_inside_the_shape():
     assert r.moved.all()
     assert (winding_number(r.centers, pts, normals) > 0.5).all()
     assert (np.abs(np.abs(r.centers[:, 0]) - 0.6) < 0.05).all()  # onto an arm's axis
-    np.testing.assert_allclose(r.depth, 0.15, atol=0.03)
+    np.testing.assert_allclose(r.radius, 0.15, atol=0.03)
 
 
 def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
@@ -82,7 +82,7 @@ def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
     outward = medial_refine(centers, OrientedCloud.from_arrays(pts, normals)).centers
     np.testing.assert_allclose(medial_refine(centers, OrientedCloud.from_arrays(pts, -normals)).centers, outward)
     r = medial_refine(centers, OrientedCloud.from_arrays(pts, np.zeros_like(normals)))
-    assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.depth).all()
+    assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.radius).all()
 
 
 def _u_shape():
