@@ -20,6 +20,7 @@ MODULE = "bl_ext.user_default.point2skeleton"
 def pytest_configure(config) -> None:
     """Before any test module imports bpy: a temporary user folder, never the real configuration."""
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="p2s-blender-user-")
+    importlib.import_module("bpy")  # then addon_utils, bmesh and mathutils import in any test module
 
 
 @pytest.fixture(scope="session")
