@@ -71,7 +71,7 @@ def test_centers_in_a_concavity_move_inside_the_shape():
     assert r.moved.all()
     assert (winding_number(r.centers, pts, normals) > 0.5).all()
     assert (np.abs(np.abs(r.centers[:, 0]) - 0.6) < 0.05).all()  # onto an arm's axis
-    np.testing.assert_allclose(r.depth, 0.15, atol=0.03)
+    np.testing.assert_allclose(r.radius, 0.15, atol=0.03)
 
 
 def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
@@ -80,7 +80,7 @@ def test_inward_normals_are_flipped_and_unknown_normals_change_nothing():
     outward = medial_refine(centers, OrientedCloud.from_arrays(pts, normals)).centers
     np.testing.assert_allclose(medial_refine(centers, OrientedCloud.from_arrays(pts, -normals)).centers, outward)
     r = medial_refine(centers, OrientedCloud.from_arrays(pts, np.zeros_like(normals)))
-    assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.depth).all()
+    assert not r.moved.any() and np.array_equal(r.centers, centers) and np.isnan(r.radius).all()
 
 
 def test_links_across_empty_space_are_dropped():
