@@ -6,6 +6,13 @@ for every direction ``n`` of an icosphere the hull's support point is ``c_i + r_
 ``i = argmax_i (c_i·n + r_i)``, so every vertex lies exactly on the primitive's surface and the
 icosphere's triangles close it. All primitives are built at once with numpy; the watertight
 union is manifold3d's batch boolean.
+
+For the union every primitive gets its own fixed pseudo-random rotation of the icosphere.
+Primitives that share a sphere would otherwise put vertices at exactly the same points and
+triangles on exactly the same planes; the boolean resolves such ties symbolically and leaves
+pinched vertices, zero-length edges and zero-area faces, so that merging close vertices (trimesh's
+default load, Blender's Merge by Distance) tears the surface. Rotated, the caps cross in general
+position and the union is a clean 2-manifold.
 """
 
 from __future__ import annotations
@@ -55,14 +62,28 @@ def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
     return np.maximum(r, max(MIN_RADIUS_FRACTION * diag, 1e-9)), diag
 
 
+def _rotations(count: int, seed: int = 0) -> np.ndarray:
+    """``(count, 3, 3)`` rotation matrices from seeded uniform random unit quaternions; the first
+    is the identity (one primitive alone keeps the icosphere's own frame)."""
+    q = np.random.default_rng(seed).normal(size=(count, 4))
+    q[:1] = [1, 0, 0, 0]
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
 def _primitive_meshes(
-    skel: SkeletalMesh, resolution: int, edge_fraction: float
+    skel: SkeletalMesh, resolution: int, edge_fraction: float, rotate: bool = False
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Closed meshes of every primitive, grouped by subdivision level: a list of vertices
     ``(P_l, V_l, 3)`` with the faces ``(T_l, 3)`` they share.
 
     A primitive gets the coarsest level whose edges on its largest sphere are at most
-    ``edge_fraction`` times the diagonal long, and at most ``resolution``.
+    ``edge_fraction`` times the diagonal long, and at most ``resolution``. ``rotate``: each
+    primitive's icosphere directions get their own fixed rotation (see the module docstring).
     """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
@@ -71,14 +92,17 @@ def _primitive_meshes(
     edge = np.array([_unit_sphere(level)[2] for level in range(resolution + 1)])
     fine_enough = edge[None] * r.max(1)[:, None] <= edge_fraction * diag  # (P, levels)
     level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+    rot = _rotations(len(prims)) if rotate else np.broadcast_to(np.eye(3), (len(prims), 3, 3))
     groups = []
     for lv in np.unique(level):
-        dirs, tris, _ = _unit_sphere(int(lv))
-        cl, rl = c[level == lv], r[level == lv]
-        best = (np.einsum("psk,vk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
+        unit, tris, _ = _unit_sphere(int(lv))
+        sel = level == lv
+        dirs = np.einsum("pij,vj->pvi", rot[sel], unit)  # (P_l, V, 3)
+        cl, rl = c[sel], r[sel]
+        best = (np.einsum("psk,pvk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
         cb = np.take_along_axis(cl, best[..., None], axis=1)  # (P_l, V, 3)
         rb = np.take_along_axis(rl, best, axis=1)  # (P_l, V)
-        groups.append((cb + rb[..., None] * dirs[None], tris))
+        groups.append((cb + rb[..., None] * dirs, tris))
     return groups
 
 
@@ -111,7 +135,7 @@ def envelope(
         raise ValueError(f"resolution must be 0..{MAX_RESOLUTION}, got {resolution}")
     if not edge_fraction >= 0:
         raise ValueError(f"edge_fraction must be >= 0, got {edge_fraction}")
-    groups = _primitive_meshes(skel, resolution, edge_fraction)
+    groups = _primitive_meshes(skel, resolution, edge_fraction, rotate=watertight)
     if not watertight:
         verts, faces, offset = [], [], 0
         for v, tris in groups:
@@ -123,10 +147,10 @@ def envelope(
 
     import manifold3d
 
-    parts = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tris.astype(np.uint32)))
-             for v, tris in groups for vp in v.astype(np.float32)]
+    parts = [manifold3d.Manifold(manifold3d.Mesh64(vert_properties=vp, tri_verts=tris.astype(np.uint64)))
+             for v, tris in groups for vp in v]
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
-    out = union.to_mesh()
+    out = union.to_mesh64()
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 
 

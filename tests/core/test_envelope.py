@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import trimesh
 
 from point2skeleton_addon.core.envelope import EDGE_FRACTION, envelope, envelope_distance, primitive_spheres
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
@@ -130,3 +131,81 @@ def test_small_spheres_get_coarser_tessellations():
     assert 0.5 * 0.14 < EDGE_FRACTION * diag < 0.5 * 0.28  # level 3's edges (0.14 r) fit, level 2's do not
     wt = envelope(skel)
     assert _closed(wt) and np.abs(envelope_distance(skel, wt.vertices)).max() < 1e-5
+
+
+def _sheet_tube(center, radius=0.3, length=1.0, ring=8, rows=6, r=0.12):
+    """A criss-crossing sheet of triangles around a tube's axis, as the network gives for a limb:
+    rings of spheres off the axis, every quad split both ways, so faces overlap and share spheres."""
+    a = np.linspace(0, 2 * np.pi, ring, endpoint=False)
+    x = np.linspace(0, length, rows)
+    pts = np.stack([np.broadcast_to(x[:, None], (rows, ring)), 0.3 * radius * np.cos(a)[None].repeat(rows, 0),
+                    0.3 * radius * np.sin(a)[None].repeat(rows, 0)], -1).reshape(-1, 3) + center
+    idx = np.arange(rows * ring).reshape(rows, ring)
+    i, j = np.meshgrid(np.arange(rows - 1), np.arange(ring), indexing="ij")
+    q = [idx[i, j], idx[i, (j + 1) % ring], idx[i + 1, (j + 1) % ring], idx[i + 1, j]]
+    faces = np.concatenate([np.stack([q[0], q[1], q[2]], -1), np.stack([q[0], q[2], q[3]], -1),
+                            np.stack([q[0], q[1], q[3]], -1), np.stack([q[1], q[2], q[3]], -1)]).reshape(-1, 3)
+    radii = r * (1 + 0.3 * np.sin(3 * pts[:, 0]))
+    return pts, radii, faces
+
+
+def _parts(k):
+    """``k`` separate tubes (criss-crossing sheets) and a curve chain, as one skeletal mesh."""
+    centers, radii, faces = [], [], []
+    for p in range(k - 1):
+        c, r, f = _sheet_tube(np.array([0.0, 1.5 * p, 0.0]))
+        faces.append(f + sum(len(x) for x in centers))
+        centers.append(c)
+        radii.append(r)
+    t = np.linspace(0, 2, 12)
+    chain = np.column_stack([t, np.full(12, -1.5), 0.2 * np.sin(3 * t)])
+    start = sum(len(x) for x in centers)
+    edges = np.column_stack([np.arange(11), np.arange(1, 12)]) + start
+    return SkeletalMesh(np.vstack([*centers, chain]), np.concatenate([*radii, np.full(12, 0.08)]), edges,
+                        np.concatenate(faces))
+
+
+def _min_vertex_gap(v):
+    """The smallest distance between two of the vertices ``(V, 3)``, in blocks of rows."""
+    sq = (v * v).sum(1)
+    best = np.inf
+    for a in range(0, len(v), 1024):
+        d2 = sq[a : a + 1024, None] + sq[None] - 2 * v[a : a + 1024] @ v.T
+        d2[np.arange(len(d2)), np.arange(a, a + len(d2))] = np.inf
+        best = min(best, float(d2.min()))
+    return np.sqrt(max(best, 0.0))
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_one_body_per_connected_skeleton(k):
+    skel = _parts(k)
+    mesh = envelope(skel)
+    assert _closed(mesh)
+    bodies = mesh.split(only_watertight=False)
+    assert len(bodies) == k
+    assert all(b.volume > 0 for b in bodies)  # no inner shell around a void
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_envelope_survives_merging_close_vertices(k, tmp_path):
+    """Merging close vertices (trimesh's default load, Blender's Merge by Distance) and a PLY round
+    trip keep it closed and in the same number of bodies: no pinched vertex, no zero-length edge."""
+    skel = _parts(k)
+    mesh = envelope(skel)
+    diag = _diag(mesh)
+    merged = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+    assert merged.is_watertight and len(merged.split(only_watertight=False)) == k
+    mesh.export(tmp_path / "e.ply")
+    loaded = trimesh.load(tmp_path / "e.ply")
+    assert loaded.is_watertight and len(loaded.faces) == len(mesh.faces)
+    assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 0.01 * diag
+
+
+@pytest.mark.xfail(strict=True, reason="issue 11.5: the union still has near-coincident vertices (2e-7 diag) "
+                   "and slivers where rotated caps cross; not yet met")
+def test_no_zero_area_faces_and_no_coincident_vertices():
+    skel = _parts(2)
+    mesh = envelope(skel)
+    diag = _diag(mesh)
+    assert mesh.area_faces.min() > 1e-12 * diag**2
+    assert _min_vertex_gap(np.asarray(mesh.vertices)) >= 1e-6 * diag
