@@ -9,19 +9,14 @@ The engine gets each shape's normals, so the medial refinement runs, as for a me
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import shapenet
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import shapenet  # noqa: E402
-
-from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
+from point2skeleton_addon.core import envelope, skeletonize
 
 STAGES = ("prepare", "network", "graph", "refine", "mesh")
 ENGINE = "network+graph+refine+mesh"
@@ -61,8 +56,10 @@ def main(argv=None) -> None:
         v = [r[key] for r in rows]
         print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} |")
     print(f"| envelope, watertight (default levels) | {np.median(env_wt):.1f} | {np.percentile(env_wt, 90):.1f} |")
-    print(f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
-          f"{np.percentile(env_wt1, 90):.1f} |")
+    print(
+        f"| envelope, watertight, every primitive level 2 | {np.median(env_wt1):.1f} | "
+        f"{np.percentile(env_wt1, 90):.1f} |"
+    )
     print(f"| envelope, primitives | {np.median(env_prim):.1f} | {np.percentile(env_prim, 90):.1f} |")
     print(f"| prepare, 100k points | {t_big['prepare']:.1f} | |")
 

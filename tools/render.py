@@ -16,13 +16,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
-from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object  # noqa: E402
-from point2skeleton_addon.core.io import read_geometry  # noqa: E402
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh  # noqa: E402
+from point2skeleton_addon.blender.geometry import new_mesh
+from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object
+from point2skeleton_addon.core.io import read_geometry
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
 def _material(name: str, rgba) -> bpy.types.Material:
@@ -72,8 +69,15 @@ def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     mod.node_group = group
 
 
-def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, engine: str, size: tuple[int, int],
-           sphere_alpha: bool = False) -> Path:
+def render(
+    points: Path,
+    skeleton: Path,
+    envelope: Path | None,
+    output: Path,
+    engine: str,
+    size: tuple[int, int],
+    sphere_alpha: bool = False,
+) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     pts = np.asarray(read_geometry(points)[0] if points.suffix != ".npy" else np.load(points), dtype=float)
@@ -103,8 +107,9 @@ def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, en
         import trimesh
 
         env = trimesh.load(envelope, process=False)
-        eobj = bpy.data.objects.new("envelope", new_mesh("envelope", np.asarray(env.vertices) - center,
-                                                         faces=np.asarray(env.faces)))
+        eobj = bpy.data.objects.new(
+            "envelope", new_mesh("envelope", np.asarray(env.vertices) - center, faces=np.asarray(env.faces))
+        )
         scene.collection.objects.link(eobj)
         eobj.location = (width, 0, 0)
         eobj.color = (0.75, 0.75, 0.72, 1)

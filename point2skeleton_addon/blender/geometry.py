@@ -46,8 +46,11 @@ def world_vertices(obj: bpy.types.Object) -> np.ndarray:
 def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.ndarray = ()) -> bpy.types.Mesh:
     """A mesh datablock from arrays (vertices ``(V, 3)``, edges ``(E, 2)``, faces ``(F, 3)``)."""
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(np.asarray(vertices).tolist(), np.asarray(edges, dtype=int).reshape(-1, 2).tolist(),
-                     np.asarray(faces, dtype=int).reshape(-1, 3).tolist())
+    mesh.from_pydata(
+        np.asarray(vertices).tolist(),
+        np.asarray(edges, dtype=int).reshape(-1, 2).tolist(),
+        np.asarray(faces, dtype=int).reshape(-1, 3).tolist(),
+    )
     mesh.validate(clean_customdata=False)
     mesh.update()
     return mesh
@@ -66,13 +69,3 @@ def get_point_float(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
     out = np.empty(len(mesh.vertices), dtype=np.float32)
     attr.data.foreach_get("value", out)
     return out
-
-
-def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
-    """The named collection, created and linked to the scene when missing."""
-    coll = bpy.data.collections.get(name)
-    if coll is None:
-        coll = bpy.data.collections.new(name)
-    if coll.name not in scene.collection.children and scene.collection.children.get(coll.name) is None:
-        scene.collection.children.link(coll)
-    return coll

@@ -10,13 +10,13 @@ that graph, ``limb_tree`` keeps one shortest path per limb. Graph algorithms are
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import networkx as nx
 import numpy as np
 
 from .geometry import point_segment_distance
-from .meshing import face_edges
-from .skeletal_mesh import SkeletalMesh
+from .skeletal_mesh import SkeletalMesh, face_edges
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def _sheets(skel: SkeletalMesh) -> list[np.ndarray]:
     g = nx.Graph()
     f = skel.faces
     g.add_nodes_from(range(len(f)))
-    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    e = face_edges(f)
     key = e[:, 0] * skel.num_vertices + e[:, 1]
     order = np.argsort(key, kind="stable")
     same = key[order][1:] == key[order][:-1]
@@ -204,7 +204,8 @@ def _pick_root(tree: nx.Graph, rad: np.ndarray, root: str | int) -> int:
         return max(junctions, key=lambda n: rad[n])
     if root != "center":
         raise ValueError(f"root must be 'center', 'radius' or a vertex index, got {root!r}")
-    ecc = nx.eccentricity(tree, sp=dict(nx.all_pairs_dijkstra_path_length(tree)))
+    lengths = dict(nx.all_pairs_dijkstra_path_length(tree))
+    ecc = cast(dict, nx.eccentricity(tree, sp=lengths))  # pyright: ignore[reportArgumentType]
     return min(junctions, key=lambda n: (ecc[n], -rad[n]))
 
 
@@ -222,7 +223,7 @@ def limb_tree(g: nx.Graph, pos: np.ndarray, rad: np.ndarray, options: RigOptions
     u, v = max(((a, b) for a in sorted(lengths) for b in lengths[a]), key=lambda ab: lengths[ab[0]][ab[1]])
     tree = nx.Graph()
     nodes = np.array(sorted(g))
-    path = nx.dijkstra_path(g, u, v)
+    path = cast(list, nx.dijkstra_path(g, u, v))
     while True:
         tree.add_weighted_edges_from((a, b, g.edges[a, b]["weight"]) for a, b in zip(path[:-1], path[1:]))
         if not tree.number_of_edges():
@@ -327,8 +328,16 @@ def build_bones(skel: SkeletalMesh, options: RigOptions = RigOptions()) -> Bones
             parent = len(heads) - 1
         last_bone_at[chain[-1]] = parent
     heads, tails = np.array(heads), np.array(tails)
-    return Bones(heads, tails, _up_vectors(heads, tails), np.array(radii), np.array(parents), names,
-                 np.array(chain_ids), np.array(deform))
+    return Bones(
+        heads,
+        tails,
+        _up_vectors(heads, tails),
+        np.array(radii),
+        np.array(parents),
+        names,
+        np.array(chain_ids),
+        np.array(deform),
+    )
 
 
 def _connector(tree: nx.Graph, pos: np.ndarray, rad: np.ndarray, chain: list[int]) -> int:
@@ -362,8 +371,9 @@ def radius_weights(vertices: np.ndarray, bones: Bones, max_influences: int = 4, 
     return w / w.sum(1, keepdims=True)
 
 
-def implausible_weights(vertices: np.ndarray, bones: Bones, weights: np.ndarray, factor: float = 3.0,
-                        share: float = 0.25) -> np.ndarray:
+def implausible_weights(
+    vertices: np.ndarray, bones: Bones, weights: np.ndarray, factor: float = 3.0, share: float = 0.25
+) -> np.ndarray:
     """``(M,)`` bool: vertices with no weight, or with more than ``share`` of their weight in
     ``weights`` ``(M, B)`` on bones more than ``factor`` times as far (distance over radius) as
     their nearest deforming bone. Blender's bone heat sometimes gives part of a body to a limb's

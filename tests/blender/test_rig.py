@@ -5,9 +5,9 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-from conftest import mesh_object, select
+from blender_helpers import mesh_object
 from mathutils import Euler, Vector
-from procedural import QUADRUPED, STICK_FIGURE, capsules, tube
+from procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
 
 
 def _vertices(obj, evaluated=False):
@@ -29,8 +29,11 @@ def _junctions(armature):
     chains: dict[str, list] = {}
     for b in armature.data.bones:
         chains.setdefault(b.name.split(".")[0], []).append(b)
-    ends = [tuple(np.round(end, 4)) for bones in chains.values()
-            for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)]
+    ends = [
+        tuple(np.round(end, 4))
+        for bones in chains.values()
+        for end in (min(bones, key=lambda b: b.name).head_local, max(bones, key=lambda b: b.name).tail_local)
+    ]
     return {e for e in set(ends) if ends.count(e) >= 3}
 
 
@@ -83,13 +86,13 @@ def test_every_vertex_is_weighted_to_a_deforming_bone(figure):
     deform = {b.name for b in arm.data.bones if b.use_deform}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
-    assert arm["p2s_weights"] in {"automatic", "radius"}
+    assert arm["p2s_skinning"] in {"automatic", "radius"}
 
 
 def test_radius_weights_fallback(figure):
     rest = _vertices(figure)
-    arm = _rig(figure, weights="RADIUS")
-    assert arm["p2s_weights"] == "radius"
+    arm = _rig(figure, skinning="RADIUS")
+    assert arm["p2s_skinning"] == "radius"
     deform = {b.name for b in arm.data.bones}
     groups = {g.index for g in figure.vertex_groups if g.name in deform}
     assert all(any(g.group in groups and g.weight > 0 for g in v.groups) for v in figure.data.vertices)
@@ -102,8 +105,8 @@ def test_radius_weights_fallback(figure):
 
 def test_automatic_weights_path(scene):
     obj = capsules("rod", [((0, 0, 0), (2, 0, 0), 0.2)])
-    arm = _rig(obj, weights="AUTO")
-    assert arm["p2s_weights"] == "automatic"
+    arm = _rig(obj, skinning="AUTO")
+    assert arm["p2s_skinning"] == "automatic"
 
 
 def test_u_tube_gives_one_chain(scene):

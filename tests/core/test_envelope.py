@@ -105,8 +105,15 @@ def test_union_removes_the_inside():
         SkeletalMesh([[0, 0, 0], [1, 0, 0], [5, 5, 5]], [0.1, 0.1, 0.3], [[0, 1]]),
         SkeletalMesh([[0, 0, 0]], [0.5]),
     ],
-    ids=["zero-radii", "tiny-radius", "collinear-face", "duplicate-centers", "sphere-in-sphere",
-         "isolated-vertex", "single-sphere"],
+    ids=[
+        "zero-radii",
+        "tiny-radius",
+        "collinear-face",
+        "duplicate-centers",
+        "sphere-in-sphere",
+        "isolated-vertex",
+        "single-sphere",
+    ],
 )
 def test_degenerate_skeletons_still_give_a_closed_surface(skel):
     for watertight in (True, False):
@@ -138,13 +145,28 @@ def _sheet_tube(center, radius=0.3, length=1.0, ring=8, rows=6, r=0.12):
     rings of spheres off the axis, every quad split both ways, so faces overlap and share spheres."""
     a = np.linspace(0, 2 * np.pi, ring, endpoint=False)
     x = np.linspace(0, length, rows)
-    pts = np.stack([np.broadcast_to(x[:, None], (rows, ring)), 0.3 * radius * np.cos(a)[None].repeat(rows, 0),
-                    0.3 * radius * np.sin(a)[None].repeat(rows, 0)], -1).reshape(-1, 3) + center
+    pts = (
+        np.stack(
+            [
+                np.broadcast_to(x[:, None], (rows, ring)),
+                0.3 * radius * np.cos(a)[None].repeat(rows, 0),
+                0.3 * radius * np.sin(a)[None].repeat(rows, 0),
+            ],
+            -1,
+        ).reshape(-1, 3)
+        + center
+    )
     idx = np.arange(rows * ring).reshape(rows, ring)
     i, j = np.meshgrid(np.arange(rows - 1), np.arange(ring), indexing="ij")
     q = [idx[i, j], idx[i, (j + 1) % ring], idx[i + 1, (j + 1) % ring], idx[i + 1, j]]
-    faces = np.concatenate([np.stack([q[0], q[1], q[2]], -1), np.stack([q[0], q[2], q[3]], -1),
-                            np.stack([q[0], q[1], q[3]], -1), np.stack([q[1], q[2], q[3]], -1)]).reshape(-1, 3)
+    faces = np.concatenate(
+        [
+            np.stack([q[0], q[1], q[2]], -1),
+            np.stack([q[0], q[2], q[3]], -1),
+            np.stack([q[0], q[1], q[3]], -1),
+            np.stack([q[1], q[2], q[3]], -1),
+        ]
+    ).reshape(-1, 3)
     radii = r * (1 + 0.3 * np.sin(3 * pts[:, 0]))
     return pts, radii, faces
 
@@ -161,8 +183,9 @@ def _parts(k):
     chain = np.column_stack([t, np.full(12, -1.5), 0.2 * np.sin(3 * t)])
     start = sum(len(x) for x in centers)
     edges = np.column_stack([np.arange(11), np.arange(1, 12)]) + start
-    return SkeletalMesh(np.vstack([*centers, chain]), np.concatenate([*radii, np.full(12, 0.08)]), edges,
-                        np.concatenate(faces))
+    return SkeletalMesh(
+        np.vstack([*centers, chain]), np.concatenate([*radii, np.full(12, 0.08)]), edges, np.concatenate(faces)
+    )
 
 
 def _min_vertex_gap(v):
@@ -201,8 +224,11 @@ def test_envelope_survives_merging_close_vertices(k, tmp_path):
     assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 0.01 * diag
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11.5: the union still has near-coincident vertices (2e-7 diag) "
-                   "and slivers where rotated caps cross; not yet met")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 11.5: the union still has near-coincident vertices (2e-7 diag) "
+    "and slivers where rotated caps cross; not yet met",
+)
 def test_no_zero_area_faces_and_no_coincident_vertices():
     skel = _parts(2)
     mesh = envelope(skel)
