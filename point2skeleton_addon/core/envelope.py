@@ -124,7 +124,8 @@ def envelope(
             ``resolution``) that meets it, so small spheres get few triangles. 0 gives every
             primitive ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented
-            surface (manifold3d). False: the closed primitives concatenated, overlapping.
+            surface (manifold3d), without the inner shells of enclosed pockets. False: the closed
+            primitives concatenated, overlapping.
 
     Every vertex lies on the true envelope. Zero or tiny radii are raised to 0.1% of the
     bounding-box diagonal so every primitive has volume.
@@ -158,6 +159,11 @@ def envelope(
         for vp in v
     ]
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+    # Criss-crossing sheets can enclose empty pockets; their inner shells (negative volume) would be
+    # bodies of their own. Filling them keeps the outer surface, so one body per connected skeleton.
+    shells = union.decompose()
+    if len(shells) > 1:
+        union = manifold3d.Manifold.compose([m for m in shells if m.volume() > 0])
     out = union.to_mesh64()
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 

@@ -235,3 +235,15 @@ def test_no_zero_area_faces_and_no_coincident_vertices():
     diag = _diag(mesh)
     assert mesh.area_faces.min() > 1e-12 * diag**2
     assert _min_vertex_gap(np.asarray(mesh.vertices)) >= 1e-6 * diag
+
+
+def test_a_closed_sheet_gives_one_body_without_the_inner_shell():
+    """The four faces of a tetrahedron enclose an empty pocket; the envelope is one solid body."""
+    corners = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
+    skel = SkeletalMesh(corners, np.full(4, 0.1), faces=[[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    mesh = envelope(skel, edge_fraction=0)
+    assert _closed(mesh)
+    assert len(mesh.split(only_watertight=False)) == 1
+    assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 0.01 * _diag(mesh)
+    # The pocket is filled: one shell, and it holds more than the tetrahedron (volume 8/3).
+    assert mesh.volume > 8 / 3
