@@ -60,6 +60,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="λ2 of L_skel; larger values pull spheres off the surface left by CD pre-training")
     p.add_argument("--lambda-inside", type=float, default=0.0,
                    help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)")
+    p.add_argument("--lambda-medial", type=float, default=0.0,
+                   help="weight of the medial distillation (losses.medial_loss: spheres on the medial balls of the "
+                        "data's oriented points; 0: the paper)")
     p.add_argument("--init", type=Path,
                    help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint")
     p.add_argument("--lr-gae", type=float, default=5e-4)
@@ -173,6 +176,9 @@ class Trainer:
                                             self.args.lambda_radius)
                 if self.args.lambda_inside:
                     loss = loss + self.args.lambda_inside * losses.inside_loss(pts, normals, pred.centers)
+                if self.args.lambda_medial:
+                    targets = losses.medial_targets(pts, normals)
+                    loss = loss + self.args.lambda_medial * losses.medial_loss(pred.centers, pred.radii, targets)
             opt = self.optimizers["points"]
         opt.zero_grad(set_to_none=True)
         loss.backward()

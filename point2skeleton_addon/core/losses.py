@@ -98,3 +98,66 @@ def masked_balanced_bce(logits: Tensor, target: Tensor, known: Tensor) -> Tensor
     xi = (neg / pos.clamp_min(1))[:, None, None]
     loss = xi * target * F.softplus(-logits) + (1 - target) * F.softplus(logits)
     return (known * loss).mean()
+
+
+MEDIAL_MARGIN = 0.02  # in the normalized frame (longest side 2): 1 % of a unit-cube diagonal-ish
+MEDIAL_MAX_RADIUS = 1.0
+
+
+@torch.no_grad()
+def medial_targets(points: Tensor, normals: Tensor, margin: float = MEDIAL_MARGIN,
+                   queries: int = 512) -> tuple[Tensor, Tensor, Tensor]:
+    """The medial ball of every oriented input point: the training target of ``medial_loss``.
+
+    For point ``p`` with outward unit normal ``n`` the shrinking-ball radius (Ma et al. 2012) is
+    ``t = min_q (|q - p|^2 - d^2) / (2 ((p - q) . n - d))`` over the other points ``q`` with a
+    margin ``d`` (so neighbours on the same facet do not stop the ball), and the medial point is
+    ``p - t n``. A ball counts only if it is bounded, at most ``MEDIAL_MAX_RADIUS``, and its
+    center is inside the shape by the winding number of the oriented points (a ball that slipped
+    between the samples of a thin part is not).
+
+    Args:
+        points: ``(B, K, 3)``; normals ``(B, K, 3)`` outward unit (zero: unknown). The balls are
+            those of the first ``queries`` points (FPS-ordered input: an even subset).
+    Returns:
+        medial centers ``(B, Q, 3)``, radii ``(B, Q)`` and a ``(B, Q)`` bool validity mask.
+    """
+    p, n = points, normals
+    o, on = p[:, :queries], n[:, :queries]
+    along = (o * on).sum(-1, keepdim=True) - on @ p.transpose(1, 2) - margin  # (B, Q, K): (p - q) . n - d
+    sq = square_distance(o, p) - margin**2
+    t = (sq / along.clamp_min(1e-9) / 2).masked_fill_((along <= 1e-9) | (sq <= 1e-9), torch.inf)
+    radius = t.amin(-1)
+    known = on.abs().sum(-1) > 0
+    bounded = torch.isfinite(radius) & (radius <= MEDIAL_MAX_RADIUS) & known
+    radius = torch.where(bounded, radius, torch.zeros_like(radius))
+    centers = o - radius[..., None] * on
+    # Winding number of the oriented points at the medial points (Barill et al. 2018).
+    kk = min(8, p.shape[1] - 1)
+    r8 = square_distance(p, p).topk(kk + 1, dim=-1, largest=False).values[..., kk]
+    area = torch.pi * r8 / 8 / (4 * torch.pi)  # a_i / (4 pi), r8 is already squared
+    dot = (p * n).sum(-1)[:, None] - centers @ n.transpose(1, 2)  # (B, Q, K): (p_i - x) . n_i
+    d2 = square_distance(centers, p).clamp_min(1e-12)
+    w = (dot * area[:, None] / (d2 * d2.sqrt())).sum(-1)
+    return centers, radius, bounded & (w > 0.5)
+
+
+def medial_loss(centers: Tensor, radii: Tensor, targets: tuple[Tensor, Tensor, Tensor]) -> Tensor:
+    """Distillation of the medial refinement: skeletal spheres on the medial balls of the input.
+
+    Mean distance of each center ``(B, N, 3)`` to its nearest valid medial point, plus the mean
+    distance of each valid medial point to its nearest center (coverage), plus the mean absolute
+    difference of each radius ``(B, N)`` from the radius of the medial ball nearest its center.
+    Shapes with no valid medial point contribute nothing.
+    """
+    m, mr, valid = targets
+    far = torch.where(valid, 0.0, 1e6)[:, None, :]  # invalid targets are pushed out of reach
+    d = square_distance(centers, m) + far  # (B, N, K)
+    d_c, idx = d.min(-1)
+    has = valid.any(-1).float()
+    to_axis = (d_c.clamp_min(1e-12).sqrt().mean(-1) * has).sum() / has.sum().clamp_min(1)
+    d_m = (square_distance(m, centers).min(-1).values.clamp_min(1e-12).sqrt() * valid).sum(-1)
+    coverage = (d_m / valid.sum(-1).clamp_min(1)).sum() / has.sum().clamp_min(1)
+    target_r = torch.gather(mr, 1, idx)
+    radius = ((radii - target_r).abs().mean(-1) * has).sum() / has.sum().clamp_min(1)
+    return to_axis + coverage + radius
