@@ -66,6 +66,13 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="weight of the inside hinge (losses.inside_loss, on the data's normals; 0: the paper)",
     )
     p.add_argument(
+        "--lambda-medial",
+        type=float,
+        default=0.0,
+        help="weight of the medial distillation (losses.medial_loss: spheres on the medial balls of the "
+        "data's oriented points; 0: the paper)",
+    )
+    p.add_argument(
         "--init",
         type=Path,
         help="start a new run (no --checkpoint yet) from the model weights of this training checkpoint",
@@ -183,6 +190,9 @@ class Trainer:
                 )
                 if self.args.lambda_inside:
                     loss = loss + self.args.lambda_inside * losses.inside_loss(pts, normals, pred.centers)
+                if self.args.lambda_medial:
+                    targets = losses.medial_targets(pts, normals)
+                    loss = loss + self.args.lambda_medial * losses.medial_loss(pred.centers, pred.radii, targets)
             opt = self.optimizers["points"]
         opt.zero_grad(set_to_none=True)
         loss.backward()
