@@ -32,7 +32,7 @@ def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, 
     surf.data.materials.append(render.material("surface", surf.color))
     moved = SkeletalMesh(skel.centers + np.asarray(offset, np.float32), skel.radii, skel.edges, skel.faces)
     sk = skeleton_object("skeleton", moved, scene, {})
-    render.skeleton_look(sk, 0.006)
+    render.skeleton_look(sk, 0.005)
     sk.color = (0.95, 0.35, 0.05, 1)
     sk.data.materials.append(render.material("skeleton", sk.color))
 
@@ -43,14 +43,16 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path
     x = 0.0
     for name in names:
         mesh = characters.make(name, 20000)
-        v = np.asarray(mesh.vertices) - mesh.bounds.mean(0)
+        turn = np.radians(55.0)  # a three-quarter view: the front and the left side
+        rz = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
+        v = (np.asarray(mesh.vertices) - mesh.bounds.mean(0)) @ rz.T
+        v /= float(np.ptp(v, axis=0).max())  # every shape 1 unit across its longest side
         f = np.asarray(mesh.faces)
         pts, _ = sample_surface(v, f, 2000, seed=0)
         width = float(np.ptp(v[:, 0]))
         for row, data in enumerate((type(mesh)(v, f, process=False), pts)):
-            _place(v, skeletonize(data), f, (x + width / 2, 0, -1.4 * row * float(np.ptp(v[:, 2]))), scene)
-        x += width * 1.25
-    lo = np.array([o.location for o in scene.objects]).min(0)
+            _place(v, skeletonize(data), f, (x + width / 2, 0, -1.2 * row), scene)
+        x += width + 0.25
     coords = np.concatenate([np.array([o.matrix_world @ Vector(c) for c in o.bound_box]) for o in scene.objects])
     lo, hi = coords.min(0), coords.max(0)
     cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
+from .meshing import triangles
 from .orient import square_distances
 from .skeletal_mesh import face_edges
 
@@ -163,6 +164,7 @@ def power_links(
         faces, face_support = _unique_counts(order[present & (count == 3)])
         faces = faces[face_support >= MIN_FACE_SUPPORT]
         face_support = face_support[face_support >= MIN_FACE_SUPPORT]
+        faces, face_support = _with_closed_triangles(len(c), edges, faces, face_support)
         faces, face_support = _drop_ribbons_and_crossings(c, r, faces, face_support)
         edges = _drop_shortcuts(c, edges, faces)
     if keep_links is not None:
@@ -186,6 +188,20 @@ def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return a.reshape(-1, 2)
     n = int(max(a.max(), b.max())) + 1
     return a[~np.isin(a[:, 0] * n + a[:, 1], b[:, 0] * n + b[:, 1])]
+
+
+def _with_closed_triangles(
+    n: int, edges: np.ndarray, faces: np.ndarray, support: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The triple-junction faces plus every triangle of three linked spheres (a sheet's
+    triangle whose junction the sparse samples missed), the latter with the least support; the
+    ribbon and crossing tests that follow decide which stay."""
+    adj = np.zeros((n, n), dtype=bool)
+    adj[edges[:, 0], edges[:, 1]] = adj[edges[:, 1], edges[:, 0]] = True
+    closed = triangles(adj)
+    if len(faces):
+        closed = closed[~np.isin(closed @ np.array([n * n, n, 1]), np.sort(faces, axis=1) @ np.array([n * n, n, 1]))]
+    return np.concatenate([faces.reshape(-1, 3), closed]), np.concatenate([support, np.zeros(len(closed), np.int64)])
 
 
 def _drop_ribbons_and_crossings(c, r, faces, support):
