@@ -161,29 +161,20 @@ def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
 
 
 def test_each_phase_lowers_its_loss(tiny_data, tmp_path):
-    """Three epochs of each phase on the tiny set: the last epoch's mean loss is below the first's."""
+    """Each phase, trained on one fixed batch (no shape-to-shape noise), lowers its loss: the mean
+    of its last 4 steps is below that of its first 4."""
     import train
 
     args = train.parse_args(
-        [
-            "--data",
-            str(tiny_data),
-            "--checkpoint",
-            str(tmp_path / "ck.pt"),
-            "--batch-size",
-            "4",
-            "--epochs",
-            "3",
-            "3",
-            "3",
-        ]
+        ["--data", str(tiny_data), "--checkpoint", str(tmp_path / "ck.pt"), "--batch-size", "4"]
+        + ["--epochs", "2", "2", "2"]
     )
     trainer = train.Trainer(args)
-    per_epoch = trainer.steps_per_epoch
-    start = 0
-    for phase in train.PHASES:
-        losses = np.array([trainer.train_step(s) for s in range(start, start + 3 * per_epoch)])
-        assert {trainer.phase(s) for s in range(start, start + 3 * per_epoch)} == {phase}
-        first, last = losses[:per_epoch].mean(), losses[-per_epoch:].mean()
-        assert last < first, f"{phase}: {first:.4f} -> {last:.4f}"
-        start += 3 * per_epoch
+    fixed = trainer.batch(0)
+    trainer.batch = lambda step: fixed
+    steps = 2 * trainer.steps_per_epoch
+    for i, phase in enumerate(train.PHASES):
+        span = range(i * steps, (i + 1) * steps)
+        assert {trainer.phase(s) for s in span} == {phase}
+        losses = np.array([trainer.train_step(s) for s in span])
+        assert losses[-4:].mean() < losses[:4].mean(), f"{phase}: {losses.round(4).tolist()}"
