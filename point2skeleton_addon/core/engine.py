@@ -7,7 +7,6 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
-import networkx as nx
 import numpy as np
 import torch
 
@@ -20,7 +19,7 @@ from .net.ops import farthest_point_order, nearest_distance, sphere_radii
 from .net.weights import load_model
 from .options import SkeletonizeOptions
 from .orient import orient_normals
-from .power_links import sample_graph
+from .power_links import component_labels, sample_graph
 from .prepare import PreparedInput, prepare_points, sample_surface
 from .skeletal_mesh import SkeletalMesh
 from .timing import timed
@@ -92,10 +91,8 @@ def _part_spheres(
     """
     one = pred.centers[0].cpu().numpy().astype(np.float64), pred.radii[0].cpu().numpy()
     pairs, _ = sample_graph(prep.points)
-    surface = nx.Graph()
-    surface.add_nodes_from(range(len(prep.points)))
-    surface.add_edges_from(pairs.tolist())
-    parts = [np.array(sorted(c)) for c in nx.connected_components(surface)]
+    labels = component_labels(len(prep.points), pairs)
+    parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
     if len(parts) < 2:
         return one

@@ -73,6 +73,23 @@ def sample_graph(samples: np.ndarray, normals: np.ndarray | None = None) -> tupl
     return np.column_stack([rows[ok], idx[ok]]).astype(np.int64), idx
 
 
+def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Connected-component labels ``(n,)`` int64 (0, 1, ... in order of first node) of a graph
+    of ``n`` nodes with edges ``pairs`` ``(L, 2)``: min-label propagation with pointer jumping."""
+    label = np.arange(n)
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    while len(pairs):
+        low = np.minimum(label[pairs[:, 0]], label[pairs[:, 1]])
+        new = label.copy()
+        np.minimum.at(new, pairs[:, 0], low)
+        np.minimum.at(new, pairs[:, 1], low)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1].astype(np.int64)
+
+
 def _unique_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(rows) == 0:
         return rows, np.zeros(0, np.int64)
@@ -248,26 +265,14 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     """Edges plus, within each connected part of the surface samples, the shortest link (gap
     between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
-    m = len(samples)
-    surface = nx.Graph()
-    surface.add_nodes_from(range(m))
-    surface.add_edges_from(pairs.tolist())
-    part_of_sample = np.empty(m, np.int64)
-    for i, comp in enumerate(nx.connected_components(surface)):
-        part_of_sample[list(comp)] = i
+    part_of_sample = component_labels(len(samples), pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
     votes = np.zeros((n, part_of_sample.max() + 1), np.int64)
     np.add.at(votes, (label, part_of_sample), 1)
     part = votes.argmax(1)
-    g = nx.Graph()
     used_idx = np.flatnonzero(used)
-    g.add_nodes_from(used_idx.tolist())
-    g.add_edges_from(np.concatenate([edges.reshape(-1, 2), face_edges(faces)]).tolist())
-    piece = np.full(n, -1)
-    for i, comp in enumerate(nx.connected_components(g)):
-        piece[list(comp)] = i
-    pieces = piece[used_idx]
+    pieces = component_labels(n, np.concatenate([edges.reshape(-1, 2), face_edges(faces)]))[used_idx]
     if len(np.unique(pieces)) <= 1:
         return edges
     gap = np.linalg.norm(c[used_idx][:, None] - c[used_idx][None], axis=-1) - r[used_idx][:, None] - r[used_idx][None]

@@ -99,3 +99,11 @@ def test_a_flat_mesh_is_a_sheet_not_loose_vertices(vertices, faces):
     s = skeletonize(trimesh.Trimesh(vertices, faces))
     assert pieces(s) == 1 and len(s.faces) > 20
     assert np.abs(s.centers[:, 2]).max() < 1e-6
+
+
+def test_component_labels_follow_long_chains():
+    from point2skeleton_addon.core.power_links import component_labels
+
+    chain = np.column_stack([np.arange(99, 0, -1), np.arange(98, -1, -1)])  # 0-1-...-99, listed backwards
+    labels = component_labels(103, np.vstack([chain, [[101, 102]]]))
+    assert (labels[:100] == 0).all() and labels[100] != labels[101] == labels[102] and labels.max() == 2
