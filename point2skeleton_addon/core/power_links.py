@@ -107,23 +107,28 @@ def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray
 
 
 def crossing_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that share
-    no vertex and intersect (an edge of one passes through the other; Moller-Trumbore)."""
+    """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that cross:
+    an edge of one passes through the other's interior (Moller-Trumbore). Triangles sharing an
+    edge never cross; of two sharing one vertex only the edges away from it are tested."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
     i, j = np.triu_indices(len(f), 1)
-    disjoint = ~(f[i][:, :, None] == f[j][:, None, :]).any((1, 2))
-    i, j = i[disjoint], j[disjoint]
+    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
+    shared = same.any(2).sum(1)
+    keep = shared <= 1
+    i, j, same = i[keep], j[keep], same[keep]
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
     overlap = ((lo[i] <= hi[j]) & (lo[j] <= hi[i])).all(1)  # bounding boxes first
-    i, j = i[overlap], j[overlap]
+    i, j, same = i[overlap], j[overlap], same[overlap]
+    on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
     hit = np.zeros(len(i), dtype=bool)
-    for a, b in ((i, j), (j, i)):
+    for a, b, on_a in ((i, j, on_i), (j, i, on_j)):
         for e0, e1 in ((0, 1), (1, 2), (2, 0)):
-            hit |= _segment_hits_triangle(tri[a, e0], tri[a, e1], tri[b])
+            away = ~(on_a[:, e0] | on_a[:, e1])  # an edge through the shared corner lies in the other's plane
+            hit |= away & _segment_hits_triangle(tri[a, e0], tri[a, e1], tri[b])
     return np.column_stack([i[hit], j[hit]])
 
 

@@ -28,6 +28,8 @@ def test_crossing_triangles_are_found_and_neighbours_are_not():
     )
     faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8], [1, 2, 6]])
     assert crossing_pairs(v, faces).tolist() == [[0, 1]]  # [1, 2, 6] shares vertices: not a crossing
+    fan = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.6, 0.6, -1], [0.6, 0.6, 1]], float)
+    assert crossing_pairs(fan, np.array([[0, 1, 2], [0, 3, 4]])).tolist() == [[0, 1]]  # one shared corner
 
 
 def test_a_triangle_along_a_line_has_no_height():
