@@ -136,7 +136,8 @@ def test_primitives_envelope(scene, extension):
     v = co.reshape(-1, 3)  # and as far out as it: the bounding boxes agree to an edge length
     lo, hi = (skel.centers - skel.radii[:, None]).min(0), (skel.centers + skel.radii[:, None]).max(0)
     assert np.abs(v.min(0) - lo).max() < 0.03 * diag and np.abs(v.max(0) - hi).max() < 0.03 * diag
-    assert (np.abs(d) < 1e-4 * diag).mean() > 0.05  # on it wherever no other primitive covers it
+    assert (np.abs(d) < 1e-4 * diag).mean() > 0.02  # on it wherever no other primitive covers it (a chain of
+    # ~100 round cones along an axis covers most of each other)
 
 
 def test_operator_supports_undo_and_redo(scene):
