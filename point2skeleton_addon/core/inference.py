@@ -1,0 +1,118 @@
+"""The trained networks for inference: torch where it imports, numpy (``numpy_net``) otherwise.
+
+Both load the same model file and give the same ``NetworkOutput`` (numpy, one cloud), so the
+engine has one code path around them. Torch is imported here only, and only when a network is
+first loaded, which is after the input has been checked. ``POINT2SKELETON_BACKEND=numpy`` (or
+``torch``) forces a backend, for tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from .config import ModelConfig
+from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
+from .torch_file import TorchFileError, read_torch_file
+from .weights import DEFAULT_WEIGHTS, WeightsError
+
+BACKENDS = ("torch", "numpy")
+
+
+class Network(Protocol):
+    """What the engine needs from a trained model."""
+
+    config: ModelConfig
+    meta: dict
+    backend: str
+
+    def predict(self, points: np.ndarray) -> NetworkOutput: ...
+
+    def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray: ...
+
+
+class TorchNetwork:
+    """``model.Point2Skeleton`` behind the ``Network`` interface."""
+
+    backend = "torch"
+
+    def __init__(self, model, device: str = "cpu"):
+        import torch
+
+        self.torch, self.device = torch, torch.device(device)
+        self.model = model.to(self.device)
+        self.config, self.meta = model.config, model.meta
+
+    def predict(self, points: np.ndarray) -> NetworkOutput:
+        with self.torch.inference_mode():
+            pred = self.model.points(self.torch.from_numpy(np.ascontiguousarray(points, np.float32))[None]
+                                     .to(self.device))
+        return NetworkOutput(*(t[0].cpu().numpy() for t in (pred.centers, pred.radii, pred.weights,
+                                                             pred.context_xyz, pred.context_features)))
+
+    def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
+        t = self.torch
+        with t.inference_mode():
+            x = t.from_numpy(np.ascontiguousarray(features, np.float32))[None].to(self.device)
+            a = t.from_numpy(np.asarray(adjacency, np.float32))[None].to(self.device)
+            return self.model.gae(x, a)[0].cpu().numpy()
+
+
+def torch_importable() -> bool:
+    """Whether torch imports here (a CUDA build without its libraries fails with OSError)."""
+    try:
+        import torch  # noqa: F401
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+def choose_backend(backend: str | None = None) -> str:
+    """``backend``, else ``$POINT2SKELETON_BACKEND``, else torch if it imports, else numpy."""
+    backend = backend or os.environ.get("POINT2SKELETON_BACKEND") or None
+    if backend is None:
+        return "torch" if torch_importable() else "numpy"
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    return backend
+
+
+@functools.lru_cache(maxsize=4)
+def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
+    try:
+        blob = read_torch_file(path)
+    except FileNotFoundError as e:
+        raise WeightsError(f"model file not found: {path}") from e
+    except TorchFileError as e:
+        raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
+    try:
+        return NumpyPoint2Skeleton(ModelConfig.from_dict(blob["config"]), blob["state_dict"], blob.get("meta"))
+    except Exception as e:  # wrong keys or shapes surface as several types
+        raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
+
+
+def load_network(path: str | Path | None = None, *, backend: str | None = None, device: str = "cpu") -> Network:
+    """The model at ``path`` (default: the bundled one), loaded once per file and backend.
+
+    Raises:
+        WeightsError: naming the file, when it is missing, corrupt or incompatible.
+    """
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if not path.is_file():
+        raise WeightsError(f"model file not found: {path}")
+    if choose_backend(backend) == "numpy":
+        if device != "cpu":
+            raise ValueError(f"the numpy backend runs on the CPU only, not {device!r}")
+        return _load_numpy(str(path.resolve()), path.stat().st_mtime)
+    return _torch_network(str(path.resolve()), path.stat().st_mtime, device)
+
+
+@functools.lru_cache(maxsize=4)
+def _torch_network(path: str, mtime: float, device: str) -> TorchNetwork:
+    from .weights import load_model
+
+    return TorchNetwork(load_model(path), device)

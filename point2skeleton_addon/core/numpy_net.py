@@ -1,0 +1,140 @@
+"""The trained networks' inference in plain numpy, from the same model file as the torch path.
+
+Used where no CPU torch wheel exists for the platform (Linux x64 with Blender's Python 3.13):
+``inference.load_network`` picks torch when it imports and this otherwise. Eval mode only:
+every BatchNorm is folded into the 1x1 convolution or linear layer before it, dropout is the
+identity. The layers follow ``model.py`` (PointNet++ multi-scale grouping with ball query,
+shared MLP and softmax; the residual GCN auto-encoder); ``tests/core/test_numpy_net.py`` checks
+the outputs against torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ModelConfig
+from .numpy_ops import ball_query, nearest_distance, square_distance
+
+BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which model.py uses
+
+
+@dataclass
+class NetworkOutput:
+    """The skeletal point network's output for one cloud, in the normalized frame (float32):
+    centers ``(N, 3)``, radii ``(N,)``, weights W ``(K', N)`` (columns sum to 1), context points
+    P' ``(K', 3)`` and their features F ``(K', D)``."""
+
+    centers: np.ndarray
+    radii: np.ndarray
+    weights: np.ndarray
+    context_xyz: np.ndarray
+    context_features: np.ndarray
+
+
+Layer = tuple[np.ndarray, np.ndarray]  # (in, out) matrix and (out,) bias, float32
+
+
+def _folded(state: dict, weight: str, norm: str | None, bias: str | None = None) -> Layer:
+    """A bias-free layer's weight ``(out, in[, 1, 1])`` with the eval-mode BatchNorm ``norm``
+    after it folded in, as an ``(in, out)`` matrix and an ``(out,)`` bias."""
+    w = np.asarray(state[f"{weight}.weight"], np.float64).reshape(state[f"{weight}.weight"].shape[0], -1)
+    b = np.asarray(state[f"{bias}.bias"], np.float64) if bias else np.zeros(len(w))
+    if norm is not None:
+        scale = np.asarray(state[f"{norm}.weight"], np.float64) / np.sqrt(
+            np.asarray(state[f"{norm}.running_var"], np.float64) + BN_EPS)
+        w = w * scale[:, None]
+        b = (b - np.asarray(state[f"{norm}.running_mean"], np.float64)) * scale + np.asarray(
+            state[f"{norm}.bias"], np.float64)
+    return np.ascontiguousarray(w.T, np.float32), b.astype(np.float32)
+
+
+def _mlp(x: np.ndarray, layers: list[Layer]) -> np.ndarray:
+    """Shared 1x1 layers with ReLU on ``(..., in)`` rows."""
+    for w, b in layers:
+        x = x @ w
+        x += b
+        np.maximum(x, 0, out=x)
+    return x
+
+
+class NumpyPoint2Skeleton:
+    """The skeletal point network and the GAE of ``model.Point2Skeleton`` for one cloud."""
+
+    backend = "numpy"
+
+    def __init__(self, config: ModelConfig, state: dict, meta: dict | None = None):
+        """``state``: the model's ``state_dict`` as numpy arrays. Raises KeyError or ValueError
+        when it does not match ``config``."""
+        self.config, self.meta = config, dict(meta or {})
+        self.levels: list[list[list[Layer]]] = []
+        for li, lv in enumerate(config.levels):
+            scales = []
+            for si, dims in enumerate(lv.mlps):
+                pre = f"points.levels.{li}.mlps.{si}"
+                scales.append([_folded(state, f"{pre}.{3 * j}", f"{pre}.{3 * j + 1}") for j in range(len(dims))])
+            self.levels.append(scales)
+        hidden = len(config.head)
+        self.head = [_folded(state, f"points.head.{3 * j}", f"points.head.{3 * j + 1}") for j in range(hidden)]
+        last = f"points.head.{3 * hidden + 1}"
+        self.logits = _folded(state, last, None, bias=last)
+        self.gcn: list[tuple[Layer, np.ndarray | None]] = []
+        prev = 4 + config.feature_dim
+        for i, d in enumerate(config.gcn):
+            is_last = i == len(config.gcn) - 1
+            layer = _folded(state, f"gae.weights.{i}", None if is_last else f"gae.norms.{i}")
+            skip = None if prev == d or is_last else _folded(state, f"gae.skips.{i}", None)[0]
+            self.gcn.append((layer, skip))
+            prev = d
+        self._check(state)
+
+    def _check(self, state: dict) -> None:
+        """Shapes agree with the config: one forward pass on a dummy cloud."""
+        k = self.config.input_points
+        pts = np.random.default_rng(0).uniform(-1, 1, (k, 3)).astype(np.float32)
+        out = self.predict(pts)
+        if out.centers.shape != (self.config.skeletal_points, 3):
+            raise ValueError(f"the network gives {out.centers.shape[0]} spheres, the config says "
+                             f"{self.config.skeletal_points}")
+
+    def predict(self, points: np.ndarray) -> NetworkOutput:
+        """``points`` ``(K, 3)`` float32, normalized and farthest-point ordered (``prepare``)."""
+        xyz = np.ascontiguousarray(points, np.float32)
+        feats = None
+        for lv, scales in zip(self.config.levels, self.levels):
+            centers = xyz[: lv.npoint]
+            d2 = square_distance(centers, xyz)
+            outs = []
+            for radius, k, layers in zip(lv.radii, lv.nsamples, scales):
+                idx = ball_query(d2, radius, k)  # (S, k)
+                local = (xyz[idx] - centers[:, None]) / np.float32(radius)
+                if feats is not None:
+                    local = np.concatenate([local, feats[idx]], axis=-1)
+                outs.append(_mlp(local, layers).max(axis=1))
+            xyz, feats = centers, np.concatenate(outs, axis=-1)
+        glob = np.broadcast_to(feats.max(axis=0), feats.shape)
+        h = _mlp(np.concatenate([feats, glob], axis=-1), self.head)
+        logits = h @ self.logits[0] + self.logits[1]  # (K', N)
+        logits -= logits.max(axis=0, keepdims=True)
+        weights = np.exp(logits)
+        weights /= weights.sum(axis=0, keepdims=True)  # softmax over the K' context points
+        centers = weights.T @ xyz
+        closest, _ = nearest_distance(xyz, centers)
+        radii = weights.T @ closest.astype(np.float32)
+        return NetworkOutput(centers, radii, weights, xyz, feats)
+
+    def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
+        """GAE link logits ``(N, N)`` from node features ``(N, F)`` and 0/1 links ``(N, N)``."""
+        a = adjacency.astype(np.float32) + np.eye(len(adjacency), dtype=np.float32)
+        d = 1 / np.sqrt(a.sum(-1))
+        a = d[:, None] * a * d[None, :]
+        x = np.asarray(features, np.float32)
+        for i, ((w, b), skip) in enumerate(self.gcn):
+            h = a @ (x @ w)
+            if i == len(self.gcn) - 1:
+                return h @ h.T
+            h += b
+            h += x if skip is None else x @ skip
+            x = np.maximum(h, 0)
+        raise ValueError("the GAE has no layers")

@@ -1,0 +1,130 @@
+"""The torch-free inference path (numpy forward, torch-file reader, numpy point ops) against torch."""
+
+from __future__ import annotations
+
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from point2skeleton_addon.core import ops, skeletonize
+from point2skeleton_addon.core.graph import initial_graph
+from point2skeleton_addon.core.inference import load_network
+from point2skeleton_addon.core.numpy_ops import (
+    ball_query,
+    farthest_point_order,
+    nearest_distance,
+    prior_links,
+    square_distance,
+)
+from point2skeleton_addon.core.prepare import prepare_points
+from point2skeleton_addon.core.torch_file import TorchFileError, read_torch_file
+from point2skeleton_addon.core.weights import DEFAULT_WEIGHTS, WeightsError
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import shapenet  # noqa: E402
+
+VALIDATION_SHAPES = 24  # evenly spread over the validation split (all 8 categories)
+
+
+@pytest.fixture(scope="module")
+def validation_inputs() -> list[np.ndarray]:
+    if not shapenet.DEFAULT_DATA.is_file():
+        pytest.skip(f"needs the training data file {shapenet.DEFAULT_DATA}")
+    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
+    cfg = load_network(backend="numpy").config
+    pick = np.linspace(0, len(data.points) - 1, VALIDATION_SHAPES).astype(int)
+    return [prepare_points(data.points[i], cfg.input_points, cfg.levels[0].npoint).points for i in pick]
+
+
+def test_reader_gives_the_tensors_torch_loads(tmp_path):
+    mine = read_torch_file(DEFAULT_WEIGHTS)
+    ref = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
+    assert mine["config"] == ref["config"] and mine["meta"] == ref["meta"]
+    assert mine["state_dict"].keys() == ref["state_dict"].keys()
+    for key, value in ref["state_dict"].items():
+        np.testing.assert_array_equal(mine["state_dict"][key], value.numpy(), err_msg=key)
+    # strided and offset views survive the round trip
+    base = torch.arange(24, dtype=torch.float64).reshape(4, 6)
+    path = tmp_path / "t.pt"
+    torch.save({"t": base.T[1:], "s": torch.tensor(3), "x": [base[2, 1:4], (True, "a")]}, path)
+    got = read_torch_file(path)
+    np.testing.assert_array_equal(got["t"], base.T[1:].numpy())
+    assert got["s"] == 3 and got["x"][1] == (True, "a")
+    np.testing.assert_array_equal(got["x"][0], [13.0, 14.0, 15.0])
+
+
+def test_reader_refuses_code_and_damage(tmp_path):
+    torch.save({"f": np.linalg.norm}, tmp_path / "code.pt")  # pickles a function reference
+    with pytest.raises(TorchFileError, match="does not allow"):
+        read_torch_file(tmp_path / "code.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a zip")
+    with pytest.raises(TorchFileError):
+        read_torch_file(tmp_path / "junk.pt")
+    with zipfile.ZipFile(tmp_path / "empty.pt", "w") as z:
+        z.writestr("x/other.txt", "")
+    with pytest.raises(WeightsError, match="corrupt"):
+        load_network(tmp_path / "empty.pt", backend="numpy")
+    with pytest.raises(WeightsError, match="not found"):
+        load_network(tmp_path / "missing.pt", backend="numpy")
+
+
+def test_numpy_network_matches_torch_on_validation_shapes(validation_inputs):
+    """Same weights, same inputs: every output of both networks within 1e-5 (features and GAE
+    logits, of magnitude ~5 and ~100, relative to their largest value)."""
+    ref, mine = load_network(backend="torch"), load_network(backend="numpy")
+    assert (ref.backend, mine.backend) == ("torch", "numpy")
+    for pts in validation_inputs:
+        a, b = ref.predict(pts), mine.predict(pts)
+        for name in ("centers", "radii", "weights", "context_xyz"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-5, err_msg=name)
+        scale = np.abs(a.context_features).max()
+        np.testing.assert_allclose(b.context_features / scale, a.context_features / scale, rtol=0, atol=1e-5)
+        links = prior_links(a.centers, pts)
+        features = np.concatenate([a.centers, a.radii[:, None], a.weights.T @ a.context_features], 1)
+        la, lb = ref.link_logits(features, links), mine.link_logits(features, links)
+        np.testing.assert_allclose(lb / np.abs(la).max(), la / np.abs(la).max(), rtol=0, atol=1e-5)
+
+
+def test_numpy_point_ops_match_torch(validation_inputs):
+    for pts in validation_inputs[:6]:
+        t = torch.from_numpy(pts)[None]
+        np.testing.assert_array_equal(farthest_point_order(pts, 512), ops.farthest_point_order(t, 512)[0].numpy())
+        d2 = square_distance(pts[:300], pts)
+        for radius, k in ((0.08, 8), (0.5, 16)):
+            ref = ops.ball_query(t[:, :300], t, radius, k)[0].numpy()
+            np.testing.assert_array_equal(ball_query(d2, radius, k), ref)
+        d, i = nearest_distance(pts[:50], pts[50:])
+        td, ti = ops.nearest_distance(t[:, :50], t[:, 50:])
+        np.testing.assert_allclose(d, td[0].numpy(), atol=1e-6)
+        np.testing.assert_array_equal(i, ti[0].numpy())
+        centers = np.random.default_rng(0).uniform(-1, 1, (100, 3)).astype(np.float32)
+        existing = initial_graph(torch.from_numpy(centers)[None], t).existing[0].numpy()
+        np.testing.assert_array_equal(prior_links(centers, pts), existing)
+
+
+def test_ball_query_orders_equal_distances_by_index():
+    """Points mirrored about a center are equally far: both backends take the lower indices."""
+    c = np.zeros((1, 3), np.float32)
+    ring = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], np.float32) * 0.5
+    pts = np.vstack([c, ring[::-1], ring])  # indices 1-5 and 6-10 at distance 0.5
+    got = ball_query(square_distance(c, pts), 1.0, 4)
+    np.testing.assert_array_equal(got, [[0, 1, 2, 3]])
+    np.testing.assert_array_equal(ops.ball_query(torch.from_numpy(c)[None], torch.from_numpy(pts)[None], 1.0, 4)[0],
+                                  got)
+
+
+def test_engine_gives_the_same_skeleton_with_either_backend(monkeypatch, validation_inputs):
+    pts = validation_inputs[3]
+    monkeypatch.setenv("POINT2SKELETON_BACKEND", "torch")
+    a = skeletonize(pts, skeletal_points=60)
+    monkeypatch.setenv("POINT2SKELETON_BACKEND", "numpy")
+    b = skeletonize(pts, skeletal_points=60)
+    np.testing.assert_allclose(b.centers, a.centers, atol=1e-5)
+    np.testing.assert_allclose(b.radii, a.radii, atol=1e-5)
+    np.testing.assert_array_equal(b.edges, a.edges)
+    np.testing.assert_array_equal(b.faces, a.faces)
