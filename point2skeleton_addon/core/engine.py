@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from .graph import initial_graph
+from .inference import load_network
 from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
 from .meshing import MeshingOptions, MeshTopology, build_mesh, face_edges, reestimate_radii
-from .model import node_features
-from .ops import farthest_point_order, nearest_distance
-from .prepare import InputError, prepare_points, sample_surface
+from .numpy_ops import farthest_point_order, nearest_distance, prior_links
+from .prepare import InputError, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
-from .weights import load_model
 
 MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
@@ -74,7 +72,8 @@ def skeletonize(
         skeletal_points: number of network spheres N' <= the model's N (default N); fewer are
             a farthest-point subset of the predicted spheres. Refinement may add up to N'/4.
         seed: seeds the subsampling; the same input and seed give the same output.
-        device: torch device for the networks.
+        device: torch device for the networks (the numpy backend, used where torch is absent,
+            runs on the CPU; see ``inference``).
         weights: model file (default: the bundled model).
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
         timings: if given, filled with per-stage milliseconds (prepare, network, graph, mesh).
@@ -86,35 +85,37 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
-    model = load_model(weights)
+    if not hasattr(data, "vertices"):  # bad points are reported before the model (and torch) loads
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
+            validate_points(data, drop_nonfinite=drop_nonfinite)
+    model = load_network(weights, device=device)
     cfg = model.config
     n_model = cfg.skeletal_points
     n = n_model if skeletal_points is None else int(skeletal_points)
     if not 1 <= n <= n_model:
         raise InputError(f"skeletal_points must be between 1 and {n_model} for this model, got {n}")
-    dev = torch.device(device)
 
     with _timed(timings, "prepare"):
         raw, raw_normals = _as_points(data, normals, cfg.input_points, seed, vertices_only)
         prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite,
                               normals=raw_normals if refine else None)
-        pts = torch.from_numpy(prep.points)[None].to(dev)
 
-    with _timed(timings, "network"), torch.inference_mode():
-        model.to(dev)
-        pred = model.points(pts)
+    with _timed(timings, "network"):
+        pred = model.predict(prep.points)
         if n < n_model:
-            keep = farthest_point_order(pred.centers, n)[0]
-            pred.weights = pred.weights[:, :, keep]
-            pred.centers = pred.centers[:, keep]
+            keep = farthest_point_order(pred.centers, n)
+            pred.weights = pred.weights[:, keep]
+            pred.centers = pred.centers[keep]
             closest, _ = nearest_distance(pred.context_xyz, pred.centers)
-            pred.radii = (pred.weights.transpose(1, 2) @ closest[..., None])[..., 0]
+            pred.radii = pred.weights.T @ closest.astype(np.float32)
 
-    with _timed(timings, "graph"), torch.inference_mode():
-        graph = initial_graph(pred.centers, pts)
-        prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
+    with _timed(timings, "graph"):
+        existing = prior_links(pred.centers, prep.points)
+        features = np.concatenate([pred.centers, pred.radii[:, None], pred.weights.T @ pred.context_features], 1)
+        prob = 0.5 + 0.5 * np.tanh(0.5 * model.link_logits(features, existing))  # sigmoid, without overflow
 
-    centers = pred.centers[0].cpu().numpy().astype(np.float64)
+    centers = pred.centers.astype(np.float64)
     refined = prep.normals is not None
     if refined:
         with _timed(timings, "refine"):
@@ -123,10 +124,9 @@ def skeletonize(
             centers = medial.centers
 
     with _timed(timings, "mesh"):
-        weights_np = pred.weights[0].cpu().numpy().astype(np.float64)
-        context = pred.context_xyz[0].cpu().numpy().astype(np.float64)
-        topo = build_mesh(graph.existing[0].cpu().numpy(), prob[0].cpu().numpy(), centers,
-                          pred.radii[0].cpu().numpy(), prep.points.astype(np.float64), options)
+        weights_np = pred.weights.astype(np.float64)
+        context = pred.context_xyz.astype(np.float64)
+        topo = build_mesh(existing, prob, centers, pred.radii, prep.points.astype(np.float64), options)
     if refined:
         with _timed(timings, "refine"):
             edges, faces = inside_links(centers, topo.edges, topo.faces, cloud)
@@ -157,10 +157,11 @@ def skeletonize(
 
 def model_info(weights: str | Path | None = None) -> dict:
     """Name, training data and size of the model, for display and provenance."""
-    model = load_model(weights)
+    model = load_network(weights)
     return {
         "name": model.meta.get("name", model.config.name),
         "data": model.meta.get("data", "unknown"),
         "skeletal_points": model.config.skeletal_points,
         "input_points": model.config.input_points,
+        "backend": model.backend,
     }

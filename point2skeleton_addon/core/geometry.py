@@ -1,12 +1,13 @@
-"""Small vectorized geometry helpers (numpy; torch for the O(N^2) ones): distances to segments
-and triangles, metrics, point areas and the winding number."""
+"""Small vectorized geometry helpers (numpy): distances to segments and triangles, metrics, point
+areas and the winding number."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
 import numpy as np
-import torch
+
+WINDING_CHUNK = 1024  # queries per block of the O(Q P) winding-number sum
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,30 +60,44 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
     """Surface area ``(P,)`` each point of a cloud ``(P, 3)`` stands for: ``pi r^2 / k`` with ``r``
     the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
-    p = torch.as_tensor(np.asarray(points, np.float64))
+    p = np.asarray(points, np.float64)
     kk = min(k, len(p) - 1)
-    r2 = torch.cat([torch.cdist(p[s : s + 2048], p).topk(kk + 1, largest=False).values[:, kk]
-                    for s in range(0, len(p), 2048)]).square()
-    return (np.pi * r2 / k).numpy()
+    sq = (p * p).sum(1)
+    r2 = np.empty(len(p))
+    for s in range(0, len(p), 1024):
+        x = p[s : s + 1024]
+        d2 = (x * x).sum(1)[:, None] + sq[None] - 2 * x @ p.T
+        r2[s : s + 1024] = np.maximum(np.partition(d2, kk, axis=1)[:, kk], 0)
+    return np.pi * r2 / k
 
 
 def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
                   areas: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """``w(query)``: the generalized winding number ``(Q,)`` of an oriented point cloud at
-    points ``(Q, 3)``, with the cloud's tensors prepared once (see ``winding_number``)."""
-    p = torch.as_tensor(np.asarray(points, np.float32))
-    n = torch.as_tensor(np.asarray(normals, np.float32))
-    a = torch.as_tensor(np.asarray(point_areas(points, k) if areas is None else areas, np.float32)) / (4 * np.pi)
-    pn, sq, pt, nt = (p * n).sum(1), (p * p).sum(1), p.T.contiguous(), n.T.contiguous()
+    points ``(Q, 3)``, with the cloud's arrays prepared once (see ``winding_number``)."""
+    p = np.asarray(points, np.float32)
+    n = np.asarray(normals, np.float32)
+    a = (np.asarray(point_areas(points, k) if areas is None else areas) / (4 * np.pi)).astype(np.float32)
+    pn, sq = (p * n).sum(1), (p * p).sum(1)
+    pt, nt = np.ascontiguousarray(p.T), np.ascontiguousarray(n.T)
 
     def field(query: np.ndarray) -> np.ndarray:
-        q = torch.as_tensor(np.asarray(query, np.float32).reshape(-1, 3))
-        out = []
-        for s in range(0, len(q), 2048):
-            x = q[s : s + 2048]
-            dist2 = ((x * x).sum(1)[:, None] + sq[None] - 2 * x @ pt).clamp_min_(1e-12)
-            out.append(((pn[None] - x @ nt) * a[None] / (dist2 * dist2.sqrt())).sum(1))
-        return torch.cat(out).double().numpy() if out else np.zeros(0)
+        q = np.asarray(query, np.float32).reshape(-1, 3)
+        out = np.empty(len(q))
+        for s in range(0, len(q), WINDING_CHUNK):
+            x = q[s : s + WINDING_CHUNK]
+            dist2 = x @ pt
+            dist2 *= -2
+            dist2 += sq[None]
+            dist2 += (x * x).sum(1)[:, None]
+            np.maximum(dist2, 1e-12, out=dist2)
+            dipole = x @ nt
+            np.subtract(pn[None], dipole, out=dipole)
+            dipole *= a[None]
+            dipole /= dist2
+            dipole /= np.sqrt(dist2, out=dist2)
+            out[s : s + WINDING_CHUNK] = dipole.sum(1)
+        return out
 
     return field
 
@@ -95,7 +110,7 @@ def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k
     ``w(q) = sum_i a_i (p_i - q) . n_i / (4 pi |p_i - q|^3)`` over points ``(P, 3)`` with outward
     unit ``normals`` ``(P, 3)``; each point's area ``a_i`` is ``point_areas(points, k)`` unless
     ``areas`` ``(P,)`` are given. About 1 inside the sampled surface and 0 outside; the robust
-    inside test is ``w > 0.5``. Exact sum in float32 (torch, all threads), O(Q P) time; use for up
+    inside test is ``w > 0.5``. Exact sum in float32 (numpy, BLAS for the products), O(Q P) time; use for up
     to ~10^4 points.
     """
     return winding_field(points, normals, k, areas)(query)

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
-import torch
 
 from .geometry import point_areas, winding_field
 from .meshing import face_edges
@@ -67,13 +66,13 @@ def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.n
     then no longer stop the ball at every vertex (the instability of the exact medial axis),
     while a wall farther than ``d`` does.
     """
-    o = torch.as_tensor(np.asarray(origins, np.float64))
-    n = torch.as_tensor(np.asarray(normals, np.float64))
-    q = torch.as_tensor(np.asarray(points, np.float64))
-    along = (o * n).sum(1, keepdim=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
-    sq = (o * o).sum(1, keepdim=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
-    t = torch.where((along > 1e-12) & (sq > 1e-12), sq / along.clamp_min(1e-12) / 2, torch.inf)
-    return t.min(1).values.numpy() if t.shape[1] else np.full(len(o), np.inf)
+    o = np.asarray(origins, np.float64)
+    n = np.asarray(normals, np.float64)
+    q = np.asarray(points, np.float64)
+    along = (o * n).sum(1, keepdims=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
+    sq = (o * o).sum(1, keepdims=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
+    t = np.where((along > 1e-12) & (sq > 1e-12), sq / np.maximum(along, 1e-12) / 2, np.inf)
+    return t.min(1) if t.shape[1] else np.full(len(o), np.inf)
 
 
 def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:

@@ -63,14 +63,23 @@ def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor
         k: neighbours per ball (clamped to ``M``).
 
     Returns:
-        ``(B, S, k)`` int64 indices into ``M``; the nearest neighbour comes first.
+        ``(B, S, k)`` int64 indices into ``M``; the nearest neighbour comes first. Equal
+        distances (common: a center on a shape's mirror plane) are ordered by index, so the
+        result does not depend on how a torch build breaks ties (``numpy_ops.ball_query``
+        gives the same).
     """
     k = min(k, points.shape[1])
-    d, idx = square_distance(centers, points).topk(k, dim=-1, largest=False)
-    return torch.where(d > radius * radius, idx[..., :1], idx)
+    d = square_distance(centers, points) + 0.0  # >= 0 and never -0.0: its bits sort as the values
+    index = torch.arange(points.shape[1], device=points.device)
+    key = (d.contiguous().view(torch.int32).long() << 32) | index  # (distance, index) as one int64
+    idx = (key.topk(k, dim=-1, largest=False).values & 0xFFFFFFFF)
+    return torch.where(d.gather(-1, idx) > radius * radius, idx[..., :1], idx)
 
 
 def nearest_distance(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
-    """For each point of ``a`` ``(B, N, 3)``, distance ``(B, N)`` and index ``(B, N)`` of its nearest in ``b``."""
-    d, idx = square_distance(a, b).min(-1)
-    return d.clamp_min(1e-12).sqrt(), idx
+    """For each point of ``a`` ``(B, N, 3)``, distance ``(B, N)`` and index ``(B, N)`` of its nearest in ``b``.
+
+    The distance is taken from the coordinate differences: ``square_distance``'s expanded form
+    loses ~1e-5 to cancellation at short range in float32."""
+    idx = square_distance(a, b).argmin(-1)
+    return (a - gather(b, idx)).square().sum(-1).clamp_min(1e-12).sqrt(), idx

@@ -6,9 +6,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
-from .ops import farthest_point_order
+from .numpy_ops import farthest_point_order
 
 MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,
@@ -93,7 +92,7 @@ def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
         sel = np.concatenate([sel, rng.integers(len(sel), size=k - len(sel))])
     sel = sel[rng.permutation(len(sel))]
     first = min(k, len(sel)) if len(sel) > k else ordered
-    order = farthest_point_order(torch.from_numpy(x[sel])[None], first)[0].numpy()
+    order = farthest_point_order(x[sel], first)
     if len(sel) > k:
         sel = sel[order]
     else:

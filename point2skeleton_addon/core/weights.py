@@ -1,14 +1,17 @@
-"""Saving and loading the bundled model file (``torch.load(..., weights_only=True)``)."""
+"""Saving and loading the bundled model file (``torch.load(..., weights_only=True)``).
+
+Torch and the model are imported in the functions, so that ``WeightsError`` and the default
+path can be used where torch is absent (``inference``).
+"""
 
 from __future__ import annotations
 
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import torch
-
-from .config import ModelConfig
-from .model import Point2Skeleton
+if TYPE_CHECKING:
+    from .model import Point2Skeleton
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "point2skeleton_cpu.pt"
@@ -20,6 +23,8 @@ class WeightsError(RuntimeError):
 
 def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> None:
     """Write ``{"config", "state_dict", "meta"}``, loadable with ``weights_only=True``."""
+    import torch
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
@@ -28,6 +33,11 @@ def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> N
 
 @functools.lru_cache(maxsize=4)
 def _load_cached(path: str, mtime: float) -> Point2Skeleton:
+    import torch
+
+    from .config import ModelConfig
+    from .model import Point2Skeleton
+
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError as e:
