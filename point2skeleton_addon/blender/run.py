@@ -55,32 +55,46 @@ def skeletonize_objects(
     Nothing is created for a failed object. Raises only for problems that stop every object
     (a missing or corrupt model file, or torch failing to import), after removing anything made.
     """
+    from ..core.prepare import InputError, check_vertices  # numpy only: no engine, trimesh or torch yet
+
+    objects = list(objects)
+    depsgraph = context.evaluated_depsgraph_get()
+    outcome = Outcome()
+    geometry = {}
+    for obj in objects:  # every object is checked before the engine loads, so bad input is reported at once
+        reason = unusable_reason(obj)
+        if reason:
+            outcome.failed[obj.name] = reason
+            continue
+        vertices, tris = world_geometry(obj, depsgraph)
+        try:
+            check_vertices(vertices, len(tris) > 0 and not settings.vertices_only)
+        except InputError as e:
+            outcome.failed[obj.name] = f"'{obj.name}': {e}"
+            continue
+        geometry[obj.name] = vertices, tris
+    if not geometry:
+        return outcome
+
     try:
         from ..core import jobs, model_info
-        from ..core.prepare import InputError
         from ..core.weights import WeightsError
     except ImportError as e:
-        raise RuntimeError(f"cannot import the skeletonization engine (torch or trimesh): {e}") from e
-
+        raise RuntimeError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
     weights = settings.weights or None
     try:
         info = model_info(weights)
     except WeightsError as e:
         raise RuntimeError(str(e)) from e
-    objects = list(objects)
-    depsgraph = context.evaluated_depsgraph_get()
-    outcome = Outcome()
     props = {f"p2s_{k}": v for k, v in asdict(settings).items() if k != "weights"}
     props["p2s_model"] = info["name"]
     for i, obj in enumerate(objects):
         if progress:
             progress(i, len(objects), obj.name)
-        reason = unusable_reason(obj)
-        if reason:
-            outcome.failed[obj.name] = reason
+        if obj.name not in geometry:
             continue
         try:
-            vertices, tris = world_geometry(obj, depsgraph)
+            vertices, tris = geometry[obj.name]
             result = jobs.skeletonize_geometry(
                 vertices, tris, vertices_only=settings.vertices_only, refine=settings.refine,
                 skeletal_points=settings.skeletal_points, seed=settings.seed,

@@ -1,9 +1,26 @@
-"""bpy-free engine: model, losses, graph priors, mesh generation, envelope, I/O and CLI."""
+"""bpy-free engine: model, losses, graph priors, mesh generation, envelope, I/O and CLI.
 
-from .engine import model_info, skeletonize
-from .envelope import envelope
-from .prepare import InputError
-from .skeletal_mesh import SkeletalMesh
-from .weights import WeightsError
+The names below are imported on first use, so that ``core.prepare`` (input checks) loads
+without the engine, trimesh or torch.
+"""
 
-__all__ = ["InputError", "SkeletalMesh", "WeightsError", "envelope", "model_info", "skeletonize"]
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "InputError": "prepare",
+    "SkeletalMesh": "skeletal_mesh",
+    "WeightsError": "weights",
+    "envelope": "envelope",
+    "model_info": "engine",
+    "skeletonize": "engine",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .inference import load_network
+from .inference import load_network, model_card
 from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
 from .meshing import MeshingOptions, MeshTopology, build_mesh, face_edges, reestimate_radii
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
@@ -156,12 +156,12 @@ def skeletonize(
 
 
 def model_info(weights: str | Path | None = None) -> dict:
-    """Name, training data and size of the model, for display and provenance."""
-    model = load_network(weights)
+    """Name, training data and size of the model, for display and provenance (read from the
+    file without building the networks or importing torch)."""
+    config, meta = model_card(weights)
     return {
-        "name": model.meta.get("name", model.config.name),
-        "data": model.meta.get("data", "unknown"),
-        "skeletal_points": model.config.skeletal_points,
-        "input_points": model.config.input_points,
-        "backend": model.backend,
+        "name": meta.get("name", config.name),
+        "data": meta.get("data", "unknown"),
+        "skeletal_points": config.skeletal_points,
+        "input_points": config.input_points,
     }

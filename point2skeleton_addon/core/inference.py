@@ -81,6 +81,29 @@ def choose_backend(backend: str | None = None) -> str:
     return backend
 
 
+def model_card(path: str | Path | None = None) -> tuple[ModelConfig, dict]:
+    """The config and ``meta`` fields of a model file, without loading the networks.
+
+    Raises:
+        WeightsError: naming the file, when it is missing, corrupt or incompatible.
+    """
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if not path.is_file():
+        raise WeightsError(f"model file not found: {path}")
+    return _read_card(str(path.resolve()), path.stat().st_mtime)
+
+
+@functools.lru_cache(maxsize=4)
+def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
+    try:
+        blob = read_torch_file(path)
+        return ModelConfig.from_dict(blob["config"]), dict(blob.get("meta", {}))
+    except TorchFileError as e:
+        raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
+    except (KeyError, TypeError, ValueError) as e:
+        raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
+
+
 @functools.lru_cache(maxsize=4)
 def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
     try:

@@ -13,7 +13,7 @@ import trimesh
 
 from .engine import skeletonize
 from .envelope import envelope
-from .prepare import InputError
+from .prepare import check_vertices
 from .skeletal_mesh import SkeletalMesh
 
 ENVELOPE_MODES = ("watertight", "primitives")
@@ -44,13 +44,10 @@ def skeletonize_geometry(
     refused (``InputError``) rather than dropped, so a broken object is reported, not guessed.
     ``envelope_mode`` is None, "watertight" or "primitives".
     """
-    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    if len(v) and not np.isfinite(v).all():
-        bad = int((~np.isfinite(v).all(1)).sum())
-        raise InputError(f"{bad} of {len(v)} vertices have NaN or inf coordinates")
+    has_faces = faces is not None and len(faces) > 0
+    v = check_vertices(vertices, has_faces and not vertices_only)
     if envelope_mode not in (None, *ENVELOPE_MODES):
         raise ValueError(f"envelope_mode must be one of {ENVELOPE_MODES} or None, got {envelope_mode!r}")
-    has_faces = faces is not None and len(faces) > 0
     data = trimesh.Trimesh(v, np.asarray(faces).reshape(-1, 3), process=False) if has_faces else v
     skel = skeletonize(data, skeletal_points=skeletal_points, seed=seed, weights=weights,
                        vertices_only=vertices_only, refine=refine, drop_nonfinite=False)

@@ -68,6 +68,22 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
     return arr
 
 
+def check_vertices(vertices: np.ndarray, has_faces: bool = False) -> np.ndarray:
+    """Vertices ``(M, 3)`` (any shape that reshapes to it) as float64, refusing NaN or inf
+    coordinates (``InputError``) rather than dropping them; without faces (points to use as
+    they are) also checked by ``validate_points``. Cheap: the Blender layer runs it before the
+    engine (and torch) loads."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if len(v) and not np.isfinite(v).all():
+        bad = int((~np.isfinite(v).all(1)).sum())
+        raise InputError(f"{bad} of {len(v)} vertices have NaN or inf coordinates")
+    if has_faces:
+        if not len(v):
+            raise InputError("the input has no points")
+        return v
+    return validate_points(v, drop_nonfinite=False)
+
+
 def prepare_points(points: np.ndarray, k: int, ordered: int, *, seed: int = 0,
                    drop_nonfinite: bool = True, normals: np.ndarray | None = None) -> PreparedInput:
     """Validate, normalize and subsample ``(M, 3)`` points to exactly ``k``.
