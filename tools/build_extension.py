@@ -1,14 +1,22 @@
-"""Build installable extension zips with Blender's own extension builder.
+"""Build installable extension zips, one per platform and Blender Python, with Blender's builder.
 
-Copies the extension into a staging folder, downloads the runtime wheels of
-``tools/requirements-runtime.txt`` (and their dependencies, minus numpy, which Blender ships)
-for each target platform, writes ``platforms`` and ``wheels`` into the staged manifest, then runs
-``blender_ext.py build`` (from the bpy module, or ``blender --command extension build``) and
-``validate`` on every zip.
+For each target it copies the extension into a staging folder, downloads the runtime wheels of
+``tools/requirements-runtime.txt`` for that platform and Python (minus numpy, which Blender
+ships), writes ``platforms``, ``wheels`` and the Blender version range into the staged
+manifest, then runs ``blender_ext.py build`` (from the bpy module, or ``blender --command
+extension build``) and ``validate`` on the zip.
 
-    python tools/build_extension.py                       # linux-x64, Python 3.11 (Blender 4.2-5.0)
-    python tools/build_extension.py --platforms linux-x64 windows-x64 macos-arm64 --split-platforms
-    python tools/build_extension.py --python 3.13         # Blender 5.1+
+Dependencies are resolved here, not by pip: pip evaluates dependency markers against this
+machine (torch's Linux-only CUDA requirements would be pulled for a Windows zip), so each wheel
+is fetched with ``--no-deps`` and its ``Requires-Dist`` markers are evaluated for the target.
+
+Torch is bundled where a CPU wheel of the pinned version exists (``TORCH_CPU``); elsewhere the
+zip runs the same model with the numpy inference path (``core/numpy_net.py``).
+
+    python tools/build_extension.py                          # linux-x64, Python 3.11 (Blender 4.2-5.0)
+    python tools/build_extension.py --python 3.13            # linux-x64, Blender 5.1+
+    python tools/build_extension.py --platforms windows-x64 macos-arm64 --python 3.11 3.13
+    python tools/build_extension.py --all                    # every platform x both Pythons, with a size table
 """
 
 from __future__ import annotations
@@ -17,16 +25,23 @@ import argparse
 import glob
 import importlib.util
 import json
+import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
+
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUIREMENTS = ROOT / "tools" / "requirements-runtime.txt"
 SOURCES = ("__init__.py", "blender_manifest.toml", "point2skeleton_addon")
-NOT_BUNDLED = ("numpy",)  # Blender ships it
+NOT_BUNDLED = {"numpy"}  # Blender ships it
+PYTHONS = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}  # Blender versions [min, max) per Python
 
 PIP_PLATFORMS = {
     "linux-x64": ["manylinux_2_28_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64", "linux_x86_64"],
@@ -34,6 +49,34 @@ PIP_PLATFORMS = {
     "windows-x64": ["win_amd64"],
     "macos-arm64": ["macosx_11_0_arm64", "macosx_12_0_arm64", "macosx_13_0_arm64", "macosx_14_0_arm64"],
 }
+MARKERS = {  # packaging.markers environment of each target (python_version is added per build)
+    "linux-x64": {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "x86_64",
+                  "os_name": "posix"},
+    "linux-arm64": {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "aarch64",
+                    "os_name": "posix"},
+    "windows-x64": {"sys_platform": "win32", "platform_system": "Windows", "platform_machine": "AMD64",
+                    "os_name": "nt"},
+    "macos-arm64": {"sys_platform": "darwin", "platform_system": "Darwin", "platform_machine": "arm64",
+                    "os_name": "posix"},
+}
+# Where the pinned torch has a CPU wheel, and its local version label. Measured for 2.13.0: the
+# Windows and macOS wheels on the index are CPU builds; the Linux ones there (x86_64 and aarch64,
+# both Pythons) are CUDA builds (plus ~3 GB of NVIDIA wheels); a Linux x64 CPU build ("+cpu")
+# is reachable here for Python 3.11 only. A target without one gets the numpy inference path.
+TORCH_CPU = {"windows-x64": "", "macos-arm64": "", "linux-x64": "+cpu"}
+GPU_REQUIREMENT = re.compile(r"^(nvidia-|cuda-|triton)")
+
+
+@dataclass
+class Built:
+    """A validated zip: its target, whether torch is in it, zip size and installed size (bytes)."""
+
+    path: Path
+    platform: str
+    python: str
+    torch: bool
+    size: int
+    installed: int
 
 
 def blender_ext_command(blender: str | None) -> list[str]:
@@ -50,27 +93,74 @@ def blender_ext_command(blender: str | None) -> list[str]:
     return [sys.executable, found[0]]
 
 
-def download_wheels(platform: str, python: str, dest: Path) -> list[Path]:
-    """Runtime wheels for one platform and Python version, without the ones Blender ships."""
-    if platform not in PIP_PLATFORMS:
-        raise SystemExit(f"unknown platform {platform}; choose from {', '.join(PIP_PLATFORMS)}")
+def marker_env(platform: str, python: str) -> dict[str, str]:
+    return {**MARKERS[platform], "python_version": python, "python_full_version": f"{python}.0",
+            "implementation_name": "cpython", "platform_python_implementation": "CPython", "extra": ""}
+
+
+def fetch(requirement: str, platform: str, python: str, cache: Path) -> Path | None:
+    """Download one wheel (no dependencies) for the target into ``cache``; None if unreachable."""
     tag = python.replace(".", "")
-    cmd = [sys.executable, "-m", "pip", "download", "--quiet", "-r", str(REQUIREMENTS), "--dest", str(dest),
-           "--only-binary=:all:", "--python-version", python, "--implementation", "cp",
-           "--abi", f"cp{tag}", "--abi", "abi3", "--abi", "none"]
+    cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--only-binary=:all:", "--dest", str(cache),
+           "--python-version", python, "--implementation", "cp",
+           "--abi", f"cp{tag}", "--abi", "abi3", "--abi", "none", requirement]
     for p in PIP_PLATFORMS[platform]:
         cmd += ["--platform", p]
-    if subprocess.run(cmd).returncode != 0:
-        raise SystemExit(f"error: the runtime wheels for {platform}, Python {python} are not reachable from here "
-                         "(pip's message is above); build this target where they are")
-    wheels = sorted(dest.glob("*.whl"))
-    for w in wheels:
-        if w.name.split("-")[0].lower() in NOT_BUNDLED:
-            w.unlink()
-    return sorted(dest.glob("*.whl"))
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    found = re.findall(r"(?:Saved|File was already downloaded) (\S+\.whl)", run.stdout)
+    if run.returncode != 0 or not found:
+        return None
+    return Path(found[-1])
 
 
-def stage(platforms: list[str], python: str, workdir: Path) -> Path:
+def requires(wheel: Path) -> list[Requirement]:
+    """The wheel's ``Requires-Dist`` entries."""
+    with zipfile.ZipFile(wheel) as z:
+        meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+        text = z.read(meta).decode()
+    return [Requirement(line.split(":", 1)[1].strip()) for line in text.splitlines()
+            if line.startswith("Requires-Dist:")]
+
+
+def resolve(platform: str, python: str, cache: Path) -> tuple[list[Path], bool]:
+    """Wheels for one target (top-level pins first, then their dependencies whose markers hold
+    for the target) and whether torch is among them."""
+    env = marker_env(platform, python)
+    pins = [Requirement(line.split("#")[0].strip()) for line in REQUIREMENTS.read_text().splitlines()
+            if line.split("#")[0].strip()]
+    queue, wheels, seen, with_torch = [], [], set(), False
+    for req in pins:
+        name = canonicalize_name(req.name)
+        if name == "torch":
+            if platform not in TORCH_CPU:
+                continue
+            req = Requirement(f"torch=={next(iter(req.specifier)).version}{TORCH_CPU[platform]}")
+        queue.append(req)
+    while queue:
+        req = queue.pop(0)
+        name = canonicalize_name(req.name)
+        if name in seen or name in NOT_BUNDLED:
+            continue
+        seen.add(name)
+        wheel = fetch(f"{req.name}{req.specifier}", platform, python, cache)
+        if wheel is None:
+            if name == "torch" and platform.startswith("linux"):
+                print(f"  {platform} py{python}: no CPU torch wheel ({req}) reachable: numpy inference")
+                continue
+            raise SystemExit(f"error: no wheel of {req} for {platform}, Python {python} on the package index")
+        deps = [r for r in requires(wheel) if r.marker is None or r.marker.evaluate(env)]
+        if name == "torch":
+            gpu = [str(r) for r in deps if GPU_REQUIREMENT.match(canonicalize_name(r.name))]
+            if gpu:
+                raise SystemExit(f"error: {wheel.name} is a GPU build (needs {', '.join(gpu[:3])}, ...)")
+            with_torch = True
+        wheels.append(wheel)
+        queue += deps
+    return wheels, with_torch
+
+
+def stage(platform: str, python: str, workdir: Path, cache: Path) -> tuple[Path, bool]:
+    """The extension's files, its wheels and the target's manifest fields, in ``workdir``."""
     src = workdir / "point2skeleton"
     src.mkdir()
     for name in SOURCES:
@@ -79,53 +169,76 @@ def stage(platforms: list[str], python: str, workdir: Path) -> Path:
             shutil.copytree(path, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         else:
             shutil.copy2(path, src / name)
-    wheels: list[Path] = []
-    for platform in platforms:
-        got = download_wheels(platform, python, workdir / "download" / platform)
-        (src / "wheels").mkdir(exist_ok=True)
-        for w in got:
-            if not (src / "wheels" / w.name).exists():
-                shutil.copy2(w, src / "wheels" / w.name)
-            wheels.append(src / "wheels" / w.name)
-    names = sorted({w.name for w in wheels})
-    manifest = (src / "blender_manifest.toml").read_text()
-    lines = manifest.splitlines()
+    wheels, with_torch = resolve(platform, python, cache)
+    (src / "wheels").mkdir()
+    for w in wheels:
+        shutil.copy2(w, src / "wheels" / w.name)
+    lo, hi = PYTHONS[python]
+    lines = (src / "blender_manifest.toml").read_text().splitlines()
+    lines = [line for line in lines if not line.startswith("blender_version_min")]
     first_table = next(i for i, line in enumerate(lines) if line.startswith("["))
-    extra = [f"platforms = {json.dumps(platforms)}", "wheels = ["] + [f'  "./wheels/{n}",' for n in names] + ["]", ""]
+    extra = [f'blender_version_min = "{lo}"'] + ([f'blender_version_max = "{hi}"'] if hi else [])
+    extra += [f"platforms = {json.dumps([platform])}", "wheels = ["]
+    extra += [f'  "./wheels/{w.name}",' for w in sorted(wheels, key=lambda w: w.name)] + ["]", ""]
     (src / "blender_manifest.toml").write_text("\n".join(lines[:first_table] + extra + lines[first_table:]) + "\n")
-    return src
+    return src, with_torch
 
 
-def build(platforms: list[str], python: str, output_dir: Path, split: bool, blender: str | None) -> list[Path]:
-    """Build (and validate) the zips; returns their paths."""
-    tool = blender_ext_command(blender)
-    output_dir = output_dir.resolve()
-    output_dir.mkdir(parents=True, exist_ok=True)
+def installed_size(zip_path: Path) -> int:
+    """Bytes on disk after Blender installs the zip: its files plus every wheel unpacked."""
+    total = 0
+    with zipfile.ZipFile(zip_path) as z:
+        for info in z.infolist():
+            if info.filename.endswith(".whl"):
+                with z.open(info) as f, zipfile.ZipFile(f) as wheel:
+                    total += sum(i.file_size for i in wheel.infolist())
+            else:
+                total += info.file_size
+    return total
+
+
+def build_one(platform: str, python: str, output_dir: Path, tool: list[str], cache: Path) -> Built:
+    """Build and validate one zip, ``point2skeleton-<platform>-py<python>.zip``."""
+    if platform not in PIP_PLATFORMS:
+        raise SystemExit(f"unknown platform {platform}; choose from {', '.join(PIP_PLATFORMS)}")
+    if python not in PYTHONS:
+        raise SystemExit(f"unknown Python {python}; choose from {', '.join(PYTHONS)}")
+    out = output_dir.resolve() / f"point2skeleton-{platform}-py{python}.zip"
+    out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="p2s-build-") as tmp:
-        src = stage(platforms, python, Path(tmp))
-        before = set(output_dir.glob("*.zip"))
-        cmd = tool + ["build", "--source-dir", str(src)]
-        if split:
-            cmd += ["--output-dir", str(output_dir), "--split-platforms"]
-        else:
-            cmd += ["--output-filepath", str(output_dir / f"point2skeleton-{'-'.join(platforms)}-py{python}.zip")]
-        subprocess.run(cmd, check=True)
-    zips = sorted(set(output_dir.glob("*.zip")) - before) or sorted(output_dir.glob("*.zip"))
-    for z in zips:
-        subprocess.run(tool + ["validate", str(z)], check=True)
-    return zips
+        src, with_torch = stage(platform, python, Path(tmp), cache)
+        out.unlink(missing_ok=True)
+        subprocess.run(tool + ["build", "--source-dir", str(src), "--output-filepath", str(out)], check=True,
+                       stdout=subprocess.DEVNULL)
+    subprocess.run(tool + ["validate", str(out)], check=True, stdout=subprocess.DEVNULL)
+    return Built(out, platform, python, with_torch, out.stat().st_size, installed_size(out))
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--platforms", nargs="+", default=["linux-x64"], choices=sorted(PIP_PLATFORMS))
-    p.add_argument("--python", default="3.11", help="3.11 for Blender 4.2-5.0, 3.13 for Blender 5.1+")
+    p.add_argument("--python", nargs="+", default=["3.11"], choices=sorted(PYTHONS),
+                   help="3.11 for Blender 4.2-5.0, 3.13 for Blender 5.1+")
+    p.add_argument("--all", action="store_true", help="every platform for both Pythons")
     p.add_argument("--output-dir", type=Path, default=ROOT / "dist")
-    p.add_argument("--split-platforms", action="store_true", help="one zip per platform")
+    p.add_argument("--cache", type=Path, default=ROOT / "dist" / "wheel-cache", help="downloaded wheels, reused")
     p.add_argument("--blender", help="use this Blender executable's extension tool instead of the bpy module's")
     args = p.parse_args(argv)
-    for z in build(args.platforms, args.python, args.output_dir, args.split_platforms, args.blender):
-        print(f"built {z} ({z.stat().st_size / 2**20:.0f} MiB)")
+    platforms, pythons = (list(PIP_PLATFORMS), list(PYTHONS)) if args.all else (args.platforms, args.python)
+    tool = blender_ext_command(args.blender)
+    args.cache.mkdir(parents=True, exist_ok=True)
+    built = []
+    for platform in platforms:
+        for python in pythons:
+            b = build_one(platform, python, args.output_dir, tool, args.cache)
+            built.append(b)
+            print(f"built {b.path} ({b.size / 2**20:.0f} MiB, {b.installed / 2**20:.0f} MiB installed, "
+                  f"{'torch' if b.torch else 'numpy'} inference)", flush=True)
+    if len(built) > 1:
+        print("\n| zip | inference | zip MiB | installed MiB |\n| --- | --- | --- | --- |")
+        for b in built:
+            print(f"| {b.path.name} | {'torch' if b.torch else 'numpy'} | {b.size / 2**20:.0f} | "
+                  f"{b.installed / 2**20:.0f} |")
 
 
 if __name__ == "__main__":

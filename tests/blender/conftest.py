@@ -1,6 +1,7 @@
-"""Blender tests: build the extension zip, install it into a temporary user-resources folder
-with the bpy module, and enable it. Run them in an environment without torch
-(``.venv-blender``) so that the extension's bundled wheels are what gets used."""
+"""Blender tests: build the extension zip for this Python (3.11: Blender 4.2-5.0, 3.13: 5.1+),
+install it into a temporary user-resources folder with the bpy module, and enable it. Run them
+in an environment without torch (``.venv-blender*``) so that the extension's bundled wheels
+(or, where the zip has no torch, its numpy inference) are what gets used."""
 
 from __future__ import annotations
 
@@ -22,14 +23,23 @@ import pytest  # noqa: E402
 from procedural import select  # noqa: E402, F401  (re-exported for the tests)
 
 MODULE = "bl_ext.user_default.point2skeleton"
+PYTHON = f"{sys.version_info.major}.{sys.version_info.minor}"
 
 
 @pytest.fixture(scope="session")
 def extension_zip(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"), "--output-dir", str(out)],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"), "--output-dir", str(out),
+                    "--python", PYTHON], check=True, stdout=subprocess.DEVNULL)
     return next(out.glob("*.zip"))
+
+
+@pytest.fixture(scope="session")
+def bundles_torch(extension_zip) -> bool:
+    """Whether the zip brings torch (else it runs the numpy inference path)."""
+    import zipfile
+
+    return any(n.startswith("wheels/torch-") for n in zipfile.ZipFile(extension_zip).namelist())
 
 
 @pytest.fixture(scope="session")

@@ -29,11 +29,22 @@ def _axis_distance(points, start, end):
     return np.linalg.norm(points - (start + t[:, None] * d), axis=1)
 
 
-def test_torch_comes_from_the_bundled_wheels(extension):
-    import torch
+def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
+    """Torch from the zip where it bundles torch; else no torch at all and the numpy path."""
+    network = extension.point2skeleton_addon.core.inference.load_network()
+    if bundles_torch:
+        import torch
 
-    assert torch.__file__.startswith(USER_RESOURCES)
-    assert "extensions" in torch.__file__
+        assert torch.__file__.startswith(USER_RESOURCES)
+        assert "extensions" in torch.__file__
+        assert network.backend == "torch"
+    else:
+        with pytest.raises(ImportError):
+            import torch  # noqa: F401
+        assert network.backend == "numpy"
+    import trimesh
+
+    assert trimesh.__file__.startswith(USER_RESOURCES)
 
 
 def test_point_cloud_mesh_gives_inscribed_spheres_in_world_space(scene):
@@ -76,6 +87,7 @@ def test_surface_mesh_uses_modifiers_and_the_world_transform(scene):
     assert 0.08 < np.median(radii) < 0.3
 
 
+@pytest.mark.skipif(bpy.app.version < (4, 3, 0), reason="Blender 4.2 cannot convert a mesh to a point cloud")
 def test_pointcloud_object(scene):
     src = mesh_object("cloud", capsule_points(seed=1))
     select(src)
@@ -169,14 +181,54 @@ def test_missing_or_corrupt_weights_are_cancelled(scene, tmp_path, content):
     _cancelled(f"model file .*{path.name}")
 
 
-def test_failed_torch_import_is_cancelled(scene, monkeypatch):
+def test_failed_torch_import_falls_back_to_numpy_inference(scene, monkeypatch):
     import sys
 
     for name in [m for m in sys.modules if m.startswith(f"{MODULE}.point2skeleton_addon.core")]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "torch", None)
     select(mesh_object("capsule", capsule_points()))
+    assert _run(skeletal_points=32) == {"FINISHED"}
+    centers, radii = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
+    assert (_axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0])) < 0.25).all()
+    assert sys.modules[f"{MODULE}.point2skeleton_addon.core.inference"].load_network().backend == "numpy"
+
+
+def test_failed_engine_import_is_cancelled(scene, monkeypatch):
+    import sys
+
+    for name in [m for m in sys.modules if m.startswith(f"{MODULE}.point2skeleton_addon.core")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "trimesh", None)
+    select(mesh_object("capsule", capsule_points()))
     _cancelled("cannot import the skeletonization engine")
+
+
+def test_bad_selection_is_reported_before_the_engine_loads(extension):
+    """A fresh Blender session: an empty mesh is refused with neither torch nor trimesh imported."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(f"""
+        import sys, bpy, addon_utils
+        addon_utils.enable("{MODULE}")
+        mesh = bpy.data.meshes.new("empty")
+        obj = bpy.data.objects.new("empty", mesh)
+        bpy.context.scene.collection.objects.link(obj)
+        for o in bpy.context.scene.objects:
+            o.select_set(o is obj)
+        bpy.context.view_layer.objects.active = obj
+        try:
+            bpy.ops.point2skeleton.skeletonize()
+        except RuntimeError as e:
+            print("REPORT", str(e).strip().splitlines()[-1])
+        print("LOADED", sorted(m for m in ("torch", "trimesh", "manifold3d", "networkx") if m in sys.modules))
+    """)
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    lines = run.stdout.splitlines()
+    assert any(line.startswith("REPORT") and "'empty'" in line and "no points" in line for line in lines), run.stdout
+    assert "LOADED []" in lines, run.stdout + run.stderr
 
 
 def test_unregister_and_register_twice(scene):
@@ -196,11 +248,14 @@ def test_panel_and_menu_are_registered(extension):
 
 
 def test_zip_bundles_the_wheels_and_leaves_out_development_files(extension_zip):
+    import sys
     import zipfile
 
     names = zipfile.ZipFile(extension_zip).namelist()
     wheels = [n for n in names if n.startswith("wheels/")]
-    assert any(n.startswith("wheels/torch-2.13.0") for n in wheels)
+    # torch 2.13.0 has a Linux x64 CPU wheel for Python 3.11 only; the 3.13 zip runs numpy inference
+    assert any(n.startswith("wheels/torch-2.13.0+cpu") for n in wheels) == (sys.version_info < (3, 12))
+    assert not any("nvidia" in n or "triton" in n for n in wheels)
     assert any(n.startswith("wheels/trimesh-") for n in wheels) and any("manifold3d" in n for n in wheels)
     assert not any(n.startswith("wheels/numpy-") for n in wheels)
     assert "point2skeleton_addon/weights/point2skeleton_cpu.pt" in names
