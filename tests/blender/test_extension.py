@@ -31,7 +31,9 @@ def _axis_distance(points, start, end):
 
 def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
     """Torch from the zip where it bundles torch; else no torch at all and the numpy path."""
-    network = extension.point2skeleton_addon.core.inference.load_network()
+    import importlib
+
+    network = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.inference").load_network()
     if bundles_torch:
         import torch
 
