@@ -4,11 +4,13 @@ The engine gets each shape's normals, so the medial refinement runs, as for a me
 
     python tools/bench.py            # 30 shapes, torch's default thread count
     python tools/bench.py --threads 1
+    python tools/bench.py --backend numpy   # the torch-free inference path (Linux x64 + Blender 5.1+)
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,6 +24,7 @@ sys.path.insert(0, str(ROOT))
 import shapenet  # noqa: E402
 
 from point2skeleton_addon.core import envelope, skeletonize  # noqa: E402
+from point2skeleton_addon.core.inference import load_network  # noqa: E402
 
 STAGES = ("prepare", "network", "graph", "refine", "mesh")
 ENGINE = "network+graph+refine+mesh"
@@ -33,7 +36,10 @@ def main(argv=None) -> None:
     p.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
     p.add_argument("--shapes", type=int, default=30)
     p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--backend", choices=("torch", "numpy"), help="network backend (default: torch if it imports)")
     args = p.parse_args(argv)
+    if args.backend:
+        os.environ["POINT2SKELETON_BACKEND"] = args.backend
     if args.threads:
         torch.set_num_threads(args.threads)
     data = shapenet.load(args.data, "val")
@@ -54,7 +60,8 @@ def main(argv=None) -> None:
     t_big: dict = {}
     skeletonize(big, timings=t_big)
 
-    print(f"torch threads: {torch.get_num_threads()}, {len(rows)} validation shapes of 2000 points, median ms")
+    print(f"backend: {load_network().backend}, torch threads: {torch.get_num_threads()}, {len(rows)} validation "
+          "shapes of 2000 points, median ms")
     print("| stage | median ms | p90 ms |")
     print("| --- | --- | --- |")
     for key in (*STAGES, ENGINE, "total"):

@@ -122,10 +122,20 @@ def requires(wheel: Path) -> list[Requirement]:
             if line.startswith("Requires-Dist:")]
 
 
+def for_target(requirements: list[Requirement], platform: str, python: str) -> list[Requirement]:
+    """The requirements whose markers hold on the target (not on this machine)."""
+    env = marker_env(platform, python)
+    return [r for r in requirements if r.marker is None or r.marker.evaluate(env)]
+
+
+def gpu_requirements(requirements: list[Requirement]) -> list[Requirement]:
+    """The CUDA/NVIDIA/Triton ones: a torch wheel that needs them is a GPU build."""
+    return [r for r in requirements if GPU_REQUIREMENT.match(canonicalize_name(r.name))]
+
+
 def resolve(platform: str, python: str, cache: Path) -> tuple[list[Path], bool]:
     """Wheels for one target (top-level pins first, then their dependencies whose markers hold
     for the target) and whether torch is among them."""
-    env = marker_env(platform, python)
     pins = [Requirement(line.split("#")[0].strip()) for line in REQUIREMENTS.read_text().splitlines()
             if line.split("#")[0].strip()]
     queue, wheels, seen, with_torch = [], [], set(), False
@@ -148,11 +158,11 @@ def resolve(platform: str, python: str, cache: Path) -> tuple[list[Path], bool]:
                 print(f"  {platform} py{python}: no CPU torch wheel ({req}) reachable: numpy inference")
                 continue
             raise SystemExit(f"error: no wheel of {req} for {platform}, Python {python} on the package index")
-        deps = [r for r in requires(wheel) if r.marker is None or r.marker.evaluate(env)]
+        deps = for_target(requires(wheel), platform, python)
         if name == "torch":
-            gpu = [str(r) for r in deps if GPU_REQUIREMENT.match(canonicalize_name(r.name))]
+            gpu = gpu_requirements(deps)
             if gpu:
-                raise SystemExit(f"error: {wheel.name} is a GPU build (needs {', '.join(gpu[:3])}, ...)")
+                raise SystemExit(f"error: {wheel.name} is a GPU build (needs {', '.join(map(str, gpu[:3]))}, ...)")
             with_torch = True
         wheels.append(wheel)
         queue += deps
