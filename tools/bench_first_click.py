@@ -38,7 +38,8 @@ SESSION = f"""
 MODULE = "{MODULE}"
 import json, sys, time
 start = time.perf_counter()
-import addon_utils, bpy
+import bpy
+import addon_utils
 import numpy as np
 addon_utils.enable(MODULE)
 ready = time.perf_counter()
@@ -78,8 +79,10 @@ print("RESULT " + json.dumps({{"case": case, "clicks_ms": clicks, "result": resu
 
 
 def run_session(case: str, env: dict) -> dict:
-    out = subprocess.run([sys.executable, "-c", SESSION, case], env=env, capture_output=True, text=True, check=True)
-    line = next(ln for ln in out.stdout.splitlines() if ln.startswith("RESULT "))
+    out = subprocess.run([sys.executable, "-c", SESSION, case], env=env, capture_output=True, text=True)
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
+    if out.returncode or line is None:
+        raise SystemExit(f"session {case} failed:\n{out.stdout[-2000:]}\n{out.stderr[-3000:]}")
     return json.loads(line[len("RESULT "):])
 
 
