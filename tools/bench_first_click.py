@@ -60,19 +60,20 @@ obj = bpy.data.objects.new(case, mesh)
 bpy.context.scene.collection.objects.link(obj)
 obj.select_set(True)
 bpy.context.view_layer.objects.active = obj
-clicks = []
+clicks, cpu = [], []
 for _ in range(1 if case == "bad" else 2):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     try:
         result = sorted(bpy.ops.point2skeleton.skeletonize())
     except RuntimeError as e:
         result = str(e).strip().splitlines()[-1]
     clicks.append(1000 * (time.perf_counter() - t))
+    cpu.append(1000 * (time.process_time() - c))
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
 core = sys.modules.get(MODULE + ".point2skeleton_addon.core.inference")
 backend = core.load_network().backend if core and case != "bad" else None
-print("RESULT " + json.dumps({{"case": case, "clicks_ms": clicks, "result": result, "backend": backend,
+print("RESULT " + json.dumps({{"case": case, "clicks_ms": clicks, "cpu_ms": cpu, "result": result, "backend": backend,
                              "session_start_ms": 1000 * (ready - start),
                              "loaded": sorted(m for m in ("torch", "trimesh", "networkx") if m in sys.modules)}}))
 """
@@ -104,17 +105,20 @@ def main(argv=None) -> None:
         import bpy
 
         print(f"bpy {bpy.app.version_string}, Python {python}, {zip_path.name}, {args.runs} fresh sessions per case")
-        print("| case | click 1 median ms | max ms | click 2 median ms | result | modules loaded | network |")
-        print("| --- | --- | --- | --- | --- | --- | --- |")
+        print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; cpu ms: process CPU time of the click")
+        print("| case | click 1 median ms | max ms | cpu ms | click 2 median ms | cpu ms | result | modules loaded "
+              "| network |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for case in ("bad", "cloud", "sphere"):
             rows = [run_session(case, env) for _ in range(args.runs)]
             first = [r["clicks_ms"][0] for r in rows]
+            cpu1 = np.median([r["cpu_ms"][0] for r in rows])
             second = [r["clicks_ms"][1] for r in rows if len(r["clicks_ms"]) > 1]
-            print(f"| {case} | {np.median(first):.0f} | {max(first):.0f} | "
-                  f"{np.median(second):.0f} | {rows[0]['result']} | {', '.join(rows[0]['loaded']) or '-'} | "
-                  f"{rows[0]['backend'] or '-'} |" if second else
-                  f"| {case} | {np.median(first):.0f} | {max(first):.0f} | - | {rows[0]['result']} | "
-                  f"{', '.join(rows[0]['loaded']) or '-'} | - |", flush=True)
+            cpu2 = [r["cpu_ms"][1] for r in rows if len(r["cpu_ms"]) > 1]
+            later = f"{np.median(second):.0f} | {np.median(cpu2):.0f}" if second else "- | -"
+            print(f"| {case} | {np.median(first):.0f} | {max(first):.0f} | {cpu1:.0f} | {later} | "
+                  f"{rows[0]['result']} | {', '.join(rows[0]['loaded']) or '-'} | {rows[0]['backend'] or '-'} |",
+                  flush=True)
 
 
 if __name__ == "__main__":
