@@ -84,7 +84,7 @@ def run_session(case: str, env: dict) -> dict:
     line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
     if out.returncode or line is None:
         raise SystemExit(f"session {case} failed:\n{out.stdout[-2000:]}\n{out.stderr[-3000:]}")
-    return json.loads(line[len("RESULT "):])
+    return json.loads(line[len("RESULT ") :])
 
 
 def main(argv=None) -> None:
@@ -96,18 +96,24 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory(prefix="p2s-bench-") as tmp:
         zip_path = args.zip
         if zip_path is None:
-            subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"), "--python", python,
-                            "--output-dir", tmp], check=True, stdout=subprocess.DEVNULL)
+            subprocess.run(
+                [sys.executable, str(ROOT / "tools" / "build_extension.py"), "--python", python, "--output-dir", tmp],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
             zip_path = next(Path(tmp).glob("*.zip"))
         env = {**os.environ, "BLENDER_USER_RESOURCES": str(Path(tmp) / "user")}  # never the real config
-        subprocess.run([sys.executable, "-c", textwrap.dedent(INSTALL), str(zip_path)], env=env, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [sys.executable, "-c", textwrap.dedent(INSTALL), str(zip_path)], env=env, check=True, capture_output=True
+        )
         import bpy
 
         print(f"bpy {bpy.app.version_string}, Python {python}, {zip_path.name}, {args.runs} fresh sessions per case")
         print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; cpu ms: process CPU time of the click")
-        print("| case | click 1 median ms | max ms | cpu ms | click 2 median ms | cpu ms | result | modules loaded "
-              "| network |")
+        print(
+            "| case | click 1 median ms | max ms | cpu ms | click 2 median ms | cpu ms | result | modules loaded "
+            "| network |"
+        )
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for case in ("bad", "cloud", "sphere"):
             rows = [run_session(case, env) for _ in range(args.runs)]
@@ -116,9 +122,11 @@ def main(argv=None) -> None:
             second = [r["clicks_ms"][1] for r in rows if len(r["clicks_ms"]) > 1]
             cpu2 = [r["cpu_ms"][1] for r in rows if len(r["cpu_ms"]) > 1]
             later = f"{np.median(second):.0f} | {np.median(cpu2):.0f}" if second else "- | -"
-            print(f"| {case} | {np.median(first):.0f} | {max(first):.0f} | {cpu1:.0f} | {later} | "
-                  f"{rows[0]['result']} | {', '.join(rows[0]['loaded']) or '-'} | {rows[0]['backend'] or '-'} |",
-                  flush=True)
+            print(
+                f"| {case} | {np.median(first):.0f} | {max(first):.0f} | {cpu1:.0f} | {later} | "
+                f"{rows[0]['result']} | {', '.join(rows[0]['loaded']) or '-'} | {rows[0]['backend'] or '-'} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

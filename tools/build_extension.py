@@ -50,14 +50,30 @@ PIP_PLATFORMS = {
     "macos-arm64": ["macosx_11_0_arm64", "macosx_12_0_arm64", "macosx_13_0_arm64", "macosx_14_0_arm64"],
 }
 MARKERS = {  # packaging.markers environment of each target (python_version is added per build)
-    "linux-x64": {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "x86_64",
-                  "os_name": "posix"},
-    "linux-arm64": {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "aarch64",
-                    "os_name": "posix"},
-    "windows-x64": {"sys_platform": "win32", "platform_system": "Windows", "platform_machine": "AMD64",
-                    "os_name": "nt"},
-    "macos-arm64": {"sys_platform": "darwin", "platform_system": "Darwin", "platform_machine": "arm64",
-                    "os_name": "posix"},
+    "linux-x64": {
+        "sys_platform": "linux",
+        "platform_system": "Linux",
+        "platform_machine": "x86_64",
+        "os_name": "posix",
+    },
+    "linux-arm64": {
+        "sys_platform": "linux",
+        "platform_system": "Linux",
+        "platform_machine": "aarch64",
+        "os_name": "posix",
+    },
+    "windows-x64": {
+        "sys_platform": "win32",
+        "platform_system": "Windows",
+        "platform_machine": "AMD64",
+        "os_name": "nt",
+    },
+    "macos-arm64": {
+        "sys_platform": "darwin",
+        "platform_system": "Darwin",
+        "platform_machine": "arm64",
+        "os_name": "posix",
+    },
 }
 # Where the pinned torch has a CPU wheel, and its local version label. Measured for 2.13.0: the
 # Windows and macOS wheels on the index are CPU builds; the Linux ones there (x86_64 and aarch64,
@@ -94,16 +110,40 @@ def blender_ext_command(blender: str | None) -> list[str]:
 
 
 def marker_env(platform: str, python: str) -> dict[str, str]:
-    return {**MARKERS[platform], "python_version": python, "python_full_version": f"{python}.0",
-            "implementation_name": "cpython", "platform_python_implementation": "CPython", "extra": ""}
+    return {
+        **MARKERS[platform],
+        "python_version": python,
+        "python_full_version": f"{python}.0",
+        "implementation_name": "cpython",
+        "platform_python_implementation": "CPython",
+        "extra": "",
+    }
 
 
 def fetch(requirement: str, platform: str, python: str, cache: Path) -> Path | None:
     """Download one wheel (no dependencies) for the target into ``cache``; None if unreachable."""
     tag = python.replace(".", "")
-    cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--only-binary=:all:", "--dest", str(cache),
-           "--python-version", python, "--implementation", "cp",
-           "--abi", f"cp{tag}", "--abi", "abi3", "--abi", "none", requirement]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "--no-deps",
+        "--only-binary=:all:",
+        "--dest",
+        str(cache),
+        "--python-version",
+        python,
+        "--implementation",
+        "cp",
+        "--abi",
+        f"cp{tag}",
+        "--abi",
+        "abi3",
+        "--abi",
+        "none",
+        requirement,
+    ]
     for p in PIP_PLATFORMS[platform]:
         cmd += ["--platform", p]
     run = subprocess.run(cmd, capture_output=True, text=True)
@@ -118,8 +158,9 @@ def requires(wheel: Path) -> list[Requirement]:
     with zipfile.ZipFile(wheel) as z:
         meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
         text = z.read(meta).decode()
-    return [Requirement(line.split(":", 1)[1].strip()) for line in text.splitlines()
-            if line.startswith("Requires-Dist:")]
+    return [
+        Requirement(line.split(":", 1)[1].strip()) for line in text.splitlines() if line.startswith("Requires-Dist:")
+    ]
 
 
 def for_target(requirements: list[Requirement], platform: str, python: str) -> list[Requirement]:
@@ -136,8 +177,11 @@ def gpu_requirements(requirements: list[Requirement]) -> list[Requirement]:
 def resolve(platform: str, python: str, cache: Path) -> tuple[list[Path], bool]:
     """Wheels for one target (top-level pins first, then their dependencies whose markers hold
     for the target) and whether torch is among them."""
-    pins = [Requirement(line.split("#")[0].strip()) for line in REQUIREMENTS.read_text().splitlines()
-            if line.split("#")[0].strip()]
+    pins = [
+        Requirement(line.split("#")[0].strip())
+        for line in REQUIREMENTS.read_text().splitlines()
+        if line.split("#")[0].strip()
+    ]
     queue, wheels, seen, with_torch = [], [], set(), False
     for req in pins:
         name = canonicalize_name(req.name)
@@ -218,8 +262,11 @@ def build_one(platform: str, python: str, output_dir: Path, tool: list[str], cac
     with tempfile.TemporaryDirectory(prefix="p2s-build-") as tmp:
         src, with_torch = stage(platform, python, Path(tmp), cache)
         out.unlink(missing_ok=True)
-        subprocess.run(tool + ["build", "--source-dir", str(src), "--output-filepath", str(out)], check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            tool + ["build", "--source-dir", str(src), "--output-filepath", str(out)],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
     subprocess.run(tool + ["validate", str(out)], check=True, stdout=subprocess.DEVNULL)
     return Built(out, platform, python, with_torch, out.stat().st_size, installed_size(out))
 
@@ -227,8 +274,13 @@ def build_one(platform: str, python: str, output_dir: Path, tool: list[str], cac
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--platforms", nargs="+", default=["linux-x64"], choices=sorted(PIP_PLATFORMS))
-    p.add_argument("--python", nargs="+", default=["3.11"], choices=sorted(PYTHONS),
-                   help="3.11 for Blender 4.2-5.0, 3.13 for Blender 5.1+")
+    p.add_argument(
+        "--python",
+        nargs="+",
+        default=["3.11"],
+        choices=sorted(PYTHONS),
+        help="3.11 for Blender 4.2-5.0, 3.13 for Blender 5.1+",
+    )
     p.add_argument("--all", action="store_true", help="every platform for both Pythons")
     p.add_argument("--output-dir", type=Path, default=ROOT / "dist")
     p.add_argument("--cache", type=Path, default=ROOT / "dist" / "wheel-cache", help="downloaded wheels, reused")
@@ -242,13 +294,18 @@ def main(argv: list[str] | None = None) -> None:
         for python in pythons:
             b = build_one(platform, python, args.output_dir, tool, args.cache)
             built.append(b)
-            print(f"built {b.path} ({b.size / 2**20:.0f} MiB, {b.installed / 2**20:.0f} MiB installed, "
-                  f"{'torch' if b.torch else 'numpy'} inference)", flush=True)
+            print(
+                f"built {b.path} ({b.size / 2**20:.0f} MiB, {b.installed / 2**20:.0f} MiB installed, "
+                f"{'torch' if b.torch else 'numpy'} inference)",
+                flush=True,
+            )
     if len(built) > 1:
         print("\n| zip | inference | zip MiB | installed MiB |\n| --- | --- | --- | --- |")
         for b in built:
-            print(f"| {b.path.name} | {'torch' if b.torch else 'numpy'} | {b.size / 2**20:.0f} | "
-                  f"{b.installed / 2**20:.0f} |")
+            print(
+                f"| {b.path.name} | {'torch' if b.torch else 'numpy'} | {b.size / 2**20:.0f} | "
+                f"{b.installed / 2**20:.0f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 # Sourced by tools/demo.sh and tools/test.sh: create the virtual environments once.
-#   .venv            runtime + bpy 5.0.1 + test tools (the engine, CLI, render, benchmarks)
+#   .venv            runtime + bpy 5.0.1 + test tools (the engine, CLI, render, benchmarks), and this
+#                    project installed editable (pip install -e .), so tests and tools import it
 #   .venv-blender    bpy 5.0.1 (Python 3.11) + pytest only, no torch: the extension must bring its own wheels
 #   .venv-blender42  bpy 4.2 LTS (Python 3.11) + pytest        (NEED_BLENDER_LTS=1)
 #   .venv-blender52  bpy 5.2 LTS (Python 3.13) + pytest        (NEED_BLENDER_LTS=1): the zip without torch
@@ -14,9 +15,16 @@ blender_venv() {  # folder, python, bpy requirement
     "$ROOT/$1/bin/pip" install --quiet "$3" pytest==9.2.0
   fi
 }
-if [ ! -x "$ROOT/.venv/bin/python" ]; then
-  "$PY" -m venv "$ROOT/.venv"
+[ -x "$ROOT/.venv/bin/python" ] || "$PY" -m venv "$ROOT/.venv"
+# (Re)install the pins whenever the requirement files change (a new tool in requirements-dev.txt).
+WANT="$(cat "$ROOT/tools/requirements-dev.txt" "$ROOT/tools/requirements-runtime.txt" | sha256sum | cut -c1-16)"
+if [ "$(cat "$ROOT/.venv/.requirements" 2>/dev/null)" != "$WANT" ]; then
   "$ROOT/.venv/bin/pip" install --quiet -r "$ROOT/tools/requirements-dev.txt"
+  echo "$WANT" > "$ROOT/.venv/.requirements"
+fi
+if [ ! -f "$ROOT/.venv/.editable" ]; then  # the dependencies are pinned above; no resolver, no download
+  "$ROOT/.venv/bin/pip" install --quiet --no-deps --no-build-isolation -e "$ROOT"
+  touch "$ROOT/.venv/.editable"
 fi
 if [ "${NEED_BLENDER_VENV:-0}" = 1 ]; then
   blender_venv .venv-blender "$PY" bpy==5.0.1

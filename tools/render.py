@@ -16,16 +16,13 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from point2skeleton_addon.blender.geometry import new_mesh  # noqa: E402
-from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object  # noqa: E402
-from point2skeleton_addon.core.io import read_geometry  # noqa: E402
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh  # noqa: E402
+from point2skeleton_addon.blender.geometry import new_mesh
+from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object
+from point2skeleton_addon.core.io import read_geometry
+from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
-def _material(name: str, rgba) -> bpy.types.Material:
+def material(name: str, rgba) -> bpy.types.Material:
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = rgba
     mat.use_nodes = True
@@ -53,7 +50,7 @@ def _points_object(points: np.ndarray, radius: float) -> bpy.types.Object:
     return obj
 
 
-def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
+def skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     """Curve edges as tubes, faces as they are (a Geometry Nodes modifier before the spheres)."""
     group, inp, out = geometry_node_group("skeleton look")
     n = group.nodes
@@ -72,8 +69,15 @@ def _skeleton_look(obj: bpy.types.Object, tube: float) -> None:
     mod.node_group = group
 
 
-def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, engine: str, size: tuple[int, int],
-           sphere_alpha: bool = False) -> Path:
+def render(
+    points: Path,
+    skeleton: Path,
+    envelope: Path | None,
+    output: Path,
+    engine: str,
+    size: tuple[int, int],
+    sphere_alpha: bool = False,
+) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     pts = np.asarray(read_geometry(points)[0] if points.suffix != ".npy" else np.load(points), dtype=float)
@@ -88,27 +92,28 @@ def render(points: Path, skeleton: Path, envelope: Path | None, output: Path, en
     cloud = _points_object(pts - center, 0.006 * diag)
     cloud.location = (-width, 0, 0)
     cloud.color = (0.25, 0.45, 0.85, 1)
-    cloud.data.materials.append(_material("cloud", cloud.color))
+    cloud.data.materials.append(material("cloud", cloud.color))
 
     shifted = SkeletalMesh(skel.centers - center, skel.radii, skel.edges, skel.faces)
     sk = skeleton_object("result", shifted, scene, {})
-    _skeleton_look(sk, 0.004 * diag)
+    skeleton_look(sk, 0.004 * diag)
     add_sphere_preview(sk)
     sk.modifiers["Sphere Preview"].show_render = sphere_alpha
     sk.modifiers["Sphere Preview"].show_viewport = sphere_alpha
     sk.color = (0.9, 0.45, 0.15, 1)
-    sk.data.materials.append(_material("skeleton", sk.color))
+    sk.data.materials.append(material("skeleton", sk.color))
 
     if envelope is not None:
         import trimesh
 
         env = trimesh.load(envelope, process=False)
-        eobj = bpy.data.objects.new("envelope", new_mesh("envelope", np.asarray(env.vertices) - center,
-                                                         faces=np.asarray(env.faces)))
+        eobj = bpy.data.objects.new(
+            "envelope", new_mesh("envelope", np.asarray(env.vertices) - center, faces=np.asarray(env.faces))
+        )
         scene.collection.objects.link(eobj)
         eobj.location = (width, 0, 0)
         eobj.color = (0.75, 0.75, 0.72, 1)
-        eobj.data.materials.append(_material("envelope", eobj.color))
+        eobj.data.materials.append(material("envelope", eobj.color))
         for poly in eobj.data.polygons:
             poly.use_smooth = True
 

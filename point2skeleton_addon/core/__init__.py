@@ -1,28 +1,47 @@
-"""bpy-free engine: model, losses, graph priors, mesh generation, envelope, I/O and CLI.
+"""bpy-free engine: input preparation, the networks (``net/``), mesh generation, the medial
+refinement, the envelope, the rig layout, I/O and the CLI.
 
-The names below are imported on first use, so that ``core.prepare`` (the input checks) loads
-without the engine, trimesh or torch.
+The names below are imported on first use, so that the light modules (``core.options``,
+``core.errors``, ``core.prepare``: the input checks) load without the engine, trimesh or torch
+(the Blender properties import them at registration, the operators check input with them
+before the engine loads).
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import types
+from typing import TYPE_CHECKING, Any
+
+# OpenMP threads that wait for work sleep instead of spinning, so that a second process (a batch
+# beside Blender, two batch jobs) does not make every call several times slower. Read by OpenMP
+# when torch first loads it; a value the user set is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+if TYPE_CHECKING:
+    from .engine import skeletonize
+    from .envelope import envelope
+    from .errors import InputError, WeightsError
+    from .inference import model_info
+    from .options import SkeletonizeOptions
+    from .skeletal_mesh import SkeletalMesh
 
 _EXPORTS = {
-    "InputError": "prepare",
+    "InputError": "errors",
     "SkeletalMesh": "skeletal_mesh",
-    "WeightsError": "weights",
+    "SkeletonizeOptions": "options",
+    "WeightsError": "errors",
     "envelope": "envelope",
-    "model_info": "engine",
+    "model_info": "inference",
     "skeletonize": "engine",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = ["InputError", "SkeletalMesh", "SkeletonizeOptions", "WeightsError", "envelope", "model_info", "skeletonize"]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name not in _EXPORTS:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)

@@ -1,33 +1,43 @@
-"""``skeletonize``: point cloud or mesh -> skeletal spheres -> skeletal mesh."""
+"""``skeletonize``: point cloud or mesh -> skeletal spheres -> skeletal mesh.
+
+The networks run through ``inference`` (torch where it imports, numpy otherwise); everything
+around them is numpy, so the whole engine, refinement included, runs without torch.
+"""
 
 from __future__ import annotations
 
-import time
+import os
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
+import networkx as nx
 import numpy as np
 
-from .inference import load_network, model_card
-from .medial import OrientedCloud, cover_gaps, inside_links, link_new_spheres, medial_refine
-from .meshing import MeshingOptions, MeshTopology, build_mesh, face_edges, reestimate_radii
+from .geometry import nearest_points, sphere_radii
+from .inference import Network, load_network
+from .medial import OrientedCloud, RefineOptions, refine
+from .meshing import MeshingOptions, NetworkLinks
+from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
-from .prepare import InputError, prepare_points, sample_surface, validate_points
+from .options import SkeletonizeOptions
+from .orient import orient_normals
+from .power_links import sample_graph
+from .prepare import PreparedInput, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
+from .timing import timed
 
-MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
-COVER_GAP = 0.03  # refinement adds spheres where the surface is this far (x diagonal) from every sphere
-COVER_MAX_NEW = 0.25  # ... at most this fraction of the network's spheres
+MIN_PART_SHARE = 0.02  # a connected part with at least this share of the points gets its own network run
+MIN_PART_SPHERES = 4
+LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
+LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
 
 
-@contextmanager
-def _timed(timings: dict | None, stage: str):
-    start = time.perf_counter()
-    yield
-    if timings is not None:
-        timings[stage] = timings.get(stage, 0.0) + 1000 * (time.perf_counter() - start)
+THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
+
+
+class OrientationWarning(UserWarning):
+    """A bare cloud's normals could not be oriented with confidence; the skeleton may be poor."""
 
 
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -44,39 +54,108 @@ def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[n
     return data, normals
 
 
+def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
+    """The network's spheres for ``points`` ``(K, 3)`` float32; for ``n`` below the model's N, a
+    farthest-point subset of them, with their radii taken over the subset."""
+    pred = network.predict(points)
+    if n < network.config.skeletal_points:
+        keep = farthest_point_order(pred.centers, n)
+        pred.combination = pred.combination[:, keep]
+        pred.centers = pred.centers[keep]
+        closest, _ = nearest_distance(pred.context_xyz, pred.centers)
+        pred.radii = sphere_radii(pred.combination, closest.astype(np.float32))
+    return pred
+
+
+def _part_spheres(
+    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
+
+    An input of several connected parts (an Array modifier's copies, a scene of objects) has
+    each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
+    in its own frame, with spheres in proportion to its share of the points, so that no part is
+    starved; smaller parts get theirs from the refinement's gap covering.
+    """
+    one = pred.centers.astype(np.float64), pred.radii
+    pairs, _ = sample_graph(prep.points)
+    surface = nx.Graph()
+    surface.add_nodes_from(range(len(prep.points)))
+    surface.add_edges_from(pairs.tolist())
+    parts = [np.array(sorted(c)) for c in nx.connected_components(surface)]
+    parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
+    if len(parts) < 2:
+        return one
+    cfg = network.config
+    total = sum(len(c) for c in parts)
+    centers, radii = [], []
+    for members in parts:
+        sub = prepare_points(prep.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
+        share = min(cfg.skeletal_points, max(MIN_PART_SPHERES, round(n * len(members) / total)))
+        part = _predict(network, sub.points, share)
+        centers.append(sub.to_world(part.centers).astype(np.float64))
+        radii.append(part.radii * sub.scale)
+    return np.concatenate(centers), np.concatenate(radii)
+
+
+def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: MeshingOptions) -> NetworkLinks:
+    """The initial graph (its priors) and the GAE's link probabilities, ready for meshing."""
+    existing = prior_links(pred.centers, prep.points)
+    logits = network.link_logits(pred.node_features(), existing)
+    return NetworkLinks(
+        existing=existing,
+        link_prob=0.5 + 0.5 * np.tanh(0.5 * logits),  # the sigmoid, without overflow
+        points=prep.points.astype(np.float64),
+        combination=pred.combination.astype(np.float64),
+        context_xyz=pred.context_xyz.astype(np.float64),
+        options=meshing,
+    )
+
+
+def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray) -> OrientedCloud:
+    """The prepared points with their normals, or, for a bare cloud, with normals oriented by
+    ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
+    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt."""
+    if prep.normals is not None:
+        return OrientedCloud.from_arrays(prep.points, prep.normals)
+    found = orient_normals(prep.points, centers, radii)
+    doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
+    if doubtful > LOW_CONFIDENCE_SHARE:
+        warnings.warn(
+            f"the orientation of {doubtful:.0%} of the points is in doubt (a thin or open surface without "
+            "normals): the skeleton may miss thin parts; give the points normals for a better result",
+            OrientationWarning,
+            stacklevel=3,
+        )
+    return OrientedCloud.from_arrays(prep.points, found.normals)
+
+
 def skeletonize(
     data,
-    *,
     normals: np.ndarray | None = None,
-    refine: bool = True,
-    skeletal_points: int | None = None,
-    seed: int = 0,
+    options: SkeletonizeOptions = SkeletonizeOptions(),
+    *,
     device: str = "cpu",
-    weights: str | Path | None = None,
-    vertices_only: bool = False,
+    model_file: str | Path | None = None,
     drop_nonfinite: bool = True,
-    options: MeshingOptions = MeshingOptions(),
-    timings: dict | None = None,
+    meshing: MeshingOptions = MeshingOptions(),
+    refinement: RefineOptions = RefineOptions(),
+    timings: dict[str, float] | None = None,
 ) -> SkeletalMesh:
     """Predict the skeletal mesh of a point cloud or a mesh.
 
     Args:
         data: ``(M, 3)`` points, a ``trimesh.Trimesh`` (area-weighted surface samples, or its
-            vertices with ``vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
+            vertices with ``options.vertices_only``) or a ``trimesh.PointCloud``. Any units and frame.
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
-        refine: with normals (``medial``): move each sphere onto the maximal inscribed ball at
-            its nearest surface point, with that ball's radius (centers inside the shape, on its
-            medial axis); drop the links that leave the surface; and add up to a quarter more
-            spheres, linked to their neighbours, where the surface is uncovered. Without
-            normals nothing is refined.
-        skeletal_points: number of network spheres N' <= the model's N (default N); fewer are
-            a farthest-point subset of the predicted spheres. Refinement may add up to N'/4.
-        seed: seeds the subsampling; the same input and seed give the same output.
+            With ``options.refine`` the medial refinement runs (``medial.refine``); without
+            normals, the points' normals are estimated and oriented first (``orient``).
+        options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``refine``).
         device: torch device for the networks (the numpy backend, used where torch is absent,
-            runs on the CPU; see ``inference``).
-        weights: model file (default: the bundled model).
+            runs on the CPU; see ``inference``). ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
-        timings: if given, filled with per-stage milliseconds (prepare, network, graph, mesh).
+        timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
+            graph and mesh without refinement).
 
     Returns:
         A ``SkeletalMesh`` in the input's frame and units.
@@ -89,79 +168,54 @@ def skeletonize(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
             validate_points(data, drop_nonfinite=drop_nonfinite)
-    model = load_network(weights, device=device)
-    cfg = model.config
-    n_model = cfg.skeletal_points
-    n = n_model if skeletal_points is None else int(skeletal_points)
-    if not 1 <= n <= n_model:
-        raise InputError(f"skeletal_points must be between 1 and {n_model} for this model, got {n}")
-
-    with _timed(timings, "prepare"):
-        raw, raw_normals = _as_points(data, normals, cfg.input_points, seed, vertices_only)
-        prep = prepare_points(raw, cfg.input_points, cfg.levels[0].npoint, seed=seed, drop_nonfinite=drop_nonfinite,
-                              normals=raw_normals if refine else None)
-
-    with _timed(timings, "network"):
-        pred = model.predict(prep.points)
-        if n < n_model:
-            keep = farthest_point_order(pred.centers, n)
-            pred.weights = pred.weights[:, keep]
-            pred.centers = pred.centers[keep]
-            closest, _ = nearest_distance(pred.context_xyz, pred.centers)
-            pred.radii = pred.weights.T @ closest.astype(np.float32)
-
-    with _timed(timings, "graph"):
-        existing = prior_links(pred.centers, prep.points)
-        features = np.concatenate([pred.centers, pred.radii[:, None], pred.weights.T @ pred.context_features], 1)
-        prob = 0.5 + 0.5 * np.tanh(0.5 * model.link_logits(features, existing))  # sigmoid, without overflow
-
-    centers = pred.centers.astype(np.float64)
-    refined = prep.normals is not None
-    if refined:
-        with _timed(timings, "refine"):
-            cloud = OrientedCloud.from_arrays(prep.points, prep.normals)
-            medial = medial_refine(centers, cloud)
-            centers = medial.centers
-
-    with _timed(timings, "mesh"):
-        weights_np = pred.weights.astype(np.float64)
-        context = pred.context_xyz.astype(np.float64)
-        topo = build_mesh(existing, prob, centers, pred.radii, prep.points.astype(np.float64), options)
-    if refined:
-        with _timed(timings, "refine"):
-            edges, faces = inside_links(centers, topo.edges, topo.faces, cloud)
-            topo = MeshTopology(faces=faces, edges=edges)
-    with _timed(timings, "mesh"):
-        radii = reestimate_radii(weights_np, context, centers, topo.edges, topo.faces)
-        if refined:  # a moved sphere is its inscribed ball
-            radii = np.where(medial.moved, medial.depth, radii)
-        radii = np.maximum(radii, MIN_RADIUS)
-    if refined:
-        with _timed(timings, "refine"):
-            most = max(1, int(COVER_MAX_NEW * len(centers)))
-            add_c, add_r = cover_gaps(centers, radii, cloud, COVER_GAP * cloud.diag, most)
-            if len(add_c):
-                first = len(centers)
-                centers, radii = np.vstack([centers, add_c]), np.concatenate([radii, np.maximum(add_r, MIN_RADIUS)])
-                links = np.vstack([topo.edges.reshape(-1, 2), face_edges(topo.faces)])
-                added = link_new_spheres(centers, radii, first, cloud, links)
-                topo = MeshTopology(faces=topo.faces, edges=np.vstack([topo.edges.reshape(-1, 2), added]))
-
-    return SkeletalMesh(
-        centers=prep.to_world(centers),
-        radii=(radii * prep.scale).astype(np.float32),
-        edges=topo.edges,
-        faces=topo.faces,
-    )
+    network = load_network(model_file, device=device)
+    with network.threads(THREADS):
+        cfg = network.config
+        n = options.network_spheres(cfg.skeletal_points)
+        with timed(timings, "prepare"):
+            raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
+            prep = prepare_points(
+                raw,
+                cfg.input_points,
+                cfg.levels[0].npoint,
+                seed=options.seed,
+                drop_nonfinite=drop_nonfinite,
+                normals=raw_normals if options.refine else None,
+            )
+        with timed(timings, "network"):
+            pred = _predict(network, prep.points, n)
+            if options.refine:
+                centers, radii = _part_spheres(network, prep, pred, n, options.seed)
+        if not options.refine:
+            centers, radii = pred.centers.astype(np.float64), pred.radii
+            with timed(timings, "graph"):
+                links = _links(network, pred, prep, meshing)
+            with timed(timings, "mesh"):
+                skel = links.skeleton(centers, radii)
+        else:
+            with timed(timings, "orient"):
+                cloud = _oriented_cloud(prep, centers, radii)
+            skel = refine(centers, cloud, refinement, timings)
+        return SkeletalMesh(
+            centers=prep.to_world(skel.centers),
+            radii=(skel.radii * prep.scale).astype(np.float32),
+            edges=skel.edges,
+            faces=skel.faces,
+        )
 
 
-def model_info(weights: str | Path | None = None) -> dict:
-    """Name, training data and size of the model, for display and provenance (read from the
-    file without building the networks or importing torch)."""
-    config, meta = model_card(weights)
-    return {
-        "name": meta.get("name", config.name),
-        "data": meta.get("data", "unknown"),
-        "skeletal_points": config.skeletal_points,
-        "input_points": config.input_points,
-    }
+def oriented_normals(
+    points: np.ndarray, options: SkeletonizeOptions = SkeletonizeOptions(), *, model_file: str | Path | None = None
+) -> np.ndarray:
+    """Outward unit normals ``(M, 3)`` float32 for a bare cloud ``(M, 3)``, as ``skeletonize``
+    estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
+    with the network's spheres as a prior), each point taking those of its nearest prepared point."""
+    network = load_network(model_file)
+    with network.threads(THREADS):
+        cfg = network.config
+        prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
+        pred = _predict(network, prep.points, cfg.skeletal_points)
+        found = orient_normals(prep.points, pred.centers, pred.radii)
+        cloud = OrientedCloud.from_arrays(prep.points, found.normals)  # flipped outwards as a whole if need be
+        normalized = (np.asarray(points, np.float64) - prep.offset) / prep.scale
+        return cloud.normals[nearest_points(normalized, prep.points)[1]].astype(np.float32)

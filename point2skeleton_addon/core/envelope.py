@@ -6,6 +6,13 @@ for every direction ``n`` of an icosphere the hull's support point is ``c_i + r_
 ``i = argmax_i (c_i·n + r_i)``, so every vertex lies exactly on the primitive's surface and the
 icosphere's triangles close it. All primitives are built at once with numpy; the watertight
 union is manifold3d's batch boolean.
+
+For the union every primitive gets its own fixed pseudo-random rotation of the icosphere.
+Primitives that share a sphere would otherwise put vertices at exactly the same points and
+triangles on exactly the same planes; the boolean resolves such ties symbolically and leaves
+pinched vertices, zero-length edges and zero-area faces, so that merging close vertices (trimesh's
+default load, Blender's Merge by Distance) tears the surface. Rotated, the caps cross in general
+position and the union is a clean 2-manifold.
 """
 
 from __future__ import annotations
@@ -40,11 +47,13 @@ def primitive_spheres(skel: SkeletalMesh) -> np.ndarray:
     used[skel.edges.ravel()] = True
     used[skel.faces.ravel()] = True
     lone = np.flatnonzero(~used)
-    return np.concatenate([
-        skel.faces,
-        skel.edges[:, [0, 1, 1]],
-        np.repeat(lone[:, None], 3, axis=1),
-    ]).astype(np.int64)
+    return np.concatenate(
+        [
+            skel.faces,
+            skel.edges[:, [0, 1, 1]],
+            np.repeat(lone[:, None], 3, axis=1),
+        ]
+    ).astype(np.int64)
 
 
 def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
@@ -55,14 +64,31 @@ def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
     return np.maximum(r, max(MIN_RADIUS_FRACTION * diag, 1e-9)), diag
 
 
+def _rotations(count: int, seed: int = 0) -> np.ndarray:
+    """``(count, 3, 3)`` rotation matrices from seeded uniform random unit quaternions; the first
+    is the identity (one primitive alone keeps the icosphere's own frame)."""
+    q = np.random.default_rng(seed).normal(size=(count, 4))
+    q[:1] = [1, 0, 0, 0]
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
 def _primitive_meshes(
-    skel: SkeletalMesh, resolution: int, edge_fraction: float
+    skel: SkeletalMesh, resolution: int, edge_fraction: float, rotate: bool = False
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Closed meshes of every primitive, grouped by subdivision level: a list of vertices
     ``(P_l, V_l, 3)`` with the faces ``(T_l, 3)`` they share.
 
     A primitive gets the coarsest level whose edges on its largest sphere are at most
-    ``edge_fraction`` times the diagonal long, and at most ``resolution``.
+    ``edge_fraction`` times the diagonal long, and at most ``resolution``. ``rotate``: each
+    primitive's icosphere directions get their own fixed rotation (see the module docstring).
     """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
@@ -71,14 +97,17 @@ def _primitive_meshes(
     edge = np.array([_unit_sphere(level)[2] for level in range(resolution + 1)])
     fine_enough = edge[None] * r.max(1)[:, None] <= edge_fraction * diag  # (P, levels)
     level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+    rot = _rotations(len(prims)) if rotate else np.broadcast_to(np.eye(3), (len(prims), 3, 3))
     groups = []
     for lv in np.unique(level):
-        dirs, tris, _ = _unit_sphere(int(lv))
-        cl, rl = c[level == lv], r[level == lv]
-        best = (np.einsum("psk,vk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
+        unit, tris, _ = _unit_sphere(int(lv))
+        sel = level == lv
+        dirs = np.einsum("pij,vj->pvi", rot[sel], unit)  # (P_l, V, 3)
+        cl, rl = c[sel], r[sel]
+        best = (np.einsum("psk,pvk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
         cb = np.take_along_axis(cl, best[..., None], axis=1)  # (P_l, V, 3)
         rb = np.take_along_axis(rl, best, axis=1)  # (P_l, V)
-        groups.append((cb + rb[..., None] * dirs[None], tris))
+        groups.append((cb + rb[..., None] * dirs, tris))
     return groups
 
 
@@ -95,7 +124,8 @@ def envelope(
             ``resolution``) that meets it, so small spheres get few triangles. 0 gives every
             primitive ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented
-            surface (manifold3d). False: the closed primitives concatenated, overlapping.
+            surface (manifold3d), without the inner shells of enclosed pockets. False: the closed
+            primitives concatenated, overlapping.
 
     Every vertex lies on the true envelope. Zero or tiny radii are raised to 0.1% of the
     bounding-box diagonal so every primitive has volume.
@@ -111,7 +141,7 @@ def envelope(
         raise ValueError(f"resolution must be 0..{MAX_RESOLUTION}, got {resolution}")
     if not edge_fraction >= 0:
         raise ValueError(f"edge_fraction must be >= 0, got {edge_fraction}")
-    groups = _primitive_meshes(skel, resolution, edge_fraction)
+    groups = _primitive_meshes(skel, resolution, edge_fraction, rotate=watertight)
     if not watertight:
         verts, faces, offset = [], [], 0
         for v, tris in groups:
@@ -123,15 +153,22 @@ def envelope(
 
     import manifold3d
 
-    parts = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=vp, tri_verts=tris.astype(np.uint32)))
-             for v, tris in groups for vp in v.astype(np.float32)]
+    parts = [
+        manifold3d.Manifold(manifold3d.Mesh64(vert_properties=vp, tri_verts=tris.astype(np.uint64)))
+        for v, tris in groups
+        for vp in v
+    ]
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
-    out = union.to_mesh()
+    # Criss-crossing sheets can enclose empty pockets; their inner shells (negative volume) would be
+    # bodies of their own. Filling them keeps the outer surface, so one body per connected skeleton.
+    shells = union.decompose()
+    if len(shells) > 1:
+        union = manifold3d.Manifold.compose([m for m in shells if m.volume() > 0])
+    out = union.to_mesh64()
     return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
 
 
-def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray,
-                         r2: np.ndarray) -> np.ndarray:
+def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     """Signed distance ``(Q, P)`` from points ``(Q, 3)`` to the hulls of sphere pairs ``(P, ...)``.
 
     In the plane of the axis, the tangent line touches sphere 1 at ``r1 (s, k)`` and sphere 2 at
@@ -160,8 +197,9 @@ def _slab_plane_distance(q: np.ndarray, c: np.ndarray, r: np.ndarray) -> np.ndar
     u, v = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
     m = np.cross(u, v)
     m_len = np.linalg.norm(m, axis=-1)
-    gram = np.stack([np.stack([(u * u).sum(-1), (u * v).sum(-1)], -1),
-                     np.stack([(u * v).sum(-1), (v * v).sum(-1)], -1)], -2)
+    gram = np.stack(
+        [np.stack([(u * u).sum(-1), (u * v).sum(-1)], -1), np.stack([(u * v).sum(-1), (v * v).sum(-1)], -1)], -2
+    )
     rhs = np.stack([r[:, 0] - r[:, 1], r[:, 0] - r[:, 2]], -1)
     ok = m_len > 1e-12
     gram[~ok] = np.eye(2)

@@ -9,12 +9,41 @@ import numpy as np
 
 WINDING_CHUNK = 1024  # queries per block of the O(Q P) winding-number sum
 
+# Named tolerances (float64 unless said): below these a quantity counts as zero.
+ZERO_LENGTH = 1e-12  # a length, a squared length or an area
+ZERO_SQUARED = 1e-20  # a squared length or a cross product's norm, as a divisor
+ZERO_WEIGHT = 1e-30  # a sum of non-negative weights, as a divisor
+ZERO_EXTENT = 1e-9  # a bounding box's size relative to its coordinates' magnitude (at least 1)
+
+
+def unitize(v: np.ndarray, *, short: float = ZERO_LENGTH) -> np.ndarray:
+    """Unit vectors ``(..., 3)`` along the last axis; vectors not longer than ``short`` become zero
+    (an unknown direction)."""
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(length > short, v / np.maximum(length, short), 0.0)
+
+
+def bbox_diagonal(points: np.ndarray) -> float:
+    """Length of the bounding-box diagonal of points ``(P, 3)``."""
+    return float(np.linalg.norm(points.max(0) - points.min(0)))
+
+
+def nonfinite_rows(a: np.ndarray) -> np.ndarray:
+    """``(M,)`` bool: the rows of ``a`` ``(M, C)`` with a NaN or inf."""
+    return ~np.isfinite(a).all(axis=1)
+
+
+def sphere_radii(combination, distances):
+    """Radii ``R = Wᵀ D``: ``combination`` W ``(..., K', N)`` of the convex combination and the
+    context points' distances D ``(..., K')`` to the skeleton -> ``(..., N)`` (torch or numpy)."""
+    return (combination.swapaxes(-1, -2) @ distances[..., None])[..., 0]
+
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distances ``(P, S)`` from points ``(P, 3)`` to segments ``a``-``b`` ``(S, 3)``, and the
     segment parameters ``t`` ``(P, S)`` in [0, 1] of the closest points."""
     ab = b - a
-    l2 = np.maximum((ab * ab).sum(-1), 1e-20)
+    l2 = np.maximum((ab * ab).sum(-1), ZERO_SQUARED)
     t = np.clip(((p[:, None] - a[None]) * ab[None]).sum(-1) / l2, 0.0, 1.0)
     closest = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(p[:, None] - closest, axis=-1), t
@@ -28,26 +57,34 @@ def point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.n
     """
     n = np.cross(b - a, c - a)
     area2 = np.linalg.norm(n, axis=-1)
-    n = n / np.maximum(area2, 1e-20)[:, None]
+    n = n / np.maximum(area2, ZERO_SQUARED)[:, None]
     ap = p[:, None] - a[None]  # (P, T, 3)
     h = (ap * n[None]).sum(-1)
     q = p[:, None] - h[..., None] * n[None]
-    inside = np.broadcast_to(area2[None] > 1e-12, h.shape).copy()
+    inside = np.broadcast_to(area2[None] > ZERO_LENGTH, h.shape).copy()
     for u, v in ((a, b), (b, c), (c, a)):
         inside &= (np.cross(v - u, q - u[None]) * n[None]).sum(-1) >= 0
     edge = np.minimum.reduce([point_segment_distance(p, u, v)[0] for u, v in ((a, b), (b, c), (c, a))])
     return np.where(inside, np.abs(h), edge)
 
 
-def nearest_distances(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``."""
-    out = np.empty(len(a))
+def nearest_points(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``,
+    and that point's index ``(A,)``."""
+    a, b = np.asarray(a, np.float64).reshape(-1, 3), np.asarray(b, np.float64).reshape(-1, 3)
+    dist, idx = np.empty(len(a)), np.empty(len(a), np.int64)
     bb = (b * b).sum(-1)
     for s in range(0, len(a), chunk):
         x = a[s : s + chunk]
         d = (x * x).sum(-1)[:, None] + bb[None] - 2 * x @ b.T
-        out[s : s + chunk] = np.sqrt(np.maximum(d.min(1), 0))
-    return out
+        idx[s : s + chunk] = d.argmin(1)
+        dist[s : s + chunk] = np.sqrt(np.maximum(np.take_along_axis(d, idx[s : s + chunk, None], 1)[:, 0], 0))
+    return dist, idx
+
+
+def nearest_distances(a: np.ndarray, b: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """Distance ``(A,)`` from each point of ``a`` ``(A, 3)`` to its nearest in ``b`` ``(B, 3)``."""
+    return nearest_points(a, b, chunk)[0]
 
 
 def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -71,8 +108,9 @@ def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
     return np.pi * r2 / k
 
 
-def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
-                  areas: np.ndarray | None = None) -> Callable[[np.ndarray], np.ndarray]:
+def winding_field(
+    points: np.ndarray, normals: np.ndarray, k: int = 8, areas: np.ndarray | None = None
+) -> Callable[[np.ndarray], np.ndarray]:
     """``w(query)``: the generalized winding number ``(Q,)`` of an oriented point cloud at
     points ``(Q, 3)``, with the cloud's arrays prepared once (see ``winding_number``)."""
     p = np.asarray(points, np.float32)
@@ -90,7 +128,7 @@ def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
             dist2 *= -2
             dist2 += sq[None]
             dist2 += (x * x).sum(1)[:, None]
-            np.maximum(dist2, 1e-12, out=dist2)
+            np.maximum(dist2, ZERO_LENGTH, out=dist2)
             dipole = x @ nt
             np.subtract(pn[None], dipole, out=dipole)
             dipole *= a[None]
@@ -102,8 +140,9 @@ def winding_field(points: np.ndarray, normals: np.ndarray, k: int = 8,
     return field
 
 
-def winding_number(query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8,
-                   areas: np.ndarray | None = None) -> np.ndarray:
+def winding_number(
+    query: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 8, areas: np.ndarray | None = None
+) -> np.ndarray:
     """Generalized winding number ``(Q,)`` of an oriented point cloud at ``query`` ``(Q, 3)``.
 
     The dipole sum of Barill et al. 2018 ("Fast winding numbers for soups and clouds"):

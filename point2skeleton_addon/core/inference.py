@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Iterator
+from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from .config import ModelConfig
+from .errors import WeightsError
+from .net.config import ModelConfig
+from .net.weights import DEFAULT_WEIGHTS
 from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
 from .torch_file import TorchFileError, read_torch_file
-from .weights import DEFAULT_WEIGHTS, WeightsError
 
 BACKENDS = ("torch", "numpy")
 
@@ -33,6 +36,8 @@ class Network(Protocol):
     def predict(self, points: np.ndarray) -> NetworkOutput: ...
 
     def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray: ...
+
+    def threads(self, n: int) -> AbstractContextManager[None]: ...
 
 
 class TorchNetwork:
@@ -49,10 +54,15 @@ class TorchNetwork:
 
     def predict(self, points: np.ndarray) -> NetworkOutput:
         with self.torch.inference_mode():
-            pred = self.model.points(self.torch.from_numpy(np.ascontiguousarray(points, np.float32))[None]
-                                     .to(self.device))
-        return NetworkOutput(*(t[0].cpu().numpy() for t in (pred.centers, pred.radii, pred.weights,
-                                                             pred.context_xyz, pred.context_features)))
+            pred = self.model.points(
+                self.torch.from_numpy(np.ascontiguousarray(points, np.float32))[None].to(self.device)
+            )
+        return NetworkOutput(
+            *(
+                t[0].cpu().numpy()
+                for t in (pred.centers, pred.radii, pred.combination, pred.context_xyz, pred.context_features)
+            )
+        )
 
     def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
         t = self.torch
@@ -60,6 +70,19 @@ class TorchNetwork:
             x = t.from_numpy(np.ascontiguousarray(features, np.float32))[None].to(self.device)
             a = t.from_numpy(np.asarray(adjacency, np.float32))[None].to(self.device)
             return self.model.gae(x, a)[0].cpu().numpy()
+
+    @contextmanager
+    def threads(self, n: int) -> Iterator[None]:
+        """Run with ``n`` torch CPU threads, then restore the caller's count. One thread: with
+        another process busy on the machine, more threads oversubscribe the cores and a call gets
+        several times slower, while with the cores free one thread costs little (the networks are
+        small)."""
+        before = self.torch.get_num_threads()
+        self.torch.set_num_threads(n)
+        try:
+            yield
+        finally:
+            self.torch.set_num_threads(before)
 
 
 def torch_importable() -> bool:
@@ -93,25 +116,44 @@ def model_card(path: str | Path | None = None) -> tuple[ModelConfig, dict]:
     return _read_card(str(path.resolve()), path.stat().st_mtime)
 
 
-@functools.lru_cache(maxsize=4)
-def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
-    try:
-        blob = read_torch_file(path)
-        return ModelConfig.from_dict(blob["config"]), dict(blob.get("meta", {}))
-    except TorchFileError as e:
-        raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
-    except (KeyError, TypeError, ValueError) as e:
-        raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
+def model_info(model_file: str | Path | None = None) -> dict:
+    """Name, training data and size of the model, for display and provenance (read from the
+    file without building the networks or importing torch: the panel shows it at once)."""
+    config, meta = model_card(model_file)
+    return {
+        "name": meta.get("name", config.name),
+        "data": meta.get("data", "unknown"),
+        "skeletal_points": config.skeletal_points,
+        "input_points": config.input_points,
+    }
 
 
-@functools.lru_cache(maxsize=4)
-def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
+def _read_blob(path: str) -> dict:
+    """The model file's ``{"config", "state_dict", "meta"}``, numpy tensors (``WeightsError``
+    when it is missing or not a readable model file)."""
     try:
         blob = read_torch_file(path)
     except FileNotFoundError as e:
         raise WeightsError(f"model file not found: {path}") from e
     except TorchFileError as e:
         raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
+    if not isinstance(blob, dict):
+        raise WeightsError(f"model file is corrupt or unreadable: {path} (holds a {type(blob).__name__})")
+    return blob
+
+
+@functools.lru_cache(maxsize=4)
+def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
+    blob = _read_blob(path)
+    try:
+        return ModelConfig.from_dict(blob["config"]), dict(blob.get("meta", {}))
+    except (KeyError, TypeError, ValueError) as e:
+        raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
+
+
+@functools.lru_cache(maxsize=4)
+def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
+    blob = _read_blob(path)
     try:
         return NumpyPoint2Skeleton(ModelConfig.from_dict(blob["config"]), blob["state_dict"], blob.get("meta"))
     except Exception as e:  # wrong keys or shapes surface as several types
@@ -136,6 +178,6 @@ def load_network(path: str | Path | None = None, *, backend: str | None = None, 
 
 @functools.lru_cache(maxsize=4)
 def _torch_network(path: str, mtime: float, device: str) -> TorchNetwork:
-    from .weights import load_model
+    from .net.weights import load_model
 
     return TorchNetwork(load_model(path), device)

@@ -29,11 +29,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 
-from .geometry import point_areas, winding_field
-from .meshing import face_edges
+from .geometry import (
+    ZERO_LENGTH,
+    ZERO_WEIGHT,
+    bbox_diagonal,
+    nearest_distances,
+    point_areas,
+    unitize,
+    winding_field,
+)
+from .meshing import MIN_RADIUS, NormalizedSkeleton
+from .power_links import power_links
+from .skeletal_mesh import face_edges
+from .timing import timed
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 6
@@ -43,6 +53,21 @@ CORNER = 0.75  # a sphere covers the surface up to this many radii outside it (a
 SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
+FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
+SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
+UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
+CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
+CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """How the refinement adds spheres: where the surface is farther than ``cover_gap`` (a
+    fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
+    network's sphere count (at least one)."""
+
+    cover_gap: float = 0.03
+    cover_max_new: float = 0.25
 
 
 @dataclass
@@ -51,12 +76,13 @@ class MedialRefinement:
     (the points' units; NaN where unchanged) and which centers moved ``(N,)`` bool."""
 
     centers: np.ndarray
-    depth: np.ndarray
+    radius: np.ndarray
     moved: np.ndarray
 
 
-def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.ndarray,
-                          margin: float = 0.0) -> np.ndarray:
+def shrinking_ball_radius(
+    origins: np.ndarray, normals: np.ndarray, points: np.ndarray, margin: float = 0.0
+) -> np.ndarray:
     """Radius ``(Q,)`` of the largest ball tangent at each origin ``(Q, 3)`` on the inner side
     of its outward unit normal ``(Q, 3)`` that holds none of ``points`` ``(P, 3)`` deeper than
     ``margin`` (inf if nothing bounds it).
@@ -71,7 +97,7 @@ def shrinking_ball_radius(origins: np.ndarray, normals: np.ndarray, points: np.n
     q = np.asarray(points, np.float64)
     along = (o * n).sum(1, keepdims=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
     sq = (o * o).sum(1, keepdims=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
-    t = np.where((along > 1e-12) & (sq > 1e-12), sq / np.maximum(along, 1e-12) / 2, np.inf)
+    t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
     return t.min(1) if t.shape[1] else np.full(len(o), np.inf)
 
 
@@ -119,9 +145,7 @@ class OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
         by the divergence theorem on the points' areas)."""
         p = np.asarray(points, np.float64)
-        n = np.asarray(normals, np.float64)
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where(length > 1e-12, n / np.maximum(length, 1e-12), 0.0)
+        n = unitize(np.asarray(normals, np.float64))
         areas = point_areas(p)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
@@ -129,12 +153,23 @@ class OrientedCloud:
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
-        self.diag = float(np.linalg.norm(self.points.max(0) - self.points.min(0)))
+        self.diag = bbox_diagonal(self.points)
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
         return self._winding(x) > 0.5
+
+    def closed(self) -> bool:
+        """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
+        spacings along their normals) the winding number of a closed surface is 0, that of an
+        open sheet (a plane, a shell) about -1/2. Closed when the median there is below
+        ``CLOSED_OUTSIDE`` in magnitude."""
+        if self.known.sum() < 4:
+            return False
+        spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
+        probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
+        return bool(np.median(np.abs(self._winding(probe))) < CLOSED_OUTSIDE)
 
 
 def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
@@ -145,7 +180,7 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     """
     c = np.asarray(centers, np.float64)
     p, n, known = cloud.points, cloud.normals, cloud.known
-    out = MedialRefinement(centers=c.copy(), depth=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
+    out = MedialRefinement(centers=c.copy(), radius=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
     if known.sum() < 4:
         return out
     lo, hi, diag = p.min(0), p.max(0), cloud.diag
@@ -161,19 +196,21 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     finite = np.isfinite(ball)
     confirmed = np.zeros(len(ball), dtype=bool)
     if finite.any():
-        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (ball[finite, None, None]
-                                                                                 * normal[finite][:, None])
+        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
+            ball[finite, None, None] * normal[finite][:, None]
+        )
         confirmed[finite] = inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
     depth = ball.copy()
     if (~confirmed).any():
-        depth[~confirmed] = np.minimum(ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed],
-                                                                      inside, diag) / 2)
+        depth[~confirmed] = np.minimum(
+            ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed], inside, diag) / 2
+        )
     depth = depth.reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
-    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + 1e-3 * diag), 0.0)
+    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
     total = weight.sum(1)
-    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, 1e-30)[:, None]
-    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, 1e-30)
+    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, ZERO_WEIGHT)[:, None]
+    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, ZERO_WEIGHT)
     nearest_foot = (medial[:, 0], depth[:, 0], np.isfinite(depth[:, 0]))
     for cand, cand_depth, valid in ((blended, blended_depth, total > 0), nearest_foot):
         todo = valid & ~out.moved
@@ -183,13 +220,14 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
         ok = np.zeros(len(c), dtype=bool)
         ok[todo] = inside(cand[todo])
         out.centers[ok] = cand[ok]
-        out.depth[ok] = cand_depth[ok]
+        out.radius[ok] = cand_depth[ok]
         out.moved |= ok
     return out
 
 
-def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
-                 cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray]:
+def inside_links(
+    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, cloud: OrientedCloud
+) -> tuple[np.ndarray, np.ndarray]:
     """The curve edges ``(E', 2)`` and faces ``(F', 3)`` of a skeletal mesh that stay inside the
     surface.
 
@@ -207,19 +245,20 @@ def inside_links(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray,
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
     probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    segment_in = ok[len(f):].reshape(-1, 3).all(1)
+    segment_in = ok[len(f) :].reshape(-1, 3).all(1)
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
     covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
     freed = sides.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
-    curve = np.concatenate([e[segment_in[3 * len(f):]], freed])
+    curve = np.concatenate([e[segment_in[3 * len(f) :]], freed])
     curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
     curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
     return curve.reshape(-1, 2).astype(np.int64), f[keep]
 
 
-def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float,
-               max_new: int) -> tuple[np.ndarray, np.ndarray]:
+def cover_gaps(
+    centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float, max_new: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Spheres on the medial axis for the parts of the surface that no sphere reaches.
 
     The network sometimes leaves a thin part (a chair leg) without any sphere. A surface point
@@ -238,7 +277,7 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
     p, n = cloud.points[known], cloud.normals[known]
     if len(p) < 4 or max_new < 1:
         return np.empty((0, 3)), np.empty(0)
-    step = 1e-3 * cloud.diag
+    step = SEED_STEP * cloud.diag
     c = np.asarray(centers, np.float64).reshape(-1, 3)
     r = np.asarray(radii, np.float64).reshape(-1)
     outside, covered = np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
@@ -252,62 +291,56 @@ def cover_gaps(centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap
         fresh = ~covered & (size == 0)
         for start in range(0, int(fresh.sum()), 512):  # shrinking-ball radius, once per point
             idx = np.flatnonzero(fresh)[start : start + 512]
-            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), 1e30) + 1e-12
+            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), UNBOUNDED) + ZERO_LENGTH
         i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
         ball = medial_refine((p[i] - step * n[i])[None], cloud)
         if not ball.moved[0]:
             covered[i] = True  # no inscribed ball found here: do not try this point again
             continue
         new_c.append(ball.centers[0])
-        new_r.append(ball.depth[0])
-        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.depth[0]
+        new_r.append(ball.radius[0])
+        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.radius[0]
         outside = np.minimum(outside, d)
-        covered |= d <= max(gap, CORNER * ball.depth[0])
+        covered |= d <= max(gap, CORNER * ball.radius[0])
     return np.array(new_c).reshape(-1, 3), np.array(new_r)
 
 
-def link_new_spheres(centers: np.ndarray, radii: np.ndarray, first_new: int, cloud: OrientedCloud,
-                     links: np.ndarray, neighbours: int = 2, tries: int = 16) -> np.ndarray:
-    """Curve edges ``(E, 2)`` for the spheres ``first_new..N-1``.
+def refine(
+    centers: np.ndarray,
+    cloud: OrientedCloud,
+    options: RefineOptions = RefineOptions(),
+    timings: dict | None = None,
+) -> NormalizedSkeleton:
+    """The medial refinement, in one call: the network's sphere centers in, a skeleton out.
 
-    Each new sphere links to its ``neighbours`` nearest spheres (by the gap between their
-    surfaces) where the link stays inside the surface (``inside_links``). A group of new spheres
-    left apart from the rest (a leg whose spheres only reach each other) then links to the
-    nearest other sphere along the shortest of ``tries`` candidate links that stays inside.
-    ``links`` ``(L, 2)``: the existing mesh's edges, curve and face, for the connectivity.
+    Args:
+        centers: the network's ``(N, 3)`` centers, normalized frame.
+        cloud: the oriented input points.
+        timings: if given, milliseconds are added to its "refine" stage.
+
+    Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
+    surface points (``medial_refine``) and a center that is still outside is dropped; spheres
+    are added where the surface is uncovered (``cover_gaps``); every radius is the distance to
+    the nearest surface sample (the maximal ball inside the surface at that center, so no
+    sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
+    the surface (``power_links.power_links``), without the links that leave it
+    (``inside_links``). An open or flat surface (a plane, a shell) is its own medial surface:
+    its spheres are N evenly spread surface samples (the first of the farthest-point order),
+    linked the same way.
     """
-    c, r = np.asarray(centers, np.float64), np.asarray(radii, np.float64)
-    new = np.arange(first_new, len(c))
-    if len(new) == 0 or len(c) < 2:
-        return np.empty((0, 2), np.int64)
-    dist = np.linalg.norm(c[new][:, None] - c[None], axis=-1)
-    surface_gap = dist - r[new][:, None] - r[None]
-    surface_gap[np.arange(len(new)), new] = np.inf
-    k = min(neighbours, len(c) - 1)
-    nearest = np.argsort(surface_gap, axis=1)[:, :k]
-    e = np.unique(np.sort(np.column_stack([np.repeat(new, k), nearest.ravel()]), axis=1), axis=0)
-    edges, _ = inside_links(c, e, np.empty((0, 3), np.int64), cloud)
-    g = nx.Graph()
-    g.add_nodes_from(range(len(c)))
-    g.add_edges_from(np.asarray(links, np.int64).reshape(-1, 2).tolist() + edges.tolist())
-    parts = sorted(nx.connected_components(g), key=len, reverse=True)
-    joins = []
-    for part in parts[1:]:
-        members = np.array(sorted(part))
-        rows = members[members >= first_new] - first_new
-        if len(rows) == 0:
-            continue
-        gaps = surface_gap[rows].copy()
-        gaps[:, members] = np.inf
-        order = np.argsort(gaps, axis=None)[:tries]
-        order = order[np.isfinite(gaps.ravel()[order])]
-        if len(order) == 0:
-            continue
-        i, j = np.unravel_index(order, gaps.shape)
-        candidates = np.column_stack([new[rows[i]], j])
-        ok, _ = inside_links(c, candidates, np.empty((0, 3), np.int64), cloud)
-        if len(ok):
-            inside = {tuple(x) for x in ok.tolist()}
-            joins.append(next(x for x in np.sort(candidates, axis=1).tolist() if tuple(x) in inside))
-    out = np.vstack([edges, np.array(joins, np.int64).reshape(-1, 2)])
-    return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out
+    with timed(timings, "refine"):
+        closed = cloud.closed()
+        if closed:
+            c = medial_refine(centers, cloud).centers
+            inside = cloud.inside(c)
+            c = c[inside] if inside.any() else c
+            r = nearest_distances(c, cloud.points)
+            most = max(1, int(options.cover_max_new * len(centers)))
+            add_c, _ = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
+            c = np.vstack([c, add_c])
+        else:
+            c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
+        r = np.maximum(nearest_distances(c, cloud.points), MIN_RADIUS)
+        keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
+        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links)
+    return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)

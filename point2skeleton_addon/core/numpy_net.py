@@ -3,34 +3,40 @@
 Used where no CPU torch wheel exists for the platform (Linux x64 with Blender's Python 3.13):
 ``inference.load_network`` picks torch when it imports and this otherwise. Eval mode only:
 every BatchNorm is folded into the 1x1 convolution or linear layer before it, dropout is the
-identity. The layers follow ``model.py`` (PointNet++ multi-scale grouping with ball query,
+identity. The layers follow ``net/model.py`` (PointNet++ multi-scale grouping with ball query,
 shared MLP and softmax; the residual GCN auto-encoder); ``tests/core/test_numpy_net.py`` checks
 the outputs against torch.
 """
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 
 import numpy as np
 
-from .config import ModelConfig
+from .geometry import sphere_radii
+from .net.config import ModelConfig
 from .numpy_ops import ball_query, nearest_distance, square_distance
 
-BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which model.py uses
+BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which net/model.py uses
 
 
 @dataclass
 class NetworkOutput:
     """The skeletal point network's output for one cloud, in the normalized frame (float32):
-    centers ``(N, 3)``, radii ``(N,)``, weights W ``(K', N)`` (columns sum to 1), context points
-    P' ``(K', 3)`` and their features F ``(K', D)``."""
+    centers ``(N, 3)``, radii ``(N,)``, the convex combination W ``(K', N)`` (columns sum to 1),
+    context points P' ``(K', 3)`` and their features F ``(K', D)`` (as ``net.model.SkeletalPrediction``)."""
 
     centers: np.ndarray
     radii: np.ndarray
-    weights: np.ndarray
+    combination: np.ndarray
     context_xyz: np.ndarray
     context_features: np.ndarray
+
+    def node_features(self) -> np.ndarray:
+        """GAE input ``[C, R, WᵀF]`` ``(N, 4 + D)`` (as ``net.model.node_features``)."""
+        return np.concatenate([self.centers, self.radii[:, None], self.combination.T @ self.context_features], 1)
 
 
 Layer = tuple[np.ndarray, np.ndarray]  # (in, out) matrix and (out,) bias, float32
@@ -43,10 +49,12 @@ def _folded(state: dict, weight: str, norm: str | None, bias: str | None = None)
     b = np.asarray(state[f"{bias}.bias"], np.float64) if bias else np.zeros(len(w))
     if norm is not None:
         scale = np.asarray(state[f"{norm}.weight"], np.float64) / np.sqrt(
-            np.asarray(state[f"{norm}.running_var"], np.float64) + BN_EPS)
+            np.asarray(state[f"{norm}.running_var"], np.float64) + BN_EPS
+        )
         w = w * scale[:, None]
         b = (b - np.asarray(state[f"{norm}.running_mean"], np.float64)) * scale + np.asarray(
-            state[f"{norm}.bias"], np.float64)
+            state[f"{norm}.bias"], np.float64
+        )
     return np.ascontiguousarray(w.T, np.float32), b.astype(np.float32)
 
 
@@ -60,7 +68,7 @@ def _mlp(x: np.ndarray, layers: list[Layer]) -> np.ndarray:
 
 
 class NumpyPoint2Skeleton:
-    """The skeletal point network and the GAE of ``model.Point2Skeleton`` for one cloud."""
+    """The skeletal point network and the GAE of ``net.model.Point2Skeleton`` for one cloud."""
 
     backend = "numpy"
 
@@ -95,8 +103,9 @@ class NumpyPoint2Skeleton:
         pts = np.random.default_rng(0).uniform(-1, 1, (k, 3)).astype(np.float32)
         out = self.predict(pts)
         if out.centers.shape != (self.config.skeletal_points, 3):
-            raise ValueError(f"the network gives {out.centers.shape[0]} spheres, the config says "
-                             f"{self.config.skeletal_points}")
+            raise ValueError(
+                f"the network gives {out.centers.shape[0]} spheres, the config says {self.config.skeletal_points}"
+            )
 
     def predict(self, points: np.ndarray) -> NetworkOutput:
         """``points`` ``(K, 3)`` float32, normalized and farthest-point ordered (``prepare``)."""
@@ -113,16 +122,17 @@ class NumpyPoint2Skeleton:
                     local = np.concatenate([local, feats[idx]], axis=-1)
                 outs.append(_mlp(local, layers).max(axis=1))
             xyz, feats = centers, np.concatenate(outs, axis=-1)
+        if feats is None:
+            raise ValueError("the model has no set-abstraction levels")
         glob = np.broadcast_to(feats.max(axis=0), feats.shape)
         h = _mlp(np.concatenate([feats, glob], axis=-1), self.head)
         logits = h @ self.logits[0] + self.logits[1]  # (K', N)
         logits -= logits.max(axis=0, keepdims=True)
-        weights = np.exp(logits)
-        weights /= weights.sum(axis=0, keepdims=True)  # softmax over the K' context points
-        centers = weights.T @ xyz
+        combination = np.exp(logits)
+        combination /= combination.sum(axis=0, keepdims=True)  # softmax over the K' context points
+        centers = combination.T @ xyz
         closest, _ = nearest_distance(xyz, centers)
-        radii = weights.T @ closest.astype(np.float32)
-        return NetworkOutput(centers, radii, weights, xyz, feats)
+        return NetworkOutput(centers, sphere_radii(combination, closest.astype(np.float32)), combination, xyz, feats)
 
     def link_logits(self, features: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
         """GAE link logits ``(N, N)`` from node features ``(N, F)`` and 0/1 links ``(N, N)``."""
@@ -138,3 +148,7 @@ class NumpyPoint2Skeleton:
             h += x if skip is None else x @ skip
             x = np.maximum(h, 0)
         raise ValueError("the GAE has no layers")
+
+    def threads(self, n: int) -> AbstractContextManager[None]:
+        """numpy's BLAS keeps its own thread count: nothing to set."""
+        return nullcontext()

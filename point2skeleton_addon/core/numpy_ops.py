@@ -1,6 +1,6 @@
 """Point-cloud operations of the inference path in plain numpy, for one cloud (no batch axis).
 
-They mirror ``ops.py`` and ``graph.py`` (torch, batched, used for training) and are what the
+They mirror ``net/ops.py`` and ``net/graph.py`` (torch, batched, used for training) and are what the
 engine uses with either network backend, so inference has one code path outside the network.
 """
 
@@ -33,6 +33,15 @@ def farthest_point_order(points: np.ndarray, n: int) -> np.ndarray:
         np.minimum(nearest, d, out=nearest)
         farthest = int(nearest.argmax())
     return order
+
+
+def farthest_first_order(points: np.ndarray, n: int) -> np.ndarray:
+    """An order ``(M,)`` of all the points ``(M, 3)``: the ``n`` farthest-point samples first, in
+    sampling order, then the others in their own order (as ``ops.farthest_first_order``)."""
+    first = farthest_point_order(points, n)
+    rest = np.ones(len(points), dtype=bool)
+    rest[first] = False
+    return np.concatenate([first, np.flatnonzero(rest)])
 
 
 def square_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

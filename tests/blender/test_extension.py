@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import importlib
+
 import addon_utils
 import bmesh
 import bpy
 import numpy as np
 import pytest
-from conftest import MODULE, USER_RESOURCES, capsule_points, mesh_object, select, skeleton_arrays
+from blender_helpers import MODULE, USER_RESOURCES, capsule_points, mesh_object, reset_file, skeleton_arrays
+from procedural import select
 
 
 def _run(**props):
@@ -42,7 +45,7 @@ def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
         assert network.backend == "torch"
     else:
         with pytest.raises(ImportError):
-            import torch  # noqa: F401
+            import torch
         assert network.backend == "numpy"
     import trimesh
 
@@ -117,21 +120,51 @@ def test_envelope_and_sphere_preview(scene):
     assert skel.modifiers[0].type == "NODES" and skel.modifiers[0].node_group is not None
     _, radii = skeleton_arrays(skel)
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    scales = [inst.matrix_world.to_scale()[0] for inst in depsgraph.object_instances
-              if inst.is_instance and inst.parent and inst.parent.original == skel]
+    scales = [
+        inst.matrix_world.to_scale()[0]
+        for inst in depsgraph.object_instances
+        if inst.is_instance and inst.parent and inst.parent.original == skel
+    ]
     assert len(scales) == len(radii)
     np.testing.assert_allclose(sorted(scales), sorted(radii), rtol=1e-4)
 
 
-def test_primitives_envelope(scene):
+def test_primitives_envelope(scene, extension):
+    """Closed primitives (every edge between two faces) whose vertices lie on the true envelope of
+    the skeleton or inside it (in another primitive), never outside, and reach as far as it."""
     select(mesh_object("capsule", capsule_points()))
     assert _run(envelope=True, envelope_mode="primitives") == {"FINISHED"}
-    assert len(bpy.data.objects["capsule_envelope"].data.polygons) > 0
+    env = bpy.data.objects["capsule_envelope"]
+    bm = bmesh.new()
+    bm.from_mesh(env.data)
+    assert len(bm.faces) > 0 and all(len(e.link_faces) == 2 for e in bm.edges)
+    bm.free()
+    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope")
+    objects = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.objects")
+    skel = objects.skeleton_from_object(bpy.data.objects["capsule_skeleton"])
+    co = np.empty(len(env.data.vertices) * 3)
+    env.data.vertices.foreach_get("co", co)
+    d = core.envelope_distance(skel, co.reshape(-1, 3))
+    diag = float(np.linalg.norm(np.ptp(skel.centers, axis=0)) + 2 * skel.radii.max())
+    assert d.max() < 1e-4 * diag  # never outside the true envelope
+    v = co.reshape(-1, 3)  # and as far out as it: the bounding boxes agree to an edge length
+    lo, hi = (skel.centers - skel.radii[:, None]).min(0), (skel.centers + skel.radii[:, None]).max(0)
+    assert np.abs(v.min(0) - lo).max() < 0.03 * diag and np.abs(v.max(0) - hi).max() < 0.03 * diag
+    assert (np.abs(d) < 1e-4 * diag).mean() > 0.05  # on it wherever no other primitive covers it
 
 
-def test_operator_supports_undo_and_redo(extension):
-    # Background Blender has no window to undo in; the flags are what the undo system reads.
+def test_operator_supports_undo_and_redo(scene):
+    """The flags the undo system and Adjust Last Operation read; and, where bpy has a window to
+    undo in, one real undo step that removes what the operator made."""
     assert {"REGISTER", "UNDO"} <= bpy.types.POINT2SKELETON_OT_skeletonize.bl_options
+    select(mesh_object("capsule", capsule_points()))
+    if not bpy.ops.ed.undo.poll():  # background bpy: no window, so no undo stack to step back in
+        assert bpy.app.background
+        return
+    bpy.ops.ed.undo_push(message="before skeletonize")
+    assert _run() == {"FINISHED"} and "capsule_skeleton" in bpy.data.objects
+    bpy.ops.ed.undo()
+    assert "capsule_skeleton" not in bpy.data.objects and "capsule" in bpy.data.objects
 
 
 def _count():
@@ -178,7 +211,7 @@ def test_missing_or_corrupt_weights_are_cancelled(scene, tmp_path, content):
     path = tmp_path / "model.pt"
     if content is not None:
         path.write_bytes(content)
-    bpy.context.preferences.addons[MODULE].preferences.weights = str(path)
+    bpy.context.preferences.addons[MODULE].preferences.model_file = str(path)
     select(mesh_object("capsule", capsule_points()))
     _cancelled(f"model file .*{path.name}")
 
@@ -191,7 +224,7 @@ def test_failed_torch_import_falls_back_to_numpy_inference(scene, monkeypatch):
     monkeypatch.setitem(sys.modules, "torch", None)
     select(mesh_object("capsule", capsule_points()))
     assert _run(skeletal_points=32) == {"FINISHED"}
-    centers, radii = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
+    centers, _ = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
     assert (_axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0])) < 0.25).all()
     assert sys.modules[f"{MODULE}.point2skeleton_addon.core.inference"].load_network().backend == "numpy"
 
@@ -262,3 +295,15 @@ def test_zip_bundles_the_wheels_and_leaves_out_development_files(extension_zip):
     assert not any(n.startswith("wheels/numpy-") for n in wheels)
     assert "point2skeleton_addon/weights/point2skeleton_cpu.pt" in names
     assert not any(n.startswith(("tests/", "tools/")) or "__pycache__" in n for n in names)
+
+
+def test_each_test_starts_from_an_empty_file(scene):
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(envelope=True, sphere_preview=True) == {"FINISHED"}
+    bpy.data.armatures.new("rig")
+    assert bpy.data.collections and bpy.data.node_groups and bpy.data.armatures
+    reset_file()
+    for kind in ("objects", "meshes", "collections", "node_groups", "armatures"):
+        assert len(getattr(bpy.data, kind)) == 0, kind
+    select(mesh_object("capsule", capsule_points()))
+    assert _run(skeletal_points=16) == {"FINISHED"}  # still registered

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import build_extension as be
 from packaging.requirements import Requirement
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
-import build_extension as be  # noqa: E402
 
 # torch 2.13.0's Requires-Dist, as in its wheels' METADATA (the same for every platform's wheel)
 TORCH_REQUIRES = [
-    "filelock", "typing-extensions>=4.10.0", "setuptools>=77.0.3", "sympy>=1.13.3", "networkx>=2.5.1", "jinja2",
+    "filelock",
+    "typing-extensions>=4.10.0",
+    "setuptools>=77.0.3",
+    "sympy>=1.13.3",
+    "networkx>=2.5.1",
+    "jinja2",
     "fsspec>=0.8.5",
-    'cuda-toolkit[cublas,cudart,cufft,cufile,cupti,curand,cusolver,cusparse,nvjitlink,nvrtc,nvtx]==13.0.3; '
+    "cuda-toolkit[cublas,cudart,cufft,cufile,cupti,curand,cusolver,cusparse,nvjitlink,nvrtc,nvtx]==13.0.3; "
     'platform_system == "Linux"',
     'cuda-bindings<14,>=13.0.3; platform_system == "Linux" and python_version < "3.15"',
     'nvidia-cudnn-cu13==9.20.0.48; platform_system == "Linux"',
@@ -48,8 +48,10 @@ def test_the_linux_torch_of_the_index_is_recognized_as_a_gpu_build():
 
 
 def test_platform_only_dependencies_follow_the_target():
-    tqdm = [Requirement('colorama; platform_system == "Windows"'),
-            Requirement('importlib-metadata; python_version < "3.8"')]
+    tqdm = [
+        Requirement('colorama; platform_system == "Windows"'),
+        Requirement('importlib-metadata; python_version < "3.8"'),
+    ]
     assert names(be.for_target(tqdm, "windows-x64", "3.11")) == {"colorama"}
     assert names(be.for_target(tqdm, "macos-arm64", "3.13")) == set()
 

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
+import shapenet
 import torch
 
-from point2skeleton_addon.core import ops, skeletonize
-from point2skeleton_addon.core.graph import initial_graph
+from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.errors import WeightsError
 from point2skeleton_addon.core.inference import load_network
+from point2skeleton_addon.core.net import ops
+from point2skeleton_addon.core.net.graph import initial_graph
+from point2skeleton_addon.core.net.weights import DEFAULT_WEIGHTS
 from point2skeleton_addon.core.numpy_ops import (
     ball_query,
     farthest_point_order,
@@ -22,11 +26,6 @@ from point2skeleton_addon.core.numpy_ops import (
 )
 from point2skeleton_addon.core.prepare import prepare_points
 from point2skeleton_addon.core.torch_file import TorchFileError, read_torch_file
-from point2skeleton_addon.core.weights import DEFAULT_WEIGHTS, WeightsError
-
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
-import shapenet  # noqa: E402
 
 VALIDATION_SHAPES = 24  # evenly spread over the validation split (all 8 categories)
 
@@ -80,12 +79,12 @@ def test_numpy_network_matches_torch_on_validation_shapes(validation_inputs):
     assert (ref.backend, mine.backend) == ("torch", "numpy")
     for pts in validation_inputs:
         a, b = ref.predict(pts), mine.predict(pts)
-        for name in ("centers", "radii", "weights", "context_xyz"):
+        for name in ("centers", "radii", "combination", "context_xyz"):
             np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-5, err_msg=name)
         scale = np.abs(a.context_features).max()
         np.testing.assert_allclose(b.context_features / scale, a.context_features / scale, rtol=0, atol=1e-5)
         links = prior_links(a.centers, pts)
-        features = np.concatenate([a.centers, a.radii[:, None], a.weights.T @ a.context_features], 1)
+        features = a.node_features()
         la, lb = ref.link_logits(features, links), mine.link_logits(features, links)
         np.testing.assert_allclose(lb / np.abs(la).max(), la / np.abs(la).max(), rtol=0, atol=1e-5)
 
@@ -114,17 +113,53 @@ def test_ball_query_orders_equal_distances_by_index():
     pts = np.vstack([c, ring[::-1], ring])  # indices 1-5 and 6-10 at distance 0.5
     got = ball_query(square_distance(c, pts), 1.0, 4)
     np.testing.assert_array_equal(got, [[0, 1, 2, 3]])
-    np.testing.assert_array_equal(ops.ball_query(torch.from_numpy(c)[None], torch.from_numpy(pts)[None], 1.0, 4)[0],
-                                  got)
+    np.testing.assert_array_equal(
+        ops.ball_query(torch.from_numpy(c)[None], torch.from_numpy(pts)[None], 1.0, 4)[0], got
+    )
 
 
-def test_engine_gives_the_same_skeleton_with_either_backend(monkeypatch, validation_inputs):
+@pytest.mark.parametrize("refine", [False, True])
+def test_engine_gives_the_same_skeleton_with_either_backend(monkeypatch, validation_inputs, refine):
+    """The network's links (no refinement), and the whole engine on a bare cloud: normals
+    oriented, spheres refined, links from geometry."""
     pts = validation_inputs[3]
+    options = SkeletonizeOptions(skeletal_points=60, refine=refine)
     monkeypatch.setenv("POINT2SKELETON_BACKEND", "torch")
-    a = skeletonize(pts, skeletal_points=60)
+    a = skeletonize(pts, options=options)
     monkeypatch.setenv("POINT2SKELETON_BACKEND", "numpy")
-    b = skeletonize(pts, skeletal_points=60)
+    b = skeletonize(pts, options=options)
     np.testing.assert_allclose(b.centers, a.centers, atol=1e-5)
     np.testing.assert_allclose(b.radii, a.radii, atol=1e-5)
     np.testing.assert_array_equal(b.edges, a.edges)
     np.testing.assert_array_equal(b.faces, a.faces)
+
+
+def test_engine_runs_without_torch():
+    """Where torch cannot be imported (the Linux Python 3.13 zip), the whole engine runs: a bare
+    cloud (orientation, refinement) and a mesh (surface samples with normals), and torch is
+    never imported."""
+    code = """
+import sys
+sys.modules["torch"] = None  # any import of torch raises ImportError
+import numpy as np
+import trimesh
+from point2skeleton_addon.core import SkeletonizeOptions, model_info, skeletonize
+from point2skeleton_addon.core.inference import load_network
+assert load_network().backend == "numpy"
+assert model_info()["skeletal_points"] == 100
+mesh = trimesh.creation.capsule(height=2.0, radius=0.4)
+bare = skeletonize(mesh.sample(3000, seed=0), options=SkeletonizeOptions(skeletal_points=40))
+refined = skeletonize(mesh, options=SkeletonizeOptions(skeletal_points=40))
+plain = skeletonize(mesh, options=SkeletonizeOptions(skeletal_points=40, refine=False))
+for s in (bare, refined):  # the refined spheres: the capsule's inscribed balls, on its axis
+    assert len(s.centers) >= 40 and len(s.edges) >= 30
+    assert np.abs(s.centers[:, :2]).max() < 0.05 and np.ptp(s.centers[:, 2]) > 1.8
+    assert np.all((s.radii > 0.35) & (s.radii < 0.42))
+assert len(plain.centers) == 40 and len(plain.edges) + len(plain.faces) > 0
+assert (np.abs(plain.centers) <= mesh.bounds[1] + 1e-6).all()
+assert sys.modules["torch"] is None  # never imported for real
+print("ok")
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert run.stdout.strip().endswith("ok")

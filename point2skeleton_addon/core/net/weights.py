@@ -10,15 +10,13 @@ import functools
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..errors import WeightsError
+
 if TYPE_CHECKING:
     from .model import Point2Skeleton
 
-WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "point2skeleton_cpu.pt"
-
-
-class WeightsError(RuntimeError):
-    """The model file is missing, unreadable or does not match the code."""
 
 
 def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> None:

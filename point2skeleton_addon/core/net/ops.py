@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from ..geometry import ZERO_LENGTH
+
 
 def farthest_point_order(points: Tensor, n: int) -> Tensor:
     """Indices of ``n`` farthest-point samples, in sampling order.
@@ -37,6 +39,14 @@ def farthest_point_order(points: Tensor, n: int) -> Tensor:
         nearest = torch.minimum(nearest, d)
         farthest = nearest.argmax(-1)
     return order
+
+
+def farthest_first_order(points: Tensor, n: int) -> Tensor:
+    """An order ``(B, M)`` of all the points ``(B, M, 3)``: the ``n`` farthest-point samples first,
+    in sampling order, then the others in their own order (the layout the encoder expects)."""
+    first = farthest_point_order(points, n)
+    rest = torch.ones(points.shape[:2], dtype=torch.bool, device=points.device).scatter_(1, first, False)
+    return torch.cat([first, rest.nonzero()[:, 1].view(len(points), -1)], dim=1)
 
 
 def gather(values: Tensor, index: Tensor) -> Tensor:
@@ -72,7 +82,7 @@ def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor
     d = square_distance(centers, points) + 0.0  # >= 0 and never -0.0: its bits sort as the values
     index = torch.arange(points.shape[1], device=points.device)
     key = (d.contiguous().view(torch.int32).long() << 32) | index  # (distance, index) as one int64
-    idx = (key.topk(k, dim=-1, largest=False).values & 0xFFFFFFFF)
+    idx = key.topk(k, dim=-1, largest=False).values & 0xFFFFFFFF
     return torch.where(d.gather(-1, idx) > radius * radius, idx[..., :1], idx)
 
 
@@ -82,4 +92,4 @@ def nearest_distance(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
     The distance is taken from the coordinate differences: ``square_distance``'s expanded form
     loses ~1e-5 to cancellation at short range in float32."""
     idx = square_distance(a, b).argmin(-1)
-    return (a - gather(b, idx)).square().sum(-1).clamp_min(1e-12).sqrt(), idx
+    return (a - gather(b, idx)).square().sum(-1).clamp_min(ZERO_LENGTH).sqrt(), idx
