@@ -1,3 +1,4 @@
+import numpy as np
 import torch
 
 from point2skeleton_addon.core.net import losses
@@ -62,3 +63,16 @@ def test_inside_loss_penalizes_only_centers_in_front_of_the_surface():
     c = outside.clone().requires_grad_()
     losses.inside_loss(pts, normals, c).backward()
     assert c.grad[0, 0, 2] > 0  # descending the gradient moves the center back inside
+
+
+def test_medial_targets_of_a_sphere_are_its_center_and_the_loss_pulls_spheres_there():
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(1, 2000, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    pts, nrm = torch.tensor(0.8 * n, dtype=torch.float32), torch.tensor(n, dtype=torch.float32)
+    centers, radii, valid = losses.medial_targets(pts, nrm)
+    assert valid.float().mean() > 0.95
+    assert centers[valid].norm(dim=-1).max() < 0.05 and (radii[valid] - 0.8).abs().max() < 0.05
+    at_center = losses.medial_loss(torch.zeros(1, 1, 3), torch.full((1, 1), 0.8), (centers, radii, valid))
+    off = losses.medial_loss(torch.tensor([[[0.3, 0.0, 0.0]]]), torch.full((1, 1), 0.5), (centers, radii, valid))
+    assert at_center < 0.1 and off > at_center + 0.5
