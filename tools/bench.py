@@ -8,6 +8,7 @@ job or a batch beside Blender would: the speed a user sees on a machine that is 
     python tools/bench.py                    # 30 shapes with normals, cores free
     python tools/bench.py --bare --busy      # bare clouds, a competing process
     python tools/bench.py --threads 2        # torch threads during a call (default: the engine's, 1)
+    python tools/bench.py --backend numpy    # the torch-free inference path (Linux x64 + Blender 5.1+)
 """
 
 from __future__ import annotations
@@ -42,15 +43,19 @@ def main(argv=None) -> None:
     p.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
     p.add_argument("--shapes", type=int, default=30)
     p.add_argument("--threads", type=int, default=0, help="torch threads during a call (0: the engine's default)")
+    p.add_argument("--backend", choices=("torch", "numpy"), help="network backend (default: torch if it imports)")
     p.add_argument("--bare", action="store_true", help="withhold the normals: bare clouds, oriented by the engine")
     p.add_argument("--busy", action="store_true", help="a second process calls skeletonize in a loop meanwhile")
     p.add_argument("--no-envelope", action="store_true", help="skip the envelope timings")
     args = p.parse_args(argv)
+    if args.backend:
+        os.environ["POINT2SKELETON_BACKEND"] = args.backend
     if args.threads:
         os.environ["POINT2SKELETON_THREADS"] = str(args.threads)
 
     from point2skeleton_addon.core import envelope, skeletonize
     from point2skeleton_addon.core.engine import THREADS
+    from point2skeleton_addon.core.inference import load_network
 
     data = shapenet.load(args.data, "val")
     pick = np.random.default_rng(0).choice(len(data.points), args.shapes, replace=False)
@@ -89,7 +94,8 @@ def main(argv=None) -> None:
 
     kind = "bare" if args.bare else "with normals"
     print(
-        f"torch threads per call: {args.threads or THREADS}; {len(rows)} validation shapes of 2000 points, {kind}; "
+        f"backend: {load_network().backend}; torch threads per call: {args.threads or THREADS}; {len(rows)} "
+        f"validation shapes of 2000 points, {kind}; "
         f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
     )
     print("| stage | median ms | p90 ms | max ms |")

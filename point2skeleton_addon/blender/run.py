@@ -13,6 +13,7 @@ import bpy
 
 from ..core.errors import USER_ERRORS, InputError
 from ..core.options import SkeletonizeOptions
+from ..core.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from .geometry import SUPPORTED_TYPES, world_geometry
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object
 
@@ -47,37 +48,53 @@ def skeletonize_objects(
 ) -> Outcome:
     """Skeletonize each object; an object with bad geometry is recorded in ``failed`` and skipped.
 
-    Nothing is created for a failed object. Raises ``RuntimeError`` only for problems that stop
-    every object (a missing or corrupt model file, or torch failing to import), after removing
-    anything made; any other exception is a bug and propagates as it is.
+    Every object's geometry is checked first (numpy only), so that bad input is reported before
+    the engine, trimesh and torch load. Nothing is created for a failed object. Raises
+    ``RuntimeError`` only for problems that stop every object (a missing or corrupt model file,
+    or the engine failing to import), after removing anything made; any other exception is a
+    bug and propagates as it is.
     """
+    objects = list(objects)
+    depsgraph = context.evaluated_depsgraph_get()
+    outcome = Outcome()
+    geometry = {}
+    for obj in objects:  # every object is checked before the engine loads, so bad input is reported at once
+        reason = unusable_reason(obj)
+        if reason:
+            outcome.failed[obj.name] = reason
+            continue
+        vertices, tris = world_geometry(obj, depsgraph)
+        try:
+            # NaN or inf coordinates are refused, not dropped: a broken object is reported, not guessed.
+            check_vertices(vertices, len(tris) > 0 and not options.vertices_only)
+        except InputError as e:
+            outcome.failed[obj.name] = f"'{obj.name}': {e}"
+            continue
+        geometry[obj.name] = vertices, tris
+    if not geometry:
+        return outcome
+
     try:
         import trimesh
 
         from ..core import envelope, model_info, skeletonize
     except ImportError as e:
-        raise RuntimeError(f"cannot import the skeletonization engine (torch or trimesh): {e}") from e
+        raise RuntimeError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
 
     try:
         info = model_info(model_file)
     except USER_ERRORS as e:
         raise RuntimeError(str(e)) from e
-    objects = list(objects)
-    depsgraph = context.evaluated_depsgraph_get()
-    outcome = Outcome()
     props = {f"p2s_{k}": v for k, v in asdict(options).items() if v is not None}
     props["p2s_sphere_preview"] = sphere_preview
     props["p2s_model"] = info["name"]
     for i, obj in enumerate(objects):
         if progress:
             progress(i, len(objects), obj.name)
-        reason = unusable_reason(obj)
-        if reason:
-            outcome.failed[obj.name] = reason
+        if obj.name not in geometry:
             continue
         try:
-            vertices, tris = world_geometry(obj, depsgraph)
-            # NaN or inf coordinates are refused, not dropped: a broken object is reported, not guessed.
+            vertices, tris = geometry[obj.name]
             data = trimesh.Trimesh(vertices, tris, process=False) if len(tris) else vertices
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", UserWarning)

@@ -1,14 +1,18 @@
 """bpy-free engine: input preparation, the networks (``net/``), mesh generation, the medial
 refinement, the envelope, the rig layout, I/O and the CLI.
 
-``skeletonize`` and ``model_info`` are imported on first use, so that the light modules
-(``core.options``, ``core.errors``) can be imported without torch (the Blender properties do, at
-registration). ``envelope`` is imported here: the name is also its module's.
+The names below are imported on first use, so that the light modules (``core.options``,
+``core.errors``, ``core.prepare``: the input checks) load without the engine, trimesh or torch
+(the Blender properties import them at registration, the operators check input with them
+before the engine loads).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 # OpenMP threads that wait for work sleep instead of spinning, so that a second process (a batch
@@ -16,20 +20,45 @@ from typing import TYPE_CHECKING, Any
 # when torch first loads it; a value the user set is kept.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .envelope import envelope
-from .errors import InputError, WeightsError
-from .options import SkeletonizeOptions
-from .skeletal_mesh import SkeletalMesh
-
 if TYPE_CHECKING:
-    from .engine import model_info, skeletonize
+    from .engine import skeletonize
+    from .envelope import envelope
+    from .errors import InputError, WeightsError
+    from .inference import model_info
+    from .options import SkeletonizeOptions
+    from .skeletal_mesh import SkeletalMesh
+
+_EXPORTS = {
+    "InputError": "errors",
+    "SkeletalMesh": "skeletal_mesh",
+    "SkeletonizeOptions": "options",
+    "WeightsError": "errors",
+    "envelope": "envelope",
+    "model_info": "inference",
+    "skeletonize": "engine",
+}
 
 __all__ = ["InputError", "SkeletalMesh", "SkeletonizeOptions", "WeightsError", "envelope", "model_info", "skeletonize"]
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("model_info", "skeletonize"):
-        from . import engine
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
 
-        return getattr(engine, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+class _Package(types.ModuleType):
+    """``core.envelope`` is the function, as ``from .envelope import envelope`` made it: the
+    import system binds the ``envelope`` submodule on its package when it is first imported,
+    and this setter ignores that."""
+
+    @property
+    def envelope(self):
+        return importlib.import_module(".envelope", __name__).envelope
+
+    @envelope.setter
+    def envelope(self, _module) -> None:
+        pass
+
+
+sys.modules[__name__].__class__ = _Package

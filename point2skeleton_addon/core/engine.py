@@ -1,26 +1,27 @@
-"""``skeletonize``: point cloud or mesh -> skeletal spheres -> skeletal mesh."""
+"""``skeletonize``: point cloud or mesh -> skeletal spheres -> skeletal mesh.
+
+The networks run through ``inference`` (torch where it imports, numpy otherwise); everything
+around them is numpy, so the whole engine, refinement included, runs without torch.
+"""
 
 from __future__ import annotations
 
 import os
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from .geometry import nearest_points
+from .geometry import nearest_points, sphere_radii
+from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
 from .meshing import MeshingOptions, NetworkLinks
-from .net.graph import initial_graph
-from .net.model import Point2Skeleton, SkeletalPrediction, node_features
-from .net.ops import farthest_point_order, nearest_distance, sphere_radii
-from .net.weights import load_model
+from .numpy_net import NetworkOutput
+from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
 from .orient import orient_normals
 from .power_links import component_labels, sample_graph
-from .prepare import PreparedInput, prepare_points, sample_surface
+from .prepare import PreparedInput, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
 from .timing import timed
 
@@ -32,20 +33,6 @@ LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in dou
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
-
-
-@contextmanager
-def _torch_threads(n: int):
-    """Run with ``n`` torch CPU threads, then restore the caller's count. One thread: with
-    another process busy on the machine, more threads oversubscribe the cores and a call gets
-    several times slower, while with the cores free one thread costs little (the networks are
-    small)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 class OrientationWarning(UserWarning):
@@ -66,21 +53,21 @@ def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[n
     return data, normals
 
 
-def _predict(model: Point2Skeleton, points: torch.Tensor, n: int) -> SkeletalPrediction:
-    """The network's spheres for ``points`` ``(1, K, 3)``; for ``n`` below the model's N, a
+def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
+    """The network's spheres for ``points`` ``(K, 3)`` float32; for ``n`` below the model's N, a
     farthest-point subset of them, with their radii taken over the subset."""
-    pred = model.points(points)
-    if n < model.config.skeletal_points:
-        keep = farthest_point_order(pred.centers, n)[0]
-        pred.combination = pred.combination[:, :, keep]
-        pred.centers = pred.centers[:, keep]
+    pred = network.predict(points)
+    if n < network.config.skeletal_points:
+        keep = farthest_point_order(pred.centers, n)
+        pred.combination = pred.combination[:, keep]
+        pred.centers = pred.centers[keep]
         closest, _ = nearest_distance(pred.context_xyz, pred.centers)
-        pred.radii = sphere_radii(pred.combination, closest)
+        pred.radii = sphere_radii(pred.combination, closest.astype(np.float32))
     return pred
 
 
 def _part_spheres(
-    model: Point2Skeleton, prep: PreparedInput, pred: SkeletalPrediction, n: int, seed: int, device: str
+    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
@@ -89,37 +76,35 @@ def _part_spheres(
     in its own frame, with spheres in proportion to its share of the points, so that no part is
     starved; smaller parts get theirs from the refinement's gap covering.
     """
-    one = pred.centers[0].cpu().numpy().astype(np.float64), pred.radii[0].cpu().numpy()
+    one = pred.centers.astype(np.float64), pred.radii
     pairs, _ = sample_graph(prep.points)
     labels = component_labels(len(prep.points), pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
     if len(parts) < 2:
         return one
-    cfg = model.config
+    cfg = network.config
     total = sum(len(c) for c in parts)
     centers, radii = [], []
     for members in parts:
         sub = prepare_points(prep.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
         share = min(cfg.skeletal_points, max(MIN_PART_SPHERES, round(n * len(members) / total)))
-        part = _predict(model, torch.from_numpy(sub.points)[None].to(device), share)
-        centers.append(sub.to_world(part.centers[0].cpu().numpy()).astype(np.float64))
-        radii.append(part.radii[0].cpu().numpy() * sub.scale)
+        part = _predict(network, sub.points, share)
+        centers.append(sub.to_world(part.centers).astype(np.float64))
+        radii.append(part.radii * sub.scale)
     return np.concatenate(centers), np.concatenate(radii)
 
 
-def _links(
-    model: Point2Skeleton, pred: SkeletalPrediction, prep: PreparedInput, points: torch.Tensor, meshing: MeshingOptions
-) -> NetworkLinks:
-    """The initial graph and the GAE's link probabilities, as numpy, ready for meshing."""
-    graph = initial_graph(pred.centers, points)
-    prob = torch.sigmoid(model.gae(node_features(pred), graph.existing.float()))
+def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: MeshingOptions) -> NetworkLinks:
+    """The initial graph (its priors) and the GAE's link probabilities, ready for meshing."""
+    existing = prior_links(pred.centers, prep.points)
+    logits = network.link_logits(pred.node_features(), existing)
     return NetworkLinks(
-        existing=graph.existing[0].cpu().numpy(),
-        link_prob=prob[0].cpu().numpy(),
+        existing=existing,
+        link_prob=0.5 + 0.5 * np.tanh(0.5 * logits),  # the sigmoid, without overflow
         points=prep.points.astype(np.float64),
-        combination=pred.combination[0].cpu().numpy().astype(np.float64),
-        context_xyz=pred.context_xyz[0].cpu().numpy().astype(np.float64),
+        combination=pred.combination.astype(np.float64),
+        context_xyz=pred.context_xyz.astype(np.float64),
         options=meshing,
     )
 
@@ -163,7 +148,8 @@ def skeletonize(
             With ``options.refine`` the medial refinement runs (``medial.refine``); without
             normals, the points' normals are estimated and oriented first (``orient``).
         options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``refine``).
-        device: torch device for the networks. ``model_file``: default the bundled model.
+        device: torch device for the networks (the numpy backend, used where torch is absent,
+            runs on the CPU; see ``inference``). ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
         timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
             graph and mesh without refinement).
@@ -175,9 +161,13 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
-    with _torch_threads(THREADS):
-        model = load_model(model_file)
-        cfg = model.config
+    if not hasattr(data, "vertices"):  # bad points are reported before the model (and torch) loads
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
+            validate_points(data, drop_nonfinite=drop_nonfinite)
+    network = load_network(model_file, device=device)
+    with network.threads(THREADS):
+        cfg = network.config
         n = options.network_spheres(cfg.skeletal_points)
         with timed(timings, "prepare"):
             raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
@@ -189,15 +179,14 @@ def skeletonize(
                 drop_nonfinite=drop_nonfinite,
                 normals=raw_normals if options.refine else None,
             )
-            points = torch.from_numpy(prep.points)[None].to(device)
-        with timed(timings, "network"), torch.inference_mode():
-            pred = _predict(model.to(device), points, n)
+        with timed(timings, "network"):
+            pred = _predict(network, prep.points, n)
             if options.refine:
-                centers, radii = _part_spheres(model, prep, pred, n, options.seed, device)
+                centers, radii = _part_spheres(network, prep, pred, n, options.seed)
         if not options.refine:
-            centers, radii = pred.centers[0].cpu().numpy().astype(np.float64), pred.radii[0].cpu().numpy()
-            with timed(timings, "graph"), torch.inference_mode():
-                links = _links(model, pred, prep, points, meshing)
+            centers, radii = pred.centers.astype(np.float64), pred.radii
+            with timed(timings, "graph"):
+                links = _links(network, pred, prep, meshing)
             with timed(timings, "mesh"):
                 skel = links.skeleton(centers, radii)
         else:
@@ -218,24 +207,12 @@ def oriented_normals(
     """Outward unit normals ``(M, 3)`` float32 for a bare cloud ``(M, 3)``, as ``skeletonize``
     estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
     with the network's spheres as a prior), each point taking those of its nearest prepared point."""
-    with _torch_threads(THREADS):
-        model = load_model(model_file)
-        cfg = model.config
+    network = load_network(model_file)
+    with network.threads(THREADS):
+        cfg = network.config
         prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
-        with torch.inference_mode():
-            pred = _predict(model, torch.from_numpy(prep.points)[None], cfg.skeletal_points)
-        found = orient_normals(prep.points, pred.centers[0].numpy(), pred.radii[0].numpy())
+        pred = _predict(network, prep.points, cfg.skeletal_points)
+        found = orient_normals(prep.points, pred.centers, pred.radii)
         cloud = OrientedCloud.from_arrays(prep.points, found.normals)  # flipped outwards as a whole if need be
         normalized = (np.asarray(points, np.float64) - prep.offset) / prep.scale
         return cloud.normals[nearest_points(normalized, prep.points)[1]].astype(np.float32)
-
-
-def model_info(model_file: str | Path | None = None) -> dict:
-    """Name, training data and size of the model, for display and provenance."""
-    model = load_model(model_file)
-    return {
-        "name": model.meta.get("name", model.config.name),
-        "data": model.meta.get("data", "unknown"),
-        "skeletal_points": model.config.skeletal_points,
-        "input_points": model.config.input_points,
-    }

@@ -10,8 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import ZERO_SQUARED, point_segment_distance, point_triangle_distance
-from .net.ops import sphere_radii
+from .geometry import ZERO_SQUARED, point_segment_distance, point_triangle_distance, sphere_radii
 from .skeletal_mesh import face_edges
 
 MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)

@@ -6,11 +6,10 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from .errors import InputError
 from .geometry import ZERO_EXTENT, nonfinite_rows, unitize
-from .net.ops import farthest_first_order
+from .numpy_ops import farthest_first_order
 
 MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,
@@ -75,6 +74,20 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
     return arr
 
 
+def check_vertices(vertices: np.ndarray, has_faces: bool = False) -> np.ndarray:
+    """Vertices ``(M, 3)`` (any shape that reshapes to it) as float64, refusing NaN or inf
+    coordinates (``InputError``) rather than dropping them; without faces (points to use as
+    they are) also checked by ``validate_points``. Cheap: the Blender layer runs it before the
+    engine (and torch) loads."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    require_finite(v, "vertices")
+    if has_faces:
+        if not len(v):
+            raise InputError("the input has no points")
+        return v
+    return validate_points(v, drop_nonfinite=False)
+
+
 def prepare_points(
     points: np.ndarray,
     k: int,
@@ -108,7 +121,7 @@ def prepare_points(
     first = k if len(sel) > k else ordered
     # Once FPS has covered every distinct position it repeats index 0; the remaining points are
     # then duplicates, so trimming the tail keeps every distinct point.
-    sel = sel[farthest_first_order(torch.from_numpy(x[sel])[None], first)[0].numpy()[:k]]
+    sel = sel[farthest_first_order(x[sel], first)[:k]]
     unit = None if normals is None else unitize(normals[sel]).astype(np.float32)
     return PreparedInput(
         points=np.ascontiguousarray(x[sel]),

@@ -13,8 +13,9 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from ..geometry import sphere_radii
 from .config import LevelConfig, ModelConfig
-from .ops import ball_query, gather, nearest_distance, sphere_radii
+from .ops import ball_query, gather, nearest_distance
 
 
 def _mlp2d(dims: tuple[int, ...]) -> nn.Sequential:
