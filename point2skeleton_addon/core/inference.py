@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import WeightsError
 from .net.config import ModelConfig
-from .net.weights import DEFAULT_WEIGHTS
+from .net.weights import model_path
 from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
 from .torch_file import TorchFileError, read_torch_file
 
@@ -110,9 +110,7 @@ def model_card(path: str | Path | None = None) -> tuple[ModelConfig, dict]:
     Raises:
         WeightsError: naming the file, when it is missing, corrupt or incompatible.
     """
-    path = Path(path) if path is not None else DEFAULT_WEIGHTS
-    if not path.is_file():
-        raise WeightsError(f"model file not found: {path}")
+    path = model_path(path)
     return _read_card(str(path.resolve()), path.stat().st_mtime)
 
 
@@ -166,9 +164,7 @@ def load_network(path: str | Path | None = None, *, backend: str | None = None, 
     Raises:
         WeightsError: naming the file, when it is missing, corrupt or incompatible.
     """
-    path = Path(path) if path is not None else DEFAULT_WEIGHTS
-    if not path.is_file():
-        raise WeightsError(f"model file not found: {path}")
+    path = model_path(path)
     if choose_backend(backend) == "numpy":
         if device != "cpu":
             raise ValueError(f"the numpy backend runs on the CPU only, not {device!r}")

@@ -51,13 +51,19 @@ def _load_cached(path: str, mtime: float) -> Point2Skeleton:
     return model.eval()
 
 
+def model_path(path: Path | str | None = None) -> Path:
+    """The model file to load: ``path``, or the bundled one (``WeightsError`` if it is missing)."""
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if not path.is_file():
+        raise WeightsError(f"model file not found: {path}")
+    return path
+
+
 def load_model(path: Path | str | None = None) -> Point2Skeleton:
     """Load (and cache) a model in eval mode; ``model.meta`` holds the model card fields.
 
     Raises:
         WeightsError: naming the file, when it is missing, corrupt or incompatible.
     """
-    path = Path(path) if path is not None else DEFAULT_WEIGHTS
-    if not path.is_file():
-        raise WeightsError(f"model file not found: {path}")
+    path = model_path(path)
     return _load_cached(str(path.resolve()), path.stat().st_mtime)
