@@ -8,7 +8,18 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PY="${PYTHON:-python3.11}"
 command -v "$PY" >/dev/null || PY=python3
-PY313="${PYTHON313:-python3.13}"
+# Python 3.13 for Blender 5.2's bpy: $PYTHON313, python3.13 on the PATH if it runs (a pyenv shim
+# may exist without 3.13 being selected), or any pyenv-installed 3.13.
+find_python313() {
+  local c
+  for c in "${PYTHON313:-}" python3.13 "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.13*/bin/python3.13; do
+    if [ -n "$c" ] && "$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 13))' >/dev/null 2>&1; then
+      echo "$c"
+      return 0
+    fi
+  done
+  return 1
+}
 blender_venv() {  # folder, python, bpy requirement
   if [ ! -x "$ROOT/$1/bin/python" ]; then
     "$2" -m venv "$ROOT/$1"
@@ -31,6 +42,6 @@ if [ "${NEED_BLENDER_VENV:-0}" = 1 ]; then
 fi
 if [ "${NEED_BLENDER_LTS:-0}" = 1 ]; then
   blender_venv .venv-blender42 "$PY" "bpy==4.2.*"
-  command -v "$PY313" >/dev/null || { echo "error: Blender 5.2's tests need Python 3.13 ($PY313)" >&2; exit 1; }
+  PY313="$(find_python313)" || { echo "error: Blender 5.2's tests need Python 3.13 (set PYTHON313)" >&2; exit 1; }
   blender_venv .venv-blender52 "$PY313" bpy==5.2.3
 fi
