@@ -218,6 +218,17 @@ def _human() -> Spec:
     return Spec(tuple(P), 0.04, parents, ends)
 
 
+# The limb tree of an eared, tailed quadruped (the cow and the cat).
+QUADRUPED_PARENTS: dict[str, str | None] = {
+    "spine": None,
+    "head": "spine",
+    "ear.L": "head",
+    "ear.R": "head",
+    "tail": "spine",
+    **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")},
+}
+
+
 def _quadruped_legs(x: float, y_front: float, y_hind: float, z_body: float, r: float) -> tuple[list[Primitive], dict]:
     """Four legs (``.L`` built and mirrored) hanging from ``z_body`` to hooves at z = 0."""
     prims: list[Primitive] = []
@@ -244,15 +255,7 @@ def _cow() -> Spec:
     tuft = Ellipsoid((0, 0.885, 0.53), (0.045, 0.045, 0.08), "tail")
     P += tail + [tuft]
     ends = _mirror_ends({"head": (0.0, -1.25, 1.17), "ear.L": _tip(ear), "tail": (0.0, 0.885, 0.45), **leg_ends})
-    parents = {
-        "spine": None,
-        "head": "spine",
-        "ear.L": "head",
-        "ear.R": "head",
-        "tail": "spine",
-        **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")},
-    }
-    return Spec(tuple(P), 0.05, parents, ends)
+    return Spec(tuple(P), 0.05, dict(QUADRUPED_PARENTS), ends)
 
 
 def _cat() -> Spec:
@@ -270,15 +273,7 @@ def _cat() -> Spec:
     )
     P += tail
     ends = _mirror_ends({"head": (0.0, -0.39, 0.43), "ear.L": _tip(ear), "tail": _tip(tail[-1]), **leg_ends})
-    parents = {
-        "spine": None,
-        "head": "spine",
-        "ear.L": "head",
-        "ear.R": "head",
-        "tail": "spine",
-        **{k: "spine" for k in ("leg.fore.L", "leg.fore.R", "leg.hind.L", "leg.hind.R")},
-    }
-    return Spec(tuple(P), 0.02, parents, ends)
+    return Spec(tuple(P), 0.02, dict(QUADRUPED_PARENTS), ends)
 
 
 def _bear() -> Spec:

@@ -27,6 +27,7 @@ from mathutils import Matrix
 
 from point2skeleton_addon import blender
 from point2skeleton_addon.blender.geometry import new_mesh
+from point2skeleton_addon.blender.rigging import vertex_group_weights
 
 NEAR = 0.08  # a chain end reaches an extremity within this fraction of the diagonal
 MOVES = 0.005  # a vertex moves when displaced by more than this fraction of the diagonal
@@ -73,16 +74,6 @@ def _chains(arm) -> dict[str, list]:
     return {k: sorted(v, key=lambda b: b.name) for k, v in out.items()}
 
 
-def _weights(obj, names: list[str]) -> np.ndarray:
-    column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
-    w = np.zeros((len(obj.data.vertices), len(names)))
-    for v in obj.data.vertices:
-        for g in v.groups:
-            if g.group in column:
-                w[v.index, column[g.group]] = g.weight
-    return w
-
-
 def evaluate(name: str, faces: int, skinning: str) -> dict:
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
@@ -106,7 +97,7 @@ def evaluate(name: str, faces: int, skinning: str) -> dict:
     named = reached(np.array(list(ch.ends.values())))
     top = reached(geodesic_extremities(mesh))
     names = [b.name for b in arm.data.bones]
-    w = _weights(obj, names)
+    w = vertex_group_weights(obj, names)
     deform = np.array([b.use_deform for b in arm.data.bones])
     unweighted = int(((w * deform).sum(1) <= 0).sum())
     rest = _evaluated(obj)

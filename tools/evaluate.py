@@ -163,11 +163,7 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
-    idx = np.arange(len(data.points))
-    if args.per_category:
-        idx = np.concatenate(
-            [np.flatnonzero(data.categories == c)[: args.per_category] for c in sorted(set(data.categories))]
-        )
+    idx = shapenet.first_per_category(data.categories, args.per_category)
     rows: dict[str, list[dict]] = defaultdict(list)
     for i in tqdm(idx, desc="evaluate", unit="shape"):
         rows[str(data.categories[i])].append(

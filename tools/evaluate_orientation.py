@@ -98,11 +98,7 @@ def main(argv=None) -> None:
     estimate = load_estimator(args.estimator)
 
     data = shapenet.load(args.data, "val")
-    idx = np.arange(len(data.points))
-    if args.per_category:
-        idx = np.concatenate(
-            [np.flatnonzero(data.categories == c)[: args.per_category] for c in sorted(set(data.categories))]
-        )
+    idx = shapenet.first_per_category(data.categories, args.per_category)
     rows: dict[str, list[float]] = defaultdict(list)
     seconds = []
     for i in idx:

@@ -140,8 +140,6 @@ def render(
         bg.inputs["Color"].default_value = (0.95, 0.95, 0.95, 1)
         bg.inputs["Strength"].default_value = 0.8
 
-    scene.render.resolution_x, scene.render.resolution_y = size
-    scene.render.resolution_percentage = 100
     if engine == "CYCLES":
         scene.render.engine = "CYCLES"
         scene.cycles.device = "CPU"
@@ -154,6 +152,13 @@ def render(
         shading.show_cavity = True
         shading.show_shadows = True
     scene.render.film_transparent = False
+    return write_still(scene, size, output)
+
+
+def write_still(scene: bpy.types.Scene, size: tuple[int, int], output: Path) -> Path:
+    """Render ``scene`` at ``size`` pixels (width, height) into the image file ``output``."""
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
     output.parent.mkdir(parents=True, exist_ok=True)
     scene.render.filepath = str(output.resolve())
     bpy.ops.render.render(write_still=True)

@@ -70,12 +70,7 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path
     shading.color_type = "OBJECT"
     shading.show_xray = True
     shading.xray_alpha = 0.35
-    scene.render.resolution_x, scene.render.resolution_y = size
-    scene.render.resolution_percentage = 100
-    output.parent.mkdir(parents=True, exist_ok=True)
-    scene.render.filepath = str(output.resolve())
-    bpy.ops.render.render(write_still=True)
-    return output
+    return render.write_still(scene, size, output)
 
 
 def main(argv=None) -> None:

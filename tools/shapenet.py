@@ -62,6 +62,13 @@ def load(path: Path = DEFAULT_DATA, split: str = "train") -> ShapeSet:
     )
 
 
+def first_per_category(categories: np.ndarray, count: int | None) -> np.ndarray:
+    """Indices of the first ``count`` shapes of each category (sorted by name); all when None."""
+    if not count:
+        return np.arange(len(categories))
+    return np.concatenate([np.flatnonzero(categories == c)[:count] for c in sorted(set(categories.tolist()))])
+
+
 def augment(
     points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, scale: float = 0.15
 ) -> tuple[np.ndarray, np.ndarray]:

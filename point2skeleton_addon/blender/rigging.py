@@ -44,7 +44,7 @@ def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bp
     return obj
 
 
-def _weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
+def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
     """The ``(M, B)`` weights of the mesh's vertices in the vertex groups named ``names``."""
     column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
     w = np.zeros((len(obj.data.vertices), len(names)))
@@ -96,7 +96,7 @@ def skin(context, armature: bpy.types.Object, target: bpy.types.Object, rig, met
     used = "surface"
     if method == "AUTO":
         bpy.ops.object.parent_set(type="ARMATURE_AUTO")
-        off = float(implausible_weights(rig, _weights(target, names)).mean())
+        off = float(implausible_weights(rig, vertex_group_weights(target, names)).mean())
         armature["p2s_heat_off_limb"] = off  # the share of vertices bone heat got wrong
         if off <= IMPLAUSIBLE:
             used = "automatic"

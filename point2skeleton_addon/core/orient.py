@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .numpy_ops import square_distance
+
 NEIGHBOURS = 16
 SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
 RAYS = 7  # per side: the axis and 6 around it
@@ -43,11 +45,6 @@ class Orientation:
 
     normals: np.ndarray
     confidence: np.ndarray
-
-
-def square_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(A, B)`` squared distances between points ``(A, 3)`` and ``(B, 3)``."""
-    return np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None] - 2 * a @ b.T, 0.0)
 
 
 def _cone(axis: np.ndarray) -> np.ndarray:
@@ -88,7 +85,7 @@ def orient_normals(
     O(P^2) time and memory: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float32)
-    sq = square_distances(p, p)
+    sq = square_distance(p, p)
     k = min(NEIGHBOURS, len(p))
     near = np.argpartition(sq, k - 1, axis=1)[:, :k]
     near_sq = np.take_along_axis(sq, near, 1)
@@ -108,7 +105,7 @@ def orient_normals(
     if centers is not None and len(centers):
         c = np.asarray(centers, np.float32)
         r = np.zeros(len(c), np.float32) if radii is None else np.asarray(radii, np.float32)
-        nearest = (np.sqrt(square_distances(p, c)) - r[None]).argmin(1)
+        nearest = (np.sqrt(square_distance(p, c)) - r[None]).argmin(1)
         vote = vote + VOTES[2] * np.sign(((p - c[nearest]) * axis).sum(1))
     sign = np.where(vote < 0, -1.0, 1.0).astype(np.float32)
     return Orientation(normals=axis * sign[:, None], confidence=np.abs(vote).astype(np.float32))

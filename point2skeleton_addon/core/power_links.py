@@ -29,7 +29,7 @@ import networkx as nx
 import numpy as np
 
 from .meshing import triangles
-from .orient import square_distances
+from .numpy_ops import square_distance
 from .skeletal_mesh import face_edges
 
 SAMPLE_NEIGHBOURS = 8
@@ -57,7 +57,7 @@ def sample_graph(samples: np.ndarray, normals: np.ndarray | None = None) -> tupl
     ``(M, k)`` neighbour indices."""
     s = np.asarray(samples, np.float32)
     k = min(SAMPLE_NEIGHBOURS + 1, len(s))
-    sq = square_distances(s, s)
+    sq = square_distance(s, s)
     idx = np.argpartition(sq, k - 1, axis=1)[:, :k]
     d = np.sqrt(np.take_along_axis(sq, idx, 1))
     order = np.argsort(d, axis=1)
@@ -167,7 +167,7 @@ def power_links(
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     s = np.asarray(samples, np.float64)
-    power = square_distances(s, c) - (r * r)[None]
+    power = square_distance(s, c) - (r * r)[None]
     k3 = min(3, len(c))
     order = np.argsort(power, axis=1)[:, :k3]  # (M, 3) least power first
     label = order[:, 0]
