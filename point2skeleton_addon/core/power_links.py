@@ -175,8 +175,7 @@ def power_links(
 
     la, lb = label[pairs[:, 0]], label[pairs[:, 1]]
     edges, edge_support = _unique_counts(np.column_stack([la, lb])[la != lb])
-    strong = edge_support >= MIN_EDGE_SUPPORT
-    edges, edge_support = edges[strong], edge_support[strong]
+    edges = edges[edge_support >= MIN_EDGE_SUPPORT]
     faces = np.empty((0, 3), np.int64)
     if k3 == 3:
         around = np.concatenate([label[:, None], label[neighbours]], axis=1)  # (M, k + 1)
