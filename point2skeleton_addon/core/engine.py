@@ -20,13 +20,12 @@ from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
 from .orient import orient_normals
-from .power_links import component_labels, sample_graph
+from .power_links import part_labels, sample_graph
 from .prepare import PreparedInput, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
 from .timing import timed
 
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
-MIN_PART_SHARE = 0.02  # a connected part with at least this share of the points gets its own network run
 MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
@@ -74,13 +73,12 @@ def _part_spheres(
     An input of several connected parts (an Array modifier's copies, a scene of objects) has
     each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
     in its own frame, with spheres in proportion to its share of the points, so that no part is
-    starved; smaller parts get theirs from the refinement's gap covering.
+    starved; a smaller part is a speck of its nearest part (``power_links.part_labels``).
     """
     one = pred.centers.astype(np.float64), pred.radii
     pairs, _ = sample_graph(prep.points)
-    labels = component_labels(len(prep.points), pairs)
+    labels = part_labels(prep.points, pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
-    parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
     if len(parts) < 2:
         return one
     cfg = network.config

@@ -49,7 +49,8 @@ RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box dia
 BISECTIONS = 6
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
-CORNER = 0.75  # a sphere covers the surface up to this many radii outside it (a cube's corner: 0.73)
+CORNER = 0.3  # a sphere covers the surface up to this many radii outside it (a cube's corner is 0.73 radii out:
+# it gets spheres of its own, which the Hausdorff distance of the envelope to the surface rewards)
 SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
@@ -66,8 +67,8 @@ class RefineOptions:
     fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
     network's sphere count (at least one)."""
 
-    cover_gap: float = 0.03
-    cover_max_new: float = 0.25
+    cover_gap: float = 0.02
+    cover_max_new: float = 0.5
 
 
 @dataclass
@@ -263,8 +264,8 @@ def cover_gaps(
 
     The network sometimes leaves a thin part (a chair leg) without any sphere. A surface point
     is covered by a sphere when it is within ``gap`` of it or within ``CORNER`` times its
-    radius (a box's corners stay 0.41-0.73 radii outside the spheres on its axis, and need no
-    sphere of their own).
+    radius (a box's corners stay 0.41-0.73 radii outside the spheres on its axis, so they get
+    small spheres of their own, as the medial axis reaches into them).
     Greedily, an uncovered point gets the inscribed ball that ``medial_refine`` finds for a
     center just inside it, until every point is covered or ``max_new`` spheres were added.
     The point that goes first is the one farthest outside the spheres, with that distance

@@ -36,6 +36,7 @@ SAMPLE_NEIGHBOURS = 8
 JOIN_REACH = 2.5  # samples farther apart than this many local spacings are not neighbours
 RIBBON = 0.5  # a triangle whose smallest altitude is below this many mean radii is not a sheet
 MIN_FACE_SUPPORT = 2  # samples that must see a triple junction for it to be a triangle
+MIN_PART_SHARE = 0.02  # a connected part of the samples with a smaller share of them is a speck of the nearest part
 MIN_EDGE_SUPPORT = 3  # neighbouring sample pairs across two cells for them to be linked (fewer: cells that
 # only touch at a point, as two spheres of a tube's axis with one between them); pieces are joined later
 
@@ -87,6 +88,21 @@ def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
         if np.array_equal(new, label):
             break
         label = new
+    return np.unique(label, return_inverse=True)[1].astype(np.int64)
+
+
+def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Connected parts ``(M,)`` int64 of samples ``(M, 3)`` linked by ``pairs`` ``(L, 2)``.
+
+    A part with less than ``MIN_PART_SHARE`` of the samples (a speck, or a tail's tip that the
+    sample graph cut off at a sparse spot) belongs to the part of its nearest sample in a larger
+    one, so that it is not a skeleton of its own.
+    """
+    s = np.asarray(samples, np.float64)
+    label = component_labels(len(s), pairs)
+    small = np.bincount(label)[label] < MIN_PART_SHARE * len(s)
+    if small.any() and not small.all():
+        label[small] = label[~small][square_distance(s[small], s[~small]).argmin(1)]
     return np.unique(label, return_inverse=True)[1].astype(np.int64)
 
 
@@ -269,7 +285,7 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     """Edges plus, within each connected part of the surface samples, the shortest link (gap
     between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
-    part_of_sample = component_labels(len(samples), pairs)
+    part_of_sample = part_labels(samples, pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
     votes = np.zeros((n, part_of_sample.max() + 1), np.int64)

@@ -4,6 +4,7 @@ import numpy as np
 import trimesh
 from shapes import capsule_mesh, mesh_samples, u_shape
 
+from point2skeleton_addon.core import medial
 from point2skeleton_addon.core.geometry import winding_number
 from point2skeleton_addon.core.medial import (
     OrientedCloud,
@@ -102,11 +103,11 @@ def test_uncovered_parts_get_spheres_on_their_axis():
     pts, normals = mesh_samples(u_shape(), 3000)
     cloud = OrientedCloud.from_arrays(pts, normals)
     base = np.column_stack([np.linspace(-0.45, 0.45, 4), np.zeros(4), np.zeros(4)])
-    c, r = cover_gaps(base, np.full(4, 0.15), cloud, gap=0.05, max_new=80)
-    assert 4 <= len(c) < 80
+    c, r = cover_gaps(base, np.full(4, 0.15), cloud, gap=0.05, max_new=200)
+    assert 4 <= len(c) < 200
     assert cloud.inside(c).all()
     on_axis = (np.abs(np.abs(c[:, 0]) - 0.6) < 0.05) & (np.abs(c[:, 1]) < 0.05) & (np.abs(r - 0.15) < 0.02)
     assert on_axis[:2].all() and (c[:2, 0] < 0).sum() == 1  # the first two: one on each arm's axis
     all_c, all_r = np.vstack([base, c]), np.r_[np.full(4, 0.15), r]
     outside = np.linalg.norm(pts[:, None] - all_c[None], axis=-1) - all_r[None]
-    assert (outside <= np.maximum(0.05, 0.75 * all_r)[None] + 1e-9).any(1).all()  # every point covered
+    assert (outside <= np.maximum(0.05, medial.CORNER * all_r)[None] + 1e-9).any(1).all()  # every point covered

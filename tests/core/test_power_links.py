@@ -8,7 +8,13 @@ from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, 
 
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.geometry import nearest_distances
-from point2skeleton_addon.core.power_links import crossing_pairs, power_links, triangle_altitude
+from point2skeleton_addon.core.power_links import (
+    crossing_pairs,
+    part_labels,
+    power_links,
+    sample_graph,
+    triangle_altitude,
+)
 
 
 def test_crossing_triangles_are_found_and_neighbours_are_not():
@@ -109,3 +115,18 @@ def test_component_labels_follow_long_chains():
     chain = np.column_stack([np.arange(99, 0, -1), np.arange(98, -1, -1)])  # 0-1-...-99, listed backwards
     labels = component_labels(103, np.vstack([chain, [[101, 102]]]))
     assert (labels[:100] == 0).all() and labels[100] != labels[101] == labels[102] and labels.max() == 2
+
+
+def test_a_speck_joins_its_nearest_part():
+    """Two clusters of 500 samples and a speck of 5 beside the second: two parts, the speck in
+    the second's (a tail's tip cut off at a sparse spot is not a skeleton of its own)."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(500, 3)) * 0.05
+    b = rng.normal(size=(500, 3)) * 0.05 + [1, 0, 0]
+    speck = rng.normal(size=(5, 3)) * 0.005 + [1.4, 0, 0]
+    s = np.vstack([a, b, speck])
+    pairs, _ = sample_graph(s)
+    label = part_labels(s, pairs)
+    assert len(np.unique(label)) == 2
+    assert len(np.unique(label[:500])) == 1 and len(np.unique(label[500:])) == 1
+    assert label[0] != label[500]
