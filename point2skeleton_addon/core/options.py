@@ -46,7 +46,8 @@ class SkeletonizeOptions:
         None,
         "Skeletal Points",
         "Number of skeletal spheres the network predicts (default: all of the model's); "
-        "fewer are a farthest-point subset. Refine Spheres adds up to a quarter more where the surface is uncovered",
+        "fewer are a farthest-point subset. Refine Spheres adds up to half as many again where the surface is "
+        "uncovered",
         min=1,
         max=MODEL,
     )
