@@ -38,10 +38,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import minimum_filter
-from scipy.sparse import coo_matrix
-from scipy.sparse.linalg import spsolve
-from scipy.spatial import cKDTree
 
 from .numpy_ops import square_distance
 
@@ -60,6 +56,7 @@ CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
 VOTES = (1.0, 1.0, 0.2)  # visibility, curvature, spheres
 SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
 HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbours
+SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
 
 
 @dataclass
@@ -74,9 +71,12 @@ class Orientation:
 def _local_frames(p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Neighbour indices ``(P, k)`` (self first), local spacing ``(P,)``, neighbours' centroid
     ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring)."""
-    dist, near = cKDTree(p).query(p, k)
-    near = near.reshape(len(p), k)
-    spacing = np.maximum(dist.reshape(len(p), k)[:, min(SPACING_RANK, k - 1)], 1e-12)
+    sq = square_distance(p.astype(np.float32), p.astype(np.float32))  # float32: half the time
+    near = np.argpartition(sq, k - 1, axis=1)[:, :k]
+    near_sq = np.take_along_axis(sq, near, 1)
+    order = np.argsort(near_sq, axis=1)
+    near, near_sq = np.take_along_axis(near, order, 1), np.take_along_axis(near_sq, order, 1)
+    spacing = np.maximum(np.sqrt(near_sq[:, min(SPACING_RANK, k - 1)]), 1e-12)
     centroid = p[near].mean(1)
     spread = p[near] - centroid[:, None]
     lam, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
@@ -114,20 +114,23 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     extent = float(np.ptp(p, axis=0).max()) * 1.75  # the widest projection of the bounding box
     cell = max(radius / CELLS_PER_SPLAT, extent / MAX_CELLS, 1e-12)
     x, y, depth = p @ t1.T, p @ t2.T, -(p @ views.T)  # (P, V)
-    ix = np.floor((x - x.min(0)) / cell).astype(np.int64)
-    iy = np.floor((y - y.min(0)) / cell).astype(np.int64)
-    side = int(max(ix.max(), iy.max())) + 1
-    flat = (np.arange(VIEWS)[None] * side + ix) * side + iy  # (P, V)
-    nearest = np.full(VIEWS * side * side, np.inf)
-    np.minimum.at(nearest, flat.ravel(), depth.ravel())
     reach = round(radius / cell)
-    dy, dx = np.mgrid[-reach : reach + 1, -reach : reach + 1]
-    disc = (dx * dx + dy * dy <= (reach + 0.5) ** 2)[None]
-    nearest = minimum_filter(nearest.reshape(VIEWS, side, side), footprint=disc, mode="constant", cval=np.inf)
+    ix = np.floor((x - x.min(0)) / cell).astype(np.int64) + reach  # a margin of reach cells
+    iy = np.floor((y - y.min(0)) / cell).astype(np.int64) + reach
+    side = int(max(ix.max(), iy.max())) + 1 + reach
+    flat = (np.arange(VIEWS)[None] * side + ix) * side + iy  # (P, V)
+    buffer = np.full(VIEWS * side * side, np.inf)
+    np.minimum.at(buffer, flat.ravel(), depth.ravel())
+    dx, dy = np.mgrid[-reach : reach + 1, -reach : reach + 1].reshape(2, -1)
+    disc = dx * dx + dy * dy <= (reach + 0.5) ** 2
+    shifts = dx[disc] * side + dy[disc]
+    nearest = np.full_like(depth, np.inf)  # the nearest depth within a splat radius of each point, per view
+    for shift in shifts:  # a loop over the disc's cells (21), not over points
+        np.minimum(nearest, buffer[flat + shift], out=nearest)
     cos = axis @ views.T  # (P, V)
     sin = np.sqrt(np.maximum(1 - cos * cos, 0))
     slack = DEPTH_SLACK * radius + radius * sin / np.maximum(np.abs(cos), 0.2)  # a tilted disc's own depth range
-    seen = depth <= nearest.reshape(-1)[flat] + slack
+    seen = depth <= nearest + slack
     weight = np.where(np.abs(cos) > VIEW_CONE, np.abs(cos), 0.0)
     front, back = weight * (cos > 0), weight * (cos < 0)
     return (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12) - (seen * back).sum(1) / np.maximum(
@@ -146,12 +149,31 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     off = np.abs(((p[j] - p[i]) * (axis[i] + agree[:, None] * axis[j])).sum(1)) / 2
     width = SAME_SHEET * (spacing[i] + spacing[j]) / 2
     w = dot * dot * np.exp(-((off / width) ** 2))
-    rows, cols = np.concatenate([i, j]), np.concatenate([j, i])
-    signed = coo_matrix((np.concatenate([w * agree] * 2), (rows, cols)), shape=(n, n)).tocsc()
-    degree = np.bincount(rows, np.concatenate([w, w]), minlength=n)
+    rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
     hold = HOLD * np.minimum(np.abs(vote), 1.0) + 1e-9
-    system = coo_matrix((degree + hold, (np.arange(n), np.arange(n))), shape=(n, n)).tocsc() - signed
-    return np.asarray(spsolve(system, hold * np.sign(vote)))
+    diagonal = np.bincount(rows, np.abs(ws), minlength=n) + hold
+
+    def apply(x: np.ndarray) -> np.ndarray:  # the system matrix (diagonal - signed weights) times x
+        return diagonal * x - np.bincount(rows, ws * x[cols], minlength=n)
+
+    # conjugate gradients, Jacobi-preconditioned: the matrix is symmetric and diagonally dominant
+    rhs = hold * np.sign(vote)
+    x = rhs / diagonal
+    r = rhs - apply(x)
+    z = r / diagonal
+    d = z.copy()
+    rz = float(r @ z)
+    for _ in range(SOLVER_STEPS):
+        if rz < 1e-14 * n:
+            break
+        ad = apply(d)
+        step = rz / float(d @ ad)
+        x += step * d
+        r -= step * ad
+        z = r / diagonal
+        rz, previous = float(r @ z), rz
+        d = z + (rz / previous) * d
+    return x
 
 
 def orient_normals(
@@ -160,8 +182,8 @@ def orient_normals(
     """Outward normals for a cloud ``(P, 3)`` (any units), with the skeletal spheres
     ``(N, 3)``, ``(N,)`` as a weak prior when given.
 
-    O(P log P + P * VIEWS) time (a sparse solve over the ``NEIGHBOURS`` graph); about 90 ms of
-    CPU for the engine's 2000 prepared points.
+    O(P^2) memory for the neighbour search, O(P * VIEWS) for the visibility, and a sparse
+    solve over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
     near, spacing, centroid, axis = _local_frames(p, min(NEIGHBOURS, len(p)))
