@@ -15,6 +15,12 @@ def _agreement(mesh, n=2000):
     return float(((found.normals * truth).sum(1) > 0).mean()), found
 
 
+def _spacing(points):
+    """Median distance to the 8th nearest point."""
+    d = np.sqrt(((points[:, None] - points[None]) ** 2).sum(-1))
+    return float(np.median(np.sort(d, 1)[:, 8]))
+
+
 def test_a_torus_is_oriented_outwards():
     share, found = _agreement(trimesh.creation.torus(1.0, 0.3))
     assert share >= 0.98
@@ -24,6 +30,34 @@ def test_a_torus_is_oriented_outwards():
 def test_a_thin_plate_is_oriented_on_both_sides():
     share, _ = _agreement(plate_mesh((2.0, 1.2, 0.08)))
     assert share >= 0.95
+
+
+def test_a_plate_thinner_than_the_point_spacing_is_oriented_on_both_sides():
+    # 0.04 thick, its samples about 0.06 apart: a point's neighbours lie on both faces, and the
+    # face it lies on is told by its offset from their centroid and by its same-face neighbours
+    pts, truth = mesh_samples(plate_mesh((2.0, 1.2, 0.04)), 2000)
+    assert _spacing(pts) > 0.04
+    found = orient_normals(pts)
+    assert ((found.normals * truth).sum(1) > 0).mean() >= 0.99
+
+
+def test_a_rod_thinner_than_the_point_spacing_is_oriented_outwards():
+    # radius 0.02, 300 samples about 0.04 apart: the neighbourhood wraps around the rod, so the
+    # plane fit's normal lies in the surface; the offset from the neighbours' centroid does not
+    pts, truth = mesh_samples(capsule_mesh(0.02, 1.6), 300)
+    assert _spacing(pts) > 1.5 * 0.02
+    found = orient_normals(pts)
+    share = ((found.normals * truth).sum(1) > 0).mean()
+    assert share >= 0.98
+    assert (np.abs((found.normals * truth).sum(1)) > 0.7).mean() >= 0.9  # across the rod, not along it
+
+
+def test_an_open_sheet_is_in_doubt_and_a_closed_surface_is_not():
+    rng = np.random.default_rng(0)
+    sheet = np.c_[rng.uniform(-1, 1, (2000, 2)), np.zeros(2000)]  # seen from both sides: no outside
+    assert (orient_normals(sheet).confidence < 0.3).mean() > 0.5
+    pts, _ = mesh_samples(trimesh.creation.torus(1.0, 0.3), 2000)
+    assert (orient_normals(pts).confidence < 0.3).mean() < 0.05
 
 
 def test_a_bare_capsule_has_its_spheres_on_the_axis():
