@@ -1,18 +1,24 @@
 """The envelope of a skeletal mesh: the union of its interpolated spheres (paper §3,
 "Recoverability"), i.e. spheres at vertices, round cones along edges and slabs over faces.
 
-Each primitive is the convex hull of its 1, 2 or 3 spheres. We mesh it through its Gauss map:
-for every direction ``n`` of an icosphere the hull's support point is ``c_i + r_i n`` with
-``i = argmax_i (c_i·n + r_i)``, so every vertex lies exactly on the primitive's surface and the
-icosphere's triangles close it. All primitives are built at once with numpy; the watertight
-union is manifold3d's batch boolean.
+Each primitive is the convex hull of its 1, 2 or 3 spheres.
 
-For the union every primitive gets its own fixed pseudo-random rotation of the icosphere.
-Primitives that share a sphere would otherwise put vertices at exactly the same points and
-triangles on exactly the same planes; the boolean resolves such ties symbolically and leaves
-pinched vertices, zero-length edges and zero-area faces, so that merging close vertices (trimesh's
-default load, Blender's Merge by Distance) tears the surface. Rotated, the caps cross in general
-position and the union is a clean 2-manifold.
+*Primitives* (``watertight=False``): each hull is meshed through its Gauss map: for every
+direction ``n`` of an icosphere the hull's support point is ``c_i + r_i n`` with
+``i = argmax_i (c_i·n + r_i)``, so every vertex lies exactly on the primitive's surface and the
+icosphere's triangles close it. All primitives are built at once with numpy.
+
+*Watertight*: every skeletal sphere gets one polytope, an icosphere with its own fixed
+pseudo-random rotation, and each primitive is the convex hull of its spheres' polytopes
+(manifold3d). Primitives that share a sphere share its polytope's vertices and triangles exactly,
+so their union (manifold3d's batch boolean) keeps them instead of crossing two tessellations of
+the same sphere; only cones and slabs of different primitives cross, and in general position.
+The boolean still leaves a few needle triangles and vertices a hair apart where caps cross, which
+merging close vertices (trimesh's default load, Blender's Merge by Distance) would tear, so the
+result is welded (``weld``): edges shorter than ``WELD_FRACTION`` of the diagonal and the short
+sides of needle triangles are collapsed, and needles that remain get their longest edge flipped,
+each only where the surface stays a closed 2-manifold, no triangle turns over and the shape stays
+(a vertex only moves onto a neighbour within that distance of its new triangles' planes).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 
 MAX_RESOLUTION = 5
 EDGE_FRACTION = 0.03  # default longest edge on a primitive's spheres, of the bounding-box diagonal
+WELD_FRACTION = 1e-5  # watertight: no edge shorter, no triangle thinner, of the bounding-box diagonal
 
 
 @functools.lru_cache(maxsize=8)
@@ -66,7 +73,7 @@ def _safe_radii(skel: SkeletalMesh) -> tuple[np.ndarray, float]:
 
 def _rotations(count: int, seed: int = 0) -> np.ndarray:
     """``(count, 3, 3)`` rotation matrices from seeded uniform random unit quaternions; the first
-    is the identity (one primitive alone keeps the icosphere's own frame)."""
+    is the identity (one sphere alone keeps the icosphere's own frame)."""
     q = np.random.default_rng(seed).normal(size=(count, 4))
     q[:1] = [1, 0, 0, 0]
     w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
@@ -80,35 +87,60 @@ def _rotations(count: int, seed: int = 0) -> np.ndarray:
     )
 
 
-def _primitive_meshes(
-    skel: SkeletalMesh, resolution: int, edge_fraction: float, rotate: bool = False
-) -> list[tuple[np.ndarray, np.ndarray]]:
+def _primitive_meshes(skel: SkeletalMesh, resolution: int, edge_fraction: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """Closed meshes of every primitive, grouped by subdivision level: a list of vertices
     ``(P_l, V_l, 3)`` with the faces ``(T_l, 3)`` they share.
 
     A primitive gets the coarsest level whose edges on its largest sphere are at most
-    ``edge_fraction`` times the diagonal long, and at most ``resolution``. ``rotate``: each
-    primitive's icosphere directions get their own fixed rotation (see the module docstring).
+    ``edge_fraction`` times the diagonal long, and at most ``resolution``.
     """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
     radii, diag = _safe_radii(skel)
     r = radii[prims]  # (P, 3)
-    edge = np.array([_unit_sphere(level)[2] for level in range(resolution + 1)])
-    fine_enough = edge[None] * r.max(1)[:, None] <= edge_fraction * diag  # (P, levels)
-    level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
-    rot = _rotations(len(prims)) if rotate else np.broadcast_to(np.eye(3), (len(prims), 3, 3))
+    level = _sphere_levels(r.max(1), diag, resolution, edge_fraction)
     groups = []
     for lv in np.unique(level):
         unit, tris, _ = _unit_sphere(int(lv))
         sel = level == lv
-        dirs = np.einsum("pij,vj->pvi", rot[sel], unit)  # (P_l, V, 3)
+        dirs = np.broadcast_to(unit, (int(sel.sum()), *unit.shape))  # (P_l, V, 3)
         cl, rl = c[sel], r[sel]
         best = (np.einsum("psk,pvk->psv", cl, dirs) + rl[..., None]).argmax(1)  # support sphere (P_l, V)
         cb = np.take_along_axis(cl, best[..., None], axis=1)  # (P_l, V, 3)
         rb = np.take_along_axis(rl, best, axis=1)  # (P_l, V)
         groups.append((cb + rb[..., None] * dirs, tris))
     return groups
+
+
+def _sphere_levels(radii: np.ndarray, diag: float, resolution: int, edge_fraction: float) -> np.ndarray:
+    """The icosphere level ``(N,)`` of spheres of radii ``(N,)``: the coarsest whose edges are at
+    most ``edge_fraction * diag`` long on the sphere, and at most ``resolution``."""
+    edge = np.array([_unit_sphere(level)[2] for level in range(resolution + 1)])
+    fine_enough = edge[None] * radii[:, None] <= edge_fraction * diag  # (N, levels)
+    return np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+
+
+def _hull_primitives(skel: SkeletalMesh, resolution: int, edge_fraction: float) -> tuple[list, float]:
+    """manifold3d Manifolds of every primitive, each the convex hull of its spheres' polytopes
+    (one rotated icosphere per skeletal sphere, shared by all its primitives), and the diagonal."""
+    import manifold3d
+
+    prims = primitive_spheres(skel)
+    c = skel.centers.astype(np.float64)
+    radii, diag = _safe_radii(skel)
+    used = np.unique(prims)
+    level = _sphere_levels(radii[used], diag, resolution, edge_fraction)
+    rot = _rotations(len(used))
+    polytopes: dict[int, np.ndarray] = {}
+    for lv in np.unique(level):
+        sel = level == lv
+        unit = _unit_sphere(int(lv))[0]
+        pts = c[used[sel], None] + radii[used[sel], None, None] * np.einsum("sij,vj->svi", rot[sel], unit)
+        polytopes.update(zip(used[sel].tolist(), pts))
+    parts = [
+        manifold3d.Manifold.hull_points(np.concatenate([polytopes[i] for i in sorted(set(p))])) for p in prims.tolist()
+    ]
+    return parts, diag
 
 
 def envelope(
@@ -118,17 +150,22 @@ def envelope(
 
     Args:
         skel: the skeletal mesh (its units are kept).
-        resolution: the finest icosphere subdivision of a primitive (0-5; 2 has 162 directions).
+        resolution: the finest icosphere subdivision of a sphere (0-5; 2 has 162 directions).
         edge_fraction: the longest edge wanted on a primitive's spheres, as a fraction of the
-            bounding-box diagonal; each primitive takes the coarsest subdivision (at most
-            ``resolution``) that meets it, so small spheres get few triangles. 0 gives every
-            primitive ``resolution``.
+            bounding-box diagonal; each sphere (watertight) or primitive takes the coarsest
+            subdivision (at most ``resolution``) that meets it, so small spheres get few
+            triangles. 0 gives every one ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented
-            surface (manifold3d), without the inner shells of enclosed pockets. False: the closed
-            primitives concatenated, overlapping.
+            surface (manifold3d), one body per connected part of the skeleton, without the inner
+            shells of enclosed pockets, welded so that no edge is shorter and no triangle
+            thinner than ``WELD_FRACTION`` of the diagonal wherever a collapse or a flip could
+            remove it (see the module docstring): merging close vertices keeps it closed. False:
+            the closed primitives concatenated, overlapping.
 
-    Every vertex lies on the true envelope. Zero or tiny radii are raised to 0.1% of the
-    bounding-box diagonal so every primitive has volume.
+    Primitives: every vertex lies on the true envelope. Watertight: every vertex lies on or inside
+    it, on the spheres' polytopes, at most their chord depth ``r (1 - cos(edge angle))`` deep;
+    most vertices are the polytopes' own, on a sphere. Zero or tiny radii are raised to 0.1% of
+    the bounding-box diagonal so every primitive has volume.
 
     Raises:
         ValueError: the skeletal mesh has no vertices, or ``resolution`` is out of range.
@@ -141,10 +178,9 @@ def envelope(
         raise ValueError(f"resolution must be 0..{MAX_RESOLUTION}, got {resolution}")
     if not edge_fraction >= 0:
         raise ValueError(f"edge_fraction must be >= 0, got {edge_fraction}")
-    groups = _primitive_meshes(skel, resolution, edge_fraction, rotate=watertight)
     if not watertight:
         verts, faces, offset = [], [], 0
-        for v, tris in groups:
+        for v, tris in _primitive_meshes(skel, resolution, edge_fraction):
             p, n, _ = v.shape
             verts.append(v.reshape(-1, 3))
             faces.append((tris[None] + offset + n * np.arange(p)[:, None, None]).reshape(-1, 3))
@@ -153,11 +189,7 @@ def envelope(
 
     import manifold3d
 
-    parts = [
-        manifold3d.Manifold(manifold3d.Mesh64(vert_properties=vp, tri_verts=tris.astype(np.uint64)))
-        for v, tris in groups
-        for vp in v
-    ]
+    parts, diag = _hull_primitives(skel, resolution, edge_fraction)
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
     # Criss-crossing sheets can enclose empty pockets; their inner shells (negative volume) would be
     # bodies of their own. Filling them keeps the outer surface, so one body per connected skeleton.
@@ -165,7 +197,182 @@ def envelope(
     if len(shells) > 1:
         union = manifold3d.Manifold.compose([m for m in shells if m.volume() > 0])
     out = union.to_mesh64()
-    return trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=False)
+    v, f = weld(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64), WELD_FRACTION * diag)
+    return trimesh.Trimesh(v, f, process=False)
+
+
+def _unique_edges(f: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The unique edges ``(E, 2)`` (sorted pairs) of triangles ``(F, 3)`` over ``n`` vertices, and
+    each face's edge indices ``(F, 3)`` (edge k joins corners k and k+1)."""
+    he = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key, inv = np.unique(he[:, 0] * n + he[:, 1], return_inverse=True)
+    return np.stack([key // n, key % n], 1), inv.reshape(-1, 3)
+
+
+def _independent(items: np.ndarray, order: np.ndarray, corners: np.ndarray, f: np.ndarray, n: int) -> np.ndarray:
+    """Which of the candidate ``items`` to take at once: those whose priority ``order`` (distinct,
+    lower first) is the lowest among the candidates within one triangle of any of their vertices
+    ``corners`` ``(K, c)``, so that no triangle is touched by two of them."""
+    big = np.iinfo(np.int64).max
+    m1 = np.full(n, big)
+    np.minimum.at(m1, corners.ravel(), np.repeat(order, corners.shape[1]))
+    m2 = np.full(n, big)
+    np.minimum.at(m2, f.ravel(), np.repeat(m1[f].min(1), 3))
+    return items[(m2[corners] == order[:, None]).all(1)]
+
+
+def _normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Unnormalized face normals ``(F, 3)`` (twice the area)."""
+    return np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+
+
+def _collapse_fails(
+    v: np.ndarray, f: np.ndarray, old: np.ndarray, keep: np.ndarray, drop: np.ndarray, eps: float
+) -> np.ndarray:
+    """For independent edge collapses moving vertices ``drop`` ``(K,)`` onto ``keep``: whether
+    each ``(K,)`` would turn a remaining face over, make one thinner than ``eps`` or leave the
+    moved vertex farther than ``eps`` from a new face's plane. ``old``: face normals ``(F, 3)``."""
+    n = len(v)
+    target = np.arange(n)
+    target[drop] = keep
+    nf = target[f]
+    moved = (nf != f).any(1)
+    gone = (nf[:, 0] == nf[:, 1]) | (nf[:, 1] == nf[:, 2]) | (nf[:, 2] == nf[:, 0])
+    chk = np.flatnonzero(moved & ~gone)
+    new = _normals(v, nf[chk])
+    owner = np.full(n, -1)
+    owner[drop] = np.arange(len(drop))
+    moved_corner = owner[f[chk]].max(1)  # the collapse each checked face belongs to
+    offset = v[drop[moved_corner]] - v[keep[moved_corner]]
+    off_plane = np.abs((new * offset).sum(1)) > eps * np.linalg.norm(new, axis=1)
+    bad = ((new * old[chk]).sum(1) <= 0) | (_thin(v, nf[chk], eps) & ~_thin(v, f[chk], eps)) | off_plane
+    corner = owner[f[chk[bad]]]
+    out = np.zeros(len(drop), bool)
+    out[corner[corner >= 0]] = True
+    return out
+
+
+def _collapse_round(v: np.ndarray, f: np.ndarray, eps: float, stuck: set[int]) -> np.ndarray | None:
+    """One round of edge collapses: the new faces, or None if no candidate is left.
+
+    Candidates are the edges shorter than ``eps`` and the two shorter sides of triangles lower
+    than ``eps`` over their longest edge (needles, whose third vertex lies on that edge), shortest
+    first, as many at once as touch no common triangle. An edge collapses onto either end if the
+    link condition holds (the ends share exactly the two opposite vertices: the surface stays a
+    closed 2-manifold), no remaining triangle turns over or gets thinner than ``eps``, and the
+    moved vertex lies within ``eps`` of the planes of its new triangles (the shape stays).
+    ``stuck``: keys ``a * V + b`` of candidates that could not collapse, skipped; this round's
+    are added.
+    """
+    import scipy.sparse
+
+    n = len(v)
+    e, fe = _unique_edges(f, n)
+    length = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    thin = _thin(v, f, eps)
+    shorter_two = np.argsort(length[fe[thin]], axis=1)[:, :2]
+    needle_side = np.zeros(len(e), bool)
+    needle_side[np.take_along_axis(fe[thin], shorter_two, axis=1).ravel()] = True
+    keys = e[:, 0] * n + e[:, 1]
+    free = ~np.isin(keys, np.fromiter(stuck, np.int64, len(stuck)))
+    cand = np.flatnonzero(((length < eps) | needle_side) & free)
+    if not len(cand):
+        return None
+    order = np.empty(len(cand), np.int64)
+    order[np.argsort(length[cand], kind="stable")] = np.arange(len(cand))
+    a, b = e[cand[_independent(np.arange(len(cand)), order, e[cand], f, n)]].T
+    adj = scipy.sparse.coo_matrix((np.ones(2 * len(e)), (e.ravel(), e[:, ::-1].ravel())), shape=(n, n)).tocsr()
+    link = np.asarray(adj[a].multiply(adj[b]).sum(1)).ravel() == 2
+    old = _normals(v, f)
+    bad_ab, bad_ba = _collapse_fails(v, f, old, a, b, eps), _collapse_fails(v, f, old, b, a, eps)
+    ab, ba = link & ~bad_ab, link & bad_ab & ~bad_ba
+    stuck.update((a * n + b)[~(ab | ba)].tolist())
+    if not (ab | ba).any():
+        return f
+    target = np.arange(n)
+    target[np.concatenate([b[ab], a[ba]])] = np.concatenate([a[ab], b[ba]])
+    nf = target[f]
+    return nf[(nf[:, 0] != nf[:, 1]) & (nf[:, 1] != nf[:, 2]) & (nf[:, 2] != nf[:, 0])]
+
+
+def _thin(v: np.ndarray, f: np.ndarray, eps: float) -> np.ndarray:
+    """Whether each triangle ``(F, 3)`` is lower than ``eps`` over its longest edge."""
+    longest = np.linalg.norm(v[f[:, [1, 2, 0]]] - v[f], axis=2).max(1)
+    return np.linalg.norm(_normals(v, f), axis=1) < eps * longest
+
+
+def _flip_needles(v: np.ndarray, f: np.ndarray, eps: float) -> np.ndarray | None:
+    """One round of flips of the longest edge of triangles thinner than ``eps`` (height over the
+    longest edge): the new faces, or None if none could be flipped."""
+    n = len(v)
+    e, fe = _unique_edges(f, n)
+    side = np.linalg.norm(v[f[:, [1, 2, 0]]] - v[f], axis=2)  # (F, 3): edge k from corner k to k+1
+    longest = side.argmax(1)
+    area2 = np.linalg.norm(_normals(v, f), axis=1)
+    thin = np.flatnonzero(area2 < eps * side.max(1))
+    if not len(thin):
+        return None
+    # The face across each thin face's longest edge.
+    edge_id = fe[thin, longest[thin]]
+    faces_of_edge = np.full((len(e), 2), -1)
+    flat = fe.ravel()
+    first = np.ones(len(flat), bool)
+    order_e = np.argsort(flat, kind="stable")
+    sorted_e = flat[order_e]
+    first[1:] = sorted_e[1:] != sorted_e[:-1]
+    faces_of_edge[sorted_e[first], 0] = order_e[first] // 3
+    faces_of_edge[sorted_e[~first], 1] = order_e[~first] // 3
+    pair = faces_of_edge[edge_id]
+    other = np.where(pair[:, 0] == thin, pair[:, 1], pair[:, 0])
+    k = longest[thin]
+    ia, ib, ic = f[thin, k], f[thin, (k + 1) % 3], f[thin, (k + 2) % 3]  # thin = (a, b, c), edge a-b
+    # The other face is (b, a, d): d is its corner that is neither a nor b.
+    of = f[other]
+    d = of[np.arange(len(thin)), ((of == ia[:, None]) | (of == ib[:, None])).argmin(1)]
+    order = np.empty(len(thin), np.int64)
+    order[np.argsort(area2[thin] / side[thin].max(1), kind="stable")] = np.arange(len(thin))
+    pick = _independent(np.arange(len(thin)), order, np.stack([ia, ib, ic, d], 1), f, n)
+    ia, ib, ic, d, t1, t2 = ia[pick], ib[pick], ic[pick], d[pick], thin[pick], other[pick]
+    # The new edge c-d must not exist already; the new faces (a, d, c) and (d, b, c) must face
+    # the way the other face did and not be thin themselves.
+    key = np.sort(np.stack([ic, d], 1), axis=1)
+    exists = np.isin(key[:, 0] * n + key[:, 1], e[:, 0] * n + e[:, 1])
+    f1, f2 = np.stack([ia, d, ic], 1), np.stack([d, ib, ic], 1)
+    ref = _normals(v, f[t2])
+    n1, n2 = _normals(v, f1), _normals(v, f2)
+    ok = ~exists & (ic != d) & ((n1 * ref).sum(1) > 0) & ((n2 * ref).sum(1) > 0)
+    ok &= ~_thin(v, f1, eps) & ~_thin(v, f2, eps)
+    if not ok.any():
+        return None
+    f = f.copy()
+    f[t1[ok]] = f1[ok]
+    f[t2[ok]] = f2[ok]
+    return f
+
+
+def weld(v: np.ndarray, f: np.ndarray, eps: float, max_rounds: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    """Clean a closed 2-manifold ``(V, 3)``, ``(F, 3)`` of short edges and needle triangles.
+
+    Collapses edges shorter than ``eps`` and the short sides of triangles lower than ``eps`` over
+    their longest edge (``_collapse_round``), then flips the longest edge of the needles left
+    (``_flip_needles``), until nothing changes. Each step keeps a closed 2-manifold (the link
+    condition; a flip's new edge must not exist yet) and turns no triangle over; vertices keep
+    their positions (a collapse moves one onto its neighbour). Returns the used vertices and the
+    faces over them."""
+    f = np.asarray(f, dtype=np.int64)
+    for _ in range(max_rounds):
+        changed, stuck = False, set()
+        while (nf := _collapse_round(v, f, eps, stuck)) is not None:
+            changed |= len(nf) < len(f)
+            f = nf
+        if (nf := _flip_needles(v, f, eps)) is not None:
+            f, changed = nf, True
+        if not changed:
+            break
+    used = np.unique(f)
+    remap = np.zeros(len(v), np.int64)
+    remap[used] = np.arange(len(used))
+    return np.asarray(v)[used], remap[f]
 
 
 def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:

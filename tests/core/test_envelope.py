@@ -1,7 +1,11 @@
+import characters
 import numpy as np
 import pytest
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
+from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.envelope import EDGE_FRACTION, envelope, envelope_distance, primitive_spheres
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
@@ -12,6 +16,14 @@ def _closed(mesh):
 
 def _diag(mesh):
     return float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+
+
+def _chord_depth(radius, level):
+    """How far inside a sphere of ``radius`` the faces of its level-``level`` icosphere can lie:
+    r (1 - cos(edge angle)). Each polytope holds the ball of radius r cos(edge angle), so the
+    watertight union lies between the true envelope and the true envelope eroded by this."""
+    edge = trimesh.creation.icosphere(subdivisions=level).edges_unique_length.max()
+    return radius * (1 - np.cos(edge))
 
 
 @pytest.mark.parametrize(("r", "d"), [(0.3, 1.0), (0.1, 2.0)])
@@ -26,9 +38,13 @@ def test_two_spheres_give_the_capsule(r, d):
 
 def test_unequal_spheres_give_the_tangent_cone():
     skel = SkeletalMesh([[0, 0, 0], [1, 0, 0]], [0.4, 0.1], [[0, 1]])
-    mesh = envelope(skel, resolution=4)
+    prims = envelope(skel, resolution=4, watertight=False)
+    assert np.abs(envelope_distance(skel, prims.vertices)).max() < 1e-6  # the Gauss map: exactly on it
+    mesh = envelope(skel, resolution=4, edge_fraction=0)
     assert _closed(mesh)
-    assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 1e-6
+    d = envelope_distance(skel, mesh.vertices)
+    assert d.max() < 1e-9 and d.min() > -_chord_depth(0.4, 4)  # on the spheres' polytopes, inside it
+    assert np.isclose(d, 0, atol=1e-9).mean() > 0.9  # most vertices are the polytopes' own, on a sphere
     # A point on the tangent line between the spheres' tops is on the surface.
     s = (0.4 - 0.1) / 1.0
     top0 = np.array([0.4 * s, 0.4 * np.sqrt(1 - s * s), 0])
@@ -137,7 +153,10 @@ def test_small_spheres_get_coarser_tessellations():
     diag = np.linalg.norm(np.ptp(np.r_[skel.centers + 0.5, skel.centers - 0.5], axis=0))
     assert 0.5 * 0.14 < EDGE_FRACTION * diag < 0.5 * 0.28  # level 3's edges (0.14 r) fit, level 2's do not
     wt = envelope(skel)
-    assert _closed(wt) and np.abs(envelope_distance(skel, wt.vertices)).max() < 1e-5
+    d = envelope_distance(skel, wt.vertices)
+    # Watertight, each sphere takes its own level: r 0.5 level 3, r 0.02 and 0.01 level 0.
+    assert _closed(wt) and d.max() < 1e-9
+    assert d.min() > -max(_chord_depth(0.5, 3), _chord_depth(0.02, 0))
 
 
 def _sheet_tube(center, radius=0.3, length=1.0, ring=8, rows=6, r=0.12):
@@ -224,17 +243,52 @@ def test_envelope_survives_merging_close_vertices(k, tmp_path):
     assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 0.01 * diag
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 11.5: the union still has near-coincident vertices (2e-7 diag) "
-    "and slivers where rotated caps cross; not yet met",
-)
-def test_no_zero_area_faces_and_no_coincident_vertices():
-    skel = _parts(2)
+@pytest.mark.parametrize("k", [2, 3])
+def test_no_zero_area_faces_and_no_coincident_vertices(k):
+    skel = _parts(k)
     mesh = envelope(skel)
     diag = _diag(mesh)
     assert mesh.area_faces.min() > 1e-12 * diag**2
     assert _min_vertex_gap(np.asarray(mesh.vertices)) >= 1e-6 * diag
+
+
+def _components(skel):
+    """The number of connected parts of a skeletal mesh (an isolated sphere is one)."""
+    e = skel.all_edges()
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(skel.num_vertices,) * 2)
+    return connected_components(graph, directed=False)[0]
+
+
+@pytest.fixture(scope="module")
+def character_skeletons():
+    """The engine's skeletons of two procedural characters, and of both side by side (two parts)."""
+    cow, bird = characters.make("cow", 15_000), characters.make("bird", 15_000)
+    bird.apply_translation([3.0, 0, 0])
+    return {"cow": skeletonize(cow), "bird": skeletonize(bird), "cow+bird": skeletonize(cow + bird)}
+
+
+@pytest.mark.parametrize("name", ["cow", "bird", "cow+bird"])
+def test_character_envelopes_survive_merging_close_vertices(character_skeletons, name, tmp_path):
+    """On real skeletons (the engine's, of a quadruped, a bird and both as one input): no
+    zero-area face, no two vertices within 1e-6 of the diagonal, one body per connected skeleton,
+    and merging close vertices or a PLY round trip keeps it closed in as many bodies."""
+    skel = character_skeletons[name]
+    mesh = envelope(skel)
+    diag = _diag(mesh)
+    assert _closed(mesh)
+    assert mesh.area_faces.min() > 1e-12 * diag**2
+    assert _min_vertex_gap(np.asarray(mesh.vertices)) >= 1e-6 * diag
+    bodies = len(mesh.split(only_watertight=False))
+    assert bodies == _components(skel)
+    if name == "cow+bird":
+        assert bodies >= 2
+    merged = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+    assert merged.is_watertight and len(merged.split(only_watertight=False)) == bodies
+    mesh.export(tmp_path / "e.ply")
+    loaded = trimesh.load(tmp_path / "e.ply")
+    assert loaded.is_watertight and len(loaded.faces) == len(mesh.faces)
+    d = envelope_distance(skel, mesh.vertices)
+    assert d.max() < 1e-6 * diag and d.min() > -0.01 * diag
 
 
 def test_a_closed_sheet_gives_one_body_without_the_inner_shell():
