@@ -9,6 +9,11 @@ job or a batch beside Blender would: the speed a user sees on a machine that is 
     python tools/bench.py --bare --busy      # bare clouds, a competing process
     python tools/bench.py --threads 2        # torch threads during a call (default: the engine's, 1)
     python tools/bench.py --backend numpy    # the torch-free inference path (Linux x64 + Blender 5.1+)
+    python tools/bench.py --characters --no-skeleton-rows   # envelopes of ~120-sphere skeletons:
+                                             # the validation shapes' and the five characters'
+
+Envelope rows give the wall clock and the process CPU time (which a busy machine distorts less)
+and the skeletons' median sphere count (the refined skeletons have 100-125 spheres).
 """
 
 from __future__ import annotations
@@ -22,9 +27,11 @@ from pathlib import Path
 import numpy as np
 import shapenet
 
+CHARACTERS = ("human", "cow", "cat", "bear", "bird")
+
 STAGES = ("prepare", "network", "orient", "refine")
 ENGINE = "network+orient+refine"
-FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every primitive an icosphere of level 2
+FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every sphere an icosphere of level 2
 
 
 def _competitor(data: Path, stop) -> None:
@@ -47,6 +54,12 @@ def main(argv=None) -> None:
     p.add_argument("--bare", action="store_true", help="withhold the normals: bare clouds, oriented by the engine")
     p.add_argument("--busy", action="store_true", help="a second process calls skeletonize in a loop meanwhile")
     p.add_argument("--no-envelope", action="store_true", help="skip the envelope timings")
+    p.add_argument(
+        "--characters",
+        action="store_true",
+        help="also time the envelopes of the characters' skeletons (tools/characters.py)",
+    )
+    p.add_argument("--no-skeleton-rows", action="store_true", help="print only the envelope table")
     args = p.parse_args(argv)
     if args.backend:
         os.environ["POINT2SKELETON_BACKEND"] = args.backend
@@ -69,7 +82,8 @@ def main(argv=None) -> None:
     try:
         normals = (lambda i: None) if args.bare else (lambda i: data.normals[i])
         skeletonize(data.points[pick[0]], normals(pick[0]))  # load the model, warm up
-        rows, wall, env_wt, env_wt1, env_prim = [], [], [], [], []
+        rows, wall, spheres = [], [], []
+        env: dict[str, list[tuple[float, float]]] = {"wt": [], "wt2": [], "prim": [], "characters": []}
         for i in pick:
             t: dict = {}
             start = time.perf_counter()
@@ -80,10 +94,17 @@ def main(argv=None) -> None:
             rows.append(t)
             if args.no_envelope:
                 continue
-            for watertight, kw, out in ((True, {}, env_wt), (True, FIXED_LEVEL_2, env_wt1), (False, {}, env_prim)):
-                start = time.perf_counter()
-                envelope(skel, watertight=watertight, **kw)
-                out.append(1000 * (time.perf_counter() - start))
+            spheres.append(skel.num_vertices)
+            for watertight, kw, key in ((True, {}, "wt"), (True, FIXED_LEVEL_2, "wt2"), (False, {}, "prim")):
+                env[key].append(_timed(envelope, skel, watertight=watertight, **kw))
+        character_spheres = []
+        if args.characters and not args.no_envelope:
+            import characters
+
+            for name in CHARACTERS:
+                skel = skeletonize(characters.make(name))
+                character_spheres.append(skel.num_vertices)
+                env["characters"].append(_timed(envelope, skel))
         big = np.random.default_rng(1).normal(size=(100_000, 3))
         t_big: dict = {}
         skeletonize(big, timings=t_big)
@@ -96,22 +117,42 @@ def main(argv=None) -> None:
     print(
         f"backend: {load_network().backend}; torch threads per call: {args.threads or THREADS}; {len(rows)} "
         f"validation shapes of 2000 points, {kind}; "
-        f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
+        f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; "
+        f"load average {os.getloadavg()[0]:.1f}; ms"
     )
-    print("| stage | median ms | p90 ms | max ms |")
-    print("| --- | --- | --- | --- |")
-    for key in (*STAGES, ENGINE, "total"):
-        v = [r.get(key, 0.0) for r in rows]
-        print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
-    print(f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} |")
-    for name, v in (
-        ("envelope, watertight (default levels)", env_wt),
-        ("envelope, watertight, every primitive level 2", env_wt1),
-        ("envelope, primitives", env_prim),
-    ):
-        if v:
-            print(f"| {name} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
-    print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | |")
+    if not args.no_skeleton_rows:
+        print("| stage | median ms | p90 ms | max ms |")
+        print("| --- | --- | --- | --- |")
+        for key in (*STAGES, ENGINE, "total"):
+            v = [r.get(key, 0.0) for r in rows]
+            print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
+        print(
+            f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} |"
+        )
+        print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | |")
+    if spheres:
+        print()
+        print("| envelope | skeletons | spheres (median) | median ms | p90 ms | max ms | CPU median ms | CPU p90 ms |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        for name, key, count in (
+            ("watertight (default levels)", "wt", spheres),
+            ("watertight, every sphere level 2", "wt2", spheres),
+            ("primitives", "prim", spheres),
+            ("watertight, the characters", "characters", character_spheres),
+        ):
+            if env[key]:
+                w, c = np.array(env[key]).T
+                print(
+                    f"| {name} | {len(w)} | {np.median(count):.0f} | {np.median(w):.1f} | {np.percentile(w, 90):.1f} "
+                    f"| {np.max(w):.1f} | {np.median(c):.1f} | {np.percentile(c, 90):.1f} |"
+                )
+
+
+def _timed(call, *args, **kwargs) -> tuple[float, float]:
+    """The wall clock and process CPU milliseconds of ``call(*args, **kwargs)``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    call(*args, **kwargs)
+    return 1000 * (time.perf_counter() - wall), 1000 * (time.process_time() - cpu)
 
 
 if __name__ == "__main__":
