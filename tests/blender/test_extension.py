@@ -1,4 +1,4 @@
-"""The installed extension: operator, geometry, placement, attributes, undo, envelope, errors."""
+"""The installed extension: operator, geometry, placement, attributes, undo and redo, envelope, errors."""
 
 from __future__ import annotations
 
@@ -154,18 +154,26 @@ def test_primitives_envelope(scene, extension):
     # ~100 round cones along an axis covers most of each other)
 
 
-def test_operator_supports_undo_and_redo(scene):
-    """The flags the undo system and Adjust Last Operation read; and, where bpy has a window to
-    undo in, one real undo step that removes what the operator made."""
-    assert {"REGISTER", "UNDO"} <= bpy.types.POINT2SKELETON_OT_skeletonize.bl_options
+def test_undo_removes_what_skeletonize_made_and_redo_brings_it_back(scene):
+    """One real undo step in bpy's background mode: the module has a window and an undo stack
+    (``ed.undo`` polls False only while there is no step to go back to). Called as the UI calls
+    it (``undo=True``: bpy.ops' Python default is False), the operator pushes its own step
+    because of its UNDO flag; without the flag there is no step after the capsule's to undo."""
+    assert {"REGISTER", "UNDO"} <= bpy.types.POINT2SKELETON_OT_skeletonize.bl_options  # and Adjust Last Operation
     select(mesh_object("capsule", capsule_points()))
-    if not bpy.ops.ed.undo.poll():  # background bpy: no window, so no undo stack to step back in
-        assert bpy.app.background
-        return
-    bpy.ops.ed.undo_push(message="before skeletonize")
-    assert _run() == {"FINISHED"} and "capsule_skeleton" in bpy.data.objects
-    bpy.ops.ed.undo()
-    assert "capsule_skeleton" not in bpy.data.objects and "capsule" in bpy.data.objects
+    bpy.ops.ed.undo_push(message="capsule")
+    made = {"capsule_skeleton", "capsule_envelope"}
+    assert bpy.ops.point2skeleton.skeletonize("EXEC_DEFAULT", True, skeletal_points=100, envelope=True) == {"FINISHED"}
+    assert made <= set(bpy.data.objects.keys())
+    centers, radii = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
+    assert bpy.ops.ed.undo.poll()  # a step to go back to: the operator's own
+    bpy.ops.ed.undo()  # Python's object references are stale from here on: look them up again
+    assert set(bpy.data.objects.keys()) == {"capsule"}
+    assert set(bpy.data.meshes.keys()) == {"capsule"} and "Skeletons" not in bpy.data.collections
+    bpy.ops.ed.redo()
+    assert made <= set(bpy.data.objects.keys())
+    again_centers, again_radii = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
+    assert np.array_equal(again_centers, centers) and np.array_equal(again_radii, radii)
 
 
 def _count():
