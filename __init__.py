@@ -6,13 +6,13 @@ repository's root package) needs neither bpy nor a valid package name.
 """
 
 
-def register():
+def register() -> None:
     from .point2skeleton_addon import blender
 
-    blender.register(__package__)
+    blender.register(__name__)  # this package's name, e.g. "bl_ext.user_default.point2skeleton"
 
 
-def unregister():
+def unregister() -> None:
     from .point2skeleton_addon import blender
 
     blender.unregister()

@@ -25,12 +25,15 @@ def register(package: str) -> None:
     operators.P2S_OT_skeletonize.__annotations__ = dict(annotations)
     for cls in CLASSES:
         bpy.utils.register_class(cls)
-    bpy.types.Scene.point2skeleton = bpy.props.PointerProperty(type=properties.P2S_SceneSettings)
+    # A registered property on Scene: an attribute the stubs do not (cannot) declare.
+    bpy.types.Scene.point2skeleton = bpy.props.PointerProperty(  # pyright: ignore[reportAttributeAccessIssue]
+        type=properties.P2S_SceneSettings
+    )
     bpy.types.VIEW3D_MT_object.append(operators.menu_func)
 
 
 def unregister() -> None:
     bpy.types.VIEW3D_MT_object.remove(operators.menu_func)
-    del bpy.types.Scene.point2skeleton
+    del bpy.types.Scene.point2skeleton  # pyright: ignore[reportAttributeAccessIssue]
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -4,8 +4,18 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ..core.errors import InputError
 
 SUPPORTED_TYPES = {"MESH", "POINTCLOUD"}
+
+
+def mesh_data(obj: bpy.types.Object) -> bpy.types.Mesh:
+    """A mesh object's own mesh; ``InputError`` for any other object."""
+    if not isinstance(obj.data, bpy.types.Mesh):
+        raise InputError(f"'{obj.name}' is a {obj.type.lower()} object, not a mesh")
+    return obj.data
 
 
 def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tuple[np.ndarray, np.ndarray]:
@@ -13,10 +23,11 @@ def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tup
     (modifiers applied); a point cloud or a vertex-only mesh has no triangles."""
     evaluated = obj.evaluated_get(depsgraph)
     matrix = np.array(evaluated.matrix_world, dtype=np.float64)
-    if obj.type == "POINTCLOUD":
+    if isinstance(evaluated.data, bpy.types.PointCloud):
         pos = evaluated.data.attributes.get("position")
-        co = np.empty(len(pos.data) * 3 if pos else 0, dtype=np.float32)
-        if pos:
+        is_vector = isinstance(pos, bpy.types.FloatVectorAttribute)
+        co = np.empty(len(pos.data) * 3 if is_vector else 0, dtype=np.float32)
+        if is_vector:
             pos.data.foreach_get("vector", co)
         tris = np.empty((0, 3), dtype=np.int64)
     else:
@@ -37,13 +48,14 @@ def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tup
 def world_vertices(obj: bpy.types.Object) -> np.ndarray:
     """World-space coordinates ``(V, 3)`` of a mesh object's own (unevaluated) vertices, the
     ones vertex groups and attributes index."""
-    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float64)
-    obj.data.vertices.foreach_get("co", co)
+    vertices = mesh_data(obj).vertices
+    co = np.empty(len(vertices) * 3, dtype=np.float64)
+    vertices.foreach_get("co", co)
     m = np.array(obj.matrix_world)
     return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
 
 
-def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.ndarray = ()) -> bpy.types.Mesh:
+def new_mesh(name: str, vertices: ArrayLike, edges: ArrayLike = (), faces: ArrayLike = ()) -> bpy.types.Mesh:
     """A mesh datablock from arrays (vertices ``(V, 3)``, edges ``(E, 2)``, faces ``(F, 3)``)."""
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(
@@ -57,14 +69,21 @@ def new_mesh(name: str, vertices: np.ndarray, edges: np.ndarray = (), faces: np.
 
 
 def set_point_float(mesh: bpy.types.Mesh, name: str, values: np.ndarray) -> None:
-    """Store ``values`` ``(V,)`` as a float POINT attribute."""
-    attr = mesh.attributes.get(name) or mesh.attributes.new(name, "FLOAT", "POINT")
+    """Store ``values`` ``(V,)`` as a float POINT attribute (replacing one of another type)."""
+    attr = mesh.attributes.get(name)
+    if attr is not None and not (isinstance(attr, bpy.types.FloatAttribute) and attr.domain == "POINT"):
+        mesh.attributes.remove(attr)
+        attr = None
+    attr = attr or mesh.attributes.new(name, "FLOAT", "POINT")
+    if not isinstance(attr, bpy.types.FloatAttribute):
+        raise TypeError(f"a new FLOAT attribute is a {type(attr).__name__}")
     attr.data.foreach_set("value", np.asarray(values, dtype=np.float32))
 
 
 def get_point_float(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
+    """The float POINT attribute ``name`` as ``(V,) float32``, or None when there is none."""
     attr = mesh.attributes.get(name)
-    if attr is None or attr.domain != "POINT" or attr.data_type != "FLOAT":
+    if not isinstance(attr, bpy.types.FloatAttribute) or attr.domain != "POINT":
         return None
     out = np.empty(len(mesh.vertices), dtype=np.float32)
     attr.data.foreach_get("value", out)

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import bpy
 import numpy as np
 
+from ..core.errors import InputError
 from ..core.skeletal_mesh import SkeletalMesh, face_edges
-from .geometry import get_point_float, new_mesh, set_point_float, world_geometry, world_vertices
+from .geometry import get_point_float, mesh_data, new_mesh, set_point_float, world_geometry, world_vertices
 
 if TYPE_CHECKING:
     import trimesh
@@ -32,7 +33,7 @@ def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
     return coll
 
 
-def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
+def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props: dict[str, Any]) -> bpy.types.Object:
     """A mesh object ``<name>_skeleton``: vertices at the centers, curve edges and faces, the
     float POINT attribute ``radius``, and ``props`` as custom properties. World placement is
     identity: the centers are already in world space."""
@@ -47,10 +48,9 @@ def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props
 
 def skeleton_from_object(obj: bpy.types.Object) -> SkeletalMesh:
     """Read a ``*_skeleton`` mesh object back into a ``SkeletalMesh`` (world space): the
-    inverse of ``skeleton_object``. Raises ``InputError`` without the ``radius`` attribute."""
-    from ..core.errors import InputError
-
-    mesh = obj.data
+    inverse of ``skeleton_object``. Raises ``InputError`` for an object that is not a mesh or
+    has no ``radius`` attribute."""
+    mesh = mesh_data(obj)
     radii = get_point_float(mesh, RADIUS)
     if radii is None:
         raise InputError(f"'{obj.name}' has no float point attribute '{RADIUS}'")
@@ -69,7 +69,7 @@ def skeleton_from_object(obj: bpy.types.Object) -> SkeletalMesh:
     return SkeletalMesh(world_vertices(obj), radii * scale, curve, tris)
 
 
-def envelope_object(name: str, env: trimesh.Trimesh, scene: bpy.types.Scene, props: dict) -> bpy.types.Object:
+def envelope_object(name: str, env: trimesh.Trimesh, scene: bpy.types.Scene, props: dict[str, Any]) -> bpy.types.Object:
     """A mesh object ``<name>_envelope`` from a trimesh surface."""
     mesh = new_mesh(f"{name}_envelope", np.asarray(env.vertices), faces=np.asarray(env.faces))
     for poly in mesh.polygons:
@@ -92,9 +92,19 @@ def export_mesh_object(obj: bpy.types.Object, path: str | Path) -> None:
 def geometry_node_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node, bpy.types.Node]:
     """A new Geometry Nodes group with one geometry input and output: (group, input, output)."""
     group = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    interface = group.interface
+    if interface is None:  # every node tree has one; the stubs say it may not
+        raise RuntimeError(f"node group '{group.name}' has no interface")
+    interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     return group, group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+
+
+def _set_input(node: bpy.types.Node, name: str, value: float | str) -> None:
+    """Set the default value of a node's input socket."""
+    # The stubs type inputs[name] as the base NodeSocket, which has no default_value (each data
+    # socket type, known only at run time, has its own).
+    node.inputs[name].default_value = value  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def _preview_group() -> bpy.types.NodeTree:
@@ -104,12 +114,12 @@ def _preview_group() -> bpy.types.NodeTree:
     group, inp, out = geometry_node_group(PREVIEW_GROUP)
     nodes, links = group.nodes, group.links
     sphere = nodes.new("GeometryNodeMeshUVSphere")
-    sphere.inputs["Segments"].default_value = 24
-    sphere.inputs["Rings"].default_value = 12
-    sphere.inputs["Radius"].default_value = 1.0
+    _set_input(sphere, "Segments", 24)
+    _set_input(sphere, "Rings", 12)
+    _set_input(sphere, "Radius", 1.0)
     radius = nodes.new("GeometryNodeInputNamedAttribute")
-    radius.data_type = "FLOAT"
-    radius.inputs["Name"].default_value = RADIUS
+    cast("bpy.types.GeometryNodeInputNamedAttribute", radius).data_type = "FLOAT"
+    _set_input(radius, "Name", RADIUS)
     instance = nodes.new("GeometryNodeInstanceOnPoints")
     join = nodes.new("GeometryNodeJoinGeometry")
     links.new(inp.outputs[0], instance.inputs["Points"])
@@ -123,9 +133,11 @@ def _preview_group() -> bpy.types.NodeTree:
     return group
 
 
-def add_sphere_preview(obj: bpy.types.Object) -> bpy.types.Modifier:
+def add_sphere_preview(obj: bpy.types.Object) -> bpy.types.NodesModifier:
     """A Geometry Nodes modifier that shows a sphere of the ``radius`` attribute at each vertex."""
     mod = obj.modifiers.get(PREVIEW_MODIFIER) or obj.modifiers.new(PREVIEW_MODIFIER, "NODES")
+    if not isinstance(mod, bpy.types.NodesModifier):
+        raise InputError(f"'{obj.name}' has a '{PREVIEW_MODIFIER}' modifier that is not a Geometry Nodes one")
     mod.node_group = _preview_group()
     return mod
 

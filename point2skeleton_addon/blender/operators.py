@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import bpy
 
 from ..core.errors import InputError
 from . import properties
+from .context import view_layer_of, window_manager_of, workspace_of
+from .geometry import mesh_data
 from .run import Outcome, skeletonize_objects, unusable_reason
 
-PACKAGE = {"name": __package__}  # set to the extension's package by register()
+PACKAGE = {"name": __package__ or __name__}  # set to the extension's package by register()
 
 
 def refuse(cls: type[bpy.types.Operator], reason: str) -> bool:
@@ -29,6 +33,10 @@ class P2S_OT_skeletonize(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
     # __annotations__: properties.settings_annotations(...), set by register()
 
+    if TYPE_CHECKING:  # the settings are generated, so the type checker cannot know their names
+
+        def __getattr__(self, name: str) -> Any: ...
+
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
         if not context.selected_objects:
@@ -38,7 +46,7 @@ class P2S_OT_skeletonize(bpy.types.Operator):
         return True
 
     def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
-        settings = context.scene.point2skeleton
+        settings = properties.scene_settings(context)
         for key in self.__annotations__:
             if not self.properties.is_property_set(key):
                 setattr(self, key, getattr(settings, key))
@@ -65,22 +73,27 @@ class P2S_OT_skeletonize(bpy.types.Operator):
         made = [o for objs in outcome.created.values() for o in objs]
         for obj in made:
             obj.select_set(True)
-        context.view_layer.objects.active = made[0]
+        view_layer_of(context).objects.active = made[0]
         self.report({"INFO"}, f"Skeletonized {len(outcome.created)} of {len(objects)} objects")
         return {"FINISHED"}
 
 
-def skeletonize_with_progress(context: bpy.types.Context, objects: list[bpy.types.Object], settings) -> Outcome:
+def skeletonize_with_progress(
+    context: bpy.types.Context,
+    objects: list[bpy.types.Object],
+    settings: P2S_OT_skeletonize | properties.P2S_SceneSettings,
+) -> Outcome:
     """``run.skeletonize_objects`` with the settings of an operator or of the scene (``settings``),
     the preferences' model file, a progress bar and a status line."""
     options = properties.core_options(settings)
-    wm = context.window_manager
+    wm = window_manager_of(context)
+    workspace = workspace_of(context)
     wm.progress_begin(0, len(objects))
 
     def progress(i: int, n: int, name: str) -> None:
         wm.progress_update(i)
-        if context.workspace is not None:
-            context.workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
+        if workspace is not None:
+            workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
 
     try:
         return skeletonize_objects(
@@ -93,20 +106,22 @@ def skeletonize_with_progress(context: bpy.types.Context, objects: list[bpy.type
         )
     finally:
         wm.progress_end()
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        if workspace is not None:
+            workspace.status_text_set(None)
 
 
-def menu_func(self, context):
-    self.layout.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
+def menu_func(self: bpy.types.Menu, context: bpy.types.Context) -> None:
+    """The Object menu's Skeletonize entry."""
+    if self.layout is not None:
+        self.layout.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
 
 
-def _skeleton_and_source(context) -> tuple[bpy.types.Object | None, bpy.types.Object | None]:
+def _skeleton_and_source(context: bpy.types.Context) -> tuple[bpy.types.Object | None, bpy.types.Object | None]:
     """The active ``*_skeleton`` object and its source, or (None, source) for a plain source."""
     obj = context.active_object
     if obj is None:
         return None, None
-    if obj.type == "MESH" and "p2s_source" in obj and obj.data.attributes.get("radius") is not None:
+    if isinstance(obj.data, bpy.types.Mesh) and "p2s_source" in obj and obj.data.attributes.get("radius") is not None:
         return obj, bpy.data.objects.get(obj["p2s_source"])
     return None, obj if unusable_reason(obj) is None else None
 
@@ -117,9 +132,10 @@ class P2S_OT_armature(bpy.types.Operator):
     bl_idname = "point2skeleton.armature"
     bl_label = "Armature from Skeleton"
     bl_options = {"REGISTER", "UNDO"}
+    # Blender reads bpy.props calls as annotations; a type checker sees an invalid type expression.
 
-    max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)
-    min_bone_length: bpy.props.FloatProperty(
+    max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)  # pyright: ignore[reportInvalidTypeForm]
+    min_bone_length: bpy.props.FloatProperty(  # pyright: ignore[reportInvalidTypeForm]
         name="Min Bone Length",
         default=0.04,
         min=0.0,
@@ -127,9 +143,9 @@ class P2S_OT_armature(bpy.types.Operator):
         subtype="FACTOR",
         description="Shorter bones are merged (fraction of the mesh's size)",
     )
-    limb_bones: bpy.props.IntProperty(name="Bones per Limb", default=3, min=1, max=16)
-    spine_bones: bpy.props.IntProperty(name="Spine Bones", default=5, min=1, max=32)
-    root: bpy.props.EnumProperty(
+    limb_bones: bpy.props.IntProperty(name="Bones per Limb", default=3, min=1, max=16)  # pyright: ignore[reportInvalidTypeForm]
+    spine_bones: bpy.props.IntProperty(name="Spine Bones", default=5, min=1, max=32)  # pyright: ignore[reportInvalidTypeForm]
+    root: bpy.props.EnumProperty(  # pyright: ignore[reportInvalidTypeForm]
         name="Root",
         items=[
             ("hips", "Hips", "Where the legs join the body (the hind legs of a quadruped facing -Y)"),
@@ -138,8 +154,8 @@ class P2S_OT_armature(bpy.types.Operator):
         ],
         default="hips",
     )
-    root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)
-    skinning: bpy.props.EnumProperty(
+    root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)  # pyright: ignore[reportInvalidTypeForm]
+    skinning: bpy.props.EnumProperty(  # pyright: ignore[reportInvalidTypeForm]
         name="Skinning",
         items=[
             ("AUTO", "Automatic", "Blender's bone heat weights, or surface weights where they fail"),
@@ -155,36 +171,40 @@ class P2S_OT_armature(bpy.types.Operator):
             return refuse(cls, "Make a skeletal mesh (or a mesh or point cloud) the active object")
         return True
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         from ..core.rig import RigOptions
         from .rigging import rig_from_skeleton
 
         skeleton, source = _skeleton_and_source(context)
-        made = []
+        made: list[bpy.types.Object] = []
         if skeleton is None:
+            if source is None:
+                self.report({"ERROR"}, "Make a skeletal mesh (or a mesh or point cloud) the active object")
+                return {"CANCELLED"}
             skeleton = next(
                 (o for o in bpy.data.objects if o.get("p2s_source") == source.name and o.name.endswith("_skeleton")),
                 None,
             )
-        if skeleton is None:
-            try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
-                outcome = skeletonize_with_progress(context, [source], context.scene.point2skeleton)
-            except (RuntimeError, InputError) as e:
-                self.report({"ERROR"}, str(e))
-                return {"CANCELLED"}
-            if source.name not in outcome.created:
-                self.report({"ERROR"}, outcome.failed.get(source.name, f"'{source.name}' was not skeletonized"))
-                return {"CANCELLED"}
-            made = outcome.created[source.name]
-            skeleton = made[0]
+            if skeleton is None:
+                try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
+                    outcome = skeletonize_with_progress(context, [source], properties.scene_settings(context))
+                except (RuntimeError, InputError) as e:
+                    self.report({"ERROR"}, str(e))
+                    return {"CANCELLED"}
+                if source.name not in outcome.created:
+                    self.report({"ERROR"}, outcome.failed.get(source.name, f"'{source.name}' was not skeletonized"))
+                    return {"CANCELLED"}
+                made = outcome.created[source.name]
+                skeleton = made[0]
         envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
         root = self.root
         if root == "vertex":
-            verts = skeleton.data.vertices
+            verts = mesh_data(skeleton).vertices
             if self.root_vertex >= len(verts):
                 self.report({"ERROR"}, f"Root Vertex {self.root_vertex}: '{skeleton.name}' has {len(verts)} vertices")
                 return {"CANCELLED"}
-            root = tuple(skeleton.matrix_world @ verts[self.root_vertex].co)
+            x, y, z = skeleton.matrix_world @ verts[self.root_vertex].co
+            root = (x, y, z)
         options = RigOptions(
             max_bones=self.max_bones,
             min_bone_length=self.min_bone_length,
@@ -205,7 +225,8 @@ class P2S_OT_armature(bpy.types.Operator):
                     bpy.data.collections.remove(c)
             self.report({"ERROR"}, f"'{name}': {e}")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"{len(armature.data.bones)} bones; '{target.name}' skinned with {used} weights")
+        bones = armature.data.bones if isinstance(armature.data, bpy.types.Armature) else ()
+        self.report({"INFO"}, f"{len(bones)} bones; '{target.name}' skinned with {used} weights")
         return {"FINISHED"}
 
 
@@ -216,10 +237,13 @@ class P2S_OT_skin_modifier(bpy.types.Operator):
     bl_label = "Skin Modifier from Radii"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         from .rigging import skin_modifier_handoff
 
         skeleton = context.active_object
+        if skeleton is None:
+            self.report({"ERROR"}, "Make a skeletal mesh the active object")
+            return {"CANCELLED"}
         try:
             skin_modifier_handoff(skeleton)
         except ValueError as e:

@@ -33,7 +33,9 @@ class P2S_PT_skeleton(bpy.types.Panel):
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
-        s = context.scene.point2skeleton
+        if layout is None:  # set whenever Blender draws the panel
+            return
+        s = properties.scene_settings(context)
         col = layout.column()
         for f, _ in settings("skeleton"):
             col.prop(s, f.name)

@@ -6,12 +6,14 @@ descriptions, limits); the maximum number of skeletal points is the model's.
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import Field
+from typing import TYPE_CHECKING, Any
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..core.options import MODEL, SkeletonizeOptions, settings
+from ..core.options import MODEL, Setting, SkeletonizeOptions, settings
+from .context import preferences_of, scene_of
 
 # Settings of the Blender layer only (the core does not see them).
 BLENDER_SETTINGS: dict[str, Any] = {
@@ -21,19 +23,22 @@ BLENDER_SETTINGS: dict[str, Any] = {
 }
 
 
-def _property(f: Any, s: Any, model_points: int) -> Any:
+def _property(f: Field[Any], s: Setting, model_points: int) -> Any:
     """The Blender property of one ``SkeletonizeOptions`` field."""
-    common = {"name": s.label, "description": s.doc}
-    if isinstance(f.default, bool):
-        return BoolProperty(default=f.default, **common)
+    default: Any = f.default  # every field has one (never dataclasses.MISSING)
+    # keyword arguments for any bpy.props function, so typed loosely
+    common: dict[str, Any] = {"name": s.label, "description": s.doc}
+    if isinstance(default, bool):
+        return BoolProperty(default=default, **common)
     if s.choices:
-        return EnumProperty(items=[(v, v.title(), d) for v, d in s.choices], default=f.default, **common)
-    limits = {k: (model_points if v == MODEL else v) for k, v in (("min", s.min), ("max", s.max)) if v is not None}
-    if isinstance(f.default, float):
-        return FloatProperty(default=f.default, **common, **limits)
-    return IntProperty(
-        default=model_points if f.default is None else f.default, **common, **{k: int(v) for k, v in limits.items()}
-    )
+        return EnumProperty(items=[(v, v.title(), d) for v, d in s.choices], default=default, **common)
+    limits: dict[str, Any] = {
+        k: (model_points if v == MODEL else v) for k, v in (("min", s.min), ("max", s.max)) if v is not None
+    }
+    if isinstance(default, float):
+        return FloatProperty(default=default, **common, **limits)
+    int_limits: dict[str, Any] = {k: int(v) for k, v in limits.items()}
+    return IntProperty(default=model_points if default is None else default, **common, **int_limits)
 
 
 def settings_annotations(model_points: int) -> dict[str, Any]:
@@ -65,14 +70,25 @@ def bundled_model_points() -> int:
 class P2S_SceneSettings(bpy.types.PropertyGroup):
     """Filled by ``register`` (``settings_annotations``)."""
 
+    if TYPE_CHECKING:  # the settings are generated, so the type checker cannot know their names
+
+        def __getattr__(self, name: str) -> Any: ...
+
+
+def scene_settings(context: bpy.types.Context) -> P2S_SceneSettings:
+    """The scene's settings (``Scene.point2skeleton``)."""
+    # A property register() adds to Scene: not in the stubs.
+    return scene_of(context).point2skeleton  # pyright: ignore[reportAttributeAccessIssue]
+
 
 class P2S_Preferences(bpy.types.AddonPreferences):
-    bl_idname = __package__  # replaced by the extension's package in register()
+    bl_idname = __package__ or __name__  # replaced by the extension's package in register()
 
-    model_file: StringProperty(
+    # Blender reads a bpy.props call as the annotation; a type checker sees an invalid type expression.
+    model_file: StringProperty(  # pyright: ignore[reportInvalidTypeForm]
         name="Model File",
         subtype="FILE_PATH",
-        default="",  # type: ignore[valid-type]
+        default="",
         description="A custom Point2Skeleton model file; empty for the bundled model",
     )
 
@@ -81,8 +97,10 @@ class P2S_Preferences(bpy.types.AddonPreferences):
 
 
 def preferences(context: bpy.types.Context, package: str) -> P2S_Preferences | None:
-    addon = context.preferences.addons.get(package)
-    return addon.preferences if addon is not None else None
+    """The extension's preferences, or None where it is not enabled as ``package``."""
+    addon = preferences_of(context).addons.get(package)
+    prefs = addon.preferences if addon is not None else None
+    return prefs if isinstance(prefs, P2S_Preferences) else None
 
 
 def model_file(context: bpy.types.Context, package: str) -> str | None:

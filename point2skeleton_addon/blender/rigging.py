@@ -6,22 +6,30 @@ into Blender data.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bpy
 import numpy as np
 from mathutils import Vector
 
-from .geometry import get_point_float, world_vertices
+from ..core.errors import InputError
+from .context import scene_of, view_layer_of
+from .geometry import get_point_float, mesh_data, world_vertices
 from .objects import RADIUS, remove_objects, skeleton_from_object
+
+if TYPE_CHECKING:
+    from ..core.rig import Bones, Rig, RigOptions
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
 WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
 
 
-def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bpy.types.Object:
+def _armature_object(name: str, bones: Bones, collection: bpy.types.Collection) -> bpy.types.Object:
+    """An armature object in ``collection`` with the rig's bones (built in edit mode)."""
     arm = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, arm)
     collection.objects.link(obj)
-    view_layer = bpy.context.view_layer
+    view_layer = view_layer_of(bpy.context)
     previous = view_layer.objects.active
     view_layer.objects.active = obj
     bpy.ops.object.mode_set(mode="EDIT")
@@ -47,8 +55,9 @@ def _armature_object(name: str, bones, scene: bpy.types.Scene, collection) -> bp
 def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
     """The ``(M, B)`` weights of the mesh's vertices in the vertex groups named ``names``."""
     column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
-    w = np.zeros((len(obj.data.vertices), len(names)))
-    for v in obj.data.vertices:
+    vertices = mesh_data(obj).vertices
+    w = np.zeros((len(vertices), len(names)))
+    for v in vertices:
         for g in v.groups:
             if g.group in column:
                 w[v.index, column[g.group]] = g.weight
@@ -72,22 +81,24 @@ def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray)
 
 def _own_triangles(obj: bpy.types.Object) -> np.ndarray:
     """``(F, 3)`` triangles of a mesh object's own (unevaluated) vertices."""
-    mesh = obj.data
+    mesh = mesh_data(obj)
     mesh.calc_loop_triangles()
     tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
     mesh.loop_triangles.foreach_get("vertices", tris)
     return tris.reshape(-1, 3)
 
 
-def skin(context, armature: bpy.types.Object, target: bpy.types.Object, rig, method: str = "AUTO") -> str:
+def skin(
+    context: bpy.types.Context, armature: bpy.types.Object, target: bpy.types.Object, rig: Rig, method: str = "AUTO"
+) -> str:
     """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
     falling back to the rig's surface weights when bone heat leaves a vertex unweighted or
     gives more than 1 % of the vertices to the bones of another limb
     (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface"."""
     from ..core.rig import implausible_weights
 
-    view_layer = context.view_layer
-    for obj in context.scene.objects:
+    view_layer = view_layer_of(context)
+    for obj in scene_of(context).objects:
         obj.select_set(False)
     target.select_set(True)
     armature.select_set(True)
@@ -110,30 +121,32 @@ def skin(context, armature: bpy.types.Object, target: bpy.types.Object, rig, met
 def remove_rig(target: bpy.types.Object | None, armature: bpy.types.Object) -> None:
     """Undo a previous rig: the target's Armature modifiers and vertex groups for its bones,
     its parenting (keeping its world placement), then the armature itself."""
+    data = armature.data
+    if not isinstance(data, bpy.types.Armature):
+        raise InputError(f"'{armature.name}' is not an armature object")
     if target is not None:
-        for mod in [m for m in target.modifiers if m.type == "ARMATURE" and m.object == armature]:
+        for mod in [m for m in target.modifiers if isinstance(m, bpy.types.ArmatureModifier) and m.object == armature]:
             target.modifiers.remove(mod)
-        bones = {b.name for b in armature.data.bones}
+        bones = {b.name for b in data.bones}
         for g in [g for g in target.vertex_groups if g.name in bones]:
             target.vertex_groups.remove(g)
         if target.parent == armature:
             world = target.matrix_world.copy()
             target.parent = None
             target.matrix_world = world
-    data = armature.data
     bpy.data.objects.remove(armature, do_unlink=True)
     if data.users == 0:
         bpy.data.armatures.remove(data)
 
 
 def rig_from_skeleton(
-    context,
+    context: bpy.types.Context,
     skeleton: bpy.types.Object,
     source: bpy.types.Object | None,
     envelope: bpy.types.Object | None = None,
-    options=None,
+    options: RigOptions | None = None,
     method: str = "AUTO",
-):
+) -> tuple[bpy.types.Object, bpy.types.Object, str]:
     """Build ``<source>_rig`` for the source mesh (or the envelope when the source is only
     points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
     ``<source>_rig`` is replaced.
@@ -147,24 +160,25 @@ def rig_from_skeleton(
     from .objects import envelope_object
 
     base = source.name if source is not None else skeleton.name.removesuffix("_skeleton")
-    made = []
+    made: list[bpy.types.Object] = []
     try:
-        target = source
-        if source is None or source.type != "MESH" or len(source.data.polygons) == 0:
+        if source is not None and isinstance(source.data, bpy.types.Mesh) and len(source.data.polygons) > 0:
+            target = source
+        elif envelope is not None:
             target = envelope
-            if target is None:
-                skel = skeleton_from_object(skeleton)
-                if skel.num_vertices == 0:
-                    raise ValueError("the skeletal mesh is empty")
-                if len(skel.edges) == 0 and len(skel.faces) == 0:
-                    raise ValueError("the skeletal mesh has no edges or faces to build an envelope along")
-                target = envelope_object(base, make_envelope(skel), context.scene, {"p2s_source": base})
-                made.append(target)
+        else:
+            skel = skeleton_from_object(skeleton)
+            if skel.num_vertices == 0:
+                raise ValueError("the skeletal mesh is empty")
+            if len(skel.edges) == 0 and len(skel.faces) == 0:
+                raise ValueError("the skeletal mesh has no edges or faces to build an envelope along")
+            target = envelope_object(base, make_envelope(skel), scene_of(context), {"p2s_source": base})
+            made.append(target)
         rig = build_rig(world_vertices(target), _own_triangles(target), options or RigOptions())
         old = bpy.data.objects.get(f"{base}_rig")
         if old is not None and old.type == "ARMATURE":
             remove_rig(target, old)
-        armature = _armature_object(f"{base}_rig", rig.bones, context.scene, skeleton.users_collection[0])
+        armature = _armature_object(f"{base}_rig", rig.bones, skeleton.users_collection[0])
         made.append(armature)
         armature["p2s_source"] = base
         used = skin(context, armature, target, rig, method)
@@ -180,7 +194,7 @@ def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:
     (its largest sphere) and add a Skin modifier, ready for Blender's Create Armature."""
     from ..core.rig import component_roots
 
-    mesh = skeleton.data
+    mesh = mesh_data(skeleton)
     r = get_point_float(mesh, RADIUS)
     if r is None:
         raise ValueError(f"'{skeleton.name}' has no '{RADIUS}' attribute: run Skeletonize first")

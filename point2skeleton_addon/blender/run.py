@@ -10,10 +10,12 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 
 import bpy
+import numpy as np
 
 from ..core.errors import USER_ERRORS, InputError
 from ..core.options import SkeletonizeOptions
 from ..core.prepare import check_vertices  # numpy only: no engine, trimesh or torch
+from .context import scene_of
 from .geometry import SUPPORTED_TYPES, world_geometry
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object
 
@@ -57,7 +59,7 @@ def skeletonize_objects(
     objects = list(objects)
     depsgraph = context.evaluated_depsgraph_get()
     outcome = Outcome()
-    geometry = {}
+    geometry: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for obj in objects:  # every object is checked before the engine loads, so bad input is reported at once
         reason = unusable_reason(obj)
         if reason:
@@ -110,12 +112,12 @@ def skeletonize_objects(
             raise RuntimeError(str(e)) from e
         made: list[bpy.types.Object] = []
         try:
-            skel_obj = skeleton_object(obj.name, skel, context.scene, {**props, "p2s_source": obj.name})
+            skel_obj = skeleton_object(obj.name, skel, scene_of(context), {**props, "p2s_source": obj.name})
             made.append(skel_obj)
             if sphere_preview:
                 add_sphere_preview(skel_obj)
             if env is not None:
-                made.append(envelope_object(obj.name, env, context.scene, {"p2s_source": obj.name}))
+                made.append(envelope_object(obj.name, env, scene_of(context), {"p2s_source": obj.name}))
         except Exception:
             remove_objects(made)
             raise
