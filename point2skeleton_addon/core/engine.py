@@ -16,6 +16,7 @@ from .geometry import nearest_points, sphere_radii
 from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
 from .meshing import MeshingOptions, NetworkLinks
+from .neighbours import Neighbours
 from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
@@ -67,17 +68,18 @@ def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
 
 
 def _part_spheres(
-    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int
+    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int, near: Neighbours
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
     An input of several connected parts (an Array modifier's copies, a scene of objects) has
     each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
     in its own frame, with spheres in proportion to its share of the points, so that no part is
-    starved; smaller parts get theirs from the refinement's gap covering.
+    starved; smaller parts get theirs from the refinement's gap covering. ``near``: the
+    prepared points' nearest-neighbour search.
     """
     one = pred.centers.astype(np.float64), pred.radii
-    pairs, _ = sample_graph(prep.points)
+    pairs, _ = sample_graph(prep.points, neighbours=near)
     labels = component_labels(len(prep.points), pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     parts = [c for c in parts if len(c) >= MIN_PART_SHARE * len(prep.points)]
@@ -109,12 +111,15 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
     )
 
 
-def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray) -> OrientedCloud:
+def _oriented_cloud(
+    prep: PreparedInput, centers: np.ndarray, radii: np.ndarray, near: Neighbours
+) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
-    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt."""
+    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt.
+    ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
-        return OrientedCloud.from_arrays(prep.points, prep.normals)
+        return OrientedCloud.from_arrays(prep.points, prep.normals, near)
     found = orient_normals(prep.points, centers, radii)
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
     if doubtful > LOW_CONFIDENCE_SHARE:
@@ -124,7 +129,7 @@ def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray)
             OrientationWarning,
             stacklevel=3,
         )
-    return OrientedCloud.from_arrays(prep.points, found.normals)
+    return OrientedCloud.from_arrays(prep.points, found.normals, near)
 
 
 def skeletonize(
@@ -179,11 +184,12 @@ def skeletonize(
                 drop_nonfinite=drop_nonfinite,
                 normals=raw_normals if options.refine else None,
             )
+            near = Neighbours.of(prep.points) if options.refine else None  # shared by every stage below
         with timed(timings, "network"):
             pred = _predict(network, prep.points, n)
-            if options.refine:
-                centers, radii = _part_spheres(network, prep, pred, n, options.seed)
-        if not options.refine:
+            if near is not None:
+                centers, radii = _part_spheres(network, prep, pred, n, options.seed, near)
+        if near is None:
             centers, radii = pred.centers.astype(np.float64), pred.radii
             with timed(timings, "graph"):
                 links = _links(network, pred, prep, meshing)
@@ -191,7 +197,7 @@ def skeletonize(
                 skel = links.skeleton(centers, radii)
         else:
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, centers, radii)
+                cloud = _oriented_cloud(prep, centers, radii, near)
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),

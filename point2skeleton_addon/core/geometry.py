@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .neighbours import Neighbours
+
 WINDING_CHUNK = 1024  # queries per block of the O(Q P) winding-number sum
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
@@ -94,18 +96,14 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float((ab.mean() + ba.mean()) / 2), float(max(ab.max(), ba.max()))
 
 
-def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
+def point_areas(points: np.ndarray, k: int = 8, neighbours: Neighbours | None = None) -> np.ndarray:
     """Surface area ``(P,)`` each point of a cloud ``(P, 3)`` stands for: ``pi r^2 / k`` with ``r``
-    the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
-    p = np.asarray(points, np.float64)
-    kk = min(k, len(p) - 1)
-    sq = (p * p).sum(1)
-    r2 = np.empty(len(p))
-    for s in range(0, len(p), 1024):
-        x = p[s : s + 1024]
-        d2 = (x * x).sum(1)[:, None] + sq[None] - 2 * x @ p.T
-        r2[s : s + 1024] = np.maximum(np.partition(d2, kk, axis=1)[:, kk], 0)
-    return np.pi * r2 / k
+    the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours).
+    ``neighbours``: the cloud's nearest-neighbour search, if already made."""
+    kk = min(k, len(points) - 1)
+    near = neighbours if neighbours is not None else Neighbours.of(points, kk + 1)
+    r = near.first(kk + 1)[1][:, kk]
+    return np.pi * r * r / k
 
 
 def winding_field(

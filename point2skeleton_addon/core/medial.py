@@ -41,6 +41,7 @@ from .geometry import (
     winding_field,
 )
 from .meshing import MIN_RADIUS, NormalizedSkeleton
+from .neighbours import Neighbours
 from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
@@ -132,24 +133,30 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
 class OrientedCloud:
     """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
     the area ``(P,)`` each stands for; ``known`` ``(P,)`` marks the points with a normal,
-    ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test."""
+    ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test;
+    ``neighbours`` is the points' nearest-neighbour search, when made."""
 
     points: np.ndarray
     normals: np.ndarray
     areas: np.ndarray
     known: np.ndarray = field(init=False)
     diag: float = field(init=False)
+    neighbours: Neighbours | None = None
 
     @classmethod
-    def from_arrays(cls, points: np.ndarray, normals: np.ndarray) -> OrientedCloud:
+    def from_arrays(
+        cls, points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None
+    ) -> OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
-        by the divergence theorem on the points' areas)."""
+        by the divergence theorem on the points' areas). ``neighbours``: the points' search
+        (``Neighbours.of(points)``), if already made."""
         p = np.asarray(points, np.float64)
         n = unitize(np.asarray(normals, np.float64))
-        areas = point_areas(p)
+        near = neighbours if neighbours is not None else Neighbours.of(p)
+        areas = point_areas(p, neighbours=near)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
-        return cls(p, n, areas)
+        return cls(p, n, areas, neighbours=near)
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
@@ -342,5 +349,5 @@ def refine(
             c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
         r = np.maximum(nearest_distances(c, cloud.points), MIN_RADIUS)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
-        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links)
+        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
     return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)

@@ -29,6 +29,7 @@ import networkx as nx
 import numpy as np
 
 from .meshing import triangles
+from .neighbours import Neighbours
 from .numpy_ops import square_distance
 from .skeletal_mesh import face_edges
 
@@ -50,18 +51,16 @@ class PowerMesh:
     faces: np.ndarray
 
 
-def sample_graph(samples: np.ndarray, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sample_graph(
+    samples: np.ndarray, normals: np.ndarray | None = None, neighbours: Neighbours | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Neighbour pairs ``(L, 2)`` of surface samples ``(M, 3)``: each sample and its
     ``SAMPLE_NEIGHBOURS`` nearest within ``JOIN_REACH`` local spacings, not facing each other
     (normals, when given, at more than 90 degrees: the two sides of a thin gap); and the
-    ``(M, k)`` neighbour indices."""
-    s = np.asarray(samples, np.float32)
-    k = min(SAMPLE_NEIGHBOURS + 1, len(s))
-    sq = square_distance(s, s)
-    idx = np.argpartition(sq, k - 1, axis=1)[:, :k]
-    d = np.sqrt(np.take_along_axis(sq, idx, 1))
-    order = np.argsort(d, axis=1)
-    idx, d = np.take_along_axis(idx, order, 1)[:, 1:], np.take_along_axis(d, order, 1)[:, 1:]
+    ``(M, k)`` neighbour indices. ``neighbours``: the samples' search, if already made."""
+    near = neighbours if neighbours is not None else Neighbours.of(samples, SAMPLE_NEIGHBOURS + 1)
+    idx, d = near.first(SAMPLE_NEIGHBOURS + 1)
+    idx, d = idx[:, 1:], d[:, 1:]  # without the sample itself
     spacing = np.maximum(d[:, -1:], 1e-12)
     ok = d <= JOIN_REACH * np.minimum(spacing, spacing[idx, 0])
     if normals is not None:
@@ -69,7 +68,7 @@ def sample_graph(samples: np.ndarray, normals: np.ndarray | None = None) -> tupl
         known = np.abs(n).sum(1) > 0
         facing = ((n[:, None] * n[idx]).sum(-1) < 0) & known[:, None] & known[idx]
         ok &= ~facing
-    rows = np.broadcast_to(np.arange(len(s))[:, None], idx.shape)
+    rows = np.broadcast_to(np.arange(len(idx))[:, None], idx.shape)
     return np.column_stack([rows[ok], idx[ok]]).astype(np.int64), idx
 
 
@@ -157,12 +156,14 @@ def power_links(
     samples: np.ndarray,
     normals: np.ndarray | None = None,
     keep_links: LinkFilter | None = None,
+    neighbours: Neighbours | None = None,
 ) -> PowerMesh:
     """Link spheres ``(N, 3)``, ``(N,)`` by the dual of their power diagram restricted to the
     surface samples ``(M, 3)`` (with outward ``normals`` ``(M, 3)`` when known).
 
     ``keep_links(edges, faces)``, when given, returns the links to keep (``medial.inside_links``:
-    those inside the shape) before the pieces of each part are joined.
+    those inside the shape) before the pieces of each part are joined. ``neighbours``: the
+    samples' nearest-neighbour search, if already made (``neighbours.Neighbours``).
     """
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
@@ -171,14 +172,14 @@ def power_links(
     k3 = min(3, len(c))
     order = np.argsort(power, axis=1)[:, :k3]  # (M, 3) least power first
     label = order[:, 0]
-    pairs, neighbours = sample_graph(s, normals)
+    pairs, near = sample_graph(s, normals, neighbours)
 
     la, lb = label[pairs[:, 0]], label[pairs[:, 1]]
     edges, edge_support = _unique_counts(np.column_stack([la, lb])[la != lb])
     edges = edges[edge_support >= MIN_EDGE_SUPPORT]
     faces = np.empty((0, 3), np.int64)
     if k3 == 3:
-        around = np.concatenate([label[:, None], label[neighbours]], axis=1)  # (M, k + 1)
+        around = np.concatenate([label[:, None], label[near]], axis=1)  # (M, k + 1)
         present = (around[:, :, None] == order[:, None, :]).any(1).all(1)
         distinct = np.sort(around, axis=1)
         count = 1 + (np.diff(distinct, axis=1) != 0).sum(1)

@@ -1,0 +1,45 @@
+"""One nearest-neighbour search per call, shared by the stages that need a cloud's neighbours.
+
+The engine's K = 2000 prepared points are searched once (scipy's ``cKDTree``) and the result is
+passed down: the parts of the input (``power_links.sample_graph``), the points' areas for the
+winding number (``geometry.point_areas``) and the power diagram's sample graph all read it,
+instead of each building its own ``(K, K)`` distance matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+NEIGHBOURS = 9  # each point and its 8 nearest: what sample_graph and point_areas read
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """The ``k`` nearest points of each point of a cloud ``(P, 3)`` float64, the point itself
+    included (column 0 unless duplicated): indices ``index`` ``(P, k)`` int64 and distances
+    ``distance`` ``(P, k)`` float64, nearest first; ``tree`` searches the cloud."""
+
+    points: np.ndarray
+    index: np.ndarray
+    distance: np.ndarray
+    tree: cKDTree
+
+    @classmethod
+    def of(cls, points: np.ndarray, k: int = NEIGHBOURS) -> Neighbours:
+        """Search ``points`` ``(P, 3)`` for each point's ``min(k, P)`` nearest."""
+        p = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+        tree = cKDTree(p)
+        k = min(k, len(p))
+        distance, index = tree.query(p, k=k)
+        return cls(p, np.asarray(index, np.int64).reshape(len(p), k), np.asarray(distance).reshape(len(p), k), tree)
+
+    def first(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Indices and distances ``(P, k')`` of each point's ``k' = min(k, P)`` nearest
+        (itself included), searching again if more were asked for than were found."""
+        if k > self.index.shape[1] and self.index.shape[1] < len(self.points):
+            again = Neighbours.of(self.points, k)
+            return again.index, again.distance
+        return self.index[:, :k], self.distance[:, :k]
