@@ -9,7 +9,7 @@ import numpy as np
 
 from .neighbours import Neighbours
 
-WINDING_CHUNK = 1024  # queries per block of the O(Q P) winding-number sum
+WINDING_CHUNK = 128  # queries per block of the O(Q P) winding-number sum (its (chunk, P) arrays stay in cache)
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
 ZERO_LENGTH = 1e-12  # a length, a squared length or an area
@@ -122,6 +122,9 @@ def winding_field(
         out = np.empty(len(q))
         for s in range(0, len(q), WINDING_CHUNK):
             x = q[s : s + WINDING_CHUNK]
+            rows = len(x)
+            if rows == 1:  # BLAS takes another path for one row; with two, a query's sum is that of any batch
+                x = np.repeat(x, 2, axis=0)
             dist2 = x @ pt
             dist2 *= -2
             dist2 += sq[None]
@@ -132,7 +135,7 @@ def winding_field(
             dipole *= a[None]
             dipole /= dist2
             dipole /= np.sqrt(dist2, out=dist2)
-            out[s : s + WINDING_CHUNK] = dipole.sum(1)
+            out[s : s + rows] = dipole.sum(1)[:rows]
         return out
 
     return field

@@ -58,6 +58,7 @@ FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in 
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
+BALL_CHUNK = 256  # origins per block of the O(F P) shrinking-ball search
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 
 
@@ -96,6 +97,8 @@ def shrinking_ball_radius(
     o = np.asarray(origins, np.float64)
     n = np.asarray(normals, np.float64)
     q = np.asarray(points, np.float64)
+    if len(o) == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
+        return shrinking_ball_radius(np.repeat(o, 2, axis=0), np.repeat(n, 2, axis=0), q, margin)[:1]
     along = (o * n).sum(1, keepdims=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
     sq = (o * o).sum(1, keepdims=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
     t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
@@ -107,26 +110,38 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     entering it within ``MAX_ENTRY * diag``; NaN for a ray that does not enter.
 
     ``inside(x)`` maps ``(X, 3)`` points to ``(X,)`` bool. Depths are sampled geometrically from
-    ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected.
+    ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected. The samples are taken depth by
+    depth, each only for the rays still undecided (not yet left, or still able to enter).
     """
     q = len(origins)
     t = diag * np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)
-    x = origins[:, None] + t[None, :, None] * directions[:, None]
-    ins = inside(x.reshape(-1, 3)).reshape(q, RAY_SAMPLES)
-    entered = ins.any(1)
-    entry = ins.argmax(1)
-    after = np.arange(RAY_SAMPLES)[None] > entry[:, None]
-    out = ~ins & after
-    has_exit = out.any(1)
-    exit_idx = np.where(has_exit, out.argmax(1), RAY_SAMPLES - 1)
-    lo = t[np.maximum(exit_idx - 1, 0)]
-    hi = np.where(has_exit, t[exit_idx], t[-1])
+    last_entry = int(np.flatnonzero(t <= MAX_ENTRY * diag).max(initial=-1))  # a later entry is too deep
+    entry = np.full(q, -1)
+    exit_idx = np.full(q, RAY_SAMPLES - 1)  # the last sample, for a ray that never leaves
+    todo = np.arange(q if last_entry >= 0 else 0)
+    for j in range(RAY_SAMPLES):
+        if not len(todo):
+            break
+        ins = inside(origins[todo] + t[j] * directions[todo])
+        out = todo[~ins & (entry[todo] >= 0)]
+        exit_idx[out] = j
+        entry[todo[ins & (entry[todo] < 0)]] = j
+        done = np.zeros(q, dtype=bool)
+        done[out] = True
+        if j >= last_entry:
+            done[entry < 0] = True
+        todo = todo[~done[todo]]
+    ok = np.flatnonzero(entry >= 0)
+    lo, hi = t[exit_idx[ok] - 1], t[exit_idx[ok]]
     for _ in range(BISECTIONS):
+        if not len(ok):
+            break
         mid = (lo + hi) / 2
-        still = inside(origins + mid[:, None] * directions)
+        still = inside(origins[ok] + mid[:, None] * directions[ok])
         lo, hi = np.where(still, mid, lo), np.where(still, hi, mid)
-    ok = entered & (t[entry] <= MAX_ENTRY * diag)
-    return np.where(ok, hi, np.nan)
+    depth = np.full(q, np.nan)
+    depth[ok] = hi
+    return depth
 
 
 @dataclass
@@ -134,7 +149,8 @@ class OrientedCloud:
     """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
     the area ``(P,)`` each stands for; ``known`` ``(P,)`` marks the points with a normal,
     ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test;
-    ``neighbours`` is the points' nearest-neighbour search, when made."""
+    ``neighbours`` is the points' nearest-neighbour search, when made. The medial depth below
+    each known point (``medial_depth``) is kept once found: the cloud is not to be changed."""
 
     points: np.ndarray
     normals: np.ndarray
@@ -142,6 +158,8 @@ class OrientedCloud:
     known: np.ndarray = field(init=False)
     diag: float = field(init=False)
     neighbours: Neighbours | None = None
+    _ball: np.ndarray = field(init=False, repr=False)
+    _depth: np.ndarray = field(init=False, repr=False)
 
     @classmethod
     def from_arrays(
@@ -162,10 +180,48 @@ class OrientedCloud:
         self.known = np.abs(self.normals).sum(1) > 0
         self.diag = bbox_diagonal(self.points)
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
+        self._ball = np.full(int(self.known.sum()), np.nan)  # NaN: not computed yet (a radius is never NaN)
+        self._depth = np.full(int(self.known.sum()), -1.0)  # negative: not computed yet (NaN: no depth)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
         return self._winding(x) > 0.5
+
+    def ball_radius(self, foot: np.ndarray) -> np.ndarray:
+        """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
+        the points) at the known points ``foot`` ``(F,)`` (indices into the known points)."""
+        foot = np.asarray(foot, np.int64)
+        missing = np.unique(foot[np.isnan(self._ball[foot])])
+        ps, ns = self.points[self.known], self.normals[self.known]
+        for start in range(0, len(missing), BALL_CHUNK):
+            m = missing[start : start + BALL_CHUNK]
+            self._ball[m] = shrinking_ball_radius(ps[m], ns[m], self.points, MARGIN * self.diag)
+        return self._ball[foot]
+
+    def medial_depth(self, foot: np.ndarray) -> np.ndarray:
+        """Depth ``(F,)`` of the medial point below the known points ``foot`` ``(F,)``, along
+        their inward normals: the shrinking ball's radius where the ball stands (its center and
+        the point 1.9 radii deep are inside), else at most half the inward chord (the ball
+        slipped between the samples of a thin part, or nothing bounds it); NaN where there is none."""
+        foot = np.asarray(foot, np.int64)
+        missing = np.unique(foot[self._depth[foot] < 0])
+        if len(missing):
+            ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
+            ball = self.ball_radius(missing)
+            finite = np.isfinite(ball)
+            confirmed = np.zeros(len(ball), dtype=bool)
+            if finite.any():
+                probes = ps[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
+                    ball[finite, None, None] * ns[finite][:, None]
+                )
+                confirmed[finite] = self.inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
+            depth = ball.copy()
+            if (~confirmed).any():
+                depth[~confirmed] = np.minimum(
+                    ball[~confirmed], inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag) / 2
+                )
+            self._depth[missing] = depth
+        return self._depth[foot]
 
     def closed(self) -> bool:
         """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
@@ -195,24 +251,10 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     ps, ns = p[known], n[known]
     k = min(FEET, len(ps))
     d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
-    feet = np.argsort(d2, axis=1)[:, :k]  # (N, k), nearest first
+    near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(ps) else np.tile(np.arange(len(ps)), (len(c), 1))
+    feet = np.take_along_axis(near, np.argsort(np.take_along_axis(d2, near, 1), axis=1), 1)  # (N, k), nearest first
     origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
-    ball = shrinking_ball_radius(origin, normal, p, MARGIN * diag)
-    # The ball stands when its center and the point 1.9 radii deep are inside; elsewhere (it
-    # slipped between the samples of a thin part, or nothing bounds it) the chord caps it.
-    finite = np.isfinite(ball)
-    confirmed = np.zeros(len(ball), dtype=bool)
-    if finite.any():
-        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
-            ball[finite, None, None] * normal[finite][:, None]
-        )
-        confirmed[finite] = inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
-    depth = ball.copy()
-    if (~confirmed).any():
-        depth[~confirmed] = np.minimum(
-            ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed], inside, diag) / 2
-        )
-    depth = depth.reshape(-1, k)
+    depth = cloud.medial_depth(feet.ravel()).reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
     weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
     total = weight.sum(1)
@@ -291,14 +333,11 @@ def cover_gaps(
     if len(c):
         d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
         outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-    margin = MARGIN * cloud.diag
     size = np.zeros(len(p))
     new_c, new_r = [], []
     while len(new_c) < max_new and not covered.all():
-        fresh = ~covered & (size == 0)
-        for start in range(0, int(fresh.sum()), 512):  # shrinking-ball radius, once per point
-            idx = np.flatnonzero(fresh)[start : start + 512]
-            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), UNBOUNDED) + ZERO_LENGTH
+        fresh = np.flatnonzero(~covered & (size == 0))
+        size[fresh] = np.minimum(cloud.ball_radius(fresh), UNBOUNDED) + ZERO_LENGTH  # once per point
         i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
         ball = medial_refine((p[i] - step * n[i])[None], cloud)
         if not ball.moved[0]:
