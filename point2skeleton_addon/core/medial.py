@@ -58,6 +58,7 @@ FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in 
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
+CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 256  # origins per block of the O(F P) shrinking-ball search
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 
@@ -111,7 +112,8 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
 
     ``inside(x)`` maps ``(X, 3)`` points to ``(X,)`` bool. Depths are sampled geometrically from
     ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected. The samples are taken depth by
-    depth, each only for the rays still undecided (not yet left, or still able to enter).
+    depth (a few depths per call when few rays are left), each only for the rays still
+    undecided (not yet left, or still able to enter), and only the rays that count are bisected.
     """
     q = len(origins)
     t = diag * np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)
@@ -119,18 +121,24 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     entry = np.full(q, -1)
     exit_idx = np.full(q, RAY_SAMPLES - 1)  # the last sample, for a ray that never leaves
     todo = np.arange(q if last_entry >= 0 else 0)
-    for j in range(RAY_SAMPLES):
-        if not len(todo):
-            break
-        ins = inside(origins[todo] + t[j] * directions[todo])
-        out = todo[~ins & (entry[todo] >= 0)]
-        exit_idx[out] = j
-        entry[todo[ins & (entry[todo] < 0)]] = j
-        done = np.zeros(q, dtype=bool)
-        done[out] = True
-        if j >= last_entry:
-            done[entry < 0] = True
-        todo = todo[~done[todo]]
+    j = 0
+    while len(todo) and j < RAY_SAMPLES:
+        # a block of depths for the undecided rays, at least CHORD_BLOCK samples per call
+        depths = t[j : j + max(1, CHORD_BLOCK // len(todo))]
+        x = origins[todo][:, None] + depths[None, :, None] * directions[todo][:, None]
+        ins_block = inside(x.reshape(-1, 3)).reshape(len(todo), len(depths))
+        for col in range(len(depths)):
+            ins = ins_block[:, col]
+            out = todo[~ins & (entry[todo] >= 0)]
+            exit_idx[out] = j
+            entry[todo[ins & (entry[todo] < 0)]] = j
+            done = np.zeros(q, dtype=bool)
+            done[out] = True
+            if j >= last_entry:
+                done[entry < 0] = True
+            keep = ~done[todo]
+            todo, ins_block = todo[keep], ins_block[keep]
+            j += 1
     ok = np.flatnonzero(entry >= 0)
     lo, hi = t[exit_idx[ok] - 1], t[exit_idx[ok]]
     for _ in range(BISECTIONS):
@@ -291,10 +299,13 @@ def inside_links(
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     sides = face_edges(f)  # (3F, 2)
     segments = np.concatenate([sides, e])
+    # each segment tested once, in the direction of its first appearance (a side of two faces)
+    first = np.unique(segments @ np.array([len(c), 1]), return_index=True, return_inverse=True)
+    distinct, copy = segments[first[1]], first[2].reshape(-1)
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
-    probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
+    probes = np.concatenate([c[f].mean(1), (c[distinct[:, :1]] * (1 - t) + c[distinct[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    segment_in = ok[len(f) :].reshape(-1, 3).all(1)
+    segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
     covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
