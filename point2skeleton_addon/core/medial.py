@@ -59,7 +59,7 @@ SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this 
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
-BALL_CHUNK = 256  # origins per block of the O(F P) shrinking-ball search
+BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 
 
@@ -95,15 +95,23 @@ def shrinking_ball_radius(
     then no longer stop the ball at every vertex (the instability of the exact medial axis),
     while a wall farther than ``d`` does.
     """
-    o = np.asarray(origins, np.float64)
-    n = np.asarray(normals, np.float64)
-    q = np.asarray(points, np.float64)
-    if len(o) == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
-        return shrinking_ball_radius(np.repeat(o, 2, axis=0), np.repeat(n, 2, axis=0), q, margin)[:1]
-    along = (o * n).sum(1, keepdims=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
-    sq = (o * o).sum(1, keepdims=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
-    t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
-    return t.min(1) if t.shape[1] else np.full(len(o), np.inf)
+    o = np.asarray(origins, np.float64).reshape(-1, 3)
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    q = np.asarray(points, np.float64).reshape(-1, 3)
+    if not len(q):
+        return np.full(len(o), np.inf)
+    qt, qq = np.ascontiguousarray(q.T), (q * q).sum(1)[None]
+    out = np.empty(len(o))
+    for s in range(0, len(o), BALL_CHUNK):
+        oc, nc = o[s : s + BALL_CHUNK], n[s : s + BALL_CHUNK]
+        rows = len(oc)
+        if rows == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
+            oc, nc = np.repeat(oc, 2, axis=0), np.repeat(nc, 2, axis=0)
+        along = (oc * nc).sum(1, keepdims=True) - nc @ qt - margin  # (p - q) . n - d, > 0 deeper than the margin
+        sq = (oc * oc).sum(1, keepdims=True) + qq - 2 * oc @ qt - margin**2
+        t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
+        out[s : s + rows] = t.min(1)[:rows]
+    return out
 
 
 def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:
@@ -200,10 +208,9 @@ class OrientedCloud:
         the points) at the known points ``foot`` ``(F,)`` (indices into the known points)."""
         foot = np.asarray(foot, np.int64)
         missing = np.unique(foot[np.isnan(self._ball[foot])])
-        ps, ns = self.points[self.known], self.normals[self.known]
-        for start in range(0, len(missing), BALL_CHUNK):
-            m = missing[start : start + BALL_CHUNK]
-            self._ball[m] = shrinking_ball_radius(ps[m], ns[m], self.points, MARGIN * self.diag)
+        if len(missing):
+            ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
+            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag)
         return self._ball[foot]
 
     def medial_depth(self, foot: np.ndarray) -> np.ndarray:
