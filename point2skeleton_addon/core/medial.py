@@ -57,6 +57,7 @@ MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
+_DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
@@ -124,7 +125,7 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     undecided (not yet left, or still able to enter), and only the rays that count are bisected.
     """
     q = len(origins)
-    t = diag * np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)
+    t = diag * _DEPTHS
     last_entry = int(np.flatnonzero(t <= MAX_ENTRY * diag).max(initial=-1))  # a later entry is too deep
     entry = np.full(q, -1)
     exit_idx = np.full(q, RAY_SAMPLES - 1)  # the last sample, for a ray that never leaves
