@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import warnings
+from contextlib import AbstractContextManager
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,20 @@ LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in dou
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
+
+
+@cache
+def _blas():
+    """threadpoolctl's view of the BLAS libraries loaded (numpy's, scipy's), found once."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _blas_threads(n: int) -> AbstractContextManager:
+    """numpy's BLAS limited to ``n`` threads during a call, as torch is (``THREADS``): its
+    threads spin while they wait, so two threads beside a busy process oversubscribe the cores."""
+    return _blas().limit(limits=n, user_api="blas")
 
 
 class OrientationWarning(UserWarning):
@@ -171,7 +187,7 @@ def skeletonize(
             warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
             validate_points(data, drop_nonfinite=drop_nonfinite)
     network = load_network(model_file, device=device)
-    with network.threads(THREADS):
+    with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
         n = options.network_spheres(cfg.skeletal_points)
         with timed(timings, "prepare"):
@@ -214,7 +230,7 @@ def oriented_normals(
     estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
     with the network's spheres as a prior), each point taking those of its nearest prepared point."""
     network = load_network(model_file)
-    with network.threads(THREADS):
+    with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
         prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
         pred = _predict(network, prep.points, cfg.skeletal_points)
