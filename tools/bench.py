@@ -1,4 +1,4 @@
-"""Per-stage CPU timings of skeletonize and envelope, medians over validation shapes.
+"""Per-stage timings of skeletonize (wall clock and the process's CPU time) and envelope, over validation shapes.
 
 The engine gets each shape's normals (the refinement runs, as for a mesh), or none with
 ``--bare`` (the normals are estimated and oriented first, as for a scan). ``--busy`` starts a
@@ -72,11 +72,13 @@ def main(argv=None) -> None:
         rows, wall, env_wt, env_wt1, env_prim = [], [], [], [], []
         for i in pick:
             t: dict = {}
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             skel = skeletonize(data.points[i], normals(i), timings=t)
             wall.append(1000 * (time.perf_counter() - start))
-            t["total"] = sum(t.get(s, 0.0) for s in STAGES)
-            t[ENGINE] = t["total"] - t["prepare"]
+            t["wall cpu"] = 1000 * (time.process_time() - cpu)
+            for suffix in ("", " cpu"):
+                t["total" + suffix] = sum(t.get(s + suffix, 0.0) for s in STAGES)
+                t[ENGINE + suffix] = t["total" + suffix] - t["prepare" + suffix]
             rows.append(t)
             if args.no_envelope:
                 continue
@@ -98,20 +100,28 @@ def main(argv=None) -> None:
         f"validation shapes of 2000 points, {kind}; "
         f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
     )
-    print("| stage | median ms | p90 ms | max ms |")
-    print("| --- | --- | --- | --- |")
+    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print("| stage | median ms | p90 ms | max ms | CPU median ms | CPU max ms |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for key in (*STAGES, ENGINE, "total"):
-        v = [r.get(key, 0.0) for r in rows]
-        print(f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
-    print(f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} |")
+        v, c = [r.get(key, 0.0) for r in rows], [r.get(key + " cpu", 0.0) for r in rows]
+        print(
+            f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} "
+            f"| {np.median(c):.1f} | {np.max(c):.1f} |"
+        )
+    c = [r["wall cpu"] for r in rows]
+    print(
+        f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} "
+        f"| {np.median(c):.1f} | {np.max(c):.1f} |"
+    )
     for name, v in (
         ("envelope, watertight (default levels)", env_wt),
         ("envelope, watertight, every primitive level 2", env_wt1),
         ("envelope, primitives", env_prim),
     ):
         if v:
-            print(f"| {name} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} |")
-    print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | |")
+            print(f"| {name} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} | | |")
+    print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | | {t_big['prepare cpu']:.1f} | |")
 
 
 if __name__ == "__main__":

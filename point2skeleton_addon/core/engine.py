@@ -127,9 +127,7 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
     )
 
 
-def _oriented_cloud(
-    prep: PreparedInput, centers: np.ndarray, radii: np.ndarray, near: Neighbours
-) -> OrientedCloud:
+def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray, near: Neighbours) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
     when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt.
