@@ -1,6 +1,7 @@
 import numpy as np
 
-from point2skeleton_addon.core.geometry import winding_number
+from point2skeleton_addon.core.geometry import point_areas, winding_field, winding_number
+from point2skeleton_addon.core.neighbours import Neighbours
 
 
 def _sphere(n=3000, seed=0):
@@ -21,3 +22,26 @@ def test_winding_number_flips_with_the_normals_and_needs_no_order():
     perm = np.random.default_rng(3).permutation(len(p))
     np.testing.assert_allclose(winding_number(q, p, -p), -winding_number(q, p, p), atol=1e-5)
     np.testing.assert_allclose(winding_number(q, p[perm], p[perm]), winding_number(q, p, p), atol=1e-5)
+
+
+def test_neighbours_are_the_nearest_points_and_give_a_sphere_its_area():
+    p = _sphere(2000, seed=4)
+    near = Neighbours.of(p, 9)
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    np.testing.assert_allclose(near.distance, np.sort(d, axis=1)[:, :9], atol=1e-12)
+    np.testing.assert_array_equal(near.index[:, 0], np.arange(len(p)))  # each point first
+    idx, dist = near.first(17)  # more than were searched: searched again
+    np.testing.assert_allclose(dist, np.sort(d, axis=1)[:, :17], atol=1e-12)
+    np.testing.assert_allclose(d[np.arange(len(p))[:, None], idx], dist, atol=1e-12)
+    areas = point_areas(p, neighbours=near)
+    np.testing.assert_array_equal(areas, point_areas(p))  # the same as its own search
+    np.testing.assert_allclose(areas.sum(), 4 * np.pi, rtol=0.1)  # the unit sphere's area
+
+
+def test_winding_number_of_one_query_is_that_of_a_batch():
+    p = _sphere(2000, seed=5)
+    q = np.random.default_rng(6).uniform(-1.2, 1.2, size=(300, 3))
+    field = winding_field(p, p)
+    batch = field(q)
+    assert np.array_equal(np.concatenate([field(x[None]) for x in q]), batch)
+    assert np.array_equal(field(q[:129]), batch[:129])  # a last block of one query
