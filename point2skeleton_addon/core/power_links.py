@@ -257,12 +257,21 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
     d = np.linalg.norm(c[:, None] - c[None], axis=-1)
     adj = np.zeros((n, n), dtype=bool)
     adj[e[:, 0], e[:, 1]] = adj[e[:, 1], e[:, 0]] = True
-    length = d[e[:, 0], e[:, 1]]
-    short = adj[None] & (d[None] < length[:, None, None])  # (E, N, N): links shorter than link e
-    from_i = short[np.arange(len(e)), e[:, 0]]  # (E, N)
-    from_j = short[np.arange(len(e)), e[:, 1]]
+    length = d[e[:, 0], e[:, 1]][:, None]
+    from_i = adj[e[:, 0]] & (d[e[:, 0]] < length)  # (E, N): links from one end shorter than link e
+    from_j = adj[e[:, 1]] & (d[e[:, 1]] < length)
     two_hops = (from_i & from_j).any(1)
-    three_hops = np.einsum("ea,eab,eb->e", from_i.astype(np.int32), short.astype(np.int32), from_j.astype(np.int32)) > 0
+    # three hops i-a-b-j: each (link, a) continued along every link of a, then checked at b
+    src = np.concatenate([e[:, 0], e[:, 1]])
+    order = np.argsort(src, kind="stable")
+    dst, start = np.concatenate([e[:, 1], e[:, 0]])[order], np.searchsorted(src[order], np.arange(n))
+    link, a = np.nonzero(from_i)
+    deg = np.bincount(src, minlength=n)[a]
+    link, a = np.repeat(link, deg), np.repeat(a, deg)
+    b = dst[start[a] + np.arange(len(a)) - np.repeat(np.cumsum(deg) - deg, deg)]
+    ok = (d[a, b] < length[link, 0]) & from_j[link, b]
+    three_hops = np.zeros(len(e), dtype=bool)
+    three_hops[link[ok]] = True
     protected = np.isin(e[:, 0] * n + e[:, 1], face_edges(faces) @ np.array([n, 1]))
     return e[protected | ~(two_hops | three_hops)]
 
