@@ -62,6 +62,7 @@ CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is pro
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
+CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
 
 
 @dataclass(frozen=True)
@@ -243,12 +244,22 @@ class OrientedCloud:
         """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
         spacings along their normals) the winding number of a closed surface is 0, that of an
         open sheet (a plane, a shell) about -1/2. Closed when the median there is below
-        ``CLOSED_OUTSIDE`` in magnitude."""
+        ``CLOSED_OUTSIDE`` in magnitude: probed a block at a time, until more than half of
+        them are on one side."""
         if self.known.sum() < 4:
             return False
         spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
         probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
-        return bool(np.median(np.abs(self._winding(probe))) < CLOSED_OUTSIDE)
+        m, below, above, values = len(probe), 0, 0, []
+        for start in range(0, m, CLOSED_BLOCK):
+            w = np.abs(self._winding(probe[start : start + CLOSED_BLOCK]))
+            values.append(w)
+            below, above = below + int((w < CLOSED_OUTSIDE).sum()), above + int((w >= CLOSED_OUTSIDE).sum())
+            if below > m // 2:  # both middle values below: so is the median
+                return True
+            if above >= m - (m - 1) // 2:  # both at or above
+                return False
+        return bool(np.median(np.concatenate(values)) < CLOSED_OUTSIDE)
 
 
 def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
