@@ -1,6 +1,6 @@
 """One nearest-neighbour search per call, shared by the stages that need a cloud's neighbours.
 
-The engine's K = 2000 prepared points are searched once (scipy's ``KDTree``) and the result is
+The engine's K = 2000 prepared points are searched once (scipy's ``cKDTree``) and the result is
 passed down: the parts of the input (``power_links.sample_graph``), the points' areas for the
 winding number (``geometry.point_areas``) and the power diagram's sample graph all read it,
 instead of each building its own ``(K, K)`` distance matrix.
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import KDTree
+from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
 NEIGHBOURS = 9  # each point and its 8 nearest: what sample_graph and point_areas read
 
@@ -25,13 +25,13 @@ class Neighbours:
     points: np.ndarray
     index: np.ndarray
     distance: np.ndarray
-    tree: KDTree
+    tree: cKDTree
 
     @classmethod
     def of(cls, points: np.ndarray, k: int = NEIGHBOURS) -> Neighbours:
         """Search ``points`` ``(P, 3)`` for each point's ``min(k, P)`` nearest."""
         p = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
-        tree = KDTree(p)
+        tree = cKDTree(p)
         k = min(k, len(p))
         distance, index = tree.query(p, k=k)
         return cls(p, np.asarray(index, np.int64).reshape(len(p), k), np.asarray(distance).reshape(len(p), k), tree)
