@@ -9,9 +9,12 @@ instead of each building its own ``(K, K)`` distance matrix.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
 NEIGHBOURS = 9  # each point and its 8 nearest: what sample_graph and point_areas read
 
@@ -30,6 +33,9 @@ class Neighbours:
     @classmethod
     def of(cls, points: np.ndarray, k: int = NEIGHBOURS) -> Neighbours:
         """Search ``points`` ``(P, 3)`` for each point's ``min(k, P)`` nearest."""
+        # scipy loads on the first search, not with the input checks (core.prepare imports geometry)
+        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
         p = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
         tree = cKDTree(p)
         k = min(k, len(p))

@@ -241,7 +241,7 @@ def test_failed_engine_import_is_cancelled(scene, monkeypatch):
 
 
 def test_bad_selection_is_reported_before_the_engine_loads(extension):
-    """A fresh Blender session: an empty mesh is refused with neither torch nor trimesh imported."""
+    """A fresh Blender session: an empty mesh is refused with neither torch, trimesh nor scipy imported."""
     import subprocess
     import sys
     import textwrap
@@ -259,7 +259,7 @@ def test_bad_selection_is_reported_before_the_engine_loads(extension):
             bpy.ops.point2skeleton.skeletonize()
         except RuntimeError as e:
             print("REPORT", str(e).strip().splitlines()[-1])
-        print("LOADED", sorted(m for m in ("torch", "trimesh", "manifold3d", "networkx") if m in sys.modules))
+        print("LOADED", sorted(m for m in ("torch", "trimesh", "manifold3d", "networkx", "scipy") if m in sys.modules))
     """)
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     lines = run.stdout.splitlines()
