@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import warnings
+from contextlib import AbstractContextManager
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +18,7 @@ from .geometry import nearest_points, sphere_radii
 from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
 from .meshing import MeshingOptions, NetworkLinks
+from .neighbours import Neighbours
 from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
@@ -32,6 +35,20 @@ LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in dou
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
+
+
+@cache
+def _blas():
+    """threadpoolctl's view of the BLAS libraries loaded (numpy's, scipy's), found once."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _blas_threads(n: int) -> AbstractContextManager:
+    """numpy's BLAS limited to ``n`` threads during a call, as torch is (``THREADS``): its
+    threads spin while they wait, so two threads beside a busy process oversubscribe the cores."""
+    return _blas().limit(limits=n, user_api="blas")
 
 
 class OrientationWarning(UserWarning):
@@ -66,7 +83,7 @@ def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
 
 
 def _part_spheres(
-    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int
+    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int, near: Neighbours
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
@@ -74,9 +91,10 @@ def _part_spheres(
     each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
     in its own frame, with spheres in proportion to its share of the points, so that no part is
     starved; a smaller part is a speck of its nearest part (``power_links.part_labels``).
+    ``near``: the prepared points' nearest-neighbour search.
     """
     one = pred.centers.astype(np.float64), pred.radii
-    pairs, _ = sample_graph(prep.points)
+    pairs, _ = sample_graph(prep.points, neighbours=near)
     labels = part_labels(prep.points, pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     if len(parts) < 2:
@@ -107,12 +125,13 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
     )
 
 
-def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray) -> OrientedCloud:
+def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray, near: Neighbours) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
-    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt."""
+    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt.
+    ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
-        return OrientedCloud.from_arrays(prep.points, prep.normals)
+        return OrientedCloud.from_arrays(prep.points, prep.normals, near)
     found = orient_normals(prep.points, centers, radii)
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
     if doubtful > LOW_CONFIDENCE_SHARE:
@@ -122,7 +141,7 @@ def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray)
             OrientationWarning,
             stacklevel=3,
         )
-    return OrientedCloud.from_arrays(prep.points, found.normals)
+    return OrientedCloud.from_arrays(prep.points, found.normals, near)
 
 
 def skeletonize(
@@ -164,7 +183,7 @@ def skeletonize(
             warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
             validate_points(data, drop_nonfinite=drop_nonfinite)
     network = load_network(model_file, device=device)
-    with network.threads(THREADS):
+    with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
         n = options.network_spheres(cfg.skeletal_points)
         with timed(timings, "prepare"):
@@ -177,11 +196,12 @@ def skeletonize(
                 drop_nonfinite=drop_nonfinite,
                 normals=raw_normals if options.refine else None,
             )
+            near = Neighbours.of(prep.points) if options.refine else None  # shared by every stage below
         with timed(timings, "network"):
             pred = _predict(network, prep.points, n)
-            if options.refine:
-                centers, radii = _part_spheres(network, prep, pred, n, options.seed)
-        if not options.refine:
+            if near is not None:
+                centers, radii = _part_spheres(network, prep, pred, n, options.seed, near)
+        if near is None:
             centers, radii = pred.centers.astype(np.float64), pred.radii
             with timed(timings, "graph"):
                 links = _links(network, pred, prep, meshing)
@@ -189,7 +209,7 @@ def skeletonize(
                 skel = links.skeleton(centers, radii)
         else:
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, centers, radii)
+                cloud = _oriented_cloud(prep, centers, radii, near)
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),
@@ -206,7 +226,7 @@ def oriented_normals(
     estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
     with the network's spheres as a prior), each point taking those of its nearest prepared point."""
     network = load_network(model_file)
-    with network.threads(THREADS):
+    with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
         prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
         pred = _predict(network, prep.points, cfg.skeletal_points)

@@ -7,7 +7,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-WINDING_CHUNK = 1024  # queries per block of the O(Q P) winding-number sum
+from .neighbours import Neighbours
+
+WINDING_CHUNK = 128  # queries per block of the O(Q P) winding-number sum (its (chunk, P) arrays stay in cache)
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
 ZERO_LENGTH = 1e-12  # a length, a squared length or an area
@@ -94,18 +96,14 @@ def chamfer_hausdorff(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float((ab.mean() + ba.mean()) / 2), float(max(ab.max(), ba.max()))
 
 
-def point_areas(points: np.ndarray, k: int = 8) -> np.ndarray:
+def point_areas(points: np.ndarray, k: int = 8, neighbours: Neighbours | None = None) -> np.ndarray:
     """Surface area ``(P,)`` each point of a cloud ``(P, 3)`` stands for: ``pi r^2 / k`` with ``r``
-    the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours)."""
-    p = np.asarray(points, np.float64)
-    kk = min(k, len(p) - 1)
-    sq = (p * p).sum(1)
-    r2 = np.empty(len(p))
-    for s in range(0, len(p), 1024):
-        x = p[s : s + 1024]
-        d2 = (x * x).sum(1)[:, None] + sq[None] - 2 * x @ p.T
-        r2[s : s + 1024] = np.maximum(np.partition(d2, kk, axis=1)[:, kk], 0)
-    return np.pi * r2 / k
+    the distance to its ``k``-th nearest neighbour (the disc holding its k neighbours).
+    ``neighbours``: the cloud's nearest-neighbour search, if already made."""
+    kk = min(k, len(points) - 1)
+    near = neighbours if neighbours is not None else Neighbours.of(points, kk + 1)
+    r = near.first(kk + 1)[1][:, kk]
+    return np.pi * r * r / k
 
 
 def winding_field(
@@ -124,6 +122,9 @@ def winding_field(
         out = np.empty(len(q))
         for s in range(0, len(q), WINDING_CHUNK):
             x = q[s : s + WINDING_CHUNK]
+            rows = len(x)
+            if rows == 1:  # BLAS takes another path for one row; with two, a query's sum is that of any batch
+                x = np.repeat(x, 2, axis=0)
             dist2 = x @ pt
             dist2 *= -2
             dist2 += sq[None]
@@ -134,7 +135,7 @@ def winding_field(
             dipole *= a[None]
             dipole /= dist2
             dipole /= np.sqrt(dist2, out=dist2)
-            out[s : s + WINDING_CHUNK] = dipole.sum(1)
+            out[s : s + rows] = dipole.sum(1)[:rows]
         return out
 
     return field

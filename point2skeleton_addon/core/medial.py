@@ -41,6 +41,7 @@ from .geometry import (
     winding_field,
 )
 from .meshing import MIN_RADIUS, NormalizedSkeleton
+from .neighbours import Neighbours
 from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
@@ -57,8 +58,12 @@ MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
+_DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
+CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
+BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
+CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
 
 
 @dataclass(frozen=True)
@@ -93,13 +98,23 @@ def shrinking_ball_radius(
     then no longer stop the ball at every vertex (the instability of the exact medial axis),
     while a wall farther than ``d`` does.
     """
-    o = np.asarray(origins, np.float64)
-    n = np.asarray(normals, np.float64)
-    q = np.asarray(points, np.float64)
-    along = (o * n).sum(1, keepdims=True) - n @ q.T - margin  # (p - q) . n - d, > 0 deeper than the margin
-    sq = (o * o).sum(1, keepdims=True) + (q * q).sum(1)[None] - 2 * o @ q.T - margin**2
-    t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
-    return t.min(1) if t.shape[1] else np.full(len(o), np.inf)
+    o = np.asarray(origins, np.float64).reshape(-1, 3)
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    q = np.asarray(points, np.float64).reshape(-1, 3)
+    if not len(q):
+        return np.full(len(o), np.inf)
+    qt, qq = np.ascontiguousarray(q.T), (q * q).sum(1)[None]
+    out = np.empty(len(o))
+    for s in range(0, len(o), BALL_CHUNK):
+        oc, nc = o[s : s + BALL_CHUNK], n[s : s + BALL_CHUNK]
+        rows = len(oc)
+        if rows == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
+            oc, nc = np.repeat(oc, 2, axis=0), np.repeat(nc, 2, axis=0)
+        along = (oc * nc).sum(1, keepdims=True) - nc @ qt - margin  # (p - q) . n - d, > 0 deeper than the margin
+        sq = (oc * oc).sum(1, keepdims=True) + qq - 2 * oc @ qt - margin**2
+        t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
+        out[s : s + rows] = t.min(1)[:rows]
+    return out
 
 
 def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:
@@ -107,70 +122,145 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     entering it within ``MAX_ENTRY * diag``; NaN for a ray that does not enter.
 
     ``inside(x)`` maps ``(X, 3)`` points to ``(X,)`` bool. Depths are sampled geometrically from
-    ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected.
+    ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected. The samples are taken depth by
+    depth (a few depths per call when few rays are left), each only for the rays still
+    undecided (not yet left, or still able to enter), and only the rays that count are bisected.
     """
     q = len(origins)
-    t = diag * np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)
-    x = origins[:, None] + t[None, :, None] * directions[:, None]
-    ins = inside(x.reshape(-1, 3)).reshape(q, RAY_SAMPLES)
-    entered = ins.any(1)
-    entry = ins.argmax(1)
-    after = np.arange(RAY_SAMPLES)[None] > entry[:, None]
-    out = ~ins & after
-    has_exit = out.any(1)
-    exit_idx = np.where(has_exit, out.argmax(1), RAY_SAMPLES - 1)
-    lo = t[np.maximum(exit_idx - 1, 0)]
-    hi = np.where(has_exit, t[exit_idx], t[-1])
+    t = diag * _DEPTHS
+    last_entry = int(np.flatnonzero(t <= MAX_ENTRY * diag).max(initial=-1))  # a later entry is too deep
+    entry = np.full(q, -1)
+    exit_idx = np.full(q, RAY_SAMPLES - 1)  # the last sample, for a ray that never leaves
+    todo = np.arange(q if last_entry >= 0 else 0)
+    j = 0
+    while len(todo) and j < RAY_SAMPLES:
+        # a block of depths for the undecided rays, at least CHORD_BLOCK samples per call
+        depths = t[j : j + max(1, CHORD_BLOCK // len(todo))]
+        x = origins[todo][:, None] + depths[None, :, None] * directions[todo][:, None]
+        ins_block = inside(x.reshape(-1, 3)).reshape(len(todo), len(depths))
+        for col in range(len(depths)):
+            ins = ins_block[:, col]
+            out = todo[~ins & (entry[todo] >= 0)]
+            exit_idx[out] = j
+            entry[todo[ins & (entry[todo] < 0)]] = j
+            done = np.zeros(q, dtype=bool)
+            done[out] = True
+            if j >= last_entry:
+                done[entry < 0] = True
+            keep = ~done[todo]
+            todo, ins_block = todo[keep], ins_block[keep]
+            j += 1
+    ok = np.flatnonzero(entry >= 0)
+    lo, hi = t[exit_idx[ok] - 1], t[exit_idx[ok]]
     for _ in range(BISECTIONS):
+        if not len(ok):
+            break
         mid = (lo + hi) / 2
-        still = inside(origins + mid[:, None] * directions)
+        still = inside(origins[ok] + mid[:, None] * directions[ok])
         lo, hi = np.where(still, mid, lo), np.where(still, hi, mid)
-    ok = entered & (t[entry] <= MAX_ENTRY * diag)
-    return np.where(ok, hi, np.nan)
+    depth = np.full(q, np.nan)
+    depth[ok] = hi
+    return depth
 
 
 @dataclass
 class OrientedCloud:
     """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
     the area ``(P,)`` each stands for; ``known`` ``(P,)`` marks the points with a normal,
-    ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test."""
+    ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test;
+    ``neighbours`` is the points' nearest-neighbour search, when made. The medial depth below
+    each known point (``medial_depth``) is kept once found: the cloud is not to be changed."""
 
     points: np.ndarray
     normals: np.ndarray
     areas: np.ndarray
     known: np.ndarray = field(init=False)
     diag: float = field(init=False)
+    neighbours: Neighbours | None = None
+    _ball: np.ndarray = field(init=False, repr=False)
+    _depth: np.ndarray = field(init=False, repr=False)
 
     @classmethod
-    def from_arrays(cls, points: np.ndarray, normals: np.ndarray) -> OrientedCloud:
+    def from_arrays(
+        cls, points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None
+    ) -> OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
-        by the divergence theorem on the points' areas)."""
+        by the divergence theorem on the points' areas). ``neighbours``: the points' search
+        (``Neighbours.of(points)``), if already made."""
         p = np.asarray(points, np.float64)
         n = unitize(np.asarray(normals, np.float64))
-        areas = point_areas(p)
+        near = neighbours if neighbours is not None else Neighbours.of(p)
+        areas = point_areas(p, neighbours=near)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
-        return cls(p, n, areas)
+        return cls(p, n, areas, neighbours=near)
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
         self.diag = bbox_diagonal(self.points)
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
+        self._ball = np.full(int(self.known.sum()), np.nan)  # NaN: not computed yet (a radius is never NaN)
+        self._depth = np.full(int(self.known.sum()), -1.0)  # negative: not computed yet (NaN: no depth)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
         return self._winding(x) > 0.5
 
+    def ball_radius(self, foot: np.ndarray) -> np.ndarray:
+        """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
+        the points) at the known points ``foot`` ``(F,)`` (indices into the known points)."""
+        foot = np.asarray(foot, np.int64)
+        missing = np.unique(foot[np.isnan(self._ball[foot])])
+        if len(missing):
+            ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
+            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag)
+        return self._ball[foot]
+
+    def medial_depth(self, foot: np.ndarray) -> np.ndarray:
+        """Depth ``(F,)`` of the medial point below the known points ``foot`` ``(F,)``, along
+        their inward normals: the shrinking ball's radius where the ball stands (its center and
+        the point 1.9 radii deep are inside), else at most half the inward chord (the ball
+        slipped between the samples of a thin part, or nothing bounds it); NaN where there is none."""
+        foot = np.asarray(foot, np.int64)
+        missing = np.unique(foot[self._depth[foot] < 0])
+        if len(missing):
+            ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
+            ball = self.ball_radius(missing)
+            finite = np.isfinite(ball)
+            confirmed = np.zeros(len(ball), dtype=bool)
+            if finite.any():
+                probes = ps[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
+                    ball[finite, None, None] * ns[finite][:, None]
+                )
+                confirmed[finite] = self.inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
+            depth = ball.copy()
+            if (~confirmed).any():
+                depth[~confirmed] = np.minimum(
+                    ball[~confirmed], inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag) / 2
+                )
+            self._depth[missing] = depth
+        return self._depth[foot]
+
     def closed(self) -> bool:
         """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
         spacings along their normals) the winding number of a closed surface is 0, that of an
         open sheet (a plane, a shell) about -1/2. Closed when the median there is below
-        ``CLOSED_OUTSIDE`` in magnitude."""
+        ``CLOSED_OUTSIDE`` in magnitude: probed a block at a time, until more than half of
+        them are on one side."""
         if self.known.sum() < 4:
             return False
         spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
         probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
-        return bool(np.median(np.abs(self._winding(probe))) < CLOSED_OUTSIDE)
+        m, below, above, values = len(probe), 0, 0, []
+        for start in range(0, m, CLOSED_BLOCK):
+            w = np.abs(self._winding(probe[start : start + CLOSED_BLOCK]))
+            values.append(w)
+            below, above = below + int((w < CLOSED_OUTSIDE).sum()), above + int((w >= CLOSED_OUTSIDE).sum())
+            if below > m // 2:  # both middle values below: so is the median
+                return True
+            if above >= m - (m - 1) // 2:  # both at or above
+                return False
+        return bool(np.median(np.concatenate(values)) < CLOSED_OUTSIDE)
 
 
 def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
@@ -189,24 +279,10 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     ps, ns = p[known], n[known]
     k = min(FEET, len(ps))
     d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
-    feet = np.argsort(d2, axis=1)[:, :k]  # (N, k), nearest first
+    near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(ps) else np.tile(np.arange(len(ps)), (len(c), 1))
+    feet = np.take_along_axis(near, np.argsort(np.take_along_axis(d2, near, 1), axis=1), 1)  # (N, k), nearest first
     origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
-    ball = shrinking_ball_radius(origin, normal, p, MARGIN * diag)
-    # The ball stands when its center and the point 1.9 radii deep are inside; elsewhere (it
-    # slipped between the samples of a thin part, or nothing bounds it) the chord caps it.
-    finite = np.isfinite(ball)
-    confirmed = np.zeros(len(ball), dtype=bool)
-    if finite.any():
-        probes = origin[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
-            ball[finite, None, None] * normal[finite][:, None]
-        )
-        confirmed[finite] = inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
-    depth = ball.copy()
-    if (~confirmed).any():
-        depth[~confirmed] = np.minimum(
-            ball[~confirmed], inside_chord(origin[~confirmed], -normal[~confirmed], inside, diag) / 2
-        )
-    depth = depth.reshape(-1, k)
+    depth = cloud.medial_depth(feet.ravel()).reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
     weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
     total = weight.sum(1)
@@ -243,10 +319,13 @@ def inside_links(
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     sides = face_edges(f)  # (3F, 2)
     segments = np.concatenate([sides, e])
+    # each segment tested once, in the direction of its first appearance (a side of two faces)
+    first = np.unique(segments @ np.array([len(c), 1]), return_index=True, return_inverse=True)
+    distinct, copy = segments[first[1]], first[2].reshape(-1)
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
-    probes = np.concatenate([c[f].mean(1), (c[segments[:, :1]] * (1 - t) + c[segments[:, 1:]] * t).reshape(-1, 3)])
+    probes = np.concatenate([c[f].mean(1), (c[distinct[:, :1]] * (1 - t) + c[distinct[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    segment_in = ok[len(f) :].reshape(-1, 3).all(1)
+    segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
     covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
@@ -285,14 +364,11 @@ def cover_gaps(
     if len(c):
         d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
         outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-    margin = MARGIN * cloud.diag
     size = np.zeros(len(p))
     new_c, new_r = [], []
     while len(new_c) < max_new and not covered.all():
-        fresh = ~covered & (size == 0)
-        for start in range(0, int(fresh.sum()), 512):  # shrinking-ball radius, once per point
-            idx = np.flatnonzero(fresh)[start : start + 512]
-            size[idx] = np.minimum(shrinking_ball_radius(p[idx], n[idx], cloud.points, margin), UNBOUNDED) + ZERO_LENGTH
+        fresh = np.flatnonzero(~covered & (size == 0))
+        size[fresh] = np.minimum(cloud.ball_radius(fresh), UNBOUNDED) + ZERO_LENGTH  # once per point
         i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
         ball = medial_refine((p[i] - step * n[i])[None], cloud)
         if not ball.moved[0]:
@@ -343,5 +419,5 @@ def refine(
             c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
         r = np.maximum(nearest_distances(c, cloud.points), MIN_RADIUS)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
-        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links)
+        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
     return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)
