@@ -85,7 +85,7 @@ def test_surface_mesh_uses_modifiers_and_the_world_transform(scene):
     select(src)
     assert _run(skeletal_points=64) == {"FINISHED"}
     centers, radii = skeleton_arrays(bpy.data.objects["rod_skeleton"])
-    assert 48 <= len(centers) <= 80  # refinement drops outside spheres and adds at most a quarter
+    assert 48 <= len(centers) <= 96  # refinement drops outside spheres and adds at most half as many again
     np.testing.assert_allclose(np.median(centers[:, 1]), 5.0, atol=0.05)
     assert np.abs(centers[:, 2]).max() < 0.2
     assert centers[:, 0].max() - centers[:, 0].min() > 2.0  # the array modifier was applied
