@@ -186,7 +186,9 @@ def main(argv=None) -> None:
         table[cat]["median_ratio"] = float(np.median([x["ratio"] for x in r]))
     everything = [x for r in rows.values() for x in r]
     table["average"] = {k: float(np.mean([table[c][k] for c in rows])) for k in everything[0]}
-    table["average"]["median_ratio"] = float(np.mean([table[c]["median_ratio"] for c in rows]))
+    # The median over all shapes: a mean of category medians explodes where an open shape (its spheres on
+    # the surface, d = 0) is the median of a small category.
+    table["average"]["median_ratio"] = float(np.median([x["ratio"] for x in everything]))
     table["all shapes"] = {k: float(np.mean([x[k] for x in everything])) for k in everything[0]}
     table["all shapes"]["shapes"] = len(everything)
     table["all shapes"]["min_inside"] = float(min(x["inside"] for x in everything))
