@@ -19,9 +19,8 @@ import numpy as np
 
 from .errors import WeightsError
 from .net.config import ModelConfig
-from .net.weights import model_path
+from .net.weights import model_path, read_model_file
 from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
-from .torch_file import TorchFileError, read_torch_file
 
 BACKENDS = ("torch", "numpy")
 
@@ -85,8 +84,10 @@ class TorchNetwork:
             self.torch.set_num_threads(before)
 
 
+@functools.cache
 def torch_importable() -> bool:
-    """Whether torch imports here (a CUDA build without its libraries fails with OSError)."""
+    """Whether torch imports here (a CUDA build without its libraries fails with OSError). Tried
+    once per session: a failed import can leave torch's submodules half-loaded."""
     try:
         import torch  # noqa: F401
     except (ImportError, OSError):
@@ -126,23 +127,9 @@ def model_info(model_file: str | Path | None = None) -> dict:
     }
 
 
-def _read_blob(path: str) -> dict:
-    """The model file's ``{"config", "state_dict", "meta"}``, numpy tensors (``WeightsError``
-    when it is missing or not a readable model file)."""
-    try:
-        blob = read_torch_file(path)
-    except FileNotFoundError as e:
-        raise WeightsError(f"model file not found: {path}") from e
-    except TorchFileError as e:
-        raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
-    if not isinstance(blob, dict):
-        raise WeightsError(f"model file is corrupt or unreadable: {path} (holds a {type(blob).__name__})")
-    return blob
-
-
 @functools.lru_cache(maxsize=4)
 def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
-    blob = _read_blob(path)
+    blob = read_model_file(path)
     try:
         return ModelConfig.from_dict(blob["config"]), dict(blob.get("meta", {}))
     except (KeyError, TypeError, ValueError) as e:
@@ -151,7 +138,7 @@ def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
 
 @functools.lru_cache(maxsize=4)
 def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
-    blob = _read_blob(path)
+    blob = read_model_file(path)
     try:
         return NumpyPoint2Skeleton(ModelConfig.from_dict(blob["config"]), blob["state_dict"], blob.get("meta"))
     except Exception as e:  # wrong keys or shapes surface as several types

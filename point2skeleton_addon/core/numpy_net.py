@@ -58,6 +58,14 @@ def _folded(state: dict, weight: str, norm: str | None, bias: str | None = None)
     return np.ascontiguousarray(w.T, np.float32), b.astype(np.float32)
 
 
+def _check_chain(name: str, layers: list[Layer], width: int, dims: tuple[int, ...]) -> None:
+    """``layers`` map ``width`` inputs through ``dims`` outputs (ValueError naming ``name`` otherwise)."""
+    for j, ((w, b), d) in enumerate(zip(layers, dims, strict=True)):
+        if w.shape != (width, d) or b.shape != (d,):
+            raise ValueError(f"{name}, layer {j}: weight {w.shape}, bias {b.shape}; the config gives ({width}, {d})")
+        width = d
+
+
 def _mlp(x: np.ndarray, layers: list[Layer]) -> np.ndarray:
     """Shared 1x1 layers with ReLU on ``(..., in)`` rows."""
     for w, b in layers:
@@ -95,17 +103,21 @@ class NumpyPoint2Skeleton:
             skip = None if prev == d or is_last else _folded(state, f"gae.skips.{i}", None)[0]
             self.gcn.append((layer, skip))
             prev = d
-        self._check(state)
+        self._check()
 
-    def _check(self, state: dict) -> None:
-        """Shapes agree with the config: one forward pass on a dummy cloud."""
-        k = self.config.input_points
-        pts = np.random.default_rng(0).uniform(-1, 1, (k, 3)).astype(np.float32)
-        out = self.predict(pts)
-        if out.centers.shape != (self.config.skeletal_points, 3):
-            raise ValueError(
-                f"the network gives {out.centers.shape[0]} spheres, the config says {self.config.skeletal_points}"
-            )
+    def _check(self) -> None:
+        """Every layer's shape is what the config gives (ValueError otherwise), checked without
+        running the network: input and output widths chain through the levels, the head and the GAE."""
+        channels = 0
+        for li, (lv, scales) in enumerate(zip(self.config.levels, self.levels)):
+            for si, (dims, layers) in enumerate(zip(lv.mlps, scales)):
+                _check_chain(f"level {li} scale {si}", layers, channels + 3, dims)
+            channels = sum(m[-1] for m in lv.mlps)
+        _check_chain("head", [*self.head, self.logits], 2 * channels, (*self.config.head, self.config.skeletal_points))
+        _check_chain("GAE", [layer for layer, _ in self.gcn], 4 + channels, self.config.gcn)
+        for i, ((w, _), skip) in enumerate(self.gcn):
+            if skip is not None and skip.shape != w.shape:
+                raise ValueError(f"GAE skip {i}: weight {skip.shape}; its layer's is {w.shape}")
 
     def predict(self, points: np.ndarray) -> NetworkOutput:
         """``points`` ``(K, 3)`` float32, normalized and farthest-point ordered (``prepare``)."""

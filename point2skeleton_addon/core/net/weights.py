@@ -1,7 +1,9 @@
-"""Saving and loading the bundled model file (``torch.load(..., weights_only=True)``).
+"""Saving and loading the bundled model file (torch's zip format, ``torch.save``).
 
-Torch and the model are imported in the functions, so that ``WeightsError`` and the default
-path can be used where torch is absent (``inference``).
+Reading goes through ``torch_file.read_torch_file`` (like ``torch.load(..., weights_only=True)``
+it allows only containers, numbers, strings and tensors, and it is faster) for both backends.
+Torch and the model are imported in the functions, so that ``WeightsError``, the default path
+and ``read_model_file`` can be used where torch is absent (``inference``).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import WeightsError
+from ..torch_file import TorchFileError, read_torch_file
 
 if TYPE_CHECKING:
     from .model import Point2Skeleton
@@ -29,6 +32,23 @@ def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> N
     torch.save({"config": model.config.to_dict(), "state_dict": state, "meta": meta or {}}, path)
 
 
+def read_model_file(path: Path | str) -> dict:
+    """The model file's ``{"config", "state_dict", "meta"}``, tensors as numpy arrays, without torch.
+
+    Raises:
+        WeightsError: naming the file, when it is missing or not a readable model file.
+    """
+    try:
+        blob = read_torch_file(path)
+    except FileNotFoundError as e:
+        raise WeightsError(f"model file not found: {path}") from e
+    except TorchFileError as e:
+        raise WeightsError(f"model file is corrupt or unreadable: {path} ({e})") from e
+    if not isinstance(blob, dict):
+        raise WeightsError(f"model file is corrupt or unreadable: {path} (holds a {type(blob).__name__})")
+    return blob
+
+
 @functools.lru_cache(maxsize=4)
 def _load_cached(path: str, mtime: float) -> Point2Skeleton:
     import torch
@@ -36,15 +56,12 @@ def _load_cached(path: str, mtime: float) -> Point2Skeleton:
     from .config import ModelConfig
     from .model import Point2Skeleton
 
+    blob = read_model_file(path)
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError as e:
-        raise WeightsError(f"model file not found: {path}") from e
-    except Exception as e:  # torch raises many types for a damaged file
-        raise WeightsError(f"model file is corrupt or unreadable: {path} ({type(e).__name__})") from e
-    try:
-        model = Point2Skeleton(ModelConfig.from_dict(blob["config"]))
-        model.load_state_dict(blob["state_dict"])
+        with torch.device("meta"):  # no random initialization: every tensor comes from the file
+            model = Point2Skeleton(ModelConfig.from_dict(blob["config"]))
+        state = {k: torch.as_tensor(v) for k, v in blob["state_dict"].items()}
+        model.load_state_dict(state, assign=True)  # strict: a missing or extra key is an error
     except Exception as e:
         raise WeightsError(f"model file does not match this version of the code: {path} ({e})") from e
     model.meta = dict(blob.get("meta", {}))
