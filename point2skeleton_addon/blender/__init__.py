@@ -1,11 +1,12 @@
 """Blender layer: operators, panel and settings. ``register(package)`` takes the extension's
-package name, which keys the add-on preferences."""
+package name, which keys the add-on preferences, and starts loading the engine and the model in
+the background (``run.preload_wanted``)."""
 
 from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, properties
+from . import operators, panel, properties, run
 
 CLASSES = (
     properties.P2S_SceneSettings,
@@ -30,6 +31,9 @@ def register(package: str) -> None:
         type=properties.P2S_SceneSettings
     )
     bpy.types.VIEW3D_MT_object.append(operators.menu_func)
+    prefs = properties.preferences(bpy.context, package)
+    if run.preload_wanted(prefs is None or prefs.preload):  # a thread: registration does not wait for it
+        run.start_preload(properties.model_file(bpy.context, package))
 
 
 def unregister() -> None:

@@ -92,8 +92,18 @@ class P2S_Preferences(bpy.types.AddonPreferences):
         description="A custom Point2Skeleton model file; empty for the bundled model",
     )
 
+    preload: BoolProperty(
+        name="Load at Startup",
+        default=True,  # type: ignore[valid-type]
+        description=(
+            "Load the engine and the model (torch, where it is bundled) in the background when Blender "
+            "starts, so that the first Skeletonize is quick; off: they load at the first Skeletonize"
+        ),
+    )
+
     def draw(self, context: bpy.types.Context) -> None:
         self.layout.prop(self, "model_file")
+        self.layout.prop(self, "preload")
 
 
 def preferences(context: bpy.types.Context, package: str) -> P2S_Preferences | None:

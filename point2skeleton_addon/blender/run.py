@@ -5,6 +5,7 @@ The operators and the batch script both go through ``skeletonize_objects``.
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
@@ -14,6 +15,7 @@ import numpy as np
 
 from ..core.errors import USER_ERRORS, InputError
 from ..core.options import SkeletonizeOptions
+from ..core.preload import Preload
 from ..core.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from .context import scene_of
 from .geometry import SUPPORTED_TYPES, world_geometry
@@ -28,6 +30,34 @@ class Outcome:
     created: dict[str, list[bpy.types.Object]] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)
     warned: dict[str, str] = field(default_factory=dict)
+
+
+PRELOAD_ENV = "POINT2SKELETON_PRELOAD"
+PRELOAD: dict[str, Preload] = {}  # "job": the preload started at registration, if any
+PRELOAD_WAIT_S = 300.0  # a preload that hangs must not hang the click for ever
+
+
+def preload_wanted(preference: bool) -> bool:
+    """Whether to load the engine and model in the background at registration: ``$POINT2SKELETON_PRELOAD``
+    (``1`` or ``0``) if set, else in an interactive session when the preference is on (a
+    background Blender, such as a render or a script, may never skeletonize)."""
+    env = os.environ.get(PRELOAD_ENV)
+    if env in ("0", "1"):
+        return env == "1"
+    return preference and not bpy.app.background
+
+
+def start_preload(model_file: str | None) -> Preload:
+    """Start ``core.preload.Preload`` for ``model_file`` (None: the bundled model); returns at once."""
+    PRELOAD["job"] = Preload(model_file).start()
+    return PRELOAD["job"]
+
+
+def wait_for_preload() -> None:
+    """Wait for a preload still running (the click then finds the modules and model loaded)."""
+    job = PRELOAD.get("job")
+    if job is not None:
+        job.wait(PRELOAD_WAIT_S)
 
 
 def unusable_reason(obj: bpy.types.Object) -> str | None:
@@ -51,10 +81,10 @@ def skeletonize_objects(
     """Skeletonize each object; an object with bad geometry is recorded in ``failed`` and skipped.
 
     Every object's geometry is checked first (numpy only), so that bad input is reported before
-    the engine, trimesh and torch load. Nothing is created for a failed object. Raises
-    ``RuntimeError`` only for problems that stop every object (a missing or corrupt model file,
-    or the engine failing to import), after removing anything made; any other exception is a
-    bug and propagates as it is.
+    the engine, trimesh and torch load (or before waiting for the preload that loads them).
+    Nothing is created for a failed object. Raises ``RuntimeError`` only for problems that stop
+    every object (a missing or corrupt model file, or the engine failing to import), after
+    removing anything made; any other exception is a bug and propagates as it is.
     """
     objects = list(objects)
     depsgraph = context.evaluated_depsgraph_get()
@@ -75,6 +105,7 @@ def skeletonize_objects(
         geometry[obj.name] = vertices, tris
     if not geometry:
         return outcome
+    wait_for_preload()  # after the checks: a bad selection is reported without waiting for torch
 
     try:
         import trimesh

@@ -275,6 +275,73 @@ def test_bad_selection_is_reported_before_the_engine_loads(extension):
     assert "LOADED []" in lines, run.stdout + run.stderr
 
 
+def test_preload_at_registration_loads_the_model_once(extension):
+    """A fresh session with the preload on (as in an interactive Blender): registration starts
+    it and returns, a bad selection is reported without waiting for it, the first Skeletonize
+    uses the model it loaded and the second loads nothing again; quitting while a preload runs
+    exits cleanly."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(f"""
+        import sys, bpy, addon_utils, numpy as np
+        addon_utils.enable("{MODULE}")
+        run = sys.modules["{MODULE}.point2skeleton_addon.blender.run"]
+        job = run.PRELOAD["job"]
+        def select(mesh):
+            obj = bpy.data.objects.new(mesh.name, mesh)
+            bpy.context.scene.collection.objects.link(obj)
+            for o in bpy.context.scene.objects:
+                o.select_set(o is obj)
+            bpy.context.view_layer.objects.active = obj
+        select(bpy.data.meshes.new("empty"))
+        try:
+            bpy.ops.point2skeleton.skeletonize()
+        except RuntimeError as e:
+            print("REPORT", str(e).strip().splitlines()[-1])
+        if sys.argv[-1] == "quit":
+            print("QUIT", job.running)
+            sys.exit(0)
+        mesh = bpy.data.meshes.new("capsule")
+        rng = np.random.default_rng(0)
+        mesh.from_pydata((rng.normal(size=(2000, 3)) * [1.0, 0.2, 0.2]).tolist(), [], [])
+        select(mesh)
+        for _ in range(2):
+            print("CLICK", sorted(bpy.ops.point2skeleton.skeletonize(skeletal_points=32)))
+            select(mesh)
+        inference = sys.modules["{MODULE}.point2skeleton_addon.core.inference"]
+        loads = inference._torch_network.cache_info().misses + inference._load_numpy.cache_info().misses
+        print("PRELOAD", job.error, job.network is inference.load_network(), loads)
+    """)
+    env = {**os.environ, "POINT2SKELETON_PRELOAD": "1"}
+    for mode in ("click", "quit"):
+        run = subprocess.run([sys.executable, "-c", script, mode], env=env, capture_output=True, text=True, timeout=600)
+        lines = run.stdout.splitlines()
+        assert run.returncode == 0, run.stdout + run.stderr[-3000:]
+        assert any(line.startswith("REPORT") and "no points" in line for line in lines), run.stdout
+        if mode == "click":
+            assert lines.count("CLICK ['FINISHED']") == 2, run.stdout + run.stderr[-3000:]
+            assert "PRELOAD None True 1" in lines, run.stdout
+
+
+def test_a_failed_preload_is_reported_by_the_click(scene, tmp_path):
+    from importlib import import_module
+
+    path = tmp_path / "model.pt"
+    path.write_bytes(b"definitely not a torch file")
+    run = import_module(f"{MODULE}.point2skeleton_addon.blender.run")
+    try:
+        job = run.start_preload(str(path))
+        assert job.wait(600) and "corrupt" in str(job.error)
+        bpy.context.preferences.addons[MODULE].preferences.model_file = str(path)
+        select(mesh_object("capsule", capsule_points()))
+        _cancelled(f"model file is corrupt .*{path.name}")
+    finally:
+        run.PRELOAD.pop("job")
+
+
 def test_unregister_and_register_twice(scene):
     for _ in range(2):
         addon_utils.disable(MODULE)

@@ -1,0 +1,68 @@
+"""Load the engine and the model in a background thread, so that the first Skeletonize of a
+session finds them ready.
+
+The first click otherwise pays for importing torch (about 1.7 s of CPU time on this project's
+machine), trimesh, networkx and manifold3d, reading the model and torch's first forward pass.
+The Blender extension starts a ``Preload`` when it registers; a click checks its input first
+(a bad selection is reported at once, not after torch), then waits for a preload still running
+(``wait``) and calls the engine as usual. What the preload loaded is cached
+(``inference.load_network`` loads a model file once per session), so the click reuses it; a step
+that failed in the thread is done again by the click, which reports the error as it would have
+without a preload (``error`` keeps the thread's exception).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .inference import Network
+
+
+class Preload:
+    """One background load of the engine modules and the network of ``model_file`` (None: the
+    bundled model). ``start`` returns at once; the thread is a daemon, so it never keeps the
+    process from exiting."""
+
+    def __init__(self, model_file: str | Path | None = None):
+        self.model_file = model_file
+        self.error: BaseException | None = None
+        self.network: Network | None = None  # the loaded network, which load_network returns from then on
+        self.seconds: float | None = None  # wall time of the whole load, once it ended
+        self._thread = threading.Thread(target=self._run, name="point2skeleton-preload", daemon=True)
+
+    def start(self) -> Preload:
+        self._thread.start()
+        return self
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the load has ended (or ``timeout`` seconds passed); True if it ended.
+        The join releases the GIL, so the thread runs at full speed meanwhile."""
+        if self._thread.ident is not None:
+            self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    def _run(self) -> None:
+        start = time.perf_counter()
+        try:
+            from . import envelope  # noqa: F401  (trimesh, which imports networkx and manifold3d)
+            from .engine import THREADS
+            from .inference import load_network  # torch, where it imports
+
+            network = self.network = load_network(self.model_file)
+            with network.threads(THREADS):  # torch's one-time set-up of its first call, and the BLAS scan
+                points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
+                network.predict(points.astype(np.float32))
+        except BaseException as e:  # reported by the click, which does the failed step again
+            self.error = e
+        finally:
+            self.seconds = time.perf_counter() - start
