@@ -129,7 +129,7 @@ def model_info(model_file: str | Path | None = None) -> dict:
 
 @functools.lru_cache(maxsize=4)
 def _read_card(path: str, mtime: float) -> tuple[ModelConfig, dict]:
-    blob = read_model_file(path)
+    blob = read_model_file(path, tensors=False)
     try:
         return ModelConfig.from_dict(blob["config"]), dict(blob.get("meta", {}))
     except (KeyError, TypeError, ValueError) as e:

@@ -34,7 +34,10 @@ class TorchFileError(ValueError):
 
 
 def _rebuild_tensor(storage, offset, size, stride, *_):
-    """``torch._utils._rebuild_tensor_v2``: a strided view of a storage, copied to an array."""
+    """``torch._utils._rebuild_tensor_v2``: a strided view of a storage, copied to an array
+    (None where the storages are not read)."""
+    if storage is None:
+        return None
     item = storage.itemsize
     if not size:
         return storage[offset].copy()
@@ -47,9 +50,9 @@ def _rebuild_parameter(data, *_):
 
 
 class _Unpickler(pickle.Unpickler):
-    def __init__(self, file, archive: zipfile.ZipFile, prefix: str):
+    def __init__(self, file, archive: zipfile.ZipFile, prefix: str, tensors: bool):
         super().__init__(file)
-        self.archive, self.prefix, self.storages = archive, prefix, {}
+        self.archive, self.prefix, self.tensors, self.storages = archive, prefix, tensors, {}
 
     def find_class(self, module, name):
         if module == "torch._utils" and name == "_rebuild_tensor_v2":
@@ -66,14 +69,17 @@ class _Unpickler(pickle.Unpickler):
         kind, dtype, key, _location, _numel = pid
         if kind != "storage":
             raise TorchFileError(f"unknown persistent id {kind!r}")
+        if not self.tensors:
+            return None
         if key not in self.storages:
             raw = self.archive.read(f"{self.prefix}/data/{key}")
             self.storages[key] = np.frombuffer(raw, dtype=np.dtype(dtype).newbyteorder("<"))
         return self.storages[key]
 
 
-def read_torch_file(path: str | Path) -> object:
-    """The object saved with ``torch.save`` at ``path``, tensors as numpy arrays.
+def read_torch_file(path: str | Path, *, tensors: bool = True) -> object:
+    """The object saved with ``torch.save`` at ``path``, tensors as numpy arrays (``tensors=False``:
+    as None, without reading their data, for the other fields of a model file).
 
     Raises:
         FileNotFoundError: no such file.
@@ -90,7 +96,7 @@ def read_torch_file(path: str | Path) -> object:
             if order in archive.namelist() and archive.read(order).strip() != b"little":
                 raise TorchFileError("big-endian torch files are not supported")
             with archive.open(pickles[0]) as f:
-                return _Unpickler(f, archive, prefix).load()
+                return _Unpickler(f, archive, prefix, tensors).load()
     except (zipfile.BadZipFile, pickle.UnpicklingError, EOFError, KeyError, ValueError) as e:
         if isinstance(e, TorchFileError):
             raise

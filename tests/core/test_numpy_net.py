@@ -47,6 +47,9 @@ def test_reader_gives_the_tensors_torch_loads(tmp_path):
     assert mine["state_dict"].keys() == ref["state_dict"].keys()
     for key, value in ref["state_dict"].items():
         np.testing.assert_array_equal(mine["state_dict"][key], value.numpy(), err_msg=key)
+    card = read_torch_file(DEFAULT_WEIGHTS, tensors=False)  # the fields the panel shows, no weights read
+    assert card["config"] == ref["config"] and card["meta"] == ref["meta"]
+    assert card["state_dict"].keys() == ref["state_dict"].keys() and not any(card["state_dict"].values())
     # strided and offset views survive the round trip
     base = torch.arange(24, dtype=torch.float64).reshape(4, 6)
     path = tmp_path / "t.pt"

@@ -32,14 +32,15 @@ def save_model(model: Point2Skeleton, path: Path, meta: dict | None = None) -> N
     torch.save({"config": model.config.to_dict(), "state_dict": state, "meta": meta or {}}, path)
 
 
-def read_model_file(path: Path | str) -> dict:
-    """The model file's ``{"config", "state_dict", "meta"}``, tensors as numpy arrays, without torch.
+def read_model_file(path: Path | str, *, tensors: bool = True) -> dict:
+    """The model file's ``{"config", "state_dict", "meta"}``, tensors as numpy arrays (None with
+    ``tensors=False``: the config and meta only, without reading the weights), without torch.
 
     Raises:
         WeightsError: naming the file, when it is missing or not a readable model file.
     """
     try:
-        blob = read_torch_file(path)
+        blob = read_torch_file(path, tensors=tensors)
     except FileNotFoundError as e:
         raise WeightsError(f"model file not found: {path}") from e
     except TorchFileError as e:
