@@ -18,7 +18,8 @@ background mode) and without it (``=0``), the click ``--delays`` seconds after r
 user needs a few seconds to select an object; 0 is a click at once). While it waits, the main
 thread sleeps in 5 ms steps and the longest step beyond that is reported ("stall": how long the
 preload thread kept Python, and so Blender's interface scripts, from running), with the mean
-step beyond 5 ms (the wait for the GIL each time Python is entered).
+step beyond 5 ms (the wait for the GIL each time Python is entered), and how long the preload
+took ("preload s", wall time from registration).
 
     .venv-blender/bin/python tools/bench_first_click.py       # bpy 5.0.1, the Python 3.11 zip (torch)
     .venv-blender52/bin/python tools/bench_first_click.py     # bpy 5.2.3, the Python 3.13 zip (numpy)
@@ -63,7 +64,7 @@ while time.perf_counter() - ready < delay:  # the user selecting an object; Pyth
     now = time.perf_counter()
     stall, waited, steps, last = max(stall, now - last - 0.005), waited + now - last - 0.005, steps + 1, now
 run = sys.modules[MODULE + ".point2skeleton_addon.blender.run"]
-job = run.PRELOAD.get("job")
+job = getattr(run, "PRELOAD", {{}}).get("job")  # None: no preload (or an extension without one)
 preload_running = job is not None and job.running
 if case == "bad":
     mesh = bpy.data.meshes.new("empty")
@@ -98,7 +99,8 @@ loads = inference._torch_network.cache_info().misses + inference._load_numpy.cac
 print("RESULT " + json.dumps({{
     "case": case, "clicks_ms": clicks, "cpu_ms": cpu, "result": result, "backend": backend, "loads": loads,
     "register_ms": 1000 * (ready - enable), "stall_ms": 1000 * stall, "wait_ms": 1000 * waited / max(steps, 1),
-    "preload_running": preload_running, "preload_error": repr(job.error) if job and job.error else None,
+    "preload_running": preload_running, "preload_s": job.seconds if job else None,
+    "preload_error": repr(job.error) if job and job.error else None,
     "loaded": sorted(m for m in ("torch", "trimesh", "networkx") if m in sys.modules)}}))
 """
 
@@ -145,9 +147,9 @@ def main(argv=None) -> None:
         print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; cpu: the process's CPU time")
         print(
             "| case | preload | delay s | click 1 median ms (cpu) | max ms | click 2 median ms (cpu) | preload busy "
-            "at click | max stall ms (mean) | register ms | loads | result | network |"
+            "at click | preload s | max stall ms (mean) | register ms | loads | result | network |"
         )
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for case in args.cases:
             for preload in args.preload:
                 for delay in args.delays:
@@ -173,6 +175,7 @@ def table_row(case: str, preload: bool, delay: float, rows: list[dict]) -> str:
         f"{max(r['clicks_ms'][0] for r in rows):.0f}",
         later,
         f"{sum(r['preload_running'] for r in rows)}/{len(rows)}",
+        f"{np.median(seconds):.1f}" if (seconds := [r["preload_s"] for r in rows if r["preload_s"]]) else "-",
         f"{max(r['stall_ms'] for r in rows):.0f} ({np.mean([r['wait_ms'] for r in rows]):.1f})",
         f"{np.median([r['register_ms'] for r in rows]):.0f}",
         str(max(r["loads"] for r in rows)),

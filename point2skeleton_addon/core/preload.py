@@ -26,15 +26,19 @@ if TYPE_CHECKING:
 
 class Preload:
     """One background load of the engine modules and the network of ``model_file`` (None: the
-    bundled model). ``start`` returns at once; the thread is a daemon, so it never keeps the
-    process from exiting."""
+    bundled model). ``start`` returns at once. The thread is not a daemon, so the interpreter's
+    exit waits for a load still running (a few seconds at most) before anything is torn down: a
+    process that ended while torch ran in a daemon thread aborted (``std::terminate``, quitting
+    2.2 s after registration, during the warm-up forward pass), and torch's ``atexit`` clean-up
+    failed when it ran while torch was still being imported."""
 
     def __init__(self, model_file: str | Path | None = None):
         self.model_file = model_file
         self.error: BaseException | None = None
         self.network: Network | None = None  # the loaded network, which load_network returns from then on
         self.seconds: float | None = None  # wall time of the whole load, once it ended
-        self._thread = threading.Thread(target=self._run, name="point2skeleton-preload", daemon=True)
+        self._waited = threading.Event()  # a caller waits: skip the warm-up forward pass
+        self._thread = threading.Thread(target=self._run, name="point2skeleton-preload", daemon=False)
 
     def start(self) -> Preload:
         self._thread.start()
@@ -46,7 +50,9 @@ class Preload:
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the load has ended (or ``timeout`` seconds passed); True if it ended.
-        The join releases the GIL, so the thread runs at full speed meanwhile."""
+        The join releases the GIL, so the thread runs at full speed meanwhile; a load that has not
+        yet run its warm-up forward pass skips it (the caller's own call warms up as well)."""
+        self._waited.set()
         if self._thread.ident is not None:
             self._thread.join(timeout)
         return not self._thread.is_alive()
@@ -59,9 +65,10 @@ class Preload:
             from .inference import load_network  # torch, where it imports
 
             network = self.network = load_network(self.model_file)
-            with network.threads(THREADS):  # torch's one-time set-up of its first call, and the BLAS scan
-                points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
-                network.predict(points.astype(np.float32))
+            if not self._waited.is_set():  # the one-time costs of a first call (torch's set-up, the BLAS scan)
+                with network.threads(THREADS):
+                    points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
+                    network.predict(points.astype(np.float32))
         except BaseException as e:  # reported by the click, which does the failed step again
             self.error = e
         finally:

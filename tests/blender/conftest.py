@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -23,6 +24,11 @@ def pytest_configure(config) -> None:
     """Before any test module imports bpy: a temporary user folder, never the real configuration."""
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="p2s-blender-user-")
     importlib.import_module("bpy")  # then addon_utils, bmesh and mathutils import in any test module
+
+
+def pytest_unconfigure(config) -> None:
+    """Remove the user folder: the installed extension takes up to 1 GB (torch unpacked)."""
+    shutil.rmtree(os.environ["BLENDER_USER_RESOURCES"], ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -278,8 +278,8 @@ def test_bad_selection_is_reported_before_the_engine_loads(extension):
 def test_preload_at_registration_loads_the_model_once(extension):
     """A fresh session with the preload on (as in an interactive Blender): registration starts
     it and returns, a bad selection is reported without waiting for it, the first Skeletonize
-    uses the model it loaded and the second loads nothing again; quitting while a preload runs
-    exits cleanly."""
+    uses the model it loaded and the second loads nothing again. Quitting while it runs exits
+    cleanly (the exit waits for it: torch aborted the process when it ended mid-load)."""
     import os
     import subprocess
     import sys
@@ -301,7 +301,13 @@ def test_preload_at_registration_loads_the_model_once(extension):
             bpy.ops.point2skeleton.skeletonize()
         except RuntimeError as e:
             print("REPORT", str(e).strip().splitlines()[-1])
-        if sys.argv[-1] == "quit":
+        if sys.argv[-1] != "click":  # quit during the imports, or in the warm-up forward pass
+            import time, traceback
+            def in_forward():
+                frame = sys._current_frames().get(job._thread.ident)
+                return frame is not None and any(f.name == "predict" for f in traceback.extract_stack(frame))
+            while sys.argv[-1] == "forward" and job.running and not in_forward():
+                time.sleep(0.001)
             print("QUIT", job.running)
             sys.exit(0)
         mesh = bpy.data.meshes.new("capsule")
@@ -316,10 +322,11 @@ def test_preload_at_registration_loads_the_model_once(extension):
         print("PRELOAD", job.error, job.network is inference.load_network(), loads)
     """)
     env = {**os.environ, "POINT2SKELETON_PRELOAD": "1"}
-    for mode in ("click", "quit"):
+    for mode in ("click", "import", "forward"):
         run = subprocess.run([sys.executable, "-c", script, mode], env=env, capture_output=True, text=True, timeout=600)
         lines = run.stdout.splitlines()
         assert run.returncode == 0, run.stdout + run.stderr[-3000:]
+        assert "terminate" not in run.stderr and "Exception ignored" not in run.stderr, run.stderr[-3000:]
         assert any(line.startswith("REPORT") and "no points" in line for line in lines), run.stdout
         if mode == "click":
             assert lines.count("CLICK ['FINISHED']") == 2, run.stdout + run.stderr[-3000:]
