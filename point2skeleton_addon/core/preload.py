@@ -1,8 +1,9 @@
 """Load the engine and the model in a background thread, so that the first Skeletonize of a
 session finds them ready.
 
-The first click otherwise pays for importing torch (about 1.7 s of CPU time on this project's
-machine), trimesh, networkx and manifold3d, reading the model and torch's first forward pass.
+The first click otherwise pays for importing torch (about 1.6 s of CPU time on this project's
+machine), scipy, trimesh, networkx and manifold3d (0.7 s together), reading the model and the
+first forward pass.
 The Blender extension starts a ``Preload`` when it registers; a click checks its input first
 (a bad selection is reported at once, not after torch), then waits for a preload still running
 (``wait``) and calls the engine as usual. What the preload loaded is cached
@@ -60,13 +61,16 @@ class Preload:
     def _run(self) -> None:
         start = time.perf_counter()
         try:
+            import scipy.sparse  # the envelope's graph components
+            import scipy.spatial  # noqa: F401  (the engine's KD-tree: core.neighbours imports it on first use)
+
             from . import envelope  # noqa: F401  (trimesh, which imports networkx and manifold3d)
-            from .engine import THREADS
+            from .engine import THREADS, _blas_threads
             from .inference import load_network  # torch, where it imports
 
             network = self.network = load_network(self.model_file)
-            if not self._waited.is_set():  # the one-time costs of a first call (torch's set-up, the BLAS scan)
-                with network.threads(THREADS):
+            if not self._waited.is_set():  # a first call's one-time costs: torch's set-up, the BLAS scan
+                with network.threads(THREADS), _blas_threads(THREADS):
                     points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
                     network.predict(points.astype(np.float32))
         except BaseException as e:  # reported by the click, which does the failed step again
