@@ -364,12 +364,11 @@ def cover_gaps(
     if len(c):
         d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
         outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-    size = np.zeros(len(p))
     new_c, new_r = [], []
     while len(new_c) < max_new and not covered.all():
-        fresh = np.flatnonzero(~covered & (size == 0))
-        size[fresh] = np.minimum(cloud.ball_radius(fresh), UNBOUNDED) + ZERO_LENGTH  # once per point
-        i = int(np.where(covered, -np.inf, np.minimum(outside, SEED_REACH * size)).argmax())
+        open_ = np.flatnonzero(~covered)
+        size = np.minimum(cloud.ball_radius(open_), UNBOUNDED) + ZERO_LENGTH  # the cloud caches it per point
+        i = int(open_[np.minimum(outside[open_], SEED_REACH * size).argmax()])
         ball = medial_refine((p[i] - step * n[i])[None], cloud)
         if not ball.moved[0]:
             covered[i] = True  # no inscribed ball found here: do not try this point again
