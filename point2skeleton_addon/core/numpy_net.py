@@ -17,7 +17,7 @@ import numpy as np
 
 from .geometry import sphere_radii
 from .net.config import ModelConfig
-from .numpy_ops import ball_query, nearest_distance, square_distance
+from .numpy_ops import nearest_distance, nearest_neighbours, square_distance, within_ball
 
 BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which net/model.py uses
 
@@ -125,10 +125,10 @@ class NumpyPoint2Skeleton:
         feats = None
         for lv, scales in zip(self.config.levels, self.levels):
             centers = xyz[: lv.npoint]
-            d2 = square_distance(centers, xyz)
+            near, near_sq = nearest_neighbours(square_distance(centers, xyz), max(lv.nsamples))  # every scale's
             outs = []
             for radius, k, layers in zip(lv.radii, lv.nsamples, scales):
-                idx = ball_query(d2, radius, k)  # (S, k)
+                idx = within_ball(near[:, :k], near_sq[:, :k], radius)  # (S, k): the ball query
                 local = (xyz[idx] - centers[:, None]) / np.float32(radius)
                 if feats is not None:
                     local = np.concatenate([local, feats[idx]], axis=-1)

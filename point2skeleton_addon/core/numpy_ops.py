@@ -50,17 +50,30 @@ def square_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.maximum(d, 0, out=d)
 
 
-def ball_query(d2: np.ndarray, radius: float, k: int) -> np.ndarray:
-    """Up to ``k`` neighbours ``(S, k)`` of each center within ``radius``, nearest first and
-    padded with the nearest, from the float32 squared distances ``d2`` ``(S, M)`` of the
-    centers to the searched points; equal distances are ordered by index (as ``ops.ball_query``)."""
+def nearest_neighbours(d2: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest points ``(S, k)`` of each center, nearest first, and their squared
+    distances ``(S, k)``, from the float32 squared distances ``d2`` ``(S, M)`` of the centers to
+    the searched points; equal distances are ordered by index (as ``ops.nearest_neighbours``), so
+    the first ``k' < k`` columns are the ``k'`` nearest."""
     m = d2.shape[1]
     k = min(k, m)
     d2 = np.ascontiguousarray(d2, np.float32) + np.float32(0)  # never -0.0: its bits sort as the values
     key = (d2.view(np.int32).astype(np.int64) << 32) | np.arange(m)  # (distance, index) as one int64
     part = np.partition(key, k - 1, axis=1)[:, :k] if k < m else key
     idx = np.sort(part, axis=1) & 0xFFFFFFFF
-    return np.where(np.take_along_axis(d2, idx, 1) > radius * radius, idx[:, :1], idx)
+    return idx, np.take_along_axis(d2, idx, 1)
+
+
+def within_ball(index: np.ndarray, square_dist: np.ndarray, radius: float) -> np.ndarray:
+    """Neighbours ``(S, k)`` from ``nearest_neighbours`` with those farther than ``radius``
+    replaced by the nearest (PointNet++'s ball query padding)."""
+    return np.where(square_dist > radius * radius, index[:, :1], index)
+
+
+def ball_query(d2: np.ndarray, radius: float, k: int) -> np.ndarray:
+    """Up to ``k`` neighbours ``(S, k)`` of each center within ``radius``, nearest first and
+    padded with the nearest, from the squared distances ``d2`` ``(S, M)`` (as ``ops.ball_query``)."""
+    return within_ball(*nearest_neighbours(d2, k), radius)
 
 
 def nearest_distance(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,8 +21,10 @@ from point2skeleton_addon.core.numpy_ops import (
     ball_query,
     farthest_point_order,
     nearest_distance,
+    nearest_neighbours,
     prior_links,
     square_distance,
+    within_ball,
 )
 from point2skeleton_addon.core.prepare import prepare_points
 from point2skeleton_addon.core.torch_file import TorchFileError, read_torch_file
@@ -119,6 +121,23 @@ def test_ball_query_orders_equal_distances_by_index():
     np.testing.assert_array_equal(
         ops.ball_query(torch.from_numpy(c)[None], torch.from_numpy(pts)[None], 1.0, 4)[0], got
     )
+
+
+def test_one_neighbour_search_gives_every_scale_its_ball_query(validation_inputs):
+    """The set abstraction searches once for its largest scale: the first k columns of that search,
+    padded at each scale's radius, are that scale's own ball query, in both backends."""
+    pts = validation_inputs[0]
+    t = torch.from_numpy(pts)[None]
+    d2 = square_distance(pts[:300], pts)
+    near, near_sq = nearest_neighbours(d2, 16)
+    t_near, t_sq = ops.nearest_neighbours(t[:, :300], t, 16)
+    np.testing.assert_array_equal(near, t_near[0].numpy())
+    assert (np.diff(near_sq, axis=1) >= 0).all()  # nearest first
+    for radius, k in ((0.08, 8), (0.16, 16)):
+        own = ball_query(d2, radius, k)
+        np.testing.assert_array_equal(within_ball(near[:, :k], near_sq[:, :k], radius), own)
+        np.testing.assert_array_equal(ops.within_ball(t_near[..., :k], t_sq[..., :k], radius)[0].numpy(), own)
+        assert (own != own[:, :1]).any()  # some balls hold more than their center: not all padding
 
 
 @pytest.mark.parametrize("refine", [False, True])

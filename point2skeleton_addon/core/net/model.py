@@ -15,7 +15,7 @@ from torch import Tensor, nn
 
 from ..geometry import sphere_radii
 from .config import LevelConfig, ModelConfig
-from .ops import ball_query, gather, nearest_distance
+from .ops import gather, nearest_distance, nearest_neighbours, within_ball
 
 
 def _mlp2d(dims: tuple[int, ...]) -> nn.Sequential:
@@ -43,8 +43,9 @@ class SetAbstractionMSG(nn.Module):
         """``xyz`` ``(B, M, 3)``, ``features`` ``(B, M, C)`` or None -> ``(B, S, 3)``, ``(B, S, C')``."""
         centers = xyz[:, : self.npoint]
         outs = []
+        near, near_sq = nearest_neighbours(centers, xyz, max(self.nsamples))  # one search for every scale
         for radius, k, mlp in zip(self.radii, self.nsamples, self.mlps):
-            idx = ball_query(centers, xyz, radius, k)  # (B, S, k)
+            idx = within_ball(near[..., :k], near_sq[..., :k], radius)  # (B, S, k): the ball query
             local = (gather(xyz, idx) - centers[:, :, None]) / radius
             if features is not None:
                 local = torch.cat([local, gather(features, idx)], dim=-1)

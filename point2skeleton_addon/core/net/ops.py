@@ -63,27 +63,39 @@ def square_distance(a: Tensor, b: Tensor) -> Tensor:
     return d.clamp_min_(0.0)
 
 
-def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor:
-    """Up to ``k`` neighbours of each center within ``radius``, padded with the nearest one.
+def nearest_neighbours(centers: Tensor, points: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    """The ``k`` nearest points of each center, nearest first.
 
     Args:
         centers: ``(B, S, 3)`` query points.
         points: ``(B, M, 3)`` searched points.
-        radius: ball radius, in the units of ``points``.
-        k: neighbours per ball (clamped to ``M``).
+        k: neighbours per center (clamped to ``M``).
 
     Returns:
-        ``(B, S, k)`` int64 indices into ``M``; the nearest neighbour comes first. Equal
+        ``(B, S, k)`` int64 indices into ``M`` and their squared distances ``(B, S, k)``. Equal
         distances (common: a center on a shape's mirror plane) are ordered by index, so the
-        result does not depend on how a torch build breaks ties (``numpy_ops.ball_query``
-        gives the same).
+        result does not depend on how a torch build breaks ties (``numpy_ops.nearest_neighbours``
+        gives the same), and the first ``k' < k`` columns are the ``k'`` nearest.
     """
     k = min(k, points.shape[1])
     d = square_distance(centers, points) + 0.0  # >= 0 and never -0.0: its bits sort as the values
     index = torch.arange(points.shape[1], device=points.device)
     key = (d.contiguous().view(torch.int32).long() << 32) | index  # (distance, index) as one int64
     idx = key.topk(k, dim=-1, largest=False).values & 0xFFFFFFFF
-    return torch.where(d.gather(-1, idx) > radius * radius, idx[..., :1], idx)
+    return idx, d.gather(-1, idx)
+
+
+def within_ball(index: Tensor, square_dist: Tensor, radius: float) -> Tensor:
+    """Neighbours ``(B, S, k)`` from ``nearest_neighbours`` with those farther than ``radius``
+    replaced by the nearest (PointNet++'s ball query padding)."""
+    return torch.where(square_dist > radius * radius, index[..., :1], index)
+
+
+def ball_query(centers: Tensor, points: Tensor, radius: float, k: int) -> Tensor:
+    """Up to ``k`` neighbours ``(B, S, k)`` (int64 indices into ``M``) of each center ``(B, S, 3)``
+    among ``points`` ``(B, M, 3)`` within ``radius``, nearest first, padded with the nearest one
+    (``nearest_neighbours`` then ``within_ball``)."""
+    return within_ball(*nearest_neighbours(centers, points, k), radius)
 
 
 def nearest_distance(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
