@@ -75,19 +75,17 @@ def sample_graph(
 
 def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
     """Connected-component labels ``(n,)`` int64 (0, 1, ... in order of first node) of a graph
-    of ``n`` nodes with edges ``pairs`` ``(L, 2)``: min-label propagation with pointer jumping."""
-    label = np.arange(n)
+    of ``n`` nodes with edges ``pairs`` ``(L, 2)`` (scipy's ``connected_components``)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    while len(pairs):
-        low = np.minimum(label[pairs[:, 0]], label[pairs[:, 1]])
-        new = label.copy()
-        np.minimum.at(new, pairs[:, 0], low)
-        np.minimum.at(new, pairs[:, 1], low)
-        new = new[new]
-        if np.array_equal(new, label):
-            break
-        label = new
-    return np.unique(label, return_inverse=True)[1].astype(np.int64)
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    label = connected_components(graph, directed=False)[1]
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[inverse.reshape(-1)]
 
 
 def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
