@@ -83,22 +83,23 @@ def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
 
 
 def _part_spheres(
-    network: Network, prep: PreparedInput, pred: NetworkOutput, n: int, seed: int, near: Neighbours
+    network: Network, prep: PreparedInput, n: int, seed: int, near: Neighbours
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
     An input of several connected parts (an Array modifier's copies, a scene of objects) has
     each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
     in its own frame, with spheres in proportion to its share of the points, so that no part is
-    starved; a smaller part is a speck of its nearest part (``power_links.part_labels``).
+    starved; a smaller part is a speck of its nearest part (``power_links.part_labels``). An
+    input of one part runs through the network once, as it is.
     ``near``: the prepared points' nearest-neighbour search.
     """
-    one = pred.centers.astype(np.float64), pred.radii
     pairs, _ = sample_graph(prep.points, neighbours=near)
     labels = part_labels(prep.points, pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     if len(parts) < 2:
-        return one
+        pred = _predict(network, prep.points, n)
+        return pred.centers.astype(np.float64), pred.radii
     cfg = network.config
     total = sum(len(c) for c in parts)
     centers, radii = [], []
@@ -197,17 +198,17 @@ def skeletonize(
                 normals=raw_normals if options.refine else None,
             )
             near = Neighbours.of(prep.points) if options.refine else None  # shared by every stage below
-        with timed(timings, "network"):
-            pred = _predict(network, prep.points, n)
-            if near is not None:
-                centers, radii = _part_spheres(network, prep, pred, n, options.seed, near)
         if near is None:
+            with timed(timings, "network"):
+                pred = _predict(network, prep.points, n)
             centers, radii = pred.centers.astype(np.float64), pred.radii
             with timed(timings, "graph"):
                 links = _links(network, pred, prep, meshing)
             with timed(timings, "mesh"):
                 skel = links.skeleton(centers, radii)
         else:
+            with timed(timings, "network"):
+                centers, radii = _part_spheres(network, prep, n, options.seed, near)
             with timed(timings, "orient"):
                 cloud = _oriented_cloud(prep, centers, radii, near)
             skel = refine(centers, cloud, refinement, timings)
