@@ -132,7 +132,7 @@ def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray,
     ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
         return OrientedCloud.from_arrays(prep.points, prep.normals, near)
-    found = orient_normals(prep.points, centers, radii)
+    found = orient_normals(prep.points, centers, radii, near)
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
     if doubtful > LOW_CONFIDENCE_SHARE:
         warnings.warn(
@@ -230,7 +230,8 @@ def oriented_normals(
         cfg = network.config
         prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
         pred = _predict(network, prep.points, cfg.skeletal_points)
-        found = orient_normals(prep.points, pred.centers, pred.radii)
-        cloud = OrientedCloud.from_arrays(prep.points, found.normals)  # flipped outwards as a whole if need be
+        near = Neighbours.of(prep.points)
+        found = orient_normals(prep.points, pred.centers, pred.radii, near)
+        cloud = OrientedCloud.from_arrays(prep.points, found.normals, near)  # flipped outwards as a whole if need be
         normalized = (np.asarray(points, np.float64) - prep.offset) / prep.scale
         return cloud.normals[nearest_points(normalized, prep.points)[1]].astype(np.float32)

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .neighbours import Neighbours
 from .numpy_ops import square_distance
 
 NEIGHBOURS = 16
@@ -68,17 +69,14 @@ class Orientation:
     confidence: np.ndarray
 
 
-def _local_frames(p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Neighbour indices ``(P, k)`` (self first), local spacing ``(P,)``, neighbours' centroid
-    ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring)."""
-    sq = square_distance(p.astype(np.float32), p.astype(np.float32))  # float32: half the time
-    near = np.argpartition(sq, k - 1, axis=1)[:, :k]
-    near_sq = np.take_along_axis(sq, near, 1)
-    order = np.argsort(near_sq, axis=1)
-    near, near_sq = np.take_along_axis(near, order, 1), np.take_along_axis(near_sq, order, 1)
-    spacing = np.maximum(np.sqrt(near_sq[:, min(SPACING_RANK, k - 1)]), 1e-12)
-    centroid = p[near].mean(1)
-    spread = p[near] - centroid[:, None]
+    ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring), from the points'
+    search ``near`` (``NEIGHBOURS`` nearest, searched again if it holds fewer)."""
+    index, distance = near.first(NEIGHBOURS)
+    spacing = np.maximum(distance[:, min(SPACING_RANK, index.shape[1] - 1)], 1e-12)
+    centroid = p[index].mean(1)
+    spread = p[index] - centroid[:, None]
     lam, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
     axis = vec[:, :, 0]
     offset = p - centroid
@@ -90,7 +88,7 @@ def _local_frames(p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.nda
     offset_len = np.linalg.norm(offset, axis=1)
     rim = offset_len > LAPLACE_OFFSET * spacing
     axis = np.where(rim[:, None], offset / np.maximum(offset_len, 1e-12)[:, None], axis)
-    return near, spacing, centroid, axis
+    return index, spacing, centroid, axis
 
 
 def _view_directions(n: int) -> np.ndarray:
@@ -141,6 +139,8 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
 def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.ndarray, vote: np.ndarray) -> np.ndarray:
     """``(P,)`` signed field: the votes spread over the neighbour graph (step 3 of the module
     docstring), minimizing sum w_ij (x_i - s_ij x_j)^2 + HOLD sum |v_i| (x_i - sign v_i)^2."""
+    from scipy.sparse import csr_matrix  # scipy loads on the first solve, not with the engine
+
     n, k = near.shape
     i = np.repeat(np.arange(n), k - 1)
     j = near[:, 1:].ravel()
@@ -152,9 +152,10 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
     hold = HOLD * np.minimum(np.abs(vote), 1.0) + 1e-9
     diagonal = np.bincount(rows, np.abs(ws), minlength=n) + hold
+    signed = csr_matrix((ws, (rows, cols)), shape=(n, n))  # duplicate pairs are summed
 
     def apply(x: np.ndarray) -> np.ndarray:  # the system matrix (diagonal - signed weights) times x
-        return diagonal * x - np.bincount(rows, ws * x[cols], minlength=n)
+        return diagonal * x - signed @ x
 
     # conjugate gradients, Jacobi-preconditioned: the matrix is symmetric and diagonally dominant
     rhs = hold * np.sign(vote)
@@ -177,16 +178,23 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
 
 
 def orient_normals(
-    points: np.ndarray, centers: np.ndarray | None = None, radii: np.ndarray | None = None
+    points: np.ndarray,
+    centers: np.ndarray | None = None,
+    radii: np.ndarray | None = None,
+    neighbours: Neighbours | None = None,
 ) -> Orientation:
     """Outward normals for a cloud ``(P, 3)`` (any units), with the skeletal spheres
-    ``(N, 3)``, ``(N,)`` as a weak prior when given.
+    ``(N, 3)``, ``(N,)`` as a weak prior when given. ``neighbours``: the points' search
+    (``Neighbours.of(points)``, searched again here for ``NEIGHBOURS`` if it holds fewer), if
+    already made.
 
-    O(P^2) memory for the neighbour search, O(P * VIEWS) for the visibility, and a sparse
+    O(P * N) memory for the spheres' prior, O(P * VIEWS) for the visibility, and a sparse
     solve over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
-    near, spacing, centroid, axis = _local_frames(p, min(NEIGHBOURS, len(p)))
+    near, spacing, centroid, axis = _local_frames(
+        p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
+    )
     visibility = _visibility(p, axis, spacing)
     curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
     vote = VOTES[0] * visibility + VOTES[1] * curvature
