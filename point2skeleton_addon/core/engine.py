@@ -125,14 +125,14 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
     )
 
 
-def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray, near: Neighbours) -> OrientedCloud:
+def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
-    ``orient.orient_normals`` (the network's spheres as a prior); warns (``OrientationWarning``)
+    ``orient.orient_normals``; warns (``OrientationWarning``)
     when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt.
     ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
         return OrientedCloud.from_arrays(prep.points, prep.normals, near)
-    found = orient_normals(prep.points, centers, radii, near)
+    found = orient_normals(prep.points, near)
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
     if doubtful > LOW_CONFIDENCE_SHARE:
         warnings.warn(
@@ -209,7 +209,7 @@ def skeletonize(
                 skel = links.skeleton(centers, radii)
         else:
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, centers, radii, near)
+                cloud = _oriented_cloud(prep, near)
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),
@@ -223,15 +223,15 @@ def oriented_normals(
     points: np.ndarray, options: SkeletonizeOptions = SkeletonizeOptions(), *, model_file: str | Path | None = None
 ) -> np.ndarray:
     """Outward unit normals ``(M, 3)`` float32 for a bare cloud ``(M, 3)``, as ``skeletonize``
-    estimates them before refining: oriented on the prepared points (``orient.orient_normals``,
-    with the network's spheres as a prior), each point taking those of its nearest prepared point."""
+    estimates them before refining: oriented on the prepared points (``orient.orient_normals``),
+    each point taking those of its nearest prepared point. The network is loaded for its input
+    size only."""
     network = load_network(model_file)
     with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
         prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
-        pred = _predict(network, prep.points, cfg.skeletal_points)
         near = Neighbours.of(prep.points)
-        found = orient_normals(prep.points, pred.centers, pred.radii, near)
+        found = orient_normals(prep.points, near)
         cloud = OrientedCloud.from_arrays(prep.points, found.normals, near)  # flipped outwards as a whole if need be
         normalized = (np.asarray(points, np.float64) - prep.offset) / prep.scale
         return cloud.normals[nearest_points(normalized, prep.points)[1]].astype(np.float32)

@@ -18,14 +18,18 @@ normal ``u`` and a sign, in three steps:
      point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
    - *curvature*: the point's offset from its neighbours' centroid along ``u``. The centroid lies
      behind a convex surface and on the mid-plane of a thin plate sampled on both sides, so the
-     offset points outwards in both cases;
-   - *spheres*: the direction from the skeletal sphere whose surface is nearest to the point
-     (the network's spheres), a weak prior where the other two are silent.
+     offset points outwards in both cases.
+
+   (The network's spheres, as a third vote, did not help: the direction from the sphere whose
+   surface is nearest agrees with the data on only 82 % of the validation points whose axis is
+   good, and any weight for it lowered the share oriented right.)
 3. **Consistency**: the weighted vote is spread over the neighbour graph by a signed harmonic
    solve (a sparse linear system): neighbours on one sheet (their offset along the mean of their
    axes below ``SAME_SHEET`` spacings, so the two layers of a thin plate are not joined) should
    carry the same sign up to the sign of ``u_i . u_j``; each point is held to its own vote by its
-   strength. Weak or contradictory votes take the sign of their confident neighbours.
+   strength. Weak or contradictory votes take the sign of their confident neighbours; a point's
+   sign is that of the solved field plus ``OWN_VOTE`` times its own vote, so that a strong vote
+   is not overruled by a weakly held field.
 
 The confidence of a point is the strength of its own vote for the sign it got (0 where its votes
 were overruled). Measured on the validation split (README, "Orientation"). A surface modelled with
@@ -40,13 +44,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .neighbours import Neighbours
-from .numpy_ops import square_distance
 
 NEIGHBOURS = 16
 SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
 TUBE_RATIO = 0.1  # smallest / middle spread above this, and an offset of TUBE_OFFSET: a thin tube
 TUBE_OFFSET = 0.3  # local spacings
 LAPLACE_OFFSET = 0.5  # local spacings of offset from the centroid that make the offset the axis
+RIM_PLANAR = 1e-3
+VIS_POWER = 0.25
 VIEWS = 64  # view directions of the visibility vote (a Fibonacci sphere)
 SPLAT = 1.0  # disc radius of a point in the depth buffers, in median spacings
 CELLS_PER_SPLAT = 2  # depth-buffer cells per splat radius
@@ -54,10 +59,11 @@ MAX_CELLS = 256  # depth-buffer side, at most
 DEPTH_SLACK = 0.3  # splat radii: a point this little behind the nearest one is still seen
 VIEW_CONE = 0.5  # cosine: the views within 60 degrees of +u or -u vote
 CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
-VOTES = (1.0, 1.0, 0.2)  # visibility, curvature, spheres
+VOTES = (1.0, 1.0)  # visibility, curvature
 SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
 HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbours
 SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
+OWN_VOTE = 0.3  # the point's own vote added to the solved field before its sign is taken
 
 
 @dataclass
@@ -86,7 +92,7 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     tube = (lam[:, 0] > TUBE_RATIO * lam[:, 1]) & (across_len > TUBE_OFFSET * spacing)
     axis = np.where(tube[:, None], across / np.maximum(across_len, 1e-12)[:, None], axis)
     offset_len = np.linalg.norm(offset, axis=1)
-    rim = offset_len > LAPLACE_OFFSET * spacing
+    rim = (offset_len > LAPLACE_OFFSET * spacing) & (lam[:, 0] > RIM_PLANAR * lam[:, 1])
     axis = np.where(rim[:, None], offset / np.maximum(offset_len, 1e-12)[:, None], axis)
     return index, spacing, centroid, axis
 
@@ -177,34 +183,24 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     return x
 
 
-def orient_normals(
-    points: np.ndarray,
-    centers: np.ndarray | None = None,
-    radii: np.ndarray | None = None,
-    neighbours: Neighbours | None = None,
-) -> Orientation:
-    """Outward normals for a cloud ``(P, 3)`` (any units), with the skeletal spheres
-    ``(N, 3)``, ``(N,)`` as a weak prior when given. ``neighbours``: the points' search
-    (``Neighbours.of(points)``, searched again here for ``NEIGHBOURS`` if it holds fewer), if
+def orient_normals(points: np.ndarray, neighbours: Neighbours | None = None) -> Orientation:
+    """Outward normals for a cloud ``(P, 3)`` (any units). ``neighbours``: the points' search
+    (``Neighbours.of(points)``; searched again here for ``NEIGHBOURS`` if it holds fewer), if
     already made.
 
-    O(P * N) memory for the spheres' prior, O(P * VIEWS) for the visibility, and a sparse
-    solve over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
+    A KD-tree search for the neighbours, O(P * VIEWS) for the visibility, and a sparse solve
+    over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
     near, spacing, centroid, axis = _local_frames(
         p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
     )
     visibility = _visibility(p, axis, spacing)
+    visibility = np.sign(visibility) * np.abs(visibility) ** VIS_POWER
     curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
     vote = VOTES[0] * visibility + VOTES[1] * curvature
-    if centers is not None and len(centers):
-        c = np.asarray(centers, np.float64)
-        r = np.zeros(len(c)) if radii is None else np.asarray(radii, np.float64)
-        nearest = (np.sqrt(square_distance(p, c)) - r[None]).argmin(1)
-        vote = vote + VOTES[2] * np.sign(((p - c[nearest]) * axis).sum(1))
     field = _consistent(p, axis, near, spacing, vote) if len(p) > 1 else vote
-    sign = np.where(field < 0, -1.0, 1.0)
+    sign = np.where(field + OWN_VOTE * vote < 0, -1.0, 1.0)
     return Orientation(
         normals=(axis * sign[:, None]).astype(np.float32),
         confidence=np.maximum(vote * sign, 0).astype(np.float32),
