@@ -7,15 +7,19 @@ normal ``u`` and a sign, in three steps:
    neighbourhood is no plane, a part thinner than about two point spacings, the axis is the offset
    from the neighbours' centroid instead: across the main direction of a thin tube (the two
    smaller spreads comparable, ``TUBE_RATIO``), or whole where it exceeds ``LAPLACE_OFFSET``
-   spacings (a thin plate's rim, a strip a few points wide). PCA's axis there lies in the surface.
+   spacings (a thin plate's rim, a strip a few points wide), unless the neighbourhood is a plane
+   (``RIM_PLANAR``). PCA's axis there lies in the surface.
 2. **Votes**, each in [-1, 1]:
 
    - *visibility*: the points are splatted into depth buffers seen from ``VIEWS`` directions
      spread over the sphere (orthographic, each point a disc of ``SPLAT`` local spacings); a point
      is seen from a direction when nothing lies in front of it there. A scan's points were all
      seen from outside, so the vote is the share of the views within ``VIEW_CONE`` of ``+u`` that
-     see the point minus that of the views around ``-u``. It is the visibility of rays leaving the
-     point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
+     see the point minus that of the views around ``-u``, relative to the larger of the two (at
+     least ``VIS_FLOOR``): a point seen through a narrow opening on one side and from nowhere on
+     the other (inside a cup, an engine's intake) votes as firmly as one seen from everywhere,
+     while one seen from both sides (an open sheet) stays in doubt. It is the visibility of rays
+     leaving the point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
    - *curvature*: the point's offset from its neighbours' centroid along ``u``. The centroid lies
      behind a convex surface and on the mid-plane of a thin plate sampled on both sides, so the
      offset points outwards in both cases.
@@ -50,14 +54,14 @@ SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
 TUBE_RATIO = 0.1  # smallest / middle spread above this, and an offset of TUBE_OFFSET: a thin tube
 TUBE_OFFSET = 0.3  # local spacings
 LAPLACE_OFFSET = 0.5  # local spacings of offset from the centroid that make the offset the axis
-RIM_PLANAR = 1e-3
-VIS_POWER = 0.25
+RIM_PLANAR = 1e-3  # smallest / middle spread below this: a plane, whose axis the offset does not replace
 VIEWS = 64  # view directions of the visibility vote (a Fibonacci sphere)
-SPLAT = 1.0  # disc radius of a point in the depth buffers, in median spacings
+SPLAT = 0.6  # disc radius of a point in the depth buffers, in median spacings
 CELLS_PER_SPLAT = 2  # depth-buffer cells per splat radius
 MAX_CELLS = 256  # depth-buffer side, at most
-DEPTH_SLACK = 0.3  # splat radii: a point this little behind the nearest one is still seen
+DEPTH_SLACK = 0.2  # splat radii: a point this little behind the nearest one is still seen
 VIEW_CONE = 0.5  # cosine: the views within 60 degrees of +u or -u vote
+VIS_FLOOR = 0.1  # the share of views seen, at least, that the visibility vote is relative to
 CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
 VOTES = (1.0, 1.0)  # visibility, curvature
 SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
@@ -108,7 +112,8 @@ def _view_directions(n: int) -> np.ndarray:
 
 def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndarray:
     """``(P,)`` vote in [-1, 1]: the share of the views around ``+axis`` that see each point minus
-    that of the views around ``-axis`` (depth buffers of splatted points, module docstring)."""
+    that of the views around ``-axis``, relative to the larger share (depth buffers of splatted
+    points, module docstring)."""
     views = _view_directions(VIEWS)  # the camera looks from +inf * d; depth is -p . d
     helper = np.where(np.abs(views[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
     t1 = np.cross(views, helper)
@@ -137,9 +142,9 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     seen = depth <= nearest + slack
     weight = np.where(np.abs(cos) > VIEW_CONE, np.abs(cos), 0.0)
     front, back = weight * (cos > 0), weight * (cos < 0)
-    return (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12) - (seen * back).sum(1) / np.maximum(
-        back.sum(1), 1e-12
-    )
+    f = (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12)
+    b = (seen * back).sum(1) / np.maximum(back.sum(1), 1e-12)
+    return (f - b) / np.maximum(np.maximum(f, b), VIS_FLOOR)  # relative to the side that sees it better
 
 
 def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.ndarray, vote: np.ndarray) -> np.ndarray:
@@ -196,7 +201,6 @@ def orient_normals(points: np.ndarray, neighbours: Neighbours | None = None) -> 
         p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
     )
     visibility = _visibility(p, axis, spacing)
-    visibility = np.sign(visibility) * np.abs(visibility) ** VIS_POWER
     curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
     vote = VOTES[0] * visibility + VOTES[1] * curvature
     field = _consistent(p, axis, near, spacing, vote) if len(p) > 1 else vote
