@@ -72,7 +72,7 @@ OWN_VOTE = 0.3  # the point's own vote added to the solved field before its sign
 
 @dataclass
 class Orientation:
-    """Outward unit normals ``(P, 3)`` float32 and each sign's confidence ``(P,)`` in [0, 2.2]
+    """Outward unit normals ``(P, 3)`` float32 and each sign's confidence ``(P,)`` in [0, 2]
     (the weighted vote for the sign given; below ~0.3 the votes disagree or were overruled)."""
 
     normals: np.ndarray
