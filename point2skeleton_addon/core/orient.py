@@ -7,25 +7,33 @@ normal ``u`` and a sign, in three steps:
    neighbourhood is no plane, a part thinner than about two point spacings, the axis is the offset
    from the neighbours' centroid instead: across the main direction of a thin tube (the two
    smaller spreads comparable, ``TUBE_RATIO``), or whole where it exceeds ``LAPLACE_OFFSET``
-   spacings (a thin plate's rim, a strip a few points wide). PCA's axis there lies in the surface.
+   spacings (a thin plate's rim, a strip a few points wide), unless the neighbourhood is a plane
+   (``RIM_PLANAR``). PCA's axis there lies in the surface.
 2. **Votes**, each in [-1, 1]:
 
    - *visibility*: the points are splatted into depth buffers seen from ``VIEWS`` directions
      spread over the sphere (orthographic, each point a disc of ``SPLAT`` local spacings); a point
      is seen from a direction when nothing lies in front of it there. A scan's points were all
      seen from outside, so the vote is the share of the views within ``VIEW_CONE`` of ``+u`` that
-     see the point minus that of the views around ``-u``. It is the visibility of rays leaving the
-     point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
+     see the point minus that of the views around ``-u``, relative to the larger of the two (at
+     least ``VIS_FLOOR``): a point seen through a narrow opening on one side and from nowhere on
+     the other (inside a cup, an engine's intake) votes as firmly as one seen from everywhere,
+     while one seen from both sides (an open sheet) stays in doubt. It is the visibility of rays
+     leaving the point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
    - *curvature*: the point's offset from its neighbours' centroid along ``u``. The centroid lies
      behind a convex surface and on the mid-plane of a thin plate sampled on both sides, so the
-     offset points outwards in both cases;
-   - *spheres*: the direction from the skeletal sphere whose surface is nearest to the point
-     (the network's spheres), a weak prior where the other two are silent.
+     offset points outwards in both cases.
+
+   (The network's spheres, as a third vote, did not help: the direction from the sphere whose
+   surface is nearest agrees with the data on only 82 % of the validation points whose axis is
+   good, and any weight for it lowered the share oriented right.)
 3. **Consistency**: the weighted vote is spread over the neighbour graph by a signed harmonic
    solve (a sparse linear system): neighbours on one sheet (their offset along the mean of their
    axes below ``SAME_SHEET`` spacings, so the two layers of a thin plate are not joined) should
    carry the same sign up to the sign of ``u_i . u_j``; each point is held to its own vote by its
-   strength. Weak or contradictory votes take the sign of their confident neighbours.
+   strength. Weak or contradictory votes take the sign of their confident neighbours; a point's
+   sign is that of the solved field plus ``OWN_VOTE`` times its own vote, so that a strong vote
+   is not overruled by a weakly held field.
 
 The confidence of a point is the strength of its own vote for the sign it got (0 where its votes
 were overruled). Measured on the validation split (README, "Orientation"). A surface modelled with
@@ -39,46 +47,46 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .numpy_ops import square_distance
+from .neighbours import Neighbours
 
 NEIGHBOURS = 16
 SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
 TUBE_RATIO = 0.1  # smallest / middle spread above this, and an offset of TUBE_OFFSET: a thin tube
 TUBE_OFFSET = 0.3  # local spacings
 LAPLACE_OFFSET = 0.5  # local spacings of offset from the centroid that make the offset the axis
+RIM_PLANAR = 1e-3  # smallest / middle spread below this: a plane, whose axis the offset does not replace
 VIEWS = 64  # view directions of the visibility vote (a Fibonacci sphere)
-SPLAT = 1.0  # disc radius of a point in the depth buffers, in median spacings
+SPLAT = 0.6  # disc radius of a point in the depth buffers, in median spacings
 CELLS_PER_SPLAT = 2  # depth-buffer cells per splat radius
 MAX_CELLS = 256  # depth-buffer side, at most
-DEPTH_SLACK = 0.3  # splat radii: a point this little behind the nearest one is still seen
+DEPTH_SLACK = 0.2  # splat radii: a point this little behind the nearest one is still seen
 VIEW_CONE = 0.5  # cosine: the views within 60 degrees of +u or -u vote
+VIS_FLOOR = 0.1  # the share of views seen, at least, that the visibility vote is relative to
 CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
-VOTES = (1.0, 1.0, 0.2)  # visibility, curvature, spheres
+VOTES = (1.0, 1.0)  # visibility, curvature
 SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
 HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbours
 SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
+OWN_VOTE = 0.3  # the point's own vote added to the solved field before its sign is taken
 
 
 @dataclass
 class Orientation:
-    """Outward unit normals ``(P, 3)`` float32 and each sign's confidence ``(P,)`` in [0, 2.2]
+    """Outward unit normals ``(P, 3)`` float32 and each sign's confidence ``(P,)`` in [0, 2]
     (the weighted vote for the sign given; below ~0.3 the votes disagree or were overruled)."""
 
     normals: np.ndarray
     confidence: np.ndarray
 
 
-def _local_frames(p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Neighbour indices ``(P, k)`` (self first), local spacing ``(P,)``, neighbours' centroid
-    ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring)."""
-    sq = square_distance(p.astype(np.float32), p.astype(np.float32))  # float32: half the time
-    near = np.argpartition(sq, k - 1, axis=1)[:, :k]
-    near_sq = np.take_along_axis(sq, near, 1)
-    order = np.argsort(near_sq, axis=1)
-    near, near_sq = np.take_along_axis(near, order, 1), np.take_along_axis(near_sq, order, 1)
-    spacing = np.maximum(np.sqrt(near_sq[:, min(SPACING_RANK, k - 1)]), 1e-12)
-    centroid = p[near].mean(1)
-    spread = p[near] - centroid[:, None]
+    ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring), from the points'
+    search ``near`` (``NEIGHBOURS`` nearest, searched again if it holds fewer)."""
+    index, distance = near.first(NEIGHBOURS)
+    spacing = np.maximum(distance[:, min(SPACING_RANK, index.shape[1] - 1)], 1e-12)
+    centroid = p[index].mean(1)
+    spread = p[index] - centroid[:, None]
     lam, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
     axis = vec[:, :, 0]
     offset = p - centroid
@@ -88,9 +96,9 @@ def _local_frames(p: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.nda
     tube = (lam[:, 0] > TUBE_RATIO * lam[:, 1]) & (across_len > TUBE_OFFSET * spacing)
     axis = np.where(tube[:, None], across / np.maximum(across_len, 1e-12)[:, None], axis)
     offset_len = np.linalg.norm(offset, axis=1)
-    rim = offset_len > LAPLACE_OFFSET * spacing
+    rim = (offset_len > LAPLACE_OFFSET * spacing) & (lam[:, 0] > RIM_PLANAR * lam[:, 1])
     axis = np.where(rim[:, None], offset / np.maximum(offset_len, 1e-12)[:, None], axis)
-    return near, spacing, centroid, axis
+    return index, spacing, centroid, axis
 
 
 def _view_directions(n: int) -> np.ndarray:
@@ -104,7 +112,8 @@ def _view_directions(n: int) -> np.ndarray:
 
 def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndarray:
     """``(P,)`` vote in [-1, 1]: the share of the views around ``+axis`` that see each point minus
-    that of the views around ``-axis`` (depth buffers of splatted points, module docstring)."""
+    that of the views around ``-axis``, relative to the larger share (depth buffers of splatted
+    points, module docstring)."""
     views = _view_directions(VIEWS)  # the camera looks from +inf * d; depth is -p . d
     helper = np.where(np.abs(views[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
     t1 = np.cross(views, helper)
@@ -133,14 +142,16 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     seen = depth <= nearest + slack
     weight = np.where(np.abs(cos) > VIEW_CONE, np.abs(cos), 0.0)
     front, back = weight * (cos > 0), weight * (cos < 0)
-    return (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12) - (seen * back).sum(1) / np.maximum(
-        back.sum(1), 1e-12
-    )
+    f = (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12)
+    b = (seen * back).sum(1) / np.maximum(back.sum(1), 1e-12)
+    return (f - b) / np.maximum(np.maximum(f, b), VIS_FLOOR)  # relative to the side that sees it better
 
 
 def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.ndarray, vote: np.ndarray) -> np.ndarray:
     """``(P,)`` signed field: the votes spread over the neighbour graph (step 3 of the module
     docstring), minimizing sum w_ij (x_i - s_ij x_j)^2 + HOLD sum |v_i| (x_i - sign v_i)^2."""
+    from scipy.sparse import csr_matrix  # scipy loads on the first solve, not with the engine
+
     n, k = near.shape
     i = np.repeat(np.arange(n), k - 1)
     j = near[:, 1:].ravel()
@@ -152,9 +163,10 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
     hold = HOLD * np.minimum(np.abs(vote), 1.0) + 1e-9
     diagonal = np.bincount(rows, np.abs(ws), minlength=n) + hold
+    signed = csr_matrix((ws, (rows, cols)), shape=(n, n))  # duplicate pairs are summed
 
     def apply(x: np.ndarray) -> np.ndarray:  # the system matrix (diagonal - signed weights) times x
-        return diagonal * x - np.bincount(rows, ws * x[cols], minlength=n)
+        return diagonal * x - signed @ x
 
     # conjugate gradients, Jacobi-preconditioned: the matrix is symmetric and diagonally dominant
     rhs = hold * np.sign(vote)
@@ -176,27 +188,23 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     return x
 
 
-def orient_normals(
-    points: np.ndarray, centers: np.ndarray | None = None, radii: np.ndarray | None = None
-) -> Orientation:
-    """Outward normals for a cloud ``(P, 3)`` (any units), with the skeletal spheres
-    ``(N, 3)``, ``(N,)`` as a weak prior when given.
+def orient_normals(points: np.ndarray, neighbours: Neighbours | None = None) -> Orientation:
+    """Outward normals for a cloud ``(P, 3)`` (any units). ``neighbours``: the points' search
+    (``Neighbours.of(points)``; searched again here for ``NEIGHBOURS`` if it holds fewer), if
+    already made.
 
-    O(P^2) memory for the neighbour search, O(P * VIEWS) for the visibility, and a sparse
-    solve over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
+    A KD-tree search for the neighbours, O(P * VIEWS) for the visibility, and a sparse solve
+    over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
-    near, spacing, centroid, axis = _local_frames(p, min(NEIGHBOURS, len(p)))
+    near, spacing, centroid, axis = _local_frames(
+        p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
+    )
     visibility = _visibility(p, axis, spacing)
     curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
     vote = VOTES[0] * visibility + VOTES[1] * curvature
-    if centers is not None and len(centers):
-        c = np.asarray(centers, np.float64)
-        r = np.zeros(len(c)) if radii is None else np.asarray(radii, np.float64)
-        nearest = (np.sqrt(square_distance(p, c)) - r[None]).argmin(1)
-        vote = vote + VOTES[2] * np.sign(((p - c[nearest]) * axis).sum(1))
     field = _consistent(p, axis, near, spacing, vote) if len(p) > 1 else vote
-    sign = np.where(field < 0, -1.0, 1.0)
+    sign = np.where(field + OWN_VOTE * vote < 0, -1.0, 1.0)
     return Orientation(
         normals=(axis * sign[:, None]).astype(np.float32),
         confidence=np.maximum(vote * sign, 0).astype(np.float32),
