@@ -28,6 +28,7 @@ winding-number inside test for all of these.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,6 +47,9 @@ from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
 
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
+
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 6
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
@@ -62,6 +66,8 @@ _DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diago
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
+BALL_NEAREST = 16  # nearest points tried first in the shrinking-ball search (exact where they bound the ball)
+BALL_STEPS = 30  # shrinking steps of the tree search before an origin is checked against all the points
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
 
@@ -87,7 +93,11 @@ class MedialRefinement:
 
 
 def shrinking_ball_radius(
-    origins: np.ndarray, normals: np.ndarray, points: np.ndarray, margin: float = 0.0
+    origins: np.ndarray,
+    normals: np.ndarray,
+    points: np.ndarray,
+    margin: float = 0.0,
+    tree: cKDTree | None = None,
 ) -> np.ndarray:
     """Radius ``(Q,)`` of the largest ball tangent at each origin ``(Q, 3)`` on the inner side
     of its outward unit normal ``(Q, 3)`` that holds none of ``points`` ``(P, 3)`` deeper than
@@ -97,24 +107,61 @@ def shrinking_ball_radius(
     ``t > (|q - p|^2 - d^2) / (2 ((p - q) . n - d))``: the facets of a mesh and small noise
     then no longer stop the ball at every vertex (the instability of the exact medial axis),
     while a wall farther than ``d`` does.
+
+    ``tree``: a KD-tree of ``points`` (``Neighbours.tree``), for the search of Ma et al. 2012:
+    the balls ``B(p - t n, t - d)`` grow nested with ``t``, so ``t`` starts at the least radius
+    that the ``BALL_NEAREST`` nearest points give (exact where the farthest of them is at least
+    ``2 t - d`` away: a point that stops the ball lies inside it) and shrinks to the radius that
+    the point nearest to the ball's center gives, until that point is not inside. Origins not
+    settled so (a ball larger than the points' extent, or unbounded) are checked against all
+    the points, as without a tree.
     """
     o = np.asarray(origins, np.float64).reshape(-1, 3)
     n = np.asarray(normals, np.float64).reshape(-1, 3)
     q = np.asarray(points, np.float64).reshape(-1, 3)
     if not len(q):
         return np.full(len(o), np.inf)
+    out = np.full(len(o), np.nan)
+    if tree is not None and len(o) and len(q) > BALL_NEAREST:
+        dist, idx = tree.query(o, k=BALL_NEAREST)
+        t = _tangent_radius(o[:, None], n[:, None], q[idx], margin).min(1)
+        exact = dist[:, -1] >= 2 * t - margin  # False for an unbounded ball
+        out[exact] = t[exact]
+        extent = bbox_diagonal(q)
+        bounded = t <= extent  # t is the radius that a point gives (else start from the extent)
+        t = np.minimum(t, extent)
+        todo = np.flatnonzero(~exact)
+        for _ in range(BALL_STEPS):
+            if not len(todo):
+                break
+            _, j = tree.query(o[todo] - t[todo, None] * n[todo])
+            shrunk = _tangent_radius(o[todo], n[todo], q[j], margin)
+            smaller = shrunk < t[todo]
+            t[todo[smaller]], bounded[todo[smaller]] = shrunk[smaller], True
+            settled = todo[~smaller & bounded[todo]]
+            out[settled] = t[settled]
+            todo = todo[smaller]
+    rest = np.flatnonzero(np.isnan(out))
     qt, qq = np.ascontiguousarray(q.T), (q * q).sum(1)[None]
-    out = np.empty(len(o))
-    for s in range(0, len(o), BALL_CHUNK):
-        oc, nc = o[s : s + BALL_CHUNK], n[s : s + BALL_CHUNK]
-        rows = len(oc)
-        if rows == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
+    for s in range(0, len(rest), BALL_CHUNK):
+        rows = rest[s : s + BALL_CHUNK]
+        oc, nc = o[rows], n[rows]
+        if len(rows) == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
             oc, nc = np.repeat(oc, 2, axis=0), np.repeat(nc, 2, axis=0)
         along = (oc * nc).sum(1, keepdims=True) - nc @ qt - margin  # (p - q) . n - d, > 0 deeper than the margin
         sq = (oc * oc).sum(1, keepdims=True) + qq - 2 * oc @ qt - margin**2
         t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
-        out[s : s + rows] = t.min(1)[:rows]
+        out[rows] = t.min(1)[: len(rows)]
     return out
+
+
+def _tangent_radius(p: np.ndarray, n: np.ndarray, q: np.ndarray, margin: float) -> np.ndarray:
+    """Radius ``(...)`` at which point ``q`` ``(..., 3)`` stops the ball tangent at ``p``
+    ``(..., 3)`` inside its normal ``n`` (``shrinking_ball_radius``); inf where it never does."""
+    u = q - p
+    along = -(u * n).sum(-1) - margin  # (p - q) . n - d
+    sq = (u * u).sum(-1) - margin**2
+    return np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
 
 
 def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:
@@ -213,7 +260,8 @@ class OrientedCloud:
         missing = np.unique(foot[np.isnan(self._ball[foot])])
         if len(missing):
             ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
-            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag)
+            tree = self.neighbours.tree if self.neighbours is not None else None
+            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag, tree)
         return self._ball[foot]
 
     def medial_depth(self, foot: np.ndarray) -> np.ndarray:
@@ -278,13 +326,19 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
     inside = cloud.inside
     ps, ns = p[known], n[known]
     k = min(FEET, len(ps))
-    d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
-    near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(ps) else np.tile(np.arange(len(ps)), (len(c), 1))
-    feet = np.take_along_axis(near, np.argsort(np.take_along_axis(d2, near, 1), axis=1), 1)  # (N, k), nearest first
+    if cloud.neighbours is not None and known.all() and 1 < k < len(ps):  # the shared tree holds the known points
+        foot_dist, feet = cloud.neighbours.tree.query(c, k=k)  # (N, k), nearest first
+        feet = np.asarray(feet, np.int64).reshape(-1, k)
+        foot_dist = np.asarray(foot_dist).reshape(-1, k)
+    else:
+        d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
+        near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(ps) else np.tile(np.arange(len(ps)), (len(c), 1))
+        feet = np.take_along_axis(near, np.argsort(np.take_along_axis(d2, near, 1), axis=1), 1)  # nearest first
+        foot_dist = np.sqrt(np.take_along_axis(d2, feet, 1))
     origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
     depth = cloud.medial_depth(feet.ravel()).reshape(-1, k)
     medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
-    weight = np.where(np.isfinite(depth), 1 / (np.sqrt(np.take_along_axis(d2, feet, 1)) + FOOT_SOFTENING * diag), 0.0)
+    weight = np.where(np.isfinite(depth), 1 / (foot_dist + FOOT_SOFTENING * diag), 0.0)
     total = weight.sum(1)
     blended = (weight[..., None] * medial).sum(1) / np.maximum(total, ZERO_WEIGHT)[:, None]
     blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, ZERO_WEIGHT)
@@ -351,6 +405,9 @@ def cover_gaps(
     capped at ``SEED_REACH`` times its shrinking-ball radius: the far end of a missing leg
     comes before a point near the spheres, and a point in the middle of a face before one
     near an edge or a corner, whose inscribed balls are small and cover little.
+    The greedy runs in rounds (``_seeds``): each round picks its seeds in that order with each
+    seed's ball foreseen as its shrinking ball, refines them all at once, and the next round
+    starts from the spheres they actually made.
     Returns the new centers ``(A, 3)`` and radii ``(A,)``.
     """
     known = cloud.known
@@ -358,27 +415,61 @@ def cover_gaps(
     if len(p) < 4 or max_new < 1:
         return np.empty((0, 3)), np.empty(0)
     step = SEED_STEP * cloud.diag
-    c = np.asarray(centers, np.float64).reshape(-1, 3)
-    r = np.asarray(radii, np.float64).reshape(-1)
-    outside, covered = np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
-    if len(c):
-        d = np.linalg.norm(p[:, None] - c[None], axis=-1) - r[None]
-        outside, covered = d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-    new_c, new_r = [], []
-    while len(new_c) < max_new and not covered.all():
-        open_ = np.flatnonzero(~covered)
-        size = np.minimum(cloud.ball_radius(open_), UNBOUNDED) + ZERO_LENGTH  # the cloud caches it per point
-        i = int(open_[np.minimum(outside[open_], SEED_REACH * size).argmax()])
-        ball = medial_refine((p[i] - step * n[i])[None], cloud)
-        if not ball.moved[0]:
-            covered[i] = True  # no inscribed ball found here: do not try this point again
-            continue
-        new_c.append(ball.centers[0])
-        new_r.append(ball.radius[0])
-        d = np.linalg.norm(p - ball.centers[0], axis=1) - ball.radius[0]
-        outside = np.minimum(outside, d)
-        covered |= d <= max(gap, CORNER * ball.radius[0])
-    return np.array(new_c).reshape(-1, 3), np.array(new_r)
+    outside, covered = _coverage(p, np.asarray(centers, np.float64), np.asarray(radii, np.float64), gap)
+    new_c, new_r = [np.empty((0, 3))], [np.empty(0)]
+    added = 0
+    while added < max_new and not covered.all():
+        seeds = _seeds(p, n, outside, covered, cloud, gap, max_new - added)
+        ball = medial_refine(p[seeds] - step * n[seeds], cloud)
+        covered[seeds[~ball.moved]] = True  # no inscribed ball found here: do not try these points again
+        bc, br = ball.centers[ball.moved], ball.radius[ball.moved]
+        new_c.append(bc)
+        new_r.append(br)
+        added += len(bc)
+        out_b, cov_b = _coverage(p, bc, br, gap)
+        outside, covered = np.minimum(outside, out_b), covered | cov_b
+    return np.concatenate(new_c), np.concatenate(new_r)
+
+
+def _coverage(p: np.ndarray, c: np.ndarray, r: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far each point ``(P, 3)`` is outside the spheres ``c`` ``(S, 3)``, ``r`` ``(S,)``
+    (inf without spheres) and whether one covers it (``cover_gaps``): ``(P,)`` float, ``(P,)`` bool."""
+    c, r = c.reshape(-1, 3), r.reshape(-1)
+    if not len(c):
+        return np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
+    from scipy.spatial.distance import cdist
+
+    d = cdist(p, c) - r[None]
+    return d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
+
+
+def _seeds(
+    p: np.ndarray,
+    n: np.ndarray,
+    outside: np.ndarray,
+    covered: np.ndarray,
+    cloud: OrientedCloud,
+    gap: float,
+    most: int,
+) -> np.ndarray:
+    """One round of ``cover_gaps``' seeds: indices ``(S,)`` (``1 <= S <= most``) into the known
+    points ``p`` ``(P, 3)`` (normals ``n``), in the greedy's order (``outside`` ``(P,)``, capped at
+    ``SEED_REACH`` shrinking-ball radii), each seed's ball foreseen as the shrinking ball at its
+    point (or, unbounded, as the point alone) and what it covers taken out of the later choices."""
+    open_ = np.flatnonzero(~covered)
+    size = np.minimum(cloud.ball_radius(open_), UNBOUNDED) + ZERO_LENGTH  # the cloud caches it per point
+    foreseen = np.where(size < UNBOUNDED, size, 0.0)
+    pos, away = outside[open_].copy(), ~covered[open_]
+    cap = SEED_REACH * size
+    chosen = []
+    while len(chosen) < most and away.any():
+        j = int(np.where(away, np.minimum(pos, cap), -np.inf).argmax())
+        chosen.append(j)
+        d = np.linalg.norm(p[open_] - (p[open_[j]] - foreseen[j] * n[open_[j]]), axis=1) - foreseen[j]
+        np.minimum(pos, d, out=pos)
+        away &= d > max(gap, CORNER * foreseen[j])
+        away[j] = False
+    return open_[np.array(chosen, np.int64)]
 
 
 def refine(

@@ -41,6 +41,20 @@ def test_the_margin_keeps_mesh_facets_from_stopping_the_ball():
     assert np.median(np.abs(robust - inscribed)) < 0.05 * inscribed
 
 
+def test_the_tree_search_finds_the_same_balls_as_the_full_search():
+    """The KD-tree shrinking-ball search (Ma et al.) is exact: on a U-shape's samples, big balls
+    (the base) and small ones (the arms' sides) alike, with and without a margin."""
+    from scipy.spatial import cKDTree
+
+    pts, normals = mesh_samples(u_shape(), 3000)
+    tree = cKDTree(pts)
+    for margin in (0.0, 0.02):
+        full = shrinking_ball_radius(pts, normals, pts, margin)
+        fast = shrinking_ball_radius(pts, normals, pts, margin, tree)
+        assert np.isfinite(full).all() and np.ptp(full) > 0.1  # balls of many sizes
+        np.testing.assert_allclose(fast, full, rtol=1e-9)
+
+
 def test_the_inward_chord_of_a_plate_is_its_thickness():
     plate = trimesh.creation.box(extents=[2.0, 2.0, 0.1])
     pts, normals = mesh_samples(plate, 4000)
