@@ -9,7 +9,7 @@ import numpy as np
 
 from .neighbours import Neighbours
 
-WINDING_CHUNK = 128  # queries per block of the O(Q P) winding-number sum (its (chunk, P) arrays stay in cache)
+WINDING_CHUNK = 64  # queries per block of the O(Q P) winding-number sum (its (chunk, P) arrays stay in cache)
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
 ZERO_LENGTH = 1e-12  # a length, a squared length or an area
@@ -111,32 +111,32 @@ def winding_field(
 ) -> Callable[[np.ndarray], np.ndarray]:
     """``w(query)``: the generalized winding number ``(Q,)`` of an oriented point cloud at
     points ``(Q, 3)``, with the cloud's arrays prepared once (see ``winding_number``)."""
-    p = np.asarray(points, np.float32)
-    n = np.asarray(normals, np.float32)
-    a = (np.asarray(point_areas(points, k) if areas is None else areas) / (4 * np.pi)).astype(np.float32)
-    pn, sq = (p * n).sum(1), (p * p).sum(1)
-    pt, nt = np.ascontiguousarray(p.T), np.ascontiguousarray(n.T)
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    a = np.asarray(point_areas(p, k) if areas is None else areas, np.float64) / (4 * np.pi)
+    an = a[:, None] * n
+    # a query x lifted to (x, |x|^2, 1): one product each gives |x - p|^2 and a (p - x) . n
+    lift = np.vstack([-2 * p.T, np.ones((1, len(p))), (p * p).sum(1)[None]]).astype(np.float32)  # (5, P)
+    dipole = np.vstack([-an.T, np.zeros((1, len(p))), (an * p).sum(1)[None]]).astype(np.float32)  # (5, P)
 
     def field(query: np.ndarray) -> np.ndarray:
         q = np.asarray(query, np.float32).reshape(-1, 3)
-        out = np.empty(len(q))
-        for s in range(0, len(q), WINDING_CHUNK):
-            x = q[s : s + WINDING_CHUNK]
-            rows = len(x)
-            if rows == 1:  # BLAS takes another path for one row; with two, a query's sum is that of any batch
-                x = np.repeat(x, 2, axis=0)
-            dist2 = x @ pt
-            dist2 *= -2
-            dist2 += sq[None]
-            dist2 += (x * x).sum(1)[:, None]
+        if not len(q):
+            return np.empty(0)
+        x = np.empty((max(len(q), 2), 5), np.float32)  # two rows at least: BLAS takes another path for one
+        x[: len(q), :3], x[len(q) :, :3] = q, q[-1:]
+        x[:, 3], x[:, 4] = (x[:, :3] * x[:, :3]).sum(1), 1
+        out = np.empty(len(x))
+        for s in range(0, len(x), WINDING_CHUNK):
+            lo = min(s, len(x) - 2)  # with two rows or more, a query's sum is that of any batch
+            xs = x[lo : s + WINDING_CHUNK]
+            dist2 = xs @ lift
             np.maximum(dist2, ZERO_LENGTH, out=dist2)
-            dipole = x @ nt
-            np.subtract(pn[None], dipole, out=dipole)
-            dipole *= a[None]
-            dipole /= dist2
-            dipole /= np.sqrt(dist2, out=dist2)
-            out[s : s + rows] = dipole.sum(1)[:rows]
-        return out
+            num = xs @ dipole
+            num /= dist2
+            num /= np.sqrt(dist2, out=dist2)
+            out[lo : lo + len(xs)] = num.sum(1)
+        return out[: len(q)]
 
     return field
 

@@ -253,6 +253,12 @@ class OrientedCloud:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
         return self._winding(x) > 0.5
 
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance ``(X,)`` from points ``(X, 3)`` to the nearest of the cloud's points."""
+        if self.neighbours is None:
+            return nearest_distances(x, self.points)
+        return np.asarray(self.neighbours.tree.query(np.asarray(x, np.float64).reshape(-1, 3))[0]).reshape(-1)
+
     def ball_radius(self, foot: np.ndarray) -> np.ndarray:
         """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
         the points) at the known points ``foot`` ``(F,)`` (indices into the known points)."""
@@ -461,11 +467,12 @@ def _seeds(
     foreseen = np.where(size < UNBOUNDED, size, 0.0)
     pos, away = outside[open_].copy(), ~covered[open_]
     cap = SEED_REACH * size
+    at, normal = p[open_], n[open_]
     chosen = []
     while len(chosen) < most and away.any():
         j = int(np.where(away, np.minimum(pos, cap), -np.inf).argmax())
         chosen.append(j)
-        d = np.linalg.norm(p[open_] - (p[open_[j]] - foreseen[j] * n[open_[j]]), axis=1) - foreseen[j]
+        d = np.linalg.norm(at - (at[j] - foreseen[j] * normal[j]), axis=1) - foreseen[j]
         np.minimum(pos, d, out=pos)
         away &= d > max(gap, CORNER * foreseen[j])
         away[j] = False
@@ -501,13 +508,13 @@ def refine(
             c = medial_refine(centers, cloud).centers
             inside = cloud.inside(c)
             c = c[inside] if inside.any() else c
-            r = nearest_distances(c, cloud.points)
+            r = cloud.distance(c)
             most = max(1, int(options.cover_max_new * len(centers)))
             add_c, _ = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
             c = np.vstack([c, add_c])
         else:
             c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
-        r = np.maximum(nearest_distances(c, cloud.points), MIN_RADIUS)
+        r = np.maximum(cloud.distance(c), MIN_RADIUS)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
         mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
     return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)

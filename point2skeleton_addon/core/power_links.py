@@ -186,7 +186,8 @@ def power_links(
     s = np.asarray(samples, np.float64)
     power = square_distance(s, c) - (r * r)[None]
     k3 = min(3, len(c))
-    order = np.argsort(power, axis=1)[:, :k3]  # (M, 3) least power first
+    least = np.argpartition(power, k3 - 1, axis=1)[:, :k3] if k3 < len(c) else np.argsort(power, axis=1)
+    order = np.take_along_axis(least, np.argsort(np.take_along_axis(power, least, 1), axis=1), 1)  # least first
     label = order[:, 0]
     pairs, near = sample_graph(s, normals, neighbours)
 
