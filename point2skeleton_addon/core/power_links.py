@@ -25,7 +25,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from .meshing import triangles
@@ -296,6 +295,8 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     """Edges plus, within each connected part of the surface samples, the shortest link (gap
     between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
     part_of_sample = part_labels(samples, pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
@@ -308,18 +309,19 @@ def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
         return edges
     gap = np.linalg.norm(c[used_idx][:, None] - c[used_idx][None], axis=-1) - r[used_idx][:, None] - r[used_idx][None]
     gap[(pieces[:, None] == pieces[None]) | (part[used_idx][:, None] != part[used_idx][None])] = np.inf
-    best = nx.Graph()
     # The shortest link between every two pieces of one part, then a minimum spanning tree.
     flat = np.argsort(gap, axis=None)
     flat = flat[np.isfinite(gap.ravel()[flat])]
     a, b = np.unravel_index(flat, gap.shape)
     pa, pb = pieces[a], pieces[b]
-    key = np.minimum(pa, pb) * (pieces.max() + 1) + np.maximum(pa, pb)
-    _, first = np.unique(key, return_index=True)
-    for i in first:
-        best.add_edge(
-            int(pa[i]), int(pb[i]), weight=float(gap.ravel()[flat[i]]), link=(int(used_idx[a[i]]), int(used_idx[b[i]]))
-        )
-    joins = [d["link"] for _, _, d in nx.minimum_spanning_edges(best, data=True)]
-    extra = np.sort(np.array(joins, np.int64).reshape(-1, 2), axis=1)
+    k = int(pieces.max()) + 1
+    key = np.minimum(pa, pb) * k + np.maximum(pa, pb)
+    keys, first = np.unique(key, return_index=True)
+    weight = gap.ravel()[flat[first]]
+    # shifted positive (a gap is negative where spheres overlap; a zero weight would be no edge)
+    graph = csr_matrix((weight - weight.min() + 1.0, (keys // k, keys % k)), shape=(k, k))
+    tree = minimum_spanning_tree(graph).tocoo()
+    pick = first[np.searchsorted(keys, tree.row.astype(np.int64) * k + tree.col)]
+    joins = np.column_stack([used_idx[a[pick]], used_idx[b[pick]]])
+    extra = np.sort(joins.astype(np.int64).reshape(-1, 2), axis=1)
     return np.unique(np.concatenate([edges.reshape(-1, 2), extra]), axis=0)
