@@ -297,6 +297,7 @@ def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import minimum_spanning_tree
+
     part_of_sample = part_labels(samples, pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
@@ -317,6 +318,8 @@ def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     k = int(pieces.max()) + 1
     key = np.minimum(pa, pb) * k + np.maximum(pa, pb)
     keys, first = np.unique(key, return_index=True)
+    if not len(keys):  # every piece is a part of its own
+        return edges
     weight = gap.ravel()[flat[first]]
     # shifted positive (a gap is negative where spheres overlap; a zero weight would be no edge)
     graph = csr_matrix((weight - weight.min() + 1.0, (keys // k, keys % k)), shape=(k, k))
