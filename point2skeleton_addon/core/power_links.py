@@ -318,13 +318,13 @@ def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     k = int(pieces.max()) + 1
     key = np.minimum(pa, pb) * k + np.maximum(pa, pb)
     keys, first = np.unique(key, return_index=True)
-    if not len(keys):  # every piece is a part of its own
-        return edges
-    weight = gap.ravel()[flat[first]]
-    # shifted positive (a gap is negative where spheres overlap; a zero weight would be no edge)
-    graph = csr_matrix((weight - weight.min() + 1.0, (keys // k, keys % k)), shape=(k, k))
-    tree = minimum_spanning_tree(graph).tocoo()
-    pick = first[np.searchsorted(keys, tree.row.astype(np.int64) * k + tree.col)]
-    joins = np.column_stack([used_idx[a[pick]], used_idx[b[pick]]])
+    joins = np.empty((0, 2), np.int64)
+    if len(keys):  # (none where every piece is a part of its own)
+        weight = gap.ravel()[flat[first]]
+        # shifted positive (a gap is negative where spheres overlap; a zero weight would be no edge)
+        graph = csr_matrix((weight - weight.min() + 1.0, (keys // k, keys % k)), shape=(k, k))
+        tree = minimum_spanning_tree(graph).tocoo()
+        pick = first[np.searchsorted(keys, tree.row.astype(np.int64) * k + tree.col)]
+        joins = np.column_stack([used_idx[a[pick]], used_idx[b[pick]]])
     extra = np.sort(joins.astype(np.int64).reshape(-1, 2), axis=1)
     return np.unique(np.concatenate([edges.reshape(-1, 2), extra]), axis=0)
