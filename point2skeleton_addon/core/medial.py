@@ -61,6 +61,7 @@ MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
+ROUND_SHARE = 0.5  # cover_gaps spends at most this share of its remaining spheres per round (7 rounds for 50)
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 _DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
@@ -411,9 +412,10 @@ def cover_gaps(
     capped at ``SEED_REACH`` times its shrinking-ball radius: the far end of a missing leg
     comes before a point near the spheres, and a point in the middle of a face before one
     near an edge or a corner, whose inscribed balls are small and cover little.
-    The greedy runs in rounds (``_seeds``): each round picks its seeds in that order with each
-    seed's ball foreseen as its shrinking ball, refines them all at once, and the next round
-    starts from the spheres they actually made.
+    The greedy runs in rounds (``_seeds``): each round picks up to ``ROUND_SHARE`` of the
+    spheres still allowed, in that order, with each seed's ball foreseen as its shrinking ball,
+    refines them all at once, and the next round starts from the spheres they actually made (so
+    the last spheres go where the first ones, as made, left the largest gaps).
     Returns the new centers ``(A, 3)`` and radii ``(A,)``.
     """
     known = cloud.known
@@ -425,7 +427,7 @@ def cover_gaps(
     new_c, new_r = [np.empty((0, 3))], [np.empty(0)]
     added = 0
     while added < max_new and not covered.all():
-        seeds = _seeds(p, n, outside, covered, cloud, gap, max_new - added)
+        seeds = _seeds(p, n, outside, covered, cloud, gap, max(1, int(ROUND_SHARE * (max_new - added))))
         ball = medial_refine(p[seeds] - step * n[seeds], cloud)
         covered[seeds[~ball.moved]] = True  # no inscribed ball found here: do not try these points again
         bc, br = ball.centers[ball.moved], ball.radius[ball.moved]
