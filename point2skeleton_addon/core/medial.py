@@ -99,6 +99,7 @@ def shrinking_ball_radius(
     points: np.ndarray,
     margin: float = 0.0,
     tree: cKDTree | None = None,
+    nearest: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Radius ``(Q,)`` of the largest ball tangent at each origin ``(Q, 3)`` on the inner side
     of its outward unit normal ``(Q, 3)`` that holds none of ``points`` ``(P, 3)`` deeper than
@@ -115,7 +116,9 @@ def shrinking_ball_radius(
     ``2 t - d`` away: a point that stops the ball lies inside it) and shrinks to the radius that
     the point nearest to the ball's center gives, until that point is not inside. Origins not
     settled so (a ball larger than the points' extent, or unbounded) are checked against all
-    the points, as without a tree.
+    the points, as without a tree. ``nearest``: the distances and indices ``(Q, k)`` of each
+    origin's nearest points, nearest first, if known (``Neighbours``), instead of those
+    ``BALL_NEAREST``.
     """
     o = np.asarray(origins, np.float64).reshape(-1, 3)
     n = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -124,7 +127,7 @@ def shrinking_ball_radius(
         return np.full(len(o), np.inf)
     out = np.full(len(o), np.nan)
     if tree is not None and len(o) and len(q) > BALL_NEAREST:
-        dist, idx = tree.query(o, k=BALL_NEAREST)
+        dist, idx = nearest if nearest is not None else tree.query(o, k=BALL_NEAREST)
         t = _tangent_radius(o[:, None], n[:, None], q[idx], margin).min(1)
         exact = dist[:, -1] >= 2 * t - margin  # False for an unbounded ball
         out[exact] = t[exact]
@@ -135,8 +138,8 @@ def shrinking_ball_radius(
         for _ in range(BALL_STEPS):
             if not len(todo):
                 break
-            _, j = tree.query(o[todo] - t[todo, None] * n[todo])
-            shrunk = _tangent_radius(o[todo], n[todo], q[j], margin)
+            _, j = tree.query(o[todo] - t[todo, None] * n[todo])  # the point nearest to the ball's center
+            shrunk = _tangent_radius(o[todo], n[todo], q[np.asarray(j).reshape(-1)], margin)
             smaller = shrunk < t[todo]
             t[todo[smaller]], bounded[todo[smaller]] = shrunk[smaller], True
             settled = todo[~smaller & bounded[todo]]
@@ -267,8 +270,11 @@ class OrientedCloud:
         missing = np.unique(foot[np.isnan(self._ball[foot])])
         if len(missing):
             ps, ns = self.points[self.known][missing], self.normals[self.known][missing]
-            tree = self.neighbours.tree if self.neighbours is not None else None
-            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag, tree)
+            tree, nearest = None, None
+            if self.neighbours is not None:
+                tree, at = self.neighbours.tree, np.flatnonzero(self.known)[missing]
+                nearest = (self.neighbours.distance[at], self.neighbours.index[at])
+            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag, tree, nearest)
         return self._ball[foot]
 
     def medial_depth(self, foot: np.ndarray) -> np.ndarray:
