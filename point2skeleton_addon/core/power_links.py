@@ -165,6 +165,19 @@ def _segment_hits_triangle(p: np.ndarray, q: np.ndarray, tri: np.ndarray, eps: f
 LinkFilter = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
+def least_power(samples: np.ndarray, centers: np.ndarray, radii: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` spheres ``(N, 3)``, ``(N,)`` of least power ``|s - c|^2 - r^2`` at each sample
+    ``(M, 3)``: indices ``(M, k)``, least first. The power is a squared distance in 4D, to the
+    center lifted by ``sqrt(R^2 - r^2)`` (``R`` the largest radius) plus ``R^2``, so a KD-tree
+    of the lifted centers finds them."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    r = np.asarray(radii, np.float64)
+    lifted = np.column_stack([centers, np.sqrt(np.maximum(r.max(initial=0.0) ** 2 - r * r, 0.0))])
+    _, idx = cKDTree(lifted).query(np.column_stack([samples, np.zeros(len(samples))]), k=k)
+    return np.asarray(idx, np.int64).reshape(len(samples), k)
+
+
 def power_links(
     centers: np.ndarray,
     radii: np.ndarray,
@@ -183,10 +196,8 @@ def power_links(
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     s = np.asarray(samples, np.float64)
-    power = square_distance(s, c) - (r * r)[None]
-    k3 = min(3, len(c))
-    least = np.argpartition(power, k3 - 1, axis=1)[:, :k3] if k3 < len(c) else np.argsort(power, axis=1)
-    order = np.take_along_axis(least, np.argsort(np.take_along_axis(power, least, 1), axis=1), 1)  # least first
+    order = least_power(s, c, r, min(3, len(c)))  # (M, 3) least power first
+    k3 = order.shape[1]
     label = order[:, 0]
     pairs, near = sample_graph(s, normals, neighbours)
 
