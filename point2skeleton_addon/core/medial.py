@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
-BISECTIONS = 6
+BISECTIONS = 5  # then the exit is the middle of its interval: within 0.9 % of its depth, as the end after 6
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
 CORNER = 0.3  # a sphere covers the surface up to this many radii outside it (a cube's corner is 0.73 radii out:
@@ -210,7 +210,7 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
         still = inside(origins[ok] + mid[:, None] * directions[ok])
         lo, hi = np.where(still, mid, lo), np.where(still, hi, mid)
     depth = np.full(q, np.nan)
-    depth[ok] = hi
+    depth[ok] = (lo + hi) / 2
     return depth
 
 
@@ -289,11 +289,10 @@ class OrientedCloud:
             ball = self.ball_radius(missing)
             finite = np.isfinite(ball)
             confirmed = np.zeros(len(ball), dtype=bool)
-            if finite.any():
-                probes = ps[finite][:, None] - np.array([1.0, 1.9])[None, :, None] * (
-                    ball[finite, None, None] * ns[finite][:, None]
-                )
-                confirmed[finite] = self.inside(probes.reshape(-1, 3)).reshape(-1, 2).all(1)
+            for deep in (1.9, 1.0):  # the deeper probe first: a ball that slipped through fails it more often
+                at = np.flatnonzero(finite & (confirmed | (deep == 1.9)))
+                if len(at):
+                    confirmed[at] = self.inside(ps[at] - deep * (ball[at, None] * ns[at]))
             depth = ball.copy()
             if (~confirmed).any():
                 depth[~confirmed] = np.minimum(
