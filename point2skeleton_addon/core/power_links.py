@@ -74,19 +74,14 @@ def sample_graph(
 
 def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
     """Connected-component labels ``(n,)`` int64 (0, 1, ... in order of first node) of a graph
-    of ``n`` nodes with edges ``pairs`` ``(L, 2)``: min-label propagation with pointer jumping."""
-    label = np.arange(n)
+    of ``n`` nodes with edges ``pairs`` ``(L, 2)`` (scipy's ``connected_components``, which
+    numbers them in that order)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    while len(pairs):
-        low = np.minimum(label[pairs[:, 0]], label[pairs[:, 1]])
-        new = label.copy()
-        np.minimum.at(new, pairs[:, 0], low)
-        np.minimum.at(new, pairs[:, 1], low)
-        new = new[new]
-        if np.array_equal(new, label):
-            break
-        label = new
-    return np.unique(label, return_inverse=True)[1].astype(np.int64)
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1].astype(np.int64)
 
 
 def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -105,9 +100,20 @@ def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 
 def _unique_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows ``(U, k)`` of non-negative int ``rows`` ``(L, k)``, each sorted, in
+    lexicographic order, and how often each occurs ``(U,)`` (``np.unique`` of one int64 key per row)."""
     if len(rows) == 0:
         return rows, np.zeros(0, np.int64)
-    return np.unique(np.sort(rows, axis=1), axis=0, return_counts=True)
+    rows = np.sort(np.asarray(rows, np.int64), axis=1)
+    base = int(rows.max()) + 1
+    key = rows[:, 0]
+    for col in range(1, rows.shape[1]):
+        key = key * base + rows[:, col]
+    keys, counts = np.unique(key, return_counts=True)
+    out = np.empty((len(keys), rows.shape[1]), np.int64)
+    for col in range(rows.shape[1] - 1, -1, -1):
+        keys, out[:, col] = np.divmod(keys, base)
+    return out, counts
 
 
 def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
