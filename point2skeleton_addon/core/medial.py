@@ -64,6 +64,9 @@ SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this 
 ROUND_SHARE = 0.5  # cover_gaps spends at most this share of its remaining spheres per round (7 rounds for 50)
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 _DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
+_LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a later entry is too deep
+# the samples inside_chord marches through: every other one, the last that may enter, and the last
+_MARCH = np.unique(np.r_[np.arange(0, RAY_SAMPLES, 2), max(_LAST_ENTRY, 0), RAY_SAMPLES - 1])
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
@@ -173,35 +176,40 @@ def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: floa
     entering it within ``MAX_ENTRY * diag``; NaN for a ray that does not enter.
 
     ``inside(x)`` maps ``(X, 3)`` points to ``(X,)`` bool. Depths are sampled geometrically from
-    ``MIN_DEPTH * diag`` to ``diag``, then the exit is bisected. The samples are taken depth by
-    depth (a few depths per call when few rays are left), each only for the rays still
-    undecided (not yet left, or still able to enter), and only the rays that count are bisected.
+    ``MIN_DEPTH * diag`` to ``diag``, every other one (``_MARCH``) until the ray leaves, then the
+    one skipped before the first sample outside, then the exit is bisected. The samples are
+    taken depth by depth (a few depths per call when few rays are left), each only for the rays
+    still undecided (not yet left, or still able to enter), and only the rays that count are
+    bisected.
     """
     q = len(origins)
     t = diag * _DEPTHS
-    last_entry = int(np.flatnonzero(t <= MAX_ENTRY * diag).max(initial=-1))  # a later entry is too deep
     entry = np.full(q, -1)
     exit_idx = np.full(q, RAY_SAMPLES - 1)  # the last sample, for a ray that never leaves
-    todo = np.arange(q if last_entry >= 0 else 0)
-    j = 0
-    while len(todo) and j < RAY_SAMPLES:
+    todo = np.arange(q if _LAST_ENTRY >= 0 else 0)
+    m = 0
+    while len(todo) and m < len(_MARCH):
         # a block of depths for the undecided rays, at least CHORD_BLOCK samples per call
-        depths = t[j : j + max(1, CHORD_BLOCK // len(todo))]
-        x = origins[todo][:, None] + depths[None, :, None] * directions[todo][:, None]
-        ins_block = inside(x.reshape(-1, 3)).reshape(len(todo), len(depths))
-        for col in range(len(depths)):
+        block = _MARCH[m : m + max(1, CHORD_BLOCK // len(todo))]
+        x = origins[todo][:, None] + t[block][None, :, None] * directions[todo][:, None]
+        ins_block = inside(x.reshape(-1, 3)).reshape(len(todo), len(block))
+        for col, j in enumerate(block):
             ins = ins_block[:, col]
             out = todo[~ins & (entry[todo] >= 0)]
             exit_idx[out] = j
-            entry[todo[ins & (entry[todo] < 0)]] = j
+            entry[todo[ins & (entry[todo] < 0) & (j <= _LAST_ENTRY)]] = j
             done = np.zeros(q, dtype=bool)
             done[out] = True
-            if j >= last_entry:
+            if j >= _LAST_ENTRY:
                 done[entry < 0] = True
             keep = ~done[todo]
             todo, ins_block = todo[keep], ins_block[keep]
-            j += 1
+            m += 1
     ok = np.flatnonzero(entry >= 0)
+    left = ok[(exit_idx[ok] - 1 > entry[ok]) & ~np.isin(exit_idx[ok] - 1, _MARCH)]
+    if len(left):  # the sample before the first one outside, where the march skipped it
+        earlier = ~inside(origins[left] + t[exit_idx[left] - 1][:, None] * directions[left])
+        exit_idx[left[earlier]] -= 1
     lo, hi = t[exit_idx[ok] - 1], t[exit_idx[ok]]
     for _ in range(BISECTIONS):
         if not len(ok):
