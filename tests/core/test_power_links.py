@@ -10,6 +10,7 @@ from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.geometry import nearest_distances
 from point2skeleton_addon.core.power_links import (
     crossing_pairs,
+    least_power,
     part_labels,
     power_links,
     sample_graph,
@@ -36,6 +37,17 @@ def test_crossing_triangles_are_found_and_neighbours_are_not():
     assert crossing_pairs(v, faces).tolist() == [[0, 1]]  # [1, 2, 6] shares vertices: not a crossing
     fan = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.6, 0.6, -1], [0.6, 0.6, 1]], float)
     assert crossing_pairs(fan, np.array([[0, 1, 2], [0, 3, 4]])).tolist() == [[0, 1]]  # one shared corner
+
+
+def test_the_least_power_spheres_are_found_through_the_lifted_tree():
+    """Spheres of very different radii: the least-power order, not the nearest centers."""
+    rng = np.random.default_rng(3)
+    c, r = rng.uniform(-1, 1, (40, 3)), rng.uniform(0.01, 0.6, 40)
+    s = rng.uniform(-1.2, 1.2, (500, 3))
+    power = ((s[:, None] - c[None]) ** 2).sum(-1) - r * r
+    np.testing.assert_array_equal(least_power(s, c, r, 3), np.argsort(power, axis=1)[:, :3])
+    nearest = np.argsort(((s[:, None] - c[None]) ** 2).sum(-1), axis=1)[:, 0]
+    assert (least_power(s, c, r, 1)[:, 0] != nearest).mean() > 0.1  # the radii matter
 
 
 def test_a_triangle_along_a_line_has_no_height():
