@@ -134,15 +134,14 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
     i, j = np.triu_indices(len(f), 1)
-    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
-    shared = same.any(2).sum(1)
-    keep = shared <= 1
-    i, j, same = i[keep], j[keep], same[keep]
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
     overlap = ((lo[i] <= hi[j]) & (lo[j] <= hi[i])).all(1)  # bounding boxes first
-    i, j, same = i[overlap], j[overlap], same[overlap]
+    i, j = i[overlap], j[overlap]
+    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
+    keep = same.any(2).sum(1) <= 1
+    i, j, same = i[keep], j[keep], same[keep]
     on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
     hit = np.zeros(len(i), dtype=bool)
     for a, b, on_a in ((i, j, on_i), (j, i, on_j)):
