@@ -74,14 +74,17 @@ def sample_graph(
 
 def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
     """Connected-component labels ``(n,)`` int64 (0, 1, ... in order of first node) of a graph
-    of ``n`` nodes with edges ``pairs`` ``(L, 2)`` (scipy's ``connected_components``, which
-    numbers them in that order)."""
+    of ``n`` nodes with edges ``pairs`` ``(L, 2)`` (scipy's ``connected_components``)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
     graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    return connected_components(graph, directed=False)[1].astype(np.int64)
+    label = connected_components(graph, directed=False)[1]
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[inverse.reshape(-1)]
 
 
 def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
