@@ -25,7 +25,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from .meshing import triangles
@@ -104,9 +103,20 @@ def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 
 def _unique_counts(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows ``(U, k)`` of non-negative int ``rows`` ``(L, k)``, each sorted, in
+    lexicographic order, and how often each occurs ``(U,)`` (``np.unique`` of one int64 key per row)."""
     if len(rows) == 0:
         return rows, np.zeros(0, np.int64)
-    return np.unique(np.sort(rows, axis=1), axis=0, return_counts=True)
+    rows = np.sort(np.asarray(rows, np.int64), axis=1)
+    base = int(rows.max()) + 1
+    key = rows[:, 0]
+    for col in range(1, rows.shape[1]):
+        key = key * base + rows[:, col]
+    keys, counts = np.unique(key, return_counts=True)
+    out = np.empty((len(keys), rows.shape[1]), np.int64)
+    for col in range(rows.shape[1] - 1, -1, -1):
+        keys, out[:, col] = np.divmod(keys, base)
+    return out, counts
 
 
 def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -127,15 +137,14 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
     i, j = np.triu_indices(len(f), 1)
-    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
-    shared = same.any(2).sum(1)
-    keep = shared <= 1
-    i, j, same = i[keep], j[keep], same[keep]
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
     overlap = ((lo[i] <= hi[j]) & (lo[j] <= hi[i])).all(1)  # bounding boxes first
-    i, j, same = i[overlap], j[overlap], same[overlap]
+    i, j = i[overlap], j[overlap]
+    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
+    keep = same.any(2).sum(1) <= 1
+    i, j, same = i[keep], j[keep], same[keep]
     on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
     hit = np.zeros(len(i), dtype=bool)
     for a, b, on_a in ((i, j, on_i), (j, i, on_j)):
@@ -164,6 +173,19 @@ def _segment_hits_triangle(p: np.ndarray, q: np.ndarray, tri: np.ndarray, eps: f
 LinkFilter = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
+def least_power(samples: np.ndarray, centers: np.ndarray, radii: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` spheres ``(N, 3)``, ``(N,)`` of least power ``|s - c|^2 - r^2`` at each sample
+    ``(M, 3)``: indices ``(M, k)``, least first. The power is a squared distance in 4D, to the
+    center lifted by ``sqrt(R^2 - r^2)`` (``R`` the largest radius) plus ``R^2``, so a KD-tree
+    of the lifted centers finds them."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    r = np.asarray(radii, np.float64)
+    lifted = np.column_stack([centers, np.sqrt(np.maximum(r.max(initial=0.0) ** 2 - r * r, 0.0))])
+    _, idx = cKDTree(lifted).query(np.column_stack([samples, np.zeros(len(samples))]), k=k)
+    return np.asarray(idx, np.int64).reshape(len(samples), k)
+
+
 def power_links(
     centers: np.ndarray,
     radii: np.ndarray,
@@ -182,9 +204,8 @@ def power_links(
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     s = np.asarray(samples, np.float64)
-    power = square_distance(s, c) - (r * r)[None]
-    k3 = min(3, len(c))
-    order = np.argsort(power, axis=1)[:, :k3]  # (M, 3) least power first
+    order = least_power(s, c, r, min(3, len(c)))  # (M, 3) least power first
+    k3 = order.shape[1]
     label = order[:, 0]
     pairs, near = sample_graph(s, normals, neighbours)
 
@@ -293,6 +314,9 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
     """Edges plus, within each connected part of the surface samples, the shortest link (gap
     between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
     part_of_sample = part_labels(samples, pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
@@ -305,18 +329,21 @@ def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
         return edges
     gap = np.linalg.norm(c[used_idx][:, None] - c[used_idx][None], axis=-1) - r[used_idx][:, None] - r[used_idx][None]
     gap[(pieces[:, None] == pieces[None]) | (part[used_idx][:, None] != part[used_idx][None])] = np.inf
-    best = nx.Graph()
     # The shortest link between every two pieces of one part, then a minimum spanning tree.
     flat = np.argsort(gap, axis=None)
     flat = flat[np.isfinite(gap.ravel()[flat])]
     a, b = np.unravel_index(flat, gap.shape)
     pa, pb = pieces[a], pieces[b]
-    key = np.minimum(pa, pb) * (pieces.max() + 1) + np.maximum(pa, pb)
-    _, first = np.unique(key, return_index=True)
-    for i in first:
-        best.add_edge(
-            int(pa[i]), int(pb[i]), weight=float(gap.ravel()[flat[i]]), link=(int(used_idx[a[i]]), int(used_idx[b[i]]))
-        )
-    joins = [d["link"] for _, _, d in nx.minimum_spanning_edges(best, data=True)]
-    extra = np.sort(np.array(joins, np.int64).reshape(-1, 2), axis=1)
+    k = int(pieces.max()) + 1
+    key = np.minimum(pa, pb) * k + np.maximum(pa, pb)
+    keys, first = np.unique(key, return_index=True)
+    joins = np.empty((0, 2), np.int64)
+    if len(keys):  # (none where every piece is a part of its own)
+        weight = gap.ravel()[flat[first]]
+        # shifted positive (a gap is negative where spheres overlap; a zero weight would be no edge)
+        graph = csr_matrix((weight - weight.min() + 1.0, (keys // k, keys % k)), shape=(k, k))
+        tree = minimum_spanning_tree(graph).tocoo()
+        pick = first[np.searchsorted(keys, tree.row.astype(np.int64) * k + tree.col)]
+        joins = np.column_stack([used_idx[a[pick]], used_idx[b[pick]]])
+    extra = np.sort(joins.astype(np.int64).reshape(-1, 2), axis=1)
     return np.unique(np.concatenate([edges.reshape(-1, 2), extra]), axis=0)
