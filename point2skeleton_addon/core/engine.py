@@ -141,7 +141,7 @@ def _oriented_cloud(prep: PreparedInput, centers: np.ndarray, radii: np.ndarray,
             OrientationWarning,
             stacklevel=3,
         )
-    return OrientedCloud.from_arrays(prep.points, found.normals, near)
+    return OrientedCloud.from_arrays(prep.points, found.normals, near, estimated=True)
 
 
 def skeletonize(

@@ -42,6 +42,7 @@ from .geometry import (
 )
 from .meshing import MIN_RADIUS, NormalizedSkeleton
 from .neighbours import Neighbours
+from .occlusion import Occlusion
 from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
@@ -64,6 +65,7 @@ CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small ca
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
+CLOSED_HIDDEN = 0.5  # share of the network's centers hidden from every view (occlusion) that makes a bare cloud closed
 
 
 @dataclass(frozen=True)
@@ -168,7 +170,9 @@ class OrientedCloud:
     """Surface samples ``(P, 3)`` with outward unit normals ``(P, 3)`` (zero where unknown) and
     the area ``(P,)`` each stands for; ``known`` ``(P,)`` marks the points with a normal,
     ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test;
-    ``neighbours`` is the points' nearest-neighbour search, when made. The medial depth below
+    ``neighbours`` is the points' nearest-neighbour search, when made. ``occlusion``: the
+    points' depth buffers (``occlusion.Occlusion``), made for a bare cloud, whose estimated
+    normals the inside and closedness tests then do not rest on alone. The medial depth below
     each known point (``medial_depth``) is kept once found: the cloud is not to be changed."""
 
     points: np.ndarray
@@ -177,23 +181,28 @@ class OrientedCloud:
     known: np.ndarray = field(init=False)
     diag: float = field(init=False)
     neighbours: Neighbours | None = None
+    occlusion: Occlusion | None = None
     _ball: np.ndarray = field(init=False, repr=False)
     _depth: np.ndarray = field(init=False, repr=False)
 
     @classmethod
     def from_arrays(
-        cls, points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None
+        cls, points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None, *, estimated: bool = False
     ) -> OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
         by the divergence theorem on the points' areas). ``neighbours``: the points' search
-        (``Neighbours.of(points)``), if already made."""
+        (``Neighbours.of(points)``), if already made. ``estimated``: the normals were estimated
+        (a bare cloud): the cloud gets its depth buffers (``occlusion``)."""
         p = np.asarray(points, np.float64)
         n = unitize(np.asarray(normals, np.float64))
         near = neighbours if neighbours is not None else Neighbours.of(p)
         areas = point_areas(p, neighbours=near)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
-        return cls(p, n, areas, neighbours=near)
+        occlusion = None
+        if estimated and len(p) >= 4:
+            occlusion = Occlusion.of(p, float(np.median(np.sqrt(8 * areas / np.pi))))  # point_areas: pi r8^2 / 8
+        return cls(p, n, areas, neighbours=near, occlusion=occlusion)
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
@@ -203,8 +212,12 @@ class OrientedCloud:
         self._depth = np.full(int(self.known.sum()), -1.0)  # negative: not computed yet (NaN: no depth)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
-        """``(X,)`` bool: points ``(X, 3)`` inside the surface (winding number > 0.5)."""
-        return self._winding(x) > 0.5
+        """``(X,)`` bool: points ``(X, 3)`` inside the surface: winding number > 0.5 and, with
+        ``occlusion``, hidden from every view (``Occlusion.hidden``)."""
+        inside = self._winding(x) > 0.5
+        if self.occlusion is not None and inside.any():
+            inside[inside] = self.occlusion.hidden(np.asarray(x).reshape(-1, 3)[inside])
+        return inside
 
     def ball_radius(self, foot: np.ndarray) -> np.ndarray:
         """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
@@ -241,14 +254,20 @@ class OrientedCloud:
             self._depth[missing] = depth
         return self._depth[foot]
 
-    def closed(self) -> bool:
+    def closed(self, centers: np.ndarray | None = None) -> bool:
         """Whether the points sample a closed surface: just outside them (``CLOSED_REACH`` point
         spacings along their normals) the winding number of a closed surface is 0, that of an
         open sheet (a plane, a shell) about -1/2. Closed when the median there is below
         ``CLOSED_OUTSIDE`` in magnitude: probed a block at a time, until more than half of
-        them are on one side."""
+        them are on one side. With ``occlusion`` and the network's ``centers`` ``(N, 3)``, also
+        closed when at least ``CLOSED_HIDDEN`` of them are hidden from every view: the winding
+        number of estimated normals is noisy where many are wrong, while the spheres of an open
+        sheet lie beside it, in sight."""
         if self.known.sum() < 4:
             return False
+        if self.occlusion is not None and centers is not None and len(centers):
+            if self.occlusion.hidden(np.asarray(centers, np.float64)).mean() >= CLOSED_HIDDEN:
+                return True
         spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
         probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
         m, below, above, values = len(probe), 0, 0, []
@@ -405,7 +424,7 @@ def refine(
     linked the same way.
     """
     with timed(timings, "refine"):
-        closed = cloud.closed()
+        closed = cloud.closed(centers)
         if closed:
             c = medial_refine(centers, cloud).centers
             inside = cloud.inside(c)

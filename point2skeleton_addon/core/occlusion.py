@@ -1,0 +1,121 @@
+"""A normal-free inside test: along how many directions a point can be seen past a point cloud.
+
+A point inside a closed surface is hidden from every direction: along any ray leaving it some
+surface sample lies in front of it. A point in a concavity (between a chair's legs, in a mug's
+cavity) or beside an open sheet is seen along some directions. The test needs no normals, so it
+holds where a bare cloud's estimated orientation fails (thin parts whose two sides got the same
+sign, a cloud whose winding number is too noisy to say whether it is closed).
+
+The points are splatted, discs of ``SPLAT`` median spacings, into orthographic depth buffers
+seen from ``VIEWS`` directions spread over the sphere, each kept twice, dilated by the disc once
+when built: the nearest and the farthest depth within a splat radius of each cell. A query is
+then one lookup per buffer: seen along ``+d`` where nothing is nearer to that view's camera,
+along ``-d`` where nothing is farther; 2 ``VIEWS`` ray directions in all, each a ray one splat
+radius wide. Inside (``Occlusion.hidden``): seen along at most ``SEEN`` of them.
+
+Limits: it cannot tell an enclosed cavity from the solid; a hole in the sample wider than a
+splat lets a ray through; and a point closer to the surface than about a splat radius times the
+sine of the angle to the nearest view is hidden by its own sheet's tilted splats, so it does not
+separate the two sides of a surface at less than a spacing from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+VIEWS = 32  # view directions (a Fibonacci sphere); each gives two ray directions
+SPLAT = 1.0  # disc radius of a point in the depth buffers, in median spacings
+CELLS_PER_SPLAT = 2  # depth-buffer cells per splat radius
+MAX_CELLS = 192  # depth-buffer side, at most
+SEEN = 0  # a point seen along more of the 2 VIEWS directions than this is outside
+
+
+def view_directions(n: int) -> np.ndarray:
+    """``(n, 3)`` unit directions spread evenly over the sphere (a Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    r = np.sqrt(1 - z * z)
+    phi = np.pi * (1 + 5**0.5) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+
+
+def _dilate(buffer: np.ndarray, reach: int, nearest: bool) -> np.ndarray:
+    """The min (``nearest``) or max of ``buffer`` ``(V, S, S)`` over the disc of radius
+    ``reach + 0.5`` cells around each cell: one shifted copy per disc cell."""
+    pick = np.minimum if nearest else np.maximum
+    v, s, _ = buffer.shape
+    padded = np.full((v, s + 2 * reach, s + 2 * reach), np.inf if nearest else -np.inf, buffer.dtype)
+    padded[:, reach : reach + s, reach : reach + s] = buffer
+    out = buffer.copy()
+    for dx in range(-reach, reach + 1):  # a loop over the disc's cells (21 for reach 2), not over points
+        for dy in range(-reach, reach + 1):
+            if (dx or dy) and dx * dx + dy * dy <= (reach + 0.5) ** 2:
+                pick(out, padded[:, reach + dx : reach + dx + s, reach + dy : reach + dy + s], out=out)
+    return out
+
+
+@dataclass(frozen=True)
+class Occlusion:
+    """Depth buffers of a point cloud seen from ``views`` ``(V, 3)`` (the camera of view ``v``
+    looks from ``+inf * views[v]``). ``frame`` ``(3, 3V)`` maps a point to its two image
+    coordinates and its depth ``-x . views[v]`` in every view (V columns each), ``origin``
+    ``(2, V)`` is each image's corner, ``cell`` the cell size and ``side`` the buffers' side;
+    ``near`` and ``far`` ``(V * side * side,)`` float32 hold the nearest and the farthest depth
+    within a splat radius of each cell (+inf / -inf where there is none)."""
+
+    views: np.ndarray
+    frame: np.ndarray
+    origin: np.ndarray
+    cell: float
+    side: int
+    near: np.ndarray
+    far: np.ndarray
+
+    @classmethod
+    def of(cls, points: np.ndarray, spacing: float, views: int = VIEWS) -> Occlusion:
+        """The buffers of points ``(P, 3)`` whose median spacing (distance to the 8th nearest
+        point) is ``spacing``."""
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        d = view_directions(views)
+        helper = np.where(np.abs(d[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
+        t1 = np.cross(d, helper)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        frame = np.concatenate([t1, np.cross(d, t1), -d]).T  # (3, 3V)
+        radius = SPLAT * spacing
+        extent = float(np.ptp(p, axis=0).max()) * 1.75  # the widest projection of the bounding box
+        cell = max(radius / CELLS_PER_SPLAT, extent / MAX_CELLS, 1e-12)
+        reach = max(1, round(radius / cell))
+        image = p @ frame  # (P, 3V)
+        origin = np.stack([image[:, :views].min(0), image[:, views : 2 * views].min(0)]) - reach * cell
+        ix = ((image[:, :views] - origin[0]) / cell).astype(np.int64)  # a margin of reach cells
+        iy = ((image[:, views : 2 * views] - origin[1]) / cell).astype(np.int64)
+        side = int(max(ix.max(), iy.max())) + 1 + reach
+        flat = ((np.arange(views) * side + ix) * side + iy).ravel()
+        depth = image[:, 2 * views :].astype(np.float32).ravel()
+        near = np.full(views * side * side, np.inf, np.float32)
+        far = np.full(views * side * side, -np.inf, np.float32)
+        np.minimum.at(near, flat, depth)
+        np.maximum.at(far, flat, depth)
+        shape = (views, side, side)
+        near = _dilate(near.reshape(shape), reach, nearest=True).ravel()
+        far = _dilate(far.reshape(shape), reach, nearest=False).ravel()
+        return cls(d, frame, origin, cell, side, near, far)
+
+    def seen(self, x: np.ndarray) -> np.ndarray:
+        """``(X,)`` int: of the ``2 V`` ray directions, how many leave each point ``(X, 3)``
+        without passing within a splat radius of a sample (0: hidden from everywhere)."""
+        q = np.asarray(x, np.float64).reshape(-1, 3)
+        v = len(self.views)
+        image = q @ self.frame
+        ix = np.floor((image[:, :v] - self.origin[0]) / self.cell).astype(np.int64)
+        iy = np.floor((image[:, v : 2 * v] - self.origin[1]) / self.cell).astype(np.int64)
+        on = (ix >= 0) & (ix < self.side) & (iy >= 0) & (iy < self.side)  # off the image, nothing is in front
+        flat = (np.arange(v) * self.side + np.where(on, ix, 0)) * self.side + np.where(on, iy, 0)
+        depth = image[:, 2 * v :]
+        return 2 * v - ((self.near[flat] < depth) & on).sum(1) - ((self.far[flat] > depth) & on).sum(1)
+
+    def hidden(self, x: np.ndarray) -> np.ndarray:
+        """``(X,)`` bool: points ``(X, 3)`` seen along at most ``SEEN`` directions."""
+        return self.seen(x) <= SEEN
