@@ -22,7 +22,9 @@ one. A move that does not land inside the surface and the bounding box is not ma
 Then ``inside_links`` drops the faces and edges that cross empty space, and ``cover_gaps`` /
 ``link_new_spheres`` add inscribed balls where no sphere reaches the surface (a thin part the
 network left empty) and link them in. ``OrientedCloud`` holds the oriented points and their
-winding-number inside test for all of these.
+winding-number inside test for all of these; for a bare cloud, whose normals were estimated,
+the test also asks the point to be hidden from every view of the points' depth buffers
+(``occlusion``), which wrong signs do not fool.
 """
 
 from __future__ import annotations
@@ -419,7 +421,8 @@ def refine(
     the nearest surface sample (the maximal ball inside the surface at that center, so no
     sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
     the surface (``power_links.power_links``), without the links that leave it
-    (``inside_links``). An open or flat surface (a plane, a shell) is its own medial surface:
+    (``inside_links``). Closed or not is ``OrientedCloud.closed`` (given the network's centers,
+    for a bare cloud's occlusion test). An open or flat surface (a plane, a shell) is its own medial surface:
     its spheres are N evenly spread surface samples (the first of the farthest-point order),
     linked the same way.
     """
