@@ -21,7 +21,7 @@ separate the two sides of a surface at less than a spacing from it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,19 +59,23 @@ def _dilate(buffer: np.ndarray, reach: int, nearest: bool) -> np.ndarray:
 @dataclass(frozen=True)
 class Occlusion:
     """Depth buffers of a point cloud seen from ``views`` ``(V, 3)`` (the camera of view ``v``
-    looks from ``+inf * views[v]``). ``frame`` ``(3, 3V)`` maps a point to its two image
-    coordinates and its depth ``-x . views[v]`` in every view (V columns each), ``origin``
-    ``(2, V)`` is each image's corner, ``cell`` the cell size and ``side`` the buffers' side;
-    ``near`` and ``far`` ``(V * side * side,)`` float32 hold the nearest and the farthest depth
-    within a splat radius of each cell (+inf / -inf where there is none)."""
+    looks from ``+inf * views[v]``). ``frame`` ``(3, 3V)`` and ``shift`` ``(3V,)`` map a point
+    ``x`` to ``x @ frame + shift``: its two image coordinates in cells, counted from a border
+    cell, and its depth ``-x . views[v]`` in every view (V columns each); ``side`` is the
+    buffers' side, border included. ``near`` and ``far`` ``(V * side * side,)`` float32 hold the
+    nearest and the farthest depth within a splat radius of each cell (+inf / -inf where there
+    is none, as on the border, where every point off the image lands)."""
 
     views: np.ndarray
     frame: np.ndarray
-    origin: np.ndarray
-    cell: float
+    shift: np.ndarray
     side: int
     near: np.ndarray
     far: np.ndarray
+    _base: np.ndarray = field(init=False, repr=False)  # (V,) each view's first cell
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_base", np.arange(len(self.views)) * (self.side * self.side))
 
     @classmethod
     def of(cls, points: np.ndarray, spacing: float, views: int = VIEWS) -> Occlusion:
@@ -82,16 +86,18 @@ class Occlusion:
         helper = np.where(np.abs(d[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
         t1 = np.cross(d, helper)
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        frame = np.concatenate([t1, np.cross(d, t1), -d]).T  # (3, 3V)
         radius = SPLAT * spacing
         extent = float(np.ptp(p, axis=0).max()) * 1.75  # the widest projection of the bounding box
         cell = max(radius / CELLS_PER_SPLAT, extent / MAX_CELLS, 1e-12)
         reach = max(1, round(radius / cell))
-        image = p @ frame  # (P, 3V)
-        origin = np.stack([image[:, :views].min(0), image[:, views : 2 * views].min(0)]) - reach * cell
-        ix = ((image[:, :views] - origin[0]) / cell).astype(np.int64)  # a margin of reach cells
-        iy = ((image[:, views : 2 * views] - origin[1]) / cell).astype(np.int64)
-        side = int(max(ix.max(), iy.max())) + 1 + reach
+        frame = np.concatenate([t1 / cell, np.cross(d, t1) / cell, -d]).T  # (3, 3V): cells, cells, depth
+        image = p @ frame
+        # the points' cells start at 1 + reach: a border cell, then a margin of reach cells for the splats
+        shift = np.concatenate([1 + reach - image[:, : 2 * views].min(0), np.zeros(views)])
+        image += shift
+        cells = np.maximum(image[:, : 2 * views].astype(np.int64), 1 + reach)  # rounding may put the first below
+        ix, iy = cells[:, :views], cells[:, views:]
+        side = int(max(ix.max(), iy.max())) + 2 + reach
         flat = ((np.arange(views) * side + ix) * side + iy).ravel()
         depth = image[:, 2 * views :].astype(np.float32).ravel()
         near = np.full(views * side * side, np.inf, np.float32)
@@ -101,20 +107,24 @@ class Occlusion:
         shape = (views, side, side)
         near = _dilate(near.reshape(shape), reach, nearest=True).ravel()
         far = _dilate(far.reshape(shape), reach, nearest=False).ravel()
-        return cls(d, frame, origin, cell, side, near, far)
+        return cls(d, frame, shift, side, near, far)
 
     def seen(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` int: of the ``2 V`` ray directions, how many leave each point ``(X, 3)``
         without passing within a splat radius of a sample (0: hidden from everywhere)."""
         q = np.asarray(x, np.float64).reshape(-1, 3)
-        v = len(self.views)
+        v, side = len(self.views), self.side
         image = q @ self.frame
-        ix = np.floor((image[:, :v] - self.origin[0]) / self.cell).astype(np.int64)
-        iy = np.floor((image[:, v : 2 * v] - self.origin[1]) / self.cell).astype(np.int64)
-        on = (ix >= 0) & (ix < self.side) & (iy >= 0) & (iy < self.side)  # off the image, nothing is in front
-        flat = (np.arange(v) * self.side + np.where(on, ix, 0)) * self.side + np.where(on, iy, 0)
+        image += self.shift
+        cells = image[:, : 2 * v]
+        np.maximum(cells, 0, out=cells)  # off the image: the border (np.clip costs more per call)
+        np.minimum(cells, side - 1, out=cells)
+        index = cells.astype(np.int64)
+        flat = index[:, :v] * side
+        flat += index[:, v:]
+        flat += self._base
         depth = image[:, 2 * v :]
-        return 2 * v - ((self.near[flat] < depth) & on).sum(1) - ((self.far[flat] > depth) & on).sum(1)
+        return 2 * v - (self.near[flat] < depth).sum(1) - (self.far[flat] > depth).sum(1)
 
     def hidden(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` seen along at most ``SEEN`` directions."""
