@@ -142,7 +142,7 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
             OrientationWarning,
             stacklevel=3,
         )
-    return OrientedCloud.from_arrays(prep.points, found.normals, near)
+    return OrientedCloud.from_arrays(prep.points, found.normals, near, estimated=True)
 
 
 def skeletonize(
