@@ -68,6 +68,16 @@ def test_a_bare_capsule_has_its_spheres_on_the_axis():
     assert np.median(np.abs(s.radii - 0.25)) < 0.1 * 0.25
 
 
+def test_a_thin_bare_capsule_sampled_unevenly_has_no_sphere_off_its_axis():
+    """Random surface samples clump: a point beside a gap is far from its neighbours' centroid along
+    the surface, which must not make that offset its normal (a sphere then sat 0.5-0.7 radii off the
+    axis of a capsule 5 spacings thick, a spur)."""
+    for seed in (0, 2, 3):
+        pts, _ = mesh_samples(trimesh.creation.capsule(height=1.36, radius=0.12, count=[48, 48]), 2000, seed=seed)
+        s = skeletonize(pts)
+        assert np.hypot(s.centers[:, 0], s.centers[:, 1]).max() < 0.35 * 0.12
+
+
 def test_a_bare_u_shape_has_its_spheres_in_its_arms():
     pts, _ = mesh_samples(u_shape(), 2000)
     s = skeletonize(pts)
