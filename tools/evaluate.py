@@ -68,6 +68,19 @@ def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
     return winding_number(centers, points, normals) > 0.5
 
 
+def inner_side(centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 6, votes: int = 4) -> np.ndarray:
+    """``(N,)`` True for centers on the inner side (against the normal) of at least ``votes`` of
+    their ``k`` nearest points: a local inside test that still holds in a part thinner than the
+    point spacing, where the winding number of a sparse sample falls below 0.5. Used to tell, among
+    the centers ``centers_inside`` calls outside, those in thin parts from those on the wrong side."""
+    from scipy.spatial import cKDTree
+
+    _, near = cKDTree(points).query(centers, k=min(k, len(points)))
+    near = np.asarray(near).reshape(len(centers), -1)
+    behind = ((np.asarray(centers)[:, None] - points[near]) * normals[near]).sum(-1) < 0
+    return behind.sum(1) >= min(votes, near.shape[1])
+
+
 def evaluate_shape(
     points: np.ndarray,
     normals: np.ndarray,
@@ -103,6 +116,7 @@ def evaluate_shape(
     n = skel.num_vertices
     count, isolated = metrics.pieces(skel)
     inside = centers_inside(skel.centers, points, normals)
+    outside_inner = int((~inside & inner_side(skel.centers, points, normals)).sum())
     crossing = metrics.crossing_triangles(skel.centers, skel.faces)
     fit = metrics.sphere_fit(
         skel.centers,
@@ -121,6 +135,8 @@ def evaluate_shape(
         "poke": fit["poke"],
         "ratio": fit["ratio"],
         "inside": fit["inside"],
+        "outside": int((~inside).sum()),
+        "outside_inner": outside_inner,
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
@@ -230,7 +246,9 @@ def main(argv=None) -> None:
         f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
         f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
         f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
-        f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated"
+        f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated; "
+        f"of the centers outside, {a['outside_inner'] / max(a['outside'], 1e-12):.0%} on the inner side of "
+        "4 of their 6 nearest points (in a part thinner than the winding number resolves)"
     )
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))

@@ -214,3 +214,21 @@ def test_trivial_baseline_spheres_touch_the_cloud_and_spread_over_it():
     nearest = np.linalg.norm(skel.centers[:, None] - points[None], axis=-1).min(1)
     assert np.allclose(skel.radii, nearest, atol=1e-6)
     assert (np.linalg.norm(skel.centers, axis=1) < 1).all()  # the mean of a cap lies inside the sphere
+
+
+def test_inner_side_holds_in_a_plate_thinner_than_the_spacing():
+    """evaluate.inner_side: the mid-plane of a plate 0.01 thick, sampled 0.05 apart on both faces,
+    is on the inner side of its nearest points; a point 0.02 above it is not; so is a sphere's center
+    and not a point outside it."""
+    import evaluate
+
+    g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
+    top = np.column_stack([g, np.full(len(g), 0.005)])
+    bottom = np.column_stack([g + 0.025, np.full(len(g), -0.005)])
+    pts = np.vstack([top, bottom])
+    nrm = np.vstack([np.tile([0, 0, 1.0], (len(g), 1)), np.tile([0, 0, -1.0], (len(g), 1))])
+    got = evaluate.inner_side(np.array([[0.01, 0.02, 0.0], [0.01, 0.02, 0.02]]), pts, nrm)
+    assert got.tolist() == [True, False]
+    sphere = trimesh.creation.icosphere(3)
+    got = evaluate.inner_side(np.array([[0.0, 0, 0], [0, 0, 1.2]]), sphere.vertices, sphere.vertex_normals)
+    assert got.tolist() == [True, False]
