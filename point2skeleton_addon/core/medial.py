@@ -260,10 +260,10 @@ class OrientedCloud:
         areas = point_areas(p, neighbours=near)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
-        occlusion = None
+        cloud = cls(p, n, areas, neighbours=near)
         if estimated and len(p) >= 4:
-            occlusion = Occlusion.of(p, float(np.median(np.sqrt(8 * areas / np.pi))))  # point_areas: pi r8^2 / 8
-        return cls(p, n, areas, neighbours=near, occlusion=occlusion)
+            cloud.occlusion = Occlusion.of(p, cloud.spacing)
+        return cloud
 
     def __post_init__(self) -> None:
         self.known = np.abs(self.normals).sum(1) > 0
@@ -271,6 +271,11 @@ class OrientedCloud:
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
         self._ball = np.full(int(self.known.sum()), np.nan)  # NaN: not computed yet (a radius is never NaN)
         self._depth = np.full(int(self.known.sum()), -1.0)  # negative: not computed yet (NaN: no depth)
+
+    @property
+    def spacing(self) -> float:
+        """Median distance from a point to its 8th nearest (``point_areas`` is pi r8^2 / 8)."""
+        return float(np.median(np.sqrt(8 * self.areas / np.pi)))
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface: winding number > 0.5 and, with
@@ -338,8 +343,7 @@ class OrientedCloud:
         if self.occlusion is not None and centers is not None and len(centers):
             if self.occlusion.hidden(np.asarray(centers, np.float64)).mean() >= CLOSED_HIDDEN:
                 return True
-        spacing = float(np.median(np.sqrt(8 * self.areas / np.pi)))  # point_areas: pi r8^2 / 8
-        probe = self.points[self.known] + CLOSED_REACH * spacing * self.normals[self.known]
+        probe = self.points[self.known] + CLOSED_REACH * self.spacing * self.normals[self.known]
         m, below, above, values = len(probe), 0, 0, []
         for start in range(0, m, CLOSED_BLOCK):
             w = np.abs(self._winding(probe[start : start + CLOSED_BLOCK]))

@@ -41,6 +41,23 @@ def view_directions(n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
 
 
+def image_axes(views: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two unit axes ``(V, 3)`` each of the image planes of orthographic views ``(V, 3)``
+    (perpendicular to the view and to each other)."""
+    helper = np.where(np.abs(views[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
+    t1 = np.cross(views, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(views, t1)
+
+
+def cell_size(points: np.ndarray, radius: float, max_cells: int) -> float:
+    """Side of a depth-buffer cell for points ``(P, 3)`` splatted as discs of ``radius``:
+    ``CELLS_PER_SPLAT`` cells per radius, or coarser so that any view of the bounding box fits
+    in ``max_cells`` cells across."""
+    extent = float(np.ptp(points, axis=0).max()) * 1.75  # the widest projection of the bounding box
+    return max(radius / CELLS_PER_SPLAT, extent / max_cells, 1e-12)
+
+
 def _dilate(buffer: np.ndarray, reach: int, nearest: bool) -> np.ndarray:
     """The min (``nearest``) or max of ``buffer`` ``(V, S, S)`` over the disc of radius
     ``reach + 0.5`` cells around each cell: one shifted copy per disc cell."""
@@ -83,14 +100,11 @@ class Occlusion:
         point) is ``spacing``."""
         p = np.asarray(points, np.float64).reshape(-1, 3)
         d = view_directions(views)
-        helper = np.where(np.abs(d[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
-        t1 = np.cross(d, helper)
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t1, t2 = image_axes(d)
         radius = SPLAT * spacing
-        extent = float(np.ptp(p, axis=0).max()) * 1.75  # the widest projection of the bounding box
-        cell = max(radius / CELLS_PER_SPLAT, extent / MAX_CELLS, 1e-12)
+        cell = cell_size(p, radius, MAX_CELLS)
         reach = max(1, round(radius / cell))
-        frame = np.concatenate([t1 / cell, np.cross(d, t1) / cell, -d]).T  # (3, 3V): cells, cells, depth
+        frame = np.concatenate([t1 / cell, t2 / cell, -d]).T  # (3, 3V): cells, cells, depth
         image = p @ frame
         # the points' cells start at 1 + reach: a border cell, then a margin of reach cells for the splats
         shift = np.concatenate([1 + reach - image[:, : 2 * views].min(0), np.zeros(views)])

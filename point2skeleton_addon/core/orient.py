@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .neighbours import Neighbours
+from .occlusion import cell_size, image_axes, view_directions
 
 NEIGHBOURS = 16
 SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
@@ -57,7 +58,6 @@ LAPLACE_OFFSET = 0.5  # local spacings of offset from the centroid that make the
 RIM_PLANAR = 0.02  # smallest / middle spread below this: a plane or a gently curved patch, whose axis stays
 VIEWS = 64  # view directions of the visibility vote (a Fibonacci sphere)
 SPLAT = 0.6  # disc radius of a point in the depth buffers, in median spacings
-CELLS_PER_SPLAT = 2  # depth-buffer cells per splat radius
 MAX_CELLS = 256  # depth-buffer side, at most
 DEPTH_SLACK = 0.2  # splat radii: a point this little behind the nearest one is still seen
 VIEW_CONE = 0.5  # cosine: the views within 60 degrees of +u or -u vote
@@ -101,27 +101,14 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     return index, spacing, centroid, axis
 
 
-def _view_directions(n: int) -> np.ndarray:
-    """``(n, 3)`` unit directions spread evenly over the sphere (a Fibonacci lattice)."""
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    r = np.sqrt(1 - z * z)
-    phi = np.pi * (1 + 5**0.5) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
-
-
 def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndarray:
     """``(P,)`` vote in [-1, 1]: the share of the views around ``+axis`` that see each point minus
     that of the views around ``-axis``, relative to the larger share (depth buffers of splatted
     points, module docstring)."""
-    views = _view_directions(VIEWS)  # the camera looks from +inf * d; depth is -p . d
-    helper = np.where(np.abs(views[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))
-    t1 = np.cross(views, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(views, t1)
+    views = view_directions(VIEWS)  # the camera looks from +inf * d; depth is -p . d
+    t1, t2 = image_axes(views)
     radius = SPLAT * float(np.median(spacing))
-    extent = float(np.ptp(p, axis=0).max()) * 1.75  # the widest projection of the bounding box
-    cell = max(radius / CELLS_PER_SPLAT, extent / MAX_CELLS, 1e-12)
+    cell = cell_size(p, radius, MAX_CELLS)
     x, y, depth = p @ t1.T, p @ t2.T, -(p @ views.T)  # (P, V)
     reach = round(radius / cell)
     ix = np.floor((x - x.min(0)) / cell).astype(np.int64) + reach  # a margin of reach cells
