@@ -44,8 +44,9 @@ class Neighbours:
 
     def first(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Indices and distances ``(P, k')`` of each point's ``k' = min(k, P)`` nearest
-        (itself included), searching again if more were asked for than were found."""
+        (itself included), searching the same tree again if more were asked for than were found."""
         if k > self.index.shape[1] and self.index.shape[1] < len(self.points):
-            again = Neighbours.of(self.points, k)
-            return again.index, again.distance
+            k = min(k, len(self.points))
+            distance, index = self.tree.query(self.points, k=k)
+            return np.asarray(index, np.int64).reshape(-1, k), np.asarray(distance).reshape(-1, k)
         return self.index[:, :k], self.distance[:, :k]
