@@ -11,8 +11,10 @@ Per category, laid out like the paper's Table 1, two reconstruction metrics side
 
 Then the defects a user sees (``metrics``): connected pieces, isolated spheres, share of
 spheres poking out of the surface by more than 2 % of the diagonal, median r / dist(center,
-surface) (1.0: maximal inscribed ball), centers inside the surface (generalized winding number
-of the oriented input points), curve-edge share, shapes with crossing triangles; and the checks
+surface) (1.0: maximal inscribed ball), centers inside the surface (``centers_inside``: the
+generalized winding number of the oriented input points, or behind each of the 8 nearest points in
+a part thinner than the spacing; the winding number alone is printed too), curve-edge share,
+shapes with crossing triangles; and the checks
 of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
 the envelope's watertight pass rate. The surface is the data's points and normals.
 
@@ -58,27 +60,38 @@ PAPER = {  # Table 1, "Ours"
 }
 
 
-def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """``(N,)`` True for centers inside the oriented point cloud: generalized winding number > 0.5.
+THIN_NEAREST = 8  # a center behind every one of its 8 nearest samples is inside, whatever the winding number
 
-    On the validation shapes this test calls 97.5 % of points 0.01 inside the surface (along the
-    data's normals) inside and 99.9 % of points 0.01 outside it outside; a vote of the 8 nearest
-    normals gets only 95 % of the inside ones right on thin parts.
-    """
+
+def winding_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` True where the generalized winding number of the oriented points exceeds 0.5: the
+    test of a closed surface, blind in parts thinner than the point spacing (there the dipole sum
+    of a sparse sample stays well below 1: ``tools/validate_inside_test.py``)."""
     return winding_number(centers, points, normals) > 0.5
 
 
-def inner_side(centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = 6, votes: int = 4) -> np.ndarray:
-    """``(N,)`` True for centers on the inner side (against the normal) of at least ``votes`` of
-    their ``k`` nearest points: a local inside test that still holds in a part thinner than the
-    point spacing, where the winding number of a sparse sample falls below 0.5. Used to tell, among
-    the centers ``centers_inside`` calls outside, those in thin parts from those on the wrong side."""
+def behind_nearest(centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = THIN_NEAREST) -> np.ndarray:
+    """``(N,)`` True for centers behind (against the normal) every one of their ``k`` nearest
+    points: between the two sampled faces of a thin part, and deep in a thick one."""
     from scipy.spatial import cKDTree
 
     _, near = cKDTree(points).query(centers, k=min(k, len(points)))
     near = np.asarray(near).reshape(len(centers), -1)
-    behind = ((np.asarray(centers)[:, None] - points[near]) * normals[near]).sum(-1) < 0
-    return behind.sum(1) >= min(votes, near.shape[1])
+    return (((np.asarray(centers)[:, None] - points[near]) * normals[near]).sum(-1) < 0).all(1)
+
+
+def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` True for centers inside the surface sampled by the oriented points: winding
+    number > 0.5 (``winding_inside``) or behind each of the 8 nearest points (``behind_nearest``).
+
+    Checked on shapes whose inside is exact (``tools/validate_inside_test.py``: plates and
+    ellipsoids 0.1 to 3 spacings thick, rods, a sphere, a torus; 2000 samples): it calls 99.9 % of
+    their medial points inside (99 % on the worst shape) and 99.7 % of points a quarter to one
+    spacing outside a thin part outside (98 % worst); the winding number alone calls 72 % of the
+    medial points inside (14 % in a plate a tenth of a spacing thick), the old vote of 4 of the 6
+    nearest normals 89 % of the outside points outside (66 % worst).
+    """
+    return winding_inside(centers, points, normals) | behind_nearest(centers, points, normals)
 
 
 def evaluate_shape(
@@ -116,7 +129,6 @@ def evaluate_shape(
     n = skel.num_vertices
     count, isolated = metrics.pieces(skel)
     inside = centers_inside(skel.centers, points, normals)
-    outside_inner = int((~inside & inner_side(skel.centers, points, normals)).sum())
     crossing = metrics.crossing_triangles(skel.centers, skel.faces)
     fit = metrics.sphere_fit(
         skel.centers,
@@ -135,8 +147,7 @@ def evaluate_shape(
         "poke": fit["poke"],
         "ratio": fit["ratio"],
         "inside": fit["inside"],
-        "outside": int((~inside).sum()),
-        "outside_inner": outside_inner,
+        "winding_inside": float(winding_inside(skel.centers, points, normals).mean()),
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
@@ -228,17 +239,16 @@ def main(argv=None) -> None:
             f"{t['authors_hd']:.4f} | {ph:.4f} |"
         )
     print(
-        "\n| category | pieces | isolated | poke out | r / d (median) | inside | curve edges | crossing | "
-        "crossing pairs | watertight | s / shape |"
+        "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | curve edges | "
+        "crossing | crossing pairs | watertight | s / shape |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
-            f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['crossing_pairs']:.1f} | "
-            f"{t['watertight']:.1%} | "
-            f"{t['seconds']:.2f} |"
+            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | "
+            f"{t['crossing_pairs']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
         )
     a = table["all shapes"]
     print(
@@ -247,8 +257,7 @@ def main(argv=None) -> None:
         f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
         f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
         f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated; "
-        f"of the centers outside, {a['outside_inner'] / max(a['outside'], 1e-12):.0%} on the inner side of "
-        "4 of their 6 nearest points (in a part thinner than the winding number resolves)"
+        f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing)"
     )
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))

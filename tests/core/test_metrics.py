@@ -216,10 +216,10 @@ def test_trivial_baseline_spheres_touch_the_cloud_and_spread_over_it():
     assert (np.linalg.norm(skel.centers, axis=1) < 1).all()  # the mean of a cap lies inside the sphere
 
 
-def test_inner_side_holds_in_a_plate_thinner_than_the_spacing():
-    """evaluate.inner_side: the mid-plane of a plate 0.01 thick, sampled 0.05 apart on both faces,
-    is on the inner side of its nearest points; a point 0.02 above it is not; so is a sphere's center
-    and not a point outside it."""
+def test_centers_inside_holds_in_a_plate_thinner_than_the_spacing():
+    """evaluate.centers_inside: the mid-plane of a plate 0.01 thick, sampled 0.05 apart on both
+    faces, is inside, where the winding number of the sparse sample alone calls it outside; points
+    0.0125 and 0.02 above the plate are outside; so are a sphere's center and a point outside it."""
     import evaluate
 
     g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
@@ -227,8 +227,9 @@ def test_inner_side_holds_in_a_plate_thinner_than_the_spacing():
     bottom = np.column_stack([g + 0.025, np.full(len(g), -0.005)])
     pts = np.vstack([top, bottom])
     nrm = np.vstack([np.tile([0, 0, 1.0], (len(g), 1)), np.tile([0, 0, -1.0], (len(g), 1))])
-    got = evaluate.inner_side(np.array([[0.01, 0.02, 0.0], [0.01, 0.02, 0.02]]), pts, nrm)
-    assert got.tolist() == [True, False]
+    q = np.array([[0.01, 0.02, 0.0], [0.03, 0.01, 0.0], [0.01, 0.02, 0.0175], [0.03, 0.01, 0.025]])
+    assert evaluate.centers_inside(q, pts, nrm).tolist() == [True, True, False, False]
+    assert not evaluate.winding_inside(q[:2], pts, nrm).any()  # the dipole sum is blind below the spacing
     sphere = trimesh.creation.icosphere(3)
-    got = evaluate.inner_side(np.array([[0.0, 0, 0], [0, 0, 1.2]]), sphere.vertices, sphere.vertex_normals)
+    got = evaluate.centers_inside(np.array([[0.0, 0, 0], [0, 0, 1.2]]), sphere.vertices, sphere.vertex_normals)
     assert got.tolist() == [True, False]
