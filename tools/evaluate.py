@@ -12,7 +12,9 @@ Per category, laid out like the paper's Table 1, two reconstruction metrics side
 Then the defects a user sees (``metrics``): connected pieces, isolated spheres, share of
 spheres poking out of the surface by more than 2 % of the diagonal, median r / dist(center,
 surface) (1.0: maximal inscribed ball), centers inside the surface (generalized winding number
-of the oriented input points), curve-edge share, shapes with crossing triangles; and the checks
+of the oriented input points), curve-edge share, shapes with crossing triangles, holes in the
+sheets (``metrics.sheet_holes``), loops of links no triangle fills (``metrics.open_loops``) and
+triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
 of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
 the envelope's watertight pass rate. The surface is the data's points and normals.
 
@@ -140,6 +142,9 @@ def evaluate_shape(
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
+        "holes": metrics.sheet_holes(skel),
+        "open_loops": metrics.open_loops(skel),
+        "folds": metrics.folded_pairs(skel.centers, skel.faces),
         "in_bbox": float(((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all(1).mean()),
         "radii_positive": bool((skel.radii > 0).all()),
         "indices_valid": bool(all(a.size == 0 or (a.min() >= 0 and a.max() < n) for a in (skel.edges, skel.faces))),
@@ -229,15 +234,15 @@ def main(argv=None) -> None:
         )
     print(
         "\n| category | pieces | isolated | poke out | r / d (median) | inside | curve edges | crossing | "
-        "crossing pairs | watertight | s / shape |"
+        "crossing pairs | sheet holes | open loops | folded pairs | watertight | s / shape |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
             f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['crossing_pairs']:.1f} | "
-            f"{t['watertight']:.1%} | "
+            f"{t['holes']:.1f} | {t['open_loops']:.1f} | {t['folds']:.1f} | {t['watertight']:.1%} | "
             f"{t['seconds']:.2f} |"
         )
     a = table["all shapes"]

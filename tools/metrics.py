@@ -140,6 +140,75 @@ def curve_share(skel: Skeleton) -> float:
     return float(len(e) / total) if total else 0.0
 
 
+def sheet_holes(skel: Skeleton) -> int:
+    """Holes in the sheets: the loops of triangle sides that no triangles fill, the first Betti
+    number of the complex of the faces alone (their corners, sides and triangles), ``b1 = (E - V
+    + C) - rank(boundary of the faces)``. A triangulated disc has none, a disc with a hole
+    bounded by triangles one; a sheet's outer rim is never counted, nor are loops of curve edges
+    (a table's frame). A true hole of the shape's medial sheet (a mug's cylinder, an opening in
+    a chair's back) counts too, so compare the same shapes before and after."""
+    f = np.sort(np.asarray(skel.faces, np.int64).reshape(-1, 3), axis=1)
+    if len(f) == 0:
+        return 0
+    sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])  # oriented: +, +, - (a < b < c)
+    uniq, side_of = np.unique(sides, axis=0, return_inverse=True)
+    used = np.unique(f)
+    n = int(used.max()) + 1
+    graph = coo_matrix((np.ones(len(uniq)), (uniq[:, 0], uniq[:, 1])), shape=(n, n))
+    comps = connected_components(graph, directed=False)[0] - (n - len(used))  # without unused vertices
+    boundary = np.zeros((len(uniq), len(f)))
+    boundary[side_of.reshape(-1), np.tile(np.arange(len(f)), 3)] = np.repeat([1.0, 1.0, -1.0], len(f))
+    return int(len(uniq) - len(used) + comps - np.linalg.matrix_rank(boundary))
+
+
+def open_loops(skel: Skeleton) -> int:
+    """Loops of links (curve edges and triangle sides) that no triangles fill: the first Betti
+    number of the whole skeletal mesh, ``b1 = (E - V + C) - rank(boundary of the faces)``.
+    Besides ``sheet_holes`` it counts a hole whose border is partly a curve edge (a sliver
+    between two close spheres of a sheet) and the true loops of the shape (a mug's handle, a
+    table's frame), which stay the same for the same shape."""
+    n = len(np.asarray(skel.centers).reshape(-1, 3))
+    lk = links(skel)
+    f = np.sort(np.asarray(skel.faces, np.int64).reshape(-1, 3), axis=1)
+    if n == 0 or len(lk) == 0:
+        return 0
+    graph = coo_matrix((np.ones(len(lk)), (lk[:, 0], lk[:, 1])), shape=(n, n))
+    comps = connected_components(graph, directed=False)[0]
+    rank = 0
+    if len(f):
+        sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])
+        row = np.searchsorted(lk[:, 0] * n + lk[:, 1], sides[:, 0] * n + sides[:, 1])
+        boundary = np.zeros((len(lk), len(f)))
+        boundary[row, np.tile(np.arange(len(f)), 3)] = np.repeat([1.0, 1.0, -1.0], len(f))
+        rank = int(np.linalg.matrix_rank(boundary))
+    return int(len(lk) - n + comps - rank)
+
+
+def folded_pairs(centers: np.ndarray, faces: np.ndarray, max_degrees: float = 60.0) -> int:
+    """Pairs of triangles that share a side and lie folded onto each other: the angle between
+    them about that side (180 degrees: flat, continuing the sheet) below ``max_degrees``, so one
+    covers part of the other (a doubled sheet, which the crossing test does not see)."""
+    c = np.asarray(centers, np.float64).reshape(-1, 3)
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    if len(f) < 2:
+        return 0
+    sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])
+    third = np.concatenate([f[:, 2], f[:, 0], f[:, 1]])
+    order = np.lexsort((sides[:, 1], sides[:, 0]))
+    sides, third = sides[order], third[order]
+    i, j = np.nonzero(np.triu((sides[:, None] == sides[None]).all(-1), 1))
+    a, b = sides[i, 0], sides[i, 1]
+    axis = c[b] - c[a]
+    axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-30)
+
+    def across(x):
+        v = c[x] - c[a]
+        v -= (v * axis).sum(1, keepdims=True) * axis
+        return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)
+
+    return int(((across(third[i]) * across(third[j])).sum(1) > np.cos(np.radians(max_degrees))).sum())
+
+
 def _segment_hits_triangle(p0, p1, a, b, c, tol: float = 1e-7) -> np.ndarray:
     """``(P,)`` True where segment ``p0``-``p1`` crosses triangle ``a, b, c`` (all ``(P, 3)``)
     at a point strictly inside both (Moller-Trumbore; parallel segments never hit)."""

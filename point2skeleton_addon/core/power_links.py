@@ -22,12 +22,13 @@ one.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .meshing import triangles
+from .meshing import chordless_quads, triangles
 from .neighbours import Neighbours
 from .numpy_ops import square_distance
 from .skeletal_mesh import face_edges
@@ -36,6 +37,10 @@ SAMPLE_NEIGHBOURS = 8
 JOIN_REACH = 2.5  # samples farther apart than this many local spacings are not neighbours
 RIBBON = 0.5  # a triangle whose smallest altitude is below this many mean radii is not a sheet
 MIN_FACE_SUPPORT = 2  # samples that must see a triple junction for it to be a triangle
+DISC_REACH = 0.5  # a sample's tangent disc: this many times the distance to its SAMPLE_NEIGHBOURS-th neighbour
+DISC_SPHERES = 5  # the triples of a sample's this many least-power spheres are tried on its disc
+FOLD_DEGREES = 60.0  # two triangles sharing a side at a smaller angle about it lie folded onto each other
+SLIVER = 0.1  # a triangle lower than this many times a side, over that side, is a sliver there (never folded)
 MIN_PART_SHARE = 0.02  # a connected part of the samples with a smaller share of them is a speck of the nearest part
 MIN_EDGE_SUPPORT = 3  # neighbouring sample pairs across two cells for them to be linked (fewer: cells that
 # only touch at a point, as two spheres of a tube's axis with one between them); pieces are joined later
@@ -186,6 +191,60 @@ def least_power(samples: np.ndarray, centers: np.ndarray, radii: np.ndarray, k: 
     return np.asarray(idx, np.int64).reshape(len(samples), k)
 
 
+def tangent_normals(samples: np.ndarray, near: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals ``(M, 3)`` of the tangent planes at samples ``(M, 3)``: the given ``normals``
+    where known (non-zero), else the least-variance axis of the sample and its neighbours
+    ``near`` ``(M, k)`` (sign arbitrary)."""
+    s = np.asarray(samples, np.float64)
+    around = np.concatenate([s[:, None], s[near]], axis=1)  # (M, k + 1, 3)
+    d = around - around.mean(1, keepdims=True)
+    axis = np.linalg.eigh(np.einsum("mki,mkj->mij", d, d))[1][:, :, 0]
+    if normals is None:
+        return axis
+    n = np.asarray(normals, np.float64)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 0, n / np.maximum(length, 1e-30), axis)
+
+
+def disc_junctions(
+    centers: np.ndarray, radii: np.ndarray, samples: np.ndarray, tangent: np.ndarray, reach: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Triple junctions of the spheres' power cells ``(N, 3)``, ``(N,)`` on the samples' tangent
+    discs: for each sample ``(M, 3)``, its tangent plane (unit normal ``tangent`` ``(M, 3)``) and
+    each triple of its ``DISC_SPHERES`` least-power spheres, the point of the plane where the three powers
+    are equal (their radical line meets the plane there); a junction when it lies within
+    ``reach`` ``(M,)`` of the sample and the three are its least-power spheres. So a junction
+    that falls between the samples is still found. Returns the triples ``(F, 3)`` (sorted rows)
+    and how many samples' discs hold each ``(F,)``."""
+    c = np.asarray(centers, np.float64)
+    r = np.asarray(radii, np.float64)
+    if len(c) < 4:
+        return np.empty((0, 3), np.int64), np.zeros(0, np.int64)
+    k = min(DISC_SPHERES, len(c))
+    order = least_power(samples, c, r, k)
+    tri = order[:, np.array(list(itertools.combinations(range(k), 3)))]  # (M, T, 3)
+    ca, cb, cc = c[tri[..., 0]], c[tri[..., 1]], c[tri[..., 2]]  # (M, T, 3)
+    lift = (c * c).sum(1) - r * r  # power equality |x - a|^2 - ra^2 = |x - b|^2 - rb^2 is linear in x
+    la, lb, lc = lift[tri[..., 0]], lift[tri[..., 1]], lift[tri[..., 2]]
+    u, v = 2.0 * (cb - ca), 2.0 * (cc - ca)
+    w = np.broadcast_to(tangent[:, None], u.shape)
+    rhs = np.stack([lb - la, lc - la, (w * samples[:, None]).sum(-1)], axis=-1)  # (M, T, 3)
+    vw, wu, uv = np.cross(v, w), np.cross(w, u), np.cross(u, v)
+    det = (u * vw).sum(-1)
+    scale = np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+    ok = np.abs(det) > 1e-9 * np.maximum(scale, 1e-30)
+    det = np.where(ok, det, 1.0)[..., None]
+    x = (rhs[..., :1] * vw + rhs[..., 1:2] * wu + rhs[..., 2:] * uv) / det  # Cramer's rule, (M, T, 3)
+    ok &= np.linalg.norm(x - samples[:, None], axis=-1) <= reach[:, None]
+    cand, seen = tri[ok], x[ok]
+    if len(cand) == 0:
+        return np.empty((0, 3), np.int64), np.zeros(0, np.int64)
+    there = np.sort(least_power(seen, c, r, 3), axis=1)
+    cand = np.sort(cand, axis=1)
+    ok = (there == cand).all(1)
+    return _unique_counts(cand[ok])
+
+
 def power_links(
     centers: np.ndarray,
     radii: np.ndarray,
@@ -207,7 +266,8 @@ def power_links(
     order = least_power(s, c, r, min(3, len(c)))  # (M, 3) least power first
     k3 = order.shape[1]
     label = order[:, 0]
-    pairs, near = sample_graph(s, normals, neighbours)
+    search = neighbours if neighbours is not None else Neighbours.of(s, SAMPLE_NEIGHBOURS + 1)
+    pairs, near = sample_graph(s, normals, search)
 
     la, lb = label[pairs[:, 0]], label[pairs[:, 1]]
     edges, edge_support = _unique_counts(np.column_stack([la, lb])[la != lb])
@@ -221,8 +281,12 @@ def power_links(
         faces, face_support = _unique_counts(order[present & (count == 3)])
         faces = faces[face_support >= MIN_FACE_SUPPORT]
         face_support = face_support[face_support >= MIN_FACE_SUPPORT]
+        reach = DISC_REACH * search.first(SAMPLE_NEIGHBOURS + 1)[1][:, -1]
+        found, found_support = disc_junctions(c, r, s, tangent_normals(s, near, normals), reach)
+        faces, face_support = _merge_faces(len(c), faces, face_support, found, found_support)
         faces, face_support = _with_closed_triangles(len(c), edges, faces, face_support)
-        faces, face_support = _drop_ribbons_and_crossings(c, r, faces, face_support)
+        faces, face_support = _drop_ribbons_and_conflicts(c, r, faces, face_support)
+        faces = _fill_small_holes(c, edges, faces, face_support)
         edges = _drop_shortcuts(c, edges, faces)
     if keep_links is not None:
         curve, faces = keep_links(edges, faces)
@@ -237,6 +301,19 @@ def power_links(
     remap = np.cumsum(keep) - 1
     curve = _minus(edges, face_edges(faces))
     return PowerMesh(keep=keep, edges=remap[curve].reshape(-1, 2), faces=remap[faces].reshape(-1, 3))
+
+
+def _merge_faces(
+    n: int, faces: np.ndarray, support: np.ndarray, more: np.ndarray, more_support: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The union of two sets of sorted triangles ``(F, 3)``, ``(G, 3)`` over ``n`` spheres, with
+    their supports added ``(U,)``."""
+    both = np.concatenate([faces.reshape(-1, 3), more.reshape(-1, 3)])
+    weight = np.concatenate([support, more_support]).astype(np.int64)
+    key = both @ np.array([n * n, n, 1], np.int64)
+    keys, inverse = np.unique(key, return_inverse=True)
+    total = np.bincount(inverse.reshape(-1), weights=weight, minlength=len(keys)).astype(np.int64)
+    return np.column_stack([keys // (n * n), keys // n % n, keys % n]), total
 
 
 def _minus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -261,23 +338,122 @@ def _with_closed_triangles(
     return np.concatenate([faces.reshape(-1, 3), closed]), np.concatenate([support, np.zeros(len(closed), np.int64)])
 
 
-def _drop_ribbons_and_crossings(c, r, faces, support):
+def folded_pairs(vertices: np.ndarray, faces: np.ndarray, max_degrees: float = FOLD_DEGREES) -> np.ndarray:
+    """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that share
+    a side and lie folded onto each other: their angle about that side (180 degrees where one
+    continues the other's sheet) is below ``max_degrees``, so one covers part of the other,
+    which ``crossing_pairs`` does not see (triangles sharing a side never cross)."""
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    v = np.asarray(vertices, np.float64)
+    sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])
+    third = np.concatenate([f[:, 2], f[:, 0], f[:, 1]])
+    owner = np.tile(np.arange(len(f)), 3)
+    key = sides[:, 0] * len(v) + sides[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, sides, third, owner = key[order], sides[order], third[order], owner[order]
+    most = int(np.unique(key, return_counts=True)[1].max(initial=1))  # triangles on one side, at most
+    same = [np.flatnonzero(key[gap:] == key[:-gap]) for gap in range(1, most)]  # each pair of them
+    i = np.concatenate([np.zeros(0, np.int64), *same])
+    j = i + np.concatenate([np.zeros(0, np.int64), *(np.full(len(k), gap) for gap, k in enumerate(same, 1))])
+    a, b = v[sides[i, 0]], v[sides[i, 1]]
+    axis = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-30)
+
+    def across(x: np.ndarray) -> np.ndarray:
+        d = v[x] - a
+        return d - (d * axis).sum(1, keepdims=True) * axis
+
+    ui, uj = across(third[i]), across(third[j])
+    hi, hj = np.linalg.norm(ui, axis=1), np.linalg.norm(uj, axis=1)
+    length = np.linalg.norm(b - a, axis=1)
+    # a sliver (its third corner within SLIVER sides of the side's line) covers next to nothing
+    tall = (hi > SLIVER * length) & (hj > SLIVER * length)
+    folded = tall & ((ui * uj).sum(1) > np.cos(np.radians(max_degrees)) * hi * hj)
+    return np.column_stack([owner[i][folded], owner[j][folded]])
+
+
+def _conflicts(c: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Pairs ``(X, 2)`` of triangles that cannot both stay: they cross or lie folded."""
+    return np.concatenate([crossing_pairs(c, faces).reshape(-1, 2), folded_pairs(c, faces).reshape(-1, 2)])
+
+
+def _winners(conflicts: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """``(F,)`` bool: the triangles kept where ``conflicts`` ``(X, 2)`` pairs cannot both stay,
+    the stronger first (lower ``rank`` ``(F,)``): in rounds, a triangle without a stronger
+    undecided rival stays and its rivals go (the greedy by strength, a round per step of a
+    chain of rivals)."""
+    alive = np.ones(len(rank), dtype=bool)
+    kept = np.zeros(len(rank), dtype=bool)
+    x = np.asarray(conflicts, np.int64).reshape(-1, 2)
+    while True:
+        x = x[alive[x[:, 0]] & alive[x[:, 1]] & ~kept[x[:, 0]] & ~kept[x[:, 1]]]
+        if len(x) == 0:
+            break
+        weak = np.where(rank[x[:, 0]] < rank[x[:, 1]], x[:, 1], x[:, 0])
+        beaten = np.zeros(len(rank), dtype=bool)
+        beaten[weak] = True
+        win = alive & ~kept & ~beaten
+        kept |= win
+        lose = np.concatenate([x[win[x[:, 0]], 1], x[win[x[:, 1]], 0]])
+        alive[lose] = False
+    return alive
+
+
+def _drop_ribbons_and_conflicts(c, r, faces, support):
+    """Without the ribbons (triangles lower than ``RIBBON`` mean radii) and, of triangles that
+    cross or lie folded onto each other, the weaker (less support; ties: the later)."""
     if len(faces) == 0:
         return faces, support
     alt = triangle_altitude(c[faces[:, 0]], c[faces[:, 1]], c[faces[:, 2]])
     sheet = alt >= RIBBON * r[faces].mean(1)
     faces, support = faces[sheet], support[sheet]
-    x = crossing_pairs(c, faces)
-    if len(x):
-        # Of two crossing triangles the one with less support goes (ties: the later one).
-        stronger_first = (support[x[:, 0]] > support[x[:, 1]]) | (
-            (support[x[:, 0]] == support[x[:, 1]]) & (x[:, 0] < x[:, 1])
-        )
-        loser = np.where(stronger_first, x[:, 1], x[:, 0])
-        keep = np.ones(len(faces), dtype=bool)
-        keep[loser] = False
-        faces, support = faces[keep], support[keep]
-    return faces, support
+    rank = np.lexsort((np.arange(len(faces)), -support))
+    strength = np.empty(len(faces), np.int64)
+    strength[rank] = np.arange(len(faces))
+    keep = _winners(_conflicts(c, faces), strength)
+    return faces[keep], support[keep]
+
+
+def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """The faces ``(F, 3)`` plus the triangles that close a sheet's small holes: a loop of three
+    or four links, each a side of one triangle only (a sheet's rim) but one, which may be a
+    curve link ``edges`` ``(E, 2)`` (two close spheres of the sheet), filled by its triangle or
+    by the two triangles of its shorter diagonal (so a sliver between two close spheres, which
+    the ribbon test dropped, is closed too). A fill stays where it neither crosses nor folds
+    onto a triangle (so a rim around a patch of triangles is not covered twice) or another
+    fill; a tube, whose links are all curves, gets none. ``support`` ``(F,)`` ranks the faces
+    (a fill ranks below them all)."""
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    n = len(c)
+    if len(f) < 2:
+        return f
+    sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
+    rim = sides[count == 1]
+    curve = _minus(np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1), sides)
+    is_rim = np.zeros((n, n), dtype=bool)
+    is_rim[rim[:, 0], rim[:, 1]] = is_rim[rim[:, 1], rim[:, 0]] = True
+    adj = is_rim.copy()
+    adj[curve[:, 0], curve[:, 1]] = adj[curve[:, 1], curve[:, 0]] = True
+    loops3 = triangles(adj)
+    loops3 = loops3[is_rim[loops3, np.roll(loops3, -1, axis=1)].sum(1) >= 2]
+    quads = chordless_quads(adj)  # (Q, 4) in loop order
+    quads = quads[is_rim[quads, np.roll(quads, -1, axis=1)].sum(1) >= 3]
+    d = np.linalg.norm(c[quads[:, 0]] - c[quads[:, 2]], axis=1) <= np.linalg.norm(
+        c[quads[:, 1]] - c[quads[:, 3]], axis=1
+    )
+    split = np.where(d[:, None], quads, np.roll(quads, -1, axis=1))  # the shorter diagonal from column 0 to 2
+    fills = np.sort(np.concatenate([loops3, split[:, [0, 1, 2]], split[:, [0, 2, 3]]]), axis=1)
+    fills = np.unique(fills.reshape(-1, 3), axis=0)
+    key = np.array([n * n, n, 1])
+    fills = fills[~np.isin(fills @ key, f @ key)]
+    area2 = np.linalg.norm(np.cross(c[fills[:, 1]] - c[fills[:, 0]], c[fills[:, 2]] - c[fills[:, 0]]), axis=1)
+    fills = fills[area2 > 1e-12]
+    if len(fills) == 0:
+        return f
+    both = np.concatenate([f, fills])
+    rank = np.empty(len(both), np.int64)
+    rank[np.lexsort((np.arange(len(f)), -np.asarray(support)))] = np.arange(len(f))
+    rank[len(f) :] = len(f) + np.arange(len(fills))
+    return both[_winners(_conflicts(c, both), rank)]  # the faces, free of conflicts already, all stay
 
 
 def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
