@@ -134,14 +134,18 @@ def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray
     return area2 / np.maximum(longest, 1e-30)
 
 
-def crossing_pairs(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0) -> np.ndarray:
     """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that cross:
     an edge of one passes through the other's interior (Moller-Trumbore). Triangles sharing an
-    edge never cross; of two sharing one vertex only the edges away from it are tested."""
+    edge never cross; of two sharing one vertex only the edges away from it are tested.
+    ``first``: only pairs with a triangle from this index on (the triangles before it are known
+    not to cross each other)."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
     i, j = np.triu_indices(len(f), 1)
+    if first:
+        i, j = i[j >= first], j[j >= first]
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
@@ -196,33 +200,41 @@ def tangent_normals(samples: np.ndarray, near: np.ndarray, normals: np.ndarray |
     where known (non-zero), else the least-variance axis of the sample and its neighbours
     ``near`` ``(M, k)`` (sign arbitrary)."""
     s = np.asarray(samples, np.float64)
-    around = np.concatenate([s[:, None], s[near]], axis=1)  # (M, k + 1, 3)
-    d = around - around.mean(1, keepdims=True)
-    axis = np.linalg.eigh(np.einsum("mki,mkj->mij", d, d))[1][:, :, 0]
-    if normals is None:
-        return axis
-    n = np.asarray(normals, np.float64)
+    n = np.zeros_like(s) if normals is None else np.asarray(normals, np.float64).reshape(-1, 3)
     length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.where(length > 0, n / np.maximum(length, 1e-30), axis)
+    out = n / np.maximum(length, 1e-30)
+    unknown = np.flatnonzero(length[:, 0] == 0)
+    if len(unknown):
+        around = np.concatenate([s[unknown, None], s[near[unknown]]], axis=1)  # (U, k + 1, 3)
+        d = around - around.mean(1, keepdims=True)
+        out[unknown] = np.linalg.eigh(np.einsum("mki,mkj->mij", d, d))[1][:, :, 0]
+    return out
 
 
 def disc_junctions(
-    centers: np.ndarray, radii: np.ndarray, samples: np.ndarray, tangent: np.ndarray, reach: np.ndarray
+    centers: np.ndarray,
+    radii: np.ndarray,
+    samples: np.ndarray,
+    tangent: np.ndarray,
+    reach: np.ndarray,
+    order: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Triple junctions of the spheres' power cells ``(N, 3)``, ``(N,)`` on the samples' tangent
     discs: for each sample ``(M, 3)``, its tangent plane (unit normal ``tangent`` ``(M, 3)``) and
     each triple of its ``DISC_SPHERES`` least-power spheres, the point of the plane where the three powers
     are equal (their radical line meets the plane there); a junction when it lies within
     ``reach`` ``(M,)`` of the sample and the three are its least-power spheres. So a junction
-    that falls between the samples is still found. Returns the triples ``(F, 3)`` (sorted rows)
-    and how many samples' discs hold each ``(F,)``."""
+    that falls between the samples is still found. ``order``: the samples' least-power spheres
+    ``(M, k)``, least first, if already found. Returns the triples ``(F, 3)`` (sorted rows) and
+    how many samples' discs hold each ``(F,)``."""
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     if len(c) < 4:
         return np.empty((0, 3), np.int64), np.zeros(0, np.int64)
     k = min(DISC_SPHERES, len(c))
-    order = least_power(samples, c, r, k)
-    tri = order[:, np.array(list(itertools.combinations(range(k), 3)))]  # (M, T, 3)
+    order = least_power(samples, c, r, k) if order is None or order.shape[1] < k else order[:, :k]
+    # the triples with the sample's own sphere: a junction of three others is another sample's
+    tri = order[:, np.array([(0, *pair) for pair in itertools.combinations(range(1, k), 2)])]  # (M, T, 3)
     ca, cb, cc = c[tri[..., 0]], c[tri[..., 1]], c[tri[..., 2]]  # (M, T, 3)
     lift = (c * c).sum(1) - r * r  # power equality |x - a|^2 - ra^2 = |x - b|^2 - rb^2 is linear in x
     la, lb, lc = lift[tri[..., 0]], lift[tri[..., 1]], lift[tri[..., 2]]
@@ -263,7 +275,8 @@ def power_links(
     c = np.asarray(centers, np.float64)
     r = np.asarray(radii, np.float64)
     s = np.asarray(samples, np.float64)
-    order = least_power(s, c, r, min(3, len(c)))  # (M, 3) least power first
+    ranked = least_power(s, c, r, min(DISC_SPHERES, len(c)))  # (M, k) least power first
+    order = ranked[:, :3]
     k3 = order.shape[1]
     label = order[:, 0]
     search = neighbours if neighbours is not None else Neighbours.of(s, SAMPLE_NEIGHBOURS + 1)
@@ -282,7 +295,7 @@ def power_links(
         faces = faces[face_support >= MIN_FACE_SUPPORT]
         face_support = face_support[face_support >= MIN_FACE_SUPPORT]
         reach = DISC_REACH * search.first(SAMPLE_NEIGHBOURS + 1)[1][:, -1]
-        found, found_support = disc_junctions(c, r, s, tangent_normals(s, near, normals), reach)
+        found, found_support = disc_junctions(c, r, s, tangent_normals(s, near, normals), reach, ranked)
         faces, face_support = _merge_faces(len(c), faces, face_support, found, found_support)
         faces, face_support = _with_closed_triangles(len(c), edges, faces, face_support)
         faces, face_support = _drop_ribbons_and_conflicts(c, r, faces, face_support)
@@ -371,9 +384,12 @@ def folded_pairs(vertices: np.ndarray, faces: np.ndarray, max_degrees: float = F
     return np.column_stack([owner[i][folded], owner[j][folded]])
 
 
-def _conflicts(c: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Pairs ``(X, 2)`` of triangles that cannot both stay: they cross or lie folded."""
-    return np.concatenate([crossing_pairs(c, faces).reshape(-1, 2), folded_pairs(c, faces).reshape(-1, 2)])
+def _conflicts(c: np.ndarray, faces: np.ndarray, first: int = 0) -> np.ndarray:
+    """Pairs ``(X, 2)`` of triangles that cannot both stay: they cross or lie folded (``first``:
+    only pairs with a triangle from this index on, as in ``crossing_pairs``)."""
+    folded = folded_pairs(c, faces).reshape(-1, 2)
+    folded = folded[folded.max(1, initial=0) >= first] if first else folded
+    return np.concatenate([crossing_pairs(c, faces, first).reshape(-1, 2), folded])
 
 
 def _winners(conflicts: np.ndarray, rank: np.ndarray) -> np.ndarray:
@@ -429,14 +445,18 @@ def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppo
     sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
     rim = sides[count == 1]
     curve = _minus(np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1), sides)
-    is_rim = np.zeros((n, n), dtype=bool)
-    is_rim[rim[:, 0], rim[:, 1]] = is_rim[rim[:, 1], rim[:, 0]] = True
+    on = np.unique(rim)  # the rim's spheres, numbered 0.. for the loop search
+    local = np.full(n, -1, np.int64)
+    local[on] = np.arange(len(on))
+    curve = curve[(local[curve] >= 0).all(1)]
+    is_rim = np.zeros((len(on), len(on)), dtype=bool)
+    is_rim[local[rim[:, 0]], local[rim[:, 1]]] = is_rim[local[rim[:, 1]], local[rim[:, 0]]] = True
     adj = is_rim.copy()
-    adj[curve[:, 0], curve[:, 1]] = adj[curve[:, 1], curve[:, 0]] = True
+    adj[local[curve[:, 0]], local[curve[:, 1]]] = adj[local[curve[:, 1]], local[curve[:, 0]]] = True
     loops3 = triangles(adj)
-    loops3 = loops3[is_rim[loops3, np.roll(loops3, -1, axis=1)].sum(1) >= 2]
+    loops3 = on[loops3[is_rim[loops3, np.roll(loops3, -1, axis=1)].sum(1) >= 2]]
     quads = chordless_quads(adj)  # (Q, 4) in loop order
-    quads = quads[is_rim[quads, np.roll(quads, -1, axis=1)].sum(1) >= 3]
+    quads = on[quads[is_rim[quads, np.roll(quads, -1, axis=1)].sum(1) >= 3]]
     d = np.linalg.norm(c[quads[:, 0]] - c[quads[:, 2]], axis=1) <= np.linalg.norm(
         c[quads[:, 1]] - c[quads[:, 3]], axis=1
     )
@@ -453,7 +473,7 @@ def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppo
     rank = np.empty(len(both), np.int64)
     rank[np.lexsort((np.arange(len(f)), -np.asarray(support)))] = np.arange(len(f))
     rank[len(f) :] = len(f) + np.arange(len(fills))
-    return both[_winners(_conflicts(c, both), rank)]  # the faces, free of conflicts already, all stay
+    return both[_winners(_conflicts(c, both, len(f)), rank)]  # the faces, free of conflicts already, all stay
 
 
 def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
