@@ -14,7 +14,8 @@ spheres poking out of the surface by more than 2 % of the diagonal, median r / d
 surface) (1.0: maximal inscribed ball), centers inside the surface (generalized winding number
 of the oriented input points), curve-edge share, shapes with crossing triangles, holes in the
 sheets (``metrics.sheet_holes``), loops of links no triangle fills (``metrics.open_loops``) and
-triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
+their share of all the links' loops (``metrics.unfilled_share``), triangles folded onto a
+neighbour (``metrics.folded_pairs``); and the checks
 of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
 the envelope's watertight pass rate. The surface is the data's points and normals.
 
@@ -144,6 +145,7 @@ def evaluate_shape(
         "crossing_pairs": len(crossing),
         "holes": metrics.sheet_holes(skel),
         "open_loops": metrics.open_loops(skel),
+        "unfilled": metrics.unfilled_share(skel),
         "folds": metrics.folded_pairs(skel.centers, skel.faces),
         "in_bbox": float(((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all(1).mean()),
         "radii_positive": bool((skel.radii > 0).all()),
@@ -234,15 +236,16 @@ def main(argv=None) -> None:
         )
     print(
         "\n| category | pieces | isolated | poke out | r / d (median) | inside | curve edges | crossing | "
-        "crossing pairs | sheet holes | open loops | folded pairs | watertight | s / shape |"
+        "crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | s / shape |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
             f"{t['inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | {t['crossing_pairs']:.1f} | "
-            f"{t['holes']:.1f} | {t['open_loops']:.1f} | {t['folds']:.1f} | {t['watertight']:.1%} | "
+            f"{t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | {t['folds']:.1f} | "
+            f"{t['watertight']:.1%} | "
             f"{t['seconds']:.2f} |"
         )
     a = table["all shapes"]

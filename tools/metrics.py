@@ -161,19 +161,20 @@ def sheet_holes(skel: Skeleton) -> int:
     return int(len(uniq) - len(used) + comps - np.linalg.matrix_rank(boundary))
 
 
-def open_loops(skel: Skeleton) -> int:
-    """Loops of links (curve edges and triangle sides) that no triangles fill: the first Betti
-    number of the whole skeletal mesh, ``b1 = (E - V + C) - rank(boundary of the faces)``.
-    Besides ``sheet_holes`` it counts a hole whose border is partly a curve edge (a sliver
-    between two close spheres of a sheet) and the true loops of the shape (a mug's handle, a
-    table's frame), which stay the same for the same shape."""
+def loops(skel: Skeleton) -> tuple[int, int]:
+    """``(open, all)``: the independent loops of the links (curve edges and triangle sides),
+    ``E - V + C``, and of those the ones that no triangles fill, the first Betti number of the
+    whole skeletal mesh, ``b1 = (E - V + C) - rank(boundary of the faces)``. Besides
+    ``sheet_holes`` the open ones count a hole whose border is partly a curve edge (a sliver
+    between two close spheres of a sheet), a sheet left as a net of curves, and the true loops
+    of the shape (a mug's handle, a table's frame)."""
     n = len(np.asarray(skel.centers).reshape(-1, 3))
     lk = links(skel)
     f = np.sort(np.asarray(skel.faces, np.int64).reshape(-1, 3), axis=1)
     if n == 0 or len(lk) == 0:
-        return 0
+        return 0, 0
     graph = coo_matrix((np.ones(len(lk)), (lk[:, 0], lk[:, 1])), shape=(n, n))
-    comps = connected_components(graph, directed=False)[0]
+    cycles = int(len(lk) - n + connected_components(graph, directed=False)[0])
     rank = 0
     if len(f):
         sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])
@@ -181,7 +182,19 @@ def open_loops(skel: Skeleton) -> int:
         boundary = np.zeros((len(lk), len(f)))
         boundary[row, np.tile(np.arange(len(f)), 3)] = np.repeat([1.0, 1.0, -1.0], len(f))
         rank = int(np.linalg.matrix_rank(boundary))
-    return int(len(lk) - n + comps - rank)
+    return cycles - rank, cycles
+
+
+def open_loops(skel: Skeleton) -> int:
+    """Loops of links that no triangles fill (``loops``)."""
+    return loops(skel)[0]
+
+
+def unfilled_share(skel: Skeleton) -> float:
+    """Share of the independent loops of the links that no triangles fill (``loops``): 0 for a
+    sheet without holes, 1 for a sheet left as a net of curves; 0 without loops."""
+    open_, total = loops(skel)
+    return float(open_ / total) if total else 0.0
 
 
 def folded_pairs(centers: np.ndarray, faces: np.ndarray, max_degrees: float = 60.0) -> int:

@@ -71,7 +71,10 @@ _LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a lat
 # the samples inside_chord marches through: every other one, the last that may enter, and the last
 _MARCH = np.unique(np.r_[np.arange(0, RAY_SAMPLES, 2), max(_LAST_ENTRY, 0), RAY_SAMPLES - 1])
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
-LINK_SLACK = 0.75  # spacings: a link's probe this near a surface sample is on the surface (the sampling's resolution)
+LINK_SLACK = (
+    0.75  # spacings: a thin link's probe this near a surface sample is on the surface (the sampling's resolution)
+)
+THIN_LINK = 0.75  # spacings: a link whose interpolated radius is below this is in a part too thin for the winding number
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 BALL_NEAREST = 16  # nearest points tried first in the shrinking-ball search (exact where they bound the ball)
@@ -403,7 +406,7 @@ def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement
 
 
 def inside_links(
-    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, cloud: OrientedCloud
+    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, cloud: OrientedCloud, radii: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """The curve edges ``(E', 2)`` and faces ``(F', 3)`` of a skeletal mesh that stay inside the
     surface.
@@ -411,11 +414,13 @@ def inside_links(
     Once the centers are inside, a link that crosses empty space (a face spanning the gap
     between a chair's legs) is the network's guess, not the shape. A segment is inside when its
     points at 1/4, 1/2 and 3/4 are; a face when its centroid and its three edges are. A point
-    is inside where the winding number says so or within ``LINK_SLACK`` spacings of a surface
-    sample: between the two faces of a part thinner than the spacing the winding number of the
-    sparse samples falls below 0.5 at the gaps between them (0.53-0.70 spacings from the
-    nearest sample on a plate 0.3 spacings thick), which dropped 40 % of the triangles of the
-    validation shapes' sheets, though a triangle of centers inside a flat slab is inside it. A dropped
+    is inside where the winding number says so or, with the spheres' ``radii`` ``(N,)``, where
+    the radius interpolated there is under ``THIN_LINK`` spacings and the point is within
+    ``LINK_SLACK`` spacings of a surface sample: between the two faces of a part thinner than
+    the spacing the winding number of the sparse samples falls below 0.5 at the gaps between
+    them (0.53-0.70 spacings from the nearest sample on a plate 0.3 spacings thick), which
+    dropped 40 % of the triangles of the validation shapes' sheets, though a triangle of
+    centers inside a flat slab is inside it; in a thicker part the winding number is right. A dropped
     face's edge that is inside and in no kept face becomes a curve edge; a curve edge is kept if
     it is inside.
     """
@@ -430,8 +435,13 @@ def inside_links(
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
     probes = np.concatenate([c[f].mean(1), (c[distinct[:, :1]] * (1 - t) + c[distinct[:, 1:]] * t).reshape(-1, 3)])
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    if len(probes) and LINK_SLACK > 0:
-        ok[~ok] = cloud.distance(probes[~ok]) <= LINK_SLACK * cloud.spacing
+    if radii is not None and len(probes) and not ok.all():
+        r = np.asarray(radii, np.float64)
+        thin = np.concatenate(
+            [r[f].mean(1), (r[distinct[:, :1]] * (1 - t[..., 0]) + r[distinct[:, 1:]] * t[..., 0]).ravel()]
+        )
+        near = ~ok & (thin < THIN_LINK * cloud.spacing)
+        ok[near] = cloud.distance(probes[near]) <= LINK_SLACK * cloud.spacing
     segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
@@ -564,6 +574,6 @@ def refine(
         else:
             c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
         r = np.maximum(cloud.distance(c), MIN_RADIUS)
-        keep_links = (lambda e, f: inside_links(c, e, f, cloud)) if closed else None
+        keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
         mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
     return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)

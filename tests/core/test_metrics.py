@@ -232,3 +232,22 @@ def test_inner_side_holds_in_a_plate_thinner_than_the_spacing():
     sphere = trimesh.creation.icosphere(3)
     got = evaluate.inner_side(np.array([[0.0, 0, 0], [0, 0, 1.2]]), sphere.vertices, sphere.vertex_normals)
     assert got.tolist() == [True, False]
+
+
+def test_holes_loops_and_folds_of_a_triangulated_square_ring():
+    """A 4 x 4 grid of vertices triangulated: no hole; without the middle square's two triangles:
+    one sheet hole, one open loop of 17 (a loop per triangle); a ring of curve edges: an open loop, no sheet hole; a
+    triangle laid back onto its neighbour: a fold."""
+    x, y = np.meshgrid(np.arange(4.0), np.arange(4.0))
+    v = np.column_stack([x.ravel(), y.ravel(), np.zeros(16)])
+    quads = [(i + 4 * j, i + 1 + 4 * j, i + 5 + 4 * j, i + 4 + 4 * j) for j in range(3) for i in range(3)]
+    full = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    grid = SkeletalMesh(centers=v, radii=np.full(16, 0.1), faces=full)
+    assert metrics.sheet_holes(grid) == 0 and metrics.loops(grid) == (0, 18) and metrics.folded_pairs(v, full) == 0
+    holed = SkeletalMesh(centers=v, radii=np.full(16, 0.1), faces=np.delete(full, [8, 9], axis=0))
+    assert metrics.sheet_holes(holed) == 1 and metrics.loops(holed) == (1, 17)
+    assert metrics.unfilled_share(holed) == 1 / 17
+    ring = SkeletalMesh(centers=v[:4], radii=np.full(4, 0.1), edges=[[0, 1], [1, 2], [2, 3], [3, 0]])
+    assert metrics.sheet_holes(ring) == 0 and metrics.open_loops(ring) == 1
+    folded = np.array([[0, 1, 5], [0, 1, 4]])  # (0, 1, 4) lies over (0, 1, 5), on the same side of 0-1
+    assert metrics.folded_pairs(v, folded) == 1 and metrics.folded_pairs(v, full[:2]) == 0

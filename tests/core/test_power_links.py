@@ -10,6 +10,7 @@ from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.geometry import nearest_distances
 from point2skeleton_addon.core.power_links import (
     crossing_pairs,
+    folded_pairs,
     least_power,
     part_labels,
     power_links,
@@ -89,6 +90,40 @@ def test_a_plate_is_a_sheet_without_crossings():
     assert pieces(s) == 1 and len(s.faces) > 20
     assert np.abs(s.centers[:, 2]).max() < 0.02 + 1e-6
     assert len(crossing_pairs(s.centers, s.faces)) == 0
+
+
+def _covered(points_xy: np.ndarray, corners_xy: np.ndarray) -> np.ndarray:
+    """``(P,)`` bool: points ``(P, 2)`` inside at least one of the triangles ``(F, 3, 2)``."""
+    a, b, c = (corners_xy[None, :, k] for k in range(3))
+    p = points_xy[:, None]
+
+    def side(u, v):
+        return (v[..., 0] - u[..., 0]) * (p[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (p[..., 0] - u[..., 0])
+
+    s1, s2, s3 = side(a, b), side(b, c), side(c, a)
+    return (((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))).any(1)
+
+
+@pytest.mark.parametrize("bare", [False, True])
+def test_a_plate_s_sheet_covers_its_inner_part_without_holes(bare):
+    """The medial sheet of a plate thinner than the sample spacing is the plate's mid-plane: the
+    triangles, seen from above, cover all of it away from the rim (a triple junction that falls
+    between the samples is found on their tangent discs, a sliver between two close spheres is
+    filled, and the winding number's dips between the sparse samples of a thin part do not
+    drop triangles); the sheet is one piece and no triangle lies folded onto another. A bare
+    cloud's estimated normals leave a few holes (90 % covered)."""
+    plate = plate_mesh()
+    if bare:
+        s = skeletonize(np.asarray(trimesh.sample.sample_surface(plate, 2000, seed=0)[0]))
+    else:
+        s = skeletonize(plate)
+    grid = np.stack(np.meshgrid(np.linspace(-0.8, 0.8, 33), np.linspace(-0.4, 0.4, 17)), -1).reshape(-1, 2)
+    covered = _covered(grid, s.centers[s.faces][:, :, :2])
+    # before the disc junctions, fills and the inside test's slack: 40 % (mesh), 5 % (bare)
+    assert covered.mean() >= (0.85 if bare else 0.97), f"{covered.mean():.1%} of the plate's inner part covered"
+    assert pieces(s) == 1
+    assert len(folded_pairs(s.centers, s.faces)) == 0
+    assert np.abs(s.centers[:, 2]).max() < 0.02 + 1e-6
 
 
 def test_a_u_shape_is_one_piece_and_never_links_across_its_gap():
