@@ -71,10 +71,8 @@ _LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a lat
 # the samples inside_chord marches through: every other one, the last that may enter, and the last
 _MARCH = np.unique(np.r_[np.arange(0, RAY_SAMPLES, 2), max(_LAST_ENTRY, 0), RAY_SAMPLES - 1])
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
-LINK_SLACK = (
-    0.75  # spacings: a thin link's probe this near a surface sample is on the surface (the sampling's resolution)
-)
-THIN_LINK = 0.75  # spacings: a link whose interpolated radius is below this is in a part too thin for the winding number
+LINK_SLACK = 0.75  # spacings: a thin link's probe this near a surface sample is on the surface (sampling resolution)
+THIN_LINK = 0.75  # spacings: a link of a smaller interpolated radius lies where the winding number is unreliable
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 BALL_NEAREST = 16  # nearest points tried first in the shrinking-ball search (exact where they bound the ball)

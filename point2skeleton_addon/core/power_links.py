@@ -143,9 +143,11 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0) -> n
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
-    i, j = np.triu_indices(len(f), 1)
-    if first:
-        i, j = i[j >= first], j[j >= first]
+    if first:  # each later triangle with every one before it
+        j, i = np.nonzero(np.arange(len(f))[None] < np.arange(first, len(f))[:, None])
+        j = j + first
+    else:
+        i, j = np.triu_indices(len(f), 1)
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
