@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .meshing import chordless_quads, triangles
+from .meshing import triangles
 from .neighbours import Neighbours
 from .numpy_ops import square_distance
 from .skeletal_mesh import face_edges
@@ -40,6 +40,7 @@ MIN_FACE_SUPPORT = 2  # samples that must see a triple junction for it to be a t
 DISC_REACH = 0.5  # a sample's tangent disc: this many times the distance to its SAMPLE_NEIGHBOURS-th neighbour
 DISC_SPHERES = 5  # the triples of a sample's this many least-power spheres are tried on its disc
 FOLD_DEGREES = 60.0  # two triangles sharing a side at a smaller angle about it lie folded onto each other
+HOLE_SIDES = 4  # a loop of a sheet's rim with at most this many links is a hole to fill (6: no fewer open loops)
 SLIVER = 0.1  # a triangle lower than this many times a side, over that side, is a sliver there (never folded)
 MIN_PART_SHARE = 0.02  # a connected part of the samples with a smaller share of them is a speck of the nearest part
 MIN_EDGE_SUPPORT = 3  # neighbouring sample pairs across two cells for them to be linked (fewer: cells that
@@ -432,14 +433,14 @@ def _drop_ribbons_and_conflicts(c, r, faces, support):
 
 
 def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, support: np.ndarray) -> np.ndarray:
-    """The faces ``(F, 3)`` plus the triangles that close a sheet's small holes: a loop of three
-    or four links, each a side of one triangle only (a sheet's rim) but one, which may be a
-    curve link ``edges`` ``(E, 2)`` (two close spheres of the sheet), filled by its triangle or
-    by the two triangles of its shorter diagonal (so a sliver between two close spheres, which
-    the ribbon test dropped, is closed too). A fill stays where it neither crosses nor folds
-    onto a triangle (so a rim around a patch of triangles is not covered twice) or another
-    fill; a tube, whose links are all curves, gets none. ``support`` ``(F,)`` ranks the faces
-    (a fill ranks below them all)."""
+    """The faces ``(F, 3)`` plus the triangles that close a sheet's small holes: a loop of 3 to
+    ``HOLE_SIDES`` links without a chord, each a side of one triangle only (a sheet's rim) but
+    one, which may be a curve link ``edges`` ``(E, 2)`` (two close spheres of the sheet),
+    filled by the fan of triangles from the corner whose diagonals are shortest (so a sliver
+    between two close spheres, which the ribbon test dropped, is closed too). A fill stays
+    where it neither crosses nor folds onto a triangle (so a rim around a patch of triangles is
+    not covered twice) or a stronger fill; a tube, whose links are all curves, gets none.
+    ``support`` ``(F,)`` ranks the faces (a fill ranks below them all)."""
     f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
     n = len(c)
     if len(f) < 2:
@@ -455,15 +456,12 @@ def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppo
     is_rim[local[rim[:, 0]], local[rim[:, 1]]] = is_rim[local[rim[:, 1]], local[rim[:, 0]]] = True
     adj = is_rim.copy()
     adj[local[curve[:, 0]], local[curve[:, 1]]] = adj[local[curve[:, 1]], local[curve[:, 0]]] = True
-    loops3 = triangles(adj)
-    loops3 = on[loops3[is_rim[loops3, np.roll(loops3, -1, axis=1)].sum(1) >= 2]]
-    quads = chordless_quads(adj)  # (Q, 4) in loop order
-    quads = on[quads[is_rim[quads, np.roll(quads, -1, axis=1)].sum(1) >= 3]]
-    d = np.linalg.norm(c[quads[:, 0]] - c[quads[:, 2]], axis=1) <= np.linalg.norm(
-        c[quads[:, 1]] - c[quads[:, 3]], axis=1
-    )
-    split = np.where(d[:, None], quads, np.roll(quads, -1, axis=1))  # the shorter diagonal from column 0 to 2
-    fills = np.sort(np.concatenate([loops3, split[:, [0, 1, 2]], split[:, [0, 2, 3]]]), axis=1)
+    fills = [np.empty((0, 3), np.int64)]
+    for sides_ in range(3, HOLE_SIDES + 1):
+        loops = chordless_loops(adj, sides_)
+        loops = loops[is_rim[loops, np.roll(loops, -1, axis=1)].sum(1) >= sides_ - 1]
+        fills.append(on[_fan(c[on], loops)])
+    fills = np.sort(np.concatenate(fills), axis=1)
     fills = np.unique(fills.reshape(-1, 3), axis=0)
     key = np.array([n * n, n, 1])
     fills = fills[~np.isin(fills @ key, f @ key)]
@@ -476,6 +474,52 @@ def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppo
     rank[np.lexsort((np.arange(len(f)), -np.asarray(support)))] = np.arange(len(f))
     rank[len(f) :] = len(f) + np.arange(len(fills))
     return both[_winners(_conflicts(c, both, len(f)), rank)]  # the faces, free of conflicts already, all stay
+
+
+def chordless_loops(adj: np.ndarray, k: int) -> np.ndarray:
+    """The loops of ``k`` nodes ``(L, k)`` of a graph ``adj`` ``(n, n)`` bool without a chord
+    (a link between two nodes not next to each other on the loop), in loop order, each once:
+    its smallest node first, its second node below its last. Found by walks from each node
+    through larger nodes, a node linked to an earlier one of the walk ending it."""
+    n = len(adj)
+    if n == 0 or k < 3:
+        return np.empty((0, max(k, 0)), np.int64)
+    most = max(int(adj.sum(1).max()), 1)
+    order = np.argsort(~adj, axis=1, kind="stable")[:, :most]
+    nbr = np.where(np.take_along_axis(adj, order, axis=1), order, -1)  # (n, most), -1: none
+    walks = np.arange(n, dtype=np.int64)[:, None]
+    for step in range(1, k):
+        nxt = nbr[walks[:, -1]].ravel()
+        walks = np.repeat(walks, most, axis=0)
+        ok = nxt > walks[:, 0]
+        ok[ok] = ~(walks[ok] == nxt[ok, None]).any(1)
+        if step >= 2:  # no chord to an earlier node (the first one closes the loop at the end)
+            earlier = walks[:, 1 : step - 1] if step == k - 1 else walks[:, : step - 1]
+            ok[ok] = ~adj[earlier[ok], nxt[ok, None]].any(1)
+        walks = np.column_stack([walks[ok], nxt[ok]])
+    closed = adj[walks[:, -1], walks[:, 0]] & (walks[:, 1] < walks[:, -1])
+    if k == 3:
+        return walks[closed]
+    return walks[closed & ~adj[walks[:, :1], walks[:, 2:-1]].any(1)] if k > 3 else walks[closed]
+
+
+def _fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
+    """Triangles ``(L (k - 2), 3)`` filling loops ``(L, k)`` of points ``c`` ``(n, 3)``: for
+    each, the fan from the corner whose diagonals are shortest in all."""
+    count, k = loops.shape
+    if count == 0:
+        return np.empty((0, 3), np.int64)
+    start = np.arange(k)[:, None]
+    far = (start + np.arange(2, k - 1)[None]) % k  # (k, k - 3): the diagonals' far ends from each corner
+    length = np.linalg.norm(c[loops[:, :, None]] - c[loops[:, far]], axis=-1).sum(-1)  # (L, k)
+    best = np.argmin(length, axis=1) if k > 3 else np.zeros(count, np.int64)
+    i = np.arange(1, k - 1)
+
+    def corner(offset: np.ndarray) -> np.ndarray:
+        return np.take_along_axis(loops, (best[:, None] + offset) % k, axis=1)
+
+    apex = np.repeat(corner(np.zeros(1, np.int64)), k - 2, axis=1)
+    return np.stack([apex, corner(i), corner(i + 1)], -1).reshape(-1, 3)
 
 
 def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -177,3 +177,26 @@ def test_a_speck_joins_its_nearest_part():
     assert len(np.unique(label)) == 2
     assert len(np.unique(label[:500])) == 1 and len(np.unique(label[500:])) == 1
     assert label[0] != label[500]
+
+
+def test_chordless_loops_are_the_triangles_and_quads_and_a_hexagon_without_its_chord():
+    from point2skeleton_addon.core.meshing import chordless_quads, triangles
+    from point2skeleton_addon.core.power_links import chordless_loops
+
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a = np.triu(rng.random((12, 12)) < 0.25, 1)
+        a |= a.T
+        assert sorted(map(tuple, np.sort(chordless_loops(a, 3), axis=1).tolist())) == sorted(
+            map(tuple, triangles(a).tolist())
+        )
+        assert sorted(map(tuple, np.sort(chordless_loops(a, 4), axis=1).tolist())) == sorted(
+            map(tuple, np.sort(chordless_quads(a), axis=1).tolist())
+        )
+    ring = np.zeros((6, 6), dtype=bool)
+    ring[np.arange(6), (np.arange(6) + 1) % 6] = True
+    ring |= ring.T
+    assert chordless_loops(ring, 6).tolist() == [[0, 1, 2, 3, 4, 5]] and len(chordless_loops(ring, 5)) == 0
+    ring[0, 3] = ring[3, 0] = True  # a chord: two quads, no hexagon
+    assert len(chordless_loops(ring, 6)) == 0
+    assert sorted(chordless_loops(ring, 4).tolist()) == [[0, 1, 2, 3], [0, 3, 4, 5]]
