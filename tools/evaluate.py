@@ -14,7 +14,9 @@ spheres poking out of the surface by more than 2 % of the diagonal, median r / d
 surface) (1.0: maximal inscribed ball), centers inside the surface (``centers_inside``: the
 generalized winding number of the oriented input points, or behind each of the 8 nearest points in
 a part thinner than the spacing; the winding number alone is printed too), curve-edge share,
-shapes with crossing triangles; and the checks
+shapes with crossing triangles, holes in the sheets (``metrics.sheet_holes``), loops of links no
+triangle fills (``metrics.open_loops``) and their share of all the links' loops
+(``metrics.unfilled_share``), triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
 of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
 the envelope's watertight pass rate. The surface is the data's points and normals.
 
@@ -151,6 +153,10 @@ def evaluate_shape(
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
+        "holes": metrics.sheet_holes(skel),
+        "open_loops": metrics.open_loops(skel),
+        "unfilled": metrics.unfilled_share(skel),
+        "folds": metrics.folded_pairs(skel.centers, skel.faces),
         "in_bbox": float(((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all(1).mean()),
         "radii_positive": bool((skel.radii > 0).all()),
         "indices_valid": bool(all(a.size == 0 or (a.min() >= 0 and a.max() < n) for a in (skel.edges, skel.faces))),
@@ -240,15 +246,17 @@ def main(argv=None) -> None:
         )
     print(
         "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | curve edges | "
-        "crossing | crossing pairs | watertight | s / shape |"
+        "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
+        "s / shape |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
             f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | "
-            f"{t['crossing_pairs']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
+            f"{t['crossing_pairs']:.1f} | {t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | "
+            f"{t['folds']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
         )
     a = table["all shapes"]
     print(
