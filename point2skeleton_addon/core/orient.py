@@ -9,7 +9,7 @@ normal ``u`` and a sign, in three steps:
    smaller spreads comparable, ``TUBE_RATIO``), or whole where it exceeds ``LAPLACE_OFFSET``
    spacings (a thin plate's rim, a strip a few points wide), unless the neighbourhood is a plane
    (``RIM_PLANAR``). PCA's axis there lies in the surface.
-2. **Votes**, each in [-1, 1]:
+2. **Vote**, in [-1, 1] per point, from two hand-made votes read by a learned one:
 
    - *visibility*: the points are splatted into depth buffers seen from ``VIEWS`` directions
      spread over the sphere (orthographic, each point a disc of ``SPLAT`` local spacings); a point
@@ -22,7 +22,15 @@ normal ``u`` and a sign, in three steps:
      leaving the point, for a fixed set of directions, so O(P * VIEWS) rather than O(P^2) per ray;
    - *curvature*: the point's offset from its neighbours' centroid along ``u``. The centroid lies
      behind a convex surface and on the mid-plane of a thin plate sampled on both sides, so the
-     offset points outwards in both cases.
+     offset points outwards in both cases;
+   - the *learned vote* (``orient_head``): a small antisymmetric network, trained on the
+     training split's normals (``tools/train_orient.py``), reads the point's neighbourhood in
+     its frame (each neighbour's distance from the axis and offset along it) with both votes of
+     the point and of each neighbour (``head_inputs``), and gives the vote used below, scaled by
+     ``HEAD_WEIGHT``. Where the two hand votes disagree or are weak (thin parts a point or two
+     across, where the views see both sides and the offset is small) it reads which layer a
+     point is on from its neighbours: on the validation split its sign is right for 97.8 % of
+     the points whose axis is good, the hand votes' sum for 97.1 %.
 
    (The network's spheres, as a third vote, did not help: the direction from the sphere whose
    surface is nearest agrees with the data on only 82 % of the validation points whose axis is
@@ -49,6 +57,7 @@ import numpy as np
 
 from .neighbours import Neighbours
 from .occlusion import cell_size, image_axes, view_directions
+from .orient_head import OrientHead, bundled_head
 
 NEIGHBOURS = 16
 SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
@@ -63,7 +72,8 @@ DEPTH_SLACK = 0.2  # splat radii: a point this little behind the nearest one is 
 VIEW_CONE = 0.5  # cosine: the views within 60 degrees of +u or -u vote
 VIS_FLOOR = 0.1  # the share of views seen, at least, that the visibility vote is relative to
 CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
-VOTES = (1.0, 1.0)  # visibility, curvature
+HEAD_NEIGHBOURS = 8  # nearest neighbours the learned vote reads (15: 97.84 % right, 8: 97.83 %, at half the cost)
+HEAD_WEIGHT = 2.0  # the learned vote (in [-1, 1]) scaled to the range of the two hand votes' sum
 SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
 HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbours
 SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
@@ -79,10 +89,11 @@ class Orientation:
     confidence: np.ndarray
 
 
-def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Neighbour indices ``(P, k)`` (self first), local spacing ``(P,)``, neighbours' centroid
-    ``(P, 3)`` and unit axis ``(P, 3)`` (step 1 of the module docstring), from the points'
-    search ``near`` (``NEIGHBOURS`` nearest, searched again if it holds fewer)."""
+    ``(P, 3)``, unit axis ``(P, 3)`` (step 1 of the module docstring) and the neighbourhood's
+    principal spreads ``(P, 3)`` (ascending), from the points' search ``near``
+    (``NEIGHBOURS`` nearest, searched again if it holds fewer)."""
     index, distance = near.first(NEIGHBOURS)
     spacing = np.maximum(distance[:, min(SPACING_RANK, index.shape[1] - 1)], 1e-12)
     centroid = p[index].mean(1)
@@ -98,7 +109,32 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     offset_len = np.linalg.norm(offset, axis=1)
     rim = (offset_len > LAPLACE_OFFSET * spacing) & (lam[:, 0] > RIM_PLANAR * lam[:, 1])
     axis = np.where(rim[:, None], offset / np.maximum(offset_len, 1e-12)[:, None], axis)
-    return index, spacing, centroid, axis
+    return index, spacing, centroid, axis, lam
+
+
+def head_inputs(
+    p: np.ndarray,
+    index: np.ndarray,
+    spacing: np.ndarray,
+    axis: np.ndarray,
+    spreads: np.ndarray,
+    visibility: np.ndarray,
+    curvature: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The learned vote's inputs (``orient_head``): per point and each of its ``HEAD_NEIGHBOURS``
+    nearest neighbours (the columns of ``index`` ``(P, k)`` after the first, itself), the distance from the point's axis
+    and the offset along it in local spacings and the neighbour's two votes signed to the axis
+    ``(P, HEAD_NEIGHBOURS, 4)``; and the point's two votes and spread ratios (smallest / middle, middle /
+    largest) ``(P, 4)``, float32."""
+    j = index[:, 1 : 1 + HEAD_NEIGHBOURS]
+    rel = (p[j] - p[:, None]) / spacing[:, None, None]
+    along = (rel * axis[:, None]).sum(2)
+    across = np.linalg.norm(rel - along[..., None] * axis[:, None], axis=2)
+    agree = np.sign((axis[j] * axis[:, None]).sum(2))
+    neighbours = np.stack([across, along, visibility[j] * agree, curvature[j] * agree], -1)
+    ratios = spreads[:, :2] / np.maximum(spreads[:, 1:], 1e-12)
+    point = np.column_stack([visibility, curvature, ratios])
+    return neighbours.astype(np.float32), point.astype(np.float32)
 
 
 def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndarray:
@@ -175,21 +211,27 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     return x
 
 
-def orient_normals(points: np.ndarray, neighbours: Neighbours | None = None) -> Orientation:
+def orient_normals(
+    points: np.ndarray, neighbours: Neighbours | None = None, head: OrientHead | None = None
+) -> Orientation:
     """Outward normals for a cloud ``(P, 3)`` (any units). ``neighbours``: the points' search
     (``Neighbours.of(points)``; searched again here for ``NEIGHBOURS`` if it holds fewer), if
-    already made.
+    already made; ``head``: the learned vote (default the bundled one, ``orient_head``).
 
     A KD-tree search for the neighbours, O(P * VIEWS) for the visibility, and a sparse solve
     over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
-    near, spacing, centroid, axis = _local_frames(
+    near, spacing, centroid, axis, spreads = _local_frames(
         p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
     )
     visibility = _visibility(p, axis, spacing)
     curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
-    vote = VOTES[0] * visibility + VOTES[1] * curvature
+    if len(p) > 1:
+        inputs = head_inputs(p, near, spacing, axis, spreads, visibility, curvature)
+        vote = HEAD_WEIGHT * (head if head is not None else bundled_head()).vote(*inputs)
+    else:
+        vote = visibility + curvature
     field = _consistent(p, axis, near, spacing, vote) if len(p) > 1 else vote
     sign = np.where(field + OWN_VOTE * vote < 0, -1.0, 1.0)
     return Orientation(
