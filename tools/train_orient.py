@@ -59,11 +59,9 @@ def shape_examples(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray,
     source = (np.asarray(points, np.float64) - prep.offset) / prep.scale
     n = np.asarray(normals, np.float64)[cKDTree(source).query(p)[1]]
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    index, spacing, centroid, axis, spreads = orient._local_frames(p, Neighbours.of(p))
-    visibility = orient._visibility(p, axis, spacing)
-    curvature = np.clip(((p - centroid) * axis).sum(1) / (orient.CURVATURE_SCALE * spacing), -1, 1)
-    neighbours, point = orient.head_inputs(p, index, spacing, axis, spreads, visibility, curvature)
-    dot = (axis * n).sum(1)
+    votes = orient.LocalVotes.of(p, Neighbours.of(p))
+    neighbours, point = orient.head_inputs(p, votes)
+    dot = (votes.axis * n).sum(1)
     return neighbours, point, (dot > 0).astype(np.float32), np.abs(dot).astype(np.float32)
 
 

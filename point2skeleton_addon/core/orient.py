@@ -112,28 +112,44 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     return index, spacing, centroid, axis, lam
 
 
-def head_inputs(
-    p: np.ndarray,
-    index: np.ndarray,
-    spacing: np.ndarray,
-    axis: np.ndarray,
-    spreads: np.ndarray,
-    visibility: np.ndarray,
-    curvature: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The learned vote's inputs (``orient_head``): per point and each of its ``HEAD_NEIGHBOURS``
-    nearest neighbours (the columns of ``index`` ``(P, k)`` after the first, itself), the distance from the point's axis
-    and the offset along it in local spacings and the neighbour's two votes signed to the axis
-    ``(P, HEAD_NEIGHBOURS, 4)``; and the point's two votes and spread ratios (smallest / middle, middle /
-    largest) ``(P, 4)``, float32."""
-    j = index[:, 1 : 1 + HEAD_NEIGHBOURS]
+@dataclass
+class LocalVotes:
+    """Each point's frame and hand-made votes (steps 1 and 2 of the module docstring): neighbour
+    indices ``index`` ``(P, k)`` (self first), local ``spacing`` ``(P,)``, unit ``axis``
+    ``(P, 3)``, the neighbourhood's principal ``spreads`` ``(P, 3)`` (ascending), and the
+    ``visibility`` and ``curvature`` votes ``(P,)`` in [-1, 1] for ``+axis``."""
+
+    index: np.ndarray
+    spacing: np.ndarray
+    axis: np.ndarray
+    spreads: np.ndarray
+    visibility: np.ndarray
+    curvature: np.ndarray
+
+    @classmethod
+    def of(cls, p: np.ndarray, near: Neighbours) -> LocalVotes:
+        """The frames and votes of points ``(P, 3)`` float64 with their search ``near``."""
+        index, spacing, centroid, axis, spreads = _local_frames(p, near)
+        visibility = _visibility(p, axis, spacing)
+        curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
+        return cls(index, spacing, axis, spreads, visibility, curvature)
+
+
+def head_inputs(p: np.ndarray, votes: LocalVotes) -> tuple[np.ndarray, np.ndarray]:
+    """The learned vote's inputs (``orient_head``) for points ``(P, 3)``: per point and each of
+    its ``HEAD_NEIGHBOURS`` nearest neighbours, the distance from the point's axis and the offset
+    along it in local spacings and the neighbour's two votes signed to the axis
+    ``(P, HEAD_NEIGHBOURS, 4)``; and the point's two votes and spread ratios (smallest / middle,
+    middle / largest) ``(P, 4)``, float32."""
+    axis, spacing = votes.axis, votes.spacing
+    j = votes.index[:, 1 : 1 + HEAD_NEIGHBOURS]
     rel = (p[j] - p[:, None]) / spacing[:, None, None]
     along = (rel * axis[:, None]).sum(2)
     across = np.linalg.norm(rel - along[..., None] * axis[:, None], axis=2)
     agree = np.sign((axis[j] * axis[:, None]).sum(2))
-    neighbours = np.stack([across, along, visibility[j] * agree, curvature[j] * agree], -1)
-    ratios = spreads[:, :2] / np.maximum(spreads[:, 1:], 1e-12)
-    point = np.column_stack([visibility, curvature, ratios])
+    neighbours = np.stack([across, along, votes.visibility[j] * agree, votes.curvature[j] * agree], -1)
+    ratios = votes.spreads[:, :2] / np.maximum(votes.spreads[:, 1:], 1e-12)
+    point = np.column_stack([votes.visibility, votes.curvature, ratios])
     return neighbours.astype(np.float32), point.astype(np.float32)
 
 
@@ -222,19 +238,14 @@ def orient_normals(
     over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
     p = np.asarray(points, np.float64)
-    near, spacing, centroid, axis, spreads = _local_frames(
-        p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS)
-    )
-    visibility = _visibility(p, axis, spacing)
-    curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
+    votes = LocalVotes.of(p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS))
     if len(p) > 1:
-        inputs = head_inputs(p, near, spacing, axis, spreads, visibility, curvature)
-        vote = HEAD_WEIGHT * (head if head is not None else bundled_head()).vote(*inputs)
-    else:
-        vote = visibility + curvature
-    field = _consistent(p, axis, near, spacing, vote) if len(p) > 1 else vote
+        vote = HEAD_WEIGHT * (head if head is not None else bundled_head()).vote(*head_inputs(p, votes))
+        field = _consistent(p, votes.axis, votes.index, votes.spacing, vote)
+    else:  # a single point: no neighbours to read or to agree with
+        vote = field = votes.visibility + votes.curvature
     sign = np.where(field + OWN_VOTE * vote < 0, -1.0, 1.0)
     return Orientation(
-        normals=(axis * sign[:, None]).astype(np.float32),
+        normals=(votes.axis * sign[:, None]).astype(np.float32),
         confidence=np.maximum(vote * sign, 0).astype(np.float32),
     )
