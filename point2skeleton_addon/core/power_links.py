@@ -417,6 +417,13 @@ def _winners(conflicts: np.ndarray, rank: np.ndarray) -> np.ndarray:
     return alive
 
 
+def _support_rank(support: np.ndarray) -> np.ndarray:
+    """``(F,)`` each triangle's rank by ``support`` ``(F,)``, 0 the strongest (ties: the earlier)."""
+    rank = np.empty(len(support), np.int64)
+    rank[np.lexsort((np.arange(len(support)), -np.asarray(support)))] = np.arange(len(support))
+    return rank
+
+
 def _drop_ribbons_and_conflicts(c, r, faces, support):
     """Without the ribbons (triangles lower than ``RIBBON`` mean radii) and, of triangles that
     cross or lie folded onto each other, the weaker (less support; ties: the later)."""
@@ -425,10 +432,7 @@ def _drop_ribbons_and_conflicts(c, r, faces, support):
     alt = triangle_altitude(c[faces[:, 0]], c[faces[:, 1]], c[faces[:, 2]])
     sheet = alt >= RIBBON * r[faces].mean(1)
     faces, support = faces[sheet], support[sheet]
-    rank = np.lexsort((np.arange(len(faces)), -support))
-    strength = np.empty(len(faces), np.int64)
-    strength[rank] = np.arange(len(faces))
-    keep = _winners(_conflicts(c, faces), strength)
+    keep = _winners(_conflicts(c, faces), _support_rank(support))
     return faces[keep], support[keep]
 
 
@@ -470,9 +474,7 @@ def _fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppo
     if len(fills) == 0:
         return f
     both = np.concatenate([f, fills])
-    rank = np.empty(len(both), np.int64)
-    rank[np.lexsort((np.arange(len(f)), -np.asarray(support)))] = np.arange(len(f))
-    rank[len(f) :] = len(f) + np.arange(len(fills))
+    rank = np.concatenate([_support_rank(support), len(f) + np.arange(len(fills))])
     return both[_winners(_conflicts(c, both, len(f)), rank)]  # the faces, free of conflicts already, all stay
 
 
@@ -500,7 +502,7 @@ def chordless_loops(adj: np.ndarray, k: int) -> np.ndarray:
     closed = adj[walks[:, -1], walks[:, 0]] & (walks[:, 1] < walks[:, -1])
     if k == 3:
         return walks[closed]
-    return walks[closed & ~adj[walks[:, :1], walks[:, 2:-1]].any(1)] if k > 3 else walks[closed]
+    return walks[closed & ~adj[walks[:, :1], walks[:, 2:-1]].any(1)]  # no chord from the first node
 
 
 def _fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
