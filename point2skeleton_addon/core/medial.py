@@ -431,13 +431,15 @@ def inside_links(
     first = np.unique(segments @ np.array([len(c), 1]), return_index=True, return_inverse=True)
     distinct, copy = segments[first[1]], first[2].reshape(-1)
     t = np.array([0.25, 0.5, 0.75])[None, :, None]
-    probes = np.concatenate([c[f].mean(1), (c[distinct[:, :1]] * (1 - t) + c[distinct[:, 1:]] * t).reshape(-1, 3)])
+
+    def at_probes(x: np.ndarray) -> np.ndarray:  # per-sphere values (N, d) at the centroids, then the segments' probes
+        lerp = x[distinct[:, :1]] * (1 - t) + x[distinct[:, 1:]] * t
+        return np.concatenate([x[f].mean(1), lerp.reshape(-1, x.shape[1])])
+
+    probes = at_probes(c)
     ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
     if radii is not None and len(probes) and not ok.all():
-        r = np.asarray(radii, np.float64)
-        thin = np.concatenate(
-            [r[f].mean(1), (r[distinct[:, :1]] * (1 - t[..., 0]) + r[distinct[:, 1:]] * t[..., 0]).ravel()]
-        )
+        thin = at_probes(np.asarray(radii, np.float64)[:, None])[:, 0]
         near = ~ok & (thin < THIN_LINK * cloud.spacing)
         ok[near] = cloud.distance(probes[near]) <= LINK_SLACK * cloud.spacing
     segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
