@@ -72,14 +72,18 @@ def winding_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
     return winding_number(centers, points, normals) > 0.5
 
 
-def behind_nearest(centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = THIN_NEAREST) -> np.ndarray:
+def behind_nearest(
+    centers: np.ndarray, points: np.ndarray, normals: np.ndarray, k: int = THIN_NEAREST, votes: int | None = None
+) -> np.ndarray:
     """``(N,)`` True for centers behind (against the normal) every one of their ``k`` nearest
-    points: between the two sampled faces of a thin part, and deep in a thick one."""
+    points (at least ``votes`` of them, if given): between the two sampled faces of a thin part,
+    and deep in a thick one."""
     from scipy.spatial import cKDTree
 
     _, near = cKDTree(points).query(centers, k=min(k, len(points)))
     near = np.asarray(near).reshape(len(centers), -1)
-    return (((np.asarray(centers)[:, None] - points[near]) * normals[near]).sum(-1) < 0).all(1)
+    behind = ((np.asarray(centers)[:, None] - points[near]) * normals[near]).sum(-1) < 0
+    return behind.sum(1) >= (near.shape[1] if votes is None else min(votes, near.shape[1]))
 
 
 def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:

@@ -147,18 +147,9 @@ def sheet_holes(skel: Skeleton) -> int:
     bounded by triangles one; a sheet's outer rim is never counted, nor are loops of curve edges
     (a table's frame). A true hole of the shape's medial sheet (a mug's cylinder, an opening in
     a chair's back) counts too, so compare the same shapes before and after."""
-    f = np.sort(np.asarray(skel.faces, np.int64).reshape(-1, 3), axis=1)
-    if len(f) == 0:
-        return 0
-    sides = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [0, 2]]])  # oriented: +, +, - (a < b < c)
-    uniq, side_of = np.unique(sides, axis=0, return_inverse=True)
-    used = np.unique(f)
-    n = int(used.max()) + 1
-    graph = coo_matrix((np.ones(len(uniq)), (uniq[:, 0], uniq[:, 1])), shape=(n, n))
-    comps = connected_components(graph, directed=False)[0] - (n - len(used))  # without unused vertices
-    boundary = np.zeros((len(uniq), len(f)))
-    boundary[side_of.reshape(-1), np.tile(np.arange(len(f)), 3)] = np.repeat([1.0, 1.0, -1.0], len(f))
-    return int(len(uniq) - len(used) + comps - np.linalg.matrix_rank(boundary))
+    f = np.asarray(skel.faces, np.int64).reshape(-1, 3)
+    sides = np.unique(np.sort(np.vstack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    return _loops(len(np.asarray(skel.centers).reshape(-1, 3)), sides, f)[0]
 
 
 def loops(skel: Skeleton) -> tuple[int, int]:
@@ -168,9 +159,13 @@ def loops(skel: Skeleton) -> tuple[int, int]:
     ``sheet_holes`` the open ones count a hole whose border is partly a curve edge (a sliver
     between two close spheres of a sheet), a sheet left as a net of curves, and the true loops
     of the shape (a mug's handle, a table's frame)."""
-    n = len(np.asarray(skel.centers).reshape(-1, 3))
-    lk = links(skel)
-    f = np.sort(np.asarray(skel.faces, np.int64).reshape(-1, 3), axis=1)
+    return _loops(len(np.asarray(skel.centers).reshape(-1, 3)), links(skel), np.asarray(skel.faces, np.int64))
+
+
+def _loops(n: int, lk: np.ndarray, faces: np.ndarray) -> tuple[int, int]:
+    """``(open, all)`` loops (``loops``) of the graph of ``n`` nodes and unique sorted links ``lk``
+    ``(L, 2)``, the ``faces`` ``(F, 3)`` filling some (their sides among the links)."""
+    f = np.sort(faces.reshape(-1, 3), axis=1)
     if n == 0 or len(lk) == 0:
         return 0, 0
     graph = coo_matrix((np.ones(len(lk)), (lk[:, 0], lk[:, 1])), shape=(n, n))

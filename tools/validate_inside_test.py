@@ -25,16 +25,10 @@ from scipy.spatial import cKDTree
 Test = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def _votes(q: np.ndarray, p: np.ndarray, n: np.ndarray, k: int, votes: int) -> np.ndarray:
-    """Behind at least ``votes`` of the ``k`` nearest points (the vote the evaluation used before)."""
-    _, near = cKDTree(p).query(q, k=k)
-    return ((((q[:, None] - p[near]) * n[near]).sum(-1) < 0).sum(1)) >= votes
-
-
 TESTS: dict[str, Test] = {
     "centers_inside": evaluate.centers_inside,
     "winding only": evaluate.winding_inside,
-    "4 of 6 nearest": lambda q, p, n: _votes(q, p, n, 6, 4),
+    "4 of 6 nearest": lambda q, p, n: evaluate.behind_nearest(q, p, n, 6, votes=4),  # the vote used before
 }
 
 
