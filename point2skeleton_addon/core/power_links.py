@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import ZERO_LENGTH
 from .meshing import triangles
 from .neighbours import Neighbours
 from .numpy_ops import square_distance
@@ -303,7 +304,7 @@ def power_links(
         faces, face_support = _with_closed_triangles(len(c), edges, faces, face_support)
         faces, face_support = _drop_ribbons_and_conflicts(c, r, faces, face_support)
         faces = _fill_small_holes(c, edges, faces, face_support)
-        edges = _drop_shortcuts(c, edges, faces)
+        edges = _drop_shortcuts(c, r, edges, faces)
     if keep_links is not None:
         curve, faces = keep_links(edges, faces)
         edges = np.unique(np.concatenate([curve.reshape(-1, 2), face_edges(faces)]), axis=0)
@@ -524,11 +525,13 @@ def _fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
     return np.stack([apex, corner(i), corner(i + 1)], -1).reshape(-1, 3)
 
 
-def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Curve links ``(E', 2)`` without shortcuts: a link goes when a path of two or three links,
-    each shorter than it, joins its ends (the small loops that neighbouring spheres along a
-    tube's axis make; a face's sides stay). A link's shorter path always survives, so the
-    pieces stay connected; a true loop (a torus, a handle) has no shorter path and stays."""
+def _drop_shortcuts(c: np.ndarray, r: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Curve links ``(E', 2)`` of spheres ``c`` ``(N, 3)``, ``r`` ``(N,)`` without shortcuts: a
+    link goes when a path of two or three links, each shorter than it, joins its ends (the small
+    loops that neighbouring spheres along a tube's axis make; a face's sides stay), or when it
+    closes a loop inside one sphere (``_loops_in_a_sphere``). A link's shorter path always
+    survives, so the pieces stay connected; a true loop (a torus, a handle) has no shorter path
+    and leaves every sphere, and stays."""
     e = np.asarray(edges, np.int64).reshape(-1, 2)
     if len(e) < 3:
         return e
@@ -551,8 +554,55 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
     ok = (d[a, b] < length[link, 0]) & from_j[link, b]
     three_hops = np.zeros(len(e), dtype=bool)
     three_hops[link[ok]] = True
-    protected = np.isin(e[:, 0] * n + e[:, 1], face_edges(faces) @ np.array([n, 1]))
-    return e[protected | ~(two_hops | three_hops)]
+    sides = face_edges(faces)
+    protected = np.isin(e[:, 0] * n + e[:, 1], sides @ np.array([n, 1]))
+    return e[protected | ~(two_hops | three_hops | _loops_in_a_sphere(r, d, e, sides))]
+
+
+def _loops_in_a_sphere(r: np.ndarray, d: np.ndarray, edges: np.ndarray, sides: np.ndarray) -> np.ndarray:
+    """``(E,)`` bool: the links ``edges`` ``(E, 2)`` (sorted pairs) of spheres of radii ``r``
+    ``(N,)`` (center distances ``d`` ``(N, N)``) that close a loop lying inside one sphere: off
+    a minimum spanning tree of the links and the faces' ``sides`` ``(S, 2)``, with every center
+    of the tree's path between its ends inside the larger end's sphere. The loop then lies in
+    that ball (it is convex), which is inside the shape: it encloses no hole of it. Such loops
+    are the sampling's, where spheres sit closer together than the surface samples (their power
+    cells, slices of a tube thinner than the sample spacing and tilted by centers slightly off
+    the axis, meet in rings). The spanning tree stays, so dropping them all keeps every piece
+    connected; a true loop (a handle) leaves every sphere."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+
+    n = len(r)
+    links = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]), axis=0)
+    weight = d[links[:, 0], links[:, 1]] + ZERO_LENGTH  # positive: a zero would be no link
+    tree = minimum_spanning_tree(coo_matrix((weight, (links[:, 0], links[:, 1])), shape=(n, n))).tocoo()
+    tree_key = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
+    center = np.where(r[edges[:, 0]] >= r[edges[:, 1]], edges[:, 0], edges[:, 1])
+    todo = np.flatnonzero(
+        ~np.isin(edges[:, 0] * n + edges[:, 1], tree_key) & (d[edges[:, 0], edges[:, 1]] < r[center])
+    )
+    if not len(todo):
+        return np.zeros(len(edges), dtype=bool)
+    # the tree rooted at a node n joined to one node of each piece: each node's parent and depth
+    pieces = component_labels(n, links)
+    roots = np.unique(pieces, return_index=True)[1]
+    rows = np.concatenate([tree.row, tree.col, roots, np.full(len(roots), n)])
+    cols = np.concatenate([tree.col, tree.row, np.full(len(roots), n), roots])
+    rooted = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+    depth, parent = dijkstra(rooted, indices=n, unweighted=True, return_predecessors=True)
+    depth = depth.astype(np.int64)
+    # walk up from both ends, the deeper first, until they meet or a node leaves the sphere
+    a, b, at = edges[todo, 0].copy(), edges[todo, 1].copy(), center[todo]
+    inside = np.zeros(len(edges), dtype=bool)
+    while len(todo):
+        up = depth[a] >= depth[b]
+        a, b = np.where(up, parent[a], a), np.where(up, b, parent[b])
+        moved = np.where(up, a, b)
+        met, left = a == b, d[at, moved] >= r[at]
+        inside[todo[met & ~left]] = True
+        go = ~(met | left)
+        todo, a, b, at = todo[go], a[go], b[go], at[go]
+    return inside
 
 
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
