@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import ZERO_LENGTH
 from .meshing import triangles
 from .neighbours import Neighbours
 from .numpy_ops import square_distance
@@ -561,48 +560,40 @@ def _drop_shortcuts(c: np.ndarray, r: np.ndarray, edges: np.ndarray, faces: np.n
 
 def _loops_in_a_sphere(r: np.ndarray, d: np.ndarray, edges: np.ndarray, sides: np.ndarray) -> np.ndarray:
     """``(E,)`` bool: the links ``edges`` ``(E, 2)`` (sorted pairs) of spheres of radii ``r``
-    ``(N,)`` (center distances ``d`` ``(N, N)``) that close a loop lying inside one sphere: off
-    a minimum spanning tree of the links and the faces' ``sides`` ``(S, 2)``, with every center
-    of the tree's path between its ends inside the larger end's sphere. The loop then lies in
-    that ball (it is convex), which is inside the shape: it encloses no hole of it. Such loops
-    are the sampling's, where spheres sit closer together than the surface samples (their power
-    cells, slices of a tube thinner than the sample spacing and tilted by centers slightly off
-    the axis, meet in rings). The spanning tree stays, so dropping them all keeps every piece
-    connected; a true loop (a handle) leaves every sphere."""
+    ``(N,)`` (center distances ``d`` ``(N, N)``) that close a loop lying inside one sphere: a
+    path of links or faces' ``sides`` ``(S, 2)``, each shorter than the link, joins its ends
+    through centers inside the larger end's sphere (ties in length: the later link is the
+    longer). The loop then lies in that ball (it is
+    convex), which is inside the shape: it encloses no hole of it. Such loops are the
+    sampling's, where spheres sit closer together than the surface samples (their power cells,
+    slices of a tube thinner than the sample spacing and tilted by centers slightly off the
+    axis, meet in rings). Each such link is the longest of a loop, so no minimum spanning tree
+    holds it: dropping them all keeps every piece connected. A true loop (a handle) leaves
+    every sphere. Found as the connected parts of one graph of all the tested links' balls
+    (node ``k N + v``: sphere ``v`` in link ``k``'s ball)."""
     from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+    from scipy.sparse.csgraph import connected_components
 
     n = len(r)
-    links = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]), axis=0)
-    weight = d[links[:, 0], links[:, 1]] + ZERO_LENGTH  # positive: a zero would be no link
-    tree = minimum_spanning_tree(coo_matrix((weight, (links[:, 0], links[:, 1])), shape=(n, n))).tocoo()
-    tree_key = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
+    length = d[edges[:, 0], edges[:, 1]]
     center = np.where(r[edges[:, 0]] >= r[edges[:, 1]], edges[:, 0], edges[:, 1])
-    todo = np.flatnonzero(
-        ~np.isin(edges[:, 0] * n + edges[:, 1], tree_key) & (d[edges[:, 0], edges[:, 1]] < r[center])
-    )
+    todo = np.flatnonzero(length < r[center])
+    out = np.zeros(len(edges), dtype=bool)
     if not len(todo):
-        return np.zeros(len(edges), dtype=bool)
-    # the tree rooted at a node n joined to one node of each piece: each node's parent and depth
-    pieces = component_labels(n, links)
-    roots = np.unique(pieces, return_index=True)[1]
-    rows = np.concatenate([tree.row, tree.col, roots, np.full(len(roots), n)])
-    cols = np.concatenate([tree.col, tree.row, np.full(len(roots), n), roots])
-    rooted = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
-    depth, parent = dijkstra(rooted, indices=n, unweighted=True, return_predecessors=True)
-    depth = depth.astype(np.int64)
-    # walk up from both ends, the deeper first, until they meet or a node leaves the sphere
-    a, b, at = edges[todo, 0].copy(), edges[todo, 1].copy(), center[todo]
-    inside = np.zeros(len(edges), dtype=bool)
-    while len(todo):
-        up = depth[a] >= depth[b]
-        a, b = np.where(up, parent[a], a), np.where(up, b, parent[b])
-        moved = np.where(up, a, b)
-        met, left = a == b, d[at, moved] >= r[at]
-        inside[todo[met & ~left]] = True
-        go = ~(met | left)
-        todo, a, b, at = todo[go], a[go], b[go], at[go]
-    return inside
+        return out
+    links = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]), axis=0)
+    # shorter: lower in the order by length, ties by index (a strict order: one minimum spanning tree)
+    rank = np.empty(len(links), np.int64)
+    rank[np.lexsort((np.arange(len(links)), d[links[:, 0], links[:, 1]]))] = np.arange(len(links))
+    own = rank[np.searchsorted(links[:, 0] * n + links[:, 1], edges[todo, 0] * n + edges[todo, 1])]
+    ball = d[center[todo]] < r[center[todo], None]  # (K, N): the spheres inside each tested link's ball
+    k, j = np.nonzero((rank[None] < own[:, None]) & ball[:, links[:, 0]] & ball[:, links[:, 1]])
+    size = len(todo) * n
+    graph = coo_matrix((np.ones(len(k), np.int8), (k * n + links[j, 0], k * n + links[j, 1])), shape=(size, size))
+    label = connected_components(graph, directed=False)[1]
+    base = np.arange(len(todo)) * n
+    out[todo] = label[base + edges[todo, 0]] == label[base + edges[todo, 1]]
+    return out
 
 
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
 
-from point2skeleton_addon.core import skeletonize
+from point2skeleton_addon.core import SkeletalMesh, skeletonize
 from point2skeleton_addon.core.geometry import nearest_distances
 from point2skeleton_addon.core.power_links import (
     crossing_pairs,
@@ -63,6 +63,35 @@ def test_spheres_on_a_tube_axis_make_a_path():
     mesh = power_links(c, nearest_distances(c, pts), pts, normals)
     assert len(mesh.faces) == 0 and mesh.keep.all()
     assert sorted(map(tuple, mesh.edges.tolist())) == [(i, i + 1) for i in range(29)]
+
+
+def test_spheres_closer_than_the_samples_slightly_off_a_tube_axis_make_a_tree():
+    """95 spheres 0.004 apart along the axis of a tube of radius 0.12 (its samples are 0.026
+    apart), 0.0025 off the axis (as the medial refinement leaves a network's crowded centers):
+    their power cells are tilted slices thinner than the samples and met in rings, 21 small
+    loops along the tube (before the loops inside one sphere were dropped). The links are a
+    tree: connected, no loop."""
+    pts, normals = mesh_samples(capsule_mesh(0.12, 1.6), 2000)
+    rng = np.random.default_rng(0)
+    c = np.column_stack([-0.8 + 0.004 * np.arange(95), rng.normal(0, 0.0025, (95, 2))])
+    mesh = power_links(c, nearest_distances(c, pts), pts, normals)
+    assert len(mesh.faces) == 0 and mesh.keep.sum() >= 85
+    kept = SkeletalMesh(c[mesh.keep], np.ones(mesh.keep.sum()), mesh.edges, mesh.faces)
+    assert pieces(kept) == 1 and len(mesh.edges) == mesh.keep.sum() - 1
+
+
+def test_a_ring_of_spheres_in_a_torus_keeps_its_loop():
+    """300 spheres around a torus's core circle (radius 0.6, tube 0.2), 0.013 apart and 0.004
+    off it, each link far shorter than the radii: the small loops among close spheres go, the
+    loop around the hole stays (it leaves every sphere), and nothing else is left."""
+    pts, normals = mesh_samples(trimesh.creation.torus(major_radius=0.6, minor_radius=0.2), 3000)
+    u = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    c = np.column_stack([0.6 * np.cos(u), 0.6 * np.sin(u), np.zeros(300)])
+    c += np.random.default_rng(0).normal(0, 0.004, c.shape)
+    mesh = power_links(c, nearest_distances(c, pts), pts, normals)
+    kept = SkeletalMesh(c[mesh.keep], np.ones(mesh.keep.sum()), mesh.edges, mesh.faces)
+    assert len(mesh.faces) == 0 and pieces(kept) == 1
+    assert len(mesh.edges) == mesh.keep.sum()  # one loop
 
 
 @pytest.fixture(scope="module")
