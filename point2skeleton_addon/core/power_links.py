@@ -581,11 +581,12 @@ def _loops_in_a_sphere(r: np.ndarray, d: np.ndarray, edges: np.ndarray, sides: n
     out = np.zeros(len(edges), dtype=bool)
     if not len(todo):
         return out
-    links = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]), axis=0)
+    key = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]) @ np.array([n, 1]))
+    links = np.column_stack(np.divmod(key, n))
     # shorter: lower in the order by length, ties by index (a strict order: one minimum spanning tree)
     rank = np.empty(len(links), np.int64)
     rank[np.lexsort((np.arange(len(links)), d[links[:, 0], links[:, 1]]))] = np.arange(len(links))
-    own = rank[np.searchsorted(links[:, 0] * n + links[:, 1], edges[todo, 0] * n + edges[todo, 1])]
+    own = rank[np.searchsorted(key, edges[todo, 0] * n + edges[todo, 1])]
     ball = d[center[todo]] < r[center[todo], None]  # (K, N): the spheres inside each tested link's ball
     k, j = np.nonzero((rank[None] < own[:, None]) & ball[:, links[:, 0]] & ball[:, links[:, 1]])
     size = len(todo) * n
