@@ -303,7 +303,7 @@ def power_links(
         faces, face_support = _with_closed_triangles(len(c), edges, faces, face_support)
         faces, face_support = _drop_ribbons_and_conflicts(c, r, faces, face_support)
         faces = _fill_small_holes(c, edges, faces, face_support)
-        edges = _drop_shortcuts(c, edges, faces)
+        edges = _drop_shortcuts(c, r, edges, faces)
     if keep_links is not None:
         curve, faces = keep_links(edges, faces)
         edges = np.unique(np.concatenate([curve.reshape(-1, 2), face_edges(faces)]), axis=0)
@@ -524,11 +524,13 @@ def _fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
     return np.stack([apex, corner(i), corner(i + 1)], -1).reshape(-1, 3)
 
 
-def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Curve links ``(E', 2)`` without shortcuts: a link goes when a path of two or three links,
-    each shorter than it, joins its ends (the small loops that neighbouring spheres along a
-    tube's axis make; a face's sides stay). A link's shorter path always survives, so the
-    pieces stay connected; a true loop (a torus, a handle) has no shorter path and stays."""
+def _drop_shortcuts(c: np.ndarray, r: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Curve links ``(E', 2)`` of spheres ``c`` ``(N, 3)``, ``r`` ``(N,)`` without shortcuts: a
+    link goes when a path of two or three links, each shorter than it, joins its ends (the small
+    loops that neighbouring spheres along a tube's axis make; a face's sides stay), or when it
+    closes a loop inside one sphere (``_loops_in_a_sphere``). A link's shorter path always
+    survives, so the pieces stay connected; a true loop (a torus, a handle) has no shorter path
+    and leaves every sphere, and stays."""
     e = np.asarray(edges, np.int64).reshape(-1, 2)
     if len(e) < 3:
         return e
@@ -551,8 +553,48 @@ def _drop_shortcuts(c: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.n
     ok = (d[a, b] < length[link, 0]) & from_j[link, b]
     three_hops = np.zeros(len(e), dtype=bool)
     three_hops[link[ok]] = True
-    protected = np.isin(e[:, 0] * n + e[:, 1], face_edges(faces) @ np.array([n, 1]))
-    return e[protected | ~(two_hops | three_hops)]
+    sides = face_edges(faces)
+    protected = np.isin(e[:, 0] * n + e[:, 1], sides @ np.array([n, 1]))
+    return e[protected | ~(two_hops | three_hops | _loops_in_a_sphere(r, d, e, sides))]
+
+
+def _loops_in_a_sphere(r: np.ndarray, d: np.ndarray, edges: np.ndarray, sides: np.ndarray) -> np.ndarray:
+    """``(E,)`` bool: the links ``edges`` ``(E, 2)`` (sorted pairs) of spheres of radii ``r``
+    ``(N,)`` (center distances ``d`` ``(N, N)``) that close a loop lying inside one sphere: a
+    path of links or faces' ``sides`` ``(S, 2)``, each shorter than the link, joins its ends
+    through centers inside the larger end's sphere (ties in length: the later link is the
+    longer). The loop then lies in that ball (it is
+    convex), which is inside the shape: it encloses no hole of it. Such loops are the
+    sampling's, where spheres sit closer together than the surface samples (their power cells,
+    slices of a tube thinner than the sample spacing and tilted by centers slightly off the
+    axis, meet in rings). Each such link is the longest of a loop, so no minimum spanning tree
+    holds it: dropping them all keeps every piece connected. A true loop (a handle) leaves
+    every sphere. Found as the connected parts of one graph of all the tested links' balls
+    (node ``k N + v``: sphere ``v`` in link ``k``'s ball)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(r)
+    length = d[edges[:, 0], edges[:, 1]]
+    center = np.where(r[edges[:, 0]] >= r[edges[:, 1]], edges[:, 0], edges[:, 1])
+    todo = np.flatnonzero(length < r[center])
+    out = np.zeros(len(edges), dtype=bool)
+    if not len(todo):
+        return out
+    key = np.unique(np.concatenate([edges, sides.reshape(-1, 2)]) @ np.array([n, 1]))
+    links = np.column_stack(np.divmod(key, n))
+    # shorter: lower in the order by length, ties by index (a strict order: one minimum spanning tree)
+    rank = np.empty(len(links), np.int64)
+    rank[np.lexsort((np.arange(len(links)), d[links[:, 0], links[:, 1]]))] = np.arange(len(links))
+    own = rank[np.searchsorted(key, edges[todo, 0] * n + edges[todo, 1])]
+    ball = d[center[todo]] < r[center[todo], None]  # (K, N): the spheres inside each tested link's ball
+    k, j = np.nonzero((rank[None] < own[:, None]) & ball[:, links[:, 0]] & ball[:, links[:, 1]])
+    size = len(todo) * n
+    graph = coo_matrix((np.ones(len(k), np.int8), (k * n + links[j, 0], k * n + links[j, 1])), shape=(size, size))
+    label = connected_components(graph, directed=False)[1]
+    base = np.arange(len(todo)) * n
+    out[todo] = label[base + edges[todo, 0]] == label[base + edges[todo, 1]]
+    return out
 
 
 def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
