@@ -68,6 +68,7 @@ def main(argv=None) -> None:
 
     from point2skeleton_addon.core import envelope, skeletonize
     from point2skeleton_addon.core.engine import THREADS
+    from point2skeleton_addon.core.envelope import primitive_spheres
     from point2skeleton_addon.core.inference import load_network
 
     data = shapenet.load(args.data, "val")
@@ -84,6 +85,7 @@ def main(argv=None) -> None:
         skeletonize(data.points[pick[0]], normals(pick[0]))  # load the model, warm up
         rows, wall, spheres = [], [], []
         env: dict[str, list[tuple[float, float]]] = {"wt": [], "wt2": [], "prim": [], "characters": []}
+        env_stages: list[dict[str, float]] = []  # the default watertight envelope's stages, per skeleton
         for i in pick:
             t: dict = {}
             start, cpu = time.perf_counter(), time.process_time()
@@ -97,8 +99,10 @@ def main(argv=None) -> None:
             if args.no_envelope:
                 continue
             spheres.append(skel.num_vertices)
+            env_stages.append({"primitives": float(len(primitive_spheres(skel)))})
             for watertight, kw, key in ((True, {}, "wt"), (True, FIXED_LEVEL_2, "wt2"), (False, {}, "prim")):
-                env[key].append(_timed(envelope, skel, watertight=watertight, **kw))
+                extra = {"timings": env_stages[-1]} if key == "wt" else {}
+                env[key].append(_timed(envelope, skel, watertight=watertight, **kw, **extra))
         character_spheres = []
         if args.characters and not args.no_envelope:
             import characters
@@ -154,6 +158,24 @@ def main(argv=None) -> None:
                     f"| {name} | {len(w)} | {np.median(count):.0f} | {np.median(w):.1f} | {np.percentile(w, 90):.1f} "
                     f"| {np.max(w):.1f} | {np.median(c):.1f} | {np.percentile(c, 90):.1f} |"
                 )
+        _print_envelope_stages(env_stages, np.array(env["wt"])[:, 0])
+
+
+def _print_envelope_stages(stages: list[dict[str, float]], wall: np.ndarray) -> None:
+    """Where the default watertight envelope's time goes: each stage's median, p90 and max over the
+    skeletons, and the stages of the slowest one (with its primitive count)."""
+    print()
+    print("| watertight envelope stage | median ms | p90 ms | max ms | CPU median ms | slowest skeleton ms |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    slow = stages[int(np.argmax(wall))]
+    for key in ("hulls", "union", "weld"):
+        v, c = [t[key] for t in stages], [t[key + " cpu"] for t in stages]
+        print(
+            f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} | {np.median(c):.1f} "
+            f"| {slow[key]:.1f} |"
+        )
+    count = np.median([t["primitives"] for t in stages])
+    print(f"(primitives per skeleton: median {count:.0f}, the slowest skeleton's {slow['primitives']:.0f})")
 
 
 def _timed(call, *args, **kwargs) -> tuple[float, float]:

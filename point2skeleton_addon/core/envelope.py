@@ -29,6 +29,7 @@ import numpy as np
 import trimesh
 
 from .skeletal_mesh import SkeletalMesh
+from .timing import timed
 
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 
@@ -144,7 +145,12 @@ def _hull_primitives(skel: SkeletalMesh, resolution: int, edge_fraction: float) 
 
 
 def envelope(
-    skel: SkeletalMesh, *, resolution: int = 3, edge_fraction: float = EDGE_FRACTION, watertight: bool = True
+    skel: SkeletalMesh,
+    *,
+    resolution: int = 3,
+    edge_fraction: float = EDGE_FRACTION,
+    watertight: bool = True,
+    timings: dict[str, float] | None = None,
 ) -> trimesh.Trimesh:
     """The interpolated sphere/cone/slab surface of a skeletal mesh.
 
@@ -161,6 +167,9 @@ def envelope(
             thinner than ``WELD_FRACTION`` of the diagonal wherever a collapse or a flip could
             remove it (see the module docstring): merging close vertices keeps it closed. False:
             the closed primitives concatenated, overlapping.
+        timings: if given and watertight, filled with the milliseconds (wall, and ``" cpu"``:
+            the process's CPU time) of its stages: ``hulls`` (the primitives' convex hulls),
+            ``union`` (the batch boolean and the inner shells' removal) and ``weld``.
 
     Primitives: every vertex lies on the true envelope. Watertight: every vertex lies on or inside
     it, on the spheres' polytopes, at most their chord depth ``r (1 - cos(edge angle))`` deep;
@@ -189,15 +198,20 @@ def envelope(
 
     import manifold3d
 
-    parts, diag = _hull_primitives(skel, resolution, edge_fraction)
-    union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
-    # Criss-crossing sheets can enclose empty pockets; their inner shells (negative volume) would be
-    # bodies of their own. Filling them keeps the outer surface, so one body per connected skeleton.
-    shells = union.decompose()
-    if len(shells) > 1:
-        union = manifold3d.Manifold.compose([m for m in shells if m.volume() > 0])
-    out = union.to_mesh64()
-    v, f = weld(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64), WELD_FRACTION * diag)
+    with timed(timings, "hulls"):
+        parts, diag = _hull_primitives(skel, resolution, edge_fraction)
+    with timed(timings, "union"):
+        union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+        # Criss-crossing sheets can enclose empty pockets; their inner shells (negative volume) would
+        # be bodies of their own. Filling them keeps the outer surface: one body per connected skeleton.
+        shells = union.decompose()
+        if len(shells) > 1:
+            union = manifold3d.Manifold.compose([m for m in shells if m.volume() > 0])
+        out = union.to_mesh64()
+    with timed(timings, "weld"):
+        v, f = weld(
+            np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64), WELD_FRACTION * diag
+        )
     return trimesh.Trimesh(v, f, process=False)
 
 

@@ -301,3 +301,13 @@ def test_a_closed_sheet_gives_one_body_without_the_inner_shell():
     assert np.abs(envelope_distance(skel, mesh.vertices)).max() < 0.01 * _diag(mesh)
     # The pocket is filled: one shell, and it holds more than the tetrahedron (volume 8/3).
     assert mesh.volume > 8 / 3
+
+
+def test_timings_name_the_stages_and_change_nothing():
+    skel = _mixed()
+    t: dict[str, float] = {}
+    timed_mesh, plain = envelope(skel, timings=t), envelope(skel)
+    assert {"hulls", "union", "weld", "hulls cpu", "union cpu", "weld cpu"} <= t.keys()
+    assert all(v >= 0 for v in t.values())
+    np.testing.assert_array_equal(timed_mesh.faces, plain.faces)
+    np.testing.assert_allclose(timed_mesh.vertices, plain.vertices)
