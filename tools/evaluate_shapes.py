@@ -4,15 +4,18 @@
 
 Shapes: a capsule (radius 0.12, 1.6 long tip to tip), a plate (1.6 x 1.0 x 0.06), a torus
 (radii 0.5 and 0.12), a box (1.0 x 0.6 x 0.4), a U-shaped tube (radius 0.1), two separate parts
-(a capsule beside a block: two skeletons expected) and the organic
-characters of ``tools/characters.py`` (smooth unions of capsules and ellipsoids). Every shape
+(a capsule beside a block: two skeletons expected), man-made shapes of parts thinner than the
+point spacing joined to thicker ones (``thin_part_shapes``: an airplane, a table, a sheet-metal
+bracket) and the organic characters of ``tools/characters.py`` (smooth unions of capsules and
+ellipsoids). Every shape
 is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
 
 Per shape and input: connected pieces, isolated spheres, curve-edge share, faces, crossing
 triangle pairs, median r / dist(center, surface) (exact distance to the mesh), share of spheres
 poking out by more than 2 % of the diagonal, share of centers inside (the mesh's winding
 number), CD-MAT / HD-MAT against the reference medial axis (``tools/medial_reference.py``:
-analytic for the capsule, plate, torus, box and U; inner Voronoi poles for the characters), the
+analytic for the capsule, plate, torus, box and U, the parts' own for the thin-part shapes;
+inner Voronoi poles for the characters), the
 authors' CD / HD-Recon against the 2000 samples, and the seconds ``skeletonize`` took.
 
     python tools/evaluate_shapes.py                       # all shapes, markdown table
@@ -112,6 +115,54 @@ def analytic_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]
     return {"capsule": capsule, "plate": plate, "torus": torus, "box": box, "U": u_shape, "two parts": two_parts}
 
 
+def thin_part_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
+    """name -> () -> (mesh, reference) for man-made shapes of parts thinner than the bare
+    cloud's point spacing (about 0.05 once normalized) joined to thicker ones, as in ShapeNet's
+    airplanes, tables and sheet metal: the union of boxes and capsules (manifold3d), its
+    reference the union of the parts' own medial axes (mid-surfaces of the thin boxes, axes of
+    the capsules and rods) outside the other parts, by area."""
+
+    def union(boxes: list[tuple], capsules: list[tuple]):
+        """boxes (center, extents), capsules (a, b, radius): the mesh and its reference."""
+        from manifold3d import Manifold, OpType
+
+        solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
+        for a, b, r in capsules:
+            ball = Manifold.sphere(r, 32)
+            solids.append(Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]))
+        mesh = _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
+
+        def reference(n):
+            sizes = [np.prod(sorted(e)[1:]) for _, e in boxes] + [
+                np.linalg.norm(np.subtract(b, a)) * r for a, b, r in capsules
+            ]
+            take = np.maximum(1, np.round(n * np.asarray(sizes) / np.sum(sizes))).astype(int)
+            parts = [medial_reference.box_medial_surface(e, k) + c for (c, e), k in zip(boxes, take)]
+            parts += [medial_reference.segment(a, b, k) for (a, b, _), k in zip(capsules, take[len(boxes) :])]
+            x = np.vstack(parts)
+            return x[metrics.mesh_winding_number(x, mesh.vertices, mesh.faces) > 0.5]  # not in another part's surface
+
+        return mesh, reference
+
+    def airplane():  # a fuselage, wings and a tail of sheets 0.02 thick (about 0.4 spacings)
+        t = 0.02
+        wing, fin, tail = (
+            ((0, 0, 0), (0.45, 1.9, t)),
+            ((-0.8, 0, 0.25), (0.25, t, 0.35)),
+            ((-0.8, 0, 0.02), (0.2, 0.6, t)),
+        )
+        return union([wing, fin, tail], [((-0.8, 0, 0), (0.8, 0, 0), 0.12)])
+
+    def table():  # a top 0.03 thick on four legs 0.06 across
+        legs = [((x, y, -0.45), (x, y, 0.4), 0.03) for x in (-0.7, 0.7) for y in (-0.4, 0.4)]
+        return union([((0, 0, 0.4), (1.6, 1.0, 0.03))], legs)
+
+    def bracket():  # a T of two sheets 0.01 thick (a fifth of a spacing)
+        return union([((0, 0, 0.3), (2.0, 1.0, 0.01)), ((0, 0, -0.1), (2.0, 0.01, 0.8))], [])
+
+    return {"airplane": airplane, "table": table, "bracket": bracket}
+
+
 def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
     if characters is None:
         return {}
@@ -200,7 +251,7 @@ def main(argv=None) -> None:
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
-    shapes = analytic_shapes() | character_shapes(args.character_faces)
+    shapes = analytic_shapes() | thin_part_shapes() | character_shapes(args.character_faces)
     if characters is None:
         print("(tools/characters.py not found: the characters are left out)", file=sys.stderr)
     names = args.shapes or list(shapes)

@@ -13,7 +13,9 @@ inscribed ball that touches the surface at ``p``:
   margin, so that a mesh's facets do not stop the ball at every vertex);
 - on a sparse sample a thin part's opposite side can slip between samples, so ``t`` is also
   capped at half the chord that the inward ray cuts through the shape, with inside decided by
-  the winding number of the oriented points (Barill et al. 2018).
+  the winding number of the oriented points (Barill et al. 2018), and at half the offset of the
+  nearest sample of the opposite wall (``OrientedCloud.opposite_offset``): in a part thinner
+  than ``MARGIN`` the ball is not stopped by that wall, and the winding number there is noise.
 
 A center takes the inverse-distance-weighted mean of the medial points (and radii) of its
 ``FEET`` nearest input points, or, if that mean is not inside, the medial point of the nearest
@@ -80,6 +82,10 @@ BALL_STEPS = 30  # shrinking steps of the tree search before an origin is checke
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
 CLOSED_HIDDEN = 0.5  # share of the network's centers hidden from every view (occlusion) that makes a bare cloud closed
+OPPOSITE_NEIGHBOURS = 16  # nearest samples searched for a thin part's opposite wall
+OPPOSITE_FACING = -0.5  # normals' cosine below which a sample faces the other way (the opposite wall)
+OPPOSITE_REACH = 1.5  # spacings: the opposite wall's sample is at most this far from the inward ray
+OPPOSITE_MIN = 0.05  # spacings: a sample less deep is on the point's own sheet (a zero-thickness one, or a wrong sign)
 
 
 @dataclass(frozen=True)
@@ -247,6 +253,7 @@ class OrientedCloud:
     occlusion: Occlusion | None = None
     _ball: np.ndarray = field(init=False, repr=False)
     _depth: np.ndarray = field(init=False, repr=False)
+    _opposite: np.ndarray | None = field(init=False, repr=False, default=None)
 
     @classmethod
     def from_arrays(
@@ -307,11 +314,36 @@ class OrientedCloud:
             self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag, tree, nearest)
         return self._ball[foot]
 
+    def opposite_offset(self) -> np.ndarray:
+        """``(K,)`` for each known point: how deep along its inward normal the nearest sample of
+        the opposite wall lies (a sample among its ``OPPOSITE_NEIGHBOURS`` nearest facing the other
+        way, ``OPPOSITE_FACING``, at least ``OPPOSITE_MIN`` spacings behind it and within
+        ``OPPOSITE_REACH`` spacings of the inward ray); inf where there is none (a part thicker
+        than a few spacings). Found once."""
+        if self._opposite is None:
+            p, n = self.points[self.known], self.normals[self.known]
+            k = min(OPPOSITE_NEIGHBOURS, len(p))
+            if self.neighbours is not None and self.known.all():
+                j, _ = self.neighbours.first(k)
+            else:
+                from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+                j = np.asarray(cKDTree(p).query(p, k=k)[1]).reshape(len(p), k)
+            u = p[j] - p[:, None]  # (K, k, 3)
+            deep = -(u * n[:, None]).sum(-1)  # > 0: behind the point
+            across = np.sqrt(np.maximum((u * u).sum(-1) - deep * deep, 0))
+            spacing = self.spacing
+            facing = (n[j] * n[:, None]).sum(-1) < OPPOSITE_FACING
+            wall = facing & (deep > OPPOSITE_MIN * spacing) & (across < OPPOSITE_REACH * spacing)
+            self._opposite = np.where(wall, deep, np.inf).min(1)
+        return self._opposite
+
     def medial_depth(self, foot: np.ndarray) -> np.ndarray:
         """Depth ``(F,)`` of the medial point below the known points ``foot`` ``(F,)``, along
         their inward normals: the shrinking ball's radius where the ball stands (its center and
         the point 1.9 radii deep are inside), else at most half the inward chord (the ball
-        slipped between the samples of a thin part, or nothing bounds it); NaN where there is none."""
+        slipped between the samples of a thin part, or nothing bounds it), and at most half the
+        offset of the opposite wall (``opposite_offset``); NaN where there is none."""
         foot = np.asarray(foot, np.int64)
         missing = np.unique(foot[self._depth[foot] < 0])
         if len(missing):
@@ -328,6 +360,8 @@ class OrientedCloud:
                 depth[~confirmed] = np.minimum(
                     ball[~confirmed], inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag) / 2
                 )
+            half = self.opposite_offset()[missing] / 2
+            depth = np.where(np.isfinite(half), np.fmin(depth, half), depth)  # fmin: half where depth is NaN
             self._depth[missing] = depth
         return self._depth[foot]
 
