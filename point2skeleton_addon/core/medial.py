@@ -320,23 +320,24 @@ class OrientedCloud:
         way, ``OPPOSITE_FACING``, at least ``OPPOSITE_MIN`` spacings behind it and within
         ``OPPOSITE_REACH`` spacings of the inward ray); inf where there is none (a part thicker
         than a few spacings). Found once."""
-        if self._opposite is None:
-            p, n = self.points[self.known], self.normals[self.known]
-            k = min(OPPOSITE_NEIGHBOURS, len(p))
-            if self.neighbours is not None and self.known.all():
-                j, _ = self.neighbours.first(k)
-            else:
-                from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+        if self._opposite is not None:
+            return self._opposite
+        p, n = self.points[self.known], self.normals[self.known]
+        k = min(OPPOSITE_NEIGHBOURS, len(p))
+        if self.neighbours is not None and self.known.all():
+            j, _ = self.neighbours.first(k)
+        else:
+            from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
-                j = np.asarray(cKDTree(p).query(p, k=k)[1]).reshape(len(p), k)
-            u = p[j] - p[:, None]  # (K, k, 3)
-            deep = -(u * n[:, None]).sum(-1)  # > 0: behind the point
-            across = np.sqrt(np.maximum((u * u).sum(-1) - deep * deep, 0))
-            spacing = self.spacing
-            facing = (n[j] * n[:, None]).sum(-1) < OPPOSITE_FACING
-            wall = facing & (deep > OPPOSITE_MIN * spacing) & (across < OPPOSITE_REACH * spacing)
-            self._opposite = np.where(wall, deep, np.inf).min(1)
-        return self._opposite
+            j = np.asarray(cKDTree(p).query(p, k=k)[1]).reshape(len(p), k)
+        u = p[j] - p[:, None]  # (K, k, 3)
+        deep = -(u * n[:, None]).sum(-1)  # > 0: behind the point
+        across = np.sqrt(np.maximum((u * u).sum(-1) - deep * deep, 0))
+        facing = (n[j] * n[:, None]).sum(-1) < OPPOSITE_FACING
+        wall = facing & (deep > OPPOSITE_MIN * self.spacing) & (across < OPPOSITE_REACH * self.spacing)
+        opposite = np.where(wall, deep, np.inf).min(1)
+        self._opposite = opposite
+        return opposite
 
     def medial_depth(self, foot: np.ndarray) -> np.ndarray:
         """Depth ``(F,)`` of the medial point below the known points ``foot`` ``(F,)``, along
