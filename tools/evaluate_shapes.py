@@ -115,52 +115,58 @@ def analytic_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]
     return {"capsule": capsule, "plate": plate, "torus": torus, "box": box, "U": u_shape, "two parts": two_parts}
 
 
+Box = tuple[tuple[float, float, float], tuple[float, float, float]]  # center, extents
+Capsule = tuple[tuple[float, float, float], tuple[float, float, float], float]  # end, end, radius
+
+# man-made shapes of parts thinner than a bare cloud's spacing (about 0.05 once normalized) joined
+# to thicker ones, as in ShapeNet's airplanes, tables and sheet metal: (boxes, capsules)
+THIN_PARTS: dict[str, tuple[list[Box], list[Capsule]]] = {
+    # a fuselage, wings and a tail of sheets 0.02 thick (about 0.4 spacings)
+    "airplane": (
+        [((0, 0, 0), (0.45, 1.9, 0.02)), ((-0.8, 0, 0.25), (0.25, 0.02, 0.35)), ((-0.8, 0, 0.02), (0.2, 0.6, 0.02))],
+        [((-0.8, 0, 0), (0.8, 0, 0), 0.12)],
+    ),
+    # a top 0.03 thick on four legs 0.06 across
+    "table": (
+        [((0, 0, 0.4), (1.6, 1.0, 0.03))],
+        [((x, y, -0.45), (x, y, 0.4), 0.03) for x in (-0.7, 0.7) for y in (-0.4, 0.4)],
+    ),
+    # a T of two sheets 0.01 thick (a fifth of a spacing)
+    "bracket": ([((0, 0, 0.3), (2.0, 1.0, 0.01)), ((0, 0, -0.1), (2.0, 0.01, 0.8))], []),
+}
+
+
+def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
+    """The watertight union (manifold3d) of axis-aligned boxes and capsules."""
+    from manifold3d import Manifold, OpType
+
+    solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
+    for a, b, r in capsules:
+        ball = Manifold.sphere(r, 32)
+        solids.append(Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]))
+    return _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
+
+
+def parts_medial(boxes: list[Box], capsules: list[Capsule], count: int) -> np.ndarray:
+    """About ``count`` points ``(K, 3)`` on the parts' own medial axes (the boxes' medial
+    surfaces, the capsules' axes), shared among the parts by size (area of a box's two larger
+    sides, length times radius of a capsule): the reference medial axis of their union."""
+    sizes = [np.prod(sorted(e)[1:]) for _, e in boxes] + [np.linalg.norm(np.subtract(b, a)) * r for a, b, r in capsules]
+    take = np.maximum(1, np.round(count * np.asarray(sizes) / np.sum(sizes))).astype(int)
+    parts = [medial_reference.box_medial_surface(e, k) + c for (c, e), k in zip(boxes, take)]
+    parts += [medial_reference.segment(a, b, k) for (a, b, _), k in zip(capsules, take[len(boxes) :])]
+    return np.vstack(parts)
+
+
 def thin_part_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
-    """name -> () -> (mesh, reference) for man-made shapes of parts thinner than the bare
-    cloud's point spacing (about 0.05 once normalized) joined to thicker ones, as in ShapeNet's
-    airplanes, tables and sheet metal: the union of boxes and capsules (manifold3d), its
-    reference the union of the parts' own medial axes (mid-surfaces of the thin boxes, axes of
-    the capsules and rods) outside the other parts, by area."""
+    """name -> () -> (mesh, reference) of the ``THIN_PARTS`` shapes (``parts_union``,
+    ``parts_medial``)."""
 
-    def union(boxes: list[tuple], capsules: list[tuple]):
-        """boxes (center, extents), capsules (a, b, radius): the mesh and its reference."""
-        from manifold3d import Manifold, OpType
+    def make(name):
+        boxes, capsules = THIN_PARTS[name]
+        return parts_union(boxes, capsules), lambda n: parts_medial(boxes, capsules, n)
 
-        solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
-        for a, b, r in capsules:
-            ball = Manifold.sphere(r, 32)
-            solids.append(Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]))
-        mesh = _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
-
-        def reference(n):
-            sizes = [np.prod(sorted(e)[1:]) for _, e in boxes] + [
-                np.linalg.norm(np.subtract(b, a)) * r for a, b, r in capsules
-            ]
-            take = np.maximum(1, np.round(n * np.asarray(sizes) / np.sum(sizes))).astype(int)
-            parts = [medial_reference.box_medial_surface(e, k) + c for (c, e), k in zip(boxes, take)]
-            parts += [medial_reference.segment(a, b, k) for (a, b, _), k in zip(capsules, take[len(boxes) :])]
-            x = np.vstack(parts)
-            return x[metrics.mesh_winding_number(x, mesh.vertices, mesh.faces) > 0.5]  # not in another part's surface
-
-        return mesh, reference
-
-    def airplane():  # a fuselage, wings and a tail of sheets 0.02 thick (about 0.4 spacings)
-        t = 0.02
-        wing, fin, tail = (
-            ((0, 0, 0), (0.45, 1.9, t)),
-            ((-0.8, 0, 0.25), (0.25, t, 0.35)),
-            ((-0.8, 0, 0.02), (0.2, 0.6, t)),
-        )
-        return union([wing, fin, tail], [((-0.8, 0, 0), (0.8, 0, 0), 0.12)])
-
-    def table():  # a top 0.03 thick on four legs 0.06 across
-        legs = [((x, y, -0.45), (x, y, 0.4), 0.03) for x in (-0.7, 0.7) for y in (-0.4, 0.4)]
-        return union([((0, 0, 0.4), (1.6, 1.0, 0.03))], legs)
-
-    def bracket():  # a T of two sheets 0.01 thick (a fifth of a spacing)
-        return union([((0, 0, 0.3), (2.0, 1.0, 0.01)), ((0, 0, -0.1), (2.0, 0.01, 0.8))], [])
-
-    return {"airplane": airplane, "table": table, "bracket": bracket}
+    return {name: (lambda name=name: make(name)) for name in THIN_PARTS}
 
 
 def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:

@@ -3,12 +3,17 @@
 ShapeNet's clouds have no mesh to say what is inside, so ``evaluate.centers_inside`` scores the
 centers against the data's oriented points. This checks each test on primitives sampled the same
 way (2000 area-weighted surface samples with their face normals, normalized frame): plates and
-flat ellipsoids from a tenth of a spacing to three spacings thick, rods, a sphere and a torus.
+flat ellipsoids from a tenth of a spacing to three spacings thick, rods, a sphere and a torus,
+and thin parts joined to thicker ones (``evaluate_shapes.THIN_PARTS``: an airplane, a table, a
+sheet-metal bracket), where a point between a sheet's faces near the joint lies in front of
+the thick part's nearest samples.
 
 - medial points (true inside): the mid-plane of the plates and ellipsoids, the rods' axes, random
   points inside the sphere and the torus: the share each test calls inside;
 - outside points: the medial points moved a quarter, half and one spacing past the thin part's
   surface, random points outside the sphere and the torus: the share each test calls outside.
+  For the joined shapes, both come from each part's own medial axis (inside the union, by the
+  mesh's winding number) and its surface, kept where they are outside the union.
 
     python tools/validate_inside_test.py
 """
@@ -18,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 
 import evaluate
+import evaluate_shapes
+import metrics
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
@@ -54,6 +61,9 @@ def shapes() -> Iterator[tuple[str, trimesh.Trimesh, str, Callable[[np.ndarray],
             "rod",
             lambda x, r=r: (np.hypot(x[:, 0], x[:, 1]) < r) & (np.abs(x[:, 2]) < 1),
         )
+    for name, (boxes, capsules) in evaluate_shapes.THIN_PARTS.items():
+        mesh = evaluate_shapes.parts_union(boxes, capsules)
+        yield name, mesh, f"joined {name}", lambda x, m=mesh: metrics.mesh_winding_number(x, m.vertices, m.faces) > 0.5
     yield "sphere", trimesh.creation.icosphere(5), "solid", lambda x: (x**2).sum(1) < 1
     yield (
         "torus",
@@ -72,9 +82,38 @@ def queries(mesh: trimesh.Trimesh, kind: str, inside, spacing: float, rng) -> tu
     if kind == "rod":
         q = np.column_stack([np.zeros(1000), np.zeros(1000), rng.uniform(-0.9, 0.9, 1000)])
         return q, [q + [mesh.extents[0] / 2 + f * spacing, 0, 0] for f in (0.25, 0.5, 1.0)]
+    if kind.startswith("joined"):
+        return _joined_queries(*evaluate_shapes.THIN_PARTS[kind.split()[1]], inside, spacing, rng)
     x = rng.uniform(-1.1, 1.1, (20000, 3))
     ins = inside(x)
     return x[ins][:2000], [x[~ins][:2000]]
+
+
+def _joined_queries(boxes, capsules, inside, spacing: float, rng) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Medial points of each part inside the union, and points a quarter, half and one spacing
+    past each part's surface (a box's mid-plane points moved across its thinnest side, a
+    capsule's axis points moved out radially) that are outside the union."""
+    medial, outs = [], [[], [], []]
+    for c, e in boxes:
+        c, e = np.asarray(c, float), np.asarray(e, float)
+        thin = int(np.argmin(e))
+        m = c + rng.uniform(-0.5, 0.5, (600, 3)) * np.maximum(e - 2 * spacing, 0) * (np.arange(3) != thin)
+        side = np.where(rng.random(600) < 0.5, -1.0, 1.0)[:, None] * np.eye(3)[thin]
+        medial.append(m)
+        for out, f in zip(outs, (0.25, 0.5, 1.0)):
+            out.append(m + side * (e[thin] / 2 + f * spacing))
+    for a, b, r in capsules:
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        u = (b - a) / np.linalg.norm(b - a)
+        m = a + rng.uniform(0, 1, (600, 1)) * (b - a)
+        v = rng.normal(size=(600, 3))
+        v -= (v @ u)[:, None] * u
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        medial.append(m)
+        for out, f in zip(outs, (0.25, 0.5, 1.0)):
+            out.append(m + v * (r + f * spacing))
+    q = np.vstack(medial)
+    return q[inside(q)], [o[~inside(o)] for o in map(np.vstack, outs)]
 
 
 def main() -> None:
@@ -93,7 +132,11 @@ def main() -> None:
             got_out = min(1 - float(test(o, p, n).mean()) for o in outs)
             scores[test_name].append((got_in, got_out))
             row.append(f"{got_in:.1%} / {got_out:.1%}")
-        print(f"| {name} | {mesh.extents.min() / spacing:.2f} | " + " | ".join(row) + " |")
+        thickness = mesh.extents.min()
+        if kind.startswith("joined"):  # the thinnest part
+            boxes, capsules = evaluate_shapes.THIN_PARTS[name]
+            thickness = min([min(e) for _, e in boxes] + [2 * r for *_, r in capsules])
+        print(f"| {name} | {thickness / spacing:.2f} | " + " | ".join(row) + " |")
     print()
     for test_name, v in scores.items():
         a = np.asarray(v)
