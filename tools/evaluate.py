@@ -91,11 +91,13 @@ def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
     number > 0.5 (``winding_inside``) or behind each of the 8 nearest points (``behind_nearest``).
 
     Checked on shapes whose inside is exact (``tools/validate_inside_test.py``: plates and
-    ellipsoids 0.1 to 3 spacings thick, rods, a sphere, a torus; 2000 samples): it calls 99.9 % of
-    their medial points inside (99 % on the worst shape) and 99.7 % of points a quarter to one
-    spacing outside a thin part outside (98 % worst); the winding number alone calls 72 % of the
-    medial points inside (14 % in a plate a tenth of a spacing thick), the old vote of 4 of the 6
-    nearest normals 89 % of the outside points outside (66 % worst).
+    ellipsoids 0.1 to 3 spacings thick, rods, a sphere, a torus, sheets 0.15-0.5 spacings thick
+    joined to thicker parts; 2000 samples): it calls 99.7 % of their medial points inside (96 %
+    on the worst shape, a T of two sheets, whose points near the joint lie in front of the other
+    sheet's samples) and 99.6 % of points a quarter to one spacing outside a thin part outside
+    (98 % worst); the winding number alone calls 70 % of the medial points inside (14 % in a
+    plate a tenth of a spacing thick), the old vote of 4 of the 6 nearest normals 88 % of the
+    outside points outside (66 % worst).
     """
     return winding_inside(centers, points, normals) | behind_nearest(centers, points, normals)
 
