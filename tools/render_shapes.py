@@ -1,10 +1,12 @@
 """Skeletal meshes of organic and CAD test shapes, overlaid on their surface in X-ray (bpy, headless).
 
-Each shape is skeletonized as a mesh (top row) and as a bare cloud of 2000 surface samples
-(bottom row); its surface is drawn see-through and the skeleton inside it (curves as tubes,
-sheets as faces, orange).
+Each shape (a character of ``tools/characters.py`` or a thin-part shape of
+``tools/evaluate_shapes.py``) is skeletonized as a mesh (top row) and as a bare cloud of 2000
+surface samples (bottom row); its surface is drawn see-through and the skeleton inside it
+(curves as tubes, sheets as faces, orange).
 
     python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
+    python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import bpy
 import characters
+import evaluate_shapes
 import numpy as np
 import render
 from mathutils import Vector
@@ -42,7 +45,10 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path
     scene = bpy.context.scene
     x = 0.0
     for name in names:
-        mesh = characters.make(name, 20000)
+        if name in evaluate_shapes.THIN_PARTS:
+            mesh = evaluate_shapes.parts_union(*evaluate_shapes.THIN_PARTS[name])
+        else:
+            mesh = characters.make(name, 20000)
         turn = np.radians(55.0)  # a three-quarter view: the front and the left side
         rz = np.array([[np.cos(turn), -np.sin(turn), 0], [np.sin(turn), np.cos(turn), 0], [0, 0, 1]])
         v = (np.asarray(mesh.vertices) - mesh.bounds.mean(0)) @ rz.T
@@ -76,7 +82,12 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--output", type=Path, default=Path("docs/shapes.png"))
-    p.add_argument("--shapes", nargs="+", default=["cow", "human", "bird", "cat"], choices=characters.NAMES)
+    p.add_argument(
+        "--shapes",
+        nargs="+",
+        default=["cow", "human", "bird", "cat"],
+        choices=[*characters.NAMES, *evaluate_shapes.THIN_PARTS],
+    )
     p.add_argument("--size", type=int, nargs=2, default=(1600, 700))
     args = p.parse_args(argv)
     print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size))}")
