@@ -16,7 +16,8 @@ import numpy as np
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
-NEIGHBOURS = 9  # each point and its 8 nearest: what sample_graph and point_areas read
+NEIGHBOURS = 16  # each point and its 15 nearest: what orient and the opposite-wall search read (sample_graph and
+# point_areas read the first 9)
 
 
 @dataclass(frozen=True)
