@@ -13,7 +13,8 @@ Then the defects a user sees (``metrics``): connected pieces, isolated spheres, 
 spheres poking out of the surface by more than 2 % of the diagonal, median r / dist(center,
 surface) (1.0: maximal inscribed ball), centers inside the surface (``centers_inside``: the
 generalized winding number of the oriented input points, or behind each of the 8 nearest points in
-a part thinner than the spacing; the winding number alone is printed too), curve-edge share,
+a part thinner than the spacing; the winding number alone is printed too, and the share inside of
+the centers not beside a sheet modelled with zero thickness, ``decidable``), curve-edge share,
 shapes with crossing triangles, holes in the sheets (``metrics.sheet_holes``), loops of links no
 triangle fills (``metrics.open_loops``) and their share of all the links' loops
 (``metrics.unfilled_share``), triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
@@ -102,6 +103,36 @@ def centers_inside(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
     return winding_inside(centers, points, normals) | behind_nearest(centers, points, normals)
 
 
+ZERO_OFFSET = 0.02  # spacings: a neighbour facing the other way this close along the normal is the same place
+ZERO_SHARE = 0.25  # a center with more of its nearest points on zero-thickness sheets has no inside to be in
+
+
+def zero_thickness(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(P,)`` True for points of a sheet modelled with zero thickness: one of their 8 nearest,
+    within their 8th-nearest distance, faces the other way (normals' cosine below -0.5) at
+    the same place along the normal (within ``ZERO_OFFSET`` of that distance). ShapeNet's
+    one-polygon table tops, lamp shades and fins are scanned from both sides, so their samples
+    carry either side's normal at random: there is no inside there to put a center in."""
+    from scipy.spatial import cKDTree
+
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    d, j = cKDTree(points).query(points, k=9)
+    spacing = d[:, -1:]
+    facing = (n[j[:, 1:]] * n[:, None]).sum(-1) < -0.5
+    level = np.abs(((points[j[:, 1:]] - points[:, None]) * n[:, None]).sum(-1)) < ZERO_OFFSET * spacing
+    return (facing & level & (d[:, 1:] <= spacing)).any(1)
+
+
+def decidable(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` True for centers that the data can call inside or outside: at most
+    ``ZERO_SHARE`` of their ``THIN_NEAREST`` nearest points lie on zero-thickness sheets
+    (``zero_thickness``)."""
+    from scipy.spatial import cKDTree
+
+    _, j = cKDTree(points).query(centers, k=THIN_NEAREST)
+    return zero_thickness(points, normals)[np.asarray(j).reshape(len(centers), -1)].mean(1) <= ZERO_SHARE
+
+
 def evaluate_shape(
     points: np.ndarray,
     normals: np.ndarray,
@@ -137,6 +168,7 @@ def evaluate_shape(
     n = skel.num_vertices
     count, isolated = metrics.pieces(skel)
     inside = centers_inside(skel.centers, points, normals)
+    known = decidable(skel.centers, points, normals)
     crossing = metrics.crossing_triangles(skel.centers, skel.faces)
     fit = metrics.sphere_fit(
         skel.centers,
@@ -156,6 +188,8 @@ def evaluate_shape(
         "ratio": fit["ratio"],
         "inside": fit["inside"],
         "winding_inside": float(winding_inside(skel.centers, points, normals).mean()),
+        "decidable": int(known.sum()),  # centers the data can score (``decidable``), and of them inside
+        "decidable_inside": int((inside & known).sum()),
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
@@ -178,6 +212,11 @@ def evaluate_shape(
         "faces": len(skel.faces),
         "seconds": seconds,
     }
+
+
+def _decidable_share(t: dict) -> float:
+    """The share of the decidable centers that are inside, pooled (a ratio of the mean counts)."""
+    return t["decidable_inside"] / max(t["decidable"], 1e-12)
 
 
 def main(argv=None) -> None:
@@ -251,16 +290,18 @@ def main(argv=None) -> None:
             f"{t['authors_hd']:.4f} | {ph:.4f} |"
         )
     print(
-        "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | curve edges | "
+        "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | decidable: inside | "
+        "curve edges | "
         "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
         "s / shape |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- |" + " --- |" * 16)
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
-            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {t['curve_share']:.1%} | {t['crossing']:.0%} | "
+            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['curve_share']:.1%} | "
+            f"{t['crossing']:.0%} | "
             f"{t['crossing_pairs']:.1f} | {t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | "
             f"{t['folds']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
         )
@@ -271,7 +312,9 @@ def main(argv=None) -> None:
         f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
         f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
         f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated; "
-        f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing)"
+        f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing); "
+        f"{1 - a['decidable'] / a['spheres']:.1%} of the centers beside zero-thickness sheets, of the others "
+        f"{_decidable_share(a):.2%} inside"
     )
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))
