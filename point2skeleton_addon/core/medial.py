@@ -319,7 +319,10 @@ class OrientedCloud:
         the opposite wall lies (a sample among its ``OPPOSITE_NEIGHBOURS`` nearest facing the other
         way, ``OPPOSITE_FACING``, at least ``OPPOSITE_MIN`` spacings behind it and within
         ``OPPOSITE_REACH`` spacings of the inward ray); inf where there is none (a part thicker
-        than a few spacings). Found once."""
+        than a few spacings). Found once. ``medial_depth`` reads it for given normals only: in a
+        part about a spacing thick a bare cloud's estimated normals tilt, so the opposite
+        sample's depth comes out too shallow (a bare plate 1.0 spacing thick: its skeleton's
+        CD-MAT 0.0267 -> 0.0323 with it)."""
         if self._opposite is not None:
             return self._opposite
         p, n = self.points[self.known], self.normals[self.known]
@@ -343,8 +346,9 @@ class OrientedCloud:
         """Depth ``(F,)`` of the medial point below the known points ``foot`` ``(F,)``, along
         their inward normals: the shrinking ball's radius where the ball stands (its center and
         the point 1.9 radii deep are inside), else at most half the inward chord (the ball
-        slipped between the samples of a thin part, or nothing bounds it), and at most half the
-        offset of the opposite wall (``opposite_offset``); NaN where there is none."""
+        slipped between the samples of a thin part, or nothing bounds it), and, with given
+        normals, at most half the offset of the opposite wall (``opposite_offset``); NaN where
+        there is none."""
         foot = np.asarray(foot, np.int64)
         missing = np.unique(foot[self._depth[foot] < 0])
         if len(missing):
@@ -361,8 +365,9 @@ class OrientedCloud:
                 depth[~confirmed] = np.minimum(
                     ball[~confirmed], inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag) / 2
                 )
-            half = self.opposite_offset()[missing] / 2
-            depth = np.where(np.isfinite(half), np.fmin(depth, half), depth)  # fmin: half where depth is NaN
+            if self.occlusion is None:  # given normals (see opposite_offset)
+                half = self.opposite_offset()[missing] / 2
+                depth = np.where(np.isfinite(half), np.fmin(depth, half), depth)  # fmin: half where depth is NaN
             self._depth[missing] = depth
         return self._depth[foot]
 

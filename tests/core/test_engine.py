@@ -66,20 +66,19 @@ def test_thin_plate_produces_faces(as_mesh):
     assert np.abs(s.centers[:, 2]).max() < 0.02 + 1e-6  # the sheet lies inside the plate, near its mid-plane
 
 
-@pytest.mark.parametrize(("with_normals", "least"), [(True, 0.95), (False, 0.88)])
-def test_sheets_thinner_than_the_spacing_keep_their_centers_between_their_faces(with_normals, least):
-    """A T of two sheets 0.01 thick, a fifth of the samples' spacing: a ball at one face is not
-    stopped by the other (it is nearer than the margin), so the depth comes from the opposite
-    face's samples (``OrientedCloud.opposite_offset``). Without it 73-75 % of the centers lie
-    between the faces with normals, 82-85 % bare."""
+def test_sheets_thinner_than_the_spacing_keep_their_centers_between_their_faces():
+    """A T of two sheets 0.01 thick, a fifth of the samples' spacing, with its face normals: a
+    ball at one face is not stopped by the other (it is nearer than the margin), so the depth
+    comes from the opposite face's samples (``OrientedCloud.opposite_offset``). Without it
+    73-75 % of the centers lay between the faces."""
     top = trimesh.creation.box(extents=[2.0, 1.0, 0.01]).apply_translation([0, 0, 0.3])
     web = trimesh.creation.box(extents=[2.0, 0.01, 0.8]).apply_translation([0, 0, -0.1])
     tee = trimesh.boolean.union([top, web], engine="manifold")
     pts, face = trimesh.sample.sample_surface(tee, 2000, seed=0)
-    s = skeletonize(pts, normals=tee.face_normals[face] if with_normals else None)
+    s = skeletonize(pts, normals=tee.face_normals[face])
     c = s.centers
     between = (np.abs(c - [0, 0, 0.3]) < [1, 0.5, 0.005]).all(1) | (np.abs(c - [0, 0, -0.1]) < [1, 0.005, 0.4]).all(1)
-    assert between.mean() >= least and len(s.faces) > 10
+    assert between.mean() >= 0.95 and len(s.faces) > 10
 
 
 @pytest.mark.parametrize("with_normals", [False, True])
