@@ -235,6 +235,32 @@ def test_centers_inside_holds_in_a_plate_thinner_than_the_spacing():
     assert got.tolist() == [True, False]
 
 
+def test_zero_thickness_sheets_are_found_and_their_centers_not_scored():
+    """evaluate.zero_thickness / decidable: a one-layer sheet scanned from both sides (each
+    sample's normal up or down at random) is a zero-thickness sheet; a plate 0.01 thick sampled
+    on both faces (a fifth of the spacing) and a sphere are not; a center beside the sheet is
+    not decidable, one in the plate is."""
+    import evaluate
+
+    rng = np.random.default_rng(0)
+    g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
+    sheet = np.column_stack([g, np.zeros(len(g))])
+    flips = np.where(rng.random(len(g)) < 0.5, -1.0, 1.0)
+    sheet_n = np.column_stack([np.zeros((len(g), 2)), flips])
+    top = np.column_stack([g, np.full(len(g), 0.005)])
+    bottom = np.column_stack([g + 0.025, np.full(len(g), -0.005)])
+    plate = np.vstack([top, bottom]) + [0, 0, 2.0]  # far from the sheet
+    plate_n = np.vstack([np.tile([0, 0, 1.0], (len(g), 1)), np.tile([0, 0, -1.0], (len(g), 1))])
+    pts, nrm = np.vstack([sheet, plate]), np.vstack([sheet_n, plate_n])
+    zero = evaluate.zero_thickness(pts, nrm)
+    inner = (np.abs(pts[:, :2]) < 0.4).all(1)  # away from the rims
+    assert zero[: len(g)][inner[: len(g)]].mean() > 0.95 and not zero[len(g) :].any()
+    sphere = trimesh.creation.icosphere(3)
+    assert not evaluate.zero_thickness(sphere.vertices, sphere.vertex_normals).any()
+    q = np.array([[0.01, 0.02, 0.002], [0.01, 0.02, 2.0]])
+    assert evaluate.decidable(q, pts, nrm).tolist() == [False, True]
+
+
 def test_holes_loops_and_folds_of_a_triangulated_square_ring():
     """A 4 x 4 grid of vertices triangulated: no hole; without the middle square's two triangles:
     one sheet hole, one open loop of 17 (a loop per triangle); a ring of curve edges: an open loop, no sheet hole; a
