@@ -168,7 +168,7 @@ def _print_envelope_stages(stages: list[dict[str, float]], wall: np.ndarray) -> 
     print("| watertight envelope stage | median ms | p90 ms | max ms | CPU median ms | slowest skeleton ms |")
     print("| --- | --- | --- | --- | --- | --- |")
     slow = stages[int(np.argmax(wall))]
-    for key in ("hulls", "union", "weld"):
+    for key in ("cover", "hulls", "union", "weld"):
         v, c = [t[key] for t in stages], [t[key + " cpu"] for t in stages]
         print(
             f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} | {np.median(c):.1f} "

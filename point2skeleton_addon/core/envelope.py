@@ -127,7 +127,7 @@ def _sphere_levels(radii: np.ndarray, diag: float, resolution: int, edge_fractio
 
 
 @functools.lru_cache(maxsize=8)
-def _chord_depth(resolution: int) -> float:
+def _polytope_depth(resolution: int) -> float:
     """How far inside the unit sphere an icosphere's faces reach at most: 1 - the least distance
     of a face's plane from the center."""
     v, f, _ = _unit_sphere(resolution)
@@ -484,7 +484,7 @@ def _hull_primitives(
         groups = prims.tolist()
         if drop_covered:
             depth = np.zeros(len(c))
-            depth[used] = radii[used] * np.array([_chord_depth(lv) for lv in range(resolution + 1)])[level]
+            depth[used] = radii[used] * np.array([_polytope_depth(lv) for lv in range(resolution + 1)])[level]
             size = np.zeros(len(c))
             size[used] = np.array([len(_unit_sphere(lv)[0]) for lv in range(resolution + 1)])[level]
             prims = prims[~_covered_primitives(c, radii, prims, COVER_DEPTHS * depth, size[prims].sum(1))]
@@ -541,7 +541,9 @@ def envelope(
 
     Primitives: every vertex lies on the true envelope. Watertight: every vertex lies on or inside
     it, on the spheres' polytopes, at most their chord depth ``r (1 - cos(edge angle))`` deep;
-    most vertices are the polytopes' own, on a sphere. Zero or tiny radii are raised to 0.1% of
+    most vertices are the polytopes' own, on a sphere. With ``drop_covered``, where a primitive
+    was left out the surface lies up to ``COVER_DEPTHS`` polytope depths deeper, and where a pair
+    was merged up to as much outside. Zero or tiny radii are raised to 0.1% of
     the bounding-box diagonal so every primitive has volume.
 
     Raises:

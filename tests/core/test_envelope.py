@@ -6,7 +6,16 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from point2skeleton_addon.core import skeletonize
-from point2skeleton_addon.core.envelope import EDGE_FRACTION, envelope, envelope_distance, primitive_spheres
+from point2skeleton_addon.core.envelope import (
+    EDGE_FRACTION,
+    _covered_primitives,
+    _merged_pairs,
+    _polytope_depth,
+    _safe_radii,
+    envelope,
+    envelope_distance,
+    primitive_spheres,
+)
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
@@ -311,3 +320,40 @@ def test_timings_name_the_stages_and_change_nothing():
     assert all(v >= 0 for v in t.values())
     np.testing.assert_array_equal(timed_mesh.faces, plain.faces)
     np.testing.assert_allclose(timed_mesh.vertices, plain.vertices)
+
+
+def test_a_cone_inside_a_big_sphere_is_left_out_and_the_shape_stays():
+    # A big sphere with a small one just inside its surface: the cone between them lies inside the
+    # big sphere's other cone, so only one cone reaches the union; the envelope stays within the
+    # spheres' tessellation error of the one with every primitive.
+    skel = SkeletalMesh(
+        np.array([[-1.0, 0, 0], [0, 0, 0], [0.2, 0.1, 0]]), np.array([0.3, 0.5, 0.1]), np.array([[0, 1], [1, 2]])
+    )
+    prims = primitive_spheres(skel)
+    radii, _ = _safe_radii(skel)
+    depth = radii * _polytope_depth(3)
+    drop = _covered_primitives(skel.centers.astype(np.float64), radii, prims, depth, np.ones(len(prims)))
+    np.testing.assert_array_equal(drop, [False, True])
+    fast, full = envelope(skel), envelope(skel, drop_covered=False)
+    assert _closed(fast)
+    assert abs(fast.volume - full.volume) < 1e-3 * full.volume
+    assert np.abs(envelope_distance(skel, fast.vertices)).max() < 2 * depth.max()
+
+
+def test_coplanar_slabs_merge_and_a_folded_pair_does_not():
+    # Four equal spheres in a plane: the two slabs' hull is their union (a flat plate). Folded
+    # by 90 degrees along the shared edge, the hull would fill the fold.
+    flat = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    folded = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, 1]])
+    faces = np.array([[0, 1, 2], [1, 2, 3]])
+    for centers, merged in ((flat, 1), (folded, 0)):
+        skel = SkeletalMesh(centers, np.full(4, 0.2), faces=faces)
+        prims = primitive_spheres(skel)
+        radii, _ = _safe_radii(skel)
+        assert len(_merged_pairs(centers, radii, prims, radii * _polytope_depth(3))) == merged
+    fast, full = (
+        envelope(SkeletalMesh(flat, np.full(4, 0.2), faces=faces)),
+        envelope(SkeletalMesh(flat, np.full(4, 0.2), faces=faces), drop_covered=False),
+    )
+    assert _closed(fast)
+    assert abs(fast.volume - full.volume) < 1e-2 * full.volume
