@@ -52,14 +52,20 @@ def _from_manifold(m) -> trimesh.Trimesh:
     return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts), process=True)
 
 
+def capsule_solids(ends: np.ndarray, radius: float, segments: int) -> list:
+    """manifold3d solids of the capsules of ``radius`` between end pairs ``(C, 2, 3)``: the hull
+    of two copies of one ball of ``segments`` segments."""
+    from manifold3d import Manifold
+
+    ball = Manifold.sphere(radius, segments)
+    return [Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]) for a, b in np.asarray(ends)]
+
+
 def tube(path: np.ndarray, radius: float, segments: int = 48) -> trimesh.Trimesh:
     """The watertight union of capsules of ``radius`` along a polyline ``path`` ``(P, 3)``."""
     from manifold3d import Manifold, OpType
 
-    ball = Manifold.sphere(radius, segments)
-    caps = [
-        Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]) for a, b in zip(path[:-1], path[1:])
-    ]
+    caps = capsule_solids(np.stack([path[:-1], path[1:]], 1), radius, segments)
     return _from_manifold(Manifold.batch_boolean(caps, OpType.Add))
 
 
@@ -142,8 +148,7 @@ def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
 
     solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
     for a, b, r in capsules:
-        ball = Manifold.sphere(r, 32)
-        solids.append(Manifold.batch_hull([ball.translate(tuple(a)), ball.translate(tuple(b))]))
+        solids += capsule_solids(np.array([[a, b]], float), r, 32)
     return _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
 
 

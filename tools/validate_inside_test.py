@@ -39,20 +39,26 @@ TESTS: dict[str, Test] = {
 }
 
 
-def shapes() -> Iterator[tuple[str, trimesh.Trimesh, str, Callable[[np.ndarray], np.ndarray]]]:
-    """(name, mesh, kind, exact inside test) of each checked shape, in the normalized frame."""
+Parts = tuple[list, list]  # a joined shape's (boxes, capsules): evaluate_shapes.THIN_PARTS
+
+
+def shapes() -> Iterator[tuple[str, trimesh.Trimesh, str, Callable[[np.ndarray], np.ndarray], Parts | None]]:
+    """(name, mesh, kind, exact inside test, parts of a joined shape) of each checked shape, in the
+    normalized frame."""
     for t in (0.005, 0.01, 0.02, 0.04, 0.08, 0.2):
         yield (
             f"plate {t}",
             trimesh.creation.box([2, 1.2, t]),
             "sheet",
             lambda x, t=t: (np.abs(x) < [1, 0.6, t / 2]).all(1),
+            None,
         )
         yield (
             f"ellipsoid {t}",
             trimesh.creation.icosphere(5).apply_scale([1, 0.6, t / 2]),
             "sheet",
             lambda x, t=t: ((x / [1, 0.6, t / 2]) ** 2).sum(1) < 1,
+            None,
         )
     for r in (0.005, 0.01, 0.03, 0.1):
         yield (
@@ -60,21 +66,27 @@ def shapes() -> Iterator[tuple[str, trimesh.Trimesh, str, Callable[[np.ndarray],
             trimesh.creation.cylinder(r, 2, sections=64),
             "rod",
             lambda x, r=r: (np.hypot(x[:, 0], x[:, 1]) < r) & (np.abs(x[:, 2]) < 1),
+            None,
         )
-    for name, (boxes, capsules) in evaluate_shapes.THIN_PARTS.items():
-        mesh = evaluate_shapes.parts_union(boxes, capsules)
-        yield name, mesh, f"joined {name}", lambda x, m=mesh: metrics.mesh_winding_number(x, m.vertices, m.faces) > 0.5
-    yield "sphere", trimesh.creation.icosphere(5), "solid", lambda x: (x**2).sum(1) < 1
+    for name, parts in evaluate_shapes.THIN_PARTS.items():
+        mesh = evaluate_shapes.parts_union(*parts)
+        inside = lambda x, m=mesh: metrics.mesh_winding_number(x, m.vertices, m.faces) > 0.5  # noqa: E731
+        yield name, mesh, "joined", inside, parts
+    yield "sphere", trimesh.creation.icosphere(5), "solid", lambda x: (x**2).sum(1) < 1, None
     yield (
         "torus",
         trimesh.creation.torus(0.7, 0.25),
         "solid",
         lambda x: np.hypot(np.hypot(x[:, 0], x[:, 1]) - 0.7, x[:, 2]) < 0.25,
+        None,
     )
 
 
-def queries(mesh: trimesh.Trimesh, kind: str, inside, spacing: float, rng) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Medial points ``(Q, 3)`` and sets of outside points of one shape."""
+def queries(
+    mesh: trimesh.Trimesh, kind: str, inside, spacing: float, rng, parts: Parts | None = None
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Medial points ``(Q, 3)`` and sets of outside points of one shape (``parts``: a joined
+    shape's)."""
     if kind == "sheet":
         q = np.column_stack([rng.uniform(-0.9, 0.9, 2000), rng.uniform(-0.5, 0.5, 2000), np.zeros(2000)])
         q = q[((q[:, :2] / [1, 0.6]) ** 2).sum(1) < 0.8]  # away from the rim
@@ -82,8 +94,8 @@ def queries(mesh: trimesh.Trimesh, kind: str, inside, spacing: float, rng) -> tu
     if kind == "rod":
         q = np.column_stack([np.zeros(1000), np.zeros(1000), rng.uniform(-0.9, 0.9, 1000)])
         return q, [q + [mesh.extents[0] / 2 + f * spacing, 0, 0] for f in (0.25, 0.5, 1.0)]
-    if kind.startswith("joined"):
-        return _joined_queries(*evaluate_shapes.THIN_PARTS[kind.split()[1]], inside, spacing, rng)
+    if parts is not None:
+        return _joined_queries(*parts, inside, spacing, rng)
     x = rng.uniform(-1.1, 1.1, (20000, 3))
     ins = inside(x)
     return x[ins][:2000], [x[~ins][:2000]]
@@ -121,11 +133,11 @@ def main() -> None:
     scores: dict[str, list[tuple[float, float]]] = {name: [] for name in TESTS}
     print("| shape | thickness (spacings) | " + " | ".join(f"{t}: medial in / outside out" for t in TESTS) + " |")
     print("| --- | --- |" + " --- |" * len(TESTS))
-    for name, mesh, kind, inside in shapes():
+    for name, mesh, kind, inside, parts in shapes():
         p, face = trimesh.sample.sample_surface(mesh, 2000, seed=1)
         n = mesh.face_normals[face]
         spacing = float(np.median(cKDTree(p).query(p, k=9)[0][:, 8]))
-        medial, outs = queries(mesh, kind, inside, spacing, rng)
+        medial, outs = queries(mesh, kind, inside, spacing, rng, parts)
         row = []
         for test_name, test in TESTS.items():
             got_in = float(test(medial, p, n).mean())
@@ -133,8 +145,8 @@ def main() -> None:
             scores[test_name].append((got_in, got_out))
             row.append(f"{got_in:.1%} / {got_out:.1%}")
         thickness = mesh.extents.min()
-        if kind.startswith("joined"):  # the thinnest part
-            boxes, capsules = evaluate_shapes.THIN_PARTS[name]
+        if parts is not None:  # the thinnest part
+            boxes, capsules = parts
             thickness = min([min(e) for _, e in boxes] + [2 * r for *_, r in capsules])
         print(f"| {name} | {thickness / spacing:.2f} | " + " | ".join(row) + " |")
     print()

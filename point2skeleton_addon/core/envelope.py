@@ -265,8 +265,9 @@ def _covered_primitives(
         priority: ``(P,)``, higher first: the order in which covered primitives are dropped.
 
     The surface of each cone and slab is sampled exactly: its spheres' caps (the directions of a
-    level-1 icosphere where that sphere alone is the support), its cones' generator lines (12 per
-    tie circle, 4 points each) and its tangent triangles (15 interior points each). A sample is
+    level-1 icosphere where that sphere alone is the support), its cones' generator lines
+    (``CONE_LINES`` per tie circle, ``CONE_POINTS`` points each) and its tangent triangles (the
+    interior of a barycentric grid of ``PLANE_DIVISIONS`` steps, 28 points each). A sample is
     covered by a neighbour whose closed-form distance (``_primitive_distance``) is at most the
     sample's interpolated tessellation error there; a cap or a cone that a neighbour shares is
     covered by it exactly. Primitives are dropped in rounds, the highest priority first among
