@@ -35,6 +35,11 @@ def main(argv=None) -> None:
         "seed": int(targs["seed"]),
         "history": state["history"],
     }
+    if targs.get("init"):  # a fine-tuning run: its history starts from that checkpoint's weights
+        meta["init"] = str(targs["init"])
+    for loss in ("lambda_inside", "lambda_medial"):  # the losses beyond the paper's, if used
+        if targs.get(loss):
+            meta[loss] = float(targs[loss])
     save_model(model, args.out, meta)
     print(f"wrote {args.out} (step {state['step']})")
 

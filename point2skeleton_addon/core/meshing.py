@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import ZERO_SQUARED, point_segment_distance, point_triangle_distance, sphere_radii
+from .geometry import ZERO_SQUARED, nearest_points, point_segment_distance, point_triangle_distance, sphere_radii
 from .skeletal_mesh import face_edges
 
 MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
@@ -205,10 +205,21 @@ class NetworkLinks:
         return build_mesh(self.existing, self.link_prob, centers, radii, self.points, self.options)
 
     def radii(self, centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
-        """Radii ``(N,)`` re-estimated from the final mesh, at least ``MIN_RADIUS``."""
-        return np.maximum(reestimate_radii(self.combination, self.context_xyz, centers, edges, faces), MIN_RADIUS)
+        """Radii ``(N,)`` re-estimated from the final mesh (``reestimate_radii``, the paper's
+        ``Wᵀ D``), each at most the distance from its center to the nearest input point, at least
+        ``MIN_RADIUS``.
+
+        The bound keeps every sphere empty of input points: a sphere inside the shape is then at
+        most its maximal inscribed ball, as the refinement's are. ``Wᵀ D`` alone averages the
+        distances of context points far along a thick part from crowded centers (the distilled
+        model's spheres on the axis of a tube of radius 0.25 had radius 0.37), and half of the
+        network's spheres poked out of the validation shapes' surfaces by more than 2 % of the
+        diagonal (README, "The network alone").
+        """
+        paper = reestimate_radii(self.combination, self.context_xyz, centers, edges, faces)
+        return np.maximum(np.minimum(paper, nearest_points(centers, self.points)[0]), MIN_RADIUS)
 
     def skeleton(self, centers: np.ndarray, radii: np.ndarray) -> NormalizedSkeleton:
-        """The network's skeleton, unrefined: its links meshed, radii re-estimated."""
+        """The network's skeleton, unrefined: its links meshed, radii re-estimated (``radii``)."""
         topo = self.mesh(centers, radii)
         return NormalizedSkeleton(centers, self.radii(centers, topo.edges, topo.faces), topo.edges, topo.faces)

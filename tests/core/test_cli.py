@@ -117,10 +117,15 @@ def _write_box(tmp_path):
 def test_a_cloud_with_normals_is_refined_unless_told_not_to(tmp_path):
     pts, normals = _capsule_with_normals()
     np.savetxt(tmp_path / "c.xyz", np.hstack([pts, normals]))
-    axis = {}
+    axis, skel = {}, {}
     for flag in ((), ("--no-refine",)):
         out = tmp_path / f"s{len(flag)}.npz"
         assert main(["skeletonize", str(tmp_path / "c.xyz"), "--output", str(out), *flag]) == 0
-        c = SkeletalMesh.load(out).centers
-        axis[flag] = np.median(np.hypot(c[:, 1], c[:, 2]))
-    assert axis[()] < 0.02 < 0.1 < axis[("--no-refine",)]  # capsule radius 0.25
+        skel[flag] = SkeletalMesh.load(out)
+        axis[flag] = np.median(np.hypot(skel[flag].centers[:, 1], skel[flag].centers[:, 2]))
+    refined, alone = skel[()], skel[("--no-refine",)]
+    # refined: on the axis of the capsule (radius 0.25), one curve, each radius its inscribed ball's
+    assert axis[()] < 0.02 and len(refined.faces) == 0 and len(refined.edges) == refined.num_vertices - 1
+    assert np.median(np.abs(refined.radii - 0.25)) < 0.01
+    # the network alone: its own 100 spheres, further from the axis
+    assert alone.num_vertices == 100 and axis[("--no-refine",)] > 2 * axis[()]

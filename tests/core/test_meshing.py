@@ -2,6 +2,7 @@ import numpy as np
 
 from point2skeleton_addon.core.meshing import (
     MeshingOptions,
+    NetworkLinks,
     build_mesh,
     chordless_quads,
     distance_to_mesh,
@@ -96,3 +97,27 @@ def test_distance_to_mesh_and_radius_reestimation():
     w = np.array([[1.0, 0, 0], [0, 0.5, 0], [0, 0.5, 1.0]])  # (K'=3, N=3), columns sum to 1
     r = reestimate_radii(w, q, centers, np.empty((0, 2), int), np.array([[0, 1, 2]]))
     np.testing.assert_allclose(r, [0.3, 2.0, 3.0], atol=1e-9)
+
+
+def test_network_radii_hold_no_input_point():
+    """Spheres crowded in the middle of a tube of radius 0.25, each the mean of context points
+    along the whole tube: Wᵀ D averages the far ends' distances (about 0.5), but each radius is
+    bounded by the nearest input point, so it is the tube's inscribed ball at its center."""
+    rng = np.random.default_rng(0)
+    angle, x = rng.uniform(0, 2 * np.pi, 4000), rng.uniform(-1, 1, 4000)
+    points = np.c_[x, 0.25 * np.cos(angle), 0.25 * np.sin(angle)]
+    context = points[:256]
+    centers = np.c_[np.linspace(-0.2, 0.2, 9), np.full(9, 0.05), np.zeros(9)]
+    links = NetworkLinks(
+        existing=np.zeros((9, 9), bool),
+        link_prob=np.zeros((9, 9)),
+        points=points,
+        combination=np.full((256, 9), 1 / 256),
+        context_xyz=context,
+    )
+    paper = reestimate_radii(links.combination, context, centers, np.empty((0, 2), int), np.empty((0, 3), int))
+    assert (paper > 0.35).all()  # the bound below is not idle
+    r = links.radii(centers, np.empty((0, 2), int), np.empty((0, 3), int))
+    nearest = np.linalg.norm(points[None] - centers[:, None], axis=-1).min(1)
+    assert (r <= nearest + 1e-12).all()
+    np.testing.assert_allclose(r, 0.2, atol=0.01)  # 0.25 - 0.05 off the axis
