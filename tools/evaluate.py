@@ -14,7 +14,8 @@ spheres poking out of the surface by more than 2 % of the diagonal, median r / d
 surface) (1.0: maximal inscribed ball), centers inside the surface (``centers_inside``: the
 generalized winding number of the oriented input points, or behind each of the 8 nearest points in
 a part thinner than the spacing; the winding number alone is printed too, and the share inside of
-the centers not beside a sheet modelled with zero thickness, ``decidable``), curve-edge share,
+the centers not beside a sheet modelled with zero thickness, ``decidable``, and the share outside by
+more than a quarter spacing, ``front_offset``), curve-edge share,
 shapes with crossing triangles, holes in the sheets (``metrics.sheet_holes``), loops of links no
 triangle fills (``metrics.open_loops``) and their share of all the links' loops
 (``metrics.unfilled_share``), triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
@@ -133,6 +134,25 @@ def decidable(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> n
     return zero_thickness(points, normals)[np.asarray(j).reshape(len(centers), -1)].mean(1) <= ZERO_SHARE
 
 
+FAR_OUTSIDE = 0.25  # spacings: an outside center further than this in front of its nearest sample is clearly out
+
+
+def front_offset(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` how far each center lies in front of (along the normal of) the tangent plane of
+    its nearest point, in median point spacings (the distance to the 8th nearest); negative
+    behind it. For a center outside the surface, about its distance out. An outside center less
+    than ``FAR_OUTSIDE`` in front lies within the sampling's resolution of the surface:
+    ``tools/validate_inside_test.py`` checks that points a quarter to one spacing out of a thin
+    part are called outside."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    spacing = float(np.median(tree.query(points, k=min(9, len(points)))[0][:, -1]))
+    _, j = tree.query(centers)
+    n = normals[j] / np.maximum(np.linalg.norm(normals[j], axis=1, keepdims=True), 1e-12)
+    return ((np.asarray(centers) - points[j]) * n).sum(-1) / max(spacing, 1e-12)
+
+
 def evaluate_shape(
     points: np.ndarray,
     normals: np.ndarray,
@@ -190,6 +210,7 @@ def evaluate_shape(
         "winding_inside": float(winding_inside(skel.centers, points, normals).mean()),
         "decidable": int(known.sum()),  # centers the data can score (``decidable``), and of them inside
         "decidable_inside": int((inside & known).sum()),
+        "far_outside": float((~inside & (front_offset(skel.centers, points, normals) > FAR_OUTSIDE)).mean()),
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
         "crossing_pairs": len(crossing),
@@ -291,16 +312,17 @@ def main(argv=None) -> None:
         )
     print(
         "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | decidable: inside | "
-        "curve edges | "
+        "outside > 1/4 spacing | curve edges | "
         "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
         "s / shape |"
     )
-    print("| --- |" + " --- |" * 16)
+    print("| --- |" + " --- |" * 17)
     for cat in cats:
         t = table[cat]
         print(
             f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
-            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['curve_share']:.1%} | "
+            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['far_outside']:.1%} | "
+            f"{t['curve_share']:.1%} | "
             f"{t['crossing']:.0%} | "
             f"{t['crossing_pairs']:.1f} | {t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | "
             f"{t['folds']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
@@ -314,7 +336,8 @@ def main(argv=None) -> None:
         f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated; "
         f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing); "
         f"{1 - a['decidable'] / a['spheres']:.1%} of the centers beside zero-thickness sheets, of the others "
-        f"{_decidable_share(a):.2%} inside"
+        f"{_decidable_share(a):.2%} inside; outside by more than {FAR_OUTSIDE} spacings (in front of the nearest "
+        f"point's tangent plane) {a['far_outside']:.2%}"
     )
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))

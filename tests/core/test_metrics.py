@@ -278,3 +278,16 @@ def test_holes_loops_and_folds_of_a_triangulated_square_ring():
     assert metrics.sheet_holes(ring) == 0 and metrics.open_loops(ring) == 1
     folded = np.array([[0, 1, 5], [0, 1, 4]])  # (0, 1, 4) lies over (0, 1, 5), on the same side of 0-1
     assert metrics.folded_pairs(v, folded) == 1 and metrics.folded_pairs(v, full[:2]) == 0
+
+
+def test_front_offset_measures_how_far_out_in_spacings():
+    """evaluate.front_offset: on a unit sphere of 642 vertices, points 0.15 and 0.03 out of the
+    surface are that far in front of their nearest vertex, in spacings; the center is far behind."""
+    import evaluate
+
+    sphere = trimesh.creation.icosphere(3)
+    spacing = np.median(np.sort(np.linalg.norm(sphere.vertices[:, None] - sphere.vertices[None], axis=-1), 1)[:, 8])
+    q = np.array([[0, 0, 1.15], [0, 0, 1.03], [0, 0, 0]])
+    got = evaluate.front_offset(q, sphere.vertices, sphere.vertex_normals)
+    np.testing.assert_allclose(got[:2], [0.15 / spacing, 0.03 / spacing], rtol=0.05)
+    assert got[2] < -2
