@@ -12,9 +12,9 @@ neighbourhood holds exactly its own three least-power spheres). Then:
   stays a sheet;
 - of two triangles that cross, the one with less support goes;
 - links that leave the shape (``inside``, when it is known) go;
-- the pieces of one connected part of the input are joined by their shortest links, so each
-  part has one connected skeleton, and a sphere whose cell is empty (no sample is nearest to
-  it: it covers nothing of its own) is removed.
+- the pieces of one connected part of the input (its samples linked by distance alone) are
+  joined by their shortest links, so each part has one connected skeleton, and a sphere whose
+  cell is empty (no sample is nearest to it: it covers nothing of its own) is removed.
 
 Everything is vectorized over samples, pairs and triangles; only the pieces are visited one by
 one.
@@ -310,7 +310,10 @@ def power_links(
 
     used = np.zeros(len(c), dtype=bool)
     used[label] = True
-    edges = _join_pieces(c, r, edges, faces, s, pairs, label, used)
+    # Parts by distance alone, as the engine splits its input (engine._part_spheres): the normals'
+    # cut above also separates a stretch of a thin leg whose estimated normals face each other.
+    parts = part_labels(s, sample_graph(s, None, search)[0])
+    edges = _join_pieces(c, r, edges, faces, parts, label, used)
     keep = used.copy()
     keep[edges.ravel()] = True
     keep[faces.ravel()] = True
@@ -597,13 +600,13 @@ def _loops_in_a_sphere(r: np.ndarray, d: np.ndarray, edges: np.ndarray, sides: n
     return out
 
 
-def _join_pieces(c, r, edges, faces, samples, pairs, label, used) -> np.ndarray:
-    """Edges plus, within each connected part of the surface samples, the shortest link (gap
-    between sphere surfaces) between the pieces of the skeleton, along a spanning tree."""
+def _join_pieces(c, r, edges, faces, part_of_sample, label, used) -> np.ndarray:
+    """Edges plus, within each connected part of the surface samples (``part_of_sample``
+    ``(M,)``, ``part_labels``), the shortest link (gap between sphere surfaces) between the pieces
+    of the skeleton, along a spanning tree."""
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import minimum_spanning_tree
 
-    part_of_sample = part_labels(samples, pairs)
     # Each used sphere belongs to the part most of its cell's samples are on.
     n = len(c)
     votes = np.zeros((n, part_of_sample.max() + 1), np.int64)

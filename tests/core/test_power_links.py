@@ -65,6 +65,21 @@ def test_spheres_on_a_tube_axis_make_a_path():
     assert sorted(map(tuple, mesh.edges.tolist())) == [(i, i + 1) for i in range(29)]
 
 
+def test_a_tube_whose_normals_flip_between_two_cells_stays_one_piece():
+    """A bare cloud's estimated normals can flip along a thin leg. Where they flip between two
+    spheres' cells, every sample pair across is cut (the two face each other, as across a thin
+    gap), so no link joins those spheres; by distance the tube is still one part, so its two
+    pieces are joined: one path."""
+    pts, normals = mesh_samples(capsule_mesh(0.1, 1.6), 2000)
+    normals = np.where(pts[:, :1] > 0, -normals, normals)  # flipped on one half: the cells meet at x = 0
+    x = np.linspace(-0.8, 0.8, 16)
+    c = np.column_stack([x, np.zeros(16), np.zeros(16)])
+    mesh = power_links(c, nearest_distances(c, pts), pts, normals)
+    kept = SkeletalMesh(c[mesh.keep], np.ones(mesh.keep.sum()), mesh.edges, mesh.faces)
+    assert pieces(kept) == 1 and len(mesh.faces) == 0
+    assert sorted(map(tuple, mesh.edges.tolist())) == [(i, i + 1) for i in range(15)]
+
+
 def test_spheres_closer_than_the_samples_slightly_off_a_tube_axis_make_a_tree():
     """95 spheres 0.004 apart along the axis of a tube of radius 0.12 (its samples are 0.026
     apart), 0.0025 off the axis (as the medial refinement leaves a network's crowded centers):
