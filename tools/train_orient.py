@@ -9,7 +9,8 @@ share of its points (axis within 60 degrees of the data's normal) whose vote has
 against the sign of the hand votes' sum. A checkpoint after every epoch (``--checkpoint``) is
 resumed automatically.
 
-    python tools/train_orient.py --out point2skeleton_addon/weights/orient_head.npz   # 1200 shapes, 10 epochs, H = 16
+    # all 4919 shapes, every 2nd prepared point, 8 epochs, H = 16 (about 10 minutes here)
+    python tools/train_orient.py --out point2skeleton_addon/weights/orient_head.npz
 """
 
 from __future__ import annotations
@@ -51,9 +52,10 @@ class Head(torch.nn.Module):
         return self.half(neighbours, point) - self.half(neighbours * self.neighbour_flip, point * self.point_flip)
 
 
-def shape_examples(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The head's inputs ``(P, K, 4)``, ``(P, 4)``, label ``(P,)`` (1: outside along +axis) and
-    weight ``(P,)`` (|axis . normal|) of one shape ``(M, 3)`` with its normals ``(M, 3)``."""
+def shape_examples(points: np.ndarray, normals: np.ndarray, every: int = 1) -> tuple[np.ndarray, ...]:
+    """The head's inputs ``(P', K, 4)``, ``(P', 4)``, label ``(P',)`` (1: outside along +axis) and
+    weight ``(P',)`` (|axis . normal|) of one shape ``(M, 3)`` with its normals ``(M, 3)``: every
+    ``every``-th of its ``P`` prepared points (farthest-point order, so still spread over the shape)."""
     prep = prepare_points(points, INPUT_POINTS, FIRST_LEVEL, seed=0)
     p = prep.points.astype(np.float64)
     source = (np.asarray(points, np.float64) - prep.offset) / prep.scale
@@ -62,11 +64,12 @@ def shape_examples(points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray,
     votes = orient.LocalVotes.of(p, Neighbours.of(p))
     neighbours, point = orient.head_inputs(p, votes)
     dot = (votes.axis * n).sum(1)
-    return neighbours, point, (dot > 0).astype(np.float32), np.abs(dot).astype(np.float32)
+    keep = slice(None, None, every)
+    return neighbours[keep], point[keep], (dot[keep] > 0).astype(np.float32), np.abs(dot[keep]).astype(np.float32)
 
 
-def examples(data: shapenet.ShapeSet, idx: np.ndarray) -> tuple[torch.Tensor, ...]:
-    parts = [shape_examples(data.points[i], data.normals[i]) for i in tqdm(idx, desc="features", unit="shape")]
+def examples(data: shapenet.ShapeSet, idx: np.ndarray, every: int = 1) -> tuple[torch.Tensor, ...]:
+    parts = [shape_examples(data.points[i], data.normals[i], every) for i in tqdm(idx, desc="features", unit="shape")]
     return tuple(torch.from_numpy(np.concatenate([part[k] for part in parts])) for k in range(4))
 
 
@@ -84,9 +87,10 @@ def export(model: Head, path: Path) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
-    ap.add_argument("--shapes", type=int, default=1200, help="training shapes (a seeded random subset)")
+    ap.add_argument("--shapes", type=int, default=0, help="training shapes (a seeded random subset; 0: all)")
+    ap.add_argument("--every", type=int, default=2, help="train on every n-th prepared point of a shape")
     ap.add_argument("--val-per-category", type=int, default=10)
-    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--epochs", type=int, default=8)
     ap.add_argument("--hidden", type=int, default=16)
     ap.add_argument("--batch", type=int, default=4096)
     ap.add_argument("--lr", type=float, default=3e-3)
@@ -99,8 +103,8 @@ def main(argv=None) -> None:
 
     train = shapenet.load(args.data, "train")
     val = shapenet.load(args.data, "val")
-    chosen = np.random.default_rng(0).permutation(len(train.points))[: args.shapes]
-    tn, tp, ty, tw = examples(train, chosen)
+    chosen = np.random.default_rng(0).permutation(len(train.points))[: args.shapes or None]
+    tn, tp, ty, tw = examples(train, chosen, args.every)
     vn, vp, vy, vw = examples(val, shapenet.first_per_category(val.categories, args.val_per_category))
     scored = vw > 0.5
     hand = ((vp[:, 0] + vp[:, 1] > 0).float() == vy)[scored].float().mean().item()
