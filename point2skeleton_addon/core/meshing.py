@@ -212,9 +212,9 @@ class NetworkLinks:
         The bound keeps every sphere empty of input points: a sphere inside the shape is then at
         most its maximal inscribed ball, as the refinement's are. ``Wᵀ D`` alone averages the
         distances of context points far along a thick part from crowded centers (the distilled
-        model's spheres on the axis of a tube of radius 0.25 had radius 0.37), and half of the
-        network's spheres poked out of the validation shapes' surfaces by more than 2 % of the
-        diagonal (README, "The network alone").
+        model's spheres on the axis of a tube of radius 0.25 had radius 0.37); on 80 validation
+        shapes 39 % of the spheres poked out of the surface by more than 2 % of the diagonal, 17 %
+        with the bound (README, "The network alone").
         """
         paper = reestimate_radii(self.combination, self.context_xyz, centers, edges, faces)
         return np.maximum(np.minimum(paper, nearest_points(centers, self.points)[0]), MIN_RADIUS)
