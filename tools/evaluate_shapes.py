@@ -11,12 +11,15 @@ ellipsoids). Every shape
 is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
 
 Per shape and input: connected pieces, isolated spheres, curve-edge share, faces, crossing
-triangle pairs, median r / dist(center, surface) (exact distance to the mesh), share of spheres
-poking out by more than 2 % of the diagonal, share of centers inside (the mesh's winding
-number), CD-MAT / HD-MAT against the reference medial axis (``tools/medial_reference.py``:
-analytic for the capsule, plate, torus, box and U, the parts' own for the thin-part shapes;
-inner Voronoi poles for the characters), the
-authors' CD / HD-Recon against the 2000 samples, and the seconds ``skeletonize`` took.
+triangle pairs, sheet holes and open loops (``metrics``), the median kink of the curves (the
+turning angle in degrees at each sphere inside a chain, ``curves.kinks``: 0 straight, 30-40 for a
+zigzag between crowded spheres; "-" for a shape with fewer than ``MIN_CHAIN`` such spheres),
+median r / dist(center, surface) (exact distance to the mesh), share of spheres poking out by
+more than 2 % of the diagonal, share of centers inside (the mesh's winding number), CD-MAT /
+HD-MAT against the reference medial axis (``tools/medial_reference.py``: analytic for the
+capsule, plate, torus, box and U, the parts' own for the thin-part shapes; inner Voronoi poles
+for the characters), the authors' CD / HD-Recon against the 2000 samples, and the seconds
+``skeletonize`` took.
 
     python tools/evaluate_shapes.py                       # all shapes, markdown table
     python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
@@ -37,6 +40,7 @@ import numpy as np
 import trimesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.curves import kinks
 
 try:
     import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)
@@ -44,6 +48,7 @@ except ImportError:  # not on this checkout: the analytic shapes still run
     characters = None
 
 BARE_POINTS = 2000
+MIN_CHAIN = 5  # spheres inside curve chains that a shape's median kink is taken over (a sheet has none or a few)
 CHARACTER_FACES = 20000
 
 
@@ -210,6 +215,7 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
     fit = metrics.sphere_fit(skel.centers, skel.radii, d, inside, float(np.linalg.norm(np.ptp(mesh.vertices, 0))))
     mat_cd, mat_hd = metrics.chamfer_sum_hausdorff(metrics.sample_skeletal_mesh(skel, seed=seed)[:, :3], reference)
     acd, ahd = metrics.authors_recon(points, skel, seed=seed)
+    turns = kinks(skel.centers, skel.edges, skel.faces)
     return {
         "spheres": skel.num_vertices,
         "pieces": count,
@@ -220,6 +226,7 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
         "holes": metrics.sheet_holes(skel),
         "open_loops": metrics.open_loops(skel),
         "unfilled": metrics.unfilled_share(skel),
+        "kink": float(np.median(turns)) if len(turns) >= MIN_CHAIN else float("nan"),
         "ratio": fit["ratio"],
         "poke": fit["poke"],
         "inside": fit["inside"],
@@ -296,6 +303,7 @@ def main(argv=None) -> None:
         ("sheet holes", "holes", "d"),
         ("open loops", "open_loops", "d"),
         ("unfilled loops", "unfilled", "%"),
+        ("kink", "kink", ".0f"),
         ("r / d", "ratio", ".2f"),
         ("poke out", "poke", "%"),
         ("inside", "inside", "%"),
@@ -307,6 +315,8 @@ def main(argv=None) -> None:
     ]
 
     def cell(v, f):
+        if isinstance(v, float) and np.isnan(v):
+            return "-"
         return f"{v:.0%}" if f == "%" else (f"{v:.1f}" if f == "d" and isinstance(v, float) else format(v, f))
 
     print("| shape | input | " + " | ".join(c[0] for c in cols) + " |")
@@ -318,6 +328,7 @@ def main(argv=None) -> None:
             print(f"| {r['shape']} | {mode} | " + " | ".join(cell(r[k], f) for _, k, f in cols) + " |")
         summary[mode] = {k: float(np.mean([r[k] for r in sel])) for _, k, _ in cols}
         summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
+        summary[mode]["kink"] = float(np.nanmean([r["kink"] for r in sel]))  # over the shapes with curves
         print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
     print("\n(r / d: the median over all shapes' medians)\n\nnot met (issues 10, 11):")
     for r in rows:

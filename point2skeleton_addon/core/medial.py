@@ -23,7 +23,8 @@ one. A move that does not land inside the surface and the bounding box is not ma
 
 Then ``inside_links`` drops the faces and edges that cross empty space, and ``cover_gaps`` /
 ``link_new_spheres`` add inscribed balls where no sphere reaches the surface (a thin part the
-network left empty) and link them in. ``OrientedCloud`` holds the oriented points and their
+network left empty) and link them in; once linked, the spheres inside curve chains are straightened
+(``curves.straighten``). ``OrientedCloud`` holds the oriented points and their
 winding-number inside test for all of these; for a bare cloud, whose normals were estimated,
 the test also asks the point to be hidden from every view of the points' depth buffers
 (``occlusion``), which wrong signs do not fool.
@@ -36,6 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .curves import straighten
 from .geometry import (
     ZERO_LENGTH,
     ZERO_WEIGHT,
@@ -85,6 +87,7 @@ CLOSED_HIDDEN = 0.5  # share of the network's centers hidden from every view (oc
 OPPOSITE_NEIGHBOURS = 16  # nearest samples searched for a thin part's opposite wall
 OPPOSITE_FACING = -0.5  # normals' cosine below which a sample faces the other way (the opposite wall)
 OPPOSITE_REACH = 1.5  # spacings: the opposite wall's sample is at most this far from the inward ray
+BEHIND_NEAREST = 8  # nearest samples a point must be behind (OrientedCloud.behind), as tools/evaluate.py scores it
 OPPOSITE_MIN = 0.05  # spacings: a sample less deep is on the point's own sheet (a zero-thickness one, or a wrong sign)
 
 
@@ -299,6 +302,24 @@ class OrientedCloud:
         if self.neighbours is None:
             return nearest_distances(x, self.points)
         return np.asarray(self.neighbours.tree.query(np.asarray(x, np.float64).reshape(-1, 3))[0]).reshape(-1)
+
+    def behind(self, x: np.ndarray, k: int = BEHIND_NEAREST) -> np.ndarray:
+        """``(X,)`` bool: points ``(X, 3)`` behind (against the normal) the tangent planes of
+        each of their ``k`` nearest known points: inside the surface as seen from nearby, where
+        the winding number of a sparse sample is close to 0.5 (within a spacing of the surface)."""
+        q = np.asarray(x, np.float64).reshape(-1, 3)
+        ps, ns = self.points[self.known], self.normals[self.known]
+        k = min(k, len(ps))
+        if not k:
+            return np.zeros(len(q), dtype=bool)
+        if self.neighbours is not None and self.known.all():
+            _, j = self.neighbours.tree.query(q, k=k)
+        else:
+            from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+            _, j = cKDTree(ps).query(q, k=k)
+        j = np.asarray(j).reshape(len(q), k)
+        return (((q[:, None] - ps[j]) * ns[j]).sum(-1) < 0).all(1)
 
     def ball_radius(self, foot: np.ndarray) -> np.ndarray:
         """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
@@ -596,8 +617,11 @@ def refine(
     the nearest surface sample (the maximal ball inside the surface at that center, so no
     sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
     the surface (``power_links.power_links``), without the links that leave it
-    (``inside_links``). Closed or not is ``OrientedCloud.closed`` (given the network's centers,
-    for a bare cloud's occlusion test). An open or flat surface (a plane, a shell) is its own medial surface:
+    (``inside_links``); last, the spheres inside curve chains are pulled out of their zigzag
+    onto the medial axis (``curves.straighten``: only inside, also behind the nearest samples'
+    tangent planes, ``OrientedCloud.behind``, and never to a smaller radius).
+    Closed or not is ``OrientedCloud.closed`` (given the network's centers, for a bare cloud's
+    occlusion test). An open or flat surface (a plane, a shell) is its own medial surface:
     its spheres are N evenly spread surface samples (the first of the farthest-point order),
     linked the same way.
     """
@@ -616,4 +640,8 @@ def refine(
         r = np.maximum(cloud.distance(c), MIN_RADIUS)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
         mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
-    return NormalizedSkeleton(centers=c[mesh.keep], radii=r[mesh.keep], edges=mesh.edges, faces=mesh.faces)
+        c, r = c[mesh.keep], r[mesh.keep]
+        if closed:
+            c = straighten(c, mesh.edges, mesh.faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.distance)
+            r = np.maximum(cloud.distance(c), MIN_RADIUS)
+    return NormalizedSkeleton(centers=c, radii=r, edges=mesh.edges, faces=mesh.faces)
