@@ -125,3 +125,15 @@ def test_uncovered_parts_get_spheres_on_their_axis():
     all_c, all_r = np.vstack([base, c]), np.r_[np.full(4, 0.15), r]
     outside = np.linalg.norm(pts[:, None] - all_c[None], axis=-1) - all_r[None]
     assert (outside <= np.maximum(0.05, medial.CORNER * all_r)[None] + 1e-9).any(1).all()  # every point covered
+
+
+def test_behind_the_nearest_tangent_planes_is_inside_near_the_surface():
+    """On a unit sphere's samples: a point a tenth of the radius below the surface is behind each
+    of its nearest samples' tangent planes, one a tenth above is not, nor one a hundredth above."""
+    u = np.random.default_rng(2).normal(size=(2000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    cloud = OrientedCloud.from_arrays(u, u)
+    probe = u[:100]
+    assert cloud.behind(0.9 * probe).all()
+    assert not cloud.behind(1.1 * probe).any()
+    assert not cloud.behind(1.01 * probe).any()
