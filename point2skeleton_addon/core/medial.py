@@ -23,8 +23,8 @@ one. A move that does not land inside the surface and the bounding box is not ma
 
 Then ``inside_links`` drops the faces and edges that cross empty space, and ``cover_gaps`` /
 ``link_new_spheres`` add inscribed balls where no sphere reaches the surface (a thin part the
-network left empty) and link them in; once linked, the spheres inside curve chains are straightened
-(``curves.straighten``). ``OrientedCloud`` holds the oriented points and their
+network left empty) and link them in; once linked, spurs are pruned and the spheres inside curve chains are
+straightened (``curves``). ``OrientedCloud`` holds the oriented points and their
 winding-number inside test for all of these; for a bare cloud, whose normals were estimated,
 the test also asks the point to be hidden from every view of the points' depth buffers
 (``occlusion``), which wrong signs do not fool.
@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .curves import straighten
+from .curves import prune_spurs, straighten
 from .geometry import (
     ZERO_LENGTH,
     ZERO_WEIGHT,
@@ -617,7 +617,8 @@ def refine(
     the nearest surface sample (the maximal ball inside the surface at that center, so no
     sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
     the surface (``power_links.power_links``), without the links that leave it
-    (``inside_links``); last, the spheres inside curve chains are pulled out of their zigzag
+    (``inside_links``); last, the spurs that end inside the sphere they leave are pruned
+    (``curves.prune_spurs``) and the spheres inside curve chains are pulled out of their zigzag
     onto the medial axis (``curves.straighten``: only inside, also behind the nearest samples'
     tangent planes, ``OrientedCloud.behind``, and never to a smaller radius).
     Closed or not is ``OrientedCloud.closed`` (given the network's centers, for a bare cloud's
@@ -640,8 +641,9 @@ def refine(
         r = np.maximum(cloud.distance(c), MIN_RADIUS)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
         mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
-        c, r = c[mesh.keep], r[mesh.keep]
+        c, r, edges, faces = c[mesh.keep], r[mesh.keep], mesh.edges, mesh.faces
         if closed:
-            c = straighten(c, mesh.edges, mesh.faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.distance)
+            kept, edges, faces = prune_spurs(c, r, edges, faces)
+            c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.distance)
             r = np.maximum(cloud.distance(c), MIN_RADIUS)
-    return NormalizedSkeleton(centers=c, radii=r, edges=mesh.edges, faces=mesh.faces)
+    return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

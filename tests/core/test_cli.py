@@ -23,7 +23,10 @@ def test_single_file_with_envelope(tmp_path):
     r = _cli("skeletonize", src, "--output", out, "--envelope", env, "--skeletal-points", 50, "--seed", 3)
     assert r.returncode == 0, r.stderr
     skel = SkeletalMesh.load(out)
-    assert skel.num_vertices == 50 and (skel.radii > 0).all()
+    # the bare cloud is refined: its 50 network spheres move onto the capsule's axis (radius 0.25), one curve
+    assert 2 < skel.num_vertices <= 75 and not len(skel.faces) and len(skel.edges) == skel.num_vertices - 1
+    assert np.abs(skel.centers[:, 1:]).max() < 0.03 and np.ptp(skel.centers[:, 0]) > 1.4
+    np.testing.assert_allclose(skel.radii, 0.25, atol=0.03)
     mesh = trimesh.load(env, process=False)  # keep the union's vertices (touching parts share no vertex)
     assert mesh.is_watertight and mesh.volume > 0
 

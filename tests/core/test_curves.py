@@ -1,11 +1,13 @@
-"""Curve chains: the zigzag of crowded spheres straightened onto the medial axis, bends kept."""
+"""Curves: spurs inside the rest pruned, limbs kept; the zigzag of crowded spheres straightened
+onto the medial axis, bends kept."""
 
 import numpy as np
 import pytest
 from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, curves, skeletonize
-from point2skeleton_addon.core.curves import chain_neighbours, kinks, straighten
+from point2skeleton_addon.core.curves import chain_neighbours, kinks, prune_spurs, spurs, straighten
+from point2skeleton_addon.core.skeletal_mesh import face_edges
 
 TUBE = 0.25  # the tubes' radius
 
@@ -92,3 +94,60 @@ def _samples(mesh) -> np.ndarray:
     import trimesh
 
     return np.asarray(trimesh.sample.sample_surface(mesh, 2000, seed=0)[0])
+
+
+def _tips(skel) -> int:
+    """Spheres with one link (curve edge or triangle side)."""
+    links = np.concatenate([skel.edges, face_edges(skel.faces)])
+    links = np.unique(np.sort(links, axis=1), axis=0)
+    return int((np.bincount(links.ravel(), minlength=skel.num_vertices) == 1).sum())
+
+
+def _spine_with_hairs() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A chain of 41 spheres of radius 0.25 along x in [-1, 1] (sphere 20 in the middle), a
+    hair of one sphere 0.03 off sphere 20, a strand of three spheres beside the chain from
+    sphere 10, and an ear: two spheres of radius 0.05 rising 0.3 and 0.4 above sphere 30."""
+    x = np.linspace(-1, 1, 41)
+    c = [np.column_stack([x, np.zeros(41), np.zeros(41)])]
+    r = [np.full(41, 0.25)]
+    e = [np.column_stack([np.arange(40), np.arange(1, 41)])]
+    c.append([[0.0, 0.03, 0.0]]), r.append([0.24]), e.append([[20, 41]])  # the hair: 41
+    strand = np.column_stack([x[10] + [0.05, 0.1, 0.15], np.full(3, 0.02), np.zeros(3)])
+    c.append(strand), r.append(np.full(3, 0.24)), e.append([[10, 42], [42, 43], [43, 44]])  # 42-44
+    c.append([[x[30], 0.0, 0.3], [x[30], 0.0, 0.4]]), r.append([0.05, 0.05]), e.append([[30, 45], [45, 46]])
+    return np.vstack(c), np.concatenate(r), np.vstack(e)
+
+
+def test_hairs_and_strands_inside_the_spine_are_pruned_and_the_ear_and_the_ends_stay():
+    c, r, e = _spine_with_hairs()
+    gone = spurs(c, r, e, np.empty((0, 3), np.int64))
+    np.testing.assert_array_equal(np.flatnonzero(gone), [41, 42, 43, 44])
+    keep, edges, faces = prune_spurs(c, r, e, np.empty((0, 3), np.int64))
+    assert keep.sum() == 43 and not len(faces)
+    kept = c[keep]
+    assert len(edges) == 42 and edges.max() == 42  # the chain's 40 links and the ear's 2, renumbered
+    np.testing.assert_allclose(kept[edges[-1]], [[x, 0, z] for x, z in ((0.5, 0.3), (0.5, 0.4))])
+    np.testing.assert_array_equal(kept[[0, 40]], c[[0, 40]])  # the ends of the spine
+
+
+def test_a_curve_with_two_free_ends_and_the_corners_of_sheets_are_never_spurs():
+    """A short curve alone (no root) stays, however crowded; a sheet's spheres are never spurs
+    (a hair off a triangle's corner is)."""
+    c = np.column_stack([np.linspace(0, 0.02, 3), np.zeros(3), np.zeros(3)])
+    r = np.full(3, 0.25)
+    line = np.array([[0, 1], [1, 2]])
+    assert not spurs(c, r, line, np.empty((0, 3), np.int64)).any()
+    c4 = np.vstack([c, [[0.01, 0.01, 0]]])
+    r4 = np.full(4, 0.25)
+    gone = spurs(c4, r4, np.array([[0, 3]]), np.array([[1, 2, 3]]))
+    np.testing.assert_array_equal(gone, [True, False, False, False])
+
+
+@pytest.mark.parametrize("bare", [False, True])
+def test_a_thick_capsule_has_two_ends(bare):
+    """The network crowds a capsule of radius 0.25 with spheres whose links braided into 22-33
+    ends (strands beside the axis that stop): pruned, the curve has its two ends, or three."""
+    mesh = capsule_mesh(radius=TUBE)
+    skel = skeletonize(_samples(mesh) if bare else mesh, options=SkeletonizeOptions(seed=0))
+    assert 2 <= _tips(skel) <= 3
+    assert np.ptp(skel.centers[:, 0]) > 1.4  # the axis still runs from one end to the other (1.6 long)

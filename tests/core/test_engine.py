@@ -23,8 +23,10 @@ def capsule_skeleton():
 def test_capsule_spheres_lie_on_the_axis_with_the_capsule_radius(capsule_skeleton):
     s = capsule_skeleton
     assert isinstance(s, SkeletalMesh)
-    # the network's 100 spheres, and a few more where they leave the surface uncovered
-    assert s.centers.dtype == np.float32 and 80 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
+    # the network's 100 spheres and a few more where they leave the surface uncovered, less the spurs
+    # beside the axis (curves.prune_spurs): one curve
+    assert s.centers.dtype == np.float32 and 20 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
+    assert len(s.edges) == len(s.centers) - 1 and not len(s.faces)
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
     assert np.median(np.abs(s.radii - 0.25)) < 0.1 * 0.25

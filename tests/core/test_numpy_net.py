@@ -173,8 +173,8 @@ mesh = trimesh.creation.capsule(height=2.0, radius=0.4)
 bare = skeletonize(mesh.sample(3000, seed=0), options=SkeletonizeOptions(skeletal_points=40))
 refined = skeletonize(mesh, options=SkeletonizeOptions(skeletal_points=40))
 plain = skeletonize(mesh, options=SkeletonizeOptions(skeletal_points=40, refine=False))
-for s in (bare, refined):  # the refined spheres: the capsule's inscribed balls, on its axis
-    assert len(s.centers) >= 40 and len(s.edges) >= 30
+for s in (bare, refined):  # the refined spheres: the capsule's inscribed balls, on its axis, one curve
+    assert len(s.edges) == len(s.centers) - 1 >= 20 and not len(s.faces)
     assert np.abs(s.centers[:, :2]).max() < 0.05 and np.ptp(s.centers[:, 2]) > 1.8
     assert np.all((s.radii > 0.35) & (s.radii < 0.42))
 assert len(plain.centers) == 40 and len(plain.edges) + len(plain.faces) > 0
