@@ -10,7 +10,8 @@ bracket) and the organic characters of ``tools/characters.py`` (smooth unions of
 ellipsoids). Every shape
 is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
 
-Per shape and input: connected pieces, isolated spheres, curve-edge share, faces, crossing
+Per shape and input: connected pieces, isolated spheres, free ends (``metrics.free_ends``:
+spheres with one link), curve-edge share, faces, crossing
 triangle pairs, sheet holes and open loops (``metrics``), the median kink of the curves (the
 turning angle in degrees at each sphere inside a chain, ``curves.kinks``: 0 straight, 30-40 for a
 zigzag between crowded spheres; "-" for a shape with fewer than ``MIN_CHAIN`` such spheres),
@@ -220,6 +221,7 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
         "spheres": skel.num_vertices,
         "pieces": count,
         "isolated": isolated,
+        "ends": metrics.free_ends(skel),
         "curve_share": metrics.curve_share(skel),
         "faces": len(skel.faces),
         "crossing": len(metrics.crossing_triangles(skel.centers, skel.faces)),
@@ -297,6 +299,7 @@ def main(argv=None) -> None:
     cols = [
         ("pieces", "pieces", "d"),
         ("isolated", "isolated", "d"),
+        ("ends", "ends", "d"),
         ("curve edges", "curve_share", "%"),
         ("faces", "faces", "d"),
         ("crossing pairs", "crossing", "d"),

@@ -133,6 +133,13 @@ def pieces(skel: Skeleton) -> tuple[int, int]:
     return int(count), int((~linked).sum())
 
 
+def free_ends(skel: Skeleton) -> int:
+    """Spheres with exactly one link (curve edge or triangle side): the ends of the curves. A
+    capsule has 2, a character about one per limb, ear and tail; hairs along a spine add more."""
+    n = len(np.asarray(skel.centers).reshape(-1, 3))
+    return int((np.bincount(links(skel).ravel(), minlength=n) == 1).sum())
+
+
 def curve_share(skel: Skeleton) -> float:
     """Share of the links that are curve edges (1.0: all curves, 0.0: all sheet; 0.0 with no links)."""
     e = np.unique(np.sort(np.asarray(skel.edges, np.int64).reshape(-1, 2), axis=1), axis=0)

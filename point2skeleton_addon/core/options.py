@@ -57,9 +57,9 @@ class SkeletonizeOptions:
         True,
         "Refine Spheres",
         "Move each sphere onto the largest ball inside the surface, add spheres where the surface is uncovered and "
-        "link them by where their cells meet on the surface (a mesh's face normals are used; a point cloud without "
-        "normals gets them estimated and oriented first). Off: the network's spheres and links alone, as in the paper "
-        "(no sphere holds an input point)",
+        "link them by where their cells meet on the surface, spurs pruned and curves straightened (a mesh's face "
+        "normals are used; a point cloud without normals gets them estimated and oriented first). Off: the "
+        "network's spheres and links alone, as in the paper (no sphere holds an input point)",
     )
     envelope: bool = setting(
         False,

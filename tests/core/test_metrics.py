@@ -61,6 +61,7 @@ def test_pieces_and_isolated_on_a_toy_graph():
         centers=np.zeros((8, 3)), radii=np.ones(8), edges=[[3, 4], [4, 5], [2, 3], [5, 6], [6, 7]], faces=[[0, 1, 2]]
     )
     assert metrics.pieces(joined) == (1, 0)
+    assert metrics.free_ends(skel) == 2 and metrics.free_ends(joined) == 1  # 3 and 5; then only 7
 
 
 def test_crossing_triangles_found_and_adjacent_ones_not():
