@@ -9,7 +9,8 @@ Per category, laid out like the paper's Table 1, two reconstruction metrics side
   and sphere-to-point on 10000 dense sample spheres of the skeletal mesh plus its vertices
   (isolated spheres count), CD the sum of the two means, HD the larger maximum.
 
-Then the defects a user sees (``metrics``): connected pieces, isolated spheres, share of
+Then the defects a user sees (``metrics``): connected pieces, isolated spheres, free ends
+(spheres with one link: hairs along a spine add them), share of
 spheres poking out of the surface by more than 2 % of the diagonal, median r / dist(center,
 surface) (1.0: maximal inscribed ball), centers inside the surface (``centers_inside``: the
 generalized winding number of the oriented input points, or behind each of the 8 nearest points in
@@ -204,6 +205,7 @@ def evaluate_shape(
         "authors_hd": ahd,
         "pieces": count,
         "isolated": isolated,
+        "ends": metrics.free_ends(skel),
         "poke": fit["poke"],
         "ratio": fit["ratio"],
         "inside": fit["inside"],
@@ -311,16 +313,18 @@ def main(argv=None) -> None:
             f"{t['authors_hd']:.4f} | {ph:.4f} |"
         )
     print(
-        "\n| category | pieces | isolated | poke out | r / d (median) | inside | winding only | decidable: inside | "
+        "\n| category | pieces | isolated | free ends | poke out | r / d (median) | inside | winding only | "
+        "decidable: inside | "
         "outside > 1/4 spacing | curve edges | "
         "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
         "s / shape |"
     )
-    print("| --- |" + " --- |" * 17)
+    print("| --- |" + " --- |" * 18)
     for cat in cats:
         t = table[cat]
         print(
-            f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['poke']:.1%} | {t['median_ratio']:.2f} | "
+            f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['ends']:.1f} | {t['poke']:.1%} | "
+            f"{t['median_ratio']:.2f} | "
             f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['far_outside']:.1%} | "
             f"{t['curve_share']:.1%} | "
             f"{t['crossing']:.0%} | "
@@ -333,7 +337,8 @@ def main(argv=None) -> None:
         f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
         f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
         f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
-        f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated; "
+        f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated, "
+        f"{a['ends']:.1f} free ends; "
         f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing); "
         f"{1 - a['decidable'] / a['spheres']:.1%} of the centers beside zero-thickness sheets, of the others "
         f"{_decidable_share(a):.2%} inside; outside by more than {FAR_OUTSIDE} spacings (in front of the nearest "
