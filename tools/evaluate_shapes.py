@@ -24,6 +24,7 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
 
     python tools/evaluate_shapes.py                       # all shapes, markdown table
     python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
+    python tools/evaluate_shapes.py --noise 0.005       # the bare clouds scattered as a scan's (0.5 % of the diagonal)
 """
 
 from __future__ import annotations
@@ -268,6 +269,12 @@ def main(argv=None) -> None:
     p.add_argument("--character-faces", type=int, default=CHARACTER_FACES)
     p.add_argument("--reference-samples", type=int, default=10000)
     p.add_argument("--model-file", type=Path, help="model file (default: the bundled model)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="scatter the bare samples as a scan does (Gaussian, this share of the diagonal)",
+    )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
@@ -287,6 +294,9 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
+        if args.noise:  # a scan's scatter off the surface, Gaussian, a fraction of the diagonal
+            diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
+            points = points + np.random.default_rng(args.seed).normal(scale=args.noise * diagonal, size=points.shape)
         parts = count_parts(mesh)
         for mode, data in (("mesh", mesh), ("bare", points)):
             start = time.perf_counter()

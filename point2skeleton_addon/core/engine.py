@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .denoise import NOISY, point_noise, project
 from .geometry import nearest_points, sphere_radii
 from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
@@ -129,11 +130,21 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
 def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals``; warns (``OrientationWarning``)
-    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt.
+    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare
+    cloud that scatters off its surface by more than ``denoise.NOISY`` spacings (a scan) is then
+    projected onto its local quadrics and oriented again, and the cloud carries its noise
+    (``denoise``).
     ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
         return OrientedCloud.from_arrays(prep.points, prep.normals, near)
-    found = orient_normals(prep.points, near)
+    points = prep.points
+    found = orient_normals(points, near)
+    noise, spacing = point_noise(points, near, found.normals)
+    if noise > NOISY * spacing:  # a scan's scatter: the refinement runs on the points projected onto their surface
+        points, near = project(points, near)
+        found = orient_normals(points, near)
+    else:
+        noise = 0.0
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())
     if doubtful > LOW_CONFIDENCE_SHARE:
         warnings.warn(
@@ -142,7 +153,7 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
             OrientationWarning,
             stacklevel=3,
         )
-    return OrientedCloud.from_arrays(prep.points, found.normals, near, estimated=True)
+    return OrientedCloud.from_arrays(points, found.normals, near, estimated=True, noise=noise)
 
 
 def skeletonize(

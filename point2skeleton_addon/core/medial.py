@@ -65,6 +65,10 @@ CORNER = 0.3  # a sphere covers the surface up to this many radii outside it (a 
 # it gets spheres of its own, which the Hausdorff distance of the envelope to the surface rewards)
 SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
+NOISE_MARGIN = 3.0  # noise standard deviations: the margin in a noisy scan, where that is more (denoise.py)
+NOISE_GAP = 3.0  # noise standard deviations: the gap covering's reach in a noisy scan, where that is more
+NOISE_RADIUS = 0.5  # noise standard deviations added to a radius (the projected points keep about half the scatter:
+# r / d 0.93-1.04 on the test shapes at 0.5-1 % noise; 1.0: 1.03-1.33, 0: 0.81-0.97)
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
@@ -244,7 +248,9 @@ class OrientedCloud:
     ``diag`` is the bounding-box diagonal and ``inside`` the winding-number test;
     ``neighbours`` is the points' nearest-neighbour search, when made. ``occlusion``: the
     points' depth buffers (``occlusion.Occlusion``), made for a bare cloud, whose estimated
-    normals the inside and closedness tests then do not rest on alone. The medial depth below
+    normals the inside and closedness tests then do not rest on alone. ``noise``: the standard
+    deviation of a scan's scatter off its surface (``denoise.point_noise``; 0 for a clean
+    cloud), which the balls' margin, the radii and the gap covering allow for. The medial depth below
     each known point (``medial_depth``) is kept once found: the cloud is not to be changed."""
 
     points: np.ndarray
@@ -254,25 +260,32 @@ class OrientedCloud:
     diag: float = field(init=False)
     neighbours: Neighbours | None = None
     occlusion: Occlusion | None = None
+    noise: float = 0.0
     _ball: np.ndarray = field(init=False, repr=False)
     _depth: np.ndarray = field(init=False, repr=False)
     _opposite: np.ndarray | None = field(init=False, repr=False, default=None)
 
     @classmethod
     def from_arrays(
-        cls, points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None, *, estimated: bool = False
+        cls,
+        points: np.ndarray,
+        normals: np.ndarray,
+        neighbours: Neighbours | None = None,
+        *,
+        estimated: bool = False,
+        noise: float = 0.0,
     ) -> OrientedCloud:
         """Normalize the normals; flip them all if they point inwards (negative enclosed volume
         by the divergence theorem on the points' areas). ``neighbours``: the points' search
         (``Neighbours.of(points)``), if already made. ``estimated``: the normals were estimated
-        (a bare cloud): the cloud gets its depth buffers (``occlusion``)."""
+        (a bare cloud): the cloud gets its depth buffers (``occlusion``). ``noise``: as the field."""
         p = np.asarray(points, np.float64)
         n = unitize(np.asarray(normals, np.float64))
         near = neighbours if neighbours is not None else Neighbours.of(p)
         areas = point_areas(p, neighbours=near)
         if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
             n = -n
-        cloud = cls(p, n, areas, neighbours=near)
+        cloud = cls(p, n, areas, neighbours=near, noise=noise)
         if estimated and len(p) >= 4:
             cloud.occlusion = Occlusion.of(p, cloud.spacing)
         return cloud
@@ -303,6 +316,12 @@ class OrientedCloud:
             return nearest_distances(x, self.points)
         return np.asarray(self.neighbours.tree.query(np.asarray(x, np.float64).reshape(-1, 3))[0]).reshape(-1)
 
+    def radius(self, x: np.ndarray) -> np.ndarray:
+        """The inscribed radius ``(X,)`` of spheres at ``(X, 3)``: the distance to the nearest
+        sample plus ``NOISE_RADIUS`` times the ``noise`` (of scattered samples the nearest lies
+        inside the surface), at least ``MIN_RADIUS``."""
+        return np.maximum(self.distance(x) + NOISE_RADIUS * self.noise, MIN_RADIUS)
+
     def behind(self, x: np.ndarray, k: int = BEHIND_NEAREST) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` behind (against the normal) the tangent planes of
         each of their ``k`` nearest known points: inside the surface as seen from nearby, where
@@ -322,8 +341,9 @@ class OrientedCloud:
         return (((q[:, None] - ps[j]) * ns[j]).sum(-1) < 0).all(1)
 
     def ball_radius(self, foot: np.ndarray) -> np.ndarray:
-        """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, against all
-        the points) at the known points ``foot`` ``(F,)`` (indices into the known points)."""
+        """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, or
+        ``NOISE_MARGIN`` times the ``noise`` where that is more, against all the points) at the
+        known points ``foot`` ``(F,)`` (indices into the known points)."""
         foot = np.asarray(foot, np.int64)
         missing = np.unique(foot[np.isnan(self._ball[foot])])
         if len(missing):
@@ -332,7 +352,8 @@ class OrientedCloud:
             if self.neighbours is not None:
                 tree, at = self.neighbours.tree, np.flatnonzero(self.known)[missing]
                 nearest = (self.neighbours.distance[at], self.neighbours.index[at])
-            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, MARGIN * self.diag, tree, nearest)
+            margin = max(MARGIN * self.diag, NOISE_MARGIN * self.noise)
+            self._ball[missing] = shrinking_ball_radius(ps, ns, self.points, margin, tree, nearest)
         return self._ball[foot]
 
     def opposite_offset(self) -> np.ndarray:
@@ -632,18 +653,18 @@ def refine(
             c = medial_refine(centers, cloud).centers
             inside = cloud.inside(c)
             c = c[inside] if inside.any() else c
-            r = cloud.distance(c)
             most = max(1, int(options.cover_max_new * len(centers)))
-            add_c, _ = cover_gaps(c, r, cloud, options.cover_gap * cloud.diag, most)
+            gap = max(options.cover_gap * cloud.diag, NOISE_GAP * cloud.noise)
+            add_c, _ = cover_gaps(c, cloud.radius(c), cloud, gap, most)
             c = np.vstack([c, add_c])
         else:
             c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
-        r = np.maximum(cloud.distance(c), MIN_RADIUS)
+        r = cloud.radius(c)
         keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
         mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
         c, r, edges, faces = c[mesh.keep], r[mesh.keep], mesh.edges, mesh.faces
         if closed:
             kept, edges, faces = prune_spurs(c, r, edges, faces)
-            c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.distance)
-            r = np.maximum(cloud.distance(c), MIN_RADIUS)
+            c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
+            r = cloud.radius(c)
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

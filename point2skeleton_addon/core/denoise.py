@@ -1,0 +1,97 @@
+"""Scan noise: how far a bare cloud's points scatter off their surface, and a projection that
+takes most of it out.
+
+A scan's or a photogrammetry export's points lie off the true surface by a fraction of their
+spacing. The shrinking balls are then stopped by the scatter (a capsule's came out 0.8-0.9 of
+its radius at a noise of 0.5-1 % of the diagonal), the gap covering fills the space between
+the small balls and the surface with more small balls, and a tube's skeleton becomes a sheet of
+triangles between them (the capsule of ``tools/evaluate_shapes.py --noise 0.005``: 202 faces,
+11 % curve links; denoised 0, 100 %).
+
+``point_noise`` fits a quadric ``z = a + b x + c y + d x^2 + e x y + f y^2`` to each point's
+``NEIGHBOURS`` nearest on its own side (oriented normals within 60 degrees of its own, so that
+the two faces of a thin part are not fitted as one) in their principal frame. The residual is
+curvature-free: about zero on clean samples of a smooth surface, about the noise on a scan's.
+It is read at the ``NOISE_QUANTILE`` of the points' residuals (sharp edges leave residuals in
+some places): the 80 clean validation shapes give at most 0.033 spacings, the test shapes of
+``tools/evaluate_shapes.py`` 0.002-0.007 clean and 0.11-0.17 at a noise of 0.25 % of the
+diagonal, 0.20-0.29 at 0.5 %. Above ``NOISY`` spacings a cloud counts as noisy and ``project``
+moves each point onto the quadric of all its neighbours, ``ROUNDS`` times; a clean cloud is left
+exactly as it is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .neighbours import Neighbours
+
+NEIGHBOURS = 16
+SAME_SIDE = 0.5  # a neighbour whose normal is within 60 degrees of the point's is on its side
+MIN_SIDE = 10  # neighbours on its side (itself included) that a point's quadric needs
+NOISE_QUANTILE = 0.1  # the points' quadric residual read at this quantile ...
+NOISE_SCALE = 0.67  # ... over this is the noise (about 0.85 of its standard deviation at 0.25-0.5 %)
+NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.033; 0.25 % noise: 0.11)
+ROUNDS = 2  # projections onto the local quadrics
+SPACING_RANK = 8  # a point's spacing: the distance to its 8th nearest
+
+
+def quadric_fits(
+    points: np.ndarray, near: Neighbours, normals: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per point of ``points`` ``(P, 3)`` with their search ``near`` and unit ``normals``
+    ``(P, 3)``: the offset ``(P,)`` along the smallest principal axis ``(P, 3)`` of the quadric
+    fitted to its ``NEIGHBOURS`` nearest on its side (the point itself at 0), the fit's residual
+    standard deviation ``(P,)`` in the points' units, and whether it had ``MIN_SIDE`` neighbours
+    there ``(P,)`` (where not, offset 0). ``normals`` None: every neighbour is on its side."""
+    p = np.asarray(points, np.float64)
+    idx, _ = near.first(NEIGHBOURS)
+    if normals is None:  # every neighbour
+        w = np.ones(idx.shape)
+    else:
+        n = np.asarray(normals, np.float64)
+        w = ((n[idx] * n[:, None]).sum(-1) > SAME_SIDE).astype(np.float64)  # (P, k)
+    count = w.sum(1)
+    rel = p[idx] - p[:, None]
+    mean = (w[..., None] * rel).sum(1, keepdims=True) / np.maximum(count, 1)[:, None, None]
+    spread = (rel - mean) * np.sqrt(w)[..., None]
+    _, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
+    axis, t1, t2 = vec[:, :, 0], vec[:, :, 2], vec[:, :, 1]
+    x, y, z = (rel * t1[:, None]).sum(-1), (rel * t2[:, None]).sum(-1), (rel * axis[:, None]).sum(-1)
+    basis = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], -1)  # (P, k, 6)
+    weighted = basis * w[..., None]
+    gram = np.einsum("pki,pkj->pij", weighted, basis) + 1e-12 * np.eye(6)
+    coef = np.linalg.solve(gram, np.einsum("pki,pk->pi", weighted, z)[..., None])[..., 0]
+    residual = (z - np.einsum("pki,pi->pk", basis, coef)) * np.sqrt(w)
+    enough = count >= MIN_SIDE
+    sd = np.sqrt((residual**2).sum(1) / np.maximum(count - 6, 1))
+    return np.where(enough, coef[:, 0], 0.0), sd, axis, enough
+
+
+def point_noise(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tuple[float, float]:
+    """The estimated standard deviation of the points' scatter off their surface (0 where too
+    few points have a quadric) and the median point spacing (distance to the
+    ``SPACING_RANK``-th nearest), both in the points' units; ``normals`` ``(P, 3)`` oriented."""
+    _, distance = near.first(SPACING_RANK + 1)
+    spacing = float(np.median(distance[:, min(SPACING_RANK, distance.shape[1] - 1)]))
+    if len(distance) < NEIGHBOURS:
+        return 0.0, spacing
+    _, residual, _, enough = quadric_fits(points, near, normals)
+    if enough.sum() < NEIGHBOURS:
+        return 0.0, spacing
+    return float(np.quantile(residual[enough], NOISE_QUANTILE)) / NOISE_SCALE, spacing
+
+
+def project(points: np.ndarray, near: Neighbours, rounds: int = ROUNDS) -> tuple[np.ndarray, Neighbours]:
+    """``points`` ``(P, 3)`` moved onto the quadrics fitted to all their ``NEIGHBOURS`` nearest
+    (``quadric_fits`` without normals) ``rounds`` times, float64, and the search of the moved
+    points. All the neighbours, not only a point's side: in a scan this noisy a part a spacing or
+    two thin is lost anyway, and the fit takes more of the scatter out (the capsule of
+    ``tools/evaluate_shapes.py`` at 1 % noise: 77 triangles where a curve should be, against 222
+    with the point's side only)."""
+    p = np.asarray(points, np.float64)
+    for _ in range(rounds):
+        offset, _, axis, _ = quadric_fits(p, near, None)
+        p = p + offset[:, None] * axis
+        near = Neighbours.of(p)
+    return p, near

@@ -1,0 +1,80 @@
+"""Scan noise: measured on clean and scattered samples, taken out by the projection, and a noisy
+bare capsule skeletonized as a curve on its axis while a clean cloud is left as it is."""
+
+import numpy as np
+import pytest
+import trimesh
+from shapes import capsule_mesh
+
+from point2skeleton_addon.core import SkeletonizeOptions, engine, skeletonize
+from point2skeleton_addon.core.denoise import NOISY, point_noise, project
+from point2skeleton_addon.core.neighbours import Neighbours
+
+
+def _sphere(n: int = 2000, seed: int = 0) -> np.ndarray:
+    u = np.random.default_rng(seed).normal(size=(n, 3))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def test_the_noise_of_clean_and_scattered_samples_of_a_sphere():
+    """Clean samples of a unit sphere (spacing about 0.08) read as noise-free; scattered by 0.02
+    (a quarter spacing) they read 0.6-1.2 of it, and count as noisy."""
+    clean = _sphere()
+    noise, spacing = point_noise(clean, Neighbours.of(clean), clean)
+    assert noise < 0.01 * spacing
+    noisy = clean + np.random.default_rng(1).normal(scale=0.02, size=clean.shape)
+    found, spacing = point_noise(noisy, Neighbours.of(noisy), clean)
+    assert 0.6 * 0.02 < found < 1.2 * 0.02 and found > NOISY * spacing
+
+
+def test_a_thin_plate_sampled_on_both_faces_is_not_noise():
+    """A plate a fifth of a spacing thick: the two faces' samples, fitted as one surface, would
+    look like scatter; fitted each on its own side (their normals) they are clean."""
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(-1, 1, size=(2000, 2))
+    side = np.where(np.arange(2000) % 2, 1.0, -1.0)
+    points = np.column_stack([xy, 0.005 * side])  # spacing about 0.06: 0.01 apart is 0.16 spacings
+    normals = np.column_stack([np.zeros((2000, 2)), side])
+    noise, spacing = point_noise(points, Neighbours.of(points), normals)
+    assert noise < NOISY * spacing / 4
+
+
+def test_the_projection_takes_most_of_the_scatter_out():
+    clean = _sphere()
+    noisy = clean + np.random.default_rng(3).normal(scale=0.02, size=clean.shape)
+    moved, near = project(noisy, Neighbours.of(noisy))
+    before = np.abs(np.linalg.norm(noisy, axis=1) - 1)
+    after = np.abs(np.linalg.norm(moved, axis=1) - 1)
+    assert np.sqrt((after**2).mean()) < 0.5 * np.sqrt((before**2).mean())
+    np.testing.assert_allclose(near.points, moved)
+
+
+def _capsule_cloud(noise: float) -> tuple[np.ndarray, trimesh.Trimesh]:
+    mesh = capsule_mesh()  # radius 0.25, axis x in [-0.8, 0.8]
+    points = np.asarray(trimesh.sample.sample_surface(mesh, 2000, seed=0)[0])
+    diagonal = float(np.linalg.norm(mesh.extents))
+    return points + np.random.default_rng(0).normal(scale=noise * diagonal, size=points.shape), mesh
+
+
+def test_a_noisy_scan_of_a_capsule_is_a_curve_on_its_axis():
+    """Scattered by 1 % of the diagonal (a third of the spacing), the capsule's balls were stopped
+    by the scatter and the gaps between them and the surface filled with small balls, linked into
+    a sheet of 150-290 triangles; denoised it is a curve on the axis with the capsule's radius."""
+    points, _ = _capsule_cloud(0.01)
+    skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
+    assert len(skel.faces) <= 0.1 * len(skel.edges)
+    axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
+    assert np.median(axis) < 0.04 and np.ptp(skel.centers[:, 0]) > 1.2
+    np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=0.12)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_only_a_noisy_cloud_is_denoised(monkeypatch, noise):
+    """A clean bare cloud gives exactly what it gave without the denoising; a noisy one does not."""
+    points, _ = _capsule_cloud(noise)
+    options = SkeletonizeOptions(seed=0)
+    with_it = skeletonize(points, options=options)
+    monkeypatch.setattr(engine, "NOISY", np.inf)
+    without = skeletonize(points, options=options)
+    same = len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers)
+    assert same == (noise == 0.0)
