@@ -294,11 +294,12 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
+        scanned = points  # the bare input; scored against the clean samples (the true surface)
         if args.noise:  # a scan's scatter off the surface, Gaussian, a fraction of the diagonal
             diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
-            points = points + np.random.default_rng(args.seed).normal(scale=args.noise * diagonal, size=points.shape)
+            scanned = points + np.random.default_rng(args.seed).normal(scale=args.noise * diagonal, size=points.shape)
         parts = count_parts(mesh)
-        for mode, data in (("mesh", mesh), ("bare", points)):
+        for mode, data in (("mesh", mesh), ("bare", scanned)):
             start = time.perf_counter()
             skel = skeletonize(data, options=SkeletonizeOptions(seed=args.seed), model_file=args.model_file)
             seconds = time.perf_counter() - start

@@ -12,12 +12,12 @@ triangles between them (the capsule of ``tools/evaluate_shapes.py --noise 0.005`
 ``NEIGHBOURS`` nearest on its own side (oriented normals within 60 degrees of its own, so that
 the two faces of a thin part are not fitted as one) in their principal frame. The residual is
 curvature-free: about zero on clean samples of a smooth surface, about the noise on a scan's.
-It is read at the ``NOISE_QUANTILE`` of the points' residuals (sharp edges leave residuals in
-some places): the 80 clean validation shapes give at most 0.033 spacings, the test shapes of
-``tools/evaluate_shapes.py`` 0.002-0.007 clean and 0.11-0.17 at a noise of 0.25 % of the
-diagonal, 0.20-0.29 at 0.5 %. Above ``NOISY`` spacings a cloud counts as noisy and ``project``
-moves each point onto the quadric of all its neighbours, ``ROUNDS`` times; a clean cloud is left
-exactly as it is.
+It is read at the ``NOISE_QUANTILE`` of the residuals of every ``NOISE_STRIDE``-th point (sharp
+edges leave residuals in some places): the 80 clean validation shapes give at most 0.039
+spacings, the test shapes of ``tools/evaluate_shapes.py`` 0.002-0.007 clean and 0.11-0.17 at a
+noise of 0.25 % of the bounding cube's diagonal, 0.20-0.29 at 0.5 %. Above ``NOISY`` spacings
+a cloud counts as noisy and ``project`` moves each point onto the quadric of all its
+neighbours, ``ROUNDS`` times; a clean cloud is left exactly as it is.
 """
 
 from __future__ import annotations
@@ -29,30 +29,33 @@ from .neighbours import Neighbours
 NEIGHBOURS = 16
 SAME_SIDE = 0.5  # a neighbour whose normal is within 60 degrees of the point's is on its side
 MIN_SIDE = 10  # neighbours on its side (itself included) that a point's quadric needs
+NOISE_STRIDE = 4  # the noise is read on every 4th point (the engine's are in farthest-point order: spread evenly)
 NOISE_QUANTILE = 0.1  # the points' quadric residual read at this quantile ...
 NOISE_SCALE = 0.67  # ... over this is the noise (about 0.85 of its standard deviation at 0.25-0.5 %)
-NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.033; 0.25 % noise: 0.11)
+NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.039; 0.25 % noise: 0.11)
 ROUNDS = 2  # projections onto the local quadrics
 SPACING_RANK = 8  # a point's spacing: the distance to its 8th nearest
 
 
 def quadric_fits(
-    points: np.ndarray, near: Neighbours, normals: np.ndarray | None
+    points: np.ndarray, near: Neighbours, normals: np.ndarray | None, rows: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per point of ``points`` ``(P, 3)`` with their search ``near`` and unit ``normals``
     ``(P, 3)``: the offset ``(P,)`` along the smallest principal axis ``(P, 3)`` of the quadric
     fitted to its ``NEIGHBOURS`` nearest on its side (the point itself at 0), the fit's residual
     standard deviation ``(P,)`` in the points' units, and whether it had ``MIN_SIDE`` neighbours
-    there ``(P,)`` (where not, offset 0). ``normals`` None: every neighbour is on its side."""
+    there ``(P,)`` (where not, offset 0). ``normals`` None: every neighbour is on its side.
+    ``rows``: only these points ``(R,)``, and ``(R, ...)`` out."""
     p = np.asarray(points, np.float64)
-    idx, _ = near.first(NEIGHBOURS)
+    at = np.arange(len(p)) if rows is None else np.asarray(rows, np.int64)
+    idx = near.first(NEIGHBOURS)[0][at]
     if normals is None:  # every neighbour
         w = np.ones(idx.shape)
     else:
         n = np.asarray(normals, np.float64)
-        w = ((n[idx] * n[:, None]).sum(-1) > SAME_SIDE).astype(np.float64)  # (P, k)
+        w = ((n[idx] * n[at][:, None]).sum(-1) > SAME_SIDE).astype(np.float64)  # (P, k)
     count = w.sum(1)
-    rel = p[idx] - p[:, None]
+    rel = p[idx] - p[at][:, None]
     mean = (w[..., None] * rel).sum(1, keepdims=True) / np.maximum(count, 1)[:, None, None]
     spread = (rel - mean) * np.sqrt(w)[..., None]
     _, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
@@ -76,8 +79,8 @@ def point_noise(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tu
     spacing = float(np.median(distance[:, min(SPACING_RANK, distance.shape[1] - 1)]))
     if len(distance) < NEIGHBOURS:
         return 0.0, spacing
-    _, residual, _, enough = quadric_fits(points, near, normals)
-    if enough.sum() < NEIGHBOURS:
+    _, residual, _, enough = quadric_fits(points, near, normals, np.arange(0, len(distance), NOISE_STRIDE))
+    if enough.sum() < NEIGHBOURS / NOISE_STRIDE:
         return 0.0, spacing
     return float(np.quantile(residual[enough], NOISE_QUANTILE)) / NOISE_SCALE, spacing
 
