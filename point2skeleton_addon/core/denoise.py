@@ -90,8 +90,8 @@ def project(points: np.ndarray, near: Neighbours, rounds: int = ROUNDS) -> tuple
     (``quadric_fits`` without normals) ``rounds`` times, float64, and the search of the moved
     points. All the neighbours, not only a point's side: in a scan this noisy a part a spacing or
     two thin is lost anyway, and the fit takes more of the scatter out (the capsule of
-    ``tools/evaluate_shapes.py`` at 1 % noise: 77 triangles where a curve should be, against 222
-    with the point's side only)."""
+    ``tools/evaluate_shapes.py`` scattered by 1.7 % of its diagonal: 77 triangles where a curve
+    should be, against 222 with the point's side only)."""
     p = np.asarray(points, np.float64)
     for _ in range(rounds):
         offset, _, axis, _ = quadric_fits(p, near, None)
