@@ -7,6 +7,7 @@ surface samples (bottom row); its surface is drawn see-through and the skeleton 
 
     python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
     python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
+    python tools/render_shapes.py --output docs/noisy.png --noise 0.01 --shapes cow human cat   # scans
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, 
     sk.data.materials.append(render.material("skeleton", sk.color))
 
 
-def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path:
+def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: float = 0.0) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     x = 0.0
@@ -55,6 +56,9 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int]) -> Path
         v /= float(np.ptp(v, axis=0).max())  # every shape 1 unit across its longest side
         f = np.asarray(mesh.faces)
         pts, _ = sample_surface(v, f, 2000, seed=0)
+        if noise:  # a scan's scatter: Gaussian, this share of the bounding box's diagonal
+            diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
+            pts = pts + np.random.default_rng(0).normal(scale=noise * diagonal, size=pts.shape)
         width = float(np.ptp(v[:, 0]))
         for row, data in enumerate((type(mesh)(v, f, process=False), pts)):
             _place(v, skeletonize(data), f, (x + width / 2, 0, -1.2 * row), scene)
@@ -89,8 +93,9 @@ def main(argv=None) -> None:
         choices=[*characters.NAMES, *evaluate_shapes.THIN_PARTS],
     )
     p.add_argument("--size", type=int, nargs=2, default=(1600, 700))
+    p.add_argument("--noise", type=float, default=0.0, help="scatter the bare samples (share of the diagonal)")
     args = p.parse_args(argv)
-    print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size))}")
+    print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size), args.noise)}")
 
 
 if __name__ == "__main__":
