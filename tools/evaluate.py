@@ -32,6 +32,7 @@ refinement runs; ``--bare`` withholds them (``skeletonize(points)``, the normals
     python tools/evaluate.py --bare             # a bare point cloud, as a scan gives it
     python tools/evaluate.py --no-refine        # without the medial refinement
     python tools/evaluate.py --baseline trivial # the trivial skeleton of tools/baselines.py
+    python tools/evaluate.py --bare --noise 0.005  # a scan's scatter (the clean points score)
 """
 
 from __future__ import annotations
@@ -163,18 +164,24 @@ def evaluate_shape(
     refine: bool = True,
     bare: bool = False,
     baseline: str | None = None,
+    noise: float = 0.0,
 ) -> dict:
     """Metrics of one validation shape. The engine sees the data's normals unless ``bare``; it
     refines when ``refine``; a ``baseline`` (``baselines.BASELINES``) replaces it. The normals
-    always score (inside, poking out, r / d)."""
+    always score (inside, poking out, r / d). ``noise``: the engine's points are scattered as a
+    scan's (Gaussian, this share of the bounding box's diagonal); the clean ones score."""
     options = SkeletonizeOptions(seed=seed, refine=refine)
     given = None if bare else normals
+    scanned = points
+    if noise:
+        diagonal = float(np.linalg.norm(np.ptp(points, axis=0)))
+        scanned = points + np.random.default_rng(seed).normal(scale=noise * diagonal, size=points.shape)
 
     def run():
         return (
-            baselines.BASELINES[baseline](points)
+            baselines.BASELINES[baseline](scanned)
             if baseline
-            else skeletonize(points, given, options, model_file=model_file)
+            else skeletonize(scanned, given, options, model_file=model_file)
         )
 
     start = time.perf_counter()
@@ -261,6 +268,9 @@ def main(argv=None) -> None:
         action="store_true",
         help="withhold the data's normals from the engine (they only score), as for a scan",
     )
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="scatter the engine's points as a scan's (share of the diagonal)"
+    )
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
@@ -277,6 +287,7 @@ def main(argv=None) -> None:
                 not args.no_refine,
                 args.bare,
                 args.baseline,
+                args.noise,
             )
         )
 
@@ -296,6 +307,7 @@ def main(argv=None) -> None:
     table["all shapes"]["median_ratio"] = float(np.median([x["ratio"] for x in everything]))
     table["all shapes"]["max_pieces"] = int(max(x["pieces"] for x in everything))
     mode = ("bare" if args.bare else "with normals") + (", no refinement" if args.no_refine else "")
+    mode += f", scattered by {args.noise:.1%} of the diagonal" if args.noise else ""
     if args.baseline:
         mode = f"baseline {args.baseline} (no engine)"
     table["mode"] = mode
