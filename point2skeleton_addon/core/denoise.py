@@ -6,7 +6,7 @@ spacing. The shrinking balls are then stopped by the scatter (a capsule's came o
 its radius at a noise of 0.5-1 % of the diagonal), the gap covering fills the space between
 the small balls and the surface with more small balls, and a tube's skeleton becomes a sheet of
 triangles between them (the capsule of ``tools/evaluate_shapes.py --noise 0.005``: 202 faces,
-11 % curve links; denoised 0, 100 %).
+11 % curve links; denoised 6, 79 %).
 
 ``point_noise`` fits a quadric ``z = a + b x + c y + d x^2 + e x y + f y^2`` to each point's
 ``NEIGHBOURS`` nearest on its own side (oriented normals within 60 degrees of its own, so that
@@ -16,8 +16,8 @@ It is read at the ``NOISE_QUANTILE`` of the residuals of every ``NOISE_STRIDE``-
 edges leave residuals in some places): the 80 clean validation shapes give at most 0.039
 spacings, the test shapes of ``tools/evaluate_shapes.py`` 0.002-0.007 clean and 0.11-0.17 at a
 noise of 0.25 % of the bounding cube's diagonal, 0.20-0.29 at 0.5 %. Above ``NOISY`` spacings
-a cloud counts as noisy and ``project`` moves each point onto the quadric of all its
-neighbours, ``ROUNDS`` times; a clean cloud is left exactly as it is.
+a cloud counts as noisy and ``project`` moves each point onto its quadric, ``ROUNDS`` times; a
+clean cloud is left exactly as it is.
 """
 
 from __future__ import annotations
@@ -85,16 +85,18 @@ def point_noise(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tu
     return float(np.quantile(residual[enough], NOISE_QUANTILE)) / NOISE_SCALE, spacing
 
 
-def project(points: np.ndarray, near: Neighbours, rounds: int = ROUNDS) -> tuple[np.ndarray, Neighbours]:
-    """``points`` ``(P, 3)`` moved onto the quadrics fitted to all their ``NEIGHBOURS`` nearest
-    (``quadric_fits`` without normals) ``rounds`` times, float64, and the search of the moved
-    points. All the neighbours, not only a point's side: in a scan this noisy a part a spacing or
-    two thin is lost anyway, and the fit takes more of the scatter out (the capsule of
-    ``tools/evaluate_shapes.py`` scattered by 1.7 % of its diagonal: 77 triangles where a curve
-    should be, against 222 with the point's side only)."""
+def project(
+    points: np.ndarray, near: Neighbours, normals: np.ndarray, rounds: int = ROUNDS
+) -> tuple[np.ndarray, Neighbours]:
+    """``points`` ``(P, 3)`` moved onto the quadrics fitted to their neighbours on their side
+    (``quadric_fits`` with the oriented ``normals`` ``(P, 3)``) ``rounds`` times, float64, and the
+    search of the moved points. The own side's fit keeps a thin part's two faces apart: on the
+    80 validation clouds scattered by 0.5 % it gave CD authors 0.0281 and HD authors 0.1161,
+    against 0.0312 and 0.1280 with all the neighbours (which take a little more scatter out of a
+    tube: the test shapes' mean CD-MAT at 1 %, 0.0515 against 0.0459)."""
     p = np.asarray(points, np.float64)
     for _ in range(rounds):
-        offset, _, axis, _ = quadric_fits(p, near, None)
+        offset, _, axis, _ = quadric_fits(p, near, normals)
         p = p + offset[:, None] * axis
         near = Neighbours.of(p)
     return p, near

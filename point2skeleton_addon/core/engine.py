@@ -141,7 +141,7 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
     found = orient_normals(points, near)
     noise, spacing = point_noise(points, near, found.normals)
     if noise > NOISY * spacing:  # a scan's scatter: the refinement runs on the points projected onto their surface
-        points, near = project(points, near)
+        points, near = project(points, near, found.normals)
         found = orient_normals(points, near)
     else:
         noise = 0.0

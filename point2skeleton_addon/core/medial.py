@@ -68,7 +68,7 @@ MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this
 NOISE_MARGIN = 3.0  # noise standard deviations: the margin in a noisy scan, where that is more (denoise.py)
 NOISE_GAP = 3.0  # noise standard deviations: the gap covering's reach in a noisy scan, where that is more
 NOISE_RADIUS = 0.5  # noise standard deviations added to a radius (the projected points keep about half the scatter:
-# r / d 0.93-1.04 on the test shapes at 0.5-1 % noise; 1.0: 1.03-1.33, 0: 0.81-0.97)
+# the test shapes' mean r / d at 0.5 and 1 % noise is 1.03 and 1.00; in a first trial 1.0 gave 1.03-1.33, 0 0.81-0.97)
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
