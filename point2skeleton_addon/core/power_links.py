@@ -43,6 +43,7 @@ FOLD_DEGREES = 60.0  # two triangles sharing a side at a smaller angle about it 
 HOLE_SIDES = 4  # a loop of a sheet's rim with at most this many links is a hole to fill (6: no fewer open loops)
 SLIVER = 0.1  # a triangle lower than this many times a side, over that side, is a sliver there (never folded)
 MIN_PART_SHARE = 0.02  # a connected part of the samples with a smaller share of them is a speck of the nearest part
+MIN_PART_SAMPLES = 8  # so is a part of fewer samples (a sparse cloud's lone points: 16 of them were 16 parts)
 MIN_EDGE_SUPPORT = 3  # neighbouring sample pairs across two cells for them to be linked (fewer: cells that
 # only touch at a point, as two spheres of a tube's axis with one between them); pieces are joined later
 
@@ -96,14 +97,19 @@ def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
 def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """Connected parts ``(M,)`` int64 of samples ``(M, 3)`` linked by ``pairs`` ``(L, 2)``.
 
-    A part with less than ``MIN_PART_SHARE`` of the samples (a speck, or a tail's tip that the
-    sample graph cut off at a sparse spot) belongs to the part of its nearest sample in a larger
-    one, so that it is not a skeleton of its own.
+    A part with less than ``MIN_PART_SHARE`` of the samples, or fewer than ``MIN_PART_SAMPLES``
+    distinct ones (a speck, or a tail's tip that the sample graph cut off at a sparse spot), belongs to the part
+    of its nearest sample in a larger one, so that it is not a skeleton of its own; where every
+    part is that small (a sparse cloud: a few dozen vertices, each alone), the samples are one part.
     """
     s = np.asarray(samples, np.float64)
     label = component_labels(len(s), pairs)
-    small = np.bincount(label)[label] < MIN_PART_SHARE * len(s)
-    if small.any() and not small.all():
+    place = np.unique(s, axis=0, return_inverse=True)[1].reshape(-1)  # repeated samples (an upsampled input) count once
+    distinct = np.bincount(np.unique(np.column_stack([label, place]), axis=0)[:, 0], minlength=label.max() + 1)
+    small = (np.bincount(label)[label] < MIN_PART_SHARE * len(s)) | (distinct[label] < MIN_PART_SAMPLES)
+    if small.all():
+        label[:] = 0
+    elif small.any():
         label[small] = label[~small][square_distance(s[small], s[~small]).argmin(1)]
     return np.unique(label, return_inverse=True)[1].astype(np.int64)
 

@@ -147,3 +147,15 @@ def test_missing_and_corrupt_weights_name_the_file(tmp_path, capsule):
     bad.write_bytes(b"\x00not a model")
     with pytest.raises(WeightsError, match=r"bad\.pt"):
         skeletonize(capsule, model_file=bad)
+
+
+@pytest.mark.parametrize("count", [5, 16, 42])
+def test_a_sparse_cloud_is_skeletonized_not_rejected(count):
+    """A few dozen scattered points (a low-poly model's vertices) are upsampled to the network's
+    2000 by repeating them; each lone point's copies were a connected part of their own, which
+    ``prepare_points`` then rejected as 'all points are identical'. They are one part now."""
+    points = np.random.default_rng(count).normal(size=(count, 3))
+    skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
+    assert skel.num_vertices >= 1 and np.isfinite(skel.centers).all() and (skel.radii > 0).all()
+    lo, hi = points.min(0), points.max(0)
+    assert ((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all()
