@@ -172,10 +172,7 @@ def evaluate_shape(
     scan's (Gaussian, this share of the bounding box's diagonal); the clean ones score."""
     options = SkeletonizeOptions(seed=seed, refine=refine)
     given = None if bare else normals
-    scanned = points
-    if noise:
-        diagonal = float(np.linalg.norm(np.ptp(points, axis=0)))
-        scanned = points + np.random.default_rng(seed).normal(scale=noise * diagonal, size=points.shape)
+    scanned = metrics.scatter(points, noise, float(np.linalg.norm(np.ptp(points, axis=0))), seed)
 
     def run():
         return (

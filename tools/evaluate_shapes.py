@@ -294,10 +294,8 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
-        scanned = points  # the bare input; scored against the clean samples (the true surface)
-        if args.noise:  # a scan's scatter off the surface, Gaussian, a fraction of the diagonal
-            diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
-            scanned = points + np.random.default_rng(args.seed).normal(scale=args.noise * diagonal, size=points.shape)
+        # the bare input, scattered as a scan's with --noise; scored against the clean samples (the true surface)
+        scanned = metrics.scatter(points, args.noise, float(np.linalg.norm(np.ptp(mesh.vertices, 0))), args.seed)
         parts = count_parts(mesh)
         for mode, data in (("mesh", mesh), ("bare", scanned)):
             start = time.perf_counter()

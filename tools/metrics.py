@@ -133,6 +133,14 @@ def pieces(skel: Skeleton) -> tuple[int, int]:
     return int(count), int((~linked).sum())
 
 
+def scatter(points: np.ndarray, share: float, diagonal: float, seed: int = 0) -> np.ndarray:
+    """``points`` ``(M, 3)`` scattered as a scan's: Gaussian noise of ``share`` times ``diagonal``
+    (the shape's bounding-box diagonal), seeded; ``points`` themselves where ``share`` is 0."""
+    if not share:
+        return points
+    return points + np.random.default_rng(seed).normal(scale=share * diagonal, size=np.shape(points))
+
+
 def free_ends(skel: Skeleton) -> int:
     """Spheres with exactly one link (curve edge or triangle side): the ends of the curves. A
     capsule has 2, a character about one per limb, ear and tail; hairs along a spine add more."""

@@ -7,7 +7,7 @@ surface samples (bottom row); its surface is drawn see-through and the skeleton 
 
     python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
     python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
-    python tools/render_shapes.py --output docs/noisy.png --noise 0.01 --shapes cow human cat   # scans
+    python tools/render_shapes.py --output docs/noisy.png --noise 0.005 --shapes cow human cat   # scans
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pathlib import Path
 import bpy
 import characters
 import evaluate_shapes
+import metrics
 import numpy as np
 import render
 from mathutils import Vector
@@ -56,9 +57,7 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: 
         v /= float(np.ptp(v, axis=0).max())  # every shape 1 unit across its longest side
         f = np.asarray(mesh.faces)
         pts, _ = sample_surface(v, f, 2000, seed=0)
-        if noise:  # a scan's scatter: Gaussian, this share of the bounding box's diagonal
-            diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
-            pts = pts + np.random.default_rng(0).normal(scale=noise * diagonal, size=pts.shape)
+        pts = metrics.scatter(pts, noise, float(np.linalg.norm(np.ptp(v, axis=0))))  # a scan's, with --noise
         width = float(np.ptp(v[:, 0]))
         for row, data in enumerate((type(mesh)(v, f, process=False), pts)):
             _place(v, skeletonize(data), f, (x + width / 2, 0, -1.2 * row), scene)

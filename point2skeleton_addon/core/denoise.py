@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .neighbours import Neighbours
+from .orient import SPACING_RANK
 
 NEIGHBOURS = 16
 SAME_SIDE = 0.5  # a neighbour whose normal is within 60 degrees of the point's is on its side
@@ -34,7 +35,6 @@ NOISE_QUANTILE = 0.1  # the points' quadric residual read at this quantile ...
 NOISE_SCALE = 0.67  # ... over this is the noise (about 0.85 of its standard deviation at 0.25-0.5 %)
 NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.039; 0.25 % noise: 0.11)
 ROUNDS = 2  # projections onto the local quadrics
-SPACING_RANK = 8  # a point's spacing: the distance to its 8th nearest
 
 
 def quadric_fits(
@@ -74,7 +74,8 @@ def quadric_fits(
 def point_noise(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tuple[float, float]:
     """The estimated standard deviation of the points' scatter off their surface (0 where too
     few points have a quadric) and the median point spacing (distance to the
-    ``SPACING_RANK``-th nearest), both in the points' units; ``normals`` ``(P, 3)`` oriented."""
+    ``orient.SPACING_RANK``-th nearest, as the orientation reads it), both in the points' units;
+    ``normals`` ``(P, 3)`` oriented."""
     _, distance = near.first(SPACING_RANK + 1)
     spacing = float(np.median(distance[:, min(SPACING_RANK, distance.shape[1] - 1)]))
     if len(distance) < NEIGHBOURS:

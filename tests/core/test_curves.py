@@ -1,13 +1,13 @@
 """Curves: spurs inside the rest pruned, limbs kept; the zigzag of crowded spheres straightened
 onto the medial axis, bends kept."""
 
+import metrics
 import numpy as np
 import pytest
 from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, curves, skeletonize
 from point2skeleton_addon.core.curves import chain_neighbours, kinks, prune_spurs, spurs, straighten
-from point2skeleton_addon.core.skeletal_mesh import face_edges
 
 TUBE = 0.25  # the tubes' radius
 
@@ -96,13 +96,6 @@ def _samples(mesh) -> np.ndarray:
     return np.asarray(trimesh.sample.sample_surface(mesh, 2000, seed=0)[0])
 
 
-def _tips(skel) -> int:
-    """Spheres with one link (curve edge or triangle side)."""
-    links = np.concatenate([skel.edges, face_edges(skel.faces)])
-    links = np.unique(np.sort(links, axis=1), axis=0)
-    return int((np.bincount(links.ravel(), minlength=skel.num_vertices) == 1).sum())
-
-
 def _spine_with_hairs() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A chain of 41 spheres of radius 0.25 along x in [-1, 1] (sphere 20 in the middle), a
     hair of one sphere 0.03 off sphere 20, a strand of three spheres beside the chain from
@@ -149,5 +142,5 @@ def test_a_thick_capsule_has_two_ends(bare):
     ends (strands beside the axis that stop): pruned, the curve has its two ends, or three."""
     mesh = capsule_mesh(radius=TUBE)
     skel = skeletonize(_samples(mesh) if bare else mesh, options=SkeletonizeOptions(seed=0))
-    assert 2 <= _tips(skel) <= 3
+    assert 2 <= metrics.free_ends(skel) <= 3
     assert np.ptp(skel.centers[:, 0]) > 1.4  # the axis still runs from one end to the other (1.6 long)
