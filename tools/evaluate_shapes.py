@@ -24,7 +24,8 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
 
     python tools/evaluate_shapes.py                       # all shapes, markdown table
     python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
-    python tools/evaluate_shapes.py --noise 0.005       # the bare clouds scattered as a scan's (0.5 % of the diagonal)
+    python tools/evaluate_shapes.py --noise 0.005       # as scans (0.5 % of the diagonal): bare clouds
+                                                        # scattered, meshes bumpy (metrics.bumpy)
 """
 
 from __future__ import annotations
@@ -273,7 +274,8 @@ def main(argv=None) -> None:
         "--noise",
         type=float,
         default=0.0,
-        help="scatter the bare samples as a scan does (Gaussian, this share of the diagonal)",
+        help="the input as a scan's (Gaussian, this share of the diagonal): the bare samples scattered, the "
+        "mesh's vertices moved along their normals (metrics.bumpy)",
     )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
@@ -294,10 +296,13 @@ def main(argv=None) -> None:
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
         points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
-        # the bare input, scattered as a scan's with --noise; scored against the clean samples (the true surface)
-        scanned = metrics.scatter(points, args.noise, float(np.linalg.norm(np.ptp(mesh.vertices, 0))), args.seed)
+        # the input as a scan gives it with --noise: a bumpy mesh and scattered samples; scored against the
+        # clean mesh and samples (the true surface)
+        diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
+        scanned_mesh = metrics.bumpy(mesh, args.noise, diagonal, args.seed)
+        scanned = metrics.scatter(points, args.noise, diagonal, args.seed)
         parts = count_parts(mesh)
-        for mode, data in (("mesh", mesh), ("bare", scanned)):
+        for mode, data in (("mesh", scanned_mesh), ("bare", scanned)):
             start = time.perf_counter()
             skel = skeletonize(data, options=SkeletonizeOptions(seed=args.seed), model_file=args.model_file)
             seconds = time.perf_counter() - start

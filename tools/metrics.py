@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
+import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -139,6 +140,21 @@ def scatter(points: np.ndarray, share: float, diagonal: float, seed: int = 0) ->
     if not share:
         return points
     return points + np.random.default_rng(seed).normal(scale=share * diagonal, size=np.shape(points))
+
+
+SCAN_EDGE = 0.02  # share of the diagonal: a scanned mesh's longest edge (bumpy() subdivides to it)
+
+
+def bumpy(mesh: trimesh.Trimesh, share: float, diagonal: float, seed: int = 0) -> trimesh.Trimesh:
+    """``mesh`` as a scan's mesh: subdivided to edges of at most ``SCAN_EDGE`` times ``diagonal``,
+    each vertex moved along its normal by Gaussian noise of ``share`` times ``diagonal``, seeded
+    (the facets then tilt by about the noise over their size); ``mesh`` itself where ``share``
+    is 0."""
+    if not share:
+        return mesh
+    fine = mesh.subdivide_to_size(SCAN_EDGE * diagonal)
+    shift = np.random.default_rng(seed).normal(scale=share * diagonal, size=(len(fine.vertices), 1))
+    return trimesh.Trimesh(fine.vertices + fine.vertex_normals * shift, fine.faces)
 
 
 def free_ends(skel: Skeleton) -> int:

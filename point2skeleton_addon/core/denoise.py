@@ -17,7 +17,9 @@ edges leave residuals in some places): the 80 clean validation shapes give at mo
 spacings, the test shapes of ``tools/evaluate_shapes.py`` 0.002-0.007 clean and 0.11-0.17 at a
 noise of 0.25 % of the bounding cube's diagonal, 0.20-0.29 at 0.5 %. Above ``NOISY`` spacings
 a cloud counts as noisy and ``project`` moves each point onto its quadric, ``ROUNDS`` times; a
-clean cloud is left exactly as it is.
+clean cloud is left exactly as it is. A cloud with given normals (a mesh's faces) is read the
+same way against ``GIVEN_NOISY``, lower, since a scanned mesh's facets tilt with its noise:
+``resurface`` projects it and gives it the projected points' own axes, signed by its normals.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 
 from .neighbours import Neighbours
-from .orient import SPACING_RANK
+from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
+from .orient import SPACING_RANK, axes
 
 NEIGHBOURS = 16
 SAME_SIDE = 0.5  # a neighbour whose normal is within 60 degrees of the point's is on its side
@@ -34,6 +37,8 @@ NOISE_STRIDE = 4  # the noise is read on every 4th point (the engine's are in fa
 NOISE_QUANTILE = 0.1  # the points' quadric residual read at this quantile ...
 NOISE_SCALE = 0.67  # ... over this is the noise (about 0.85 of its standard deviation at 0.25-0.5 %)
 NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.039; 0.25 % noise: 0.11)
+GIVEN_NOISY = 0.03  # the same for a cloud with given normals, a scanned mesh's (clean meshes and ShapeNet with its
+# normals: at most 0.012; vertices displaced by 0.1 % of the diagonal: 0.022-0.043, by 0.25 %: 0.052-0.10)
 ROUNDS = 2  # projections onto the local quadrics
 
 
@@ -101,3 +106,18 @@ def project(
         p = p + offset[:, None] * axis
         near = Neighbours.of(p)
     return p, near
+
+
+def resurface(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tuple[np.ndarray, Neighbours, np.ndarray]:
+    """A noisy cloud whose outward ``normals`` ``(P, 3)`` were given (a scanned mesh's face
+    normals, a scanner's): its points ``(P, 3)`` projected (``project``), their search, and new
+    unit normals ``(P, 3)`` float64, the projected points' local axes (``orient.axes``) each
+    facing as the given normals of its ``orient.NEIGHBOURS`` nearest do on the whole. A bumpy
+    facet tilts by about the noise over its size, so a scanned mesh's face normals are much
+    worse than its points (a capsule whose vertices are displaced by 0.25 % of the diagonal:
+    median 17 degrees off its samples' own-side quadric against 2 clean); the signs are still
+    right, and those are what the estimate of a bare cloud gets wrong."""
+    p, near = project(points, near, normals)
+    axis = axes(p, near)
+    around = np.asarray(normals, np.float64)[near.first(AXIS_NEIGHBOURS)[0]].sum(1)
+    return p, near, axis * np.where((axis * around).sum(1) < 0, -1.0, 1.0)[:, None]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .denoise import NOISY, point_noise, project
+from .denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
 from .geometry import nearest_points, sphere_radii
 from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
@@ -133,10 +133,16 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
     when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare
     cloud that scatters off its surface by more than ``denoise.NOISY`` spacings (a scan) is then
     projected onto its local quadrics and oriented again, and the cloud carries its noise
-    (``denoise``).
+    (``denoise``). Given normals (a mesh's) are kept unless the points scatter by more than
+    ``denoise.GIVEN_NOISY`` spacings (a scanned mesh): then the points are projected and take
+    their own axes, signed by the given normals (``denoise.resurface``).
     ``near``: the prepared points' nearest-neighbour search."""
     if prep.normals is not None:
-        return OrientedCloud.from_arrays(prep.points, prep.normals, near)
+        noise, spacing = point_noise(prep.points, near, prep.normals)
+        if noise <= GIVEN_NOISY * spacing:
+            return OrientedCloud.from_arrays(prep.points, prep.normals, near)
+        points, near, normals = resurface(prep.points, near, prep.normals)  # a scanned mesh: bumpy facets
+        return OrientedCloud.from_arrays(points, normals, near, noise=noise)
     points = prep.points
     found = orient_normals(points, near)
     noise, spacing = point_noise(points, near, found.normals)

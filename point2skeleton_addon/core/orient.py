@@ -112,6 +112,13 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     return index, spacing, centroid, axis, lam
 
 
+def axes(points: np.ndarray, near: Neighbours) -> np.ndarray:
+    """Unit axes ``(P, 3)`` float64 of points ``(P, 3)`` with their search ``near``: the
+    unsigned normals of step 1 of the module docstring (the local plane's normal, or the offset
+    from the centroid across a thin tube or at a thin plate's rim)."""
+    return _local_frames(np.asarray(points, np.float64), near)[3]
+
+
 @dataclass
 class LocalVotes:
     """Each point's frame and hand-made votes (steps 1 and 2 of the module docstring): neighbour

@@ -1,5 +1,6 @@
 """Scan noise: measured on clean and scattered samples, taken out by the projection, and a noisy
-bare capsule skeletonized as a curve on its axis while a clean cloud is left as it is."""
+bare capsule skeletonized as a curve on its axis while a clean cloud is left as it is; a scanned
+(bumpy) capsule mesh likewise, its face normals replaced by its points' own axes."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,7 @@ import trimesh
 from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, engine, skeletonize
-from point2skeleton_addon.core.denoise import NOISY, point_noise, project
+from point2skeleton_addon.core.denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
 from point2skeleton_addon.core.neighbours import Neighbours
 
 
@@ -77,5 +78,62 @@ def test_only_a_noisy_cloud_is_denoised(monkeypatch, noise):
     with_it = skeletonize(points, options=options)
     monkeypatch.setattr(engine, "NOISY", np.inf)
     without = skeletonize(points, options=options)
+    same = len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers)
+    assert same == (noise == 0.0)
+
+
+def _bumpy_capsule(noise: float) -> trimesh.Trimesh:
+    """The capsule as a scan's mesh: edges of at most 2 % of the diagonal, each vertex moved along
+    its normal by Gaussian noise of ``noise`` times the diagonal (``tools/metrics.bumpy``)."""
+    mesh = capsule_mesh()
+    diagonal = float(np.linalg.norm(mesh.extents))
+    if not noise:
+        return mesh
+    fine = mesh.subdivide_to_size(0.02 * diagonal)
+    shift = np.random.default_rng(0).normal(scale=noise * diagonal, size=(len(fine.vertices), 1))
+    return trimesh.Trimesh(fine.vertices + fine.vertex_normals * shift, fine.faces)
+
+
+def test_a_scanned_mesh_gets_its_points_own_normals_signed_as_its_faces():
+    """A capsule mesh whose vertices are displaced by 0.25 % of the diagonal: its face normals are
+    a median 65 degrees off the surface's (its long thin facets tilt most), its points barely off
+    it. ``resurface`` gives normals 3 degrees off, all but a few facing out as the faces do."""
+    mesh = _bumpy_capsule(0.0025)
+    points, faces = trimesh.sample.sample_surface(mesh, 2000, seed=0)
+    points, given = np.asarray(points), np.asarray(mesh.face_normals)[faces]
+    near = Neighbours.of(points)
+    noise, spacing = point_noise(points, near, given)
+    assert noise > GIVEN_NOISY * spacing
+    moved, near, normals = resurface(points, near, given)
+    true = moved.copy()  # the capsule's outward normal: away from the nearest point of its axis
+    true[:, 0] -= np.clip(true[:, 0], -0.8, 0.8)
+    true /= np.linalg.norm(true, axis=1, keepdims=True)
+    before = np.degrees(np.arccos(np.clip((given * true).sum(1), -1, 1)))
+    after = np.degrees(np.arccos(np.clip((normals * true).sum(1), -1, 1)))
+    assert np.median(before) > 30 and np.median(after) < 5
+    assert (after < 90).mean() > 0.99 and (after < 90).mean() > (before < 90).mean()
+    np.testing.assert_allclose(near.points, moved)
+
+
+def test_a_scanned_mesh_of_a_capsule_is_a_curve_on_its_axis():
+    """The bumpy capsule mesh (0.25 %): its tilted face normals stopped the shrinking balls at
+    the bumps (median radius 0.018 of 0.25, the centers 0.24 off the axis) and linked them into
+    a sheet of 175 triangles (the check off); with its points' own axes it is a curve of 25 links
+    on the axis with the capsule's radius."""
+    skel = skeletonize(_bumpy_capsule(0.0025), options=SkeletonizeOptions(seed=0))
+    assert len(skel.faces) <= 0.1 * len(skel.edges)
+    axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
+    assert np.median(axis) < 0.03 and np.ptp(skel.centers[:, 0]) > 1.2
+    np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=0.1)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.0025])
+def test_only_a_noisy_mesh_is_resurfaced(monkeypatch, noise):
+    """A clean mesh gives exactly what it gave with its face normals as they are; a bumpy one does not."""
+    mesh = _bumpy_capsule(noise)
+    options = SkeletonizeOptions(seed=0)
+    with_it = skeletonize(mesh, options=options)
+    monkeypatch.setattr(engine, "GIVEN_NOISY", np.inf)
+    without = skeletonize(mesh, options=options)
     same = len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers)
     assert same == (noise == 0.0)
