@@ -3,7 +3,8 @@
 Each shape (a character of ``tools/characters.py`` or a thin-part shape of
 ``tools/evaluate_shapes.py``) is skeletonized as a mesh (top row) and as a bare cloud of 2000
 surface samples (bottom row); its surface is drawn see-through and the skeleton inside it
-(curves as tubes, sheets as faces, orange).
+(curves as tubes, sheets as faces, orange). With ``--noise`` both are a scan's: the mesh bumpy
+(drawn so), the samples scattered (``metrics.bumpy``, ``metrics.scatter``).
 
     python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
     python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
@@ -57,10 +58,13 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: 
         v /= float(np.ptp(v, axis=0).max())  # every shape 1 unit across its longest side
         f = np.asarray(mesh.faces)
         pts, _ = sample_surface(v, f, 2000, seed=0)
-        pts = metrics.scatter(pts, noise, float(np.linalg.norm(np.ptp(v, axis=0))))  # a scan's, with --noise
+        diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
+        pts = metrics.scatter(pts, noise, diagonal)  # with --noise, a scan's points and mesh (drawn as they are)
+        scan = metrics.bumpy(type(mesh)(v, f, process=False), noise, diagonal)
         width = float(np.ptp(v[:, 0]))
-        for row, data in enumerate((type(mesh)(v, f, process=False), pts)):
-            _place(v, skeletonize(data), f, (x + width / 2, 0, -1.2 * row), scene)
+        for row, (data, surface) in enumerate(((scan, scan), (pts, type(mesh)(v, f, process=False)))):
+            offset = (x + width / 2, 0, -1.2 * row)
+            _place(np.asarray(surface.vertices), skeletonize(data), np.asarray(surface.faces), offset, scene)
         x += width + 0.25
     coords = np.concatenate([np.array([o.matrix_world @ Vector(c) for c in o.bound_box]) for o in scene.objects])
     lo, hi = coords.min(0), coords.max(0)
@@ -92,7 +96,12 @@ def main(argv=None) -> None:
         choices=[*characters.NAMES, *evaluate_shapes.THIN_PARTS],
     )
     p.add_argument("--size", type=int, nargs=2, default=(1600, 700))
-    p.add_argument("--noise", type=float, default=0.0, help="scatter the bare samples (share of the diagonal)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="the input as a scan's (share of the diagonal): the samples scattered, the mesh bumpy (metrics.bumpy)",
+    )
     args = p.parse_args(argv)
     print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size), args.noise)}")
 
