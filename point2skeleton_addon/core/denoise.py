@@ -112,12 +112,16 @@ def resurface(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tupl
     """A noisy cloud whose outward ``normals`` ``(P, 3)`` were given (a scanned mesh's face
     normals, a scanner's): its points ``(P, 3)`` projected (``project``), their search, and new
     unit normals ``(P, 3)`` float64, the projected points' local axes (``orient.axes``) each
-    facing as the given normals of its ``orient.NEIGHBOURS`` nearest do on the whole. A bumpy
+    facing as the given normals of its ``orient.NEIGHBOURS`` nearest on its side (within 90
+    degrees of its own: a thin part's far face faces the other way) do on the whole. A bumpy
     facet tilts by about the noise over its size, so a scanned mesh's face normals are much
     worse than its points (a capsule whose vertices are displaced by 0.25 % of the diagonal:
     median 17 degrees off its samples' own-side quadric against 2 clean); the signs are still
     right, and those are what the estimate of a bare cloud gets wrong."""
     p, near = project(points, near, normals)
     axis = axes(p, near)
-    around = np.asarray(normals, np.float64)[near.first(AXIS_NEIGHBOURS)[0]].sum(1)
-    return p, near, axis * np.where((axis * around).sum(1) < 0, -1.0, 1.0)[:, None]
+    n = np.asarray(normals, np.float64)
+    around = n[near.first(AXIS_NEIGHBOURS)[0]]  # (P, k, 3), the point itself first
+    own_side = (around * n[:, None]).sum(-1, keepdims=True) > 0  # not the far face of a thin part
+    facing = (around * own_side).sum(1)
+    return p, near, axis * np.where((axis * facing).sum(1) < 0, -1.0, 1.0)[:, None]
