@@ -115,9 +115,9 @@ def resurface(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tupl
     facing as the given normals of its ``orient.NEIGHBOURS`` nearest on its side (within 90
     degrees of its own: a thin part's far face faces the other way) do on the whole. A bumpy
     facet tilts by about the noise over its size, so a scanned mesh's face normals are much
-    worse than its points (a capsule whose vertices are displaced by 0.25 % of the diagonal:
-    median 17 degrees off its samples' own-side quadric against 2 clean); the signs are still
-    right, and those are what the estimate of a bare cloud gets wrong."""
+    worse than its points (the capsule of ``tests/core/test_denoise.py``, its vertices moved by
+    0.25 % of the diagonal: facets a median 65 degrees off the surface, these normals 3); the
+    signs are still right, and those are what the estimate of a bare cloud gets wrong."""
     p, near = project(points, near, normals)
     axis = axes(p, near)
     n = np.asarray(normals, np.float64)

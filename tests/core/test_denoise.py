@@ -2,6 +2,7 @@
 bare capsule skeletonized as a curve on its axis while a clean cloud is left as it is; a scanned
 (bumpy) capsule mesh likewise, its face normals replaced by its points' own axes."""
 
+import metrics
 import numpy as np
 import pytest
 import trimesh
@@ -57,41 +58,46 @@ def _capsule_cloud(noise: float) -> tuple[np.ndarray, trimesh.Trimesh]:
     return points + np.random.default_rng(0).normal(scale=noise * diagonal, size=points.shape), mesh
 
 
+def _assert_a_curve_on_the_axis(skel, off_axis: float, rtol: float) -> None:
+    """The capsule's skeleton (axis x in [-0.8, 0.8], radius 0.25) is a curve: few triangles, the
+    centers a median ``off_axis`` or less from the axis, spanning it, the radii within ``rtol``."""
+    assert len(skel.faces) <= 0.1 * len(skel.edges)
+    axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
+    assert np.median(axis) < off_axis and np.ptp(skel.centers[:, 0]) > 1.2
+    np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=rtol)
+
+
+def _changed_by(monkeypatch, data, switch: str) -> bool:
+    """Whether ``skeletonize(data)`` differs from its result with ``engine.<switch>`` at infinity
+    (the check it names turned off)."""
+    options = SkeletonizeOptions(seed=0)
+    with_it = skeletonize(data, options=options)
+    monkeypatch.setattr(engine, switch, np.inf)
+    without = skeletonize(data, options=options)
+    return not (len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers))
+
+
 def test_a_noisy_scan_of_a_capsule_is_a_curve_on_its_axis():
     """Scattered by 1 % of the diagonal (a third of the spacing), the capsule's balls were stopped
     by the scatter and the gaps between them and the surface filled with small balls, linked into
     a sheet of 150-290 triangles; denoised it is a curve on the axis with about the capsule's
     radius (within 15 %)."""
     points, _ = _capsule_cloud(0.01)
-    skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
-    assert len(skel.faces) <= 0.1 * len(skel.edges)
-    axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
-    assert np.median(axis) < 0.04 and np.ptp(skel.centers[:, 0]) > 1.2
-    np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=0.15)
+    _assert_a_curve_on_the_axis(skeletonize(points, options=SkeletonizeOptions(seed=0)), 0.04, 0.15)
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.01])
 def test_only_a_noisy_cloud_is_denoised(monkeypatch, noise):
     """A clean bare cloud gives exactly what it gave without the denoising; a noisy one does not."""
     points, _ = _capsule_cloud(noise)
-    options = SkeletonizeOptions(seed=0)
-    with_it = skeletonize(points, options=options)
-    monkeypatch.setattr(engine, "NOISY", np.inf)
-    without = skeletonize(points, options=options)
-    same = len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers)
-    assert same == (noise == 0.0)
+    assert _changed_by(monkeypatch, points, "NOISY") == (noise > 0)
 
 
 def _bumpy_capsule(noise: float) -> trimesh.Trimesh:
-    """The capsule as a scan's mesh: edges of at most 2 % of the diagonal, each vertex moved along
-    its normal by Gaussian noise of ``noise`` times the diagonal (``tools/metrics.bumpy``)."""
+    """The capsule as a scan's mesh (``tools/metrics.bumpy``: edges of at most 2 % of the
+    diagonal, each vertex moved along its normal by Gaussian noise of ``noise`` times it)."""
     mesh = capsule_mesh()
-    diagonal = float(np.linalg.norm(mesh.extents))
-    if not noise:
-        return mesh
-    fine = mesh.subdivide_to_size(0.02 * diagonal)
-    shift = np.random.default_rng(0).normal(scale=noise * diagonal, size=(len(fine.vertices), 1))
-    return trimesh.Trimesh(fine.vertices + fine.vertex_normals * shift, fine.faces)
+    return metrics.bumpy(mesh, noise, float(np.linalg.norm(mesh.extents)))
 
 
 def test_a_scanned_mesh_gets_its_points_own_normals_signed_as_its_faces():
@@ -120,20 +126,10 @@ def test_a_scanned_mesh_of_a_capsule_is_a_curve_on_its_axis():
     the bumps (median radius 0.018 of 0.25, the centers 0.24 off the axis) and linked them into
     a sheet of 175 triangles (the check off); with its points' own axes it is a curve of 25 links
     on the axis with the capsule's radius."""
-    skel = skeletonize(_bumpy_capsule(0.0025), options=SkeletonizeOptions(seed=0))
-    assert len(skel.faces) <= 0.1 * len(skel.edges)
-    axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
-    assert np.median(axis) < 0.03 and np.ptp(skel.centers[:, 0]) > 1.2
-    np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=0.1)
+    _assert_a_curve_on_the_axis(skeletonize(_bumpy_capsule(0.0025), options=SkeletonizeOptions(seed=0)), 0.03, 0.1)
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.0025])
 def test_only_a_noisy_mesh_is_resurfaced(monkeypatch, noise):
     """A clean mesh gives exactly what it gave with its face normals as they are; a bumpy one does not."""
-    mesh = _bumpy_capsule(noise)
-    options = SkeletonizeOptions(seed=0)
-    with_it = skeletonize(mesh, options=options)
-    monkeypatch.setattr(engine, "GIVEN_NOISY", np.inf)
-    without = skeletonize(mesh, options=options)
-    same = len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers)
-    assert same == (noise == 0.0)
+    assert _changed_by(monkeypatch, _bumpy_capsule(noise), "GIVEN_NOISY") == (noise > 0)
