@@ -26,6 +26,8 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
     python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
     python tools/evaluate_shapes.py --noise 0.005       # as scans (0.5 % of the diagonal): bare clouds
                                                         # scattered, meshes bumpy (metrics.bumpy)
+    python tools/evaluate_shapes.py --floaters 20       # bare clouds with 20 floaters (metrics.floaters);
+                                                        # --keep-strays: the engine not told to ignore them
 """
 
 from __future__ import annotations
@@ -277,6 +279,10 @@ def main(argv=None) -> None:
         help="the input as a scan's (Gaussian, this share of the diagonal): the bare samples scattered, the "
         "mesh's vertices moved along their normals (metrics.bumpy)",
     )
+    p.add_argument(
+        "--floaters", type=int, default=0, help="the bare samples with this many floaters (metrics.floaters)"
+    )
+    p.add_argument("--keep-strays", action="store_true", help="turn the engine's Ignore Strays off")
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
@@ -300,11 +306,12 @@ def main(argv=None) -> None:
         # clean mesh and samples (the true surface)
         diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
         scanned_mesh = metrics.bumpy(mesh, args.noise, diagonal, args.seed)
-        scanned = metrics.scatter(points, args.noise, diagonal, args.seed)
+        scanned = metrics.floaters(metrics.scatter(points, args.noise, diagonal, args.seed), args.floaters, args.seed)
         parts = count_parts(mesh)
         for mode, data in (("mesh", scanned_mesh), ("bare", scanned)):
             start = time.perf_counter()
-            skel = skeletonize(data, options=SkeletonizeOptions(seed=args.seed), model_file=args.model_file)
+            options = SkeletonizeOptions(seed=args.seed, ignore_strays=not args.keep_strays)
+            skel = skeletonize(data, options=options, model_file=args.model_file)
             seconds = time.perf_counter() - start
             row = {"shape": name, "input": mode, "parts": parts} | score(skel, mesh, points, ref, args.seed)
             rows.append(row | {"seconds": seconds})

@@ -142,6 +142,17 @@ def scatter(points: np.ndarray, share: float, diagonal: float, seed: int = 0) ->
     return points + np.random.default_rng(seed).normal(scale=share * diagonal, size=np.shape(points))
 
 
+def floaters(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """``points`` ``(M, 3)`` and ``count`` floaters, as a scan's stray returns: uniform in the box
+    three times the points' bounding box about its center, seeded (some land near the surface,
+    where no test can tell them from it); ``points`` themselves where ``count`` is 0."""
+    if not count:
+        return points
+    lo, hi = points.min(0), points.max(0)
+    u = np.random.default_rng(seed).uniform(-1.5, 1.5, size=(count, 3))
+    return np.vstack([points, (lo + hi) / 2 + u * (hi - lo)])
+
+
 SCAN_EDGE = 0.02  # share of the diagonal: a scanned mesh's longest edge (bumpy() subdivides to it)
 
 

@@ -182,7 +182,7 @@ def skeletonize(
         normals: outward normals ``(M, 3)`` of the points, if known (a mesh's come from its faces).
             With ``options.refine`` the medial refinement runs (``medial.refine``); without
             normals, the points' normals are estimated and oriented first (``orient``).
-        options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``refine``).
+        options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``ignore_strays``, ``refine``).
         device: torch device for the networks (the numpy backend, used where torch is absent,
             runs on the CPU; see ``inference``). ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
@@ -213,6 +213,7 @@ def skeletonize(
                 seed=options.seed,
                 drop_nonfinite=drop_nonfinite,
                 normals=raw_normals if options.refine else None,
+                ignore_strays=options.ignore_strays,
             )
             near = Neighbours.of(prep.points) if options.refine else None  # shared by every stage below
         if near is None:
@@ -247,7 +248,9 @@ def oriented_normals(
     network = load_network(model_file)
     with network.threads(THREADS), _blas_threads(THREADS):
         cfg = network.config
-        prep = prepare_points(points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed)
+        prep = prepare_points(
+            points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed, ignore_strays=options.ignore_strays
+        )
         near = Neighbours.of(prep.points)
         found = orient_normals(prep.points, near)
         cloud = OrientedCloud.from_arrays(prep.points, found.normals, near)  # flipped outwards as a whole if need be

@@ -53,6 +53,12 @@ class SkeletonizeOptions:
     )
     seed: int = setting(0, "Seed", "Seed of the point subsampling: the same input and seed give the same result", min=0)
     vertices_only: bool = setting(False, "Vertices Only", "Use a mesh's vertices instead of sampling its surface")
+    ignore_strays: bool = setting(
+        True,
+        "Ignore Strays",
+        "Leave out stray points far from the rest (a scan's floaters: fewer than 2 other points within 5 point "
+        "spacings, when they are under 2 % of the points); a warning counts them",
+    )
     refine: bool = setting(
         True,
         "Refine Spheres",

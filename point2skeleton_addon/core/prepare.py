@@ -15,6 +15,15 @@ MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,
 # which keeps FPS cost independent of M (FPS of K from 8K points is as even as from M).
 PRESAMPLE_FACTOR = 8
+# Strays (``stray_points``): a point with fewer than STRAY_NEIGHBOURS others within STRAY_RADIUS
+# point spacings (the median distance to the 8th nearest) is a scan's floater, if at most
+# STRAY_SHARE of the points are such (more: the cloud is uneven, not noisy, and all are kept).
+STRAY_RADIUS = 5.0
+STRAY_NEIGHBOURS = 2
+STRAY_SHARE = 0.02
+STRAY_POOL = 4000  # points searched, at most (a stride of a larger input); those far outside them are strays too
+SPACING_RANK = 8
+SPACING_SAMPLE = 1000  # points (a stride of the pool) whose distance to their 8th nearest gives the spacing
 
 
 @dataclass
@@ -88,6 +97,40 @@ def check_vertices(vertices: np.ndarray, has_faces: bool = False) -> np.ndarray:
     return validate_points(v, drop_nonfinite=False)
 
 
+def stray_points(points: np.ndarray) -> np.ndarray:
+    """``(M,)`` bool: the strays of a cloud ``(M, 3)``, a scan's floaters far from its surface.
+
+    A stray has fewer than ``STRAY_NEIGHBOURS`` other points within ``STRAY_RADIUS`` point
+    spacings (the median distance to the 8th nearest): a lone point or a pair. A thin wire's
+    samples keep a neighbour on each side, and a small separate part has its own neighbours,
+    so both stay. None is a stray when more than ``STRAY_SHARE`` of the points would be (an
+    uneven cloud, such as a mesh's vertices where large faces meet small ones). Above
+    ``STRAY_POOL`` points a stride of them is searched, and a point farther than the radius
+    outside the box of the pool's other points is a stray too (a floater the stride missed).
+    About 4 ms for 2000 points, 8 ms for a mesh's 8000 samples, 11 ms for 100k points.
+    """
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads lazily)
+
+    m = len(points)
+    step = -(-m // STRAY_POOL)
+    pool = points[::step]
+    stray = np.zeros(m, dtype=bool)
+    if len(pool) <= max(SPACING_RANK, STRAY_NEIGHBOURS):
+        return stray
+    tree = cKDTree(pool)
+    sample = pool[:: max(1, len(pool) // SPACING_SAMPLE)]
+    radius = STRAY_RADIUS * float(np.median(np.asarray(tree.query(sample, k=SPACING_RANK + 1)[0])[:, -1]))
+    lone = np.asarray(tree.query(pool, k=STRAY_NEIGHBOURS + 1)[0])[:, -1] > radius
+    if radius <= 0 or lone.all():  # most points repeated (no spacing to measure by), or nothing but strays
+        return stray
+    stray[::step] = lone
+    kept = pool[~lone]
+    stray |= ((points < kept.min(0) - radius) | (points > kept.max(0) + radius)).any(1)
+    if stray.sum() > STRAY_SHARE * m:
+        stray[:] = False
+    return stray
+
+
 def prepare_points(
     points: np.ndarray,
     k: int,
@@ -96,6 +139,7 @@ def prepare_points(
     seed: int = 0,
     drop_nonfinite: bool = True,
     normals: np.ndarray | None = None,
+    ignore_strays: bool = False,
 ) -> PreparedInput:
     """Validate, normalize and subsample ``(M, 3)`` points to exactly ``k``.
 
@@ -103,10 +147,23 @@ def prepare_points(
     when M is larger still). M < k: the points plus a seeded resample with replacement. The
     first ``ordered`` points of the result are farthest-point ordered. ``normals`` ``(M, 3)``,
     if given, follow their points; they come back unit length, or zero where unknown.
+    ``ignore_strays``: leave out the ``stray_points`` (with a warning that counts them): one
+    floater 3 diagonals away shrinks the rest to a speck of the normalized frame.
     """
     if normals is not None:
         points, normals = _with_normals(points, normals)
     arr = validate_points(points, drop_nonfinite=drop_nonfinite)
+    if ignore_strays:
+        stray = stray_points(arr)
+        if stray.any():
+            warnings.warn(
+                f"ignored {int(stray.sum())} of {len(arr)} points as strays: fewer than {STRAY_NEIGHBOURS} other "
+                f"points within {STRAY_RADIUS:g} point spacings (a scan's floaters); "
+                "turn Ignore Strays off to keep them",
+                stacklevel=2,
+            )
+            arr = arr[~stray]
+            normals = None if normals is None else normals[~stray]
     rng = np.random.default_rng(seed)
     lo, hi = arr.min(0), arr.max(0)
     offset = (lo + hi) / 2

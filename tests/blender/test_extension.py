@@ -106,6 +106,22 @@ def test_pointcloud_object(scene):
     assert (dist < 0.25).all() and np.median(np.abs(dist + radii - 0.25)) < 0.3 * 0.25
 
 
+def test_a_scanned_cloud_with_floaters_is_skeletonized_without_them(scene, capfd):
+    """A point-cloud object with three floaters far from it: the operator finishes, warns that it
+    ignored them, and the skeleton lies on the capsule's axis, as without them."""
+    floaters = np.array([[4.0, 3.0, -2.0], [-5.0, 1.0, 3.0], [0.5, -6.0, 0.5]])
+    src = mesh_object("scan", np.vstack([capsule_points(seed=1), floaters]))
+    select(src)
+    bpy.ops.object.convert(target="POINTCLOUD")
+    cloud = bpy.context.active_object
+    select(cloud)
+    assert _run() == {"FINISHED"}
+    assert "ignored 3 of" in capfd.readouterr().out + capfd.readouterr().err
+    centers, _ = skeleton_arrays(bpy.data.objects[f"{cloud.name}_skeleton"])
+    dist = _axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0]))
+    assert dist.max() < 0.25 / 2 and np.ptp(centers[:, 0]) > 1.2
+
+
 def test_envelope_and_sphere_preview(scene):
     src = mesh_object("capsule", capsule_points())
     select(src)

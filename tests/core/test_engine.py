@@ -159,3 +159,22 @@ def test_a_sparse_cloud_is_skeletonized_not_rejected(count):
     assert skel.num_vertices >= 1 and np.isfinite(skel.centers).all() and (skel.radii > 0).all()
     lo, hi = points.min(0), points.max(0)
     assert ((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all()
+
+
+def test_a_scan_with_floaters_is_skeletonized_as_without_them(capsule):
+    """Three floaters 1.5-3 diagonals from a bare capsule scan: ignored (a warning counts them),
+    the skeleton is the clean scan's. Kept (Ignore Strays off), they shrink the capsule to a
+    speck of the network's frame and make it look open: its spheres are its surface samples."""
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(3, 3))
+    floaters = d / np.linalg.norm(d, axis=1, keepdims=True) * rng.uniform(3, 6, (3, 1))
+    noisy = np.vstack([capsule, floaters])
+    options = SkeletonizeOptions(seed=0)
+    with pytest.warns(UserWarning, match="ignored 3 of 4003 points as strays"):
+        skel = skeletonize(noisy, options=options)
+    clean = skeletonize(capsule, options=options)
+    assert np.array_equal(skel.centers, clean.centers) and np.array_equal(skel.edges, clean.edges)
+    dist = _axis_distance(skel.centers, [-0.8, 0, 0], [0.8, 0, 0])
+    assert dist.max() < 0.25 / 2 and np.ptp(skel.centers[:, 0]) > 1.2
+    kept = skeletonize(noisy, options=SkeletonizeOptions(seed=0, ignore_strays=False))
+    assert np.median(_axis_distance(kept.centers, [-0.8, 0, 0], [0.8, 0, 0])) > 0.2

@@ -1,8 +1,11 @@
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
+from shapes import capsule_mesh, capsule_points, mesh_samples
 
-from point2skeleton_addon.core.prepare import InputError, prepare_points, sample_surface, validate_points
+from point2skeleton_addon.core.prepare import InputError, prepare_points, sample_surface, stray_points, validate_points
 
 
 @pytest.mark.parametrize(
@@ -98,3 +101,64 @@ def test_surface_samples_do_not_depend_on_face_order():
     a, _ = sample_surface(mesh.vertices, f, 500, seed=3)
     b, _ = sample_surface(mesh.vertices, shuffled, 500, seed=3)
     np.testing.assert_array_equal(a, b)
+
+
+def _with_floaters(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """``points`` and ``count`` floaters scattered in a shell 1.5-3 diagonals from their center."""
+    rng = np.random.default_rng(seed)
+    center, diag = points.mean(0), np.linalg.norm(np.ptp(points, axis=0))
+    d = rng.normal(size=(count, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.vstack([points, center + d * rng.uniform(1.5, 3.0, (count, 1)) * diag])
+
+
+@pytest.mark.parametrize("m", [2000, 100_000])
+def test_far_floaters_are_strays_and_are_left_out_with_a_warning(m):
+    """A scan's floaters are strays; left out, the normalized frame is the clean cloud's (with
+    them the capsule shrank to a fifth of it). Above the searched pool (100k points) a floater
+    the stride does not reach is found outside the pool's box."""
+    pts = capsule_points(m)
+    noisy = _with_floaters(pts, 5)
+    assert stray_points(noisy)[m:].all() and not stray_points(noisy)[:m].any()
+    with pytest.warns(UserWarning, match=f"ignored 5 of {m + 5} points as strays"):
+        prep = prepare_points(noisy, 2000, 512, seed=0, ignore_strays=True)
+    clean = prepare_points(pts, 2000, 512, seed=0)
+    assert prep.scale == pytest.approx(clean.scale) and np.allclose(prep.offset, clean.offset)
+    kept = prepare_points(noisy, 2000, 512, seed=0)  # not asked to: every point stays
+    assert kept.scale > 3 * clean.scale
+
+
+def test_a_thin_wire_a_small_part_and_a_clean_cloud_have_no_strays():
+    """What is not a floater: a wire sampled a point or two per spacing (a neighbour on each
+    side), a small part of 10 points 3 diagonals away (neighbours of its own), a clean cloud
+    (its preparation unchanged, without a warning)."""
+    pts = capsule_points(2000)
+    wire = np.column_stack([np.linspace(0.8, 3.0, 17), np.zeros(17), np.zeros(17)])  # 2 spacings apart
+    part = np.array([0.0, 0.0, 5.0]) + np.random.default_rng(1).normal(size=(10, 3)) * 0.02
+    assert not stray_points(np.vstack([pts, wire, part])).any()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        a = prepare_points(pts, 2000, 512, seed=0, ignore_strays=True)
+    b = prepare_points(pts, 2000, 512, seed=0)
+    assert np.array_equal(a.points, b.points) and a.scale == b.scale
+
+
+def test_an_uneven_cloud_keeps_its_sparse_points():
+    """More than 2 % lone points is an uneven cloud (a mesh's vertices where large faces meet
+    small ones), not a noisy one: none is a stray."""
+    pts = capsule_points(2000)
+    sparse = np.column_stack([np.linspace(2, 40, 60), np.zeros(60), np.zeros(60)])  # 60 lone points, 3 %
+    assert not stray_points(np.vstack([pts, sparse])).any()
+    assert stray_points(np.vstack([pts, sparse[::3]])).sum() == 20  # 1 %: strays
+
+
+def test_stray_normals_are_left_out_with_their_points():
+    pts, normals = mesh_samples(capsule_mesh(), 2000)
+    noisy = _with_floaters(pts, 3)
+    with pytest.warns(UserWarning, match="ignored 3"):
+        prep = prepare_points(noisy, 2000, 512, normals=np.vstack([normals, np.ones((3, 3))]), ignore_strays=True)
+    assert prep.normals is not None and np.allclose(np.abs(prep.points[:, 1:]).max(), 0.25 / prep.scale, atol=0.02)
+    # the normals still belong to their points: radial, outward, on the capsule's side
+    side = np.abs(prep.points[:, 0]) < 0.8 / prep.scale
+    radial = prep.points[side, 1:] / np.linalg.norm(prep.points[side, 1:], axis=1, keepdims=True)
+    assert ((prep.normals[side, 1:] * radial).sum(1) > 0.9).all()
