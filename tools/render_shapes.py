@@ -4,11 +4,14 @@ Each shape (a character of ``tools/characters.py`` or a thin-part shape of
 ``tools/evaluate_shapes.py``) is skeletonized as a mesh (top row) and as a bare cloud of 2000
 surface samples (bottom row); its surface is drawn see-through and the skeleton inside it
 (curves as tubes, sheets as faces, orange). With ``--noise`` both are a scan's: the mesh bumpy
-(drawn so), the samples scattered (``metrics.bumpy``, ``metrics.scatter``).
+(drawn so), the samples scattered (``metrics.bumpy``, ``metrics.scatter``). With ``--floaters N``
+both rows are the bare samples with N floaters (``metrics.floaters``), kept (Ignore Strays off,
+top) and ignored (bottom).
 
     python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
     python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
     python tools/render_shapes.py --output docs/noisy.png --noise 0.005 --shapes cow human cat   # scans
+    python tools/render_shapes.py --output docs/floaters.png --floaters 20 --shapes cow human table
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from mathutils import Vector
 
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.objects import skeleton_object
-from point2skeleton_addon.core import SkeletalMesh, skeletonize
+from point2skeleton_addon.core import SkeletalMesh, SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.prepare import sample_surface
 
 
@@ -43,7 +46,7 @@ def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, 
     sk.data.materials.append(render.material("skeleton", sk.color))
 
 
-def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: float = 0.0) -> Path:
+def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: float = 0.0, floaters: int = 0) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     x = 0.0
@@ -62,9 +65,14 @@ def render_shapes(names: list[str], output: Path, size: tuple[int, int], noise: 
         pts = metrics.scatter(pts, noise, diagonal)  # with --noise, a scan's points and mesh (drawn as they are)
         scan = metrics.bumpy(type(mesh)(v, f, process=False), noise, diagonal)
         width = float(np.ptp(v[:, 0]))
-        for row, (data, surface) in enumerate(((scan, scan), (pts, type(mesh)(v, f, process=False)))):
+        clean = type(mesh)(v, f, process=False)
+        rows = [(scan, scan, True), (pts, clean, True)]
+        if floaters:  # the same floating cloud, its floaters kept (top) and ignored (bottom)
+            rows = [(metrics.floaters(pts, floaters), clean, ignore) for ignore in (False, True)]
+        for row, (data, surface, ignore) in enumerate(rows):
             offset = (x + width / 2, 0, -1.2 * row)
-            _place(np.asarray(surface.vertices), skeletonize(data), np.asarray(surface.faces), offset, scene)
+            skel = skeletonize(data, options=SkeletonizeOptions(ignore_strays=ignore))
+            _place(np.asarray(surface.vertices), skel, np.asarray(surface.faces), offset, scene)
         x += width + 0.25
     coords = np.concatenate([np.array([o.matrix_world @ Vector(c) for c in o.bound_box]) for o in scene.objects])
     lo, hi = coords.min(0), coords.max(0)
@@ -102,8 +110,9 @@ def main(argv=None) -> None:
         default=0.0,
         help="the input as a scan's (share of the diagonal): the samples scattered, the mesh bumpy (metrics.bumpy)",
     )
+    p.add_argument("--floaters", type=int, default=0, help="both rows bare, with this many floaters: kept, ignored")
     args = p.parse_args(argv)
-    print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size), args.noise)}")
+    print(f"wrote {render_shapes(args.shapes, args.output, tuple(args.size), args.noise, args.floaters)}")
 
 
 if __name__ == "__main__":
