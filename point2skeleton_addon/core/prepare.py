@@ -223,12 +223,25 @@ def sample_surface(
 
     The samples do not depend on the order of the faces or on which corner each face lists
     first (Blender, for one, triangulates n-gons in a different order from run to run): faces
-    are put in a canonical order before sampling.
+    are put in a canonical order before sampling. Faces wound against most of their connected
+    patch are turned first (``face_orientation.orient_faces``, with a warning that counts them),
+    so that the normals agree.
     """
     import trimesh
 
-    mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), canonical_faces(faces), process=False)
-    require_finite(mesh.vertices, "vertices")
+    from .face_orientation import orient_faces
+
+    v = np.asarray(vertices, dtype=np.float64)
+    require_finite(v, "vertices")
+    f, turned = orient_faces(v, canonical_faces(faces))
+    if turned:
+        warnings.warn(
+            f"{turned} of {len(f)} faces are wound against their neighbours (their normals point inwards); "
+            "they were turned to match for the skeleton (the mesh is not changed)",
+            stacklevel=2,
+        )
+        f = canonical_faces(f)  # in the order the same mesh wound consistently has
+    mesh = trimesh.Trimesh(v, f, process=False)
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")
     sample = trimesh.sample.sample_surface(mesh, count, seed=seed)

@@ -106,6 +106,31 @@ def test_pointcloud_object(scene):
     assert (dist < 0.25).all() and np.median(np.abs(dist + radii - 0.25)) < 0.3 * 0.25
 
 
+def test_a_mesh_with_faces_wound_the_wrong_way_gets_the_skeleton_of_one_wound_right(scene, capfd):
+    """A UV-sphere capsule whose faces on one side were flipped (their normals inwards, as an
+    export can leave them): the operator warns that it turned them, and the skeleton is the one
+    of the same object with consistent normals."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=0.5)
+    src = bpy.context.active_object
+    src.name = "flipped"
+    src.scale = (2.0, 0.5, 0.5)  # an ellipsoid along x
+    bpy.ops.object.transform_apply(scale=True)
+    select(src)
+    assert _run() == {"FINISHED"}
+    good, _ = skeleton_arrays(bpy.data.objects["flipped_skeleton"])
+    bm = bmesh.new()
+    bm.from_mesh(src.data)
+    bmesh.ops.reverse_faces(bm, faces=[f for f in bm.faces if f.calc_center_median().y > 0.1])
+    bm.to_mesh(src.data)
+    bm.free()
+    capfd.readouterr()
+    select(src)
+    assert _run() == {"FINISHED"}
+    assert "faces are wound against their neighbours" in "".join(capfd.readouterr())
+    again, _ = skeleton_arrays(bpy.data.objects["flipped_skeleton.001"])
+    np.testing.assert_allclose(again, good, atol=1e-6)
+
+
 def test_a_scanned_cloud_with_floaters_is_skeletonized_without_them(scene, capfd):
     """A point-cloud object with three floaters far from it: the operator finishes, warns that it
     ignored them, and the skeleton lies on the capsule's axis, as without them."""

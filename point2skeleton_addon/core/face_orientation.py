@@ -1,0 +1,72 @@
+"""Consistent face winding: a mesh's faces turned to agree with their neighbours.
+
+A face's normal is its winding (counter-clockwise seen from outside), and game, CAD and scan
+exports often have some faces wound the other way: the surface's normals then point inwards
+there, and the medial refinement, which reads inside and outside from them, fills the body with
+triangles (a character with a tenth of its faces flipped at random: 195 triangles and 7 % curve
+edges instead of 17 and 70 %). Two faces that share an edge agree when they traverse it in
+opposite directions. ``orient_faces`` spreads one face's winding over each connected patch of
+faces joined by manifold edges (a breadth-first tree, the flips composed along it by pointer
+jumping) and keeps, per patch, the winding of the larger share of its area: the faces wound
+against most of their patch are turned. A patch that is wound inwards as a whole (a hollow
+shell's inner wall) stays as it is; a mesh inside out as a whole is turned by the refinement
+(``medial.OrientedCloud.from_arrays``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Faces ``(F, 3)`` int64 of a triangle mesh with vertices ``(V, 3)``, each patch's faces wound
+    as most of its area is (module docstring), and how many were turned. ``faces`` itself when
+    no two faces traverse an edge in the same direction (the winding is consistent). A triangle
+    soup (more than 1.5 vertices per face: each face its own corners, as an STL file can be) is
+    read with its corners welded where they are at the same position."""
+    from scipy.sparse import coo_matrix, csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    n, nv = len(f), max(len(vertices), int(f.max(initial=-1)) + 1)
+    corner = f
+    if nv > 1.5 * n:  # more vertices than a welded mesh has: a triangle soup (an STL's), welded by position
+        corner = np.unique(np.asarray(vertices, np.float64), axis=0, return_inverse=True)[1].reshape(-1)[f]
+    sides = np.sort((corner * nv + corner[:, [1, 2, 0]]).ravel())  # each side as the key from * V + to
+    if (sides[1:] != sides[:-1]).all():
+        return f, 0
+    directed = corner[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3F, 2): face i's sides at rows 3i..3i+2
+    key = np.sort(directed, axis=1) @ np.array([nv, 1])
+    order = np.argsort(key, kind="stable")
+    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    pair = start[count == 2]  # manifold edges: two sides, at order[pair] and order[pair + 1]
+    a, b = order[pair], order[pair + 1]
+    same = directed[a, 0] == directed[b, 0]  # traversed the same way: the two faces disagree
+    fa, fb = a // 3, b // 3
+    once = np.unique(np.minimum(fa, fb) * n + np.maximum(fa, fb), return_index=True)[1]  # faces sharing two sides
+    same, fa, fb = same[once], fa[once], fb[once]
+    parts, label = connected_components(coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(n, n)), directed=False)
+    # one breadth-first tree over every patch: a virtual root joined to each patch's first face
+    root = n
+    first = np.unique(label, return_index=True)[1]
+    rows = np.concatenate([fa, fb, np.full(parts, root)])
+    cols = np.concatenate([fb, fa, first])
+    flip = np.concatenate([same, same, np.zeros(parts, dtype=bool)]).astype(np.int8) + 1  # 1 agree, 2 disagree
+    graph = csr_matrix((flip, (rows, cols)), shape=(n + 1, n + 1))
+    graph.sum_duplicates()
+    _, parent = breadth_first_order(graph, root, directed=True, return_predecessors=True)
+    parent = np.where(parent < 0, root, parent)
+    turned = np.zeros(n + 1, dtype=np.int8)
+    turned[:n] = np.asarray(graph[parent[:n], np.arange(n)]).reshape(-1) == 2  # against the parent face
+    up = parent.copy()
+    while (up[:n] != root).any():  # pointer jumping: each face's flip relative to its patch's first face
+        turned, up = turned ^ turned[up], up[up]
+    turned = turned[:n].astype(bool)
+    v = np.asarray(vertices, np.float64)
+    area = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    against = np.bincount(label, weights=area * turned, minlength=parts)
+    total = np.bincount(label, weights=area, minlength=parts)
+    turn = turned ^ (against > total / 2)[label]  # keep each patch's majority winding
+    out = f.copy()
+    out[turn] = out[turn][:, ::-1]
+    return out, int(turn.sum())
