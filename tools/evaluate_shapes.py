@@ -28,6 +28,7 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
                                                         # scattered, meshes bumpy (metrics.bumpy)
     python tools/evaluate_shapes.py --floaters 20       # bare clouds with 20 floaters (metrics.floaters);
                                                         # --keep-strays: the engine not told to ignore them
+    python tools/evaluate_shapes.py --flip 0.1          # meshes with a tenth of their faces wound the other way
 """
 
 from __future__ import annotations
@@ -283,6 +284,9 @@ def main(argv=None) -> None:
         "--floaters", type=int, default=0, help="the bare samples with this many floaters (metrics.floaters)"
     )
     p.add_argument("--keep-strays", action="store_true", help="turn the engine's Ignore Strays off")
+    p.add_argument(
+        "--flip", type=float, default=0.0, help="the meshes with this share of their faces flipped (metrics.flip_faces)"
+    )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
@@ -305,7 +309,7 @@ def main(argv=None) -> None:
         # the input as a scan gives it with --noise: a bumpy mesh and scattered samples; scored against the
         # clean mesh and samples (the true surface)
         diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
-        scanned_mesh = metrics.bumpy(mesh, args.noise, diagonal, args.seed)
+        scanned_mesh = metrics.flip_faces(metrics.bumpy(mesh, args.noise, diagonal, args.seed), args.flip, args.seed)
         scanned = metrics.floaters(metrics.scatter(points, args.noise, diagonal, args.seed), args.floaters, args.seed)
         parts = count_parts(mesh)
         for mode, data in (("mesh", scanned_mesh), ("bare", scanned)):

@@ -153,6 +153,17 @@ def floaters(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
     return np.vstack([points, (lo + hi) / 2 + u * (hi - lo)])
 
 
+def flip_faces(mesh: trimesh.Trimesh, share: float, seed: int = 0) -> trimesh.Trimesh:
+    """``mesh`` with a random ``share`` of its faces wound the other way (their normals inwards,
+    as an export can leave them), seeded; ``mesh`` itself where ``share`` is 0."""
+    if not share:
+        return mesh
+    faces = np.array(mesh.faces)
+    flipped = np.random.default_rng(seed).random(len(faces)) < share
+    faces[flipped] = faces[flipped][:, ::-1]
+    return trimesh.Trimesh(mesh.vertices, faces, process=False)
+
+
 SCAN_EDGE = 0.02  # share of the diagonal: a scanned mesh's longest edge (bumpy() subdivides to it)
 
 
