@@ -29,9 +29,7 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, i
 
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     n, nv = len(f), max(len(vertices), int(f.max(initial=-1)) + 1)
-    corner = f
-    if nv > 1.5 * n:  # more vertices than a welded mesh has: a triangle soup (an STL's), welded by position
-        corner = np.unique(np.asarray(vertices, np.float64), axis=0, return_inverse=True)[1].reshape(-1)[f]
+    corner = welded_corners(vertices, f)
     sides = np.sort((corner * nv + corner[:, [1, 2, 0]]).ravel())  # each side as the key from * V + to
     if (sides[1:] != sides[:-1]).all():
         return f, 0
@@ -70,3 +68,13 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, i
     out = f.copy()
     out[turn] = out[turn][:, ::-1]
     return out, int(turn.sum())
+
+
+def welded_corners(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The corners ``(F, 3)`` int64 of a triangle mesh's faces, welded by position where it is a
+    triangle soup (more than 1.5 vertices per face: each face its own corners, as an STL file can
+    be); ``faces`` themselves otherwise."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(vertices) <= 1.5 * len(f):
+        return f
+    return np.unique(np.asarray(vertices, np.float64), axis=0, return_inverse=True)[1].reshape(-1)[f]

@@ -225,11 +225,14 @@ def sample_surface(
     first (Blender, for one, triangulates n-gons in a different order from run to run): faces
     are put in a canonical order before sampling. Faces wound against most of their connected
     patch are turned first (``face_orientation.orient_faces``, with a warning that counts them),
-    so that the normals agree.
+    so that the normals agree. Where closed parts overlap, the samples inside another part are
+    left out (``inner_surfaces``): the surface is that of their union, so fewer than ``count``
+    may come back.
     """
     import trimesh
 
     from .face_orientation import orient_faces
+    from .inner_surfaces import face_parts, inner_samples, part_kinds
 
     v = np.asarray(vertices, dtype=np.float64)
     require_finite(v, "vertices")
@@ -245,4 +248,10 @@ def sample_surface(
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")
     sample = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.asarray(sample[0]), np.asarray(mesh.face_normals)[sample[1]]
+    points, face = np.asarray(sample[0]), np.asarray(sample[1])
+    normals = np.asarray(mesh.face_normals)[face]
+    part = face_parts(v, f)
+    if part.max(initial=0) > 0:  # closed parts may overlap: their surfaces inside each other are inside the solid
+        outer = ~inner_samples(points, normals, part[face], part_kinds(v, f, part), float(mesh.area))
+        points, normals = points[outer], normals[outer]
+    return points, normals

@@ -132,13 +132,11 @@ def test_a_mesh_with_faces_wound_the_wrong_way_gets_the_skeleton_of_one_wound_ri
 
 
 def test_a_scanned_cloud_with_floaters_is_skeletonized_without_them(scene, capfd):
-    """A point-cloud object with three floaters far from it: the operator finishes, warns that it
-    ignored them, and the skeleton lies on the capsule's axis, as without them."""
+    """A scanned cloud (a vertex-only mesh, as a scan's PLY imports) with three floaters far from
+    it: the operator finishes, warns that it ignored them, and the skeleton lies on the capsule's
+    axis, as without them."""
     floaters = np.array([[4.0, 3.0, -2.0], [-5.0, 1.0, 3.0], [0.5, -6.0, 0.5]])
-    src = mesh_object("scan", np.vstack([capsule_points(seed=1), floaters]))
-    select(src)
-    bpy.ops.object.convert(target="POINTCLOUD")
-    cloud = bpy.context.active_object
+    cloud = mesh_object("scan", np.vstack([capsule_points(seed=1), floaters]))
     select(cloud)
     assert _run() == {"FINISHED"}
     assert "ignored 3 of" in capfd.readouterr().out + capfd.readouterr().err

@@ -1,0 +1,73 @@
+"""The samples of a closed part inside another part are left out (``core.inner_surfaces``)."""
+
+import numpy as np
+import trimesh
+from shapes import capsule_mesh, curve_share
+
+from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.inner_surfaces import face_parts, inner_samples, part_kinds
+from point2skeleton_addon.core.prepare import sample_surface
+
+
+def _sphere(center, radius: float, inwards: bool = False) -> trimesh.Trimesh:
+    s = trimesh.creation.icosphere(3, radius=radius)
+    s.apply_translation(center)
+    return trimesh.Trimesh(s.vertices, s.faces[:, ::-1], process=False) if inwards else s
+
+
+def _inner(mesh: trimesh.Trimesh, count: int = 6000):
+    points, face = trimesh.sample.sample_surface(mesh, count, seed=0)
+    part = face_parts(mesh.vertices, mesh.faces)
+    kind = part_kinds(mesh.vertices, mesh.faces, part)
+    inner = inner_samples(np.asarray(points), mesh.face_normals[face], part[face], kind, float(mesh.area))
+    return np.asarray(points), part[face], inner
+
+
+def test_the_samples_of_two_overlapping_balls_inside_each_other_are_inner():
+    a, b = _sphere((-0.5, 0, 0), 1.0), _sphere((0.5, 0, 0), 1.0)
+    points, part, inner = _inner(trimesh.util.concatenate([a, b]))
+    other = np.where(part[:, None] == 0, [[0.5, 0, 0]], [[-0.5, 0, 0]])
+    truly = np.linalg.norm(points - other, axis=1) < 1.0
+    clear = np.abs(np.linalg.norm(points - other, axis=1) - 1.0) > 0.05  # off the intersection circle
+    assert (inner == truly)[clear].all() and (inner == truly).mean() > 0.99
+
+
+def test_parts_are_told_solid_cavity_wall_or_open():
+    sheet = trimesh.Trimesh([[-2, -2, 0], [2, -2, 0], [2, 2, 0]], [[0, 1, 2]])
+    mesh = trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), _sphere((0, 0, 0), 0.8, True), sheet])
+    part = face_parts(mesh.vertices, mesh.faces)
+    assert np.array_equal(part_kinds(mesh.vertices, mesh.faces, part), [1, -1, 0])
+
+
+def test_an_eyeball_inside_a_head_is_inner_and_a_ball_in_a_cavity_is_not():
+    """An eyeball modelled inside the head: all its samples inner, the head's none. A rattle: a
+    ball inside a hollow shell whose inner wall is wound into the cavity: nothing inner."""
+    _, part, inner = _inner(trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), _sphere((0.5, 0, 0), 0.3)]))
+    assert inner[part == 1].all() and not inner[part == 0].any()
+    rattle = trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), _sphere((0, 0, 0), 0.8, True), _sphere((0, 0, 0), 0.3)])
+    _, _, inner = _inner(rattle)
+    assert not inner.any()
+
+
+def test_an_open_part_is_not_tested():
+    """A sheet through a ball (a cloth, a card): it has no inside and keeps its samples; the ball's
+    samples are not inside the sheet."""
+    sheet = trimesh.Trimesh([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], [[0, 1, 2], [0, 2, 3]])
+    _, _, inner = _inner(trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), sheet]))
+    assert not inner.any()
+
+
+def test_a_cross_of_three_overlapping_capsules_is_three_curves():
+    """Three capsules through one another along x, y and z, each a closed part of its own (an
+    assembly, not a union): their surfaces inside each other are left out, and the skeleton is
+    curves on the three axes. With them (before), 93 triangles and 26 % curve edges."""
+    parts = [capsule_mesh(0.2, 1.6) for _ in range(3)]
+    parts[1].apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1]))
+    parts[2].apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    cross = trimesh.util.concatenate(parts)
+    points, _ = sample_surface(cross.vertices, cross.faces, 8000)
+    assert len(points) < 7000  # about a fifth of the area is inside the other capsules
+    skel = skeletonize(cross, options=SkeletonizeOptions(seed=0))
+    off_axis = np.sort(np.abs(skel.centers), axis=1)[:, :2].max(1)  # distance from the nearest axis, roughly
+    assert np.median(off_axis) < 0.02 and off_axis.max() < 0.2 / 2
+    assert curve_share(skel) > 0.6 and len(skel.faces) < 30
