@@ -29,6 +29,7 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
     python tools/evaluate_shapes.py --floaters 20       # bare clouds with 20 floaters (metrics.floaters);
                                                         # --keep-strays: the engine not told to ignore them
     python tools/evaluate_shapes.py --flip 0.1          # meshes with a tenth of their faces wound the other way
+    python tools/evaluate_shapes.py --assembled --shapes airplane table bracket figure   # overlapping parts
 """
 
 from __future__ import annotations
@@ -153,6 +154,23 @@ THIN_PARTS: dict[str, tuple[list[Box], list[Capsule]]] = {
 }
 
 
+# shapes met as assemblies (``--assembled``): a stick figure of capsules and a ball for a head,
+# overlapping at the shoulders, hips and neck, as a kitbashed or game model gives it
+ASSEMBLIES: dict[str, tuple[list[Box], list[Capsule]]] = {
+    "figure": (
+        [],
+        [
+            ((0, 0, 0.0), (0, 0, 0.9), 0.16),
+            ((0, 0, 0.75), (0.6, 0, 0.6), 0.06),
+            ((0, 0, 0.75), (-0.6, 0, 0.6), 0.06),
+            ((0.1, 0, 0.05), (0.15, 0, -0.8), 0.08),
+            ((-0.1, 0, 0.05), (-0.15, 0, -0.8), 0.08),
+            ((0, 0, 1.12), (0, 0, 1.12), 0.14),
+        ],
+    ),
+}
+
+
 def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
     """The watertight union (manifold3d) of axis-aligned boxes and capsules."""
     from manifold3d import Manifold, OpType
@@ -161,6 +179,17 @@ def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
     for a, b, r in capsules:
         solids += capsule_solids(np.array([[a, b]], float), r, 32)
     return _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
+
+
+def parts_assembly(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
+    """The same parts as ``parts_union``, each a closed mesh of its own, overlapping where they
+    join (as a CAD assembly or a kitbashed model gives them): one mesh, not their union."""
+    from manifold3d import Manifold
+
+    solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
+    for a, b, r in capsules:
+        solids += capsule_solids(np.array([[a, b]], float), r, 32)
+    return trimesh.util.concatenate([_from_manifold(m) for m in solids])
 
 
 def parts_medial(boxes: list[Box], capsules: list[Capsule], count: int) -> np.ndarray:
@@ -174,15 +203,16 @@ def parts_medial(boxes: list[Box], capsules: list[Capsule], count: int) -> np.nd
     return np.vstack(parts)
 
 
-def thin_part_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
-    """name -> () -> (mesh, reference) of the ``THIN_PARTS`` shapes (``parts_union``,
-    ``parts_medial``)."""
+def thin_part_shapes(table: dict | None = None) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
+    """name -> () -> (mesh, reference) of the ``THIN_PARTS`` shapes, or of ``table``'s
+    (``parts_union``, ``parts_medial``)."""
+    table = THIN_PARTS if table is None else table
 
     def make(name):
-        boxes, capsules = THIN_PARTS[name]
+        boxes, capsules = table[name]
         return parts_union(boxes, capsules), lambda n: parts_medial(boxes, capsules, n)
 
-    return {name: (lambda name=name: make(name)) for name in THIN_PARTS}
+    return {name: (lambda name=name: make(name)) for name in table}
 
 
 def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
@@ -287,10 +317,18 @@ def main(argv=None) -> None:
     p.add_argument(
         "--flip", type=float, default=0.0, help="the meshes with this share of their faces flipped (metrics.flip_faces)"
     )
+    p.add_argument(
+        "--assembled",
+        action="store_true",
+        help="the thin-part shapes' and the stick figure's (ASSEMBLIES) mesh input as their parts, each closed, "
+        "overlapping (parts_assembly), not their union (which still scores, and gives the bare samples)",
+    )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
     shapes = analytic_shapes() | thin_part_shapes() | character_shapes(args.character_faces)
+    assemblies = THIN_PARTS | ASSEMBLIES if args.assembled else {}
+    shapes |= thin_part_shapes(ASSEMBLIES) if args.assembled else {}
     if characters is None:
         print("(tools/characters.py not found: the characters are left out)", file=sys.stderr)
     names = args.shapes or list(shapes)
@@ -312,6 +350,9 @@ def main(argv=None) -> None:
         scanned_mesh = metrics.flip_faces(metrics.bumpy(mesh, args.noise, diagonal, args.seed), args.flip, args.seed)
         scanned = metrics.floaters(metrics.scatter(points, args.noise, diagonal, args.seed), args.floaters, args.seed)
         parts = count_parts(mesh)
+        if name in assemblies:  # the mesh input as overlapping parts; the union scores
+            scanned_mesh = parts_assembly(*assemblies[name])
+            scanned_mesh.apply_transform(t)
         for mode, data in (("mesh", scanned_mesh), ("bare", scanned)):
             start = time.perf_counter()
             options = SkeletonizeOptions(seed=args.seed, ignore_strays=not args.keep_strays)
