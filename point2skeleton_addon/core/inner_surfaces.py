@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .face_orientation import welded_corners
+from .face_orientation import side_counts, welded_corners
 
 SOURCES = 2000  # samples of the closed parts, at most (a stride), whose dipoles give the winding number
 QUERY_CHUNK = 256  # samples per block of the winding-number sum
@@ -26,15 +26,14 @@ MAX_BOXES = 256  # closed parts, at most, whose bounding boxes select the sample
 def face_parts(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """The part ``(F,)`` int64 of each face of a triangle mesh ``(V, 3)``, ``(F, 3)``: faces joined
     by shared corners (a triangle soup's welded by position), numbered from 0."""
-    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 
     corner = welded_corners(vertices, faces)
     nv = max(len(vertices), int(corner.max(initial=-1)) + 1)
-    rows, cols = corner[:, [0, 1]].ravel(), corner[:, [1, 2]].ravel()
-    graph = csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(nv, nv))
-    _, label = connected_components(graph, directed=True, connection="weak")
-    return np.unique(label[corner[:, 0]], return_inverse=True)[1].reshape(-1)
+    _, label = connected_components(side_counts(corner, nv), directed=True, connection="weak")
+    used = np.zeros(nv, dtype=np.int64)
+    used[label[corner[:, 0]]] = 1
+    return (np.cumsum(used) - 1)[label[corner[:, 0]]]  # numbered from 0 (vertices in no face take no number)
 
 
 def part_kinds(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray) -> np.ndarray:
