@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import warnings
 from contextlib import AbstractContextManager
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from .neighbours import Neighbours
 from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
-from .orient import orient_normals
+from .orient import given_sign_agreement, orient_normals
 from .power_links import part_labels, sample_graph
 from .prepare import PreparedInput, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
@@ -33,6 +34,8 @@ SURFACE_SAMPLES_PER_INPUT_POINT = 4
 MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
+UNORIENTED = 0.53  # given normals whose signs agree with the estimate at fewer points than this are random
+# (a random sign agrees at 50 +- 1.1 % of 2000 points; the validation split's own normals at 54.8 % or more)
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
@@ -68,6 +71,11 @@ def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[n
     if isinstance(data, trimesh.PointCloud):
         return np.asarray(data.vertices), normals
     return data, normals
+
+
+def _sampled(data, options: SkeletonizeOptions) -> bool:
+    """Whether ``_as_points`` samples ``data``'s surface (a mesh's faces give its normals)."""
+    return len(getattr(data, "faces", ())) > 0 and not options.vertices_only
 
 
 def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
@@ -127,7 +135,7 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
     )
 
 
-def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
+def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals``; warns (``OrientationWarning``)
     when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare
@@ -135,8 +143,23 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
     projected onto its local quadrics and oriented again, and the cloud carries its noise
     (``denoise``). Given normals (a mesh's) are kept unless the points scatter by more than
     ``denoise.GIVEN_NOISY`` spacings (a scanned mesh): then the points are projected and take
-    their own axes, signed by the given normals (``denoise.resurface``).
-    ``near``: the prepared points' nearest-neighbour search."""
+    their own axes, signed by the given normals (``denoise.resurface``). Normals given with a
+    point cloud (not ``trusted``, as a mesh's faces are) whose signs agree with the estimated
+    orientation at fewer than ``UNORIENTED`` of the points were never oriented: they are left
+    out, with a warning, and the cloud is oriented as a bare one
+    (``orient.given_sign_agreement``). ``near``: the prepared points' nearest-neighbour search."""
+    found = None
+    if prep.normals is not None and not trusted:
+        agreement, found = given_sign_agreement(prep.points, prep.normals, near)
+        if agreement < UNORIENTED:
+            warnings.warn(
+                f"the normals given with the points are not oriented: their signs agree with the surface's "
+                f"estimated orientation at only {agreement:.0%} of the points, as random signs do; they were "
+                "left out and the normals estimated",
+                OrientationWarning,
+                stacklevel=3,
+            )
+            prep = replace(prep, normals=None)
     if prep.normals is not None:
         noise, spacing = point_noise(prep.points, near, prep.normals)
         if noise <= GIVEN_NOISY * spacing:
@@ -144,7 +167,7 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours) -> OrientedCloud:
         points, near, normals = resurface(prep.points, near, prep.normals)  # a scanned mesh: bumpy facets
         return OrientedCloud.from_arrays(points, normals, near, noise=noise)
     points = prep.points
-    found = orient_normals(points, near)
+    found = found if found is not None else orient_normals(points, near)
     noise, spacing = point_noise(points, near, found.normals)
     if noise > NOISY * spacing:  # a scan's scatter: the refinement runs on the points projected onto their surface
         points, near = project(points, near, found.normals)
@@ -228,7 +251,7 @@ def skeletonize(
             with timed(timings, "network"):
                 centers, radii = _part_spheres(network, prep, n, options.seed, near)
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, near)
+                cloud = _oriented_cloud(prep, near, trusted=_sampled(data, options))
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),

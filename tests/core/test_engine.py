@@ -1,5 +1,7 @@
 """The bundled model end to end, asserting on geometry."""
 
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
@@ -178,3 +180,24 @@ def test_a_scan_with_floaters_is_skeletonized_as_without_them(capsule):
     assert dist.max() < 0.25 / 2 and np.ptp(skel.centers[:, 0]) > 1.2
     kept = skeletonize(noisy, options=SkeletonizeOptions(seed=0, ignore_strays=False))
     assert np.median(_axis_distance(kept.centers, [-0.8, 0, 0], [0.8, 0, 0])) > 0.2
+
+
+def test_unoriented_normals_are_left_out_and_the_cloud_oriented_as_a_bare_one():
+    """Normals whose signs were never oriented (half flipped at random, as a plain PCA estimate
+    leaves them) are worse than none: a warning says they were left out, and the skeleton is the
+    bare cloud's. Oriented normals are used as they are, without a warning."""
+    mesh = capsule_mesh()
+    points, face = trimesh.sample.sample_surface(mesh, 3000, seed=0)
+    normals = mesh.face_normals[face]
+    signs = np.where(np.random.default_rng(0).random(len(points)) < 0.5, -1.0, 1.0)[:, None]
+    options = SkeletonizeOptions(seed=0)
+    with pytest.warns(UserWarning, match="normals given with the points are not oriented"):
+        skel = skeletonize(points, normals * signs, options)
+    bare = skeletonize(points, None, options)
+    assert np.array_equal(skel.centers, bare.centers) and np.array_equal(skel.edges, bare.edges)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        oriented = skeletonize(points, normals, options)
+    assert not np.array_equal(oriented.centers, bare.centers)  # the given normals were used
+    dist = _axis_distance(oriented.centers, [-0.8, 0, 0], [0.8, 0, 0])
+    assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2
