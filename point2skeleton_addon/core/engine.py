@@ -34,8 +34,8 @@ SURFACE_SAMPLES_PER_INPUT_POINT = 4
 MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
-UNORIENTED = 0.53  # given normals whose signs agree with the estimate at fewer points than this are random
-# (a random sign agrees at 50 +- 1.1 % of 2000 points; the validation split's own normals at 54.8 % or more)
+UNORIENTED = 0.58  # given normals whose signs agree with the estimate at fewer points than this are random
+# (random signs agree at 48-51 % of the test characters' points; the validation split's own normals at 63.6 % or more)
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)

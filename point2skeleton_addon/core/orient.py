@@ -79,6 +79,8 @@ HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbou
 SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
 OWN_VOTE = 0.3  # the point's own vote added to the solved field before its sign is taken
 GIVEN_AXIS = 0.7  # |cos| between a given normal and the estimate above which their signs are compared
+GIVEN_CONFIDENT = 0.3  # the estimate's confidence from which its sign is compared with a given one
+GIVEN_COMPARED = 0.5  # share of the points compared, at least, for the given signs to be judged
 
 
 @dataclass
@@ -262,11 +264,16 @@ def orient_normals(
 def given_sign_agreement(points: np.ndarray, normals: np.ndarray, near: Neighbours) -> tuple[float, Orientation]:
     """How consistently the unit ``normals`` ``(P, 3)`` given with points ``(P, 3)`` (their
     search ``near``) are oriented: the share of the points whose given sign agrees with
-    ``orient_normals``' estimate, of those where the two axes agree (``GIVEN_AXIS``), and the
-    estimate. Unoriented normals (random signs) agree at about half the points (50 +- 1.1 % of
-    2000); the validation split's own normals at 54.8 % or more (ShapeNet's one-polygon sheets
-    and flipped faces), 99.3 % for the median shape."""
+    ``orient_normals``' estimate, of those where the estimate is confident (``GIVEN_CONFIDENT``)
+    and the two axes agree (``GIVEN_AXIS``), and the estimate. Unoriented normals (random signs)
+    agree at about half of them (the test characters: 48-51 %); the validation split's own normals
+    at 63.6 % or more, 99.4 % for the median shape. 1.0 (nothing to go against them) where fewer
+    than ``GIVEN_COMPARED`` of the points are compared: the estimate is in doubt on most of an
+    open sheet's points (81-100 %) and of a shape of thin parts', while on the test characters
+    87-96 % of the points are compared."""
     found = orient_normals(points, near)
     cos = (found.normals * np.asarray(normals, np.float64)).sum(1)
-    axis = np.abs(cos) > GIVEN_AXIS
-    return float((cos[axis] > 0).sum() / max(axis.sum(), 1)), found
+    compared = (np.abs(cos) > GIVEN_AXIS) & (found.confidence >= GIVEN_CONFIDENT)
+    if compared.sum() < GIVEN_COMPARED * len(cos):
+        return 1.0, found
+    return float((cos[compared] > 0).mean()), found

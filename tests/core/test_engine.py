@@ -201,3 +201,15 @@ def test_unoriented_normals_are_left_out_and_the_cloud_oriented_as_a_bare_one():
     assert not np.array_equal(oriented.centers, bare.centers)  # the given normals were used
     dist = _axis_distance(oriented.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2
+
+
+def test_an_open_sheets_oriented_normals_are_kept():
+    """A wavy open sheet with its normals all to one side: the bare estimate is in doubt on most of
+    its points (both sides are seen), so it does not judge the given signs: no warning."""
+    xy = np.random.default_rng(0).uniform(-1, 1, (3000, 2))
+    points = np.column_stack([xy, 0.2 * np.sin(3 * xy[:, 0])])
+    normals = np.column_stack([-0.6 * np.cos(3 * xy[:, 0]), np.zeros(3000), np.ones(3000)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        skel = skeletonize(points, normals / np.linalg.norm(normals, axis=1, keepdims=True), SkeletonizeOptions(seed=0))
+    assert np.abs(skel.centers[:, 2] - 0.2 * np.sin(3 * skel.centers[:, 0])).max() < 0.01  # on the sheet
