@@ -131,6 +131,31 @@ def test_a_mesh_with_faces_wound_the_wrong_way_gets_the_skeleton_of_one_wound_ri
     np.testing.assert_allclose(again, good, atol=1e-6)
 
 
+def test_an_object_of_overlapping_parts_gets_the_skeleton_of_their_union(scene):
+    """Two long capsules (UV spheres scaled along their axes) crossing in a plus, joined into one
+    object as separate closed parts, each running through the other: the parts of each surface
+    inside the other are left out, and the skeleton is two curves on the two axes, not a sheet of
+    triangles across the crossing."""
+    made = []
+    for rotation in ((0.0, 0.0, 0.0), (0.0, 0.0, np.pi / 2)):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=0.5, rotation=rotation)
+        obj = bpy.context.active_object
+        obj.scale = (2.0, 0.3, 0.3)
+        bpy.ops.object.transform_apply(rotation=True, scale=True)
+        made.append(obj)
+    select(*made)
+    bpy.context.view_layer.objects.active = made[0]
+    bpy.ops.object.join()
+    plus = bpy.context.active_object
+    plus.name = "plus"
+    select(plus)
+    assert _run() == {"FINISHED"}
+    centers, _ = skeleton_arrays(bpy.data.objects["plus_skeleton"])
+    off_axis = np.minimum(np.abs(centers[:, 1]), np.abs(centers[:, 0]))  # distance from the nearer axis, in xy
+    assert np.median(off_axis) < 0.01 and off_axis.max() < 0.1 and np.abs(centers[:, 2]).max() < 0.05
+    assert len(bpy.data.objects["plus_skeleton"].data.polygons) < 10  # with the inner surfaces: 54 triangles
+
+
 def test_a_scanned_cloud_with_floaters_is_skeletonized_without_them(scene, capfd):
     """A scanned cloud (a vertex-only mesh, as a scan's PLY imports) with three floaters far from
     it: the operator finishes, warns that it ignored them, and the skeleton lies on the capsule's
