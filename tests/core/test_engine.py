@@ -189,12 +189,15 @@ def test_unoriented_normals_are_left_out_and_the_cloud_oriented_as_a_bare_one():
     mesh = capsule_mesh()
     points, face = trimesh.sample.sample_surface(mesh, 3000, seed=0)
     normals = mesh.face_normals[face]
-    signs = np.where(np.random.default_rng(0).random(len(points)) < 0.5, -1.0, 1.0)[:, None]
     options = SkeletonizeOptions(seed=0)
-    with pytest.warns(UserWarning, match="normals given with the points are not oriented"):
-        skel = skeletonize(points, normals * signs, options)
     bare = skeletonize(points, None, options)
-    assert np.array_equal(skel.centers, bare.centers) and np.array_equal(skel.edges, bare.edges)
+    # seed 0 draws what trimesh drew to pick each sample's face: the signs come in patches, as a
+    # failed orientation leaves them; seed 1: each point's own
+    for seed in (0, 1):
+        signs = np.where(np.random.default_rng(seed).random(len(points)) < 0.5, -1.0, 1.0)[:, None]
+        with pytest.warns(UserWarning, match="normals given with the points are not oriented"):
+            skel = skeletonize(points, normals * signs, options)
+        assert np.array_equal(skel.centers, bare.centers) and np.array_equal(skel.edges, bare.edges)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         oriented = skeletonize(points, normals, options)
