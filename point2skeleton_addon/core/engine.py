@@ -34,8 +34,9 @@ SURFACE_SAMPLES_PER_INPUT_POINT = 4
 MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
-UNORIENTED = 0.58  # given normals whose signs agree with the estimate at fewer points than this are random
-# (random signs agree at 48-51 % of the test characters' points; the validation split's own normals at 63.6 % or more)
+UNORIENTED = 0.08  # given signs agreeing with the estimate at a share this near a half are random
+# (random signs agree at 48-51 % of the test characters' points; the validation split's own normals at 63.6 % or more;
+# normals all inwards agree nowhere and are kept: the refinement turns them all)
 
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch threads during a call (tools/bench.py --busy)
@@ -145,13 +146,13 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True)
     ``denoise.GIVEN_NOISY`` spacings (a scanned mesh): then the points are projected and take
     their own axes, signed by the given normals (``denoise.resurface``). Normals given with a
     point cloud (not ``trusted``, as a mesh's faces are) whose signs agree with the estimated
-    orientation at fewer than ``UNORIENTED`` of the points were never oriented: they are left
-    out, with a warning, and the cloud is oriented as a bare one
+    orientation at a share of the points within ``UNORIENTED`` of a half were never oriented:
+    they are left out, with a warning, and the cloud is oriented as a bare one
     (``orient.given_sign_agreement``). ``near``: the prepared points' nearest-neighbour search."""
     found = None
     if prep.normals is not None and not trusted:
         agreement, found = given_sign_agreement(prep.points, prep.normals, near)
-        if agreement < UNORIENTED:
+        if abs(agreement - 0.5) < UNORIENTED:
             warnings.warn(
                 f"the normals given with the points are not oriented: their signs agree with the surface's "
                 f"estimated orientation at only {agreement:.0%} of the points, as random signs do; they were "

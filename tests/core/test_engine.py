@@ -201,7 +201,9 @@ def test_unoriented_normals_are_left_out_and_the_cloud_oriented_as_a_bare_one():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         oriented = skeletonize(points, normals, options)
+        inwards = skeletonize(points, -normals, options)  # consistent, all inwards: turned, not left out
     assert not np.array_equal(oriented.centers, bare.centers)  # the given normals were used
+    assert np.array_equal(inwards.centers, oriented.centers)
     dist = _axis_distance(oriented.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2
 
