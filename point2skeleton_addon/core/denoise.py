@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .neighbours import Neighbours
+from .neighbours import SPACING_RANK, Neighbours
 from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
-from .orient import SPACING_RANK, axes
+from .orient import axes
 
 NEIGHBOURS = 16
 SAME_SIDE = 0.5  # a neighbour whose normal is within 60 degrees of the point's is on its side
@@ -79,7 +79,7 @@ def quadric_fits(
 def point_noise(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tuple[float, float]:
     """The estimated standard deviation of the points' scatter off their surface (0 where too
     few points have a quadric) and the median point spacing (distance to the
-    ``orient.SPACING_RANK``-th nearest, as the orientation reads it), both in the points' units;
+    ``neighbours.SPACING_RANK``-th nearest, as the orientation reads it), both in the points' units;
     ``normals`` ``(P, 3)`` oriented."""
     _, distance = near.first(SPACING_RANK + 1)
     spacing = float(np.median(distance[:, min(SPACING_RANK, distance.shape[1] - 1)]))

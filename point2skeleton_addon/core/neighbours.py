@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
 NEIGHBOURS = 16  # each point and its 15 nearest: what orient and the opposite-wall search read (sample_graph and
 # point_areas read the first 9)
+SPACING_RANK = 8  # a point's spacing is the distance to its 8th nearest (orient, denoise, the strays of prepare)
 
 
 @dataclass(frozen=True)

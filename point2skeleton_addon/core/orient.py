@@ -55,12 +55,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .neighbours import Neighbours
+from .neighbours import SPACING_RANK, Neighbours
 from .occlusion import cell_size, image_axes, view_directions
 from .orient_head import OrientHead, bundled_head
 
 NEIGHBOURS = 16
-SPACING_RANK = 8  # the local spacing is the distance to the 8th nearest point
 TUBE_RATIO = 0.1  # smallest / middle spread above this, and an offset of TUBE_OFFSET: a thin tube
 TUBE_OFFSET = 0.3  # local spacings
 LAPLACE_OFFSET = 0.5  # local spacings of offset from the centroid that make the offset the axis

@@ -9,6 +9,7 @@ import numpy as np
 
 from .errors import InputError
 from .geometry import ZERO_EXTENT, nonfinite_rows, unitize
+from .neighbours import SPACING_RANK
 from .numpy_ops import farthest_first_order
 
 MIN_POINTS = 4
@@ -22,7 +23,6 @@ STRAY_RADIUS = 5.0
 STRAY_NEIGHBOURS = 2
 STRAY_SHARE = 0.02
 STRAY_POOL = 4000  # points searched, at most (a stride of a larger input); those far outside them are strays too
-SPACING_RANK = 8
 SPACING_SAMPLE = 1000  # points (a stride of the pool) whose distance to their 8th nearest gives the spacing
 
 
