@@ -60,23 +60,19 @@ class OrientationWarning(UserWarning):
     """A bare cloud's normals could not be oriented with confidence; the skeleton may be poor."""
 
 
-def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
+def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None, bool]:
     """``(M, 3)`` points and their normals (or None) from points or a trimesh geometry
-    (surface-sampled, with face normals, when it has faces)."""
+    (surface-sampled, with face normals, when it has faces), and whether they were sampled so
+    (then the normals are the faces', not given with the points)."""
     import trimesh
 
     if isinstance(data, trimesh.Trimesh):
         if len(data.faces) and not vertices_only:
-            return sample_surface(data.vertices, data.faces, SURFACE_SAMPLES_PER_INPUT_POINT * k, seed=seed)
-        return np.asarray(data.vertices), normals
+            return *sample_surface(data.vertices, data.faces, SURFACE_SAMPLES_PER_INPUT_POINT * k, seed=seed), True
+        return np.asarray(data.vertices), normals, False
     if isinstance(data, trimesh.PointCloud):
-        return np.asarray(data.vertices), normals
-    return data, normals
-
-
-def _sampled(data, options: SkeletonizeOptions) -> bool:
-    """Whether ``_as_points`` samples ``data``'s surface (a mesh's faces give its normals)."""
-    return len(getattr(data, "faces", ())) > 0 and not options.vertices_only
+        return np.asarray(data.vertices), normals, False
+    return data, normals, False
 
 
 def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
@@ -229,7 +225,7 @@ def skeletonize(
         cfg = network.config
         n = options.network_spheres(cfg.skeletal_points)
         with timed(timings, "prepare"):
-            raw, raw_normals = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
+            raw, raw_normals, sampled = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
             prep = prepare_points(
                 raw,
                 cfg.input_points,
@@ -252,7 +248,7 @@ def skeletonize(
             with timed(timings, "network"):
                 centers, radii = _part_spheres(network, prep, n, options.seed, near)
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, near, trusted=_sampled(data, options))
+                cloud = _oriented_cloud(prep, near, trusted=sampled)
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),
