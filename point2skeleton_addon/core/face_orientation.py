@@ -33,10 +33,7 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, i
     corner = welded_corners(vertices, f)
     if not len(f) or side_counts(corner, nv).data.max() <= 1:  # no side traversed twice the same way
         return f, 0
-    directed = corner[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3F, 2): face i's sides at rows 3i..3i+2
-    key = np.sort(directed, axis=1) @ np.array([nv, 1])
-    order = np.argsort(key, kind="stable")
-    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    directed, order, start, count = side_groups(corner, nv)
     pair = start[count == 2]  # manifold edges: two sides, at order[pair] and order[pair + 1]
     a, b = order[pair], order[pair + 1]
     same = directed[a, 0] == directed[b, 0]  # traversed the same way: the two faces disagree
@@ -87,3 +84,14 @@ def side_counts(corner: np.ndarray, vertices: int):
 
     a, b = corner.ravel(), corner[:, [1, 2, 0]].ravel()
     return csr_matrix((np.ones(len(a), np.int32), (a, b)), shape=(vertices, vertices))  # duplicates summed
+
+
+def side_groups(corner: np.ndarray, vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The sides ``(3F, 2)`` of faces ``(F, 3)`` over ``vertices`` (face i's at rows 3i..3i+2),
+    grouped by undirected edge: the sides' order sorted by edge ``(3F,)``, and each group's first
+    position in that order and its size ``(E,)`` (2 for a manifold edge)."""
+    directed = corner[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = np.sort(directed, axis=1) @ np.array([vertices, 1])
+    order = np.argsort(key, kind="stable")
+    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    return directed, order, start, count

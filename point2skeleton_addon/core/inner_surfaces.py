@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .face_orientation import side_counts, welded_corners
+from .face_orientation import side_counts, side_groups, welded_corners
 
 SOURCES = 2000  # samples of the closed parts, at most (a stride), whose dipoles give the winding number
 QUERY_CHUNK = 256  # samples per block of the winding-number sum
@@ -44,9 +44,10 @@ def part_kinds(vertices: np.ndarray, faces: np.ndarray, part: np.ndarray) -> np.
     corner = welded_corners(vertices, f)
     nv = max(len(vertices), int(corner.max(initial=-1)) + 1)
     parts = int(part.max(initial=-1)) + 1
-    sides = np.sort(corner[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1) @ np.array([nv, 1])
-    _, inverse, count = np.unique(sides, return_inverse=True, return_counts=True)
-    open_face = (count[inverse.reshape(-1)] != 2).reshape(-1, 3).any(1)
+    _, order, _, count = side_groups(corner, nv)
+    faces_on_edge = np.empty(len(order), np.int64)
+    faces_on_edge[order] = np.repeat(count, count)  # each side's edge: how many sides it has
+    open_face = (faces_on_edge != 2).reshape(-1, 3).any(1)
     closed = np.bincount(part, weights=open_face, minlength=parts) == 0
     v = np.asarray(vertices, np.float64)
     volume = np.bincount(part, weights=np.linalg.det(v[f]) / 6, minlength=parts)
