@@ -171,25 +171,27 @@ ASSEMBLIES: dict[str, tuple[list[Box], list[Capsule]]] = {
 }
 
 
-def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
-    """The watertight union (manifold3d) of axis-aligned boxes and capsules."""
-    from manifold3d import Manifold, OpType
-
-    solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
-    for a, b, r in capsules:
-        solids += capsule_solids(np.array([[a, b]], float), r, 32)
-    return _from_manifold(Manifold.batch_boolean(solids, OpType.Add))
-
-
-def parts_assembly(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
-    """The same parts as ``parts_union``, each a closed mesh of its own, overlapping where they
-    join (as a CAD assembly or a kitbashed model gives them): one mesh, not their union."""
+def part_solids(boxes: list[Box], capsules: list[Capsule]) -> list:
+    """The manifold3d solids of axis-aligned boxes and capsules, one each."""
     from manifold3d import Manifold
 
     solids = [Manifold.cube(tuple(e), center=True).translate(tuple(c)) for c, e in boxes]
     for a, b, r in capsules:
         solids += capsule_solids(np.array([[a, b]], float), r, 32)
-    return trimesh.util.concatenate([_from_manifold(m) for m in solids])
+    return solids
+
+
+def parts_union(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
+    """The watertight union (manifold3d) of axis-aligned boxes and capsules."""
+    from manifold3d import Manifold, OpType
+
+    return _from_manifold(Manifold.batch_boolean(part_solids(boxes, capsules), OpType.Add))
+
+
+def parts_assembly(boxes: list[Box], capsules: list[Capsule]) -> trimesh.Trimesh:
+    """The same parts as ``parts_union``, each a closed mesh of its own, overlapping where they
+    join (as a CAD assembly or a kitbashed model gives them): one mesh, not their union."""
+    return trimesh.util.concatenate([_from_manifold(m) for m in part_solids(boxes, capsules)])
 
 
 def parts_medial(boxes: list[Box], capsules: list[Capsule], count: int) -> np.ndarray:
