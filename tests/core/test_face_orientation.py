@@ -1,5 +1,6 @@
 """Faces wound against their neighbours are turned to match (``core.face_orientation``)."""
 
+import metrics
 import numpy as np
 import pytest
 import trimesh
@@ -9,12 +10,11 @@ from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.face_orientation import orient_faces
 
 
-def _flip_some(faces: np.ndarray, share: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``faces`` with a random ``share`` of them wound the other way, and which."""
-    flipped = np.random.default_rng(seed).random(len(faces)) < share
-    out = np.array(faces, np.int64)
-    out[flipped] = out[flipped][:, ::-1]
-    return out, flipped
+def _flip_some(vertices: np.ndarray, faces: np.ndarray, share: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``faces`` with a random ``share`` of them wound the other way (``metrics.flip_faces``), and which."""
+    faces = np.asarray(faces, np.int64)
+    out = np.asarray(metrics.flip_faces(trimesh.Trimesh(vertices, faces, process=False), share, seed).faces)
+    return out, (out != faces).any(1)
 
 
 def _normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -32,7 +32,7 @@ def test_a_consistent_mesh_is_left_as_it_is():
 @pytest.mark.parametrize("share", [0.1, 0.4])
 def test_the_faces_wound_against_their_neighbours_are_turned(share):
     mesh = capsule_mesh()
-    faces, flipped = _flip_some(mesh.faces, share)
+    faces, flipped = _flip_some(mesh.vertices, mesh.faces, share)
     fixed, turned = orient_faces(mesh.vertices, faces)
     assert turned == flipped.sum()
     assert (np.einsum("ij,ij->i", _normals(mesh.vertices, fixed), mesh.face_normals) > 0.99).all()
@@ -41,7 +41,7 @@ def test_the_faces_wound_against_their_neighbours_are_turned(share):
 def test_a_triangle_soup_is_read_welded():
     """Each face with its own three corners (an STL's soup): adjacency by position."""
     mesh = capsule_mesh()
-    faces, flipped = _flip_some(mesh.faces, 0.2)
+    faces, flipped = _flip_some(mesh.vertices, mesh.faces, 0.2)
     soup = np.asarray(mesh.vertices)[faces].reshape(-1, 3)
     fixed, turned = orient_faces(soup, np.arange(len(soup)).reshape(-1, 3))
     assert turned == flipped.sum()
@@ -57,7 +57,7 @@ def test_each_patch_keeps_its_majority_winding():
     inner_faces = np.asarray(inner.faces)[:, ::-1] + len(outer.vertices)  # wound into the cavity
     vertices = np.vstack([outer.vertices, inner.vertices])
     modelled = np.vstack([outer.faces, inner_faces])
-    faces, flipped = _flip_some(modelled, 0.1)
+    faces, flipped = _flip_some(vertices, modelled, 0.1)
     fixed, turned = orient_faces(vertices, faces)
     assert turned == flipped.sum() and np.array_equal(fixed, modelled)
 
@@ -82,7 +82,7 @@ def test_a_mesh_with_flipped_faces_gets_the_skeleton_of_the_mesh_wound_right():
     """A tenth of the capsule's faces flipped: a warning counts them, and the skeleton is the
     consistent mesh's (with them as they were: a body of triangles, few centers on the axis)."""
     mesh = capsule_mesh()
-    faces, flipped = _flip_some(mesh.faces, 0.1)
+    faces, flipped = _flip_some(mesh.vertices, mesh.faces, 0.1)
     bad = trimesh.Trimesh(mesh.vertices, faces, process=False)
     with pytest.warns(UserWarning, match=f"{flipped.sum()} of {len(faces)} faces are wound against"):
         skel = skeletonize(bad, options=SkeletonizeOptions(seed=0))
