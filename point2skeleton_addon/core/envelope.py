@@ -27,6 +27,7 @@ each only where the surface stays a closed 2-manifold, no triangle turns over an
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 import trimesh
@@ -559,6 +560,10 @@ def envelope(
         raise ValueError(f"resolution must be 0..{MAX_RESOLUTION}, got {resolution}")
     if not edge_fraction >= 0:
         raise ValueError(f"edge_fraction must be >= 0, got {edge_fraction}")
+    # built about the skeleton's middle and moved back: far from the origin (a georeferenced scan)
+    # the hulls and the union would lose the digits that the offset takes up
+    origin = (skel.centers.min(0) + skel.centers.max(0)) / 2
+    skel = replace(skel, centers=skel.centers - origin)
     if not watertight:
         verts, faces, offset = [], [], 0
         for v, tris in _primitive_meshes(skel, resolution, edge_fraction):
@@ -566,7 +571,7 @@ def envelope(
             verts.append(v.reshape(-1, 3))
             faces.append((tris[None] + offset + n * np.arange(p)[:, None, None]).reshape(-1, 3))
             offset += p * n
-        return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+        return trimesh.Trimesh(np.concatenate(verts) + origin, np.concatenate(faces), process=False)
 
     import manifold3d
 
@@ -583,7 +588,7 @@ def envelope(
         v, f = weld(
             np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts, dtype=np.int64), WELD_FRACTION * diag
         )
-    return trimesh.Trimesh(v, f, process=False)
+    return trimesh.Trimesh(v + origin, f, process=False)
 
 
 def _round_cone_distance(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +14,29 @@ INPUT_FORMATS = (".ply", ".obj", ".off", ".xyz", ".npy")
 ENVELOPE_FORMATS = (".ply", ".obj", ".stl")
 
 
-def _split_columns(table: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """``(M, 3)`` points and, for a table of 6 or more columns, ``(M, 3)`` normals from columns 3-5."""
-    if table.ndim == 2 and table.shape[1] >= 6:
-        return table[:, :3], table[:, 3:6]
-    return table, None
+UNIT_TOLERANCE = 0.05  # a column triple whose rows' lengths are within this of 1 holds unit normals
+UNIT_SHARE = 0.99  # ... at this share of the rows, at least (colours, intensities and labels are not unit vectors)
+
+
+def _split_columns(table: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(M, 3)`` points (the first three columns) and ``(M, 3)`` normals: the first three
+    consecutive later columns whose rows are unit vectors (``x y z nx ny nz``, or
+    ``x y z r g b nx ny nz`` as scanning and photogrammetry tools write them), or None. Extra
+    columns without them (colours, intensities) are left out with a warning naming ``path``:
+    read as normals, a coloured cloud's skeleton lay half outside its shape."""
+    if table.ndim != 2 or table.shape[1] <= 3:
+        return table, None
+    points, width = table[:, :3], table.shape[1]
+    for start in range(3, width - 2):
+        length = np.linalg.norm(np.asarray(table[:, start : start + 3], np.float64), axis=1)
+        if len(length) and (np.abs(length - 1) <= UNIT_TOLERANCE).mean() >= UNIT_SHARE:
+            return points, table[:, start : start + 3]
+    warnings.warn(
+        f"{path.name}: columns 4-{width} hold no unit normals (colours or intensities?): "
+        "read as points only, and their normals estimated",
+        stacklevel=3,
+    )
+    return points, None
 
 
 def _ply_normals(path: Path, count: int) -> np.ndarray | None:
@@ -37,8 +56,8 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     Returns ``(points, normals)``: points ``(M, 3)`` (or a wrong-shaped array, for the engine to
     report) and normals ``(M, 3)`` or None; or ``(mesh, None)`` with a ``trimesh.Trimesh`` when
     the file has faces (the engine takes a mesh's normals from its faces). Point normals come
-    from PLY ``nx ny nz`` properties, or from columns 4-6 of an ``.xyz`` file or an ``(M, 6)``
-    ``.npy`` array.
+    from PLY ``nx ny nz`` properties, or from the columns after ``x y z`` of an ``.xyz`` file or
+    an ``(M, C)`` ``.npy`` array that hold unit vectors (``_split_columns``).
 
     Raises:
         InputError: unknown suffix, missing, unreadable or empty file.
@@ -49,10 +68,9 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     normals = None
     try:
         if suffix == ".npy":
-            data, normals = _split_columns(np.load(path, allow_pickle=False))
+            data, normals = _split_columns(np.load(path, allow_pickle=False), path)
         elif suffix == ".xyz":
-            data, normals = _split_columns(np.loadtxt(path, ndmin=2, comments="#"))
-            data = data[:, :3]
+            data, normals = _split_columns(np.loadtxt(path, ndmin=2, comments="#"), path)
         else:
             data = trimesh.load(path, file_type=suffix[1:], force=None, process=False)
             if isinstance(data, trimesh.Scene):

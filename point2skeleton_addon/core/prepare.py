@@ -31,7 +31,8 @@ class PreparedInput:
     """K points ``(K, 3)`` float32 in the normalized frame (bounding box centered, longest side
     [-1, 1]); the first ``ordered`` are a farthest-point sample in sampling order. ``normals``:
     their outward unit normals ``(K, 3)`` float32, when the input had them.
-    ``world = points * scale + offset``."""
+    ``world = points * scale + offset``, in float64 (``offset`` ``(3,)`` float64): a scan in
+    georeferenced coordinates (hundreds of kilometres from its origin) keeps its millimetres."""
 
     points: np.ndarray
     offset: np.ndarray
@@ -40,7 +41,8 @@ class PreparedInput:
     normals: np.ndarray | None = None
 
     def to_world(self, xyz: np.ndarray) -> np.ndarray:
-        return (xyz * self.scale + self.offset).astype(np.float32)
+        """``(N, 3)`` float64 world coordinates of normalized ones ``(N, 3)``."""
+        return np.asarray(xyz, np.float64) * self.scale + self.offset
 
 
 def require_finite(a: np.ndarray, what: str) -> None:
@@ -182,7 +184,7 @@ def prepare_points(
     unit = None if normals is None else unitize(normals[sel]).astype(np.float32)
     return PreparedInput(
         points=np.ascontiguousarray(x[sel]),
-        offset=offset.astype(np.float32),
+        offset=offset,
         scale=scale,
         ordered=ordered,
         normals=unit,

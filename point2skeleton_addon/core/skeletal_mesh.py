@@ -22,7 +22,9 @@ def face_edges(faces: np.ndarray) -> np.ndarray:
 class SkeletalMesh:
     """Skeletal spheres connected by curve edges and sheet triangles, in world units.
 
-    centers ``(N, 3)`` float32, radii ``(N,)`` float32, edges ``(E, 2)`` int64 (1D curve segments
+    centers ``(N, 3)`` float64 (a scan in georeferenced coordinates, hundreds of kilometres from
+    its origin, keeps its millimetres; float32 would round them to decimetres), radii ``(N,)``
+    float32, edges ``(E, 2)`` int64 (1D curve segments
     that belong to no face), faces ``(F, 3)`` int64 (2D sheet triangles).
     """
 
@@ -32,7 +34,7 @@ class SkeletalMesh:
     faces: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
 
     def __post_init__(self) -> None:
-        self.centers = np.asarray(self.centers, dtype=np.float32).reshape(-1, 3)
+        self.centers = np.asarray(self.centers, dtype=np.float64).reshape(-1, 3)
         self.radii = np.asarray(self.radii, dtype=np.float32).reshape(-1)
         self.edges = np.asarray(self.edges, dtype=np.int64).reshape(-1, 2)
         self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
@@ -91,7 +93,7 @@ class SkeletalMesh:
 def _write_obj(s: SkeletalMesh, path: Path) -> None:
     with open(path, "w") as f:
         f.write("# Point2Skeleton skeletal mesh: v x y z radius\n")
-        np.savetxt(f, np.column_stack([s.centers, s.radii]), fmt="v %.7g %.7g %.7g %.7g")
+        np.savetxt(f, np.column_stack([s.centers, s.radii]), fmt="v %.15g %.15g %.15g %.7g")
         if len(s.edges):
             np.savetxt(f, s.edges + 1, fmt="l %d %d")
         if len(s.faces):
@@ -113,7 +115,7 @@ def _read_obj(path: Path) -> SkeletalMesh:
 def _write_ply(s: SkeletalMesh, path: Path) -> None:
     from plyfile import PlyData, PlyElement
 
-    vert = np.empty(len(s.centers), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("radius", "f4")])
+    vert = np.empty(len(s.centers), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("radius", "f4")])
     vert["x"], vert["y"], vert["z"] = s.centers.T
     vert["radius"] = s.radii
     edge = np.empty(len(s.edges), dtype=[("vertex1", "i4"), ("vertex2", "i4")])

@@ -6,6 +6,7 @@ import pytest
 import trimesh
 from shapes import ROOT, capsule_mesh, capsule_points, mesh_samples
 
+from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.cli import main
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
@@ -109,6 +110,30 @@ def test_point_normals_are_read_from_ply_xyz_and_npy(tmp_path):
     assert read_geometry(tmp_path / "bare.npy")[1] is None
     mesh, none = read_geometry(_write_box(tmp_path))
     assert isinstance(mesh, trimesh.Trimesh) and none is None
+
+
+def test_colour_columns_are_not_read_as_normals(tmp_path):
+    """``x y z r g b`` (a photogrammetry export) is a bare cloud, with a warning naming the
+    file; ``x y z r g b nx ny nz`` has its normals after the colours. Read as normals, the
+    colours put half of a capsule's centers outside it."""
+    from point2skeleton_addon.core.io import read_geometry
+
+    pts, normals = _capsule_with_normals(2000)
+    rgb = np.random.default_rng(0).integers(40, 220, (len(pts), 3)).astype(float)
+    np.savetxt(tmp_path / "rgb.xyz", np.hstack([pts, rgb]), fmt="%.6f")
+    np.save(tmp_path / "rgb01.npy", np.hstack([pts, rgb / 255]))
+    np.savetxt(tmp_path / "rgbn.xyz", np.hstack([pts, rgb, normals]), fmt="%.6f")
+    for name in ("rgb.xyz", "rgb01.npy"):
+        with pytest.warns(UserWarning, match=rf"{name}: columns 4-6 hold no unit normals"):
+            data, got = read_geometry(tmp_path / name)
+        assert got is None
+        np.testing.assert_allclose(data, pts, atol=1e-6)
+    data, got = read_geometry(tmp_path / "rgbn.xyz")
+    np.testing.assert_allclose(got, normals, atol=1e-5)
+    with pytest.warns(UserWarning):
+        skel = skeletonize(*read_geometry(tmp_path / "rgb.xyz"))
+    axis = np.linalg.norm(skel.centers[:, 1:], axis=1)  # the capsule's axis is x, its radius 0.25
+    assert np.median(axis) < 0.05 and axis.max() < 0.25
 
 
 def _write_box(tmp_path):

@@ -27,7 +27,7 @@ def test_capsule_spheres_lie_on_the_axis_with_the_capsule_radius(capsule_skeleto
     assert isinstance(s, SkeletalMesh)
     # the network's 100 spheres and a few more where they leave the surface uncovered, less the spurs
     # beside the axis (curves.prune_spurs): one curve
-    assert s.centers.dtype == np.float32 and 20 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
+    assert s.centers.dtype == np.float64 and 20 <= len(s.centers) <= 125 and s.radii.shape == (len(s.centers),)
     assert len(s.edges) == len(s.centers) - 1 and not len(s.faces)
     dist = _axis_distance(s.centers, [-0.8, 0, 0], [0.8, 0, 0])
     assert np.median(dist) < 0.04 and dist.max() < 0.25 / 2  # on the axis (r = 0.25)
@@ -108,6 +108,29 @@ def test_results_follow_the_input_frame_and_units(capsule):
     np.testing.assert_allclose(b.centers, a.centers * 30.0 + [100, -5, 7], atol=1e-2)
     np.testing.assert_allclose(b.radii, a.radii * 30.0, rtol=1e-3, atol=1e-3)
     assert np.array_equal(a.faces, b.faces) and np.array_equal(a.edges, b.edges)
+
+
+GEOREFERENCED = np.array([512_000.0, 5_420_000.0, 310.0])  # metres: a scan in UTM coordinates
+
+
+def test_a_scan_in_georeferenced_coordinates_keeps_its_geometry(capsule, tmp_path):
+    """A capsule 1.6 m long placed 5420 km from the origin, as a scan's UTM coordinates put it:
+    in float32 the centers would round to 0.5 m, a third of the capsule. The skeleton is the one
+    near the origin (within a centimetre: the points' last bits round differently, which moves
+    a few tie-breaks), and its files and envelope keep it."""
+    from point2skeleton_addon.core import envelope
+
+    near, far = skeletonize(capsule), skeletonize(capsule + GEOREFERENCED)
+    moved = far.centers - GEOREFERENCED
+    assert _axis_distance(moved, [-0.8, 0, 0], [0.8, 0, 0]).max() < 0.25 / 2 and np.ptp(moved[:, 0]) > 1.2
+    gap = np.linalg.norm(moved[:, None] - near.centers[None], axis=-1)
+    assert max(gap.min(0).max(), gap.min(1).max()) < 0.01  # metres
+    for suffix in (".npz", ".ply", ".obj"):
+        back = SkeletalMesh.load(far.save(tmp_path / f"far{suffix}"))
+        np.testing.assert_allclose(back.centers, far.centers, rtol=0, atol=1e-6)
+    env_near, env_far = envelope(near), envelope(far)
+    assert env_far.is_watertight and env_far.volume == pytest.approx(env_near.volume, rel=1e-3)
+    np.testing.assert_allclose(env_far.bounds - GEOREFERENCED, env_near.bounds, atol=1e-3)
 
 
 def test_fewer_skeletal_points():

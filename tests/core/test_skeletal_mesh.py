@@ -23,7 +23,7 @@ def test_round_trip(tmp_path, skel, suffix):
 def test_npz_has_exactly_the_four_keys(tmp_path, skel):
     with np.load(skel.save(tmp_path / "s.npz")) as d:
         assert sorted(d.files) == ["centers", "edges", "faces", "radii"]
-        assert d["centers"].dtype == np.float32 and d["centers"].shape == (6, 3)
+        assert d["centers"].dtype == np.float64 and d["centers"].shape == (6, 3)
 
 
 def test_ply_has_a_radius_vertex_property(tmp_path, skel):
