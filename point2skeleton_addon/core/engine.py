@@ -89,7 +89,7 @@ def _predict(network: Network, points: np.ndarray, n: int) -> NetworkOutput:
 
 
 def _part_spheres(
-    network: Network, prep: PreparedInput, n: int, seed: int, near: Neighbours
+    network: Network, prep: PreparedInput, surface: PreparedInput, n: int, seed: int, near: Neighbours
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
@@ -98,10 +98,11 @@ def _part_spheres(
     in its own frame, with spheres in proportion to its share of the points, so that no part is
     starved; a smaller part is a speck of its nearest part (``power_links.part_labels``). An
     input of one part runs through the network once, as it is.
-    ``near``: the prepared points' nearest-neighbour search.
+    ``surface``: the prepared points without repeats (``PreparedInput.distinct``), which the
+    parts are found on; ``near``: their nearest-neighbour search.
     """
-    pairs, _ = sample_graph(prep.points, neighbours=near)
-    labels = part_labels(prep.points, pairs)
+    pairs, _ = sample_graph(surface.points, neighbours=near)
+    labels = part_labels(surface.points, pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     if len(parts) < 2:
         pred = _predict(network, prep.points, n)
@@ -110,7 +111,7 @@ def _part_spheres(
     total = sum(len(c) for c in parts)
     centers, radii = [], []
     for members in parts:
-        sub = prepare_points(prep.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
+        sub = prepare_points(surface.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
         share = min(cfg.skeletal_points, max(MIN_PART_SPHERES, round(n * len(members) / total)))
         part = _predict(network, sub.points, share)
         centers.append(sub.to_world(part.centers).astype(np.float64))
@@ -235,7 +236,8 @@ def skeletonize(
                 normals=raw_normals if options.refine else None,
                 ignore_strays=options.ignore_strays,
             )
-            near = Neighbours.of(prep.points) if options.refine else None  # shared by every stage below
+            surface = prep.distinct()  # the network takes K points; the refinement, the surface's
+            near = Neighbours.of(surface.points) if options.refine else None  # shared by every stage below
         if near is None:
             with timed(timings, "network"):
                 pred = _predict(network, prep.points, n)
@@ -246,9 +248,9 @@ def skeletonize(
                 skel = links.skeleton(centers, radii)
         else:
             with timed(timings, "network"):
-                centers, radii = _part_spheres(network, prep, n, options.seed, near)
+                centers, radii = _part_spheres(network, prep, surface, n, options.seed, near)
             with timed(timings, "orient"):
-                cloud = _oriented_cloud(prep, near, trusted=sampled)
+                cloud = _oriented_cloud(surface, near, trusted=sampled)
             skel = refine(centers, cloud, refinement, timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),
@@ -262,7 +264,8 @@ def oriented_normals(
     points: np.ndarray, options: SkeletonizeOptions = SkeletonizeOptions(), *, model_file: str | Path | None = None
 ) -> np.ndarray:
     """Outward unit normals ``(M, 3)`` float32 for a bare cloud ``(M, 3)``, as ``skeletonize``
-    estimates them before refining: oriented on the prepared points (``orient.orient_normals``),
+    estimates them before refining: oriented on the prepared points, each position once
+    (``PreparedInput.distinct``, ``orient.orient_normals``),
     each point taking those of its nearest prepared point. The network is loaded for its input
     size only."""
     network = load_network(model_file)
@@ -270,7 +273,7 @@ def oriented_normals(
         cfg = network.config
         prep = prepare_points(
             points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed, ignore_strays=options.ignore_strays
-        )
+        ).distinct()
         near = Neighbours.of(prep.points)
         found = orient_normals(prep.points, near)
         cloud = OrientedCloud.from_arrays(prep.points, found.normals, near)  # flipped outwards as a whole if need be

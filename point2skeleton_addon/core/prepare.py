@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,6 +39,21 @@ class PreparedInput:
     scale: float
     ordered: int
     normals: np.ndarray | None = None
+
+    def distinct(self) -> PreparedInput:
+        """The points without their repeats, the first of each in order (itself if none repeats);
+        with normals, a point repeats only with its normal (the two faces of a sheet thinner than
+        the data's rounding share positions). A cloud of fewer than K distinct points is padded
+        with repeats for the network, and a mesh's vertices repeat at its seams; the surface's
+        spacing, areas and neighbours must not count them (a human figure's 800 samples, padded
+        to 2000, fell into 4 pieces, and 200 of them put half their centers outside)."""
+        rows = self.points if self.normals is None else np.hstack([self.points, self.normals])
+        _, first = np.unique(rows, axis=0, return_index=True)
+        if len(first) == len(self.points):
+            return self
+        keep = np.sort(first)
+        normals = None if self.normals is None else self.normals[keep]
+        return replace(self, points=self.points[keep], ordered=min(self.ordered, len(keep)), normals=normals)
 
     def to_world(self, xyz: np.ndarray) -> np.ndarray:
         """``(N, 3)`` float64 world coordinates of normalized ones ``(N, 3)``."""

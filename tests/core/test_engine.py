@@ -186,6 +186,22 @@ def test_a_sparse_cloud_is_skeletonized_not_rejected(count):
     assert ((skel.centers >= lo - 1e-6) & (skel.centers <= hi + 1e-6)).all()
 
 
+@pytest.mark.parametrize(("name", "count"), [("human", 400), ("human", 800), ("cow", 400)])
+def test_a_sparse_scan_of_a_character_is_one_piece_inside_it(name, count):
+    """A few hundred samples of a figure (a sparse scan, a low-poly model's vertices) are padded
+    to the network's 2000 with repeats; the refinement takes each position once
+    (``PreparedInput.distinct``). With the repeats counted, the spacing shrank and the human's
+    400 and 800 samples fell into 4 pieces, the cow's 400 into 7."""
+    import characters
+    import metrics
+
+    mesh = characters.make(name, 20_000)
+    points = np.asarray(trimesh.sample.sample_surface(mesh, count, seed=0)[0])
+    skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
+    assert metrics.pieces(skel) == (1, 0)
+    assert (metrics.mesh_winding_number(skel.centers, mesh.vertices, mesh.faces) > 0.5).mean() >= 0.9
+
+
 def test_a_scan_with_floaters_is_skeletonized_as_without_them(capsule):
     """Three floaters 1.5-3 diagonals from a bare capsule scan: ignored (a warning counts them),
     the skeleton is the clean scan's. Kept (Ignore Strays off), they shrink the capsule to a
