@@ -72,6 +72,37 @@ def test_point_cloud_mesh_gives_inscribed_spheres_in_world_space(scene):
     assert skel["p2s_source"] == "capsule"
 
 
+def _pieces(obj) -> int:
+    """Connected parts of a mesh object's vertices over its edges (a face's sides are edges)."""
+    mesh = obj.data
+    ends = np.empty(len(mesh.edges) * 2, dtype=np.int64)
+    mesh.edges.foreach_get("vertices", ends)
+    a, b = ends.reshape(-1, 2).T
+    label = np.arange(len(mesh.vertices))
+    while True:  # each vertex takes the least label of its edges' ends until none changes
+        low = label.copy()
+        np.minimum.at(low, a, label[b])
+        np.minimum.at(low, b, label[a])
+        low = low[low]
+        if np.array_equal(low, label):
+            return len(np.unique(label))
+        label = low
+
+
+def test_a_sparse_point_cloud_gets_a_skeleton_on_its_axis(scene):
+    """600 vertices of a capsule (a low-poly model's, or a sparse scan's), fewer than the
+    network's 2000: with the repeats that pad them counted, the spheres were its surface samples,
+    in 2 pieces."""
+    src = mesh_object("sparse", capsule_points(600), location=(-1.0, 2.0, 0.0))
+    select(src)
+    assert _run(skeletal_points=100, seed=0) == {"FINISHED"}
+    skel = bpy.data.objects["sparse_skeleton"]
+    centers, radii = skeleton_arrays(skel)
+    offset = np.array([-1.0, 2.0, 0.0])
+    dist = _axis_distance(centers, offset + [-0.8, 0, 0], offset + [0.8, 0, 0])
+    assert _pieces(skel) == 1 and dist.max() < 0.1 and (radii > 0).all()
+
+
 def test_surface_mesh_uses_modifiers_and_the_world_transform(scene):
     bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=0.2, depth=1.0)
     src = bpy.context.active_object
