@@ -79,7 +79,7 @@ _LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a lat
 # the samples inside_chord marches through: every other one, the last that may enter, and the last
 _MARCH = np.unique(np.r_[np.arange(0, RAY_SAMPLES, 2), max(_LAST_ENTRY, 0), RAY_SAMPLES - 1])
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
-LINK_SLACK = 0.75  # spacings: a thin link's probe this near a surface sample is on the surface (sampling resolution)
+LINK_SLACK = 0.75  # spacings along the sheet: a thin link's probe this near a sample is on it (sampling resolution)
 THIN_LINK = 0.75  # spacings: a link of a smaller interpolated radius lies where the winding number is unreliable
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
@@ -495,12 +495,16 @@ def inside_links(
     between a chair's legs) is the network's guess, not the shape. A segment is inside when its
     points at 1/4, 1/2 and 3/4 are; a face when its centroid and its three edges are. A point
     is inside where the winding number says so or, with the spheres' ``radii`` ``(N,)``, where
-    the radius interpolated there is under ``THIN_LINK`` spacings and the point is within
-    ``LINK_SLACK`` spacings of a surface sample: between the two faces of a part thinner than
-    the spacing the winding number of the sparse samples falls below 0.5 at the gaps between
-    them (0.53-0.70 spacings from the nearest sample on a plate 0.3 spacings thick), which
-    dropped 40 % of the triangles of the validation shapes' sheets, though a triangle of
-    centers inside a flat slab is inside it; in a thicker part the winding number is right. A dropped
+    the radius ``r`` interpolated there is under ``THIN_LINK`` spacings and the point is within
+    ``hypot(r, LINK_SLACK)`` spacings of a surface sample (the mid-surface of a slab ``r``
+    thick on each side, with the nearest sample up to ``LINK_SLACK`` away along it): between
+    the two faces of a part thinner than the spacing the winding number of the sparse samples
+    falls below 0.5 at the gaps between them (0.53-0.70 spacings from the nearest sample on a
+    plate 0.3 spacings thick), which dropped 40 % of the triangles of the validation shapes'
+    sheets, though a triangle of centers inside a flat slab is inside it; in a wall about a
+    spacing thick (a bare cup's) the probes lie up to 0.86 spacings from the nearest sample,
+    and a slack of ``LINK_SLACK`` alone left 12 holes in the cup's sheet. In a thicker part the
+    winding number is right. A dropped
     face's edge that is inside and in no kept face becomes a curve edge; a curve edge is kept if
     it is inside.
     """
@@ -523,7 +527,7 @@ def inside_links(
     if radii is not None and len(probes) and not ok.all():
         thin = at_probes(np.asarray(radii, np.float64)[:, None])[:, 0]
         near = ~ok & (thin < THIN_LINK * cloud.spacing)
-        ok[near] = cloud.distance(probes[near]) <= LINK_SLACK * cloud.spacing
+        ok[near] = cloud.distance(probes[near]) <= np.hypot(thin[near], LINK_SLACK * cloud.spacing)
     segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)

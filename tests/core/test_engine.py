@@ -202,6 +202,25 @@ def test_a_sparse_scan_of_a_character_is_one_piece_inside_it(name, count):
     assert (metrics.mesh_winding_number(skel.centers, mesh.vertices, mesh.faces) > 0.5).mean() >= 0.9
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_bare_cups_wall_about_a_spacing_thick_is_one_sheet(seed):
+    """A cup whose wall is 0.1 thick, about a point spacing: the triangles on the wall's
+    mid-surface lie up to 0.86 spacings from the nearest sample, where the estimated normals'
+    winding number is unreliable; with a slack of 0.75 spacings 12 (8) holes were cut in it."""
+    import metrics
+    from manifold3d import Manifold
+    from shapes import mesh_of_manifold
+
+    cup = mesh_of_manifold(
+        Manifold.cylinder(1.5, 0.6, 0.8, 64) - Manifold.cylinder(1.5, 0.5, 0.7, 64).translate((0, 0, 0.1))
+    )
+    points = np.asarray(trimesh.sample.sample_surface(cup, 2000, seed=seed)[0])
+    skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
+    assert metrics.sheet_holes(skel) <= 5 and len(skel.faces) >= 250
+    assert not len(metrics.crossing_triangles(skel.centers, skel.faces))
+    assert (metrics.mesh_winding_number(skel.centers, cup.vertices, cup.faces) > 0.5).mean() >= 0.95
+
+
 def test_a_scan_with_floaters_is_skeletonized_as_without_them(capsule):
     """Three floaters 1.5-3 diagonals from a bare capsule scan: ignored (a warning counts them),
     the skeleton is the clean scan's. Kept (Ignore Strays off), they shrink the capsule to a
