@@ -7,8 +7,10 @@ stop the medial balls there and fill the skeleton with small spheres and triangl
 figure of five capsules and a sphere, overlapping at the joints: 147 triangles and 19 % curve
 edges, against 3 and 92 % for the same figure as one union). ``inner_samples`` finds them: a
 sample is inside another part where the winding number of the other closed parts' samples (the
-dipole sum of Barill et al. 2018) exceeds 0.5. Open parts (a cloth, hair cards) have no inside
-and are left as they are.
+dipole sum of Barill et al. 2018) exceeds 0.5. Open parts (a cloth, hair cards, a CAD export's
+wall between two bodies) have no inside of their own, but their samples inside a closed part
+are left out too: a box with one square face across its middle had its skeleton split in two
+cells by it (median radius 0.164 -> 0.113).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def inner_samples(
 ) -> np.ndarray:
     """``(N,)`` bool: the surface samples ``(N, 3)`` (unit ``normals`` ``(N, 3)``, and the
     ``part`` ``(N,)`` of the face each lies on; area-weighted samples of a mesh of ``area``) on a
-    solid part that lie inside another part. ``kind`` ``(parts,)``: 1 for a solid part (closed,
+    solid or an open part that lie inside another part. ``kind`` ``(parts,)``: 1 for a solid part (closed,
     wound outwards), -1 for a cavity's wall (closed, wound inwards), 0 for an open part. The
     winding number at a sample is summed over up to ``SOURCES`` samples of the closed parts other
     than its own, each standing for an equal share of their area, the dipoles softened to a core
@@ -70,9 +72,9 @@ def inner_samples(
     sign = np.asarray(kind, np.int8)[part]
     inner = np.zeros(len(p), dtype=bool)
     owners, at = np.unique(part[sign != 0], return_inverse=True)
-    if len(owners) < 2 or not (sign > 0).any():
-        return inner
-    tested = np.flatnonzero(sign > 0)
+    if not (sign > 0).any() or (len(owners) < 2 and (sign != 0).all()):
+        return inner  # nothing closed and solid to be inside of, or one closed part alone
+    tested = np.flatnonzero(sign >= 0)
     if len(owners) <= MAX_BOXES:  # a sample is tested where it lies in another closed part's box
         on = np.flatnonzero(sign != 0)
         lo, hi = np.full((len(owners), 3), np.inf), np.full((len(owners), 3), -np.inf)

@@ -49,12 +49,29 @@ def test_an_eyeball_inside_a_head_is_inner_and_a_ball_in_a_cavity_is_not():
     assert not inner.any()
 
 
-def test_an_open_part_is_not_tested():
-    """A sheet through a ball (a cloth, a card): it has no inside and keeps its samples; the ball's
-    samples are not inside the sheet."""
+def test_an_open_parts_samples_inside_a_closed_part_are_inner():
+    """A sheet through a ball (a cloth, a card): it has no inside of its own, so the ball's samples
+    are not inner; the sheet's samples inside the ball are, and those outside it stay."""
     sheet = trimesh.Trimesh([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], [[0, 1, 2], [0, 2, 3]])
-    _, _, inner = _inner(trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), sheet]))
-    assert not inner.any()
+    points, part, inner = _inner(trimesh.util.concatenate([_sphere((0, 0, 0), 1.0), sheet]))
+    on_sheet = part == part[np.abs(points[:, 0]).argmax()]  # the sheet reaches x = 2, the ball 1
+    in_ball = np.linalg.norm(points, axis=1) < 1.0
+    assert not inner[~on_sheet].any()
+    edge = np.abs(np.linalg.norm(points, axis=1) - 1.0) < 0.05  # within the dipoles' softened core
+    assert (inner[on_sheet & ~edge] == in_ball[on_sheet & ~edge]).all()
+
+
+def test_a_wall_inside_a_box_does_not_split_its_skeleton():
+    """A CAD export's box with one square face across its middle (an open part inside a closed
+    one): the face's samples are inside the solid and left out; kept, they split the box into two
+    cells (the skeleton's median radius 0.164 -> 0.113)."""
+    box = trimesh.creation.box([2.0, 0.5, 0.5])
+    wall = trimesh.Trimesh(
+        [[0, -0.25, -0.25], [0, 0.25, -0.25], [0, 0.25, 0.25], [0, -0.25, 0.25]], [[0, 1, 2], [0, 2, 3]]
+    )
+    plain = skeletonize(box, options=SkeletonizeOptions(seed=0))
+    walled = skeletonize(trimesh.util.concatenate([box, wall]), options=SkeletonizeOptions(seed=0))
+    assert np.median(walled.radii) > 0.95 * np.median(plain.radii)
 
 
 def test_a_cross_of_three_overlapping_capsules_is_three_curves():
