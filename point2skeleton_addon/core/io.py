@@ -31,9 +31,10 @@ def _split_columns(table: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarra
         length = np.linalg.norm(np.asarray(table[:, start : start + 3], np.float64), axis=1)
         if len(length) and (np.abs(length - 1) <= UNIT_TOLERANCE).mean() >= UNIT_SHARE:
             return points, table[:, start : start + 3]
+    extra = "column 4 holds" if width == 4 else f"columns 4-{width} hold"
     warnings.warn(
-        f"{path.name}: columns 4-{width} hold no unit normals (colours or intensities?): "
-        "read as points only, and their normals estimated",
+        f"{path.name}: {extra} no unit normals (colours or intensities?): read as points only, "
+        "and their normals estimated",
         stacklevel=3,
     )
     return points, None
