@@ -114,7 +114,7 @@ def _part_spheres(
         sub = prepare_points(surface.points[members], cfg.input_points, cfg.levels[0].npoint, seed=seed)
         share = min(cfg.skeletal_points, max(MIN_PART_SPHERES, round(n * len(members) / total)))
         part = _predict(network, sub.points, share)
-        centers.append(sub.to_world(part.centers).astype(np.float64))
+        centers.append(sub.to_world(part.centers))
         radii.append(part.radii * sub.scale)
     return np.concatenate(centers), np.concatenate(radii)
 
@@ -236,7 +236,8 @@ def skeletonize(
                 normals=raw_normals if options.refine else None,
                 ignore_strays=options.ignore_strays,
             )
-            surface = prep.distinct()  # the network takes K points; the refinement, the surface's
+            # the network takes K points, the refinement each position once (PreparedInput.distinct)
+            surface = prep.distinct() if options.refine else prep
             near = Neighbours.of(surface.points) if options.refine else None  # shared by every stage below
         if near is None:
             with timed(timings, "network"):
