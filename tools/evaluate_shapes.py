@@ -30,6 +30,7 @@ for the characters), the authors' CD / HD-Recon against the 2000 samples, and th
                                                         # --keep-strays: the engine not told to ignore them
     python tools/evaluate_shapes.py --flip 0.1          # meshes with a tenth of their faces wound the other way
     python tools/evaluate_shapes.py --assembled --shapes airplane table bracket figure   # overlapping parts
+    python tools/evaluate_shapes.py --cad               # a gear, a drilled block, a cup, a coil spring
 """
 
 from __future__ import annotations
@@ -217,6 +218,45 @@ def thin_part_shapes(table: dict | None = None) -> dict[str, Callable[[], tuple[
     return {name: (lambda name=name: make(name)) for name in table}
 
 
+def cad_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
+    """name -> () -> (mesh, reference) of machined and moulded parts (``--cad``), made with
+    manifold3d's booleans: a gear (a disc with 12 teeth and a bore), a block with two drilled
+    holes, a cup (wall and bottom 0.1 thick, about a bare cloud's spacing) and a coil spring
+    (a helical tube); the reference is the inner Voronoi poles, as for the characters."""
+    from manifold3d import Manifold
+
+    def gear():
+        body = Manifold.cylinder(0.3, 1.0, 1.0, 64)
+        for k in range(12):
+            a = 360.0 * k / 12
+            tooth = Manifold.cube((0.25, 0.15, 0.3)).translate((-0.125, -0.075, 0)).translate((1.05, 0, 0))
+            body = body + tooth.rotate((0, 0, a))
+        return _from_manifold(body - Manifold.cylinder(0.4, 0.3, 0.3, 48).translate((0, 0, -0.05)))
+
+    def block():
+        solid = Manifold.cube((2, 1, 0.4), center=True)
+        for x in (-0.5, 0.5):
+            solid = solid - Manifold.cylinder(1, 0.2, 0.2, 48, center=True).translate((x, 0, 0))
+        return _from_manifold(solid)
+
+    def cup():
+        outer, inner = Manifold.cylinder(1.5, 0.6, 0.8, 64), Manifold.cylinder(1.5, 0.5, 0.7, 64)
+        return _from_manifold(outer - inner.translate((0, 0, 0.1)))
+
+    def spring():
+        t = np.linspace(0, 6 * np.pi, 400)
+        return tube(np.c_[0.6 * np.cos(t), 0.6 * np.sin(t), t / (3 * np.pi)], 0.06)
+
+    def with_poles(make):
+        mesh = make()
+        return mesh, lambda n, mesh=mesh: medial_reference.voronoi_poles(mesh, count=n)
+
+    return {
+        name: (lambda make=make: with_poles(make))
+        for name, make in (("gear", gear), ("block", block), ("cup", cup), ("spring", spring))
+    }
+
+
 def character_shapes(faces: int) -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]]]:
     if characters is None:
         return {}
@@ -325,6 +365,11 @@ def main(argv=None) -> None:
         help="the thin-part shapes' and the stick figure's (ASSEMBLIES) mesh input as their parts, each closed, "
         "overlapping (parts_assembly), not their union (which still scores, and gives the bare samples)",
     )
+    p.add_argument(
+        "--cad",
+        action="store_true",
+        help="the machined and moulded parts of cad_shapes instead (gear, block, cup, spring)",
+    )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
@@ -333,7 +378,9 @@ def main(argv=None) -> None:
     shapes |= thin_part_shapes(ASSEMBLIES) if args.assembled else {}
     if characters is None:
         print("(tools/characters.py not found: the characters are left out)", file=sys.stderr)
-    names = args.shapes or list(shapes)
+    cad = cad_shapes()
+    shapes |= cad
+    names = args.shapes or [n for n in shapes if (n in cad) == args.cad]
     unknown = [n for n in names if n not in shapes]
     if unknown:
         p.error(f"unknown shapes {unknown}; known: {list(shapes)}")
