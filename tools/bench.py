@@ -114,6 +114,11 @@ def main(argv=None) -> None:
         big = np.random.default_rng(1).normal(size=(100_000, 3))
         t_big: dict = {}
         skeletonize(big, timings=t_big)
+        scan = np.random.default_rng(2).normal(size=(5_000_000, 3)).astype(np.float32)  # a large scan's size
+        t_scan: dict = {}
+        start = time.perf_counter()
+        skeletonize(scan, timings=t_scan)
+        scan_ms = 1000 * (time.perf_counter() - start)
     finally:
         if competitor is not None:
             stop.set()
@@ -142,6 +147,8 @@ def main(argv=None) -> None:
             f"| {np.median(c):.1f} | {np.max(c):.1f} |"
         )
         print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | | {t_big['prepare cpu']:.1f} | |")
+        print(f"| prepare, 5 million points (float32) | {t_scan['prepare']:.1f} | | | {t_scan['prepare cpu']:.1f} | |")
+        print(f"| skeletonize, 5 million points, wall clock | {scan_ms:.1f} | | | | |")
     if spheres:
         print()
         print("| envelope | skeletons | spheres (median) | median ms | p90 ms | max ms | CPU median ms | CPU p90 ms |")

@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import InputError
-from .geometry import ZERO_EXTENT, nonfinite_rows, unitize
+from .geometry import ZERO_EXTENT, bounds, nonfinite_rows, unitize
 from .neighbours import SPACING_RANK
 from .numpy_ops import farthest_first_order
 
@@ -83,7 +83,9 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
         raise InputError(f"expected an (M, 3) array of points, got shape {arr.shape}")
     if len(arr) == 0:
         raise InputError("the input has no points")
-    nonfinite = nonfinite_rows(arr)
+    lo, hi = bounds(arr)
+    finite = bool(np.isfinite(lo).all() and np.isfinite(hi).all())  # a NaN or inf row reaches the bounds
+    nonfinite = np.zeros(len(arr), dtype=bool) if finite else nonfinite_rows(arr)
     if nonfinite.any():
         if not drop_nonfinite:
             require_finite(arr, "points")
@@ -92,10 +94,10 @@ def validate_points(points: np.ndarray, *, drop_nonfinite: bool = True) -> np.nd
             raise InputError(f"all {len(arr)} points have NaN or inf coordinates")
         warnings.warn(f"dropped {bad} of {len(arr)} points with NaN or inf coordinates", stacklevel=3)
         arr = arr[~nonfinite]
+        lo, hi = bounds(arr)
     if len(arr) < MIN_POINTS:
         raise InputError(f"need at least {MIN_POINTS} points, got {len(arr)}")
-    extent = arr.max(0) - arr.min(0)
-    if extent.max() <= ZERO_EXTENT * max(1.0, np.abs(arr).max()):
+    if (hi - lo).max() <= ZERO_EXTENT * max(1.0, np.abs(lo).max(), np.abs(hi).max()):
         raise InputError("all points are identical: the input has zero size")
     return arr
 
@@ -141,8 +143,10 @@ def stray_points(points: np.ndarray) -> np.ndarray:
     if radius <= 0 or lone.all():  # most points repeated (no spacing to measure by), or nothing but strays
         return stray
     stray[::step] = lone
-    kept = pool[~lone]
-    stray |= ((points < kept.min(0) - radius) | (points > kept.max(0) + radius)).any(1)
+    lo, hi = bounds(pool[~lone])
+    for k in range(points.shape[1]):  # a column at a time: 50 ms for 5 million points, against 270 at once
+        stray |= points[:, k] < lo[k] - radius
+        stray |= points[:, k] > hi[k] + radius
     if stray.sum() > STRAY_SHARE * m:
         stray[:] = False
     return stray
@@ -179,26 +183,28 @@ def prepare_points(
                 "turn Ignore Strays off to keep them",
                 stacklevel=2,
             )
-            arr = arr[~stray]
-            normals = None if normals is None else normals[~stray]
+            kept = np.flatnonzero(~stray)  # taken by index: a boolean mask's copy is 3 times slower
+            arr = arr[kept]
+            normals = None if normals is None else normals[kept]
     rng = np.random.default_rng(seed)
-    lo, hi = arr.min(0), arr.max(0)
+    lo, hi = bounds(arr)
     offset = (lo + hi) / 2
     scale = float((hi - lo).max() / 2)
-    x = ((arr - offset) / scale).astype(np.float32)
-    sel = np.arange(len(x))
+    sel = np.arange(len(arr))
     if len(sel) > PRESAMPLE_FACTOR * k:
         sel = rng.choice(len(sel), PRESAMPLE_FACTOR * k, replace=False)
     elif len(sel) < k:
         sel = np.concatenate([sel, rng.integers(len(sel), size=k - len(sel))])
     sel = sel[rng.permutation(len(sel))]
+    x = ((arr[sel] - offset) / scale).astype(np.float32)  # only the drawn points (a scan's millions are not)
     first = k if len(sel) > k else ordered
     # Once FPS has covered every distinct position it repeats index 0; the remaining points are
     # then duplicates, so trimming the tail keeps every distinct point.
-    sel = sel[farthest_first_order(x[sel], first)[:k]]
+    order = farthest_first_order(x, first)[:k]
+    sel = sel[order]
     unit = None if normals is None else unitize(normals[sel]).astype(np.float32)
     return PreparedInput(
-        points=np.ascontiguousarray(x[sel]),
+        points=np.ascontiguousarray(x[order]),
         offset=offset,
         scale=scale,
         ordered=ordered,
