@@ -256,27 +256,32 @@ def sample_surface(
     """
     import trimesh
 
-    from .face_orientation import orient_faces
+    from .face_orientation import orient_faces, stitched
     from .inner_surfaces import face_parts, inner_samples, part_kinds
 
     v = np.asarray(vertices, dtype=np.float64)
     require_finite(v, "vertices")
-    f, turned = orient_faces(v, canonical_faces(faces))
+    f = canonical_faces(faces)
+    joined = stitched(v, f)  # the faces' winding and parts are read across the mesh's UV seams
+    at, turned = orient_faces(v, joined)
     if turned:
         warnings.warn(
             f"{turned} of {len(f)} faces are wound against their neighbours (their normals point inwards); "
             "they were turned to match for the skeleton (the mesh is not changed)",
             stacklevel=2,
         )
+        turn = (at != joined).any(1)
+        f[turn] = f[turn][:, ::-1]
         f = canonical_faces(f)  # in the order the same mesh wound consistently has
+        joined = stitched(v, f)
     mesh = trimesh.Trimesh(v, f, process=False)
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")
     sample = trimesh.sample.sample_surface(mesh, count, seed=seed)
     points, face = np.asarray(sample[0]), np.asarray(sample[1])
     normals = np.asarray(mesh.face_normals)[face]
-    part = face_parts(v, f)
+    part = face_parts(v, joined)
     if part.max(initial=0) > 0:  # closed parts may overlap: their surfaces inside each other are inside the solid
-        outer = ~inner_samples(points, normals, part[face], part_kinds(v, f, part), float(mesh.area))
+        outer = ~inner_samples(points, normals, part[face], part_kinds(v, joined, part), float(mesh.area))
         points, normals = points[outer], normals[outer]
     return points, normals

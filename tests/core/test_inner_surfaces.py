@@ -74,6 +74,22 @@ def test_a_wall_inside_a_box_does_not_split_its_skeleton():
     assert np.median(walled.radii) > 0.95 * np.median(plain.radii)
 
 
+def test_a_body_split_at_its_seams_is_closed_and_its_eye_inner():
+    """A glTF import splits a mesh's vertices at its UV seams: here a ball's left half has its
+    own copies of every vertex. Read over positions across the seam (``stitched``), the ball is
+    closed and the eye inside it is left out; read as two open halves, the eye kept all its
+    samples."""
+    body = trimesh.creation.icosphere(4, radius=1.0)
+    faces = body.faces.copy()
+    faces[body.triangles_center[:, 0] < 0] += len(body.vertices)  # the left half on copies: a seam at x = 0
+    split = trimesh.Trimesh(np.vstack([body.vertices, body.vertices]), faces, process=False)
+    eye = _sphere((0.5, 0, 0), 0.2)
+    mesh = trimesh.util.concatenate([split, eye])
+    points, _ = sample_surface(mesh.vertices, mesh.faces, 8000)
+    assert not (np.linalg.norm(points - [0.5, 0, 0], axis=1) < 0.21).any()
+    assert (np.abs(np.linalg.norm(points, axis=1) - 1.0) < 0.01).sum() > 7000  # the ball's samples stay
+
+
 def test_a_cross_of_three_overlapping_capsules_is_three_curves():
     """Three capsules through one another along x, y and z, each a closed part of its own (an
     assembly, not a union): their surfaces inside each other are left out, and the skeleton is
