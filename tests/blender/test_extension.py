@@ -187,6 +187,30 @@ def test_an_object_of_overlapping_parts_gets_the_skeleton_of_their_union(scene):
     assert len(bpy.data.objects["plus_skeleton"].data.polygons) < 10  # with the inner surfaces: 54 triangles
 
 
+def test_a_head_split_at_its_seams_leaves_its_eye_out(scene):
+    """A ball with its left half on copies of its vertices (a seam, as a glTF import leaves it)
+    and an eye inside, as one object: the ball is read as closed across the seam, so the eye's
+    surface is inside it and left out; the skeleton is the ball's, spheres of radius about 1 at
+    its middle. Read as two open halves (before), 41 spheres of median radius 0.27 and 78
+    triangles around the eye."""
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=4, radius=1.0)
+    ball = bpy.context.active_object
+    v = np.array([x.co[:] for x in ball.data.vertices])
+    f = np.array([p.vertices[:] for p in ball.data.polygons])
+    bpy.data.objects.remove(ball)
+    f[v[f].mean(1)[:, 0] < 0] += len(v)  # the left half on its own copies of the vertices
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.2)
+    eye = bpy.context.active_object
+    ev = np.array([x.co[:] for x in eye.data.vertices]) + [0.5, 0.0, 0.0]
+    ef = np.array([p.vertices[:] for p in eye.data.polygons])
+    bpy.data.objects.remove(eye)
+    head = mesh_object("head", np.vstack([v, v, ev]), np.vstack([f, ef + 2 * len(v)]))
+    select(head)
+    assert _run() == {"FINISHED"}
+    _, radii = skeleton_arrays(bpy.data.objects["head_skeleton"])
+    assert np.median(radii) > 0.9 and len(bpy.data.objects["head_skeleton"].data.polygons) < 10
+
+
 def test_a_scanned_cloud_with_floaters_is_skeletonized_without_them(scene, capfd):
     """A scanned cloud (a vertex-only mesh, as a scan's PLY imports) with three floaters far from
     it: the operator finishes, warns that it ignored them, and the skeleton lies on the capsule's
