@@ -74,19 +74,15 @@ def test_point_cloud_mesh_gives_inscribed_spheres_in_world_space(scene):
 
 def _pieces(obj) -> int:
     """Connected parts of a mesh object's vertices over its edges (a face's sides are edges)."""
+    from scipy.sparse import coo_matrix  # the extension's own wheel
+    from scipy.sparse.csgraph import connected_components
+
     mesh = obj.data
     ends = np.empty(len(mesh.edges) * 2, dtype=np.int64)
     mesh.edges.foreach_get("vertices", ends)
     a, b = ends.reshape(-1, 2).T
-    label = np.arange(len(mesh.vertices))
-    while True:  # each vertex takes the least label of its edges' ends until none changes
-        low = label.copy()
-        np.minimum.at(low, a, label[b])
-        np.minimum.at(low, b, label[a])
-        low = low[low]
-        if np.array_equal(low, label):
-            return len(np.unique(label))
-        label = low
+    n = len(mesh.vertices)
+    return connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)[0]
 
 
 def test_a_sparse_point_cloud_gets_a_skeleton_on_its_axis(scene):

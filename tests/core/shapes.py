@@ -77,9 +77,3 @@ def curve_share(skel) -> float:
     f = np.asarray(skel.faces).reshape(-1, 3)
     sides = len(np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)) if len(f) else 0
     return len(skel.edges) / max(1, len(skel.edges) + sides)
-
-
-def mesh_of_manifold(solid) -> trimesh.Trimesh:
-    """A manifold3d solid as a watertight trimesh."""
-    m = solid.to_mesh()
-    return trimesh.Trimesh(np.asarray(m.vert_properties)[:, :3], np.asarray(m.tri_verts), process=True)

@@ -207,13 +207,10 @@ def test_a_bare_cups_wall_about_a_spacing_thick_is_one_sheet(seed):
     """A cup whose wall is 0.1 thick, about a point spacing: the triangles on the wall's
     mid-surface lie up to 0.86 spacings from the nearest sample, where the estimated normals'
     winding number is unreliable; with a slack of 0.75 spacings 12 (8) holes were cut in it."""
+    import evaluate_shapes
     import metrics
-    from manifold3d import Manifold
-    from shapes import mesh_of_manifold
 
-    cup = mesh_of_manifold(
-        Manifold.cylinder(1.5, 0.6, 0.8, 64) - Manifold.cylinder(1.5, 0.5, 0.7, 64).translate((0, 0, 0.1))
-    )
+    cup, _ = evaluate_shapes.cad_shapes()["cup"]()  # the cup of tools/evaluate_shapes.py --cad
     points = np.asarray(trimesh.sample.sample_surface(cup, 2000, seed=seed)[0])
     skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
     assert metrics.sheet_holes(skel) <= 5 and len(skel.faces) >= 250
