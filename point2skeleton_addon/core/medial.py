@@ -87,6 +87,9 @@ BALL_NEAREST = 16  # nearest points tried first in the shrinking-ball search (ex
 BALL_STEPS = 30  # shrinking steps of the tree search before an origin is checked against all the points
 CLOSED_OUTSIDE = 0.08  # |winding number| there below which the surface is closed (open sheets: 0.1-0.5)
 CLOSED_BLOCK = 256  # probes per winding-number call in OrientedCloud.closed
+SURE_WINDING = 0.9  # winding number from which a point deep inside may be seen through a hole (OrientedCloud.inside)
+SURE_SEEN = 4  # of the 2 x 32 ray directions, at most this many may leave such a point
+SURE_DEPTH = 0.5  # spacings from the nearest sample: a point nearer is held to every view (a thin part's outside)
 CLOSED_HIDDEN = 0.5  # share of the network's centers hidden from every view (occlusion) that makes a bare cloud closed
 OPPOSITE_NEIGHBOURS = 16  # nearest samples searched for a thin part's opposite wall
 OPPOSITE_FACING = -0.5  # normals' cosine below which a sample faces the other way (the opposite wall)
@@ -304,10 +307,27 @@ class OrientedCloud:
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface: winding number > 0.5 and, with
-        ``occlusion``, hidden from every view (``Occlusion.hidden``)."""
-        inside = self._winding(x) > 0.5
+        ``occlusion``, hidden from every view (``Occlusion.seen`` 0), or, where the winding
+        number is within ``SURE_WINDING`` to ``2 - SURE_WINDING`` (a closed surface's inside,
+        oriented consistently) and the point lies more than ``SURE_DEPTH`` spacings from the
+        samples, seen along at most ``SURE_SEEN`` of the ray directions: a scan open where it
+        was not seen (the base a statue stood on) shows its inside through the hole along a few
+        directions, and with every view counted its spheres fell onto the surface (a bare
+        ellipsoid missing its bottom 5 %: median radius 0.32 -> 0.03). A wrongly signed thin
+        part's outside lies within a spacing of it, and a cup's cavity is seen along more
+        directions or, where its inner wall was signed inwards, has a winding number far above
+        1 (1.6): both stay outside."""
+        w = self._winding(x)
+        inside = w > 0.5
         if self.occlusion is not None and inside.any():
-            inside[inside] = self.occlusion.hidden(np.asarray(x).reshape(-1, 3)[inside])
+            q = np.asarray(x, np.float64).reshape(-1, 3)
+            at = np.flatnonzero(inside)
+            allowed = np.zeros(len(at), np.int64)
+            sure = (w[at] >= SURE_WINDING) & (w[at] <= 2 - SURE_WINDING)
+            if sure.any():
+                deep = self.distance(q[at[sure]]) > SURE_DEPTH * self.spacing
+                allowed[np.flatnonzero(sure)[deep]] = SURE_SEEN
+            inside[at] = self.occlusion.seen(q[at]) <= allowed
         return inside
 
     def distance(self, x: np.ndarray) -> np.ndarray:

@@ -273,3 +273,35 @@ def test_an_open_sheets_oriented_normals_are_kept():
         warnings.simplefilter("error")
         skel = skeletonize(points, normals / np.linalg.norm(normals, axis=1, keepdims=True), SkeletonizeOptions(seed=0))
     assert np.abs(skel.centers[:, 2] - 0.2 * np.sin(3 * skel.centers[:, 0])).max() < 0.01  # on the sheet
+
+
+def _without_bottom(mesh: trimesh.Trimesh, share: float) -> trimesh.Trimesh:
+    """The mesh without its faces in the lowest ``share`` of its height (z): a scan of an
+    object that stood on its base, open where it was not seen."""
+    lo, hi = mesh.bounds[:, 2]
+    return trimesh.Trimesh(mesh.vertices, mesh.faces[mesh.triangles_center[:, 2] > lo + share * (hi - lo)])
+
+
+@pytest.mark.parametrize(
+    "name, share",
+    [("ellipsoid", 0.02), ("ellipsoid", 0.05), ("capsule", 0.05)],
+)
+def test_a_bare_scan_open_at_its_base_keeps_its_inside(name, share):
+    """A blob scanned without its base: its inside is seen through the hole along a few of the
+    views, and holding every point to every view put the spheres onto the surface (the
+    ellipsoid missing 5 %: median radius 0.32 -> 0.03). Now the skeleton is as thick as the
+    closed one's and its centers are inside the closed shape."""
+    import metrics
+
+    if name == "ellipsoid":
+        solid = trimesh.creation.icosphere(4)
+        solid.apply_scale([1.0, 0.5, 0.35])
+    else:
+        solid = capsule_mesh(0.3, 1.6)  # lying along x: the base is a strip along its length
+    radius = {}
+    for tag, mesh in (("closed", solid), ("open", _without_bottom(solid, share))):
+        points = np.asarray(trimesh.sample.sample_surface(mesh, 3000, seed=0)[0])
+        skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
+        radius[tag] = float(np.median(skel.radii))
+        assert (metrics.mesh_winding_number(skel.centers, solid.vertices, solid.faces) > 0.5).mean() >= 0.95
+    assert radius["open"] >= 0.6 * radius["closed"], radius

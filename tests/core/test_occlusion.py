@@ -96,3 +96,18 @@ def test_a_bare_clouds_inside_needs_the_points_hidden():
     inward = np.where(facing_hole, -normals, normals)  # the side facing the hole flipped
     assert OrientedCloud.from_arrays(pts, inward).inside(hole).mean() > 0.5  # wrong normals: the hole is "inside"
     assert not OrientedCloud.from_arrays(pts, inward, estimated=True).inside(hole).any()
+
+
+def test_a_cups_cavity_stays_outside_when_its_inner_wall_is_signed_inwards():
+    """The inner wall's normals all turned (the cavity reads as solid, winding number about
+    1.6): the views still call the cavity outside, though a scan's inside may be seen through a
+    hole along a few directions (``OrientedCloud.inside``), since a winding number that far
+    above 1 is no closed surface's."""
+    pts, normals = mesh_samples(_cup(), 2000)
+    inner = (np.hypot(pts[:, 0], pts[:, 1]) < 0.45) & (pts[:, 2] > -0.36)
+    normals = np.where(inner[:, None], -normals, normals)
+    cloud = OrientedCloud.from_arrays(pts, normals, estimated=True)
+    grid = np.mgrid[-0.3:0.31:0.1, -0.3:0.31:0.1, -0.3:0.61:0.1].reshape(3, -1).T
+    cavity = grid[np.hypot(grid[:, 0], grid[:, 1]) < 0.35]
+    assert np.median(cloud._winding(cavity)) > 1.2
+    assert cloud.inside(cavity).mean() <= 0.15
