@@ -267,6 +267,7 @@ class OrientedCloud:
     _ball: np.ndarray = field(init=False, repr=False)
     _depth: np.ndarray = field(init=False, repr=False)
     _opposite: np.ndarray | None = field(init=False, repr=False, default=None)
+    _spacing: float = field(init=False, repr=False)
 
     @classmethod
     def from_arrays(
@@ -299,11 +300,12 @@ class OrientedCloud:
         self._winding = winding_field(self.points, self.normals, areas=self.areas)
         self._ball = np.full(int(self.known.sum()), np.nan)  # NaN: not computed yet (a radius is never NaN)
         self._depth = np.full(int(self.known.sum()), -1.0)  # negative: not computed yet (NaN: no depth)
+        self._spacing = float(np.median(np.sqrt(8 * self.areas / np.pi))) if len(self.areas) else float("nan")
 
     @property
     def spacing(self) -> float:
         """Median distance from a point to its 8th nearest (``point_areas`` is pi r8^2 / 8)."""
-        return float(np.median(np.sqrt(8 * self.areas / np.pi)))
+        return self._spacing
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface: winding number > 0.5 and, with
@@ -322,12 +324,13 @@ class OrientedCloud:
         if self.occlusion is not None and inside.any():
             q = np.asarray(x, np.float64).reshape(-1, 3)
             at = np.flatnonzero(inside)
-            allowed = np.zeros(len(at), np.int64)
-            sure = (w[at] >= SURE_WINDING) & (w[at] <= 2 - SURE_WINDING)
-            if sure.any():
-                deep = self.distance(q[at[sure]]) > SURE_DEPTH * self.spacing
-                allowed[np.flatnonzero(sure)[deep]] = SURE_SEEN
-            inside[at] = self.occlusion.seen(q[at]) <= allowed
+            seen = self.occlusion.seen(q[at])
+            inside[at] = seen == 0
+            # seen along a few rays: inside where the winding number is sure and the point deep
+            few = at[(seen > 0) & (seen <= SURE_SEEN)]
+            few = few[(w[few] >= SURE_WINDING) & (w[few] <= 2 - SURE_WINDING)]
+            if len(few):
+                inside[few] = self.distance(q[few]) > SURE_DEPTH * self.spacing
         return inside
 
     def distance(self, x: np.ndarray) -> np.ndarray:
