@@ -27,7 +27,8 @@ network left empty) and link them in; once linked, spurs are pruned and the sphe
 straightened (``curves``). ``OrientedCloud`` holds the oriented points and their
 winding-number inside test for all of these; for a bare cloud, whose normals were estimated,
 the test also asks the point to be hidden from every view of the points' depth buffers
-(``occlusion``), which wrong signs do not fool.
+(``occlusion``), which wrong signs do not fool, or, deep inside a consistently oriented part, from
+all but a few (a scan's hole where it stood: ``OrientedCloud.inside``).
 """
 
 from __future__ import annotations
