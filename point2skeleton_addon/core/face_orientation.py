@@ -76,33 +76,34 @@ def weld(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return place.reshape(-1), v[first]
 
 
-def stitched(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Faces ``(F, 3)`` int64 with the corners on open edges (a side of one face) that share a
-    position joined, each to the first such vertex: a mesh split at its UV seams, as glTF stores
-    it, is read as the closed surface it is (a character's body split so was three open parts,
-    and the eyes inside it kept their samples). Closed parts that touch at a vertex stay apart:
-    their edges are not open."""
+def seam_joins(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Each vertex's representative ``(V,)`` int64: the corners on open edges (a side of one face)
+    that share a position are joined, each to the first such vertex, and every other vertex is
+    its own. ``seam_joins(vertices, faces)[faces]`` reads a mesh split at its UV seams, as glTF
+    stores it, as the closed surface it is (a character's body split so was three open parts, and
+    the eyes inside it kept their samples). Closed parts that touch at a vertex stay apart: their
+    edges are not open. The open edges do not depend on the faces' order or winding, so neither
+    do the joins."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
-    nv = max(len(vertices), int(f.max(initial=-1)) + 1)
+    representative = np.arange(max(len(vertices), int(f.max(initial=-1)) + 1))
     if not len(f):
-        return f
-    directed, order, start, count = side_groups(f, nv)
+        return representative
+    directed, order, start, count = side_groups(f, len(representative))
     rim = np.unique(directed[order[start[count == 1]]])
     if len(rim) < 2:
-        return f
+        return representative
     place, _ = weld(np.asarray(vertices, np.float64)[rim])
     first = np.full(int(place.max()) + 1, -1, np.int64)
     first[place[::-1]] = rim[::-1]  # the first rim vertex at each place (written last)
-    representative = np.arange(nv)
     representative[rim] = first[place]
-    return representative[f]
+    return representative
 
 
 def welded_corners(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """The corners ``(F, 3)`` int64 of a triangle mesh's faces, welded by position where it is a
     triangle soup (more than 1.5 vertices per face: each face its own corners, as an STL file can
     be); ``faces`` themselves otherwise (``prepare.sample_surface`` also joins a mesh's seams:
-    ``stitched``)."""
+    ``seam_joins``)."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(vertices) <= 1.5 * len(f):
         return f

@@ -256,13 +256,14 @@ def sample_surface(
     """
     import trimesh
 
-    from .face_orientation import orient_faces, stitched
+    from .face_orientation import orient_faces, seam_joins
     from .inner_surfaces import face_parts, inner_samples, part_kinds
 
     v = np.asarray(vertices, dtype=np.float64)
     require_finite(v, "vertices")
     f = canonical_faces(faces)
-    joined = stitched(v, f)  # the faces' winding and parts are read across the mesh's UV seams
+    seams = seam_joins(v, f)  # the faces' winding and parts are read across the mesh's UV seams
+    joined = seams[f]
     at, turned = orient_faces(v, joined)
     if turned:
         warnings.warn(
@@ -273,7 +274,7 @@ def sample_surface(
         turn = (at != joined).any(1)
         f[turn] = f[turn][:, ::-1]
         f = canonical_faces(f)  # in the order the same mesh wound consistently has
-        joined = stitched(v, f)
+        joined = seams[f]  # the same joins: turning faces leaves the open edges as they are
     mesh = trimesh.Trimesh(v, f, process=False)
     if mesh.area <= 0:
         raise InputError("the mesh's faces have zero area")

@@ -76,7 +76,7 @@ def test_a_wall_inside_a_box_does_not_split_its_skeleton():
 
 def test_a_body_split_at_its_seams_is_closed_and_its_eye_inner():
     """A glTF import splits a mesh's vertices at its UV seams: here a ball's left half has its
-    own copies of every vertex. Read over positions across the seam (``stitched``), the ball is
+    own copies of every vertex. Read over positions across the seam (``seam_joins``), the ball is
     closed and the eye inside it is left out; read as two open halves, the eye kept all its
     samples."""
     body = trimesh.creation.icosphere(4, radius=1.0)
