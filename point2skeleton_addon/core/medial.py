@@ -50,7 +50,7 @@ from .geometry import (
 )
 from .meshing import MIN_RADIUS, NormalizedSkeleton
 from .neighbours import Neighbours
-from .occlusion import Occlusion
+from .occlusion import SEEN, Occlusion
 from .power_links import power_links
 from .skeletal_mesh import face_edges
 from .timing import timed
@@ -310,7 +310,7 @@ class OrientedCloud:
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` inside the surface: winding number > 0.5 and, with
-        ``occlusion``, hidden from every view (``Occlusion.seen`` 0), or, where the winding
+        ``occlusion``, hidden from every view (``Occlusion.hidden``), or, where the winding
         number is within ``SURE_WINDING`` to ``2 - SURE_WINDING`` (a closed surface's inside,
         oriented consistently) and the point lies more than ``SURE_DEPTH`` spacings from the
         samples, seen along at most ``SURE_SEEN`` of the ray directions: a scan open where it
@@ -326,9 +326,9 @@ class OrientedCloud:
             q = np.asarray(x, np.float64).reshape(-1, 3)
             at = np.flatnonzero(inside)
             seen = self.occlusion.seen(q[at])
-            inside[at] = seen == 0
+            inside[at] = seen <= SEEN  # hidden (Occlusion.hidden)
             # seen along a few rays: inside where the winding number is sure and the point deep
-            few = at[(seen > 0) & (seen <= SURE_SEEN)]
+            few = at[(seen > SEEN) & (seen <= SURE_SEEN)]
             few = few[(w[few] >= SURE_WINDING) & (w[few] <= 2 - SURE_WINDING)]
             if len(few):
                 inside[few] = self.distance(q[few]) > SURE_DEPTH * self.spacing
