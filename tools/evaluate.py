@@ -52,6 +52,7 @@ from tqdm import tqdm
 
 from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
 from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number
+from point2skeleton_addon.core.medial import OrientedCloud
 
 PAPER = {  # Table 1, "Ours"
     "airplane": (0.0363, 0.1266),
@@ -155,6 +156,25 @@ def front_offset(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -
     return ((np.asarray(centers) - points[j]) * n).sum(-1) / max(spacing, 1e-12)
 
 
+THICKNESS_BINS = (0.25, 0.5, 1.0)  # spacings: the edges of the part-thickness classes of the inside share
+THICKNESS_LABELS = ("< 0.25", "0.25-0.5", "0.5-1", ">= 1 or no wall in reach")
+THICKNESS_FEET = 4  # nearest samples whose opposite wall gives a center's part thickness
+
+
+def part_thickness(centers: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(N,)`` the thickness, in median point spacings, of the part each center lies in, by the
+    data's normals: the nearest opposite wall (``OrientedCloud.opposite_offset``, a sample facing
+    the other way within 1.5 spacings of the inward ray) of any of its ``THICKNESS_FEET`` nearest
+    samples; inf where none has one in reach (a part thicker than a few spacings)."""
+    from scipy.spatial import cKDTree
+
+    cloud = OrientedCloud.from_arrays(points, normals)
+    wall = np.full(len(points), np.inf)
+    wall[cloud.known] = cloud.opposite_offset() / cloud.spacing
+    _, j = cKDTree(points).query(centers, k=min(THICKNESS_FEET, len(points)))
+    return wall[np.asarray(j).reshape(len(centers), -1)].min(1)
+
+
 def evaluate_shape(
     points: np.ndarray,
     normals: np.ndarray,
@@ -194,6 +214,7 @@ def evaluate_shape(
     count, isolated = metrics.pieces(skel)
     inside = centers_inside(skel.centers, points, normals)
     known = decidable(skel.centers, points, normals)
+    thin_class = np.digitize(part_thickness(skel.centers, points, normals), THICKNESS_BINS)
     crossing = metrics.crossing_triangles(skel.centers, skel.faces)
     fit = metrics.sphere_fit(
         skel.centers,
@@ -216,6 +237,9 @@ def evaluate_shape(
         "winding_inside": float(winding_inside(skel.centers, points, normals).mean()),
         "decidable": int(known.sum()),  # centers the data can score (``decidable``), and of them inside
         "decidable_inside": int((inside & known).sum()),
+        # decidable centers by the thickness of their part (THICKNESS_LABELS), and of them inside
+        **{f"thick{k}": int((known & (thin_class == k)).sum()) for k in range(len(THICKNESS_LABELS))},
+        **{f"thick{k}_inside": int((known & inside & (thin_class == k)).sum()) for k in range(len(THICKNESS_LABELS))},
         "far_outside": float((~inside & (front_offset(skel.centers, points, normals) > FAR_OUTSIDE)).mean()),
         "curve_share": metrics.curve_share(skel),
         "crossing": bool(len(crossing)),
@@ -353,6 +377,18 @@ def main(argv=None) -> None:
         f"{_decidable_share(a):.2%} inside; outside by more than {FAR_OUTSIDE} spacings (in front of the nearest "
         f"point's tangent plane) {a['far_outside']:.2%}"
     )
+    print(
+        "\ndecidable centers by the thickness of their part (spacings; tools/evaluate.py part_thickness), "
+        "pooled: share of the centers, inside"
+    )
+    print("| category | " + " | ".join(THICKNESS_LABELS) + " |")
+    print("| --- |" + " --- |" * len(THICKNESS_LABELS))
+    for cat in cats:
+        t = table[cat]
+        share = [t[f"thick{k}"] / max(t["decidable"], 1e-12) for k in range(len(THICKNESS_LABELS))]
+        inside = [t[f"thick{k}_inside"] / max(t[f"thick{k}"], 1e-12) for k in range(len(THICKNESS_LABELS))]
+        cells = [f"{a:.0%}: {b:.1%}" for a, b in zip(share, inside, strict=True)]
+        print(f"| {cat} | " + " | ".join(cells) + " |")
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))
 

@@ -236,6 +236,24 @@ def test_centers_inside_holds_in_a_plate_thinner_than_the_spacing():
     assert got.tolist() == [True, False]
 
 
+def test_part_thickness_is_the_opposite_walls_depth_in_spacings():
+    """evaluate.part_thickness: a center in a plate 0.01 thick, sampled 0.05 apart on both faces,
+    lies in a part a fifth of the spacing thick (the 8th-nearest distance, 0.05); a unit sphere's
+    center has no opposite wall among its nearest samples' neighbours (inf)."""
+    import evaluate
+
+    g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
+    top = np.column_stack([g, np.full(len(g), 0.005)])
+    bottom = np.column_stack([g + 0.025, np.full(len(g), -0.005)])
+    pts = np.vstack([top, bottom])
+    nrm = np.vstack([np.tile([0, 0, 1.0], (len(g), 1)), np.tile([0, 0, -1.0], (len(g), 1))])
+    spacing = np.median(np.sort(np.linalg.norm(pts[:, None] - pts[None], axis=-1), 1)[:, 8])
+    got = evaluate.part_thickness(np.array([[0.01, 0.02, 0.0], [0.2, -0.1, 0.001]]), pts, nrm)
+    np.testing.assert_allclose(got, 0.01 / spacing, rtol=1e-6)
+    sphere = trimesh.creation.icosphere(3)
+    assert np.isinf(evaluate.part_thickness(np.zeros((1, 3)), sphere.vertices, sphere.vertex_normals)).all()
+
+
 def test_zero_thickness_sheets_are_found_and_their_centers_not_scored():
     """evaluate.zero_thickness / decidable: a one-layer sheet scanned from both sides (each
     sample's normal up or down at random) is a zero-thickness sheet; a plate 0.01 thick sampled
