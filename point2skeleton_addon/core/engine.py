@@ -24,7 +24,7 @@ from .neighbours import Neighbours
 from .numpy_net import NetworkOutput
 from .numpy_ops import farthest_point_order, nearest_distance, prior_links
 from .options import SkeletonizeOptions
-from .orient import given_sign_agreement, orient_normals
+from .orient import SCATTERED_SHEET, SignVotes, given_sign_agreement, orient_normals
 from .power_links import part_labels, sample_graph
 from .prepare import PreparedInput, prepare_points, sample_surface, validate_points
 from .skeletal_mesh import SkeletalMesh
@@ -135,10 +135,11 @@ def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: 
 
 def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True) -> OrientedCloud:
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
-    ``orient.orient_normals``; warns (``OrientationWarning``)
-    when the orientation of more than ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare
-    cloud that scatters off its surface by more than ``denoise.NOISY`` spacings (a scan) is then
-    projected onto its local quadrics and oriented again, and the cloud carries its noise
+    ``orient.orient_normals``; warns (``OrientationWarning``) when the orientation of more than
+    ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare cloud that scatters off its surface
+    by more than ``denoise.NOISY`` spacings (a scan; read with either sheet width of the sign
+    solve, ``orient.SCATTERED_SHEET`` last) is then projected onto its local quadrics along the
+    wider width's normals and oriented again at that width, and the cloud carries its noise
     (``denoise``). Given normals (a mesh's) are kept unless the points scatter by more than
     ``denoise.GIVEN_NOISY`` spacings (a scanned mesh): then the points are projected and take
     their own axes, signed by the given normals (``denoise.resurface``). Normals given with a
@@ -146,9 +147,9 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True)
     orientation at a share of the points within ``UNORIENTED`` of a half were never oriented:
     they are left out, with a warning, and the cloud is oriented as a bare one
     (``orient.given_sign_agreement``). ``near``: the prepared points' nearest-neighbour search."""
-    found = None
+    votes = None
     if prep.normals is not None and not trusted:
-        agreement, found = given_sign_agreement(prep.points, prep.normals, near)
+        agreement, votes = given_sign_agreement(prep.points, prep.normals, near)
         if abs(agreement - 0.5) < UNORIENTED:
             warnings.warn(
                 f"the normals given with the points are not oriented: their signs agree with the surface's "
@@ -165,11 +166,14 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True)
         points, near, normals = resurface(prep.points, near, prep.normals)  # a scanned mesh: bumpy facets
         return OrientedCloud.from_arrays(points, normals, near, noise=noise)
     points = prep.points
-    found = found if found is not None else orient_normals(points, near)
+    votes = votes if votes is not None else SignVotes.of(points, near)
+    found = votes.orientation()
     noise, spacing = point_noise(points, near, found.normals)
+    if noise > NOISY * spacing:  # read again with the sheet width of a scan's points
+        noise, spacing = point_noise(points, near, votes.orientation(SCATTERED_SHEET).normals)
     if noise > NOISY * spacing:  # a scan's scatter: the refinement runs on the points projected onto their surface
-        points, near = project(points, near, found.normals)
-        found = orient_normals(points, near)
+        points, near = project(points, near, votes.orientation(SCATTERED_SHEET).normals)
+        found = orient_normals(points, near, same_sheet=SCATTERED_SHEET)
     else:
         noise = 0.0
     doubtful = float((found.confidence < LOW_CONFIDENCE).mean())

@@ -38,7 +38,8 @@ normal ``u`` and a sign, in three steps:
 3. **Consistency**: the weighted vote is spread over the neighbour graph by a signed harmonic
    solve (a sparse linear system): neighbours on one sheet (their offset along the mean of their
    axes below ``SAME_SHEET`` spacings, so the two layers of a thin plate are not joined) should
-   carry the same sign up to the sign of ``u_i . u_j``; each point is held to its own vote by its
+   carry the same sign up to the sign of ``u_i . u_j`` (a scan's scattered points, before and
+   after their projection, within ``SCATTERED_SHEET``); each point is held to its own vote by its
    strength. Weak or contradictory votes take the sign of their confident neighbours; a point's
    sign is that of the solved field plus ``OWN_VOTE`` times its own vote, so that a strong vote
    is not overruled by a weakly held field.
@@ -51,7 +52,7 @@ no outside and no consistent orientation: half its points stay wrong.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -73,7 +74,9 @@ VIS_FLOOR = 0.1  # the share of views seen, at least, that the visibility vote i
 CURVATURE_SCALE = 0.2  # local spacings of offset that count as a full vote
 HEAD_NEIGHBOURS = 8  # nearest neighbours the learned vote reads (15: 97.84 % right, 8: 97.83 %, at half the cost)
 HEAD_WEIGHT = 2.0  # the learned vote (in [-1, 1]) scaled to the range of the two hand votes' sum
-SAME_SHEET = 0.1  # local spacings: the width of the neighbour weight's Gaussian in the offset
+SAME_SHEET = 0.05  # local spacings: the width of the neighbour weight's Gaussian in the offset
+SCATTERED_SHEET = 0.1  # the same for a scan's scattered points, to be projected (denoise.project) and after: a
+# bare capsule scattered by 1 % of its diagonal came out a sheet, not a curve, at 0.05
 HOLD = 0.5  # how strongly a point is held to its own vote, against its neighbours
 SOLVER_STEPS = 60  # conjugate-gradient iterations, at most
 OWN_VOTE = 0.3  # the point's own vote added to the solved field before its sign is taken
@@ -195,7 +198,9 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     return (f - b) / np.maximum(np.maximum(f, b), VIS_FLOOR)  # relative to the side that sees it better
 
 
-def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.ndarray, vote: np.ndarray) -> np.ndarray:
+def _consistent(
+    p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.ndarray, vote: np.ndarray, same_sheet: float
+) -> np.ndarray:
     """``(P,)`` signed field: the votes spread over the neighbour graph (step 3 of the module
     docstring), minimizing sum w_ij (x_i - s_ij x_j)^2 + HOLD sum |v_i| (x_i - sign v_i)^2."""
     from scipy.sparse import csr_matrix  # scipy loads on the first solve, not with the engine
@@ -206,7 +211,7 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     dot = (axis[i] * axis[j]).sum(1)
     agree = np.where(dot < 0, -1.0, 1.0)
     off = np.abs(((p[j] - p[i]) * (axis[i] + agree[:, None] * axis[j])).sum(1)) / 2
-    width = SAME_SHEET * (spacing[i] + spacing[j]) / 2
+    width = same_sheet * (spacing[i] + spacing[j]) / 2
     w = dot * dot * np.exp(-((off / width) ** 2))
     rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
     hold = HOLD * np.minimum(np.abs(vote), 1.0) + 1e-9
@@ -236,43 +241,78 @@ def _consistent(p: np.ndarray, axis: np.ndarray, near: np.ndarray, spacing: np.n
     return x
 
 
+@dataclass
+class SignVotes:
+    """A cloud's frames and votes (steps 1 and 2 of the module docstring), ready for the
+    consistency solve (step 3) at either sheet width: ``points`` ``(P, 3)`` float64, their
+    ``local`` frames and hand votes, and the weighted ``vote`` ``(P,)`` the solve spreads."""
+
+    points: np.ndarray
+    local: LocalVotes
+    vote: np.ndarray
+    _solved: dict[float, Orientation] = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def of(cls, points: np.ndarray, neighbours: Neighbours | None = None, head: OrientHead | None = None) -> SignVotes:
+        """The votes of a cloud ``(P, 3)`` (any units). ``neighbours``: the points' search
+        (``Neighbours.of(points)``; searched again here for ``NEIGHBOURS`` if it holds fewer),
+        if already made; ``head``: the learned vote (default the bundled one, ``orient_head``)."""
+        p = np.asarray(points, np.float64)
+        local = LocalVotes.of(p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS))
+        if len(p) > 1:
+            vote = HEAD_WEIGHT * (head if head is not None else bundled_head()).vote(*head_inputs(p, local))
+        else:  # a single point: no neighbours to read or to agree with
+            vote = local.visibility + local.curvature
+        return cls(p, local, vote)
+
+    def orientation(self, same_sheet: float = SAME_SHEET) -> Orientation:
+        """The signs solved over the neighbour graph with the offset width ``same_sheet`` (local
+        spacings; ``SCATTERED_SHEET`` for a scan's points), found once per width."""
+        if same_sheet not in self._solved:
+            local, vote = self.local, self.vote
+            solved = (
+                _consistent(self.points, local.axis, local.index, local.spacing, vote, same_sheet)
+                if len(self.points) > 1
+                else vote
+            )
+            sign = np.where(solved + OWN_VOTE * vote < 0, -1.0, 1.0)
+            self._solved[same_sheet] = Orientation(
+                normals=(local.axis * sign[:, None]).astype(np.float32),
+                confidence=np.maximum(vote * sign, 0).astype(np.float32),
+            )
+        return self._solved[same_sheet]
+
+
 def orient_normals(
-    points: np.ndarray, neighbours: Neighbours | None = None, head: OrientHead | None = None
+    points: np.ndarray,
+    neighbours: Neighbours | None = None,
+    head: OrientHead | None = None,
+    *,
+    same_sheet: float = SAME_SHEET,
 ) -> Orientation:
-    """Outward normals for a cloud ``(P, 3)`` (any units). ``neighbours``: the points' search
-    (``Neighbours.of(points)``; searched again here for ``NEIGHBOURS`` if it holds fewer), if
-    already made; ``head``: the learned vote (default the bundled one, ``orient_head``).
+    """Outward normals for a cloud ``(P, 3)`` (any units): ``SignVotes.of(points, neighbours,
+    head).orientation(same_sheet)``.
 
     A KD-tree search for the neighbours, O(P * VIEWS) for the visibility, and a sparse solve
     over the ``NEIGHBOURS`` graph: meant for the engine's K = 2000 prepared points.
     """
-    p = np.asarray(points, np.float64)
-    votes = LocalVotes.of(p, neighbours if neighbours is not None else Neighbours.of(p, NEIGHBOURS))
-    if len(p) > 1:
-        vote = HEAD_WEIGHT * (head if head is not None else bundled_head()).vote(*head_inputs(p, votes))
-        field = _consistent(p, votes.axis, votes.index, votes.spacing, vote)
-    else:  # a single point: no neighbours to read or to agree with
-        vote = field = votes.visibility + votes.curvature
-    sign = np.where(field + OWN_VOTE * vote < 0, -1.0, 1.0)
-    return Orientation(
-        normals=(votes.axis * sign[:, None]).astype(np.float32),
-        confidence=np.maximum(vote * sign, 0).astype(np.float32),
-    )
+    return SignVotes.of(points, neighbours, head).orientation(same_sheet)
 
 
-def given_sign_agreement(points: np.ndarray, normals: np.ndarray, near: Neighbours) -> tuple[float, Orientation]:
+def given_sign_agreement(points: np.ndarray, normals: np.ndarray, near: Neighbours) -> tuple[float, SignVotes]:
     """How consistently the unit ``normals`` ``(P, 3)`` given with points ``(P, 3)`` (their
     search ``near``) are oriented: the share of the points whose given sign agrees with
     ``orient_normals``' estimate, of those where the estimate is confident (``GIVEN_CONFIDENT``)
-    and the two axes agree (``GIVEN_AXIS``), and the estimate. Unoriented normals (random signs)
+    and the two axes agree (``GIVEN_AXIS``), and the estimate's votes (``SignVotes``). Unoriented normals (random signs)
     agree at about half of them (the test characters: 48-51 %); the validation split's own normals
     at 63.6 % or more, 99.4 % for the median shape. 1.0 (nothing to go against them) where fewer
     than ``GIVEN_COMPARED`` of the points are compared: the estimate is in doubt on most of an
     open sheet's points (81-100 %) and of a shape of thin parts', while on the test characters
     87-96 % of the points are compared."""
-    found = orient_normals(points, near)
+    votes = SignVotes.of(points, near)
+    found = votes.orientation()
     cos = (found.normals * np.asarray(normals, np.float64)).sum(1)
     compared = (np.abs(cos) > GIVEN_AXIS) & (found.confidence >= GIVEN_CONFIDENT)
     if compared.sum() < GIVEN_COMPARED * len(cos):
-        return 1.0, found
-    return float((cos[compared] > 0).mean()), found
+        return 1.0, votes
+    return float((cos[compared] > 0).mean()), votes
