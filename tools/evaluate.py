@@ -166,12 +166,11 @@ def part_thickness(centers: np.ndarray, points: np.ndarray, normals: np.ndarray)
     data's normals: the nearest opposite wall (``OrientedCloud.opposite_offset``, a sample facing
     the other way within 1.5 spacings of the inward ray) of any of its ``THICKNESS_FEET`` nearest
     samples; inf where none has one in reach (a part thicker than a few spacings)."""
-    from scipy.spatial import cKDTree
-
     cloud = OrientedCloud.from_arrays(points, normals)
     wall = np.full(len(points), np.inf)
     wall[cloud.known] = cloud.opposite_offset() / cloud.spacing
-    _, j = cKDTree(points).query(centers, k=min(THICKNESS_FEET, len(points)))
+    assert cloud.neighbours is not None  # from_arrays makes the points' search
+    _, j = cloud.neighbours.tree.query(centers, k=min(THICKNESS_FEET, len(points)))
     return wall[np.asarray(j).reshape(len(centers), -1)].min(1)
 
 

@@ -303,12 +303,12 @@ def given_sign_agreement(points: np.ndarray, normals: np.ndarray, near: Neighbou
     """How consistently the unit ``normals`` ``(P, 3)`` given with points ``(P, 3)`` (their
     search ``near``) are oriented: the share of the points whose given sign agrees with
     ``orient_normals``' estimate, of those where the estimate is confident (``GIVEN_CONFIDENT``)
-    and the two axes agree (``GIVEN_AXIS``), and the estimate's votes (``SignVotes``). Unoriented normals (random signs)
-    agree at about half of them (the test characters: 48-51 %); the validation split's own normals
-    at 63.6 % or more, 99.4 % for the median shape. 1.0 (nothing to go against them) where fewer
-    than ``GIVEN_COMPARED`` of the points are compared: the estimate is in doubt on most of an
-    open sheet's points (81-100 %) and of a shape of thin parts', while on the test characters
-    87-96 % of the points are compared."""
+    and the two axes agree (``GIVEN_AXIS``), and the estimate's votes (``SignVotes``).
+    Unoriented normals (random signs) agree at about half of them (the test characters:
+    48-51 %); the validation split's own normals at 63.6 % or more, 99.4 % for the median shape.
+    1.0 (nothing to go against them) where fewer than ``GIVEN_COMPARED`` of the points are
+    compared: the estimate is in doubt on most of an open sheet's points (81-100 %) and of a
+    shape of thin parts', while on the test characters 87-96 % of the points are compared."""
     votes = SignVotes.of(points, near)
     found = votes.orientation()
     cos = (found.normals * np.asarray(normals, np.float64)).sum(1)
