@@ -37,6 +37,8 @@ NOISE_STRIDE = 4  # the noise is read on every 4th point (the engine's are in fa
 NOISE_QUANTILE = 0.1  # the points' quadric residual read at this quantile ...
 NOISE_SCALE = 0.67  # ... over this is the noise (about 0.85 of its standard deviation at 0.25-0.5 %)
 NOISY = 0.08  # noise in point spacings above which a cloud is denoised (clean: at most 0.039; 0.25 % noise: 0.11)
+SCATTERED = 0.025  # noise in point spacings above which a bare cloud's signs are solved at the wider sheet width
+# (orient.SCATTERED_SHEET): clean validation clouds 0.002 median, 0.011 at the 90th percentile; 0.1 % noise 0.024-0.11
 GIVEN_NOISY = 0.03  # the same for a cloud with given normals, a scanned mesh's (clean meshes and ShapeNet with its
 # normals: at most 0.012; vertices displaced by 0.1 % of the diagonal: 0.022-0.043, by 0.25 %: 0.052-0.10)
 ROUNDS = 2  # projections onto the local quadrics

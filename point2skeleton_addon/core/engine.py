@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
+from .denoise import GIVEN_NOISY, NOISY, SCATTERED, point_noise, project, resurface
 from .geometry import nearest_points, sphere_radii
 from .inference import Network, load_network
 from .medial import OrientedCloud, RefineOptions, refine
@@ -137,10 +137,11 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True)
     """The prepared points with their normals, or, for a bare cloud, with normals oriented by
     ``orient.orient_normals``; warns (``OrientationWarning``) when the orientation of more than
     ``LOW_CONFIDENCE_SHARE`` of the points is in doubt. A bare cloud that scatters off its surface
-    by more than ``denoise.NOISY`` spacings (a scan; read with either sheet width of the sign
-    solve, ``orient.SCATTERED_SHEET`` last) is then projected onto its local quadrics along the
-    wider width's normals and oriented again at that width, and the cloud carries its noise
-    (``denoise``). Given normals (a mesh's) are kept unless the points scatter by more than
+    by more than ``denoise.SCATTERED`` spacings (read with the sign solve's narrow sheet width) is
+    signed with the width of a scan's points, ``orient.SCATTERED_SHEET``; one that scatters by
+    more than ``denoise.NOISY`` spacings at that width (a scan) is then projected onto its local
+    quadrics along those normals and oriented again at that width, and the cloud carries its
+    noise (``denoise``). Given normals (a mesh's) are kept unless the points scatter by more than
     ``denoise.GIVEN_NOISY`` spacings (a scanned mesh): then the points are projected and take
     their own axes, signed by the given normals (``denoise.resurface``). Normals given with a
     point cloud (not ``trusted``, as a mesh's faces are) whose signs agree with the estimated
@@ -169,10 +170,11 @@ def _oriented_cloud(prep: PreparedInput, near: Neighbours, trusted: bool = True)
     votes = votes if votes is not None else SignVotes.of(points, near)
     found = votes.orientation()
     noise, spacing = point_noise(points, near, found.normals)
-    if noise > NOISY * spacing:  # read again with the sheet width of a scan's points
-        noise, spacing = point_noise(points, near, votes.orientation(SCATTERED_SHEET).normals)
+    if noise > SCATTERED * spacing:  # signed, and read again, with the sheet width of a scan's points
+        found = votes.orientation(SCATTERED_SHEET)
+        noise, spacing = point_noise(points, near, found.normals)
     if noise > NOISY * spacing:  # a scan's scatter: the refinement runs on the points projected onto their surface
-        points, near = project(points, near, votes.orientation(SCATTERED_SHEET).normals)
+        points, near = project(points, near, found.normals)
         found = orient_normals(points, near, same_sheet=SCATTERED_SHEET)
     else:
         noise = 0.0

@@ -93,6 +93,17 @@ def test_only_a_noisy_cloud_is_denoised(monkeypatch, noise):
     assert _changed_by(monkeypatch, points, "NOISY") == (noise > 0)
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.001])
+def test_a_lightly_scattered_cloud_is_signed_at_a_scans_sheet_width(monkeypatch, noise):
+    """Scattered by 0.1 % of the diagonal, too little to be denoised, a bare cloud's signs are
+    solved at a scan's wider sheet width (``denoise.SCATTERED``; at the narrow one the 80
+    validation shapes so scattered lost 0.003 of HD envelope) and it is still a curve on the
+    capsule's axis; a clean cloud keeps the narrow width."""
+    points, _ = _capsule_cloud(noise)
+    assert _changed_by(monkeypatch, points, "SCATTERED") == (noise > 0)
+    _assert_a_curve_on_the_axis(skeletonize(points, options=SkeletonizeOptions(seed=0)), 0.03, 0.1)
+
+
 def _bumpy_capsule(noise: float) -> trimesh.Trimesh:
     """The capsule as a scan's mesh (``tools/metrics.bumpy``: edges of at most 2 % of the
     diagonal, each vertex moved along its normal by Gaussian noise of ``noise`` times it)."""
