@@ -153,11 +153,12 @@ def add_arguments(parser: argparse.ArgumentParser, group: str | None = None) -> 
         if s.cli == "":
             continue
         flag = s.cli or "--" + f.name.replace("_", "-")
+        doc = s.doc.replace("%", "%%")  # argparse formats help with %
         if isinstance(f.default, bool):
             if f.default:
-                parser.add_argument(flag.replace("--", "--no-", 1), dest=f.name, action="store_false", help=s.doc)
+                parser.add_argument(flag.replace("--", "--no-", 1), dest=f.name, action="store_false", help=doc)
             else:
-                parser.add_argument(flag, dest=f.name, action="store_true", help=s.doc)
+                parser.add_argument(flag, dest=f.name, action="store_true", help=doc)
             continue
         limits = f" ({s.min}-{s.max})" if s.min is not None and isinstance(s.max, int | float) else ""
         default = "" if f.default is None else f" (default {f.default})"
@@ -167,7 +168,7 @@ def add_arguments(parser: argparse.ArgumentParser, group: str | None = None) -> 
             type=type(f.default) if f.default is not None else int,
             default=f.default,
             choices=[c for c, _ in s.choices] or None,
-            help=f"{s.doc}{limits}{default}",
+            help=f"{doc}{limits}{default}",
         )
 
 

@@ -70,3 +70,17 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
         objects = set(data_from.objects)
     assert {"capsule_skeleton", "capsule_envelope", "plank", "plank_skeleton", "plank_rig"} <= objects
     assert any(name.startswith("capsule") and name.endswith("_rig") for name in objects)
+
+
+def test_help_lists_every_setting(extension):
+    # the settings' docs come from core.options; a bare "%" in one crashed argparse's --help
+    env = dict(os.environ, BLENDER_USER_RESOURCES=USER_RESOURCES)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "batch_skeletonize.py"), "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "--no-ignore-strays" in r.stdout and "--skeletal-points" in r.stdout and "under 2 % of" in r.stdout

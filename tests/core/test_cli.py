@@ -157,3 +157,15 @@ def test_a_cloud_with_normals_is_refined_unless_told_not_to(tmp_path):
     assert np.median(np.abs(refined.radii - 0.25)) < 0.01
     # the network alone: its own 100 spheres, further from the axis
     assert alone.num_vertices == 100 and axis[("--no-refine",)] > 2 * axis[()]
+
+
+@pytest.mark.parametrize("command", [[], ["skeletonize"], ["envelope"]])
+def test_help_lists_every_setting(command, capsys):
+    # argparse formats help strings with %: a setting's doc with a bare "%" crashed ``skeletonize --help``
+    with pytest.raises(SystemExit) as done:
+        main([*command, "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith("usage:")
+    if command == ["skeletonize"]:
+        assert "--no-ignore-strays" in text and "under 2 % of the points" in text
