@@ -1,4 +1,4 @@
-"""Reading input geometry (.ply, .obj, .off, .xyz, .npy) and writing envelopes."""
+"""Reading input geometry (.ply, .obj, .off, .stl, .glb, .gltf, .xyz, .npy) and writing envelopes."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import trimesh
 
 from .errors import InputError, readable_file
 
-INPUT_FORMATS = (".ply", ".obj", ".off", ".xyz", ".npy")
+INPUT_FORMATS = (".ply", ".obj", ".off", ".stl", ".glb", ".gltf", ".xyz", ".npy")
+SOUP_FORMATS = (".stl",)  # formats that store each triangle with its own corners: welded on reading
 ENVELOPE_FORMATS = (".ply", ".obj", ".stl")
 
 
@@ -56,7 +57,8 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
 
     Returns ``(points, normals)``: points ``(M, 3)`` (or a wrong-shaped array, for the engine to
     report) and normals ``(M, 3)`` or None; or ``(mesh, None)`` with a ``trimesh.Trimesh`` when
-    the file has faces (the engine takes a mesh's normals from its faces). Point normals come
+    the file has faces (the engine takes a mesh's normals from its faces; an STL's corners are
+    welded, a glTF scene's meshes joined in their placed positions). Point normals come
     from PLY ``nx ny nz`` properties, or from the columns after ``x y z`` of an ``.xyz`` file or
     an ``(M, C)`` ``.npy`` array that hold unit vectors (``_split_columns``).
 
@@ -74,8 +76,10 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
             data, normals = _split_columns(np.loadtxt(path, ndmin=2, comments="#"), path)
         else:
             data = trimesh.load(path, file_type=suffix[1:], force=None, process=False)
-            if isinstance(data, trimesh.Scene):
+            if isinstance(data, trimesh.Scene):  # glTF: the nodes' meshes, placed by their transforms
                 data = data.to_geometry() if data.geometry else trimesh.PointCloud(np.empty((0, 3)))
+            if suffix in SOUP_FORMATS and isinstance(data, trimesh.Trimesh):
+                data.merge_vertices()  # shared corners: the faces' neighbours (``face_orientation``)
             if suffix == ".ply" and not (isinstance(data, trimesh.Trimesh) and len(data.faces)):
                 normals = _ply_normals(path, len(np.asarray(getattr(data, "vertices", ()))))
     except Exception as e:  # every reader raises its own types for a damaged file

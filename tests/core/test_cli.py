@@ -8,6 +8,7 @@ from shapes import ROOT, capsule_mesh, capsule_points, mesh_samples
 
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.cli import main
+from point2skeleton_addon.core.io import read_geometry
 from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
 
 
@@ -169,3 +170,23 @@ def test_help_lists_every_setting(command, capsys):
     assert text.startswith("usage:")
     if command == ["skeletonize"]:
         assert "--no-ignore-strays" in text and "under 2 % of the points" in text
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".glb", ".gltf"])
+def test_stl_and_gltf_meshes_are_read_welded_and_placed(tmp_path, suffix):
+    # STL stores each triangle with its own corners and is welded; a glTF node's transform places its mesh
+    mesh = capsule_mesh()
+    scene = trimesh.Scene()
+    scene.add_geometry(mesh, transform=trimesh.transformations.translation_matrix([3.0, 0.0, 0.0]))
+    src = tmp_path / f"capsule{suffix}"
+    (mesh.copy().apply_translation([3.0, 0.0, 0.0]) if suffix == ".stl" else scene).export(src)
+    got, normals = read_geometry(src)
+    assert isinstance(got, trimesh.Trimesh) and normals is None
+    assert len(got.vertices) == len(mesh.vertices) and got.is_watertight
+    np.testing.assert_allclose(got.bounds, mesh.bounds + [3.0, 0.0, 0.0], atol=1e-5)
+    out = tmp_path / "skel.npz"
+    assert main(["skeletonize", str(src), "--output", str(out)]) == 0
+    skel = SkeletalMesh.load(out)
+    assert not len(skel.faces) and np.abs(skel.centers[:, 1:]).max() < 0.02  # a curve on the axis
+    assert 3.0 - 0.8 < skel.centers[:, 0].min() and skel.centers[:, 0].max() < 3.0 + 0.8
+    np.testing.assert_allclose(skel.radii, 0.25, atol=0.03)
