@@ -14,6 +14,7 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+import trimesh
 from mathutils import Vector
 
 from point2skeleton_addon.blender.geometry import new_mesh
@@ -80,9 +81,10 @@ def render(
 ) -> Path:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    pts = np.asarray(read_geometry(points)[0] if points.suffix != ".npy" else np.load(points), dtype=float)
-    if not isinstance(pts, np.ndarray) or pts.ndim != 2:
-        pts = np.asarray(pts.vertices)
+    source = read_geometry(points)[0] if points.suffix != ".npy" else np.load(points)
+    if isinstance(source, trimesh.Trimesh):  # a mesh is shown by 2000 samples of its surface
+        source = trimesh.sample.sample_surface(source, 2000, seed=0)[0]
+    pts = np.asarray(source, dtype=float)[:, :3]
     skel = SkeletalMesh.load(skeleton)
     lo, hi = pts.min(0), pts.max(0)
     width = float((hi - lo)[0]) * 1.35
@@ -104,8 +106,6 @@ def render(
     sk.data.materials.append(material("skeleton", sk.color))
 
     if envelope is not None:
-        import trimesh
-
         env = trimesh.load(envelope, process=False)
         eobj = bpy.data.objects.new(
             "envelope", new_mesh("envelope", np.asarray(env.vertices) - center, faces=np.asarray(env.faces))
