@@ -1,4 +1,5 @@
-"""Reading input geometry (.ply, .obj, .off, .stl, .glb, .gltf, .xyz, .npy) and writing envelopes."""
+"""Reading input geometry (.ply, .obj, .off, .stl, .glb, .gltf; point tables .xyz, .txt, .csv, .pts; .npy)
+and writing envelopes."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import trimesh
 
 from .errors import InputError, readable_file
 
-INPUT_FORMATS = (".ply", ".obj", ".off", ".stl", ".glb", ".gltf", ".xyz", ".npy")
+TABLE_FORMATS = (".xyz", ".txt", ".csv", ".pts")  # text tables of points, one per line
+INPUT_FORMATS = (".ply", ".obj", ".off", ".stl", ".glb", ".gltf", *TABLE_FORMATS, ".npy")
 SOUP_FORMATS = (".stl",)  # formats that store each triangle with its own corners: welded on reading
 ENVELOPE_FORMATS = (".ply", ".obj", ".stl")
 
@@ -41,6 +43,43 @@ def _split_columns(table: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarra
     return points, None
 
 
+HEADER_LINES = 50  # a point table's header (column names, a point count) is at most this many lines
+COMMENTS = ("#", "//")  # comment lines of point tables (CloudCompare writes "//X,Y,Z")
+
+
+def _delimiter(line: str) -> str | None:
+    """The column separator of a table row: a comma, a semicolon or white space (None)."""
+    return "," if "," in line else ";" if ";" in line else None
+
+
+def _is_point_row(line: str) -> bool:
+    """Whether ``line`` is a row of at least three numbers (not a header or a comment)."""
+    text = line.strip()
+    if not text or text.startswith(COMMENTS):
+        return False
+    try:
+        return len([float(v) for v in text.split(_delimiter(text))]) >= 3
+    except ValueError:
+        return False
+
+
+def _read_table(path: Path) -> np.ndarray:
+    """A text table of points ``(M, C)``: columns split by commas, semicolons or white space,
+    as scanning and point-cloud tools write them (``x y z``, ``x,y,z,r,g,b``, ``x;y;z``). Header
+    lines before the first row of at least three numbers are skipped (column names; a ``.pts``
+    file's point count), so are comment lines (``#``, ``//``); any later row that is not a row
+    of numbers is an error naming its line."""
+    with open(path, encoding="utf-8", errors="replace") as f:
+        head = [f.readline() for _ in range(HEADER_LINES)]
+    start = next((i for i, line in enumerate(head) if _is_point_row(line)), None)
+    if start is None:
+        raise InputError(f"{path}: no row of at least three numbers (x y z) in its first {HEADER_LINES} lines")
+    try:
+        return np.loadtxt(path, ndmin=2, comments=COMMENTS, delimiter=_delimiter(head[start].strip()), skiprows=start)
+    except ValueError as e:  # numpy names the row and column
+        raise InputError(f"{path}: not a table of numbers after line {start} ({e})") from e
+
+
 def _ply_normals(path: Path, count: int) -> np.ndarray | None:
     """Vertex normals ``(count, 3)`` (``nx``, ``ny``, ``nz``) of a PLY file, or None."""
     from plyfile import PlyData
@@ -59,8 +98,9 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     report) and normals ``(M, 3)`` or None; or ``(mesh, None)`` with a ``trimesh.Trimesh`` when
     the file has faces (the engine takes a mesh's normals from its faces; an STL's corners are
     welded, a glTF scene's meshes joined in their placed positions). Point normals come
-    from PLY ``nx ny nz`` properties, or from the columns after ``x y z`` of an ``.xyz`` file or
-    an ``(M, C)`` ``.npy`` array that hold unit vectors (``_split_columns``).
+    from PLY ``nx ny nz`` properties, or from the columns after ``x y z`` of a point table
+    (``.xyz``, ``.txt``, ``.csv``, ``.pts``: ``_read_table``) or an ``(M, C)`` ``.npy`` array
+    that hold unit vectors (``_split_columns``).
 
     Raises:
         InputError: unknown suffix, missing, unreadable or empty file.
@@ -72,8 +112,8 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     try:
         if suffix == ".npy":
             data, normals = _split_columns(np.load(path, allow_pickle=False), path)
-        elif suffix == ".xyz":
-            data, normals = _split_columns(np.loadtxt(path, ndmin=2, comments="#"), path)
+        elif suffix in TABLE_FORMATS:
+            data, normals = _split_columns(_read_table(path), path)
         else:
             data = trimesh.load(path, file_type=suffix[1:], force=None, process=False)
             if isinstance(data, trimesh.Scene):  # glTF: the nodes' meshes, placed by their transforms
@@ -82,6 +122,8 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
                 data.merge_vertices()  # shared corners: the faces' neighbours (``face_orientation``)
             if suffix == ".ply" and not (isinstance(data, trimesh.Trimesh) and len(data.faces)):
                 normals = _ply_normals(path, len(np.asarray(getattr(data, "vertices", ()))))
+    except InputError:
+        raise
     except Exception as e:  # every reader raises its own types for a damaged file
         raise InputError(f"{path}: cannot read file ({type(e).__name__}: {e})") from e
     if isinstance(data, trimesh.Trimesh):

@@ -1,5 +1,6 @@
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -61,6 +62,8 @@ def test_batch_skips_a_bad_file_and_keeps_going(tmp_path):
     [
         (None, "missing.ply", "file not found"),
         (b"", "empty.xyz", "file is empty"),
+        (b"x y\n1 2\n3 4\n", "flat.txt", "no row of at least three numbers"),
+        (b"1 2 3\n4 5 6\n7 8 nine\n", "word.xyz", "not a table of numbers"),
         (b"garbage", "bad.npy", "cannot read"),
         (np.ones((10, 3)), "same.npy", "identical"),
         (np.full((10, 3), np.nan), "nan.npy", "NaN or inf"),
@@ -190,3 +193,35 @@ def test_stl_and_gltf_meshes_are_read_welded_and_placed(tmp_path, suffix):
     assert not len(skel.faces) and np.abs(skel.centers[:, 1:]).max() < 0.02  # a curve on the axis
     assert 3.0 - 0.8 < skel.centers[:, 0].min() and skel.centers[:, 0].max() < 3.0 + 0.8
     np.testing.assert_allclose(skel.radii, 0.25, atol=0.03)
+
+
+@pytest.mark.parametrize(
+    ("name", "head", "delimiter", "extra"),
+    [
+        ("cloud.csv", "X,Y,Z,Nx,Ny,Nz\n", ",", "normals"),
+        ("cloud.txt", "//X;Y;Z\n", ";", None),
+        ("cloud.xyz", "# exported\nx y z r g b\n", " ", "colours"),
+        ("cloud.pts", "{count}\n", " ", "intensity"),  # Leica's: a point count, then x y z intensity r g b
+    ],
+)
+def test_point_tables_as_tools_write_them(tmp_path, name, head, delimiter, extra):
+    pts, normals = mesh_samples(capsule_mesh(), 1500)
+    columns = [pts]
+    if extra == "normals":
+        columns.append(normals)
+    elif extra == "colours":
+        columns.append(np.full((len(pts), 3), 128.0))
+    elif extra == "intensity":
+        columns += [np.full((len(pts), 1), -1200.0), np.full((len(pts), 3), 200.0)]
+    path = tmp_path / name
+    with open(path, "w") as f:
+        f.write(head.format(count=len(pts)))
+        np.savetxt(f, np.hstack(columns), delimiter=delimiter, fmt="%.6f")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got, got_normals = read_geometry(path)
+    np.testing.assert_allclose(got, pts, atol=1e-6)
+    assert (got_normals is not None) == (extra == "normals")
+    if extra == "normals":
+        np.testing.assert_allclose(got_normals, normals, atol=1e-5)
+    assert any("no unit normals" in str(w.message) for w in caught) == (extra in ("colours", "intensity"))
