@@ -370,6 +370,13 @@ def main(argv=None) -> None:
         action="store_true",
         help="the machined and moulded parts of cad_shapes instead (gear, block, cup, spring)",
     )
+    p.add_argument("--bare-points", type=int, default=BARE_POINTS, help=f"bare input samples (default {BARE_POINTS})")
+    p.add_argument(
+        "--surface-points",
+        type=int,
+        default=SkeletonizeOptions.surface_points,
+        help="the engine's Surface Points (SkeletonizeOptions.surface_points)",
+    )
     p.add_argument("--json", type=Path, help="also write the results here")
     args = p.parse_args(argv)
 
@@ -392,7 +399,7 @@ def main(argv=None) -> None:
         mesh = mesh.copy()
         mesh.apply_transform(t)
         ref = trimesh.transform_points(reference(args.reference_samples), t)
-        points = np.asarray(trimesh.sample.sample_surface(mesh, BARE_POINTS, seed=args.seed)[0])
+        points = np.asarray(trimesh.sample.sample_surface(mesh, args.bare_points, seed=args.seed)[0])
         # the input as a scan gives it with --noise: a bumpy mesh and scattered samples; scored against the
         # clean mesh and samples (the true surface)
         diagonal = float(np.linalg.norm(np.ptp(mesh.vertices, 0)))
@@ -404,7 +411,9 @@ def main(argv=None) -> None:
             scanned_mesh.apply_transform(t)
         for mode, data in (("mesh", scanned_mesh), ("bare", scanned)):
             start = time.perf_counter()
-            options = SkeletonizeOptions(seed=args.seed, ignore_strays=not args.keep_strays)
+            options = SkeletonizeOptions(
+                seed=args.seed, ignore_strays=not args.keep_strays, surface_points=args.surface_points
+            )
             skel = skeletonize(data, options=options, model_file=args.model_file)
             seconds = time.perf_counter() - start
             row = {"shape": name, "input": mode, "parts": parts} | score(skel, mesh, points, ref, args.seed)

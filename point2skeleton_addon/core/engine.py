@@ -119,6 +119,45 @@ def _part_spheres(
     return np.concatenate(centers), np.concatenate(radii)
 
 
+def _surface(
+    raw: np.ndarray,
+    raw_normals: np.ndarray | None,
+    prep: PreparedInput,
+    options: SkeletonizeOptions,
+    drop_nonfinite: bool,
+) -> PreparedInput:
+    """The points the refinement reads: ``prep`` itself (the network's K) or, for
+    ``options.surface_points`` other than K, that many of the input ``raw`` ``(M, 3)`` with
+    their ``raw_normals`` (all of them where it has fewer), farthest-point sampled the same way
+    and in ``prep``'s normalized frame."""
+    if options.surface_points == len(prep.points):
+        return prep
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # dropped points and strays were reported for prep
+        dense = prepare_points(
+            raw,
+            options.surface_points,
+            prep.ordered,
+            seed=options.seed,
+            drop_nonfinite=drop_nonfinite,
+            normals=raw_normals,
+            ignore_strays=options.ignore_strays,
+        )
+    points = ((dense.to_world(dense.points) - prep.offset) / prep.scale).astype(np.float32)
+    return replace(dense, points=points, offset=prep.offset, scale=prep.scale)
+
+
+def _denser(refinement: RefineOptions, surface: int, k: int) -> RefineOptions:
+    """The refinement's options for a surface of ``surface`` points read beside the network's
+    ``k``: a denser surface resolves finer parts, which take more of the added spheres, so the
+    cap on them grows with the spacing's ratio, sqrt(surface / k) (at 8000 points for 2000, the
+    thin-part shapes' HD-MAT 0.108 with the cap as for 2000, 0.089 with it doubled: README,
+    "Dense scans")."""
+    if surface <= k:
+        return refinement
+    return replace(refinement, cover_max_new=refinement.cover_max_new * float(np.sqrt(surface / k)))
+
+
 def _links(network: Network, pred: NetworkOutput, prep: PreparedInput, meshing: MeshingOptions) -> NetworkLinks:
     """The initial graph (its priors) and the GAE's link probabilities, ready for meshing."""
     existing = prior_links(pred.centers, prep.points)
@@ -232,7 +271,9 @@ def skeletonize(
         cfg = network.config
         n = options.network_spheres(cfg.skeletal_points)
         with timed(timings, "prepare"):
-            raw, raw_normals, sampled = _as_points(data, normals, cfg.input_points, options.seed, options.vertices_only)
+            raw, raw_normals, sampled = _as_points(
+                data, normals, max(cfg.input_points, options.surface_points), options.seed, options.vertices_only
+            )
             prep = prepare_points(
                 raw,
                 cfg.input_points,
@@ -243,7 +284,7 @@ def skeletonize(
                 ignore_strays=options.ignore_strays,
             )
             # the network takes K points, the refinement each position once (PreparedInput.distinct)
-            surface = prep.distinct() if options.refine else prep
+            surface = _surface(raw, raw_normals, prep, options, drop_nonfinite).distinct() if options.refine else prep
             near = Neighbours.of(surface.points) if options.refine else None  # shared by every stage below
         if near is None:
             with timed(timings, "network"):
@@ -258,7 +299,7 @@ def skeletonize(
                 centers, radii = _part_spheres(network, prep, surface, n, options.seed, near)
             with timed(timings, "orient"):
                 cloud = _oriented_cloud(surface, near, trusted=sampled)
-            skel = refine(centers, cloud, refinement, timings)
+            skel = refine(centers, cloud, _denser(refinement, len(surface.points), cfg.input_points), timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),
             radii=(skel.radii * prep.scale).astype(np.float32),

@@ -77,3 +77,17 @@ def curve_share(skel) -> float:
     f = np.asarray(skel.faces).reshape(-1, 3)
     sides = len(np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)) if len(f) else 0
     return len(skel.edges) / max(1, len(skel.edges) + sides)
+
+
+FINGERS_X = (-0.33, -0.11, 0.11, 0.33)  # hand_mesh's finger axes (x; along z), radius FINGER_RADIUS
+FINGER_RADIUS = 0.09  # 0.04 between neighbouring fingers: under the spacing of 2000 samples (0.047)
+
+
+def hand_mesh() -> trimesh.Trimesh:
+    """A mitten of a hand, 0.9 x 0.25 x 1.0 (z from -0.5 to 0.5), with four fingers held together
+    (capsules along z from the palm's top, 0.04 apart)."""
+    parts = [trimesh.creation.box([0.9, 0.25, 1.0])]
+    for x, length in zip(FINGERS_X, (0.6, 0.75, 0.7, 0.5), strict=True):
+        finger = trimesh.creation.capsule(height=length, radius=FINGER_RADIUS, count=[16, 16])
+        parts.append(finger.apply_translation([x, 0.0, 0.5 + length / 2]))
+    return trimesh.boolean.union(parts, engine="manifold")

@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from shapes import box_points, capsule_mesh, capsule_points, torus_arc_points
+from shapes import FINGERS_X, box_points, capsule_mesh, capsule_points, hand_mesh, torus_arc_points
 
 from point2skeleton_addon.core import InputError, SkeletalMesh, SkeletonizeOptions, WeightsError, skeletonize
 
@@ -307,3 +307,38 @@ def test_a_bare_scan_open_at_its_base_keeps_its_inside(name, share):
         radius[tag] = float(np.median(skel.radii))
         assert (metrics.mesh_winding_number(skel.centers, solid.vertices, solid.faces) > 0.5).mean() >= 0.95
     assert radius["open"] >= 0.6 * radius["closed"], radius
+
+
+def _finger_links(skel: SkeletalMesh) -> tuple[np.ndarray, np.ndarray]:
+    """hand_mesh's skeleton: each center's nearest finger ``(N,)``, and the links (curve edges and
+    triangle sides) above the palm (z > 0.55) that join two fingers' spheres."""
+    c = skel.centers
+    finger = np.abs(c[:, [0]] - np.array(FINGERS_X)).argmin(1)
+    f = np.asarray(skel.faces, np.int64).reshape(-1, 3)
+    links = np.vstack([np.asarray(skel.edges, np.int64).reshape(-1, 2), f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    above = c[:, 2] > 0.55
+    a, b = links.T
+    return finger, links[above[a] & above[b] & (finger[a] != finger[b])]
+
+
+def test_more_surface_points_keep_fingers_held_together_apart():
+    # a dense bare scan of a mitten whose fingers are 0.04 apart, under the spacing of 2000 points
+    points = np.asarray(trimesh.sample.sample_surface(hand_mesh(), 20000, seed=0)[0])
+    _, bridges = _finger_links(skeletonize(points))  # the default reads 2000 of them: the fingers are webbed
+    assert len(bridges) > 5
+    skel = skeletonize(points, options=SkeletonizeOptions(surface_points=8000))
+    finger, bridges = _finger_links(skel)
+    assert len(bridges) == 0
+    c = skel.centers
+    off_axis = np.hypot(c[:, 0] - np.array(FINGERS_X)[finger], c[:, 1])
+    for i in range(len(FINGERS_X)):  # each finger is a curve of spheres on its own axis
+        assert ((finger == i) & (c[:, 2] > 0.6) & (off_axis < 0.03)).sum() >= 3
+    assert (skel.radii > 0).all() and len(skel.centers) <= 100 * 2.5
+
+
+def test_more_surface_points_than_a_cloud_has_use_all_of_them_and_a_mesh_is_sampled_more():
+    cloud = skeletonize(capsule_points(1500), options=SkeletonizeOptions(surface_points=8000))
+    mesh = skeletonize(capsule_mesh(), options=SkeletonizeOptions(surface_points=8000))
+    for s in (cloud, mesh):  # the capsule's axis, radius 0.25, one curve
+        assert np.abs(s.centers[:, 1:]).max() < 0.05 and not len(s.faces) and np.ptp(s.centers[:, 0]) > 1.3
+        np.testing.assert_allclose(np.median(s.radii), 0.25, atol=0.02)
