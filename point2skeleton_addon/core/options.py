@@ -57,7 +57,7 @@ class SkeletonizeOptions:
         "Points of the surface the refinement reads (orientation, inscribed balls, links); the network "
         "always reads its own 2000. More resolve parts thinner or closer together than the spacing of 2000 "
         "points (a scan's sheet metal, fingers held together) and allow more added spheres, at more time "
-        "(about 0.8 s for 8000 of a 20000-point scan); a mesh is sampled at 4 times this. A cloud of fewer "
+        "(about 0.7 s for 8000 of a 20000-point scan); a mesh is sampled at 4 times this. A cloud of fewer "
         "points uses them all",
         min=500,
         max=100000,
