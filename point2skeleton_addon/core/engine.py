@@ -34,6 +34,8 @@ SURFACE_SAMPLES_PER_INPUT_POINT = 4
 MIN_PART_SPHERES = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
 LOW_CONFIDENCE_SHARE = 0.25  # warn when more of the points than this are in doubt
+DENSE_NOISE = 0.11  # a scan's noise in a denser surface's spacings up to which it is denoised well (_noise_limited:
+# a capsule at 0.2 % noise read at 4000 points, 0.124, stays a curve on its axis; at 8000, 0.176, it gets triangles)
 UNORIENTED = 0.08  # given signs agreeing with the estimate at a share this near a half are random
 # (random signs agree at 48-51 % of the test characters' points; the validation split's own normals at 63.6 % or more;
 # normals all inwards agree nowhere and are kept: the refinement turns them all)
@@ -128,15 +130,17 @@ def _surface(
 ) -> PreparedInput:
     """The points the refinement reads: ``prep`` itself (the network's K) or, for
     ``options.surface_points`` other than K, that many of the input ``raw`` ``(M, 3)`` with
-    their ``raw_normals`` (all of them where it has fewer), farthest-point sampled the same way
-    and in ``prep``'s normalized frame."""
-    if options.surface_points == len(prep.points):
+    their ``raw_normals`` (all of them where it has fewer; fewer where a scan's noise needs it,
+    ``_noise_limited``), farthest-point sampled the same way and in ``prep``'s normalized frame."""
+    count = _noise_limited(prep, options.surface_points) if options.surface_points > len(prep.points) else None
+    count = options.surface_points if count is None else count
+    if count == len(prep.points):
         return prep
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # dropped points and strays were reported for prep
         dense = prepare_points(
             raw,
-            options.surface_points,
+            count,
             prep.ordered,
             seed=options.seed,
             drop_nonfinite=drop_nonfinite,
@@ -145,6 +149,32 @@ def _surface(
         )
     points = ((dense.to_world(dense.points) - prep.offset) / prep.scale).astype(np.float32)
     return replace(dense, points=points, offset=prep.offset, scale=prep.scale)
+
+
+def _noise_limited(prep: PreparedInput, wanted: int) -> int:
+    """How many of ``wanted`` surface points a scan's noise allows: the scatter read on the
+    network's K prepared points (``denoise.point_noise``, signed by the given normals or the
+    estimated ones) grows as sqrt(count / K) in the denser surface's spacings, and above
+    ``DENSE_NOISE`` of them the denoising no longer finds the surface (a capsule scanned at 0.5 %
+    noise, 8000 surface points: 199 spheres and 378 triangles on its skin, against a curve on its
+    axis at 2000). Warns when it lowers the count."""
+    surface = prep.distinct()
+    near = Neighbours.of(surface.points)
+    normals = surface.normals
+    if normals is None:
+        normals = SignVotes.of(surface.points, near).orientation().normals
+    noise, spacing = point_noise(surface.points, near, normals)
+    k = len(prep.points)
+    if noise <= 0 or noise <= DENSE_NOISE * spacing * np.sqrt(k / wanted):
+        return wanted
+    count = max(k, int(k * (DENSE_NOISE * spacing / noise) ** 2))
+    if count < wanted:
+        warnings.warn(
+            f"the scan scatters by {noise / spacing:.2f} point spacings at {k} points: read at {count} surface "
+            f"points instead of {wanted}, as its noise allows",
+            stacklevel=4,
+        )
+    return min(count, wanted)
 
 
 def _denser(refinement: RefineOptions, surface: int, k: int) -> RefineOptions:

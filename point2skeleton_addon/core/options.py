@@ -57,8 +57,8 @@ class SkeletonizeOptions:
         "Points of the surface the refinement reads (orientation, inscribed balls, links); the network "
         "always reads its own 2000. More resolve parts thinner or closer together than the spacing of 2000 "
         "points (a scan's sheet metal, fingers held together) and allow more added spheres, at more time "
-        "(about 0.7 s for 8000 of a 20000-point scan); a mesh is sampled at 4 times this. A cloud of fewer "
-        "points uses them all",
+        "(about 0.5 s for 4000 and 1 s for 8000 of a 20000-point scan); a mesh is sampled at 4 times this. A "
+        "cloud of fewer points uses them all, a noisy scan as many as its noise allows (with a warning)",
         min=500,
         max=100000,
     )

@@ -342,3 +342,15 @@ def test_more_surface_points_than_a_cloud_has_use_all_of_them_and_a_mesh_is_samp
     for s in (cloud, mesh):  # the capsule's axis, radius 0.25, one curve
         assert np.abs(s.centers[:, 1:]).max() < 0.05 and not len(s.faces) and np.ptp(s.centers[:, 0]) > 1.3
         np.testing.assert_allclose(np.median(s.radii), 0.25, atol=0.02)
+
+
+def test_a_noisy_dense_scan_is_read_at_the_surface_points_its_noise_allows():
+    # scattered by 0.5 % of the diagonal, 8000 surface points would be 0.6 spacings of noise: the
+    # denoising then lost the surface (199 spheres, 378 triangles on the skin); read at 2000, a curve
+    points = capsule_points(20000)
+    scatter = 0.005 * np.linalg.norm(np.ptp(points, 0))
+    points = points + np.random.default_rng(1).normal(scale=scatter, size=points.shape)
+    with pytest.warns(UserWarning, match="read at 2000 surface points instead of 8000"):
+        skel = skeletonize(points, options=SkeletonizeOptions(surface_points=8000))
+    assert len(skel.faces) <= 10 and np.median(np.abs(skel.centers[:, 1:])) < 0.05
+    np.testing.assert_allclose(np.median(skel.radii), 0.25, atol=0.03)
