@@ -132,8 +132,9 @@ def _surface(
     ``options.surface_points`` other than K, that many of the input ``raw`` ``(M, 3)`` with
     their ``raw_normals`` (all of them where it has fewer; fewer where a scan's noise needs it,
     ``_noise_limited``), farthest-point sampled the same way and in ``prep``'s normalized frame."""
-    count = _noise_limited(prep, options.surface_points) if options.surface_points > len(prep.points) else None
-    count = options.surface_points if count is None else count
+    count = options.surface_points
+    if count > len(prep.points):
+        count = _noise_limited(prep, count)
     if count == len(prep.points):
         return prep
     with warnings.catch_warnings():
