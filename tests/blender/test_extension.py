@@ -505,3 +505,20 @@ def test_each_test_starts_from_an_empty_file(scene):
         assert len(getattr(bpy.data, kind)) == 0, kind
     select(mesh_object("capsule", capsule_points()))
     assert _run(skeletal_points=16) == {"FINISHED"}  # still registered
+
+
+def test_surface_points_reach_the_engine_and_are_stored(scene):
+    # a dense scan read at 8000 surface points: another skeleton than the default 2000's, on the same axis
+    points = capsule_points(20000)
+    runs = {}
+    for k in (2000, 8000):
+        src = mesh_object(f"dense{k}", points)
+        select(src)
+        assert _run(surface_points=k) == {"FINISHED"}
+        skel = bpy.data.objects[f"dense{k}_skeleton"]
+        assert skel["p2s_surface_points"] == k
+        centers, radii = skeleton_arrays(skel)
+        axis = _axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0]))
+        assert _pieces(skel) == 1 and axis.max() < 0.05 and np.median(np.abs(radii - 0.25)) < 0.02
+        runs[k] = centers
+    assert len(runs[2000]) != len(runs[8000]) or not np.allclose(runs[2000], runs[8000])
