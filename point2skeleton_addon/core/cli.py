@@ -40,7 +40,7 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)",
     )
-    s.add_argument("--device", default="cpu")
+    s.add_argument("--device", default="cpu", help="torch device for the networks (default cpu)")
     s.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
     add_arguments(s)
 
