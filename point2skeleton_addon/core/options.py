@@ -57,10 +57,10 @@ class SkeletonizeOptions:
         "Points of the surface the refinement reads (orientation, inscribed balls, links); the network "
         "always reads its own 2000. More resolve parts thinner or closer together than the spacing of 2000 "
         "points (a scan's sheet metal, fingers held together) and allow more added spheres, at more time "
-        "(about 0.5 s for 4000 and 1 s for 8000 of a 20000-point scan); a mesh is sampled at 4 times this. A "
+        "(about 0.5 s for 4000, 1 s for 8000 and 3 s for 16000 of a scan); a mesh is sampled at 4 times this. A "
         "cloud of fewer points uses them all, a noisy scan as many as its noise allows (with a warning)",
         min=500,
-        max=100000,
+        max=20000,
     )
     seed: int = setting(0, "Seed", "Seed of the point subsampling: the same input and seed give the same result", min=0)
     vertices_only: bool = setting(False, "Vertices Only", "Use a mesh's vertices instead of sampling its surface")
