@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.options import settings
+from ..core.options import settings, surface_points_hint
 from . import properties
 from .operators import PACKAGE, P2S_OT_armature, P2S_OT_skeletonize, P2S_OT_skin_modifier
 
@@ -22,6 +22,21 @@ def _model_line(context: bpy.types.Context) -> str:
         except Exception as e:  # shown, not raised: the panel must draw
             _MODEL_LINE[path] = f"Model unavailable: {e}"
     return _MODEL_LINE[path]
+
+
+def _dense_hint(context: bpy.types.Context, surface_points: int) -> str | None:
+    """The panel's line for an active point cloud (a point-cloud object or a mesh without
+    faces) dense enough to be refined at more Surface Points (``surface_points_hint``)."""
+    obj = context.active_object
+    data = getattr(obj, "data", None)
+    if isinstance(data, bpy.types.PointCloud):
+        count = len(data.points)
+    elif isinstance(data, bpy.types.Mesh) and not len(data.polygons):
+        count = len(data.vertices)
+    else:
+        return None
+    hint = surface_points_hint(count, surface_points)
+    return None if hint is None else f"{count} points: raise Surface Points for finer detail"
 
 
 class P2S_PT_skeleton(bpy.types.Panel):
@@ -58,4 +73,7 @@ class P2S_PT_skeleton(bpy.types.Panel):
         col.operator(P2S_OT_skin_modifier.bl_idname, icon="MOD_SKIN")
         if not P2S_OT_skeletonize.poll(context):
             layout.label(text="Select a mesh or point cloud object", icon="INFO")
+        hint = _dense_hint(context, s.surface_points)
+        if hint is not None:
+            layout.label(text=hint, icon="INFO")
         layout.label(text=_model_line(context), icon="FILE_3D")

@@ -15,7 +15,7 @@ from .engine import skeletonize
 from .envelope import envelope
 from .errors import USER_ERRORS, InputError
 from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
-from .options import SkeletonizeOptions, add_arguments, from_arguments
+from .options import SkeletonizeOptions, add_arguments, from_arguments, surface_points_hint
 from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
 
 
@@ -65,6 +65,9 @@ def _skeletonize_file(
         skel = skeletonize(data, normals, options, device=args.device, model_file=args.model_file)
     for w in caught:
         print(f"warning: {src.name}: {w.message}", file=sys.stderr)
+    hint = None if hasattr(data, "faces") else surface_points_hint(len(data), options.surface_points)
+    if hint is not None and options.refine:
+        print(f"note: {src.name}: {hint}", file=sys.stderr)
     if env is not None:
         write_envelope(envelope(skel, **options.envelope_arguments()), env)
     skel.save(out)

@@ -151,6 +151,27 @@ class SkeletonizeOptions:
         }
 
 
+DENSE_CLOUD = 4  # a point cloud of this many times its surface points is dense enough for a hint to read more
+
+
+def surface_points_hint(points: int, surface_points: int) -> str | None:
+    """A one-line hint for a point cloud of ``points`` points refined at ``surface_points``
+    (``SkeletonizeOptions.surface_points``): None unless the cloud has ``DENSE_CLOUD`` times as
+    many and more can be read; the command line prints it, the panel shows it."""
+    most = fields_by_name()["surface_points"].metadata["setting"].max
+    if points < DENSE_CLOUD * surface_points or surface_points >= most:
+        return None
+    return (
+        f"refined on {surface_points} of the cloud's {points} points: more Surface Points (up to {most}) "
+        "keep parts closer together or thinner than their spacing apart, at more time"
+    )
+
+
+def fields_by_name() -> dict[str, Any]:
+    """``SkeletonizeOptions``'s dataclass fields by name."""
+    return {f.name: f for f in fields(SkeletonizeOptions)}
+
+
 def settings(group: str | None = None) -> list[tuple[Any, Setting]]:
     """The ``(dataclasses.Field, Setting)`` pairs of ``SkeletonizeOptions``, in order, of one group or all."""
     out = [(f, f.metadata["setting"]) for f in fields(SkeletonizeOptions)]

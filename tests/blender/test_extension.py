@@ -522,3 +522,14 @@ def test_surface_points_reach_the_engine_and_are_stored(scene):
         assert _pieces(skel) == 1 and axis.max() < 0.05 and np.median(np.abs(radii - 0.25)) < 0.02
         runs[k] = centers
     assert len(runs[2000]) != len(runs[8000]) or not np.allclose(runs[2000], runs[8000])
+
+
+def test_the_panel_hints_at_surface_points_for_a_dense_cloud(scene):
+    panel = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.panel")
+    dense = mesh_object("dense", capsule_points(9000))
+    select(dense)
+    assert panel._dense_hint(bpy.context, 2000) == "9000 points: raise Surface Points for finer detail"
+    assert panel._dense_hint(bpy.context, 4000) is None
+    sparse = mesh_object("sparse", capsule_points(2000))
+    select(sparse)
+    assert panel._dense_hint(bpy.context, 2000) is None

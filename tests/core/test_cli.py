@@ -225,3 +225,14 @@ def test_point_tables_as_tools_write_them(tmp_path, name, head, delimiter, extra
     if extra == "normals":
         np.testing.assert_allclose(got_normals, normals, atol=1e-5)
     assert any("no unit normals" in str(w.message) for w in caught) == (extra in ("colours", "intensity"))
+
+
+def test_a_dense_cloud_is_told_about_surface_points(tmp_path):
+    for n, told in ((2000, False), (9000, True)):
+        src = tmp_path / f"capsule{n}.xyz"
+        np.savetxt(src, capsule_points(n))
+        r = _cli("skeletonize", src, "--output", tmp_path / f"s{n}.npz")
+        assert r.returncode == 0, r.stderr
+        assert ("note: " in r.stderr and f"of the cloud's {n} points" in r.stderr) == told, r.stderr
+    r = _cli("skeletonize", tmp_path / "capsule9000.xyz", "--output", tmp_path / "t.npz", "--surface-points", 4000)
+    assert r.returncode == 0 and "note: " not in r.stderr  # 9000 points are under 4 x 4000

@@ -8,7 +8,13 @@ import pytest
 
 from point2skeleton_addon.core.envelope import EDGE_FRACTION
 from point2skeleton_addon.core.errors import InputError
-from point2skeleton_addon.core.options import SkeletonizeOptions, add_arguments, from_arguments, settings
+from point2skeleton_addon.core.options import (
+    SkeletonizeOptions,
+    add_arguments,
+    from_arguments,
+    settings,
+    surface_points_hint,
+)
 
 
 @pytest.mark.parametrize(
@@ -92,3 +98,10 @@ print("ok")
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
+
+
+def test_a_dense_cloud_gets_a_hint_to_read_more_surface_points():
+    assert surface_points_hint(2000, 2000) is None and surface_points_hint(7999, 2000) is None
+    hint = surface_points_hint(20000, 2000)
+    assert hint is not None and "2000 of the cloud's 20000 points" in hint and "up to 20000" in hint
+    assert surface_points_hint(100000, 20000) is None  # already at the most
