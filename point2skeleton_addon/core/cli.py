@@ -11,6 +11,8 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from .engine import skeletonize
 from .envelope import envelope
 from .errors import USER_ERRORS, InputError
@@ -65,8 +67,8 @@ def _skeletonize_file(
         skel = skeletonize(data, normals, options, device=args.device, model_file=args.model_file)
     for w in caught:
         print(f"warning: {src.name}: {w.message}", file=sys.stderr)
-    hint = None if hasattr(data, "faces") else surface_points_hint(len(data), options.surface_points)
-    if hint is not None and options.refine:
+    hint = surface_points_hint(len(data), options.surface_points) if isinstance(data, np.ndarray) else None
+    if hint is not None and options.refine:  # a point cloud (a mesh is sampled as finely as asked)
         print(f"note: {src.name}: {hint}", file=sys.stderr)
     if env is not None:
         write_envelope(envelope(skel, **options.envelope_arguments()), env)
