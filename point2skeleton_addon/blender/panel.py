@@ -35,8 +35,9 @@ def _dense_hint(context: bpy.types.Context, surface_points: int) -> str | None:
         count = len(data.vertices)
     else:
         return None
-    hint = surface_points_hint(count, surface_points)
-    return None if hint is None else f"{count} points: raise Surface Points for finer detail"
+    if surface_points_hint(count, surface_points) is None:  # the CLI's line, too long for the panel
+        return None
+    return f"{count} points: raise Surface Points for finer detail"
 
 
 class P2S_PT_skeleton(bpy.types.Panel):

@@ -158,18 +158,13 @@ def surface_points_hint(points: int, surface_points: int) -> str | None:
     """A one-line hint for a point cloud of ``points`` points refined at ``surface_points``
     (``SkeletonizeOptions.surface_points``): None unless the cloud has ``DENSE_CLOUD`` times as
     many and more can be read; the command line prints it, the panel shows it."""
-    most = fields_by_name()["surface_points"].metadata["setting"].max
+    most = cast(int, next(s.max for f, s in settings() if f.name == "surface_points"))
     if points < DENSE_CLOUD * surface_points or surface_points >= most:
         return None
     return (
         f"refined on {surface_points} of the cloud's {points} points: more Surface Points (up to {most}) "
         "keep parts closer together or thinner than their spacing apart, at more time"
     )
-
-
-def fields_by_name() -> dict[str, Any]:
-    """``SkeletonizeOptions``'s dataclass fields by name."""
-    return {f.name: f for f in fields(SkeletonizeOptions)}
 
 
 def settings(group: str | None = None) -> list[tuple[Any, Setting]]:
