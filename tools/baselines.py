@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 
 def farthest_points(points: np.ndarray, n: int) -> np.ndarray:

@@ -67,9 +67,9 @@ def main(argv=None) -> None:
         os.environ["POINT2SKELETON_THREADS"] = str(args.threads)
 
     from point2skeleton_addon.core import envelope, skeletonize
-    from point2skeleton_addon.core.engine import THREADS
-    from point2skeleton_addon.core.envelope import primitive_spheres
-    from point2skeleton_addon.core.inference import load_network
+    from point2skeleton_addon.core.envelope.build import primitive_spheres
+    from point2skeleton_addon.core.network.inference import load_network
+    from point2skeleton_addon.core.threads import THREADS
 
     data = shapenet.load(args.data, "val")
     pick = np.random.default_rng(0).choice(len(data.points), args.shapes, replace=False)

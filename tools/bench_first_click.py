@@ -93,7 +93,7 @@ for _ in range(1 if case == "bad" else 2):
     cpu.append(1000 * (time.process_time() - c))
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
-inference = sys.modules.get(MODULE + ".point2skeleton_addon.core.inference")
+inference = sys.modules.get(MODULE + ".point2skeleton_addon.core.network.inference")
 backend = inference.load_network().backend if inference and case != "bad" else None
 loads = inference._torch_network.cache_info().misses + inference._load_numpy.cache_info().misses if inference else 0
 print("RESULT " + json.dumps({{

@@ -51,8 +51,8 @@ import trimesh
 from tqdm import tqdm
 
 from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
-from point2skeleton_addon.core.geometry import chamfer_hausdorff, winding_number
-from point2skeleton_addon.core.medial import OrientedCloud
+from point2skeleton_addon.core.geometry.measure import chamfer_hausdorff, winding_number
+from point2skeleton_addon.core.surface.cloud import OrientedCloud
 
 PAPER = {  # Table 1, "Ours"
     "airplane": (0.0363, 0.1266),

@@ -48,7 +48,7 @@ import numpy as np
 import trimesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
-from point2skeleton_addon.core.curves import kinks
+from point2skeleton_addon.core.skeleton.curves import kinks
 
 try:
     import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)

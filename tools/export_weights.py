@@ -10,9 +10,9 @@ from pathlib import Path
 
 import torch
 
-from point2skeleton_addon.core.net.config import ModelConfig
-from point2skeleton_addon.core.net.model import Point2Skeleton
-from point2skeleton_addon.core.net.weights import save_model
+from point2skeleton_addon.core.network.config import ModelConfig
+from point2skeleton_addon.core.network.model import Point2Skeleton
+from point2skeleton_addon.core.network.weights import save_model
 
 
 def main(argv=None) -> None:

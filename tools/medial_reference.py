@@ -143,7 +143,7 @@ def voronoi_poles(
     out = center[poles]
     # near sharp edges a ball on the inner side of one sample's normal can still be centered
     # outside: keep the centers inside (winding number of the oriented samples)
-    from point2skeleton_addon.core.geometry import winding_number
+    from point2skeleton_addon.core.geometry.measure import winding_number
 
     areas = np.full(len(pts), mesh.area / len(pts))
     out = out[winding_number(out, pts, nrm, areas=areas) > 0.5]

@@ -388,7 +388,7 @@ def cloud_surface_distance(query: np.ndarray, points: np.ndarray, normals: np.nd
 
 def mesh_surface_distance(query: np.ndarray, vertices: np.ndarray, faces: np.ndarray, chunk: int = 16) -> np.ndarray:
     """Exact unsigned distance ``(Q,)`` from ``query`` ``(Q, 3)`` to a triangle mesh."""
-    from point2skeleton_addon.core.geometry import point_triangle_distance
+    from point2skeleton_addon.core.geometry.measure import point_triangle_distance
 
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)

@@ -19,8 +19,8 @@ from mathutils import Vector
 
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.objects import add_sphere_preview, geometry_node_group, skeleton_object
-from point2skeleton_addon.core.io import read_geometry
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.surface.io import read_geometry
 
 
 def material(name: str, rgba) -> bpy.types.Material:

@@ -31,7 +31,7 @@ from mathutils import Vector
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.objects import skeleton_object
 from point2skeleton_addon.core import SkeletalMesh, SkeletonizeOptions, skeletonize
-from point2skeleton_addon.core.prepare import sample_surface
+from point2skeleton_addon.core.surface.prepare import sample_surface
 
 
 def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, scene) -> None:

@@ -31,12 +31,12 @@ import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from point2skeleton_addon.core.net import losses
-from point2skeleton_addon.core.net.config import CONFIGS
-from point2skeleton_addon.core.net.graph import initial_graph
-from point2skeleton_addon.core.net.model import Point2Skeleton, node_features
-from point2skeleton_addon.core.net.ops import farthest_first_order
-from point2skeleton_addon.core.net.weights import save_model
+from point2skeleton_addon.core.network import losses
+from point2skeleton_addon.core.network.config import CONFIGS
+from point2skeleton_addon.core.network.graph import initial_graph
+from point2skeleton_addon.core.network.model import Point2Skeleton, node_features
+from point2skeleton_addon.core.network.ops import farthest_first_order
+from point2skeleton_addon.core.network.weights import save_model
 
 ROOT = Path(__file__).resolve().parents[1]
 

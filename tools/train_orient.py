@@ -25,10 +25,10 @@ import torch
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
-from point2skeleton_addon.core import orient
-from point2skeleton_addon.core.neighbours import Neighbours
-from point2skeleton_addon.core.orient_head import LAYERS, NEIGHBOUR_FLIP, POINT_FLIP
-from point2skeleton_addon.core.prepare import prepare_points
+from point2skeleton_addon.core.geometry.neighbours import Neighbours
+from point2skeleton_addon.core.surface import orient
+from point2skeleton_addon.core.surface.orient_head import LAYERS, NEIGHBOUR_FLIP, POINT_FLIP
+from point2skeleton_addon.core.surface.prepare import prepare_points
 
 INPUT_POINTS, FIRST_LEVEL = 2000, 512  # as the bundled model prepares its input (engine.skeletonize)
 

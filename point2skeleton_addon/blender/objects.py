@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.skeletal_mesh import SkeletalMesh, face_edges
+from ..core.skeleton.skeletal_mesh import SkeletalMesh, face_edges
 from .geometry import get_point_float, mesh_data, new_mesh, set_point_float, world_geometry, world_vertices
 
 if TYPE_CHECKING:

@@ -172,7 +172,7 @@ class P2S_OT_armature(bpy.types.Operator):
         return True
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        from ..core.rig import RigOptions
+        from ..core.rig.build import RigOptions
         from .rigging import rig_from_skeleton
 
         skeleton, source = _skeleton_and_source(context)

@@ -18,7 +18,7 @@ from .geometry import get_point_float, mesh_data, world_vertices
 from .objects import RADIUS, remove_objects, skeleton_from_object
 
 if TYPE_CHECKING:
-    from ..core.rig import Bones, Rig, RigOptions
+    from ..core.rig.build import Bones, Rig, RigOptions
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
 WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
@@ -95,7 +95,7 @@ def skin(
     falling back to the rig's surface weights when bone heat leaves a vertex unweighted or
     gives more than 1 % of the vertices to the bones of another limb
     (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface"."""
-    from ..core.rig import implausible_weights
+    from ..core.rig.build import implausible_weights
 
     view_layer = view_layer_of(context)
     for obj in scene_of(context).objects:
@@ -155,8 +155,8 @@ def rig_from_skeleton(
     skeleton; nothing is left behind on failure, and the previous rig stays when the new one
     cannot be computed.
     """
-    from ..core.envelope import envelope as make_envelope
-    from ..core.rig import RigOptions, build_rig
+    from ..core.envelope.build import envelope as make_envelope
+    from ..core.rig.build import RigOptions, build_rig
     from .objects import envelope_object
 
     base = source.name if source is not None else skeleton.name.removesuffix("_skeleton")
@@ -192,7 +192,7 @@ def rig_from_skeleton(
 def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:
     """Copy ``radius`` into the Skin modifier's vertex radii, mark one root per connected part
     (its largest sphere) and add a Skin modifier, ready for Blender's Create Armature."""
-    from ..core.rig import component_roots
+    from ..core.rig.build import component_roots
 
     mesh = mesh_data(skeleton)
     r = get_point_float(mesh, RADIUS)

@@ -16,7 +16,7 @@ import numpy as np
 from ..core.errors import USER_ERRORS, InputError
 from ..core.options import SkeletonizeOptions
 from ..core.preload import Preload
-from ..core.prepare import check_vertices  # numpy only: no engine, trimesh or torch
+from ..core.surface.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from .context import scene_of
 from .geometry import SUPPORTED_TYPES, world_geometry
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object

@@ -24,17 +24,17 @@ if TYPE_CHECKING:
     from .engine import skeletonize
     from .envelope import envelope
     from .errors import InputError, WeightsError
-    from .inference import model_info
+    from .network.inference import model_info
     from .options import SkeletonizeOptions
-    from .skeletal_mesh import SkeletalMesh
+    from .skeleton.skeletal_mesh import SkeletalMesh
 
 _EXPORTS = {
     "InputError": "errors",
-    "SkeletalMesh": "skeletal_mesh",
+    "SkeletalMesh": "skeleton.skeletal_mesh",
     "SkeletonizeOptions": "options",
     "WeightsError": "errors",
     "envelope": "envelope",
-    "model_info": "inference",
+    "model_info": "network.inference",
     "skeletonize": "engine",
 }
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from .engine import skeletonize
-from .envelope import envelope
+from .envelope.build import envelope
 from .errors import USER_ERRORS, InputError
-from .io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
 from .options import SkeletonizeOptions, add_arguments, from_arguments, surface_points_hint
-from .skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
+from .skeleton.skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
+from .surface.io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
 
 
 def _parser() -> argparse.ArgumentParser:

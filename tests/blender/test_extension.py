@@ -36,7 +36,7 @@ def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
     """Torch from the zip where it bundles torch; else no torch at all and the numpy path."""
     import importlib
 
-    network = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.inference").load_network()
+    network = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.network.inference").load_network()
     if bundles_torch:
         import torch
 
@@ -254,7 +254,7 @@ def test_primitives_envelope(scene, extension):
     bm.from_mesh(env.data)
     assert len(bm.faces) > 0 and all(len(e.link_faces) == 2 for e in bm.edges)
     bm.free()
-    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope")
+    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope.build")
     objects = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.objects")
     skel = objects.skeleton_from_object(bpy.data.objects["capsule_skeleton"])
     co = np.empty(len(env.data.vertices) * 3)
@@ -350,7 +350,7 @@ def test_failed_torch_import_falls_back_to_numpy_inference(scene, monkeypatch):
     assert _run(skeletal_points=32) == {"FINISHED"}
     centers, _ = skeleton_arrays(bpy.data.objects["capsule_skeleton"])
     assert (_axis_distance(centers, np.array([-0.8, 0, 0]), np.array([0.8, 0, 0])) < 0.25).all()
-    assert sys.modules[f"{MODULE}.point2skeleton_addon.core.inference"].load_network().backend == "numpy"
+    assert sys.modules[f"{MODULE}.point2skeleton_addon.core.network.inference"].load_network().backend == "numpy"
 
 
 def test_failed_engine_import_is_cancelled(scene, monkeypatch):
@@ -432,7 +432,7 @@ def test_preload_at_registration_loads_the_model_once(extension):
         for _ in range(2):
             print("CLICK", sorted(bpy.ops.point2skeleton.skeletonize(skeletal_points=32)))
             select(mesh)
-        inference = sys.modules["{MODULE}.point2skeleton_addon.core.inference"]
+        inference = sys.modules["{MODULE}.point2skeleton_addon.core.network.inference"]
         loads = inference._torch_network.cache_info().misses + inference._load_numpy.cache_info().misses
         print("PRELOAD", job.error, job.network is inference.load_network(), loads)
     """)

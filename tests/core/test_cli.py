@@ -9,8 +9,8 @@ from shapes import ROOT, capsule_mesh, capsule_points, mesh_samples
 
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.cli import main
-from point2skeleton_addon.core.io import read_geometry
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.surface.io import read_geometry
 
 
 def _cli(*args):
@@ -98,7 +98,7 @@ def _capsule_with_normals(n=3000):
 def test_point_normals_are_read_from_ply_xyz_and_npy(tmp_path):
     from plyfile import PlyData, PlyElement
 
-    from point2skeleton_addon.core.io import read_geometry
+    from point2skeleton_addon.core.surface.io import read_geometry
 
     pts, normals = _capsule_with_normals(300)
     table = np.hstack([pts, normals])
@@ -120,7 +120,7 @@ def test_colour_columns_are_not_read_as_normals(tmp_path):
     """``x y z r g b`` (a photogrammetry export) is a bare cloud, with a warning naming the
     file; ``x y z r g b nx ny nz`` has its normals after the colours. Read as normals, the
     colours put half of a capsule's centers outside it."""
-    from point2skeleton_addon.core.io import read_geometry
+    from point2skeleton_addon.core.surface.io import read_geometry
 
     pts, normals = _capsule_with_normals(2000)
     rgb = np.random.default_rng(0).integers(40, 220, (len(pts), 3)).astype(float)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from shapes import capsule_mesh
 
-from point2skeleton_addon.core import SkeletonizeOptions, curves, skeletonize
-from point2skeleton_addon.core.curves import chain_neighbours, kinks, prune_spurs, spurs, straighten
+from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.skeleton import curves
+from point2skeleton_addon.core.skeleton.curves import chain_neighbours, kinks, prune_spurs, spurs, straighten
 
 TUBE = 0.25  # the tubes' radius
 

@@ -8,9 +8,10 @@ import pytest
 import trimesh
 from shapes import capsule_mesh
 
-from point2skeleton_addon.core import SkeletonizeOptions, engine, skeletonize
-from point2skeleton_addon.core.denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
-from point2skeleton_addon.core.neighbours import Neighbours
+from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.geometry.neighbours import Neighbours
+from point2skeleton_addon.core.surface import condition
+from point2skeleton_addon.core.surface.denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
 
 
 def _sphere(n: int = 2000, seed: int = 0) -> np.ndarray:
@@ -68,11 +69,11 @@ def _assert_a_curve_on_the_axis(skel, off_axis: float, rtol: float) -> None:
 
 
 def _changed_by(monkeypatch, data, switch: str) -> bool:
-    """Whether ``skeletonize(data)`` differs from its result with ``engine.<switch>`` at infinity
+    """Whether ``skeletonize(data)`` differs from its result with ``condition.<switch>`` at infinity
     (the check it names turned off)."""
     options = SkeletonizeOptions(seed=0)
     with_it = skeletonize(data, options=options)
-    monkeypatch.setattr(engine, switch, np.inf)
+    monkeypatch.setattr(condition, switch, np.inf)
     without = skeletonize(data, options=options)
     return not (len(with_it.centers) == len(without.centers) and np.array_equal(with_it.centers, without.centers))
 

@@ -6,7 +6,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from point2skeleton_addon.core import skeletonize
-from point2skeleton_addon.core.envelope import (
+from point2skeleton_addon.core.envelope.build import (
     EDGE_FRACTION,
     _covered_primitives,
     _merged_pairs,
@@ -16,7 +16,7 @@ from point2skeleton_addon.core.envelope import (
     envelope_distance,
     primitive_spheres,
 )
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 
 def _closed(mesh):

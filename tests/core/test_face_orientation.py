@@ -7,7 +7,7 @@ import trimesh
 from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
-from point2skeleton_addon.core.face_orientation import orient_faces
+from point2skeleton_addon.core.surface.face_orientation import orient_faces
 
 
 def _flip_some(vertices: np.ndarray, faces: np.ndarray, share: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
 import numpy as np
 
-from point2skeleton_addon.core.geometry import point_areas, winding_field, winding_number
-from point2skeleton_addon.core.neighbours import Neighbours
+from point2skeleton_addon.core.geometry.measure import point_areas, winding_field, winding_number
+from point2skeleton_addon.core.geometry.neighbours import Neighbours
 
 
 def _sphere(n=3000, seed=0):

@@ -1,9 +1,9 @@
 import torch
 
-from point2skeleton_addon.core.net.config import CONFIGS, CPU
-from point2skeleton_addon.core.net.graph import initial_graph
-from point2skeleton_addon.core.net.model import Point2Skeleton, node_features, normalize_adjacency
-from point2skeleton_addon.core.net.ops import farthest_point_order, gather
+from point2skeleton_addon.core.network.config import CONFIGS, CPU
+from point2skeleton_addon.core.network.graph import initial_graph
+from point2skeleton_addon.core.network.model import Point2Skeleton, node_features, normalize_adjacency
+from point2skeleton_addon.core.network.ops import farthest_point_order, gather
 
 
 def test_initial_graph_priors_on_a_line():

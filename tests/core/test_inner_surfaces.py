@@ -5,8 +5,8 @@ import trimesh
 from shapes import capsule_mesh, curve_share
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
-from point2skeleton_addon.core.inner_surfaces import face_parts, inner_samples, part_kinds
-from point2skeleton_addon.core.prepare import sample_surface
+from point2skeleton_addon.core.surface.inner_surfaces import face_parts, inner_samples, part_kinds
+from point2skeleton_addon.core.surface.prepare import sample_surface
 
 
 def _sphere(center, radius: float, inwards: bool = False) -> trimesh.Trimesh:

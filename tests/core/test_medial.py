@@ -4,16 +4,10 @@ import numpy as np
 import trimesh
 from shapes import capsule_mesh, mesh_samples, u_shape
 
-from point2skeleton_addon.core import medial
-from point2skeleton_addon.core.geometry import winding_number
-from point2skeleton_addon.core.medial import (
-    OrientedCloud,
-    cover_gaps,
-    inside_chord,
-    inside_links,
-    medial_refine,
-    shrinking_ball_radius,
-)
+from point2skeleton_addon.core.geometry.measure import winding_number
+from point2skeleton_addon.core.skeleton import medial
+from point2skeleton_addon.core.skeleton.medial import cover_gaps, inside_links, medial_refine
+from point2skeleton_addon.core.surface.cloud import OrientedCloud, inside_chord, shrinking_ball_radius
 
 
 def _axis_distance(x):

@@ -1,6 +1,6 @@
 import numpy as np
 
-from point2skeleton_addon.core.meshing import (
+from point2skeleton_addon.core.skeleton.meshing import (
     MeshingOptions,
     NetworkLinks,
     build_mesh,

@@ -4,7 +4,7 @@ import metrics
 import numpy as np
 import trimesh
 
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 
 def _sphere_points(n=3000, radius=1.0, seed=0):

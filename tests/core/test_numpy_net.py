@@ -13,11 +13,7 @@ import torch
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.errors import WeightsError
-from point2skeleton_addon.core.inference import load_network
-from point2skeleton_addon.core.net import ops
-from point2skeleton_addon.core.net.graph import initial_graph
-from point2skeleton_addon.core.net.weights import DEFAULT_WEIGHTS
-from point2skeleton_addon.core.numpy_ops import (
+from point2skeleton_addon.core.geometry.point_ops import (
     ball_query,
     farthest_point_order,
     nearest_distance,
@@ -26,8 +22,12 @@ from point2skeleton_addon.core.numpy_ops import (
     square_distance,
     within_ball,
 )
-from point2skeleton_addon.core.prepare import prepare_points
-from point2skeleton_addon.core.torch_file import TorchFileError, read_torch_file
+from point2skeleton_addon.core.network import ops
+from point2skeleton_addon.core.network.graph import initial_graph
+from point2skeleton_addon.core.network.inference import load_network
+from point2skeleton_addon.core.network.torch_file import TorchFileError, read_torch_file
+from point2skeleton_addon.core.network.weights import DEFAULT_WEIGHTS
+from point2skeleton_addon.core.surface.prepare import prepare_points
 
 VALIDATION_SHAPES = 24  # evenly spread over the validation split (all 8 categories)
 
@@ -166,7 +166,7 @@ sys.modules["torch"] = None  # any import of torch raises ImportError
 import numpy as np
 import trimesh
 from point2skeleton_addon.core import SkeletonizeOptions, model_info, skeletonize
-from point2skeleton_addon.core.inference import load_network
+from point2skeleton_addon.core.network.inference import load_network
 assert load_network().backend == "numpy"
 assert model_info()["skeletal_points"] == 100
 mesh = trimesh.creation.capsule(height=2.0, radius=0.4)

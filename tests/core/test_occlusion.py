@@ -6,9 +6,9 @@ import numpy as np
 import trimesh
 from shapes import mesh_samples, u_shape
 
-from point2skeleton_addon.core.geometry import point_areas
-from point2skeleton_addon.core.medial import OrientedCloud
-from point2skeleton_addon.core.occlusion import VIEWS, Occlusion
+from point2skeleton_addon.core.geometry.measure import point_areas
+from point2skeleton_addon.core.surface.cloud import OrientedCloud
+from point2skeleton_addon.core.surface.occlusion import VIEWS, Occlusion
 
 
 def _occlusion(mesh, n=2000):

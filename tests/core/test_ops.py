@@ -1,7 +1,7 @@
 import numpy as np
 import torch
 
-from point2skeleton_addon.core.net.ops import ball_query, farthest_point_order, gather, nearest_distance
+from point2skeleton_addon.core.network.ops import ball_query, farthest_point_order, gather, nearest_distance
 
 
 def test_fps_prefix_is_fps_of_prefix():

@@ -6,7 +6,7 @@ import trimesh
 from shapes import capsule_mesh, mesh_samples, plate_mesh, u_shape
 
 from point2skeleton_addon.core import skeletonize
-from point2skeleton_addon.core.orient import orient_normals
+from point2skeleton_addon.core.surface.orient import orient_normals
 
 
 def _agreement(mesh, n=2000):

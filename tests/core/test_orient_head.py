@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from point2skeleton_addon.core.errors import WeightsError
-from point2skeleton_addon.core.orient_head import NEIGHBOUR_FLIP, POINT_FLIP, OrientHead, bundled_head
+from point2skeleton_addon.core.surface.orient_head import NEIGHBOUR_FLIP, POINT_FLIP, OrientHead, bundled_head
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 

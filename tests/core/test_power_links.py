@@ -7,8 +7,8 @@ import trimesh
 from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
 
 from point2skeleton_addon.core import SkeletalMesh, skeletonize
-from point2skeleton_addon.core.geometry import nearest_distances
-from point2skeleton_addon.core.power_links import (
+from point2skeleton_addon.core.geometry.measure import nearest_distances
+from point2skeleton_addon.core.skeleton.power_links import (
     crossing_pairs,
     folded_pairs,
     least_power,
@@ -201,7 +201,7 @@ def test_a_flat_mesh_is_a_sheet_not_loose_vertices(vertices, faces):
 
 
 def test_component_labels_follow_long_chains():
-    from point2skeleton_addon.core.power_links import component_labels
+    from point2skeleton_addon.core.skeleton.power_links import component_labels
 
     chain = np.column_stack([np.arange(99, 0, -1), np.arange(98, -1, -1)])  # 0-1-...-99, listed backwards
     labels = component_labels(103, np.vstack([chain, [[101, 102]]]))
@@ -224,8 +224,8 @@ def test_a_speck_joins_its_nearest_part():
 
 
 def test_chordless_loops_are_the_triangles_and_quads_and_a_hexagon_without_its_chord():
-    from point2skeleton_addon.core.meshing import chordless_quads, triangles
-    from point2skeleton_addon.core.power_links import chordless_loops
+    from point2skeleton_addon.core.skeleton.meshing import chordless_quads, triangles
+    from point2skeleton_addon.core.skeleton.power_links import chordless_loops
 
     rng = np.random.default_rng(0)
     for _ in range(10):

@@ -11,8 +11,8 @@ import torch
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.errors import WeightsError
-from point2skeleton_addon.core.inference import load_network
-from point2skeleton_addon.core.net.weights import DEFAULT_WEIGHTS
+from point2skeleton_addon.core.network.inference import load_network
+from point2skeleton_addon.core.network.weights import DEFAULT_WEIGHTS
 from point2skeleton_addon.core.preload import Preload
 
 

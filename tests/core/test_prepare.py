@@ -5,7 +5,13 @@ import pytest
 import trimesh
 from shapes import capsule_mesh, capsule_points, mesh_samples
 
-from point2skeleton_addon.core.prepare import InputError, prepare_points, sample_surface, stray_points, validate_points
+from point2skeleton_addon.core.surface.prepare import (
+    InputError,
+    prepare_points,
+    sample_surface,
+    stray_points,
+    validate_points,
+)
 
 
 @pytest.mark.parametrize(

@@ -8,8 +8,8 @@ import pytest
 import trimesh
 from shapes import capsule_mesh
 
-from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.rig.build import RigOptions, build_rig, component_roots, implausible_weights
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 FACES = 15_000
 

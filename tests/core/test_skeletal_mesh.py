@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from point2skeleton_addon.core.errors import InputError
-from point2skeleton_addon.core.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 
 @pytest.fixture

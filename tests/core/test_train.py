@@ -9,7 +9,7 @@ import pytest
 import torch
 from shapes import ROOT
 
-from point2skeleton_addon.core.net.weights import load_model
+from point2skeleton_addon.core.network.weights import load_model
 
 TRAIN = ROOT / "tools" / "train.py"
 

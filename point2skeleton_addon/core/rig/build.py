@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .skeletal_mesh import SkeletalMesh, face_edges
+from ..skeleton.skeletal_mesh import SkeletalMesh, face_edges
 
 
 @dataclass(frozen=True)
@@ -888,7 +888,7 @@ def _arc(line: np.ndarray) -> np.ndarray:
 
 def _project(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     """Arc positions ``(P,)`` along polyline ``line`` of the closest points to ``points``."""
-    from .geometry import point_segment_distance
+    from ..geometry.measure import point_segment_distance
 
     if len(line) < 2:
         return np.zeros(len(points))

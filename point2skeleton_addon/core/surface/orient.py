@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .neighbours import SPACING_RANK, Neighbours
+from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .occlusion import cell_size, image_axes, view_directions
 from .orient_head import OrientHead, bundled_head
 

@@ -10,7 +10,7 @@ faces joined by manifold edges (a breadth-first tree, the flips composed along i
 jumping) and keeps, per patch, the winding of the larger share of its area: the faces wound
 against most of their patch are turned. A patch that is wound inwards as a whole (a hollow
 shell's inner wall) stays as it is; a mesh inside out as a whole is turned by the refinement
-(``medial.OrientedCloud.from_arrays``).
+(``cloud.OrientedCloud.from_arrays``).
 """
 
 from __future__ import annotations

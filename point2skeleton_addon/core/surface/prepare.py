@@ -7,10 +7,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import InputError
-from .geometry import ZERO_EXTENT, bounds, nonfinite_rows, unitize
-from .neighbours import SPACING_RANK
-from .numpy_ops import farthest_first_order
+from ..errors import InputError
+from ..geometry.measure import ZERO_EXTENT, bounds, nonfinite_rows, unitize
+from ..geometry.neighbours import SPACING_RANK
+from ..geometry.point_ops import farthest_first_order
 
 MIN_POINTS = 4
 # Above this many points a seeded random subset is taken before farthest point sampling,

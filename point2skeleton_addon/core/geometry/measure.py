@@ -16,6 +16,7 @@ ZERO_LENGTH = 1e-12  # a length, a squared length or an area
 ZERO_SQUARED = 1e-20  # a squared length or a cross product's norm, as a divisor
 ZERO_WEIGHT = 1e-30  # a sum of non-negative weights, as a divisor
 ZERO_EXTENT = 1e-9  # a bounding box's size relative to its coordinates' magnitude (at least 1)
+MIN_RADIUS = 1e-4  # a sphere's smallest radius in the normalized frame (longest side 2)
 
 
 def unitize(v: np.ndarray, *, short: float = ZERO_LENGTH) -> np.ndarray:

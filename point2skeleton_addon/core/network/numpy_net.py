@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import sphere_radii
-from .net.config import ModelConfig
-from .numpy_ops import nearest_distance, nearest_neighbours, square_distance, within_ball
+from ..geometry.measure import sphere_radii
+from ..geometry.point_ops import nearest_distance, nearest_neighbours, square_distance, within_ball
+from .config import ModelConfig
 
 BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which net/model.py uses
 

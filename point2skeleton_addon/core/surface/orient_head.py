@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import WeightsError
+from ..errors import WeightsError
 
-DEFAULT_HEAD = Path(__file__).resolve().parents[1] / "weights" / "orient_head.npz"
+DEFAULT_HEAD = Path(__file__).resolve().parents[2] / "weights" / "orient_head.npz"
 NEIGHBOUR_FLIP = np.array([1.0, -1.0, -1.0, -1.0], np.float32)  # distance from the axis, offset, two votes
 POINT_FLIP = np.array([-1.0, -1.0, 1.0, 1.0], np.float32)  # two votes, two spread ratios
 LAYERS = ("a1", "a2", "b1", "b2")  # neighbour MLP, then point MLP; each a weight (in, out) and a bias (out,)

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.neighbours import Neighbours
+from ..geometry.point_ops import square_distance
 from .meshing import triangles
-from .neighbours import Neighbours
-from .numpy_ops import square_distance
 from .skeletal_mesh import face_edges
 
 SAMPLE_NEIGHBOURS = 8

@@ -9,7 +9,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ..geometry import ZERO_LENGTH
+from ..geometry.measure import ZERO_LENGTH
 
 
 def farthest_point_order(points: Tensor, n: int) -> Tensor:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .neighbours import SPACING_RANK, Neighbours
+from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
 from .orient import axes
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import InputError, readable_file
+from ..errors import InputError, readable_file
 
 TABLE_FORMATS = (".xyz", ".txt", ".csv", ".pts")  # text tables of points, one per line
 INPUT_FORMATS = (".ply", ".obj", ".off", ".stl", ".glb", ".gltf", *TABLE_FORMATS, ".npy")

@@ -17,10 +17,10 @@ from typing import Protocol
 
 import numpy as np
 
-from .errors import WeightsError
-from .net.config import ModelConfig
-from .net.weights import model_path, read_model_file
+from ..errors import WeightsError
+from .config import ModelConfig
 from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
+from .weights import model_path, read_model_file
 
 BACKENDS = ("torch", "numpy")
 
@@ -161,6 +161,6 @@ def load_network(path: str | Path | None = None, *, backend: str | None = None, 
 
 @functools.lru_cache(maxsize=4)
 def _torch_network(path: str, mtime: float, device: str) -> TorchNetwork:
-    from .net.weights import load_model
+    from .weights import load_model
 
     return TorchNetwork(load_model(path), device)

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from ..geometry import sphere_radii
+from ..geometry.measure import sphere_radii
 from .config import LevelConfig, ModelConfig
 from .ops import gather, nearest_distance, nearest_neighbours, within_ball
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import WeightsError
-from ..torch_file import TorchFileError, read_torch_file
+from .torch_file import TorchFileError, read_torch_file
 
 if TYPE_CHECKING:
     from .model import Point2Skeleton

@@ -1,34 +1,16 @@
-"""Medial refinement: move skeletal spheres onto the medial axis of an oriented surface sample.
+"""The oriented cloud: surface samples with outward normals, the inside test and medial depths.
 
-The skeletal point network places each center as a convex combination of input points, which
-puts some of them outside the shape (in the concave space between a chair's legs, in a mug's
-cavity) and others off the medial axis (shifted towards one side of a tube). When the input has
-outward normals (every mesh does), each center is moved onto the medial points of the input
-points nearest to it. The medial point of surface point ``p`` is the center of the maximal
-inscribed ball that touches the surface at ``p``:
-
-- the ball tangent at ``p`` with inward normal ``-n`` has center ``p - t n``; input point ``q``
-  falls inside it once ``t > |q - p|^2 / (2 (p - q) . n)``, so the shrinking-ball radius
-  (Ma et al. 2012) is the smallest such ``t`` over all ``q``, in closed form (with a small
-  margin, so that a mesh's facets do not stop the ball at every vertex);
-- on a sparse sample a thin part's opposite side can slip between samples, so ``t`` is also
-  capped at half the chord that the inward ray cuts through the shape, with inside decided by
-  the winding number of the oriented points (Barill et al. 2018), and at half the offset of the
-  nearest sample of the opposite wall (``OrientedCloud.opposite_offset``): in a part thinner
-  than ``MARGIN`` the ball is not stopped by that wall, and the winding number there is noise.
-
-A center takes the inverse-distance-weighted mean of the medial points (and radii) of its
-``FEET`` nearest input points, or, if that mean is not inside, the medial point of the nearest
-one. A move that does not land inside the surface and the bounding box is not made.
-
-Then ``inside_links`` drops the faces and edges that cross empty space, and ``cover_gaps`` /
-``link_new_spheres`` add inscribed balls where no sphere reaches the surface (a thin part the
-network left empty) and link them in; once linked, spurs are pruned and the spheres inside curve chains are
-straightened (``curves``). ``OrientedCloud`` holds the oriented points and their
-winding-number inside test for all of these; for a bare cloud, whose normals were estimated,
-the test also asks the point to be hidden from every view of the points' depth buffers
-(``occlusion``), which wrong signs do not fool, or, deep inside a consistently oriented part, from
-all but a few (a scan's hole where it stood: ``OrientedCloud.inside``).
+``OrientedCloud`` is what the skeleton is read from. Its inside test is the winding number of
+the oriented points (Barill et al. 2018); for a bare cloud, whose normals were estimated, a
+point must also be hidden from every view of the points' depth buffers (``occlusion``), which
+wrong signs do not fool, or, deep inside a consistently oriented part, from all but a few (a
+scan's hole where it stood). The medial depth below a sample ``p`` with normal ``n`` is the
+radius of the maximal inscribed ball tangent there, the shrinking-ball radius (Ma et al. 2012):
+the ball tangent at ``p`` with inward normal ``-n`` has center ``p - t n``, and sample ``q``
+falls inside it once ``t > |q - p|^2 / (2 (p - q) . n)``, so the radius is the smallest such
+``t`` over all ``q`` (with a small margin, so that a mesh's facets do not stop the ball at every
+vertex), capped at half the chord that the inward ray cuts through the shape and at half the
+offset of the opposite wall's nearest sample (a part thinner than the margin).
 """
 
 from __future__ import annotations
@@ -38,22 +20,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .curves import prune_spurs, straighten
-from .geometry import (
+from ..geometry.measure import (
+    MIN_RADIUS,
     ZERO_LENGTH,
-    ZERO_WEIGHT,
     bbox_diagonal,
     nearest_distances,
     point_areas,
     unitize,
     winding_field,
 )
-from .meshing import MIN_RADIUS, NormalizedSkeleton
-from .neighbours import Neighbours
+from ..geometry.neighbours import Neighbours
 from .occlusion import SEEN, Occlusion
-from .power_links import power_links
-from .skeletal_mesh import face_edges
-from .timing import timed
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
@@ -61,27 +38,16 @@ if TYPE_CHECKING:
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 5  # then the exit is the middle of its interval: within 0.9 % of its depth, as the end after 6
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
-FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
-CORNER = 0.3  # a sphere covers the surface up to this many radii outside it (a cube's corner is 0.73 radii out:
-# it gets spheres of its own, which the Hausdorff distance of the envelope to the surface rewards)
-SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball's radii of gap
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 NOISE_MARGIN = 3.0  # noise standard deviations: the margin in a noisy scan, where that is more (denoise.py)
-NOISE_GAP = 3.0  # noise standard deviations: the gap covering's reach in a noisy scan, where that is more
 NOISE_RADIUS = 0.5  # noise standard deviations added to a radius (the projected points keep about half the scatter:
 # the test shapes' mean r / d at 0.5 and 1 % noise is 1.03 and 1.00; in a first trial 1.0 gave 1.03-1.33, 0 0.81-0.97)
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
-FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
-SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
-ROUND_SHARE = 0.5  # cover_gaps spends at most this share of its remaining spheres per round (7 rounds for 50)
-UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 _DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
 _LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a later entry is too deep
 # the samples inside_chord marches through: every other one, the last that may enter, and the last
 _MARCH = np.unique(np.r_[np.arange(0, RAY_SAMPLES, 2), max(_LAST_ENTRY, 0), RAY_SAMPLES - 1])
 CLOSED_REACH = 2.0  # point spacings outside the surface where closedness is probed
-LINK_SLACK = 0.75  # spacings along the sheet: a thin link's probe this near a sample is on it (sampling resolution)
-THIN_LINK = 0.75  # spacings: a link of a smaller interpolated radius lies where the winding number is unreliable
 CHORD_BLOCK = 128  # ray samples per winding-number call, at the least (small calls cost more each)
 BALL_CHUNK = 64  # origins per block of the O(F P) shrinking-ball search (its (chunk, P) arrays stay in cache)
 BALL_NEAREST = 16  # nearest points tried first in the shrinking-ball search (exact where they bound the ball)
@@ -97,26 +63,6 @@ OPPOSITE_FACING = -0.5  # normals' cosine below which a sample faces the other w
 OPPOSITE_REACH = 1.5  # spacings: the opposite wall's sample is at most this far from the inward ray
 BEHIND_NEAREST = 8  # nearest samples a point must be behind (OrientedCloud.behind), as tools/evaluate.py scores it
 OPPOSITE_MIN = 0.05  # spacings: a sample less deep is on the point's own sheet (a zero-thickness one, or a wrong sign)
-
-
-@dataclass(frozen=True)
-class RefineOptions:
-    """How the refinement adds spheres: where the surface is farther than ``cover_gap`` (a
-    fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
-    network's sphere count (at least one)."""
-
-    cover_gap: float = 0.02
-    cover_max_new: float = 0.5
-
-
-@dataclass
-class MedialRefinement:
-    """Refined centers ``(N, 3)``, the radius ``(N,)`` of each moved center's inscribed ball
-    (the points' units; NaN where unchanged) and which centers moved ``(N,)`` bool."""
-
-    centers: np.ndarray
-    radius: np.ndarray
-    moved: np.ndarray
 
 
 def shrinking_ball_radius(
@@ -462,237 +408,3 @@ class OrientedCloud:
             if above >= m - (m - 1) // 2:  # both at or above
                 return False
         return bool(np.median(np.concatenate(values)) < CLOSED_OUTSIDE)
-
-
-def medial_refine(centers: np.ndarray, cloud: OrientedCloud) -> MedialRefinement:
-    """Move centers ``(N, 3)`` onto the maximal inscribed balls of an oriented point sample.
-
-    A center moves only where the new position is inside the surface (winding number > 0.5)
-    and inside the points' bounding box.
-    """
-    c = np.asarray(centers, np.float64)
-    p, n, known = cloud.points, cloud.normals, cloud.known
-    out = MedialRefinement(centers=c.copy(), radius=np.full(len(c), np.nan), moved=np.zeros(len(c), dtype=bool))
-    if known.sum() < 4:
-        return out
-    lo, hi, diag = p.min(0), p.max(0), cloud.diag
-    inside = cloud.inside
-    ps, ns = p[known], n[known]
-    k = min(FEET, len(ps))
-    if cloud.neighbours is not None and known.all() and 1 < k < len(ps):  # the shared tree holds the known points
-        foot_dist, feet = cloud.neighbours.tree.query(c, k=k)  # (N, k), nearest first
-        feet = np.asarray(feet, np.int64).reshape(-1, k)
-        foot_dist = np.asarray(foot_dist).reshape(-1, k)
-    else:
-        d2 = np.maximum((c * c).sum(-1)[:, None] + (ps * ps).sum(-1)[None] - 2 * c @ ps.T, 0)
-        near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(ps) else np.tile(np.arange(len(ps)), (len(c), 1))
-        feet = np.take_along_axis(near, np.argsort(np.take_along_axis(d2, near, 1), axis=1), 1)  # nearest first
-        foot_dist = np.sqrt(np.take_along_axis(d2, feet, 1))
-    origin, normal = ps[feet].reshape(-1, 3), ns[feet].reshape(-1, 3)
-    depth = cloud.medial_depth(feet.ravel()).reshape(-1, k)
-    medial = (origin - np.nan_to_num(depth).reshape(-1, 1) * normal).reshape(-1, k, 3)
-    weight = np.where(np.isfinite(depth), 1 / (foot_dist + FOOT_SOFTENING * diag), 0.0)
-    total = weight.sum(1)
-    blended = (weight[..., None] * medial).sum(1) / np.maximum(total, ZERO_WEIGHT)[:, None]
-    blended_depth = (weight * np.nan_to_num(depth)).sum(1) / np.maximum(total, ZERO_WEIGHT)
-    nearest_foot = (medial[:, 0], depth[:, 0], np.isfinite(depth[:, 0]))
-    for cand, cand_depth, valid in ((blended, blended_depth, total > 0), nearest_foot):
-        todo = valid & ~out.moved
-        todo[todo] &= ((cand[todo] >= lo) & (cand[todo] <= hi)).all(1)
-        if not todo.any():
-            continue
-        ok = np.zeros(len(c), dtype=bool)
-        ok[todo] = inside(cand[todo])
-        out.centers[ok] = cand[ok]
-        out.radius[ok] = cand_depth[ok]
-        out.moved |= ok
-    return out
-
-
-def inside_links(
-    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, cloud: OrientedCloud, radii: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """The curve edges ``(E', 2)`` and faces ``(F', 3)`` of a skeletal mesh that stay inside the
-    surface.
-
-    Once the centers are inside, a link that crosses empty space (a face spanning the gap
-    between a chair's legs) is the network's guess, not the shape. A segment is inside when its
-    points at 1/4, 1/2 and 3/4 are; a face when its centroid and its three edges are. A point
-    is inside where the winding number says so or, with the spheres' ``radii`` ``(N,)``, where
-    the radius ``r`` interpolated there is under ``THIN_LINK`` spacings and the point is within
-    ``hypot(r, LINK_SLACK)`` spacings of a surface sample (the mid-surface of a slab ``r``
-    thick on each side, with the nearest sample up to ``LINK_SLACK`` away along it): between
-    the two faces of a part thinner than the spacing the winding number of the sparse samples
-    falls below 0.5 at the gaps between them (0.53-0.70 spacings from the nearest sample on a
-    plate 0.3 spacings thick), which dropped 40 % of the triangles of the validation shapes'
-    sheets, though a triangle of centers inside a flat slab is inside it; in a wall about a
-    spacing thick (a bare cup's) the probes lie up to 0.86 spacings from the nearest sample,
-    and a slack of ``LINK_SLACK`` alone left 12 holes in the cup's sheet. In a thicker part the
-    winding number is right. A dropped
-    face's edge that is inside and in no kept face becomes a curve edge; a curve edge is kept if
-    it is inside.
-    """
-    c = np.asarray(centers, np.float64)
-    e = np.asarray(edges, np.int64).reshape(-1, 2)
-    f = np.asarray(faces, np.int64).reshape(-1, 3)
-    sides = face_edges(f)  # (3F, 2)
-    segments = np.concatenate([sides, e])
-    # each segment tested once, in the direction of its first appearance (a side of two faces)
-    first = np.unique(segments @ np.array([len(c), 1]), return_index=True, return_inverse=True)
-    distinct, copy = segments[first[1]], first[2].reshape(-1)
-    t = np.array([0.25, 0.5, 0.75])[None, :, None]
-
-    def at_probes(x: np.ndarray) -> np.ndarray:  # per-sphere values (N, d) at the centroids, then the segments' probes
-        lerp = x[distinct[:, :1]] * (1 - t) + x[distinct[:, 1:]] * t
-        return np.concatenate([x[f].mean(1), lerp.reshape(-1, x.shape[1])])
-
-    probes = at_probes(c)
-    ok = cloud.inside(probes) if len(probes) else np.zeros(0, dtype=bool)
-    if radii is not None and len(probes) and not ok.all():
-        thin = at_probes(np.asarray(radii, np.float64)[:, None])[:, 0]
-        near = ~ok & (thin < THIN_LINK * cloud.spacing)
-        ok[near] = cloud.distance(probes[near]) <= np.hypot(thin[near], LINK_SLACK * cloud.spacing)
-    segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
-    edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
-    keep = ok[: len(f)] & edge_in.all(1)
-    covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
-    freed = sides.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
-    curve = np.concatenate([e[segment_in[3 * len(f) :]], freed])
-    curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
-    curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
-    return curve.reshape(-1, 2).astype(np.int64), f[keep]
-
-
-def cover_gaps(
-    centers: np.ndarray, radii: np.ndarray, cloud: OrientedCloud, gap: float, max_new: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Spheres on the medial axis for the parts of the surface that no sphere reaches.
-
-    The network sometimes leaves a thin part (a chair leg) without any sphere. A surface point
-    is covered by a sphere when it is within ``gap`` of it or within ``CORNER`` times its
-    radius (a box's corners stay 0.41-0.73 radii outside the spheres on its axis, so they get
-    small spheres of their own, as the medial axis reaches into them).
-    Greedily, an uncovered point gets the inscribed ball that ``medial_refine`` finds for a
-    center just inside it, until every point is covered or ``max_new`` spheres were added.
-    The point that goes first is the one farthest outside the spheres, with that distance
-    capped at ``SEED_REACH`` times its shrinking-ball radius: the far end of a missing leg
-    comes before a point near the spheres, and a point in the middle of a face before one
-    near an edge or a corner, whose inscribed balls are small and cover little.
-    The greedy runs in rounds (``_seeds``): each round picks up to ``ROUND_SHARE`` of the
-    spheres still allowed, in that order, with each seed's ball foreseen as its shrinking ball,
-    refines them all at once, and the next round starts from the spheres they actually made (so
-    the last spheres go where the first ones, as made, left the largest gaps).
-    Returns the new centers ``(A, 3)`` and radii ``(A,)``.
-    """
-    known = cloud.known
-    p, n = cloud.points[known], cloud.normals[known]
-    if len(p) < 4 or max_new < 1:
-        return np.empty((0, 3)), np.empty(0)
-    step = SEED_STEP * cloud.diag
-    outside, covered = _coverage(p, np.asarray(centers, np.float64), np.asarray(radii, np.float64), gap)
-    new_c, new_r = [np.empty((0, 3))], [np.empty(0)]
-    added = 0
-    while added < max_new and not covered.all():
-        seeds = _seeds(p, n, outside, covered, cloud, gap, max(1, int(ROUND_SHARE * (max_new - added))))
-        ball = medial_refine(p[seeds] - step * n[seeds], cloud)
-        covered[seeds[~ball.moved]] = True  # no inscribed ball found here: do not try these points again
-        bc, br = ball.centers[ball.moved], ball.radius[ball.moved]
-        new_c.append(bc)
-        new_r.append(br)
-        added += len(bc)
-        out_b, cov_b = _coverage(p, bc, br, gap)
-        outside, covered = np.minimum(outside, out_b), covered | cov_b
-    return np.concatenate(new_c), np.concatenate(new_r)
-
-
-def _coverage(p: np.ndarray, c: np.ndarray, r: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
-    """How far each point ``(P, 3)`` is outside the spheres ``c`` ``(S, 3)``, ``r`` ``(S,)``
-    (inf without spheres) and whether one covers it (``cover_gaps``): ``(P,)`` float, ``(P,)`` bool."""
-    c, r = c.reshape(-1, 3), r.reshape(-1)
-    if not len(c):
-        return np.full(len(p), np.inf), np.zeros(len(p), dtype=bool)
-    from scipy.spatial.distance import cdist
-
-    d = cdist(p, c) - r[None]
-    return d.min(1), (d <= np.maximum(gap, CORNER * r)[None]).any(1)
-
-
-def _seeds(
-    p: np.ndarray,
-    n: np.ndarray,
-    outside: np.ndarray,
-    covered: np.ndarray,
-    cloud: OrientedCloud,
-    gap: float,
-    most: int,
-) -> np.ndarray:
-    """One round of ``cover_gaps``' seeds: indices ``(S,)`` (``1 <= S <= most``) into the known
-    points ``p`` ``(P, 3)`` (normals ``n``), in the greedy's order (``outside`` ``(P,)``, capped at
-    ``SEED_REACH`` shrinking-ball radii), each seed's ball foreseen as the shrinking ball at its
-    point (or, unbounded, as the point alone) and what it covers taken out of the later choices."""
-    open_ = np.flatnonzero(~covered)
-    size = np.minimum(cloud.ball_radius(open_), UNBOUNDED) + ZERO_LENGTH  # the cloud caches it per point
-    foreseen = np.where(size < UNBOUNDED, size, 0.0)
-    pos, away = outside[open_].copy(), ~covered[open_]
-    cap = SEED_REACH * size
-    at, normal = p[open_], n[open_]
-    chosen = []
-    while len(chosen) < most and away.any():
-        j = int(np.where(away, np.minimum(pos, cap), -np.inf).argmax())
-        chosen.append(j)
-        d = np.linalg.norm(at - (at[j] - foreseen[j] * normal[j]), axis=1) - foreseen[j]
-        np.minimum(pos, d, out=pos)
-        away &= d > max(gap, CORNER * foreseen[j])
-        away[j] = False
-    return open_[np.array(chosen, np.int64)]
-
-
-def refine(
-    centers: np.ndarray,
-    cloud: OrientedCloud,
-    options: RefineOptions = RefineOptions(),
-    timings: dict | None = None,
-) -> NormalizedSkeleton:
-    """The medial refinement, in one call: the network's sphere centers in, a skeleton out.
-
-    Args:
-        centers: the network's ``(N, 3)`` centers, normalized frame.
-        cloud: the oriented input points.
-        timings: if given, milliseconds are added to its "refine" stage.
-
-    Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
-    surface points (``medial_refine``) and a center that is still outside is dropped; spheres
-    are added where the surface is uncovered (``cover_gaps``); every radius is the distance to
-    the nearest surface sample (the maximal ball inside the surface at that center, so no
-    sphere pokes out); then the links are the dual of the spheres' power diagram restricted to
-    the surface (``power_links.power_links``), without the links that leave it
-    (``inside_links``); last, the spurs that end inside the sphere they leave are pruned
-    (``curves.prune_spurs``) and the spheres inside curve chains are pulled out of their zigzag
-    onto the medial axis (``curves.straighten``: only inside, also behind the nearest samples'
-    tangent planes, ``OrientedCloud.behind``, and never to a smaller radius).
-    Closed or not is ``OrientedCloud.closed`` (given the network's centers, for a bare cloud's
-    occlusion test). An open or flat surface (a plane, a shell) is its own medial surface:
-    its spheres are N evenly spread surface samples (the first of the farthest-point order),
-    linked the same way.
-    """
-    with timed(timings, "refine"):
-        closed = cloud.closed(centers)
-        if closed:
-            c = medial_refine(centers, cloud).centers
-            inside = cloud.inside(c)
-            c = c[inside] if inside.any() else c
-            most = max(1, int(options.cover_max_new * len(centers)))
-            gap = max(options.cover_gap * cloud.diag, NOISE_GAP * cloud.noise)
-            add_c, _ = cover_gaps(c, cloud.radius(c), cloud, gap, most)
-            c = np.vstack([c, add_c])
-        else:
-            c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
-        r = cloud.radius(c)
-        keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
-        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
-        c, r, edges, faces = c[mesh.keep], r[mesh.keep], mesh.edges, mesh.faces
-        if closed:
-            kept, edges, faces = prune_spurs(c, r, edges, faces)
-            c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
-            r = cloud.radius(c)
-    return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

@@ -10,10 +10,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import ZERO_SQUARED, nearest_points, point_segment_distance, point_triangle_distance, sphere_radii
+from ..geometry.measure import (
+    MIN_RADIUS,
+    ZERO_SQUARED,
+    nearest_points,
+    point_segment_distance,
+    point_triangle_distance,
+    sphere_radii,
+)
 from .skeletal_mesh import face_edges
-
-MIN_RADIUS = 1e-4  # in the normalized frame (longest side 2)
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,8 @@ from dataclasses import replace
 import numpy as np
 import trimesh
 
-from .skeletal_mesh import SkeletalMesh
-from .timing import timed
+from ..skeleton.skeletal_mesh import SkeletalMesh
+from ..timing import timed
 from .weld import weld
 
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, readable_file
+from ..errors import InputError, readable_file
 
 SKELETON_FORMATS = (".npz", ".obj", ".ply")
 

@@ -14,7 +14,7 @@ along ``-d`` where nothing is farther; 2 ``VIEWS`` ray directions in all, each a
 radius wide. Inside (``Occlusion.hidden``): seen along at most ``SEEN`` of them.
 
 Limits: it cannot tell an enclosed cavity from the solid; a hole in the sample wider than a
-splat lets a ray through (``medial.OrientedCloud.inside`` lets a few such rays pass where the
+splat lets a ray through (``cloud.OrientedCloud.inside`` lets a few such rays pass where the
 winding number says the point is deep inside a closed surface: a scan open at its base); and
 a point closer to the surface than about a splat radius times the sine of the angle to the
 nearest view is hidden by its own sheet's tilted splats, so it does not separate the two sides

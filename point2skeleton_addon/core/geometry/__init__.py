@@ -1,0 +1,1 @@
+"""Shared geometry: distances, nearest neighbours, farthest-point sampling and winding numbers."""
