@@ -67,7 +67,7 @@ def main(argv=None) -> None:
         os.environ["POINT2SKELETON_THREADS"] = str(args.threads)
 
     from point2skeleton_addon.core import envelope, skeletonize
-    from point2skeleton_addon.core.envelope.build import primitive_spheres
+    from point2skeleton_addon.core.envelope.primitives import primitive_spheres
     from point2skeleton_addon.core.network.inference import load_network
     from point2skeleton_addon.core.threads import THREADS
 

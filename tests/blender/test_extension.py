@@ -254,7 +254,7 @@ def test_primitives_envelope(scene, extension):
     bm.from_mesh(env.data)
     assert len(bm.faces) > 0 and all(len(e.link_faces) == 2 for e in bm.edges)
     bm.free()
-    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope.build")
+    core = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.envelope.distance")
     objects = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.objects")
     skel = objects.skeleton_from_object(bpy.data.objects["capsule_skeleton"])
     co = np.empty(len(env.data.vertices) * 3)

@@ -6,16 +6,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from point2skeleton_addon.core import skeletonize
-from point2skeleton_addon.core.envelope.build import (
-    EDGE_FRACTION,
-    _covered_primitives,
-    _merged_pairs,
-    _polytope_depth,
-    _safe_radii,
-    envelope,
-    envelope_distance,
-    primitive_spheres,
-)
+from point2skeleton_addon.core.envelope import envelope, envelope_distance
+from point2skeleton_addon.core.envelope.cover import covered_primitives, merged_pairs
+from point2skeleton_addon.core.envelope.primitives import EDGE_FRACTION, polytope_depth, primitive_spheres, safe_radii
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 
 
@@ -330,9 +323,9 @@ def test_a_cone_inside_a_big_sphere_is_left_out_and_the_shape_stays():
         np.array([[-1.0, 0, 0], [0, 0, 0], [0.2, 0.1, 0]]), np.array([0.3, 0.5, 0.1]), np.array([[0, 1], [1, 2]])
     )
     prims = primitive_spheres(skel)
-    radii, _ = _safe_radii(skel)
-    depth = radii * _polytope_depth(3)
-    drop = _covered_primitives(skel.centers.astype(np.float64), radii, prims, depth, np.ones(len(prims)))
+    radii, _ = safe_radii(skel)
+    depth = radii * polytope_depth(3)
+    drop = covered_primitives(skel.centers.astype(np.float64), radii, prims, depth, np.ones(len(prims)))
     np.testing.assert_array_equal(drop, [False, True])
     fast, full = envelope(skel), envelope(skel, drop_covered=False)
     assert _closed(fast)
@@ -349,8 +342,8 @@ def test_coplanar_slabs_merge_and_a_folded_pair_does_not():
     for centers, merged in ((flat, 1), (folded, 0)):
         skel = SkeletalMesh(centers, np.full(4, 0.2), faces=faces)
         prims = primitive_spheres(skel)
-        radii, _ = _safe_radii(skel)
-        assert len(_merged_pairs(centers, radii, prims, radii * _polytope_depth(3))) == merged
+        radii, _ = safe_radii(skel)
+        assert len(merged_pairs(centers, radii, prims, radii * polytope_depth(3))) == merged
     fast, full = (
         envelope(SkeletalMesh(flat, np.full(4, 0.2), faces=faces)),
         envelope(SkeletalMesh(flat, np.full(4, 0.2), faces=faces), drop_covered=False),

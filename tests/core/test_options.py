@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from point2skeleton_addon.core.envelope.build import EDGE_FRACTION
+from point2skeleton_addon.core.envelope.primitives import EDGE_FRACTION
 from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.options import (
     SkeletonizeOptions,
