@@ -25,7 +25,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import shapenet
+
+from tools import docs_page, shapenet
 
 CHARACTERS = ("human", "cow", "cat", "bear", "bird")
 
@@ -60,6 +61,7 @@ def main(argv=None) -> None:
         help="also time the envelopes of the characters' skeletons (tools/characters.py)",
     )
     p.add_argument("--no-skeleton-rows", action="store_true", help="print only the envelope table")
+    docs_page.add_options(p, "performance.md")
     args = p.parse_args(argv)
     if args.backend:
         os.environ["POINT2SKELETON_BACKEND"] = args.backend
@@ -105,7 +107,7 @@ def main(argv=None) -> None:
                 env[key].append(_timed(envelope, skel, watertight=watertight, **kw, **extra))
         character_spheres = []
         if args.characters and not args.no_envelope:
-            import characters
+            from tests.support import characters
 
             for name in CHARACTERS:
                 skel = skeletonize(characters.make(name))
@@ -124,48 +126,71 @@ def main(argv=None) -> None:
             stop.set()
             competitor.join(timeout=30)
 
-    kind = "bare" if args.bare else "with normals"
-    print(
-        f"backend: {load_network().backend}; torch threads per call: {args.threads or THREADS}; {len(rows)} "
-        f"validation shapes of 2000 points, {kind}; "
-        f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; "
-        f"load average {os.getloadavg()[0]:.1f}; ms"
-    )
-    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    if not args.no_skeleton_rows:
-        print("| stage | median ms | p90 ms | max ms | CPU median ms | CPU max ms |")
-        print("| --- | --- | --- | --- | --- | --- |")
-        for key in (*STAGES, ENGINE, "total"):
-            v, c = [r.get(key, 0.0) for r in rows], [r.get(key + " cpu", 0.0) for r in rows]
+    with docs_page.capture() as out:
+        kind = "bare" if args.bare else "with normals"
+        print(
+            f"backend: {load_network().backend}; torch threads per call: {args.threads or THREADS}; {len(rows)} "
+            f"validation shapes of 2000 points, {kind}; "
+            f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; "
+            f"load average {os.getloadavg()[0]:.1f}; ms"
+        )
+        print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        if not args.no_skeleton_rows:
+            print()
+            print("| stage | median ms | p90 ms | max ms | CPU median ms | CPU max ms |")
+            print("| --- | --- | --- | --- | --- | --- |")
+            for key in (*STAGES, ENGINE, "total"):
+                v, c = [r.get(key, 0.0) for r in rows], [r.get(key + " cpu", 0.0) for r in rows]
+                print(
+                    f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} "
+                    f"| {np.median(c):.1f} | {np.max(c):.1f} |"
+                )
+            c = [r["wall cpu"] for r in rows]
             print(
-                f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} "
+                f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} "
+                f"| {np.max(wall):.1f} "
                 f"| {np.median(c):.1f} | {np.max(c):.1f} |"
             )
-        c = [r["wall cpu"] for r in rows]
-        print(
-            f"| skeletonize, wall clock | {np.median(wall):.1f} | {np.percentile(wall, 90):.1f} | {np.max(wall):.1f} "
-            f"| {np.median(c):.1f} | {np.max(c):.1f} |"
-        )
-        print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | | {t_big['prepare cpu']:.1f} | |")
-        print(f"| prepare, 5 million points (float32) | {t_scan['prepare']:.1f} | | | {t_scan['prepare cpu']:.1f} | |")
-        print(f"| skeletonize, 5 million points, wall clock | {scan_ms:.1f} | | | | |")
-    if spheres:
-        print()
-        print("| envelope | skeletons | spheres (median) | median ms | p90 ms | max ms | CPU median ms | CPU p90 ms |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-        for name, key, count in (
-            ("watertight (default levels)", "wt", spheres),
-            ("watertight, every sphere level 2", "wt2", spheres),
-            ("primitives", "prim", spheres),
-            ("watertight, the characters", "characters", character_spheres),
-        ):
-            if env[key]:
-                w, c = np.array(env[key]).T
-                print(
-                    f"| {name} | {len(w)} | {np.median(count):.0f} | {np.median(w):.1f} | {np.percentile(w, 90):.1f} "
-                    f"| {np.max(w):.1f} | {np.median(c):.1f} | {np.percentile(c, 90):.1f} |"
-                )
-        _print_envelope_stages(env_stages, np.array(env["wt"])[:, 0])
+            print(f"| prepare, 100k points | {t_big['prepare']:.1f} | | | {t_big['prepare cpu']:.1f} | |")
+            print(
+                f"| prepare, 5 million points (float32) | {t_scan['prepare']:.1f} | | | {t_scan['prepare cpu']:.1f} | |"
+            )
+            print(f"| skeletonize, 5 million points, wall clock | {scan_ms:.1f} | | | | |")
+        if spheres:
+            print()
+            print(
+                "| envelope | skeletons | spheres (median) | median ms | p90 ms | max ms | CPU median ms | CPU p90 ms |"
+            )
+            print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+            for name, key, count in (
+                ("watertight (default levels)", "wt", spheres),
+                ("watertight, every sphere level 2", "wt2", spheres),
+                ("primitives", "prim", spheres),
+                ("watertight, the characters", "characters", character_spheres),
+            ):
+                if env[key]:
+                    w, c = np.array(env[key]).T
+                    print(
+                        f"| {name} | {len(w)} | {np.median(count):.0f} | {np.median(w):.1f} "
+                        f"| {np.percentile(w, 90):.1f} "
+                        f"| {np.max(w):.1f} | {np.median(c):.1f} | {np.percentile(c, 90):.1f} |"
+                    )
+            _print_envelope_stages(env_stages, np.array(env["wt"])[:, 0])
+    docs_page.publish(
+        args,
+        "bench",
+        docs_page.slug(
+            "bare" if args.bare else "normals",
+            args.busy and "busy",
+            args.backend,
+            args.threads and f"threads-{args.threads}",
+            args.characters and "characters",
+            args.no_skeleton_rows and "envelope-only",
+            args.no_envelope and "no-envelope",
+        ),
+        out.getvalue(),
+        f"{os.cpu_count()} CPUs",
+    )
 
 
 def _print_envelope_stages(stages: list[dict[str, float]], wall: np.ndarray) -> None:

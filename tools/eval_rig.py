@@ -1,7 +1,7 @@
 """Measure "Armature from Skeleton" on the procedural characters (tools/characters.py), with the
 extension's own operator in bpy, as a user would run it.
 
-    .venv/bin/python tools/eval_rig.py [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow]
+    .venv/bin/python tools/eval_rig.py [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -20,7 +20,6 @@ import argparse
 import re
 
 import bpy
-import characters
 import networkx as nx
 import numpy as np
 from mathutils import Matrix
@@ -28,6 +27,8 @@ from mathutils import Matrix
 from point2skeleton_addon import blender
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.rigging import vertex_group_weights
+from tests.support import characters
+from tools import docs_page
 
 NEAR = 0.08  # a chain end reaches an extremity within this fraction of the diagonal
 MOVES = 0.005  # a vertex moves when displaced by more than this fraction of the diagonal
@@ -143,26 +144,35 @@ def main(argv=None) -> None:
     p.add_argument("--faces", type=int, default=40_000)
     p.add_argument("--skinning", choices=["AUTO", "SURFACE"], default="AUTO")
     p.add_argument("--only", nargs="*", default=None)
+    docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blender.register("point2skeleton_addon")
     rows = [evaluate(n, args.faces, args.skinning) for n in (args.only or characters.NAMES)]
-    print(
-        "| character | faces | chains | bones | ends reached | top-6 reached | worst leak (chain) | unweighted "
-        "| bone heat off-limb | weights |"
-    )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for r in rows:
+    with docs_page.capture() as out:
         print(
-            f"| {r['name']} | {r['faces']} | {r['chains']} | {r['bones']} | {r['ends']} | {r['top6']}/6 | "
-            f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['unweighted']} | {100 * r['heat_off']:.1f} % "
-            f"| {r['weights']} |"
+            "| character | faces | chains | bones | ends reached | top-6 reached | worst leak (chain) | unweighted "
+            "| bone heat off-limb | weights |"
         )
-    share = np.mean([r["ends_share"] for r in rows])
-    fallback = sum(r["weights"] != "automatic" for r in rows)
-    print(f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}")
-    for r in rows:
-        print(f"{r['name']}: {', '.join(r['chain_names'])}")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(
+                f"| {r['name']} | {r['faces']} | {r['chains']} | {r['bones']} | {r['ends']} | {r['top6']}/6 | "
+                f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['unweighted']} | {100 * r['heat_off']:.1f} % "
+                f"| {r['weights']} |"
+            )
+        share = np.mean([r["ends_share"] for r in rows])
+        fallback = sum(r["weights"] != "automatic" for r in rows)
+        print(f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}")
+        for r in rows:
+            print(f"{r['name']}: {', '.join(r['chain_names'])}")
+    name = docs_page.slug(
+        "characters",
+        args.only and "+".join(args.only),
+        args.skinning != "AUTO" and args.skinning.lower(),
+        args.faces != 40_000 and f"faces-{args.faces}",
+    )
+    docs_page.publish(args, "eval_rig", name, out.getvalue(), f"bpy {bpy.app.version_string}")
 
 
 if __name__ == "__main__":

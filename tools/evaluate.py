@@ -43,16 +43,14 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-import baselines
-import metrics
 import numpy as np
-import shapenet
 import trimesh
 from tqdm import tqdm
 
 from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
 from point2skeleton_addon.core.geometry.measure import chamfer_hausdorff, winding_number
 from point2skeleton_addon.core.surface.cloud import OrientedCloud
+from tools import baselines, docs_page, metrics, shapenet
 
 PAPER = {  # Table 1, "Ours"
     "airplane": (0.0363, 0.1266),
@@ -291,6 +289,7 @@ def main(argv=None) -> None:
     p.add_argument(
         "--noise", type=float, default=0.0, help="scatter the engine's points as a scan's (share of the diagonal)"
     )
+    docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
 
     data = shapenet.load(args.data, "val")
@@ -332,62 +331,72 @@ def main(argv=None) -> None:
         mode = f"baseline {args.baseline} (no engine)"
     table["mode"] = mode
 
-    print(f"engine {mode}; envelope metric and the authors' protocol (tools/metrics.py)\n")
-    print("| category | shapes | CD-Recon envelope | CD authors | paper | HD-Recon envelope | HD authors | paper |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    cats = [*sorted(rows), "average"]
-    for cat in cats:
-        t = table[cat]
-        pc, ph = PAPER[cat]
-        shapes = int(t.get("shapes", len(everything)))
+    with docs_page.capture() as out:
+        print(f"engine {mode}; envelope metric and the authors' protocol (tools/metrics.py)\n")
+        print("| category | shapes | CD-Recon envelope | CD authors | paper | HD-Recon envelope | HD authors | paper |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        cats = [*sorted(rows), "average"]
+        for cat in cats:
+            t = table[cat]
+            pc, ph = PAPER[cat]
+            shapes = int(t.get("shapes", len(everything)))
+            print(
+                f"| {cat} | {shapes} | {t['cd']:.4f} | {t['authors_cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | "
+                f"{t['authors_hd']:.4f} | {ph:.4f} |"
+            )
         print(
-            f"| {cat} | {shapes} | {t['cd']:.4f} | {t['authors_cd']:.4f} | {pc:.4f} | {t['hd']:.4f} | "
-            f"{t['authors_hd']:.4f} | {ph:.4f} |"
+            "\n| category | pieces | isolated | free ends | poke out | r / d (median) | inside | winding only | "
+            "decidable: inside | "
+            "outside > 1/4 spacing | curve edges | "
+            "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
+            "s / shape |"
         )
-    print(
-        "\n| category | pieces | isolated | free ends | poke out | r / d (median) | inside | winding only | "
-        "decidable: inside | "
-        "outside > 1/4 spacing | curve edges | "
-        "crossing | crossing pairs | sheet holes | open loops | unfilled loops | folded pairs | watertight | "
-        "s / shape |"
-    )
-    print("| --- |" + " --- |" * 18)
-    for cat in cats:
-        t = table[cat]
+        print("| --- |" + " --- |" * 18)
+        for cat in cats:
+            t = table[cat]
+            print(
+                f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['ends']:.1f} | {t['poke']:.1%} | "
+                f"{t['median_ratio']:.2f} | "
+                f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['far_outside']:.1%} | "
+                f"{t['curve_share']:.1%} | "
+                f"{t['crossing']:.0%} | "
+                f"{t['crossing_pairs']:.1f} | {t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | "
+                f"{t['folds']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
+            )
+        a = table["all shapes"]
         print(
-            f"| {cat} | {t['pieces']:.1f} | {t['isolated']:.1f} | {t['ends']:.1f} | {t['poke']:.1%} | "
-            f"{t['median_ratio']:.2f} | "
-            f"{t['inside']:.1%} | {t['winding_inside']:.1%} | {_decidable_share(t):.1%} | {t['far_outside']:.1%} | "
-            f"{t['curve_share']:.1%} | "
-            f"{t['crossing']:.0%} | "
-            f"{t['crossing_pairs']:.1f} | {t['holes']:.1f} | {t['open_loops']:.1f} | {t['unfilled']:.1%} | "
-            f"{t['folds']:.1f} | {t['watertight']:.1%} | {t['seconds']:.2f} |"
+            f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
+            f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
+            f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
+            f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
+            f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), "
+            f"{a['isolated']:.1f} isolated, "
+            f"{a['ends']:.1f} free ends; "
+            f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing); "
+            f"{1 - a['decidable'] / a['spheres']:.1%} of the centers beside zero-thickness sheets, of the others "
+            f"{_decidable_share(a):.2%} inside; outside by more than {FAR_OUTSIDE} spacings (in front of the nearest "
+            f"point's tangent plane) {a['far_outside']:.2%}"
         )
-    a = table["all shapes"]
-    print(
-        f"\nall {a['shapes']} shapes: centers in bbox {a['in_bbox']:.2%}, inside surface {a['inside']:.2%} "
-        f"(worst shape {a['min_inside']:.0%}), radii positive {a['radii_positive']:.0%}, indices valid "
-        f"{a['indices_valid']:.0%}, deterministic {a['deterministic']:.0%}, envelope watertight "
-        f"{a['watertight']:.1%}; mean {a['spheres']:.1f} spheres, {a['edges']:.1f} curve edges and "
-        f"{a['faces']:.1f} faces; {a['pieces']:.1f} pieces (worst {a['max_pieces']}), {a['isolated']:.1f} isolated, "
-        f"{a['ends']:.1f} free ends; "
-        f"inside by the winding number alone {a['winding_inside']:.2%} (blind in parts thinner than the spacing); "
-        f"{1 - a['decidable'] / a['spheres']:.1%} of the centers beside zero-thickness sheets, of the others "
-        f"{_decidable_share(a):.2%} inside; outside by more than {FAR_OUTSIDE} spacings (in front of the nearest "
-        f"point's tangent plane) {a['far_outside']:.2%}"
+        print(
+            "\ndecidable centers by the thickness of their part (spacings; tools/evaluate.py part_thickness), "
+            "pooled: share of the centers, inside"
+        )
+        print("| category | " + " | ".join(THICKNESS_LABELS) + " |")
+        print("| --- |" + " --- |" * len(THICKNESS_LABELS))
+        for cat in cats:
+            t = table[cat]
+            share = [t[f"thick{k}"] / max(t["decidable"], 1e-12) for k in range(len(THICKNESS_LABELS))]
+            inside = [t[f"thick{k}_inside"] / max(t[f"thick{k}"], 1e-12) for k in range(len(THICKNESS_LABELS))]
+            cells = [f"{a:.0%}: {b:.1%}" for a, b in zip(share, inside, strict=True)]
+            print(f"| {cat} | " + " | ".join(cells) + " |")
+    name = docs_page.slug(
+        f"per-category-{args.per_category}" if args.per_category else "all",
+        "bare" if args.bare else "normals",
+        args.no_refine and "no-refine",
+        args.noise and f"noise-{args.noise:g}",
+        args.baseline and f"baseline-{args.baseline}",
     )
-    print(
-        "\ndecidable centers by the thickness of their part (spacings; tools/evaluate.py part_thickness), "
-        "pooled: share of the centers, inside"
-    )
-    print("| category | " + " | ".join(THICKNESS_LABELS) + " |")
-    print("| --- |" + " --- |" * len(THICKNESS_LABELS))
-    for cat in cats:
-        t = table[cat]
-        share = [t[f"thick{k}"] / max(t["decidable"], 1e-12) for k in range(len(THICKNESS_LABELS))]
-        inside = [t[f"thick{k}_inside"] / max(t[f"thick{k}"], 1e-12) for k in range(len(THICKNESS_LABELS))]
-        cells = [f"{a:.0%}: {b:.1%}" for a, b in zip(share, inside, strict=True)]
-        print(f"| {cat} | " + " | ".join(cells) + " |")
+    docs_page.publish(args, "evaluate", name, out.getvalue(), f"{len(everything)} validation shapes")
     if args.json:
         args.json.write_text(json.dumps(table | {"per_shape": {c: rows[c] for c in sorted(rows)}}, indent=1))
 

@@ -42,16 +42,15 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import medial_reference
-import metrics
 import numpy as np
 import trimesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.skeleton.curves import kinks
+from tools import docs_page, medial_reference, metrics
 
 try:
-    import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)
+    from tests.support import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)
 except ImportError:  # not on this checkout: the analytic shapes still run
     characters = None
 
@@ -115,7 +114,7 @@ def analytic_shapes() -> dict[str, Callable[[], tuple[trimesh.Trimesh, Callable]
         path = u_path()
         return tube(path, 0.1), lambda n: medial_reference.polyline(path, n)
 
-    def two_parts():  # a capsule beside a smaller box: two skeletons expected (issue 11 item 3)
+    def two_parts():  # a capsule beside a smaller box: two skeletons expected
         r = 0.1
         cap = trimesh.creation.capsule(height=1.0 - 2 * r, radius=r, count=[32, 32])
         cap.apply_translation([-0.4, 0, 0])
@@ -317,7 +316,7 @@ def score(skel, mesh: trimesh.Trimesh, points: np.ndarray, reference: np.ndarray
 
 
 def unmet(row: dict) -> list[str]:
-    """The done-when conditions of issues 10 and 11 that a row misses: one piece per part, no isolated
+    """The acceptance conditions that a row misses: one piece per part, no isolated
     sphere, no crossing triangles, median r / d in [0.9, 1.1], <= 2 % poking out; a capsule
     >= 90 % curve edges, a plate some faces."""
     out = []
@@ -378,6 +377,7 @@ def main(argv=None) -> None:
         help="the engine's Surface Points (SkeletonizeOptions.surface_points)",
     )
     p.add_argument("--json", type=Path, help="also write the results here")
+    docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
 
     shapes = analytic_shapes() | thin_part_shapes() | character_shapes(args.character_faces)
@@ -446,21 +446,34 @@ def main(argv=None) -> None:
             return "-"
         return f"{v:.0%}" if f == "%" else (f"{v:.1f}" if f == "d" and isinstance(v, float) else format(v, f))
 
-    print("| shape | input | " + " | ".join(c[0] for c in cols) + " |")
-    print("| --- | --- |" + " --- |" * len(cols))
-    summary = {}
-    for mode in ("mesh", "bare"):
-        sel = [r for r in rows if r["input"] == mode]
-        for r in sel:
-            print(f"| {r['shape']} | {mode} | " + " | ".join(cell(r[k], f) for _, k, f in cols) + " |")
-        summary[mode] = {k: float(np.mean([r[k] for r in sel])) for _, k, _ in cols}
-        summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
-        summary[mode]["kink"] = float(np.nanmean([r["kink"] for r in sel]))  # over the shapes with curves
-        print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
-    print("\n(r / d: the median over all shapes' medians)\n\nnot met (issues 10, 11):")
-    for r in rows:
-        r["unmet"] = unmet(r)
-        print(f"- {r['shape']} {r['input']}: {', '.join(r['unmet']) or 'all met'}")
+    with docs_page.capture() as out:
+        print("| shape | input | " + " | ".join(c[0] for c in cols) + " |")
+        print("| --- | --- |" + " --- |" * len(cols))
+        summary = {}
+        for mode in ("mesh", "bare"):
+            sel = [r for r in rows if r["input"] == mode]
+            for r in sel:
+                print(f"| {r['shape']} | {mode} | " + " | ".join(cell(r[k], f) for _, k, f in cols) + " |")
+            summary[mode] = {k: float(np.mean([r[k] for r in sel])) for _, k, _ in cols}
+            summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
+            summary[mode]["kink"] = float(np.nanmean([r["kink"] for r in sel]))  # over the shapes with curves
+            print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
+        print("\n(r / d: the median over all shapes' medians)\n\nacceptance conditions not met:")
+        for r in rows:
+            r["unmet"] = unmet(r)
+            print(f"- {r['shape']} {r['input']}: {', '.join(r['unmet']) or 'all met'}")
+    name = docs_page.slug(
+        "cad" if args.cad else "shapes",
+        args.shapes and "+".join(args.shapes),
+        args.assembled and "assembled",
+        args.noise and f"noise-{args.noise:g}",
+        args.floaters and f"floaters-{args.floaters}",
+        args.keep_strays and "keep-strays",
+        args.flip and f"flip-{args.flip:g}",
+        args.bare_points != BARE_POINTS and f"bare-{args.bare_points}",
+        args.surface_points != SkeletonizeOptions.surface_points and f"surface-{args.surface_points}",
+    )
+    docs_page.publish(args, "evaluate_shapes", name, out.getvalue())
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
