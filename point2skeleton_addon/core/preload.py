@@ -62,7 +62,7 @@ class Preload:
         start = time.perf_counter()
         try:
             import scipy.sparse  # the envelope's graph components
-            import scipy.sparse.csgraph  # power_links' components and spanning tree (30 ms)
+            import scipy.sparse.csgraph  # the power links' components and spanning tree (30 ms)
             import scipy.spatial  # noqa: F401  (the engine's KD-tree: core.neighbours imports it on first use)
 
             from . import envelope  # noqa: F401  (trimesh, which imports networkx and manifold3d)

@@ -8,15 +8,9 @@ from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, 
 
 from point2skeleton_addon.core import SkeletalMesh, skeletonize
 from point2skeleton_addon.core.geometry.measure import nearest_distances
-from point2skeleton_addon.core.skeleton.power_links import (
-    crossing_pairs,
-    folded_pairs,
-    least_power,
-    part_labels,
-    power_links,
-    sample_graph,
-    triangle_altitude,
-)
+from point2skeleton_addon.core.skeleton.cleanup import crossing_pairs, folded_pairs, triangle_altitude
+from point2skeleton_addon.core.skeleton.power_links import least_power, power_links
+from point2skeleton_addon.core.skeleton.samples import part_labels, sample_graph
 
 
 def test_crossing_triangles_are_found_and_neighbours_are_not():
@@ -201,7 +195,7 @@ def test_a_flat_mesh_is_a_sheet_not_loose_vertices(vertices, faces):
 
 
 def test_component_labels_follow_long_chains():
-    from point2skeleton_addon.core.skeleton.power_links import component_labels
+    from point2skeleton_addon.core.skeleton.samples import component_labels
 
     chain = np.column_stack([np.arange(99, 0, -1), np.arange(98, -1, -1)])  # 0-1-...-99, listed backwards
     labels = component_labels(103, np.vstack([chain, [[101, 102]]]))
@@ -224,8 +218,8 @@ def test_a_speck_joins_its_nearest_part():
 
 
 def test_chordless_loops_are_the_triangles_and_quads_and_a_hexagon_without_its_chord():
+    from point2skeleton_addon.core.skeleton.cleanup import chordless_loops
     from point2skeleton_addon.core.skeleton.meshing import chordless_quads, triangles
-    from point2skeleton_addon.core.skeleton.power_links import chordless_loops
 
     rng = np.random.default_rng(0)
     for _ in range(10):

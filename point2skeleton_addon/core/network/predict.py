@@ -8,7 +8,7 @@ from ..geometry.measure import sphere_radii
 from ..geometry.neighbours import Neighbours
 from ..geometry.point_ops import farthest_point_order, nearest_distance, prior_links
 from ..skeleton.meshing import MeshingOptions, NetworkLinks
-from ..skeleton.power_links import part_labels, sample_graph
+from ..skeleton.samples import part_labels, sample_graph
 from ..surface.prepare import PreparedInput, prepare_points
 from .inference import Network
 from .numpy_net import NetworkOutput
@@ -37,7 +37,7 @@ def part_spheres(
     An input of several connected parts (an Array modifier's copies, a scene of objects) has
     each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
     in its own frame, with spheres in proportion to its share of the points, so that no part is
-    starved; a smaller part is a speck of its nearest part (``power_links.part_labels``). An
+    starved; a smaller part is a speck of its nearest part (``skeleton.samples.part_labels``). An
     input of one part runs through the network once, as it is.
     ``surface``: the prepared points without repeats (``PreparedInput.distinct``), which the
     parts are found on; ``near``: their nearest-neighbour search.
