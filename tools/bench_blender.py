@@ -6,13 +6,15 @@ python tools/bench_blender.py   # a 100k-point cloud (not refined: no normals) a
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import bpy
+import docs_page
 import numpy as np
-from procedural import QUADRUPED, capsules
 
 from point2skeleton_addon import blender
+from tests.support.procedural import QUADRUPED, capsules
 
 
 def cloud(n: int, seed: int) -> bpy.types.Object:
@@ -33,7 +35,10 @@ def cloud(n: int, seed: int) -> bpy.types.Object:
     return obj
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    docs_page.add_options(p, "performance.md")
+    args = p.parse_args(argv)
     blender.register("point2skeleton_addon")
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
@@ -56,10 +61,12 @@ def main() -> None:
                     if o.name.startswith(f"{obj.name}_"):
                         bpy.data.objects.remove(o)
             bpy.data.objects.remove(obj)
-    print("| operator run (click to result) | median ms | max ms |")
-    print("| --- | --- | --- |")
-    for label, v in rows.items():
-        print(f"| {label} | {np.median(v):.0f} | {np.max(v):.0f} |")
+    with docs_page.capture() as out:
+        print("| operator run (click to result) | median ms | max ms |")
+        print("| --- | --- | --- |")
+        for label, v in rows.items():
+            print(f"| {label} | {np.median(v):.0f} | {np.max(v):.0f} |")
+    docs_page.publish(args, "bench_blender", "operator", out.getvalue(), f"bpy {bpy.app.version_string}")
 
 
 if __name__ == "__main__":

@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import os
 import time
 import warnings
 
-import bench
-import evaluate_shapes
 import numpy as np
-import shapenet
 import trimesh
+
+from tools import bench, docs_page, evaluate_shapes, shapenet
 
 STAGES = ("prepare", "network", "orient", "refine")
 
@@ -32,6 +32,7 @@ def main(argv=None) -> None:
     p.add_argument("--surface-points", type=int, nargs="+", default=[2000, 4000, 8000])
     p.add_argument("--repeats", type=int, default=2, help="calls per shape and setting (default 2)")
     p.add_argument("--busy", action="store_true", help="a second process calls skeletonize in a loop meanwhile")
+    docs_page.add_options(p, "performance.md")
     args = p.parse_args(argv)
 
     from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
@@ -70,15 +71,19 @@ def main(argv=None) -> None:
             stop.set()
             competitor.join(timeout=30)
 
-    print(
-        f"{len(clouds)} shapes ({', '.join(clouds)}), {args.points} bare points each, {args.repeats} calls each; "
-        f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
-    )
-    print("| surface points | median | worst | " + " | ".join(f"{s} (median)" for s in STAGES) + " |")
-    print("| --- | --- | --- | " + " | ".join("---" for _ in STAGES) + " |")
-    for k, wall, stages in rows:
-        medians = " | ".join(f"{np.median([t.get(s, 0.0) for t in stages]):.0f}" for s in STAGES)
-        print(f"| {k} | {np.median(wall):.0f} | {np.max(wall):.0f} | {medians} |")
+    with docs_page.capture() as out:
+        print(
+            f"{len(clouds)} shapes ({', '.join(clouds)}), {args.points} bare points each, {args.repeats} calls each; "
+            f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
+        )
+        print()
+        print("| surface points | median | worst | " + " | ".join(f"{s} (median)" for s in STAGES) + " |")
+        print("| --- | --- | --- | " + " | ".join("---" for _ in STAGES) + " |")
+        for k, wall, stages in rows:
+            medians = " | ".join(f"{np.median([t.get(s, 0.0) for t in stages]):.0f}" for s in STAGES)
+            print(f"| {k} | {np.median(wall):.0f} | {np.max(wall):.0f} | {medians} |")
+    name = docs_page.slug(f"points-{args.points}", args.busy and "busy")
+    docs_page.publish(args, "bench_dense", name, out.getvalue(), f"{os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

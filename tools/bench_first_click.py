@@ -36,6 +36,7 @@ import tempfile
 import textwrap
 from pathlib import Path
 
+import docs_page
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +54,7 @@ import json, sys, time
 start = time.perf_counter()
 import bpy
 import addon_utils
+import docs_page
 import numpy as np
 enable = time.perf_counter()
 addon_utils.enable(MODULE)
@@ -120,6 +122,7 @@ def main(argv=None) -> None:
     p.add_argument("--delays", type=float, nargs="+", default=[0.0, 2.0], help="seconds from registration to click")
     p.add_argument("--cases", nargs="+", default=["bad", "cloud", "sphere"], choices=["bad", "cloud", "sphere"])
     p.add_argument("--preload", nargs="+", default=["1", "0"], choices=["1", "0"], help="POINT2SKELETON_PRELOAD")
+    docs_page.add_options(p, "performance.md")
     args = p.parse_args(argv)
     python = f"{sys.version_info.major}.{sys.version_info.minor}"
     with tempfile.TemporaryDirectory(prefix="p2s-bench-") as tmp:
@@ -139,24 +142,26 @@ def main(argv=None) -> None:
         first = run_session("cloud", 0.0, {**env, "POINT2SKELETON_PRELOAD": "0"})  # writes the bytecode
         import bpy
 
-        print(f"bpy {bpy.app.version_string}, Python {python}, {zip_path.name}, {args.runs} fresh sessions per row")
-        print(
-            f"first session after installing (compiles every module): cloud, no preload, "
-            f"{first['clicks_ms'][0]:.0f} ms ({first['cpu_ms'][0]:.0f} ms cpu)"
-        )
-        print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; cpu: the process's CPU time")
-        print(
-            "| case | preload | delay s | click 1 median ms (cpu) | max ms | click 2 median ms (cpu) | preload busy "
-            "at click | preload s | max stall ms (mean) | register ms | loads | result | network |"
-        )
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-        for case in args.cases:
-            for preload in args.preload:
-                for delay in args.delays:
-                    rows = [
-                        run_session(case, delay, {**env, "POINT2SKELETON_PRELOAD": preload}) for _ in range(args.runs)
-                    ]
-                    print(table_row(case, preload == "1", delay, rows), flush=True)
+        with docs_page.capture() as out:
+            print(f"bpy {bpy.app.version_string}, Python {python}, {zip_path.name}, {args.runs} fresh sessions per row")
+            print(
+                f"first session after installing (compiles every module): cloud, no preload, "
+                f"{first['clicks_ms'][0]:.0f} ms ({first['cpu_ms'][0]:.0f} ms cpu)"
+            )
+            print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; cpu: the process's CPU time")
+            print()
+            print(
+                "| case | preload | delay s | click 1 median ms (cpu) | max ms | click 2 median ms (cpu) "
+                "| preload busy at click | preload s | max stall ms (mean) | register ms | loads | result | network |"
+            )
+            print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+            for case in args.cases:
+                for preload in args.preload:
+                    for delay in args.delays:
+                        session_env = {**env, "POINT2SKELETON_PRELOAD": preload}
+                        rows = [run_session(case, delay, session_env) for _ in range(args.runs)]
+                        print(table_row(case, preload == "1", delay, rows), flush=True)
+    docs_page.publish(args, "bench_first_click", docs_page.slug(f"python-{python}"), out.getvalue())
 
 
 def table_row(case: str, preload: bool, delay: float, rows: list[dict]) -> str:
