@@ -25,12 +25,12 @@ from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
-import metrics
 import numpy as np
-import shapenet
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree, shortest_path
 from scipy.spatial import cKDTree
+
+from tools import metrics, shapenet
 
 K = 16
 

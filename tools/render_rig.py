@@ -15,14 +15,14 @@ import argparse
 from pathlib import Path
 
 import bpy
-import characters
 import numpy as np
 from mathutils import Matrix, Vector
-from procedural import select
-from render import _skeleton_look
 
 from point2skeleton_addon import blender
 from point2skeleton_addon.blender.geometry import new_mesh
+from tests.support import characters
+from tests.support.procedural import select
+from tools.render import _skeleton_look
 
 ROOT = Path(__file__).resolve().parents[1]
 

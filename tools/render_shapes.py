@@ -21,17 +21,15 @@ import sys
 from pathlib import Path
 
 import bpy
-import characters
-import evaluate_shapes
-import metrics
 import numpy as np
-import render
 from mathutils import Vector
 
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.objects import skeleton_object
 from point2skeleton_addon.core import SkeletalMesh, SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.surface.prepare import sample_surface
+from tests.support import characters
+from tools import evaluate_shapes, metrics, render
 
 
 def _place(vertices: np.ndarray, skel: SkeletalMesh, faces: np.ndarray, offset, scene) -> None:

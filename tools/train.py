@@ -24,19 +24,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-import shapenet
-import synthetic
 import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from point2skeleton_addon.core.network import losses
 from point2skeleton_addon.core.network.config import CONFIGS
 from point2skeleton_addon.core.network.graph import initial_graph
 from point2skeleton_addon.core.network.model import Point2Skeleton, node_features
 from point2skeleton_addon.core.network.ops import farthest_first_order
 from point2skeleton_addon.core.network.weights import save_model
+from tools import losses, shapenet, synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import shapenet
 import torch
 from scipy.spatial import cKDTree
 from tqdm import tqdm
@@ -29,6 +28,7 @@ from point2skeleton_addon.core.geometry.neighbours import Neighbours
 from point2skeleton_addon.core.surface import orient
 from point2skeleton_addon.core.surface.orient_head import LAYERS, NEIGHBOUR_FLIP, POINT_FLIP
 from point2skeleton_addon.core.surface.prepare import prepare_points
+from tools import shapenet
 
 INPUT_POINTS, FIRST_LEVEL = 2000, 512  # as the bundled model prepares its input (engine.skeletonize)
 

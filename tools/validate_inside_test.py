@@ -22,12 +22,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
-import evaluate
-import evaluate_shapes
-import metrics
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
+
+from tools import evaluate, evaluate_shapes, metrics
 
 Test = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 

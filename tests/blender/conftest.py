@@ -66,7 +66,8 @@ def scene(extension):
     """An empty file: every object, mesh, collection, node group and armature of the test before
     is gone (the extension and its preferences stay)."""
     import bpy
-    from blender_helpers import reset_file
+
+    from tests.support.blender import reset_file
 
     reset_file()
     return bpy.context.scene

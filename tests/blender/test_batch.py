@@ -8,7 +8,9 @@ import sys
 
 import bpy
 import numpy as np
-from blender_helpers import ROOT, USER_RESOURCES, capsule_points
+
+from tests.support import ROOT
+from tests.support.blender import USER_RESOURCES, capsule_points
 
 
 def _ply_points(path, points):

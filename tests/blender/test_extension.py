@@ -9,8 +9,9 @@ import bmesh
 import bpy
 import numpy as np
 import pytest
-from blender_helpers import MODULE, USER_RESOURCES, capsule_points, mesh_object, reset_file, skeleton_arrays
-from procedural import select
+
+from tests.support.blender import MODULE, USER_RESOURCES, capsule_points, mesh_object, reset_file, skeleton_arrays
+from tests.support.procedural import select
 
 
 def _run(**props):

@@ -7,9 +7,10 @@ import re
 import bpy
 import numpy as np
 import pytest
-from blender_helpers import mesh_object
 from mathutils import Euler, Vector
-from procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
+
+from tests.support.blender import mesh_object
+from tests.support.procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
 
 
 def _vertices(obj, evaluated=False):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from shapes import capsule_points
+
+from tests.support.shapes import capsule_points
 
 
 @pytest.fixture(scope="session")

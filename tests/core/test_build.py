@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import build_extension as be
 from packaging.requirements import Requirement
+
+from tools import build_extension as be
 
 # torch 2.13.0's Requires-Dist, as in its wheels' METADATA (the same for every platform's wheel)
 TORCH_REQUIRES = [

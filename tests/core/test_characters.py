@@ -1,8 +1,9 @@
 """The procedural test characters (tools/characters.py): closed meshes of the asked size."""
 
-import characters
 import numpy as np
 import pytest
+
+from tests.support import characters
 
 
 @pytest.mark.parametrize("name", characters.NAMES)

@@ -5,12 +5,13 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from shapes import ROOT, capsule_mesh, capsule_points, mesh_samples
 
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.cli import main
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from point2skeleton_addon.core.surface.io import read_geometry
+from tests.support import ROOT
+from tests.support.shapes import capsule_mesh, capsule_points, mesh_samples
 
 
 def _cli(*args):

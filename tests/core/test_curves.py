@@ -1,14 +1,14 @@
 """Curves: spurs inside the rest pruned, limbs kept; the zigzag of crowded spheres straightened
 onto the medial axis, bends kept."""
 
-import metrics
 import numpy as np
 import pytest
-from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.skeleton import curves
 from point2skeleton_addon.core.skeleton.curves import chain_neighbours, kinks, prune_spurs, spurs, straighten
+from tests.support.shapes import capsule_mesh
+from tools import metrics
 
 TUBE = 0.25  # the tubes' radius
 

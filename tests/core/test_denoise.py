@@ -2,16 +2,16 @@
 bare capsule skeletonized as a curve on its axis while a clean cloud is left as it is; a scanned
 (bumpy) capsule mesh likewise, its face normals replaced by its points' own axes."""
 
-import metrics
 import numpy as np
 import pytest
 import trimesh
-from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.geometry.neighbours import Neighbours
 from point2skeleton_addon.core.surface import condition
 from point2skeleton_addon.core.surface.denoise import GIVEN_NOISY, NOISY, point_noise, project, resurface
+from tests.support.shapes import capsule_mesh
+from tools import metrics
 
 
 def _sphere(n: int = 2000, seed: int = 0) -> np.ndarray:

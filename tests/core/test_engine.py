@@ -5,9 +5,9 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from shapes import FINGERS_X, box_points, capsule_mesh, capsule_points, hand_mesh, torus_arc_points
 
 from point2skeleton_addon.core import InputError, SkeletalMesh, SkeletonizeOptions, WeightsError, skeletonize
+from tests.support.shapes import FINGERS_X, box_points, capsule_mesh, capsule_points, hand_mesh, torus_arc_points
 
 
 def _axis_distance(points, a, b):
@@ -192,8 +192,8 @@ def test_a_sparse_scan_of_a_character_is_one_piece_inside_it(name, count):
     to the network's 2000 with repeats; the refinement takes each position once
     (``PreparedInput.distinct``). With the repeats counted, the spacing shrank and the human's
     400 and 800 samples fell into 4 pieces, the cow's 400 into 7."""
-    import characters
-    import metrics
+    from tests.support import characters
+    from tools import metrics
 
     mesh = characters.make(name, 20_000)
     points = np.asarray(trimesh.sample.sample_surface(mesh, count, seed=0)[0])
@@ -209,8 +209,7 @@ def test_a_bare_cups_wall_about_a_spacing_thick_is_one_sheet(seed):
     winding number is unreliable; with a slack of 0.75 spacings 12 (8) holes were cut in it.
     Over 8 samples it has 3-7 holes (a mean of 4.38; 4.50 before session 15's narrower sheet
     width, ``orient.SAME_SHEET``), 6 (4) for these two."""
-    import evaluate_shapes
-    import metrics
+    from tools import evaluate_shapes, metrics
 
     cup, _ = evaluate_shapes.cad_shapes()["cup"]()  # the cup of tools/evaluate_shapes.py --cad
     points = np.asarray(trimesh.sample.sample_surface(cup, 2000, seed=seed)[0])
@@ -293,7 +292,7 @@ def test_a_bare_scan_open_at_its_base_keeps_its_inside(name, share):
     views, and holding every point to every view put the spheres onto the surface (the
     ellipsoid missing 5 %: median radius 0.32 -> 0.03). Now the skeleton is as thick as the
     closed one's and its centers are inside the closed shape."""
-    import metrics
+    from tools import metrics
 
     if name == "ellipsoid":
         solid = trimesh.creation.icosphere(4)

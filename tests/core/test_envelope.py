@@ -1,4 +1,3 @@
-import characters
 import numpy as np
 import pytest
 import trimesh
@@ -10,6 +9,7 @@ from point2skeleton_addon.core.envelope import envelope, envelope_distance
 from point2skeleton_addon.core.envelope.cover import covered_primitives, merged_pairs
 from point2skeleton_addon.core.envelope.primitives import EDGE_FRACTION, polytope_depth, primitive_spheres, safe_radii
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from tests.support import characters
 
 
 def _closed(mesh):

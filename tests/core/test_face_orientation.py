@@ -1,13 +1,13 @@
 """Faces wound against their neighbours are turned to match (``core.face_orientation``)."""
 
-import metrics
 import numpy as np
 import pytest
 import trimesh
-from shapes import capsule_mesh
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.surface.face_orientation import orient_faces
+from tests.support.shapes import capsule_mesh
+from tools import metrics
 
 
 def _flip_some(vertices: np.ndarray, faces: np.ndarray, share: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

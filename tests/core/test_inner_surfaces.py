@@ -2,11 +2,11 @@
 
 import numpy as np
 import trimesh
-from shapes import capsule_mesh, curve_share
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
 from point2skeleton_addon.core.surface.inner_surfaces import face_parts, inner_samples, part_kinds
 from point2skeleton_addon.core.surface.prepare import sample_surface
+from tests.support.shapes import capsule_mesh, curve_share
 
 
 def _sphere(center, radius: float, inwards: bool = False) -> trimesh.Trimesh:

@@ -3,7 +3,7 @@
 import ast
 import tomllib
 
-from shapes import ROOT
+from tests.support import ROOT
 
 
 def test_manifest_fields():

@@ -2,12 +2,12 @@
 
 import numpy as np
 import trimesh
-from shapes import capsule_mesh, mesh_samples, u_shape
 
 from point2skeleton_addon.core.geometry.measure import winding_number
 from point2skeleton_addon.core.skeleton import medial
 from point2skeleton_addon.core.skeleton.medial import cover_gaps, inside_links, medial_refine
 from point2skeleton_addon.core.surface.cloud import OrientedCloud, inside_chord, shrinking_ball_radius
+from tests.support.shapes import capsule_mesh, mesh_samples, u_shape
 
 
 def _axis_distance(x):

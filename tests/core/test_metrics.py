@@ -1,10 +1,10 @@
 """The evaluation yardsticks of tools/metrics.py on shapes whose answer is known."""
 
-import metrics
 import numpy as np
 import trimesh
 
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from tools import metrics
 
 
 def _sphere_points(n=3000, radius=1.0, seed=0):
@@ -126,7 +126,7 @@ def test_orientation_agreement():
 
 # ----------------------------------------------------------------------------- medial references
 
-import medial_reference  # noqa: E402
+from tools import medial_reference  # noqa: E402
 
 
 def test_cd_mat_of_a_capsules_exact_axis_skeleton_is_about_zero():
@@ -173,7 +173,7 @@ def test_voronoi_poles_of_a_capsule_and_a_torus_lie_on_their_axes():
 
 
 def test_hoppe_baseline_orients_a_sphere_and_a_flipped_estimate_scores_zero():
-    import evaluate_orientation
+    from tools import evaluate_orientation
 
     points, normals = _sphere_points(2000)
     est = evaluate_orientation.hoppe_normals(points)
@@ -182,7 +182,7 @@ def test_hoppe_baseline_orients_a_sphere_and_a_flipped_estimate_scores_zero():
 
 
 def test_score_of_an_ideal_capsule_skeleton_and_the_u_tube_reference():
-    import evaluate_shapes
+    from tools import evaluate_shapes
 
     mesh, reference = evaluate_shapes.analytic_shapes()["capsule"]()
     ref = reference(5000)
@@ -202,7 +202,7 @@ def test_score_of_an_ideal_capsule_skeleton_and_the_u_tube_reference():
 
 
 def test_trivial_baseline_spheres_touch_the_cloud_and_spread_over_it():
-    import baselines
+    from tools import baselines
 
     points, _ = _sphere_points(2000)
     order = baselines.farthest_points(points, 100)
@@ -221,7 +221,7 @@ def test_centers_inside_holds_in_a_plate_thinner_than_the_spacing():
     """evaluate.centers_inside: the mid-plane of a plate 0.01 thick, sampled 0.05 apart on both
     faces, is inside, where the winding number of the sparse sample alone calls it outside; points
     0.0125 and 0.02 above the plate are outside; so are a sphere's center and a point outside it."""
-    import evaluate
+    from tools import evaluate
 
     g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
     top = np.column_stack([g, np.full(len(g), 0.005)])
@@ -240,7 +240,7 @@ def test_part_thickness_is_the_opposite_walls_depth_in_spacings():
     """evaluate.part_thickness: a center in a plate 0.01 thick, sampled 0.05 apart on both faces,
     lies in a part a fifth of the spacing thick (the 8th-nearest distance, 0.05); a unit sphere's
     center has no opposite wall among its nearest samples' neighbours (inf)."""
-    import evaluate
+    from tools import evaluate
 
     g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
     top = np.column_stack([g, np.full(len(g), 0.005)])
@@ -259,7 +259,7 @@ def test_zero_thickness_sheets_are_found_and_their_centers_not_scored():
     sample's normal up or down at random) is a zero-thickness sheet; a plate 0.01 thick sampled
     on both faces (a fifth of the spacing) and a sphere are not; a center beside the sheet is
     not decidable, one in the plate is."""
-    import evaluate
+    from tools import evaluate
 
     rng = np.random.default_rng(0)
     g = np.stack(np.meshgrid(np.arange(-0.5, 0.5, 0.05), np.arange(-0.5, 0.5, 0.05)), -1).reshape(-1, 2)
@@ -302,7 +302,7 @@ def test_holes_loops_and_folds_of_a_triangulated_square_ring():
 def test_front_offset_measures_how_far_out_in_spacings():
     """evaluate.front_offset: on a unit sphere of 642 vertices, points 0.15 and 0.03 out of the
     surface are that far in front of their nearest vertex, in spacings; the center is far behind."""
-    import evaluate
+    from tools import evaluate
 
     sphere = trimesh.creation.icosphere(3)
     spacing = np.median(np.sort(np.linalg.norm(sphere.vertices[:, None] - sphere.vertices[None], axis=-1), 1)[:, 8])

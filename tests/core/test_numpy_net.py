@@ -8,7 +8,6 @@ import zipfile
 
 import numpy as np
 import pytest
-import shapenet
 import torch
 
 from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
@@ -28,6 +27,7 @@ from point2skeleton_addon.core.network.inference import load_network
 from point2skeleton_addon.core.network.torch_file import TorchFileError, read_torch_file
 from point2skeleton_addon.core.network.weights import DEFAULT_WEIGHTS
 from point2skeleton_addon.core.surface.prepare import prepare_points
+from tools import shapenet
 
 VALIDATION_SHAPES = 24  # evenly spread over the validation split (all 8 categories)
 

@@ -4,11 +4,11 @@ normals' signs."""
 
 import numpy as np
 import trimesh
-from shapes import mesh_samples, u_shape
 
 from point2skeleton_addon.core.geometry.measure import point_areas
 from point2skeleton_addon.core.surface.cloud import OrientedCloud
 from point2skeleton_addon.core.surface.occlusion import VIEWS, Occlusion
+from tests.support.shapes import mesh_samples, u_shape
 
 
 def _occlusion(mesh, n=2000):

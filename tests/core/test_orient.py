@@ -3,10 +3,10 @@ engine puts a capsule's spheres on its axis and a U's in its arms."""
 
 import numpy as np
 import trimesh
-from shapes import capsule_mesh, mesh_samples, plate_mesh, u_shape
 
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.surface.orient import orient_normals
+from tests.support.shapes import capsule_mesh, mesh_samples, plate_mesh, u_shape
 
 
 def _agreement(mesh, n=2000):

@@ -1,16 +1,11 @@
 """The learned orientation vote: the bundled weights load, the vote is antisymmetric in the axis,
 the numpy head equals its torch twin, and a bad weights file is reported by name."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from point2skeleton_addon.core.errors import WeightsError
 from point2skeleton_addon.core.surface.orient_head import NEIGHBOUR_FLIP, POINT_FLIP, OrientHead, bundled_head
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
 
 
 def _inputs(seed=0, p=50, k=15):
@@ -43,7 +38,7 @@ def test_a_point_above_a_two_layer_plate_votes_up():
 
 def test_the_numpy_head_equals_its_torch_twin(tmp_path):
     torch = pytest.importorskip("torch")
-    import train_orient
+    from tools import train_orient
 
     torch.manual_seed(0)
     model = train_orient.Head(8)

@@ -4,13 +4,13 @@ skeleton is known: a tube is a curve, a plate a sheet, a part one piece, no tria
 import numpy as np
 import pytest
 import trimesh
-from shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
 
 from point2skeleton_addon.core import SkeletalMesh, skeletonize
 from point2skeleton_addon.core.geometry.measure import nearest_distances
 from point2skeleton_addon.core.skeleton.cleanup import crossing_pairs, folded_pairs, triangle_altitude
 from point2skeleton_addon.core.skeleton.power_links import least_power, power_links
 from point2skeleton_addon.core.skeleton.samples import part_labels, sample_graph
+from tests.support.shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
 
 
 def test_crossing_triangles_are_found_and_neighbours_are_not():

@@ -3,7 +3,6 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from shapes import capsule_mesh, capsule_points, mesh_samples
 
 from point2skeleton_addon.core.surface.prepare import (
     InputError,
@@ -12,6 +11,7 @@ from point2skeleton_addon.core.surface.prepare import (
     stray_points,
     validate_points,
 )
+from tests.support.shapes import capsule_mesh, capsule_points, mesh_samples
 
 
 @pytest.mark.parametrize(

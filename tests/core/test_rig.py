@@ -2,14 +2,14 @@
 
 from functools import cache
 
-import characters
 import numpy as np
 import pytest
 import trimesh
-from shapes import capsule_mesh
 
 from point2skeleton_addon.core.rig.build import RigOptions, build_rig, component_roots, implausible_weights
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from tests.support import characters
+from tests.support.shapes import capsule_mesh
 
 FACES = 15_000
 

@@ -1,5 +1,6 @@
 import numpy as np
-from synthetic import random_shape, signed_distance, surface_normals, surface_samples
+
+from tools.synthetic import random_shape, signed_distance, surface_normals, surface_samples
 
 
 def test_primitive_samples_lie_on_their_surface():

@@ -7,11 +7,11 @@ import sys
 import numpy as np
 import pytest
 import torch
-from shapes import ROOT
 
 from point2skeleton_addon.core.network.weights import load_model
+from tests.support import ROOT
 
-TRAIN = ROOT / "tools" / "train.py"
+TRAIN = ["-m", "tools.train"]  # run from the repository root (cwd=ROOT)
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def tiny_data(tmp_path_factory):
 
 def _train(data, ckpt, *extra, nproc=None):
     args = [
-        str(TRAIN),
+        *TRAIN,
         "--data",
         str(data),
         "--checkpoint",
@@ -140,7 +140,7 @@ def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
     bad = subprocess.run(
         [
             sys.executable,
-            str(TRAIN),
+            *TRAIN,
             "--data",
             str(tiny_data),
             "--checkpoint",
@@ -163,7 +163,7 @@ def test_init_starts_a_new_schedule_from_trained_weights(tiny_data, tmp_path):
 def test_each_phase_lowers_its_loss(tiny_data, tmp_path):
     """Each phase, trained on one fixed batch (no shape-to-shape noise), lowers its loss: the mean
     of its last 4 steps is below that of its first 4."""
-    import train
+    from tools import train
 
     args = train.parse_args(
         ["--data", str(tiny_data), "--checkpoint", str(tmp_path / "ck.pt"), "--batch-size", "4"]

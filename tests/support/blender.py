@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import bpy
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]  # the repository
 MODULE = "bl_ext.user_default.point2skeleton"
 USER_RESOURCES = os.environ["BLENDER_USER_RESOURCES"]  # set by conftest.pytest_configure
 

@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import trimesh
-
-ROOT = Path(__file__).resolve().parents[2]  # the repository
 
 
 def capsule_mesh(radius: float = 0.25, length: float = 1.6) -> trimesh.Trimesh:
