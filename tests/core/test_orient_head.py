@@ -37,7 +37,7 @@ def test_a_point_above_a_two_layer_plate_votes_up():
 
 
 def test_the_numpy_head_equals_its_torch_twin(tmp_path):
-    torch = pytest.importorskip("torch")
+    torch = pytest.importorskip("torch", reason="the torch twin needs torch (the training environment)")
     from tools import train_orient
 
     torch.manual_seed(0)
