@@ -1,7 +1,7 @@
 import numpy as np
 import torch
 
-from point2skeleton_addon.core.network import losses
+from tools import losses
 
 
 def _sphere_points(center, radius, n=500):

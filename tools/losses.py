@@ -1,4 +1,5 @@
-"""Training losses of paper §3.1 and §3.2. Every loss is a batch mean (a scalar tensor).
+"""Training losses of paper §3.1 and §3.2 (used by ``train.py`` only: the extension ships
+inference alone). Every loss is a batch mean (a scalar tensor).
 
 Point sets are ``(B, K, 3)`` input points and ``(B, N, 3)`` skeletal points with radii
 ``(B, N)``, all in the normalized frame.
@@ -10,7 +11,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .ops import gather, nearest_distance, square_distance
+from point2skeleton_addon.core.network.ops import gather, nearest_distance, square_distance
 
 LAMBDA_POINT = 0.3
 LAMBDA_RADIUS = 0.4
