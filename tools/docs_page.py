@@ -94,17 +94,20 @@ def command_line(tool: str) -> str:
         if a.startswith("--page="):
             continue
         args.append(a)
-    return " ".join([".venv/bin/python", f"tools/{tool}.py", *map(shlex.quote, args)])
+    return " ".join([".venv/bin/python", "-m", f"tools.{tool}", *map(shlex.quote, args)])
 
 
-def publish(args: argparse.Namespace, tool: str, name: str, text: str, note: str = "") -> Path | None:
+def publish(
+    args: argparse.Namespace, tool: str, name: str, text: str, note: str = "", command: str | None = None
+) -> Path | None:
     """Write ``text`` as block ``name`` of ``tool`` into the page the options ask for, headed by the
-    command that made it (and ``note``, one line about the machine or the data). Returns the page
-    written, or None when neither ``--write-docs`` nor ``--page`` was given."""
+    command that made it (``command``, or this run's ``command_line``) and ``note`` (one line about
+    the machine or the data). Returns the page written, or None when neither ``--write-docs`` nor
+    ``--page`` was given."""
     page = args.page or (args.default_page if args.write_docs else None)
     if page is None:
         return None
-    head = f"Written by `{command_line(tool)}`" + (f" ({note})" if note else "") + "."
+    head = f"Written by `{command or command_line(tool)}`" + (f" ({note})" if note else "") + "."
     replace_block(Path(page), tool, name, f"{head}\n\n{text.strip()}")
     print(f"wrote {tool} {name} into {page}", file=sys.stderr)
     return Path(page)

@@ -13,9 +13,9 @@ on a higher floor (back to a caller, or up to a module that a lower one imports)
 picture shows the moves in the order they are first made; the counts are of every move and of
 the distinct ones.
 
-    .venv/bin/python tools/house.py              # this tree -> docs/house_after.png, docs/walk_after.png
+    .venv/bin/python -m tools.house              # this tree -> docs/house_after.png, docs/walk_after.png
     git worktree add ../house-before <commit>    # an older tree, for comparison
-    .venv/bin/python tools/house.py --root ../house-before --label before
+    .venv/bin/python -m tools.house --root ../house-before --label before
 
 Prints one line per picture: modules, packages, imports and floors; the moves, distinct moves
 and the distinct moves that go up a floor.
@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from PIL import Image, ImageDraw, ImageFont
+
+from tools import docs_page
 
 REPO = Path(__file__).resolve().parent.parent
 CORE = Path("point2skeleton_addon") / "core"
@@ -282,12 +284,11 @@ def distinct_moves(walk: list[str]) -> list[tuple[str, str]]:
 def draw_walk(house: House, walk: list[str], title: str, out: Path) -> None:
     """The distinct moves of the walk left to right, each module at its floor's height: a black
     line down, a red one up a floor, grey along a floor."""
-    moves = distinct_moves(walk)
-    stops = [moves[0][0], *[b for _, b in moves]] if moves else walk[:1]
-    floors = {m: house.floors.get(m, 0) for m in stops}
+    path = stops(walk)
+    floors = {m: house.floors.get(m, 0) for m in path}
     top = max(floors.values(), default=0)
     step, row, margin = 40, 64, 60
-    width = max(2 * margin + 120 + step * len(stops), 900)
+    width = max(2 * margin + 120 + step * len(path), 900)
     height = 2 * margin + 60 + (top + 1) * row + 220
     img = Image.new("RGB", (width, height), "white")
     d = ImageDraw.Draw(img)
@@ -301,11 +302,11 @@ def draw_walk(house: House, walk: list[str], title: str, out: Path) -> None:
         y = margin + 70 + (top - f) * row
         d.line([(margin + 80, y), (width - margin, y)], fill=(235, 235, 235))
         d.text((margin, y - 7), f"floor {f}", fill=(90, 90, 90), font=small)
-    for i in range(1, len(stops)):
-        a, b = stops[i - 1], stops[i]
+    for i in range(1, len(path)):
+        a, b = path[i - 1], path[i]
         up, flat = floors[b] > floors[a], floors[b] == floors[a]
         d.line([at(i - 1, a), at(i, b)], fill=(200, 40, 40) if up else (170, 170, 170) if flat else "black", width=2)
-    for i, m in enumerate(stops):
+    for i, m in enumerate(path):
         x, y = at(i, m)
         d.ellipse([x - 6, y - 6, x + 6, y + 6], fill=colours[house.package(m)] if m in house.imports else "black")
         label = Image.new("RGBA", (230, 20), (255, 255, 255, 0))
@@ -322,43 +323,71 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--label", default="after", help="names the pictures: docs/house_<label>.png, docs/walk_<label>.png")
     p.add_argument("--out", type=Path, default=REPO / "docs", help="folder for the pictures")
     p.add_argument("--python", default=sys.executable, help="the interpreter that traces the walk")
+    docs_page.add_options(p, "development.md")
     args = p.parse_args(argv)
 
     house = read_house(args.root)
     walk = trace_walk(args.root, args.python)
-    packages = {house.package(m) for m in house.imports} - {TOP}
-    edges = sum(len(v) for v in house.imports.values())
-    floors = max(house.floors.values()) + 1
-    moves = list(zip(walk, walk[1:], strict=False))
-    up = [m for m in moves if house.floors.get(m[1], 0) > house.floors.get(m[0], 0)]
-    distinct = distinct_moves(walk)
-    distinct_up = [m for m in distinct if house.floors.get(m[1], 0) > house.floors.get(m[0], 0)]
-    visited = sorted(set(walk))
-
+    c = counts(house, walk)
     args.out.mkdir(parents=True, exist_ok=True)
     house_png, walk_png = args.out / f"house_{args.label}.png", args.out / f"walk_{args.label}.png"
     draw_house(
         house,
-        f"the house, {args.label}: {len(house.imports)} modules, {len(packages)} packages, "
-        f"{edges} imports, {floors} floors",
+        f"the house, {args.label}: {c['modules']} modules, {c['packages']} packages, "
+        f"{c['imports']} imports, {c['floors']} floors",
         house_png,
     )
     draw_walk(
         house,
         walk,
-        f"the walk, {args.label}: skeletonize(chair) enters {len(visited)} modules; "
-        f"{len(distinct)} distinct moves, {len(distinct_up)} of them up a floor",
+        f"the walk, {args.label}: skeletonize(chair) enters {c['entered']} modules; "
+        f"{c['distinct']} distinct moves, {c['distinct_up']} of them up a floor",
         walk_png,
     )
-    print(
-        f"house {args.label}: {len(house.imports)} modules, {len(packages)} packages, {edges} imports, "
-        f"{floors} floors -> {house_png}"
-    )
-    print(
-        f"walk {args.label}: {len(visited)} modules entered; {len(moves)} moves, {len(up)} up a floor; "
-        f"{len(distinct)} distinct moves, {len(distinct_up)} up a floor -> {walk_png}"
-    )
-    print("  " + " -> ".join(a for a, _ in distinct[:1]) + "".join(f" -> {b}" for _, b in distinct))
+    with docs_page.capture() as out:
+        print(
+            f"- the house, {args.label}: {c['modules']} modules in {c['packages']} "
+            f"package{'s' if c['packages'] != 1 else ''} (and core's own), "
+            f"{c['imports']} imports between them, {c['floors']} floors"
+        )
+        print(
+            f"- the walk, {args.label}: {c['entered']} modules entered; {c['moves']} moves, {c['up']} of them up "
+            f"a floor; {c['distinct']} distinct moves, {c['distinct_up']} of them up a floor"
+        )
+        print(f"\n![the house, {args.label}]({house_png.name})\n\n![the walk, {args.label}]({walk_png.name})\n")
+        print("The walk's distinct moves, in order: " + " → ".join(stops(walk)))
+    shown = None  # another tree's path is this machine's, not the reader's
+    if args.root.resolve() != REPO:
+        shown = f".venv/bin/python -m tools.house --root <the tree> --label {args.label}"
+    docs_page.publish(args, "house", args.label, out.getvalue(), command=shown)
+
+
+def counts(house: House, walk: list[str]) -> dict[str, int]:
+    """The house's modules, packages, imports and floors; the walk's modules entered, moves and
+    moves up a floor, in all and distinct."""
+
+    def up(moves: list[tuple[str, str]]) -> int:
+        return sum(house.floors.get(b, 0) > house.floors.get(a, 0) for a, b in moves)
+
+    moves = list(zip(walk, walk[1:], strict=False))
+    distinct = distinct_moves(walk)
+    return {
+        "modules": len(house.imports),
+        "packages": len({house.package(m) for m in house.imports} - {TOP}),
+        "imports": sum(len(v) for v in house.imports.values()),
+        "floors": max(house.floors.values()) + 1,
+        "entered": len(set(walk)),
+        "moves": len(moves),
+        "up": up(moves),
+        "distinct": len(distinct),
+        "distinct_up": up(distinct),
+    }
+
+
+def stops(walk: list[str]) -> list[str]:
+    """The modules of the walk's distinct moves, in order (the first move's start, then each end)."""
+    distinct = distinct_moves(walk)
+    return [distinct[0][0], *(b for _, b in distinct)] if distinct else walk[:1]
 
 
 if __name__ == "__main__":
