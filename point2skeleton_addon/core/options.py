@@ -1,15 +1,18 @@
-"""``SkeletonizeOptions``: every user setting, with its default, label, description and limits.
+"""The options of each operation, one dataclass each, with every setting's default, label,
+description and limits: ``SkeletonizeOptions`` here, ``core.rig.RigOptions`` for the rig.
 
-The one source for the settings: the command line (``add_arguments`` / ``from_arguments``),
-the batch script and the Blender properties are all generated from these fields. A new setting
-is one new field with ``setting(...)``; the front ends pick it up. Light to import (no torch).
+The one source for the settings: the command line (``Options.add_arguments`` /
+``Options.from_arguments``), the batch script and the Blender properties are all generated from
+these fields. A new setting is one new field with ``setting(...)``; the front ends pick it up.
+Light to import (no torch, no numpy).
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field, fields
-from typing import Any, cast
+import math
+from dataclasses import Field, dataclass, field, fields
+from typing import Any, ClassVar, cast
 
 from .errors import InputError
 
@@ -19,15 +22,19 @@ MODEL = "model"  # a ``Setting.max`` that the model decides (its number of skele
 @dataclass(frozen=True)
 class Setting:
     """How a field shows up: ``label`` (the panel's name), ``doc`` (tooltip and ``--help``),
-    ``min`` / ``max`` (``MODEL``: the model's), ``choices`` (``(value, description)`` pairs),
-    ``group`` ("skeleton" or "envelope") and ``cli`` (the flag, if not ``--field-name``; "" for
-    none)."""
+    ``off`` (for a bool that is on by default: what turning it off does, the ``--no-...``
+    flag's help), ``min`` / ``max`` (``MODEL``: the model's), ``choices`` (``(value,
+    description)`` pairs), ``point`` (a point ``(x, y, z)`` is allowed besides the choices),
+    ``group`` (of the operation's settings, e.g. "skeleton" or "envelope") and ``cli`` (the
+    flag, if not ``--field-name``; "" for none)."""
 
     label: str
     doc: str
+    off: str = ""
     min: float | None = None
     max: float | str | None = None
     choices: tuple[tuple[str, str], ...] = ()
+    point: bool = False
     group: str = "skeleton"
     cli: str | None = None
 
@@ -37,10 +44,126 @@ def setting(default: Any, label: str, doc: str, **kw: Any) -> Any:
     return field(default=default, metadata={"setting": Setting(label, doc, **kw)})
 
 
+class Options:
+    """The base of the options dataclasses (frozen, every field declared with ``setting``):
+    values are checked on construction, ``InputError`` naming the setting; the command line's
+    flags come from the fields."""
+
+    GROUPS: ClassVar[tuple[str, ...]] = ("skeleton",)  # the groups the fields may belong to
+
+    def __post_init__(self) -> None:
+        for f, s in self.settings():
+            value = _checked(f, s, getattr(self, f.name))
+            if value is not getattr(self, f.name):
+                object.__setattr__(self, f.name, value)
+
+    @classmethod
+    def settings(cls, group: str | None = None) -> list[tuple[Field[Any], Setting]]:
+        """The ``(dataclasses.Field, Setting)`` pairs of the fields, in order, of one group or all."""
+        out = [(f, cast(Setting, f.metadata["setting"])) for f in fields(cast(Any, cls))]
+        return [(f, s) for f, s in out if group is None or s.group == group]
+
+    @classmethod
+    def add_arguments(cls, parser: argparse.ArgumentParser, group: str | None = None) -> None:
+        """Command-line flags for the settings (of one group): ``--name`` (a bool that is on by
+        default becomes ``--no-name``, with the setting's ``off`` as its help), with the field's
+        default, limits and doc."""
+        for f, s in cls.settings(group):
+            if s.cli == "":
+                continue
+            flag = s.cli or "--" + f.name.replace("_", "-")
+            if isinstance(f.default, bool):
+                if f.default:
+                    no = flag.replace("--", "--no-", 1)
+                    parser.add_argument(no, dest=f.name, action="store_false", help=_help(s.off))
+                else:
+                    parser.add_argument(flag, dest=f.name, action="store_true", help=_help(s.doc))
+                continue
+            limits = f" ({s.min}-{s.max})" if s.min is not None and isinstance(s.max, int | float) else ""
+            default = "" if f.default is None else f" (default {_shown(f.default)})"
+            if s.point:
+                kinds = "|".join(c for c, _ in s.choices)
+                parser.add_argument(
+                    flag,
+                    dest=f.name,
+                    type=_choice_or_point,
+                    default=f.default,
+                    metavar=f"{{{kinds}|X,Y,Z}}",
+                    help=f"{_help(s.doc)}{default}",
+                )
+                continue
+            parser.add_argument(
+                flag,
+                dest=f.name,
+                type=type(f.default) if f.default is not None else int,
+                default=f.default,
+                choices=[c for c, _ in s.choices] or None,
+                help=f"{_help(s.doc)}{limits}{default}",
+            )
+
+    @classmethod
+    def from_arguments(cls, args: argparse.Namespace, **values: Any) -> Any:
+        """The options from parsed ``add_arguments`` flags (those present), updated with
+        ``values``; ``InputError`` for a value out of range."""
+        given = {f.name: getattr(args, f.name) for f, _ in cls.settings() if hasattr(args, f.name)}
+        return cls(**{**given, **values})
+
+
+def _help(doc: str) -> str:
+    return doc.replace("%", "%%")  # argparse formats help with %
+
+
+def _shown(value: Any) -> str:
+    return ",".join(str(v) for v in value) if isinstance(value, tuple) else str(value)
+
+
+def _choice_or_point(text: str) -> str | tuple[float, ...]:
+    """A ``point`` setting's command-line value: a choice as it is, or ``X,Y,Z`` as floats."""
+    if "," not in text:
+        return text
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a point X,Y,Z: {text!r}") from None
+
+
+def _checked(f: Field[Any], s: Setting, value: Any) -> Any:
+    """``value`` of field ``f`` once it fits its ``Setting`` (an int given for a float made a
+    float, a point made a tuple of floats); else ``InputError`` naming the setting."""
+    if value is None and f.default is None:
+        return value
+    if s.point and not isinstance(value, str):
+        try:
+            point = tuple(float(v) for v in cast(Any, value))
+        except (TypeError, ValueError):
+            point = ()
+        if len(point) != 3 or not all(math.isfinite(v) for v in point):
+            kinds = ", ".join(dict(s.choices))
+            raise InputError(f"{f.name} must be one of {kinds} or a point (x, y, z), got {value!r}")
+        return point
+    kind = type(f.default) if f.default is not None else int
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+        raise InputError(f"{f.name} must be a {kind.__name__}, got {value!r}")
+    if s.choices and value not in dict(s.choices):
+        raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}, got {value!r}")
+    number = cast(float, value)
+    if kind is float and not math.isfinite(number):
+        raise InputError(f"{f.name} must be a finite number, got {value!r}")
+    if s.min is not None and number < s.min:
+        raise InputError(f"{f.name} must be at least {s.min}, got {value}")
+    if isinstance(s.max, int | float) and number > s.max:
+        raise InputError(f"{f.name} must be at most {s.max}, got {value}")
+    return value
+
+
 @dataclass(frozen=True)
-class SkeletonizeOptions:
-    """What the user chooses. ``skeletonize`` reads the "skeleton" group, ``envelope_arguments``
-    the "envelope" group. Values are checked on construction (``InputError``)."""
+class SkeletonizeOptions(Options):
+    """What the user chooses for Skeletonize. ``skeletonize`` reads the "skeleton" group,
+    ``envelope_arguments`` the "envelope" group. Values are checked on construction (``InputError``)."""
+
+    GROUPS: ClassVar[tuple[str, ...]] = ("skeleton", "envelope")
 
     skeletal_points: int | None = setting(
         None,
@@ -69,6 +192,8 @@ class SkeletonizeOptions:
         "Ignore Strays",
         "Leave out stray points far from the rest (a scan's floaters: fewer than 2 other points within 5 point "
         "spacings, when they are under 2 % of the points); a warning counts them",
+        off="Keep stray points (under 2 % of the points, each with fewer than 2 other points within 5 point "
+        "spacings: a scan's floaters), which are left out by default",
     )
     refine: bool = setting(
         True,
@@ -77,6 +202,9 @@ class SkeletonizeOptions:
         "link them by where their cells meet on the surface, spurs pruned and curves straightened (a mesh's face "
         "normals are used; a point cloud without normals gets them estimated and oriented first). Off: the "
         "network's spheres and links alone, as in the paper (no sphere holds an input point)",
+        off="Keep the network's spheres and links alone, as in the paper: no sphere is moved onto the largest "
+        "inscribed ball, none is added where the surface is uncovered and no link is re-made (no sphere holds an "
+        "input point)",
     )
     envelope: bool = setting(
         False,
@@ -116,25 +244,6 @@ class SkeletonizeOptions:
         cli="--edge-fraction",
     )
 
-    def __post_init__(self) -> None:
-        for f, s in settings():
-            value: Any = getattr(self, f.name)
-            if value is None and f.default is None:
-                continue
-            kind = type(f.default) if f.default is not None else int
-            if kind is float and isinstance(value, int) and not isinstance(value, bool):
-                object.__setattr__(self, f.name, float(value))
-                value = float(value)
-            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-                raise InputError(f"{f.name} must be a {kind.__name__}, got {value!r}")
-            if s.choices and value not in dict(s.choices):
-                raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}, got {value!r}")
-            number = cast(float, value)
-            if s.min is not None and number < s.min:
-                raise InputError(f"{f.name} must be at least {s.min}, got {value}")
-            if isinstance(s.max, int | float) and number > s.max:
-                raise InputError(f"{f.name} must be at most {s.max}, got {value}")
-
     def network_spheres(self, model_points: int) -> int:
         """The number of network spheres for a model of ``model_points`` (``InputError`` above it)."""
         n = model_points if self.skeletal_points is None else self.skeletal_points
@@ -167,39 +276,16 @@ def surface_points_hint(points: int, surface_points: int) -> str | None:
     )
 
 
-def settings(group: str | None = None) -> list[tuple[Any, Setting]]:
-    """The ``(dataclasses.Field, Setting)`` pairs of ``SkeletonizeOptions``, in order, of one group or all."""
-    out = [(f, f.metadata["setting"]) for f in fields(SkeletonizeOptions)]
-    return [(f, s) for f, s in out if group is None or s.group == group]
+def settings(group: str | None = None) -> list[tuple[Field[Any], Setting]]:
+    """``SkeletonizeOptions.settings``: its fields and their ``Setting``, of one group or all."""
+    return SkeletonizeOptions.settings(group)
 
 
 def add_arguments(parser: argparse.ArgumentParser, group: str | None = None) -> None:
-    """Command-line flags for the settings (of one group): ``--name`` (a bool that is on by
-    default becomes ``--no-name``), with the field's default, limits and doc."""
-    for f, s in settings(group):
-        if s.cli == "":
-            continue
-        flag = s.cli or "--" + f.name.replace("_", "-")
-        doc = s.doc.replace("%", "%%")  # argparse formats help with %
-        if isinstance(f.default, bool):
-            if f.default:
-                parser.add_argument(flag.replace("--", "--no-", 1), dest=f.name, action="store_false", help=doc)
-            else:
-                parser.add_argument(flag, dest=f.name, action="store_true", help=doc)
-            continue
-        limits = f" ({s.min}-{s.max})" if s.min is not None and isinstance(s.max, int | float) else ""
-        default = "" if f.default is None else f" (default {f.default})"
-        parser.add_argument(
-            flag,
-            dest=f.name,
-            type=type(f.default) if f.default is not None else int,
-            default=f.default,
-            choices=[c for c, _ in s.choices] or None,
-            help=f"{doc}{limits}{default}",
-        )
+    """``SkeletonizeOptions.add_arguments``: the command-line flags of its settings (of one group)."""
+    SkeletonizeOptions.add_arguments(parser, group)
 
 
 def from_arguments(args: argparse.Namespace, **values: Any) -> SkeletonizeOptions:
-    """The options from parsed ``add_arguments`` flags (those present), updated with ``values``."""
-    given = {f.name: getattr(args, f.name) for f, _ in settings() if hasattr(args, f.name)}
-    return SkeletonizeOptions(**{**given, **values})
+    """``SkeletonizeOptions.from_arguments``: the options from parsed ``add_arguments`` flags."""
+    return SkeletonizeOptions.from_arguments(args, **values)

@@ -1,5 +1,34 @@
-"""The rig layout: bones along the limbs of the skinned surface, and their skin weights."""
+"""The rig layout: bones along the limbs of the skinned surface, and their skin weights.
 
-from .build import Bones, Rig, RigOptions, build_rig, component_roots, implausible_weights
+The names load on first use: ``RigOptions`` (for the Blender properties and the command line)
+needs neither numpy nor networkx.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .build import build_rig
+    from .handoff import component_roots
+    from .layout import Bones, Rig
+    from .options import RigOptions
+    from .weights import implausible_weights
+
+_EXPORTS = {
+    "Bones": "layout",
+    "Rig": "layout",
+    "RigOptions": "options",
+    "build_rig": "build",
+    "component_roots": "handoff",
+    "implausible_weights": "weights",
+}
 
 __all__ = ["Bones", "Rig", "RigOptions", "build_rig", "component_roots", "implausible_weights"]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)

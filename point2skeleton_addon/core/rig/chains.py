@@ -1,0 +1,354 @@
+"""Picking the chains of the kept Reeb tree, as an animator expects.
+
+- the root is where the legs (the branches ending on the ground, the hind pair of a quadruped,
+  which faces -Y) join the body; without legs, the belt;
+- the spine runs from the root to the head, the unpaired end whose path from the root is
+  bulkiest; the unpaired branches that leave it near the root are tails;
+- every other branch is one chain from where it leaves the body to its extremity; branches whose
+  extremities mirror each other (x -> -x) get ``.L`` / ``.R`` names and mirrored bones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .reeb import Reeb, leaves_under, rooted, subtree_sums
+
+LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the lowest point is a leg
+MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's mirror image pair up
+EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
+TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
+TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
+ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail")  # a mirrored pair takes the first of its two roles
+TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
+
+Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
+
+
+@dataclass
+class Chain:
+    """One chain of bones: Reeb ``nodes`` from where it leaves its ``parent`` chain (at the
+    parent's node ``attach``) to its ``tip`` ``(3,)`` (an extremity vertex, or the last node's
+    centroid); its role, name, mirror chain (-1 for none) and the ``extra`` nodes weighted to
+    its first bone (the rump before a tail)."""
+
+    nodes: list[int]
+    tip: np.ndarray
+    parent: int = -1
+    attach: int = -1
+    role: str = "limb"
+    name: str = ""
+    mirror: int = -1
+    extra: list[int] = field(default_factory=list)
+
+
+def find_chains(
+    reeb: Reeb,
+    adj: Adjacency,
+    belt: int,
+    v: np.ndarray,
+    vown: np.ndarray,
+    mass: np.ndarray,
+    diag: float,
+    root_choice: str | tuple[float, float, float],
+) -> list[Chain]:
+    """Chains of the kept Reeb tree ``adj`` (``belt``: its node on the belt), rooted at
+    ``root_choice`` (``RigOptions.root``), with roles and names. ``v`` ``(V, 3)``: the vertices,
+    ``vown`` ``(V,)``: each vertex's kept node, ``mass`` ``(R,)``: each node's bulk."""
+    leaves = _leaves(adj, belt)
+    tips = _extremities(reeb, adj, belt, leaves, v, vown, diag)
+    tip_arr = np.array([tips[leaf] for leaf in leaves])
+    width = float(np.ptp(v[:, 0])) or 1.0
+    zmin, height = float(v[:, 2].min()), float(np.ptp(v[:, 2])) or 1.0
+    pairs = mirror_pairs(tip_arr, diag, width)
+    legs = [i for i, t in enumerate(tip_arr) if t[2] - zmin < LEG_HEIGHT * height]
+    root = _root(reeb, adj, belt, leaves, tip_arr, pairs, legs, root_choice)
+    tree = _Tree(reeb, adj, root, mass, leaves, pairs)
+    leg_leaves = {leaves[i] for i in legs}
+    chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves)).chains()
+    _pair_and_name(chains, diag, width)
+    return chains
+
+
+def _leaves(adj: Adjacency, belt: int) -> list[int]:
+    """The tree's ends (the belt too when it ends a single tube; the belt alone for a blob)."""
+    nodes = sorted(adj)
+    leaves = [n for n in nodes if len(adj[n]) <= 1 and n != belt] or [belt]
+    if len(adj[belt]) == 1 and belt not in leaves and len(nodes) > 1:
+        leaves.append(belt)  # the belt at an end of a single tube
+    return leaves
+
+
+def _extremities(
+    reeb: Reeb, adj: Adjacency, belt: int, leaves: list[int], v: np.ndarray, vown: np.ndarray, diag: float
+) -> dict[int, np.ndarray]:
+    """Each leaf's extremity ``(3,)``: of the vertices of its last stretch (TIP_REACH of the
+    diagonal, up to a junction), the farthest from where that stretch starts: a toe rather
+    than a sole."""
+    tips = {}
+    for leaf in leaves:
+        stretch, ref = [leaf], leaf
+        while True:
+            up = next((m for m in adj.get(stretch[-1], []) if m not in stretch), None)
+            if up is None:
+                break
+            ref = up
+            if len(adj.get(up, [])) > 2 or up == belt or abs(reeb.f[leaf] - reeb.f[up]) > TIP_REACH * diag:
+                break
+            stretch.append(up)
+        own = np.flatnonzero(np.isin(vown, stretch))
+        if len(own) == 0:
+            tips[leaf] = reeb.pos[leaf]
+            continue
+        tips[leaf] = v[own[np.linalg.norm(v[own] - reeb.pos[ref], axis=1).argmax()]]
+    return tips
+
+
+def _root(
+    reeb: Reeb,
+    adj: Adjacency,
+    belt: int,
+    leaves: list[int],
+    tip_arr: np.ndarray,
+    pairs: dict[int, int],
+    legs: list[int],
+    root_choice: str | tuple[float, float, float],
+) -> int:
+    """The root node: the node nearest a point; the belt for "center"; for "hips", where the
+    hind pair of legs (the pair farthest toward +Y) meets, else the junction above the lowest
+    leg, else the belt."""
+    if not isinstance(root_choice, str):
+        point = np.asarray(root_choice, dtype=np.float64)
+        return min(sorted(adj), key=lambda n: float(np.linalg.norm(reeb.pos[n] - point)))
+    if root_choice != "hips":
+        return belt
+    leg_pairs = sorted(
+        {tuple(sorted((i, pairs[i]))) for i in legs if pairs.get(i) in legs},
+        key=lambda ij: -(tip_arr[ij[0], 1] + tip_arr[ij[1], 1]),
+    )
+    if leg_pairs:
+        i, j = leg_pairs[0]
+        return _meeting(_path(adj, leaves[i], belt), _path(adj, leaves[j], belt))
+    if legs:
+        i = min(legs, key=lambda k: tip_arr[k, 2])
+        return _junction_on(_path(adj, leaves[i], belt), adj)
+    return belt
+
+
+class _Tree:
+    """The kept Reeb tree rooted at ``root``: children lists (breadth first), each node's
+    parent, subtree bulk, and which branches end only in mirrored extremities."""
+
+    def __init__(
+        self, reeb: Reeb, adj: Adjacency, root: int, mass: np.ndarray, leaves: list[int], pairs: dict[int, int]
+    ):
+        self.reeb, self.root = reeb, root
+        self.children = rooted(adj, root)
+        self.total = subtree_sums(self.children, root, mass)
+        self.parent_of = {c: u for u, cs in self.children.items() for c in cs}
+        self.leaf_index = {leaf: i for i, leaf in enumerate(leaves)}
+        self.pairs = pairs
+
+    def is_paired(self, start: int) -> bool:
+        """Whether every end below ``start`` (not the root) has a mirror image."""
+        ends = leaves_under(self.children, start)
+        return all(self.leaf_index.get(lf, -1) in self.pairs for lf in ends) and start != self.root
+
+    def limb_path(self, start: int) -> list[int]:
+        """A limb from ``start``: on through its longest branch to a tip, ending where a stem
+        parts into a mirrored pair (two wings)."""
+        children, path = self.children, [start]
+        while children[path[-1]]:
+            ch = children[path[-1]]
+            if sum(self.is_paired(c) for c in ch) >= 2 and path[-1] != start:
+                break
+            path.append(max(ch, key=lambda c: _height(self.reeb, children, c)))
+        return path
+
+    def bulk(self, n: int) -> float:
+        """The bulk of the path from the root to ``n``: length times ring radius, summed."""
+        reeb, out = self.reeb, 0.0
+        while n in self.parent_of:
+            p = self.parent_of[n]
+            out += float(np.linalg.norm(reeb.pos[n] - reeb.pos[p]) * 0.5 * (reeb.radius[n] + reeb.radius[p]))
+            n = p
+        return out
+
+
+def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
+    """The spine's nodes from the root to the head: the unpaired end (a tip, or a node where
+    only mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
+    (a head through the chest beats a thin tail)."""
+    children, root = tree.children, tree.root
+    heads = [
+        n
+        for n in children
+        if n != root
+        and n not in leg_leaves
+        and (
+            (not children[n] and not tree.is_paired(n))
+            or (len(children[n]) >= 2 and all(tree.is_paired(c) for c in children[n]))
+        )
+    ]
+    path = [root]
+    if heads:
+        n = max(heads, key=tree.bulk)
+        while n != root:
+            path.insert(1, n)
+            n = tree.parent_of[n]
+    return path
+
+
+class _Walk:
+    """The chains, breadth first from the spine: every branch leaving a chain is queued as a
+    chain of its own, with its role."""
+
+    def __init__(self, tree: _Tree, tips: dict[int, np.ndarray], leg_leaves: set[int], spine: list[int]):
+        self.tree, self.tips, self.leg_leaves = tree, tips, leg_leaves
+        pos = tree.reeb.pos[spine]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        self.spine_frac = {n: arc[k] / max(arc[-1], 1e-12) for k, n in enumerate(spine)}
+        self.todo: list[tuple[list[int], int, int, str]] = [(spine, -1, -1, "spine")]
+        self.out: list[Chain] = []
+
+    def chains(self) -> list[Chain]:
+        """Every chain, each after the one it leaves."""
+        tree, root = self.tree, self.tree.root
+        while self.todo:
+            path, parent, attach, role = self.todo.pop(0)
+            last = path[-1]
+            tip = self.tips.get(last, tree.reeb.pos[last]) if last != root else tree.reeb.pos[last]
+            self.out.append(Chain(path, np.asarray(tip, dtype=np.float64), parent, attach, role))
+            ci = len(self.out) - 1
+            for k, n in enumerate(path):
+                for c in tree.children[n]:
+                    if k + 1 < len(path) and c == path[k + 1]:
+                        continue
+                    self._spawn(c, ci, n, role)
+        return self.out
+
+    def _role(self, sub: list[int], c: int, n: int, role: str) -> str:
+        """The role of the branch ``sub`` that leaves a chain of ``role`` at node ``n`` through ``c``."""
+        if sub[-1] in self.leg_leaves:
+            return "leg"
+        paired = self.tree.is_paired(c)
+        if role == "spine" and self.spine_frac[n] <= TAIL_SPINE and not paired:
+            return "tail"
+        if paired:
+            return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
+        return "limb"
+
+    def _spawn(self, c: int, ci: int, n: int, role: str) -> None:
+        """Queue the chain that leaves chain ``ci`` at node ``n`` through child ``c``."""
+        tree = self.tree
+        sub = tree.limb_path(c)
+        kind = self._role(sub, c, n, role)
+        if kind == "tail":  # the rump before a thin tail belongs to the spine's root
+            radius = tree.reeb.radius
+            thin = np.flatnonzero(radius[sub] < TAIL_NECK * radius[sub[0]])
+            cut = int(thin[0]) if len(thin) and thin[0] < len(sub) - 1 else 0
+            for j, t in enumerate(sub[:cut]):
+                self.out[ci].extra.append(t)
+                for c2 in tree.children[t]:
+                    if c2 != sub[j + 1]:
+                        self._spawn(c2, ci, n, role)
+            sub = sub[cut:]
+        self.todo.append((sub, ci, n, kind))
+
+
+def _pair_and_name(chains: list[Chain], diag: float, width: float) -> None:
+    """Name the chains in place: mirrored pairs share a base name with ``.L`` (+X) / ``.R``
+    and hang from the same place (the one nearer the root); others are numbered by role."""
+    chain_pairs = mirror_pairs(np.array([c.tip for c in chains]), diag, width)
+    for i, j in chain_pairs.items():
+        if chains[i].parent != chains[j].parent and _ancestor(chains, chains[i].parent, chains[j].parent):
+            chains[j].parent, chains[j].attach = chains[i].parent, chains[i].attach
+    counters: dict[str, int] = {}
+    for i, c in enumerate(chains):
+        if c.name:
+            continue
+        j = chain_pairs.get(i, -1)
+        if c.role == "spine":
+            c.name = "spine"
+            continue
+        if j >= 0 and chains[j].role != "spine" and not chains[j].name:
+            c.role = chains[j].role = min((c.role, chains[j].role), key=ROLE_ORDER.index)
+            n = counters.get(c.role, 0)
+            counters[c.role] = n + 1
+            base = c.role if n == 0 else f"{c.role}{n + 1}"
+            left, right = (i, j) if c.tip[0] > 0 else (j, i)
+            chains[left].name, chains[right].name = f"{base}.L", f"{base}.R"
+            chains[left].mirror, chains[right].mirror = right, left
+        else:
+            n = counters.get(c.role + "_", 0)
+            counters[c.role + "_"] = n + 1
+            c.name = c.role if n == 0 else f"{c.role}{n + 1}"
+
+
+def _ancestor(chains: list[Chain], a: int, b: int) -> bool:
+    """Whether chain ``a`` is ``b`` or one of its ancestors."""
+    while b >= 0:
+        if a == b:
+            return True
+        b = chains[b].parent
+    return False
+
+
+def _height(reeb: Reeb, children: Adjacency, start: int) -> float:
+    """How far ``f`` rises over the subtree below ``start``."""
+    best, stack = reeb.f[start], [start]
+    while stack:
+        u = stack.pop()
+        best = max(best, reeb.f[u])
+        stack.extend(children[u])
+    return abs(best - reeb.f[start])
+
+
+def _path(adj: Adjacency, a: int, b: int) -> list[int]:
+    """The tree path from ``a`` to ``b``."""
+    prev = {a: -1}
+    queue = [a]
+    while queue and b not in prev:
+        nxt = []
+        for u in queue:
+            for w in adj.get(u, []):
+                if w not in prev:
+                    prev[w] = u
+                    nxt.append(w)
+        queue = nxt
+    out = [b]
+    while prev.get(out[-1], -1) >= 0:
+        out.append(prev[out[-1]])
+    return out[::-1]
+
+
+def _meeting(pa: list[int], pb: list[int]) -> int:
+    """The first node that two paths to the same end share."""
+    shared = set(pb)
+    return next(n for n in pa if n in shared)
+
+
+def _junction_on(path: list[int], adj: Adjacency) -> int:
+    """The first branching node along ``path`` after its start (its end when none)."""
+    return next((n for n in path[1:] if len(adj.get(n, [])) >= 3), path[-1])
+
+
+def mirror_pairs(tips: np.ndarray, diag: float, width: float) -> dict[int, int]:
+    """Chains whose tips mirror each other (x -> -x), greedily closest first: {i: j} both ways."""
+    n = len(tips)
+    if n < 2:
+        return {}
+    d = np.linalg.norm(tips[:, None] - (tips * [-1, 1, 1])[None], axis=-1)
+    side = tips[:, 0]
+    ok = (side[:, None] * side[None] < 0) & (np.abs(side)[:, None] > 0.05 * width)
+    d = np.where(ok & (d < MIRROR_TOLERANCE * diag), d, np.inf)
+    pairs: dict[int, int] = {}
+    for k in np.argsort(d, axis=None).tolist():
+        i, j = divmod(k, n)
+        if not np.isfinite(d[i, j]):
+            break
+        if i not in pairs and j not in pairs:
+            pairs[i], pairs[j] = j, i
+    return pairs

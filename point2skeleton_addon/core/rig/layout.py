@@ -1,0 +1,55 @@
+"""The rig's data: ``Bones`` (heads, tails, rolls, parents, names) and ``Rig`` (the bones, the
+chains and the skin weights of the mesh's vertices)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Bones:
+    """Bones ``(B,)``: heads and tails ``(B, 3)``, the up vectors ``(B, 3)`` that fix their roll,
+    radii at head and tail ``(B, 2)``, parent index ``(B,)`` (-1 for none), names, the chain
+    index of each bone, and whether it deforms ``(B,)`` bool. Units are the mesh's."""
+
+    heads: np.ndarray
+    tails: np.ndarray
+    ups: np.ndarray
+    radii: np.ndarray
+    parents: np.ndarray
+    names: list[str]
+    chains: np.ndarray
+    deform: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.heads)
+
+
+@dataclass
+class Rig:
+    """The bones, the skin weights ``(V, B)`` float32 of the mesh's vertices (rows sum to 1),
+    each vertex's chain ``(V,)`` int, each chain's name (``"spine"``, ``"arm.L"``, ...), role
+    (``"spine" "leg" "arm" "tail" "ear" "limb"``), parent chain ``(C,)`` (-1 for the spine),
+    the bone of the parent chain it hangs from ``(C,)`` (-1 for the spine) and its
+    extremity ``(C, 3)``."""
+
+    bones: Bones
+    weights: np.ndarray
+    vertex_chain: np.ndarray
+    chain_names: list[str]
+    chain_roles: list[str]
+    chain_parents: np.ndarray
+    chain_parent_bone: np.ndarray
+    extremities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def allowed(self) -> np.ndarray:
+        """``(V, B)`` bool: the bones a vertex may follow: its chain's and, for a limb, the
+        parent bone it hangs from."""
+        b = self.bones
+        ok = b.chains[None, :] == self.vertex_chain[:, None]
+        pb = self.chain_parent_bone[self.vertex_chain]
+        rows = np.flatnonzero(pb >= 0)
+        ok[rows, pb[rows]] = True
+        return ok
