@@ -33,7 +33,7 @@ blender_venv() {  # folder, python, bpy requirement; (re)installs when the pins 
 }
 [ -x "$ROOT/.venv/bin/python" ] || "$PY" -m venv "$ROOT/.venv"
 # (Re)install the pins whenever the requirement files change (a new tool in requirements-dev.txt).
-WANT="$(cat "$ROOT/tools/requirements-dev.txt" "$ROOT/tools/requirements-runtime.txt" | sha256sum | cut -c1-16)"
+WANT="$(cat "$ROOT"/tools/requirements-*.txt | sha256sum | cut -c1-16)"
 if [ "$(cat "$ROOT/.venv/.requirements" 2>/dev/null)" != "$WANT" ]; then
   "$ROOT/.venv/bin/pip" install --quiet -r "$ROOT/tools/requirements-dev.txt"
   echo "$WANT" > "$ROOT/.venv/.requirements"

@@ -13,12 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .batch.options import add_batch_arguments
 from .engine import skeletonize
 from .envelope.build import envelope
 from .errors import USER_ERRORS, InputError
 from .options import SkeletonizeOptions, add_arguments, from_arguments, surface_points_hint
 from .skeleton.skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
 from .surface.io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
+
+
+def _target(text: str) -> Path | str:
+    """An output: a path, or an fsspec URL kept as text (a ``Path`` would fold its ``//``)."""
+    return text if "://" in text else Path(text)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -30,21 +36,24 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--output",
         "-o",
-        type=Path,
+        type=_target,
         required=True,
-        help=f"skeletal mesh file ({', '.join(SKELETON_FORMATS)}); a folder for a batch",
+        help=f"skeletal mesh file ({', '.join(SKELETON_FORMATS)}); a folder for a batch, or an fsspec URL "
+        "(s3://bucket/skeletons) with the [cluster] extra",
     )
     s.add_argument(
         "--format", choices=[f[1:] for f in SKELETON_FORMATS], default="npz", help="batch output format (default npz)"
     )
     s.add_argument(
         "--envelope",
-        type=Path,
-        help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder for a batch (NAME.ply)",
+        type=_target,
+        help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder or fsspec URL for a batch (NAME.ply)",
     )
     s.add_argument("--device", default="cpu", help="torch device for the networks (default cpu)")
     s.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
+    s.add_argument("--manifest", type=Path, help="a batch's manifest folder (default: the output folder)")
     add_arguments(s)
+    add_batch_arguments(s)
 
     e = sub.add_parser("envelope", help="skeletal mesh -> interpolated sphere/cone/slab surface")
     e.add_argument("skeleton", type=Path, help=f"skeletal mesh ({', '.join(SKELETON_FORMATS)})")
@@ -79,6 +88,8 @@ def _skeletonize_file(
 def _run_skeletonize(args: argparse.Namespace) -> int:
     options = from_arguments(args, envelope=args.envelope is not None)
     if not args.input.is_dir():
+        if isinstance(args.output, str) or isinstance(args.envelope, str):
+            raise InputError("an fsspec URL output is for a folder input (a batch); give a file path here")
         _check_suffix(args.output, SKELETON_FORMATS, "output")
         if args.envelope is not None:
             _check_suffix(args.envelope, ENVELOPE_FORMATS, "envelope")
@@ -89,25 +100,38 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
         )
         return 0
 
-    from tqdm import tqdm
+    return _run_batch(args, options)
 
-    files = sorted(f for f in args.input.iterdir() if f.is_file() and f.suffix.lower() in INPUT_FORMATS)
-    if not files:
-        raise InputError(f"{args.input}: no {', '.join(INPUT_FORMATS)} files in this folder")
-    if args.output.suffix.lower() in SKELETON_FORMATS:
-        raise InputError(f"for a folder input, --output must be a folder, not '{args.output}'")
-    args.output.mkdir(parents=True, exist_ok=True)
-    failed = []
-    for src in tqdm(files, desc="skeletonize", unit="file", file=sys.stderr):
-        env = args.envelope / f"{src.stem}.ply" if args.envelope is not None else None
-        try:
-            _skeletonize_file(src, args.output / f"{src.stem}.{args.format}", env, options, args)
-        except USER_ERRORS as e:
-            failed.append(src.name)
-            tqdm.write(f"error: {e}", file=sys.stderr)
-    print(f"{len(files) - len(failed)} of {len(files)} files skeletonized into {args.output}")
-    if failed:
-        print(f"failed: {', '.join(failed)}", file=sys.stderr)
+
+def _run_batch(args: argparse.Namespace, options: SkeletonizeOptions) -> int:
+    """A folder (and its subfolders) in: one output per input, resumable, sharded, on worker
+    processes or Ray (``core.batch``). Exit status 1 when any input failed."""
+    from .batch import plan, run
+    from .batch.files import SkeletonizeSettings, skeletonize_job
+    from .batch.options import from_batch_arguments
+    from .batch.outputs import is_url
+
+    batch = from_batch_arguments(args)
+    output = str(args.output)
+    if Path(output).suffix.lower() in SKELETON_FORMATS:
+        raise InputError(f"for a folder input, --output must be a folder, not '{output}'")
+    outputs = {"skeleton": (output, f".{args.format}")}
+    if args.envelope is not None:
+        outputs = {"envelope": (str(args.envelope), ".ply"), **outputs}  # the skeleton last: it marks a job done
+    manifest_dir = args.manifest if args.manifest is not None else Path("." if is_url(output) else output)
+    todo = plan(args.input, INPUT_FORMATS, outputs, batch, manifest_dir)
+    settings = SkeletonizeSettings(options, device=args.device, model_file=args.model_file)
+    counts = run(todo, skeletonize_job, settings, batch)
+    failed = counts["failed"] + counts["failed before"]
+    print(
+        f"{counts['done']} done, {counts['skipped']} skipped (done before), {counts['failed']} failed"
+        + (
+            f", {counts['failed before']} failed before (--retry-failed runs them again)"
+            if counts["failed before"]
+            else ""
+        )
+        + f" of {todo.total} inputs into {output}; manifest {todo.manifest}"
+    )
     return 1 if failed else 0
 
 

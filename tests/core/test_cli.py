@@ -52,7 +52,7 @@ def test_batch_skips_a_bad_file_and_keeps_going(tmp_path):
     out = tmp_path / "out"
     r = _cli("skeletonize", folder, "--output", out, "--format", "obj")
     assert r.returncode == 1
-    assert sorted(p.name for p in out.iterdir()) == ["a.obj", "b.obj"]
+    assert sorted(p.name for p in out.iterdir()) == ["a.obj", "b.obj", "manifest.jsonl"]
     assert "c.ply" in r.stderr and "d.obj" in r.stderr and "empty" in r.stderr
     assert "Traceback" not in r.stderr
     assert SkeletalMesh.load(out / "b.obj").num_vertices > 0
