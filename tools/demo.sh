@@ -4,5 +4,5 @@ source "$(dirname "$0")/env.sh"
 cd "$ROOT"
 .venv/bin/python -m point2skeleton_addon skeletonize tools/samples/chair.ply \
   --output out/chair_skeleton.ply --envelope out/chair_envelope.ply
-.venv/bin/python tools/render.py --points tools/samples/chair.ply --skeleton out/chair_skeleton.ply \
+.venv/bin/python -m tools.render --points tools/samples/chair.ply --skeleton out/chair_skeleton.ply \
   --envelope out/chair_envelope.ply --output out/chair.png 2>&1 | grep -v "EGL Error"

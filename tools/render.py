@@ -1,6 +1,6 @@
 """Render a source point cloud, its skeletal mesh and its envelope side by side (bpy, headless).
 
-    python tools/render.py --points tools/samples/chair.ply --skeleton out/chair_skeleton.ply \
+    python -m tools.render --points tools/samples/chair.ply --skeleton out/chair_skeleton.ply \
         --envelope out/chair_envelope.ply --output out/chair.png [--engine CYCLES]
 
 Workbench (default) or Cycles on the CPU; EEVEE is too slow without a GPU.
@@ -23,10 +23,19 @@ from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from point2skeleton_addon.core.surface.io import read_geometry
 
 
+def _use_nodes(block: bpy.types.Material | bpy.types.World) -> None:
+    """Give a new material or world its shader nodes: Blender 4.x needs ``use_nodes``; 5.0 always
+    has them and deprecates the switch (a warning on each use)."""
+    if bpy.app.version < (5, 0, 0):
+        block.use_nodes = True
+
+
 def material(name: str, rgba) -> bpy.types.Material:
+    """A material of colour ``rgba`` (RGBA in 0-1) for Workbench (its diffuse colour) and Cycles
+    (its Principled BSDF)."""
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = rgba
-    mat.use_nodes = True
+    _use_nodes(mat)
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
     if bsdf is not None:
         bsdf.inputs["Base Color"].default_value = rgba
@@ -133,8 +142,7 @@ def render(
     world = bpy.data.worlds.new("world")
     world.color = (0.9, 0.9, 0.9)
     scene.world = world
-    if world.use_nodes is False:
-        world.use_nodes = True
+    _use_nodes(world)
     bg = world.node_tree.nodes.get("Background")
     if bg is not None:
         bg.inputs["Color"].default_value = (0.95, 0.95, 0.95, 1)

@@ -1,9 +1,9 @@
 """Rig a procedural biped and a quadruped in one click each and render them posed (bpy,
 Workbench, headless).
 
-    python tools/render_rig.py --output docs/rig.png
+    python -m tools.render_rig --output docs/rig.png
 
-The characters are tools/characters.py's ``human`` and ``cow``; each is rigged by the extension's
+The characters are tests/support/characters.py's ``human`` and ``cow``; each is rigged by the extension's
 "Armature from Skeleton" and posed through its bones (drawn as orange sticks): the human raises
 its left arm, bends its right forearm and lifts its right leg sideways; the cow lifts a front
 leg, lowers its head and raises its tail.
@@ -22,7 +22,7 @@ from point2skeleton_addon import blender
 from point2skeleton_addon.blender.geometry import new_mesh
 from tests.support import characters
 from tests.support.procedural import select
-from tools.render import _skeleton_look
+from tools.render import skeleton_look
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,7 +35,7 @@ def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
     edges = np.column_stack([np.arange(len(heads)), np.arange(len(heads)) + len(heads)])
     obj = bpy.data.objects.new(name, new_mesh(name, verts, edges))
     bpy.context.scene.collection.objects.link(obj)
-    _skeleton_look(obj, 0.012)
+    skeleton_look(obj, 0.012)
     return obj
 
 
