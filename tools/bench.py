@@ -5,11 +5,11 @@ The engine gets each shape's normals (the refinement runs, as for a mesh), or no
 second process that calls ``skeletonize`` in a loop while this one measures, as a second batch
 job or a batch beside Blender would: the speed a user sees on a machine that is never idle.
 
-    python tools/bench.py                    # 30 shapes with normals, cores free
-    python tools/bench.py --bare --busy      # bare clouds, a competing process
-    python tools/bench.py --threads 2        # torch threads during a call (default: the engine's, 1)
-    python tools/bench.py --backend numpy    # the torch-free inference path (Linux x64 + Blender 5.1+)
-    python tools/bench.py --characters --no-skeleton-rows   # envelopes of ~120-sphere skeletons:
+    python -m tools.bench                    # 30 shapes with normals, cores free
+    python -m tools.bench --bare --busy      # bare clouds, a competing process
+    python -m tools.bench --threads 2        # torch threads during a call (default: the engine's, 1)
+    python -m tools.bench --backend numpy    # the torch-free inference path (Linux x64 + Blender 5.1+)
+    python -m tools.bench --characters --no-skeleton-rows   # envelopes of ~120-sphere skeletons:
                                              # the validation shapes' and the five characters'
 
 Envelope rows give the wall clock and the process CPU time (which a busy machine distorts less)
@@ -58,7 +58,7 @@ def main(argv=None) -> None:
     p.add_argument(
         "--characters",
         action="store_true",
-        help="also time the envelopes of the characters' skeletons (tools/characters.py)",
+        help="also time the envelopes of the characters' skeletons (tests/support/characters.py)",
     )
     p.add_argument("--no-skeleton-rows", action="store_true", help="print only the envelope table")
     docs_page.add_options(p, "performance.md")

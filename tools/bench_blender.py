@@ -1,6 +1,6 @@
 """Time the Skeletonize operator from click to result under the bpy module (this checkout's code).
 
-python tools/bench_blender.py   # a 100k-point cloud (not refined: no normals) and a capsule quadruped
+python -m tools.bench_blender   # a 100k-point cloud (not refined: no normals) and a capsule quadruped
                                 # mesh (refined with its face normals), without and with an envelope
 """
 

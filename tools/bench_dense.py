@@ -1,13 +1,13 @@
 """Time skeletonize on dense bare scans at several Surface Points (``SkeletonizeOptions.surface_points``).
 
-Each of the five characters (``tools/characters.py``) and the thin-part shapes of
+Each of the five characters (``tests/support/characters.py``) and the thin-part shapes of
 ``tools/evaluate_shapes.py`` is sampled bare at ``--points`` surface points (a scan's density)
 and skeletonized at each ``--surface-points``; ``--busy`` runs a second process that calls
 ``skeletonize`` in a loop meanwhile, as ``tools/bench.py --busy`` does. Prints the median and
 worst wall clock and the median of each stage.
 
-    python tools/bench_dense.py --busy                      # 20000 points; 2000, 4000, 8000
-    python tools/bench_dense.py --points 100000 --surface-points 2000 8000
+    python -m tools.bench_dense --busy                      # 20000 points; 2000, 4000, 8000
+    python -m tools.bench_dense --points 100000 --surface-points 2000 8000
 """
 
 from __future__ import annotations

@@ -21,8 +21,8 @@ preload thread kept Python, and so Blender's interface scripts, from running), w
 step beyond 5 ms (the wait for the GIL each time Python is entered), and how long the preload
 took ("preload s", wall time from registration).
 
-    .venv-blender/bin/python tools/bench_first_click.py       # bpy 5.0.1, the Python 3.11 zip (torch)
-    .venv-blender52/bin/python tools/bench_first_click.py     # bpy 5.2.3, the Python 3.13 zip (numpy)
+    .venv-blender/bin/python -m tools.bench_first_click       # bpy 5.0.1, the Python 3.11 zip (torch)
+    .venv-blender52/bin/python -m tools.bench_first_click     # bpy 5.2.3, the Python 3.13 zip (numpy)
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
-"""Measure "Armature from Skeleton" on the procedural characters (tools/characters.py), with the
+"""Measure "Armature from Skeleton" on the procedural characters (tests/support/characters.py), with the
 extension's own operator in bpy, as a user would run it.
 
-    .venv/bin/python tools/eval_rig.py [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
+    .venv/bin/python -m tools.eval_rig [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of

@@ -19,20 +19,21 @@ the centers not beside a sheet modelled with zero thickness, ``decidable``, and 
 more than a quarter spacing, ``front_offset``), curve-edge share,
 shapes with crossing triangles, holes in the sheets (``metrics.sheet_holes``), loops of links no
 triangle fills (``metrics.open_loops``) and their share of all the links' loops
-(``metrics.unfilled_share``), triangles folded onto a neighbour (``metrics.folded_pairs``); and the checks
-of issue 2/3: centers inside the bounding box, positive radii, valid indices, determinism, and
+(``metrics.unfilled_share``), triangles folded onto a neighbour (``metrics.folded_pairs``); and the sanity
+checks: centers inside the bounding box, positive radii, valid indices, determinism, and
 the envelope's watertight pass rate. The surface is the data's points and normals.
 
 The engine is given the data's normals, as a mesh's face normals would be, so the medial
 refinement runs; ``--bare`` withholds them (``skeletonize(points)``, the normals only score);
 ``--no-refine`` turns the medial refinement off.
 
-    python tools/evaluate.py                    # every validation shape (~984)
-    python tools/evaluate.py --per-category 10  # a quick look
-    python tools/evaluate.py --bare             # a bare point cloud, as a scan gives it
-    python tools/evaluate.py --no-refine        # without the medial refinement
-    python tools/evaluate.py --baseline trivial # the trivial skeleton of tools/baselines.py
-    python tools/evaluate.py --bare --noise 0.005  # a scan's scatter (the clean points score)
+    python -m tools.evaluate                    # every validation shape (~984)
+    python -m tools.evaluate --per-category 10  # a quick look
+    python -m tools.evaluate --bare             # a bare point cloud, as a scan gives it
+    python -m tools.evaluate --no-refine        # without the medial refinement
+    python -m tools.evaluate --baseline trivial # the trivial skeleton of tools/baselines.py
+    python -m tools.evaluate --bare --noise 0.005  # a scan's scatter (the clean points score)
+    python -m tools.evaluate --per-category 10 --write-docs  # also write the tables into docs/quality.md
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ Shapes: a capsule (radius 0.12, 1.6 long tip to tip), a plate (1.6 x 1.0 x 0.06)
 (radii 0.5 and 0.12), a box (1.0 x 0.6 x 0.4), a U-shaped tube (radius 0.1), two separate parts
 (a capsule beside a block: two skeletons expected), man-made shapes of parts thinner than the
 point spacing joined to thicker ones (``thin_part_shapes``: an airplane, a table, a sheet-metal
-bracket) and the organic characters of ``tools/characters.py`` (smooth unions of capsules and
+bracket) and the organic characters of ``tests/support/characters.py`` (smooth unions of capsules and
 ellipsoids). Every shape
 is moved into the validation data's frame (bounding box centered, longest side [-1, 1]) first.
 
@@ -22,15 +22,15 @@ capsule, plate, torus, box and U, the parts' own for the thin-part shapes; inner
 for the characters), the authors' CD / HD-Recon against the 2000 samples, and the seconds
 ``skeletonize`` took.
 
-    python tools/evaluate_shapes.py                       # all shapes, markdown table
-    python tools/evaluate_shapes.py --shapes capsule plate --json out/shapes.json
-    python tools/evaluate_shapes.py --noise 0.005       # as scans (0.5 % of the diagonal): bare clouds
+    python -m tools.evaluate_shapes                       # all shapes, markdown table
+    python -m tools.evaluate_shapes --shapes capsule plate --json out/shapes.json
+    python -m tools.evaluate_shapes --noise 0.005       # as scans (0.5 % of the diagonal): bare clouds
                                                         # scattered, meshes bumpy (metrics.bumpy)
-    python tools/evaluate_shapes.py --floaters 20       # bare clouds with 20 floaters (metrics.floaters);
+    python -m tools.evaluate_shapes --floaters 20       # bare clouds with 20 floaters (metrics.floaters);
                                                         # --keep-strays: the engine not told to ignore them
-    python tools/evaluate_shapes.py --flip 0.1          # meshes with a tenth of their faces wound the other way
-    python tools/evaluate_shapes.py --assembled --shapes airplane table bracket figure   # overlapping parts
-    python tools/evaluate_shapes.py --cad               # a gear, a drilled block, a cup, a coil spring
+    python -m tools.evaluate_shapes --flip 0.1          # meshes with a tenth of their faces wound the other way
+    python -m tools.evaluate_shapes --assembled --shapes airplane table bracket figure   # overlapping parts
+    python -m tools.evaluate_shapes --cad               # a gear, a drilled block, a cup, a coil spring
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ from point2skeleton_addon.core.skeleton.curves import kinks
 from tools import docs_page, medial_reference, metrics
 
 try:
-    from tests.support import characters  # tools/characters.py (smooth unions of capsules and ellipsoids)
+    from tests.support import characters  # tests/support/characters.py (smooth unions of capsules and ellipsoids)
 except ImportError:  # not on this checkout: the analytic shapes still run
     characters = None
 
@@ -384,7 +384,7 @@ def main(argv=None) -> None:
     assemblies = THIN_PARTS | ASSEMBLIES if args.assembled else {}
     shapes |= thin_part_shapes(ASSEMBLIES) if args.assembled else {}
     if characters is None:
-        print("(tools/characters.py not found: the characters are left out)", file=sys.stderr)
+        print("(tests/support/characters.py not found: the characters are left out)", file=sys.stderr)
     cad = cad_shapes()
     shapes |= cad
     names = args.shapes or [n for n in shapes if (n in cad) == args.cad]

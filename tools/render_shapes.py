@@ -1,6 +1,6 @@
 """Skeletal meshes of organic and CAD test shapes, overlaid on their surface in X-ray (bpy, headless).
 
-Each shape (a character of ``tools/characters.py`` or a thin-part shape of
+Each shape (a character of ``tests/support/characters.py`` or a thin-part shape of
 ``tools/evaluate_shapes.py``) is skeletonized as a mesh (top row) and as a bare cloud of 2000
 surface samples (bottom row); its surface is drawn see-through and the skeleton inside it
 (curves as tubes, sheets as faces, orange). With ``--noise`` both are a scan's: the mesh bumpy
@@ -8,10 +8,10 @@ surface samples (bottom row); its surface is drawn see-through and the skeleton 
 both rows are the bare samples with N floaters (``metrics.floaters``), kept (Ignore Strays off,
 top) and ignored (bottom).
 
-    python tools/render_shapes.py --output docs/shapes.png [--shapes cow human bird cat]
-    python tools/render_shapes.py --output docs/thin_parts.png --shapes airplane table bracket
-    python tools/render_shapes.py --output docs/noisy.png --noise 0.005 --shapes cow human cat   # scans
-    python tools/render_shapes.py --output docs/floaters.png --floaters 20 --shapes cow human table
+    python -m tools.render_shapes --output docs/shapes.png [--shapes cow human bird cat]
+    python -m tools.render_shapes --output docs/thin_parts.png --shapes airplane table bracket
+    python -m tools.render_shapes --output docs/noisy.png --noise 0.005 --shapes cow human cat   # scans
+    python -m tools.render_shapes --output docs/floaters.png --floaters 20 --shapes cow human table
 """
 
 from __future__ import annotations
