@@ -207,6 +207,7 @@ def _print_envelope_stages(stages: list[dict[str, float]], wall: np.ndarray) -> 
             f"| {slow[key]:.1f} |"
         )
     count = np.median([t["primitives"] for t in stages])
+    print()
     print(f"(primitives per skeleton: median {count:.0f}, the slowest skeleton's {slow['primitives']:.0f})")
 
 
