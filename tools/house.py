@@ -333,7 +333,8 @@ def main(argv: list[str] | None = None) -> None:
     house_png, walk_png = args.out / f"house_{args.label}.png", args.out / f"walk_{args.label}.png"
     draw_house(
         house,
-        f"the house, {args.label}: {c['modules']} modules, {c['packages']} packages, "
+        f"the house, {args.label}: {c['modules']} modules, {c['packages']} "
+        f"package{'s' if c['packages'] != 1 else ''}, "
         f"{c['imports']} imports, {c['floors']} floors",
         house_png,
     )
