@@ -382,6 +382,7 @@ def main(argv=None) -> None:
             "\ndecidable centers by the thickness of their part (spacings; tools/evaluate.py part_thickness), "
             "pooled: share of the centers, inside"
         )
+        print()
         print("| category | " + " | ".join(THICKNESS_LABELS) + " |")
         print("| --- |" + " --- |" * len(THICKNESS_LABELS))
         for cat in cats:
