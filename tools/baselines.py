@@ -1,9 +1,9 @@
-"""Trivial skeletons that a learned one has to beat (issues 10 and 11 measured them):
+"""Trivial skeletons that a learned one has to beat (the floor of the evaluation):
 
 - ``trivial``: 100 farthest points of the cloud, each moved to the mean of its 32 nearest
   input points, with the radius equal to its distance to the nearest input point; no links.
 
-``tools/evaluate.py --baseline trivial`` scores it like the engine.
+``python -m tools.evaluate --baseline trivial`` scores it like the engine.
 """
 
 from __future__ import annotations

@@ -10,11 +10,11 @@ import argparse
 import time
 
 import bpy
-import docs_page
 import numpy as np
 
 from point2skeleton_addon import blender
 from tests.support.procedural import QUADRUPED, capsules
+from tools import docs_page
 
 
 def cloud(n: int, seed: int) -> bpy.types.Object:

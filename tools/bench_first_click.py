@@ -36,8 +36,9 @@ import tempfile
 import textwrap
 from pathlib import Path
 
-import docs_page
 import numpy as np
+
+from tools import docs_page
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULE = "bl_ext.user_default.point2skeleton"

@@ -13,10 +13,10 @@ is fetched with ``--no-deps`` and its ``Requires-Dist`` markers are evaluated fo
 Torch is bundled where a CPU wheel of the pinned version exists (``TORCH_CPU``); elsewhere the
 zip runs the same model with the numpy inference path (``core/numpy_net.py``).
 
-    python tools/build_extension.py                          # linux-x64, Python 3.11 (Blender 4.2-5.0)
-    python tools/build_extension.py --python 3.13            # linux-x64, Blender 5.1+
-    python tools/build_extension.py --platforms windows-x64 macos-arm64 --python 3.11 3.13
-    python tools/build_extension.py --all                    # every platform x both Pythons, with a size table
+    python -m tools.build_extension                          # linux-x64, Python 3.11 (Blender 4.2-5.0)
+    python -m tools.build_extension --python 3.13            # linux-x64, Blender 5.1+
+    python -m tools.build_extension --platforms windows-x64 macos-arm64 --python 3.11 3.13
+    python -m tools.build_extension --all                    # every platform x both Pythons, with a size table
 """
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ baselines here:
   Open3D's ``orient_normals_consistent_tangent_plane`` does), the point of largest x facing +x;
 - ``centroid``: PCA normals turned away from the centroid.
 
-    python tools/evaluate_orientation.py --per-category 5
-    python tools/evaluate_orientation.py --estimator point2skeleton_addon.core.normals:estimate
+    python -m tools.evaluate_orientation --per-category 5
+    python -m tools.evaluate_orientation --estimator point2skeleton_addon.core.normals:estimate
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Write the bundled model file from a training checkpoint (e.g. one taken part way).
 
-python tools/export_weights.py tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
+python -m tools.export_weights tools/checkpoints/train_last.pt point2skeleton_addon/weights/point2skeleton_cpu.pt
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 sampled to 2000 surface points with their outward normals, written as a point-cloud PLY
 (``x y z nx ny nz``).
 
-    python tools/make_sample.py tools/samples/chair.ply
+    python -m tools.make_sample tools/samples/chair.ply
 """
 
 from __future__ import annotations

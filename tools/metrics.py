@@ -5,7 +5,8 @@ against the inscribed ball) and normal orientation agreement.
 Every function takes plain arrays (or anything with ``centers``, ``radii``, ``edges`` and
 ``faces`` like ``SkeletalMesh``) and is bpy-free; distances are in the input's units.
 
-The authors' protocol (clinplayer/Point2Skeleton issues #16, #17, #28; their ``DistFunc.py`` and
+The authors' protocol (their answers on the clinplayer/Point2Skeleton tracker, threads 16, 17 and
+28; their ``DistFunc.py`` and
 ``MeshUtil.rand_sample_points_on_skeleton_mesh``): densely sample spheres on the skeletal mesh
 (centers and radii interpolated over its triangles and curve edges), then
 

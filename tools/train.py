@@ -7,10 +7,10 @@
 Phase lengths are in epochs over the training split (fractions allowed). The run checkpoints
 every ``--checkpoint-every`` steps and resumes from ``--checkpoint`` when it exists; the data
 order and augmentation depend only on ``--seed`` and the step, so a resumed run matches an
-uninterrupted one. Scale out with ``torchrun --nproc-per-node P tools/train.py ...``
+uninterrupted one. Scale out with ``torchrun --nproc-per-node P -m tools.train ...``
 (DistributedDataParallel; gloo on CPU, nccl on CUDA).
 
-    python tools/train.py --config cpu --out point2skeleton_addon/weights/point2skeleton_cpu.pt
+    python -m tools.train --config cpu --out point2skeleton_addon/weights/point2skeleton_cpu.pt
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ against the sign of the hand votes' sum. A checkpoint after every epoch (``--che
 resumed automatically.
 
     # all 4919 shapes, every 2nd prepared point, 8 epochs, H = 16 (about 10 minutes here)
-    python tools/train_orient.py --out point2skeleton_addon/weights/orient_head.npz
+    python -m tools.train_orient --out point2skeleton_addon/weights/orient_head.npz
 """
 
 from __future__ import annotations

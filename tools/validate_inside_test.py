@@ -15,7 +15,7 @@ the thick part's nearest samples.
   For the joined shapes, both come from each part's own medial axis (inside the union, by the
   mesh's winding number) and its surface, kept where they are outside the union.
 
-    python tools/validate_inside_test.py
+    python -m tools.validate_inside_test
 """
 
 from __future__ import annotations

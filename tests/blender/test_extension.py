@@ -88,8 +88,8 @@ def _pieces(obj) -> int:
 
 def test_a_sparse_point_cloud_gets_a_skeleton_on_its_axis(scene):
     """600 vertices of a capsule (a low-poly model's, or a sparse scan's), fewer than the
-    network's 2000: with the repeats that pad them counted, the spheres were its surface samples,
-    in 2 pieces."""
+    network's 2000: the repeats that pad them do not count as samples (counted, they put the
+    spheres on its surface samples, in 2 pieces)."""
     src = mesh_object("sparse", capsule_points(600), location=(-1.0, 2.0, 0.0))
     select(src)
     assert _run(skeletal_points=100, seed=0) == {"FINISHED"}
@@ -188,7 +188,7 @@ def test_a_head_split_at_its_seams_leaves_its_eye_out(scene):
     """A ball with its left half on copies of its vertices (a seam, as a glTF import leaves it)
     and an eye inside, as one object: the ball is read as closed across the seam, so the eye's
     surface is inside it and left out; the skeleton is the ball's, spheres of radius about 1 at
-    its middle. Read as two open halves (before), 41 spheres of median radius 0.27 and 78
+    its middle. Read as two open halves, it would give 41 spheres of median radius 0.27 and 78
     triangles around the eye."""
     bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=4, radius=1.0)
     ball = bpy.context.active_object

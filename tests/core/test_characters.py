@@ -1,4 +1,4 @@
-"""The procedural test characters (tools/characters.py): closed meshes of the asked size."""
+"""The procedural test characters (tests/support/characters.py): closed meshes of the asked size."""
 
 import numpy as np
 import pytest

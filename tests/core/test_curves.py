@@ -81,8 +81,8 @@ def test_spheres_of_sheets_branches_and_ends_stay_where_they_are():
 @pytest.mark.parametrize("bare", [False, True])
 def test_the_skeleton_of_a_thick_capsule_is_a_straight_curve(bare):
     """A capsule of radius 0.25 holds its spheres close together along the axis (about 0.015
-    apart), where the links zigzagged between them by 30-45 degrees a sphere: the engine's curve
-    now goes straight on, mesh and bare cloud alike."""
+    apart): links zigzagging between such close spheres would kink it by 30-45 degrees a sphere;
+    the engine's curve goes straight on, mesh and bare cloud alike."""
     mesh = capsule_mesh(radius=TUBE)
     data = _samples(mesh) if bare else mesh
     skel = skeletonize(data, options=SkeletonizeOptions(seed=0))

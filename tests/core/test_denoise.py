@@ -79,10 +79,10 @@ def _changed_by(monkeypatch, data, switch: str) -> bool:
 
 
 def test_a_noisy_scan_of_a_capsule_is_a_curve_on_its_axis():
-    """Scattered by 1 % of the diagonal (a third of the spacing), the capsule's balls were stopped
-    by the scatter and the gaps between them and the surface filled with small balls, linked into
-    a sheet of 150-290 triangles; denoised it is a curve on the axis with about the capsule's
-    radius (within 15 %)."""
+    """Scattered by 1 % of the diagonal (a third of the spacing): not denoised, the scatter stops
+    the capsule's balls short and small balls fill the gaps to the surface, linked into a sheet of
+    150-290 triangles; denoised it is a curve on the axis with about the capsule's radius (within
+    15 %)."""
     points, _ = _capsule_cloud(0.01)
     _assert_a_curve_on_the_axis(skeletonize(points, options=SkeletonizeOptions(seed=0)), 0.04, 0.15)
 

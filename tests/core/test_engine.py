@@ -177,8 +177,8 @@ def test_missing_and_corrupt_weights_name_the_file(tmp_path, capsule):
 @pytest.mark.parametrize("count", [5, 16, 42])
 def test_a_sparse_cloud_is_skeletonized_not_rejected(count):
     """A few dozen scattered points (a low-poly model's vertices) are upsampled to the network's
-    2000 by repeating them; each lone point's copies were a connected part of their own, which
-    ``prepare_points`` then rejected as 'all points are identical'. They are one part now."""
+    2000 by repeating them: each lone point's copies stay one part with the others, never a part
+    of their own that ``prepare_points`` would reject as 'all points are identical'."""
     points = np.random.default_rng(count).normal(size=(count, 3))
     skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
     assert skel.num_vertices >= 1 and np.isfinite(skel.centers).all() and (skel.radii > 0).all()
@@ -190,8 +190,8 @@ def test_a_sparse_cloud_is_skeletonized_not_rejected(count):
 def test_a_sparse_scan_of_a_character_is_one_piece_inside_it(name, count):
     """A few hundred samples of a figure (a sparse scan, a low-poly model's vertices) are padded
     to the network's 2000 with repeats; the refinement takes each position once
-    (``PreparedInput.distinct``). With the repeats counted, the spacing shrank and the human's
-    400 and 800 samples fell into 4 pieces, the cow's 400 into 7."""
+    (``PreparedInput.distinct``): counted with the repeats, the spacing would shrink and the
+    human's 400 and 800 samples fall into 4 pieces, the cow's 400 into 7. It is one piece."""
     from tests.support import characters
     from tools import metrics
 
@@ -206,12 +206,11 @@ def test_a_sparse_scan_of_a_character_is_one_piece_inside_it(name, count):
 def test_a_bare_cups_wall_about_a_spacing_thick_is_one_sheet(seed):
     """A cup whose wall is 0.1 thick, about a point spacing: the triangles on the wall's
     mid-surface lie up to 0.86 spacings from the nearest sample, where the estimated normals'
-    winding number is unreliable; with a slack of 0.75 spacings 12 (8) holes were cut in it.
-    Over 8 samples it has 3-7 holes (a mean of 4.38; 4.50 before session 15's narrower sheet
-    width, ``orient.SAME_SHEET``), 6 (4) for these two."""
+    winding number is unreliable (a slack of 0.75 spacings would cut 12 (8) holes in it). Over 8
+    samples it has 3-7 holes (a mean of 4.38), 6 (4) for these two."""
     from tools import evaluate_shapes, metrics
 
-    cup, _ = evaluate_shapes.cad_shapes()["cup"]()  # the cup of tools/evaluate_shapes.py --cad
+    cup, _ = evaluate_shapes.cad_shapes()["cup"]()  # the cup of python -m tools.evaluate_shapes --cad
     points = np.asarray(trimesh.sample.sample_surface(cup, 2000, seed=seed)[0])
     skel = skeletonize(points, options=SkeletonizeOptions(seed=0))
     assert metrics.sheet_holes(skel) <= 6 and len(skel.faces) >= 250
@@ -289,9 +288,9 @@ def _without_bottom(mesh: trimesh.Trimesh, share: float) -> trimesh.Trimesh:
 )
 def test_a_bare_scan_open_at_its_base_keeps_its_inside(name, share):
     """A blob scanned without its base: its inside is seen through the hole along a few of the
-    views, and holding every point to every view put the spheres onto the surface (the
-    ellipsoid missing 5 %: median radius 0.32 -> 0.03). Now the skeleton is as thick as the
-    closed one's and its centers are inside the closed shape."""
+    views, so holding every point to every view would put the spheres onto the surface (the
+    ellipsoid missing 5 %: median radius 0.32 -> 0.03). The skeleton is as thick as the closed
+    one's and its centers are inside the closed shape."""
     from tools import metrics
 
     if name == "ellipsoid":

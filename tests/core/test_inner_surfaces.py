@@ -93,7 +93,7 @@ def test_a_body_split_at_its_seams_is_closed_and_its_eye_inner():
 def test_a_cross_of_three_overlapping_capsules_is_three_curves():
     """Three capsules through one another along x, y and z, each a closed part of its own (an
     assembly, not a union): their surfaces inside each other are left out, and the skeleton is
-    curves on the three axes. With them (before), 93 triangles and 26 % curve edges."""
+    curves on the three axes (with those surfaces kept: 93 triangles and 26 % curve edges)."""
     parts = [capsule_mesh(0.2, 1.6) for _ in range(3)]
     parts[1].apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1]))
     parts[2].apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))

@@ -77,9 +77,9 @@ def test_a_tube_whose_normals_flip_between_two_cells_stays_one_piece():
 def test_spheres_closer_than_the_samples_slightly_off_a_tube_axis_make_a_tree():
     """95 spheres 0.004 apart along the axis of a tube of radius 0.12 (its samples are 0.026
     apart), 0.0025 off the axis (as the medial refinement leaves a network's crowded centers):
-    their power cells are tilted slices thinner than the samples and met in rings, 21 small
-    loops along the tube (before the loops inside one sphere were dropped). The links are a
-    tree: connected, no loop."""
+    their power cells are tilted slices thinner than the samples and meet in rings, 21 small
+    loops along the tube unless the loops inside one sphere are dropped. The links are a tree:
+    connected, no loop."""
     pts, normals = mesh_samples(capsule_mesh(0.12, 1.6), 2000)
     rng = np.random.default_rng(0)
     c = np.column_stack([-0.8 + 0.004 * np.arange(95), rng.normal(0, 0.0025, (95, 2))])
@@ -157,7 +157,7 @@ def test_a_plate_s_sheet_covers_its_inner_part_without_holes(bare):
         s = skeletonize(plate)
     grid = np.stack(np.meshgrid(np.linspace(-0.8, 0.8, 33), np.linspace(-0.4, 0.4, 17)), -1).reshape(-1, 2)
     covered = _covered(grid, s.centers[s.faces][:, :, :2])
-    # before the disc junctions, fills and the inside test's slack: 40 % (mesh), 5 % (bare)
+    # without the disc junctions, fills and the inside test's slack: 40 % (mesh), 5 % (bare)
     assert covered.mean() >= (0.85 if bare else 0.97), f"{covered.mean():.1%} of the plate's inner part covered"
     assert pieces(s) == 1
     assert len(folded_pairs(s.centers, s.faces)) == 0
