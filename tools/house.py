@@ -166,8 +166,7 @@ def _floors(imports: dict[str, set[str]]) -> dict[str, int]:
 
 TRACE = r"""
 import json, sys
-root, sample = sys.argv[1], sys.argv[2]
-sys.path.insert(0, root)
+root, sample = sys.argv[1], sys.argv[2]  # run with cwd=root: -c imports from there first
 import numpy as np
 import point2skeleton_addon.core as core
 assert core.__file__.startswith(root), core.__file__
