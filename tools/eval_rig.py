@@ -163,7 +163,10 @@ def main(argv=None) -> None:
             )
         share = np.mean([r["ends_share"] for r in rows])
         fallback = sum(r["weights"] != "automatic" for r in rows)
-        print(f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}; the chains:\n")
+        print(
+            f"\nends reached: {100 * share:.0f} % on average; surface weights used on {fallback} of {len(rows)}; "
+            "the chains:\n"
+        )
         for r in rows:
             print(f"- {r['name']}: {', '.join(r['chain_names'])}")
     name = docs_page.slug(
