@@ -1,13 +1,15 @@
 """Headless batch skeletonization with Blender's importers.
 
     blender -b --python tools/batch_skeletonize.py -- --input FILE_OR_DIR --output DIR [--envelope] [--blend OUT.blend]
-    python tools/batch_skeletonize.py --input FILE_OR_DIR --output DIR ...        # with the bpy module
+    python -m tools.batch_skeletonize --input FILE_OR_DIR --output DIR ...        # with the bpy module
+    python -m tools.batch_skeletonize ... --armature [--max-bones 32 --root center ...]
 
 Imports .ply, .obj, .stl and .glb files, skeletonizes each with the Point2Skeleton extension
 (the installed one when enabled in Blender, else this checkout's code), and writes
 ``NAME.npz`` and ``NAME.ply`` skeletal meshes, ``NAME_envelope.ply`` with ``--envelope``, and
-optionally one .blend with every source, skeleton and envelope. A file that fails is reported
-and skipped; the exit status is 1 if any failed.
+optionally one .blend with every source, skeleton and envelope; ``--armature`` also rigs each
+source (the rig settings are ``RigOptions``'). A file that fails is reported and skipped; the
+exit status is 1 if any failed, 2 for a bad setting or no input files.
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ IMPORTERS = {
 }
 
 
-def _args(argv: list[str], options) -> argparse.Namespace:
-    """The command line; the skeleton and envelope settings come from ``core.options`` (``options``)."""
+def _args(argv: list[str], options, rig_options) -> argparse.Namespace:
+    """The command line; the skeleton and envelope settings come from ``core.options`` (``options``),
+    the rig's from ``core.rig.options`` (``rig_options``)."""
     p = argparse.ArgumentParser(
         prog="batch_skeletonize.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -39,15 +42,18 @@ def _args(argv: list[str], options) -> argparse.Namespace:
     p.add_argument("--blend", type=Path, help="save a .blend with sources, skeletons and envelopes")
     p.add_argument("--armature", action="store_true", help="also build an armature and skin the source (or envelope)")
     options.add_arguments(p)
+    rig_options.RigOptions.add_arguments(p)
     return p.parse_args(argv)
 
 
 def _extension() -> str:
     """Package name of ``point2skeleton_addon``: the installed extension's if Blender has it
-    enabled or can enable it, else the project's own (``pip install -e .``, registered here)."""
+    installed (enabled here; a failure to enable is Blender's report), else the project's own
+    (``pip install -e .``, registered here)."""
     import addon_utils
 
-    if addon_utils.enable(EXTENSION_MODULE, default_set=False) is not None:
+    installed = any(m.__name__ == EXTENSION_MODULE for m in addon_utils.modules())
+    if installed and addon_utils.enable(EXTENSION_MODULE, default_set=False) is not None:
         return f"{EXTENSION_MODULE}.point2skeleton_addon"
     blender = importlib.import_module("point2skeleton_addon.blender")
     blender.register("point2skeleton_addon")
@@ -57,8 +63,15 @@ def _extension() -> str:
 def main(argv: list[str]) -> int:
     package = _extension()
     options_module = importlib.import_module(f"{package}.core.options")
-    args = _args(argv, options_module)
-    options = options_module.from_arguments(args)
+    rig_options_module = importlib.import_module(f"{package}.core.rig.options")
+    errors = importlib.import_module(f"{package}.core.errors")
+    args = _args(argv, options_module, rig_options_module)
+    try:  # every setting is checked before any file is read
+        options = options_module.from_arguments(args)
+        rig_options = rig_options_module.RigOptions.from_arguments(args)
+    except errors.InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     run = importlib.import_module(f"{package}.blender.run")
     objects = importlib.import_module(f"{package}.blender.objects")
     rig = importlib.import_module(f"{package}.blender.rigging") if args.armature else None
@@ -114,9 +127,13 @@ def main(argv: list[str]) -> int:
             if rig is not None:
                 try:
                     rig.rig_from_skeleton(
-                        bpy.context, skel_obj, bpy.data.objects[source_name], made[1] if len(made) > 1 else None
+                        bpy.context,
+                        skel_obj,
+                        bpy.data.objects[source_name],
+                        made[1] if len(made) > 1 else None,
+                        rig_options,
                     )
-                except (RuntimeError, ValueError) as e:
+                except (RuntimeError, errors.InputError) as e:
                     tqdm.write(f"warning: {path.name}: no armature ({e})", file=sys.stderr)
     if args.blend:
         args.blend.parent.mkdir(parents=True, exist_ok=True)

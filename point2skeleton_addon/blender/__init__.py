@@ -24,6 +24,7 @@ def register(package: str) -> None:
     annotations = properties.settings_annotations(properties.bundled_model_points())
     properties.P2S_SceneSettings.__annotations__ = dict(annotations)
     operators.P2S_OT_skeletonize.__annotations__ = dict(annotations)
+    operators.P2S_OT_armature.__annotations__ = properties.rig_annotations()
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     # A registered property on Scene: an attribute the stubs do not (cannot) declare.

@@ -1,4 +1,6 @@
-"""Operators: Skeletonize. They collect context, call ``run.skeletonize_objects`` and report."""
+"""Operators: Skeletonize, Armature from Skeleton, Skin Modifier from Radii. They collect
+context, call one plain function (``run.skeletonize_objects``, ``rigging.rig_from_skeleton``,
+``rigging.skin_modifier_handoff``) and report; bad input is reported and CANCELLED."""
 
 from __future__ import annotations
 
@@ -132,37 +134,11 @@ class P2S_OT_armature(bpy.types.Operator):
     bl_idname = "point2skeleton.armature"
     bl_label = "Armature from Skeleton"
     bl_options = {"REGISTER", "UNDO"}
-    # Blender reads bpy.props calls as annotations; a type checker sees an invalid type expression.
+    # __annotations__: properties.rig_annotations(), set by register()
 
-    max_bones: bpy.props.IntProperty(name="Max Bones", default=64, min=1, max=512)  # pyright: ignore[reportInvalidTypeForm]
-    min_bone_length: bpy.props.FloatProperty(  # pyright: ignore[reportInvalidTypeForm]
-        name="Min Bone Length",
-        default=0.04,
-        min=0.0,
-        max=1.0,
-        subtype="FACTOR",
-        description="Shorter bones are merged (fraction of the mesh's size)",
-    )
-    limb_bones: bpy.props.IntProperty(name="Bones per Limb", default=3, min=1, max=16)  # pyright: ignore[reportInvalidTypeForm]
-    spine_bones: bpy.props.IntProperty(name="Spine Bones", default=5, min=1, max=32)  # pyright: ignore[reportInvalidTypeForm]
-    root: bpy.props.EnumProperty(  # pyright: ignore[reportInvalidTypeForm]
-        name="Root",
-        items=[
-            ("hips", "Hips", "Where the legs join the body (the hind legs of a quadruped facing -Y)"),
-            ("center", "Center", "The middle of the body"),
-            ("vertex", "Vertex", "The skeletal vertex given by Root Vertex"),
-        ],
-        default="hips",
-    )
-    root_vertex: bpy.props.IntProperty(name="Root Vertex", default=0, min=0)  # pyright: ignore[reportInvalidTypeForm]
-    skinning: bpy.props.EnumProperty(  # pyright: ignore[reportInvalidTypeForm]
-        name="Skinning",
-        items=[
-            ("AUTO", "Automatic", "Blender's bone heat weights, or surface weights where they fail"),
-            ("SURFACE", "Surface", "Each vertex follows the bones of its own limb, by its distance along the surface"),
-        ],
-        default="AUTO",
-    )
+    if TYPE_CHECKING:  # the settings are generated, so the type checker cannot know their names
+
+        def __getattr__(self, name: str) -> Any: ...
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
@@ -172,9 +148,13 @@ class P2S_OT_armature(bpy.types.Operator):
         return True
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        from ..core.rig.build import RigOptions
         from .rigging import rig_from_skeleton
 
+        try:  # the settings are checked before anything is made
+            options = properties.rig_options(self)
+        except InputError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
         skeleton, source = _skeleton_and_source(context)
         made: list[bpy.types.Object] = []
         if skeleton is None:
@@ -197,37 +177,33 @@ class P2S_OT_armature(bpy.types.Operator):
                 made = outcome.created[source.name]
                 skeleton = made[0]
         envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
-        root = self.root
-        if root == "vertex":
-            verts = mesh_data(skeleton).vertices
-            if self.root_vertex >= len(verts):
-                self.report({"ERROR"}, f"Root Vertex {self.root_vertex}: '{skeleton.name}' has {len(verts)} vertices")
-                return {"CANCELLED"}
-            x, y, z = skeleton.matrix_world @ verts[self.root_vertex].co
-            root = (x, y, z)
-        options = RigOptions(
-            max_bones=self.max_bones,
-            min_bone_length=self.min_bone_length,
-            limb_bones=self.limb_bones,
-            spine_bones=self.spine_bones,
-            root=root,
-        )
         name = skeleton.name  # the skeleton may be removed below
         try:
+            if self.root == properties.VERTEX:
+                verts = mesh_data(skeleton).vertices
+                if self.root_vertex >= len(verts):
+                    raise InputError(f"Root Vertex {self.root_vertex}: '{name}' has {len(verts)} vertices")
+                x, y, z = skeleton.matrix_world @ verts[self.root_vertex].co
+                options = properties.rig_options(self, root=(x, y, z))
             armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.skinning)
-        except (ValueError, RuntimeError) as e:
-            from .objects import remove_objects
-
-            collections = {c for o in made for c in o.users_collection}
-            remove_objects(made)
-            for c in collections:  # a collection Skeletonize made for these only
-                if not c.objects and not c.children and c.name in bpy.data.collections:
-                    bpy.data.collections.remove(c)
+        except (InputError, RuntimeError) as e:
+            _remove_made(made)
             self.report({"ERROR"}, f"'{name}': {e}")
             return {"CANCELLED"}
         bones = armature.data.bones if isinstance(armature.data, bpy.types.Armature) else ()
         self.report({"INFO"}, f"{len(bones)} bones; '{target.name}' skinned with {used} weights")
         return {"FINISHED"}
+
+
+def _remove_made(made: list[bpy.types.Object]) -> None:
+    """Remove the objects Skeletonize made for a rig that failed, and a collection made for them only."""
+    from .objects import remove_objects
+
+    collections = {c for o in made for c in o.users_collection}
+    remove_objects(made)
+    for c in collections:
+        if not c.objects and not c.children and c.name in bpy.data.collections:
+            bpy.data.collections.remove(c)
 
 
 class P2S_OT_skin_modifier(bpy.types.Operator):
@@ -246,7 +222,7 @@ class P2S_OT_skin_modifier(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             skin_modifier_handoff(skeleton)
-        except ValueError as e:
+        except InputError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         return {"FINISHED"}

@@ -1,7 +1,8 @@
-"""Panel settings (``Scene.point2skeleton``) and add-on preferences.
+"""Panel settings (``Scene.point2skeleton``), the operators' properties and add-on preferences.
 
-The settings are generated from ``core.options.SkeletonizeOptions`` (names, defaults,
-descriptions, limits); the maximum number of skeletal points is the model's.
+The settings are generated from the options dataclasses (names, defaults, descriptions,
+limits): ``core.options.SkeletonizeOptions`` for Skeletonize and the panel (the maximum number
+of skeletal points is the model's), ``core.rig.RigOptions`` for Armature from Skeleton.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from typing import TYPE_CHECKING, Any
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..core.options import MODEL, Setting, SkeletonizeOptions, settings
+from ..core.options import MODEL, Options, Setting, SkeletonizeOptions, settings
+from ..core.rig.options import RigOptions
 from .context import preferences_of, scene_of
 
 # Settings of the Blender layer only (the core does not see them).
@@ -21,17 +23,36 @@ BLENDER_SETTINGS: dict[str, Any] = {
         name="Sphere Preview", default=False, description="Show the skeletal spheres with a Geometry Nodes modifier"
     ),
 }
+# A ``Setting.point`` is given in Blender as a vertex of the skeletal mesh: this choice, with ROOT_VERTEX.
+VERTEX = "vertex"
+ROOT_VERTEX = "root_vertex"
+RIG_BLENDER_SETTINGS: dict[str, Any] = {
+    ROOT_VERTEX: IntProperty(
+        name="Root Vertex", default=0, min=0, description="The skeletal vertex the root starts at, for Root: Vertex"
+    ),
+    "skinning": EnumProperty(
+        name="Skinning",
+        items=[
+            ("AUTO", "Automatic", "Blender's bone heat weights, or surface weights where they fail"),
+            ("SURFACE", "Surface", "Each vertex follows the bones of its own limb, by its distance along the surface"),
+        ],
+        default="AUTO",
+    ),
+}
 
 
-def _property(f: Field[Any], s: Setting, model_points: int) -> Any:
-    """The Blender property of one ``SkeletonizeOptions`` field."""
+def _property(f: Field[Any], s: Setting, model_points: int = 0) -> Any:
+    """The Blender property of one options field (``model_points``: the ``MODEL`` limit)."""
     default: Any = f.default  # every field has one (never dataclasses.MISSING)
     # keyword arguments for any bpy.props function, so typed loosely
     common: dict[str, Any] = {"name": s.label, "description": s.doc}
     if isinstance(default, bool):
         return BoolProperty(default=default, **common)
     if s.choices:
-        return EnumProperty(items=[(v, v.title(), d) for v, d in s.choices], default=default, **common)
+        items = [(v, v.title(), d) for v, d in s.choices]
+        if s.point:
+            items.append((VERTEX, "Vertex", "The skeletal vertex given by Root Vertex"))
+        return EnumProperty(items=items, default=default, **common)
     limits: dict[str, Any] = {
         k: (model_points if v == MODEL else v) for k, v in (("min", s.min), ("max", s.max)) if v is not None
     }
@@ -42,14 +63,34 @@ def _property(f: Field[Any], s: Setting, model_points: int) -> Any:
 
 
 def settings_annotations(model_points: int) -> dict[str, Any]:
-    """Every setting as a Blender property, shared by the scene settings and the operator (so
-    Adjust Last Operation shows the same options); ``model_points`` bounds the skeletal points."""
+    """Every Skeletonize setting as a Blender property, shared by the scene settings and the
+    operator (so Adjust Last Operation shows the same options); ``model_points`` bounds the
+    skeletal points."""
     return {f.name: _property(f, s, model_points) for f, s in settings()} | BLENDER_SETTINGS
 
 
+def rig_annotations() -> dict[str, Any]:
+    """Every ``RigOptions`` setting as a Blender property of the Armature operator, with its
+    Blender-only settings (the root vertex, the skinning method)."""
+    return {f.name: _property(f, s) for f, s in RigOptions.settings()} | RIG_BLENDER_SETTINGS
+
+
+def _values(options: type[Options], owner: Any) -> dict[str, Any]:
+    return {f.name: getattr(owner, f.name) for f, _ in options.settings()}
+
+
 def core_options(owner: Any) -> SkeletonizeOptions:
-    """The ``SkeletonizeOptions`` of an operator or the scene settings."""
-    return SkeletonizeOptions(**{f.name: getattr(owner, f.name) for f, _ in settings()})
+    """The ``SkeletonizeOptions`` of an operator or the scene settings (``InputError`` for a bad value)."""
+    return SkeletonizeOptions(**_values(SkeletonizeOptions, owner))
+
+
+def rig_options(owner: Any, root: tuple[float, float, float] | None = None) -> RigOptions:
+    """The ``RigOptions`` of the Armature operator; ``root``: the point for Root: Vertex (the
+    options are checked with the hips until it is known). ``InputError`` for a bad value."""
+    values = _values(RigOptions, owner)
+    if values["root"] == VERTEX:
+        values["root"] = root if root is not None else "hips"
+    return RigOptions(**values)
 
 
 # Only when the model cannot be read at registration (torch missing, a corrupt file): the operator

@@ -18,7 +18,7 @@ from .geometry import get_point_float, mesh_data, world_vertices
 from .objects import RADIUS, remove_objects, skeleton_from_object
 
 if TYPE_CHECKING:
-    from ..core.rig.build import Bones, Rig, RigOptions
+    from ..core.rig import Bones, Rig, RigOptions
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
 WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
@@ -95,7 +95,7 @@ def skin(
     falling back to the rig's surface weights when bone heat leaves a vertex unweighted or
     gives more than 1 % of the vertices to the bones of another limb
     (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface"."""
-    from ..core.rig.build import implausible_weights
+    from ..core.rig import implausible_weights
 
     view_layer = view_layer_of(context)
     for obj in scene_of(context).objects:
@@ -151,12 +151,12 @@ def rig_from_skeleton(
     points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
     ``<source>_rig`` is replaced.
 
-    Returns ``(armature, skinned object, method)``. Raises ValueError for an unusable mesh or
-    skeleton; nothing is left behind on failure, and the previous rig stays when the new one
-    cannot be computed.
+    Returns ``(armature, skinned object, method)``. Raises ``InputError`` for an unusable mesh
+    or skeleton (or more limbs than ``options.max_bones``); nothing is left behind on failure,
+    and the previous rig stays when the new one cannot be computed.
     """
     from ..core.envelope.build import envelope as make_envelope
-    from ..core.rig.build import RigOptions, build_rig
+    from ..core.rig import RigOptions, build_rig
     from .objects import envelope_object
 
     base = source.name if source is not None else skeleton.name.removesuffix("_skeleton")
@@ -169,9 +169,9 @@ def rig_from_skeleton(
         else:
             skel = skeleton_from_object(skeleton)
             if skel.num_vertices == 0:
-                raise ValueError("the skeletal mesh is empty")
+                raise InputError("the skeletal mesh is empty")
             if len(skel.edges) == 0 and len(skel.faces) == 0:
-                raise ValueError("the skeletal mesh has no edges or faces to build an envelope along")
+                raise InputError("the skeletal mesh has no edges or faces to build an envelope along")
             target = envelope_object(base, make_envelope(skel), scene_of(context), {"p2s_source": base})
             made.append(target)
         rig = build_rig(world_vertices(target), _own_triangles(target), options or RigOptions())
@@ -191,15 +191,16 @@ def rig_from_skeleton(
 
 def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:
     """Copy ``radius`` into the Skin modifier's vertex radii, mark one root per connected part
-    (its largest sphere) and add a Skin modifier, ready for Blender's Create Armature."""
-    from ..core.rig.build import component_roots
+    (its largest sphere) and add a Skin modifier, ready for Blender's Create Armature.
+    ``InputError`` (before anything changes) for a mesh without radii or edges."""
+    from ..core.rig import component_roots
 
     mesh = mesh_data(skeleton)
     r = get_point_float(mesh, RADIUS)
     if r is None:
-        raise ValueError(f"'{skeleton.name}' has no '{RADIUS}' attribute: run Skeletonize first")
+        raise InputError(f"'{skeleton.name}' has no '{RADIUS}' attribute: run Skeletonize first")
     if len(mesh.edges) == 0:
-        raise ValueError(f"'{skeleton.name}' has no edges for the Skin modifier to follow")
+        raise InputError(f"'{skeleton.name}' has no edges for the Skin modifier to follow")
     skel = skeleton_from_object(skeleton)
     mod = skeleton.modifiers.get("Skin") or skeleton.modifiers.new("Skin", "SKIN")
     layer = mesh.skin_vertices[0].data

@@ -147,7 +147,8 @@ def _checked(f: Field[Any], s: Setting, value: Any) -> Any:
     if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
         raise InputError(f"{f.name} must be a {kind.__name__}, got {value!r}")
     if s.choices and value not in dict(s.choices):
-        raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}, got {value!r}")
+        point = " or a point (x, y, z)" if s.point else ""
+        raise InputError(f"{f.name} must be one of {', '.join(dict(s.choices))}{point}, got {value!r}")
     number = cast(float, value)
     if kind is float and not math.isfinite(number):
         raise InputError(f"{f.name} must be a finite number, got {value!r}")

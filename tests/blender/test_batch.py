@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -10,7 +11,7 @@ import bpy
 import numpy as np
 
 from tests.support import ROOT
-from tests.support.blender import USER_RESOURCES, capsule_points
+from tests.support.blender import MODULE, USER_RESOURCES, capsule_points
 
 
 def _ply_points(path, points):
@@ -56,6 +57,7 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
     )
     assert r.returncode == 1, r.stdout + r.stderr
     assert "broken.stl" in r.stderr
+    assert "Add-on not loaded" not in r.stdout + r.stderr
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         "capsule.npz",
@@ -74,15 +76,42 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
     assert any(name.startswith("capsule") and name.endswith("_rig") for name in objects)
 
 
-def test_help_lists_every_setting(extension):
-    # the settings' docs come from core.options; a bare "%" in one crashed argparse's --help
+def _batch(*args, timeout=120):
     env = dict(os.environ, BLENDER_USER_RESOURCES=USER_RESOURCES)
-    r = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "batch_skeletonize.py"), "--help"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    command = [sys.executable, str(ROOT / "tools" / "batch_skeletonize.py"), *args]
+    return subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_help_lists_every_setting(extension):
+    """The flags come from ``SkeletonizeOptions`` and ``RigOptions``: one for each field."""
+    r = _batch("--help")
     assert r.returncode == 0, r.stderr
-    assert "--no-ignore-strays" in r.stdout and "--skeletal-points" in r.stdout and "under 2 % of" in r.stdout
+    assert "under 2 % of" in r.stdout  # a setting's doc with a bare "%" crashed argparse's --help
+    package = f"{MODULE}.point2skeleton_addon.core"
+    skeleton = importlib.import_module(f"{package}.options").SkeletonizeOptions
+    rig = importlib.import_module(f"{package}.rig.options").RigOptions
+    for options in (skeleton, rig):
+        for f, s in options.settings():
+            if s.cli == "":
+                continue
+            flag = s.cli or "--" + f.name.replace("_", "-")
+            if f.default is True:
+                flag = flag.replace("--", "--no-", 1)
+            assert flag in r.stdout.split(), flag
+
+
+def test_a_bad_rig_setting_is_refused_before_any_file_is_read(extension, tmp_path):
+    (tmp_path / "in").mkdir()
+    _ply_points(tmp_path / "in" / "capsule.ply", capsule_points(500))
+    r = _batch("--input", str(tmp_path / "in"), "--output", str(tmp_path / "out"), "--armature", "--max-bones", "0")
+    assert r.returncode == 2 and "max_bones must be at least 1" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_without_the_installed_extension_it_runs_this_checkout_quietly(tmp_path):
+    """No extension in Blender's user folder: the checkout's code, with no add-on error printed."""
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path), PYTHONPATH=str(ROOT))
+    command = [sys.executable, str(ROOT / "tools" / "batch_skeletonize.py"), "--help"]
+    r = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "--max-bones" in r.stdout, r.stderr
+    assert "Add-on not loaded" not in r.stdout + r.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import re
 
 import bpy
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 from mathutils import Euler, Vector
 
-from tests.support.blender import mesh_object
+from tests.support.blender import MODULE, mesh_object
 from tests.support.procedural import QUADRUPED, STICK_FIGURE, capsules, select, tube
 
 
@@ -196,3 +197,37 @@ def test_bad_skeletons_are_reported_and_leave_nothing(scene):
     with pytest.raises(RuntimeError, match="empty"):
         bpy.ops.point2skeleton.armature()
     assert set(bpy.data.objects) == before | {empty}
+
+
+def test_the_armature_operator_has_every_rig_setting(extension):
+    """Its properties come from ``RigOptions``: each field, with its label, doc, default and limits."""
+    options = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.rig.options").RigOptions
+    props = bpy.ops.point2skeleton.armature.get_rna_type().properties
+    for f, s in options.settings():
+        assert f.name in props, f.name
+        p = props[f.name]
+        assert (p.name, p.description) == (s.label, s.doc), f.name
+        if p.type == "ENUM":
+            assert p.default == f.default and set(dict(s.choices)) < {i.identifier for i in p.enum_items}
+        else:
+            assert p.default == pytest.approx(f.default), f.name
+            assert (p.hard_min, p.hard_max) == pytest.approx((s.min, s.max)), f.name
+
+
+def test_rig_settings_reach_the_rig(figure):
+    capped = _rig(figure, max_bones=6, limb_bones=1)
+    assert 1 < len(capped.data.bones) <= 6
+    centered = _rig(figure, root="center")
+    hips = _rig(figure)
+    assert centered.data.bones[0].head_local.z > hips.data.bones[0].head_local.z + 0.05
+
+
+def test_too_few_bones_or_a_missing_root_vertex_are_cancelled_and_leave_nothing(figure):
+    select(figure)
+    before = set(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="max_bones=2"):
+        bpy.ops.point2skeleton.armature(max_bones=2)
+    assert set(bpy.data.objects) == before  # the skeleton made for the rig is removed too
+    with pytest.raises(RuntimeError, match="Root Vertex 100000"):
+        bpy.ops.point2skeleton.armature(root="vertex", root_vertex=100000)
+    assert set(bpy.data.objects) == before

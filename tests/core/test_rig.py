@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from point2skeleton_addon.core.rig.build import RigOptions, build_rig, component_roots, implausible_weights
+from point2skeleton_addon.core.errors import InputError
+from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
 from tests.support.shapes import capsule_mesh
@@ -101,7 +102,7 @@ def test_bone_count_and_length_controls():
     assert lengths.min() >= 0.2 * diag(character("human")) - 1e-9
     capped = rigged("human", max_bones=8)
     assert len(capped.bones) <= 8
-    with pytest.raises(ValueError, match="max_bones"):
+    with pytest.raises(InputError, match="max_bones=3"):
         rigged("human", max_bones=3)
 
 
@@ -139,11 +140,20 @@ def test_a_low_poly_box_and_a_plane_are_rigged():
         (np.empty((0, 3)), np.empty((0, 3), dtype=int), "no triangles"),
         (np.zeros((3, 3)), np.array([[0, 1, 2]]), "zero size"),
         (np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]]), np.array([[0, 1, 2]]), "NaN"),
+        (np.eye(3), np.array([[0, 1, 3]]), "index vertices"),
+        (np.eye(4)[:, :2], np.array([[0, 1, 2]]), r"\(N, 3\)"),
     ],
 )
 def test_bad_meshes(vertices, faces, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(InputError, match=message):
         build_rig(vertices, faces)
+
+
+def test_bad_settings_are_refused_before_the_rig_is_built():
+    with pytest.raises(InputError, match="root must be one of hips, center or a point"):
+        RigOptions(root="feet")
+    with pytest.raises(InputError, match="limb_bones must be at least 1"):
+        RigOptions(limb_bones=0)
 
 
 def test_weights_on_another_limb_are_implausible():
