@@ -1,8 +1,9 @@
-"""bpy-free engine: input preparation, the networks (``net/``), mesh generation, the medial
-refinement, the envelope, the rig layout, I/O and the CLI.
+"""bpy-free engine: the input surface (``surface/``), the networks (``network/``), the skeleton
+(``skeleton/``: medial refinement, links, meshing), the envelope (``envelope/``), the rig
+(``rig/``), shared geometry (``geometry/``), I/O and the CLI.
 
 The names below are imported on first use, so that the light modules (``core.options``,
-``core.errors``, ``core.prepare``: the input checks) load without the engine, trimesh or torch
+``core.errors``, ``core.surface.prepare``: the input checks) load without the engine, trimesh or torch
 (the Blender properties import them at registration, the operators check input with them
 before the engine loads).
 """

@@ -1,4 +1,5 @@
-"""The user errors: bad input and a bad model file. Every other exception is a bug."""
+"""The package's errors: the user's (bad input, a bad model file) and the engine's own
+(``InternalError``, a bug). Every other exception is a bug too."""
 
 from __future__ import annotations
 
@@ -11,6 +12,11 @@ class InputError(ValueError):
 
 class WeightsError(RuntimeError):
     """The model file is missing, unreadable or does not match the code."""
+
+
+class InternalError(Exception):
+    """An invariant of the engine does not hold: a bug to report, never the user's input (that is
+    an ``InputError``), so it is not among ``USER_ERRORS`` and keeps its traceback."""
 
 
 USER_ERRORS = (InputError, WeightsError, FileNotFoundError)

@@ -35,7 +35,7 @@ class Neighbours:
     @classmethod
     def of(cls, points: np.ndarray, k: int = NEIGHBOURS) -> Neighbours:
         """Search ``points`` ``(P, 3)`` for each point's ``min(k, P)`` nearest."""
-        # scipy loads on the first search, not with the input checks (core.prepare imports geometry)
+        # scipy loads on the first search, not with the input checks (surface.prepare imports geometry)
         from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
         p = np.ascontiguousarray(points, np.float64).reshape(-1, 3)

@@ -1,12 +1,14 @@
 """Point-cloud operations of the inference path in plain numpy, for one cloud (no batch axis).
 
-They mirror ``net/ops.py`` and ``net/graph.py`` (torch, batched, used for training) and are what the
+They mirror ``network/ops.py`` and ``network/graph.py`` (torch, batched, used for training) and are what the
 engine uses with either network backend, so inference has one code path outside the network.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..errors import InternalError
 
 
 def farthest_point_order(points: np.ndarray, n: int) -> np.ndarray:
@@ -15,7 +17,7 @@ def farthest_point_order(points: np.ndarray, n: int) -> np.ndarray:
     itself the farthest-point sample of its size."""
     m = len(points)
     if not 1 <= n <= m:
-        raise ValueError(f"cannot take {n} farthest points from {m}")
+        raise InternalError(f"cannot take {n} farthest points from {m}")
     # (x - cx)^2 + (y - cy)^2 + (z - cz)^2 in float32, summed in torch's order, so both give one order
     x, y, z = (np.ascontiguousarray(points[:, j], dtype=np.float32) for j in range(3))
     order = np.empty(n, dtype=np.int64)

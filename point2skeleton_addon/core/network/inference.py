@@ -17,7 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..errors import WeightsError
+from ..errors import InputError, WeightsError
 from .config import ModelConfig
 from .numpy_net import NetworkOutput, NumpyPoint2Skeleton
 from .weights import model_path, read_model_file
@@ -96,12 +96,13 @@ def torch_importable() -> bool:
 
 
 def choose_backend(backend: str | None = None) -> str:
-    """``backend``, else ``$POINT2SKELETON_BACKEND``, else torch if it imports, else numpy."""
+    """``backend``, else ``$POINT2SKELETON_BACKEND``, else torch if it imports, else numpy.
+    ``InputError`` naming it when it is none of ``BACKENDS``."""
     backend = backend or os.environ.get("POINT2SKELETON_BACKEND") or None
     if backend is None:
         return "torch" if torch_importable() else "numpy"
     if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+        raise InputError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     return backend
 
 
@@ -150,11 +151,12 @@ def load_network(path: str | Path | None = None, *, backend: str | None = None, 
 
     Raises:
         WeightsError: naming the file, when it is missing, corrupt or incompatible.
+        InputError: an unknown ``backend``, or a device other than the CPU for the numpy one.
     """
     path = model_path(path)
     if choose_backend(backend) == "numpy":
         if device != "cpu":
-            raise ValueError(f"the numpy backend runs on the CPU only, not {device!r}")
+            raise InputError(f"the numpy backend runs on the CPU only, not on device {device!r}")
         return _load_numpy(str(path.resolve()), path.stat().st_mtime)
     return _torch_network(str(path.resolve()), path.stat().st_mtime, device)
 

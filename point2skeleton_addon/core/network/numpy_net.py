@@ -3,7 +3,7 @@
 Used where no CPU torch wheel exists for the platform (Linux x64 with Blender's Python 3.13):
 ``inference.load_network`` picks torch when it imports and this otherwise. Eval mode only:
 every BatchNorm is folded into the 1x1 convolution or linear layer before it, dropout is the
-identity. The layers follow ``net/model.py`` (PointNet++ multi-scale grouping with ball query,
+identity. The layers follow ``model.py`` (PointNet++ multi-scale grouping with ball query,
 shared MLP and softmax; the residual GCN auto-encoder); ``tests/core/test_numpy_net.py`` checks
 the outputs against torch.
 """
@@ -15,18 +15,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InternalError, WeightsError
 from ..geometry.measure import sphere_radii
 from ..geometry.point_ops import nearest_distance, nearest_neighbours, square_distance, within_ball
 from .config import ModelConfig
 
-BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which net/model.py uses
+BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which model.py uses
 
 
 @dataclass
 class NetworkOutput:
     """The skeletal point network's output for one cloud, in the normalized frame (float32):
     centers ``(N, 3)``, radii ``(N,)``, the convex combination W ``(K', N)`` (columns sum to 1),
-    context points P' ``(K', 3)`` and their features F ``(K', D)`` (as ``net.model.SkeletalPrediction``)."""
+    context points P' ``(K', 3)`` and their features F ``(K', D)`` (as ``model.SkeletalPrediction``)."""
 
     centers: np.ndarray
     radii: np.ndarray
@@ -35,7 +36,7 @@ class NetworkOutput:
     context_features: np.ndarray
 
     def node_features(self) -> np.ndarray:
-        """GAE input ``[C, R, WᵀF]`` ``(N, 4 + D)`` (as ``net.model.node_features``)."""
+        """GAE input ``[C, R, WᵀF]`` ``(N, 4 + D)`` (as ``model.node_features``)."""
         return np.concatenate([self.centers, self.radii[:, None], self.combination.T @ self.context_features], 1)
 
 
@@ -59,10 +60,10 @@ def _folded(state: dict, weight: str, norm: str | None, bias: str | None = None)
 
 
 def _check_chain(name: str, layers: list[Layer], width: int, dims: tuple[int, ...]) -> None:
-    """``layers`` map ``width`` inputs through ``dims`` outputs (ValueError naming ``name`` otherwise)."""
+    """``layers`` map ``width`` inputs through ``dims`` outputs (``WeightsError`` naming ``name`` otherwise)."""
     for j, ((w, b), d) in enumerate(zip(layers, dims, strict=True)):
         if w.shape != (width, d) or b.shape != (d,):
-            raise ValueError(f"{name}, layer {j}: weight {w.shape}, bias {b.shape}; the config gives ({width}, {d})")
+            raise WeightsError(f"{name}, layer {j}: weight {w.shape}, bias {b.shape}; the config gives ({width}, {d})")
         width = d
 
 
@@ -76,13 +77,14 @@ def _mlp(x: np.ndarray, layers: list[Layer]) -> np.ndarray:
 
 
 class NumpyPoint2Skeleton:
-    """The skeletal point network and the GAE of ``net.model.Point2Skeleton`` for one cloud."""
+    """The skeletal point network and the GAE of ``model.Point2Skeleton`` for one cloud."""
 
     backend = "numpy"
 
     def __init__(self, config: ModelConfig, state: dict, meta: dict | None = None):
-        """``state``: the model's ``state_dict`` as numpy arrays. Raises KeyError or ValueError
-        when it does not match ``config``."""
+        """``state``: the model's ``state_dict`` as numpy arrays. Raises KeyError (a layer
+        missing) or ``WeightsError`` (a shape the config does not give) when it does not match
+        ``config``."""
         self.config, self.meta = config, dict(meta or {})
         self.levels: list[list[list[Layer]]] = []
         for li, lv in enumerate(config.levels):
@@ -106,8 +108,12 @@ class NumpyPoint2Skeleton:
         self._check()
 
     def _check(self) -> None:
-        """Every layer's shape is what the config gives (ValueError otherwise), checked without
+        """Every layer's shape is what the config gives (``WeightsError`` otherwise), checked without
         running the network: input and output widths chain through the levels, the head and the GAE."""
+        if not self.levels:
+            raise WeightsError("the model has no set-abstraction levels")
+        if not self.gcn:
+            raise WeightsError("the GAE has no layers")
         channels = 0
         for li, (lv, scales) in enumerate(zip(self.config.levels, self.levels)):
             for si, (dims, layers) in enumerate(zip(lv.mlps, scales)):
@@ -117,7 +123,7 @@ class NumpyPoint2Skeleton:
         _check_chain("GAE", [layer for layer, _ in self.gcn], 4 + channels, self.config.gcn)
         for i, ((w, _), skip) in enumerate(self.gcn):
             if skip is not None and skip.shape != w.shape:
-                raise ValueError(f"GAE skip {i}: weight {skip.shape}; its layer's is {w.shape}")
+                raise WeightsError(f"GAE skip {i}: weight {skip.shape}; its layer's is {w.shape}")
 
     def predict(self, points: np.ndarray) -> NetworkOutput:
         """``points`` ``(K, 3)`` float32, normalized and farthest-point ordered (``prepare``)."""
@@ -135,7 +141,7 @@ class NumpyPoint2Skeleton:
                 outs.append(_mlp(local, layers).max(axis=1))
             xyz, feats = centers, np.concatenate(outs, axis=-1)
         if feats is None:
-            raise ValueError("the model has no set-abstraction levels")
+            raise InternalError("the model has no set-abstraction levels (its check lets none through)")
         glob = np.broadcast_to(feats.max(axis=0), feats.shape)
         h = _mlp(np.concatenate([feats, glob], axis=-1), self.head)
         logits = h @ self.logits[0] + self.logits[1]  # (K', N)
@@ -159,7 +165,7 @@ class NumpyPoint2Skeleton:
             h += b
             h += x if skip is None else x @ skip
             x = np.maximum(h, 0)
-        raise ValueError("the GAE has no layers")
+        raise InternalError("the GAE has no layers (its check lets none through)")
 
     def threads(self, n: int) -> AbstractContextManager[None]:
         """numpy's BLAS keeps its own thread count: nothing to set."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from ..errors import InternalError
 from ..geometry.measure import ZERO_LENGTH
 
 
@@ -28,7 +29,7 @@ def farthest_point_order(points: Tensor, n: int) -> Tensor:
     """
     b, m, _ = points.shape
     if not 1 <= n <= m:
-        raise ValueError(f"cannot take {n} farthest points from {m}")
+        raise InternalError(f"cannot take {n} farthest points from {m}")
     order = torch.empty(b, n, dtype=torch.long, device=points.device)
     nearest = torch.full((b, m), float("inf"), dtype=points.dtype, device=points.device)
     farthest = torch.zeros(b, dtype=torch.long, device=points.device)

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import WeightsError
+
 _DTYPES = {
     "FloatStorage": np.float32,
     "DoubleStorage": np.float64,
@@ -29,8 +31,9 @@ _DTYPES = {
 }
 
 
-class TorchFileError(ValueError):
-    """The file is not a torch zip file of tensors and plain containers."""
+class TorchFileError(WeightsError):
+    """The file is not a torch zip file of tensors and plain containers (a model file that is
+    not one is a ``WeightsError``; ``weights.read_model_file`` names the file)."""
 
 
 def _rebuild_tensor(storage, offset, size, stride, *_):
@@ -98,6 +101,4 @@ def read_torch_file(path: str | Path, *, tensors: bool = True) -> object:
             with archive.open(pickles[0]) as f:
                 return _Unpickler(f, archive, prefix, tensors).load()
     except (zipfile.BadZipFile, pickle.UnpicklingError, EOFError, KeyError, ValueError) as e:
-        if isinstance(e, TorchFileError):
-            raise
         raise TorchFileError(f"not a readable torch file: {e}") from e

@@ -149,11 +149,10 @@ def inside_links(
     thick on each side, with the nearest sample up to ``LINK_SLACK`` away along it): between
     the two faces of a part thinner than the spacing the winding number of the sparse samples
     falls below 0.5 at the gaps between them (0.53-0.70 spacings from the nearest sample on a
-    plate 0.3 spacings thick), which dropped 40 % of the triangles of the validation shapes'
-    sheets, though a triangle of centers inside a flat slab is inside it; in a wall about a
-    spacing thick (a bare cup's) the probes lie up to 0.86 spacings from the nearest sample,
-    and a slack of ``LINK_SLACK`` alone left 12 holes in the cup's sheet. In a thicker part the
-    winding number is right. A dropped
+    plate 0.3 spacings thick), though a triangle of centers inside a flat slab is inside it; in
+    a wall about a spacing thick (a bare cup's) the probes lie up to 0.86 spacings from the
+    nearest sample, beyond ``LINK_SLACK`` alone, so the reach grows with ``r``. In a thicker
+    part the winding number is right. A dropped
     face's edge that is inside and in no kept face becomes a curve edge; a curve edge is kept if
     it is inside.
     """

@@ -219,7 +219,7 @@ class NetworkLinks:
         distances of context points far along a thick part from crowded centers (the distilled
         model's spheres on the axis of a tube of radius 0.25 had radius 0.37); on 80 validation
         shapes 39 % of the spheres poked out of the surface by more than 2 % of the diagonal, 17 %
-        with the bound (README, "The network alone").
+        with the bound (``docs/quality.md``).
         """
         paper = reestimate_radii(self.combination, self.context_xyz, centers, edges, faces)
         return np.maximum(np.minimum(paper, nearest_points(centers, self.points)[0]), MIN_RADIUS)

@@ -40,10 +40,10 @@ class SkeletalMesh:
         self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
         n = len(self.centers)
         if len(self.radii) != n:
-            raise ValueError(f"{n} centers but {len(self.radii)} radii")
+            raise InputError(f"the skeletal mesh has {n} centers but {len(self.radii)} radii")
         for name, idx in (("edges", self.edges), ("faces", self.faces)):
             if idx.size and (idx.min() < 0 or idx.max() >= n):
-                raise ValueError(f"{name} index a vertex outside 0..{n - 1}")
+                raise InputError(f"the skeletal mesh's {name} index a vertex outside 0..{n - 1}")
 
     @property
     def num_vertices(self) -> int:

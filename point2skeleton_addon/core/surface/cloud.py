@@ -41,7 +41,7 @@ MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 NOISE_MARGIN = 3.0  # noise standard deviations: the margin in a noisy scan, where that is more (denoise.py)
 NOISE_RADIUS = 0.5  # noise standard deviations added to a radius (the projected points keep about half the scatter:
-# the test shapes' mean r / d at 0.5 and 1 % noise is 1.03 and 1.00; in a first trial 1.0 gave 1.03-1.33, 0 0.81-0.97)
+# the test shapes' mean r / d at 0.5 and 1 % noise is 1.03 and 1.00)
 MAX_ENTRY = 0.05  # a ray that first enters the shape deeper than this (fraction of diag) is not used
 _DEPTHS = np.geomspace(MIN_DEPTH, 1.0, RAY_SAMPLES)  # the ray samples, in diagonals
 _LAST_ENTRY = int(np.flatnonzero(_DEPTHS <= MAX_ENTRY).max(initial=-1))  # a later entry is too deep

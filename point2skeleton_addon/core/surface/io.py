@@ -80,6 +80,28 @@ def _read_table(path: Path) -> np.ndarray:
         raise InputError(f"{path}: not a table of numbers after line {start} ({e})") from e
 
 
+PLY_HEADER_BYTES = 1 << 16  # a PLY header (its elements, properties and comments) is at most this long
+PLY_FORMATS = (b"ascii", b"binary_little_endian", b"binary_big_endian")
+MESH_FORMAT_NAMES = {".ply": "PLY", ".obj": "OBJ", ".off": "OFF", ".stl": "STL", ".glb": "glTF", ".gltf": "glTF"}
+
+
+def _check_ply_header(path: Path) -> None:
+    """``InputError`` naming ``path`` unless it starts as a PLY file does: a ``ply`` line, a
+    ``format`` line of a known encoding and an ``end_header`` line in its first
+    ``PLY_HEADER_BYTES``; a text table or another format named ``.ply`` is told apart so from a
+    PLY file whose data is damaged."""
+    with open(path, "rb") as f:
+        head = f.read(PLY_HEADER_BYTES)
+    lines = [line.strip() for line in head.split(b"\n")]
+    if lines[0] != b"ply":
+        raise InputError(f"{path}: not a valid PLY file: it does not start with a 'ply' line (another format?)")
+    fmt = lines[1].split() if len(lines) > 1 else []
+    if len(fmt) != 3 or fmt[0] != b"format" or fmt[1] not in PLY_FORMATS:
+        raise InputError(f"{path}: not a valid PLY file: its second line is not 'format ascii|binary_... 1.0'")
+    if b"end_header" not in lines[:-1]:
+        raise InputError(f"{path}: not a valid PLY file: its header does not end (no 'end_header' line)")
+
+
 def _ply_normals(path: Path, count: int) -> np.ndarray | None:
     """Vertex normals ``(count, 3)`` (``nx``, ``ny``, ``nz``) of a PLY file, or None."""
     from plyfile import PlyData
@@ -103,7 +125,9 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     that hold unit vectors (``_split_columns``).
 
     Raises:
-        InputError: unknown suffix, missing, unreadable or empty file.
+        InputError: unknown suffix, missing, empty file, a file that is not valid in its
+            format (named, with the reader's reason: a text file named ``.ply``, a truncated
+            binary PLY or STL), or one without vertices.
     """
     path, suffix = readable_file(path, INPUT_FORMATS, "a point cloud or a mesh")
     if path.stat().st_size == 0:
@@ -115,6 +139,8 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
         elif suffix in TABLE_FORMATS:
             data, normals = _split_columns(_read_table(path), path)
         else:
+            if suffix == ".ply":
+                _check_ply_header(path)
             data = trimesh.load(path, file_type=suffix[1:], force=None, process=False)
             if isinstance(data, trimesh.Scene):  # glTF: the nodes' meshes, placed by their transforms
                 data = data.to_geometry() if data.geometry else trimesh.PointCloud(np.empty((0, 3)))
@@ -125,7 +151,14 @@ def read_geometry(path: str | Path) -> tuple[np.ndarray | trimesh.Trimesh, np.nd
     except InputError:
         raise
     except Exception as e:  # every reader raises its own types for a damaged file
+        if suffix in MESH_FORMAT_NAMES:
+            raise InputError(
+                f"{path}: not a valid {MESH_FORMAT_NAMES[suffix]} file, damaged or truncated ({type(e).__name__}: {e})"
+            ) from e
         raise InputError(f"{path}: cannot read file ({type(e).__name__}: {e})") from e
+    if suffix in MESH_FORMAT_NAMES and suffix != ".ply" and len(np.asarray(getattr(data, "vertices", ()))) == 0:
+        # the OBJ and STL readers return nothing, not an error, for text they do not understand
+        raise InputError(f"{path}: no vertices read: not a valid {MESH_FORMAT_NAMES[suffix]} file, or an empty one")
     if isinstance(data, trimesh.Trimesh):
         if len(data.vertices) == 0:
             raise InputError(f"{path}: file has no vertices")

@@ -45,9 +45,10 @@ normal ``u`` and a sign, in three steps:
    is not overruled by a weakly held field.
 
 The confidence of a point is the strength of its own vote for the sign it got (0 where its votes
-were overruled). Measured on the validation split (README, "Orientation"). A surface modelled with
-zero thickness (a one-polygon table top whose samples carry either side's normal at random) has
-no outside and no consistent orientation: half its points stay wrong.
+were overruled). Measured on the validation split (``docs/quality.md``, "Orientation of bare
+clouds"). A surface modelled with zero thickness (a one-polygon table top whose samples carry
+either side's normal at random) has no outside and no consistent orientation: half its points
+stay wrong.
 """
 
 from __future__ import annotations
