@@ -458,10 +458,15 @@ def main(argv=None) -> None:
             summary[mode]["ratio"] = float(np.median([r["ratio"] for r in sel]))
             summary[mode]["kink"] = float(np.nanmean([r["kink"] for r in sel]))  # over the shapes with curves
             print(f"| **mean** | {mode} | " + " | ".join(cell(summary[mode][k], f) for _, k, f in cols) + " |")
-        print("\n(r / d: the median over all shapes' medians)\n\nacceptance conditions not met:")
         for r in rows:
             r["unmet"] = unmet(r)
-            print(f"- {r['shape']} {r['input']}: {', '.join(r['unmet']) or 'all met'}")
+        missed = [r for r in rows if r["unmet"]]
+        print(
+            f"\n(r / d: the median over all shapes' medians)\n\nacceptance conditions: {len(rows) - len(missed)} of "
+            f"{len(rows)} rows meet them all" + ("; not met:\n" if missed else "")
+        )
+        for r in missed:
+            print(f"- {r['shape']} {r['input']}: {', '.join(r['unmet'])}")
     name = docs_page.slug(
         "cad" if args.cad else "shapes",
         args.shapes and "+".join(args.shapes),
