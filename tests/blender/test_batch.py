@@ -86,7 +86,7 @@ def test_help_lists_every_setting(extension):
     """The flags come from ``SkeletonizeOptions`` and ``RigOptions``: one for each field."""
     r = _batch("--help")
     assert r.returncode == 0, r.stderr
-    assert "under 2 % of" in r.stdout  # a setting's doc with a bare "%" crashed argparse's --help
+    assert "under 2 % of" in r.stdout  # argparse formats help with %: a doc's "%" must reach it escaped
     package = f"{MODULE}.point2skeleton_addon.core"
     skeleton = importlib.import_module(f"{package}.options").SkeletonizeOptions
     rig = importlib.import_module(f"{package}.rig.options").RigOptions

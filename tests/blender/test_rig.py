@@ -217,9 +217,9 @@ def test_the_armature_operator_has_every_rig_setting(extension):
 def test_rig_settings_reach_the_rig(figure):
     capped = _rig(figure, max_bones=6, limb_bones=1)
     assert 1 < len(capped.data.bones) <= 6
-    centered = _rig(figure, root="center")
-    hips = _rig(figure)
-    assert centered.data.bones[0].head_local.z > hips.data.bones[0].head_local.z + 0.05
+    center = _rig(figure, root="center").data.bones[0].head_local.z  # each run replaces the rig
+    hips = _rig(figure).data.bones[0].head_local.z
+    assert center > hips + 0.05
 
 
 def test_too_few_bones_or_a_missing_root_vertex_are_cancelled_and_leave_nothing(figure):
