@@ -40,9 +40,7 @@ def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tup
             mesh.loop_triangles.foreach_get("vertices", tris)
         finally:
             evaluated.to_mesh_clear()
-    co = co.reshape(-1, 3).astype(np.float64)
-    world = co @ matrix[:3, :3].T + matrix[:3, 3]
-    return world, tris.reshape(-1, 3).astype(np.int64)
+    return _to_world(co.reshape(-1, 3).astype(np.float64), matrix), tris.reshape(-1, 3).astype(np.int64)
 
 
 def world_vertices(obj: bpy.types.Object) -> np.ndarray:
@@ -51,8 +49,17 @@ def world_vertices(obj: bpy.types.Object) -> np.ndarray:
     vertices = mesh_data(obj).vertices
     co = np.empty(len(vertices) * 3, dtype=np.float64)
     vertices.foreach_get("co", co)
-    m = np.array(obj.matrix_world)
-    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    return _to_world(co.reshape(-1, 3), np.array(obj.matrix_world, dtype=np.float64))
+
+
+def _to_world(co: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``(M, 3)`` float64 points ``co`` transformed by the 4x4 ``matrix``. A row with a NaN or
+    infinite coordinate stays NaN, for the core to refuse by name: only finite rows go through
+    the product, which would otherwise warn of the invalid values it propagates."""
+    out = np.full(co.shape, np.nan)
+    finite = np.isfinite(co).all(axis=1)
+    out[finite] = co[finite] @ matrix[:3, :3].T + matrix[:3, 3]
+    return out
 
 
 def new_mesh(name: str, vertices: ArrayLike, edges: ArrayLike = (), faces: ArrayLike = ()) -> bpy.types.Mesh:
