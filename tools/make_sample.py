@@ -7,7 +7,7 @@ sampled to 2000 surface points with their outward normals, written as a point-cl
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -42,4 +42,6 @@ def main(out: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "tools/samples/chair.ply")
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("output", nargs="?", default="tools/samples/chair.ply", help="the PLY file to write")
+    main(parser.parse_args().output)

@@ -85,10 +85,11 @@ def skeletonize(
             with timed(timings, "mesh"):
                 skel = links.skeleton(pred.centers.astype(np.float64), pred.radii)
         else:
-            with timed(timings, "network"):
-                centers, _ = part_spheres(network, prep, surface.points, n, options.seed, surface.neighbours)
+            assert surface.parts is not None
             with timed(timings, "orient"):
                 cloud = oriented_cloud(surface.points, surface.neighbours, trusted=surface.sampled)
+            with timed(timings, "network"):
+                centers, _ = part_spheres(network, prep, surface.points, surface.parts, n, options.seed)
             skel = refine(centers, cloud, refinement.for_surface(len(surface.points.points), cfg.input_points), timings)
         return SkeletalMesh(
             centers=prep.to_world(skel.centers),

@@ -9,7 +9,7 @@ from point2skeleton_addon.core import SkeletalMesh, skeletonize
 from point2skeleton_addon.core.geometry.measure import nearest_distances
 from point2skeleton_addon.core.skeleton.cleanup import crossing_pairs, folded_pairs, triangle_altitude
 from point2skeleton_addon.core.skeleton.power_links import least_power, power_links
-from point2skeleton_addon.core.skeleton.samples import part_labels, sample_graph
+from point2skeleton_addon.core.surface.samples import part_labels, sample_graph
 from tests.support.shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
 
 
@@ -195,7 +195,7 @@ def test_a_flat_mesh_is_a_sheet_not_loose_vertices(vertices, faces):
 
 
 def test_component_labels_follow_long_chains():
-    from point2skeleton_addon.core.skeleton.samples import component_labels
+    from point2skeleton_addon.core.surface.samples import component_labels
 
     chain = np.column_stack([np.arange(99, 0, -1), np.arange(98, -1, -1)])  # 0-1-...-99, listed backwards
     labels = component_labels(103, np.vstack([chain, [[101, 102]]]))

@@ -1,7 +1,7 @@
 """One nearest-neighbour search per call, shared by the stages that need a cloud's neighbours.
 
 The engine's K = 2000 prepared points are searched once (scipy's ``cKDTree``) and the result is
-passed down: the parts of the input (``skeleton.samples.sample_graph``), the points' areas for the
+passed down: the parts of the input (``surface.samples.sample_graph``), the points' areas for the
 winding number (``geometry.point_areas``) and the power diagram's sample graph all read it,
 instead of each building its own ``(K, K)`` distance matrix.
 """

@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.measure import sphere_radii
-from ..geometry.neighbours import Neighbours
 from ..geometry.point_ops import farthest_point_order, nearest_distance, prior_links
 from ..skeleton.meshing import MeshingOptions, NetworkLinks
-from ..skeleton.samples import part_labels, sample_graph
 from ..surface.prepare import PreparedInput, prepare_points
 from .inference import Network
 from .numpy_net import NetworkOutput
@@ -30,20 +28,17 @@ def predict_spheres(network: Network, points: np.ndarray, n: int) -> NetworkOutp
 
 
 def part_spheres(
-    network: Network, prep: PreparedInput, surface: PreparedInput, n: int, seed: int, near: Neighbours
+    network: Network, prep: PreparedInput, surface: PreparedInput, labels: np.ndarray, n: int, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The network's sphere centers ``(N', 3)`` float64 and radii ``(N',)``, normalized frame.
 
     An input of several connected parts (an Array modifier's copies, a scene of objects) has
-    each part of at least ``MIN_PART_SHARE`` of the points run through the network on its own,
-    in its own frame, with spheres in proportion to its share of the points, so that no part is
-    starved; a smaller part is a speck of its nearest part (``skeleton.samples.part_labels``). An
-    input of one part runs through the network once, as it is.
-    ``surface``: the prepared points without repeats (``PreparedInput.distinct``), which the
-    parts are found on; ``near``: their nearest-neighbour search.
+    each part run through the network on its own, in its own frame, with spheres in proportion
+    to its share of the points, so that no part is starved; an input of one part runs through
+    the network once, as it is. ``surface``: the prepared points without repeats
+    (``PreparedInput.distinct``); ``labels``: their connected part ``(M,)``, specks already
+    joined to their nearest part (``surface.samples.part_labels``).
     """
-    pairs, _ = sample_graph(surface.points, neighbours=near)
-    labels = part_labels(surface.points, pairs)
     parts = [np.flatnonzero(labels == i) for i in range(labels.max() + 1)]
     if len(parts) < 2:
         pred = predict_spheres(network, prep.points, n)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .samples import component_labels
+from ..surface.samples import component_labels
 from .skeletal_mesh import face_edges
 
 RIBBON = 0.5  # a triangle whose smallest altitude is below this many mean radii is not a sheet

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.neighbours import Neighbours
+from ..surface.samples import SAMPLE_NEIGHBOURS, part_labels, sample_graph
 from .cleanup import drop_ribbons_and_conflicts, drop_shortcuts, fill_small_holes, join_pieces, minus
 from .meshing import triangles
-from .samples import SAMPLE_NEIGHBOURS, part_labels, sample_graph
 from .skeletal_mesh import face_edges
 
 MIN_FACE_SUPPORT = 2  # samples that must see a triple junction for it to be a triangle

@@ -20,6 +20,7 @@ from .cloud import OrientedCloud
 from .denoise import GIVEN_NOISY, NOISY, SCATTERED, point_noise, project, resurface
 from .orient import SCATTERED_SHEET, SignVotes, given_sign_agreement, orient_normals
 from .prepare import PreparedInput, prepare_points, sample_surface
+from .samples import part_labels, sample_graph
 
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
@@ -36,25 +37,27 @@ class OrientationWarning(UserWarning):
 
 
 @dataclass
-class Surface:
+class ConditionedSurface:
     """The input made ready for the network and the refinement, in the normalized frame.
 
     ``network``: the network's K prepared points (repeats included where the input has fewer);
     ``points``: what the refinement reads, each position once (``PreparedInput.distinct``), with
     their normals where given; ``neighbours``: their nearest-neighbour search (None without
-    refinement); ``sampled``: whether the points were sampled from a mesh's faces (then their
-    normals are the faces', trusted)."""
+    refinement); ``parts``: the connected part ``(M,)`` int64 of each of ``points``
+    (``samples.part_labels``; None without refinement); ``sampled``: whether the points were
+    sampled from a mesh's faces (then their normals are the faces', trusted)."""
 
     network: PreparedInput
     points: PreparedInput
     neighbours: Neighbours | None
+    parts: np.ndarray | None
     sampled: bool
 
 
 def condition(
     data, normals: np.ndarray | None, options: SkeletonizeOptions, input_points: int, npoint: int, drop_nonfinite: bool
-) -> Surface:
-    """The ``Surface`` of ``data`` (``(M, 3)`` points, a ``trimesh.Trimesh`` or a
+) -> ConditionedSurface:
+    """The ``ConditionedSurface`` of ``data`` (``(M, 3)`` points, a ``trimesh.Trimesh`` or a
     ``trimesh.PointCloud``) for a network of ``input_points`` inputs whose first level samples
     ``npoint``; ``normals`` ``(M, 3)`` given with points, if any.
 
@@ -74,9 +77,11 @@ def condition(
         ignore_strays=options.ignore_strays,
     )
     if not options.refine:
-        return Surface(prep, prep, None, sampled)
+        return ConditionedSurface(prep, prep, None, None, sampled)
     surface = _surface(raw, raw_normals, prep, options, drop_nonfinite).distinct()
-    return Surface(prep, surface, Neighbours.of(surface.points), sampled)
+    near = Neighbours.of(surface.points)
+    pairs, _ = sample_graph(surface.points, neighbours=near)
+    return ConditionedSurface(prep, surface, near, part_labels(surface.points, pairs), sampled)
 
 
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None, bool]:
