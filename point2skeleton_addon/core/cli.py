@@ -1,4 +1,4 @@
-"""Command line: ``python -m point2skeleton_addon {skeletonize,envelope} ...``.
+"""Command line: ``python -m point2skeleton_addon {skeletonize,envelope,sequence} ...``.
 
 User errors print one line ``error: ...`` to stderr and exit with status 2; a batch exits
 with status 1 when any file failed.
@@ -18,6 +18,8 @@ from .engine import skeletonize
 from .envelope.build import envelope
 from .errors import USER_ERRORS, InputError
 from .options import SkeletonizeOptions, add_arguments, from_arguments, surface_points_hint
+from .rig.options import RigOptions
+from .sequence.options import SequenceOptions
 from .skeleton.skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
 from .surface.io import ENVELOPE_FORMATS, INPUT_FORMATS, read_geometry, write_envelope
 
@@ -59,6 +61,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("skeleton", type=Path, help=f"skeletal mesh ({', '.join(SKELETON_FORMATS)})")
     e.add_argument("--output", "-o", type=Path, required=True, help=f"mesh file ({', '.join(ENVELOPE_FORMATS)})")
     add_arguments(e, "envelope")
+
+    q = sub.add_parser("sequence", help="poses of one mesh -> one skeletal mesh across them (and a rig)")
+    q.add_argument("poses", type=Path, nargs="+", help=f"the poses' files ({', '.join(INPUT_FORMATS)}), in order")
+    q.add_argument("--output", "-o", type=Path, required=True, help="the sequence's .npz (centers, radii)")
+    add_arguments(q, "skeleton")
+    SequenceOptions.add_arguments(q)
+    RigOptions.add_arguments(q)
     return p
 
 
@@ -146,9 +155,29 @@ def _run_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_sequence(args: argparse.Namespace) -> int:
+    """The ``sequence`` subcommand: every pose read, one skeleton across them written as .npz."""
+    from .sequence import skeletonize_sequence
+
+    _check_suffix(args.output, (".npz",), "output")
+    poses = [read_geometry(path)[0] for path in args.poses]
+    seq = skeletonize_sequence(
+        poses, SequenceOptions.from_arguments(args), from_arguments(args), RigOptions.from_arguments(args)
+    )
+    seq.save(args.output)
+    rig = "" if seq.rig is None else f", rig of {len(seq.rig.names)} bones (mean error {seq.rig.errors.mean():.2%})"
+    print(
+        f"{len(poses)} poses: {seq.centers.shape[1]} spheres, {len(seq.edges)} edges, {len(seq.faces)} faces, "
+        f"reference pose {seq.reference}, by {seq.correspondence}{rig} -> {args.output}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.command == "sequence":
+            return _run_sequence(args)
         return _run_skeletonize(args) if args.command == "skeletonize" else _run_envelope(args)
     except USER_ERRORS as e:
         print(f"error: {e}", file=sys.stderr)
