@@ -7,6 +7,7 @@ python -m tools.bench_blender   # a 100k-point cloud (not refined: no normals) a
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import bpy
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
         print("| --- | --- | --- |")
         for label, v in rows.items():
             print(f"| {label} | {np.median(v):.0f} | {np.max(v):.0f} |")
-    docs_page.publish(args, "bench_blender", "operator", out.getvalue(), f"bpy {bpy.app.version_string}")
+    docs_page.publish(args, "bench_blender", "operator", out.getvalue(), f"bpy {bpy.app.version_string}, load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
