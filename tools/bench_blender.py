@@ -67,7 +67,13 @@ def main(argv: list[str] | None = None) -> None:
         print("| --- | --- | --- |")
         for label, v in rows.items():
             print(f"| {label} | {np.median(v):.0f} | {np.max(v):.0f} |")
-    docs_page.publish(args, "bench_blender", "operator", out.getvalue(), f"bpy {bpy.app.version_string}, load average {os.getloadavg()[0]:.1f}")
+    docs_page.publish(
+        args,
+        "bench_blender",
+        "operator",
+        out.getvalue(),
+        f"bpy {bpy.app.version_string}, load average {os.getloadavg()[0]:.1f}",
+    )
 
 
 if __name__ == "__main__":

@@ -83,7 +83,9 @@ def main(argv=None) -> None:
             medians = " | ".join(f"{np.median([t.get(s, 0.0) for t in stages]):.0f}" for s in STAGES)
             print(f"| {k} | {np.median(wall):.0f} | {np.max(wall):.0f} | {medians} |")
     name = docs_page.slug(f"points-{args.points}", args.busy and "busy")
-    docs_page.publish(args, "bench_dense", name, out.getvalue(), f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+    docs_page.publish(
+        args, "bench_dense", name, out.getvalue(), f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}"
+    )
 
 
 if __name__ == "__main__":
