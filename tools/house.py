@@ -185,9 +185,13 @@ def where(frame):
     if name == core.__name__:
         return "__init__"
     return name[len(prefix):] if name.startswith(prefix) else None
+calls = []
 def profile(frame, event, arg):
     if event == "call":
         here = where(frame)
+        caller = where(frame.f_back) if frame.f_back is not None else None
+        if caller == "engine" and here not in (None, "engine") and not frame.f_code.co_name.startswith("<"):
+            calls.append(here + "." + frame.f_code.co_name)
     elif event == "return":
         here = where(frame.f_back) if frame.f_back is not None else None
     else:
@@ -198,12 +202,14 @@ sys.setprofile(profile)
 core.skeletonize(points, normals)
 sys.setprofile(None)
 print("WALK " + json.dumps(walk))
+print("CALLS " + json.dumps(calls))
 """
 
 
-def trace_walk(root: Path, python: str = sys.executable) -> list[str]:
+def trace_walk(root: Path, python: str = sys.executable) -> tuple[list[str], list[str]]:
     """The sequence of ``core`` modules (dotted names relative to core) one warm ``skeletonize``
-    call on the bundled sample passes through, traced in a fresh interpreter importing ``root``'s package."""
+    call on the bundled sample passes through, and the engine's own calls into other modules
+    (``module.function``, in order), traced in a fresh interpreter importing ``root``'s package."""
     run = subprocess.run(
         [python, "-c", TRACE, str(root.resolve()), str(SAMPLE)],
         capture_output=True,
@@ -211,8 +217,36 @@ def trace_walk(root: Path, python: str = sys.executable) -> list[str]:
         check=True,
         cwd=root,
     )
-    line = next(x for x in run.stdout.splitlines() if x.startswith("WALK "))
-    return json.loads(line[5:])
+    lines = {x.split(" ", 1)[0]: json.loads(x.split(" ", 1)[1]) for x in run.stdout.splitlines() if " " in x}
+    return lines["WALK"], lines["CALLS"]
+
+
+TOOLBOX = {"geometry", "timing", "threads", "errors", "options", "__init__"}  # shared by every room
+OLD_ROOMS = {  # the flat core's modules, by the room that holds them now
+    **dict.fromkeys(["io", "prepare", "denoise", "orient", "orient_head", "occlusion"], "surface"),
+    **dict.fromkeys(["face_orientation", "inner_surfaces"], "surface"),
+    **dict.fromkeys(["inference", "numpy_net", "torch_file", "net"], "network"),
+    **dict.fromkeys(["medial", "power_links", "meshing", "curves", "skeletal_mesh"], "skeleton"),
+    **dict.fromkeys(["neighbours", "numpy_ops"], "geometry"),
+    **dict.fromkeys(["envelope", "weld"], "envelope"),
+}
+
+
+def room(module: str) -> str:
+    """The room (package) of a module of ``core``, for an old flat module the one that holds it now."""
+    top = module.split(".")[0]
+    return OLD_ROOMS.get(top, top)
+
+
+SETUP = {"model_card", "load_network"}  # the engine loads the model: it hands it no data
+
+
+def trip(calls: list[str]) -> list[str]:
+    """The rooms the engine hands the data to, in order: runs of one room, the toolbox and the
+    model's loading (``SETUP``) left out."""
+    rooms = [room(c.rsplit(".", 1)[0]) for c in calls if c.rsplit(".", 1)[1] not in SETUP]
+    kept = [r for r in rooms if r not in TOOLBOX]
+    return [r for i, r in enumerate(kept) if i == 0 or kept[i - 1] != r]
 
 
 def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
@@ -326,7 +360,7 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
 
     house = read_house(args.root)
-    walk = trace_walk(args.root, args.python)
+    walk, calls = trace_walk(args.root, args.python)
     c = counts(house, walk)
     args.out.mkdir(parents=True, exist_ok=True)
     house_png, walk_png = args.out / f"house_{args.label}.png", args.out / f"walk_{args.label}.png"
@@ -356,6 +390,15 @@ def main(argv: list[str] | None = None) -> None:
         )
         print(f"\n![the house, {args.label}]({house_png.name})\n\n![the walk, {args.label}]({walk_png.name})\n")
         print("The walk's distinct moves, in order: " + " → ".join(stops(walk)))
+        rooms = trip(calls)
+        back = sum(r in rooms[:i] for i, r in enumerate(rooms))
+        called = len({c.rsplit(".", 1)[0] for c in calls})
+        print(
+            f"\nThe data's trip, {args.label}: the engine makes {len(calls)} calls into {called} "
+            f"modules; besides loading the model, it hands the data to the rooms {' → '.join(rooms)} "
+            f"({back} returns to a room it had left). "
+            "Its calls, in order: " + ", ".join(f"`{c}`" for c in calls)
+        )
     shown = None  # another tree's path is this machine's, not the reader's
     if args.root.resolve() != REPO:
         shown = f".venv/bin/python -m tools.house --root <the tree> --label {args.label}"

@@ -9,14 +9,13 @@ is numpy, so the whole engine runs without torch.
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .geometry.measure import nearest_points
 from .geometry.neighbours import Neighbours
-from .network.inference import load_network
+from .network.inference import load_network, model_card
 from .network.predict import network_links, part_spheres, predict_spheres
 from .options import SkeletonizeOptions
 from .skeleton.medial import RefineOptions, refine
@@ -25,7 +24,7 @@ from .skeleton.skeletal_mesh import SkeletalMesh
 from .surface.cloud import OrientedCloud
 from .surface.condition import OrientationWarning, condition, oriented_cloud
 from .surface.orient import orient_normals
-from .surface.prepare import prepare_points, validate_points
+from .surface.prepare import prepare_points
 from .threads import THREADS, blas_threads
 from .timing import timed
 
@@ -66,18 +65,14 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
-    if not hasattr(data, "vertices"):  # bad points are reported before the model (and torch) loads
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # prepare_points warns about dropped points below
-            validate_points(data, drop_nonfinite=drop_nonfinite)
+    config, _ = model_card(model_file)  # the network's input sizes, read without its weights or torch
+    with blas_threads(THREADS), timed(timings, "prepare"):  # bad input is reported before the model loads
+        surface = condition(data, normals, options, config.input_points, config.levels[0].npoint, drop_nonfinite)
+    prep = surface.network
     network = load_network(model_file, device=device)
+    n = options.network_spheres(config.skeletal_points)
     with network.threads(THREADS), blas_threads(THREADS):
-        cfg = network.config
-        n = options.network_spheres(cfg.skeletal_points)
-        with timed(timings, "prepare"):
-            surface = condition(data, normals, options, cfg.input_points, cfg.levels[0].npoint, drop_nonfinite)
-        prep = surface.network
-        if surface.neighbours is None:
+        if surface.neighbours is None or surface.parts is None:
             with timed(timings, "network"):
                 pred = predict_spheres(network, prep.points, n)
             with timed(timings, "graph"):
@@ -85,18 +80,14 @@ def skeletonize(
             with timed(timings, "mesh"):
                 skel = links.skeleton(pred.centers.astype(np.float64), pred.radii)
         else:
-            assert surface.parts is not None
             with timed(timings, "orient"):
                 cloud = oriented_cloud(surface.points, surface.neighbours, trusted=surface.sampled)
             with timed(timings, "network"):
                 centers, _ = part_spheres(network, prep, surface.points, surface.parts, n, options.seed)
-            skel = refine(centers, cloud, refinement.for_surface(len(surface.points.points), cfg.input_points), timings)
-        return SkeletalMesh(
-            centers=prep.to_world(skel.centers),
-            radii=(skel.radii * prep.scale).astype(np.float32),
-            edges=skel.edges,
-            faces=skel.faces,
-        )
+            skel = refine(
+                centers, cloud, refinement.for_surface(len(surface.points.points), config.input_points), timings
+            )
+        return skel.in_frame(prep.offset, prep.scale)
 
 
 def oriented_normals(

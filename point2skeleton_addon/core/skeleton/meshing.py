@@ -18,7 +18,7 @@ from ..geometry.measure import (
     point_triangle_distance,
     sphere_radii,
 )
-from .skeletal_mesh import face_edges
+from .skeletal_mesh import SkeletalMesh, face_edges
 
 
 @dataclass(frozen=True)
@@ -187,6 +187,16 @@ class NormalizedSkeleton:
     radii: np.ndarray
     edges: np.ndarray
     faces: np.ndarray
+
+    def in_frame(self, offset: np.ndarray, scale: float) -> SkeletalMesh:
+        """The ``SkeletalMesh`` in the frame where a normalized point ``x`` is ``x * scale + offset``
+        (the input's: ``PreparedInput.offset``, ``PreparedInput.scale``), radii float32."""
+        return SkeletalMesh(
+            centers=np.asarray(self.centers, np.float64) * scale + offset,
+            radii=(self.radii * scale).astype(np.float32),
+            edges=self.edges,
+            faces=self.faces,
+        )
 
 
 @dataclass
