@@ -131,7 +131,7 @@ def main(argv=None) -> None:
         print(
             f"backend: {load_network().backend}; torch threads per call: {args.threads or THREADS}; {len(rows)} "
             f"validation shapes of 2000 points, {kind}; "
-            f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; "
+            f"{'a second process calling skeletonize meanwhile' if args.busy else 'no competing process'}; "
             f"load average {os.getloadavg()[0]:.1f}; ms"
         )
         print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

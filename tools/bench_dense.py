@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     with docs_page.capture() as out:
         print(
             f"{len(clouds)} shapes ({', '.join(clouds)}), {args.points} bare points each, {args.repeats} calls each; "
-            f"{'a second process calling skeletonize meanwhile' if args.busy else 'nothing else running'}; ms"
+            f"{'a second process calling skeletonize meanwhile' if args.busy else 'no competing process'}; ms"
         )
         print()
         print("| surface points | median | worst | " + " | ".join(f"{s} (median)" for s in STAGES) + " |")
