@@ -3,10 +3,11 @@
 A sphere of the reference skeleton lies at signed distances ``d = |x - c| - r`` from the
 vertices around it; its cell is where it is the nearest of the spheres by that distance. In
 another pose the sphere is refitted (centre and radius, Gauss-Newton from its carried place) so
-that its ``FIT_ANCHORS`` nearest vertices keep their reference distances, the nearest weighing
+that its nearest vertices (``FIT_CELLS`` cells' worth) keep their reference distances, the nearest weighing
 most (Gaussian, ``FIT_SPREAD`` radii wide): a limb that bends, swells or slides under its skin
-keeps the same vertices in the same sphere, which a rigid carry of the centre with the
-reference radius does not (measured in docs/quality.md, "Skeletons across poses"). A sphere is
+keeps more of the same vertices in the same sphere than a rigid carry of the centre with the
+reference radius (the dancer: 0.84 of them against 0.77; the wolf, whose limbs hardly bend
+between joints, 0.93 against 0.94: docs/quality.md, "Skeletons across poses"). A sphere is
 then moved onto the pose's medial axis only where the fit left it outside the surface.
 """
 
@@ -17,7 +18,8 @@ import numpy as np
 from ..geometry.measure import ZERO_LENGTH
 from .carry import anchors
 
-FIT_ANCHORS = 512  # vertices whose reference distances each sphere keeps
+FIT_CELLS = 5.5  # each sphere keeps the reference distances of this many cells' worth of its nearest vertices
+FIT_ANCHORS = (32, 1024)  # at least and at most so many vertices
 FIT_SPREAD = 1.0  # radii: the anchors' Gaussian weight width beyond the nearest
 FIT_STEPS = 8  # Gauss-Newton steps
 MIN_RADIUS_SHARE = 0.05  # a fitted radius is at least this share of the reference radius
@@ -33,7 +35,8 @@ def fit_spheres(
     batched over the spheres). The reference pose keeps its spheres."""
     c0 = np.asarray(centers, np.float64)
     r0 = np.asarray(radii, np.float64)
-    near, w = anchors(poses[reference], c0, r0, FIT_ANCHORS, FIT_SPREAD)
+    count = int(np.clip(FIT_CELLS * poses.shape[1] / max(len(c0), 1), *FIT_ANCHORS))
+    near, w = anchors(poses[reference], c0, r0, count, FIT_SPREAD)
     d0 = np.linalg.norm(poses[reference][near] - c0[:, None], axis=-1) - r0[:, None]  # (N, K)
     out_c = np.array(start, np.float64, copy=True)
     out_r = np.broadcast_to(r0, out_c.shape[:2]).copy()
