@@ -13,9 +13,11 @@ from typing import cast
 
 import bpy
 
+from ..core.errors import InputError
 
-def _missing(what: str) -> RuntimeError:
-    return RuntimeError(f"no {what} in this context (Blender without a window or a file)")
+
+def _missing(what: str) -> InputError:
+    return InputError(f"no {what} in this context (Blender without a window or a file)")
 
 
 def scene_of(context: bpy.types.Context) -> bpy.types.Scene:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, cast
 import bpy
 import numpy as np
 
-from ..core.errors import InputError
+from ..core.errors import InputError, InternalError
 from ..core.skeleton.skeletal_mesh import SkeletalMesh, face_edges
 from .geometry import get_point_float, mesh_data, new_mesh, set_point_float, world_geometry, world_vertices
 
@@ -94,7 +94,7 @@ def geometry_node_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node, 
     group = bpy.data.node_groups.new(name, "GeometryNodeTree")
     interface = group.interface
     if interface is None:  # every node tree has one; the stubs say it may not
-        raise RuntimeError(f"node group '{group.name}' has no interface")
+        raise InternalError(f"node group '{group.name}' has no interface")
     interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     return group, group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")

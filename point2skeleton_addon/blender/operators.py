@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import bpy
 
-from ..core.errors import InputError
+from ..core.errors import USER_ERRORS, InputError
 from . import properties
 from .context import view_layer_of, window_manager_of, workspace_of
 from .geometry import mesh_data
@@ -61,7 +61,7 @@ class P2S_OT_skeletonize(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             outcome = skeletonize_with_progress(context, objects, self)
-        except (RuntimeError, InputError) as e:
+        except USER_ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         for message in outcome.failed.values():
@@ -168,7 +168,7 @@ class P2S_OT_armature(bpy.types.Operator):
             if skeleton is None:
                 try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
                     outcome = skeletonize_with_progress(context, [source], properties.scene_settings(context))
-                except (RuntimeError, InputError) as e:
+                except USER_ERRORS as e:
                     self.report({"ERROR"}, str(e))
                     return {"CANCELLED"}
                 if source.name not in outcome.created:

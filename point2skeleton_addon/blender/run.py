@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 import bpy
 import numpy as np
 
-from ..core.errors import USER_ERRORS, InputError
+from ..core.errors import USER_ERRORS, DependencyError, InputError
 from ..core.options import SkeletonizeOptions
 from ..core.preload import Preload
 from ..core.surface.prepare import check_vertices  # numpy only: no engine, trimesh or torch
@@ -82,9 +82,12 @@ def skeletonize_objects(
 
     Every object's geometry is checked first (numpy only), so that bad input is reported before
     the engine, trimesh and torch load (or before waiting for the preload that loads them).
-    Nothing is created for a failed object. Raises ``RuntimeError`` only for problems that stop
-    every object (a missing or corrupt model file, or the engine failing to import), after
-    removing anything made; any other exception is a bug and propagates as it is.
+    Nothing is created for a failed object.
+
+    Raises:
+        WeightsError, DependencyError: problems that stop every object (a missing or corrupt
+            model file, the engine failing to import), after removing anything made. Any other
+            exception is a bug and propagates as it is.
     """
     objects = list(objects)
     depsgraph = context.evaluated_depsgraph_get()
@@ -112,12 +115,9 @@ def skeletonize_objects(
 
         from ..core import envelope, model_info, skeletonize
     except ImportError as e:
-        raise RuntimeError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
+        raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
 
-    try:
-        info = model_info(model_file)
-    except USER_ERRORS as e:
-        raise RuntimeError(str(e)) from e
+    info = model_info(model_file)  # a bad model file stops every object: WeightsError, naming the file
     props = {f"p2s_{k}": v for k, v in asdict(options).items() if v is not None}
     props["p2s_sphere_preview"] = sphere_preview
     props["p2s_model"] = info["name"]
@@ -138,9 +138,9 @@ def skeletonize_objects(
         except InputError as e:
             outcome.failed[obj.name] = f"'{obj.name}': {e}"
             continue
-        except USER_ERRORS as e:
+        except USER_ERRORS:  # the model, not this object: nothing of the run is kept
             remove_objects([o for objs in outcome.created.values() for o in objs])
-            raise RuntimeError(str(e)) from e
+            raise
         made: list[bpy.types.Object] = []
         try:
             skel_obj = skeleton_object(obj.name, skel, scene_of(context), {**props, "p2s_source": obj.name})

@@ -14,12 +14,17 @@ class WeightsError(RuntimeError):
     """The model file is missing, unreadable or does not match the code."""
 
 
+class DependencyError(RuntimeError):
+    """A package the engine needs (trimesh, manifold3d) cannot be imported: the installation is
+    broken, not the input; the message names the package and what to do."""
+
+
 class InternalError(Exception):
     """An invariant of the engine does not hold: a bug to report, never the user's input (that is
     an ``InputError``), so it is not among ``USER_ERRORS`` and keeps its traceback."""
 
 
-USER_ERRORS = (InputError, WeightsError, FileNotFoundError)
+USER_ERRORS = (InputError, WeightsError, DependencyError, FileNotFoundError)
 """What the CLI, the batch script and the operators report in one line; anything else is a bug
 and keeps its traceback."""
 

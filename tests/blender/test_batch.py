@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import subprocess
 import sys
@@ -63,6 +64,7 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
         "capsule.npz",
         "capsule.ply",
         "capsule_envelope.ply",
+        "manifest.jsonl",
         "plank.npz",
         "plank.ply",
         "plank_envelope.ply",
@@ -74,6 +76,21 @@ def test_batch_folder_with_a_corrupt_file(extension, tmp_path):
         objects = set(data_from.objects)
     assert {"capsule_skeleton", "capsule_envelope", "plank", "plank_skeleton", "plank_rig"} <= objects
     assert any(name.startswith("capsule") and name.endswith("_rig") for name in objects)
+    records = {rec["input"]: rec for rec in map(json.loads, (out / "manifest.jsonl").read_text().splitlines())}
+    assert records["broken.stl"]["status"] == "failed" and "cannot import" in records["broken.stl"]["error"]
+    assert records["capsule.ply"]["status"] == "done" and records["capsule.ply"]["spheres"] > 10
+    # run again: what is done is skipped and kept as it is; the failed file is left alone
+    written = {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.suffix in (".npz", ".ply")}
+    again = _batch("--input", str(src), "--output", str(out), "--envelope", timeout=600)
+    assert again.returncode == 1 and "2 skipped" in again.stdout and "1 failed before" in again.stdout, again.stdout
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.suffix in (".npz", ".ply")} == written
+
+
+def test_workers_are_refused_with_what_to_do_instead(extension, tmp_path):
+    """Blender's batch runs in one Blender process: more workers or Ray are refused before any
+    file is read, pointing at --shard and the plain command line."""
+    r = _batch("--input", str(tmp_path), "--output", str(tmp_path / "out"), "--workers", "2")
+    assert r.returncode == 2 and "--shard" in r.stderr, r.stderr
 
 
 def _batch(*args, timeout=120):

@@ -69,7 +69,7 @@ def plan(
     """The ``Plan`` of a batch over ``folder``.
 
     Args:
-        folder: the input folder (read with its subfolders).
+        folder: the input folder (read with its subfolders), or one input file.
         formats: the input suffixes read.
         outputs: for each output kind, ``(root, suffix)``: the output of input ``a/b.obj`` is
             ``root/a/b<suffix>`` (the skeleton's kind is "skeleton" and is written last).
@@ -81,8 +81,10 @@ def plan(
             ``a.ply`` in one folder).
     """
     jobs = []
-    for f in inputs(folder, formats):
-        name = f.relative_to(folder).as_posix()
+    files = [folder] if folder.is_file() else inputs(folder, formats)
+    base = folder.parent if folder.is_file() else folder
+    for f in files:
+        name = f.relative_to(base).as_posix()
         if shard_of(name, options.shards) != options.shard:
             continue
         stem = name[: -len(f.suffix)] if f.suffix else name
