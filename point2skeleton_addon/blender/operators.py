@@ -103,6 +103,7 @@ def skeletonize_with_progress(
             objects,
             options,
             sphere_preview=settings.sphere_preview,
+            keep_previous=settings.keep_previous,
             model_file=properties.model_file(context, PACKAGE["name"]),
             progress=progress,
         )

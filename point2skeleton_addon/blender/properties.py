@@ -15,12 +15,18 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..core.options import MODEL, Options, Setting, SkeletonizeOptions, settings
 from ..core.rig.options import RigOptions
+from ..core.sequence.options import SequenceOptions
 from .context import preferences_of, scene_of
 
 # Settings of the Blender layer only (the core does not see them).
 BLENDER_SETTINGS: dict[str, Any] = {
     "sphere_preview": BoolProperty(
         name="Sphere Preview", default=False, description="Show the skeletal spheres with a Geometry Nodes modifier"
+    ),
+    "keep_previous": BoolProperty(
+        name="Keep Previous",
+        default=False,
+        description="Keep the source's earlier skeleton and envelope beside the new ones instead of replacing them",
     ),
 }
 # A ``Setting.point`` is given in Blender as a vertex of the skeletal mesh: this choice, with ROOT_VERTEX.
@@ -73,6 +79,35 @@ def rig_annotations() -> dict[str, Any]:
     """Every ``RigOptions`` setting as a Blender property of the Armature operator, with its
     Blender-only settings (the root vertex, the skinning method)."""
     return {f.name: _property(f, s) for f, s in RigOptions.settings()} | RIG_BLENDER_SETTINGS
+
+
+# Skeletonize Poses: the Blender-only settings (which frames of an animated source are its poses).
+SEQUENCE_BLENDER_SETTINGS: dict[str, Any] = {
+    "frame_step": IntProperty(
+        name="Frame Step",
+        default=1,
+        min=1,
+        description="For a mesh cache or animated shape keys: every this many frames of the scene's range is a pose",
+    ),
+}
+
+
+def sequence_annotations() -> dict[str, Any]:
+    """Every ``SequenceOptions`` setting as a Blender property of Skeletonize Poses (its Rig
+    setting shown as "Armature"), with the Blender-only frame step."""
+    props = {f.name: _property(f, s) for f, s in SequenceOptions.settings()}
+    doc = next(s.doc for f, s in SequenceOptions.settings() if f.name == "rig")
+    props["rig"] = BoolProperty(name="Armature", default=False, description=doc)
+    return props | SEQUENCE_BLENDER_SETTINGS
+
+
+def sequence_options(owner: Any, reference: int | None = None) -> SequenceOptions:
+    """The ``SequenceOptions`` of Skeletonize Poses; ``reference``, when given, replaces an
+    automatic (-1) Reference Pose. ``InputError`` for a bad value."""
+    values = _values(SequenceOptions, owner)
+    if values["reference"] < 0 and reference is not None:
+        values["reference"] = reference
+    return SequenceOptions(**values)
 
 
 def _values(options: type[Options], owner: Any) -> dict[str, Any]:

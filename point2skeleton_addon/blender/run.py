@@ -69,12 +69,41 @@ def unusable_reason(obj: bpy.types.Object) -> str | None:
     return None
 
 
+def _result_name(name: str, source: str) -> str | None:
+    """``<source>_skeleton`` or ``<source>_envelope`` when ``name`` is one of them or a numbered
+    copy of one (``.001``), else None."""
+    for kind in ("_skeleton", "_envelope"):
+        base = source + kind
+        if name == base or (name.startswith(base + ".") and name[len(base) + 1 :].isdigit()):
+            return base
+    return None
+
+
+def replace_previous(source: str, made: list[bpy.types.Object]) -> None:
+    """Remove the earlier ``<source>_skeleton`` and ``<source>_envelope`` objects of ``source`` (and
+    their meshes) once ``made`` exist, and give ``made`` those names: running Skeletonize again on
+    a source replaces its result instead of stacking ``.001`` copies. The rig is kept."""
+    earlier = [
+        o
+        for o in bpy.data.objects
+        if o not in made and o.get("p2s_source") == source and _result_name(o.name, source) is not None
+    ]
+    remove_objects(earlier)
+    for obj in made:
+        base = _result_name(obj.name, source)
+        if base is not None:
+            obj.name = base
+            if obj.data is not None:
+                obj.data.name = base
+
+
 def skeletonize_objects(
     context: bpy.types.Context,
     objects: Iterable[bpy.types.Object],
     options: SkeletonizeOptions,
     *,
     sphere_preview: bool = False,
+    keep_previous: bool = False,
     model_file: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> Outcome:
@@ -152,6 +181,8 @@ def skeletonize_objects(
         except Exception:
             remove_objects(made)
             raise
+        if not keep_previous:
+            replace_previous(obj.name, made)
         outcome.created[obj.name] = made
     if progress:
         progress(len(objects), len(objects), "")

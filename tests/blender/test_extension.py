@@ -155,8 +155,32 @@ def test_a_mesh_with_faces_wound_the_wrong_way_gets_the_skeleton_of_one_wound_ri
     select(src)
     assert _run() == {"FINISHED"}
     assert "faces are wound against their neighbours" in "".join(capfd.readouterr())
-    again, _ = skeleton_arrays(bpy.data.objects["flipped_skeleton.001"])
+    again, _ = skeleton_arrays(bpy.data.objects["flipped_skeleton"])  # the first skeleton replaced
+    assert "flipped_skeleton.001" not in bpy.data.objects
     np.testing.assert_allclose(again, good, atol=1e-6)
+
+
+def test_running_again_replaces_the_result_unless_asked_to_keep_it(scene):
+    """Skeletonize run again on a source replaces its skeleton and envelope (names kept, no
+    ``.001`` copies, the old meshes gone); with Keep Previous the earlier result stays."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=0.5)
+    src = bpy.context.active_object
+    src.name = "cap"
+    src.scale = (2.0, 0.5, 0.5)
+    bpy.ops.object.transform_apply(scale=True)
+    select(src)
+    assert _run(envelope=True) == {"FINISHED"}
+    meshes = len(bpy.data.meshes)
+    select(src)
+    assert _run(envelope=True, seed=1) == {"FINISHED"}
+    names = sorted(o.name for o in bpy.data.objects if o.get("p2s_source") == "cap")
+    assert names == ["cap_envelope", "cap_skeleton"] and len(bpy.data.meshes) == meshes
+    skeleton = bpy.data.objects["cap_skeleton"]
+    assert skeleton.get("p2s_seed") == 1 and skeleton.data.name == "cap_skeleton"
+    select(src)
+    assert _run(keep_previous=True) == {"FINISHED"}
+    kept = sorted(o.name for o in bpy.data.objects if o.get("p2s_source") == "cap")
+    assert kept == ["cap_envelope", "cap_skeleton", "cap_skeleton.001"]
 
 
 def test_an_object_of_overlapping_parts_gets_the_skeleton_of_their_union(scene):
