@@ -1,0 +1,219 @@
+"""The skeletal mesh cut into pieces: curves and sheets cut where a curve meets a sheet, where
+three or more curves meet (a vertex of curve degree 3 or more), where three or more triangles
+share an edge, and where a sheet bends sharply; pieces carrying too little of the surface are
+pruned (a dangling spur or flap) or merged into a neighbour.
+
+Loops the shape does not have (a sheet's holes, rings of curves) do not cut anything: a sheet's
+triangles stay joined around a hole and a ring's edges around the ring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ..skeleton.skeletal_mesh import SkeletalMesh
+
+CURVE, SHEET, BLOB = "curve", "sheet", "blob"
+STUBBY = 2.0  # a curve shorter than this many times its mean radius has no clear dimension: a blob
+THICK = 1.5  # ... as has a sheet whose square root of area is under this many times its mean radius
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """The parts of a skeletal mesh: ``labels`` ``(N,)`` int64 per skeletal vertex (0..P-1) and
+    ``kinds`` (P,) "curve", "sheet" or "blob"."""
+
+    labels: np.ndarray
+    kinds: tuple[str, ...]
+
+
+def _pairs_by_key(keys: np.ndarray, owners: np.ndarray, count: int) -> np.ndarray:
+    """``(L, 2)`` pairs of ``owners`` that share a key held by exactly ``count`` == 2 owners."""
+    if not len(keys):
+        return np.empty((0, 2), np.int64)
+    order = np.argsort(keys, kind="stable")
+    k, o = keys[order], owners[order]
+    start = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    size = np.diff(np.r_[start, len(k)])
+    two = start[size == count]
+    return np.column_stack([o[two], o[two + 1]])
+
+
+def _triangle_normals(centers: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals ``(F, 3)`` and areas ``(F,)`` of the skeleton's triangles."""
+    a, b, c = (centers[faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    area = 0.5 * np.linalg.norm(n, axis=1)
+    return n / np.maximum(2 * area, 1e-30)[:, None], area
+
+
+def _element_graph(
+    skel: SkeletalMesh, active: np.ndarray, joins: np.ndarray, crease_cos: float, normals: np.ndarray
+) -> np.ndarray:
+    """Piece ids ``(T + E,)`` of the elements (triangles, then curve edges; -1 when inactive)."""
+    faces, edges, n = skel.faces, skel.edges, skel.num_vertices
+    t = len(faces)
+    on_t, on_e = active[:t], active[t:]
+    tid, eid = np.flatnonzero(on_t), np.flatnonzero(on_e)
+    # triangles joined across an edge that exactly two active triangles share, unless they bend sharply
+    fe = np.sort(faces[tid][:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    pairs_t = _pairs_by_key(fe[:, 0] * n + fe[:, 1], np.repeat(tid, 3), 2)
+    flat = np.abs((normals[pairs_t[:, 0]] * normals[pairs_t[:, 1]]).sum(1)) >= crease_cos
+    pairs_t = pairs_t[flat]
+    # curve edges joined at a vertex of curve degree 2 that no active triangle touches
+    on_sheet = np.zeros(n, bool)
+    on_sheet[faces[tid].ravel()] = True
+    ends = edges[eid].ravel()
+    owners = np.repeat(eid + t, 2)
+    free = ~on_sheet[ends]
+    pairs_e = _pairs_by_key(ends[free], owners[free], 2)
+    pairs = (
+        np.concatenate([pairs_t, pairs_e, joins[active[joins].all(1)]])
+        if len(joins)
+        else np.concatenate([pairs_t, pairs_e])
+    )
+    m = len(active)
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    piece = connected_components(graph, directed=False)[1].astype(np.int64)
+    _, piece = np.unique(np.where(active, piece, -1), return_inverse=True)
+    piece = piece.reshape(-1) - (0 if active.all() else 1)
+    return np.where(active, piece, -1)
+
+
+def _incidence(skel: SkeletalMesh, piece: np.ndarray) -> Any:
+    """``(P, N)`` 0/1 matrix: which skeletal vertices each piece touches."""
+    elements = np.concatenate([skel.faces, np.column_stack([skel.edges, skel.edges[:, :1]])])
+    keep = piece >= 0
+    rows = np.repeat(piece[keep], 3)
+    cols = elements[keep].ravel()
+    p = int(piece.max()) + 1 if keep.any() else 0
+    m: Any = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(p, skel.num_vertices)).tocsr()
+    m.data[:] = 1.0
+    return m
+
+
+def decompose(skel: SkeletalMesh, mass: np.ndarray, min_share: float, crease_angle: float = 180.0) -> Decomposition:
+    """Cut ``skel`` into parts and label its vertices.
+
+    Args:
+        skel: the skeletal mesh (N vertices).
+        mass: ``(N,)`` float, the surface each sphere carries (its power cell's area or points).
+        min_share: a piece carrying less than this share of ``mass`` is pruned when it touches at
+            most one other piece (a spur, a flap: the cut it made disappears with it) or else merged into
+            its largest neighbour.
+        crease_angle: degrees; neighbouring sheet triangles bending more than this are cut apart.
+
+    Returns:
+        The ``Decomposition``; vertices of no remaining piece take the part of their nearest labelled
+        neighbour along the skeleton (or in space). A skeleton without edges and faces is one blob.
+    """
+    t, e = len(skel.faces), len(skel.edges)
+    mass = np.asarray(mass, np.float64)
+    normals, tri_area = _triangle_normals(skel.centers, skel.faces)
+    crease_cos = float(np.cos(np.radians(min(crease_angle, 90.0)))) if crease_angle < 180.0 else -1.0
+    active = np.ones(t + e, bool)
+    joins = np.empty((0, 2), np.int64)
+    total = max(float(mass.sum()), 1e-30)
+    while True:
+        piece = _element_graph(skel, active, joins, crease_cos, normals)
+        inc = _incidence(skel, piece)
+        if inc.shape[0] <= 1:
+            break
+        share = np.asarray(inc.multiply(1.0 / np.maximum(np.asarray(inc.sum(0)).ravel(), 1)).multiply(mass).sum(1))
+        size = share.ravel() / total
+        small = int(np.argmin(size))
+        if size[small] >= min_share:
+            break
+        touch = np.asarray((inc @ inc[small].T).todense()).ravel()
+        touch[small] = 0
+        neighbours = np.flatnonzero(touch > 0)
+        mine = np.flatnonzero(piece == small)
+        if len(neighbours) <= 1 and inc.shape[0] > 1 and len(mine) < active.sum():
+            if len(neighbours) == 0:  # a separate piece of the skeleton: its own part however small
+                joins = np.concatenate([joins, _link(piece, small, int(np.argmax(size)))])
+            else:
+                active[mine] = False
+            continue
+        joins = np.concatenate([joins, _link(piece, small, int(neighbours[np.argmax(size[neighbours])]))])
+    return _label(skel, piece, inc, mass, tri_area)
+
+
+def _link(piece: np.ndarray, a: int, b: int) -> np.ndarray:
+    """One element pair joining piece ``a`` to piece ``b``."""
+    return np.array([[np.flatnonzero(piece == a)[0], np.flatnonzero(piece == b)[0]]], np.int64)
+
+
+def _label(skel: SkeletalMesh, piece: np.ndarray, inc: Any, mass: np.ndarray, tri_area: np.ndarray) -> Decomposition:
+    """Vertex labels (a vertex of several pieces joins the one carrying most) and part kinds."""
+    n, t = skel.num_vertices, len(skel.faces)
+    p = inc.shape[0]
+    if p == 0:
+        return Decomposition(np.zeros(n, np.int64), (BLOB,))
+    size = np.asarray(inc @ mass).ravel()
+    scored = inc.multiply(size[:, None] + 1e-12).tocsc()
+    label = np.asarray(scored.argmax(0)).ravel().astype(np.int64)
+    label[np.asarray(inc.sum(0)).ravel() == 0] = -1
+    label = _spread(skel, label)
+    # order parts by the surface they carry, largest first, for labels that do not depend on element order
+    carried = np.bincount(label, weights=mass, minlength=p)
+    order = np.lexsort((np.arange(p), -carried))
+    rank = np.empty(p, np.int64)
+    rank[order] = np.arange(p)
+    label = rank[label]
+    sheet_area = np.bincount(piece[:t][piece[:t] >= 0], weights=tri_area[piece[:t] >= 0], minlength=p)
+    seg = skel.edges
+    length = np.linalg.norm(skel.centers[seg[:, 0]] - skel.centers[seg[:, 1]], axis=1)
+    pe = piece[t:]
+    curve_length = np.bincount(pe[pe >= 0], weights=length[pe >= 0], minlength=p)
+    radius = np.bincount(label, weights=skel.radii, minlength=p) / np.maximum(np.bincount(label, minlength=p), 1)
+    kinds = []
+    for i in order.tolist():  # one per part (a few dozen at most)
+        r = float(radius[rank[i]])
+        if sheet_area[i] > curve_length[i] * 2 * r:
+            kinds.append(SHEET if np.sqrt(sheet_area[i]) >= THICK * r else BLOB)
+        else:
+            kinds.append(CURVE if curve_length[i] >= STUBBY * r else BLOB)
+    used = np.unique(label)
+    if len(used) < p:  # a part that lost every vertex to a larger neighbour
+        remap = np.full(p, -1, np.int64)
+        remap[used] = np.arange(len(used))
+        return Decomposition(remap[label], tuple(kinds[i] for i in used.tolist()))
+    return Decomposition(label, tuple(kinds))
+
+
+def _spread(skel: SkeletalMesh, label: np.ndarray) -> np.ndarray:
+    """``label`` with its -1 entries filled from labelled neighbours along the skeleton's edges,
+    then (separate vertices) from the nearest labelled center."""
+    if (label >= 0).all():
+        return label
+    n = skel.num_vertices
+    if (label < 0).all():
+        return np.zeros(n, np.int64)
+    pairs = skel.all_edges()
+    adj: Any = coo_matrix(
+        (np.ones(2 * len(pairs)), (np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]])), shape=(n, n)
+    ).tocsr()
+    p = int(label.max()) + 1
+    for _ in range(n):
+        missing = label < 0
+        if not missing.any():
+            break
+        known = np.flatnonzero(~missing)
+        onehot = csr_matrix((np.ones(len(known)), (known, label[known])), shape=(n, p))
+        votes: Any = adj @ onehot
+        reached = missing & (np.asarray(votes.sum(1)).ravel() > 0)
+        if not reached.any():
+            break
+        label[reached] = np.asarray(votes[reached].argmax(1)).ravel()
+    missing = label < 0
+    if missing.any():
+        from ..geometry.measure import nearest_points
+
+        known = np.flatnonzero(~missing)
+        label[missing] = label[known[nearest_points(skel.centers[missing], skel.centers[known])[1]]]
+    return label

@@ -1,0 +1,159 @@
+"""``segment``: the structural decomposition of a shape by its skeletal mesh (the paper's first
+use): parts cut at the skeleton's dimension changes and non-manifold junctions, carried to every
+input point, or to every face and vertex of a mesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from ..options import SkeletonizeOptions
+from ..skeleton.skeletal_mesh import SkeletalMesh
+from ..timing import timed
+from .options import SegmentOptions
+from .pieces import decompose
+from .surface import cloud_graph, mesh_graph, power_cells, relabel, vertex_labels
+
+
+@dataclass(frozen=True)
+class Parts:
+    """A shape's parts: ``skeleton_labels`` ``(N,)`` int64 per skeletal vertex, ``kinds`` (P,)
+    ("curve", "sheet" or "blob") with parts numbered 0..P-1 by the surface they carry, largest
+    first; for a point input ``point_labels`` ``(M,)`` int64 (every point); for a mesh
+    ``face_labels`` ``(F,)`` and ``vertex_labels`` ``(V,)`` int64. ``skeleton``: the skeletal mesh."""
+
+    skeleton: SkeletalMesh
+    skeleton_labels: np.ndarray
+    kinds: tuple[str, ...]
+    point_labels: np.ndarray | None = None
+    face_labels: np.ndarray | None = None
+    vertex_labels: np.ndarray | None = None
+
+    @property
+    def count(self) -> int:
+        return len(self.kinds)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The labels by the names of the ``.npz`` file: ``skeleton_labels``, ``part_kinds`` (str),
+        and ``point_labels`` or ``face_labels`` and ``vertex_labels``."""
+        out = {"skeleton_labels": self.skeleton_labels, "part_kinds": np.array(self.kinds, dtype=str)}
+        for name in ("point_labels", "face_labels", "vertex_labels"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = value
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write the labels (``arrays``) as ``.npz``; ``InputError`` for another suffix."""
+        path = Path(path)
+        if path.suffix.lower() != ".npz":
+            raise InputError(f"parts are written as .npz, not '{path.suffix}'")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **self.arrays())
+        return path
+
+
+def _surface(data) -> tuple[np.ndarray, trimesh.Trimesh | None]:
+    """The input's points ``(M, 3)`` float64 and its mesh (None for points); ``InputError`` for
+    anything else or non-finite coordinates."""
+    if isinstance(data, trimesh.Trimesh) and len(data.faces):
+        points, mesh = np.asarray(data.vertices, np.float64), data
+    elif isinstance(data, trimesh.Trimesh | trimesh.PointCloud):
+        points, mesh = np.asarray(data.vertices, np.float64), None
+    else:
+        try:
+            points, mesh = np.asarray(data, np.float64), None
+        except (TypeError, ValueError):
+            raise InputError(f"cannot segment a {type(data).__name__}: give (M, 3) points or a mesh") from None
+    if points.ndim != 2 or points.shape[1] != 3 or not len(points):
+        raise InputError(f"points must be an (M, 3) array with M > 0, got shape {points.shape}")
+    bad = int((~np.isfinite(points).all(1)).sum())
+    if bad:
+        raise InputError(f"{bad} of the {len(points)} points have NaN or infinite coordinates")
+    return points, mesh
+
+
+def segment(
+    data,
+    skeleton: SkeletalMesh | None = None,
+    options: SegmentOptions = SegmentOptions(),
+    skeleton_options: SkeletonizeOptions = SkeletonizeOptions(),
+    *,
+    normals: np.ndarray | None = None,
+    model_file: str | Path | None = None,
+    timings: dict[str, float] | None = None,
+) -> Parts:
+    """The parts of a point cloud or a mesh.
+
+    Args:
+        data: ``(M, 3)`` points, a ``trimesh.PointCloud`` or a ``trimesh.Trimesh`` (its faces and
+            vertices are labelled), in any units and frame.
+        skeleton: its skeletal mesh, in the same frame; None: ``skeletonize`` with
+            ``skeleton_options`` (and ``normals``, ``model_file``) first.
+        options: granularity, smoothing rounds and the skeleton's crease angle.
+        timings: if given, filled with milliseconds (skeletonize, parts, surface).
+
+    Returns:
+        ``Parts``: every input point (strays included), or every face and vertex, labelled.
+
+    Raises:
+        InputError: unusable input (no points, non-finite coordinates, an empty skeleton).
+    """
+    points, mesh = _surface(data)
+    if skeleton is None:
+        from ..engine import skeletonize
+
+        with timed(timings, "skeletonize"):
+            skeleton = skeletonize(data, normals, skeleton_options, model_file=model_file)
+    if skeleton.num_vertices == 0:
+        raise InputError("the skeletal mesh has no spheres to segment by")
+    with timed(timings, "surface"):
+        if mesh is not None:
+            faces = np.asarray(mesh.faces, np.int64)
+            sites, weight = np.asarray(mesh.triangles_center, np.float64), np.asarray(mesh.area_faces, np.float64)
+        else:
+            sites, weight = points, np.ones(len(points))
+        first = np.zeros(skeleton.num_vertices, np.int64)
+        sphere, _ = power_cells(sites, skeleton.centers, skeleton.radii, first)
+        mass = np.bincount(sphere, weights=weight, minlength=skeleton.num_vertices)
+    with timed(timings, "parts"):
+        parts = decompose(skeleton, mass, options.min_share(), options.crease_angle)
+    with timed(timings, "surface"):
+        _, cost = power_cells(sites, skeleton.centers, skeleton.radii, parts.labels)
+        graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)
+        label = relabel(cost, graph, options.smoothing)
+    if mesh is None:
+        return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
+    verts = vertex_labels(faces, label, weight, len(points), len(parts.kinds))
+    return Parts(skeleton, parts.labels, parts.kinds, face_labels=label, vertex_labels=verts)
+
+
+def part_colors(count: int) -> np.ndarray:
+    """``(count, 4)`` uint8 RGBA colours, distinct for neighbouring labels (golden-ratio hues)."""
+    import colorsys
+
+    hues = (np.arange(count) * 0.61803398875) % 1.0
+    rgb = np.array([colorsys.hsv_to_rgb(h, 0.65, 0.95) for h in hues.tolist()]).reshape(-1, 3)
+    return np.column_stack([np.round(rgb * 255), np.full(count, 255)]).astype(np.uint8)
+
+
+def write_colored(data, parts: Parts, path: str | Path) -> Path:
+    """Write the input coloured by part as ``.ply``: a mesh with face colours, or points with
+    vertex colours. ``InputError`` for another suffix."""
+    path = Path(path)
+    if path.suffix.lower() != ".ply":
+        raise InputError(f"the coloured parts are written as .ply, not '{path.suffix}'")
+    colors = part_colors(parts.count)
+    points, mesh = _surface(data)
+    if mesh is not None and parts.face_labels is not None:
+        out = trimesh.Trimesh(points, np.asarray(mesh.faces), process=False)
+        out.visual.face_colors = colors[parts.face_labels]  # pyright: ignore[reportOptionalMemberAccess, reportAttributeAccessIssue]  # pyright: ignore[reportAttributeAccessIssue]
+        out.export(path)
+    else:
+        labels = parts.point_labels if parts.point_labels is not None else np.zeros(len(points), np.int64)
+        trimesh.PointCloud(points, colors=colors[labels]).export(path)
+    return path

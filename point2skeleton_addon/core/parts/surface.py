@@ -1,0 +1,116 @@
+"""Part labels carried from the skeleton to the surface: each point takes the part of the sphere
+whose power cell holds it (the least ``|x - c|^2 - r^2``), then the labels are relabelled over
+the surface's neighbour graph (a mesh's face adjacency, a cloud's nearest neighbours), so that
+boundaries follow concave creases and necks instead of the power diagram's zigzag."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.sparse import coo_matrix, csr_matrix
+
+CHUNK = 8192  # points per block of the (points, spheres) power-distance matrix
+MAX_COST = 4.0  # a part's cost at a point, in the point's own squared distance to its sphere, is clipped here
+NEIGHBOURS = 8  # a cloud's neighbour graph links each point to this many nearest
+PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (both within 0..1 and 0..MAX_COST)
+CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
+
+
+def power_cells(
+    points: np.ndarray, centers: np.ndarray, radii: np.ndarray, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sphere whose power cell holds each point and each part's cost there.
+
+    Args:
+        points: ``(M, 3)`` float, surface points. ``centers`` ``(N, 3)``, ``radii`` ``(N,)``: the spheres.
+        labels: ``(N,)`` int64 part of each sphere, 0..P-1, every part used.
+
+    Returns:
+        ``(M,)`` int64 sphere index and ``(M, P)`` float32 cost: a part's least power distance less the
+        point's own, over the point's squared distance to its own sphere's center (0 for its own part,
+        clipped to ``MAX_COST``).
+    """
+    origin = centers.mean(0)
+    c = np.asarray(centers, np.float64) - origin
+    x_all = np.asarray(points, np.float64) - origin
+    bias = (c * c).sum(1) - np.asarray(radii, np.float64) ** 2
+    order = np.argsort(labels, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(labels[order]) != 0])
+    best = np.empty(len(x_all), np.int64)
+    cost = np.empty((len(x_all), len(starts)), np.float32)
+    for s in range(0, len(x_all), CHUNK):  # blocks of points, to bound the memory of the (M, N) matrix
+        x = x_all[s : s + CHUNK]
+        xx = (x * x).sum(1)
+        d = xx[:, None] + bias[None] - 2 * x @ c.T
+        i = d.argmin(1)
+        own = d[np.arange(len(x)), i]
+        scale = np.maximum(own + radii[i].astype(np.float64) ** 2, 1e-30)
+        per_part = np.minimum.reduceat(d[:, order], starts, axis=1)
+        best[s : s + CHUNK] = i
+        cost[s : s + CHUNK] = np.clip((per_part - own[:, None]) / scale[:, None], 0.0, MAX_COST)
+    return best, cost
+
+
+def relabel(cost: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
+    """Labels ``(M,)`` int64 minimizing, point by point for ``rounds`` rounds, the point's cost
+    ``(M, P)`` less ``PULL`` times the share of its neighbours' link weight (``graph`` ``(M, M)``,
+    symmetric, non-negative) already on each part: a vectorized iterated-conditional-modes pass
+    of a Potts model, which keeps parts whole and moves their boundaries onto weak links."""
+    label = cost.argmin(1).astype(np.int64)
+    if rounds == 0 or graph.nnz == 0:
+        return label
+    m, p = cost.shape
+    degree = np.maximum(np.asarray(graph.sum(1)).ravel(), 1e-30)
+    degree = np.maximum(degree, np.median(degree))  # a point cut off by creases keeps its own cost
+    rows = np.arange(m)
+    for _ in range(rounds):
+        onehot = csr_matrix((np.ones(m, np.float32), (rows, label)), shape=(m, p))
+        votes = np.asarray((graph @ onehot).todense()) / degree[:, None]
+        new = (cost - PULL * votes).argmin(1)
+        if np.array_equal(new, label):
+            break
+        label = new
+    return label
+
+
+def cloud_graph(points: np.ndarray) -> Any:
+    """Symmetric ``(M, M)`` 0/1 links of each point to its ``NEIGHBOURS`` nearest."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    m = len(points)
+    k = min(NEIGHBOURS + 1, m)
+    idx = cKDTree(points).query(points, k)[1].reshape(m, k)[:, 1:]
+    rows = np.repeat(np.arange(m), k - 1)
+    g = coo_matrix((np.ones(len(rows), np.float32), (rows, idx.ravel())), shape=(m, m)).tocsr()
+    g = g.maximum(g.T).tocsr()
+    return g
+
+
+def mesh_graph(mesh) -> Any:
+    """Symmetric ``(F, F)`` links between a ``trimesh.Trimesh``'s faces that share an edge,
+    weighted by the edge's length (over the mean) and weakened across concave creases by
+    ``exp(-(angle / CREASE)^2)``: where two parts of a union meet."""
+    f = len(mesh.faces)
+    adj = np.asarray(mesh.face_adjacency, np.int64).reshape(-1, 2)
+    if not len(adj):
+        return csr_matrix((f, f), dtype=np.float32)
+    v = np.asarray(mesh.vertices, np.float64)
+    ends = np.asarray(mesh.face_adjacency_edges, np.int64)
+    length = np.linalg.norm(v[ends[:, 0]] - v[ends[:, 1]], axis=1)
+    angle = np.asarray(mesh.face_adjacency_angles, np.float64)
+    convex = np.asarray(mesh.face_adjacency_convex, bool)
+    w = length / max(float(length.mean()), 1e-30) * np.where(convex, 1.0, np.exp(-((angle / CREASE) ** 2)))
+    w = w.astype(np.float32)
+    g = coo_matrix((np.r_[w, w], (np.r_[adj[:, 0], adj[:, 1]], np.r_[adj[:, 1], adj[:, 0]])), shape=(f, f))
+    return g.tocsr()
+
+
+def vertex_labels(faces: np.ndarray, face_label: np.ndarray, area: np.ndarray, vertices: int, parts: int) -> np.ndarray:
+    """``(V,)`` int64: each mesh vertex takes the part of most area among its faces (0 for a
+    vertex of no face)."""
+    rows = np.asarray(faces, np.int64).ravel()
+    cols = np.repeat(face_label, 3)
+    w = np.repeat(np.maximum(area, 1e-30), 3)
+    votes = coo_matrix((w, (rows, cols)), shape=(vertices, parts)).tocsr()
+    return np.asarray(votes.argmax(1)).ravel().astype(np.int64)
