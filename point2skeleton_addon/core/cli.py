@@ -1,4 +1,4 @@
-"""Command line: ``python -m point2skeleton_addon {skeletonize,envelope,sequence} ...``.
+"""Command line: ``python -m point2skeleton_addon {skeletonize,envelope,sequence,segment} ...``.
 
 User errors print one line ``error: ...`` to stderr and exit with status 2; a batch exits
 with status 1 when any file failed.
@@ -18,6 +18,7 @@ from .engine import skeletonize
 from .envelope.build import envelope
 from .errors import USER_ERRORS, InputError
 from .options import SkeletonizeOptions, add_arguments, from_arguments, surface_points_hint
+from .parts.options import SegmentOptions
 from .rig.options import RigOptions
 from .sequence.options import SequenceOptions
 from .skeleton.skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
@@ -68,6 +69,16 @@ def _parser() -> argparse.ArgumentParser:
     add_arguments(q, "skeleton")
     SequenceOptions.add_arguments(q)
     RigOptions.add_arguments(q)
+
+    g = sub.add_parser("segment", help="point cloud or mesh -> parts (labels per face and vertex, or per point)")
+    g.add_argument("input", type=Path, help=f"a file ({', '.join(INPUT_FORMATS)})")
+    g.add_argument("--output", "-o", type=Path, required=True, help="the labels' .npz")
+    g.add_argument(
+        "--skeleton", type=Path, help=f"its skeletal mesh ({', '.join(SKELETON_FORMATS)}); default: skeletonize"
+    )
+    g.add_argument("--colored", type=Path, help="also write the input coloured by part (.ply)")
+    add_arguments(g, "skeleton")
+    SegmentOptions.add_arguments(g)
     return p
 
 
@@ -173,11 +184,31 @@ def _run_sequence(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_segment(args: argparse.Namespace) -> int:
+    """The ``segment`` subcommand: the input's parts written as .npz (and a coloured .ply)."""
+    from .parts import segment, write_colored
+
+    _check_suffix(args.output, (".npz",), "output")
+    if args.colored is not None:
+        _check_suffix(args.colored, (".ply",), "colored")
+    data, normals = read_geometry(args.input)
+    skel = SkeletalMesh.load(args.skeleton) if args.skeleton is not None else None
+    parts = segment(data, skel, SegmentOptions.from_arguments(args), from_arguments(args), normals=normals)
+    parts.save(args.output)
+    if args.colored is not None:
+        write_colored(data, parts, args.colored)
+    kinds = ", ".join(f"{parts.kinds.count(k)} {k}" for k in ("curve", "sheet", "blob") if k in parts.kinds)
+    print(f"{args.input.name}: {parts.count} parts ({kinds}) -> {args.output}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "sequence":
             return _run_sequence(args)
+        if args.command == "segment":
+            return _run_segment(args)
         return _run_skeletonize(args) if args.command == "skeletonize" else _run_envelope(args)
     except USER_ERRORS as e:
         print(f"error: {e}", file=sys.stderr)
