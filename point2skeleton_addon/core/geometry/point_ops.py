@@ -18,20 +18,20 @@ def farthest_point_order(points: np.ndarray, n: int) -> np.ndarray:
     m = len(points)
     if not 1 <= n <= m:
         raise InternalError(f"cannot take {n} farthest points from {m}")
-    # (x - cx)^2 + (y - cy)^2 + (z - cz)^2 in float32, summed in torch's order, so both give one order
-    x, y, z = (np.ascontiguousarray(points[:, j], dtype=np.float32) for j in range(3))
+    # (x - cx)^2 + (y - cy)^2 + (z - cz)^2 in float32, summed in torch's order, so both give one
+    # order; the coordinates as rows ``(3, M)``, so that a step is six numpy calls
+    xyz = np.ascontiguousarray(np.asarray(points).T, dtype=np.float32)
     order = np.empty(n, dtype=np.int64)
     nearest = np.full(m, np.inf, dtype=np.float32)
-    d, t = np.empty(m, np.float32), np.empty(m, np.float32)
+    squares, d = np.empty((3, m), np.float32), np.empty(m, np.float32)
+    x, y, z = squares
     farthest = 0
     for i in range(n):  # greedy: each sample depends on the previous one
         order[i] = farthest
-        np.subtract(x, x[farthest], out=d)
-        d *= d
-        for coord in (y, z):
-            np.subtract(coord, coord[farthest], out=t)
-            t *= t
-            d += t
+        np.subtract(xyz, xyz[:, farthest : farthest + 1], out=squares)
+        np.multiply(squares, squares, out=squares)
+        np.add(x, y, out=d)
+        d += z
         np.minimum(nearest, d, out=nearest)
         farthest = int(nearest.argmax())
     return order
