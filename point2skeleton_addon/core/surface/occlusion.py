@@ -130,17 +130,17 @@ class Occlusion:
         without passing within a splat radius of a sample (0: hidden from everywhere)."""
         q = np.asarray(x, np.float64).reshape(-1, 3)
         v, side = len(self.views), self.side
-        image = q @ self.frame
-        image += self.shift
-        cells = image[:, : 2 * v]
+        image = self.frame.T @ q.T  # (3V, X): looked up a view at a time, each row within one view's buffer
+        image += self.shift[:, None]
+        cells = image[: 2 * v]
         np.maximum(cells, 0, out=cells)  # off the image: the border (np.clip costs more per call)
         np.minimum(cells, side - 1, out=cells)
         index = cells.astype(np.int64)
-        flat = index[:, :v] * side
-        flat += index[:, v:]
-        flat += self._base
-        depth = image[:, 2 * v :]
-        return 2 * v - (self.near[flat] < depth).sum(1) - (self.far[flat] > depth).sum(1)
+        flat = index[:v] * side
+        flat += index[v:]
+        flat += self._base[:, None]
+        depth = image[2 * v :]
+        return 2 * v - (self.near[flat] < depth).sum(0) - (self.far[flat] > depth).sum(0)
 
     def hidden(self, x: np.ndarray) -> np.ndarray:
         """``(X,)`` bool: points ``(X, 3)`` seen along at most ``SEEN`` directions."""
