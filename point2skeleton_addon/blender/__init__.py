@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, properties, run
+from . import operators, panel, properties, run, sequence
 
 CLASSES = (
     properties.P2S_SceneSettings,
@@ -14,6 +14,7 @@ CLASSES = (
     operators.P2S_OT_skeletonize,
     operators.P2S_OT_armature,
     operators.P2S_OT_skin_modifier,
+    sequence.P2S_OT_skeletonize_poses,
     panel.P2S_PT_skeleton,
 )
 
@@ -25,6 +26,7 @@ def register(package: str) -> None:
     properties.P2S_SceneSettings.__annotations__ = dict(annotations)
     operators.P2S_OT_skeletonize.__annotations__ = dict(annotations)
     operators.P2S_OT_armature.__annotations__ = properties.rig_annotations()
+    sequence.P2S_OT_skeletonize_poses.__annotations__ = properties.sequence_annotations()
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     # A registered property on Scene: an attribute the stubs do not (cannot) declare.
@@ -32,12 +34,14 @@ def register(package: str) -> None:
         type=properties.P2S_SceneSettings
     )
     bpy.types.VIEW3D_MT_object.append(operators.menu_func)
+    bpy.types.VIEW3D_MT_object.append(sequence.menu_func)
     prefs = properties.preferences(bpy.context, package)
     if run.preload_wanted(prefs is None or prefs.preload):  # a thread: registration does not wait for it
         run.start_preload(properties.model_file(bpy.context, package))
 
 
 def unregister() -> None:
+    bpy.types.VIEW3D_MT_object.remove(sequence.menu_func)
     bpy.types.VIEW3D_MT_object.remove(operators.menu_func)
     del bpy.types.Scene.point2skeleton  # pyright: ignore[reportAttributeAccessIssue]
     for cls in reversed(CLASSES):

@@ -7,6 +7,7 @@ import bpy
 from ..core.options import settings, surface_points_hint
 from . import properties
 from .operators import PACKAGE, P2S_OT_armature, P2S_OT_skeletonize, P2S_OT_skin_modifier
+from .sequence import P2S_OT_skeletonize_poses
 
 _MODEL_LINE: dict[str, str] = {}
 
@@ -68,6 +69,7 @@ class P2S_PT_skeleton(bpy.types.Panel):
         op = row.operator(P2S_OT_skeletonize.bl_idname, icon="OUTLINER_OB_ARMATURE")
         for key in P2S_OT_skeletonize.__annotations__:
             setattr(op, key, getattr(s, key))
+        layout.operator(P2S_OT_skeletonize_poses.bl_idname, icon="ARMATURE_DATA")
         col = layout.column(align=True)
         col.label(text="Rig")
         col.operator(P2S_OT_armature.bl_idname, icon="ARMATURE_DATA")

@@ -1,0 +1,370 @@
+"""Skeletonize Poses: one skeleton across poses (``core.sequence``) as Blender data.
+
+The poses come from several selected meshes (in name order), one mesh's shape keys (Basis
+first, in their order), or one mesh whose Mesh Sequence Cache / Mesh Cache modifier or animated
+shape keys change it over the scene's frame range (the depsgraph evaluated per frame). The
+result is ``<name>_skeleton`` with one shape key per pose keyed over the frames (pose ``p`` at
+``frame_start + p`` for meshes and shape keys, at its own frame for an animated source) and,
+with Armature, ``<name>_rig`` (one keyframe per pose and bone) skinning ``<name>_rigged``, a copy
+of the reference mesh at rest in the reference pose. ``name`` is the reference object's (or the
+one object's) name; a new run replaces the results of the last one for that name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Quaternion, Vector
+
+from ..core.errors import USER_ERRORS, DependencyError, InputError
+from . import properties
+from .context import scene_of, view_layer_of
+from .geometry import mesh_data, new_mesh, world_geometry
+from .objects import COLLECTION, collection, skeleton_object
+from .operators import refuse
+from .run import wait_for_preload
+
+if TYPE_CHECKING:
+    from ..core.sequence import SequenceRig, SkeletalSequence
+
+SEQUENCE = "p2s_sequence"  # custom property naming the source on every object a run makes
+CACHE_MODIFIERS = {"MESH_SEQUENCE_CACHE", "MESH_CACHE"}
+
+
+@dataclass
+class Poses:
+    """What Skeletonize Poses reads: ``vertices`` world-space ``(M, 3)`` per pose, the shared
+    triangles, one frame and label per pose, the source ``name``, the objects read, the
+    ``reference`` pose asked for (None: the options decide) and ``rest``, the object whose mesh
+    the rigged copy starts from."""
+
+    name: str
+    vertices: list[np.ndarray]
+    triangles: np.ndarray
+    frames: list[int]
+    labels: list[str]
+    objects: list[bpy.types.Object]
+    reference: int | None
+    rest: bpy.types.Object
+
+
+def _animated(obj: bpy.types.Object) -> bool:
+    """Whether a mesh changes over the frames: a mesh-cache modifier or animated shape keys."""
+    if any(m.type in CACHE_MODIFIERS for m in obj.modifiers):
+        return True
+    keys = mesh_data(obj).shape_keys
+    return keys is not None and keys.animation_data is not None and keys.animation_data.action is not None
+
+
+def _triangles(obj: bpy.types.Object) -> np.ndarray:
+    mesh = mesh_data(obj)
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    return tris.reshape(-1, 3)
+
+
+def collect_poses(
+    context: bpy.types.Context, objects: list[bpy.types.Object], active: bpy.types.Object | None, frame_step: int = 1
+) -> Poses:
+    """The poses of the selection: two or more meshes (name order; the active one is the
+    reference), or one mesh with a mesh cache or animated shape keys (the scene's frames, every
+    ``frame_step``; the scene goes back to its frame), or one mesh with shape keys.
+
+    Raises:
+        InputError: nothing selected, a selected object that is not a mesh (or was made by
+            Skeletonize), one mesh with neither shape keys nor a cache.
+    """
+    from .run import unusable_reason
+
+    if not objects:
+        raise InputError("Select two or more meshes (the poses), or one mesh with shape keys or a mesh cache")
+    for obj in objects:
+        reason = "" if obj.type == "MESH" else f"'{obj.name}' is a {obj.type.lower()} object; select meshes"
+        reason = reason or unusable_reason(obj)
+        if reason:
+            raise InputError(reason)
+    scene = scene_of(context)
+    if len(objects) > 1:
+        ordered = sorted(objects, key=lambda o: o.name)
+        depsgraph = context.evaluated_depsgraph_get()
+        geometry = [world_geometry(o, depsgraph) for o in ordered]
+        ref = ordered.index(active) if active in ordered else None
+        rest = ordered[ref if ref is not None else 0]
+        return Poses(
+            rest.name,
+            [v for v, _ in geometry],
+            geometry[ref or 0][1],
+            [scene.frame_start + i for i in range(len(ordered))],
+            [o.name for o in ordered],
+            ordered,
+            ref,
+            rest,
+        )
+    obj = objects[0]
+    if _animated(obj):
+        frames = list(range(scene.frame_start, scene.frame_end + 1, max(1, frame_step)))
+        current = scene.frame_current
+        vertices: list[np.ndarray] = []
+        tris = np.empty((0, 3), dtype=np.int64)
+        try:
+            for f in frames:
+                scene.frame_set(f)
+                v, tris = world_geometry(obj, context.evaluated_depsgraph_get())
+                vertices.append(v)
+        finally:
+            scene.frame_set(current)
+        return Poses(obj.name, vertices, tris, frames, [f"frame {f}" for f in frames], [obj], None, obj)
+    keys = mesh_data(obj).shape_keys
+    if keys is None or len(keys.key_blocks) < 2:
+        raise InputError(
+            f"'{obj.name}' is one mesh without shape keys or a mesh cache: select two or more meshes (the poses), "
+            "or one mesh with shape keys or an animated mesh cache"
+        )
+    m = np.array(obj.matrix_world, dtype=np.float64)
+    vertices = []
+    for kb in keys.key_blocks:
+        co = np.empty(len(kb.data) * 3, dtype=np.float64)
+        kb.data.foreach_get("co", co)
+        vertices.append(co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3])
+    labels = [kb.name for kb in keys.key_blocks]
+    frames = [scene.frame_start + i for i in range(len(labels))]
+    return Poses(obj.name, vertices, _triangles(obj), frames, labels, [obj], None, obj)
+
+
+def remove_previous(name: str) -> None:
+    """Remove what an earlier Skeletonize Poses made for ``name``: objects, their data and actions."""
+    for obj in [o for o in bpy.data.objects if o.get(SEQUENCE) == name]:
+        _remove(obj)
+
+
+def _remove(obj: bpy.types.Object) -> None:
+    data = obj.data
+    actions = [obj.animation_data.action] if obj.animation_data and obj.animation_data.action else []
+    keys = data.shape_keys if isinstance(data, bpy.types.Mesh) else None
+    if keys is not None and keys.animation_data and keys.animation_data.action:
+        actions.append(keys.animation_data.action)
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if isinstance(data, bpy.types.Mesh) and data.users == 0:
+        bpy.data.meshes.remove(data)
+    elif isinstance(data, bpy.types.Armature) and data.users == 0:
+        bpy.data.armatures.remove(data)
+    for action in actions:
+        if action.users == 0:
+            bpy.data.actions.remove(action)
+
+
+def _key_pose_values(key: bpy.types.Key, frames: list[int]) -> None:
+    """Key pose ``p``'s shape key at 1 on its frame and 0 on its neighbours' (so exactly one
+    pose shows on each pose frame, and the frames between blend the two)."""
+    blocks = list(key.key_blocks)[1:]
+    for p, kb in enumerate(blocks):
+        for q in (p - 1, p, p + 1):
+            if 0 <= q < len(frames):
+                kb.value = 1.0 if q == p else 0.0
+                kb.keyframe_insert("value", frame=frames[q])
+
+
+def skeleton_with_shape_keys(
+    poses: Poses, seq: SkeletalSequence, scene: bpy.types.Scene, props: dict[str, Any]
+) -> bpy.types.Object:
+    """``<name>_skeleton`` in the reference pose (its ``radius``), a shape key per pose at
+    ``seq.centers[p]``, keyed over ``poses.frames``."""
+    obj = skeleton_object(poses.name, seq.pose(seq.reference), scene, props)
+    obj.shape_key_add(name="Rest", from_mix=False)  # the reference pose; then a key per pose
+    for p, label in enumerate(poses.labels):
+        kb = obj.shape_key_add(name=label, from_mix=False)
+        kb.slider_max = 1.0
+        kb.data.foreach_set("co", seq.centers[p].astype(np.float32).ravel())
+    key = mesh_data(obj).shape_keys
+    if key is not None:  # just made
+        _key_pose_values(key, poses.frames)
+    return obj
+
+
+def _rigged_copy(poses: Poses, rest: np.ndarray, coll: bpy.types.Collection) -> bpy.types.Object:
+    """``<name>_rigged``: the reference mesh (a copy of its data, without shape keys or
+    modifiers; rebuilt from the triangles where modifiers changed its vertices) at ``rest``."""
+    source = mesh_data(poses.rest)
+    if len(source.vertices) == len(rest):
+        mesh = source.copy()
+        mesh.name = f"{poses.name}_rigged"
+    else:
+        mesh = new_mesh(f"{poses.name}_rigged", rest, faces=poses.triangles)
+    obj = bpy.data.objects.new(f"{poses.name}_rigged", mesh)
+    coll.objects.link(obj)
+    if mesh.shape_keys is not None:
+        obj.shape_key_clear()
+    mesh.vertices.foreach_set("co", rest.astype(np.float32).ravel())
+    mesh.update()
+    return obj
+
+
+def _armature(name: str, rig: SequenceRig, coll: bpy.types.Collection) -> bpy.types.Object:
+    """An armature with the rig's bones at rest, parented as in the rig and never connected (a
+    child's rigid transform moves its head apart from its parent's tail)."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    coll.objects.link(obj)
+    view_layer = view_layer_of(bpy.context)
+    previous = view_layer.objects.active
+    view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        edit = []
+        for i, bone_name in enumerate(rig.names):
+            eb = arm.edit_bones.new(bone_name)
+            eb.head, eb.tail = Vector(rig.heads[i]), Vector(rig.tails[i])
+            edit.append(eb)
+        for i, p in enumerate(rig.parents.tolist()):
+            if p >= 0:
+                edit[i].parent = edit[p]
+                edit[i].use_connect = False
+        names = [eb.name for eb in edit]  # as Blender named them
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+        view_layer.objects.active = previous
+    obj["p2s_bones"] = names
+    return obj
+
+
+def _key_bones(armature: bpy.types.Object, rig: SequenceRig, frames: list[int]) -> None:
+    """One location and rotation keyframe per bone and pose: bone ``b``'s pose matrix in pose
+    ``p`` is ``transforms[p, b]`` times its rest matrix, written as Blender's local basis
+    (rest^-1 parent_transform^-1 transform rest)."""
+    names = list(armature["p2s_bones"])
+    data = armature.data
+    if not isinstance(data, bpy.types.Armature):
+        raise InputError(f"'{armature.name}' is not an armature")
+    rest = np.array([np.array(data.bones[n].matrix_local) for n in names])  # (B, 4, 4)
+    t = rig.transforms
+    parent_t = np.where((rig.parents < 0)[None, :, None, None], np.eye(4), t[:, np.maximum(rig.parents, 0)])
+    basis = np.linalg.inv(rest)[None] @ np.linalg.inv(parent_t) @ t @ rest[None]  # (P, B, 4, 4)
+    pose = armature.pose
+    if pose is None:
+        raise InputError(f"'{armature.name}' has no pose")
+    previous: list[Quaternion | None] = [None] * len(names)
+    for p, frame in enumerate(frames):
+        for b, name in enumerate(names):
+            pb = pose.bones[name]
+            pb.rotation_mode = "QUATERNION"
+            loc, rot, _ = Matrix(basis[p, b].tolist()).decompose()
+            prev = previous[b]
+            if prev is not None:
+                rot.make_compatible(prev)  # no flip between frames
+            previous[b] = rot
+            pb.location, pb.rotation_quaternion = loc, rot
+            pb.keyframe_insert("location", frame=frame, group=name)
+            pb.keyframe_insert("rotation_quaternion", frame=frame, group=name)
+
+
+def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
+    """One vertex group per bone with the rig's weights as they are (not quantized)."""
+    for b, name in enumerate(names):
+        group = obj.vertex_groups.new(name=name)
+        col = weights[:, b]
+        for i in np.flatnonzero(col > 0).tolist():
+            group.add([i], float(col[i]), "REPLACE")
+
+
+def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequence) -> list[bpy.types.Object]:
+    """The skeleton (and with a rig the armature and the rigged copy) of a computed sequence,
+    replacing the previous run's for ``poses.name``. Nothing is left behind on failure."""
+    remove_previous(poses.name)
+    scene = scene_of(context)
+    props = {"p2s_source": poses.name, SEQUENCE: poses.name, "p2s_poses": poses.labels}
+    made: list[bpy.types.Object] = []
+    try:
+        skel = skeleton_with_shape_keys(poses, seq, scene, props)
+        made.append(skel)
+        skel["p2s_reference"] = seq.reference
+        if seq.rig is not None:
+            coll = collection(COLLECTION, scene)
+            armature = _armature(f"{poses.name}_rig", seq.rig, coll)
+            made.append(armature)
+            target = _rigged_copy(poses, poses.vertices[seq.reference], coll)
+            made.append(target)
+            for obj in (armature, target):
+                for k, v in props.items():
+                    obj[k] = v
+            names = list(armature["p2s_bones"])
+            _write_weights(target, names, seq.rig.weights)
+            mod = target.modifiers.new("Armature", "ARMATURE")
+            if isinstance(mod, bpy.types.ArmatureModifier):
+                mod.object = armature
+            _key_bones(armature, seq.rig, poses.frames)
+        scene.frame_set(scene.frame_current)
+    except Exception:
+        for obj in reversed(made):
+            _remove(obj)
+        raise
+    return made
+
+
+def skeletonize_poses(context: bpy.types.Context, poses: Poses, options: Any, settings: Any) -> SkeletalSequence:
+    """``core.sequence.skeletonize_sequence`` on the collected poses with the operator's
+    settings (``options``) and the panel's Skeletonize settings (``settings``).
+
+    Raises:
+        InputError: bad poses or settings; DependencyError: the engine cannot be imported;
+        WeightsError: the model cannot be read.
+    """
+    seq_options = properties.sequence_options(options, poses.reference)
+    skel_options = properties.core_options(settings)
+    wait_for_preload()
+    try:
+        import trimesh
+
+        from ..core.rig import RigOptions
+        from ..core.sequence import skeletonize_sequence
+    except ImportError as e:
+        raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
+    meshes = [trimesh.Trimesh(v, poses.triangles, process=False) for v in poses.vertices]
+    return skeletonize_sequence(meshes, seq_options, skel_options, RigOptions())
+
+
+class P2S_OT_skeletonize_poses(bpy.types.Operator):
+    """One skeleton across poses (several meshes, one mesh's shape keys or its cache over the frames): a shape key per pose, and with Armature a rig keyed per pose"""  # noqa: E501 (Blender's tooltip)
+
+    bl_idname = "point2skeleton.skeletonize_poses"
+    bl_label = "Skeletonize Poses"
+    bl_options = {"REGISTER", "UNDO"}
+    # __annotations__: properties.sequence_annotations(), set by register()
+
+    if TYPE_CHECKING:  # the settings are generated, so the type checker cannot know their names
+
+        def __getattr__(self, name: str) -> Any: ...
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        if context.mode != "OBJECT":
+            return refuse(cls, "Switch to Object Mode")
+        if not context.selected_objects:
+            return refuse(cls, "Select the pose meshes, or one mesh with shape keys or a mesh cache")
+        return True
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            poses = collect_poses(context, list(context.selected_objects), context.active_object, self.frame_step)
+            seq = skeletonize_poses(context, poses, self, properties.scene_settings(context))
+        except USER_ERRORS as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        made = build_objects(context, poses, seq)
+        for obj in context.selected_objects:
+            obj.select_set(False)
+        for obj in made:
+            obj.select_set(True)
+        view_layer_of(context).objects.active = made[0]
+        rig = f"; {len(seq.rig.names)} bones" if seq.rig is not None else ""
+        self.report({"INFO"}, f"'{made[0].name}': {seq.poses} poses, {seq.centers.shape[1]} spheres{rig}")
+        return {"FINISHED"}
+
+
+def menu_func(self: bpy.types.Menu, context: bpy.types.Context) -> None:
+    """The Object menu's Skeletonize Poses entry."""
+    if self.layout is not None:
+        self.layout.operator(P2S_OT_skeletonize_poses.bl_idname, icon="ARMATURE_DATA")
