@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, properties, run, sequence
+from . import operators, panel, parts, properties, run, sequence
 
 CLASSES = (
     properties.P2S_SceneSettings,
@@ -14,6 +14,7 @@ CLASSES = (
     operators.P2S_OT_skeletonize,
     operators.P2S_OT_armature,
     operators.P2S_OT_skin_modifier,
+    parts.P2S_OT_segment_parts,
     sequence.P2S_OT_skeletonize_poses,
     panel.P2S_PT_skeleton,
 )
@@ -26,6 +27,7 @@ def register(package: str) -> None:
     properties.P2S_SceneSettings.__annotations__ = dict(annotations)
     operators.P2S_OT_skeletonize.__annotations__ = dict(annotations)
     operators.P2S_OT_armature.__annotations__ = properties.rig_annotations()
+    parts.P2S_OT_segment_parts.__annotations__ = properties.parts_annotations()
     sequence.P2S_OT_skeletonize_poses.__annotations__ = properties.sequence_annotations()
     for cls in CLASSES:
         bpy.utils.register_class(cls)
@@ -34,6 +36,7 @@ def register(package: str) -> None:
         type=properties.P2S_SceneSettings
     )
     bpy.types.VIEW3D_MT_object.append(operators.menu_func)
+    bpy.types.VIEW3D_MT_object.append(parts.menu_func)
     bpy.types.VIEW3D_MT_object.append(sequence.menu_func)
     prefs = properties.preferences(bpy.context, package)
     if run.preload_wanted(prefs is None or prefs.preload):  # a thread: registration does not wait for it
@@ -42,6 +45,7 @@ def register(package: str) -> None:
 
 def unregister() -> None:
     bpy.types.VIEW3D_MT_object.remove(sequence.menu_func)
+    bpy.types.VIEW3D_MT_object.remove(parts.menu_func)
     bpy.types.VIEW3D_MT_object.remove(operators.menu_func)
     del bpy.types.Scene.point2skeleton  # pyright: ignore[reportAttributeAccessIssue]
     for cls in reversed(CLASSES):

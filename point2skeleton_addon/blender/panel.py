@@ -74,6 +74,9 @@ class P2S_PT_skeleton(bpy.types.Panel):
         col.label(text="Rig")
         col.operator(P2S_OT_armature.bl_idname, icon="ARMATURE_DATA")
         col.operator(P2S_OT_skin_modifier.bl_idname, icon="MOD_SKIN")
+        col = layout.column(align=True)
+        col.label(text="Parts")
+        col.operator("point2skeleton.segment_parts", icon="FACE_MAPS")
         if not P2S_OT_skeletonize.poll(context):
             layout.label(text="Select a mesh or point cloud object", icon="INFO")
         hint = _dense_hint(context, s.surface_points)

@@ -14,6 +14,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..core.options import MODEL, Options, Setting, SkeletonizeOptions, settings
+from ..core.parts.options import SegmentOptions
 from ..core.rig.options import RigOptions
 from ..core.sequence.options import SequenceOptions
 from .context import preferences_of, scene_of
@@ -108,6 +109,24 @@ def sequence_options(owner: Any, reference: int | None = None) -> SequenceOption
     if values["reference"] < 0 and reference is not None:
         values["reference"] = reference
     return SequenceOptions(**values)
+
+
+PARTS_BLENDER_SETTINGS: dict[str, Any] = {
+    "materials": BoolProperty(
+        name="Materials", default=False, description="Also give each part a material of its own colour"
+    ),
+}
+
+
+def parts_annotations() -> dict[str, Any]:
+    """Every ``SegmentOptions`` setting as a Blender property of Segment Parts, with its
+    Blender-only settings (one material per part)."""
+    return {f.name: _property(f, s) for f, s in SegmentOptions.settings()} | PARTS_BLENDER_SETTINGS
+
+
+def parts_options(owner: Any) -> SegmentOptions:
+    """The ``SegmentOptions`` of the Segment Parts operator (``InputError`` for a bad value)."""
+    return SegmentOptions(**_values(SegmentOptions, owner))
 
 
 def _values(options: type[Options], owner: Any) -> dict[str, Any]:

@@ -36,7 +36,7 @@ class SegmentOptions(Options):
         group="parts",
     )
     crease_angle: float = setting(
-        50.0,
+        40.0,
         "Crease Angle",
         "A sheet of the skeleton is also cut where neighbouring triangles bend by more than this many degrees "
         "(a chair's seat and back); 180: sheets are cut only at junctions",
