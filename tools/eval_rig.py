@@ -2,6 +2,11 @@
 extension's own operator in bpy, as a user would run it.
 
     .venv/bin/python -m tools.eval_rig [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
+    .venv/bin/python -m tools.eval_rig --real [--write-docs]
+
+With ``--real``, the real characters of ``../shared/data/characters`` (alligator, beast, crane
+frame 0, wolf pose 0) are rigged by ``core.rig.build_rig``: the top-6 reach with the up and
+facing found from the shape, beside the rig built as imported (up +Z, facing -Y taken as given).
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -17,7 +22,9 @@ Per character:
 from __future__ import annotations
 
 import argparse
+import json
 import re
+from pathlib import Path
 
 import bpy
 import networkx as nx
@@ -69,10 +76,12 @@ def _evaluated(obj) -> np.ndarray:
 
 
 def _chains(arm) -> dict[str, list]:
+    """Each chain's bones, by their roles (generic names: ``arm.L``, ``arm.L.001``), in order."""
+    role = {v: k for k, v in json.loads(arm["p2s_roles"]).items()}
     out: dict[str, list] = {}
     for b in arm.data.bones:
-        out.setdefault(re.sub(r"\.\d{3}$", "", b.name), []).append(b)
-    return {k: sorted(v, key=lambda b: b.name) for k, v in out.items()}
+        out.setdefault(re.sub(r"\.\d{3}$", "", role[b.name]), []).append(b)
+    return {k: sorted(v, key=lambda b: role[b.name]) for k, v in out.items()}
 
 
 def evaluate(name: str, faces: int, skinning: str) -> dict:
@@ -139,13 +148,66 @@ def evaluate(name: str, faces: int, skinning: str) -> dict:
     }
 
 
+REAL = ("alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj")
+
+
+def evaluate_real(path: Path) -> dict:
+    """The top-6 reach of the rig of one real character, found and as imported, with the frame found."""
+    import trimesh
+
+    from point2skeleton_addon.core.rig import RigOptions, build_rig
+    from point2skeleton_addon.core.rig.frame import axis_name
+
+    mesh = trimesh.load_mesh(path, process=False)
+    diag = float(np.linalg.norm(mesh.extents))
+    tips = geodesic_extremities(mesh)
+    out = {"name": path.stem if path.parent.name == "characters" else f"{path.parent.name}/{path.stem}"}
+    for key, options in (("found", RigOptions()), ("imported", RigOptions(up="+Z", forward="-Y"))):
+        rig = build_rig(mesh.vertices, mesh.faces, options)
+        last = [np.flatnonzero(rig.bones.chains == c)[-1] for c in range(len(rig.chain_names))]
+        ends = rig.bones.tails[last]
+        out[key] = int((np.linalg.norm(tips[:, None] - ends[None], axis=-1).min(1) < NEAR * diag).sum())
+        out[f"{key}_chains"] = len(rig.chain_names)
+        if key == "found":
+            out["frame"] = f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
+            out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
+    out["faces"] = len(mesh.faces)
+    return out
+
+
+def main_real(args) -> None:
+    """The table of the real characters (``--real``)."""
+    root = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters"
+    rows = [evaluate_real(root / p) for p in REAL if (root / p).exists()]
+    with docs_page.capture() as out:
+        print(
+            "| character | faces | up and facing found | top-6 reached | chains (sided) | top-6 reached as imported | "
+            "chains as imported |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(
+                f"| {r['name']} | {r['faces']} | {r['frame']} | {r['found']}/6 | {r['found_chains']} ({r['sided']}) | "
+                f"{r['imported']}/6 | {r['imported_chains']} |"
+            )
+        if rows:
+            found = np.mean([r["found"] / 6 for r in rows])
+            imported = np.mean([r["imported"] / 6 for r in rows])
+            print(f"\ntop-6 reached: {100 * found:.0f} % on average ({100 * imported:.0f} % as imported)")
+    docs_page.publish(args, "eval_rig", "real-characters", out.getvalue(), "core.rig.build_rig")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--faces", type=int, default=40_000)
     p.add_argument("--skinning", choices=["AUTO", "SURFACE"], default="AUTO")
     p.add_argument("--only", nargs="*", default=None)
+    p.add_argument("--real", action="store_true", help="the real characters of ../shared/data/characters")
     docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
+    if args.real:
+        main_real(args)
+        return
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blender.register("point2skeleton_addon")
     rows = [evaluate(n, args.faces, args.skinning) for n in (args.only or characters.NAMES)]

@@ -6,6 +6,7 @@ into Blender data.
 
 from __future__ import annotations
 
+import json
 from typing import TYPE_CHECKING
 
 import bpy
@@ -181,12 +182,21 @@ def rig_from_skeleton(
         armature = _armature_object(f"{base}_rig", rig.bones, skeleton.users_collection[0])
         made.append(armature)
         armature["p2s_source"] = base
+        armature["p2s_roles"] = json.dumps(rig.roles)  # each bone's role (its generic name) -> its name
+        armature["p2s_orientation"] = orientation(rig)
         used = skin(context, armature, target, rig, method)
         armature["p2s_skinning"] = used
     except Exception:
         remove_objects(made)
         raise
     return armature, target, used
+
+
+def orientation(rig: Rig) -> str:
+    """The character's up and facing as found (or given): ``"up +Z, facing -Y"``."""
+    from ..core.rig.frame import axis_name
+
+    return f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
 
 
 def skin_modifier_handoff(skeleton: bpy.types.Object) -> bpy.types.Modifier:

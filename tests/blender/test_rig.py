@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import re
 
 import bpy
@@ -25,11 +26,13 @@ def _vertices(obj, evaluated=False):
 
 
 def _chains(armature):
-    """Chain names: bone names without their ``.001`` numbers (``arm.L``, ``spine``)."""
-    return {re.sub(r"\.\d{3}$", "", b.name) for b in armature.data.bones}
+    """Chain names: the bones' roles (their generic names) without their ``.001`` numbers (``arm.L``, ``spine``)."""
+    role = {v: k for k, v in json.loads(armature["p2s_roles"]).items()}
+    return {re.sub(r"\.\d{3}$", "", role[b.name]) for b in armature.data.bones}
 
 
 def _rig(obj, **props):
+    props.setdefault("naming", "GENERIC")
     select(obj)
     assert bpy.ops.point2skeleton.armature(**props) == {"FINISHED"}
     return bpy.data.objects[f"{obj.name}_rig"]
@@ -208,7 +211,9 @@ def test_the_armature_operator_has_every_rig_setting(extension):
         p = props[f.name]
         assert (p.name, p.description) == (s.label, s.doc), f.name
         if p.type == "ENUM":
-            assert p.default == f.default and set(dict(s.choices)) < {i.identifier for i in p.enum_items}
+            assert p.default == f.default and set(dict(s.choices)) <= {i.identifier for i in p.enum_items}
+        elif p.type == "BOOLEAN":
+            assert p.default == f.default, f.name
         else:
             assert p.default == pytest.approx(f.default), f.name
             assert (p.hard_min, p.hard_max) == pytest.approx((s.min, s.max)), f.name
@@ -231,3 +236,16 @@ def test_too_few_bones_or_a_missing_root_vertex_are_cancelled_and_leave_nothing(
     with pytest.raises(RuntimeError, match="Root Vertex 100000"):
         bpy.ops.point2skeleton.armature(root="vertex", root_vertex=100000)
     assert set(bpy.data.objects) == before
+
+
+def test_the_figure_gets_rigify_names_on_its_own_sides(figure):
+    """Rigify names by default, the character's left hand on +X (it faces -Y), the role of each
+    bone and the orientation saved on the armature."""
+    select(figure)
+    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+    arm = bpy.data.objects["figure_rig"]
+    names = {b.name for b in arm.data.bones}
+    assert {"spine", "upper_arm.L", "forearm.R", "hand.L", "thigh.L", "shin.R"} <= names, names
+    assert arm["p2s_orientation"] == "up +Z, facing -Y"
+    assert json.loads(arm["p2s_roles"])["arm.L.002"] == "hand.L"
+    assert (arm.matrix_world @ arm.data.bones["hand.L"].tail_local).x > 0.5

@@ -1,6 +1,7 @@
 """The rig from a surface (core.rig): chains, names, roots, weights, on the procedural characters."""
 
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,132 @@ def test_weights_on_another_limb_are_implausible():
 def test_component_roots_pick_the_largest_sphere_per_part():
     skel = SkeletalMesh(np.eye(4)[:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
     assert sorted(component_roots(skel).tolist()) == [1, 3]
+
+
+ROT_X = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # 90 degrees about X: up +Z becomes -Y
+ROT_Z = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])  # 90 degrees about Z: facing -Y becomes +X
+CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
+
+
+def real(path):
+    if not (CHARACTERS / path).exists():
+        pytest.skip(f"the real characters are not here ({CHARACTERS / path} is absent)")
+    m = trimesh.load_mesh(CHARACTERS / path, process=False)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def test_up_and_forward_are_found_on_the_procedural_characters():
+    for name in characters.NAMES:
+        rig = rigged(name)
+        assert np.allclose(rig.up, [0, 0, 1]) and np.allclose(rig.forward, [0, -1, 0]), name
+
+
+def assert_same_rig_rotated(vertices, faces, rot):
+    base = build_rig(vertices, faces)
+    turned = build_rig(vertices @ rot.T, faces)
+    d = float(np.linalg.norm(np.ptp(vertices, 0)))
+    assert np.allclose(turned.up, rot @ base.up) and np.allclose(turned.forward, rot @ base.forward)
+    assert turned.bones.names == base.bones.names
+    assert np.abs(turned.bones.heads @ rot - base.bones.heads).max() < 1e-6 * d
+    assert np.abs(turned.bones.tails @ rot - base.bones.tails).max() < 1e-6 * d
+
+
+@pytest.mark.parametrize("rot", [ROT_X, ROT_Z], ids=["about-x", "about-z"])
+@pytest.mark.parametrize("name", ["human", "cow"])
+def test_a_character_rigs_the_same_whichever_way_it_was_imported(name, rot):
+    ch = character(name)
+    assert_same_rig_rotated(ch.mesh.vertices, ch.mesh.faces, rot)
+
+
+@pytest.mark.parametrize("rot", [ROT_X, ROT_Z], ids=["about-x", "about-z"])
+def test_the_captured_dancer_rigs_the_same_turned(rot):
+    v, f = real("crane/mesh_0000.obj")
+    assert np.allclose(build_rig(v, f).up, [0, 1, 0])  # captured Y-up
+    assert_same_rig_rotated(v, f, rot)
+
+
+def test_up_and_forward_can_be_given():
+    ch = character("cow")
+    v = ch.mesh.vertices @ ROT_X.T  # up is now -Y, facing -Z
+    given = build_rig(v, ch.mesh.faces, RigOptions(up="-Y", forward="-Z"))
+    assert np.allclose(given.up, [0, -1, 0]) and np.allclose(given.forward, [0, 0, -1])
+    assert np.abs(given.bones.heads @ ROT_X - rigged("cow").bones.heads).max() < 1e-6 * diag(ch)
+    with pytest.raises(InputError, match="up -Y and forward \\+Y must be perpendicular"):
+        RigOptions(up="-Y", forward="+Y")
+
+
+STANDARD = {  # role -> (Mixamo name, Rigify name, the character's limb label its vertices belong to)
+    "hand.L": ("LeftHand", "hand.L", "arm.L"),
+    "hand.R": ("RightHand", "hand.R", "arm.R"),
+    "forearm.L": ("LeftForeArm", "forearm.L", "arm.L"),
+    "forearm.R": ("RightForeArm", "forearm.R", "arm.R"),
+    "thigh.L": ("LeftUpLeg", "thigh.L", "leg.L"),
+    "thigh.R": ("RightUpLeg", "thigh.R", "leg.R"),
+    "foot.L": ("LeftFoot", "foot.L", "leg.L"),
+    "foot.R": ("RightFoot", "foot.R", "leg.R"),
+}
+
+
+@pytest.mark.parametrize("naming", ["MIXAMO", "RIGIFY"])
+def test_the_standing_human_gets_standard_names_on_the_right_parts(naming):
+    ch, rig = character("human"), rigged("human", naming=naming)
+    b, d = rig.bones, diag(ch)
+    col = 0 if naming == "MIXAMO" else 1
+    owner = rig.weights.argmax(1)
+    for names in STANDARD.values():
+        assert names[col] in b.names, (names[col], b.names)
+    for role, names in STANDARD.items():
+        i = b.names.index(names[col])
+        mine = owner == i
+        assert mine.any() and ch.limbs[np.bincount(ch.labels[mine]).argmax()] == names[2], role
+        assert (b.heads[i, 0] > 0) == role.endswith(".L")  # the character's left is +X (it faces -Y)
+    for side in ("L", "R"):
+        hand = b.tails[b.names.index(STANDARD[f"hand.{side}"][col])]
+        foot = b.tails[b.names.index(STANDARD[f"foot.{side}"][col])]
+        assert np.linalg.norm(hand - ch.ends[f"hand.{side}"]) < 0.08 * d
+        assert np.linalg.norm(foot - ch.ends[f"foot.{side}"]) < 0.08 * d
+    hips = b.names.index("Hips" if naming == "MIXAMO" else "spine")
+    assert b.parents[hips] == -1 and 0.6 < b.heads[hips, 2] < 1.0
+    spine = np.flatnonzero(b.chains == 0)
+    head = b.names.index("Head") if naming == "MIXAMO" else spine[-1]
+    assert head == spine[-1] and np.linalg.norm(b.tails[head] - ch.ends["head"]) < 0.05 * d
+    if naming == "MIXAMO":
+        assert b.names[: len(spine)][-2] == "Neck" and b.names[1] == "Spine"
+    assert rig.roles["arm.L.002"] == STANDARD["hand.L"][col] and rig.roles["spine"] == b.names[hips]
+
+
+def test_the_mixamo_prefix():
+    rig = rigged("human", naming="MIXAMO", mixamo_prefix=True)
+    assert all(n.startswith("mixamorig:") for n in rig.bones.names) and "mixamorig:LeftHand" in rig.bones.names
+
+
+def assert_mirrored_pairs_on_opposite_sides(rig, lefts):
+    b = rig.bones
+    left_axis = np.cross(-rig.forward, rig.up)
+    middle = b.heads[b.chains == 0].mean(0) @ left_axis
+    for left in lefts:
+        right = left.replace("Left", "Right").replace(".L", ".R")
+        assert left in b.names and right in b.names, (left, b.names)
+        side_l = b.tails[b.names.index(left)] @ left_axis - middle
+        side_r = b.tails[b.names.index(right)] @ left_axis - middle
+        assert side_l > 0 > side_r, (left, side_l, side_r)
+
+
+def test_a_quadruped_gets_left_and_right_forelegs_and_hind_legs():
+    ch = character("cow")
+    rig = rigged("cow", naming="MIXAMO")
+    assert_mirrored_pairs_on_opposite_sides(rig, ["LeftUpLeg", "LeftFoot", "LeftArm", "LeftHand", "LeftEar"])
+    b = rig.bones
+    fore, hind = b.tails[b.names.index("LeftHand")], b.tails[b.names.index("LeftFoot")]
+    assert np.linalg.norm(fore - ch.ends["leg.fore.L"]) < 0.08 * diag(ch)
+    assert np.linalg.norm(hind - ch.ends["leg.hind.L"]) < 0.08 * diag(ch)
+    rigify = rigged("cow")
+    assert {"front_thigh.L", "front_foot.R", "thigh.L", "foot.R", "tail", "ear.L"} <= set(rigify.bones.names)
+
+
+def test_the_captured_dancer_gets_mirrored_left_and_right_limbs():
+    v, f = real("crane/mesh_0000.obj")
+    rig = build_rig(v, f, RigOptions(naming="MIXAMO"))
+    lefts = [n for n in rig.bones.names if n.startswith("Left")]
+    assert len(lefts) >= 4, rig.bones.names
+    assert_mirrored_pairs_on_opposite_sides(rig, lefts)

@@ -1,6 +1,6 @@
 """Bones along the chains: polylines through the ring centroids, joints that follow them most
-closely (a dynamic programme over the polyline's points), rolls and Blender's mirror-friendly
-names."""
+closely (a dynamic programme over the polyline's points), rolls, and the names of
+``names``."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from ..errors import InputError
 from ..geometry.measure import point_segment_distance
 from .chains import Chain
 from .layout import Bones
+from .names import bone_names
 from .options import RigOptions
 from .reeb import Reeb
 
@@ -126,6 +127,8 @@ def place_bones(reeb: Reeb, chains: list[Chain], diag: float, options: RigOption
     lines = _chain_lines(reeb, chains)
     node_s = [_project(reeb.pos[c.nodes], line) for c, line in zip(chains, lines)]
     cuts = _joint_cuts(reeb, chains, lines, options.min_bone_length * diag, options)
+    prefix = "mixamorig:" if options.mixamo_prefix else ""
+    chain_names = bone_names(chains, [len(k) - 1 for k in cuts], options.naming, prefix)
     heads, tails, radii, parents, names, chain_ids = [], [], [], [], [], []
     joint_s, first_bone = [], {}
     for ci, (c, line, k) in enumerate(zip(chains, lines, cuts)):
@@ -145,7 +148,7 @@ def place_bones(reeb: Reeb, chains: list[Chain], diag: float, options: RigOption
             tails.append(pts[b + 1])
             radii.append((r_joint[b], r_joint[b + 1]))
             parents.append(parent)
-            names.append(_bone_name(c.name, b))
+            names.append(chain_names[ci][b])
             chain_ids.append(ci)
             parent = len(heads) - 1
     heads, tails = np.array(heads), np.array(tails)
@@ -203,8 +206,3 @@ def _joint_cuts(
             f"max_bones={options.max_bones}"
         )
     return cuts
-
-
-def _bone_name(chain: str, i: int) -> str:
-    """``spine``, ``spine.001``; ``leg.L``, ``leg.L.001`` (Blender's mirror-friendly names)."""
-    return chain if i == 0 else f"{chain}.{i:03d}"

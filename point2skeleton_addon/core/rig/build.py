@@ -14,7 +14,9 @@ import numpy as np
 from ..errors import InputError
 from .bones import place_bones
 from .chains import find_chains
+from .frame import Frame, character_frame
 from .layout import Rig
+from .names import bone_names
 from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
@@ -22,13 +24,19 @@ from .weights import surface_weights
 
 
 def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = RigOptions()) -> Rig:
-    """The rig of a surface mesh (vertices ``(V, 3)``, triangles ``(F, 3)``; +Z up, facing -Y
-    for quadrupeds' hind legs): bones and surface weights for every vertex.
+    """The rig of a surface mesh (vertices ``(V, 3)``, triangles ``(F, 3)``, any orientation):
+    bones and surface weights for every vertex, in the mesh's coordinates.
+
+    The character's up and facing (``options.up``, ``options.forward``, found from the shape
+    when ``"auto"``; ``core.rig.frame``) give the canonical frame (up +Z, facing -Y) the rig is
+    built in, so that it is the same whichever way the mesh was imported; ``Rig.up`` and
+    ``Rig.forward`` say them.
 
     Raises:
         InputError: the mesh is empty, flat to a point, has no triangles, NaN or infinite
-            coordinates or triangles that index missing vertices; or its limbs need more bones
-            than ``options.max_bones``.
+            coordinates or triangles that index missing vertices; ``options.up`` and
+            ``options.forward`` are not perpendicular; or its limbs need more bones than
+            ``options.max_bones``.
     """
     v0 = np.asarray(vertices, dtype=np.float64)
     f0 = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -43,11 +51,34 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     diag = float(np.linalg.norm(v0.max(0) - v0.min(0)))
     if diag <= 0:
         raise InputError("the mesh has zero size")
+    frame = character_frame(v0, f0, options.up, options.forward)
+    root = options.root
+    if not isinstance(root, str):
+        root = tuple(frame.canonical(np.asarray(root, dtype=np.float64)[None])[0].tolist())
+    rig = _canonical_rig(frame.canonical(v0), f0, diag, options, root)
+    return _mapped_back(rig, frame)
+
+
+def _mapped_back(rig: Rig, frame: Frame) -> Rig:
+    """``rig`` (built in ``frame``'s canonical frame) in the mesh's coordinates."""
+    b = rig.bones
+    b.heads, b.tails = frame.points_back(b.heads), frame.points_back(b.tails)
+    b.ups = frame.directions_back(b.ups)
+    rig.extremities = frame.points_back(rig.extremities.reshape(-1, 3))
+    rig.up, rig.forward = frame.up.copy(), frame.forward.copy()
+    return rig
+
+
+def _canonical_rig(
+    v0: np.ndarray, f0: np.ndarray, diag: float, options: RigOptions, root: str | tuple[float, float, float]
+) -> Rig:
+    """The rig of a checked mesh already in the canonical frame (up +Z, facing -Y, its mirror
+    plane x = 0); ``root``: ``options.root`` in that frame."""
     # Overlapping closed parts (a figure joined from separate capsules) are rigged as their
     # union, whose weights go to each vertex from the nearest union vertex.
     union = union_of_parts(v0, f0)
     if union is not None:
-        rig = build_rig(union[0], union[1], options)
+        rig = _canonical_rig(union[0], union[1], diag, options, root)
         near = nearest_targets(v0, union[0], diag / CELLS)
         rig.weights, rig.vertex_chain = rig.weights[near], rig.vertex_chain[near]
         return rig
@@ -70,11 +101,13 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
         adj = {belt: []}
     # Bulk (about the volume): each vertex counts with the ring radius of its node.
     mass = np.bincount(vown, reeb.radius[vown], minlength=len(reeb.f))
-    chains = find_chains(reeb, adj, belt, v, vown, mass, diag, options.root)
+    chains = find_chains(reeb, adj, belt, v, vown, mass, diag, root)
     bones, node_s = place_bones(reeb, chains, diag, options)
     weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf)
     if v is not v0:
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]
+    counts = np.bincount(bones.chains, minlength=len(chains)).tolist()
+    generic = [n for names in bone_names(chains, counts, "GENERIC") for n in names]
     parents = np.array([c.parent for c in chains])
     parent_bone = np.array([bones.parents[np.flatnonzero(bones.chains == i)[0]] for i in range(len(chains))])
     return Rig(
@@ -86,4 +119,5 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
         parents,
         parent_bone,
         np.array([c.tip for c in chains]),
+        roles=dict(zip(generic, bones.names)),
     )

@@ -32,8 +32,10 @@ class Rig:
     """The bones, the skin weights ``(V, B)`` float32 of the mesh's vertices (rows sum to 1),
     each vertex's chain ``(V,)`` int, each chain's name (``"spine"``, ``"arm.L"``, ...), role
     (``"spine" "leg" "arm" "tail" "ear" "limb"``), parent chain ``(C,)`` (-1 for the spine),
-    the bone of the parent chain it hangs from ``(C,)`` (-1 for the spine) and its
-    extremity ``(C, 3)``."""
+    the bone of the parent chain it hangs from ``(C,)`` (-1 for the spine), its extremity
+    ``(C, 3)``, and the character's up and facing ``(3,)`` unit vectors (the rig's canonical
+    frame: up +Z, facing -Y, in the mesh's coordinates); ``roles`` maps each bone's generic
+    name (its role: ``spine.001``, ``arm.L.002``, ``leg2.R``) to its name."""
 
     bones: Bones
     weights: np.ndarray
@@ -43,6 +45,9 @@ class Rig:
     chain_parents: np.ndarray
     chain_parent_bone: np.ndarray
     extremities: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    forward: np.ndarray = field(default_factory=lambda: np.array([0.0, -1.0, 0.0]))
+    roles: dict[str, str] = field(default_factory=dict)
 
     def allowed(self) -> np.ndarray:
         """``(V, B)`` bool: the bones a vertex may follow: its chain's and, for a limb, the

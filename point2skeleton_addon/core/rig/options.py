@@ -10,7 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from ..errors import InputError
 from ..options import Options, setting
+
+AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")  # the axes Up and Forward may name
 
 
 @dataclass(frozen=True)
@@ -71,3 +74,42 @@ class RigOptions(Options):
         point=True,
         group="rig",
     )
+    up: str = setting(
+        "auto",
+        "Up",
+        "The character's up axis: found from the shape (where its feet touch a common plane), or given",
+        choices=(("auto", "Found from the shape: the side where the feet touch a common plane is down"),)
+        + tuple((a, f"The character's up is {a}") for a in AXES),
+        group="rig",
+    )
+    forward: str = setting(
+        "auto",
+        "Forward",
+        "The way the character faces: found from the shape (where the toes point, else where the head is), or given",
+        choices=(("auto", "Found from the shape: where the toes point, else the heavier end of the body"),)
+        + tuple((a, f"The character faces {a}") for a in AXES),
+        group="rig",
+    )
+    naming: str = setting(
+        "RIGIFY",
+        "Naming",
+        "The bones' names: Rigify's metarig names, Mixamo's, or generic chain names",
+        choices=(
+            ("RIGIFY", "Rigify's metarig names: spine, spine.001, upper_arm.L, forearm.L, hand.L, thigh.L, shin.L ..."),
+            ("MIXAMO", "Mixamo's names: Hips, Spine, Neck, Head, LeftArm, LeftForeArm, LeftHand, LeftUpLeg ..."),
+            ("GENERIC", "Chain names: spine, spine.001, arm.L, arm.L.001, leg.L, leg2.L, tail, ear.L ..."),
+        ),
+        group="rig",
+    )
+    mixamo_prefix: bool = setting(
+        False,
+        "Mixamo Prefix",
+        "Mixamo names start with 'mixamorig:' (as Mixamo's own downloads do)",
+        off="Mixamo names without the 'mixamorig:' prefix",
+        group="rig",
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.up != "auto" and self.forward != "auto" and self.up[1] == self.forward[1]:
+            raise InputError(f"up {self.up} and forward {self.forward} must be perpendicular axes")

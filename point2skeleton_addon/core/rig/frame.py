@@ -1,0 +1,206 @@
+"""The character's own frame: which way is up and which way it faces, found from the shape.
+
+The rig is built in a canonical frame (up +Z, facing -Y: Blender's front view, the character's
+left on +X) and mapped back, so that a character rigs the same whichever way it was imported:
+
+- the left-right axis is the normal of the best mirror plane (of the three axes, the one whose
+  reflection carries the surface closest onto itself);
+- down is the side, of the four left, where the most geodesic extremities (feet) touch a common
+  plane, more of the surface lying on it breaking ties (flat soles, not the tips of the toes);
+- forward is where the soles reach past the ankles (toes ahead), else where the upper body's
+  bulk leans (a head and neck ahead of a thin tail).
+
+Near ties keep the axes as imported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+from ..errors import InputError
+from .options import AXES
+
+SAMPLES = 4000  # the surface is compared with its mirror image on at most this many vertices
+EXTREMITIES = 8  # geodesic extremities sought for the feet
+TOUCH = 0.08  # an extremity this fraction of the extent above the lowest point touches the ground
+SOLE = 0.02  # the surface this fraction of the extent above the lowest point lies on the ground
+MIRROR_TIE = 0.003  # mirror errors (fractions of the diagonal) closer than this are a tie
+ANKLE = (0.1, 0.2)  # the ankle: the surface this band of heights (fractions of the height) above a foot
+CENTERED = 0.01  # a mirror plane this fraction of the diagonal from the origin is taken to be the origin's
+FLAT = 0.01  # an axis along which the shape spans less than this fraction of the diagonal is not left-right
+LEAN_TIE = 0.01  # feet or bulk leaning less than this fraction of the diagonal say nothing
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The character's frame in the mesh's coordinates: ``rotation`` ``(3, 3)`` whose rows are
+    its left, back and up unit vectors, and ``center`` ``(3,)`` a point of its mirror plane.
+    ``canonical(p) = (p - center) @ rotation.T``; units are the mesh's."""
+
+    rotation: np.ndarray
+    center: np.ndarray
+
+    @property
+    def up(self) -> np.ndarray:
+        """``(3,)`` the character's up, a unit vector in the mesh's coordinates."""
+        return self.rotation[2]
+
+    @property
+    def forward(self) -> np.ndarray:
+        """``(3,)`` the way the character faces, a unit vector in the mesh's coordinates."""
+        return -self.rotation[1]
+
+    def canonical(self, points: np.ndarray) -> np.ndarray:
+        """Points ``(N, 3)`` of the mesh in the canonical frame (up +Z, facing -Y)."""
+        return (np.asarray(points, dtype=np.float64) - self.center) @ self.rotation.T
+
+    def directions_back(self, vectors: np.ndarray) -> np.ndarray:
+        """Directions ``(N, 3)`` of the canonical frame in the mesh's coordinates."""
+        return np.asarray(vectors, dtype=np.float64) @ self.rotation
+
+    def points_back(self, points: np.ndarray) -> np.ndarray:
+        """Points ``(N, 3)`` of the canonical frame in the mesh's coordinates."""
+        return self.directions_back(points) + self.center
+
+
+def axis_vector(name: str) -> np.ndarray:
+    """``(3,)`` the unit vector of ``"+X"`` ... ``"-Z"``; ``InputError`` for another name."""
+    if name not in AXES:
+        raise InputError(f"an axis must be one of {', '.join(AXES)}, got {name!r}")
+    out = np.zeros(3)
+    out["XYZ".index(name[1])] = 1.0 if name[0] == "+" else -1.0
+    return out
+
+
+def axis_name(vector: np.ndarray) -> str:
+    """The name (``"+X"`` ... ``"-Z"``) of the axis nearest ``vector`` ``(3,)``."""
+    k = int(np.abs(vector).argmax())
+    return ("+" if vector[k] >= 0 else "-") + "XYZ"[k]
+
+
+def character_frame(vertices: np.ndarray, faces: np.ndarray, up: str = "auto", forward: str = "auto") -> Frame:
+    """The frame of the character of mesh ``vertices`` ``(V, 3)``, ``faces`` ``(F, 3)``:
+    ``up`` and ``forward`` are ``"auto"`` (found from the shape) or an axis (``"+X"`` ...).
+
+    Raises:
+        InputError: ``up`` and ``forward`` are the same axis or opposite ones.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    lo, hi = v.min(0), v.max(0)
+    diag = float(np.linalg.norm(hi - lo)) or 1.0
+    center = np.zeros(3)
+    if up != "auto" and forward != "auto":
+        u, fw = axis_vector(up), axis_vector(forward)
+        if abs(float(u @ fw)) > 0.5:
+            raise InputError(f"up {up} and forward {forward} must be perpendicular axes")
+    else:
+        u, fw = _found(v, np.asarray(faces, dtype=np.int64), diag, up, forward)
+    back = -fw
+    left = np.cross(back, u)
+    rotation = np.array([left, back, u])
+    k = int(np.abs(left).argmax())
+    mid = 0.5 * (lo[k] + hi[k])  # the mirror plane through the middle of the left-right extent,
+    center[k] = mid if abs(mid) > CENTERED * diag else 0.0  # or the origin's, as it was modelled
+    return Frame(rotation, center)
+
+
+def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> tuple[np.ndarray, np.ndarray]:
+    """Up and forward ``(3,)`` each, found where ``"auto"``, the other kept where given."""
+    given_up = None if up == "auto" else axis_vector(up)
+    given_fw = None if forward == "auto" else axis_vector(forward)
+    tips = geodesic_extremities(v, f, EXTREMITIES)
+    if given_up is not None:
+        lr_candidates = [k for k in range(3) if abs(given_up[k]) < 0.5]
+    elif given_fw is not None:
+        lr_candidates = [k for k in range(3) if abs(given_fw[k]) < 0.5]
+    else:
+        lr_candidates = [0, 1, 2]
+    thick = [k for k in lr_candidates if np.ptp(v[:, k]) > FLAT * diag]  # a flat shape's normal is its up
+    lr = _mirror_axis(v, diag, thick or lr_candidates)
+    if given_up is None:
+        rest = [k for k in range(3) if k != lr and (given_fw is None or abs(given_fw[k]) < 0.5)]
+        u = _down(v, tips, rest) * -1.0
+    else:
+        u = given_up
+    if given_fw is None:
+        k = next(k for k in range(3) if k != lr and abs(u[k]) < 0.5)
+        fw = np.zeros(3)
+        fw[k] = _facing(v, u, k, diag)
+    else:
+        fw = given_fw
+    return u, fw
+
+
+def geodesic_extremities(v: np.ndarray, f: np.ndarray, count: int) -> np.ndarray:
+    """``(count, 3)`` (fewer for a small mesh): farthest-point samples of the distance along the
+    mesh's edges, from the vertex nearest the centroid."""
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    w = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1) + 1e-12
+    g = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(v), len(v))).tocsr()
+    start = int(np.linalg.norm(v - v.mean(0), axis=1).argmin())
+    nearest = dijkstra(g, directed=False, indices=start)
+    picks = []
+    for _ in range(min(count, len(v))):
+        k = int(np.argmax(np.where(np.isfinite(nearest), nearest, -1.0)))
+        picks.append(k)
+        nearest = np.minimum(nearest, dijkstra(g, directed=False, indices=k))
+    return v[picks]
+
+
+def _mirror_axis(v: np.ndarray, diag: float, candidates: list[int]) -> int:
+    """Of ``candidates`` (axis indices), the normal of the best mirror plane (through the middle
+    of the extent); X, then Y, on a near tie."""
+    pts = v[:: max(1, len(v) // SAMPLES)]
+    tree = cKDTree(pts)
+    mid = 0.5 * (v.min(0) + v.max(0))
+    errors = []
+    for k in candidates:
+        m = pts.copy()
+        m[:, k] = 2 * mid[k] - m[:, k]
+        errors.append(float(tree.query(m)[0].mean()) / diag)
+    best = min(errors)
+    return next(k for k, e in zip(candidates, errors) if e <= best + MIRROR_TIE)
+
+
+def _down(v: np.ndarray, tips: np.ndarray, axes: list[int]) -> np.ndarray:
+    """``(3,)`` down among the signed ``axes``: the most extremities touching the lowest plane,
+    then the most surface on it; -Z, then the first candidate, on a tie."""
+    best, best_score = None, None
+    order = sorted(((k, s) for k in axes for s in (-1.0, 1.0)), key=lambda ks: (ks[0] != 2, ks[1] != -1.0))
+    for k, s in order:
+        h = s * v[:, k]  # depth below, the ground at its most
+        ground, extent = float(h.max()), float(np.ptp(h)) or 1.0
+        touching = int((ground - s * tips[:, k] < TOUCH * extent).sum())
+        touching = touching if touching >= 2 else 0  # one extremity on a plane is no stance
+        sole = float((ground - h < SOLE * extent).mean())
+        score = (touching, round(sole, 3))
+        if best_score is None or score > best_score:
+            best, best_score = (k, s), score
+    assert best is not None
+    out = np.zeros(3)
+    out[best[0]] = best[1]
+    return out
+
+
+def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float) -> float:
+    """The sign (+1 or -1) of axis ``k`` that the character faces: where its soles reach past
+    its ankles (toes ahead), else where its upper bulk leans; -1 for Y (+1 for another axis)
+    when neither says."""
+    h = v @ up
+    h = h - h.min()
+    height = float(h.max()) or 1.0
+    sole = h < SOLE * height
+    ankle = (h > ANKLE[0] * height) & (h < ANKLE[1] * height)
+    lean = float(v[sole, k].mean() - v[ankle, k].mean()) if sole.any() and ankle.any() else 0.0
+    if abs(lean) < LEAN_TIE * diag:
+        upper = h > 0.5 * height
+        mid = 0.5 * (v[:, k].min() + v[:, k].max())
+        lean = float(v[upper, k].mean() - mid) if upper.any() else 0.0
+    if abs(lean) < LEAN_TIE * diag:
+        return -1.0 if k == 1 else 1.0
+    return 1.0 if lean > 0 else -1.0
