@@ -192,7 +192,9 @@ class P2S_OT_armature(bpy.types.Operator):
             self.report({"ERROR"}, f"'{name}': {e}")
             return {"CANCELLED"}
         bones = armature.data.bones if isinstance(armature.data, bpy.types.Armature) else ()
-        self.report({"INFO"}, f"{len(bones)} bones; '{target.name}' skinned with {used} weights")
+        orientation = armature.get("p2s_orientation")
+        found = f" ({orientation})" if orientation else ""
+        self.report({"INFO"}, f"{len(bones)} bones{found}; '{target.name}' skinned with {used} weights")
         return {"FINISHED"}
 
 
