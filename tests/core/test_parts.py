@@ -1,0 +1,91 @@
+"""Structural decomposition (``core.parts.segment``) on part-labelled unions of primitives, as
+meshes and as bare clouds: the Rand Index error against the primitives, the parts' kinds, every
+point labelled, labels stable under the seed, and bad input refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from point2skeleton_addon.core.engine import skeletonize
+from point2skeleton_addon.core.errors import InputError
+from point2skeleton_addon.core.options import SkeletonizeOptions
+from point2skeleton_addon.core.parts import SegmentOptions, segment
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
+
+# measured (tools/evaluate_parts.py): table 0.000 mesh / 0.052 cloud, tree 0.001 / 0.064
+MESH_BOUND = 0.04
+CLOUD_BOUND = 0.12
+
+
+@pytest.mark.parametrize("name", ["table", "tree"])
+def test_union_mesh_parts_match_its_primitives(name):
+    mesh, truth = labelled_union(name)
+    parts = segment(mesh)
+    assert parts.face_labels is not None and parts.vertex_labels is not None
+    assert len(parts.face_labels) == len(mesh.faces) and len(parts.vertex_labels) == len(mesh.vertices)
+    assert rand_error(truth, parts.face_labels, mesh.area_faces) <= MESH_BOUND
+    assert abs(len(np.unique(parts.face_labels)) - (truth.max() + 1)) <= 1
+
+
+@pytest.mark.parametrize("name", ["table", "tree"])
+def test_union_cloud_parts_match_its_primitives(name):
+    points, truth = labelled_cloud(name)
+    parts = segment(points)
+    assert parts.point_labels is not None
+    assert rand_error(truth, parts.point_labels) <= CLOUD_BOUND
+
+
+def test_plate_with_a_leg_is_one_sheet_and_one_curve():
+    plate = trimesh.creation.box(extents=(1.6, 1.6, 0.06))
+    leg = trimesh.creation.cylinder(radius=0.05, height=1.2, sections=24)
+    leg.apply_translation((0, 0, -0.6))
+    mesh = trimesh.boolean.union([plate, leg], engine="manifold")
+    parts = segment(mesh)
+    assert sorted(parts.kinds) == ["curve", "sheet"]
+    assert parts.face_labels is not None
+    low = mesh.triangles_center[:, 2] < -0.2
+    curve = parts.kinds.index("curve")
+    assert (parts.face_labels[low] == curve).mean() > 0.95  # the leg's faces are the curve's
+    assert (parts.face_labels[~low & (np.abs(mesh.triangles_center[:, 2]) < 0.04)] != curve).mean() > 0.95
+
+
+def test_every_point_is_labelled_strays_included():
+    points, _ = labelled_cloud("table", 3000)
+    strays = np.array([[5.0, 5.0, 5.0], [-4.0, 0.0, 3.0]])
+    cloud = np.concatenate([points, strays])
+    parts = segment(cloud)
+    assert parts.point_labels is not None and len(parts.point_labels) == len(cloud)
+    assert parts.point_labels.min() >= 0 and parts.point_labels.max() < parts.count
+    assert len(parts.skeleton_labels) == parts.skeleton.num_vertices
+
+
+def test_labels_are_stable_under_the_seed():
+    points, _ = labelled_cloud("table", 3000)
+    a = segment(points, skeleton_options=SkeletonizeOptions(seed=0))
+    b = segment(points, skeleton_options=SkeletonizeOptions(seed=0))
+    c = segment(points, skeleton_options=SkeletonizeOptions(seed=1))
+    assert a.point_labels is not None and b.point_labels is not None and c.point_labels is not None
+    assert np.array_equal(a.point_labels, b.point_labels) and a.kinds == b.kinds
+    assert rand_error(a.point_labels, c.point_labels) < 0.06  # another subsample: nearly the same parts
+
+
+def test_granularity_gives_fewer_or_more_parts():
+    points, _ = labelled_cloud("animal", 3000)
+    skel = skeletonize(points)
+    coarse = segment(points, skel, SegmentOptions(granularity=0.0))
+    fine = segment(points, skel, SegmentOptions(granularity=1.0))
+    assert coarse.count <= fine.count
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(InputError):
+        segment(np.array([[0.0, 0.0, np.nan]] * 10))
+    with pytest.raises(InputError):
+        segment(np.zeros((0, 3)))
+    with pytest.raises(InputError):
+        segment(np.zeros((10, 3)), SkeletalMesh(np.zeros((0, 3)), np.zeros(0)))
+    with pytest.raises(InputError):
+        SegmentOptions(granularity=2.0)
