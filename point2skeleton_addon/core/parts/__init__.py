@@ -1,9 +1,28 @@
 """Parts: the structural decomposition of a shape by its skeletal mesh (``segment``), its
-settings (``SegmentOptions``) and result (``Parts``)."""
+settings (``SegmentOptions``) and result (``Parts``).
+
+The names load on first use: ``SegmentOptions`` (for the Blender properties and the command
+line) needs neither the engine nor scipy.
+"""
 
 from __future__ import annotations
 
-from .options import SegmentOptions
-from .segment import Parts, part_colors, segment, write_colored
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from .options import SegmentOptions
+    from .segment import Parts, part_colors, segment, write_colored
 
 __all__ = ["Parts", "SegmentOptions", "part_colors", "segment", "write_colored"]
+__getattr__ = lazy_exports(
+    __name__,
+    {
+        "Parts": "segment",
+        "SegmentOptions": "options",
+        "part_colors": "segment",
+        "segment": "segment",
+        "write_colored": "segment",
+    },
+)

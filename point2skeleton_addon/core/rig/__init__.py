@@ -6,8 +6,9 @@ needs neither numpy nor networkx.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ..lazy import lazy_exports
 
 if TYPE_CHECKING:
     from .build import build_rig
@@ -28,7 +29,4 @@ _EXPORTS = {
 __all__ = ["Bones", "Rig", "RigOptions", "build_rig", "component_roots", "implausible_weights"]
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)
