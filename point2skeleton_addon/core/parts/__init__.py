@@ -12,17 +12,17 @@ from typing import TYPE_CHECKING
 from ..lazy import lazy_exports
 
 if TYPE_CHECKING:
+    from .labels import Parts, part_colors, segment, write_colored
     from .options import SegmentOptions
-    from .segment import Parts, part_colors, segment, write_colored
 
 __all__ = ["Parts", "SegmentOptions", "part_colors", "segment", "write_colored"]
 __getattr__ = lazy_exports(
     __name__,
     {
-        "Parts": "segment",
+        "Parts": "labels",
         "SegmentOptions": "options",
-        "part_colors": "segment",
-        "segment": "segment",
-        "write_colored": "segment",
+        "part_colors": "labels",
+        "segment": "labels",
+        "write_colored": "labels",
     },
 )

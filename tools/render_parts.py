@@ -1,0 +1,94 @@
+"""Draw the parts that ``segment`` finds, as an artist looks at them: each shape's surface
+samples coloured by part, seen from the front and from the side (Pillow, no Blender). The shapes are Y-up.
+
+    .venv/bin/python -m tools.render_parts --output docs/parts.png
+
+The shapes: the real characters of the shared data folder (the wolf and the captured dancer as
+meshes, the horned beast as a bare cloud of its vertices) and two ShapeNet validation clouds (a
+chair and an airplane), bare. Each panel's caption names the shape and its part kinds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from PIL import Image, ImageDraw, ImageFont
+
+from point2skeleton_addon.core.parts import part_colors, segment
+from tools import shapenet
+
+CHARACTERS = shapenet.DEFAULT_DATA.parent / "characters"
+PANEL = 360  # pixels of one view
+
+
+def _shapes() -> list[tuple[str, object]]:
+    """(name, input) pairs: meshes of the real characters and bare ShapeNet clouds."""
+    shapes: list[tuple[str, object]] = []
+    for name, path in (("wolf (mesh)", "wolf/wolf-1.obj"), ("dancer (mesh)", "crane/mesh_0000.obj")):
+        file = CHARACTERS / path
+        if file.is_file():
+            shapes.append((name, trimesh.load(file, force="mesh", process=False)))
+    beast = CHARACTERS / "beast.obj"
+    if beast.is_file():
+        shapes.append(("beast (bare cloud)", np.asarray(trimesh.load(beast, force="mesh").vertices)[::8]))
+    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
+    for category in ("chair", "airplane"):
+        k = int(np.flatnonzero(data.categories == category)[0])
+        shapes.append((f"{category} (bare cloud)", data.points[k]))
+    return shapes
+
+
+def _points_and_labels(data, parts) -> tuple[np.ndarray, np.ndarray]:
+    """The shape's samples and their parts: a mesh's face centers by face, a cloud's points."""
+    if isinstance(data, trimesh.Trimesh):
+        return np.asarray(data.triangles_center), parts.face_labels
+    return np.asarray(data, np.float64), parts.point_labels
+
+
+def _view(points: np.ndarray, colors: np.ndarray, axes: tuple[int, int, int]) -> Image.Image:
+    """An orthographic view along ``axes[2]``, the shape filling the panel: each sample a disc of
+    its part's colour, nearer samples drawn over farther ones and brighter."""
+    u, v, depth = points[:, axes[0]], points[:, axes[1]], points[:, axes[2]]
+    scale = (PANEL - 30) / max(float(max(np.ptp(u), np.ptp(v))), 1e-9)
+    x = np.round((u - u.min()) * scale + (PANEL - np.ptp(u) * scale) / 2).astype(int)
+    y = np.round(PANEL - ((v - v.min()) * scale + (PANEL - np.ptp(v) * scale) / 2)).astype(int)
+    shade = 0.55 + 0.45 * (depth - depth.min()) / max(float(np.ptp(depth)), 1e-9)
+    rgb = np.clip(colors * shade[:, None] * 255, 0, 255).astype(np.uint8)
+    order = np.argsort(depth)  # the nearest last: it is written over the others
+    x, y, rgb = x[order], y[order], rgb[order]
+    img = np.full((PANEL, PANEL, 3), 255, np.uint8)
+    for dy, dx in ((dy, dx) for dy in range(-2, 3) for dx in range(-2, 3) if dx * dx + dy * dy <= 5):
+        img[np.clip(y + dy, 0, PANEL - 1), np.clip(x + dx, 0, PANEL - 1)] = rgb
+    return Image.fromarray(img)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--output", type=Path, default=Path("docs/parts.png"))
+    args = p.parse_args()
+    shapes = _shapes()
+    font = ImageFont.load_default()
+    sheet = Image.new("RGB", (2 * PANEL, len(shapes) * (PANEL + 24)), "white")
+    for row, (name, data) in enumerate(shapes):
+        parts = segment(data)
+        points, labels = _points_and_labels(data, parts)
+        colors = part_colors(parts.count)[labels][:, :3].astype(np.float64)
+        colors = colors / 255.0 if colors.max() > 1 else colors
+        front = _view(points, colors, (0, 1, 2))  # every one of these shapes is Y-up, facing +Z
+        profile = _view(points, colors, (2, 1, 0))
+        y = row * (PANEL + 24)
+        sheet.paste(front, (0, y + 24))
+        sheet.paste(profile, (PANEL, y + 24))
+        kinds = ", ".join(f"{parts.kinds.count(k)} {k}" for k in ("curve", "sheet", "blob") if k in parts.kinds)
+        ImageDraw.Draw(sheet).text((8, y + 6), f"{name}: {parts.count} parts ({kinds})", fill="black", font=font)
+        print(f"{name}: {parts.count} parts ({kinds})")
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(args.output)
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()
