@@ -105,7 +105,6 @@ class RigOptions(Options):
         False,
         "Mixamo Prefix",
         "Mixamo names start with 'mixamorig:' (as Mixamo's own downloads do)",
-        off="Mixamo names without the 'mixamorig:' prefix",
         group="rig",
     )
 
