@@ -52,19 +52,30 @@ def _args(argv: list[str], options, rig_options, batch_options) -> argparse.Name
 def _extension() -> str:
     """Package name of ``point2skeleton_addon``: the installed extension's if Blender has it
     installed (enabled here; a failure to enable is Blender's report), else the project's own
-    (``pip install -e .``, registered here)."""
+    (``pip install -e .``; ``main`` registers its Blender layer once the arguments are read)."""
     import addon_utils
 
     installed = any(m.__name__ == EXTENSION_MODULE for m in addon_utils.modules())
     if installed and addon_utils.enable(EXTENSION_MODULE, default_set=False) is not None:
         return f"{EXTENSION_MODULE}.point2skeleton_addon"
-    blender = importlib.import_module("point2skeleton_addon.blender")
-    blender.register("point2skeleton_addon")
     return "point2skeleton_addon"
 
 
 def main(argv: list[str]) -> int:
     package = _extension()
+    if package != "point2skeleton_addon":
+        return _main(argv, package)
+    # this checkout's Blender layer, registered for the run and unregistered before any exit (an
+    # exit with it registered, as after --help, crashes bpy 4.2 at shutdown)
+    blender = importlib.import_module("point2skeleton_addon.blender")
+    blender.register(package)
+    try:
+        return _main(argv, package)
+    finally:
+        blender.unregister()
+
+
+def _main(argv: list[str], package: str) -> int:
     options_module = importlib.import_module(f"{package}.core.options")
     rig_options_module = importlib.import_module(f"{package}.core.rig.options")
     errors = importlib.import_module(f"{package}.core.errors")
