@@ -1,7 +1,7 @@
 """Batch throughput and robustness: files per second for one process, worker processes and Ray,
 a killed run resumed, and a corrupt file and a full disk among good inputs.
 
-    .venv/bin/python -m tools.bench_batch --shapes 60 [--write-docs]
+    .venv/bin/python -m tools.bench_batch [--shapes 120] [--write-docs]
 
 The inputs are ShapeNet validation clouds written as ``.npy`` files. Each run is the command
 line a user types (``python -m point2skeleton_addon skeletonize IN --output OUT ...``), timed
@@ -44,18 +44,23 @@ def _timed(args: list[str]) -> float:
     return time.perf_counter() - start
 
 
-def _throughput(inputs: Path, root: Path, count: int) -> list[tuple[str, float]]:
-    """Seconds for each engine over the same inputs; the outputs are compared byte for byte."""
+def _throughput(inputs: Path, root: Path, count: int) -> list[tuple[str, float, float]]:
+    """For each engine over the same inputs (the outputs compared byte for byte): the seconds
+    from start to exit, and the files per second once running: the inputs done between the
+    tenth record of the manifest and the last, over the time between them (``Record.finished``),
+    start-up (interpreters, the model, Ray) excluded."""
     runs = {"1 process": [], "--workers 2": ["--workers", "2"], "--engine ray (local)": ["--engine", "ray"]}
     seconds, outputs = [], {}
     for name, flags in runs.items():
         out = root / name.replace(" ", "_").strip("-")
-        seconds.append((name, _timed([str(inputs), "--output", str(out), *flags])))
+        wall = _timed([str(inputs), "--output", str(out), *flags])
+        stamps = sorted(r["finished"] for r in _records(out))
+        seconds.append((name, wall, (len(stamps) - 10) / (stamps[-1] - stamps[9])))
         outputs[name] = {p.name: p.read_bytes() for p in out.glob("*.npz")}
-    first = outputs["1 process"]
-    assert len(first) == count, f"{len(first)} of {count} outputs"
+    reference = outputs["1 process"]
+    assert len(reference) == count, f"{len(reference)} of {count} outputs"
     for name, got in outputs.items():
-        assert got == first, f"{name}: outputs differ from one process's"
+        assert got == reference, f"{name}: outputs differ from one process's"
     return seconds
 
 
@@ -118,7 +123,8 @@ def _bad_inputs(inputs: Path, root: Path) -> list[str]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--shapes", type=int, default=60, help="inputs per run (default 60)")
+    p.add_argument("--shapes", type=int, default=120, help="inputs of the throughput runs (default 120)")
+    p.add_argument("--robustness-shapes", type=int, default=40, help="inputs of the resume and bad-input runs")
     docs_page.add_options(p, "performance.md")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp, docs_page.capture() as out:
@@ -127,13 +133,27 @@ def main() -> None:
         inputs.mkdir()
         _inputs(inputs, args.shapes)
         seconds = _throughput(inputs, root, args.shapes)
-        base = seconds[0][1]
-        print("| engine | seconds | files per second | speed-up |")
-        print("| --- | --- | --- | --- |")
-        for name, s in seconds:
-            print(f"| {name} | {s:.1f} | {args.shapes / s:.2f} | {base / s:.2f}x |")
+        base_wall, base_rate = seconds[0][1], seconds[0][2]
+        print(
+            f"| engine | {args.shapes} files, s | files per second | speed-up "
+            "| files per second once running | speed-up |"
+        )
+        print("| --- | --- | --- | --- | --- | --- |")
+        for name, wall, rate in seconds:
+            print(
+                f"| {name} | {wall:.1f} | {args.shapes / wall:.2f} | {base_wall / wall:.2f}x "
+                f"| {rate:.2f} | {rate / base_rate:.2f}x |"
+            )
+        print(
+            "\nOnce running: the inputs recorded between the manifest's tenth record and its last, over the "
+            "time between them (start-up excluded, as in a data set's batch that runs for hours)."
+        )
         print()
-        resumed = _resume(inputs, root / "resume", args.shapes)
+        robust = root / "robust"
+        robust.mkdir()
+        for f in sorted(inputs.glob("*.npy"))[: args.robustness_shapes]:
+            (robust / f.name).symlink_to(f)
+        resumed = _resume(robust, root / "resume", args.robustness_shapes)
         print("| killed at half way, then run again | count |")
         print("| --- | --- |")
         for k, v in resumed.items():
@@ -141,7 +161,7 @@ def main() -> None:
         print()
         print("| bad input | what the batch did |")
         print("| --- | --- |")
-        for line in _bad_inputs(inputs, root):
+        for line in _bad_inputs(robust, root):
             print(line)
     docs_page.publish(
         args, "bench_batch", docs_page.slug(f"{args.shapes}-shapes"), out.getvalue(), f"{os.cpu_count()} CPUs"

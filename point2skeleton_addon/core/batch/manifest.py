@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -14,7 +15,8 @@ STATUSES = ("done", "skipped", "failed")
 class Record:
     """What became of one input: ``status`` ("done", "skipped" or "failed"), the wall
     ``seconds`` it took, the skeletal mesh's ``spheres``/``edges``/``faces``, the ``warnings``
-    it raised and the ``error`` that failed it."""
+    it raised, the ``error`` that failed it, and when the record was written (``finished``, Unix
+    seconds: a batch's progress over time)."""
 
     input: str
     status: str
@@ -24,6 +26,7 @@ class Record:
     faces: int | None = None
     warnings: list[str] = field(default_factory=list)
     error: str | None = None
+    finished: float | None = None
 
 
 class Manifest:
@@ -37,6 +40,8 @@ class Manifest:
         self._file = path.open("a", encoding="utf-8")
 
     def write(self, record: Record) -> None:
+        """Append ``record``, stamped with the time it is written, and flush it to disk."""
+        record.finished = round(time.time(), 3)
         self._file.write(json.dumps(asdict(record), sort_keys=True) + "\n")
         self._file.flush()
         os.fsync(self._file.fileno())
