@@ -35,12 +35,18 @@ def world_geometry(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> tup
         try:
             co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
             mesh.vertices.foreach_get("co", co)
-            mesh.calc_loop_triangles()
-            tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
-            mesh.loop_triangles.foreach_get("vertices", tris)
+            tris = mesh_triangles(mesh)
         finally:
             evaluated.to_mesh_clear()
-    return _to_world(co.reshape(-1, 3).astype(np.float64), matrix), tris.reshape(-1, 3).astype(np.int64)
+    return _to_world(co.reshape(-1, 3).astype(np.float64), matrix), tris
+
+
+def mesh_triangles(mesh: bpy.types.Mesh) -> np.ndarray:
+    """``(F, 3)`` int64 vertex indices of a mesh's triangles (its faces triangulated)."""
+    mesh.calc_loop_triangles()
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    return tris.reshape(-1, 3)
 
 
 def world_vertices(obj: bpy.types.Object) -> np.ndarray:

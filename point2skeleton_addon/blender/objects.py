@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core.errors import InputError, InternalError
 from ..core.skeleton.skeletal_mesh import SkeletalMesh, face_edges
+from .context import view_layer_of
 from .geometry import get_point_float, mesh_data, new_mesh, set_point_float, world_geometry, world_vertices
 
 if TYPE_CHECKING:
@@ -149,3 +150,44 @@ def remove_objects(objects: Iterable[bpy.types.Object]) -> None:
         bpy.data.objects.remove(obj, do_unlink=True)
         if isinstance(data, bpy.types.Mesh) and data.users == 0:
             bpy.data.meshes.remove(data)
+
+
+def armature_object(
+    name: str,
+    collection: bpy.types.Collection,
+    heads: np.ndarray,
+    tails: np.ndarray,
+    names: list[str],
+    parents: np.ndarray,
+    ups: np.ndarray | None = None,
+    deform: np.ndarray | None = None,
+    connect: bool = True,
+) -> tuple[bpy.types.Object, list[str]]:
+    """An armature object in ``collection`` with bones from ``heads``/``tails`` ``(B, 3)`` (world
+    units), ``names`` and ``parents`` ``(B,)`` (-1: a root), rolled towards ``ups`` ``(B, 3)`` and
+    deforming as ``deform`` ``(B,)`` says (all, without it); a bone whose head is its parent's tail
+    is connected when ``connect``. Built in edit mode, the active object restored. Returns the
+    object and the bones' names as Blender made them (a name taken twice gets ``.001``)."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    collection.objects.link(obj)
+    view_layer = view_layer_of(bpy.context)
+    previous = view_layer.objects.active
+    view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        edit = [arm.edit_bones.new(n) for n in names]
+        for i, eb in enumerate(edit):
+            eb.head, eb.tail = heads[i].tolist(), tails[i].tolist()
+            if ups is not None:
+                eb.align_roll(ups[i].tolist())
+            eb.use_deform = True if deform is None else bool(deform[i])
+        for i, p in enumerate(np.asarray(parents).tolist()):
+            if p >= 0:
+                edit[i].parent = edit[p]
+                edit[i].use_connect = connect and bool(np.allclose(tails[p], heads[i]))
+        made = [eb.name for eb in edit]
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+        view_layer.objects.active = previous
+    return obj, made

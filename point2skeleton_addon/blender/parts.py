@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core.errors import USER_ERRORS, InputError
 from . import properties
+from .geometry import mesh_triangles
 from .operators import PACKAGE, refuse
 from .run import unusable_reason
 
@@ -34,12 +35,10 @@ def _geometry(obj: bpy.types.Object) -> tuple[np.ndarray, np.ndarray, np.ndarray
         raise InputError(f"'{obj.name}' is a {obj.type.lower()} object; select a mesh or point cloud")
     co = np.empty(len(data.vertices) * 3, np.float64)
     data.vertices.foreach_get("co", co)
-    data.calc_loop_triangles()
-    tris = np.empty(len(data.loop_triangles) * 3, np.int64)
-    data.loop_triangles.foreach_get("vertices", tris)
+    tris = mesh_triangles(data)
     poly = np.empty(len(data.loop_triangles), np.int64)
     data.loop_triangles.foreach_get("polygon_index", poly)
-    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3], tris.reshape(-1, 3), poly
+    return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3], tris, poly
 
 
 def _polygon_labels(tri_labels: np.ndarray, area: np.ndarray, poly: np.ndarray, polygons: int) -> np.ndarray:

@@ -11,46 +11,17 @@ from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
-from mathutils import Vector
 
 from ..core.errors import InputError
 from .context import scene_of, view_layer_of
-from .geometry import get_point_float, mesh_data, world_vertices
-from .objects import RADIUS, remove_objects, skeleton_from_object
+from .geometry import get_point_float, mesh_data, mesh_triangles, world_vertices
+from .objects import RADIUS, armature_object, remove_objects, skeleton_from_object
 
 if TYPE_CHECKING:
-    from ..core.rig import Bones, Rig, RigOptions
+    from ..core.rig import Rig, RigOptions
 
 IMPLAUSIBLE = 0.01  # bone heat is kept when at most this fraction of vertices is unweighted or off-limb
 WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex-group call each
-
-
-def _armature_object(name: str, bones: Bones, collection: bpy.types.Collection) -> bpy.types.Object:
-    """An armature object in ``collection`` with the rig's bones (built in edit mode)."""
-    arm = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, arm)
-    collection.objects.link(obj)
-    view_layer = view_layer_of(bpy.context)
-    previous = view_layer.objects.active
-    view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        edit = []
-        for i in range(len(bones)):
-            eb = arm.edit_bones.new(bones.names[i])
-            eb.head = Vector(bones.heads[i])
-            eb.tail = Vector(bones.tails[i])
-            eb.align_roll(Vector(bones.ups[i]))
-            eb.use_deform = bool(bones.deform[i])
-            edit.append(eb)
-        for i, p in enumerate(bones.parents.tolist()):
-            if p >= 0:
-                edit[i].parent = edit[p]
-                edit[i].use_connect = bool(np.allclose(bones.tails[p], bones.heads[i]))
-    finally:
-        bpy.ops.object.mode_set(mode="OBJECT")
-        view_layer.objects.active = previous
-    return obj
 
 
 def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
@@ -78,15 +49,6 @@ def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray)
         col = q[:, b]
         for level in np.unique(col[col > 0]).tolist():
             group.add(np.flatnonzero(col == level).tolist(), level / WEIGHT_LEVELS, "REPLACE")
-
-
-def _own_triangles(obj: bpy.types.Object) -> np.ndarray:
-    """``(F, 3)`` triangles of a mesh object's own (unevaluated) vertices."""
-    mesh = mesh_data(obj)
-    mesh.calc_loop_triangles()
-    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
-    mesh.loop_triangles.foreach_get("vertices", tris)
-    return tris.reshape(-1, 3)
 
 
 def skin(
@@ -175,11 +137,21 @@ def rig_from_skeleton(
                 raise InputError("the skeletal mesh has no edges or faces to build an envelope along")
             target = envelope_object(base, make_envelope(skel), scene_of(context), {"p2s_source": base})
             made.append(target)
-        rig = build_rig(world_vertices(target), _own_triangles(target), options or RigOptions())
+        rig = build_rig(world_vertices(target), mesh_triangles(mesh_data(target)), options or RigOptions())
         old = bpy.data.objects.get(f"{base}_rig")
         if old is not None and old.type == "ARMATURE":
             remove_rig(target, old)
-        armature = _armature_object(f"{base}_rig", rig.bones, skeleton.users_collection[0])
+        bones = rig.bones
+        armature, _ = armature_object(
+            f"{base}_rig",
+            skeleton.users_collection[0],
+            bones.heads,
+            bones.tails,
+            list(bones.names),
+            bones.parents,
+            ups=bones.ups,
+            deform=bones.deform,
+        )
         made.append(armature)
         armature["p2s_source"] = base
         armature["p2s_roles"] = json.dumps(rig.roles)  # each bone's role (its generic name) -> its name

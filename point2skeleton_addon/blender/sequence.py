@@ -17,13 +17,13 @@ from typing import TYPE_CHECKING, Any
 
 import bpy
 import numpy as np
-from mathutils import Matrix, Quaternion, Vector
+from mathutils import Matrix, Quaternion
 
 from ..core.errors import USER_ERRORS, DependencyError, InputError
 from . import properties
 from .context import scene_of, view_layer_of
-from .geometry import mesh_data, new_mesh, world_geometry
-from .objects import COLLECTION, collection, skeleton_object
+from .geometry import mesh_data, mesh_triangles, new_mesh, world_geometry
+from .objects import COLLECTION, armature_object, collection, skeleton_object
 from .operators import refuse
 from .run import wait_for_preload
 
@@ -57,14 +57,6 @@ def _animated(obj: bpy.types.Object) -> bool:
         return True
     keys = mesh_data(obj).shape_keys
     return keys is not None and keys.animation_data is not None and keys.animation_data.action is not None
-
-
-def _triangles(obj: bpy.types.Object) -> np.ndarray:
-    mesh = mesh_data(obj)
-    mesh.calc_loop_triangles()
-    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
-    mesh.loop_triangles.foreach_get("vertices", tris)
-    return tris.reshape(-1, 3)
 
 
 def collect_poses(
@@ -132,7 +124,7 @@ def collect_poses(
         vertices.append(co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3])
     labels = [kb.name for kb in keys.key_blocks]
     frames = [scene.frame_start + i for i in range(len(labels))]
-    return Poses(obj.name, vertices, _triangles(obj), frames, labels, [obj], None, obj)
+    return Poses(obj.name, vertices, mesh_triangles(mesh_data(obj)), frames, labels, [obj], None, obj)
 
 
 def remove_previous(name: str) -> None:
@@ -206,27 +198,7 @@ def _rigged_copy(poses: Poses, rest: np.ndarray, coll: bpy.types.Collection) -> 
 def _armature(name: str, rig: SequenceRig, coll: bpy.types.Collection) -> bpy.types.Object:
     """An armature with the rig's bones at rest, parented as in the rig and never connected (a
     child's rigid transform moves its head apart from its parent's tail)."""
-    arm = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, arm)
-    coll.objects.link(obj)
-    view_layer = view_layer_of(bpy.context)
-    previous = view_layer.objects.active
-    view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        edit = []
-        for i, bone_name in enumerate(rig.names):
-            eb = arm.edit_bones.new(bone_name)
-            eb.head, eb.tail = Vector(rig.heads[i]), Vector(rig.tails[i])
-            edit.append(eb)
-        for i, p in enumerate(rig.parents.tolist()):
-            if p >= 0:
-                edit[i].parent = edit[p]
-                edit[i].use_connect = False
-        names = [eb.name for eb in edit]  # as Blender named them
-    finally:
-        bpy.ops.object.mode_set(mode="OBJECT")
-        view_layer.objects.active = previous
+    obj, names = armature_object(name, coll, rig.heads, rig.tails, list(rig.names), rig.parents, connect=False)
     obj["p2s_bones"] = names
     return obj
 
