@@ -56,7 +56,8 @@ def test_every_point_is_labelled_strays_included():
     points, _ = labelled_cloud("table", 3000)
     strays = np.array([[5.0, 5.0, 5.0], [-4.0, 0.0, 3.0]])
     cloud = np.concatenate([points, strays])
-    parts = segment(cloud)
+    with pytest.warns(UserWarning, match="ignored 2 of 3002 points as strays"):  # left out of the skeleton
+        parts = segment(cloud)
     assert parts.point_labels is not None and len(parts.point_labels) == len(cloud)
     assert parts.point_labels.min() >= 0 and parts.point_labels.max() < parts.count
     assert len(parts.skeleton_labels) == parts.skeleton.num_vertices
