@@ -55,7 +55,6 @@ import json, sys, time
 start = time.perf_counter()
 import bpy
 import addon_utils
-import docs_page
 import numpy as np
 enable = time.perf_counter()
 addon_utils.enable(MODULE)
