@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import threads
 from .geometry.measure import nearest_points
 from .geometry.neighbours import Neighbours
 from .network.inference import load_network, model_card
@@ -25,7 +26,7 @@ from .surface.cloud import OrientedCloud
 from .surface.condition import OrientationWarning, condition, oriented_cloud
 from .surface.orient import orient_normals
 from .surface.prepare import prepare_points
-from .threads import THREADS, blas_threads
+from .threads import blas_threads
 from .timing import timed
 
 __all__ = ["OrientationWarning", "oriented_normals", "skeletonize"]
@@ -66,12 +67,12 @@ def skeletonize(
         WeightsError: missing or corrupt model file, with the file named.
     """
     config, _ = model_card(model_file)  # the network's input sizes, read without its weights or torch
-    with blas_threads(THREADS), timed(timings, "prepare"):  # bad input is reported before the model loads
+    with blas_threads(threads.THREADS), timed(timings, "prepare"):  # bad input is reported before the model loads
         surface = condition(data, normals, options, config.input_points, config.levels[0].npoint, drop_nonfinite)
     prep = surface.network
     network = load_network(model_file, device=device)
     n = options.network_spheres(config.skeletal_points)
-    with network.threads(THREADS), blas_threads(THREADS):
+    with network.threads(threads.THREADS), blas_threads(threads.THREADS):
         if surface.neighbours is None or surface.parts is None:
             with timed(timings, "network"):
                 pred = predict_spheres(network, prep.points, n)
@@ -99,7 +100,7 @@ def oriented_normals(
     each point taking those of its nearest prepared point. The network is loaded for its input
     size only."""
     network = load_network(model_file)
-    with network.threads(THREADS), blas_threads(THREADS):
+    with network.threads(threads.THREADS), blas_threads(threads.THREADS):
         cfg = network.config
         prep = prepare_points(
             points, cfg.input_points, cfg.levels[0].npoint, seed=options.seed, ignore_strays=options.ignore_strays

@@ -65,14 +65,17 @@ class Preload:
             import scipy.sparse.csgraph  # the power links' components and spanning tree (30 ms)
             import scipy.spatial  # noqa: F401  (the engine's KD-tree: core.neighbours imports it on first use)
 
-            from . import envelope  # noqa: F401  (trimesh, which imports networkx and manifold3d)
+            from . import (
+                envelope,  # noqa: F401  (trimesh, which imports networkx and manifold3d)
+                threads,
+            )
             from .engine import skeletonize  # noqa: F401  (the surface, network and skeleton modules)
             from .network.inference import load_network  # torch, where it imports
-            from .threads import THREADS, blas_threads
+            from .threads import blas_threads
 
             network = self.network = load_network(self.model_file)
             if not self._waited.is_set():  # a first call's one-time costs: torch's set-up, the BLAS scan
-                with network.threads(THREADS), blas_threads(THREADS):
+                with network.threads(threads.THREADS), blas_threads(threads.THREADS):
                     points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
                     network.predict(points.astype(np.float32))
         except BaseException as e:  # reported by the click, which does the failed step again

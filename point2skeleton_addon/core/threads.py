@@ -11,6 +11,15 @@ from contextlib import AbstractContextManager
 from functools import cache
 
 THREADS = int(os.environ.get("POINT2SKELETON_THREADS", "1"))  # torch and BLAS threads during a call
+THREAD_VARIABLES = ("POINT2SKELETON_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def set_threads(n: int) -> None:
+    """Run every later call on ``n`` torch and BLAS threads, in this process and in the processes it
+    starts (through ``THREAD_VARIABLES``, which they read when they load torch and numpy)."""
+    global THREADS
+    THREADS = n
+    os.environ.update(dict.fromkeys(THREAD_VARIABLES, str(n)))
 
 
 @cache

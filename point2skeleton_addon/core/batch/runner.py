@@ -8,13 +8,13 @@ by the one driver process, as each job ends.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from ..threads import THREAD_VARIABLES, set_threads
 from .jobs import Job, Plan
 from .manifest import Manifest, Record
 from .options import BatchOptions
@@ -36,13 +36,6 @@ def _guarded(work: Work, job: Job, settings: Any) -> Record:
         return _failure(job, e, time.perf_counter() - start)
 
 
-def _set_threads(threads: int) -> None:
-    """Each worker's torch and BLAS threads, before the engine is imported: K workers of one
-    thread each do not oversubscribe K cores."""
-    for name in ("POINT2SKELETON_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[name] = str(threads)
-
-
 def _serial(plan: Plan, work: Work, settings: Any) -> Iterator[Record]:
     for job in plan.todo:
         yield _guarded(work, job, settings)
@@ -54,7 +47,7 @@ def _processes(plan: Plan, work: Work, settings: Any, options: BatchOptions) -> 
 
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no forked torch or OpenMP state
     with ProcessPoolExecutor(
-        options.workers, mp_context=context, initializer=_set_threads, initargs=(options.threads,)
+        options.workers, mp_context=context, initializer=set_threads, initargs=(options.threads,)
     ) as pool:
         futures = {pool.submit(_guarded, work, job, settings): job for job in plan.todo}
         for future in as_completed(futures):
@@ -75,7 +68,7 @@ def _ray(plan: Plan, work: Work, settings: Any, options: BatchOptions) -> Iterat
         from ..errors import InputError
 
         raise InputError("--engine ray needs Ray: pip install 'point2skeleton[cluster]'") from None
-    threads = {"POINT2SKELETON_THREADS": str(options.threads), "OMP_NUM_THREADS": str(options.threads)}
+    threads = dict.fromkeys(THREAD_VARIABLES, str(options.threads))  # each Ray worker's, as set_threads sets them
     started = not ray.is_initialized()
     if started:
         ray.init(
@@ -120,8 +113,7 @@ def run(plan: Plan, work: Work, settings: Any, options: BatchOptions, *, log=sys
     elif options.workers > 1 and len(plan.todo) > 1:
         records = _processes(plan, work, settings, options)
     else:
-        if not any(m.endswith("core.threads") for m in sys.modules):  # read once, when the engine loads
-            _set_threads(options.threads)
+        set_threads(options.threads)  # K workers of one thread each do not oversubscribe K cores
         records = _serial(plan, work, settings)
     terminal = hasattr(log, "isatty") and log.isatty()
     with Manifest(plan.manifest) as manifest:
