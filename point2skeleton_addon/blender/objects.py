@@ -144,12 +144,22 @@ def add_sphere_preview(obj: bpy.types.Object) -> bpy.types.NodesModifier:
 
 
 def remove_objects(objects: Iterable[bpy.types.Object]) -> None:
-    """Delete objects and their now-unused meshes (cleanup after a failed run)."""
-    for obj in objects:
+    """Delete objects and what only they used: their meshes or armatures, and the actions that
+    animated them or their shape keys (cleanup after a failed run, or of a replaced result)."""
+    for obj in list(objects):
         data = obj.data
+        actions = [obj.animation_data.action] if obj.animation_data and obj.animation_data.action else []
+        keys = data.shape_keys if isinstance(data, bpy.types.Mesh) else None
+        if keys is not None and keys.animation_data and keys.animation_data.action:
+            actions.append(keys.animation_data.action)
         bpy.data.objects.remove(obj, do_unlink=True)
         if isinstance(data, bpy.types.Mesh) and data.users == 0:
             bpy.data.meshes.remove(data)
+        elif isinstance(data, bpy.types.Armature) and data.users == 0:
+            bpy.data.armatures.remove(data)
+        for action in actions:
+            if action.users == 0:
+                bpy.data.actions.remove(action)
 
 
 def armature_object(

@@ -23,7 +23,7 @@ from ..core.errors import USER_ERRORS, DependencyError, InputError
 from . import properties
 from .context import scene_of, view_layer_of
 from .geometry import mesh_data, mesh_triangles, new_mesh, world_geometry
-from .objects import COLLECTION, armature_object, collection, skeleton_object
+from .objects import COLLECTION, armature_object, collection, remove_objects, skeleton_object
 from .operators import refuse
 from .run import wait_for_preload
 
@@ -129,24 +129,7 @@ def collect_poses(
 
 def remove_previous(name: str) -> None:
     """Remove what an earlier Skeletonize Poses made for ``name``: objects, their data and actions."""
-    for obj in [o for o in bpy.data.objects if o.get(SEQUENCE) == name]:
-        _remove(obj)
-
-
-def _remove(obj: bpy.types.Object) -> None:
-    data = obj.data
-    actions = [obj.animation_data.action] if obj.animation_data and obj.animation_data.action else []
-    keys = data.shape_keys if isinstance(data, bpy.types.Mesh) else None
-    if keys is not None and keys.animation_data and keys.animation_data.action:
-        actions.append(keys.animation_data.action)
-    bpy.data.objects.remove(obj, do_unlink=True)
-    if isinstance(data, bpy.types.Mesh) and data.users == 0:
-        bpy.data.meshes.remove(data)
-    elif isinstance(data, bpy.types.Armature) and data.users == 0:
-        bpy.data.armatures.remove(data)
-    for action in actions:
-        if action.users == 0:
-            bpy.data.actions.remove(action)
+    remove_objects([o for o in bpy.data.objects if o.get(SEQUENCE) == name])
 
 
 def _key_pose_values(key: bpy.types.Key, frames: list[int]) -> None:
@@ -270,8 +253,7 @@ def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequenc
             _key_bones(armature, seq.rig, poses.frames)
         scene.frame_set(scene.frame_current)
     except Exception:
-        for obj in reversed(made):
-            _remove(obj)
+        remove_objects(reversed(made))
         raise
     return made
 
