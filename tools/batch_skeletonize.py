@@ -118,11 +118,7 @@ def _main(argv: list[str], package: str) -> int:
     if args.blend:
         args.blend.parent.mkdir(parents=True, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=str(args.blend.resolve()))
-    print(
-        f"{counts['done']} done, {counts['skipped']} skipped (done before), {counts['failed']} failed"
-        + (f", {counts['failed before']} failed before (--retry-failed)" if counts["failed before"] else "")
-        + f" of {plan.total} files into {args.output}; manifest {plan.manifest}"
-    )
+    print(batch_module.summary(counts, plan, str(args.output)))
     return 1 if counts["failed"] or counts["failed before"] else 0
 
 

@@ -126,7 +126,7 @@ def _run_skeletonize(args: argparse.Namespace) -> int:
 def _run_batch(args: argparse.Namespace, options: SkeletonizeOptions) -> int:
     """A folder (and its subfolders) in: one output per input, resumable, sharded, on worker
     processes or Ray (``core.batch``). Exit status 1 when any input failed."""
-    from .batch import plan, run
+    from .batch import plan, run, summary
     from .batch.files import SkeletonizeSettings, skeletonize_job
     from .batch.options import from_batch_arguments
     from .batch.outputs import is_url
@@ -142,16 +142,8 @@ def _run_batch(args: argparse.Namespace, options: SkeletonizeOptions) -> int:
     todo = plan(args.input, INPUT_FORMATS, outputs, batch, manifest_dir)
     settings = SkeletonizeSettings(options, device=args.device, model_file=args.model_file)
     counts = run(todo, skeletonize_job, settings, batch)
+    print(summary(counts, todo, output))
     failed = counts["failed"] + counts["failed before"]
-    print(
-        f"{counts['done']} done, {counts['skipped']} skipped (done before), {counts['failed']} failed"
-        + (
-            f", {counts['failed before']} failed before (--retry-failed runs them again)"
-            if counts["failed before"]
-            else ""
-        )
-        + f" of {todo.total} inputs into {output}; manifest {todo.manifest}"
-    )
     return 1 if failed else 0
 
 

@@ -8,6 +8,6 @@ writes every output atomically and keeps a manifest of one JSON record per input
 from .jobs import Job, Plan, plan
 from .manifest import Record
 from .options import BatchOptions
-from .runner import run
+from .runner import run, summary
 
-__all__ = ["BatchOptions", "Job", "Plan", "Record", "plan", "run"]
+__all__ = ["BatchOptions", "Job", "Plan", "Record", "plan", "run", "summary"]

@@ -133,3 +133,14 @@ def run(plan: Plan, work: Work, settings: Any, options: BatchOptions, *, log=sys
                 print(f"[{i}/{len(plan.todo)}] {record.input}: {record.status} in {record.seconds:.2f} s", file=log)
         bar.close()
     return counts
+
+
+def summary(counts: Counter, plan: Plan, output: str) -> str:
+    """One line for the end of a batch: this run's statuses of ``plan.total`` inputs written into
+    ``output``, and where the manifest is."""
+    before = counts["failed before"]
+    return (
+        f"{counts['done']} done, {counts['skipped']} skipped (done before), {counts['failed']} failed"
+        + (f", {before} failed before (--retry-failed runs them again)" if before else "")
+        + f" of {plan.total} inputs into {output}; manifest {plan.manifest}"
+    )
