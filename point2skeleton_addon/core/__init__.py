@@ -14,7 +14,9 @@ import importlib
 import os
 import sys
 import types
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from .lazy import lazy_exports
 
 # OpenMP threads that wait for work sleep instead of spinning, so that a second process (a batch
 # beside Blender, two batch jobs) does not make every call several times slower. Read by OpenMP
@@ -42,10 +44,7 @@ _EXPORTS = {
 __all__ = ["InputError", "SkeletalMesh", "SkeletonizeOptions", "WeightsError", "envelope", "model_info", "skeletonize"]
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)
 
 
 class _Package(types.ModuleType):
