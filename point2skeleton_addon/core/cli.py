@@ -71,14 +71,27 @@ def _parser() -> argparse.ArgumentParser:
     RigOptions.add_arguments(q)
 
     g = sub.add_parser("segment", help="point cloud or mesh -> parts (labels per face and vertex, or per point)")
-    g.add_argument("input", type=Path, help=f"a file ({', '.join(INPUT_FORMATS)})")
-    g.add_argument("--output", "-o", type=Path, required=True, help="the labels' .npz")
+    g.add_argument("input", type=Path, help=f"a file ({', '.join(INPUT_FORMATS)}) or a folder of them (batch)")
     g.add_argument(
-        "--skeleton", type=Path, help=f"its skeletal mesh ({', '.join(SKELETON_FORMATS)}); default: skeletonize"
+        "--output",
+        "-o",
+        type=_target,
+        required=True,
+        help="the labels' .npz; a folder for a batch (NAME.npz), or an fsspec URL with the [cluster] extra",
     )
-    g.add_argument("--colored", type=Path, help="also write the input coloured by part (.ply)")
+    g.add_argument(
+        "--skeleton",
+        type=Path,
+        help=f"a file input's skeletal mesh ({', '.join(SKELETON_FORMATS)}); default: skeletonize",
+    )
+    g.add_argument(
+        "--colored", type=_target, help="also write the input coloured by part (.ply); a folder for a batch (NAME.ply)"
+    )
+    g.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
+    g.add_argument("--manifest", type=Path, help="a batch's manifest folder (default: the output folder)")
     add_arguments(g, "skeleton")
     SegmentOptions.add_arguments(g)
+    add_batch_arguments(g)
     return p
 
 
@@ -177,21 +190,60 @@ def _run_sequence(args: argparse.Namespace) -> int:
 
 
 def _run_segment(args: argparse.Namespace) -> int:
-    """The ``segment`` subcommand: the input's parts written as .npz (and a coloured .ply)."""
+    """The ``segment`` subcommand: the input's parts written as .npz (and a coloured .ply); a
+    folder is a batch like ``skeletonize``'s (one .npz per input, resumable, with a manifest)."""
     from .parts import segment, write_colored
 
+    if args.input.is_dir():
+        return _run_segment_batch(args)
+    if isinstance(args.output, str) or isinstance(args.colored, str):
+        raise InputError("an fsspec URL output is for a folder input (a batch); give a file path here")
     _check_suffix(args.output, (".npz",), "output")
     if args.colored is not None:
         _check_suffix(args.colored, (".ply",), "colored")
     data, normals = read_geometry(args.input)
     skel = SkeletalMesh.load(args.skeleton) if args.skeleton is not None else None
-    parts = segment(data, skel, SegmentOptions.from_arguments(args), from_arguments(args), normals=normals)
+    parts = segment(
+        data,
+        skel,
+        SegmentOptions.from_arguments(args),
+        from_arguments(args),
+        normals=normals,
+        model_file=args.model_file,
+    )
     parts.save(args.output)
     if args.colored is not None:
         write_colored(data, parts, args.colored)
     kinds = ", ".join(f"{parts.kinds.count(k)} {k}" for k in ("curve", "sheet", "blob") if k in parts.kinds)
     print(f"{args.input.name}: {parts.count} parts ({kinds}) -> {args.output}")
     return 0
+
+
+def _run_segment_batch(args: argparse.Namespace) -> int:
+    """A folder of inputs segmented by ``core.batch``: ``OUT/NAME.npz`` per input (and
+    ``COLORED/NAME.ply``). Exit status 1 when any input failed."""
+    from .batch import plan, run, summary
+    from .batch.files import SegmentSettings, segment_job
+    from .batch.options import from_batch_arguments
+    from .batch.outputs import is_url
+
+    if args.skeleton is not None:
+        raise InputError("--skeleton is for a file input; a folder's inputs are skeletonized")
+    batch = from_batch_arguments(args)
+    output = str(args.output)
+    if Path(output).suffix.lower() == ".npz":
+        raise InputError(f"for a folder input, --output must be a folder, not '{output}'")
+    outputs = {"parts": (output, ".npz")}
+    if args.colored is not None:
+        if Path(str(args.colored)).suffix.lower() == ".ply":
+            raise InputError(f"for a folder input, --colored must be a folder, not '{args.colored}'")
+        outputs = {"colored": (str(args.colored), ".ply"), **outputs}  # the labels last: they mark a job done
+    manifest_dir = args.manifest if args.manifest is not None else Path("." if is_url(output) else output)
+    todo = plan(args.input, INPUT_FORMATS, outputs, batch, manifest_dir)
+    settings = SegmentSettings(from_arguments(args), SegmentOptions.from_arguments(args), model_file=args.model_file)
+    counts = run(todo, segment_job, settings, batch, desc="segment")
+    print(summary(counts, todo, output))
+    return 1 if counts["failed"] + counts["failed before"] else 0
 
 
 def main(argv: list[str] | None = None) -> int:

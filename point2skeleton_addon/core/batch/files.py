@@ -1,4 +1,4 @@
-"""The command line's per-file batch work: read a file, skeletonize it, write its outputs."""
+"""The command line's per-file batch work: read a file, skeletonize (or segment) it, write its outputs."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..errors import USER_ERRORS
 from ..options import SkeletonizeOptions
@@ -43,6 +44,48 @@ def skeletonize_job(job: Job, settings: SkeletonizeSettings) -> Record:
             write_atomic(job.outputs["skeleton"], skel.save)
     except (*USER_ERRORS, OSError) as e:
         return Record(job.name, "failed", seconds=round(time.perf_counter() - start, 3), error=str(e))
+    return Record(
+        job.name,
+        "done",
+        seconds=round(time.perf_counter() - start, 3),
+        spheres=skel.num_vertices,
+        edges=len(skel.edges),
+        faces=len(skel.faces),
+        warnings=[str(w.message) for w in caught],
+    )
+
+
+@dataclass(frozen=True)
+class SegmentSettings:
+    """What every file of a ``segment`` batch is segmented with (picklable, for worker processes):
+    the skeleton's settings, the parts' (a ``core.parts.SegmentOptions``) and the model file."""
+
+    options: SkeletonizeOptions
+    parts: Any
+    model_file: Path | None = None
+
+
+def segment_job(job: Job, settings: SegmentSettings) -> Record:
+    """Segment ``job.source`` (skeletonizing it first) and write its "colored" ``.ply`` (when
+    asked) and then its "parts" ``.npz`` (``Parts.arrays``), each atomically. A user error or a
+    failed write is the record's error, with nothing written for the job; a bug raises."""
+    from ..parts import segment, write_colored
+    from ..surface.io import read_geometry
+
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            data, normals = read_geometry(job.source)
+            parts = segment(
+                data, None, settings.parts, settings.options, normals=normals, model_file=settings.model_file
+            )
+            if "colored" in job.outputs:
+                write_atomic(job.outputs["colored"], lambda path: write_colored(data, parts, path))
+            write_atomic(job.outputs["parts"], parts.save)
+    except (*USER_ERRORS, OSError) as e:
+        return Record(job.name, "failed", seconds=round(time.perf_counter() - start, 3), error=str(e))
+    skel = parts.skeleton
     return Record(
         job.name,
         "done",

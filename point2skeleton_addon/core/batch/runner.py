@@ -95,11 +95,13 @@ def _ray(plan: Plan, work: Work, settings: Any, options: BatchOptions) -> Iterat
             ray.shutdown()
 
 
-def run(plan: Plan, work: Work, settings: Any, options: BatchOptions, *, log=sys.stderr) -> Counter:
+def run(
+    plan: Plan, work: Work, settings: Any, options: BatchOptions, *, log=sys.stderr, desc: str = "skeletonize"
+) -> Counter:
     """Run ``plan``'s jobs by ``work(job, settings)`` (a module-level function, so that workers
     can import it; ``settings`` must pickle), record each in the manifest (the done ones as
-    "skipped") and report progress: a bar with an ETA (tqdm) on a terminal, a line per input in a
-    log. Returns the count of each status of this run, plus "failed before" (not retried).
+    "skipped") and report progress: a bar with an ETA (tqdm, named ``desc``) on a terminal, a
+    line per input in a log. Returns the count of each status of this run, plus "failed before" (not retried).
 
     Raises:
         InputError: ``--engine ray`` without Ray installed.
@@ -120,7 +122,7 @@ def run(plan: Plan, work: Work, settings: Any, options: BatchOptions, *, log=sys
         for job in plan.done:
             manifest.write(Record(job.name, "skipped"))
             counts["skipped"] += 1
-        bar = tqdm(total=len(plan.todo), desc="skeletonize", unit="file", file=log, disable=not terminal)
+        bar = tqdm(total=len(plan.todo), desc=desc, unit="file", file=log, disable=not terminal)
         for i, record in enumerate(records, 1):
             manifest.write(record)
             counts[record.status] += 1
