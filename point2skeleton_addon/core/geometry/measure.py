@@ -3,13 +3,16 @@ areas and the winding number."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import numpy as np
 
 from .neighbours import Neighbours
 
-WINDING_CHUNK = 64  # queries per block of the O(Q P) winding-number sum (its (chunk, P) arrays stay in cache)
+WINDING_CHUNK = 64  # queries per block of the O(Q P) winding-number sum, at most
+WINDING_BLOCK = 1 << 16  # float32 values per (chunk, P) block: two of them stay in a core's cache; kept between
+# calls (a fresh block of 512 KiB is mapped and faulted in on every call, which tripled a small call's time)
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
 ZERO_LENGTH = 1e-12  # a length, a squared length or an area
@@ -129,6 +132,10 @@ def winding_field(
     lift = np.vstack([-2 * p.T, np.ones((1, len(p))), (p * p).sum(1)[None]]).astype(np.float32)  # (5, P)
     dipole = np.vstack([-an.T, np.zeros((1, len(p))), (an * p).sum(1)[None]]).astype(np.float32)  # (5, P)
 
+    chunk = max(2, min(WINDING_CHUNK, WINDING_BLOCK // max(len(p), 1)))
+    floor = np.full(len(p), ZERO_LENGTH, np.float32)  # np.maximum against a row is twice as fast as a scalar
+    scratch = threading.local()  # two (chunk, P) blocks per thread, reused by every call
+
     def field(query: np.ndarray) -> np.ndarray:
         q = np.asarray(query, np.float32).reshape(-1, 3)
         if not len(q):
@@ -137,12 +144,16 @@ def winding_field(
         x[: len(q), :3], x[len(q) :, :3] = q, q[-1:]
         x[:, 3], x[:, 4] = (x[:, :3] * x[:, :3]).sum(1), 1
         out = np.empty(len(x))
-        for s in range(0, len(x), WINDING_CHUNK):
+        blocks = getattr(scratch, "blocks", None)
+        if blocks is None:  # separate arrays: numpy divides two views of one array several times slower
+            blocks = scratch.blocks = (np.empty((chunk, len(p)), np.float32), np.empty((chunk, len(p)), np.float32))
+        for s in range(0, len(x), chunk):
             lo = min(s, len(x) - 2)  # with two rows or more, a query's sum is that of any batch
-            xs = x[lo : s + WINDING_CHUNK]
-            dist2 = xs @ lift
-            np.maximum(dist2, ZERO_LENGTH, out=dist2)
-            num = xs @ dipole
+            xs = x[lo : s + chunk]
+            dist2, num = blocks[0][: len(xs)], blocks[1][: len(xs)]
+            np.matmul(xs, lift, out=dist2)
+            np.maximum(dist2, floor, out=dist2)
+            np.matmul(xs, dipole, out=num)
             num /= dist2
             num /= np.sqrt(dist2, out=dist2)
             out[lo : lo + len(xs)] = num.sum(1)
