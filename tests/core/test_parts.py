@@ -15,27 +15,29 @@ from point2skeleton_addon.core.parts import SegmentOptions, segment
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
 
-# measured (tools/evaluate_parts.py): table 0.000 mesh / 0.052 cloud, tree 0.001 / 0.064
-MESH_BOUND = 0.04
-CLOUD_BOUND = 0.12
+# measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.052, tree 0.001 / 0.064, mug 0.040 / 0.021;
+# the mug is a thick solid cylinder (its skeleton: two cones joined by a short axis) with a thin handle
+MESH_BOUND = {"table": 0.04, "tree": 0.04, "mug": 0.07}
+CLOUD_BOUND = {"table": 0.12, "tree": 0.12, "mug": 0.07}
 
 
-@pytest.mark.parametrize("name", ["table", "tree"])
+@pytest.mark.parametrize("name", ["table", "tree", "mug"])
 def test_union_mesh_parts_match_its_primitives(name):
     mesh, truth = labelled_union(name)
     parts = segment(mesh)
     assert parts.face_labels is not None and parts.vertex_labels is not None
     assert len(parts.face_labels) == len(mesh.faces) and len(parts.vertex_labels) == len(mesh.vertices)
-    assert rand_error(truth, parts.face_labels, mesh.area_faces) <= MESH_BOUND
+    assert rand_error(truth, parts.face_labels, mesh.area_faces) <= MESH_BOUND[name]
     assert abs(len(np.unique(parts.face_labels)) - (truth.max() + 1)) <= 1
 
 
-@pytest.mark.parametrize("name", ["table", "tree"])
+@pytest.mark.parametrize("name", ["table", "tree", "mug"])
 def test_union_cloud_parts_match_its_primitives(name):
     points, truth = labelled_cloud(name)
     parts = segment(points)
     assert parts.point_labels is not None
-    assert rand_error(truth, parts.point_labels) <= CLOUD_BOUND
+    assert rand_error(truth, parts.point_labels) <= CLOUD_BOUND[name]
+    assert abs(len(np.unique(parts.point_labels)) - (truth.max() + 1)) <= 1
 
 
 def test_plate_with_a_leg_is_one_sheet_and_one_curve():

@@ -121,7 +121,7 @@ def segment(
         sphere, _ = power_cells(sites, skeleton.centers, skeleton.radii, first)
         mass = np.bincount(sphere, weights=weight, minlength=skeleton.num_vertices)
     with timed(timings, "parts"):
-        parts = decompose(skeleton, mass, options.min_share(), options.crease_angle)
+        parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
     with timed(timings, "surface"):
         _, cost = power_cells(sites, skeleton.centers, skeleton.radii, parts.labels)
         graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)

@@ -21,7 +21,8 @@ class SegmentOptions(Options):
         0.5,
         "Granularity",
         "Fewer (0) or more (1) parts: a piece of the skeleton carrying less of the surface than 12 % (at 0) down to "
-        "0.6 % (at 1) is merged into its neighbour",
+        "0.6 % (at 1), or reaching out of the sphere where it joins a neighbour by less than 2 (at 0) down to 0.5 "
+        "(at 1) of that sphere's radius, is merged into its neighbour",
         min=0.0,
         max=1.0,
         group="parts",
@@ -48,3 +49,8 @@ class SegmentOptions(Options):
     def min_share(self) -> float:
         """The smallest share of the surface a part may carry: 12 % at granularity 0, 0.6 % at 1."""
         return 0.12 * 0.05**self.granularity
+
+    def min_protrusion(self) -> float:
+        """How many joint radii a piece must reach out of the sphere where it joins a neighbour to
+        stand alone: 2 at granularity 0, 1 at 0.5, 0.5 at 1."""
+        return 2.0 * 0.25**self.granularity

@@ -97,7 +97,39 @@ def _incidence(skel: SkeletalMesh, piece: np.ndarray) -> Any:
     return m
 
 
-def decompose(skel: SkeletalMesh, mass: np.ndarray, min_share: float, crease_angle: float = 180.0) -> Decomposition:
+def _protrusions(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
+    """How far each piece reaches out of the sphere where it joins a neighbour.
+
+    For each ordered pair ``(a, b)`` of pieces sharing vertices, the joint is their shared vertex
+    of largest radius ``r_j`` (center ``c_j``), and ``b`` protrudes by ``max over b's vertices of
+    (|c - c_j| + r) - r_j`` over ``r_j``: a limb reaches many joint radii out, the cone of a thick
+    cylinder's end a fraction of one (it lies inside the joint's sphere: one part with it).
+
+    Returns:
+        ``(K, 2)`` int64 pairs ``(a, b)`` and ``(K,)`` float, ``b``'s protrusion from ``a``.
+    """
+    touch: Any = (inc @ inc.T).tocoo()
+    keep = touch.row != touch.col
+    a, b = touch.row[keep].astype(np.int64), touch.col[keep].astype(np.int64)
+    if not len(a):
+        return np.empty((0, 2), np.int64), np.empty(0)
+    radii, centers = np.asarray(skel.radii, np.float64), np.asarray(skel.centers, np.float64)
+    shared: Any = inc[a].multiply(inc[b]).multiply(radii[None] + 1e-12).tocsr()
+    joint = np.asarray(shared.argmax(1)).ravel()
+    r_j = radii[joint]
+    reach = np.linalg.norm(centers[None] - centers[joint][:, None], axis=2) + radii[None]  # (K, N)
+    mine = inc[b].toarray() > 0
+    out = np.where(mine, reach, -np.inf).max(1) - r_j
+    return np.column_stack([a, b]), out / np.maximum(r_j, 1e-12)
+
+
+def decompose(
+    skel: SkeletalMesh,
+    mass: np.ndarray,
+    min_share: float,
+    crease_angle: float = 180.0,
+    min_protrusion: float = 0.0,
+) -> Decomposition:
     """Cut ``skel`` into parts and label its vertices.
 
     Args:
@@ -107,6 +139,9 @@ def decompose(skel: SkeletalMesh, mass: np.ndarray, min_share: float, crease_ang
             most one other piece (a spur, a flap: the cut it made disappears with it) or else merged into
             its largest neighbour.
         crease_angle: degrees; neighbouring sheet triangles bending more than this are cut apart.
+        min_protrusion: a piece reaching less than this many joint radii out of the sphere where it
+            joins a neighbour (``_protrusions``) is merged into that neighbour: the pieces of a thick
+            body are one part, a limb is its own.
 
     Returns:
         The ``Decomposition``; vertices of no remaining piece take the part of their nearest labelled
@@ -128,7 +163,12 @@ def decompose(skel: SkeletalMesh, mass: np.ndarray, min_share: float, crease_ang
         size = share.ravel() / total
         small = int(np.argmin(size))
         if size[small] >= min_share:
-            break
+            pairs, reach = _protrusions(skel, inc)
+            if not len(reach) or reach.min() >= min_protrusion:
+                break
+            a, b = pairs[int(np.argmin(reach))]
+            joins = np.concatenate([joins, _link(piece, int(b), int(a))])
+            continue
         touch = np.asarray((inc @ inc[small].T).todense()).ravel()
         touch[small] = 0
         neighbours = np.flatnonzero(touch > 0)
