@@ -16,7 +16,7 @@ from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
 from .options import SegmentOptions
 from .pieces import decompose
-from .surface import cloud_graph, mesh_graph, power_cells, relabel, vertex_labels
+from .surface import absorb_islands, cloud_graph, mesh_graph, power_cells, relabel, vertex_labels
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,8 @@ def segment(
         _, cost = power_cells(sites, skeleton.centers, skeleton.radii, parts.labels)
         graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)
         label = relabel(cost, graph, options.smoothing)
+        if options.smoothing:
+            label = absorb_islands(label, graph, weight)
     if mesh is None:
         return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
     verts = vertex_labels(faces, label, weight, len(points), len(parts.kinds))

@@ -174,13 +174,29 @@ def decompose(
         neighbours = np.flatnonzero(touch > 0)
         mine = np.flatnonzero(piece == small)
         if len(neighbours) <= 1 and inc.shape[0] > 1 and len(mine) < active.sum():
-            if len(neighbours) == 0:  # a separate piece of the skeleton: its own part however small
-                joins = np.concatenate([joins, _link(piece, small, int(np.argmax(size)))])
+            if len(neighbours) == 0:  # a separate scrap of the skeleton: one part with the piece nearest it
+                joins = np.concatenate([joins, _link(piece, small, _nearest_piece(skel, inc, small))])
             else:
                 active[mine] = False
             continue
         joins = np.concatenate([joins, _link(piece, small, int(neighbours[np.argmax(size[neighbours])]))])
     return _label(skel, piece, inc, mass, tri_area)
+
+
+def _nearest_piece(skel: SkeletalMesh, inc: Any, small: int) -> int:
+    """The piece, other than ``small``, whose spheres come nearest ``small``'s (the least gap
+    between two spheres' surfaces)."""
+    mine = inc[small].toarray().ravel() > 0
+    others = np.asarray(inc.sum(0)).ravel() > mine
+    gap = (
+        np.linalg.norm(skel.centers[mine][:, None] - skel.centers[None], axis=2)
+        - skel.radii[mine][:, None]
+        - skel.radii[None]
+    ).min(0)
+    j = int(np.argmin(np.where(others & ~mine, gap, np.inf)))
+    owners = inc[:, j].toarray().ravel() > 0
+    owners[small] = False
+    return int(np.flatnonzero(owners)[0])
 
 
 def _link(piece: np.ndarray, a: int, b: int) -> np.ndarray:

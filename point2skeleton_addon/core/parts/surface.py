@@ -15,6 +15,7 @@ MAX_COST = 4.0  # a part's cost at a point, in the point's own squared distance 
 NEIGHBOURS = 8  # a cloud's neighbour graph links each point to this many nearest
 PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (both within 0..1 and 0..MAX_COST)
 CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
+ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest patch takes its neighbours' part
 
 
 def power_cells(
@@ -71,6 +72,42 @@ def relabel(cost: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
         if np.array_equal(new, label):
             break
         label = new
+    return label
+
+
+def absorb_islands(label: np.ndarray, graph: Any, weight: np.ndarray, rounds: int = 3) -> np.ndarray:
+    """``label`` ``(M,)`` with each part's stray patches given to their neighbours: a connected
+    patch of one part over ``graph`` (``(M, M)``, symmetric) carrying less ``weight`` (area,
+    points) than ``ISLAND`` times the part's largest patch takes the part it shares most link
+    weight with. Every part keeps its largest patch, so no part disappears; a patch with no
+    neighbour keeps its part. Returns a new ``(M,)`` int64 array."""
+    from scipy.sparse.csgraph import connected_components
+
+    label = np.asarray(label, np.int64).copy()
+    m = len(label)
+    g = graph.tocoo()
+    if g.nnz == 0:
+        return label
+    p = int(label.max()) + 1
+    for _ in range(rounds):
+        same = label[g.row] == label[g.col]
+        own = coo_matrix((np.ones(int(same.sum())), (g.row[same], g.col[same])), shape=(m, m))
+        k, patch = connected_components(own, directed=False)
+        carried = np.bincount(patch, weights=weight, minlength=k)
+        part_of = np.zeros(k, np.int64)
+        part_of[patch] = label
+        largest = np.zeros(p)
+        np.maximum.at(largest, part_of, carried)
+        island = carried < ISLAND * largest[part_of]
+        if not island.any():
+            break
+        across = ~same & island[patch[g.row]]
+        votes: Any = coo_matrix((g.data[across], (patch[g.row[across]], label[g.col[across]])), shape=(k, p)).tocsr()
+        best = np.asarray(votes.argmax(1)).ravel()
+        moved = island & (np.asarray(votes.max(1).todense()).ravel() > 0)
+        if not moved.any():
+            break
+        label = np.where(moved[patch], best[patch], label)
     return label
 
 
