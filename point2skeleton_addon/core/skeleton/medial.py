@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..completion.complete import complete
 from ..geometry.measure import (
     ZERO_LENGTH,
     ZERO_WEIGHT,
@@ -284,7 +285,9 @@ def refine(
         cloud: the oriented input points.
         timings: if given, milliseconds are added to its "refine" stage.
 
-    Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
+    A partial scan (holes, an unseen side) is completed first where its mirror image shows the
+    missing surface (``completion.complete``, with a warning), and the rest reads the completed
+    cloud. Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
     surface points (``medial_refine``) and a center that is still outside is dropped; spheres
     are added where the surface is uncovered (``cover_gaps``); every radius is the distance to
     the nearest surface sample (the maximal ball inside the surface at that center, so no
@@ -300,6 +303,8 @@ def refine(
     linked the same way.
     """
     with timed(timings, "refine"):
+        completed = complete(cloud)  # a partial scan's gaps closed first (completion.complete)
+        cloud = completed.cloud if completed is not None else cloud
         closed = cloud.closed(centers)
         if closed:
             c = medial_refine(centers, cloud).centers

@@ -280,6 +280,11 @@ class OrientedCloud:
                 inside[few] = self.distance(q[few]) > SURE_DEPTH * self.spacing
         return inside
 
+    def winding(self, x: np.ndarray) -> np.ndarray:
+        """The generalized winding number ``(X,)`` of the oriented points at ``(X, 3)`` (about 1
+        inside a closed surface, 0 outside, between where the surface has holes)."""
+        return self._winding(x)
+
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Distance ``(X,)`` from points ``(X, 3)`` to the nearest of the cloud's points."""
         if self.neighbours is None:
