@@ -24,6 +24,7 @@ from .lazy import lazy_exports
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 if TYPE_CHECKING:
+    from .completion.fill import fill_missing
     from .engine import skeletonize
     from .envelope import envelope
     from .errors import InputError, WeightsError
@@ -37,11 +38,21 @@ _EXPORTS = {
     "SkeletonizeOptions": "options",
     "WeightsError": "errors",
     "envelope": "envelope",
+    "fill_missing": "completion.fill",
     "model_info": "network.inference",
     "skeletonize": "engine",
 }
 
-__all__ = ["InputError", "SkeletalMesh", "SkeletonizeOptions", "WeightsError", "envelope", "model_info", "skeletonize"]
+__all__ = [
+    "InputError",
+    "SkeletalMesh",
+    "SkeletonizeOptions",
+    "WeightsError",
+    "envelope",
+    "fill_missing",
+    "model_info",
+    "skeletonize",
+]
 
 
 __getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .batch.options import add_batch_arguments
+from .completion.fill import MESH_FORMATS, POINT_FORMATS, fill_missing, write_fill
 from .engine import skeletonize
 from .envelope.build import envelope
 from .errors import USER_ERRORS, InputError
@@ -51,6 +52,12 @@ def _parser() -> argparse.ArgumentParser:
         "--envelope",
         type=_target,
         help=f"also write the envelope ({', '.join(ENVELOPE_FORMATS)}); a folder or fsspec URL for a batch (NAME.ply)",
+    )
+    s.add_argument(
+        "--fill-missing",
+        type=Path,
+        help="also write the completed surface where the input has none (Fill Missing): its points and normals "
+        f"for a table ({', '.join(POINT_FORMATS)}), the mesh patch for a mesh ({', '.join(MESH_FORMATS)}); one input",
     )
     s.add_argument("--device", default="cpu", help="torch device for the networks (default cpu)")
     s.add_argument("--model-file", type=Path, help="model file (default: the bundled one)")
@@ -101,7 +108,12 @@ def _check_suffix(path: Path, allowed: tuple[str, ...], what: str) -> None:
 
 
 def _skeletonize_file(
-    src: Path, out: Path, env: Path | None, options: SkeletonizeOptions, args: argparse.Namespace
+    src: Path,
+    out: Path,
+    env: Path | None,
+    options: SkeletonizeOptions,
+    args: argparse.Namespace,
+    fill: Path | None = None,
 ) -> SkeletalMesh:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -114,19 +126,27 @@ def _skeletonize_file(
         print(f"note: {src.name}: {hint}", file=sys.stderr)
     if env is not None:
         write_envelope(envelope(skel, **options.envelope_arguments()), env)
+    if fill is not None:
+        found = fill_missing(data, skel, options)
+        write_fill(found, fill)
+        print(f"{src.name}: filled {len(found.points)} points, {len(found.faces)} faces -> {fill}", file=sys.stderr)
     skel.save(out)
     return skel
 
 
 def _run_skeletonize(args: argparse.Namespace) -> int:
-    options = from_arguments(args, envelope=args.envelope is not None)
+    options = from_arguments(args, envelope=args.envelope is not None, fill_missing=args.fill_missing is not None)
+    if args.fill_missing is not None and args.input.is_dir():
+        raise InputError("--fill-missing is for one input file, not a folder")
     if not args.input.is_dir():
         if isinstance(args.output, str) or isinstance(args.envelope, str):
             raise InputError("an fsspec URL output is for a folder input (a batch); give a file path here")
         _check_suffix(args.output, SKELETON_FORMATS, "output")
         if args.envelope is not None:
             _check_suffix(args.envelope, ENVELOPE_FORMATS, "envelope")
-        skel = _skeletonize_file(args.input, args.output, args.envelope, options, args)
+        if args.fill_missing is not None:
+            _check_suffix(args.fill_missing, POINT_FORMATS + MESH_FORMATS, "fill")
+        skel = _skeletonize_file(args.input, args.output, args.envelope, options, args, args.fill_missing)
         print(
             f"{args.input.name}: {skel.num_vertices} spheres, {len(skel.edges)} edges, "
             f"{len(skel.faces)} faces -> {args.output}"

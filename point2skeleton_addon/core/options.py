@@ -207,6 +207,13 @@ class SkeletonizeOptions(Options):
         "inscribed ball, none is added where the surface is uncovered and no link is re-made (no sphere holds an "
         "input point)",
     )
+    fill_missing: bool = setting(
+        False,
+        "Fill Missing",
+        "Also write the completed surface where the input has none (a scan's holes, an unseen side), as points "
+        "and a mesh patch cut from the watertight envelope, to merge with the scan",
+        cli="",
+    )
     envelope: bool = setting(
         False,
         "Envelope",

@@ -1,0 +1,138 @@
+"""The fill: the completed surface where the input had none, as points and as a mesh patch.
+
+The skeleton of a partial scan closes its gaps (``complete``), so its watertight envelope is a
+surface across them. The fill is the part of that envelope farther than ``FILL_GAP`` of the
+input's point spacings from every input point: the faces all of whose corners lie so far, in
+connected patches of at least ``MIN_FACES`` faces (a speck of envelope beside a sharp corner is
+not a missing region), and points sampled on those patches at the input's own density, each
+again that far from the input, with the faces' outward normals. Merged with the scan, the points
+make it whole; on a full cloud the fill is empty.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry.neighbours import SPACING_RANK, Neighbours
+from ..options import SkeletonizeOptions
+from ..skeleton.skeletal_mesh import SkeletalMesh
+from ..surface.prepare import sample_surface, validate_points
+
+FILL_GAP = 1.5  # input point spacings (the distance to the 8th nearest point): nearer than this is not missing
+MIN_FACES = 8  # a patch of fewer faces is not filled
+MESH_SAMPLES = 8000  # a mesh input is read as this many surface samples
+
+
+@dataclass(frozen=True)
+class Fill:
+    """The completed surface where the input had none, in the input's frame and units: points
+    ``(F, 3)`` float64 with outward unit ``normals`` ``(F, 3)``, and the mesh patch ``vertices``
+    ``(V, 3)`` float64, ``faces`` ``(T, 3)`` int64 (outward wound). Empty arrays when nothing is
+    missing."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    @property
+    def empty(self) -> bool:
+        """Whether nothing was filled."""
+        return not len(self.faces)
+
+
+def _input_points(data, seed: int) -> np.ndarray:
+    """``(M, 3)`` float64 points of ``data``: a point array, a ``trimesh.PointCloud``'s vertices
+    or a ``trimesh.Trimesh``'s surface samples (its vertices when it has no faces)."""
+    import trimesh
+
+    if isinstance(data, trimesh.Trimesh) and len(data.faces):
+        return sample_surface(np.asarray(data.vertices), np.asarray(data.faces), MESH_SAMPLES, seed=seed)[0]
+    if isinstance(data, trimesh.Trimesh | trimesh.PointCloud):
+        data = np.asarray(data.vertices)
+    return np.asarray(validate_points(np.asarray(data, np.float64)), np.float64)
+
+
+def _components(faces: np.ndarray, count: int) -> np.ndarray:
+    """The connected patch ``(T,)`` of each of ``faces`` ``(T, 3)`` (over shared vertices, of ``count``)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = len(faces)
+    rows = np.repeat(np.arange(t), 3)
+    incidence = coo_matrix((np.ones(3 * t), (rows, faces.ravel())), shape=(t, count)).tocsr()
+    _, labels = connected_components(incidence @ incidence.T, directed=False)
+    return labels
+
+
+def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = SkeletonizeOptions()) -> Fill:
+    """The ``Fill`` of an input where its skeleton's envelope covers what the input lacks.
+
+    Args:
+        data: the input the skeleton was made from: ``(M, 3)`` points, a ``trimesh.Trimesh`` or a
+            ``trimesh.PointCloud``, in the skeleton's frame and units.
+        skel: its skeletal mesh (``skeletonize``).
+        options: the envelope's resolution and edge fraction are read (the fill is always cut from
+            the watertight envelope); ``seed`` seeds the samples.
+
+    Raises:
+        InputError: the input has fewer than ``SPACING_RANK + 1`` finite points or the skeleton
+            is empty (``envelope.envelope``).
+    """
+    from ..envelope.build import envelope
+
+    points = _input_points(data, options.seed)
+    if len(points) <= SPACING_RANK:
+        raise InputError(f"the input needs more than {SPACING_RANK} points to find where it is missing")
+    near = Neighbours.of(points, SPACING_RANK + 1)
+    spacing = float(np.median(near.distance[:, -1]))
+    env = envelope(skel, **{**options.envelope_arguments(), "watertight": True})
+    v, f = np.asarray(env.vertices, np.float64), np.asarray(env.faces, np.int64)
+    reach = FILL_GAP * spacing
+    far = np.asarray(near.tree.query(v)[0]) > reach
+    faces = f[far[f].all(1)]
+    if len(faces):
+        labels = _components(faces, len(v))
+        sizes = np.bincount(labels)
+        faces = faces[sizes[labels] >= MIN_FACES]
+    if not len(faces):
+        none = np.empty((0, 3))
+        return Fill(none, none, none, np.empty((0, 3), np.int64))
+    used, faces = np.unique(faces, return_inverse=True)
+    vertices, faces = v[used], faces.reshape(-1, 3)
+    tri = vertices[faces]
+    area = float((np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 2).sum())
+    count = max(1, round(area / (np.pi * spacing**2 / SPACING_RANK)))  # the input's area per point
+    samples, normals = sample_surface(vertices, faces, count, seed=options.seed)
+    keep = np.asarray(near.tree.query(samples)[0]) > reach
+    return Fill(samples[keep], normals[keep], vertices, faces)
+
+
+POINT_FORMATS = (".xyz", ".txt", ".csv", ".npy")  # the fill's points with their normals (x y z nx ny nz)
+MESH_FORMATS = (".ply", ".obj", ".stl")  # the fill's mesh patch
+
+
+def write_fill(fill: Fill, path: str | Path) -> Path:
+    """Write ``fill`` to ``path``: its points and normals, six columns, for a point table
+    (``POINT_FORMATS``; ``.npy``: an ``(F, 6)`` array), its mesh patch for a mesh file
+    (``MESH_FORMATS``); an empty fill writes an empty file of that kind. Raises ``InputError``
+    for another suffix."""
+    import trimesh
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    table = np.hstack([fill.points, fill.normals]).reshape(-1, 6)
+    if suffix == ".npy":
+        np.save(path, table)
+    elif suffix in POINT_FORMATS:
+        np.savetxt(path, table, fmt="%.7g", delimiter="," if suffix == ".csv" else " ")
+    elif suffix in MESH_FORMATS:
+        trimesh.Trimesh(fill.vertices, fill.faces, process=False).export(path)
+    else:
+        kinds = ", ".join(POINT_FORMATS + MESH_FORMATS)
+        raise InputError(f"the fill '{path}' must end in one of {kinds} (points: a table; the patch: a mesh)")
+    return path
