@@ -68,12 +68,35 @@ def _check_chain(name: str, layers: list[Layer], width: int, dims: tuple[int, ..
 
 
 def _mlp(x: np.ndarray, layers: list[Layer]) -> np.ndarray:
-    """Shared 1x1 layers with ReLU on ``(..., in)`` rows."""
+    """Shared 1x1 layers with ReLU on ``(..., in)`` rows, as one matrix product per layer over all
+    the rows (numpy multiplies a stack of matrices one at a time: twice as slow)."""
+    shape = x.shape
+    x = x.reshape(-1, shape[-1])
     for w, b in layers:
         x = x @ w
         x += b
         np.maximum(x, 0, out=x)
-    return x
+    return x.reshape(*shape[:-1], x.shape[-1])
+
+
+def _grouped_mlp(
+    xyz: np.ndarray, centers: np.ndarray, feats: np.ndarray | None, idx: np.ndarray, radius: float, layers: list[Layer]
+) -> np.ndarray:
+    """The shared MLP of one scale on each center's group ``idx`` ``(S, k)`` of points ``xyz``
+    ``(M, 3)`` with features ``feats`` ``(M, C)`` (or none), max-pooled over the group ->
+    ``(S, C')``. The first layer is linear in ``[offset / radius, feature]``, so its feature part
+    is applied to the M points once and gathered, not to the S k grouped copies (paper §3.1's
+    set abstraction; the same sums in another order)."""
+    local = (xyz[idx] - centers[:, None]) / np.float32(radius)  # (S, k, 3)
+    if feats is None:
+        return _mlp(local, layers).max(axis=1)
+    (w, b), rest = layers[0], layers[1:]
+    per_point = feats @ w[3:]
+    per_point += b
+    h = (local.reshape(-1, 3) @ w[:3]).reshape(*idx.shape, -1)
+    h += per_point[idx]
+    np.maximum(h, 0, out=h)
+    return _mlp(h, rest).max(axis=1)
 
 
 class NumpyPoint2Skeleton:
@@ -135,10 +158,7 @@ class NumpyPoint2Skeleton:
             outs = []
             for radius, k, layers in zip(lv.radii, lv.nsamples, scales):
                 idx = within_ball(near[:, :k], near_sq[:, :k], radius)  # (S, k): the ball query
-                local = (xyz[idx] - centers[:, None]) / np.float32(radius)
-                if feats is not None:
-                    local = np.concatenate([local, feats[idx]], axis=-1)
-                outs.append(_mlp(local, layers).max(axis=1))
+                outs.append(_grouped_mlp(xyz, centers, feats, idx, radius, layers))
             xyz, feats = centers, np.concatenate(outs, axis=-1)
         if feats is None:
             raise InternalError("the model has no set-abstraction levels (its check lets none through)")
