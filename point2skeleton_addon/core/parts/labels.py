@@ -16,7 +16,7 @@ from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
 from .options import SegmentOptions
 from .pieces import decompose
-from .surface import absorb_islands, cloud_graph, mesh_graph, power_cells, relabel, vertex_labels
+from .surface import absorb_islands, cloud_graph, mesh_graph, power_cells, power_sphere, relabel, vertex_labels
 
 
 @dataclass(frozen=True)
@@ -117,8 +117,7 @@ def segment(
             sites, weight = np.asarray(mesh.triangles_center, np.float64), np.asarray(mesh.area_faces, np.float64)
         else:
             sites, weight = points, np.ones(len(points))
-        first = np.zeros(skeleton.num_vertices, np.int64)
-        sphere, _ = power_cells(sites, skeleton.centers, skeleton.radii, first)
+        sphere = power_sphere(sites, skeleton.centers, skeleton.radii)
         mass = np.bincount(sphere, weights=weight, minlength=skeleton.num_vertices)
     with timed(timings, "parts"):
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())

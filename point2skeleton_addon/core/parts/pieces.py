@@ -161,25 +161,50 @@ def decompose(
             break
         share = np.asarray(inc.multiply(1.0 / np.maximum(np.asarray(inc.sum(0)).ravel(), 1)).multiply(mass).sum(1))
         size = share.ravel() / total
-        small = int(np.argmin(size))
-        if size[small] >= min_share:
+        if size.min() >= min_share:
             pairs, reach = _protrusions(skel, inc)
-            if not len(reach) or reach.min() >= min_protrusion:
+            low = reach < min_protrusion
+            if not low.any():
                 break
-            a, b = pairs[int(np.argmin(reach))]
-            joins = np.concatenate([joins, _link(piece, int(b), int(a))])
+            # every piece that does not stand out of a neighbour's joint joins it, at once (the least reach first)
+            order = np.argsort(reach[low], kind="stable")
+            a, b = pairs[low][order, 0], pairs[low][order, 1]
+            first = np.unique(b, return_index=True)[1]
+            joins = np.concatenate([joins, *(_link(piece, int(j), int(i)) for i, j in zip(a[first], b[first]))])
             continue
-        touch = np.asarray((inc @ inc[small].T).todense()).ravel()
-        touch[small] = 0
-        neighbours = np.flatnonzero(touch > 0)
-        mine = np.flatnonzero(piece == small)
-        if len(neighbours) <= 1 and inc.shape[0] > 1 and len(mine) < active.sum():
-            if len(neighbours) == 0:  # a separate scrap of the skeleton: one part with the piece nearest it
-                joins = np.concatenate([joins, _link(piece, small, _nearest_piece(skel, inc, small))])
+        # small pieces, smallest first, several at once when no two touch: a spur or a flap (one
+        # neighbour) is pruned, a separate scrap joins the piece nearest it, any other its largest
+        # neighbour; never every element at once
+        small = np.flatnonzero(size < min_share)
+        small = small[np.argsort(size[small], kind="stable")]
+        touch = np.asarray((inc[small] @ inc.T).todense()) > 0  # (S, P)
+        touch[np.arange(len(small)), small] = False
+        taken = np.zeros(inc.shape[0], bool)
+        apart = np.zeros(len(small), bool)
+        for k in range(len(small)):  # one per small piece (a few dozen at most)
+            if not taken[small[k]]:
+                apart[k] = True
+                taken[touch[k]] = True
+                taken[small[k]] = True
+        small, touch = small[apart], touch[apart]
+        count = touch.sum(1)
+        links = []
+        spur = count == 1
+        drop = np.isin(piece, small[spur])
+        if spur.any() and drop.sum() < active.sum():
+            active[drop] = False
+        else:
+            spur[:] = False
+        for k in np.flatnonzero(~spur).tolist():  # one per small piece (a few dozen at most)
+            if count[k] == 0:
+                links.append(_link(piece, int(small[k]), _nearest_piece(skel, inc, int(small[k]))))
             else:
-                active[mine] = False
-            continue
-        joins = np.concatenate([joins, _link(piece, small, int(neighbours[np.argmax(size[neighbours])]))])
+                nb = np.flatnonzero(touch[k])
+                links.append(_link(piece, int(small[k]), int(nb[np.argmax(size[nb])])))
+        if links:
+            joins = np.concatenate([joins, *links])
+        elif not spur.any():
+            break
     return _label(skel, piece, inc, mass, tri_area)
 
 

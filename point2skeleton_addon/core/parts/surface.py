@@ -18,6 +18,28 @@ CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the li
 ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest patch takes its neighbours' part
 
 
+def _blocks(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
+    """Blocks of ``CHUNK`` points: ``(start, x, xx, d)`` with ``d`` ``(B, N)`` each point's power
+    distance to each sphere less ``|x|^2`` (the same for every sphere of a point, so left out),
+    in a frame centred on the spheres for precision."""
+    origin = centers.mean(0)
+    c = np.asarray(centers, np.float64) - origin
+    x_all = np.asarray(points, np.float64) - origin
+    bias = (c * c).sum(1) - np.asarray(radii, np.float64) ** 2
+    for s in range(0, len(x_all), CHUNK):  # blocks of points, to bound the memory of the (M, N) matrix
+        x = x_all[s : s + CHUNK]
+        yield s, (x * x).sum(1), bias[None] - 2 * (x @ c.T)
+
+
+def power_sphere(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """``(M,)`` int64: the sphere (of ``centers`` ``(N, 3)``, ``radii`` ``(N,)``) whose power cell
+    holds each of ``points`` ``(M, 3)``: the least ``|x - c|^2 - r^2``."""
+    best = np.empty(len(points), np.int64)
+    for s, _, d in _blocks(points, centers, radii):
+        best[s : s + len(d)] = d.argmin(1)
+    return best
+
+
 def power_cells(
     points: np.ndarray, centers: np.ndarray, radii: np.ndarray, labels: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -32,24 +54,18 @@ def power_cells(
         point's own, over the point's squared distance to its own sphere's center (0 for its own part,
         clipped to ``MAX_COST``).
     """
-    origin = centers.mean(0)
-    c = np.asarray(centers, np.float64) - origin
-    x_all = np.asarray(points, np.float64) - origin
-    bias = (c * c).sum(1) - np.asarray(radii, np.float64) ** 2
-    order = np.argsort(labels, kind="stable")
+    order = np.argsort(labels, kind="stable")  # spheres sorted by part: each part's columns contiguous
     starts = np.flatnonzero(np.r_[True, np.diff(labels[order]) != 0])
-    best = np.empty(len(x_all), np.int64)
-    cost = np.empty((len(x_all), len(starts)), np.float32)
-    for s in range(0, len(x_all), CHUNK):  # blocks of points, to bound the memory of the (M, N) matrix
-        x = x_all[s : s + CHUNK]
-        xx = (x * x).sum(1)
-        d = xx[:, None] + bias[None] - 2 * x @ c.T
+    r = np.asarray(radii, np.float64)[order]
+    best = np.empty(len(points), np.int64)
+    cost = np.empty((len(points), len(starts)), np.float32)
+    for s, xx, d in _blocks(points, np.asarray(centers)[order], r):
         i = d.argmin(1)
-        own = d[np.arange(len(x)), i]
-        scale = np.maximum(own + radii[i].astype(np.float64) ** 2, 1e-30)
-        per_part = np.minimum.reduceat(d[:, order], starts, axis=1)
-        best[s : s + CHUNK] = i
-        cost[s : s + CHUNK] = np.clip((per_part - own[:, None]) / scale[:, None], 0.0, MAX_COST)
+        own = d[np.arange(len(d)), i]
+        scale = np.maximum(own + xx + r[i] ** 2, 1e-30)  # |x - c_i|^2
+        per_part = np.minimum.reduceat(d, starts, axis=1)
+        best[s : s + len(d)] = order[i]
+        cost[s : s + len(d)] = np.clip((per_part - own[:, None]) / scale[:, None], 0.0, MAX_COST)
     return best, cost
 
 
@@ -101,10 +117,12 @@ def absorb_islands(label: np.ndarray, graph: Any, weight: np.ndarray, rounds: in
         island = carried < ISLAND * largest[part_of]
         if not island.any():
             break
+        slot = np.cumsum(island) - 1  # island patches numbered 0..I-1
         across = ~same & island[patch[g.row]]
-        votes: Any = coo_matrix((g.data[across], (patch[g.row[across]], label[g.col[across]])), shape=(k, p)).tocsr()
-        best = np.asarray(votes.argmax(1)).ravel()
-        moved = island & (np.asarray(votes.max(1).todense()).ravel() > 0)
+        keys = slot[patch[g.row[across]]] * p + label[g.col[across]]
+        votes = np.bincount(keys, weights=g.data[across], minlength=int(island.sum()) * p).reshape(-1, p)
+        best, moved = np.zeros(k, np.int64), np.zeros(k, bool)
+        best[island], moved[island] = votes.argmax(1), votes.max(1) > 0
         if not moved.any():
             break
         label = np.where(moved[patch], best[patch], label)
@@ -147,7 +165,7 @@ def vertex_labels(faces: np.ndarray, face_label: np.ndarray, area: np.ndarray, v
     """``(V,)`` int64: each mesh vertex takes the part of most area among its faces (0 for a
     vertex of no face)."""
     rows = np.asarray(faces, np.int64).ravel()
-    cols = np.repeat(face_label, 3)
+    cols = np.repeat(np.asarray(face_label, np.int64), 3)
     w = np.repeat(np.maximum(area, 1e-30), 3)
-    votes = coo_matrix((w, (rows, cols)), shape=(vertices, parts)).tocsr()
-    return np.asarray(votes.argmax(1)).ravel().astype(np.int64)
+    votes = np.bincount(rows * parts + cols, weights=w, minlength=vertices * parts).reshape(vertices, parts)
+    return votes.argmax(1).astype(np.int64)
