@@ -44,6 +44,11 @@ def window_manager_of(context: bpy.types.Context) -> bpy.types.WindowManager:
     return wm
 
 
+def window_of(context: bpy.types.Context) -> bpy.types.Window | None:
+    """The context's window (a modal operator's timer); None in background mode."""
+    return cast("bpy.types.Window | None", context.window)  # stubs: see the module docstring
+
+
 def workspace_of(context: bpy.types.Context) -> bpy.types.WorkSpace | None:
     """The context's workspace (status line); None in background mode."""
     return cast("bpy.types.WorkSpace | None", context.workspace)  # stubs: see the module docstring

@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING, Any
 
 import bpy
 
-from ..core.errors import USER_ERRORS, InputError
+from ..core.errors import InputError
 from . import properties
-from .context import view_layer_of, window_manager_of, workspace_of
-from .geometry import mesh_data
-from .run import Outcome, skeletonize_objects, unusable_reason
+from .context import view_layer_of
+from .jobs import Job, JobOperator, Report
+from .run import Computed, Outcome, build_objects, collect_objects, compute_objects, unusable_reason
 
 PACKAGE = {"name": __package__ or __name__}  # set to the extension's package by register()
 
@@ -27,7 +27,7 @@ def usable_selection(context: bpy.types.Context) -> list[bpy.types.Object]:
     return [o for o in context.selected_objects if unusable_reason(o) is None]
 
 
-class P2S_OT_skeletonize(bpy.types.Operator):
+class P2S_OT_skeletonize(JobOperator, bpy.types.Operator):
     """Predict the skeletal mesh (spheres joined into curves and sheets) of the selected objects"""
 
     bl_idname = "point2skeleton.skeletonize"
@@ -47,70 +47,64 @@ class P2S_OT_skeletonize(bpy.types.Operator):
             return refuse(cls, "The selection has no mesh or point cloud object")
         return True
 
-    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+    def prepare(self, context: bpy.types.Context) -> None:
         settings = properties.scene_settings(context)
         for key in self.__annotations__:
             if not self.properties.is_property_set(key):
                 setattr(self, key, getattr(settings, key))
-        return self.execute(context)
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
+    def job(self, context: bpy.types.Context) -> Job[Any]:
         objects = list(context.selected_objects)
         if not objects:
-            self.report({"ERROR"}, "Nothing selected: select a mesh or point cloud object")
-            return {"CANCELLED"}
-        try:
-            outcome = skeletonize_with_progress(context, objects, self)
-        except USER_ERRORS as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        for message in outcome.failed.values():
-            self.report({"WARNING"} if outcome.created else {"ERROR"}, message)
-        for message in outcome.warned.values():
-            self.report({"WARNING"}, message)
-        if not outcome.created:
-            return {"CANCELLED"}
-        for obj in context.selected_objects:
-            obj.select_set(False)
-        made = [o for objs in outcome.created.values() for o in objs]
-        for obj in made:
-            obj.select_set(True)
-        view_layer_of(context).objects.active = made[0]
-        self.report({"INFO"}, f"Skeletonized {len(outcome.created)} of {len(objects)} objects")
-        return {"FINISHED"}
+            raise InputError("Nothing selected: select a mesh or point cloud object")
+        return skeletonize_job(context, objects, self, self.report)
 
 
-def skeletonize_with_progress(
+def skeletonize_job(
     context: bpy.types.Context,
     objects: list[bpy.types.Object],
     settings: P2S_OT_skeletonize | properties.P2S_SceneSettings,
-) -> Outcome:
-    """``run.skeletonize_objects`` with the settings of an operator or of the scene (``settings``),
-    the preferences' model file, a progress bar and a status line."""
+    report: Report,
+) -> Job[Computed]:
+    """Skeletonize ``objects`` as a ``Job`` with the settings of an operator or of the scene
+    (``settings``) and the preferences' model file; its write selects what it made and reports.
+
+    Raises:
+        InputError: bad settings, or no object with usable geometry (every reason given).
+    """
     options = properties.core_options(settings)
-    wm = window_manager_of(context)
-    workspace = workspace_of(context)
-    wm.progress_begin(0, len(objects))
+    collected = collect_objects(context, objects, options)
+    if not collected.geometry:
+        raise InputError("; ".join(collected.failed.values()))
+    model_file = properties.model_file(context, PACKAGE["name"])
+    sphere_preview, keep_previous = bool(settings.sphere_preview), bool(settings.keep_previous)
 
-    def progress(i: int, n: int, name: str) -> None:
-        wm.progress_update(i)
-        if workspace is not None:
-            workspace.status_text_set(f"Skeletonizing {name} ({i + 1}/{n})" if name else None)
-
-    try:
-        return skeletonize_objects(
-            context,
-            objects,
-            options,
-            sphere_preview=settings.sphere_preview,
-            keep_previous=settings.keep_previous,
-            model_file=properties.model_file(context, PACKAGE["name"]),
-            progress=progress,
+    def write(context: bpy.types.Context, computed: Computed) -> set[str]:
+        outcome = build_objects(
+            context, collected, computed, options, sphere_preview=sphere_preview, keep_previous=keep_previous
         )
-    finally:
-        wm.progress_end()
-        if workspace is not None:
-            workspace.status_text_set(None)
+        return report_outcome(context, outcome, len(objects), report)
+
+    return Job("Skeletonizing", lambda progress: compute_objects(collected, options, model_file, progress), write)
+
+
+def report_outcome(context: bpy.types.Context, outcome: Outcome, count: int, report: Report) -> set[str]:
+    """Report a Skeletonize run, select what it made (the first one active) and return the
+    operator's result: CANCELLED when nothing was made."""
+    for message in outcome.failed.values():
+        report({"WARNING"} if outcome.created else {"ERROR"}, message)
+    for message in outcome.warned.values():
+        report({"WARNING"}, message)
+    if not outcome.created:
+        return {"CANCELLED"}
+    for obj in context.selected_objects:
+        obj.select_set(False)
+    made = [o for objs in outcome.created.values() for o in objs]
+    for obj in made:
+        obj.select_set(True)
+    view_layer_of(context).objects.active = made[0]
+    report({"INFO"}, f"Skeletonized {len(outcome.created)} of {count} objects")
+    return {"FINISHED"}
 
 
 def menu_func(self: bpy.types.Menu, context: bpy.types.Context) -> None:
@@ -129,7 +123,7 @@ def _skeleton_and_source(context: bpy.types.Context) -> tuple[bpy.types.Object |
     return None, obj if unusable_reason(obj) is None else None
 
 
-class P2S_OT_armature(bpy.types.Operator):
+class P2S_OT_armature(JobOperator, bpy.types.Operator):
     """Build an armature from the active skeletal mesh (or skeletonize the active object first) and skin the source"""
 
     bl_idname = "point2skeleton.armature"
@@ -148,54 +142,20 @@ class P2S_OT_armature(bpy.types.Operator):
             return refuse(cls, "Make a skeletal mesh (or a mesh or point cloud) the active object")
         return True
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
-        from .rigging import rig_from_skeleton
+    def job(self, context: bpy.types.Context) -> Job[Any]:
+        from .armature import armature_job
 
-        try:  # the settings are checked before anything is made
-            options = properties.rig_options(self)
-        except InputError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        options = properties.rig_options(self)  # the settings are checked before anything is made
         skeleton, source = _skeleton_and_source(context)
-        made: list[bpy.types.Object] = []
-        if skeleton is None:
-            if source is None:
-                self.report({"ERROR"}, "Make a skeletal mesh (or a mesh or point cloud) the active object")
-                return {"CANCELLED"}
+        if skeleton is None and source is None:
+            raise InputError("Make a skeletal mesh (or a mesh or point cloud) the active object")
+        if skeleton is None and source is not None:
             skeleton = next(
                 (o for o in bpy.data.objects if o.get("p2s_source") == source.name and o.name.endswith("_skeleton")),
                 None,
             )
-            if skeleton is None:
-                try:  # the panel's settings, not the Skeletonize operator's remembered last-used values
-                    outcome = skeletonize_with_progress(context, [source], properties.scene_settings(context))
-                except USER_ERRORS as e:
-                    self.report({"ERROR"}, str(e))
-                    return {"CANCELLED"}
-                if source.name not in outcome.created:
-                    self.report({"ERROR"}, outcome.failed.get(source.name, f"'{source.name}' was not skeletonized"))
-                    return {"CANCELLED"}
-                made = outcome.created[source.name]
-                skeleton = made[0]
-        envelope = bpy.data.objects.get(f"{source.name}_envelope") if source is not None else None
-        name = skeleton.name  # the skeleton may be removed below
-        try:
-            if self.root == properties.VERTEX:
-                verts = mesh_data(skeleton).vertices
-                if self.root_vertex >= len(verts):
-                    raise InputError(f"Root Vertex {self.root_vertex}: '{name}' has {len(verts)} vertices")
-                x, y, z = skeleton.matrix_world @ verts[self.root_vertex].co
-                options = properties.rig_options(self, root=(x, y, z))
-            armature, target, used = rig_from_skeleton(context, skeleton, source, envelope, options, self.skinning)
-        except (InputError, RuntimeError) as e:
-            _remove_made(made)
-            self.report({"ERROR"}, f"'{name}': {e}")
-            return {"CANCELLED"}
-        bones = armature.data.bones if isinstance(armature.data, bpy.types.Armature) else ()
-        orientation = armature.get("p2s_orientation")
-        found = f" ({orientation})" if orientation else ""
-        self.report({"INFO"}, f"{len(bones)} bones{found}; '{target.name}' skinned with {used} weights")
-        return {"FINISHED"}
+        root_vertex = int(self.root_vertex) if self.root == properties.VERTEX else None
+        return armature_job(context, skeleton, source, options, root_vertex, str(self.skinning), self.report)
 
 
 def _remove_made(made: list[bpy.types.Object]) -> None:

@@ -6,6 +6,7 @@ import bpy
 
 from ..core.options import settings, surface_points_hint
 from . import properties
+from .jobs import draw_progress
 from .operators import PACKAGE, P2S_OT_armature, P2S_OT_skeletonize, P2S_OT_skin_modifier
 from .sequence import P2S_OT_skeletonize_poses
 
@@ -52,6 +53,7 @@ class P2S_PT_skeleton(bpy.types.Panel):
         layout = self.layout
         if layout is None:  # set whenever Blender draws the panel
             return
+        draw_progress(layout)  # the running Skeletonize, Segment Parts, Skeletonize Poses or Armature
         s = properties.scene_settings(context)
         col = layout.column()
         for f, _ in settings("skeleton"):

@@ -5,16 +5,18 @@ previous parts."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import bpy
 import numpy as np
 
-from ..core.errors import USER_ERRORS, InputError
+from ..core.errors import InputError
 from . import properties
 from .geometry import mesh_triangles
+from .jobs import Job, JobOperator, Progress, ProgressCallback, Report, within
 from .operators import PACKAGE, refuse
-from .run import unusable_reason
+from .run import LOADING, engine_loaded, unusable_reason, wait_for_preload
 
 PART = "p2s_part"  # the int attribute (face of a mesh, point of a cloud), and the prefix of groups and materials
 COLOR = "p2s_part_color"  # a cloud's colour attribute
@@ -70,34 +72,68 @@ def _clear_previous(obj: bpy.types.Object) -> None:
                 mats.pop(index=i)
 
 
-def segment_object(
-    obj: bpy.types.Object, options: Any, skeleton_options: Any, materials: bool, model_file: str | None
-) -> tuple[int, tuple[str, ...]]:
-    """Segment ``obj`` (a mesh with faces, a vertex-only mesh or a point cloud) and write its parts.
+@dataclass
+class Segmented:
+    """The parts of one object as its data takes them: per polygon (None for a cloud) and per
+    vertex or point, each part's kind and colour."""
 
-    Returns the number of parts and their kinds. Raises ``InputError`` (or another user error)
-    before anything is written.
-    """
+    faces: np.ndarray | None
+    vertices: np.ndarray
+    kinds: tuple[str, ...]
+    colors: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.kinds)
+
+
+def compute_parts(
+    vertices: np.ndarray,
+    tris: np.ndarray,
+    poly: np.ndarray,
+    polygons: int,
+    options: Any,
+    skeleton_options: Any,
+    model_file: str | None,
+    progress: ProgressCallback | None = None,
+) -> Segmented:
+    """The parts of an object's geometry (``_geometry``; ``polygons``: its polygon count): its
+    skeleton (``engine.skeletonize``), then ``core.parts.segment``. No bpy: it may run off the
+    main thread. Raises ``InputError`` (or another user error)."""
+    report = progress or within(None, 0, 1)
+    if not engine_loaded():
+        report(LOADING, 0.0)
+    wait_for_preload()
     import trimesh
 
+    from ..core import skeletonize
     from ..core.parts import part_colors, segment
 
-    vertices, tris, poly = _geometry(obj)
-    data: Any = obj.data
     if len(tris):
-        mesh = trimesh.Trimesh(vertices, tris, process=False)
-        parts = segment(mesh, None, options, skeleton_options, model_file=model_file)
+        data: Any = trimesh.Trimesh(vertices, tris, process=False)
+    elif len(vertices):
+        data = vertices
+    else:
+        raise InputError("it has no vertices or points to segment")
+    skel = skeletonize(data, None, skeleton_options, model_file=model_file, progress=within(report, 0.0, 0.7))
+    report("finding the parts", 0.7)
+    parts = segment(data, skel, options, skeleton_options, model_file=model_file)
+    if len(tris):
         assert parts.face_labels is not None and parts.vertex_labels is not None
-        assert isinstance(data, bpy.types.Mesh)
-        faces = _polygon_labels(parts.face_labels, np.asarray(mesh.area_faces), poly, len(data.polygons))
+        faces = _polygon_labels(parts.face_labels, np.asarray(data.area_faces), poly, polygons)
         verts = parts.vertex_labels
     else:
-        if not len(vertices):
-            raise InputError(f"'{obj.name}' has no vertices or points to segment")
-        parts = segment(vertices, None, options, skeleton_options, model_file=model_file)
         assert parts.point_labels is not None
         faces, verts = None, parts.point_labels
-    colors = part_colors(parts.count).astype(np.float32) / 255.0
+    report("writing the parts", 1.0)
+    return Segmented(faces, verts, tuple(parts.kinds), part_colors(parts.count).astype(np.float32) / 255.0)
+
+
+def write_parts(obj: bpy.types.Object, parts: Segmented, materials: bool) -> None:
+    """Write computed parts into ``obj`` (whose geometry they were computed from), replacing
+    an earlier Segment Parts."""
+    data: Any = obj.data
+    faces, verts, colors = parts.faces, parts.vertices, parts.colors
     _clear_previous(obj)
     if faces is not None and isinstance(data, bpy.types.Mesh):
         _int_attribute(data, PART, "FACE", faces)
@@ -125,10 +161,53 @@ def segment_object(
         attr.data.foreach_set("color", colors[verts].ravel())
     if isinstance(data, bpy.types.Mesh):
         data.update()
-    return parts.count, parts.kinds
 
 
-class P2S_OT_segment_parts(bpy.types.Operator):
+def _sizes(obj: bpy.types.Object) -> tuple[int, int]:
+    """The vertex (or point) and polygon counts the parts index."""
+    data = obj.data
+    if isinstance(data, bpy.types.PointCloud):
+        return len(data.points), 0
+    if isinstance(data, bpy.types.Mesh):
+        return len(data.vertices), len(data.polygons)
+    return 0, 0
+
+
+def parts_job(
+    obj: bpy.types.Object,
+    options: Any,
+    skeleton_options: Any,
+    materials: bool,
+    model_file: str | None,
+    report: Report,
+) -> Job[Segmented]:
+    """Segment Parts of ``obj`` as a ``Job``: its geometry is read now, the parts are computed
+    in the worker and written into the object (found again by name) on the main thread."""
+    vertices, tris, poly = _geometry(obj)
+    name, sizes = obj.name, _sizes(obj)
+    polygons = sizes[1]
+
+    def compute(progress: Progress) -> Segmented:
+        try:
+            return compute_parts(vertices, tris, poly, polygons, options, skeleton_options, model_file, progress)
+        except InputError as e:
+            raise InputError(f"'{name}': {e}") from e
+
+    def write(context: bpy.types.Context, parts: Segmented) -> set[str]:
+        target = bpy.data.objects.get(name)
+        if target is None or _sizes(target) != sizes:
+            report({"ERROR"}, f"'{name}' changed while its parts were computed: run Segment Parts again")
+            return {"CANCELLED"}
+        write_parts(target, parts, materials)
+        kinds = parts.kinds
+        summary = ", ".join(f"{kinds.count(k)} {k}" for k in ("curve", "sheet", "blob") if k in kinds)
+        report({"INFO"}, f"'{name}': {parts.count} parts ({summary})")
+        return {"FINISHED"}
+
+    return Job("Segmenting parts", compute, write)
+
+
+class P2S_OT_segment_parts(JobOperator, bpy.types.Operator):
     """Split the active mesh or point cloud into parts by its skeletal mesh: face sets, vertex groups, attributes"""
 
     bl_idname = "point2skeleton.segment_parts"
@@ -152,26 +231,18 @@ class P2S_OT_segment_parts(bpy.types.Operator):
             return refuse(cls, "Leave Edit Mode first")
         return True
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
+    def job(self, context: bpy.types.Context) -> Job[Any]:
         obj = context.active_object
         reason = "Make a mesh or point cloud the active object" if obj is None else unusable_reason(obj)
         if obj is None or reason is not None:
-            self.report({"ERROR"}, reason or "Make a mesh or point cloud the active object")
-            return {"CANCELLED"}
+            raise InputError(reason or "Make a mesh or point cloud the active object")
         try:
-            count, kinds = segment_object(
-                obj,
-                properties.parts_options(self),
-                properties.core_options(properties.scene_settings(context)),
-                self.materials,
-                properties.model_file(context, PACKAGE["name"]),
-            )
-        except USER_ERRORS as e:
-            self.report({"ERROR"}, f"'{obj.name}': {e}")
-            return {"CANCELLED"}
-        summary = ", ".join(f"{kinds.count(k)} {k}" for k in ("curve", "sheet", "blob") if k in kinds)
-        self.report({"INFO"}, f"'{obj.name}': {count} parts ({summary})")
-        return {"FINISHED"}
+            options = properties.parts_options(self)
+            skeleton_options = properties.core_options(properties.scene_settings(context))
+        except InputError as e:
+            raise InputError(f"'{obj.name}': {e}") from e
+        model_file = properties.model_file(context, PACKAGE["name"])
+        return parts_job(obj, options, skeleton_options, bool(self.materials), model_file, self.report)
 
 
 def menu_func(self: bpy.types.Menu, context: bpy.types.Context) -> None:

@@ -109,10 +109,13 @@ def rig_from_skeleton(
     envelope: bpy.types.Object | None = None,
     options: RigOptions | None = None,
     method: str = "AUTO",
+    rig: Rig | None = None,
 ) -> tuple[bpy.types.Object, bpy.types.Object, str]:
     """Build ``<source>_rig`` for the source mesh (or the envelope when the source is only
     points; an envelope is built from ``skeleton`` if there is none) and skin it; a previous
     ``<source>_rig`` is replaced.
+
+    ``rig``: the rig already computed from that surface (the operator's worker), else built here.
 
     Returns ``(armature, skinned object, method)``. Raises ``InputError`` for an unusable mesh
     or skeleton (or more limbs than ``options.max_bones``); nothing is left behind on failure,
@@ -137,7 +140,8 @@ def rig_from_skeleton(
                 raise InputError("the skeletal mesh has no edges or faces to build an envelope along")
             target = envelope_object(base, make_envelope(skel), scene_of(context), {"p2s_source": base})
             made.append(target)
-        rig = build_rig(world_vertices(target), mesh_triangles(mesh_data(target)), options or RigOptions())
+        if rig is None:
+            rig = build_rig(world_vertices(target), mesh_triangles(mesh_data(target)), options or RigOptions())
         old = bpy.data.objects.get(f"{base}_rig")
         if old is not None and old.type == "ARMATURE":
             remove_rig(target, old)

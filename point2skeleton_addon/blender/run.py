@@ -1,25 +1,36 @@
 """Skeletonize Blender objects: collect geometry, call the core, build the results.
 
-The operators and the batch script both go through ``skeletonize_objects``.
+The three steps are apart so that the engine's may run off the main thread (the Skeletonize
+operator's modal path): ``collect_objects`` and ``build_objects`` on the main thread,
+``compute_objects`` anywhere. The batch script and the operator's synchronous path go through
+``skeletonize_objects``, the three at once.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 
-from ..core.errors import USER_ERRORS, DependencyError, InputError
+from ..core.errors import DependencyError, InputError
 from ..core.options import SkeletonizeOptions
 from ..core.preload import Preload
 from ..core.surface.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from .context import scene_of
 from .geometry import SUPPORTED_TYPES, world_geometry
+from .jobs import ProgressCallback, within
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object
+
+if TYPE_CHECKING:
+    import trimesh
+
+    from ..core.skeleton.skeletal_mesh import SkeletalMesh
 
 
 @dataclass
@@ -97,6 +108,161 @@ def replace_previous(source: str, made: list[bpy.types.Object]) -> None:
                 obj.data.name = base
 
 
+@dataclass
+class Collected:
+    """The selection as the engine needs it, copied out of Blender on the main thread: the
+    objects' names in order, the world-space vertices and triangles of each usable one, and why
+    each other one cannot be skeletonized."""
+
+    names: list[str]
+    geometry: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class Computed:
+    """What the engine made of a ``Collected`` (bpy-free): per name the skeletal mesh, the
+    envelope (None without one) and the engine's warnings; the model's name; the objects whose
+    geometry the engine refused, with why."""
+
+    results: dict[str, tuple[SkeletalMesh, trimesh.Trimesh | None, str]] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)
+    model: str = ""
+
+
+def collect_objects(
+    context: bpy.types.Context, objects: Iterable[bpy.types.Object], options: SkeletonizeOptions
+) -> Collected:
+    """Read and check every object's geometry (numpy only), so that bad input is reported
+    before the engine, trimesh and torch load (or before waiting for the preload that loads
+    them). NaN or inf coordinates are refused, not dropped: a broken object is reported, not
+    guessed."""
+    objects = list(objects)
+    depsgraph = context.evaluated_depsgraph_get()
+    collected = Collected([o.name for o in objects])
+    for obj in objects:
+        reason = unusable_reason(obj)
+        if reason:
+            collected.failed[obj.name] = reason
+            continue
+        vertices, tris = world_geometry(obj, depsgraph)
+        try:
+            check_vertices(vertices, len(tris) > 0 and not options.vertices_only)
+        except InputError as e:
+            collected.failed[obj.name] = f"'{obj.name}': {e}"
+            continue
+        collected.geometry[obj.name] = vertices, tris
+    return collected
+
+
+LOADING = "Loading the skeleton engine…"
+
+
+def engine_loaded() -> bool:
+    """Whether the engine is imported and no preload is still loading it."""
+    job = PRELOAD.get("job")
+    return f"{__name__.rsplit('.', 2)[0]}.core.engine" in sys.modules and (job is None or not job.running)
+
+
+def compute_objects(
+    collected: Collected,
+    options: SkeletonizeOptions,
+    model_file: str | None = None,
+    progress: ProgressCallback | None = None,
+) -> Computed:
+    """Skeletonize (and with ``options.envelope`` envelope) every collected object; no bpy, so
+    it may run off the main thread. ``progress`` is told each object's stages (the engine's
+    load first, when it is not loaded yet) and the share of the run done; an exception it
+    raises stops the run between stages.
+
+    Raises:
+        WeightsError, DependencyError: problems that stop every object (a missing or corrupt
+            model file, the engine failing to import).
+    """
+    report = progress or within(None, 0, 1)
+    if not engine_loaded():
+        report(LOADING, 0.0)
+    wait_for_preload()  # after the checks: a bad selection is reported without waiting for torch
+    try:
+        import trimesh
+
+        from ..core import envelope, model_info, skeletonize
+        from ..core.network.inference import load_network
+    except ImportError as e:
+        raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
+    computed = Computed(model=model_info(model_file)["name"])  # a bad model file stops every object: WeightsError
+    if collected.geometry:
+        load_network(model_file)  # cached: the first click's load belongs to the engine's stage
+    names = [n for n in collected.names if n in collected.geometry]
+    for i, name in enumerate(names):
+        span = within(report, i / len(names), (i + 1) / len(names), f"{name} ({i + 1}/{len(names)}): ")
+        skeleton_share = 0.8 if options.envelope else 1.0
+        vertices, tris = collected.geometry[name]
+        try:
+            data = trimesh.Trimesh(vertices, tris, process=False) if len(tris) else vertices
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", UserWarning)
+                skel = skeletonize(
+                    data,
+                    None,
+                    options,
+                    model_file=model_file,
+                    drop_nonfinite=False,
+                    progress=within(span, 0.0, skeleton_share),
+                )
+            warned = f"'{name}': " + "; ".join(str(w.message) for w in caught) if caught else ""
+            env = None
+            if options.envelope:
+                span("building the envelope", skeleton_share)
+                env = envelope(skel, **options.envelope_arguments())
+        except InputError as e:
+            computed.failed[name] = f"'{name}': {e}"
+            continue
+        computed.results[name] = skel, env, warned
+    report("writing the results", 1.0)
+    return computed
+
+
+def build_objects(
+    context: bpy.types.Context,
+    collected: Collected,
+    computed: Computed,
+    options: SkeletonizeOptions,
+    *,
+    sphere_preview: bool = False,
+    keep_previous: bool = False,
+) -> Outcome:
+    """The Blender objects of a computed run (main thread): ``<source>_skeleton`` (and
+    ``<source>_envelope``) per source, replacing the previous ones unless ``keep_previous``.
+    An object that fails to build leaves nothing of itself behind."""
+    outcome = Outcome(failed={**collected.failed, **computed.failed})
+    props = {f"p2s_{k}": v for k, v in asdict(options).items() if v is not None}
+    props["p2s_sphere_preview"] = sphere_preview
+    props["p2s_model"] = computed.model
+    scene = scene_of(context)
+    for name in collected.names:
+        if name not in computed.results:
+            continue
+        skel, env, warned = computed.results[name]
+        if warned:
+            outcome.warned[name] = warned
+        made: list[bpy.types.Object] = []
+        try:
+            skel_obj = skeleton_object(name, skel, scene, {**props, "p2s_source": name})
+            made.append(skel_obj)
+            if sphere_preview:
+                add_sphere_preview(skel_obj)
+            if env is not None:
+                made.append(envelope_object(name, env, scene, {"p2s_source": name}))
+        except Exception:
+            remove_objects(made)
+            raise
+        if not keep_previous:
+            replace_previous(name, made)
+        outcome.created[name] = made
+    return outcome
+
+
 def skeletonize_objects(
     context: bpy.types.Context,
     objects: Iterable[bpy.types.Object],
@@ -105,85 +271,21 @@ def skeletonize_objects(
     sphere_preview: bool = False,
     keep_previous: bool = False,
     model_file: str | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> Outcome:
-    """Skeletonize each object; an object with bad geometry is recorded in ``failed`` and skipped.
-
-    Every object's geometry is checked first (numpy only), so that bad input is reported before
-    the engine, trimesh and torch load (or before waiting for the preload that loads them).
+    """Skeletonize each object at once (``collect_objects``, ``compute_objects``,
+    ``build_objects``); an object with bad geometry is recorded in ``failed`` and skipped.
     Nothing is created for a failed object.
 
     Raises:
         WeightsError, DependencyError: problems that stop every object (a missing or corrupt
-            model file, the engine failing to import), after removing anything made. Any other
+            model file, the engine failing to import), before anything is made. Any other
             exception is a bug and propagates as it is.
     """
-    objects = list(objects)
-    depsgraph = context.evaluated_depsgraph_get()
-    outcome = Outcome()
-    geometry: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for obj in objects:  # every object is checked before the engine loads, so bad input is reported at once
-        reason = unusable_reason(obj)
-        if reason:
-            outcome.failed[obj.name] = reason
-            continue
-        vertices, tris = world_geometry(obj, depsgraph)
-        try:
-            # NaN or inf coordinates are refused, not dropped: a broken object is reported, not guessed.
-            check_vertices(vertices, len(tris) > 0 and not options.vertices_only)
-        except InputError as e:
-            outcome.failed[obj.name] = f"'{obj.name}': {e}"
-            continue
-        geometry[obj.name] = vertices, tris
-    if not geometry:
-        return outcome
-    wait_for_preload()  # after the checks: a bad selection is reported without waiting for torch
-
-    try:
-        import trimesh
-
-        from ..core import envelope, model_info, skeletonize
-    except ImportError as e:
-        raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
-
-    info = model_info(model_file)  # a bad model file stops every object: WeightsError, naming the file
-    props = {f"p2s_{k}": v for k, v in asdict(options).items() if v is not None}
-    props["p2s_sphere_preview"] = sphere_preview
-    props["p2s_model"] = info["name"]
-    for i, obj in enumerate(objects):
-        if progress:
-            progress(i, len(objects), obj.name)
-        if obj.name not in geometry:
-            continue
-        try:
-            vertices, tris = geometry[obj.name]
-            data = trimesh.Trimesh(vertices, tris, process=False) if len(tris) else vertices
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", UserWarning)
-                skel = skeletonize(data, None, options, model_file=model_file, drop_nonfinite=False)
-            if caught:
-                outcome.warned[obj.name] = f"'{obj.name}': " + "; ".join(str(w.message) for w in caught)
-            env = envelope(skel, **options.envelope_arguments()) if options.envelope else None
-        except InputError as e:
-            outcome.failed[obj.name] = f"'{obj.name}': {e}"
-            continue
-        except USER_ERRORS:  # the model, not this object: nothing of the run is kept
-            remove_objects([o for objs in outcome.created.values() for o in objs])
-            raise
-        made: list[bpy.types.Object] = []
-        try:
-            skel_obj = skeleton_object(obj.name, skel, scene_of(context), {**props, "p2s_source": obj.name})
-            made.append(skel_obj)
-            if sphere_preview:
-                add_sphere_preview(skel_obj)
-            if env is not None:
-                made.append(envelope_object(obj.name, env, scene_of(context), {"p2s_source": obj.name}))
-        except Exception:
-            remove_objects(made)
-            raise
-        if not keep_previous:
-            replace_previous(obj.name, made)
-        outcome.created[obj.name] = made
-    if progress:
-        progress(len(objects), len(objects), "")
-    return outcome
+    collected = collect_objects(context, objects, options)
+    if not collected.geometry:
+        return Outcome(failed=collected.failed)
+    computed = compute_objects(collected, options, model_file, progress)
+    return build_objects(
+        context, collected, computed, options, sphere_preview=sphere_preview, keep_previous=keep_previous
+    )

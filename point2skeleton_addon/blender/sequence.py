@@ -19,13 +19,14 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Quaternion
 
-from ..core.errors import USER_ERRORS, DependencyError, InputError
+from ..core.errors import DependencyError, InputError
 from . import properties
 from .context import scene_of, view_layer_of
 from .geometry import mesh_data, mesh_triangles, new_mesh, world_geometry
+from .jobs import Job, JobOperator, Progress, Report, within
 from .objects import COLLECTION, armature_object, collection, remove_objects, skeleton_object
 from .operators import refuse
-from .run import wait_for_preload
+from .run import LOADING, engine_loaded, wait_for_preload
 
 if TYPE_CHECKING:
     from ..core.sequence import SequenceRig, SkeletalSequence
@@ -217,12 +218,18 @@ def _key_bones(armature: bpy.types.Object, rig: SequenceRig, frames: list[int]) 
 
 
 def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
-    """One vertex group per bone with the rig's weights as they are (not quantized)."""
+    """One vertex group per bone with the rig's weights as they are (not quantized): a group
+    stores float32, so the vertices of one float32 weight are added in one call."""
+    w32 = np.asarray(weights, np.float32)
     for b, name in enumerate(names):
         group = obj.vertex_groups.new(name=name)
-        col = weights[:, b]
-        for i in np.flatnonzero(col > 0).tolist():
-            group.add([i], float(col[i]), "REPLACE")
+        col = w32[:, b]
+        members = np.flatnonzero(col > 0)
+        by_weight = members[np.argsort(col[members], kind="stable")]  # ascending indices within one weight
+        values, starts = np.unique(col[by_weight], return_index=True)
+        ends = np.append(starts[1:], len(by_weight))
+        for value, start, end in zip(values.tolist(), starts.tolist(), ends.tolist(), strict=True):
+            group.add(by_weight[start:end].tolist(), value, "REPLACE")
 
 
 def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequence) -> list[bpy.types.Object]:
@@ -258,29 +265,56 @@ def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequenc
     return made
 
 
-def skeletonize_poses(context: bpy.types.Context, poses: Poses, options: Any, settings: Any) -> SkeletalSequence:
-    """``core.sequence.skeletonize_sequence`` on the collected poses with the operator's
-    settings (``options``) and the panel's Skeletonize settings (``settings``).
+def poses_job(
+    context: bpy.types.Context,
+    objects: list[bpy.types.Object],
+    active: bpy.types.Object | None,
+    options: Any,
+    report: Report,
+) -> Job[SkeletalSequence]:
+    """Skeletonize Poses as a ``Job`` with the operator's settings (``options``) and the panel's
+    Skeletonize settings: the poses are read now (an animated source frame by frame), the
+    sequence is computed in the worker (``core.sequence.skeletonize_sequence``) and its objects
+    are built on the main thread.
 
     Raises:
-        InputError: bad poses or settings; DependencyError: the engine cannot be imported;
-        WeightsError: the model cannot be read.
+        InputError: a bad selection or bad settings, before anything is computed.
     """
+    poses = collect_poses(context, objects, active, int(options.frame_step))
     seq_options = properties.sequence_options(options, poses.reference)
-    skel_options = properties.core_options(settings)
-    wait_for_preload()
-    try:
-        import trimesh
+    skel_options = properties.core_options(properties.scene_settings(context))
 
-        from ..core.rig import RigOptions
-        from ..core.sequence import skeletonize_sequence
-    except ImportError as e:
-        raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
-    meshes = [trimesh.Trimesh(v, poses.triangles, process=False) for v in poses.vertices]
-    return skeletonize_sequence(meshes, seq_options, skel_options, RigOptions())
+    def compute(progress: Progress) -> SkeletalSequence:
+        if not engine_loaded():
+            progress(LOADING, 0.0)
+        wait_for_preload()
+        try:
+            import trimesh
+
+            from ..core.rig import RigOptions
+            from ..core.sequence import skeletonize_sequence
+        except ImportError as e:
+            raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
+        meshes = [trimesh.Trimesh(v, poses.triangles, process=False) for v in poses.vertices]
+        seq = skeletonize_sequence(meshes, seq_options, skel_options, RigOptions(), progress=within(progress, 0, 0.95))
+        progress("writing the skeleton and the rig", 0.95)
+        return seq
+
+    def write(context: bpy.types.Context, seq: SkeletalSequence) -> set[str]:
+        made = build_objects(context, poses, seq)
+        for obj in context.selected_objects:
+            obj.select_set(False)
+        for obj in made:
+            obj.select_set(True)
+        view_layer_of(context).objects.active = made[0]
+        rig = f"; {len(seq.rig.names)} bones" if seq.rig is not None else ""
+        report({"INFO"}, f"'{made[0].name}': {seq.poses} poses, {seq.centers.shape[1]} spheres{rig}")
+        return {"FINISHED"}
+
+    return Job(f"Skeletonizing {len(poses.labels)} poses", compute, write)
 
 
-class P2S_OT_skeletonize_poses(bpy.types.Operator):
+class P2S_OT_skeletonize_poses(JobOperator, bpy.types.Operator):
     """One skeleton across poses (several meshes, one mesh's shape keys or its cache over the frames): a shape key per pose, and with Armature a rig keyed per pose"""  # noqa: E501 (Blender's tooltip)
 
     bl_idname = "point2skeleton.skeletonize_poses"
@@ -300,22 +334,8 @@ class P2S_OT_skeletonize_poses(bpy.types.Operator):
             return refuse(cls, "Select the pose meshes, or one mesh with shape keys or a mesh cache")
         return True
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
-        try:
-            poses = collect_poses(context, list(context.selected_objects), context.active_object, self.frame_step)
-            seq = skeletonize_poses(context, poses, self, properties.scene_settings(context))
-        except USER_ERRORS as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        made = build_objects(context, poses, seq)
-        for obj in context.selected_objects:
-            obj.select_set(False)
-        for obj in made:
-            obj.select_set(True)
-        view_layer_of(context).objects.active = made[0]
-        rig = f"; {len(seq.rig.names)} bones" if seq.rig is not None else ""
-        self.report({"INFO"}, f"'{made[0].name}': {seq.poses} poses, {seq.centers.shape[1]} spheres{rig}")
-        return {"FINISHED"}
+    def job(self, context: bpy.types.Context) -> Job[Any]:
+        return poses_job(context, list(context.selected_objects), context.active_object, self, self.report)
 
 
 def menu_func(self: bpy.types.Menu, context: bpy.types.Context) -> None:

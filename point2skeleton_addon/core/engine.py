@@ -9,6 +9,7 @@ is numpy, so the whole engine runs without torch.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,7 @@ def skeletonize(
     meshing: MeshingOptions = MeshingOptions(),
     refinement: RefineOptions = RefineOptions(),
     timings: dict[str, float] | None = None,
+    progress: Callable[[str, float], None] | None = None,
 ) -> SkeletalMesh:
     """Predict the skeletal mesh of a point cloud or a mesh.
 
@@ -58,6 +60,8 @@ def skeletonize(
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
         timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
             graph and mesh without refinement).
+        progress: if given, called as each stage starts with its name and the share of the work
+            done before it (0 to 1); an exception it raises stops the run there.
 
     Returns:
         A ``SkeletalMesh`` in the input's frame and units.
@@ -66,7 +70,9 @@ def skeletonize(
         InputError (a ``ValueError``): unusable input, with the problem named.
         WeightsError: missing or corrupt model file, with the file named.
     """
+    report = progress or _no_progress
     config, _ = model_card(model_file)  # the network's input sizes, read without its weights or torch
+    report("preparing the surface", 0.0)
     with blas_threads(threads.THREADS), timed(timings, "prepare"):  # bad input is reported before the model loads
         surface = condition(data, normals, options, config.input_points, config.levels[0].npoint, drop_nonfinite)
     prep = surface.network
@@ -74,21 +80,30 @@ def skeletonize(
     n = options.network_spheres(config.skeletal_points)
     with network.threads(threads.THREADS), blas_threads(threads.THREADS):
         if surface.neighbours is None or surface.parts is None:
+            report("predicting the spheres", 0.1)
             with timed(timings, "network"):
                 pred = predict_spheres(network, prep.points, n)
+            report("linking the spheres", 0.5)
             with timed(timings, "graph"):
                 links = network_links(network, pred, prep, meshing)
             with timed(timings, "mesh"):
                 skel = links.skeleton(pred.centers.astype(np.float64), pred.radii)
         else:
+            report("orienting the normals", 0.07)
             with timed(timings, "orient"):
                 cloud = oriented_cloud(surface.points, surface.neighbours, trusted=surface.sampled)
+            report("predicting the spheres", 0.28)
             with timed(timings, "network"):
                 centers, _ = part_spheres(network, prep, surface.points, surface.parts, n, options.seed)
+            report("refining onto the medial axis", 0.58)
             skel = refine(
                 centers, cloud, refinement.for_surface(len(surface.points.points), config.input_points), timings
             )
         return skel.in_frame(prep.offset, prep.scale)
+
+
+def _no_progress(stage: str, done: float) -> None:
+    """``skeletonize``'s progress when none is asked for."""
 
 
 def oriented_normals(

@@ -9,7 +9,7 @@ axis. The rig, when asked for, is fitted to the poses (``rig``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -37,6 +37,7 @@ def skeletonize_sequence(
     options: SequenceOptions = SequenceOptions(),
     skeleton: SkeletonizeOptions = SkeletonizeOptions(),
     rig: RigOptions = RigOptions(),
+    progress: Callable[[str, float], None] | None = None,
 ) -> SkeletalSequence:
     """One skeleton across poses: sphere ``k`` is the same part of the body in every pose.
 
@@ -48,6 +49,8 @@ def skeletonize_sequence(
         options: the reference pose, the correspondence, the rig.
         skeleton: the reference pose's skeletonization (``engine.skeletonize``).
         rig: the rig's bones (``core.rig.build_rig`` on the reference pose).
+        progress: if given, called as each stage starts with its name and the share of the work
+            done before it (0 to 1); an exception it raises stops the run there.
 
     Returns:
         ``SkeletalSequence``: centers ``(P, N, 3)``, radii ``(P, N)``, one ``edges`` and
@@ -70,8 +73,16 @@ def skeletonize_sequence(
     reference = options.reference if options.reference >= 0 else _most_open(clouds_in)
     if reference >= len(clouds_in):
         raise InputError(f"reference pose {reference} is out of range: there are {len(clouds_in)} poses")
-    ref = skeletonize(poses[reference], None, skeleton)
+    report = progress or _no_progress
+    ref_share = 0.4 if options.rig else 0.6
+    ref = skeletonize(
+        poses[reference],
+        None,
+        skeleton,
+        progress=lambda stage, done: report(f"reference pose: {stage}", ref_share * done),
+    )
     links = ref.all_edges()
+    report("carrying the spheres to the poses" if mode == "vertices" else "registering the poses", ref_share)
     if mode == "vertices":
         stack = np.stack(clouds_in)
         start = carry(stack, reference, ref.centers, ref.radii, links, CARRY_ANCHORS)
@@ -82,8 +93,13 @@ def skeletonize_sequence(
         centers, radii = register(clouds, reference, ref.centers, ref.radii, links)
     fitted = None
     if options.rig:
+        report("fitting the rig to the poses", 0.6)
         fitted = fit_rig(np.stack(clouds_in), reference, np.asarray(poses[0].faces), rig, options.rig_iterations)
     return SkeletalSequence(centers, radii, ref.edges, ref.faces, reference, mode, fitted)
+
+
+def _no_progress(stage: str, done: float) -> None:
+    """``skeletonize_sequence``'s progress when none is asked for."""
 
 
 def _vertices(pose, index: int) -> np.ndarray:
