@@ -9,6 +9,7 @@ import trimesh
 
 from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
+from point2skeleton_addon.core.rig.frame import geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
 from tests.support.shapes import capsule_mesh
@@ -300,3 +301,31 @@ def test_the_captured_dancer_gets_mirrored_left_and_right_limbs():
     lefts = [n for n in rig.bones.names if n.startswith("Left")]
     assert len(lefts) >= 4, rig.bones.names
     assert_mirrored_pairs_on_opposite_sides(rig, lefts)
+
+
+REAL = ["alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj"]
+
+
+@pytest.mark.parametrize("path", REAL)
+def test_chains_reach_the_extremities_of_the_real_characters(path):
+    v, f = real(path)
+    rig = build_rig(v, f)
+    tips = geodesic_extremities(v, f, 6)
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    reached = np.linalg.norm(tips[:, None] - chain_ends(rig)[None], axis=-1).min(1) < 0.08 * d
+    assert reached.sum() >= 4, (path, reached)
+
+
+def test_a_drawn_side_view_stands_as_drawn_with_a_chain_to_each_foot():
+    v, f = real("alligator.obj")  # flat in z: drawn in the XY plane, head at -X, feet at the bottom
+    rig = build_rig(v, f)
+    assert np.allclose(rig.up, [0, 1, 0])
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    ends = chain_ends(rig)
+    for foot in ([346.5, 0.0, 0.0], [581.5, 16.5, 0.0]):  # the front and the hind foot
+        k = int(np.linalg.norm(ends - foot, axis=1).argmin())
+        assert np.linalg.norm(ends[k] - foot) < 0.03 * d
+        assert rig.chain_roles[k] == "leg"
+    hind = int(np.linalg.norm(ends - [581.5, 16.5, 0.0], axis=1).argmin())  # the limb the belt's field misses
+    assert rig.bones.heads[np.flatnonzero(rig.bones.chains == hind)[0], 1] > 60.0  # from the belly, not the ankle
+    assert np.allclose(rig.weights.sum(1), 1, atol=1e-5)

@@ -3,7 +3,8 @@
 ``build_rig`` orchestrates: the surface (``surface``: overlapping parts united, long edges
 split, clustered), the geodesic field from a belt around the middle and its Reeb graph of
 cross-section rings (``reeb``; branches shorter than ``RigOptions.min_limb_length`` folded into
-the branch they leave), the chains an animator expects (``chains``), the bones along them
+the branch they leave), the chains an animator expects (``chains``), the limbs that field misses
+(``stubs``), the bones along them
 (``bones``) and the skin weights (``weights``).
 """
 
@@ -19,6 +20,7 @@ from .layout import Rig
 from .names import bone_names
 from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
+from .stubs import add_missed_limbs
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
 from .weights import surface_weights
 
@@ -102,6 +104,9 @@ def _canonical_rig(
     # Bulk (about the volume): each vertex counts with the ring radius of its node.
     mass = np.bincount(vown, reeb.radius[vown], minlength=len(reeb.f))
     chains = find_chains(reeb, adj, belt, v, vown, mass, diag, root)
+    cown = owner[reeb.node_of_cluster]
+    reeb, cown = add_missed_limbs(s, reeb, chains, cown, vf, diag, options.min_limb_length * diag)
+    vown = cown[s.cluster]
     bones, node_s = place_bones(reeb, chains, diag, options)
     weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf)
     if v is not v0:

@@ -4,7 +4,10 @@ The rig is built in a canonical frame (up +Z, facing -Y: Blender's front view, t
 left on +X) and mapped back, so that a character rigs the same whichever way it was imported:
 
 - the left-right axis is the normal of the best mirror plane (of the three axes, the one whose
-  reflection carries the surface closest onto itself);
+  reflection carries the surface closest onto itself); a flat shape (a drawn silhouette) is seen
+  from the front when its outline mirrors onto itself in its plane, else from the side, so that its
+  plane's normal is then the left-right axis; it stands as drawn (up along +-Y when drawn in the
+  XY plane, +-Z otherwise), the feet choosing the sign;
 - down is the side, of the four left, where the most geodesic extremities (feet) touch a common
   plane, more of the surface lying on it breaking ties (flat soles, not the tips of the toes);
 - forward is where the soles reach past the ankles (toes ahead), else where the upper body's
@@ -34,6 +37,8 @@ ANKLE = (0.1, 0.2)  # the ankle: the surface this band of heights (fractions of 
 CENTERED = 0.01  # a mirror plane this fraction of the diagonal from the origin is taken to be the origin's
 FLAT = 0.01  # an axis along which the shape spans less than this fraction of the diagonal is not left-right
 LEAN_TIE = 0.01  # feet or bulk leaning less than this fraction of the diagonal say nothing
+FOOT = 0.05  # a silhouette's extremity touches the ground where its surface within this fraction of the diagonal does
+OUTLINE_MIRROR = 0.005  # a flat shape whose outline mirrors this closely (of the diagonal) faces the viewer
 
 
 @dataclass(frozen=True)
@@ -113,18 +118,27 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
     """Up and forward ``(3,)`` each, found where ``"auto"``, the other kept where given."""
     given_up = None if up == "auto" else axis_vector(up)
     given_fw = None if forward == "auto" else axis_vector(forward)
-    tips = geodesic_extremities(v, f, EXTREMITIES)
     if given_up is not None:
         lr_candidates = [k for k in range(3) if abs(given_up[k]) < 0.5]
     elif given_fw is not None:
         lr_candidates = [k for k in range(3) if abs(given_fw[k]) < 0.5]
     else:
         lr_candidates = [0, 1, 2]
-    thick = [k for k in lr_candidates if np.ptp(v[:, k]) > FLAT * diag]  # a flat shape's normal is its up
+    flat = [k for k in lr_candidates if np.ptp(v[:, k]) <= FLAT * diag]
+    thick = [k for k in lr_candidates if k not in flat]
+    drawn = bool(flat and thick)  # a silhouette's feet are its toes' soles: they touch, their tips need not
+    _, regions = _extremity_regions(v, f, EXTREMITIES, FOOT * diag if drawn else 0.0)
     lr = _mirror_axis(v, diag, thick or lr_candidates)
+    if drawn and given_up is None:  # a silhouette: seen from the side unless its outline mirrors
+        outline = v[_boundary(f)]
+        if len(outline) < 3 or _mirror_error(outline, v, diag, lr) > OUTLINE_MIRROR:
+            lr = flat[0]
     if given_up is None:
         rest = [k for k in range(3) if k != lr and (given_fw is None or abs(given_fw[k]) < 0.5)]
-        u = _down(v, tips, rest) * -1.0
+        if drawn:  # a silhouette stands as drawn: a flat axis is no stance, nor its depth
+            vertical = [k for k in rest if k == (1 if flat[0] == 2 else 2)]
+            rest = vertical or [k for k in rest if k not in flat] or rest
+        u = _down(v, regions, rest, drawn) * -1.0
     else:
         u = given_up
     if given_fw is None:
@@ -139,45 +153,70 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
 def geodesic_extremities(v: np.ndarray, f: np.ndarray, count: int) -> np.ndarray:
     """``(count, 3)`` (fewer for a small mesh): farthest-point samples of the distance along the
     mesh's edges, from the vertex nearest the centroid."""
+    return v[_extremity_regions(v, f, count, 0.0)[0]]
+
+
+def _extremity_regions(v: np.ndarray, f: np.ndarray, count: int, radius: float) -> tuple[list[int], list[np.ndarray]]:
+    """The vertex indices of ``count`` geodesic extremities (farthest-point samples of the
+    distance along the mesh's edges, from the vertex nearest the centroid), and for each the
+    vertices within ``radius`` of it along the surface (a toe's sole, not only its tip)."""
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     w = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1) + 1e-12
     g = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(v), len(v))).tocsr()
     start = int(np.linalg.norm(v - v.mean(0), axis=1).argmin())
     nearest = dijkstra(g, directed=False, indices=start)
-    picks = []
+    picks, regions = [], []
     for _ in range(min(count, len(v))):
         k = int(np.argmax(np.where(np.isfinite(nearest), nearest, -1.0)))
         picks.append(k)
-        nearest = np.minimum(nearest, dijkstra(g, directed=False, indices=k))
-    return v[picks]
+        d = dijkstra(g, directed=False, indices=k)
+        regions.append(np.flatnonzero(d <= radius))
+        nearest = np.minimum(nearest, d)
+    return picks, regions
+
+
+def _boundary(f: np.ndarray) -> np.ndarray:
+    """The vertex indices on the mesh's open edges (edges of one triangle only)."""
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges, count = np.unique(e, axis=0, return_counts=True)
+    return np.unique(edges[count == 1])
+
+
+def _mirror_error(pts: np.ndarray, v: np.ndarray, diag: float, k: int) -> float:
+    """The mean distance (a fraction of ``diag``) from ``pts`` ``(N, 3)`` mirrored across the
+    middle of ``v``'s extent along axis ``k`` to the nearest of ``pts``."""
+    pts = pts[:: max(1, len(pts) // SAMPLES)]
+    mid = 0.5 * (v[:, k].min() + v[:, k].max())
+    m = pts.copy()
+    m[:, k] = 2 * mid - m[:, k]
+    return float(cKDTree(pts).query(m)[0].mean()) / diag
 
 
 def _mirror_axis(v: np.ndarray, diag: float, candidates: list[int]) -> int:
     """Of ``candidates`` (axis indices), the normal of the best mirror plane (through the middle
     of the extent); X, then Y, on a near tie."""
-    pts = v[:: max(1, len(v) // SAMPLES)]
-    tree = cKDTree(pts)
-    mid = 0.5 * (v.min(0) + v.max(0))
-    errors = []
-    for k in candidates:
-        m = pts.copy()
-        m[:, k] = 2 * mid[k] - m[:, k]
-        errors.append(float(tree.query(m)[0].mean()) / diag)
+    errors = [_mirror_error(v, v, diag, k) for k in candidates]
     best = min(errors)
     return next(k for k, e in zip(candidates, errors) if e <= best + MIRROR_TIE)
 
 
-def _down(v: np.ndarray, tips: np.ndarray, axes: list[int]) -> np.ndarray:
-    """``(3,)`` down among the signed ``axes``: the most extremities touching the lowest plane,
-    then the most surface on it; -Z, then the first candidate, on a tie."""
+def _down(v: np.ndarray, regions: list[np.ndarray], axes: list[int], drawn: bool = False) -> np.ndarray:
+    """``(3,)`` down among the signed ``axes``: the most extremities (``regions``: each one's
+    vertex indices) touching the lowest plane, then the most surface on it (for a ``drawn``
+    silhouette, which has no soles: the bulk highest above it, carried on thin legs); -Z, then
+    the first candidate, on a tie."""
     best, best_score = None, None
     order = sorted(((k, s) for k in axes for s in (-1.0, 1.0)), key=lambda ks: (ks[0] != 2, ks[1] != -1.0))
     for k, s in order:
         h = s * v[:, k]  # depth below, the ground at its most
         ground, extent = float(h.max()), float(np.ptp(h)) or 1.0
-        touching = int((ground - s * tips[:, k] < TOUCH * extent).sum())
+        lowest = np.array([h[r].max() for r in regions])
+        touching = int((ground - lowest < TOUCH * extent).sum())
         touching = touching if touching >= 2 else 0  # one extremity on a plane is no stance
-        sole = float((ground - h < SOLE * extent).mean())
+        if drawn:
+            sole = float(ground - h.mean()) / extent
+        else:
+            sole = float((ground - h < SOLE * extent).mean())
         score = (touching, round(sole, 3))
         if best_score is None or score > best_score:
             best, best_score = (k, s), score

@@ -47,7 +47,8 @@ def geodesic_field(s: Surface) -> tuple[np.ndarray, float]:
     gap = np.abs(d1 - d2)
     first = g.distances(np.flatnonzero(gap <= max(1.5 * s.cell, gap.min())))
     rings = reeb_graph(s, first, BAND * s.cell).pos
-    sample = s.vertices[:: max(1, len(s.vertices) // 4000)]
+    rim = s.vertices[s.outline] if s.is_flat() else s.vertices  # a flat sheet is bounded by its outline
+    sample = rim[:: max(1, len(rim) // 4000)]
     depth = np.concatenate(
         [np.linalg.norm(rings[i : i + 256, None] - sample[None], axis=-1).min(1) for i in range(0, len(rings), 256)]
     )

@@ -4,7 +4,7 @@ distances (networkx's Dijkstra). Geometry is vectorized numpy."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
@@ -12,6 +12,7 @@ import numpy as np
 from ..skeleton.skeletal_mesh import face_edges
 
 CELLS = 120  # the surface is clustered into cells of diagonal / CELLS
+FLAT = 0.01  # a surface thinner than this fraction of its diagonal is a flat sheet (a drawn silhouette)
 
 
 def components(n: int, edges: np.ndarray) -> np.ndarray:
@@ -84,7 +85,8 @@ def join_parts(pos: np.ndarray, edges: np.ndarray) -> np.ndarray:
 @dataclass
 class Surface:
     """The clustered surface: each vertex's cluster, cluster centroids ``(C, 3)`` and vertex
-    counts, cluster edges ``(E, 2)`` with lengths, and the cell size."""
+    counts, cluster edges ``(E, 2)`` with lengths, the cell size, and the vertices on open
+    edges ``(O,)`` (a flat shape's outline, an open mesh's rims)."""
 
     vertices: np.ndarray
     cluster: np.ndarray
@@ -93,12 +95,19 @@ class Surface:
     edges: np.ndarray
     lengths: np.ndarray
     cell: float
+    outline: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def is_flat(self) -> bool:
+        """Whether the surface is a flat sheet (thinner than FLAT of its diagonal) with an outline."""
+        extent = np.ptp(self.vertices, axis=0)
+        return bool(extent.min() <= FLAT * np.linalg.norm(extent)) and len(self.outline) >= 3
 
 
 def clustered_surface(vertices: np.ndarray, faces: np.ndarray) -> Surface:
     diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
     cell = diag / CELLS
-    edges = np.unique(face_edges(faces), axis=0)
+    all_edges = np.sort(face_edges(faces), axis=1)
+    edges, uses = np.unique(all_edges, axis=0, return_counts=True)
     cluster = clusters(vertices, edges, cell)
     counts = np.bincount(cluster).astype(np.float64)
     centers = np.stack([np.bincount(cluster, vertices[:, k]) for k in range(3)], axis=1) / counts[:, None]
@@ -106,7 +115,8 @@ def clustered_surface(vertices: np.ndarray, faces: np.ndarray) -> Surface:
     ce = np.unique(ce[ce[:, 0] != ce[:, 1]], axis=0)
     ce = np.vstack([ce, join_parts(centers, ce)])
     lengths = np.linalg.norm(centers[ce[:, 0]] - centers[ce[:, 1]], axis=1)
-    return Surface(vertices, cluster, centers, counts, ce, np.maximum(lengths, 1e-12), cell)
+    outline = np.unique(edges[uses == 1])
+    return Surface(vertices, cluster, centers, counts, ce, np.maximum(lengths, 1e-12), cell, outline)
 
 
 def mirror_clusters(s: Surface) -> np.ndarray | None:
