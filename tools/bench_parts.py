@@ -1,5 +1,6 @@
 """What segmentation adds to skeletonize: ``core.parts.segment`` timed on a given skeleton, for a
-2000-point cloud and a mesh of about 100k faces (a subdivided union). Run:
+2000-point cloud (the animal union's samples) and a mesh of about 100k faces (the chair union
+subdivided four times), beside skeletonize's own time. Run:
 ``.venv/bin/python -m tools.bench_parts [--write-docs]`` (into docs/performance.md)."""
 
 from __future__ import annotations
@@ -8,7 +9,6 @@ import argparse
 import os
 import time
 
-import numpy as np
 import trimesh
 
 from tools import docs_page
@@ -17,14 +17,22 @@ from tools.evaluate_parts import labelled_cloud, labelled_union
 REPEATS = 5
 
 
-def _best(fn) -> float:
-    """The least of ``REPEATS`` wall-clock milliseconds of ``fn()``."""
+def _best(fn, repeats: int = REPEATS) -> float:
+    """The least of ``repeats`` wall-clock milliseconds of ``fn()``."""
     out = []
-    for _ in range(REPEATS):
+    for _ in range(repeats):
         t = time.perf_counter()
         fn()
         out.append(1000 * (time.perf_counter() - t))
     return min(out)
+
+
+def _fresh(data):
+    """A mesh rebuilt without trimesh's caches (its face adjacency is part of what segment costs);
+    points as they are."""
+    if isinstance(data, trimesh.Trimesh):
+        return trimesh.Trimesh(data.vertices, data.faces, process=False)
+    return data
 
 
 def main() -> None:
@@ -35,21 +43,21 @@ def main() -> None:
     docs_page.add_options(p, "performance.md")
     args = p.parse_args()
     points, _ = labelled_cloud("animal", 2000)
-    mesh, _ = labelled_union("animal")
+    mesh, _ = labelled_union("chair")
     while len(mesh.faces) < 100_000:
         mesh = mesh.subdivide()
     mesh = trimesh.Trimesh(mesh.vertices, mesh.faces)
     rows = []
-    for name, data in (("2000-point cloud", points), (f"{len(mesh.faces)}-face mesh", mesh)):
+    for name, data, repeats in (("2000-point cloud", points, REPEATS), (f"{len(mesh.faces)}-face mesh", mesh, 1)):
         skel = skeletonize(data)
-        skel_ms = _best(lambda data=data: skeletonize(data)) if isinstance(data, np.ndarray) else float("nan")
-        seg_ms = _best(lambda data=data, skel=skel: segment(data, skel))
+        skel_ms = _best(lambda data=data: skeletonize(data), repeats)
+        seg_ms = _best(lambda data=data, skel=skel: segment(_fresh(data), skel))
         rows.append((name, skel_ms, seg_ms))
     with docs_page.capture() as out:
-        print("| input | skeletonize ms | segment ms (given the skeleton) |")
-        print("|---|---|---|")
+        print("| input | skeletonize ms | segment ms (given the skeleton) | added |")
+        print("|---|---|---|---|")
         for name, a, b in rows:
-            print(f"| {name} | {'-' if np.isnan(a) else f'{a:.0f}'} | {b:.0f} |")
+            print(f"| {name} | {a:.0f} | {b:.0f} | {b / a:.0%} |")
     load = os.getloadavg()[0]
     docs_page.publish(args, "bench_parts", "parts", out.getvalue(), f"2 shared CPU cores, load average {load:.1f}")
 

@@ -154,7 +154,10 @@ def mesh_graph(mesh) -> Any:
     ends = np.asarray(mesh.face_adjacency_edges, np.int64)
     length = np.linalg.norm(v[ends[:, 0]] - v[ends[:, 1]], axis=1)
     angle = np.asarray(mesh.face_adjacency_angles, np.float64)
-    convex = np.asarray(mesh.face_adjacency_convex, bool)
+    # convex where the second face's centre lies behind the first's plane (trimesh's own test, by the
+    # unshared vertex, has the same sign and costs several times more)
+    normals, centers = np.asarray(mesh.face_normals), np.asarray(mesh.triangles_center)
+    convex = ((centers[adj[:, 1]] - centers[adj[:, 0]]) * normals[adj[:, 0]]).sum(1) <= 1e-12
     w = length / max(float(length.mean()), 1e-30) * np.where(convex, 1.0, np.exp(-((angle / CREASE) ** 2)))
     w = w.astype(np.float32)
     g = coo_matrix((np.r_[w, w], (np.r_[adj[:, 0], adj[:, 1]], np.r_[adj[:, 1], adj[:, 0]])), shape=(f, f))
