@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, parts, properties, run, sequence
+from . import operators, panel, parts, properties, rigging, run, sequence
 
 CLASSES = (
     properties.P2S_SceneSettings,
@@ -14,6 +14,7 @@ CLASSES = (
     operators.P2S_OT_skeletonize,
     operators.P2S_OT_armature,
     operators.P2S_OT_skin_modifier,
+    rigging.P2S_OT_apply_names,
     parts.P2S_OT_segment_parts,
     sequence.P2S_OT_skeletonize_poses,
     panel.P2S_PT_skeleton,

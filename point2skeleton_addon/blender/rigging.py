@@ -158,7 +158,7 @@ def rig_from_skeleton(
         )
         made.append(armature)
         armature["p2s_source"] = base
-        armature["p2s_roles"] = json.dumps(rig.roles)  # each bone's role (its generic name) -> its name
+        save_roles(armature, rig)
         armature["p2s_orientation"] = orientation(rig)
         used = skin(context, armature, target, rig, method)
         armature["p2s_skinning"] = used
@@ -166,6 +166,105 @@ def rig_from_skeleton(
         remove_objects(made)
         raise
     return armature, target, used
+
+
+def save_roles(armature: bpy.types.Object, rig: Rig) -> None:
+    """Save the role mapping with the armature: each bone's role (its generic name) on the bone
+    (``p2s_role``), the mapping role -> name as applied (``p2s_roles``, JSON, editable) and each
+    naming scheme's mapping (``p2s_namings``), so that Apply Names can rename the bones later."""
+    data = armature.data
+    assert isinstance(data, bpy.types.Armature)
+    for role, name in rig.roles.items():
+        data.bones[name]["p2s_role"] = role
+    armature["p2s_roles"] = json.dumps(rig.roles)  # each bone's role (its generic name) -> its name
+    armature["p2s_namings"] = json.dumps(rig.namings)
+
+
+def saved_mapping(armature: bpy.types.Object, naming: str = "SAVED", prefix: bool = False) -> dict[str, str]:
+    """The role -> name mapping to apply: the armature's saved ``p2s_roles`` as the user left it
+    (``"SAVED"``), or a naming scheme's (``"RIGIFY"``, ``"MIXAMO"``, ``"GENERIC"``; ``prefix``
+    puts ``mixamorig:`` before Mixamo's names). ``InputError`` when the armature has no saved
+    roles, the mapping is not a JSON object of names, or two roles get the same name."""
+    data = armature.data
+    if not isinstance(data, bpy.types.Armature) or "p2s_roles" not in armature:
+        raise InputError(f"'{armature.name}' has no saved roles: make it with Armature from Skeleton")
+    key = "p2s_roles" if naming == "SAVED" else "p2s_namings"
+    try:
+        mapping = json.loads(str(armature.get(key, "{}")))
+    except json.JSONDecodeError as e:
+        raise InputError(f"'{armature.name}'s {key} is not valid JSON: {e}") from None
+    if naming != "SAVED":
+        if not isinstance(mapping, dict) or naming not in mapping:
+            raise InputError(f"'{armature.name}' has no {naming} names saved")
+        mapping = mapping[naming]
+        if prefix and naming == "MIXAMO":
+            mapping = {role: f"mixamorig:{name}" for role, name in mapping.items()}
+    if not isinstance(mapping, dict) or not all(isinstance(v, str) and v.strip() for v in mapping.values()):
+        raise InputError(f"'{armature.name}'s p2s_roles must map each role to a non-empty bone name")
+    roles = {b.get("p2s_role") for b in data.bones}
+    unknown = sorted(set(mapping) - roles)
+    if unknown:
+        raise InputError(f"'{armature.name}' has no bone with the role {', '.join(unknown)}")
+    final = {b.get("p2s_role"): mapping.get(b.get("p2s_role"), b.name) for b in data.bones}
+    names = list(final.values())
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"two bones would be named {', '.join(twice)}: each role needs its own name")
+    return {str(role): name for role, name in final.items()}
+
+
+def apply_names(armature: bpy.types.Object, naming: str = "SAVED", prefix: bool = False) -> int:
+    """Rename the armature's bones by role (``saved_mapping``), their vertex groups with them
+    (Blender renames the groups of the meshes it deforms), and save the mapping as applied.
+    Returns how many bones changed name. ``InputError`` (nothing renamed) for a bad mapping."""
+    mapping = saved_mapping(armature, naming, prefix)
+    data = armature.data
+    assert isinstance(data, bpy.types.Armature)
+    bones = [b for b in data.bones if b.get("p2s_role") in mapping and b.name != mapping[b.get("p2s_role")]]
+    for k, b in enumerate(bones):  # through unique names first, so that no new name clashes
+        b.name = f"p2s_renaming_{k}"
+    for b in bones:
+        b.name = mapping[b["p2s_role"]]
+    armature["p2s_roles"] = json.dumps(mapping)
+    return len(bones)
+
+
+class P2S_OT_apply_names(bpy.types.Operator):
+    """Rename the active rig's bones by role: the mapping saved with it (its p2s_roles, editable) or a scheme"""
+
+    bl_idname = "point2skeleton.apply_names"
+    bl_label = "Apply Names"
+    bl_options = {"REGISTER", "UNDO"}
+
+    naming: bpy.props.EnumProperty(  # pyright: ignore[reportInvalidTypeForm]
+        name="Names",
+        items=(
+            ("SAVED", "Saved Mapping", "The armature's p2s_roles (role -> name, JSON), as edited"),
+            ("RIGIFY", "Rigify", "Rigify's metarig names"),
+            ("MIXAMO", "Mixamo", "Mixamo's names"),
+            ("GENERIC", "Generic", "Chain names"),
+        ),
+        default="SAVED",
+    )
+    mixamo_prefix: bpy.props.BoolProperty(  # pyright: ignore[reportInvalidTypeForm]
+        name="Mixamo Prefix", description="Mixamo names start with 'mixamorig:'", default=False
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE" and "p2s_roles" in obj
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        armature = context.active_object
+        assert armature is not None
+        try:
+            changed = apply_names(armature, str(self.naming), bool(self.mixamo_prefix))
+        except InputError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{changed} bones renamed")
+        return {"FINISHED"}
 
 
 def orientation(rig: Rig) -> str:

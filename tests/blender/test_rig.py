@@ -249,3 +249,55 @@ def test_the_figure_gets_rigify_names_on_its_own_sides(figure):
     assert arm["p2s_orientation"] == "up +Z, facing -Y"
     assert json.loads(arm["p2s_roles"])["arm.L.002"] == "hand.L"
     assert (arm.matrix_world @ arm.data.bones["hand.L"].tail_local).x > 0.5
+
+
+def _group_weights(obj, name):
+    g = obj.vertex_groups[name]
+    out = np.zeros(len(obj.data.vertices))
+    for v in obj.data.vertices:
+        for e in v.groups:
+            if e.group == g.index:
+                out[v.index] = e.weight
+    return out
+
+
+def test_a_fixed_role_is_reapplied_and_the_weights_follow_the_names(figure):
+    """The role mapping is saved with the armature: fix one role's name in p2s_roles and Apply
+    Names renames that bone and its vertex group; a naming scheme can be applied the same way."""
+    select(figure)
+    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+    arm = bpy.data.objects["figure_rig"]
+    hand = _group_weights(figure, "hand.L")
+    assert hand.max() > 0.5
+    roles = json.loads(arm["p2s_roles"])
+    roles["arm.L.002"] = "palm.L"
+    arm["p2s_roles"] = json.dumps(roles)
+    select(arm)
+    assert bpy.ops.point2skeleton.apply_names() == {"FINISHED"}
+    names = {b.name for b in arm.data.bones}
+    assert "palm.L" in names and "hand.L" not in names and "hand.R" in names
+    assert "hand.L" not in figure.vertex_groups and np.allclose(_group_weights(figure, "palm.L"), hand)
+    assert arm.data.bones["palm.L"]["p2s_role"] == "arm.L.002"
+    assert bpy.ops.point2skeleton.apply_names(naming="MIXAMO", mixamo_prefix=True) == {"FINISHED"}
+    names = {b.name for b in arm.data.bones}
+    assert {"mixamorig:Hips", "mixamorig:LeftHand", "mixamorig:RightForeArm"} <= names, names
+    assert np.allclose(_group_weights(figure, "mixamorig:LeftHand"), hand)
+    assert json.loads(arm["p2s_roles"])["arm.L.002"] == "mixamorig:LeftHand"
+    assert (arm.matrix_world @ arm.data.bones["mixamorig:LeftHand"].tail_local).x > 0.5
+
+
+def test_a_bad_role_mapping_is_refused_and_nothing_is_renamed(figure):
+    select(figure)
+    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+    arm = bpy.data.objects["figure_rig"]
+    before = sorted(b.name for b in arm.data.bones)
+    select(arm)
+    for bad, message in (
+        ({**json.loads(arm["p2s_roles"]), "arm.L.002": "hand.R"}, "two bones would be named hand.R"),
+        ({"wing.L": "wing.L"}, "no bone with the role wing.L"),
+        ("{not json", "not valid JSON"),
+    ):
+        arm["p2s_roles"] = bad if isinstance(bad, str) else json.dumps(bad)
+        with pytest.raises(RuntimeError, match=message):
+            bpy.ops.point2skeleton.apply_names()
+        assert sorted(b.name for b in arm.data.bones) == before

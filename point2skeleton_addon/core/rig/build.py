@@ -113,6 +113,10 @@ def _canonical_rig(
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]
     counts = np.bincount(bones.chains, minlength=len(chains)).tolist()
     generic = [n for names in bone_names(chains, counts, "GENERIC") for n in names]
+    namings = {
+        naming: dict(zip(generic, (n for names in bone_names(chains, counts, naming) for n in names)))
+        for naming in ("RIGIFY", "MIXAMO", "GENERIC")
+    }
     parents = np.array([c.parent for c in chains])
     parent_bone = np.array([bones.parents[np.flatnonzero(bones.chains == i)[0]] for i in range(len(chains))])
     return Rig(
@@ -125,4 +129,5 @@ def _canonical_rig(
         parent_bone,
         np.array([c.tip for c in chains]),
         roles=dict(zip(generic, bones.names)),
+        namings=namings,
     )

@@ -35,7 +35,8 @@ class Rig:
     the bone of the parent chain it hangs from ``(C,)`` (-1 for the spine), its extremity
     ``(C, 3)``, and the character's up and facing ``(3,)`` unit vectors (the rig's canonical
     frame: up +Z, facing -Y, in the mesh's coordinates); ``roles`` maps each bone's generic
-    name (its role: ``spine.001``, ``arm.L.002``, ``leg2.R``) to its name."""
+    name (its role: ``spine.001``, ``arm.L.002``, ``leg2.R``) to its name, and ``namings`` each
+    naming scheme's (``"RIGIFY"``, ``"MIXAMO"`` without its prefix, ``"GENERIC"``) map of the same."""
 
     bones: Bones
     weights: np.ndarray
@@ -48,6 +49,7 @@ class Rig:
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     forward: np.ndarray = field(default_factory=lambda: np.array([0.0, -1.0, 0.0]))
     roles: dict[str, str] = field(default_factory=dict)
+    namings: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def allowed(self) -> np.ndarray:
         """``(V, B)`` bool: the bones a vertex may follow: its chain's and, for a limb, the
