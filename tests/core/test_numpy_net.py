@@ -15,6 +15,7 @@ from point2skeleton_addon.core.errors import WeightsError
 from point2skeleton_addon.core.geometry.point_ops import (
     ball_query,
     farthest_point_order,
+    nearest_candidates,
     nearest_distance,
     nearest_neighbours,
     prior_links,
@@ -92,6 +93,46 @@ def test_numpy_network_matches_torch_on_validation_shapes(validation_inputs):
         features = a.node_features()
         la, lb = ref.link_logits(features, links), mine.link_logits(features, links)
         np.testing.assert_allclose(lb / np.abs(la).max(), la / np.abs(la).max(), rtol=0, atol=1e-5)
+
+
+def test_fused_forward_matches_the_model_as_trained(validation_inputs):
+    """The torch backend's fused forward on the CPU (fused.py: BatchNorms folded, channels-last
+    groups, the KD-tree's candidates for the ball query) against ``model.SkeletalPointNet``, the
+    network as trained, within 1e-5."""
+    net = load_network(backend="torch")
+    assert net.fused is not None  # the CPU's
+    for pts in validation_inputs:
+        with torch.inference_mode():
+            ref = net.model.points(torch.from_numpy(pts)[None])
+        got = net.predict(pts)
+        for name in ("centers", "radii", "combination", "context_xyz"):
+            want = getattr(ref, name)[0].numpy()
+            np.testing.assert_allclose(getattr(got, name), want, rtol=0, atol=1e-5, err_msg=name)
+        features = ref.context_features[0].numpy()
+        scale = np.abs(features).max()
+        np.testing.assert_allclose(got.context_features / scale, features / scale, rtol=0, atol=1e-5)
+
+
+def test_candidates_give_the_neighbours_of_whole_rows(validation_inputs):
+    """The ball query's neighbours from a KD-tree's candidates are those of the whole rows, bit
+    for bit, for either backend's squared distances, also where a candidate ties or the candidates
+    fall short (every row searched whole)."""
+    for pts in validation_inputs[:6]:
+        t = torch.from_numpy(pts)[None]
+        for centers in (pts[:512], pts[:40]):
+            for d2 in (square_distance(centers, pts), ops.square_distance(t[:, : len(centers)], t)[0].numpy()):
+                cand = nearest_candidates(centers, pts, 16)
+                assert cand is not None
+                whole = nearest_neighbours(d2, 16)
+                for got in (nearest_neighbours(d2, 16, cand), nearest_neighbours(d2, 16, (cand[0], cand[1] * 0))):
+                    np.testing.assert_array_equal(got[0], whole[0])
+                    np.testing.assert_array_equal(got[1], whole[1])
+    grid = np.stack(np.meshgrid(*[np.arange(8.0)] * 3), -1).reshape(-1, 3).astype(np.float32) / 4 - 1  # many ties
+    d2 = square_distance(grid[:100], grid)
+    cand = nearest_candidates(grid[:100], grid, 16)
+    assert cand is not None
+    np.testing.assert_array_equal(nearest_neighbours(d2, 16, cand)[0], nearest_neighbours(d2, 16)[0])
+    assert nearest_candidates(pts[:10], pts[:100], 16) is None  # too few points: whole rows
 
 
 def test_numpy_point_ops_match_torch(validation_inputs):

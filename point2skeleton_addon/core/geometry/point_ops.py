@@ -10,6 +10,11 @@ import numpy as np
 
 from ..errors import InternalError
 
+CANDIDATE_EXTRA = 8  # candidates beyond the k nearest in nearest_candidates
+CANDIDATE_POINTS = 500  # points from which a KD-tree's candidates beat sorting whole rows (2000: 9 -> 2.4 ms)
+SQUARE_ROUNDING = 2.0**-20  # bounds square_distance's float32 rounding, as a share of (|a| + |b|)^2 (about 8
+# float32 epsilons, 2^-21, for its five roundings; twice that)
+
 
 def farthest_point_order(points: np.ndarray, n: int) -> np.ndarray:
     """Indices ``(n,)`` int64 of ``n`` farthest-point samples of ``points`` ``(M, 3)``, in
@@ -52,18 +57,61 @@ def square_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.maximum(d, 0, out=d)
 
 
-def nearest_neighbours(d2: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+def nearest_neighbours(
+    d2: np.ndarray, k: int, candidates: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` nearest points ``(S, k)`` of each center, nearest first, and their squared
     distances ``(S, k)``, from the float32 squared distances ``d2`` ``(S, M)`` of the centers to
     the searched points; equal distances are ordered by index (as ``ops.nearest_neighbours``), so
-    the first ``k' < k`` columns are the ``k'`` nearest."""
+    the first ``k' < k`` columns are the ``k'`` nearest.
+
+    ``candidates`` (``nearest_candidates``): each center's ``c >= k`` candidate points ``(S, c)``
+    and the least value ``(S,)`` that ``d2`` can take at any other point. A center whose ``k``-th
+    nearest candidate is below that least value has its ``k`` nearest among the candidates, which
+    are sorted instead of its whole row; the other centers' rows are searched whole. The same
+    result as without them, in a fraction of the time for ``M`` much larger than ``c``."""
     m = d2.shape[1]
     k = min(k, m)
     d2 = np.ascontiguousarray(d2, np.float32) + np.float32(0)  # never -0.0: its bits sort as the values
+    if candidates is None or candidates[0].shape[1] < k or candidates[0].shape[1] >= m:
+        return _nearest_in_rows(d2, k)
+    near, floor = candidates
+    key = (np.take_along_axis(d2, near, 1).view(np.int32).astype(np.int64) << 32) | near
+    key.sort(axis=1)
+    idx = key[:, :k] & 0xFFFFFFFF
+    sq = np.take_along_axis(d2, idx, 1)
+    whole = np.flatnonzero(sq[:, -1] >= floor)  # another point may be as near as the k-th candidate
+    if len(whole):
+        idx[whole], sq[whole] = _nearest_in_rows(d2[whole], k)
+    return idx, sq
+
+
+def _nearest_in_rows(d2: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``nearest_neighbours`` over whole rows of ``d2`` (float32, no -0.0)."""
+    m = d2.shape[1]
     key = (d2.view(np.int32).astype(np.int64) << 32) | np.arange(m)  # (distance, index) as one int64
     part = np.partition(key, k - 1, axis=1)[:, :k] if k < m else key
     idx = np.sort(part, axis=1) & 0xFFFFFFFF
     return idx, np.take_along_axis(d2, idx, 1)
+
+
+def nearest_candidates(centers: np.ndarray, points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Candidates for ``nearest_neighbours`` of centers ``(S, 3)`` among ``points`` ``(M, 3)``
+    (float32, as ``square_distance`` reads them): the ``k + CANDIDATE_EXTRA`` nearest by exact
+    distance (a KD-tree) ``(S, c)``, and ``(S,)`` the least that ``square_distance`` can give for
+    any other point: the exact squared distance of the farthest candidate, less the float32
+    rounding of its expanded form (``SQUARE_ROUNDING`` times the squared sum of the norms).
+    None for fewer than ``CANDIDATE_POINTS`` points, whose whole rows are searched faster."""
+    if len(points) < CANDIDATE_POINTS:
+        return None
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads lazily)
+
+    a, b = np.asarray(centers, np.float64).reshape(-1, 3), np.asarray(points, np.float64).reshape(-1, 3)
+    c = min(k + CANDIDATE_EXTRA, len(b))
+    dist, near = cKDTree(b).query(a, k=c)
+    dist, near = np.asarray(dist).reshape(len(a), c), np.asarray(near, np.int64).reshape(len(a), c)
+    reach = np.sqrt((a * a).sum(1)) + np.sqrt((b * b).sum(1).max(initial=0.0))
+    return near, dist[:, -1] ** 2 - SQUARE_ROUNDING * reach * reach
 
 
 def within_ball(index: np.ndarray, square_dist: np.ndarray, radius: float) -> np.ndarray:

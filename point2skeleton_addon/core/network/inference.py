@@ -47,11 +47,18 @@ class TorchNetwork:
     def __init__(self, model, device: str = "cpu"):
         import torch
 
+        from .fused import FusedPointNet
+
         self.torch, self.device = torch, torch.device(device)
         self.model = model.to(self.device)
         self.config, self.meta = model.config, model.meta
+        # on the CPU the spheres come from the fused forward (fused.py: the same outputs within
+        # float32 rounding, in about half the time); elsewhere from the model as trained
+        self.fused = FusedPointNet(model.config, model.state_dict(), self.device) if self.device.type == "cpu" else None
 
     def predict(self, points: np.ndarray) -> NetworkOutput:
+        if self.fused is not None:
+            return self.fused.predict(points)
         with self.torch.inference_mode():
             pred = self.model.points(
                 self.torch.from_numpy(np.ascontiguousarray(points, np.float32))[None].to(self.device)

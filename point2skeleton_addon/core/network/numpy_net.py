@@ -17,7 +17,13 @@ import numpy as np
 
 from ..errors import InternalError, WeightsError
 from ..geometry.measure import sphere_radii
-from ..geometry.point_ops import nearest_distance, nearest_neighbours, square_distance, within_ball
+from ..geometry.point_ops import (
+    nearest_candidates,
+    nearest_distance,
+    nearest_neighbours,
+    square_distance,
+    within_ball,
+)
 from .config import ModelConfig
 
 BN_EPS = 1e-5  # torch.nn.BatchNorm's default, which model.py uses
@@ -154,7 +160,8 @@ class NumpyPoint2Skeleton:
         feats = None
         for lv, scales in zip(self.config.levels, self.levels):
             centers = xyz[: lv.npoint]
-            near, near_sq = nearest_neighbours(square_distance(centers, xyz), max(lv.nsamples))  # every scale's
+            k = max(lv.nsamples)  # one search for every scale
+            near, near_sq = nearest_neighbours(square_distance(centers, xyz), k, nearest_candidates(centers, xyz, k))
             outs = []
             for radius, k, layers in zip(lv.radii, lv.nsamples, scales):
                 idx = within_ball(near[:, :k], near_sq[:, :k], radius)  # (S, k): the ball query
