@@ -33,20 +33,11 @@ ProgressCallback = Callable[[str, float], None]
 POLL_S = 0.1  # how often the modal operator looks at the worker
 STEPS = 1000  # the window manager's progress cursor counts to this
 CANCEL_KEYS = {"ESC"}
-# Events that pass on to Blender while a job runs (looking around the view); any other is held
-# back, so the scene stays as it was read until the result is written.
-NAVIGATION = {
-    "MOUSEMOVE",
-    "INBETWEEN_MOUSEMOVE",
-    "MIDDLEMOUSE",
-    "WHEELUPMOUSE",
-    "WHEELDOWNMOUSE",
-    "TRACKPADPAN",
-    "TRACKPADZOOM",
-    "MOUSEROTATE",
-    "NDOF_MOTION",
-    "WINDOW_DEACTIVATE",
-}
+# Events that pass on to Blender while a job runs (timers, the window, looking around the view);
+# any other (a click, a key) is held back, so the scene stays as it was read until the result is
+# written.
+PASSED = {"NONE", "MIDDLEMOUSE", "MOUSEROTATE", "WINDOW_DEACTIVATE"}
+PASSED_PREFIXES = ("TIMER", "MOUSEMOVE", "INBETWEEN_MOUSEMOVE", "WHEEL", "TRACKPAD", "NDOF")
 
 
 class Cancelled(Exception):
@@ -209,18 +200,21 @@ class Runner:
         _redraw_panels(context)
 
     def step(self, context: bpy.types.Context, event: Any) -> set[str]:
-        """Answer one event: Esc cancels, a timer tick shows the progress and, once the worker
-        is done, writes the result (the job's result) or reports why not (CANCELLED)."""
-        kind = getattr(event, "type", "")
+        """Answer one event: Esc cancels, a timer tick shows the progress (PASS_THROUGH while the
+        worker runs) and, once the worker is done, writes the result (the job's result) or
+        reports why not (CANCELLED). Other events pass (PASS_THROUGH) or are held back
+        (RUNNING_MODAL)."""
+        kind = str(getattr(event, "type", ""))
         if kind in CANCEL_KEYS:
             self.progress.cancel()
             self._show(context)
             return {"RUNNING_MODAL"}
+        passed = kind in PASSED or kind.startswith(PASSED_PREFIXES)
         if kind != "TIMER":
-            return {"PASS_THROUGH"} if kind in NAVIGATION else {"RUNNING_MODAL"}
-        if self.running:
+            return {"PASS_THROUGH"} if passed else {"RUNNING_MODAL"}
+        if self.running:  # every timer's tick is passed on: other timers are not this job's
             self._show(context)
-            return {"RUNNING_MODAL"}
+            return {"PASS_THROUGH"}
         self._thread.join()
         cancelled = self.progress.cancelled
         self.stop(context)
@@ -280,8 +274,6 @@ class JobOperator:
     ``prepare(context)`` runs before the job in ``invoke`` only (the panel's settings). A click
     in a window runs the job modal; everything else runs it at once."""
 
-    _runner: Runner | None = None
-
     def job(self, context: bpy.types.Context) -> Job[Any]:
         raise NotImplementedError
 
@@ -321,7 +313,7 @@ class JobOperator:
         return {"RUNNING_MODAL"}
 
     def modal(self, context: bpy.types.Context, event: Any) -> set[str]:
-        runner = self._runner
+        runner: Runner | None = getattr(self, "_runner", None)
         if runner is None:
             return {"CANCELLED"}
         result = runner.step(context, event)
@@ -331,6 +323,7 @@ class JobOperator:
 
     def cancel(self, context: bpy.types.Context) -> None:
         """Blender ends the operator (the window closes, the file is reloaded): stop the job."""
-        if self._runner is not None:
-            self._runner.stop(context)
+        runner: Runner | None = getattr(self, "_runner", None)
+        if runner is not None:
+            runner.stop(context)
             self._runner = None

@@ -217,7 +217,7 @@ def _key_bones(armature: bpy.types.Object, rig: SequenceRig, frames: list[int]) 
             pb.keyframe_insert("rotation_quaternion", frame=frame, group=name)
 
 
-def _write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
+def write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) -> None:
     """One vertex group per bone with the rig's weights as they are (not quantized): a group
     stores float32, so the vertices of one float32 weight are added in one call."""
     w32 = np.asarray(weights, np.float32)
@@ -253,7 +253,7 @@ def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequenc
                 for k, v in props.items():
                     obj[k] = v
             names = list(armature["p2s_bones"])
-            _write_weights(target, names, seq.rig.weights)
+            write_weights(target, names, seq.rig.weights)
             mod = target.modifiers.new("Armature", "ARMATURE")
             if isinstance(mod, bpy.types.ArmatureModifier):
                 mod.object = armature

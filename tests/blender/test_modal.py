@@ -55,7 +55,7 @@ def _drive(runner, until=None) -> set[str]:
         if until is not None:
             until(runner)
         result = runner.step(context, Event("TIMER"))
-        if result != {"RUNNING_MODAL"}:
+        if result != {"PASS_THROUGH"}:  # a tick while the worker runs passes on to other timers
             return result
         time.sleep(POLL_S)
 
@@ -149,6 +149,7 @@ def test_esc_stops_the_worker_and_leaves_the_scene_as_it_was(scene):
     def events(r) -> None:
         assert r.step(context, Event("LEFTMOUSE")) == {"RUNNING_MODAL"}  # held back: the scene stays as read
         assert r.step(context, Event("MIDDLEMOUSE")) == {"PASS_THROUGH"}  # the view may still be turned
+        assert r.step(context, Event("TIMER_REPORT")) == {"PASS_THROUGH"}  # Blender's own timers go on
         escape(r)
 
     assert _drive(runner, events) == {"CANCELLED"}
@@ -293,7 +294,7 @@ def test_the_first_click_says_the_engine_is_loading(extension):
             job = ops.skeletonize_job(bpy.context, [cloud], bpy.context.scene.point2skeleton, print)
             runner = jobs.Runner(job, print)
             runner.start(bpy.context)
-            while (result := runner.step(bpy.context, Event())) == {{"RUNNING_MODAL"}}:
+            while (result := runner.step(bpy.context, Event())) == {{"PASS_THROUGH"}}:
                 time.sleep(0.05)
             print("RESULT", sorted(result), "FIRST", runner.progress.stages[0][0])
     """)

@@ -183,3 +183,90 @@ def test_wolf_poses_give_one_rig_that_reproduces_each_pose(scene):
         diag = float(np.linalg.norm(target.max(0) - target.min(0)))
         error = np.linalg.norm(_world(rigged)[0] - target, axis=1).mean() / diag
         assert error < 0.01, (p, error)
+
+
+def _write_pc2(path: Path, frames: np.ndarray, start: float) -> None:
+    """A PC2 point cache: the 32-byte header (signature, version, points, start frame, sample
+    rate, samples), then each sample's float32 coordinates."""
+    header = np.zeros(
+        1, dtype=[("sig", "S12"), ("ver", "<i4"), ("n", "<i4"), ("start", "<f4"), ("rate", "<f4"), ("k", "<i4")]
+    )
+    header[0] = (b"POINTCACHE2\0", 1, frames.shape[1], start, 1.0, len(frames))
+    path.write_bytes(header.tobytes() + frames.astype("<f4").tobytes())
+
+
+def test_a_mesh_cache_gives_one_skeleton_keyed_over_the_frames(scene, tmp_path):
+    """One mesh deformed by a Mesh Cache modifier reading a PC2 file of the three bends (the
+    frames 1 to 3): one skeleton with a shape key per frame, keyed so that it plays the cache."""
+    obj, poses = _limb("cached")
+    obj.shape_key_clear()  # the poses come from the cache only
+    path = tmp_path / "bends.pc2"
+    _write_pc2(path, np.stack(poses), 1.0)
+    mod = obj.modifiers.new("cache", "MESH_CACHE")
+    mod.cache_format = "PC2"
+    mod.filepath = str(path)
+    mod.frame_start = 1.0
+    scene.frame_start, scene.frame_end = 1, len(ANGLES)
+    scene.frame_set(2)
+    cached = []
+    for f in range(1, len(ANGLES) + 1):  # the setup: each frame shows its pose as the cache stores it
+        scene.frame_set(f)
+        cached.append(_world(obj)[0])
+        assert np.abs(cached[-1] - poses[f - 1]).max() < TOLERANCE, f
+    scene.frame_set(2)
+    select(obj)
+    assert bpy.ops.point2skeleton.skeletonize_poses(reference=0) == {"FINISHED"}
+    assert scene.frame_current == 2  # the scene goes back to its frame
+    skeleton = bpy.data.objects["cached_skeleton"]
+    keys = skeleton.data.shape_keys
+    assert [kb.name for kb in keys.key_blocks] == ["Rest", "frame 1", "frame 2", "frame 3"]
+    seq = _core(cached, _world(obj, evaluated=False)[1], reference=0)
+    assert np.abs(_key_positions(skeleton) - seq.centers).max() < TOLERANCE
+    _assert_plays(skeleton, [1, 2, 3], seq.centers)
+    assert seq.centers[2][seq.centers[0][:, 2] > 0.4][:, 1].mean() < -0.3  # it follows the bend
+
+
+def _group_weights(obj, names) -> np.ndarray:
+    """``(V, B)``: each vertex's weight in the groups ``names``, read as a Geometry Nodes
+    modifier reads them (a named attribute stored as a float attribute)."""
+    group = bpy.data.node_groups.new("read weights", "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    inp, out = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+    named = group.nodes.new("GeometryNodeInputNamedAttribute")
+    named.data_type = "FLOAT"
+    store = group.nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "FLOAT", "POINT"
+    store.inputs["Name"].default_value = "weight_read"
+    group.links.new(inp.outputs[0], store.inputs["Geometry"])
+    group.links.new(named.outputs["Attribute"], store.inputs["Value"])
+    group.links.new(store.outputs["Geometry"], out.inputs[0])
+    mod = obj.modifiers.new("read weights", "NODES")
+    mod.node_group = group
+    out_w = np.empty((len(obj.data.vertices), len(names)), dtype=np.float32)
+    for b, name in enumerate(names):
+        named.inputs["Name"].default_value = name
+        evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        mesh = evaluated.to_mesh()
+        mesh.attributes["weight_read"].data.foreach_get("value", out_w[:, b])
+        evaluated.to_mesh_clear()
+    obj.modifiers.remove(mod)
+    return out_w
+
+
+def test_the_rig_weights_are_written_as_they_are(scene):
+    """Vertex groups from a weight matrix of smooth weights, repeated weights and zeros: each
+    group holds exactly the float32 weights (a group stores float32)."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
+    obj = bpy.context.active_object
+    n = len(obj.data.vertices)
+    rng = np.random.default_rng(0)
+    weights = rng.random((n, 4))
+    weights[rng.random((n, 4)) < 0.4] = 0.0  # outside the bone's reach
+    weights[:, 1] = np.round(weights[:, 1] * 4) / 4  # a few levels, shared by many vertices
+    weights[: n // 3, 2] = 1.0
+    names = ["root", "levels", "rigid", "smooth"]
+    sequence = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.sequence")
+    sequence.write_weights(obj, names, weights)
+    assert [g.name for g in obj.vertex_groups] == names
+    assert np.array_equal(_group_weights(obj, names), weights.astype(np.float32))
