@@ -92,3 +92,36 @@ def test_bad_input_is_refused():
         segment(np.zeros((10, 3)), SkeletalMesh(np.zeros((0, 3)), np.zeros(0)))
     with pytest.raises(InputError):
         SegmentOptions(granularity=2.0)
+
+
+def _rod_through(body: trimesh.Trimesh, radius: float) -> trimesh.Trimesh:
+    """``body`` with a rod of ``radius`` along x from -1 to 1 through it (a manifold union)."""
+    rod = trimesh.creation.cylinder(radius=radius, height=2.0, sections=24)
+    rod.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0)))
+    return trimesh.boolean.union([body, rod], engine="manifold")
+
+
+def test_a_tube_through_a_thin_plate_is_one_part():
+    # a fuselage through its wing: the curve is cut where it meets the sheet, and joined again across it
+    mesh = _rod_through(trimesh.creation.box(extents=(0.4, 2.4, 0.04)), 0.1)
+    parts = segment(mesh)
+    assert parts.face_labels is not None
+    c = mesh.triangles_center
+    front, back = parts.face_labels[c[:, 0] > 0.5], parts.face_labels[c[:, 0] < -0.5]
+    tips = parts.face_labels[np.abs(c[:, 1]) > 0.6]
+    assert np.bincount(front).argmax() == np.bincount(back).argmax()
+    assert (front == np.bincount(front).argmax()).mean() > 0.9 and (back == np.bincount(front).argmax()).mean() > 0.9
+    assert not np.isin(tips, front).any()  # the wing is a part of its own
+
+
+def test_arms_either_side_of_a_thick_torso_stay_apart():
+    # arms straight out (a T pose) face each other on one line, but through a torso far thicker than they are
+    torso = trimesh.creation.cylinder(radius=0.3, height=1.4, sections=32)
+    mesh = _rod_through(torso, 0.06)
+    parts = segment(mesh)
+    assert parts.face_labels is not None
+    c = mesh.triangles_center
+    left, right = parts.face_labels[c[:, 0] < -0.6], parts.face_labels[c[:, 0] > 0.6]
+    torso_label = np.bincount(parts.face_labels[np.abs(c[:, 2]) > 0.5]).argmax()
+    assert np.bincount(left).argmax() != np.bincount(right).argmax()
+    assert torso_label not in (np.bincount(left).argmax(), np.bincount(right).argmax())

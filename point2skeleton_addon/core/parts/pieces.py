@@ -17,6 +17,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..skeleton.skeletal_mesh import SkeletalMesh
+from .tubes import join_tubes
 
 CURVE, SHEET, BLOB = "curve", "sheet", "blob"
 STUBBY = 2.0  # a curve shorter than this many times its mean radius has no clear dimension: a blob
@@ -205,7 +206,14 @@ def decompose(
             joins = np.concatenate([joins, *links])
         elif not spur.any():
             break
-    return _label(skel, piece, inc, mass, tri_area)
+    if inc.shape[0] == 0:
+        return Decomposition(np.zeros(skel.num_vertices, np.int64), (BLOB,))
+    parts, element = _finish(skel, _label(skel, piece, inc, mass), piece, mass, tri_area)
+    curve = np.array([k == CURVE for k in parts.kinds])
+    label, merged = join_tubes(skel, parts.labels, curve)
+    if np.array_equal(label, parts.labels):
+        return parts
+    return _finish(skel, label, np.where(element >= 0, merged[np.maximum(element, 0)], -1), mass, tri_area)[0]
 
 
 def _nearest_piece(skel: SkeletalMesh, inc: Any, small: int) -> int:
@@ -229,42 +237,52 @@ def _link(piece: np.ndarray, a: int, b: int) -> np.ndarray:
     return np.array([[np.flatnonzero(piece == a)[0], np.flatnonzero(piece == b)[0]]], np.int64)
 
 
-def _label(skel: SkeletalMesh, piece: np.ndarray, inc: Any, mass: np.ndarray, tri_area: np.ndarray) -> Decomposition:
-    """Vertex labels (a vertex of several pieces joins the one carrying most) and part kinds."""
-    n, t = skel.num_vertices, len(skel.faces)
-    p = inc.shape[0]
-    if p == 0:
-        return Decomposition(np.zeros(n, np.int64), (BLOB,))
+def _label(skel: SkeletalMesh, piece: np.ndarray, inc: Any, mass: np.ndarray) -> np.ndarray:
+    """Vertex labels ``(N,)`` by piece: a vertex of several pieces joins the one carrying most, a
+    vertex of none its labelled neighbours'."""
+    n = skel.num_vertices
+    if inc.shape[0] == 0:
+        return np.zeros(n, np.int64)
     size = np.asarray(inc @ mass).ravel()
     scored = inc.multiply(size[:, None] + 1e-12).tocsc()
     label = np.asarray(scored.argmax(0)).ravel().astype(np.int64)
     label[np.asarray(inc.sum(0)).ravel() == 0] = -1
-    label = _spread(skel, label)
+    return _spread(skel, label)
+
+
+def _finish(
+    skel: SkeletalMesh, label: np.ndarray, element: np.ndarray, mass: np.ndarray, tri_area: np.ndarray
+) -> tuple[Decomposition, np.ndarray]:
+    """Parts numbered by the surface they carry (largest first; unused labels dropped) and their
+    kinds, from the vertex labels and each element's part ``element`` ``(T + E,)`` (-1: none).
+    Returns the ``Decomposition`` and ``element`` renumbered the same way."""
+    t = len(skel.faces)
+    p = int(max(label.max(), element.max())) + 1
     # order parts by the surface they carry, largest first, for labels that do not depend on element order
     carried = np.bincount(label, weights=mass, minlength=p)
+    used = np.bincount(label, minlength=p) > 0
     order = np.lexsort((np.arange(p), -carried))
-    rank = np.empty(p, np.int64)
-    rank[order] = np.arange(p)
+    order = order[used[order]]
+    rank = np.full(p, -1, np.int64)
+    rank[order] = np.arange(len(order))
     label = rank[label]
-    sheet_area = np.bincount(piece[:t][piece[:t] >= 0], weights=tri_area[piece[:t] >= 0], minlength=p)
+    element = np.where(element >= 0, rank[np.maximum(element, 0)], -1)
+    q = len(order)
+    on = element[:t] >= 0
+    sheet_area = np.bincount(element[:t][on], weights=tri_area[on], minlength=q)
     seg = skel.edges
     length = np.linalg.norm(skel.centers[seg[:, 0]] - skel.centers[seg[:, 1]], axis=1)
-    pe = piece[t:]
-    curve_length = np.bincount(pe[pe >= 0], weights=length[pe >= 0], minlength=p)
-    radius = np.bincount(label, weights=skel.radii, minlength=p) / np.maximum(np.bincount(label, minlength=p), 1)
+    pe = element[t:]
+    curve_length = np.bincount(pe[pe >= 0], weights=length[pe >= 0], minlength=q)
+    radius = np.bincount(label, weights=skel.radii, minlength=q) / np.maximum(np.bincount(label, minlength=q), 1)
     kinds = []
-    for i in order.tolist():  # one per part (a few dozen at most)
-        r = float(radius[rank[i]])
+    for i in range(q):  # one per part (a few dozen at most)
+        r = float(radius[i])
         if sheet_area[i] > curve_length[i] * 2 * r:
             kinds.append(SHEET if np.sqrt(sheet_area[i]) >= THICK * r else BLOB)
         else:
             kinds.append(CURVE if curve_length[i] >= STUBBY * r else BLOB)
-    used = np.unique(label)
-    if len(used) < p:  # a part that lost every vertex to a larger neighbour
-        remap = np.full(p, -1, np.int64)
-        remap[used] = np.arange(len(used))
-        return Decomposition(remap[label], tuple(kinds[i] for i in used.tolist()))
-    return Decomposition(label, tuple(kinds))
+    return Decomposition(label, tuple(kinds)), element
 
 
 def _spread(skel: SkeletalMesh, label: np.ndarray) -> np.ndarray:
