@@ -1,7 +1,9 @@
 """The skeletal mesh cut into pieces: curves and sheets cut where a curve meets a sheet, where
 three or more curves meet (a vertex of curve degree 3 or more), where three or more triangles
 share an edge, and where a sheet bends sharply; pieces carrying too little of the surface are
-pruned (a dangling spur or flap) or merged into a neighbour.
+pruned (a dangling spur or flap) or merged into a neighbour, and so is a piece that does not
+reach out of the sphere where it joins its neighbour (the cones of a thick body). Curve parts
+that a cut interrupted on one line are joined again (``tubes``).
 
 Loops the shape does not have (a sheet's holes, rings of curves) do not cut anything: a sheet's
 triangles stay joined around a hole and a ring's edges around the ring.
