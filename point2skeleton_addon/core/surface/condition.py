@@ -9,6 +9,7 @@ left out. Every step warns where it changes what the user gave.
 
 from __future__ import annotations
 
+import sys
 import warnings
 from dataclasses import dataclass, replace
 
@@ -87,9 +88,11 @@ def condition(
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None, bool]:
     """``(M, 3)`` points and their normals (or None) from points or a trimesh geometry
     (surface-sampled, with face normals, when it has faces), and whether they were sampled so
-    (then the normals are the faces', not given with the points)."""
-    import trimesh
-
+    (then the normals are the faces', not given with the points). Trimesh is not imported for
+    this: where it is not loaded yet, ``data`` is none of its types (its import costs 0.7 s)."""
+    trimesh = sys.modules.get("trimesh")
+    if trimesh is None:
+        return data, normals, False
     if isinstance(data, trimesh.Trimesh):
         if len(data.faces) and not vertices_only:
             return *sample_surface(data.vertices, data.faces, SURFACE_SAMPLES_PER_INPUT_POINT * k, seed=seed), True
