@@ -193,7 +193,7 @@ def fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppor
     for sides_ in range(3, HOLE_SIDES + 1):
         loops = chordless_loops(adj, sides_)
         loops = loops[is_rim[loops, np.roll(loops, -1, axis=1)].sum(1) >= sides_ - 1]
-        fills.append(on[_fan(c[on], loops)])
+        fills.append(on[fan(c[on], loops)])
     fills = np.sort(np.concatenate(fills), axis=1)
     fills = np.unique(fills.reshape(-1, 3), axis=0)
     key = np.array([n * n, n, 1])
@@ -234,7 +234,7 @@ def chordless_loops(adj: np.ndarray, k: int) -> np.ndarray:
     return walks[closed & ~adj[walks[:, :1], walks[:, 2:-1]].any(1)]  # no chord from the first node
 
 
-def _fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
+def fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
     """Triangles ``(L (k - 2), 3)`` filling loops ``(L, k)`` of points ``c`` ``(n, 3)``: for
     each, the fan from the corner whose diagonals are shortest in all."""
     count, k = loops.shape

@@ -48,6 +48,7 @@ from .curves import prune_spurs, straighten
 from .meshing import NormalizedSkeleton
 from .power_links import power_links
 from .skeletal_mesh import face_edges
+from .topology import match_genus
 
 FEET = 4  # a center moves to the distance-weighted mean of its nearest surface points' medial points
 CORNER = 0.3  # a sphere covers the surface up to this many radii outside it (a cube's corner is 0.73 radii out:
@@ -324,4 +325,5 @@ def refine(
             kept, edges, faces = prune_spurs(c, r, edges, faces)
             c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
             r = cloud.radius(c)
+            c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing)
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

@@ -1,0 +1,198 @@
+"""The loops of a skeletal mesh that no triangles fill: its first Betti number over GF(2) and a
+short loop for each.
+
+A skeletal mesh is a complex of spheres (vertices), links (curve edges and the triangles' sides)
+and triangles. Its independent loops number ``E - V + C`` (links, vertices, connected pieces);
+the triangles fill ``rank(boundary)`` of them, the rank over GF(2) of the triangles' boundaries
+(each a set of three links). The rest, ``b1 = (E - V + C) - rank``, are the unfilled loops: holes
+in the sheets and rings of curves. A skeletal mesh has the topology of its shape when ``b1`` is
+the shape's genus (0 for a character, 1 for a mug).
+
+The rank is taken on the spanning tree's coordinates: with a minimum spanning tree of the links
+by length, every loop is the sum of the fundamental loops of the links it holds outside the tree,
+so a triangle's boundary is a row over those ``E - V + C`` links only, bit-packed into uint64
+words and reduced by Gaussian elimination (a loop over the rows, each row operation one numpy
+XOR over all rows). A row's pivot is its longest link outside the tree; the links that are no
+row's pivot each close one unfilled loop, made of that link and the tree's path between its ends,
+every link of which is shorter than it: a short loop for each independent hole.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .skeletal_mesh import face_edges
+
+WORD = 64  # bits in a packed row's word
+
+
+def all_links(edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The distinct links ``(L, 2)`` int64, sorted pairs in lexicographic order: the curve
+    ``edges`` ``(E, 2)`` and the sides of the ``faces`` ``(F, 3)``."""
+    e = np.concatenate([np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1), face_edges(faces.reshape(-1, 3))])
+    return np.unique(e, axis=0) if len(e) else e.reshape(0, 2)
+
+
+def pack_bits(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The GF(2) matrix of ``shape`` ``(R, K)`` with a one at each ``(rows[i], cols[i])``, a pair
+    given twice cancelling, as ``(R, ceil(K / 64))`` uint64 words (column ``k``: bit ``k % 64``
+    of word ``k // 64``)."""
+    out = np.zeros((shape[0], max(1, -(-shape[1] // WORD))), np.uint64)
+    r, c = np.asarray(rows, np.int64).ravel(), np.asarray(cols, np.int64).ravel()
+    np.bitwise_xor.at(out, (r, c // WORD), np.left_shift(np.uint64(1), (c % WORD).astype(np.uint64)))
+    return out
+
+
+def _highest_bit(word: np.uint64) -> int:
+    return int(word).bit_length() - 1
+
+
+def gf2_pivots(packed: np.ndarray) -> np.ndarray:
+    """The pivot columns ``(rank,)`` int64 of a GF(2) matrix of bit-packed rows ``(R, W)``
+    uint64 (``pack_bits``), each the highest column of one row of its echelon form; their count
+    is the rank. Gaussian elimination: each row in turn, reduced by the earlier pivots, gives its
+    highest set bit as a pivot and is XORed into every later row holding that bit (one numpy
+    operation over the rows); a loop over the rows only."""
+    m = np.array(packed, np.uint64, copy=True).reshape(len(packed), -1)
+    pivots = []
+    for i in range(len(m)):
+        nonzero = np.flatnonzero(m[i])
+        if not len(nonzero):
+            continue
+        w = int(nonzero[-1])
+        bit = _highest_bit(m[i, w])
+        pivots.append(w * WORD + bit)
+        mask = np.uint64(1) << np.uint64(bit)
+        later = np.flatnonzero(m[i + 1 :, w] & mask) + i + 1
+        m[later] ^= m[i]
+    return np.array(pivots, np.int64)
+
+
+def gf2_rank(packed: np.ndarray) -> int:
+    """The rank over GF(2) of a matrix of bit-packed rows ``(R, W)`` uint64 (``gf2_pivots``)."""
+    return len(gf2_pivots(packed))
+
+
+@dataclass
+class Loops:
+    """The loops of a skeletal mesh of ``count`` spheres: ``links`` ``(L, 2)`` (``all_links``),
+    ``pieces`` (connected, isolated spheres included), ``independent`` (``E - V + C``), ``b1``
+    (those no triangles fill) and, for each unfilled one, its closing link ``closing`` ``(b1,)``
+    (an index into ``links``) and its spheres in loop order ``cycles`` ``(b1, K)``, padded with
+    -1 (the closing link joins the last sphere to the first)."""
+
+    count: int
+    links: np.ndarray
+    pieces: int
+    independent: int
+    b1: int
+    closing: np.ndarray
+    cycles: np.ndarray
+
+    def cycle(self, i: int) -> np.ndarray:
+        """The spheres ``(k,)`` of unfilled loop ``i``, in order."""
+        c = self.cycles[i]
+        return c[c >= 0]
+
+
+def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A minimum spanning forest of ``count`` spheres linked by ``links`` ``(L, 2)`` with
+    ``weight`` ``(L,)`` (a length): which links are in it ``(L,)`` bool, each sphere's parent
+    ``(count,)`` (-1 at a piece's root) and its depth ``(count,)`` (0 at a root)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+
+    n = count
+    if not len(links):
+        return np.zeros(0, dtype=bool), np.full(n, -1, np.int64), np.zeros(n, np.int64)
+    w = np.asarray(weight, np.float64)
+    w = w - w.min() + 1.0  # positive (a zero weight would be no edge), the same order
+    tree = minimum_spanning_tree(coo_matrix((w, (links[:, 0], links[:, 1])), shape=(n, n)).tocsr()).tocoo()
+    pairs = np.sort(np.column_stack([tree.row, tree.col]).astype(np.int64), axis=1)
+    in_tree = np.isin(links @ np.array([n, 1]), pairs @ np.array([n, 1]))
+    # one breadth-first walk from a node joined to every piece's root
+    label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)))[1]
+    roots = np.unique(label, return_index=True)[1]
+    both = np.concatenate([pairs, np.column_stack([np.full(len(roots), n), roots])])
+    graph = coo_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n + 1, n + 1)).tocsr()
+    pred = breadth_first_order(graph, n, directed=False)[1]
+    parent = np.asarray(pred[:n], np.int64)
+    parent[(parent == n) | (parent < 0)] = -1
+    # depths a tree level at a time (a loop over the levels, vectorized over the spheres)
+    depth = np.zeros(n, np.int64)
+    done = parent < 0
+    d = 0
+    while not done.all():
+        d += 1
+        nxt = ~done & done[np.maximum(parent, 0)]
+        depth[nxt] = d
+        done |= nxt
+    return in_tree, parent, depth
+
+
+def _ancestors(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``(n, n)`` bool: ``[v, u]`` where ``u`` is ``v`` or one of its ancestors in the tree of
+    ``parent`` ``(n,)`` (filled a tree level at a time)."""
+    n = len(parent)
+    a = np.eye(n, dtype=bool)
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        at = np.flatnonzero(depth == d)
+        a[at] |= a[parent[at]]
+    return a
+
+
+def unfilled_loops(
+    centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, weight: np.ndarray | None = None
+) -> Loops:
+    """The first Betti number over GF(2) of a skeletal mesh with sphere ``centers`` ``(N, 3)``,
+    curve ``edges`` ``(E, 2)`` and ``faces`` ``(F, 3)``, and a short loop for each unfilled one
+    (module docstring). ``weight`` ``(L,)``: the links' order for the spanning tree and the
+    pivots, by default their lengths."""
+    c = np.asarray(centers, np.float64).reshape(-1, 3)
+    n = len(c)
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    links = all_links(np.asarray(edges, np.int64), f)
+    w = np.linalg.norm(c[links[:, 0]] - c[links[:, 1]], axis=1) if weight is None else np.asarray(weight, float)
+    in_tree, parent, depth = spanning_tree(n, links, w)
+    pieces = int((parent < 0).sum())
+    free = np.flatnonzero(~in_tree)
+    free = free[np.lexsort((free, w[free]))]  # column k: the k-th shortest link outside the tree
+    column = np.full(len(links), -1, np.int64)
+    column[free] = np.arange(len(free))
+    sides = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))  # (3F,), per face
+    col = column[sides]
+    row = np.repeat(np.arange(len(f)), 3)
+    pivots = gf2_pivots(pack_bits(row[col >= 0], col[col >= 0], (len(f), len(free)))) if len(f) else np.zeros(0, int)
+    open_cols = np.setdiff1d(np.arange(len(free)), pivots)
+    closing = free[open_cols]
+    cycles = _tree_cycles(links[closing], parent, depth)
+    return Loops(n, links, pieces, len(free), len(closing), closing, cycles)
+
+
+def _tree_cycles(closing: np.ndarray, parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The loops ``(K, M)`` (padded with -1) that links ``closing`` ``(K, 2)`` close with the
+    tree's path between their ends: from the first end up to their lowest common ancestor and
+    down to the second end."""
+    if not len(closing):
+        return np.empty((0, 0), np.int64)
+    anc = _ancestors(parent, depth)
+    u, v = closing[:, 0], closing[:, 1]
+    au, av = anc[u], anc[v]
+    common = au & av
+    lca = np.where(common, depth[None], -1).argmax(1)
+    dl = depth[lca]
+    length = depth[u] + depth[v] - 2 * dl + 1
+    out = np.full((len(closing), int(length.max())), -1, np.int64)
+    k, node = np.nonzero(au & ~av)
+    out[k, depth[u][k] - depth[node]] = node
+    out[np.arange(len(closing)), depth[u] - dl] = lca
+    k, node = np.nonzero(av & ~au)
+    out[k, depth[u][k] - dl[k] + depth[node] - dl[k]] = node
+    return out
+
+
+def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
+    """The unfilled loops of a skeletal mesh, its first Betti number over GF(2) (``unfilled_loops``)."""
+    return unfilled_loops(centers, edges, faces).b1

@@ -1,0 +1,298 @@
+"""The topology of the shape: the skeletal mesh's unfilled loops made to match the shape's tunnels.
+
+A genus-0 character's skeletal mesh should have no loop that no triangles fill (first Betti
+number ``b1`` 0, ``loops``); a mug's has one, its handle. The links of the power diagram leave
+spurious ones: rings of three to ten spheres crowded in a thick body or a limb (two chains
+running side by side where one curve belongs), holes in a sheet, and links between parts that
+touch without joining (legs side by side). Each unfilled loop (``loops.unfilled_loops``: a short
+loop per independent one, its links shorter than its closing link) is judged by what lies inside
+it, the disc that spans it: a fan of triangles from its spheres' centroid, sampled at
+``DISC_POINTS`` points per triangle.
+
+- **A tunnel** of the shape: the disc passes outside the surface (at least ``TUNNEL`` of its
+  samples, or ``TUNNEL_SAMPLES`` of them, lie outside the spheres and the surface and more than
+  ``CLEAR`` spacings from the samples, as the hole of a handle does). The loop stays, unless one
+  of its curve links squeezes through a neck much thinner than its spheres (the radius inscribed
+  at its points under ``PINCH_CUT`` of the radius interpolated between its ends: two legs or feet
+  that touch): that link is cut.
+- **A ring inside one part**: at least ``COVERED`` of the disc lies inside the spheres (maximal
+  inscribed balls, so inside the shape), as a ring of crowded spheres' does, or the strip between
+  two chains along one tube. The weakest of the loop's curve links goes: the most pinched where
+  one is pinched under ``PINCH_WEAK`` (legs side by side, linked where they touch), else the
+  longest.
+- **A hole in a sheet**: the disc is inside the shape but not inside the spheres (a plate's
+  triangles missing over a region thick in two directions), or the loop is a ring of triangles'
+  sides only (no curve link to break). It is filled: by the fan from its corner of shortest
+  diagonals or, where that crosses the mesh, from one of the ``APEXES`` spheres nearest its
+  centroid (a cone's tip behind the hole); a way is taken only where no new triangle crosses a
+  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet).
+  A hole that no way fills is broken as a ring where it has a curve link.
+
+A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
+(should several cuts together split a piece, the shortest cut that rejoins it is put back). The
+loops are judged again after each round of changes (``ROUNDS``), since a loop is any
+representative of its class and the classes change as others are filled or broken.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .cleanup import crossing_pairs, fan, folded_pairs
+from .loops import Loops, all_links, unfilled_loops
+from .skeletal_mesh import face_edges
+
+TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel,
+CLEAR = 0.3  # spacings (the 8th neighbour's distance): an outside sample this far from the samples is clearly outside
+COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
+PINCH_CUT = 0.3  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
+PINCH_WEAK = 0.5  # a ring's link pinched under this goes before its longest
+PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
+_TOWARDS = np.array([0.15, 0.35, 0.55, 0.75])  # a disc sample's weight on the centroid
+_ALONG = np.array([0.3, 0.7])  # and where between the fan triangle's two corners
+DISC_POINTS = np.column_stack(  # barycentric (centroid, first corner, second corner) samples of each fan triangle
+    [np.repeat(_TOWARDS, 2), np.outer(1 - _TOWARDS, 1 - _ALONG).ravel(), np.outer(1 - _TOWARDS, _ALONG).ravel()]
+)
+TUNNEL_SAMPLES = 3  # or this many of them
+FILL_FOLD = 10.0  # degrees: a fill folded onto a triangle about a shared side by less doubles the sheet
+APEXES = 3  # spheres off a loop tried as its fan's apex
+ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
+
+Inside = Callable[[np.ndarray], np.ndarray]
+
+
+def _pinch(c: np.ndarray, r: np.ndarray, links: np.ndarray, radius: Inside) -> np.ndarray:
+    """``(L,)``: the least ratio, at ``PROBES`` along each link ``(L, 2)``, of the inscribed
+    radius there (``radius``) to the radius interpolated between its spheres ``c``, ``r``."""
+    if not len(links):
+        return np.zeros(0)
+    t = PROBES[None, :, None]
+    at = c[links[:, :1]] * (1 - t) + c[links[:, 1:]] * t
+    want = r[links[:, :1]] * (1 - PROBES) + r[links[:, 1:]] * PROBES
+    have = radius(at.reshape(-1, 3)).reshape(-1, len(PROBES))
+    return (have / np.maximum(want, 1e-12)).min(1)
+
+
+def _discs(c: np.ndarray, loops: Loops) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Samples of each unfilled loop's disc (the fan from its spheres' centroid): the points
+    ``(S, 3)``, each one's loop ``(S,)``, and the centroids ``(b1, 3)``."""
+    cyc = loops.cycles
+    valid = cyc >= 0
+    k = valid.sum(1)
+    centroid = (np.where(valid[..., None], c[np.maximum(cyc, 0)], 0.0)).sum(1) / k[:, None]
+    loop, j = np.nonzero(valid)
+    a = c[cyc[loop, j]]
+    b = c[cyc[loop, (j + 1) % k[loop]]]
+    w = DISC_POINTS
+    pts = w[None, :, :1] * centroid[loop][:, None] + w[None, :, 1:2] * a[:, None] + w[None, :, 2:] * b[:, None]
+    return pts.reshape(-1, 3), np.repeat(loop, len(w)), centroid
+
+
+def _loop_links(loops: Loops) -> tuple[np.ndarray, np.ndarray]:
+    """Each loop's links as indices into ``loops.links``: the loop of each ``(T,)`` and the link ``(T,)``."""
+    cyc = loops.cycles
+    valid = cyc >= 0
+    k = valid.sum(1)
+    loop, j = np.nonzero(valid)
+    a, b = cyc[loop, j], cyc[loop, (j + 1) % k[loop]]
+    n = loops.count
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    return loop, np.searchsorted(loops.links @ np.array([n, 1]), key)
+
+
+def _weakest(loop: np.ndarray, link: np.ndarray, score: np.ndarray, count: int) -> np.ndarray:
+    """``(count,)``: per loop, the link of least ``score`` among its candidates ``loop``, ``link``
+    ``(T,)`` (-1 for a loop without one)."""
+    out = np.full(count, -1, np.int64)
+    if not len(loop):
+        return out
+    order = np.lexsort((score, loop))
+    first = np.unique(loop[order], return_index=True)[1]
+    out[loop[order][first]] = link[order][first]
+    return out
+
+
+def _reconnect(n: int, kept: np.ndarray, removed: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The removed links ``(R, 2)`` to put back so that the kept links ``(K, 2)`` and they join
+    as many pieces as all of them did: the shortest ones of a spanning forest of the pieces."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+
+    if not len(removed):
+        return removed
+    label = connected_components(coo_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])), shape=(n, n)))[1]
+    a, b = label[removed[:, 0]], label[removed[:, 1]]
+    across = np.flatnonzero(a != b)
+    if not len(across):
+        return removed[:0]
+    m = int(label.max()) + 1
+    length = np.linalg.norm(c[removed[across, 0]] - c[removed[across, 1]], axis=1)
+    # one entry per pair of pieces (the shortest link), index + 1 as the weight's tie-break key
+    order = across[np.argsort(length, kind="stable")]
+    key = np.minimum(a[order], b[order]) * m + np.maximum(a[order], b[order])
+    _, first = np.unique(key, return_index=True)
+    pick = order[first]
+    w = np.linalg.norm(c[removed[pick, 0]] - c[removed[pick, 1]], axis=1) + 1.0
+    tree = minimum_spanning_tree(coo_matrix((w, (a[pick], b[pick])), shape=(m, m)).tocsr()).tocoo()
+    chosen = np.isin(
+        np.minimum(a[pick], b[pick]) * m + np.maximum(a[pick], b[pick]),
+        np.minimum(tree.row, tree.col).astype(np.int64) * m + np.maximum(tree.row, tree.col),
+    )
+    return removed[pick[chosen]]
+
+
+def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray) -> list[list[np.ndarray]]:
+    """The ways to fill each of loops ``which``, the preferred first: the fan ``(k - 2, 3)`` from
+    the loop's corner of shortest diagonals, then the fans ``(k, 3)`` from the ``APEXES`` spheres
+    off the loop nearest its ``centroid`` (a hole in a curved sheet, a cone's tip, is filled from
+    the sphere behind it rather than across it)."""
+    out = []
+    for i in which:  # a loop over the loops being filled (a few per round)
+        cyc = loops.cycle(int(i))
+        ring = np.column_stack([cyc, np.roll(cyc, -1)])
+        off = np.setdiff1d(np.arange(len(c)), cyc)
+        near = off[np.argsort(np.linalg.norm(c[off] - centroid[i], axis=1))[:APEXES]]
+        out.append([fan(c, cyc[None]), *(np.column_stack([np.full(len(cyc), v), ring]) for v in near)])
+    return out
+
+
+def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], inner: np.ndarray) -> np.ndarray:
+    """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
+    ``c`` cross no face and fold onto none by less than ``FILL_FOLD`` degrees (a fill of an
+    ``inner`` ``(H,)`` loop, inside the spheres, may fold) and repeat no sphere in a triangle."""
+    tri = np.sort(np.concatenate(fills), axis=1)
+    which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
+    both = np.concatenate([f, tri])
+    folded = folded_pairs(c, both, FILL_FOLD).reshape(-1, 2)
+    folded = folded[(folded.min(1) < len(f)) & (folded.max(1) >= len(f))]
+    folded = folded[~inner[which[folded.max(1) - len(f)]]]
+    pairs = np.concatenate([crossing_pairs(c, both, len(f)).reshape(-1, 2), folded])
+    pairs = pairs[pairs.min(1) < len(f)]  # against the faces (two fills of one round are let be)
+    bad = np.zeros(len(fills), dtype=bool)
+    bad[which[pairs.max(1) - len(f)]] = True
+    bad[which[(tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2])]] = True
+    return ~bad
+
+
+def match_genus(
+    centers: np.ndarray,
+    radii: np.ndarray,
+    edges: np.ndarray,
+    faces: np.ndarray,
+    inside: Inside,
+    radius: Inside,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The skeletal mesh with its spurious unfilled loops broken or filled (module docstring).
+
+    Args:
+        centers: ``(N, 3)`` sphere centers, ``radii`` ``(N,)``, curve ``edges`` ``(E, 2)`` and
+            ``faces`` ``(F, 3)`` int, normalized frame.
+        inside: ``(X, 3)`` points -> ``(X,)`` bool, inside the shape (``OrientedCloud.inside``).
+        radius: ``(X, 3)`` points -> ``(X,)`` the inscribed radius there (``OrientedCloud.radius``:
+            the distance to the nearest surface sample).
+        spacing: the surface samples' spacing (``OrientedCloud.spacing``).
+
+    Returns:
+        ``centers`` ``(N, 3)`` and ``radii`` ``(N,)`` as given, the curve ``edges`` ``(E', 2)``
+        (never a face's side) and ``faces`` ``(F', 3)``, the filled holes' triangles added.
+    """
+    c = np.asarray(centers, np.float64).reshape(-1, 3)
+    r = np.asarray(radii, np.float64).reshape(-1)
+    e = np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1)
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    changed = False
+    for _ in range(ROUNDS):
+        loops = unfilled_loops(c, e, f)
+        if loops.b1 == 0:
+            break
+        e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing)
+        changed |= acted
+        if not acted:
+            break
+    if not changed:
+        return c, r, np.asarray(edges, np.int64).reshape(-1, 2), np.asarray(faces, np.int64).reshape(-1, 3)
+    n = len(c)
+    sides = face_edges(f)
+    e = e[~np.isin(e @ np.array([n, 1]), sides @ np.array([n, 1]))]
+    return c, r, e, f
+
+
+def _round(
+    c: np.ndarray,
+    r: np.ndarray,
+    e: np.ndarray,
+    f: np.ndarray,
+    loops: Loops,
+    inside: Inside,
+    radius: Inside,
+    spacing: float,
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """One round of ``match_genus``: every unfilled loop of ``loops`` judged and broken, cut or
+    filled. Returns the curve edges, the faces and whether anything changed."""
+    n = len(c)
+    pts, owner, centroid = _discs(c, loops)
+    from scipy.spatial.distance import cdist
+
+    covered = (cdist(pts, c) < r[None]).any(1)
+    out = np.zeros(len(pts), dtype=bool)
+    open_ = np.flatnonzero(~covered)
+    if len(open_):
+        gone = ~inside(pts[open_])
+        far = radius(pts[open_[gone]]) > CLEAR * spacing
+        out[open_[np.flatnonzero(gone)[far]]] = True
+    b1 = loops.b1
+    total = np.bincount(owner, minlength=b1)
+    outside = np.bincount(owner, weights=out, minlength=b1)
+    tunnel = (outside >= TUNNEL * total) | (outside >= TUNNEL_SAMPLES)
+    ring = ~tunnel & (np.bincount(owner, weights=covered, minlength=b1) >= COVERED * total)
+    sheet = ~tunnel & ~ring
+
+    loop, link = _loop_links(loops)
+    links = loops.links
+    m = n  # the base of the links' keys
+    key = links @ np.array([m, 1])
+    is_curve = ~np.isin(key, face_edges(f) @ np.array([m, 1]))
+    pinch = _pinch(c, r, links, radius)
+    length = np.linalg.norm(c[links[:, 0]] - c[links[:, 1]], axis=1)
+    curve = is_curve[link]
+    has_curve = np.bincount(loop[curve], minlength=b1) > 0
+    # a tunnel's most pinched link, where under PINCH_CUT
+    cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
+    cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
+    # a ring's weakest link: the most pinched under PINCH_WEAK, else the longest
+    score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 1.0, -length[link] / max(length.max(), 1e-12))
+    breakable = curve & ~tunnel[loop]
+    breaks = _weakest(loop[breakable], link[breakable], score[breakable], b1)
+
+    # sheets (and rings of triangles' sides only) are filled where no new triangle conflicts with
+    # the mesh; a rejected fill is broken as a ring
+    fill = np.flatnonzero(sheet | (ring & ~has_curve))
+    ways = _fills(c, loops, fill, centroid)
+    accepted = np.zeros(b1, dtype=bool)
+    chosen: list[np.ndarray] = []
+    todo = np.arange(len(fill))
+    for option in range(1 + APEXES):  # the preferred way for every hole, the next for those it failed
+        todo = todo[[option < len(ways[j]) for j in todo]]
+        if not len(todo):
+            break
+        ok = _clear_fills(c, f, [ways[j][option] for j in todo], ring[fill[todo]])
+        chosen += [ways[j][option] for j in todo[ok]]
+        accepted[fill[todo[ok]]] = True
+        todo = todo[~ok]
+    if chosen:
+        f = np.concatenate([f, np.sort(np.concatenate(chosen), axis=1)])
+    broken = np.where(tunnel, cuts, breaks)
+    broken[accepted] = -1
+    drop = np.unique(broken[broken >= 0])
+    if len(drop):
+        gone = links[drop]
+        all_e = all_links(e, f)
+        kept = all_e[~np.isin(all_e @ np.array([m, 1]), key[drop])]
+        back = _reconnect(n, kept, gone, c)
+        if len(back):
+            gone = gone[~np.isin(gone @ np.array([m, 1]), back @ np.array([m, 1]))]
+        e = e[~np.isin(e @ np.array([m, 1]), gone @ np.array([m, 1]))]
+    return e, f, bool(len(drop) or accepted.any())
