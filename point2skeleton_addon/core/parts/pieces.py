@@ -140,7 +140,7 @@ def decompose(
         mass: ``(N,)`` float, the surface each sphere carries (its power cell's area or points).
         min_share: a piece carrying less than this share of ``mass`` is pruned when it touches at
             most one other piece (a spur, a flap: the cut it made disappears with it) or else merged into
-            its largest neighbour.
+            the neighbour it shares the thickest contact with (the radii of their shared vertices).
         crease_angle: degrees; neighbouring sheet triangles bending more than this are cut apart.
         min_protrusion: a piece reaching less than this many joint radii out of the sphere where it
             joins a neighbour (``_protrusions``) is merged into that neighbour: the pieces of a thick
@@ -180,8 +180,11 @@ def decompose(
         # neighbour; never every element at once
         small = np.flatnonzero(size < min_share)
         small = small[np.argsort(size[small], kind="stable")]
-        touch = np.asarray((inc[small] @ inc.T).todense()) > 0  # (S, P)
-        touch[np.arange(len(small)), small] = False
+        # the contact with each neighbour: the radii of the vertices they share (a scrap of a thick body
+        # joins the body it is inside, not the thin handle it also touches at one end)
+        contact = np.asarray((inc[small].multiply(np.asarray(skel.radii)[None] + 1e-12) @ inc.T).todense())
+        contact[np.arange(len(small)), small] = 0.0
+        touch = contact > 0  # (S, P)
         taken = np.zeros(inc.shape[0], bool)
         apart = np.zeros(len(small), bool)
         for k in range(len(small)):  # one per small piece (a few dozen at most)
@@ -189,7 +192,7 @@ def decompose(
                 apart[k] = True
                 taken[touch[k]] = True
                 taken[small[k]] = True
-        small, touch = small[apart], touch[apart]
+        small, touch, contact = small[apart], touch[apart], contact[apart]
         count = touch.sum(1)
         links = []
         spur = count == 1
@@ -202,8 +205,7 @@ def decompose(
             if count[k] == 0:
                 links.append(_link(piece, int(small[k]), _nearest_piece(skel, inc, int(small[k]))))
             else:
-                nb = np.flatnonzero(touch[k])
-                links.append(_link(piece, int(small[k]), int(nb[np.argmax(size[nb])])))
+                links.append(_link(piece, int(small[k]), int(np.argmax(contact[k]))))
         if links:
             joins = np.concatenate([joins, *links])
         elif not spur.any():
