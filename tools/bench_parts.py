@@ -17,14 +17,16 @@ from tools.evaluate_parts import labelled_cloud, labelled_union
 REPEATS = 5
 
 
-def _best(fn, repeats: int = REPEATS) -> float:
-    """The least of ``repeats`` wall-clock milliseconds of ``fn()``."""
-    out = []
+def _best(fn, repeats: int = REPEATS) -> tuple[float, float]:
+    """The least of ``repeats`` runs of ``fn()``: wall-clock and this process's CPU milliseconds
+    (the CPU time does not grow when other work shares the cores)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        out.append(1000 * (time.perf_counter() - t))
-    return min(out)
+        wall.append(1000 * (time.perf_counter() - t))
+        cpu.append(1000 * (time.process_time() - c))
+    return min(wall), min(cpu)
 
 
 def _fresh(data):
@@ -50,14 +52,14 @@ def main() -> None:
     rows = []
     for name, data, repeats in (("2000-point cloud", points, REPEATS), (f"{len(mesh.faces)}-face mesh", mesh, 1)):
         skel = skeletonize(data)
-        skel_ms = _best(lambda data=data: skeletonize(data), repeats)
-        seg_ms = _best(lambda data=data, skel=skel: segment(_fresh(data), skel))
-        rows.append((name, skel_ms, seg_ms))
+        skel_ms, skel_cpu = _best(lambda data=data: skeletonize(data), repeats)
+        seg_ms, seg_cpu = _best(lambda data=data, skel=skel: segment(_fresh(data), skel))
+        rows.append((name, skel_ms, skel_cpu, seg_ms, seg_cpu))
     with docs_page.capture() as out:
-        print("| input | skeletonize ms | segment ms (given the skeleton) | added |")
+        print("| input | skeletonize ms (CPU ms) | segment ms, given the skeleton (CPU ms) | added |")
         print("|---|---|---|---|")
-        for name, a, b in rows:
-            print(f"| {name} | {a:.0f} | {b:.0f} | {b / a:.0%} |")
+        for name, a, a_cpu, b, b_cpu in rows:
+            print(f"| {name} | {a:.0f} ({a_cpu:.0f}) | {b:.0f} ({b_cpu:.0f}) | {b / a:.0%} |")
     load = os.getloadavg()[0]
     docs_page.publish(args, "bench_parts", "parts", out.getvalue(), f"2 shared CPU cores, load average {load:.1f}")
 

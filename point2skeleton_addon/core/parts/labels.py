@@ -15,8 +15,17 @@ from ..options import SkeletonizeOptions
 from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
 from .options import SegmentOptions
-from .pieces import decompose
-from .surface import absorb_islands, cloud_graph, mesh_graph, power_cells, power_sphere, relabel, vertex_labels
+from .pieces import Decomposition, decompose
+from .surface import (
+    absorb_islands,
+    cloud_graph,
+    merge_explained,
+    mesh_graph,
+    power_cells,
+    power_sphere,
+    relabel,
+    vertex_labels,
+)
 
 
 @dataclass(frozen=True)
@@ -55,6 +64,22 @@ class Parts:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(path, **self.arrays())
         return path
+
+
+EXPLAINED = 1.0  # a part whose surface another's spheres reach within this cost (times min_protrusion) joins it
+
+
+def _merged(parts: Decomposition, merged: np.ndarray, mass: np.ndarray) -> Decomposition:
+    """``parts`` with part ``i`` renumbered ``merged[i]``; a merged part's kind is that of the
+    part in it carrying most of the surface."""
+    label = merged[parts.labels]
+    q = int(merged.max()) + 1
+    carried = np.bincount(parts.labels, weights=mass, minlength=len(parts.kinds))
+    kinds = []
+    for i in range(q):  # one per part (a few dozen at most)
+        members = np.flatnonzero(merged == i)
+        kinds.append(parts.kinds[int(members[np.argmax(carried[members])])])
+    return Decomposition(label, tuple(kinds))
 
 
 def _surface(data) -> tuple[np.ndarray, trimesh.Trimesh | None]:
@@ -123,6 +148,9 @@ def segment(
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
     with timed(timings, "surface"):
         _, cost = power_cells(sites, skeleton.centers, skeleton.radii, parts.labels)
+        merged, cost = merge_explained(cost, weight, EXPLAINED * options.min_protrusion())
+        if len(np.unique(merged)) < len(parts.kinds):
+            parts = _merged(parts, merged, mass)
         graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)
         label = relabel(cost, graph, options.smoothing)
         if options.smoothing:
