@@ -6,7 +6,10 @@ extension's own operator in bpy, as a user would run it.
 
 With ``--real``, the real characters of ``../shared/data/characters`` (alligator, beast, crane
 frame 0, wolf pose 0) are rigged by ``core.rig.build_rig``: the top-6 reach with the up and
-facing found from the shape, beside the rig built as imported (up +Z, facing -Y taken as given).
+facing found from the shape, beside the rig built as imported (up +Z, facing -Y taken as given),
+and each limb posed 45 degrees with the rig's surface weights (``pose_checks``: linear blend
+skinning in numpy): vertices without weight, the worst leak outside the limb, the share of the
+chains hanging from a limb that do not follow it, and the worst edge stretch.
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -171,8 +174,61 @@ def evaluate_real(path: Path) -> dict:
         if key == "found":
             out["frame"] = f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
             out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
+            out.update(pose_checks(rig, np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)))
     out["faces"] = len(mesh.faces)
     return out
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """``(3, 3)``: the rotation by ``angle`` radians about unit ``axis`` (Rodrigues)."""
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+
+
+def pose_checks(rig, vertices: np.ndarray, faces: np.ndarray) -> dict:
+    """Each limb chain's first bone turned 45 degrees (about its roll's up vector crossed with
+    it), the mesh deformed by linear blend skinning with the rig's weights; the worst over the
+    limbs of: the share of the vertices outside the limb (the rig's own chains other than the
+    limb and those hanging from it) that move more than MOVES of the diagonal; the share of the
+    vertices of the chains hanging from it (fingers, toes) that do not follow it rigidly; the
+    longest edge over its rest length. Also the vertices without weight."""
+    b = rig.bones
+    diag = float(np.linalg.norm(np.ptp(vertices, 0)))
+    edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
+    rest_len = np.maximum(np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1), 1e-12 * diag)
+    w = rig.weights.astype(np.float64)
+    parents = rig.chain_parents
+    worst = {"leak": 0.0, "leak_chain": "-", "behind": 0.0, "stretch": 1.0, "stretch_chain": "-"}
+    for c in range(1, len(rig.chain_names)):
+        sub, grow = {c}, True
+        while grow:
+            more = {k for k in range(len(parents)) if parents[k] in sub} - sub
+            grow, sub = bool(more), sub | more
+        first = int(np.flatnonzero(b.chains == c)[0])
+        head, d = b.heads[first], b.tails[first] - b.heads[first]
+        axis = np.cross(d, b.ups[first])
+        if np.linalg.norm(axis) < 1e-12:
+            continue
+        rot = _rotation(axis / np.linalg.norm(axis), ANGLE)
+        moved_bones = np.isin(b.chains, sorted(sub))
+        turned = (vertices - head) @ rot.T + head
+        posed = vertices + w[:, moved_bones].sum(1, keepdims=True) * (turned - vertices)
+        moves = np.linalg.norm(posed - vertices, axis=1) > MOVES * diag
+        outside = ~np.isin(rig.vertex_chain, sorted(sub))
+        leak = float(moves[outside].mean()) if outside.any() else 0.0
+        hanging = np.isin(rig.vertex_chain, sorted(sub - {c}))
+        behind = (
+            float((np.linalg.norm(posed - turned, axis=1)[hanging] > MOVES * diag).mean()) if hanging.any() else 0.0
+        )
+        stretch = float((np.linalg.norm(posed[edges[:, 0]] - posed[edges[:, 1]], axis=1) / rest_len).max())
+        name = rig.chain_names[c]
+        if leak > worst["leak"]:
+            worst["leak"], worst["leak_chain"] = leak, name
+        if stretch > worst["stretch"]:
+            worst["stretch"], worst["stretch_chain"] = stretch, name
+        worst["behind"] = max(worst["behind"], behind)
+    worst["unweighted"] = int((w.sum(1) <= 0).sum())
+    return worst
 
 
 def main_real(args) -> None:
@@ -182,13 +238,14 @@ def main_real(args) -> None:
     with docs_page.capture() as out:
         print(
             "| character | faces | up and facing found | top-6 reached | chains (sided) | top-6 reached as imported | "
-            "chains as imported |"
+            "chains as imported | unweighted | worst leak (chain) | hanging chains behind | worst stretch (chain) |"
         )
-        print("| --- | --- | --- | --- | --- | --- | --- |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
                 f"| {r['name']} | {r['faces']} | {r['frame']} | {r['found']}/6 | {r['found_chains']} ({r['sided']}) | "
-                f"{r['imported']}/6 | {r['imported_chains']} |"
+                f"{r['imported']}/6 | {r['imported_chains']} | {r['unweighted']} | {100 * r['leak']:.2f} % "
+                f"({r['leak_chain']}) | {100 * r['behind']:.2f} % | {r['stretch']:.2f}x ({r['stretch_chain']}) |"
             )
         if rows:
             found = np.mean([r["found"] / 6 for r in rows])

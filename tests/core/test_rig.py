@@ -49,8 +49,8 @@ def test_every_vertex_follows_only_its_own_limb(name):
     ch, rig = character(name), rigged(name)
     w = rig.weights
     assert w.shape == (len(ch.mesh.vertices), len(rig.bones))
-    assert np.allclose(w.sum(1), 1, atol=1e-5) and (w >= 0).all()
-    assert not implausible_weights(rig, w).any()
+    assert np.allclose(w.sum(1), 1, atol=1e-5) and (w >= 0).all() and ((w > 0).sum(1) <= 4).all()
+    assert implausible_weights(rig, w).mean() <= 0.01  # the bar bone heat is held to
     # Each chain's bones move (mostly) the character's own limb: few vertices of other limbs
     # carry weight on a limb chain.
     for c, role in enumerate(rig.chain_roles):

@@ -22,7 +22,7 @@ from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
 from .stubs import add_missed_limbs
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
-from .weights import surface_weights
+from .weights import region_edge_distance, smoothed, surface_weights
 
 
 def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = RigOptions()) -> Rig:
@@ -108,7 +108,11 @@ def _canonical_rig(
     reeb, cown = add_missed_limbs(s, reeb, chains, cown, vf, diag, options.min_limb_length * diag)
     vown = cown[s.cluster]
     bones, node_s = place_bones(reeb, chains, diag, options)
-    weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf)
+
+    def edge(vchain: np.ndarray) -> np.ndarray:
+        return region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)
+
+    weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf, edge)
     if v is not v0:
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]
     counts = np.bincount(bones.chains, minlength=len(chains)).tolist()
@@ -119,7 +123,7 @@ def _canonical_rig(
     }
     parents = np.array([c.parent for c in chains])
     parent_bone = np.array([bones.parents[np.flatnonzero(bones.chains == i)[0]] for i in range(len(chains))])
-    return Rig(
+    rig = Rig(
         bones,
         weights.astype(np.float32),
         vchain,
@@ -131,3 +135,5 @@ def _canonical_rig(
         roles=dict(zip(generic, bones.names)),
         namings=namings,
     )
+    rig.weights = smoothed(weights, v0, f0, diag).astype(np.float32)
+    return rig

@@ -1,24 +1,45 @@
 """Skin weights along the chains: a vertex follows the bones of its own branch at its arc
-position along it (from ``f``), blended linearly at joints and with the parent bone at a limb's
-root; ``implausible_weights`` tells other weights (Blender's bone heat) that cross limbs."""
+position along it (from ``f``), blended linearly at joints and from the parent bone at a limb's
+root (from none where the limb leaves it, so that no edge there tears when the limb turns), then
+diffused along the surface (``smoothed``); ``implausible_weights`` tells other weights
+(Blender's bone heat) that cross limbs."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from scipy.sparse import coo_matrix, diags, identity
+from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.linalg import splu
 
 from .chains import Chain
 from .layout import Bones, Rig
 from .reeb import Reeb
 
 BLEND = 0.25  # joint blends span this fraction of the shorter adjacent bone on each side
+SMOOTH = 0.02  # weights are diffused over the surface about this fraction of the diagonal
+INFLUENCES = 4  # the smoothed weights keep at most this many bones per vertex
+MIN_WEIGHT = 0.01  # and none lighter than this
+ROOT_BLEND = 0.5  # a limb's weight grows from 0 where it leaves its parent over this fraction of its first bone
 
 
 def surface_weights(
-    reeb: Reeb, chains: list[Chain], bones: Bones, node_s: list, vown: np.ndarray, vf: np.ndarray
+    reeb: Reeb,
+    chains: list[Chain],
+    bones: Bones,
+    node_s: list,
+    vown: np.ndarray,
+    vf: np.ndarray,
+    edge: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each vertex's weights ``(V, B)`` (rows sum to 1) from its arc position along its own
     chain, and its chain ``(V,)``. ``node_s``: ``place_bones``' arc positions of each chain's
-    nodes and joints; ``vown`` ``(V,)``: each vertex's kept node; ``vf`` ``(V,)``: its ``f``."""
+    nodes and joints; ``vown`` ``(V,)``: each vertex's kept node; ``vf`` ``(V,)``: its ``f``;
+    ``edge``: given the vertices' chains, each vertex's distance along the surface to where its
+    chain's region meets a chain that does not hang from it (``region_edge_distance``): a
+    limb's weight grows from there, not from its arc position, so that where a limb's region
+    touches the body off its root (a flank), the skin on both sides follows the same bone."""
     n_nodes = len(reeb.f)
     chain_of = np.full(n_nodes, -1)
     s_of = np.zeros(n_nodes)
@@ -44,6 +65,7 @@ def surface_weights(
         chain_of[missing], s_of[missing], slope[missing] = chain_of[near], s_of[near], 0.0
     vchain = chain_of[vown]
     s = s_of[vown] + slope[vown] * (vf - reeb.f[vown])
+    from_edge = edge(vchain) if edge is not None else None
     w = np.zeros((len(vown), len(bones)))
     for ci in range(len(chains)):
         sel = np.flatnonzero(vchain == ci)
@@ -63,15 +85,74 @@ def surface_weights(
             w[r, ids[j - 1]] = 1 - t[near]
             w[r, ids[j]] = t[near]
         pb = int(bones.parents[ids[0]])
-        if pb >= 0:  # a limb's root blends with the bone it hangs from
-            h = BLEND * length[0]
-            near = sv < h
-            t = 0.5 + 0.5 * sv[near] / max(h, 1e-12)
+        if pb >= 0:  # a limb's root blends from the bone it hangs from, with no step where it leaves it
+            h = ROOT_BLEND * length[0]
+            ev = sv if from_edge is None else from_edge[sel]
+            near = ev < h
+            t = ev[near] / max(h, 1e-12)
             r = sel[near]
             w[r] *= t[:, None]
             w[r, pb] += 1 - t
     w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
     return w, vchain
+
+
+def region_edge_distance(
+    cluster: np.ndarray, edges: np.ndarray, lengths: np.ndarray, chains: list[Chain], vchain: np.ndarray
+) -> np.ndarray:
+    """``(V,)``: each vertex's distance along the clustered surface (``cluster`` ``(V,)``, the
+    clusters' ``edges`` ``(E, 2)`` and ``lengths``) to the nearest cluster of its own chain
+    (``vchain`` ``(V,)``) that touches a cluster of a chain that does not hang from it; inf
+    where its region touches none (the spine's)."""
+    n = int(cluster.max()) + 1
+    cchain = np.full(n, -1)
+    cchain[cluster] = vchain  # a cluster's vertices share their node, so their chain
+    below = np.zeros((len(chains), len(chains)), dtype=bool)  # below[a, b]: b is a or hangs from a
+    for b in range(len(chains)):
+        a = b
+        while a >= 0:
+            below[a, b] = True
+            a = chains[a].parent
+    ca, cb = cchain[edges[:, 0]], cchain[edges[:, 1]]
+    crossing = (ca != cb) & (ca >= 0) & (cb >= 0)
+    edge_a = crossing & ~below[ca, cb]
+    edge_b = crossing & ~below[cb, ca]
+    sources = np.unique(np.concatenate([edges[edge_a, 0], edges[edge_b, 1]]))
+    inside = (ca == cb) & (ca >= 0)
+    out = np.full(n, np.inf)
+    if len(sources):
+        g = coo_matrix((lengths[inside], (edges[inside, 0], edges[inside, 1])), shape=(n, n)).tocsr()
+        out = dijkstra(g, directed=False, indices=sources, min_only=True)
+    return out[cluster]
+
+
+def smoothed(weights: np.ndarray, vertices: np.ndarray, faces: np.ndarray, diag: float) -> np.ndarray:
+    """``weights`` ``(V, B)`` diffused along the surface over about SMOOTH of the diagonal
+    ``diag`` (rows still summing to 1), so that no edge straddles a step between two chains'
+    weights: a step tears the edge when one side turns (a vertex of the back beside one of a
+    leg, where their regions meet off the leg's root). One implicit heat step, ``(I + t L) w =
+    w0`` with the edges' Laplacian weighted by 1 / length^2, so that the spread is a distance
+    whatever the mesh's density (its tiny edges near a claw as much as its long ones); then at
+    most INFLUENCES bones per vertex, none under MIN_WEIGHT."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    n = len(vertices)
+    if len(e) == 0:
+        return weights
+    length = np.maximum(np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1), 1e-4 * diag)
+    k = 1.0 / length**2
+    a = coo_matrix((np.r_[k, k], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n)).tocsr()
+    lap = diags(np.asarray(a.sum(1)).ravel()) - a
+    t = 0.25 * (SMOOTH * diag) ** 2
+    solve = splu((identity(n, format="csc") + t * lap).tocsc())
+    w = solve.solve(np.asarray(weights, dtype=np.float64))
+    w = np.clip(w, 0.0, None)
+    w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
+    # At most INFLUENCES bones per vertex, none under MIN_WEIGHT (the vertex's own best kept).
+    if w.shape[1] > INFLUENCES:
+        w[w < np.partition(w, -INFLUENCES, axis=1)[:, -INFLUENCES][:, None]] = 0.0
+    w[(w < MIN_WEIGHT) & (w < w.max(1, keepdims=True))] = 0.0
+    return w / np.maximum(w.sum(1, keepdims=True), 1e-12)
 
 
 def implausible_weights(rig: Rig, weights: np.ndarray, share: float = 0.25) -> np.ndarray:
