@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.surface.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from . import properties
 from .geometry import mesh_triangles
 from .jobs import Job, JobOperator, Progress, ProgressCallback, Report, within
@@ -181,11 +182,18 @@ def parts_job(
     model_file: str | None,
     report: Report,
 ) -> Job[Segmented]:
-    """Segment Parts of ``obj`` as a ``Job``: its geometry is read now, the parts are computed
+    """Segment Parts of ``obj`` as a ``Job``: its geometry is read and checked now (``InputError``
+    for no points or NaN or inf coordinates, before the engine loads), the parts are computed
     in the worker and written into the object (found again by name) on the main thread."""
     vertices, tris, poly = _geometry(obj)
     name, sizes = obj.name, _sizes(obj)
     polygons = sizes[1]
+    if not len(vertices):
+        raise InputError(f"'{name}' has no vertices or points to segment")
+    try:  # bad geometry is refused now, before the engine loads
+        check_vertices(vertices, len(tris) > 0)
+    except InputError as e:
+        raise InputError(f"'{name}': {e}") from e
 
     def compute(progress: Progress) -> Segmented:
         try:
