@@ -17,6 +17,7 @@ from ..timing import timed
 from .options import SegmentOptions
 from .pieces import Decomposition, decompose
 from .surface import (
+    MAX_COST,
     absorb_islands,
     cloud_graph,
     merge_explained,
@@ -26,6 +27,7 @@ from .surface import (
     relabel,
     vertex_labels,
 )
+from .tubes import THICKER, median_radius
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,25 @@ class Parts:
 
 
 EXPLAINED = 1.0  # a part whose surface another's spheres reach within this cost (times min_protrusion) joins it
+
+
+def _costs(sites: np.ndarray, skel: SkeletalMesh, parts: Decomposition) -> tuple[np.ndarray, np.ndarray]:
+    """Each part's cost at each site ``(M, P)`` (``power_cells``), and the same from the part's
+    spheres of its own thickness only (``reach``: a limb's spheres run on deep into a torso,
+    ``THICKER`` times the limb's median radius, do not make the limb reach the torso's surface)."""
+    r = np.asarray(skel.radii, np.float64)
+    p = len(parts.kinds)
+    thick = r > THICKER * median_radius(r, parts.labels, p)[parts.labels]
+    split = np.where(thick, p + parts.labels, parts.labels)
+    used, column = np.unique(split, return_inverse=True)
+    _, both = power_cells(sites, skel.centers, r, column.reshape(-1).astype(np.int64))
+    big = np.float32(MAX_COST)
+    reach = np.full((len(sites), p), big, np.float32)
+    extra = np.full((len(sites), p), big, np.float32)
+    low = used < p
+    reach[:, used[low]] = both[:, low]
+    extra[:, used[~low] - p] = both[:, ~low]
+    return np.minimum(reach, extra), reach
 
 
 def _merged(parts: Decomposition, merged: np.ndarray, mass: np.ndarray) -> Decomposition:
@@ -147,8 +168,8 @@ def segment(
     with timed(timings, "parts"):
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
     with timed(timings, "surface"):
-        _, cost = power_cells(sites, skeleton.centers, skeleton.radii, parts.labels)
-        merged, cost = merge_explained(cost, weight, EXPLAINED * options.min_protrusion())
+        cost, reach = _costs(sites, skeleton, parts)
+        merged, cost = merge_explained(cost, reach, weight, EXPLAINED * options.min_protrusion())
         if len(np.unique(merged)) < len(parts.kinds):
             parts = _merged(parts, merged, mass)
         graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)

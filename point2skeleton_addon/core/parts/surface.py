@@ -15,7 +15,8 @@ MAX_COST = 4.0  # a part's cost at a point, in the point's own squared distance 
 NEIGHBOURS = 8  # a cloud's neighbour graph links each point to this many nearest
 PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (both within 0..1 and 0..MAX_COST)
 CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
-MEDIAN_SAMPLES = 1000  # a part's median cost is taken over about this many of its points
+MEDIAN_SAMPLES = 1000  # a part's cost quantile is taken over about this many of its points
+EXPLAINED_SHARE = 0.5  # ... the quantile: this share of a part's surface must be reached by the other's spheres
 ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest patch takes its neighbours' part
 
 
@@ -70,23 +71,27 @@ def power_cells(
     return best, cost
 
 
-def merge_explained(cost: np.ndarray, weight: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+def merge_explained(
+    cost: np.ndarray, reach: np.ndarray, weight: np.ndarray, limit: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Parts whose surface another part's spheres already cover, merged into it.
 
-    A part ``b`` is explained by a part ``a`` when the weighted median of ``a``'s cost over the
-    points whose own part is ``b`` is under ``limit`` (``a``'s spheres reach ``b``'s surface
+    A part ``b`` is explained by a part ``a`` when ``a``'s cost over ``EXPLAINED_SHARE`` of the
+    points whose own part is ``b`` (a weighted quantile) is under ``limit`` (``a``'s spheres reach ``b``'s surface
     nearly as well as ``b``'s own: the pieces of one thick body), while a limb's surface is far
     from the body's spheres. The best-explained part is merged first, then the costs are taken
     again (a merged part's cost is the least of its parts'), until none is under ``limit``.
 
     Args:
-        cost: ``(M, P)`` float32 from ``power_cells``; ``weight``: ``(M,)`` each point's area.
+        cost: ``(M, P)`` float32 from ``power_cells``, which says each point's own part.
+        reach: ``(M, P)`` the same from each part's spheres of its own thickness only, which says
+            how well a part reaches another's points. ``weight``: ``(M,)`` each point's area.
 
     Returns:
         ``(P,)`` int64 each part's merged part (0..Q-1, the surviving parts in their order) and the
         merged ``(M, Q)`` cost.
     """
-    cost = cost.copy()
+    cost, reach = cost.copy(), reach.copy()
     p = cost.shape[1]
     into = np.arange(p)
     alive = np.ones(p, bool)
@@ -95,7 +100,7 @@ def merge_explained(cost: np.ndarray, weight: np.ndarray, limit: float) -> tuple
         sub = cost[:, live]
         mine = live[sub.argmin(1)]
         order = np.argsort(mine, kind="stable")
-        # weighted median of every part's cost over each part's own points
+        # a weighted quantile of every part's cost over each part's own points
         score = np.full((len(live), len(live)), np.inf)
         for k, b in enumerate(live.tolist()):  # one per part (a few dozen at most)
             sel = order[np.searchsorted(mine[order], b) : np.searchsorted(mine[order], b, "right")]
@@ -103,10 +108,10 @@ def merge_explained(cost: np.ndarray, weight: np.ndarray, limit: float) -> tuple
                 continue
             sel = sel[:: max(1, len(sel) // MEDIAN_SAMPLES)]  # an even share of a large part's points
             w = weight[sel]
-            vals = sub[sel]  # (S, L)
+            vals = reach[sel][:, live]  # (S, L)
             idx = np.argsort(vals, axis=0)
             cum = np.cumsum(w[idx], axis=0)
-            half = (cum >= 0.5 * cum[-1]).argmax(0)
+            half = (cum >= EXPLAINED_SHARE * cum[-1]).argmax(0)
             score[k] = np.take_along_axis(vals, idx, 0)[half, np.arange(len(live))]
             score[k, k] = np.inf
         k, j = np.unravel_index(np.argmin(score), score.shape)
@@ -114,6 +119,7 @@ def merge_explained(cost: np.ndarray, weight: np.ndarray, limit: float) -> tuple
             break
         b, a = live[k], live[j]
         cost[:, a] = np.minimum(cost[:, a], cost[:, b])
+        reach[:, a] = np.minimum(reach[:, a], reach[:, b])
         alive[b] = False
         into[into == b] = a
     _, merged = np.unique(into, return_inverse=True)

@@ -118,3 +118,11 @@ def join_tubes(skel: SkeletalMesh, label: np.ndarray, curve: np.ndarray) -> tupl
     np.minimum.at(least, group, np.arange(p))
     merged = least[group]
     return merged[label], merged
+
+
+def median_radius(radii: np.ndarray, label: np.ndarray, parts: int) -> np.ndarray:
+    """``(parts,)`` each part's median sphere radius (``label`` ``(N,)`` in 0..parts-1; 0 for an unused part)."""
+    order = np.lexsort((radii, label))
+    first = np.searchsorted(label[order], np.arange(parts))
+    count = np.bincount(label, minlength=parts)
+    return np.where(count > 0, radii[order[np.minimum(first + count // 2, len(radii) - 1)]], 0.0)
