@@ -171,7 +171,11 @@ def armature_job(
         bones = armature.data.bones if isinstance(armature.data, bpy.types.Armature) else ()
         orientation = armature.get("p2s_orientation")
         found = f" ({orientation})" if orientation else ""
-        report({"INFO"}, f"{len(bones)} bones{found}; '{target.name}' skinned with {used} weights")
+        note = armature.get("p2s_skinning_note")
+        report(
+            {"INFO"},
+            f"{len(bones)} bones{found}; '{target.name}' skinned with {used} weights" + (f" ({note})" if note else ""),
+        )
         return {"FINISHED"}
 
     return Job("Rigging", compute, write)

@@ -57,7 +57,8 @@ def skin(
     """Parent ``target`` to ``armature`` and weight it: Blender's automatic (bone heat) weights,
     falling back to the rig's surface weights when bone heat leaves a vertex unweighted or
     gives more than 1 % of the vertices to the bones of another limb
-    (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface"."""
+    (``core.rig.implausible_weights``). Returns the method used: "automatic" or "surface";
+    ``armature["p2s_skinning_note"]`` says why bone heat was not kept, in numbers."""
     from ..core.rig import implausible_weights
 
     view_layer = view_layer_of(context)
@@ -70,12 +71,23 @@ def skin(
     used = "surface"
     if method == "AUTO":
         bpy.ops.object.parent_set(type="ARMATURE_AUTO")
-        off = float(implausible_weights(rig, vertex_group_weights(target, names)).mean())
+        heat = vertex_group_weights(target, names)
+        off = float(implausible_weights(rig, heat).mean())
         armature["p2s_heat_off_limb"] = off  # the share of vertices bone heat got wrong
         if off <= IMPLAUSIBLE:
             used = "automatic"
+            armature["p2s_skinning_note"] = ""
+        else:
+            empty = int((heat.sum(1) <= 0).sum())
+            why = f"left {empty} of {len(heat)} vertices unweighted" if empty else ""
+            wrong = off - empty / max(len(heat), 1)
+            if wrong > 0:
+                share = f"put over a quarter of the weight of {100 * wrong:.1f} % of the vertices on another limb"
+                why += (" and " if why else "") + share
+            armature["p2s_skinning_note"] = f"bone heat {why}: the rig's surface weights are used instead"
     else:
         bpy.ops.object.parent_set(type="ARMATURE_NAME")
+        armature["p2s_skinning_note"] = ""
     if used == "surface":
         _write_weights(target, names, rig.weights)
     return used

@@ -301,3 +301,16 @@ def test_a_bad_role_mapping_is_refused_and_nothing_is_renamed(figure):
         with pytest.raises(RuntimeError, match=message):
             bpy.ops.point2skeleton.apply_names()
         assert sorted(b.name for b in arm.data.bones) == before
+
+
+def test_the_report_says_why_bone_heat_was_not_kept(figure):
+    arm = _rig(figure, skinning="AUTO")
+    off, note = arm["p2s_heat_off_limb"], arm["p2s_skinning_note"]
+    if arm["p2s_skinning"] == "surface":
+        assert off > 0.01 and note.startswith("bone heat ") and note.endswith("surface weights are used instead")
+        assert re.search(r"(left \d+ of \d+ vertices unweighted|of [\d.]+ % of the vertices on another limb)", note), (
+            note
+        )
+    else:
+        assert off <= 0.01 and note == ""
+    assert _rig(figure, skinning="SURFACE")["p2s_skinning_note"] == ""
