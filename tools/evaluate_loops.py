@@ -91,7 +91,7 @@ def _table_text(rows: list[dict]) -> str:
             f"| {r['shape']} | {r['input']} | {r['spheres']} | {r['b1']} ({r['genus']}) | {r['pieces']} | "
             f"{vol} | {r['seconds']:.2f} |"
         )
-    for group in ("character", "parts"):
+    for group, label in (("character", "characters"), ("parts", "part-labelled")):
         for kind in ("mesh", "cloud"):
             sel = [r for r in rows if r["group"] == group and r["input"].startswith(kind)]
             if not sel:
@@ -100,7 +100,7 @@ def _table_text(rows: list[dict]) -> str:
             vols = np.array([r["volume"] for r in sel if np.isfinite(r["volume"])])
             vol = f"{vols.mean():.3f} (least {vols.min():.3f})" if len(vols) else ""
             lines.append(
-                f"| **{group}s** | {kind} | | mean {np.mean([r['b1'] for r in sel]):.2f}, "
+                f"| **{label}** | {kind} | | mean {np.mean([r['b1'] for r in sel]):.2f}, "
                 f"beyond the genus: mean {extra.mean():.2f}, most {extra.max()} | "
                 f"{sum(r['pieces'] == 1 for r in sel)}/{len(sel)} in one | {vol} | |"
             )

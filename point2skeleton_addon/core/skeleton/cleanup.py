@@ -36,16 +36,26 @@ def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray
     return area2 / np.maximum(longest, 1e-30)
 
 
-def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0) -> np.ndarray:
+def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, across: bool = False) -> np.ndarray:
     """Pairs ``(X, 2)`` of triangles ``faces`` ``(F, 3)`` over ``vertices`` ``(V, 3)`` that cross:
     an edge of one passes through the other's interior (Moller-Trumbore). Triangles sharing an
     edge never cross; of two sharing one vertex only the edges away from it are tested.
     ``first``: only pairs with a triangle from this index on (the triangles before it are known
-    not to cross each other)."""
+    not to cross each other); ``across``: only pairs of one triangle before ``first`` and one from
+    it on (the later ones are not tested against each other)."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
-    if first:  # each later triangle with every one before it
+    if first and across:  # near pairs only: centroids closer than the two triangles' reaches
+        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+        v = np.asarray(vertices, np.float64)
+        mid = v[f].mean(1)
+        reach = np.linalg.norm(v[f] - mid[:, None], axis=2).max(1)
+        near = cKDTree(mid[:first]).query_ball_point(mid[first:], reach[first:] + reach[:first].max())
+        j = np.repeat(np.arange(first, len(f)), [len(x) for x in near])
+        i = np.concatenate([np.asarray(x, np.int64) for x in near]) if len(near) else np.zeros(0, np.int64)
+    elif first:  # each later triangle with every one before it
         j, i = np.nonzero(np.arange(len(f))[None] < np.arange(first, len(f))[:, None])
         j = j + first
     else:

@@ -12,9 +12,11 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
 - **A tunnel** of the shape: the disc passes outside the surface (at least ``TUNNEL`` of its
   samples, or ``TUNNEL_SAMPLES`` of them, lie outside the spheres and the surface and more than
   ``CLEAR`` spacings from the samples, as the hole of a handle does). The loop stays, unless one
-  of its curve links squeezes through a neck much thinner than its spheres (the radius inscribed
-  at its points under ``PINCH_CUT`` of the radius interpolated between its ends: two legs or feet
-  that touch): that link is cut.
+  of its curve links leaves the shape (one of its ``PROBES`` outside: the inside test of the links
+  lets a link between parts closer than the spacing pass) or squeezes through a neck much thinner
+  than its spheres (the radius inscribed at its probes under ``PINCH_CUT`` of the radius
+  interpolated between its ends): two legs or feet that touch. That link is cut, the one with
+  the most probes outside first.
 - **A ring inside one part**: at least ``COVERED`` of the disc lies inside the spheres (maximal
   inscribed balls, so inside the shape), as a ring of crowded spheres' does, or the strip between
   two chains along one tube. The weakest of the loop's curve links goes: the most pinched where
@@ -25,7 +27,8 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
   diagonals or, where that crosses the mesh, from one of the ``APEXES`` spheres nearest its
   centroid (a cone's tip behind the hole); a way is taken only where no new triangle crosses a
-  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet).
+  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet;
+  a ring of triangles' sides inside the spheres, which has no link to break, may fold).
   A hole that no way fills is broken as a ring where it has a curve link.
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
@@ -47,7 +50,7 @@ from .skeletal_mesh import face_edges
 TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel,
 CLEAR = 0.3  # spacings (the 8th neighbour's distance): an outside sample this far from the samples is clearly outside
 COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
-PINCH_CUT = 0.3  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
+PINCH_CUT = 0.38  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
 PINCH_WEAK = 0.5  # a ring's link pinched under this goes before its longest
 PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
 _TOWARDS = np.array([0.15, 0.35, 0.55, 0.75])  # a disc sample's weight on the centroid
@@ -161,14 +164,18 @@ def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray)
 def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], inner: np.ndarray) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
     ``c`` cross no face and fold onto none by less than ``FILL_FOLD`` degrees (a fill of an
-    ``inner`` ``(H,)`` loop, inside the spheres, may fold) and repeat no sphere in a triangle."""
+    ``inner`` ``(H,)`` loop, inside the spheres, may fold) and repeat no sphere in a triangle; a
+    triangle that is a face already is no new one."""
     tri = np.sort(np.concatenate(fills), axis=1)
     which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
+    n = len(c)
+    new = ~np.isin(tri @ np.array([n * n, n, 1]), f @ np.array([n * n, n, 1]))  # a face already there is no fold
+    tri, which = tri[new], which[new]
     both = np.concatenate([f, tri])
     folded = folded_pairs(c, both, FILL_FOLD).reshape(-1, 2)
     folded = folded[(folded.min(1) < len(f)) & (folded.max(1) >= len(f))]
     folded = folded[~inner[which[folded.max(1) - len(f)]]]
-    pairs = np.concatenate([crossing_pairs(c, both, len(f)).reshape(-1, 2), folded])
+    pairs = np.concatenate([crossing_pairs(c, both, len(f), across=True).reshape(-1, 2), folded])
     pairs = pairs[pairs.min(1) < len(f)]  # against the faces (two fills of one round are let be)
     bad = np.zeros(len(fills), dtype=bool)
     bad[which[pairs.max(1) - len(f)]] = True
@@ -260,8 +267,16 @@ def _round(
     curve = is_curve[link]
     has_curve = np.bincount(loop[curve], minlength=b1) > 0
     # a tunnel's most pinched link, where under PINCH_CUT
-    cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
-    cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
+    # a tunnel's link that leaves the shape (a probe outside), or is pinched under PINCH_CUT, is cut
+    on_tunnel = np.flatnonzero(curve & tunnel[loop])
+    leaves = np.zeros(len(links), np.int64)
+    if len(on_tunnel):
+        probe = np.unique(link[on_tunnel])
+        t = PROBES[None, :, None]
+        at = c[links[probe, :1]] * (1 - t) + c[links[probe, 1:]] * t
+        leaves[probe] = (~inside(at.reshape(-1, 3))).reshape(-1, len(PROBES)).sum(1)
+    cut_ok = curve & tunnel[loop] & ((pinch[link] < PINCH_CUT) | (leaves[link] > 0))
+    cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]] - leaves[link[cut_ok]], b1)
     # a ring's weakest link: the most pinched under PINCH_WEAK, else the longest
     score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 1.0, -length[link] / max(length.max(), 1e-12))
     breakable = curve & ~tunnel[loop]
@@ -283,7 +298,7 @@ def _round(
         accepted[fill[todo[ok]]] = True
         todo = todo[~ok]
     if chosen:
-        f = np.concatenate([f, np.sort(np.concatenate(chosen), axis=1)])
+        f = np.unique(np.concatenate([f, np.sort(np.concatenate(chosen), axis=1)]), axis=0)
     broken = np.where(tunnel, cuts, breaks)
     broken[accepted] = -1
     drop = np.unique(broken[broken >= 0])

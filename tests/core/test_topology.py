@@ -1,0 +1,186 @@
+"""The skeletal mesh's unfilled loops (``core.skeleton.loops``) and the stage that makes them the
+shape's tunnels (``core.skeleton.topology``): the GF(2) rank, the first Betti number of known
+complexes, and the loops of real characters, a mug, a doubled tube and legs side by side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import manifold3d as m3
+import numpy as np
+import pytest
+import trimesh
+
+from point2skeleton_addon.core.engine import skeletonize
+from point2skeleton_addon.core.skeleton.loops import betti1, gf2_rank, pack_bits, unfilled_loops
+from point2skeleton_addon.core.skeleton.topology import match_genus
+from point2skeleton_addon.core.surface.cloud import OrientedCloud
+from tests.support.shapes import capsule_mesh, mesh_samples
+from tools import evaluate_parts, metrics
+
+CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
+REAL = ("alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj")
+
+
+def _rank_by_hand(m: np.ndarray) -> int:
+    """GF(2) rank of a small 0/1 matrix by row reduction, one row and column at a time."""
+    a = m.astype(bool).copy()
+    rank = 0
+    for col in range(a.shape[1]):
+        rows = np.flatnonzero(a[rank:, col]) + rank
+        if not len(rows):
+            continue
+        a[[rank, rows[0]]] = a[[rows[0], rank]]
+        others = np.flatnonzero(a[:, col])
+        others = others[others != rank]
+        a[others] ^= a[rank]
+        rank += 1
+        if rank == a.shape[0]:
+            break
+    return rank
+
+
+@pytest.mark.parametrize("shape", [(5, 7), (40, 70), (130, 90), (64, 64), (3, 200)])
+def test_the_packed_gf2_rank_is_the_rank_by_hand(shape):
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    for density in (0.05, 0.3, 0.5):
+        m = rng.random(shape) < density
+        if shape[0] > 2:  # dependent rows: sums of others
+            m[-1] = m[0] ^ m[1]
+        r, c = np.nonzero(m)
+        assert gf2_rank(pack_bits(r, c, shape)) == _rank_by_hand(m)
+
+
+def test_a_pair_given_twice_cancels():
+    packed = pack_bits(np.array([0, 0, 1]), np.array([3, 3, 70]), (2, 71))
+    assert packed.shape == (2, 2)
+    assert not packed[0].any() and gf2_rank(packed) == 1
+
+
+def _torus(n: int = 8, m: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """A triangulated torus: ``n * m`` vertices, ``2 n m`` triangles."""
+    u, v = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a, b = 2 * np.pi * u / n, 2 * np.pi * v / m
+    pts = np.stack([(2 + np.cos(b)) * np.cos(a), (2 + np.cos(b)) * np.sin(a), np.sin(b)], -1).reshape(-1, 3)
+
+    def idx(i, j):
+        return (i % n) * m + (j % m)
+
+    i, j = u.ravel(), v.ravel()
+    faces = np.concatenate(
+        [
+            np.column_stack([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)]),
+            np.column_stack([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]),
+        ]
+    )
+    return pts, faces
+
+
+def test_betti_numbers_of_known_complexes():
+    octa = trimesh.creation.icosphere(1)
+    assert betti1(octa.vertices, np.empty((0, 2)), octa.faces) == 0  # a sphere's surface
+    pts, faces = _torus()
+    assert betti1(pts, np.empty((0, 2)), faces) == 2  # a torus: two loops no triangles fill
+    ring = np.column_stack([np.arange(6), (np.arange(6) + 1) % 6])
+    circle = np.column_stack([np.cos(np.arange(6)), np.sin(np.arange(6)), np.zeros(6)])
+    assert betti1(circle, ring, np.empty((0, 3))) == 1  # a ring of curves
+    fan = np.column_stack([np.zeros(4, int), np.arange(1, 5), np.arange(2, 6)])
+    assert betti1(circle, ring, fan) == 0  # the ring spanned by a fan
+    annulus = fan[1:]  # one triangle short: the ring's hole opens
+    assert betti1(circle, ring, annulus) == 1
+    two = np.vstack([circle, circle + 5])
+    assert betti1(two, np.vstack([ring, ring + 6]), np.empty((0, 3))) == 2  # one per piece
+    assert unfilled_loops(two, np.vstack([ring, ring + 6]), np.empty((0, 3))).pieces == 2
+
+
+def test_each_unfilled_loop_is_a_closed_walk_of_links():
+    pts, faces = _torus(10, 7)
+    loops = unfilled_loops(pts, np.empty((0, 2)), faces)
+    assert loops.b1 == 2 and loops.independent == len(loops.links) - len(pts) + 1
+    linked = {tuple(x) for x in loops.links.tolist()}
+    for i in range(loops.b1):
+        cyc = loops.cycle(i)
+        steps = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1)
+        assert len(set(cyc.tolist())) == len(cyc) >= 3
+        assert all(tuple(s) in linked for s in steps.tolist())
+        assert tuple(np.sort(cyc[[0, -1]])) == tuple(loops.links[loops.closing[i]])
+
+
+def _skeleton_b1(data) -> int:
+    s = skeletonize(data)
+    loops, _ = metrics.loops(s)
+    assert loops == betti1(s.centers, s.edges, s.faces)  # the GF(2) rank agrees with the real one here
+    return loops
+
+
+def test_real_characters_have_at_most_two_unfilled_loops_and_one_on_average():
+    found = [CHARACTERS / p for p in REAL if (CHARACTERS / p).exists()]
+    if not found:
+        pytest.skip(f"the real characters are not here ({CHARACTERS} is absent)")
+    b1 = []
+    for path in found:
+        mesh = trimesh.load_mesh(path, process=False)
+        b1.append(_skeleton_b1(mesh))
+        b1.append(_skeleton_b1(np.asarray(trimesh.sample.sample_surface(mesh, 20000, seed=0)[0])))
+    assert max(b1) <= 2 and np.mean(b1) <= 1.0, b1  # genus 0: before the stage 0-37, mean 19
+
+
+def _mug_loops(data) -> tuple[int, bool]:
+    """The unfilled loops of a mug's skeleton and whether one of them runs through its handle
+    (the half ring beyond the body's wall, x > 0.32)."""
+    s = skeletonize(data)
+    loops = unfilled_loops(s.centers, s.edges, s.faces)
+    through = any((s.centers[loops.cycle(i), 0] > 0.32).any() for i in range(loops.b1))
+    return loops.b1, through
+
+
+@pytest.mark.parametrize("bare", [False, True])
+def test_a_mug_keeps_its_handle_loop(bare):
+    mesh, _ = evaluate_parts.labelled_union("mug")
+    data = np.asarray(trimesh.sample.sample_surface(mesh, 4000, seed=0)[0]) if bare else mesh
+    b1, through = _mug_loops(data)
+    assert through and b1 >= 1  # the handle is a tunnel: its loop stays
+
+
+@pytest.mark.xfail(strict=True, reason="the solid body's cone-shaped sheets keep holes that no fan fills")
+def test_a_mug_has_only_its_handle_loop():
+    assert _mug_loops(evaluate_parts.labelled_union("mug")[0])[0] == 1
+
+
+def test_a_doubled_tube_becomes_one_curve():
+    """Two chains of spheres side by side along a capsule's axis, joined at both ends (the
+    doubled spine of a crowded body): the loop between them lies inside the spheres, so one
+    link goes and the rest stay, spheres and triangles unchanged."""
+    mesh = capsule_mesh(0.25, 1.6)  # axis x from -0.8 to 0.8
+    p, n = mesh_samples(mesh, 3000)
+    cloud = OrientedCloud.from_arrays(p, n)
+    x = np.linspace(-0.6, 0.6, 9)
+    a = np.column_stack([x, np.full(9, 0.04), np.zeros(9)])
+    b = np.column_stack([x[1:-1], np.full(7, -0.04), np.zeros(7)])
+    c = np.vstack([a, b])
+    chain = np.column_stack([np.arange(8), np.arange(1, 9)])
+    other = np.column_stack([np.arange(9, 15), np.arange(10, 16)])
+    ends = np.array([[0, 9], [8, 15]])
+    edges = np.vstack([chain, other, ends])
+    r = cloud.radius(c)
+    assert betti1(c, edges, np.empty((0, 3))) == 1
+    c2, r2, e2, f2 = match_genus(c, r, edges, np.empty((0, 3), np.int64), cloud.inside, cloud.radius, cloud.spacing)
+    assert betti1(c2, e2, f2) == 0
+    assert len(e2) == len(edges) - 1 and len(f2) == 0
+    assert np.array_equal(c2, c) and np.allclose(r2, r)
+
+
+def test_legs_side_by_side_are_not_linked_to_each_other():
+    """Two legs under a body, 5 cm apart (about the spacing of the cloud's samples, which the
+    inside test of the links does not resolve): no curve link runs between a sphere of one leg
+    and one of the other below the body."""
+    legs = [m3.Manifold.cylinder(1.0, 0.1, 0.1, 32).translate((x, 0, 0)) for x in (-0.125, 0.125)]
+    body = m3.Manifold.cube((0.7, 0.3, 0.25), center=True).translate((0, 0, 1.1))
+    out = (legs[0] + legs[1] + body).to_mesh()
+    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
+    for data in (mesh, np.asarray(trimesh.sample.sample_surface(mesh, 4000, seed=0)[0])):
+        s = skeletonize(data)
+        a, b = s.centers[s.edges[:, 0]], s.centers[s.edges[:, 1]]
+        below = (a[:, 2] < 0.85) & (b[:, 2] < 0.85)
+        across = below & (a[:, 0] * b[:, 0] < 0) & (np.abs(a[:, 0] - b[:, 0]) > 0.1)
+        assert not across.any(), s.centers[s.edges[across]]
