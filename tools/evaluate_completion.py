@@ -32,6 +32,7 @@ import trimesh
 from scipy.spatial import ConvexHull, cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from point2skeleton_addon.core import SkeletonizeOptions, envelope, skeletonize
+from point2skeleton_addon.core.skeleton.medial import RefineOptions
 
 from . import docs_page, shapenet
 
@@ -112,18 +113,27 @@ def completion_scores(points: np.ndarray, keep: np.ndarray, env: trimesh.Trimesh
     }
 
 
-def evaluate(points: np.ndarray, kind: str, seed: int, samples: int, refine: bool = True, fill: bool = False) -> dict:
-    """Scores of one shape ``(M, 3)`` with region ``kind`` removed, skeletonized bare."""
+def evaluate(
+    points: np.ndarray, kind: str, seed: int, samples: int, refine: bool = True, complete: bool = True
+) -> dict:
+    """Scores of one shape ``(M, 3)`` with region ``kind`` removed, skeletonized bare (``complete``:
+    with the completion of partial scans), and ``floor``: the ratio that the full shape's own
+    envelope gets for the same removed points (what the envelope's fit allows)."""
     rng = np.random.default_rng(seed)
     keep = PARTIAL[kind](points, rng) if kind != "full" else np.ones(len(points), dtype=bool)
+    options = SkeletonizeOptions(seed=seed, refine=refine)
     start = time.perf_counter()
-    skel = skeletonize(points[keep], None, SkeletonizeOptions(seed=seed, refine=refine))
+    skel = skeletonize(points[keep], None, options, refinement=RefineOptions(complete=complete))
     seconds = time.perf_counter() - start
     env = envelope(skel, watertight=True)
     if kind == "full":
         keep = keep.copy()
         keep[::10] = False  # scores a tenth of the points as removed: the full cloud's own distances
-    return completion_scores(points, keep, env, samples, seed) | {"seconds": seconds, "spheres": skel.num_vertices}
+        full = env
+    else:
+        full = envelope(skeletonize(points, None, options), watertight=True)
+    floor = completion_scores(points, keep, full, samples, seed)["ratio"]
+    return completion_scores(points, keep, env, samples, seed) | {"floor": floor, "seconds": seconds}
 
 
 def main(argv=None) -> None:
@@ -134,6 +144,7 @@ def main(argv=None) -> None:
     p.add_argument("--samples", type=int, default=4000, help="points sampled on the envelope")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-refine", action="store_true", help="the network's spheres alone")
+    p.add_argument("--no-complete", action="store_true", help="refine without completing partial scans")
     p.add_argument("--json", type=Path, help="also write the per-shape results here")
     docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
@@ -143,23 +154,29 @@ def main(argv=None) -> None:
     rows: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for kind in args.kinds:
         for i in idx:
-            r = evaluate(data.points[i], kind, args.seed + int(i), args.samples, not args.no_refine)
+            r = evaluate(
+                data.points[i], kind, args.seed + int(i), args.samples, not args.no_refine, not args.no_complete
+            )
             rows[kind][str(data.categories[i])].append(r)
             print(kind, data.categories[i], {k: round(v, 4) for k, v in r.items()}, flush=True)
 
     with docs_page.capture() as out:
         mode = "network alone (no refinement)" if args.no_refine else "default settings"
+        mode += ", completion off" if args.no_complete and not args.no_refine else ""
         print(f"bare clouds, {mode}; median over the shapes of each category\n")
-        print("| input | category | shapes | ratio | envelope to full (diagonals) | CD-L1 |")
-        print("| --- | --- | --- | --- | --- | --- |")
+        print("| input | category | shapes | ratio | full shape's ratio | envelope to full (diagonals) | CD-L1 |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
         for kind in args.kinds:
             cats = rows[kind]
             every = [x for r in cats.values() for x in r]
             for cat in [*sorted(cats), "all"]:
                 r = every if cat == "all" else cats[cat]
-                med = {k: float(np.median([x[k] for x in r])) for k in ("ratio", "env_full", "cd")}
+                med = {k: float(np.median([x[k] for x in r])) for k in ("ratio", "floor", "env_full", "cd")}
                 name = f"**{cat}**" if cat == "all" else cat
-                print(f"| {kind} | {name} | {len(r)} | {med['ratio']:.2f} | {med['env_full']:.4f} | {med['cd']:.4f} |")
+                print(
+                    f"| {kind} | {name} | {len(r)} | {med['ratio']:.2f} | {med['floor']:.2f} | {med['env_full']:.4f} | "
+                    f"{med['cd']:.4f} |"
+                )
     name = docs_page.slug(f"per-category-{args.per_category}", "-".join(args.kinds), args.no_refine and "no-refine")
     docs_page.publish(args, "evaluate_completion", name, out.getvalue(), f"{len(idx)} validation shapes")
     if args.json:

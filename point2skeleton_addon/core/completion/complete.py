@@ -4,22 +4,28 @@ A scan misses what its sensor did not see (a side, an occluded patch, a dark reg
 refinement reads only the observed points, so its spheres stay under them and the envelope wraps
 the hole as an open bowl. Most made and living things are mirror symmetric, so where one side
 was missed its mirror image was often seen: ``complete`` reflects the observed points in their
-best mirror plane (``symmetry.mirror_plane``) and keeps the reflections that land in a gap, and
-the refinement then reads a closed surface.
+best mirror plane (``symmetry.mirror_planes``) and keeps the reflections that land in a gap; the
+refinement then reads a closed surface.
 
-- **Open or closed**: probes ``OPEN_DEPTH`` spacings under the points are seen from outside past
-  the points (``occlusion.Occlusion``) where the surface has holes; a full cloud hides them
-  (under ``OPEN_SHARE`` of them seen), and is left as it is.
+- **The plane**: the best of ``mirror_planes`` (scoring at least its ``MIN_SCORE``). A true
+  symmetry of a full cloud reflects its points onto its points, leaving nothing in a gap; the
+  other planes that score well on a full cloud (a chair's front and back) are the ones that fill
+  it wrongly, so they are not used, which also leaves out a shape of several symmetries (an
+  ellipsoid) whose best plane the holes do not break.
 - **In a gap**: a reflected point farther than ``GAP`` point spacings from every observed point,
   within that of their bounding box, and seen past the points along ``SEEN_FILL`` ray directions
-  or more (a reflection inside the shape is hidden from every view).
+  or more (``occlusion``: a reflection inside the shape is hidden from every view). A plane whose
+  gap reflections are seen along more than ``SEEN_MEDIAN`` of the rays (their median) puts them
+  in free space beside the shape (an asymmetric part), not on a missing patch, which the shape
+  itself hides from its inner side; it is not used.
 - The reflections kept are thinned to about the observed density (``THIN``); the cloud is
   *partial* when they make more than ``PARTIAL_SHARE`` of its points. The completed cloud holds
-  the observed points followed by them, with their reflected normals.
+  the observed points followed by them; a bare cloud's normals are estimated again on it
+  (``orient``), since an open bowl's inner side was seen, and voted outwards, through its gap.
 
-The network's own spheres, sampled the same way, were tried as a second source and made the
-completion worse on the ShapeNet holes (docs/quality.md, "Partial scans"): their radii, read from
-the observed points, stop at the hole's far wall.
+The network's own spheres, sampled on their union, were tried as a second source and brought
+spurious samples on full clouds: their radii, read from the observed points, stop at the far
+wall, and where they poke out of a thin part they are in sight.
 """
 
 from __future__ import annotations
@@ -33,13 +39,13 @@ from ..geometry.measure import unitize
 from ..geometry.neighbours import Neighbours
 from ..surface.cloud import OrientedCloud
 from ..surface.occlusion import Occlusion
-from .symmetry import mirror_plane, reflect
+from ..surface.orient import orient_normals
+from .symmetry import mirror_planes, reflect
 
-OPEN_DEPTH = 1.0  # point spacings: how deep under the points the openness probes lie
-OPEN_PROBES = 400  # about this many points probed
-OPEN_SHARE = 0.15  # share of the probes seen from outside from which a cloud may be open (full clouds: median 0.09)
 GAP = 1.0  # point spacings: a candidate farther than this from every observed point is in a gap
 SEEN_FILL = 1  # of the occlusion's ray directions, at least this many must leave a candidate
+SEEN_MEDIAN = 0.6  # share of the ray directions: a plane whose gap reflections are seen along more (the median)
+# puts them in free space beside the shape, not on a missing patch (hidden from the shape's inside; holes: 0.34-0.53)
 THIN = 0.6  # point spacings: the candidates are thinned to one per cell of this side (about the observed density)
 PARTIAL_SHARE = 0.02  # candidates kept, as a share of the observed points, from which a cloud is partial
 
@@ -70,19 +76,21 @@ def thin(points: np.ndarray, cell: float) -> np.ndarray:
     return np.sort(first)
 
 
-def _in_gaps(cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion) -> tuple[np.ndarray, np.ndarray]:
-    """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps: farther than ``GAP``
-    spacings from every observed point, within that of its bounding box, and seen past its points
-    along ``SEEN_FILL`` ray directions or more (``occlusion``: the cloud's, or made for it)."""
+def _in_gaps(
+    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps, and along how many ray
+    directions each is seen ``(C,)``: farther than ``GAP`` spacings from every observed point,
+    within that of its bounding box, and seen past its points along ``SEEN_FILL`` ray directions
+    or more (``occlusion``: the cloud's, or made for it)."""
     reach = GAP * cloud.spacing
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
     far = ((x >= lo) & (x <= hi)).all(1)
     far[far] = cloud.distance(x[far]) > reach
     x, n = x[far], n[far]
-    if not len(x):
-        return x, n
-    seen = occlusion.seen(x) >= SEEN_FILL
-    return x[seen], n[seen]
+    seen = occlusion.seen(x) if len(x) else np.zeros(0, np.int64)
+    ok = seen >= SEEN_FILL
+    return x[ok], n[ok], seen[ok]
 
 
 def complete(cloud: OrientedCloud) -> Completion | None:
@@ -94,23 +102,25 @@ def complete(cloud: OrientedCloud) -> Completion | None:
     p = cloud.points[cloud.known]
     if len(p) < 16:
         return None
-    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
-    probe = p - OPEN_DEPTH * cloud.spacing * cloud.normals[cloud.known]
-    if (occlusion.seen(probe[:: max(1, len(p) // OPEN_PROBES)]) > 0).mean() < OPEN_SHARE:
-        return None  # closed: the inside just under the points is hidden from every view
-    plane = mirror_plane(p, cloud.normals[cloud.known], cloud.spacing, cloud.neighbours)
-    if plane is None:
+    planes = mirror_planes(p, cloud.normals[cloud.known], cloud.spacing, cloud.neighbours)
+    if not planes:
         return None
-    sx, sn = _in_gaps(cloud, *reflect(p, cloud.normals[cloud.known], plane), occlusion)
+    plane = planes[0][:2]  # the best: a full cloud's true symmetry reflects its points onto its points
+    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
+    sx, sn, seen = _in_gaps(cloud, *reflect(p, cloud.normals[cloud.known], plane), occlusion)
+    if not len(seen) or np.median(seen) > SEEN_MEDIAN * 2 * len(occlusion.views):
+        return None
     keep = thin(sx, THIN * cloud.spacing)
     if len(keep) < PARTIAL_SHARE * len(p):
         return None
     sx, sn = sx[keep], unitize(sn[keep])
     points = np.vstack([cloud.points, sx])
     normals = np.vstack([cloud.normals, sn])
-    done = OrientedCloud.from_arrays(
-        points, normals, Neighbours.of(points), estimated=cloud.occlusion is not None, noise=cloud.noise
-    )
+    near = Neighbours.of(points)
+    estimated = cloud.occlusion is not None
+    if estimated:  # signed again on the closed surface: an open bowl's inside faces were seen through the gap
+        normals = orient_normals(points, near).normals
+    done = OrientedCloud.from_arrays(points, normals, near, estimated=estimated, noise=cloud.noise)
     share = len(sx) / len(p)
     warnings.warn(
         f"the input is open or partial: about {share:.0%} more surface was missing than was given (holes or an "

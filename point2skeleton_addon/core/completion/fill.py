@@ -2,7 +2,9 @@
 
 The skeleton of a partial scan closes its gaps (``complete``), so its watertight envelope is a
 surface across them. The fill is the part of that envelope farther than ``FILL_GAP`` of the
-input's point spacings from every input point: the faces all of whose corners lie so far, in
+input's point spacings from every input point and seen past the input's points from outside
+(``occlusion``: where the envelope lies under the input's surface, it is the input's inside, not
+a gap): the faces all of whose corners lie so, in
 connected patches of at least ``MIN_FACES`` faces (a speck of envelope beside a sharp corner is
 not a missing region), and points sampled on those patches at the input's own density, each
 again that far from the input, with the faces' outward normals. Merged with the scan, the points
@@ -20,6 +22,7 @@ from ..errors import InputError
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from ..options import SkeletonizeOptions
 from ..skeleton.skeletal_mesh import SkeletalMesh
+from ..surface.occlusion import Occlusion
 from ..surface.prepare import sample_surface, validate_points
 
 FILL_GAP = 1.5  # input point spacings (the distance to the 8th nearest point): nearer than this is not missing
@@ -94,6 +97,7 @@ def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = Skeleto
     v, f = np.asarray(env.vertices, np.float64), np.asarray(env.faces, np.int64)
     reach = FILL_GAP * spacing
     far = np.asarray(near.tree.query(v)[0]) > reach
+    far[far] = Occlusion.of(points, spacing).seen(v[far]) > 0  # hidden: under the input's surface, not in a gap
     faces = f[far[f].all(1)]
     if len(faces):
         labels = _components(faces, len(v))

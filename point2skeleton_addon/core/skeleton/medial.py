@@ -67,10 +67,12 @@ THIN_LINK = 0.75  # spacings: a link of a smaller interpolated radius lies where
 class RefineOptions:
     """How the refinement adds spheres: where the surface is farther than ``cover_gap`` (a
     fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
-    network's sphere count (at least one)."""
+    network's sphere count (at least one). ``complete``: a partial scan's gaps are closed from
+    its mirror image first (``completion.complete``)."""
 
     cover_gap: float = 0.02
     cover_max_new: float = 0.5
+    complete: bool = True
 
     def for_surface(self, surface: int, k: int) -> RefineOptions:
         """These options for a surface of ``surface`` points read beside the network's ``k``: a
@@ -304,7 +306,7 @@ def refine(
     linked the same way.
     """
     with timed(timings, "refine"):
-        completed = complete(cloud)  # a partial scan's gaps closed first (completion.complete)
+        completed = complete(cloud) if options.complete else None  # a partial scan's gaps closed first
         cloud = completed.cloud if completed is not None else cloud
         closed = cloud.closed(centers)
         if closed:
