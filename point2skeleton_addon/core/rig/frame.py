@@ -144,7 +144,7 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
     if given_fw is None:
         k = next(k for k in range(3) if k != lr and abs(u[k]) < 0.5)
         fw = np.zeros(3)
-        fw[k] = _facing(v, u, k, diag)
+        fw[k] = _facing(v, u, k, diag, soles=not drawn)
     else:
         fw = given_fw
     return u, fw
@@ -226,16 +226,17 @@ def _down(v: np.ndarray, regions: list[np.ndarray], axes: list[int], drawn: bool
     return out
 
 
-def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float) -> float:
+def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float, soles: bool = True) -> float:
     """The sign (+1 or -1) of axis ``k`` that the character faces: where its soles reach past
-    its ankles (toes ahead), else where its upper bulk leans; -1 for Y (+1 for another axis)
-    when neither says."""
+    its ankles (toes ahead; not asked of a drawn silhouette, whose raised toes leave only its
+    heels on the ground, ``soles=False``), else where its upper bulk leans; -1 for Y (+1 for
+    another axis) when neither says."""
     h = v @ up
     h = h - h.min()
     height = float(h.max()) or 1.0
     sole = h < SOLE * height
     ankle = (h > ANKLE[0] * height) & (h < ANKLE[1] * height)
-    lean = float(v[sole, k].mean() - v[ankle, k].mean()) if sole.any() and ankle.any() else 0.0
+    lean = float(v[sole, k].mean() - v[ankle, k].mean()) if soles and sole.any() and ankle.any() else 0.0
     if abs(lean) < LEAN_TIE * diag:
         upper = h > 0.5 * height
         mid = 0.5 * (v[:, k].min() + v[:, k].max())
