@@ -227,9 +227,9 @@ def write_weights(obj: bpy.types.Object, names: list[str], weights: np.ndarray) 
         members = np.flatnonzero(col > 0)
         by_weight = members[np.argsort(col[members], kind="stable")]  # ascending indices within one weight
         values, starts = np.unique(col[by_weight], return_index=True)
-        ends = np.append(starts[1:], len(by_weight))
-        for value, start, end in zip(values.tolist(), starts.tolist(), ends.tolist(), strict=True):
-            group.add(by_weight[start:end].tolist(), value, "REPLACE")
+        bounds = np.append(starts, len(by_weight)).tolist()  # a bone without weights: no call
+        for k, value in enumerate(values.tolist()):
+            group.add(by_weight[bounds[k] : bounds[k + 1]].tolist(), value, "REPLACE")
 
 
 def build_objects(context: bpy.types.Context, poses: Poses, seq: SkeletalSequence) -> list[bpy.types.Object]:

@@ -255,17 +255,18 @@ def _group_weights(obj, names) -> np.ndarray:
 
 
 def test_the_rig_weights_are_written_as_they_are(scene):
-    """Vertex groups from a weight matrix of smooth weights, repeated weights and zeros: each
-    group holds exactly the float32 weights (a group stores float32)."""
+    """Vertex groups from a weight matrix of smooth weights, repeated weights, zeros and a bone
+    without weights: each group holds exactly the float32 weights (a group stores float32)."""
     bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16)
     obj = bpy.context.active_object
     n = len(obj.data.vertices)
     rng = np.random.default_rng(0)
-    weights = rng.random((n, 4))
-    weights[rng.random((n, 4)) < 0.4] = 0.0  # outside the bone's reach
+    weights = rng.random((n, 5))
+    weights[rng.random((n, 5)) < 0.4] = 0.0  # outside the bone's reach
     weights[:, 1] = np.round(weights[:, 1] * 4) / 4  # a few levels, shared by many vertices
     weights[: n // 3, 2] = 1.0
-    names = ["root", "levels", "rigid", "smooth"]
+    weights[:, 4] = 0.0  # a bone that moves no vertex
+    names = ["root", "levels", "rigid", "smooth", "none"]
     sequence = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.sequence")
     sequence.write_weights(obj, names, weights)
     assert [g.name for g in obj.vertex_groups] == names
