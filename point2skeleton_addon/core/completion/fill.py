@@ -1,10 +1,14 @@
 """The fill: the completed surface where the input had none, as points and as a mesh patch.
 
 The skeleton of a partial scan closes its gaps (``complete``), so its watertight envelope is a
-surface across them. The fill is the part of that envelope farther than ``FILL_GAP`` of the
+surface across them. The fill is the part of that envelope near the samples that ``complete``
+adds to the input (within ``COMPLETED_REACH`` spacings: where the skeleton was completed),
+farther than ``FILL_GAP`` of the
 input's point spacings from every input point and seen past the input's points from outside
 (``occlusion``: where the envelope lies under the input's surface, it is the input's inside, not
-a gap): the faces all of whose corners lie so, in
+a gap), and facing open space (the ray along a face's normal passes no input point: where a gap
+was not closed, the envelope's side seen through it faces the input's far wall): the faces all
+of whose corners lie so, in
 connected patches of at least ``MIN_FACES`` faces (a speck of envelope beside a sharp corner is
 not a missing region), and points sampled on those patches at the input's own density, each
 again that far from the input, with the faces' outward normals. Merged with the scan, the points
@@ -13,6 +17,7 @@ make it whole; on a full cloud the fill is empty.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,13 +25,21 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.neighbours import SPACING_RANK, Neighbours
+from ..geometry.point_ops import farthest_point_order
 from ..options import SkeletonizeOptions
 from ..skeleton.skeletal_mesh import SkeletalMesh
+from ..surface.cloud import OrientedCloud
 from ..surface.occlusion import Occlusion
+from ..surface.orient import orient_normals
 from ..surface.prepare import sample_surface, validate_points
+from .complete import PartialInputWarning, complete
 
-FILL_GAP = 1.5  # input point spacings (the distance to the 8th nearest point): nearer than this is not missing
+FILL_GAP = 1.0  # input point spacings (the distance to the 8th nearest point): nearer than this is not missing
+RAY_STEPS = 48  # depths along a fill face's normal at which the ray is tested for input points
+RAY_HIT = 0.5  # input point spacings: a ray passing an input point this near is stopped
 MIN_FACES = 8  # a patch of fewer faces is not filled
+COMPLETION_POINTS = 2000  # input points read to find where the completion adds samples (as the refinement reads)
+COMPLETED_REACH = 3.0  # input point spacings: a fill face is this near a sample the completion added
 MESH_SAMPLES = 8000  # a mesh input is read as this many surface samples
 
 
@@ -48,16 +61,32 @@ class Fill:
         return not len(self.faces)
 
 
-def _input_points(data, seed: int) -> np.ndarray:
-    """``(M, 3)`` float64 points of ``data``: a point array, a ``trimesh.PointCloud``'s vertices
-    or a ``trimesh.Trimesh``'s surface samples (its vertices when it has no faces)."""
+def _input_points(data, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(M, 3)`` float64 points of ``data`` and their normals where known: a point array, a
+    ``trimesh.PointCloud``'s vertices or a ``trimesh.Trimesh``'s surface samples with its face
+    normals (its vertices when it has no faces)."""
     import trimesh
 
     if isinstance(data, trimesh.Trimesh) and len(data.faces):
-        return sample_surface(np.asarray(data.vertices), np.asarray(data.faces), MESH_SAMPLES, seed=seed)[0]
+        return sample_surface(np.asarray(data.vertices), np.asarray(data.faces), MESH_SAMPLES, seed=seed)
     if isinstance(data, trimesh.Trimesh | trimesh.PointCloud):
         data = np.asarray(data.vertices)
-    return np.asarray(validate_points(np.asarray(data, np.float64)), np.float64)
+    return np.asarray(validate_points(np.asarray(data, np.float64)), np.float64), None
+
+
+def completed_samples(points: np.ndarray, normals: np.ndarray | None) -> np.ndarray:
+    """The samples ``(A, 3)`` that ``complete`` adds to the input ``(M, 3)`` (``normals`` ``(M, 3)``
+    where known, else estimated and oriented as for the refinement), read on ``COMPLETION_POINTS``
+    of its points in farthest-point order; none for a full input."""
+    sub = farthest_point_order(points, min(COMPLETION_POINTS, len(points)))
+    p = points[sub]
+    near = Neighbours.of(p)
+    estimated = normals is None
+    n = orient_normals(p, near).normals if normals is None else normals[sub]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PartialInputWarning)  # the skeleton's run warned already
+        done = complete(OrientedCloud.from_arrays(p, n, near, estimated=estimated))
+    return done.added if done is not None else np.empty((0, 3))
 
 
 def _components(faces: np.ndarray, count: int) -> np.ndarray:
@@ -70,6 +99,17 @@ def _components(faces: np.ndarray, count: int) -> np.ndarray:
     incidence = coo_matrix((np.ones(3 * t), (rows, faces.ravel())), shape=(t, count)).tocsr()
     _, labels = connected_components(incidence @ incidence.T, directed=False)
     return labels
+
+
+def _escapes(x: np.ndarray, direction: np.ndarray, near: Neighbours, spacing: float) -> np.ndarray:
+    """``(X,)`` bool: the rays from ``x`` ``(X, 3)`` along ``direction`` ``(X, 3)`` that pass no input
+    point (``near``'s) within ``RAY_HIT`` spacings, sampled at ``RAY_STEPS`` depths from one
+    spacing to the points' diagonal."""
+    d = direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-30)
+    depth = np.geomspace(spacing, max(float(np.linalg.norm(np.ptp(near.points, axis=0))), 2 * spacing), RAY_STEPS)
+    probe = x[:, None] + depth[None, :, None] * d[:, None]
+    hit = np.asarray(near.tree.query(probe.reshape(-1, 3), distance_upper_bound=RAY_HIT * spacing)[0])
+    return ~np.isfinite(hit).reshape(len(x), -1).any(1)
 
 
 def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = SkeletonizeOptions()) -> Fill:
@@ -88,7 +128,7 @@ def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = Skeleto
     """
     from ..envelope.build import envelope
 
-    points = _input_points(data, options.seed)
+    points, given = _input_points(data, options.seed)
     if len(points) <= SPACING_RANK:
         raise InputError(f"the input needs more than {SPACING_RANK} points to find where it is missing")
     near = Neighbours.of(points, SPACING_RANK + 1)
@@ -99,6 +139,17 @@ def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = Skeleto
     far = np.asarray(near.tree.query(v)[0]) > reach
     far[far] = Occlusion.of(points, spacing).seen(v[far]) > 0  # hidden: under the input's surface, not in a gap
     faces = f[far[f].all(1)]
+    added = completed_samples(points, given) if len(faces) else np.empty((0, 3))
+    if len(added):  # where the completion added samples: elsewhere an envelope far from the input is its own error
+        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+        faces = faces[np.asarray(cKDTree(added).query(v[faces].mean(1))[0]) < COMPLETED_REACH * spacing]
+    else:
+        faces = faces[:0]
+    if len(faces):  # facing open space: the inner side of a wrapped gap faces the input's far wall
+        tri = v[faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        faces = faces[_escapes(tri.mean(1), normal, near, spacing)]
     if len(faces):
         labels = _components(faces, len(v))
         sizes = np.bincount(labels)
