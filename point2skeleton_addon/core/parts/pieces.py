@@ -19,10 +19,12 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..skeleton.skeletal_mesh import SkeletalMesh
-from .tubes import join_tubes
+from .tubes import THICKER, join_tubes
 
 CURVE, SHEET, BLOB = "curve", "sheet", "blob"
 STUBBY = 2.0  # a curve shorter than this many times its mean radius has no clear dimension: a blob
+OUTREACH = 1.6  # a piece sticking out of its neighbour's spheres by fewer of its own radii (times min_protrusion)
+# joins it
 THICK = 1.5  # ... as has a sheet whose square root of area is under this many times its mean radius
 
 
@@ -126,6 +128,42 @@ def _protrusions(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([a, b]), out / np.maximum(r_j, 1e-12)
 
 
+def _outreach(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
+    """How far each piece sticks out of its neighbour's spheres, in its own thickness.
+
+    For each ordered pair ``(a, b)`` of pieces sharing vertices: the most any sphere of ``b``
+    reaches out of the union of ``a``'s spheres (``max over v of b, min over u of a, of
+    |c_v - c_u| + r_v - r_u``), over ``b``'s median radius. A limb or a plate sticks out by many
+    of its own radii; a thick cylinder's end cap, whatever joint the skeleton gives it, by one or two.
+
+    Returns:
+        ``(K, 2)`` int64 pairs ``(a, b)`` and ``(K,)`` float ratios.
+    """
+    touch: Any = (inc @ inc.T).tocoo()
+    keep = touch.row != touch.col
+    a, b = touch.row[keep].astype(np.int64), touch.col[keep].astype(np.int64)
+    if not len(a):
+        return np.empty((0, 2), np.int64), np.empty(0)
+    c, r = np.asarray(skel.centers, np.float64), np.asarray(skel.radii, np.float64)
+    member: Any = inc.tocoo()
+    order = np.lexsort((r[member.col], member.row))  # each piece's vertices, thinnest first
+    piece_of, vertex = member.row[order].astype(np.int64), member.col[order].astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, np.diff(piece_of) != 0])
+    count = np.diff(np.r_[starts, len(vertex)])
+    median = r[vertex[starts + count // 2]]
+    # a piece's union is of its spheres of its own thickness (a limb's skeleton run on into a torso is not the limb)
+    own = r[vertex] <= THICKER * median[piece_of]
+    piece_of, vertex = piece_of[own], vertex[own]
+    starts = np.flatnonzero(np.r_[True, np.diff(piece_of) != 0])
+    out = np.empty((len(c), inc.shape[0]))  # (N, P): how far sphere v reaches out of piece p's union
+    for s in range(0, len(c), 2048):  # blocks of spheres, to bound the (block, members) matrix
+        d = np.linalg.norm(c[s : s + 2048, None] - c[vertex][None], axis=2) - r[vertex][None]
+        out[s : s + 2048] = np.minimum.reduceat(d, starts, axis=1) + r[s : s + 2048, None]
+    mine = inc[b].toarray() > 0  # (K, N)
+    worst = np.where(mine, out[:, a].T, -np.inf).max(1)
+    return np.column_stack([a, b]), worst / np.maximum(median[b], 1e-12)
+
+
 def decompose(
     skel: SkeletalMesh,
     mass: np.ndarray,
@@ -167,6 +205,9 @@ def decompose(
         if size.min() >= min_share:
             pairs, reach = _protrusions(skel, inc)
             low = reach < min_protrusion
+            if not low.any():
+                pairs, reach = _outreach(skel, inc)
+                low = reach < OUTREACH * min_protrusion
             if not low.any():
                 break
             # every piece that does not stand out of a neighbour's joint joins it, at once (the least reach first)
