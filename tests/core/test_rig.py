@@ -319,7 +319,7 @@ def test_chains_reach_the_extremities_of_the_real_characters(path):
 def test_a_drawn_side_view_stands_as_drawn_with_a_chain_to_each_foot():
     v, f = real("alligator.obj")  # flat in z: drawn in the XY plane, head at -X, feet at the bottom
     rig = build_rig(v, f)
-    assert np.allclose(rig.up, [0, 1, 0])
+    assert np.allclose(rig.up, [0, 1, 0]) and np.allclose(rig.forward, [-1, 0, 0])
     d = float(np.linalg.norm(np.ptp(v, 0)))
     ends = chain_ends(rig)
     for foot in ([346.5, 0.0, 0.0], [581.5, 16.5, 0.0]):  # the front and the hind foot
