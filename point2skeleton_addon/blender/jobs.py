@@ -153,7 +153,8 @@ RUNNING: dict[str, Runner] = {}  # "job": the modal job of this session, if one 
 class Runner:
     """One job's worker thread, driven by a modal operator (``JobOperator.modal`` passes its
     events to ``step``). ``start`` starts the worker and the timer; ``step`` answers an event:
-    RUNNING_MODAL while the worker runs, then ``job.write``'s result (or CANCELLED)."""
+    PASS_THROUGH or RUNNING_MODAL while the worker runs, then ``job.write``'s result (or
+    CANCELLED)."""
 
     def __init__(self, job: Job[Any], report: Report) -> None:
         self.job = job
