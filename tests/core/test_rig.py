@@ -371,3 +371,20 @@ def test_weights_along_a_turned_limb_stretch_no_edge_past_3x():
     for name in ("human", "cow"):
         ch = character(name)
         assert posed_stretch(rigged(name), ch.mesh.vertices, ch.mesh.faces) < 3.0, name
+
+
+def test_a_dense_real_mesh_and_one_of_several_shells_are_weighted_everywhere():
+    v, f = real("crane/mesh_0000.obj")
+    dense_v, dense_f = trimesh.remesh.subdivide(v, f)  # 80k triangles
+    dense = build_rig(dense_v, dense_f)
+    assert len(dense_f) == 80_000 and (dense.weights.sum(1) > 0.999).all()
+    assert sorted(dense.chain_names) == sorted(build_rig(v, f).chain_names)
+    wv, wf = real("wolf/wolf-1.obj")
+    d = float(np.linalg.norm(np.ptp(wv, 0)))
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03 * d)  # a separate shell above the back
+    top = wv[wv[:, 1].argmax()] + [0, 0.06 * d, 0]
+    sv = np.vstack([wv, ball.vertices + top])
+    sf = np.vstack([wf, ball.faces + len(wv)])
+    rig = build_rig(sv, sf)
+    assert (rig.weights.sum(1) > 0.999).all() and ((rig.weights > 0).sum(1) <= 4).all()
+    assert len(rig.chain_names) >= 6  # the wolf's own chains are still found
