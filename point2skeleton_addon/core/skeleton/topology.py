@@ -27,8 +27,7 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
   diagonals or, where that crosses the mesh, from one of the ``APEXES`` spheres nearest its
   centroid (a cone's tip behind the hole); a way is taken only where no new triangle crosses a
-  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet;
-  a ring of triangles' sides inside the spheres, which has no link to break, may fold).
+  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet).
   A hole that no way fills is broken as a ring where it has a curve link.
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
@@ -161,11 +160,10 @@ def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray)
     return out
 
 
-def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], inner: np.ndarray) -> np.ndarray:
+def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray]) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
-    ``c`` cross no face and fold onto none by less than ``FILL_FOLD`` degrees (a fill of an
-    ``inner`` ``(H,)`` loop, inside the spheres, may fold) and repeat no sphere in a triangle; a
-    triangle that is a face already is no new one."""
+    ``c`` cross no face, fold onto none by less than ``FILL_FOLD`` degrees and repeat no sphere
+    in a triangle; a triangle that is a face already is no new one."""
     tri = np.sort(np.concatenate(fills), axis=1)
     which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
     n = len(c)
@@ -174,7 +172,6 @@ def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], inner: n
     both = np.concatenate([f, tri])
     folded = folded_pairs(c, both, FILL_FOLD).reshape(-1, 2)
     folded = folded[(folded.min(1) < len(f)) & (folded.max(1) >= len(f))]
-    folded = folded[~inner[which[folded.max(1) - len(f)]]]
     pairs = np.concatenate([crossing_pairs(c, both, len(f), across=True).reshape(-1, 2), folded])
     pairs = pairs[pairs.min(1) < len(f)]  # against the faces (two fills of one round are let be)
     bad = np.zeros(len(fills), dtype=bool)
@@ -293,7 +290,7 @@ def _round(
         todo = todo[[option < len(ways[j]) for j in todo]]
         if not len(todo):
             break
-        ok = _clear_fills(c, f, [ways[j][option] for j in todo], ring[fill[todo]])
+        ok = _clear_fills(c, f, [ways[j][option] for j in todo])
         chosen += [ways[j][option] for j in todo[ok]]
         accepted[fill[todo[ok]]] = True
         todo = todo[~ok]
