@@ -11,10 +11,10 @@ the shape's genus (0 for a character, 1 for a mug).
 The rank is taken on the spanning tree's coordinates: with a minimum spanning tree of the links
 by length, every loop is the sum of the fundamental loops of the links it holds outside the tree,
 so a triangle's boundary is a row over those ``E - V + C`` links only, bit-packed into uint64
-words and reduced by Gaussian elimination (a loop over the rows, each row operation one numpy
-XOR over all rows). A row's pivot is its longest link outside the tree; the links that are no
-row's pivot each close one unfilled loop, made of that link and the tree's path between its ends,
-every link of which is shorter than it: a short loop for each independent hole.
+words and reduced by Gaussian elimination (a loop over the columns, each step one numpy XOR over
+the rows). A row's pivot is its longest link outside the tree; the links that are no row's pivot
+each close one unfilled loop, made of that link and the tree's path between its ends, every link
+of which is shorter than it: a short loop for each independent hole.
 """
 
 from __future__ import annotations
@@ -49,25 +49,29 @@ def _highest_bit(word: np.uint64) -> int:
     return int(word).bit_length() - 1
 
 
-def gf2_pivots(packed: np.ndarray) -> np.ndarray:
+def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
     """The pivot columns ``(rank,)`` int64 of a GF(2) matrix of bit-packed rows ``(R, W)``
-    uint64 (``pack_bits``), each the highest column of one row of its echelon form; their count
-    is the rank. Gaussian elimination: each row in turn, reduced by the earlier pivots, gives its
-    highest set bit as a pivot and is XORed into every later row holding that bit (one numpy
-    operation over the rows); a loop over the rows only."""
+    uint64 (``pack_bits``) with ``columns`` columns (default all the words' bits): the highest
+    column of each row of an echelon form (the set of the highest columns of the row space's
+    vectors, whichever the elimination); their count is the rank. Gaussian elimination from the
+    highest column down: the first unused row holding the column's bit is its pivot row and is
+    XORed into every other unused row holding it (one numpy operation over the rows); a loop
+    over the columns only."""
     m = np.array(packed, np.uint64, copy=True).reshape(len(packed), -1)
+    free = np.ones(len(m), dtype=bool)
     pivots = []
-    for i in range(len(m)):
-        nonzero = np.flatnonzero(m[i])
-        if not len(nonzero):
+    for col in range(m.shape[1] * WORD - 1 if columns is None else columns - 1, -1, -1):
+        if not free.any():
+            break
+        w, bit = divmod(col, WORD)
+        holding = np.flatnonzero(free & ((m[:, w] >> np.uint64(bit)) & np.uint64(1)).astype(bool))
+        if not len(holding):
             continue
-        w = int(nonzero[-1])
-        bit = _highest_bit(m[i, w])
-        pivots.append(w * WORD + bit)
-        mask = np.uint64(1) << np.uint64(bit)
-        later = np.flatnonzero(m[i + 1 :, w] & mask) + i + 1
-        m[later] ^= m[i]
-    return np.array(pivots, np.int64)
+        top = holding[0]
+        m[holding[1:]] ^= m[top]
+        free[top] = False
+        pivots.append(col)
+    return np.array(pivots[::-1], np.int64)
 
 
 def gf2_rank(packed: np.ndarray) -> int:
@@ -164,7 +168,8 @@ def unfilled_loops(
     sides = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))  # (3F,), per face
     col = column[sides]
     row = np.repeat(np.arange(len(f)), 3)
-    pivots = gf2_pivots(pack_bits(row[col >= 0], col[col >= 0], (len(f), len(free)))) if len(f) else np.zeros(0, int)
+    packed = pack_bits(row[col >= 0], col[col >= 0], (len(f), len(free)))
+    pivots = gf2_pivots(packed, len(free)) if len(f) else np.zeros(0, int)
     open_cols = np.setdiff1d(np.arange(len(free)), pivots)
     closing = free[open_cols]
     cycles = _tree_cycles(links[closing], parent, depth)
