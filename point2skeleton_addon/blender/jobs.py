@@ -18,7 +18,7 @@ A bad selection is refused before the worker starts (``job`` raises), so it is r
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -101,11 +101,14 @@ def within(progress: ProgressCallback | None, start: float, end: float, prefix: 
 class Job(Generic[T]):
     """An operator's work: ``compute`` (in the worker; no bpy) and ``write`` (on the main
     thread, with what ``compute`` returned; returns the operator's result). ``title`` starts
-    the status line."""
+    the status line. ``read``: reading that must be done on the main thread before ``compute``
+    (an animated mesh's frames), one step per ``next``, each yielding its label and the share of
+    the job done; closing it (Esc) undoes what reading changed."""
 
     title: str
     compute: Callable[[Progress], T]
     write: Callable[[bpy.types.Context, T], set[str]]
+    read: Iterator[tuple[str, float]] | None = None
 
 
 Report = Callable[[Any, str], Any]  # Operator.report: ({"ERROR"}, message)
@@ -137,6 +140,8 @@ def run_now(context: bpy.types.Context, job: Job[Any], report: Report) -> set[st
     progress = Progress(update)
     wm.progress_begin(0, STEPS)
     try:
+        for label, done in job.read or ():
+            progress(label, done)
         result = job.compute(progress)
     except BaseException as e:  # user errors are reported, the rest re-raised
         return _finish_error(e, report)
@@ -164,6 +169,7 @@ class Runner:
         self._error: list[BaseException] = []
         self._thread = threading.Thread(target=self._work, name=f"point2skeleton: {job.title}", daemon=True)
         self._timer: bpy.types.Timer | None = None
+        self._reading = job.read  # main-thread steps, one per timer tick, before the worker starts
 
     def _work(self) -> None:
         try:
@@ -177,12 +183,31 @@ class Runner:
         self._timer = wm.event_timer_add(POLL_S, window=window_of(context))
         wm.progress_begin(0, STEPS)
         RUNNING["job"] = self
-        self._thread.start()
+        if self._reading is None:
+            self._thread.start()
         self._show(context)
 
     @property
     def running(self) -> bool:
-        return self._thread.is_alive()
+        return self._reading is not None or self._thread.is_alive()
+
+    def _read_step(self, context: bpy.types.Context) -> set[str] | None:
+        """One main-thread reading step (None: read, or more to read), the worker started once
+        the reading is done; after Esc, or when reading fails, the reading is closed and the
+        job ends."""
+        assert self._reading is not None
+        try:
+            if self.progress.cancelled:
+                raise Cancelled("reading")
+            label, done = next(self._reading)
+            self.progress(label, done)
+        except StopIteration:
+            self._reading = None
+            self._thread.start()
+        except BaseException as e:  # Esc and user errors are reported, the rest re-raised
+            self.stop(context)
+            return _finish_error(e, self.report)
+        return None
 
     def status(self) -> str:
         """The status line: the job, its stage and its share done."""
@@ -213,6 +238,8 @@ class Runner:
         passed = kind in PASSED or kind.startswith(PASSED_PREFIXES)
         if kind != "TIMER":
             return {"PASS_THROUGH"} if passed else {"RUNNING_MODAL"}
+        if self._reading is not None and (ended := self._read_step(context)) is not None:
+            return ended
         if self.running:  # every timer's tick is passed on: other timers are not this job's
             self._show(context)
             return {"PASS_THROUGH"}
@@ -226,8 +253,14 @@ class Runner:
         return self.job.write(context, self._result[0])
 
     def stop(self, context: bpy.types.Context) -> None:
-        """Remove the timer and the progress display (the worker is left to end on its own)."""
+        """Remove the timer and the progress display, close the reading (the worker is left to
+        end on its own)."""
         self.progress.cancel()
+        if self._reading is not None:
+            reading, self._reading = self._reading, None
+            close = getattr(reading, "close", None)
+            if close is not None:
+                close()
         wm = window_manager_of(context)
         if self._timer is not None:
             wm.event_timer_remove(self._timer)

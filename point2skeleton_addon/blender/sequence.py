@@ -12,6 +12,7 @@ one object's) name; a new run replaces the results of the last one for that name
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
 
 SEQUENCE = "p2s_sequence"  # custom property naming the source on every object a run makes
 CACHE_MODIFIERS = {"MESH_SEQUENCE_CACHE", "MESH_CACHE"}
+READ_SHARE = 0.2  # the share of an animated source's job spent reading its frames
 
 
 @dataclass
@@ -63,9 +65,47 @@ def _animated(obj: bpy.types.Object) -> bool:
 def collect_poses(
     context: bpy.types.Context, objects: list[bpy.types.Object], active: bpy.types.Object | None, frame_step: int = 1
 ) -> Poses:
+    """The poses of the selection (``read_poses``, its frames read at once)."""
+    poses, reader = read_poses(context, objects, active, frame_step)
+    for _ in reader:
+        pass
+    return poses
+
+
+def _read_frames(obj: bpy.types.Object, poses: Poses) -> Iterator[tuple[str, float]]:
+    """Read an animated mesh's frames into ``poses`` one per step (the depsgraph evaluated at
+    each), yielding before each its label and the share read; the scene goes back to its frame
+    when the reading ends, or is closed (Esc)."""
+    scene = scene_of(bpy.context)
+    current = scene.frame_current
+    try:
+        for i, f in enumerate(poses.frames):
+            yield f"reading frame {f}", i / len(poses.frames)
+            scene.frame_set(f)
+            v, poses.triangles = world_geometry(obj, bpy.context.evaluated_depsgraph_get())
+            poses.vertices.append(v)
+    finally:
+        scene.frame_set(current)
+
+
+def _scaled(reader: Iterator[tuple[str, float]], share: float) -> Iterator[tuple[str, float]]:
+    """``reader``'s steps with their shares scaled by ``share``; closing it closes ``reader``."""
+    try:
+        for label, done in reader:
+            yield label, share * done
+    finally:
+        close = getattr(reader, "close", None)
+        if close is not None:
+            close()
+
+
+def read_poses(
+    context: bpy.types.Context, objects: list[bpy.types.Object], active: bpy.types.Object | None, frame_step: int = 1
+) -> tuple[Poses, Iterator[tuple[str, float]]]:
     """The poses of the selection: two or more meshes (name order; the active one is the
     reference), or one mesh with a mesh cache or animated shape keys (the scene's frames, every
-    ``frame_step``; the scene goes back to its frame), or one mesh with shape keys.
+    ``frame_step``), or one mesh with shape keys; and the reader that fills an animated source's
+    poses frame by frame (``_read_frames``; nothing to read otherwise).
 
     Raises:
         InputError: nothing selected, a selected object that is not a mesh (or was made by
@@ -87,7 +127,7 @@ def collect_poses(
         geometry = [world_geometry(o, depsgraph) for o in ordered]
         ref = ordered.index(active) if active in ordered else None
         rest = ordered[ref if ref is not None else 0]
-        return Poses(
+        poses = Poses(
             rest.name,
             [v for v, _ in geometry],
             geometry[ref or 0][1],
@@ -97,20 +137,13 @@ def collect_poses(
             ref,
             rest,
         )
+        return poses, iter(())
     obj = objects[0]
     if _animated(obj):
         frames = list(range(scene.frame_start, scene.frame_end + 1, max(1, frame_step)))
-        current = scene.frame_current
-        vertices: list[np.ndarray] = []
         tris = np.empty((0, 3), dtype=np.int64)
-        try:
-            for f in frames:
-                scene.frame_set(f)
-                v, tris = world_geometry(obj, context.evaluated_depsgraph_get())
-                vertices.append(v)
-        finally:
-            scene.frame_set(current)
-        return Poses(obj.name, vertices, tris, frames, [f"frame {f}" for f in frames], [obj], None, obj)
+        poses = Poses(obj.name, [], tris, frames, [f"frame {f}" for f in frames], [obj], None, obj)
+        return poses, _read_frames(obj, poses)
     keys = mesh_data(obj).shape_keys
     if keys is None or len(keys.key_blocks) < 2:
         raise InputError(
@@ -125,7 +158,7 @@ def collect_poses(
         vertices.append(co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3])
     labels = [kb.name for kb in keys.key_blocks]
     frames = [scene.frame_start + i for i in range(len(labels))]
-    return Poses(obj.name, vertices, mesh_triangles(mesh_data(obj)), frames, labels, [obj], None, obj)
+    return Poses(obj.name, vertices, mesh_triangles(mesh_data(obj)), frames, labels, [obj], None, obj), iter(())
 
 
 def remove_previous(name: str) -> None:
@@ -273,20 +306,21 @@ def poses_job(
     report: Report,
 ) -> Job[SkeletalSequence]:
     """Skeletonize Poses as a ``Job`` with the operator's settings (``options``) and the panel's
-    Skeletonize settings: the poses are read now (an animated source frame by frame), the
-    sequence is computed in the worker (``core.sequence.skeletonize_sequence``) and its objects
-    are built on the main thread.
+    Skeletonize settings: the poses are read now (an animated source's frames one by one on
+    the main thread, the job's ``read`` steps), the sequence is computed in the worker
+    (``core.sequence.skeletonize_sequence``) and its objects are built on the main thread.
 
     Raises:
         InputError: a bad selection or bad settings, before anything is computed.
     """
-    poses = collect_poses(context, objects, active, int(options.frame_step))
+    poses, reader = read_poses(context, objects, active, int(options.frame_step))
+    read_share = 0.0 if poses.vertices else READ_SHARE  # an animated source's frames are read first
     seq_options = properties.sequence_options(options, poses.reference)
     skel_options = properties.core_options(properties.scene_settings(context))
 
     def compute(progress: Progress) -> SkeletalSequence:
         if not engine_loaded():
-            progress(LOADING, 0.0)
+            progress(LOADING, read_share)
         wait_for_preload()
         try:
             import trimesh
@@ -296,7 +330,8 @@ def poses_job(
         except ImportError as e:
             raise DependencyError(f"cannot import the skeletonization engine (trimesh or manifold3d): {e}") from e
         meshes = [trimesh.Trimesh(v, poses.triangles, process=False) for v in poses.vertices]
-        seq = skeletonize_sequence(meshes, seq_options, skel_options, RigOptions(), progress=within(progress, 0, 0.95))
+        span = within(progress, read_share, 0.95)
+        seq = skeletonize_sequence(meshes, seq_options, skel_options, RigOptions(), progress=span)
         progress("writing the skeleton and the rig", 0.95)
         return seq
 
@@ -311,7 +346,7 @@ def poses_job(
         report({"INFO"}, f"'{made[0].name}': {seq.poses} poses, {seq.centers.shape[1]} spheres{rig}")
         return {"FINISHED"}
 
-    return Job(f"Skeletonizing {len(poses.labels)} poses", compute, write)
+    return Job(f"Skeletonizing {len(poses.labels)} poses", compute, write, _scaled(reader, read_share))
 
 
 class P2S_OT_skeletonize_poses(JobOperator, bpy.types.Operator):

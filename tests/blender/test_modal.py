@@ -226,6 +226,45 @@ def test_skeletonize_poses_and_segment_parts_write_what_the_script_path_writes(s
     assert "finding the parts" in [label for label, _ in runner.progress.stages]
 
 
+def test_an_animated_source_is_read_frame_by_frame_and_esc_there_restores_the_frame(scene):
+    """One mesh whose shape key is keyed over the frames 1 to 3: the modal path reads a frame
+    per timer tick on the main thread before the worker starts, and gives the script path's
+    skeleton; Esc while it reads puts the scene back on its frame with nothing made."""
+    limb = _limb()
+    bend = limb.data.shape_keys.key_blocks["bend"]
+    scene.frame_start, scene.frame_end = 1, 3
+    for frame, value in ((1, 0.0), (3, 1.0)):
+        bend.value = value
+        bend.keyframe_insert("value", frame=frame)
+    scene.frame_set(2)
+    select(limb)
+    assert bpy.ops.point2skeleton.skeletonize_poses(reference=0) == {"FINISHED"}
+    keys = _key_positions(bpy.data.objects["limb_skeleton"])
+    assert len(keys) == 4  # the rest and a key per frame
+    op = bpy.context.window_manager.operator_properties_last("point2skeleton.skeletonize_poses")
+    reports = Reports()
+    runner = _module("jobs").Runner(_module("sequence").poses_job(bpy.context, [limb], limb, op, reports), reports)
+    assert _drive(runner) == {"FINISHED"}, reports.text()
+    assert np.array_equal(_key_positions(bpy.data.objects["limb_skeleton"]), keys)
+    labels = [label for label, _ in runner.progress.stages]
+    assert labels[:3] == ["reading frame 1", "reading frame 2", "reading frame 3"]
+    assert labels[3] == "reference pose: preparing the surface" and scene.frame_current == 2
+
+    state = _scene_state()
+    runner = _module("jobs").Runner(_module("sequence").poses_job(bpy.context, [limb], limb, op, reports), reports)
+    frames = []
+
+    def escape(r) -> None:
+        if len(r.progress.stages) == 2 and not r.progress.cancelled:  # frame 1 read, frame 2 next
+            frames.append(scene.frame_current)
+            assert r.step(bpy.context, Event("ESC")) == {"RUNNING_MODAL"}
+
+    assert _drive(runner, escape) == {"CANCELLED"}
+    assert frames == [1] and scene.frame_current == 2  # it had moved the scene, and put it back
+    assert [label for label, _ in runner.progress.stages] == ["reading frame 1", "reading frame 2"]
+    assert _scene_state() == state
+
+
 @pytest.mark.parametrize("kind", ["poses", "parts", "armature"])
 def test_each_long_operator_cancelled_leaves_nothing(scene, kind):
     """Esc at the first stage: Skeletonize Poses, Segment Parts and Armature (which skeletonizes
