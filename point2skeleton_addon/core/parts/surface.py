@@ -21,16 +21,17 @@ ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest
 
 
 def _blocks(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
-    """Blocks of ``CHUNK`` points: ``(start, x, xx, d)`` with ``d`` ``(B, N)`` each point's power
+    """Blocks of ``CHUNK`` points: ``(start, xx, d)`` with ``d`` ``(B, N)`` float32 each point's power
     distance to each sphere less ``|x|^2`` (the same for every sphere of a point, so left out),
     in a frame centred on the spheres for precision."""
     origin = centers.mean(0)
     c = np.asarray(centers, np.float64) - origin
     x_all = np.asarray(points, np.float64) - origin
-    bias = (c * c).sum(1) - np.asarray(radii, np.float64) ** 2
+    bias = ((c * c).sum(1) - np.asarray(radii, np.float64) ** 2).astype(np.float32)
+    c32 = (2 * c).astype(np.float32)  # float32 products: labels and costs need no more, and they take half the time
     for s in range(0, len(x_all), CHUNK):  # blocks of points, to bound the memory of the (M, N) matrix
         x = x_all[s : s + CHUNK]
-        yield s, (x * x).sum(1), bias[None] - 2 * (x @ c.T)
+        yield s, (x * x).sum(1), bias[None] - x.astype(np.float32) @ c32.T
 
 
 def power_sphere(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
