@@ -12,7 +12,8 @@ refinement then reads a closed surface.
   other planes that score well on a full cloud (a chair's front and back) are the ones that fill
   it wrongly, so they are not used, which also leaves out a shape of several symmetries (an
   ellipsoid) whose best plane the holes do not break.
-- **In a gap**: a reflected point farther than ``GAP`` point spacings from every observed point,
+- **In a gap**: a reflected point farther than ``GAP`` point spacings (and ``GAP_DIAG`` of the
+  diagonal) from every observed point,
   within that of their bounding box, and seen past the points along ``SEEN_FILL`` ray directions
   or more (``occlusion``: a reflection inside the shape is hidden from every view). A plane whose
   gap reflections are seen along more than ``SEEN_MEDIAN`` of the rays (their median) puts them
@@ -43,6 +44,7 @@ from ..surface.orient import orient_normals
 from .symmetry import mirror_planes, reflect
 
 GAP = 1.0  # point spacings: a candidate farther than this from every observed point is in a gap
+GAP_DIAG = 0.02  # and farther than this share of the diagonal (a dense surface's spacing is finer than any hole)
 SEEN_FILL = 1  # of the occlusion's ray directions, at least this many must leave a candidate
 SEEN_MEDIAN = 0.6  # share of the ray directions: a plane whose gap reflections are seen along more (the median)
 # puts them in free space beside the shape, not on a missing patch (hidden from the shape's inside; holes: 0.34-0.53)
@@ -80,10 +82,11 @@ def _in_gaps(
     cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps, and along how many ray
-    directions each is seen ``(C,)``: farther than ``GAP`` spacings from every observed point,
+    directions each is seen ``(C,)``: farther than ``GAP`` spacings (and ``GAP_DIAG`` diagonals)
+    from every observed point,
     within that of its bounding box, and seen past its points along ``SEEN_FILL`` ray directions
     or more (``occlusion``: the cloud's, or made for it)."""
-    reach = GAP * cloud.spacing
+    reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
     far = ((x >= lo) & (x <= hi)).all(1)
     far[far] = cloud.distance(x[far]) > reach

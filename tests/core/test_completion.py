@@ -1,0 +1,281 @@
+"""Partial scans: the mirror plane, the completion of holes and missing rows before the refinement,
+and the fill (Fill Missing) through the API and the command line, on a procedural shape of one
+mirror symmetry, ShapeNet validation shapes and a real character."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+from point2skeleton_addon.core import InputError, SkeletonizeOptions, envelope, fill_missing, skeletonize
+from point2skeleton_addon.core.completion.complete import PartialInputWarning, complete
+from point2skeleton_addon.core.completion.fill import write_fill
+from point2skeleton_addon.core.completion.symmetry import mirror_planes, reflect
+from point2skeleton_addon.core.geometry.neighbours import Neighbours
+from point2skeleton_addon.core.skeleton.medial import RefineOptions
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from point2skeleton_addon.core.surface.cloud import OrientedCloud
+from point2skeleton_addon.core.surface.io import read_geometry
+from point2skeleton_addon.core.surface.orient import orient_normals
+from tools import shapenet
+from tools.evaluate_completion import ball_holes, completion_scores, evaluate, visible
+
+ROOT = Path(__file__).resolve().parents[2]
+CHARACTERS = ROOT.parent / "shared" / "data" / "characters"
+AXES = np.array([1.0, 0.6, 0.35])  # the ellipsoid's half axes
+BUMP, BUMP_RADIUS = np.array([0.0, 0.5, 0.15]), 0.35  # a ball on its top: the x = 0 plane is its one symmetry
+
+
+def bumped_ellipsoid(n: int = 4000, seed: int = 1) -> np.ndarray:
+    """``(n', 3)`` samples of the union of an ellipsoid and a ball on its top, off its middle in
+    y and z, so that its only mirror plane is x = 0."""
+    e = trimesh.creation.icosphere(4)
+    e.apply_scale(AXES)
+    b = trimesh.creation.icosphere(3, radius=BUMP_RADIUS)
+    b.apply_translation(BUMP)
+    ne = int(n * e.area / (e.area + b.area))
+    pe = np.asarray(trimesh.sample.sample_surface(e, ne, seed=seed)[0])
+    pb = np.asarray(trimesh.sample.sample_surface(b, n - ne, seed=seed + 1)[0])
+    return np.vstack([pe[np.linalg.norm(pe - BUMP, axis=1) > BUMP_RADIUS], pb[((pb / AXES) ** 2).sum(1) > 1]])
+
+
+def two_holes(p: np.ndarray) -> np.ndarray:
+    """Kept mask: two balls (9 % of the points) removed on the +x side, off the mirror plane."""
+    keep = np.ones(len(p), dtype=bool)
+    for at in ([0.6, -0.3, 0.25], [0.5, 0.3, -0.25]):
+        c = p[np.argmin(np.linalg.norm(p - at, axis=1))]
+        keep &= np.linalg.norm(p - c, axis=1) > 0.28
+    return keep
+
+
+def surface_distance(x: np.ndarray) -> np.ndarray:
+    """Approximate distance ``(X,)`` of points to the bumped ellipsoid's surface (its dense samples)."""
+    return np.asarray(cKDTree(bumped_ellipsoid(40000, seed=7)).query(x)[0])
+
+
+def bare_cloud(points: np.ndarray) -> OrientedCloud:
+    near = Neighbours.of(points)
+    return OrientedCloud.from_arrays(points, orient_normals(points, near).normals, near, estimated=True)
+
+
+def _skeleton(points: np.ndarray, complete_gaps: bool = True) -> tuple[SkeletalMesh, list[str]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        skel = skeletonize(points, None, SkeletonizeOptions(seed=0), refinement=RefineOptions(complete=complete_gaps))
+    return skel, [str(w.message) for w in caught if issubclass(w.category, PartialInputWarning)]
+
+
+@pytest.fixture(scope="module")
+def shape() -> np.ndarray:
+    return bumped_ellipsoid()
+
+
+def test_the_mirror_plane_of_a_turned_shape_is_found(shape):
+    """Turned and moved, the one mirror plane comes back from the principal axes: within 3 degrees
+    and 1 % of the size; its reflections land on the shape."""
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turned = shape @ q.T + [0.3, -0.2, 0.5]
+    near = Neighbours.of(turned)
+    normals = orient_normals(turned, near).normals
+    spacing = float(np.median(near.distance[:, 8]))
+    planes = mirror_planes(turned, normals, spacing, near)
+    assert planes
+    normal, offset, score = planes[0]
+    truth = q @ np.array([1.0, 0, 0])
+    assert abs(float(normal @ truth)) > np.cos(np.radians(3))
+    assert abs(offset - float(normal @ np.array([0.3, -0.2, 0.5]))) < 0.02
+    assert score > 0.9
+    mirrored, _ = reflect(turned, normals, (normal, offset))
+    assert np.median(cKDTree(turned).query(mirrored)[0]) < spacing
+
+
+def test_a_full_cloud_is_left_as_it_is(shape):
+    """Nothing is added to a full cloud: no completion, no warning, the same skeleton as with the
+    completion off, and an empty fill."""
+    assert complete(bare_cloud(shape)) is None
+    skel, warned = _skeleton(shape)
+    off, _ = _skeleton(shape, complete_gaps=False)
+    assert not warned
+    np.testing.assert_array_equal(skel.centers, off.centers)
+    assert fill_missing(shape, skel).empty
+
+
+def test_ball_holes_are_completed_from_the_mirror_image(shape):
+    """Two holes: the samples added lie on the true surface, in the holes; the envelope closes
+    them (the removed points' distance to it is under 0.35 of their distance to the kept points,
+    0.74 without the completion; measured 0.24), a warning says so."""
+    keep = two_holes(shape)
+    kept = shape[keep]
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        done = complete(bare_cloud(kept))
+    assert done is not None and done.share > 0.02
+    assert np.quantile(surface_distance(done.added), 0.9) < 0.03
+    assert np.quantile(cKDTree(shape[~keep]).query(done.added)[0], 0.9) < 0.06  # in the holes
+    skel, warned = _skeleton(kept)
+    off, _ = _skeleton(kept, complete_gaps=False)
+    on_ratio = completion_scores(shape, keep, envelope(skel), 4000, 0)["ratio"]
+    off_ratio = completion_scores(shape, keep, envelope(off), 4000, 0)["ratio"]
+    assert on_ratio < 0.35 < 0.6 < off_ratio
+    assert warned and "mirror image" in warned[0]
+
+
+def test_the_fill_lies_in_the_holes_where_the_input_had_no_points(shape):
+    """The fill's points and patch: in the holes (each within 0.06 of a removed point), on the true
+    surface (0.06: the envelope's own fit; measured 0.047), none within the fill's gap of an input
+    point, with outward normals, the patch's faces wound outwards."""
+    keep = two_holes(shape)
+    kept = shape[keep]
+    skel, _ = _skeleton(kept)
+    fill = fill_missing(kept, skel)
+    assert len(fill.points) > 20 and len(fill.faces) >= 8
+    assert cKDTree(shape[~keep]).query(fill.points)[0].max() < 0.06
+    assert surface_distance(fill.points).max() < 0.06
+    spacing = float(np.median(Neighbours.of(kept, 9).distance[:, -1]))
+    assert cKDTree(kept).query(fill.points)[0].min() > 0.9 * spacing
+    assert ((fill.normals * (fill.points - shape.mean(0))).sum(1) > 0).mean() > 0.9
+    tri = fill.vertices[fill.faces]
+    wound = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    assert ((wound * (tri.mean(1) - shape.mean(0))).sum(1) > 0).mean() > 0.9
+
+
+def test_missing_rows_are_closed_and_a_single_view_is_no_worse(shape):
+    """A band of missing rows (11 % of the points across the +x end): the envelope closes it
+    (ratio under 0.5; measured 0.35, 0.92 without the completion). A single view (hidden-point
+    removal from a camera, 57 % unseen), whose unseen side the mirror image does not show: no
+    worse than without the completion."""
+    band = ~((shape[:, 0] > 0.3) & (shape[:, 0] < 0.5))
+    view = visible(shape, np.array([4.0, 1.0, 2.0]))
+    for keep, bound in ((band, 0.5), (view, 1.1)):
+        on, _ = _skeleton(shape[keep])
+        off, _ = _skeleton(shape[keep], complete_gaps=False)
+        on_s = completion_scores(shape, keep, envelope(on), 4000, 0)
+        off_s = completion_scores(shape, keep, envelope(off), 4000, 0)
+        assert on_s["ratio"] < bound
+        assert on_s["ratio"] <= off_s["ratio"] + 0.02
+        assert on_s["env_full"] <= off_s["env_full"] + 0.002
+
+
+@pytest.fixture(scope="module")
+def validation():
+    if not shapenet.DEFAULT_DATA.is_file():
+        pytest.skip(f"needs the ShapeNet data file {shapenet.DEFAULT_DATA}")
+    return shapenet.load(shapenet.DEFAULT_DATA, "val")
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_shapenet_ball_holes_are_closed(validation, which):
+    """Three holes of 20 % in all on the first two validation mugs, bare: the removed points'
+    distance to the envelope is under 0.35 of no completion (measured 0.18 and 0.17; 1.05 and
+    0.94 with the completion off), and the envelope stays within 2 % of the diagonal of the
+    full shape."""
+    i = int(np.flatnonzero(validation.categories == "mug")[which])
+    p = validation.points[i].astype(np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = evaluate(p, "holes", i, 4000)
+        off = evaluate(p, "holes", i, 4000, complete=False)
+    assert r["ratio"] < 0.35 < 0.9 < off["ratio"]
+    assert r["env_full"] < 0.02
+
+
+def test_shapenet_full_clouds_are_unchanged(validation):
+    """The first two validation shapes of four categories, full and bare: the skeleton is the one
+    made with the completion off."""
+    for category in ("airplane", "chair", "table", "mug"):
+        for i in np.flatnonzero(validation.categories == category)[:2]:
+            p = validation.points[i]
+            on, warned = _skeleton(p)
+            off, _ = _skeleton(p, complete_gaps=False)
+            assert not warned, (category, i)
+            np.testing.assert_array_equal(on.centers, off.centers)
+
+
+def test_a_real_character_with_holes_is_completed():
+    """The captured dancer (crane, first frame) as a bare scan with three holes of 20 % in all:
+    the completion warns and the envelope comes nearer the removed points (ratio under 0.65;
+    measured 0.50, 1.03 without the completion) without moving off the full surface. A posed
+    character is mirror symmetric only roughly: a side cut away, or the wolf's holes, find no
+    plane that scores, and are left as they are (docs/quality.md, "Partial scans")."""
+    path = CHARACTERS / "crane" / "mesh_0000.obj"
+    if not path.is_file():
+        pytest.skip(f"needs the character {path}")
+    from point2skeleton_addon.core.surface.prepare import sample_surface
+
+    mesh = trimesh.load(path, force="mesh", process=False)
+    assert isinstance(mesh, trimesh.Trimesh)
+    p, _ = sample_surface(np.asarray(mesh.vertices), np.asarray(mesh.faces), 6000, seed=0)
+    keep = ball_holes(p, np.random.default_rng(0))
+    on, warned = _skeleton(p[keep])
+    off, _ = _skeleton(p[keep], complete_gaps=False)
+    assert warned
+    on_s = completion_scores(p, keep, envelope(on), 4000, 0)
+    off_s = completion_scores(p, keep, envelope(off), 4000, 0)
+    assert on_s["ratio"] < 0.65 < 0.9 < off_s["ratio"]
+    assert on_s["env_full"] < off_s["env_full"] + 0.002
+
+
+def test_the_fill_is_written_as_points_or_as_a_patch(shape, tmp_path):
+    """A table holds the points and their normals (read back as given), a mesh file the patch;
+    another suffix is refused by name."""
+    keep = two_holes(shape)
+    skel, _ = _skeleton(shape[keep])
+    fill = fill_missing(shape[keep], skel)
+    pts, normals = read_geometry(write_fill(fill, tmp_path / "fill.xyz"))
+    np.testing.assert_allclose(np.asarray(pts), fill.points, atol=1e-5)
+    assert normals is not None
+    np.testing.assert_allclose(normals, fill.normals, atol=1e-5)
+    patch = trimesh.load(write_fill(fill, tmp_path / "fill.ply"), process=False)
+    assert isinstance(patch, trimesh.Trimesh)
+    assert len(patch.faces) == len(fill.faces)
+    np.testing.assert_array_equal(np.load(write_fill(fill, tmp_path / "fill.npy")).shape, (len(fill.points), 6))
+    with pytest.raises(InputError, match="must end in one of"):
+        write_fill(fill, tmp_path / "fill.doc")
+
+
+def test_fill_of_bad_input_is_refused(shape):
+    skel, _ = _skeleton(shape)
+    with pytest.raises(InputError, match="more than"):
+        fill_missing(shape[:5], skel)
+    with pytest.raises(InputError, match="empty"):
+        fill_missing(shape, SkeletalMesh(np.empty((0, 3)), np.empty(0), np.empty((0, 2), int), np.empty((0, 3), int)))
+
+
+def test_the_command_line_writes_the_fill(shape, tmp_path):
+    """``--fill-missing`` writes the fill beside the skeleton; a folder input is refused."""
+    keep = two_holes(shape)
+    src = tmp_path / "holes.xyz"
+    np.savetxt(src, shape[keep])
+    out, fill = tmp_path / "holes.npz", tmp_path / "holes_fill.xyz"
+    cmd = [sys.executable, "-m", "point2skeleton_addon", "skeletonize", str(src), "-o", str(out)]
+    run = subprocess.run([*cmd, "--fill-missing", str(fill)], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 0, run.stderr
+    assert "partial" in run.stderr and "filled" in run.stderr
+    table = np.loadtxt(fill)
+    assert table.shape[1] == 6 and len(table) > 20
+    assert cKDTree(shape[~keep]).query(table[:, :3])[0].max() < 0.06
+    folder = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "point2skeleton_addon",
+            "skeletonize",
+            str(tmp_path),
+            "-o",
+            str(tmp_path / "o"),
+            "--fill-missing",
+            str(fill),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert folder.returncode != 0 and "--fill-missing is for one input file" in folder.stderr
