@@ -23,6 +23,8 @@ from ..core.options import SkeletonizeOptions
 from ..core.preload import Preload
 from ..core.surface.prepare import check_vertices  # numpy only: no engine, trimesh or torch
 from .context import scene_of
+from .fill import KINDS as FILL_KINDS
+from .fill import fill_objects
 from .geometry import SUPPORTED_TYPES, world_geometry
 from .jobs import ProgressCallback, within
 from .objects import add_sphere_preview, envelope_object, remove_objects, skeleton_object
@@ -30,6 +32,7 @@ from .objects import add_sphere_preview, envelope_object, remove_objects, skelet
 if TYPE_CHECKING:
     import trimesh
 
+    from ..core.completion.fill import Fill
     from ..core.skeleton.skeletal_mesh import SkeletalMesh
 
 
@@ -83,7 +86,7 @@ def unusable_reason(obj: bpy.types.Object) -> str | None:
 def _result_name(name: str, source: str) -> str | None:
     """``<source>_skeleton`` or ``<source>_envelope`` when ``name`` is one of them or a numbered
     copy of one (``.001``), else None."""
-    for kind in ("_skeleton", "_envelope"):
+    for kind in ("_skeleton", "_envelope", *FILL_KINDS):
         base = source + kind
         if name == base or (name.startswith(base + ".") and name[len(base) + 1 :].isdigit()):
             return base
@@ -123,9 +126,10 @@ class Collected:
 class Computed:
     """What the engine made of a ``Collected`` (bpy-free): per name the skeletal mesh, the
     envelope (None without one) and the engine's warnings; the model's name; the objects whose
-    geometry the engine refused, with why."""
+    geometry the engine refused, with why; with Fill Missing, per name the fill."""
 
     results: dict[str, tuple[SkeletalMesh, trimesh.Trimesh | None, str]] = field(default_factory=dict)
+    fills: dict[str, Fill] = field(default_factory=dict)
     failed: dict[str, str] = field(default_factory=dict)
     model: str = ""
 
@@ -215,6 +219,10 @@ def compute_objects(
             if options.envelope:
                 span("building the envelope", skeleton_share)
                 env = envelope(skel, **options.envelope_arguments())
+            if options.fill_missing:
+                from ..core.completion.fill import fill_missing
+
+                computed.fills[name] = fill_missing(data, skel, options)
         except InputError as e:
             computed.failed[name] = f"'{name}': {e}"
             continue
@@ -254,6 +262,8 @@ def build_objects(
                 add_sphere_preview(skel_obj)
             if env is not None:
                 made.append(envelope_object(name, env, scene, {"p2s_source": name}))
+            if name in computed.fills:
+                made.extend(fill_objects(name, computed.fills[name], scene, {"p2s_source": name}))
         except Exception:
             remove_objects(made)
             raise
