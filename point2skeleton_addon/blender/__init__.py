@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, parts, properties, rigging, run, sequence
+from . import metarig, operators, panel, parts, properties, rigging, run, sequence
 
 CLASSES = (
     properties.P2S_SceneSettings,
@@ -15,6 +15,7 @@ CLASSES = (
     operators.P2S_OT_armature,
     operators.P2S_OT_skin_modifier,
     rigging.P2S_OT_apply_names,
+    metarig.P2S_OT_rigify_metarig,
     parts.P2S_OT_segment_parts,
     sequence.P2S_OT_skeletonize_poses,
     panel.P2S_PT_skeleton,

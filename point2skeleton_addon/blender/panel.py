@@ -77,6 +77,7 @@ class P2S_PT_skeleton(bpy.types.Panel):
         col.operator(P2S_OT_armature.bl_idname, icon="ARMATURE_DATA")
         col.operator(P2S_OT_skin_modifier.bl_idname, icon="MOD_SKIN")
         col.operator("point2skeleton.apply_names", icon="SORTALPHA")
+        col.operator("point2skeleton.rigify_metarig", icon="OUTLINER_OB_ARMATURE")
         col = layout.column(align=True)
         col.label(text="Parts")
         col.operator("point2skeleton.segment_parts", icon="FACE_MAPS")

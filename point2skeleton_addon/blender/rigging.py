@@ -170,9 +170,9 @@ def rig_from_skeleton(
         )
         made.append(armature)
         armature["p2s_source"] = base
-        save_roles(armature, rig)
         armature["p2s_orientation"] = orientation(rig)
         used = skin(context, armature, target, rig, method)
+        save_roles(armature, rig)
         armature["p2s_skinning"] = used
     except Exception:
         remove_objects(made)
@@ -186,10 +186,13 @@ def save_roles(armature: bpy.types.Object, rig: Rig) -> None:
     naming scheme's mapping (``p2s_namings``), so that Apply Names can rename the bones later."""
     data = armature.data
     assert isinstance(data, bpy.types.Armature)
-    for role, name in rig.roles.items():
+    roles = {role: name for role, name in rig.roles.items() if name in data.bones}  # Blender drops 0-length bones
+    for role, name in roles.items():
         data.bones[name]["p2s_role"] = role
-    armature["p2s_roles"] = json.dumps(rig.roles)  # each bone's role (its generic name) -> its name
-    armature["p2s_namings"] = json.dumps(rig.namings)
+    armature["p2s_roles"] = json.dumps(roles)  # each bone's role (its generic name) -> its name
+    armature["p2s_namings"] = json.dumps(
+        {k: {r: n for r, n in m.items() if r in roles} for k, m in rig.namings.items()}
+    )
 
 
 def saved_mapping(armature: bpy.types.Object, naming: str = "SAVED", prefix: bool = False) -> dict[str, str]:

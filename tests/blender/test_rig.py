@@ -314,3 +314,58 @@ def test_the_report_says_why_bone_heat_was_not_kept(figure):
     else:
         assert off <= 0.01 and note == ""
     assert _rig(figure, skinning="SURFACE")["p2s_skinning_note"] == ""
+
+
+@pytest.fixture
+def rigify():
+    import addon_utils
+
+    if addon_utils.enable("rigify", default_set=True) is None:
+        pytest.skip("this bpy module has no Rigify add-on")
+    yield
+    addon_utils.disable("rigify", default_set=True)
+
+
+def test_a_rigify_metarig_on_the_figure_generates_a_control_rig(figure, rigify):
+    """Rigify's human metarig sits on the rig's joints, and Rigify's Generate Rig makes the
+    control rig from it, with deform bones where the rig's arms and legs are."""
+    select(figure)
+    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+    arm = bpy.data.objects["figure_rig"]
+    select(arm)
+    assert bpy.ops.point2skeleton.rigify_metarig() == {"FINISHED"}
+    meta = bpy.data.objects["figure_rig_metarig"]
+    ours, theirs = arm.data.bones, meta.data.bones
+    for name in ("hand.L", "hand.R"):
+        assert (theirs[name].tail_local - ours[name].tail_local).length < 1e-3, name
+    leg = [ours["thigh.L"].head_local, *(ours[n].tail_local for n in ("thigh.L", "shin.L", "foot.L"))]
+    knee = theirs["thigh.L"].tail_local  # on the rig's leg, between the hip and the ankle
+    assert min((knee - (a + (b - a) * t)).length for a, b in zip(leg, leg[1:]) for t in np.linspace(0, 1, 21)) < 0.02
+    assert (theirs["thigh.L"].head_local - ours["thigh.L"].head_local).length < 1e-3
+    assert (theirs["upper_arm.L"].head_local - ours["upper_arm.L"].head_local).length < 1e-3
+    assert theirs["hand.L"].tail_local.x > 0.5 and theirs["hand.R"].tail_local.x < -0.5
+    assert (theirs["spine"].head_local - ours["spine"].head_local).length < 1e-3
+    select(meta)
+    assert bpy.ops.pose.rigify_generate() == {"FINISHED"}
+    control = next(o for o in bpy.data.objects if o.type == "ARMATURE" and o not in (arm, meta))
+    names = {b.name for b in control.data.bones}
+    assert {"DEF-upper_arm.L", "DEF-forearm.R", "DEF-thigh.L", "DEF-shin.R", "DEF-spine"} <= names
+    assert (control.data.bones["DEF-upper_arm.L"].head_local - ours["upper_arm.L"].head_local).length < 1e-3
+
+
+def test_a_rigify_metarig_needs_a_biped_and_the_rigify_add_on(scene, rigify):
+    quadruped = capsules("quadruped", QUADRUPED)
+    select(quadruped)
+    assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+    arm = bpy.data.objects["quadruped_rig"]
+    select(arm)
+    before = set(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="a Rigify human metarig needs a biped's spine, arms and legs"):
+        bpy.ops.point2skeleton.rigify_metarig()
+    assert set(bpy.data.objects) == before
+    import addon_utils
+
+    addon_utils.disable("rigify", default_set=True)
+    with pytest.raises(RuntimeError, match="enable the Rigify add-on"):
+        bpy.ops.point2skeleton.rigify_metarig()
+    assert set(bpy.data.objects) == before
