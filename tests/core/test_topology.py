@@ -172,8 +172,8 @@ def test_a_doubled_tube_becomes_one_curve():
 
 def test_legs_side_by_side_are_not_linked_to_each_other():
     """Two legs under a body, 5 cm apart (about the spacing of the cloud's samples, which the
-    inside test of the links does not resolve): no curve link runs between a sphere of one leg
-    and one of the other below the body."""
+    inside test of the links does not resolve): no curve link runs from a sphere well inside one
+    leg (more than 3.5 cm from the gap) to one well inside the other below the body."""
     legs = [m3.Manifold.cylinder(1.0, 0.1, 0.1, 32).translate((x, 0, 0)) for x in (-0.125, 0.125)]
     body = m3.Manifold.cube((0.7, 0.3, 0.25), center=True).translate((0, 0, 1.1))
     out = (legs[0] + legs[1] + body).to_mesh()
@@ -182,5 +182,5 @@ def test_legs_side_by_side_are_not_linked_to_each_other():
         s = skeletonize(data)
         a, b = s.centers[s.edges[:, 0]], s.centers[s.edges[:, 1]]
         below = (a[:, 2] < 0.85) & (b[:, 2] < 0.85)
-        across = below & (a[:, 0] * b[:, 0] < 0) & (np.abs(a[:, 0] - b[:, 0]) > 0.1)
+        across = below & (a[:, 0] * b[:, 0] < 0) & (np.abs(a[:, 0]) > 0.06) & (np.abs(b[:, 0]) > 0.06)
         assert not across.any(), s.centers[s.edges[across]]

@@ -12,16 +12,17 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
 - **A tunnel** of the shape: the disc passes outside the surface (at least ``TUNNEL`` of its
   samples, or ``TUNNEL_SAMPLES`` of them, lie outside the spheres and the surface and more than
   ``CLEAR`` spacings from the samples, as the hole of a handle does). The loop stays, unless one
-  of its curve links leaves the shape (one of its ``PROBES`` outside: the inside test of the links
-  lets a link between parts closer than the spacing pass) or squeezes through a neck much thinner
-  than its spheres (the radius inscribed at its probes under ``PINCH_CUT`` of the radius
-  interpolated between its ends): two legs or feet that touch. That link is cut, the one with
-  the most probes outside first.
+  of its curve links squeezes through a neck much thinner than its spheres (the radius inscribed
+  at its ``PROBES`` under ``PINCH_CUT`` of the radius interpolated between its ends): two legs or
+  feet that touch, whose link the inside test of the links lets pass where they are closer than
+  the sample spacing. That link is cut. (A probe judged outside is no evidence: in a part thinner
+  than the spacing the inside test fails, and cutting there loses the part's reconstruction.)
 - **A ring inside one part**: at least ``COVERED`` of the disc lies inside the spheres (maximal
   inscribed balls, so inside the shape), as a ring of crowded spheres' does, or the strip between
   two chains along one tube. The weakest of the loop's curve links goes: the most pinched where
-  one is pinched under ``PINCH_WEAK`` (legs side by side, linked where they touch), else the
-  longest.
+  one is pinched under ``PINCH_WEAK`` (legs side by side, linked where they touch), else the one
+  whose interpolated spheres the other spheres hold deepest (its removal changes the envelope
+  least).
 - **A hole in a sheet**: the disc is inside the shape but not inside the spheres (a plate's
   triangles missing over a region thick in two directions), or the loop is a ring of triangles'
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
@@ -59,6 +60,7 @@ DISC_POINTS = np.column_stack(  # barycentric (centroid, first corner, second co
 )
 TUNNEL_SAMPLES = 3  # or this many of them
 FILL_FOLD = 10.0  # degrees: a fill folded onto a triangle about a shared side by less doubles the sheet
+FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one by this factor
 APEXES = 3  # spheres off a loop tried as its fan's apex
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
 
@@ -102,6 +104,28 @@ def _loop_links(loops: Loops) -> tuple[np.ndarray, np.ndarray]:
     n = loops.count
     key = np.minimum(a, b) * n + np.maximum(a, b)
     return loop, np.searchsorted(loops.links @ np.array([n, 1]), key)
+
+
+def _covered_by_others(c: np.ndarray, r: np.ndarray, links: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """``(L,)``: for links ``which`` of ``links`` ``(L, 2)``, how deep inside another sphere (not
+    an end of the link) its ``PROBES`` lie at the least, in units of the radius interpolated
+    there (0 elsewhere, negative where a probe is outside every other sphere): a link whose
+    interpolated spheres the others hold is one whose removal leaves the envelope as it was."""
+    from scipy.spatial.distance import cdist
+
+    out = np.zeros(len(links))
+    if not len(which):
+        return out
+    t = PROBES[None, :, None]
+    ends = links[which]
+    at = (c[ends[:, :1]] * (1 - t) + c[ends[:, 1:]] * t).reshape(-1, 3)
+    want = (r[ends[:, :1]] * (1 - PROBES) + r[ends[:, 1:]] * PROBES).reshape(-1)
+    depth = r[None] - cdist(at, c)  # (3W, N)
+    own = np.repeat(ends, len(PROBES), axis=0)
+    depth[np.arange(len(at)), own[:, 0]] = -np.inf
+    depth[np.arange(len(at)), own[:, 1]] = -np.inf
+    out[which] = (depth.max(1) / np.maximum(want, 1e-12)).reshape(-1, len(PROBES)).min(1)
+    return out
 
 
 def _weakest(loop: np.ndarray, link: np.ndarray, score: np.ndarray, count: int) -> np.ndarray:
@@ -160,10 +184,13 @@ def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray)
     return out
 
 
-def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray]) -> np.ndarray:
+def _clear_fills(c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], radius: Inside) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
-    ``c`` cross no face, fold onto none by less than ``FILL_FOLD`` degrees and repeat no sphere
-    in a triangle; a triangle that is a face already is no new one."""
+    ``c``, ``r`` cross no face, fold onto none by less than ``FILL_FOLD`` degrees, repeat no
+    sphere in a triangle and stay inside the shape: at each new triangle's centroid the radius
+    interpolated from its corners is at most ``FILL_BULGE`` times the inscribed one there
+    (``radius``), so its slab does not poke out of the surface. A triangle that is a face
+    already is no new one."""
     tri = np.sort(np.concatenate(fills), axis=1)
     which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
     n = len(c)
@@ -177,6 +204,8 @@ def _clear_fills(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray]) -> np.nd
     bad = np.zeros(len(fills), dtype=bool)
     bad[which[pairs.max(1) - len(f)]] = True
     bad[which[(tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2])]] = True
+    if len(tri):
+        bad[which[r[tri].mean(1) > FILL_BULGE * radius(c[tri].mean(1))]] = True
     return ~bad
 
 
@@ -260,22 +289,15 @@ def _round(
     key = links @ np.array([m, 1])
     is_curve = ~np.isin(key, face_edges(f) @ np.array([m, 1]))
     pinch = _pinch(c, r, links, radius)
-    length = np.linalg.norm(c[links[:, 0]] - c[links[:, 1]], axis=1)
     curve = is_curve[link]
     has_curve = np.bincount(loop[curve], minlength=b1) > 0
     # a tunnel's most pinched link, where under PINCH_CUT
-    # a tunnel's link that leaves the shape (a probe outside), or is pinched under PINCH_CUT, is cut
-    on_tunnel = np.flatnonzero(curve & tunnel[loop])
-    leaves = np.zeros(len(links), np.int64)
-    if len(on_tunnel):
-        probe = np.unique(link[on_tunnel])
-        t = PROBES[None, :, None]
-        at = c[links[probe, :1]] * (1 - t) + c[links[probe, 1:]] * t
-        leaves[probe] = (~inside(at.reshape(-1, 3))).reshape(-1, len(PROBES)).sum(1)
-    cut_ok = curve & tunnel[loop] & ((pinch[link] < PINCH_CUT) | (leaves[link] > 0))
-    cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]] - leaves[link[cut_ok]], b1)
-    # a ring's weakest link: the most pinched under PINCH_WEAK, else the longest
-    score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 1.0, -length[link] / max(length.max(), 1e-12))
+    # a tunnel's most pinched link, where under PINCH_CUT (parts that touch), is cut
+    cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
+    cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
+    # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres cover most
+    spare = _covered_by_others(c, r, links, np.unique(link))
+    score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0, -spare[link])
     breakable = curve & ~tunnel[loop]
     breaks = _weakest(loop[breakable], link[breakable], score[breakable], b1)
 
@@ -290,7 +312,7 @@ def _round(
         todo = todo[[option < len(ways[j]) for j in todo]]
         if not len(todo):
             break
-        ok = _clear_fills(c, f, [ways[j][option] for j in todo])
+        ok = _clear_fills(c, r, f, [ways[j][option] for j in todo], radius)
         chosen += [ways[j][option] for j in todo[ok]]
         accepted[fill[todo[ok]]] = True
         todo = todo[~ok]
