@@ -97,7 +97,10 @@ def skeletonize(
                 centers, _ = part_spheres(network, prep, surface.points, surface.parts, n, options.seed)
             report("refining onto the medial axis", 0.58)
             skel = refine(
-                centers, cloud, refinement.for_surface(len(surface.points.points), config.input_points), timings
+                centers,
+                cloud,
+                refinement.for_surface(len(surface.points.points), config.input_points, options),
+                timings,
             )
         return skel.in_frame(prep.offset, prep.scale)
 

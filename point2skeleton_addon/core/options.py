@@ -210,8 +210,9 @@ class SkeletonizeOptions(Options):
     fill_missing: bool = setting(
         False,
         "Fill Missing",
-        "Also write the completed surface where the input has none (a scan's holes, an unseen side), as points "
-        "and a mesh patch cut from the watertight envelope, to merge with the scan",
+        "For a partial scan (holes, missing rows): close its gaps from its mirror image before refining (with a "
+        "warning saying how much was missing), and also write the completed surface where the input has none, as "
+        "points and a mesh patch cut from the watertight envelope, to merge with the scan",
         cli="",
     )
     envelope: bool = setting(

@@ -42,6 +42,7 @@ from ..geometry.measure import (
     ZERO_LENGTH,
     ZERO_WEIGHT,
 )
+from ..options import SkeletonizeOptions
 from ..surface.cloud import OrientedCloud
 from ..timing import timed
 from .curves import prune_spurs, straighten
@@ -68,19 +69,21 @@ class RefineOptions:
     """How the refinement adds spheres: where the surface is farther than ``cover_gap`` (a
     fraction of the bounding-box diagonal) from every sphere, at most ``cover_max_new`` times the
     network's sphere count (at least one). ``complete``: a partial scan's gaps are closed from
-    its mirror image first (``completion.complete``)."""
+    its mirror image first (``completion.complete``; Fill Missing asks for it)."""
 
     cover_gap: float = 0.02
     cover_max_new: float = 0.5
-    complete: bool = True
+    complete: bool = False
 
-    def for_surface(self, surface: int, k: int) -> RefineOptions:
+    def for_surface(self, surface: int, k: int, options: SkeletonizeOptions | None = None) -> RefineOptions:
         """These options for a surface of ``surface`` points read beside the network's ``k``: a
         denser surface resolves finer parts, which take more of the added spheres, so the cap on
-        them grows with the spacing's ratio, sqrt(surface / k) (docs/quality.md, "Dense scans")."""
+        them grows with the spacing's ratio, sqrt(surface / k) (docs/quality.md, "Dense scans");
+        the user's ``options`` with Fill Missing also complete a partial scan's gaps."""
+        out = replace(self, complete=True) if options is not None and options.fill_missing else self
         if surface <= k:
-            return self
-        return replace(self, cover_max_new=self.cover_max_new * float(np.sqrt(surface / k)))
+            return out
+        return replace(out, cover_max_new=out.cover_max_new * float(np.sqrt(surface / k)))
 
 
 @dataclass
@@ -288,9 +291,10 @@ def refine(
         cloud: the oriented input points.
         timings: if given, milliseconds are added to its "refine" stage.
 
-    A partial scan (holes, an unseen side) is completed first where its mirror image shows the
-    missing surface (``completion.complete``, with a warning), and the rest reads the completed
-    cloud. Steps, for a closed surface: each center moves onto the inscribed ball at its nearest
+    With ``options.complete`` (Fill Missing), a partial scan (holes, missing rows) is completed
+    first where its mirror image shows the missing surface (``completion.complete``, with a
+    warning), and the rest reads the completed cloud. Steps, for a closed surface: each center
+    moves onto the inscribed ball at its nearest
     surface points (``medial_refine``) and a center that is still outside is dropped; spheres
     are added where the surface is uncovered (``cover_gaps``); every radius is the distance to
     the nearest surface sample (the maximal ball inside the surface at that center, so no
