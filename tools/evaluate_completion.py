@@ -117,7 +117,7 @@ def evaluate(
     points: np.ndarray, kind: str, seed: int, samples: int, refine: bool = True, complete: bool = True
 ) -> dict:
     """Scores of one shape ``(M, 3)`` with region ``kind`` removed, skeletonized bare (``complete``:
-    with the completion of partial scans), and ``floor``: the ratio that the full shape's own
+    with the completion of partial scans, as Fill Missing runs it), and ``floor``: the ratio that the full shape's own
     envelope gets for the same removed points (what the envelope's fit allows)."""
     rng = np.random.default_rng(seed)
     keep = PARTIAL[kind](points, rng) if kind != "full" else np.ones(len(points), dtype=bool)
@@ -144,7 +144,9 @@ def main(argv=None) -> None:
     p.add_argument("--samples", type=int, default=4000, help="points sampled on the envelope")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-refine", action="store_true", help="the network's spheres alone")
-    p.add_argument("--no-complete", action="store_true", help="refine without completing partial scans")
+    p.add_argument(
+        "--no-complete", action="store_true", help="refine without completing partial scans (the default settings)"
+    )
     p.add_argument("--json", type=Path, help="also write the per-shape results here")
     docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
@@ -161,8 +163,10 @@ def main(argv=None) -> None:
             print(kind, data.categories[i], {k: round(v, 4) for k, v in r.items()}, flush=True)
 
     with docs_page.capture() as out:
-        mode = "network alone (no refinement)" if args.no_refine else "default settings"
-        mode += ", completion off" if args.no_complete and not args.no_refine else ""
+        if args.no_refine:
+            mode = "network alone (no refinement)"
+        else:
+            mode = "default settings (no completion)" if args.no_complete else "Fill Missing (the completion on)"
         print(f"bare clouds, {mode}; median over the shapes of each category\n")
         print("| input | category | shapes | ratio | full shape's ratio | envelope to full (diagonals) | CD-L1 |")
         print("| --- | --- | --- | --- | --- | --- | --- |")
@@ -177,7 +181,12 @@ def main(argv=None) -> None:
                     f"| {kind} | {name} | {len(r)} | {med['ratio']:.2f} | {med['floor']:.2f} | {med['env_full']:.4f} | "
                     f"{med['cd']:.4f} |"
                 )
-    name = docs_page.slug(f"per-category-{args.per_category}", "-".join(args.kinds), args.no_refine and "no-refine")
+    name = docs_page.slug(
+        f"per-category-{args.per_category}",
+        "-".join(args.kinds),
+        args.no_refine and "no-refine",
+        args.no_complete and "no-complete",
+    )
     docs_page.publish(args, "evaluate_completion", name, out.getvalue(), f"{len(idx)} validation shapes")
     if args.json:
         args.json.write_text(json.dumps({k: dict(v) for k, v in rows.items()}, indent=1))
