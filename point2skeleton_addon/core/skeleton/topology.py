@@ -47,11 +47,11 @@ from .cleanup import crossing_pairs, fan, folded_pairs
 from .loops import Loops, all_links, unfilled_loops
 from .skeletal_mesh import face_edges
 
-TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel,
+TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel
 CLEAR = 0.3  # spacings (the 8th neighbour's distance): an outside sample this far from the samples is clearly outside
 COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
 PINCH_CUT = 0.38  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
-PINCH_WEAK = 0.5  # a ring's link pinched under this goes before its longest
+PINCH_WEAK = 0.5  # a ring's link pinched under this goes first (else the one the other spheres hold)
 PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
 _TOWARDS = np.array([0.15, 0.35, 0.55, 0.75])  # a disc sample's weight on the centroid
 _ALONG = np.array([0.3, 0.7])  # and where between the fan triangle's two corners
@@ -64,10 +64,10 @@ FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one b
 APEXES = 3  # spheres off a loop tried as its fan's apex
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
 
-Inside = Callable[[np.ndarray], np.ndarray]
+PointFunction = Callable[[np.ndarray], np.ndarray]  # (X, 3) points -> (X,) values
 
 
-def _pinch(c: np.ndarray, r: np.ndarray, links: np.ndarray, radius: Inside) -> np.ndarray:
+def _pinch(c: np.ndarray, r: np.ndarray, links: np.ndarray, radius: PointFunction) -> np.ndarray:
     """``(L,)``: the least ratio, at ``PROBES`` along each link ``(L, 2)``, of the inscribed
     radius there (``radius``) to the radius interpolated between its spheres ``c``, ``r``."""
     if not len(links):
@@ -184,7 +184,9 @@ def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray)
     return out
 
 
-def _clear_fills(c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], radius: Inside) -> np.ndarray:
+def _clear_fills(
+    c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], radius: PointFunction
+) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
     ``c``, ``r`` cross no face, fold onto none by less than ``FILL_FOLD`` degrees, repeat no
     sphere in a triangle and stay inside the shape: at each new triangle's centroid the radius
@@ -214,8 +216,8 @@ def match_genus(
     radii: np.ndarray,
     edges: np.ndarray,
     faces: np.ndarray,
-    inside: Inside,
-    radius: Inside,
+    inside: PointFunction,
+    radius: PointFunction,
     spacing: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The skeletal mesh with its spurious unfilled loops broken or filled (module docstring).
@@ -259,8 +261,8 @@ def _round(
     e: np.ndarray,
     f: np.ndarray,
     loops: Loops,
-    inside: Inside,
-    radius: Inside,
+    inside: PointFunction,
+    radius: PointFunction,
     spacing: float,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """One round of ``match_genus``: every unfilled loop of ``loops`` judged and broken, cut or
