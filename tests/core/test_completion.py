@@ -108,6 +108,20 @@ def test_a_full_cloud_is_left_as_it_is(shape):
     assert fill_missing(shape, skel).empty
 
 
+def test_the_default_settings_do_not_complete(shape):
+    """Without Fill Missing a scan with holes is refined as it is given (no completion, no
+    warning); with it, the holes are completed."""
+    kept = shape[two_holes(shape)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        default = skeletonize(kept, None, SkeletonizeOptions(seed=0))
+        filled = skeletonize(kept, None, SkeletonizeOptions(seed=0, fill_missing=True))
+    off, _ = _skeleton(kept, complete_gaps=False)
+    np.testing.assert_array_equal(default.centers, off.centers)
+    assert sum(issubclass(w.category, PartialInputWarning) for w in caught) == 1
+    assert not np.array_equal(filled.centers, off.centers)
+
+
 def test_ball_holes_are_completed_from_the_mirror_image(shape):
     """Two holes: the samples added lie on the true surface, in the holes; the envelope closes
     them (the removed points' distance to it is under 0.35 of their distance to the kept points,
