@@ -12,6 +12,7 @@ leg, lowers its head and raises its tail.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import bpy
@@ -39,9 +40,10 @@ def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
     return obj
 
 
-def _rotate(arm: bpy.types.Object, bone: str, axis, angle: float) -> None:
-    """Rotate a pose bone by ``angle`` about an ``axis`` of the character's own frame."""
-    pb = arm.pose.bones[bone]
+def _rotate(arm: bpy.types.Object, role: str, axis, angle: float) -> None:
+    """Rotate the pose bone of ``role`` (its generic name: ``arm.L``, ``leg.R.001``; the rig's
+    names are Rigify's) by ``angle`` about an ``axis`` of the character's own frame."""
+    pb = arm.pose.bones[json.loads(arm["p2s_roles"])[role]]
     local = pb.bone.matrix_local.to_3x3().inverted() @ Vector(axis)
     pb.rotation_mode = "QUATERNION"
     pb.rotation_quaternion = Matrix.Rotation(angle, 4, local.normalized()).to_quaternion()
@@ -81,7 +83,7 @@ def main(argv=None) -> None:
     _rotate(c, "leg2.L", (1, 0, 0), 0.6)
     _rotate(c, "leg2.L.001", (1, 0, 0), -1.4)
     _rotate(c, "tail", (1, 0, 0), 0.6)
-    last = max((b.name for b in c.data.bones if b.name.startswith("spine")), key=lambda n: n)
+    last = max((r for r in json.loads(c["p2s_roles"]) if r.startswith("spine")), key=lambda n: n)
     _rotate(c, last, (1, 0, 0), 0.5)
     bpy.context.view_layer.update()
     for obj, arm in ((human, h), (cow, c)):
