@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from point2skeleton_addon.core.errors import InputError
-from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights
+from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights, stubs
 from point2skeleton_addon.core.rig.frame import geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
@@ -388,3 +388,38 @@ def test_a_dense_real_mesh_and_one_of_several_shells_are_weighted_everywhere():
     rig = build_rig(sv, sf)
     assert (rig.weights.sum(1) > 0.999).all() and ((rig.weights > 0).sum(1) <= 4).all()
     assert len(rig.chain_names) >= 6  # the wolf's own chains are still found
+
+
+def drawn_silhouette(step=0.1):
+    """A flat side view in the XY plane, as a drawing: a long body, a head at -X, a tapering tail
+    at +X and two short, wide legs below (feet at y = 0, x = 2.5 and 7), cells of ``step``."""
+    xs, ys = np.arange(-2, 14 + step, step), np.arange(0, 2.4 + step, step)
+    gx, gy = np.meshgrid(xs[:-1] + step / 2, ys[:-1] + step / 2, indexing="ij")
+    body = (gx > 0) & (gx < 10) & (gy > 0.8) & (gy < 2.0)
+    legs = ((np.abs(gx - 2.5) < 0.5) | (np.abs(gx - 7.0) < 0.5)) & (gy < 0.9)
+    tail = (gx >= 10) & (np.abs(gy - 1.5) < 0.3 * (14 - gx) / 4)
+    head = (gx <= 0) & (gx > -2) & (gy > 1.0) & (gy < 1.9)
+    i, j = np.nonzero(body | legs | tail | head)
+    n = len(ys)
+    a, b, c, d = i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    px, py = np.meshgrid(xs, ys, indexing="ij")
+    used, local = np.unique(faces, return_inverse=True)
+    return np.column_stack([px.ravel(), py.ravel(), np.zeros(px.size)])[used], local.reshape(-1, 3)
+
+
+def test_a_drawn_silhouette_gets_a_chain_to_each_stubby_leg(monkeypatch):
+    v, f = drawn_silhouette()
+    rig = build_rig(v, f)
+    assert np.allclose(rig.up, [0, 1, 0]) and np.allclose(rig.forward, [-1, 0, 0])
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    ends = chain_ends(rig)
+    for foot in ([2.5, 0.0, 0.0], [7.0, 0.0, 0.0], [-2.0, 1.45, 0.0], [14.0, 1.5, 0.0]):
+        assert np.linalg.norm(ends - foot, axis=1).min() < 0.06 * d, (foot, ends.round(2))
+    assert sorted(r for r in rig.chain_roles) == ["leg", "leg", "spine", "tail"]
+    # The leg beside the belt is the one the belt's field folds into the body: without the
+    # limbs traced from unreached extremities, no chain reaches it.
+    monkeypatch.setattr(stubs, "REACHED", np.inf)
+    ends = chain_ends(build_rig(v, f))
+    gaps = [np.linalg.norm(ends - foot, axis=1).min() for foot in ([2.5, 0.0, 0.0], [7.0, 0.0, 0.0])]
+    assert max(gaps) > 0.06 * d, gaps
