@@ -61,8 +61,9 @@ def _capsule_cloud(noise: float) -> tuple[np.ndarray, trimesh.Trimesh]:
 
 def _assert_a_curve_on_the_axis(skel, off_axis: float, rtol: float) -> None:
     """The capsule's skeleton (axis x in [-0.8, 0.8], radius 0.25) is a curve: few triangles, the
-    centers a median ``off_axis`` or less from the axis, spanning it, the radii within ``rtol``."""
-    assert len(skel.faces) <= 0.1 * len(skel.edges)
+    centers a median ``off_axis`` or less from the axis, spanning it, the radii within ``rtol``.
+    Few against the spheres: the topology stage breaks a tube's rings, so the links are fewer."""
+    assert len(skel.faces) <= 0.1 * len(skel.centers)
     axis = np.hypot(skel.centers[:, 1], skel.centers[:, 2])
     assert np.median(axis) < off_axis and np.ptp(skel.centers[:, 0]) > 1.2
     np.testing.assert_allclose(np.median(skel.radii), 0.25, rtol=rtol)
