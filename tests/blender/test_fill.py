@@ -41,9 +41,15 @@ def _holes(p: np.ndarray) -> np.ndarray:
     return keep
 
 
+def _mesh(obj: bpy.types.Object) -> bpy.types.Mesh:
+    assert isinstance(obj.data, bpy.types.Mesh)
+    return obj.data
+
+
 def _vertices(obj: bpy.types.Object) -> np.ndarray:
-    co = np.empty(len(obj.data.vertices) * 3)
-    obj.data.vertices.foreach_get("co", co)
+    mesh = _mesh(obj)
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
     return co.reshape(-1, 3)
 
 
@@ -59,7 +65,7 @@ def test_fill_missing_writes_the_holes_as_a_patch_and_points(scene):
     assert bpy.ops.point2skeleton.skeletonize(fill_missing=True, seed=0) == {"FINISHED"}
     patch, points = bpy.data.objects["scan_fill"], bpy.data.objects["scan_fill_points"]
     assert patch["p2s_source"] == points["p2s_source"] == "scan"
-    assert len(patch.data.polygons) >= 8 and len(points.data.polygons) == 0
+    assert len(_mesh(patch).polygons) >= 8 and len(_mesh(points).polygons) == 0
     fill = _vertices(points)
     assert len(fill) > 20
     assert _nearest(fill, removed).max() < 0.08  # in the holes (measured 0.069: the envelope lies a little inside)
@@ -67,7 +73,9 @@ def test_fill_missing_writes_the_holes_as_a_patch_and_points(scene):
     kept_spacing = np.sort(np.sqrt(((p[keep][:500, None] - p[keep][None]) ** 2).sum(-1)), axis=1)[:, 8]
     assert _nearest(fill, p[keep]).min() > 0.9 * np.median(kept_spacing)  # only where the scan had none
     normals = np.empty(len(fill) * 3, dtype=np.float32)
-    points.data.attributes["fill_normal"].data.foreach_get("vector", normals)
+    attr = _mesh(points).attributes["fill_normal"]
+    assert isinstance(attr, bpy.types.FloatVectorAttribute)
+    attr.data.foreach_get("vector", normals)
     normals = normals.reshape(-1, 3)
     assert ((normals * (fill - p.mean(0))).sum(1) > 0).mean() > 0.9  # outwards
     # run again: the fill is replaced, not stacked
