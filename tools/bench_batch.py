@@ -95,7 +95,8 @@ def _bad_inputs(inputs: Path, root: Path) -> list[str]:
     code = subprocess.run([*CLI, str(inputs), "--output", str(out)], capture_output=True, check=False).returncode
     rec = next(r for r in _records(out) if r["input"] == "broken.ply")
     done = sum(r["status"] == "done" for r in _records(out))
-    lines.append(f"| corrupt file among good ones | exit {code}; {done} done; `broken.ply`: {rec['error']} |")
+    error = rec["error"].replace(f"{inputs}/", "")  # the message names the file, not this run's scratch folder
+    lines.append(f"| corrupt file among good ones | exit {code}; {done} done; `broken.ply`: {error} |")
     disk = root / "full"
     disk.mkdir()
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True).returncode:
