@@ -184,3 +184,30 @@ def test_legs_side_by_side_are_not_linked_to_each_other():
         below = (a[:, 2] < 0.85) & (b[:, 2] < 0.85)
         across = below & (a[:, 0] * b[:, 0] < 0) & (np.abs(a[:, 0]) > 0.06) & (np.abs(b[:, 0]) > 0.06)
         assert not across.any(), s.centers[s.edges[across]]
+
+
+def test_a_fill_folded_onto_a_face_or_an_earlier_fill_is_refused():
+    """A face (0, 1, 2) in the plane z = 0 and fills across its side 0-1 whose third corner
+    lies at 30 degrees above the face (folded back onto it) or at 150 degrees (continuing the
+    sheet with a bend): a sheet's hole (60 degrees) refuses the folded one, a ring of sides
+    (10 degrees) takes it, and the flat one is taken by both. Of two fills taken for two holes,
+    the later one folded onto the earlier one waits."""
+    from point2skeleton_addon.core.skeleton import topology
+
+    a = np.radians(30.0)
+    c = np.array(
+        [[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, np.cos(a), np.sin(a)], [0.5, -np.cos(a), np.sin(a)]], np.float64
+    )
+    r = np.full(len(c), 0.01)
+    face = np.array([[0, 1, 2]])
+    folded, flat = np.array([[0, 1, 3]]), np.array([[0, 1, 4]])
+
+    def wide(x):
+        return np.ones(len(x))
+
+    ok = topology._clear_fills(c, r, face, [folded, flat], np.array([60.0, 60.0]), wide)
+    assert ok.tolist() == [False, True]
+    ok = topology._clear_fills(c, r, face, [folded, flat], np.array([10.0, 10.0]), wide)
+    assert ok.tolist() == [True, True]
+    later = topology._folded_on_earlier(c, np.empty((0, 3), np.int64), [face, folded, flat], np.full(3, 60.0))
+    assert later.tolist() == [False, True, False]

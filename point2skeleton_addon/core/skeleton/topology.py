@@ -22,14 +22,18 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   two chains along one tube. The weakest of the loop's curve links goes: the most pinched where
   one is pinched under ``PINCH_WEAK`` (legs side by side, linked where they touch), else the one
   whose interpolated spheres the other spheres hold deepest (its removal changes the envelope
-  least).
+  least) less ``FREE_END_COST`` for each of its spheres it would leave with one link (a ring
+  broken beside a junction leaves one dangling strand, not two).
 - **A hole in a sheet**: the disc is inside the shape but not inside the spheres (a plate's
   triangles missing over a region thick in two directions), or the loop is a ring of triangles'
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
   diagonals or, where that crosses the mesh, from one of the ``APEXES`` spheres nearest its
   centroid (a cone's tip behind the hole); a way is taken only where no new triangle crosses a
-  triangle of the mesh or folds onto one by less than ``FILL_FOLD`` degrees (a doubled sheet).
-  A hole that no way fills is broken as a ring where it has a curve link.
+  triangle of the mesh or folds onto one, onto another of the way or onto a fill taken for
+  another hole of the round by less than ``FILL_FOLD`` degrees (a doubled sheet; ``RING_FOLD``
+  for a ring of triangles' sides inside the spheres, whose fold the spheres hide, and which no
+  link can break). A hole that no way fills is broken as a ring where it has a curve link (or
+  waits for the next round where only another hole's fill was in its way).
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
@@ -52,6 +56,7 @@ CLEAR = 0.3  # spacings (the 8th neighbour's distance): an outside sample this f
 COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
 PINCH_CUT = 0.38  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
 PINCH_WEAK = 0.5  # a ring's link pinched under this goes first (else the one the other spheres hold)
+FREE_END_COST = 1.0  # a ring's link scores this much worse per sphere its removal leaves with one link
 PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
 _TOWARDS = np.array([0.15, 0.35, 0.55, 0.75])  # a disc sample's weight on the centroid
 _ALONG = np.array([0.3, 0.7])  # and where between the fan triangle's two corners
@@ -59,7 +64,8 @@ DISC_POINTS = np.column_stack(  # barycentric (centroid, first corner, second co
     [np.repeat(_TOWARDS, 2), np.outer(1 - _TOWARDS, 1 - _ALONG).ravel(), np.outer(1 - _TOWARDS, _ALONG).ravel()]
 )
 TUNNEL_SAMPLES = 3  # or this many of them
-FILL_FOLD = 10.0  # degrees: a fill folded onto a triangle about a shared side by less doubles the sheet
+FILL_FOLD = 60.0  # degrees: a fill folded onto a triangle about a shared side by less doubles the sheet
+RING_FOLD = 10.0  # degrees: the same for a ring of triangles' sides inside the spheres
 FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one by this factor
 APEXES = 3  # spheres off a loop tried as its fan's apex
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
@@ -185,10 +191,11 @@ def _fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray)
 
 
 def _clear_fills(
-    c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], radius: PointFunction
+    c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray, radius: PointFunction
 ) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
-    ``c``, ``r`` cross no face, fold onto none by less than ``FILL_FOLD`` degrees, repeat no
+    ``c``, ``r`` cross no face, fold onto none nor onto themselves by less than their ``fold``
+    ``(H,)`` degrees (the fills are judged apart, not against each other), repeat no
     sphere in a triangle and stay inside the shape: at each new triangle's centroid the radius
     interpolated from its corners is at most ``FILL_BULGE`` times the inscribed one there
     (``radius``), so its slab does not poke out of the surface. A triangle that is a face
@@ -198,17 +205,40 @@ def _clear_fills(
     n = len(c)
     new = ~np.isin(tri @ np.array([n * n, n, 1]), f @ np.array([n * n, n, 1]))  # a face already there is no fold
     tri, which = tri[new], which[new]
-    both = np.concatenate([f, tri])
-    folded = folded_pairs(c, both, FILL_FOLD).reshape(-1, 2)
-    folded = folded[(folded.min(1) < len(f)) & (folded.max(1) >= len(f))]
-    pairs = np.concatenate([crossing_pairs(c, both, len(f), across=True).reshape(-1, 2), folded])
-    pairs = pairs[pairs.min(1) < len(f)]  # against the faces (two fills of one round are let be)
+    # a fold shares a side: only the faces with a corner on a new triangle can fold onto one
+    near = f[np.isin(f, tri).any(1)]
+    crossed = crossing_pairs(c, np.concatenate([f, tri]), len(f), across=True).reshape(-1, 2)
     bad = np.zeros(len(fills), dtype=bool)
-    bad[which[pairs.max(1) - len(f)]] = True
+    bad[which[crossed.max(1) - len(f)]] = True  # against the faces only (not the other fills)
+    for degrees in np.unique(fold):
+        pair = folded_pairs(c, np.concatenate([near, tri]), float(degrees)).reshape(-1, 2)
+        pair = np.sort(pair[pair.max(1, initial=0) >= len(near)], axis=1) - len(near)  # a new one in each
+        # onto a face or onto itself (the fills are judged apart: the ways of one hole overlap)
+        own = (pair[:, 0] < 0) | (which[np.maximum(pair[:, 0], 0)] == which[pair[:, 1]])
+        h = which[pair[own, 1]]
+        bad[h[fold[h] == degrees]] = True
     bad[which[(tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2])]] = True
     if len(tri):
         bad[which[r[tri].mean(1) > FILL_BULGE * radius(c[tri].mean(1))]] = True
     return ~bad
+
+
+def _folded_on_earlier(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray) -> np.ndarray:
+    """``(H,)`` bool: which of the fills ``(k_h, 3)``, each clear of the faces ``f`` ``(F, 3)``,
+    fold by less than its ``fold`` ``(H,)`` degrees onto a new triangle of an earlier fill (two
+    holes that share a side, filled across each other)."""
+    tri = np.sort(np.concatenate(fills), axis=1)
+    which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
+    n = len(c)
+    new = ~np.isin(tri @ np.array([n * n, n, 1]), f @ np.array([n * n, n, 1]))
+    tri, which = tri[new], which[new]
+    out = np.zeros(len(fills), dtype=bool)
+    for degrees in np.unique(fold):
+        pair = folded_pairs(c, tri, float(degrees)).reshape(-1, 2)
+        a, b = which[pair[:, 0]], which[pair[:, 1]]
+        later = np.maximum(a, b)[a != b]
+        out[later[fold[later] == degrees]] = True
+    return out
 
 
 def match_genus(
@@ -297,9 +327,12 @@ def _round(
     # a tunnel's most pinched link, where under PINCH_CUT (parts that touch), is cut
     cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
     cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
-    # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres cover most
+    # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres
+    # cover most, less FREE_END_COST per sphere its removal leaves with one link (a free end)
     spare = _covered_by_others(c, r, links, np.unique(link))
-    score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0, -spare[link])
+    ends = (np.bincount(links.ravel(), minlength=n)[links] == 2).sum(1)
+    held = -spare + FREE_END_COST * ends
+    score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0 - 2 * FREE_END_COST, held[link])
     breakable = curve & ~tunnel[loop]
     breaks = _weakest(loop[breakable], link[breakable], score[breakable], b1)
 
@@ -307,19 +340,23 @@ def _round(
     # the mesh; a rejected fill is broken as a ring
     fill = np.flatnonzero(sheet | (ring & ~has_curve))
     ways = _fills(c, loops, fill, centroid)
+    # every way of every hole judged against the mesh at once; each hole takes its first clear
+    # way, and of two taken ways that fold onto each other the later hole's waits for a round
+    hole = np.repeat(np.arange(len(fill)), [len(w) for w in ways])
+    option = np.concatenate([np.arange(len(w)) for w in ways]) if ways else np.zeros(0, np.int64)
     accepted = np.zeros(b1, dtype=bool)
-    chosen: list[np.ndarray] = []
-    todo = np.arange(len(fill))
-    for option in range(1 + APEXES):  # the preferred way for every hole, the next for those it failed
-        todo = todo[[option < len(ways[j]) for j in todo]]
-        if not len(todo):
-            break
-        ok = _clear_fills(c, r, f, [ways[j][option] for j in todo], radius)
-        chosen += [ways[j][option] for j in todo[ok]]
-        accepted[fill[todo[ok]]] = True
-        todo = todo[~ok]
-    if chosen:
-        f = np.unique(np.concatenate([f, np.sort(np.concatenate(chosen), axis=1)]), axis=0)
+    if len(hole):
+        fold_of = np.where(sheet[fill], FILL_FOLD, RING_FOLD)  # a sheet's hole, or a ring of sides
+        ok = _clear_fills(c, r, f, [ways[j][o] for j, o in zip(hole, option, strict=True)], fold_of[hole], radius)
+        first = np.full(len(fill), len(option), np.int64)
+        np.minimum.at(first, hole[ok], option[ok])
+        took = np.flatnonzero(first < len(option))
+        chosen = [ways[j][first[j]] for j in took]
+        took = took[~_folded_on_earlier(c, f, chosen, fold_of[took])] if len(took) else took
+        accepted[fill[took]] = True
+        if len(took):
+            new = np.concatenate([ways[j][first[j]] for j in took])
+            f = np.unique(np.concatenate([f, np.sort(new, axis=1)]), axis=0)
     broken = np.where(tunnel, cuts, breaks)
     broken[accepted] = -1
     drop = np.unique(broken[broken >= 0])
