@@ -29,11 +29,11 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
   diagonals or, where that crosses the mesh, from one of the ``APEXES`` spheres nearest its
   centroid (a cone's tip behind the hole); a way is taken only where no new triangle crosses a
-  triangle of the mesh or folds onto one, onto another of the way or onto a fill taken for
-  another hole of the round by less than ``FILL_FOLD`` degrees (a doubled sheet; ``RING_FOLD``
-  for a ring of triangles' sides inside the spheres, whose fold the spheres hide, and which no
-  link can break). A hole that no way fills is broken as a ring where it has a curve link (or
-  waits for the next round where only another hole's fill was in its way).
+  triangle of the mesh or folds onto one or onto a fill taken for another hole of the round
+  by less than ``FILL_FOLD`` degrees (a doubled sheet; ``RING_FOLD`` for a ring of triangles'
+  sides inside the spheres, whose fold the spheres hide, and which no link can break). A hole
+  that no way fills is broken as a ring where it has a curve link (or waits for the next round
+  where only another hole's fill was in its way).
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
@@ -194,8 +194,8 @@ def _clear_fills(
     c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray, radius: PointFunction
 ) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
-    ``c``, ``r`` cross no face, fold onto none nor onto themselves by less than their ``fold``
-    ``(H,)`` degrees (the fills are judged apart, not against each other), repeat no
+    ``c``, ``r`` cross no face, fold onto none by less than their ``fold`` ``(H,)`` degrees
+    (the fills are judged apart, not against each other), repeat no
     sphere in a triangle and stay inside the shape: at each new triangle's centroid the radius
     interpolated from its corners is at most ``FILL_BULGE`` times the inscribed one there
     (``radius``), so its slab does not poke out of the surface. A triangle that is a face
@@ -213,9 +213,7 @@ def _clear_fills(
     for degrees in np.unique(fold):
         pair = folded_pairs(c, np.concatenate([near, tri]), float(degrees)).reshape(-1, 2)
         pair = np.sort(pair[pair.max(1, initial=0) >= len(near)], axis=1) - len(near)  # a new one in each
-        # onto a face or onto itself (the fills are judged apart: the ways of one hole overlap)
-        own = (pair[:, 0] < 0) | (which[np.maximum(pair[:, 0], 0)] == which[pair[:, 1]])
-        h = which[pair[own, 1]]
+        h = which[pair[pair[:, 0] < 0, 1]]  # onto a face (the ways of one hole overlap each other)
         bad[h[fold[h] == degrees]] = True
     bad[which[(tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2])]] = True
     if len(tri):
