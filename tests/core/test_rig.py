@@ -353,9 +353,10 @@ def posed_stretch(rig, v, f):
     return worst
 
 
-# The worst stretch measured on each (eval_rig --real), with a margin: the wolf and the beast
-# are known to exceed 3x where a chain's region meets one hanging from it away from its root.
-STRETCH = {"alligator.obj": 3.0, "crane/mesh_0000.obj": 3.0, "wolf/wolf-1.obj": 5.5, "beast.obj": 10.0}
+# The worst stretch measured on each (eval_rig --real), with a margin: the wolf is known to
+# exceed 3x where a chain's region meets one hanging from it away from its root, the beast
+# inside its head, where close sheets of the surface take different weights.
+STRETCH = {"alligator.obj": 3.0, "crane/mesh_0000.obj": 3.0, "wolf/wolf-1.obj": 5.5, "beast.obj": 5.5}
 
 
 @pytest.mark.parametrize("path", REAL)
@@ -423,3 +424,42 @@ def test_a_drawn_silhouette_gets_a_chain_to_each_stubby_leg(monkeypatch):
     ends = chain_ends(build_rig(v, f))
     gaps = [np.linalg.norm(ends - foot, axis=1).min() for foot in ([2.5, 0.0, 0.0], [7.0, 0.0, 0.0])]
     assert max(gaps) > 0.06 * d, gaps
+
+
+def test_the_toes_of_a_foot_modelled_apart_follow_their_leg():
+    """The beast's feet are shells of their own; each leg's chain runs from the hip to the foot,
+    and its toes hang from it: turned at the hip, the leg carries 95 % of its toes' vertices
+    rigidly."""
+    v, f = real("beast.obj")
+    rig = build_rig(v, f)
+    b, d = rig.bones, float(np.linalg.norm(np.ptp(v, 0)))
+    legs = 0
+    for c in range(1, len(rig.chain_names)):
+        sub = {c}
+        while more := {k for k, p in enumerate(rig.chain_parents) if p in sub} - sub:
+            sub |= more
+        hanging = np.isin(rig.vertex_chain, sorted(sub - {c}))
+        first = int(np.flatnonzero(b.chains == c)[0])
+        if not hanging.any() or b.heads[first] @ rig.up < 0.25 * d:  # a limb from above the knee
+            continue
+        legs += 1
+        axis = np.cross(b.tails[first] - b.heads[first], b.ups[first])
+        axis /= np.linalg.norm(axis)
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rot = np.eye(3) + np.sin(np.pi / 4) * k + (1 - np.cos(np.pi / 4)) * k @ k
+        turned = (v - b.heads[first]) @ rot.T + b.heads[first]
+        posed = v + rig.weights[:, np.isin(b.chains, sorted(sub))].sum(1, keepdims=True) * (turned - v)
+        behind = np.linalg.norm(posed - turned, axis=1)[hanging] > 0.005 * d
+        assert behind.mean() < 0.05, (rig.chain_names[c], behind.mean())
+    assert legs >= 2
+
+
+def test_chains_are_twins_only_where_their_roots_mirror_each_other_too():
+    """A whole leg and the other foot's branch have mirrored tips but not mirrored roots."""
+    from point2skeleton_addon.core.rig.chains import mirror_pairs
+
+    tips = np.array([[1.0, 0, 0], [-1.0, 0, 0], [-1.1, 0.1, 0]])
+    hip, ankle = [0.5, 0, 3.0], [-1.0, 0, 0.0]
+    assert mirror_pairs(tips, 10.0, 2.0) == {0: 1, 1: 0}
+    roots = np.array([hip, ankle, [-0.5, 0, 3.0]])
+    assert mirror_pairs(tips, 10.0, 2.0, roots) == {0: 2, 2: 0}

@@ -166,10 +166,10 @@ def place_bones(reeb: Reeb, chains: list[Chain], diag: float, options: RigOption
 
 
 def _chain_lines(reeb: Reeb, chains: list[Chain]) -> list[np.ndarray]:
-    """Each chain's polyline ``(P, 3)``; a mirrored pair follows the longer of its two lines."""
+    """Each chain's polyline ``(P, 3)``; a pair of twins follows the longer of its two lines."""
     lines = [_polyline(reeb, c) for c in chains]
     for ci, c in enumerate(chains):
-        m = c.mirror
+        m = c.mirror if c.twin else -1
         if m > ci and _arc(lines[m])[-1] > _arc(lines[ci])[-1]:
             lines[ci] = lines[m] * [-1.0, 1.0, 1.0]
         elif m > ci:
@@ -182,7 +182,7 @@ def _joint_cuts(
 ) -> list[list[int]]:
     """Each chain's joints as indices into its line: breaking where other chains leave it, the
     wanted bones per chain lowered together until all fit in ``options.max_bones``
-    (``InputError`` when even one bone per chain does not); a mirrored pair shares its joints."""
+    (``InputError`` when even one bone per chain does not); a pair of twins shares its joints."""
     fixed = []
     for ci, line in enumerate(lines):
         at = [_project(reeb.pos[[o.attach]], line)[0] for o in chains if o.parent == ci]
@@ -192,7 +192,7 @@ def _joint_cuts(
     while True:
         cuts = []
         for ci, c in enumerate(chains):
-            if 0 <= c.mirror < ci:
+            if c.twin and 0 <= c.mirror < ci:
                 cuts.append(cuts[c.mirror])
             else:
                 cuts.append(_chain_joints(lines[ci], wanted[ci], fixed[ci], min_len))

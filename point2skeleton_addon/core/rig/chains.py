@@ -20,6 +20,7 @@ LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the
 MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's mirror image pair up
 EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
 TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
+MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
 ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail")  # a mirrored pair takes the first of its two roles
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
@@ -31,8 +32,9 @@ Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
 class Chain:
     """One chain of bones: Reeb ``nodes`` from where it leaves its ``parent`` chain (at the
     parent's node ``attach``) to its ``tip`` ``(3,)`` (an extremity vertex, or the last node's
-    centroid); its role, name, mirror chain (-1 for none) and the ``extra`` nodes weighted to
-    its first bone (the rump before a tail)."""
+    centroid); its role, name, mirror chain (-1 for none), the ``extra`` nodes weighted to
+    its first bone (the rump before a tail), and whether it is its mirror chain's twin (their
+    roots mirror each other too, so that they share one line and its joints)."""
 
     nodes: list[int]
     tip: np.ndarray
@@ -42,6 +44,7 @@ class Chain:
     name: str = ""
     mirror: int = -1
     extra: list[int] = field(default_factory=list)
+    twin: bool = False
 
 
 def find_chains(
@@ -68,7 +71,7 @@ def find_chains(
     tree = _Tree(reeb, adj, root, mass, leaves, pairs)
     leg_leaves = {leaves[i] for i in legs}
     chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves)).chains()
-    _pair_and_name(chains, diag, width)
+    _pair_and_name(chains, diag, width, reeb.pos)
     return chains
 
 
@@ -240,6 +243,15 @@ class _Walk:
             return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
         return "limb"
 
+    def _is_leg(self, c: int, sub: list[int], cut: int) -> bool:
+        """Whether the branch ``sub`` (through ``c``), thin from ``cut`` on, is a leg whose twin
+        was not found rather than a tail: a leg's end (a leaf near the ground) lies below it, and
+        what would be its rump is longer than the thin part beyond."""
+        if not set(leaves_under(self.tree.children, c)) & self.leg_leaves:
+            return False
+        step = np.linalg.norm(np.diff(self.tree.reeb.pos[sub], axis=0), axis=1)
+        return bool(step[:cut].sum() > step[cut:].sum())
+
     def _spawn(self, c: int, ci: int, n: int, role: str) -> None:
         """Queue the chain that leaves chain ``ci`` at node ``n`` through child ``c``."""
         tree = self.tree
@@ -249,6 +261,8 @@ class _Walk:
             radius = tree.reeb.radius
             thin = np.flatnonzero(radius[sub] < TAIL_NECK * radius[sub[0]])
             cut = int(thin[0]) if len(thin) and thin[0] < len(sub) - 1 else 0
+            if self._is_leg(c, sub, cut):
+                cut = 0  # the spine does not take a leg down to its ankle as a rump
             for j, t in enumerate(sub[:cut]):
                 self.out[ci].extra.append(t)
                 for c2 in tree.children[t]:
@@ -258,13 +272,22 @@ class _Walk:
         self.todo.append((sub, ci, n, kind))
 
 
-def _pair_and_name(chains: list[Chain], diag: float, width: float) -> None:
-    """Name the chains in place: mirrored pairs share a base name with ``.L`` (+X) / ``.R``
-    and hang from the same place (the one nearer the root); others are numbered by role."""
-    chain_pairs = mirror_pairs(np.array([c.tip for c in chains]), diag, width)
+def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarray) -> None:
+    """Name the chains in place: mirrored pairs share a base name with ``.L`` (+X) / ``.R``.
+    Twins, whose tips and roots (the first of their Reeb nodes at ``pos``) both mirror each
+    other, hang from the same place (the one nearer the root) and share one line
+    (``Chain.twin``); then the chains left whose tips alone mirror each other are paired by
+    name only (a foot's branch whose tip mirrors a whole leg's keeps its leg and its own
+    line); others are numbered by role."""
+    tips = np.array([c.tip for c in chains])
+    chain_pairs = mirror_pairs(tips, diag, width, np.array([pos[c.nodes[0]] for c in chains]))
     for i, j in chain_pairs.items():
+        chains[i].twin = True
         if chains[i].parent != chains[j].parent and _ancestor(chains, chains[i].parent, chains[j].parent):
             chains[j].parent, chains[j].attach = chains[i].parent, chains[i].attach
+    rest = np.array([i for i in range(len(chains)) if i not in chain_pairs], dtype=np.int64)
+    for i, j in mirror_pairs(tips[rest], diag, width).items():
+        chain_pairs[int(rest[i])] = int(rest[j])
     counters: dict[str, int] = {}
     for i, c in enumerate(chains):
         if c.name:
@@ -335,8 +358,10 @@ def _junction_on(path: list[int], adj: Adjacency) -> int:
     return next((n for n in path[1:] if len(adj.get(n, [])) >= 3), path[-1])
 
 
-def mirror_pairs(tips: np.ndarray, diag: float, width: float) -> dict[int, int]:
-    """Chains whose tips mirror each other (x -> -x), greedily closest first: {i: j} both ways."""
+def mirror_pairs(tips: np.ndarray, diag: float, width: float, roots: np.ndarray | None = None) -> dict[int, int]:
+    """Chains whose tips mirror each other (x -> -x), greedily closest first: {i: j} both ways.
+    With ``roots`` ``(n, 3)`` (where each chain starts), their roots must mirror each other too,
+    within MIRROR_ROOT of the diagonal ``diag``, and count in which pairs are closest."""
     n = len(tips)
     if n < 2:
         return {}
@@ -344,6 +369,9 @@ def mirror_pairs(tips: np.ndarray, diag: float, width: float) -> dict[int, int]:
     side = tips[:, 0]
     ok = (side[:, None] * side[None] < 0) & (np.abs(side)[:, None] > 0.05 * width)
     d = np.where(ok & (d < MIRROR_TOLERANCE * diag), d, np.inf)
+    if roots is not None:
+        dr = np.linalg.norm(roots[:, None] - (roots * [-1, 1, 1])[None], axis=-1)
+        d = np.where(dr <= MIRROR_ROOT * diag, d + dr, np.inf)
     pairs: dict[int, int] = {}
     for k in np.argsort(d, axis=None).tolist():
         i, j = divmod(k, n)

@@ -176,6 +176,7 @@ def _name(chains: list[Chain], new: list[int], diag: float, width: float) -> Non
             left, right = (i, j) if c.tip[0] > 0 else (j, i)
             chains[left].name, chains[right].name = f"{base}.L", f"{base}.R"
             chains[left].mirror, chains[right].mirror = right, left
+            chains[left].twin = chains[right].twin = True
         else:
             c.name = free(c.role, ("",))
         used.update({chains[k].name for k in (i, j) if k >= 0})
