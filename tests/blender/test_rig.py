@@ -320,6 +320,8 @@ def test_the_report_says_why_bone_heat_was_not_kept(figure):
 def rigify():
     import addon_utils
 
+    if bpy.app.version < (4, 3):
+        pytest.skip("the bpy 4.2 module crashes when it exits once Rigify has been enabled")
     if addon_utils.enable("rigify", default_set=True) is None:
         pytest.skip("this bpy module has no Rigify add-on")
     yield
