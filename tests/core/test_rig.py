@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from point2skeleton_addon.core.errors import InputError
-from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights, stubs
+from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights, missed_limbs
 from point2skeleton_addon.core.rig.frame import geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
@@ -420,7 +420,7 @@ def test_a_drawn_silhouette_gets_a_chain_to_each_stubby_leg(monkeypatch):
     assert sorted(r for r in rig.chain_roles) == ["leg", "leg", "spine", "tail"]
     # The leg beside the belt is the one the belt's field folds into the body: without the
     # limbs traced from unreached extremities, no chain reaches it.
-    monkeypatch.setattr(stubs, "REACHED", np.inf)
+    monkeypatch.setattr(missed_limbs, "REACHED", np.inf)
     ends = chain_ends(build_rig(v, f))
     gaps = [np.linalg.norm(ends - foot, axis=1).min() for foot in ([2.5, 0.0, 0.0], [7.0, 0.0, 0.0])]
     assert max(gaps) > 0.06 * d, gaps

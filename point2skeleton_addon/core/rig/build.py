@@ -4,7 +4,7 @@
 split, clustered), the geodesic field from a belt around the middle and its Reeb graph of
 cross-section rings (``reeb``; branches shorter than ``RigOptions.min_limb_length`` folded into
 the branch they leave), the chains an animator expects (``chains``), the limbs that field misses
-(``stubs``), the bones along them
+(``missed_limbs``), the bones along them
 (``bones``) and the skin weights (``weights``).
 """
 
@@ -17,10 +17,10 @@ from .bones import place_bones
 from .chains import find_chains
 from .frame import Frame, character_frame
 from .layout import Rig
+from .missed_limbs import add_missed_limbs
 from .names import bone_names
 from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
-from .stubs import add_missed_limbs
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
 from .weights import region_edge_distance, smoothed, surface_weights
 
