@@ -33,6 +33,7 @@ from point2skeleton_addon.core.sequence.measure import (
     vertex_agreement,
     weighted_kabsch,
 )
+from point2skeleton_addon.core.skeleton.loops import betti1
 from tools import docs_page
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters"
@@ -120,6 +121,7 @@ def evaluate(name: str, rig: bool) -> dict:
         "inside": inside_share(vertices, faces, seq.centers),
         "base_inside": inside_share(vertices, faces, base_c),
         "pieces": pieces(seq.centers.shape[1], seq.edges, seq.faces),
+        "loops": betti1(seq.centers[seq.reference], seq.edges, seq.faces),  # one set of links for every pose
         "rig": errors,
         "bones": len(seq.rig.names) if seq.rig is not None else 0,
         "seconds": seconds,
@@ -137,21 +139,22 @@ def main(argv=None) -> None:
     with docs_page.capture() as out:
         print(
             "| sequence | poses | vertices | spheres | reference | vertex agreement mean (min) | baseline mean (min) "
-            "| centers inside, worst pose | baseline inside, worst | pieces per pose | rig error mean (max) | bones "
-            "| seconds |"
+            "| centers inside, worst pose | baseline inside, worst | pieces per pose | unfilled loops "
+            "| rig error mean (max) | bones | seconds |"
         )
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| --- " * 14 + "|")
         for r in rows:
             print(
                 f"| {r['name']} | {r['poses']} | {r['vertices']} | {r['spheres']} | {r['reference']} "
                 f"| {r['agree'].mean():.3f} ({r['agree'].min():.3f}) "
                 f"| {r['base_agree'].mean():.3f} ({r['base_agree'].min():.3f}) "
-                f"| {r['inside'].min():.3f} | {r['base_inside'].min():.3f} | {r['pieces']} "
+                f"| {r['inside'].min():.3f} | {r['base_inside'].min():.3f} | {r['pieces']} | {r['loops']} "
                 f"| {100 * r['rig'].mean():.2f} % ({100 * r['rig'].max():.2f} %) | {r['bones']} | {r['seconds']:.1f} |"
             )
         print(
             "\nagreement: share of surface vertices whose sphere (nearest by |x - c| - r) is their sphere in the "
-            "reference pose, over the other poses; rig error: mean vertex distance over the diagonal."
+            "reference pose, over the other poses; unfilled loops: the links' first Betti number over GF(2) "
+            "(the same in every pose; 0 for these genus-0 bodies); rig error: mean vertex distance over the diagonal."
         )
     name = docs_page.slug("sequences", args.only and "+".join(args.only), args.no_rig and "no-rig")
     docs_page.publish(args, "evaluate_sequence", name, out.getvalue(), "2 CPU cores")
