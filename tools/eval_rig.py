@@ -38,6 +38,7 @@ from point2skeleton_addon import blender
 from point2skeleton_addon.blender.geometry import new_mesh
 from point2skeleton_addon.blender.rigging import vertex_group_weights
 from tests.support import characters
+from tests.support.posing import pose_limb
 from tools import docs_page
 
 NEAR = 0.08  # a chain end reaches an extremity within this fraction of the diagonal
@@ -179,12 +180,6 @@ def evaluate_real(path: Path) -> dict:
     return out
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """``(3, 3)``: the rotation by ``angle`` radians about unit ``axis`` (Rodrigues)."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
-
-
 def pose_checks(rig, vertices: np.ndarray, faces: np.ndarray) -> dict:
     """Each limb chain's first bone turned 45 degrees (about its roll's up vector crossed with
     it), the mesh deformed by linear blend skinning with the rig's weights; the worst over the
@@ -192,27 +187,16 @@ def pose_checks(rig, vertices: np.ndarray, faces: np.ndarray) -> dict:
     limb and those hanging from it) that move more than MOVES of the diagonal; the share of the
     vertices of the chains hanging from it (fingers, toes) that do not follow it rigidly; the
     longest edge over its rest length. Also the vertices without weight."""
-    b = rig.bones
     diag = float(np.linalg.norm(np.ptp(vertices, 0)))
     edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
     rest_len = np.maximum(np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1), 1e-12 * diag)
     w = rig.weights.astype(np.float64)
-    parents = rig.chain_parents
     worst = {"leak": 0.0, "leak_chain": "-", "behind": 0.0, "stretch": 1.0, "stretch_chain": "-"}
     for c in range(1, len(rig.chain_names)):
-        sub, grow = {c}, True
-        while grow:
-            more = {k for k in range(len(parents)) if parents[k] in sub} - sub
-            grow, sub = bool(more), sub | more
-        first = int(np.flatnonzero(b.chains == c)[0])
-        head, d = b.heads[first], b.tails[first] - b.heads[first]
-        axis = np.cross(d, b.ups[first])
-        if np.linalg.norm(axis) < 1e-12:
+        limb = pose_limb(rig, vertices, c, w, ANGLE)
+        if limb is None:
             continue
-        rot = _rotation(axis / np.linalg.norm(axis), ANGLE)
-        moved_bones = np.isin(b.chains, sorted(sub))
-        turned = (vertices - head) @ rot.T + head
-        posed = vertices + w[:, moved_bones].sum(1, keepdims=True) * (turned - vertices)
+        sub, turned, posed = limb
         moves = np.linalg.norm(posed - vertices, axis=1) > MOVES * diag
         outside = ~np.isin(rig.vertex_chain, sorted(sub))
         leak = float(moves[outside].mean()) if outside.any() else 0.0

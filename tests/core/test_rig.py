@@ -12,6 +12,7 @@ from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots
 from point2skeleton_addon.core.rig.frame import geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
+from tests.support.posing import pose_limb
 from tests.support.shapes import capsule_mesh
 
 FACES = 15_000
@@ -334,21 +335,13 @@ def test_a_drawn_side_view_stands_as_drawn_with_a_chain_to_each_foot():
 def posed_stretch(rig, v, f):
     """The worst edge stretch (posed length over rest length) over every limb chain's first bone
     turned 45 degrees, the mesh deformed by linear blend skinning with the rig's weights."""
-    b = rig.bones
     e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
     rest = np.maximum(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 1e-12)
     worst = 1.0
     for c in range(1, len(rig.chain_names)):
-        sub = {c}
-        while more := {k for k, p in enumerate(rig.chain_parents) if p in sub} - sub:
-            sub |= more
-        first = int(np.flatnonzero(b.chains == c)[0])
-        axis = np.cross(b.tails[first] - b.heads[first], b.ups[first])
-        axis /= np.linalg.norm(axis)
-        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        rot = np.eye(3) + np.sin(np.pi / 4) * k + (1 - np.cos(np.pi / 4)) * k @ k
-        turned = (v - b.heads[first]) @ rot.T + b.heads[first]
-        posed = v + rig.weights[:, np.isin(b.chains, sorted(sub))].sum(1, keepdims=True) * (turned - v)
+        if (limb := pose_limb(rig, v, c)) is None:
+            continue
+        posed = limb[2]
         worst = max(worst, float((np.linalg.norm(posed[e[:, 0]] - posed[e[:, 1]], axis=1) / rest).max()))
     return worst
 
@@ -435,20 +428,14 @@ def test_the_toes_of_a_foot_modelled_apart_follow_their_leg():
     b, d = rig.bones, float(np.linalg.norm(np.ptp(v, 0)))
     legs = 0
     for c in range(1, len(rig.chain_names)):
-        sub = {c}
-        while more := {k for k, p in enumerate(rig.chain_parents) if p in sub} - sub:
-            sub |= more
+        if (limb := pose_limb(rig, v, c)) is None:
+            continue
+        sub, turned, posed = limb
         hanging = np.isin(rig.vertex_chain, sorted(sub - {c}))
         first = int(np.flatnonzero(b.chains == c)[0])
         if not hanging.any() or b.heads[first] @ rig.up < 0.25 * d:  # a limb from above the knee
             continue
         legs += 1
-        axis = np.cross(b.tails[first] - b.heads[first], b.ups[first])
-        axis /= np.linalg.norm(axis)
-        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        rot = np.eye(3) + np.sin(np.pi / 4) * k + (1 - np.cos(np.pi / 4)) * k @ k
-        turned = (v - b.heads[first]) @ rot.T + b.heads[first]
-        posed = v + rig.weights[:, np.isin(b.chains, sorted(sub))].sum(1, keepdims=True) * (turned - v)
         behind = np.linalg.norm(posed - turned, axis=1)[hanging] > 0.005 * d
         assert behind.mean() < 0.05, (rig.chain_names[c], behind.mean())
     assert legs >= 2
