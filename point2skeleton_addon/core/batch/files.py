@@ -6,13 +6,16 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import USER_ERRORS
 from ..options import SkeletonizeOptions
 from .jobs import Job
 from .manifest import Record
 from .outputs import write_atomic
+
+if TYPE_CHECKING:
+    from ..skeleton.skeletal_mesh import SkeletalMesh
 
 
 @dataclass(frozen=True)
@@ -44,15 +47,7 @@ def skeletonize_job(job: Job, settings: SkeletonizeSettings) -> Record:
             write_atomic(job.outputs["skeleton"], skel.save)
     except (*USER_ERRORS, OSError) as e:
         return Record(job.name, "failed", seconds=round(time.perf_counter() - start, 3), error=str(e))
-    return Record(
-        job.name,
-        "done",
-        seconds=round(time.perf_counter() - start, 3),
-        spheres=skel.num_vertices,
-        edges=len(skel.edges),
-        faces=len(skel.faces),
-        warnings=[str(w.message) for w in caught],
-    )
+    return _done(job, start, skel, caught)
 
 
 @dataclass(frozen=True)
@@ -85,7 +80,12 @@ def segment_job(job: Job, settings: SegmentSettings) -> Record:
             write_atomic(job.outputs["parts"], parts.save)
     except (*USER_ERRORS, OSError) as e:
         return Record(job.name, "failed", seconds=round(time.perf_counter() - start, 3), error=str(e))
-    skel = parts.skeleton
+    return _done(job, start, parts.skeleton, caught)
+
+
+def _done(job: Job, start: float, skel: SkeletalMesh, caught: list[warnings.WarningMessage]) -> Record:
+    """The record of a job done: its seconds since ``start``, its skeleton's counts and the
+    warnings it raised."""
     return Record(
         job.name,
         "done",
