@@ -102,6 +102,14 @@ def _incidence(skel: SkeletalMesh, piece: np.ndarray) -> Any:
     return m
 
 
+def _touching(inc: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Every ordered pair ``(a, b)`` of distinct pieces sharing a vertex, from the pieces' vertex
+    incidence ``inc`` (sparse ``(P, N)``): two ``(K,)`` int64 arrays."""
+    touch: Any = (inc @ inc.T).tocoo()
+    keep = touch.row != touch.col
+    return touch.row[keep].astype(np.int64), touch.col[keep].astype(np.int64)
+
+
 def _protrusions(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
     """How far each piece reaches out of the sphere where it joins a neighbour.
 
@@ -113,9 +121,7 @@ def _protrusions(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         ``(K, 2)`` int64 pairs ``(a, b)`` and ``(K,)`` float, ``b``'s protrusion from ``a``.
     """
-    touch: Any = (inc @ inc.T).tocoo()
-    keep = touch.row != touch.col
-    a, b = touch.row[keep].astype(np.int64), touch.col[keep].astype(np.int64)
+    a, b = _touching(inc)
     if not len(a):
         return np.empty((0, 2), np.int64), np.empty(0)
     radii, centers = np.asarray(skel.radii, np.float64), np.asarray(skel.centers, np.float64)
@@ -139,9 +145,7 @@ def _outreach(skel: SkeletalMesh, inc: Any) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         ``(K, 2)`` int64 pairs ``(a, b)`` and ``(K,)`` float ratios.
     """
-    touch: Any = (inc @ inc.T).tocoo()
-    keep = touch.row != touch.col
-    a, b = touch.row[keep].astype(np.int64), touch.col[keep].astype(np.int64)
+    a, b = _touching(inc)
     if not len(a):
         return np.empty((0, 2), np.int64), np.empty(0)
     c, r = np.asarray(skel.centers, np.float64), np.asarray(skel.radii, np.float64)
