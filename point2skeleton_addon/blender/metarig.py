@@ -14,6 +14,7 @@ from mathutils import Vector
 
 from ..core.errors import InputError
 from .context import preferences_of, scene_of, view_layer_of
+from .rigging import rigged_armature
 
 # The basic human metarig's spine joints (spine's head .. spine.006's tail) as fractions of its
 # length from the hips: its own proportions (hips, belly, chest, neck, head).
@@ -164,11 +165,10 @@ class P2S_OT_rigify_metarig(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        obj = context.active_object
-        return obj is not None and obj.type == "ARMATURE" and "p2s_roles" in obj
+        return rigged_armature(context) is not None
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        armature = context.active_object
+        armature = rigged_armature(context)
         assert armature is not None
         try:
             meta = rigify_metarig(context, armature)

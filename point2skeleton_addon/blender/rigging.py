@@ -244,6 +244,13 @@ def apply_names(armature: bpy.types.Object, naming: str = "SAVED", prefix: bool 
     return len(bones)
 
 
+def rigged_armature(context: bpy.types.Context) -> bpy.types.Object | None:
+    """The active object where it is an armature this extension rigged (its roles saved with it:
+    ``save_roles``), else ``None``: what Apply Names and Rigify Metarig work on."""
+    obj = context.active_object
+    return obj if obj is not None and obj.type == "ARMATURE" and "p2s_roles" in obj else None
+
+
 class P2S_OT_apply_names(bpy.types.Operator):
     """Rename the active rig's bones by role: the mapping saved with it (its p2s_roles, editable) or a scheme"""
 
@@ -267,11 +274,10 @@ class P2S_OT_apply_names(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        obj = context.active_object
-        return obj is not None and obj.type == "ARMATURE" and "p2s_roles" in obj
+        return rigged_armature(context) is not None
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        armature = context.active_object
+        armature = rigged_armature(context)
         assert armature is not None
         try:
             changed = apply_names(armature, str(self.naming), bool(self.mixamo_prefix))
