@@ -8,7 +8,7 @@ job or a batch beside Blender would: the speed a user sees on a machine that is 
     python -m tools.bench                    # 30 shapes with normals, cores free
     python -m tools.bench --bare --busy      # bare clouds, a competing process
     python -m tools.bench --threads 2        # torch threads during a call (default: the engine's, 1)
-    python -m tools.bench --backend numpy    # the torch-free inference path (Linux x64 + Blender 5.1+)
+    python -m tools.bench --backend torch    # torch's fused forward instead of the numpy network
     python -m tools.bench --characters --no-skeleton-rows   # envelopes of ~120-sphere skeletons:
                                              # the validation shapes' and the five characters'
 
@@ -51,7 +51,7 @@ def main(argv=None) -> None:
     p.add_argument("--data", type=Path, default=shapenet.DEFAULT_DATA)
     p.add_argument("--shapes", type=int, default=30)
     p.add_argument("--threads", type=int, default=0, help="torch threads during a call (0: the engine's default)")
-    p.add_argument("--backend", choices=("torch", "numpy"), help="network backend (default: torch if it imports)")
+    p.add_argument("--backend", choices=("torch", "numpy"), help="network backend (default: numpy on the CPU)")
     p.add_argument("--bare", action="store_true", help="withhold the normals: bare clouds, oriented by the engine")
     p.add_argument("--busy", action="store_true", help="a second process calls skeletonize in a loop meanwhile")
     p.add_argument("--no-envelope", action="store_true", help="skip the envelope timings")

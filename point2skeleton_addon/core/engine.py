@@ -3,8 +3,8 @@
 Orchestration only: the surface is conditioned (``surface.condition``), the network predicts
 spheres (``network.predict``) and the skeleton is refined onto the medial axis
 (``skeleton.medial``) or meshed from the network's links (``skeleton.meshing``). The networks run
-through ``network.inference`` (torch where it imports, numpy otherwise); everything around them
-is numpy, so the whole engine runs without torch.
+through ``network.inference`` (numpy on the CPU, torch on other devices or when asked for);
+everything around them is numpy, so the whole engine runs without torch.
 """
 
 from __future__ import annotations
@@ -55,8 +55,8 @@ def skeletonize(
             With ``options.refine`` the medial refinement runs (``skeleton.medial.refine``); without
             normals, the points' normals are estimated and oriented first (``surface.orient``).
         options: the user's settings (``skeletal_points``, ``seed``, ``vertices_only``, ``ignore_strays``, ``refine``).
-        device: torch device for the networks (the numpy backend, used where torch is absent,
-            runs on the CPU; see ``inference``). ``model_file``: default the bundled model.
+        device: device for the networks: the CPU runs the numpy network, another device torch's
+            (see ``inference``). ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
         timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
             graph and mesh without refinement).

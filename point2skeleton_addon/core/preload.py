@@ -1,9 +1,10 @@
 """Load the engine and the model in a background thread, so that the first Skeletonize of a
 session finds them ready.
 
-The first click otherwise pays for importing torch (about 1.6 s of CPU time on this project's
-machine), scipy, trimesh, networkx and manifold3d (0.7 s together), reading the model and the
-first forward pass.
+The first click otherwise pays for importing scipy, trimesh, networkx and manifold3d (0.7 s
+together on this project's machine), reading the model and the first forward pass; on the CPU
+the network is the numpy one (``network.inference``), so torch (about 1.6 s more) is imported
+only where its backend is asked for.
 The Blender extension starts a ``Preload`` when it registers; a click checks its input first
 (a bad selection is reported at once, not after torch), then waits for a preload still running
 (``wait``) and calls the engine as usual. What the preload loaded is cached
@@ -70,11 +71,11 @@ class Preload:
                 threads,
             )
             from .engine import skeletonize  # noqa: F401  (the surface, network and skeleton modules)
-            from .network.inference import load_network  # torch, where it imports
+            from .network.inference import load_network  # torch only for its backend
             from .threads import blas_threads
 
             network = self.network = load_network(self.model_file)
-            if not self._waited.is_set():  # a first call's one-time costs: torch's set-up, the BLAS scan
+            if not self._waited.is_set():  # a first call's one-time costs: the BLAS scan, torch's set-up
                 with network.threads(threads.THREADS), blas_threads(threads.THREADS):
                     points = np.random.default_rng(0).uniform(-1, 1, (network.config.input_points, 3))
                     network.predict(points.astype(np.float32))

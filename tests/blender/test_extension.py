@@ -34,7 +34,8 @@ def _axis_distance(points, start, end):
 
 
 def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
-    """Torch from the zip where it bundles torch; else no torch at all and the numpy path."""
+    """The numpy network on the CPU; torch, where the zip bundles it, imports from the zip (for
+    its backend, when asked for); else there is no torch at all."""
     import importlib
 
     network = importlib.import_module(f"{MODULE}.point2skeleton_addon.core.network.inference").load_network()
@@ -43,7 +44,7 @@ def test_the_network_runs_from_the_bundled_wheels(extension, bundles_torch):
 
         assert torch.__file__.startswith(USER_RESOURCES)
         assert "extensions" in torch.__file__
-        assert network.backend == "torch"
+        assert network.backend == "numpy"
     else:
         with pytest.raises(ImportError):
             import torch

@@ -226,3 +226,43 @@ print("ok")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     assert run.stdout.strip().endswith("ok")
+
+
+def test_the_default_inference_path_never_imports_torch():
+    """Torch is installed, yet a session's preload and skeletonize calls (a bare validation
+    cloud: orientation, refinement; a mesh with its face normals; the network's links) run the
+    numpy network on the CPU and never import torch, whose import alone costs a first click
+    about 1.6 s; torch stays one ``backend="torch"`` away."""
+    if not shapenet.DEFAULT_DATA.is_file():
+        pytest.skip(f"needs the training data file {shapenet.DEFAULT_DATA}")
+    code = """
+import importlib.util, sys
+import numpy as np
+import trimesh
+from point2skeleton_addon.core import SkeletonizeOptions, skeletonize
+from point2skeleton_addon.core.network.inference import choose_backend, load_network
+from point2skeleton_addon.core.preload import Preload
+from tools import shapenet
+assert importlib.util.find_spec("torch") is not None  # installed: only the default keeps it out
+job = Preload().start()
+assert job.wait(600) and job.error is None and job.network.backend == "numpy"
+cloud = shapenet.load(shapenet.DEFAULT_DATA, "val").points[0]
+bare = skeletonize(cloud)
+mesh = trimesh.creation.capsule(height=2.0, radius=0.4)
+refined = skeletonize(mesh, options=SkeletonizeOptions(skeletal_points=40))
+plain = skeletonize(cloud, options=SkeletonizeOptions(refine=False))
+assert choose_backend() == "numpy" and load_network().backend == "numpy"
+print("torch loaded:", sorted(m for m in sys.modules if m == "torch" or m.startswith("torch.")))
+print("bare:", len(bare.centers), float(np.abs(bare.centers).max()), float(bare.radii.min()))
+print("capsule:", float(np.abs(refined.centers[:, :2]).max()), float(refined.radii.min()), float(refined.radii.max()))
+print("plain:", len(plain.centers))
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    out = dict(line.split(": ", 1) for line in run.stdout.strip().splitlines())
+    assert out["torch loaded"] == "[]"
+    count, extent, smallest = (float(x) for x in out["bare"].split())
+    assert count >= 60 and extent <= 1.0 + 1e-6 and smallest > 0  # spheres inside the normalized box
+    axis, small, large = (float(x) for x in out["capsule"].split())
+    assert axis < 0.05 and 0.35 < small <= large < 0.42  # the capsule's inscribed balls, on its axis
+    assert int(out["plain"]) == 100  # the network's own spheres, linked by its GAE

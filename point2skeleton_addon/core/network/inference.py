@@ -1,9 +1,11 @@
-"""The trained networks for inference: torch where it imports, numpy (``numpy_net``) otherwise.
+"""The trained networks for inference: numpy (``numpy_net``) on the CPU, torch on other devices.
 
 Both load the same model file and give the same ``NetworkOutput`` (numpy, one cloud), so the
-engine has one code path around them. Torch is imported here only, and only when a network is
-first loaded, which is after the input has been checked. ``POINT2SKELETON_BACKEND=numpy`` (or
-``torch``) forces a backend, for tests and benchmarks.
+engine has one code path around them. On the CPU the numpy network is as fast as torch's fused
+forward and needs no torch, whose import alone costs about 1.6 s of a session's first click;
+torch is imported here only, when a torch network is first loaded (a device other than the CPU,
+or ``backend="torch"``; ``POINT2SKELETON_BACKEND=torch`` or ``numpy`` chooses a backend for the
+whole process, for tests and benchmarks). Training (``tools/train.py``) uses ``model.py`` directly.
 """
 
 from __future__ import annotations
@@ -91,23 +93,13 @@ class TorchNetwork:
             self.torch.set_num_threads(before)
 
 
-@functools.cache
-def torch_importable() -> bool:
-    """Whether torch imports here (a CUDA build without its libraries fails with OSError). Tried
-    once per session: a failed import can leave torch's submodules half-loaded."""
-    try:
-        import torch  # noqa: F401
-    except (ImportError, OSError):
-        return False
-    return True
-
-
-def choose_backend(backend: str | None = None) -> str:
-    """``backend``, else ``$POINT2SKELETON_BACKEND``, else torch if it imports, else numpy.
-    ``InputError`` naming it when it is none of ``BACKENDS``."""
+def choose_backend(backend: str | None = None, device: str = "cpu") -> str:
+    """``backend``, else ``$POINT2SKELETON_BACKEND``, else numpy on the CPU and torch on any
+    other ``device`` (the numpy network runs on the CPU only). ``InputError`` naming it when it
+    is none of ``BACKENDS``."""
     backend = backend or os.environ.get("POINT2SKELETON_BACKEND") or None
     if backend is None:
-        return "torch" if torch_importable() else "numpy"
+        return "numpy" if device == "cpu" else "torch"
     if backend not in BACKENDS:
         raise InputError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     return backend
@@ -154,14 +146,15 @@ def _load_numpy(path: str, mtime: float) -> NumpyPoint2Skeleton:
 
 
 def load_network(path: str | Path | None = None, *, backend: str | None = None, device: str = "cpu") -> Network:
-    """The model at ``path`` (default: the bundled one), loaded once per file and backend.
+    """The model at ``path`` (default: the bundled one), loaded once per file and backend
+    (``choose_backend``: numpy on the CPU unless torch is asked for).
 
     Raises:
         WeightsError: naming the file, when it is missing, corrupt or incompatible.
         InputError: an unknown ``backend``, or a device other than the CPU for the numpy one.
     """
     path = model_path(path)
-    if choose_backend(backend) == "numpy":
+    if choose_backend(backend, device) == "numpy":
         if device != "cpu":
             raise InputError(f"the numpy backend runs on the CPU only, not on device {device!r}")
         return _load_numpy(str(path.resolve()), path.stat().st_mtime)

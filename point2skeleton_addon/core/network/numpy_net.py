@@ -1,7 +1,8 @@
 """The trained networks' inference in plain numpy, from the same model file as the torch path.
 
-Used where no CPU torch wheel exists for the platform (Linux x64 with Blender's Python 3.13):
-``inference.load_network`` picks torch when it imports and this otherwise. Eval mode only:
+The default on the CPU (``inference.load_network``): as fast as torch's fused forward, and a
+session's first click does not import torch; the only backend where no CPU torch wheel exists
+for the platform (Linux x64 with Blender's Python 3.13). Eval mode only:
 every BatchNorm is folded into the 1x1 convolution or linear layer before it, dropout is the
 identity. The layers follow ``model.py`` (PointNet++ multi-scale grouping with ball query,
 shared MLP and softmax; the residual GCN auto-encoder); ``tests/core/test_numpy_net.py`` checks
