@@ -7,7 +7,13 @@ from scipy.sparse.csgraph import connected_components
 from point2skeleton_addon.core import skeletonize
 from point2skeleton_addon.core.envelope import envelope, envelope_distance
 from point2skeleton_addon.core.envelope.cover import covered_primitives, merged_pairs
-from point2skeleton_addon.core.envelope.primitives import EDGE_FRACTION, polytope_depth, primitive_spheres, safe_radii
+from point2skeleton_addon.core.envelope.primitives import (
+    EDGE_FRACTION,
+    MIN_LEVEL,
+    polytope_depth,
+    primitive_spheres,
+    safe_radii,
+)
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
 
@@ -146,19 +152,21 @@ def test_empty_skeleton_is_a_clear_error():
 
 def test_small_spheres_get_coarser_tessellations():
     """Each primitive takes the coarsest icosphere whose edges on its largest sphere are at
-    most ``edge_fraction`` of the diagonal."""
+    most ``edge_fraction`` of the diagonal, but none coarser than ``MIN_LEVEL``."""
     skel = SkeletalMesh([[0, 0, 0], [1.0, 0, 0], [2.5, 0, 0]], [0.5, 0.02, 0.01], edges=[[0, 1]])
     mesh = envelope(skel, watertight=False)
     fine = envelope(skel, watertight=False, edge_fraction=0)
-    assert len(mesh.faces) == 1280 + 20  # capsule r=0.5: level 3; lone sphere r=0.01: level 0
+    assert MIN_LEVEL == 2
+    assert len(mesh.faces) == 1280 + 320  # capsule r=0.5: level 3; lone sphere r=0.01: level 0, raised to 2
     assert len(fine.faces) == 2 * 1280
+    assert len(envelope(skel, watertight=False, resolution=1).faces) == 2 * 80  # never finer than asked
     diag = np.linalg.norm(np.ptp(np.r_[skel.centers + 0.5, skel.centers - 0.5], axis=0))
     assert 0.5 * 0.14 < EDGE_FRACTION * diag < 0.5 * 0.28  # level 3's edges (0.14 r) fit, level 2's do not
     wt = envelope(skel)
     d = envelope_distance(skel, wt.vertices)
-    # Watertight, each sphere takes its own level: r 0.5 level 3, r 0.02 and 0.01 level 0.
+    # Watertight, each sphere takes its own level: r 0.5 level 3, r 0.02 and 0.01 level 2.
     assert _closed(wt) and d.max() < 1e-9
-    assert d.min() > -max(_chord_depth(0.5, 3), _chord_depth(0.02, 0))
+    assert d.min() > -max(_chord_depth(0.5, 3), _chord_depth(0.02, 2))
 
 
 def _sheet_tube(center, radius=0.3, length=1.0, ring=8, rows=6, r=0.12):

@@ -20,6 +20,7 @@ from ..skeleton.skeletal_mesh import SkeletalMesh
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 MAX_RESOLUTION = 5
 EDGE_FRACTION = 0.03  # default longest edge on a primitive's spheres, of the bounding-box diagonal
+MIN_LEVEL = 2  # no sphere's icosphere is coarser (its polytope keeps 96.6 % of the ball's volume; level 0, 61 %)
 
 
 @functools.lru_cache(maxsize=8)
@@ -98,10 +99,14 @@ def primitive_meshes(skel: SkeletalMesh, resolution: int, edge_fraction: float) 
 
 def sphere_levels(radii: np.ndarray, diag: float, resolution: int, edge_fraction: float) -> np.ndarray:
     """The icosphere level ``(N,)`` of spheres of radii ``(N,)``: the coarsest whose edges are at
-    most ``edge_fraction * diag`` long on the sphere, and at most ``resolution``."""
+    most ``edge_fraction * diag`` long on the sphere, at least ``MIN_LEVEL`` and at most
+    ``resolution``. The floor is relative: an inscribed polytope loses a share of its ball that
+    depends on the level only, and a thin part's spheres, whose edges are short at any level,
+    would otherwise all lose the icosahedron's 39 % (the envelope of a chair 14 % of its volume)."""
     edge = np.array([unit_sphere(level)[2] for level in range(resolution + 1)])
     fine_enough = edge[None] * radii[:, None] <= edge_fraction * diag  # (N, levels)
-    return np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+    level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
+    return np.maximum(level, min(MIN_LEVEL, resolution))
 
 
 @functools.lru_cache(maxsize=8)
