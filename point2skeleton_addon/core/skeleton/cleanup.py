@@ -42,54 +42,74 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, acro
     edge never cross; of two sharing one vertex only the edges away from it are tested.
     ``first``: only pairs with a triangle from this index on (the triangles before it are known
     not to cross each other); ``across``: only pairs of one triangle before ``first`` and one from
-    it on (the later ones are not tested against each other)."""
+    it on (the later ones are not tested against each other). Rows ``(i, j)``, ``i < j``, in the
+    order of the later triangle, then of the earlier (of ``i``, then ``j``, without ``first``).
+
+    Only pairs whose bounding boxes overlap are tested, all their edges in one batch: the
+    topology stage asks this of a few dozen fills against a sheet of a few hundred triangles,
+    a dozen times per skeleton."""
     f = np.asarray(faces, np.int64).reshape(-1, 3)
     if len(f) < 2:
         return np.empty((0, 2), np.int64)
-    if first and across:  # near pairs only: centroids closer than the two triangles' reaches
-        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
-
-        v = np.asarray(vertices, np.float64)
-        mid = v[f].mean(1)
-        reach = np.linalg.norm(v[f] - mid[:, None], axis=2).max(1)
-        near = cKDTree(mid[:first]).query_ball_point(mid[first:], reach[first:] + reach[:first].max())
-        j = np.repeat(np.arange(first, len(f)), [len(x) for x in near])
-        i = np.concatenate([np.asarray(x, np.int64) for x in near]) if len(near) else np.zeros(0, np.int64)
-    elif first:  # each later triangle with every one before it
-        j, i = np.nonzero(np.arange(len(f))[None] < np.arange(first, len(f))[:, None])
-        j = j + first
-    else:
-        i, j = np.triu_indices(len(f), 1)
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
     lo, hi = tri.min(1), tri.max(1)
-    overlap = ((lo[i] <= hi[j]) & (lo[j] <= hi[i])).all(1)  # bounding boxes first
-    i, j = i[overlap], j[overlap]
+    later = np.arange(first, len(f))
+    if first:  # each later triangle with the ones before it (across) or with every earlier one
+        width = first if across else len(f)
+        overlap = _boxes_overlap(lo[first:], hi[first:], lo[:width], hi[:width])
+        if not across:
+            overlap &= np.arange(width)[None] < later[:, None]
+        j, i = np.nonzero(overlap)
+        j = later[j]
+    else:
+        overlap = _boxes_overlap(lo, hi, lo, hi)
+        i, j = np.nonzero(np.triu(overlap, 1))
     same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
     keep = same.any(2).sum(1) <= 1
     i, j, same = i[keep], j[keep], same[keep]
     on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
+    # every edge of either triangle not through a shared corner (which lies in the other's plane)
+    side = np.array([[0, 1], [1, 2], [2, 0]])
+    on = np.concatenate([on_i, on_j], 1)  # (P, 6): the corners of i, then those of j
+    away = ~(on[:, np.r_[side[:, 0], side[:, 0] + 3]] | on[:, np.r_[side[:, 1], side[:, 1] + 3]])
+    pair, edge = np.nonzero(away)  # (T,): the pair and which of its 6 edges
+    mine, other = np.where(edge < 3, i[pair], j[pair]), np.where(edge < 3, j[pair], i[pair])
+    corner = side[edge % 3]
+    hits = _segment_hits_triangle(tri[mine, corner[:, 0]], tri[mine, corner[:, 1]], tri[other])
     hit = np.zeros(len(i), dtype=bool)
-    for a, b, on_a in ((i, j, on_i), (j, i, on_j)):
-        for e0, e1 in ((0, 1), (1, 2), (2, 0)):
-            away = ~(on_a[:, e0] | on_a[:, e1])  # an edge through the shared corner lies in the other's plane
-            hit |= away & _segment_hits_triangle(tri[a, e0], tri[a, e1], tri[b])
+    hit[pair[hits]] = True
     return np.column_stack([i[hit], j[hit]])
 
 
+def _boxes_overlap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
+    """``(A, B)`` bool: the boxes ``lo_a``, ``hi_a`` ``(A, 3)`` and ``lo_b``, ``hi_b`` ``(B, 3)`` overlap."""
+    out = np.ones((len(lo_a), len(lo_b)), dtype=bool)
+    for axis in range(3):
+        out &= (lo_a[:, axis, None] <= hi_b[None, :, axis]) & (lo_b[None, :, axis] <= hi_a[:, axis, None])
+    return out
+
+
 def _segment_hits_triangle(p: np.ndarray, q: np.ndarray, tri: np.ndarray, eps: float = 1e-9) -> np.ndarray:
-    """``(S,)`` bool: segment ``p``-``q`` ``(S, 3)`` passes through the interior of ``tri`` ``(S, 3, 3)``."""
-    d = q - p
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    h = np.cross(d, e2)
-    det = (e1 * h).sum(1)
-    ok = np.abs(det) > eps * np.linalg.norm(d, axis=1) * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    """``(S,)`` bool: segment ``p``-``q`` ``(S, 3)`` passes through the interior of ``tri`` ``(S, 3, 3)``.
+    On coordinate rows ``(3, S)``: every product and sum below is a whole row at a time."""
+    p, q, a = p.T, q.T, tri[:, 0].T
+    d, e1, e2, s = q - p, tri[:, 1].T - a, tri[:, 2].T - a, p - a
+
+    def cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.stack([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
+
+    def dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    h = cross(d, e2)
+    det = dot(e1, h)
+    ok = np.abs(det) > eps * np.sqrt(dot(d, d)) * np.sqrt(dot(e1, e1)) * np.sqrt(dot(e2, e2))
     inv = 1.0 / np.where(ok, det, 1.0)
-    s = p - tri[:, 0]
-    u = (s * h).sum(1) * inv
-    qv = np.cross(s, e1)
-    w = (d * qv).sum(1) * inv
-    t = (e2 * qv).sum(1) * inv
+    u = dot(s, h) * inv
+    qv = cross(s, e1)
+    w = dot(d, qv) * inv
+    t = dot(e2, qv) * inv
     return ok & (u > eps) & (w > eps) & (u + w < 1 - eps) & (t > eps) & (t < 1 - eps)
 
 
