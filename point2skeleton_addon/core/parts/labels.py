@@ -14,12 +14,14 @@ from ..errors import InputError
 from ..options import SkeletonizeOptions
 from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
+from .boundaries import merge_open
 from .options import SegmentOptions
-from .pieces import Decomposition, decompose
+from .pieces import CURVE, Decomposition, decompose
 from .surface import (
     MAX_COST,
     absorb_islands,
     cloud_graph,
+    cloud_normals,
     merge_explained,
     mesh_graph,
     power_cells,
@@ -172,10 +174,27 @@ def segment(
         merged, cost = merge_explained(cost, reach, weight, EXPLAINED * options.min_protrusion())
         if len(np.unique(merged)) < len(parts.kinds):
             parts = _merged(parts, merged, mass)
-        graph = mesh_graph(mesh) if mesh is not None else cloud_graph(points)
-        label = relabel(cost, graph, options.smoothing)
+        if mesh is not None:
+            graph = mesh_graph(mesh)
+        else:
+            graph = cloud_graph(points, cloud_normals(points, points - skeleton.centers[sphere]))
         if options.smoothing:
-            label = absorb_islands(label, graph, weight)
+            label, merged, cost = merge_open(
+                cost,
+                sites,
+                graph,
+                skeleton,
+                parts.labels,
+                sphere,
+                weight,
+                np.array([k == CURVE for k in parts.kinds]),
+                touch=mesh is None,
+            )
+            if len(cost[0]) < len(parts.kinds):
+                parts = _merged(parts, merged, mass)
+            label = absorb_islands(label, graph[0], weight)
+        else:
+            label = relabel(cost, graph[0], 0)
     if mesh is None:
         return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
     verts = vertex_labels(faces, label, weight, len(points), len(parts.kinds))

@@ -13,10 +13,12 @@ from scipy.sparse import coo_matrix, csr_matrix
 CHUNK = 8192  # points per block of the (points, spheres) power-distance matrix
 MAX_COST = 4.0  # a part's cost at a point, in the point's own squared distance to its sphere, is clipped here
 NEIGHBOURS = 8  # a cloud's neighbour graph links each point to this many nearest
+NORMAL_NEIGHBOURS = 12  # a bare cloud's normal is fitted to this many nearest points
 PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (both within 0..1 and 0..MAX_COST)
 CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
 MEDIAN_SAMPLES = 1000  # a part's cost quantile is taken over about this many of its points
 EXPLAINED_SHARE = 0.5  # ... the quantile: this share of a part's surface must be reached by the other's spheres
+CREASE_FLOOR = 1e-3  # the least crease factor of a link (a crease weakens a link, never removes it)
 ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest patch takes its neighbours' part
 
 
@@ -188,27 +190,54 @@ def absorb_islands(label: np.ndarray, graph: Any, weight: np.ndarray, rounds: in
     return label
 
 
-def cloud_graph(points: np.ndarray) -> Any:
-    """Symmetric ``(M, M)`` 0/1 links of each point to its ``NEIGHBOURS`` nearest."""
+def cloud_normals(points: np.ndarray, outward: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarray:
+    """Unit normals ``(M, 3)`` float64 of a bare cloud ``(M, 3)``: the least principal axis of each
+    point's ``k`` nearest, turned to agree with ``outward`` ``(M, 3)`` (a point less the center of
+    the sphere whose power cell holds it: the skeleton says which side is out)."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    m = len(points)
+    k = min(k, m)
+    idx = np.asarray(cKDTree(points).query(points, k)[1], np.int64).reshape(m, k)
+    near = points[idx] - points[idx].mean(1, keepdims=True)
+    axes = np.linalg.eigh(np.einsum("mki,mkj->mij", near, near))[1]
+    n = axes[:, :, 0]
+    return n * np.where((n * outward).sum(1) < 0, -1.0, 1.0)[:, None]
+
+
+def cloud_graph(points: np.ndarray, normals: np.ndarray | None = None) -> tuple[Any, Any]:
+    """Symmetric ``(M, M)`` links of each point to its ``NEIGHBOURS`` nearest, weakened across
+    concave creases by ``exp(-(angle / CREASE)^2)`` when outward ``normals`` ``(M, 3)`` are given
+    (the normals turn towards each other along the link: where a limb meets a body), as
+    ``mesh_graph`` weakens a mesh's; 1 elsewhere. Returned twice: the links' weights and their
+    crease factors (the same for a cloud, whose links weigh alike)."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     m = len(points)
     k = min(NEIGHBOURS + 1, m)
-    idx = cKDTree(points).query(points, k)[1].reshape(m, k)[:, 1:]
-    rows = np.repeat(np.arange(m), k - 1)
-    g = coo_matrix((np.ones(len(rows), np.float32), (rows, idx.ravel())), shape=(m, m)).tocsr()
+    idx = np.asarray(cKDTree(points).query(points, k)[1], np.int64).reshape(m, k)[:, 1:]
+    rows, cols = np.repeat(np.arange(m), k - 1), idx.ravel()
+    w = np.ones(len(rows), np.float32)
+    if normals is not None and len(rows):
+        n = np.asarray(normals, np.float64)
+        angle = np.arccos(np.clip((n[rows] * n[cols]).sum(1), -1.0, 1.0))
+        concave = ((n[cols] - n[rows]) * (points[cols] - points[rows])).sum(1) < 0
+        w = np.where(concave, np.maximum(np.exp(-((angle / CREASE) ** 2)), CREASE_FLOOR), 1.0).astype(np.float32)
+    g = coo_matrix((w, (rows, cols)), shape=(m, m)).tocsr()
     g = g.maximum(g.T).tocsr()
-    return g
+    return g, g
 
 
-def mesh_graph(mesh) -> Any:
+def mesh_graph(mesh) -> tuple[Any, Any]:
     """Symmetric ``(F, F)`` links between a ``trimesh.Trimesh``'s faces that share an edge,
-    weighted by the edge's length (over the mean) and weakened across concave creases by
-    ``exp(-(angle / CREASE)^2)``: where two parts of a union meet."""
+    weighted by the edge's length (over the mean) and weakened across concave creases by their
+    crease factor ``exp(-(angle / CREASE)^2)`` (where two parts of a union meet; 1 where the
+    surface is flat or convex): the weights and the crease factors, the same pattern."""
     f = len(mesh.faces)
     adj = np.asarray(mesh.face_adjacency, np.int64).reshape(-1, 2)
     if not len(adj):
-        return csr_matrix((f, f), dtype=np.float32)
+        empty = csr_matrix((f, f), dtype=np.float32)
+        return empty, empty
     v = np.asarray(mesh.vertices, np.float64)
     ends = np.asarray(mesh.face_adjacency_edges, np.int64)
     length = np.linalg.norm(v[ends[:, 0]] - v[ends[:, 1]], axis=1)
@@ -217,10 +246,11 @@ def mesh_graph(mesh) -> Any:
     # unshared vertex, has the same sign and costs several times more)
     normals, centers = np.asarray(mesh.face_normals), np.asarray(mesh.triangles_center)
     convex = ((centers[adj[:, 1]] - centers[adj[:, 0]]) * normals[adj[:, 0]]).sum(1) <= 1e-12
-    w = length / max(float(length.mean()), 1e-30) * np.where(convex, 1.0, np.exp(-((angle / CREASE) ** 2)))
-    w = w.astype(np.float32)
-    g = coo_matrix((np.r_[w, w], (np.r_[adj[:, 0], adj[:, 1]], np.r_[adj[:, 1], adj[:, 0]])), shape=(f, f))
-    return g.tocsr()
+    crease = np.where(convex, 1.0, np.maximum(np.exp(-((angle / CREASE) ** 2)), CREASE_FLOOR)).astype(np.float32)
+    w = (length / max(float(length.mean()), 1e-30) * crease).astype(np.float32)
+    rows, cols = np.r_[adj[:, 0], adj[:, 1]], np.r_[adj[:, 1], adj[:, 0]]
+    g = coo_matrix((np.r_[w, w], (rows, cols)), shape=(f, f)).tocsr()
+    return g, coo_matrix((np.r_[crease, crease], (rows, cols)), shape=(f, f)).tocsr()
 
 
 def vertex_labels(faces: np.ndarray, face_label: np.ndarray, area: np.ndarray, vertices: int, parts: int) -> np.ndarray:
