@@ -358,3 +358,31 @@ def test_coplanar_slabs_merge_and_a_folded_pair_does_not():
     )
     assert _closed(fast)
     assert abs(fast.volume - full.volume) < 1e-2 * full.volume
+
+
+def _manifold(mesh: trimesh.Trimesh):
+    import manifold3d as m3
+
+    return m3.Manifold(
+        m3.Mesh(vert_properties=np.asarray(mesh.vertices, np.float32), tri_verts=np.asarray(mesh.faces, np.uint32))
+    )
+
+
+def test_part_shapes_envelopes_keep_their_volume_and_stay_inside():
+    """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes:
+    the watertight envelope of the default skeleton holds on average at least 0.93 of the
+    source's volume (each at least 0.9) and no more than a tenth of it lies outside the source
+    (exact booleans): the spheres of thin parts no longer lose an icosahedron's share."""
+    from tools import evaluate_parts
+
+    kept, outside, whole = [], [], []
+    for name in evaluate_parts.SHAPES:
+        mesh = evaluate_parts.labelled_union(name)[0]
+        src = _manifold(trimesh.Trimesh(mesh.vertices, mesh.faces))
+        env = _manifold(envelope(skeletonize(mesh)))
+        whole.append(env.volume() / src.volume())
+        kept.append((src ^ env).volume() / src.volume())
+        outside.append((env - src).volume() / src.volume())
+    assert np.mean(whole) >= 0.93 and min(whole) >= 0.9, whole
+    assert np.mean(kept) >= 0.88, kept
+    assert max(outside) <= 0.1, outside

@@ -211,3 +211,52 @@ def test_a_fill_folded_onto_a_face_or_an_earlier_fill_is_refused():
     assert ok.tolist() == [True, True]
     later = topology._folded_on_earlier(c, np.empty((0, 3), np.int64), [face, folded, flat], np.full(3, 60.0))
     assert later.tolist() == [False, True, False]
+
+
+def _annulus(inner: int = 24, outer: int = 8, r_in: float = 0.3, r_out: float = 0.7):
+    """A flat annulus of triangles in the plane z = 0: ``inner`` spheres on a circle of radius
+    ``r_in`` (the hole's rim) and ``outer`` on one of ``r_out`` (the sheet's outer rim), each
+    outer sphere fanned to ``inner // outer + 1`` inner ones. Returns the centers and faces."""
+    a_in = np.linspace(0, 2 * np.pi, inner, endpoint=False)
+    a_out = np.linspace(0, 2 * np.pi, outer, endpoint=False) + np.pi / inner
+    c = np.vstack(
+        [
+            np.column_stack([r_in * np.cos(a_in), r_in * np.sin(a_in), np.zeros(inner)]),
+            np.column_stack([r_out * np.cos(a_out), r_out * np.sin(a_out), np.zeros(outer)]),
+        ]
+    )
+    step = inner // outer
+    j = np.arange(outer)
+    t = np.arange(step)
+    spokes = np.column_stack(
+        [
+            np.repeat(inner + j, step),
+            (step * j[:, None] + t).ravel() % inner,
+            (step * j[:, None] + t + 1).ravel() % inner,
+        ]
+    )
+    rim = np.column_stack([inner + j, inner + (j + 1) % outer, (step * (j + 1)) % inner])
+    return c, np.vstack([spokes, rim])
+
+
+def test_a_hole_is_filled_along_its_own_rim_not_the_sheets_outer_one():
+    """The medial sheet of a flat disc with a hole in its middle, the outer rim (8 spheres)
+    shorter than the hole's (24): the outer rim's fan would double the sheet, so the hole's own
+    rim is filled, every new triangle inside it, and the loop is gone."""
+    from point2skeleton_addon.core.skeleton import topology
+
+    mesh = trimesh.creation.cylinder(radius=1.0, height=0.3, sections=64)
+    p, n = mesh_samples(mesh, 6000)
+    cloud = OrientedCloud.from_arrays(p, n)
+    c, f = _annulus()
+    r = cloud.radius(c)
+    e = np.empty((0, 2), np.int64)
+    assert betti1(c, e, f) == 1
+    f2, changed = topology._fill_rims(c, r, e, f, cloud.inside, cloud.radius, cloud.spacing)
+    new = f2[~np.isin(np.sort(f2, 1) @ [10000, 100, 1], np.sort(f, 1) @ [10000, 100, 1])]
+    assert changed and betti1(c, e, f2) == 0
+    assert len(new) and np.linalg.norm(c[new].mean(1)[:, :2], axis=1).max() < 0.3
+    # the hole's fill does not lie on the sheet: no new triangle folds onto an old one
+    from point2skeleton_addon.core.skeleton.cleanup import folded_pairs
+
+    assert len(folded_pairs(c, f2, topology.FILL_FOLD)) == 0

@@ -35,6 +35,12 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   that no way fills is broken as a ring where it has a curve link (or waits for the next round
   where only another hole's fill was in its way).
 
+- **A hole along its own rim** (``_fill_rims``, after each round): the short loop of a hole's
+  class is often the sheet's outer rim (a cone's base circle for a hole at its tip), whose fill
+  would double the sheet. The loops of the sheets' free sides (the rims, the holes' included)
+  are tried as well, shortest first, each filled the same way where its disc stays inside the
+  shape and its fill closes an unfilled loop.
+
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
 loops are judged again after each round of changes (``ROUNDS``), since a loop is any
@@ -272,8 +278,9 @@ def match_genus(
         if loops.b1 == 0:
             break
         e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing)
-        changed |= acted
-        if not acted:
+        f, rims = _fill_rims(c, r, e, f, inside, radius, spacing)
+        changed |= acted | rims
+        if not (acted or rims):
             break
     if not changed:
         return c, r, np.asarray(edges, np.int64).reshape(-1, 2), np.asarray(faces, np.int64).reshape(-1, 3)
@@ -367,3 +374,77 @@ def _round(
             gone = gone[~np.isin(gone @ np.array([m, 1]), back @ np.array([m, 1]))]
         e = e[~np.isin(e @ np.array([m, 1]), gone @ np.array([m, 1]))]
     return e, f, bool(len(drop) or accepted.any())
+
+
+def _disc_tunnels(
+    c: np.ndarray, r: np.ndarray, loops: Loops, inside: PointFunction, radius: PointFunction, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per loop of ``loops``: whether its disc passes outside the shape (a tunnel: ``TUNNEL`` of
+    its samples or ``TUNNEL_SAMPLES`` of them outside the spheres and the surface by more than
+    ``CLEAR`` spacings) ``(b1,)`` bool, and the share of its samples inside the spheres ``(b1,)``."""
+    from scipy.spatial.distance import cdist
+
+    pts, owner, _ = _discs(c, loops)
+    covered = (cdist(pts, c) < r[None]).any(1)
+    out = np.zeros(len(pts), dtype=bool)
+    open_ = np.flatnonzero(~covered)
+    if len(open_):
+        gone = ~inside(pts[open_])
+        far = radius(pts[open_[gone]]) > CLEAR * spacing
+        out[open_[np.flatnonzero(gone)[far]]] = True
+    b1 = len(loops.cycles)
+    total = np.bincount(owner, minlength=b1)
+    outside = np.bincount(owner, weights=out, minlength=b1)
+    share = np.bincount(owner, weights=covered, minlength=b1) / np.maximum(total, 1)
+    return (outside >= TUNNEL * total) | (outside >= TUNNEL_SAMPLES), share
+
+
+def _fill_rims(
+    c: np.ndarray,
+    r: np.ndarray,
+    e: np.ndarray,
+    f: np.ndarray,
+    inside: PointFunction,
+    radius: PointFunction,
+    spacing: float,
+) -> tuple[np.ndarray, bool]:
+    """The holes of the sheets filled along their own rims: the faces ``(F', 3)`` and whether any
+    was filled.
+
+    The short loop that ``unfilled_loops`` gives for a hole is any loop of its class, often the
+    sheet's outer rim rather than the hole's (a cone's base circle for a hole at its tip), and a
+    fan across the outer rim doubles the sheet. Here the loops of the sheets' free sides (sides of
+    one face: the rims, a hole's included) are the candidates, shortest first: each whose disc
+    stays inside the shape (no tunnel) is filled by its first way (``_fills``) that crosses no
+    face, folds onto none by less than ``FILL_FOLD`` degrees and does not bulge out, where the
+    fill closes an unfilled loop (``b1`` falls: an outer rim's fill would close a pocket
+    instead). A loop over the candidates (a few), each judged with numpy."""
+    if not len(f):
+        return f, False
+    sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
+    free = sides[count == 1]
+    if len(free) < 3:
+        return f, False
+    rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
+    if rims.b1 == 0:
+        return f, False
+    tunnel, _ = _disc_tunnels(c, r, rims, inside, radius, spacing)
+    order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
+    order = order[~tunnel[order]]
+    if not len(order):
+        return f, False
+    b1 = unfilled_loops(c, e, f).b1
+    centroid = _discs(c, rims)[2]
+    changed = False
+    for i in order:  # a loop over the candidate rims (a few)
+        if b1 == 0:
+            break
+        ways = _fills(c, rims, np.array([i]), centroid)[0]
+        ok = _clear_fills(c, r, f, ways, np.full(len(ways), FILL_FOLD), radius)
+        for w in np.flatnonzero(ok):  # the first clear way that closes a loop
+            tried = np.unique(np.concatenate([f, np.sort(ways[w], axis=1)]), axis=0)
+            after = unfilled_loops(c, e, tried).b1
+            if after < b1:
+                f, b1, changed = tried, after, True
+                break
+    return f, changed
