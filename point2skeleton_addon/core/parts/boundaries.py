@@ -16,26 +16,16 @@ from .tubes import THICKER, median_radius
 
 SURE = 1.0  # a point is sure of its part when every other part costs at least this much there
 OPEN = 0.9  # two parts whose boundary keeps this share of its links' weight (no crease across it) are one
-TOUCH = 1.5  # a point lies on its sphere when it is within this many radii of its center
 FLAT = 0.8  # a link keeping this share of its weight crosses no crease
 MIN_SPAN = 1e-12  # the least length of a link (two points at one place)
 
 
-def typical(
-    skel: SkeletalMesh, sphere_label: np.ndarray, sites: np.ndarray | None, sphere: np.ndarray, parts: int
-) -> np.ndarray:
+def typical(skel: SkeletalMesh, sphere_label: np.ndarray, sphere: np.ndarray, parts: int) -> np.ndarray:
     """``(M,)`` bool: whether each surface point's sphere (``sphere`` ``(M,)``, of part
     ``sphere_label`` ``(N,)`` in 0..parts-1) is no thinner than its part's median radius over
-    ``THICKER`` (not a limb's sphere that the body's part took) and, given the points ``sites``
-    ``(M, 3)`` of a cloud, touches the point (within ``TOUCH`` of its radius of its center; not a
-    thin sphere whose power cell runs out over a wall it does not touch, a mug's body behind its
-    handle). A mesh's face centers are not on the spheres' scale and are not tested so."""
+    ``THICKER``: not a limb's sphere that the body's part took where the limb joins it."""
     r = np.asarray(skel.radii, np.float64)
-    own = r[sphere]
-    fit = own * THICKER >= median_radius(r, sphere_label, parts)[sphere_label[sphere]]
-    if sites is not None:
-        fit &= np.linalg.norm(sites - np.asarray(skel.centers, np.float64)[sphere], axis=1) <= TOUCH * own
-    return fit
+    return r[sphere] * THICKER >= median_radius(r, sphere_label, parts)[sphere_label[sphere]]
 
 
 def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: Any, weight: np.ndarray) -> np.ndarray:
@@ -123,7 +113,7 @@ def merge_open(
     sphere: np.ndarray,
     weight: np.ndarray,
     curve: np.ndarray,
-    touch: bool,
+    merge: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Surface labels grown from the parts' sure points (``grown_labels``), with parts whose
     shared boundary crosses no crease merged, one pair at a time and grown again.
@@ -141,10 +131,9 @@ def merge_open(
             point's area (1 for a cloud's points). ``curve``: ``(P,)`` bool, the curve parts: a
             limb, whose skeleton has one clear dimension, keeps its own part wherever the growth
             put its boundary; only the pieces of a body (its sheets and blobs) are merged away.
-        touch: whether ``sites`` are a cloud's points, whose sure points must lie on their spheres
-            (``typical``). A mesh's parts are grown but not merged: its links' crease factors are
-            each face's bend, and a smooth mesh's fine faces bend little across a real crease
-            (a wolf's thigh); a cloud's links span its sampling, a few per crease.
+        merge: whether parts are merged (a cloud's) or only grown (a mesh's: its links' crease
+            factors are each face's bend, and a smooth mesh's fine faces bend little across a
+            real crease, a wolf's thigh; a cloud's links span its sampling, a few per crease).
 
     Returns:
         ``(M,)`` int64 labels (0..Q-1), ``(P,)`` int64 each part's merged part (the survivors in
@@ -161,10 +150,8 @@ def merge_open(
         rank[live] = np.arange(len(live))
         sub = cost[:, live]
         part = rank[into[sphere_label]]
-        label = grown_labels(
-            sub, typical(skel, part, sites if touch else None, sphere, len(live)), sites, crease, weight
-        )
-        if len(live) == 1 or not touch:
+        label = grown_labels(sub, typical(skel, part, sphere, len(live)), sites, crease, weight)
+        if len(live) == 1 or not merge:
             break
         share, length = openness(label, weights, crease, len(live))  # symmetric: so are the links
         lower = np.arange(len(live))[:, None] < np.arange(len(live))[None]  # the lower number (more surface) stays

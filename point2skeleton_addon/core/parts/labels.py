@@ -188,7 +188,7 @@ def segment(
                 sphere,
                 weight,
                 np.array([k == CURVE for k in parts.kinds]),
-                touch=mesh is None,
+                merge=mesh is None,
             )
             if len(cost[0]) < len(parts.kinds):
                 parts = _merged(parts, merged, mass)
