@@ -267,11 +267,14 @@ def _seeds(
     pos, away = outside[open_].copy(), ~covered[open_]
     cap = SEED_REACH * size
     at, normal = p[open_], n[open_]
+    rows = np.ascontiguousarray(at.T)  # (3, P): each seed's distances a coordinate row at a time (as np.linalg.norm)
     chosen = []
     while len(chosen) < most and away.any():
         j = int(np.where(away, np.minimum(pos, cap), -np.inf).argmax())
         chosen.append(j)
-        d = np.linalg.norm(at - (at[j] - foreseen[j] * normal[j]), axis=1) - foreseen[j]
+        d = rows - (at[j] - foreseen[j] * normal[j])[:, None]
+        d *= d
+        d = np.sqrt(d[0] + d[1] + d[2]) - foreseen[j]
         np.minimum(pos, d, out=pos)
         away &= d > max(gap, CORNER * foreseen[j])
         away[j] = False
