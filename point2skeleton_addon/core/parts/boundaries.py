@@ -22,10 +22,13 @@ MIN_SPAN = 1e-12  # the least length of a link (two points at one place)
 
 def typical(skel: SkeletalMesh, sphere_label: np.ndarray, sphere: np.ndarray, parts: int) -> np.ndarray:
     """``(M,)`` bool: whether each surface point's sphere (``sphere`` ``(M,)``, of part
-    ``sphere_label`` ``(N,)`` in 0..parts-1) is no thinner than its part's median radius over
-    ``THICKER``: not a limb's sphere that the body's part took where the limb joins it."""
-    r = np.asarray(skel.radii, np.float64)
-    return r[sphere] * THICKER >= median_radius(r, sphere_label, parts)[sphere_label[sphere]]
+    ``sphere_label`` ``(N,)`` in 0..parts-1) is no thinner than the median over its part's points
+    of their spheres' radii, over ``THICKER``: not a limb's sphere that the body's part took
+    where the limb joins it (the median is the points', not the spheres': a part is as thick as
+    the surface it carries, whatever spheres a junction gave it)."""
+    own = np.asarray(skel.radii, np.float64)[sphere]
+    part = sphere_label[sphere]
+    return own * THICKER >= median_radius(own, part, parts)[part]
 
 
 def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: Any, weight: np.ndarray) -> np.ndarray:
@@ -113,7 +116,6 @@ def merge_open(
     sphere: np.ndarray,
     weight: np.ndarray,
     curve: np.ndarray,
-    merge: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Surface labels grown from the parts' sure points (``grown_labels``), with parts whose
     shared boundary crosses no crease merged, one pair at a time and grown again.
@@ -131,9 +133,6 @@ def merge_open(
             point's area (1 for a cloud's points). ``curve``: ``(P,)`` bool, the curve parts: a
             limb, whose skeleton has one clear dimension, keeps its own part wherever the growth
             put its boundary; only the pieces of a body (its sheets and blobs) are merged away.
-        merge: whether parts are merged (a cloud's) or only grown (a mesh's: its links' crease
-            factors are each face's bend, and a smooth mesh's fine faces bend little across a
-            real crease, a wolf's thigh; a cloud's links span its sampling, a few per crease).
 
     Returns:
         ``(M,)`` int64 labels (0..Q-1), ``(P,)`` int64 each part's merged part (the survivors in
@@ -151,7 +150,7 @@ def merge_open(
         sub = cost[:, live]
         part = rank[into[sphere_label]]
         label = grown_labels(sub, typical(skel, part, sphere, len(live)), sites, crease, weight)
-        if len(live) == 1 or not merge:
+        if len(live) == 1:
             break
         share, length = openness(label, weights, crease, len(live))  # symmetric: so are the links
         lower = np.arange(len(live))[:, None] < np.arange(len(live))[None]  # the lower number (more surface) stays

@@ -14,7 +14,7 @@ from ..errors import InputError
 from ..options import SkeletonizeOptions
 from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
-from .boundaries import merge_open
+from .boundaries import grown_labels, merge_open, typical
 from .options import SegmentOptions
 from .pieces import CURVE, Decomposition, decompose
 from .surface import (
@@ -26,7 +26,6 @@ from .surface import (
     mesh_graph,
     power_cells,
     power_sphere,
-    relabel,
     vertex_labels,
 )
 from .tubes import THICKER, median_radius
@@ -70,6 +69,7 @@ class Parts:
         return path
 
 
+PROBES = 4000  # a mesh's surface samples on which parts are found to explain each other
 EXPLAINED = 1.0  # a part whose surface another's spheres reach within this cost (times min_protrusion) joins it
 
 
@@ -90,6 +90,40 @@ def _costs(sites: np.ndarray, skel: SkeletalMesh, parts: Decomposition) -> tuple
     reach[:, used[low]] = both[:, low]
     extra[:, used[~low] - p] = both[:, ~low]
     return np.minimum(reach, extra), reach
+
+
+def _merged_on(
+    samples: np.ndarray,
+    normals: np.ndarray | None,
+    sphere: np.ndarray | None,
+    skeleton: SkeletalMesh,
+    parts: Decomposition,
+    mass: np.ndarray,
+    options: SegmentOptions,
+) -> tuple[Decomposition, np.ndarray]:
+    """``parts`` merged where, on the surface samples ``samples`` ``(S, 3)``, one part's spheres
+    explain another's surface (``merge_explained``) or, with smoothing, two parts' boundary
+    crosses no crease (``merge_open``), and the samples' labels ``(S,)`` int64.
+
+    ``normals``: ``(S, 3)`` outward normals (None: fitted, ``cloud_normals``); ``sphere``: ``(S,)``
+    each sample's power cell (None: found); ``mass``: ``(N,)`` the surface each sphere carries."""
+    cost, reach = _costs(samples, skeleton, parts)
+    ones = np.ones(len(samples))
+    merged, cost = merge_explained(cost, reach, ones, EXPLAINED * options.min_protrusion())
+    if len(cost[0]) < len(parts.kinds):
+        parts = _merged(parts, merged, mass)
+    if not options.smoothing:
+        return parts, cost.argmin(1).astype(np.int64)
+    if sphere is None:
+        sphere = power_sphere(samples, skeleton.centers, skeleton.radii)
+    if normals is None:
+        normals = cloud_normals(samples, samples - skeleton.centers[sphere])
+    graph = cloud_graph(samples, normals)
+    curve = np.array([k == CURVE for k in parts.kinds])
+    label, merged, cost = merge_open(cost, samples, graph, skeleton, parts.labels, sphere, ones, curve)
+    if len(cost[0]) < len(parts.kinds):
+        parts = _merged(parts, merged, mass)
+    return parts, absorb_islands(label, graph[0], ones)
 
 
 def _merged(parts: Decomposition, merged: np.ndarray, mass: np.ndarray) -> Decomposition:
@@ -170,33 +204,21 @@ def segment(
     with timed(timings, "parts"):
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
     with timed(timings, "surface"):
-        cost, reach = _costs(sites, skeleton, parts)
-        merged, cost = merge_explained(cost, reach, weight, EXPLAINED * options.min_protrusion())
-        if len(np.unique(merged)) < len(parts.kinds):
-            parts = _merged(parts, merged, mass)
-        if mesh is not None:
-            graph = mesh_graph(mesh)
-        else:
-            graph = cloud_graph(points, cloud_normals(points, points - skeleton.centers[sphere]))
+        if mesh is None:
+            parts, label = _merged_on(points, None, sphere, skeleton, parts, mass, options)
+            return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
+        # which parts are one is judged on the surface's samples, as for a cloud: a mesh's face centers are not
+        # samples (a coarse cylinder's side is a few long faces) and its faces bend little across a smooth crease
+        probes, face = trimesh.sample.sample_surface(mesh, PROBES, seed=0)[:2]
+        probes = np.asarray(probes, np.float64)
+        parts = _merged_on(probes, np.asarray(mesh.face_normals)[face], None, skeleton, parts, mass, options)[0]
+        cost = _costs(sites, skeleton, parts)[0]
         if options.smoothing:
-            label, merged, cost = merge_open(
-                cost,
-                sites,
-                graph,
-                skeleton,
-                parts.labels,
-                sphere,
-                weight,
-                np.array([k == CURVE for k in parts.kinds]),
-                merge=mesh is None,
-            )
-            if len(cost[0]) < len(parts.kinds):
-                parts = _merged(parts, merged, mass)
-            label = absorb_islands(label, graph[0], weight)
+            graph = mesh_graph(mesh)
+            fit = typical(skeleton, parts.labels, sphere, len(parts.kinds))
+            label = absorb_islands(grown_labels(cost, fit, sites, graph[1], weight), graph[0], weight)
         else:
-            label = relabel(cost, graph[0], 0)
-    if mesh is None:
-        return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
+            label = cost.argmin(1).astype(np.int64)
     verts = vertex_labels(faces, label, weight, len(points), len(parts.kinds))
     return Parts(skeleton, parts.labels, parts.kinds, face_labels=label, vertex_labels=verts)
 
