@@ -8,7 +8,7 @@ instead of each building its own ``(K, K)`` distance matrix.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,12 +25,14 @@ SPACING_RANK = 8  # a point's spacing is the distance to its 8th nearest (orient
 class Neighbours:
     """The ``k`` nearest points of each point of a cloud ``(P, 3)`` float64, the point itself
     included (column 0 unless duplicated): indices ``index`` ``(P, k)`` int64 and distances
-    ``distance`` ``(P, k)`` float64, nearest first; ``tree`` searches the cloud."""
+    ``distance`` ``(P, k)`` float64, nearest first; ``tree`` searches the cloud. ``memo``: what
+    the stages derive from the search alone, found once (``surface.samples.distance_parts``)."""
 
     points: np.ndarray
     index: np.ndarray
     distance: np.ndarray
     tree: cKDTree
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def of(cls, points: np.ndarray, k: int = NEIGHBOURS) -> Neighbours:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.neighbours import Neighbours
-from ..surface.samples import SAMPLE_NEIGHBOURS, part_labels, sample_graph
+from ..surface.samples import SAMPLE_NEIGHBOURS, distance_parts, sample_graph
 from .cleanup import drop_ribbons_and_conflicts, drop_shortcuts, fill_small_holes, join_pieces, minus
 from .meshing import triangles
 from .skeletal_mesh import face_edges
@@ -197,7 +197,7 @@ def power_links(
     used[label] = True
     # Parts by distance alone, as the engine splits its input (network.predict.part_spheres): the normals'
     # cut above also separates a stretch of a thin leg whose estimated normals face each other.
-    parts = part_labels(s, sample_graph(s, None, search)[0])
+    parts = distance_parts(search)
     edges = join_pieces(c, r, edges, faces, parts, label, used)
     keep = used.copy()
     keep[edges.ravel()] = True

@@ -21,7 +21,7 @@ from .cloud import OrientedCloud
 from .denoise import GIVEN_NOISY, NOISY, SCATTERED, point_noise, project, resurface
 from .orient import SCATTERED_SHEET, SignVotes, given_sign_agreement, orient_normals
 from .prepare import PreparedInput, prepare_points, sample_surface
-from .samples import part_labels, sample_graph
+from .samples import distance_parts
 
 SURFACE_SAMPLES_PER_INPUT_POINT = 4
 LOW_CONFIDENCE = 0.3  # an orientation vote weaker than this is in doubt (orient.Orientation.confidence)
@@ -81,8 +81,7 @@ def condition(
         return ConditionedSurface(prep, prep, None, None, sampled)
     surface = _surface(raw, raw_normals, prep, options, drop_nonfinite).distinct()
     near = Neighbours.of(surface.points)
-    pairs, _ = sample_graph(surface.points, neighbours=near)
-    return ConditionedSurface(prep, surface, near, part_labels(surface.points, pairs), sampled)
+    return ConditionedSurface(prep, surface, near, distance_parts(near), sampled)
 
 
 def _as_points(data, normals, k: int, seed: int, vertices_only: bool) -> tuple[np.ndarray, np.ndarray | None, bool]:

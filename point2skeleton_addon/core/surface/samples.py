@@ -68,3 +68,12 @@ def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     elif small.any():
         label[small] = label[~small][square_distance(s[small], s[~small]).argmin(1)]
     return np.unique(label, return_inverse=True)[1].astype(np.int64)
+
+
+def distance_parts(search: Neighbours) -> np.ndarray:
+    """``part_labels`` ``(P,)`` of the searched points linked by distance alone (``sample_graph``
+    without normals), found once per search (``Neighbours.memo``): the engine splits its input
+    into parts by them, and the power links join each part's pieces by the same parts."""
+    if "parts" not in search.memo:
+        search.memo["parts"] = part_labels(search.points, sample_graph(search.points, None, search)[0])
+    return search.memo["parts"]
