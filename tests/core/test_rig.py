@@ -346,10 +346,10 @@ def posed_stretch(rig, v, f):
     return worst
 
 
-# The worst stretch measured on each (eval_rig --real), with a margin: the wolf is known to
-# exceed 3x where a chain's region meets one hanging from it away from its root, the beast
-# inside its head, where close sheets of the surface take different weights.
-STRETCH = {"alligator.obj": 3.0, "crane/mesh_0000.obj": 3.0, "wolf/wolf-1.obj": 5.5, "beast.obj": 5.5}
+# The worst stretch measured on each (eval_rig --real), with a margin: the beast is known to
+# exceed 3x on top of its head, where the back of the head (a chain from the neck) meets the
+# face (another).
+STRETCH = {"alligator.obj": 3.0, "crane/mesh_0000.obj": 3.0, "wolf/wolf-1.obj": 3.0, "beast.obj": 4.0}
 
 
 @pytest.mark.parametrize("path", REAL)
@@ -439,6 +439,47 @@ def test_the_toes_of_a_foot_modelled_apart_follow_their_leg():
         behind = np.linalg.norm(posed - turned, axis=1)[hanging] > 0.005 * d
         assert behind.mean() < 0.05, (rig.chain_names[c], behind.mean())
     assert legs >= 2
+
+
+def left_of(rig):
+    """The character's left (+X of the rig's canonical frame) in the mesh's coordinates."""
+    return np.cross(-rig.forward, rig.up)
+
+
+def test_the_rings_around_a_deep_chest_are_torso_not_a_limb():
+    """The wolf's belt (where the largest inscribed ball touches the surface) lies on the sides
+    of its chest, off the spine: the rings around it are torso. Every chain leaves the spine,
+    the four legs are legs, mirrored by side, and no chain hangs from a foreleg."""
+    v, f = real("wolf/wolf-1.obj")
+    rig = build_rig(v, f)
+    assert (rig.chain_parents[1:] == 0).all(), list(zip(rig.chain_names, rig.chain_parents))
+    legs = [c for c, r in enumerate(rig.chain_roles) if r == "leg"]
+    assert sorted(rig.chain_names[c] for c in legs) == ["leg.L", "leg.R", "leg2.L", "leg2.R"]
+    left = left_of(rig)
+    for c in legs:
+        assert (rig.extremities[c] @ left > 0) == rig.chain_names[c].endswith(".L")
+
+
+def test_legs_that_part_into_toes_are_legs_and_what_hangs_from_a_limb_is_a_digit():
+    """The beast's feet part into toes on the ground: its legs are the chains that leave the
+    spine's lower end and end there (Rigify's thigh on its left leg, +X of its mirror plane);
+    the chains that hang from a leg are toes, from an arm fingers."""
+    v, f = real("beast.obj")
+    rig = build_rig(v, f)
+    legs = [c for c, r in enumerate(rig.chain_roles) if r == "leg"]
+    assert sorted(rig.chain_names[c] for c in legs) == ["leg.L", "leg.R"]
+    left = left_of(rig)
+    for c in legs:
+        assert (rig.extremities[c] @ left > 0) == rig.chain_names[c].endswith(".L")
+        assert rig.chain_parents[c] == 0
+    assert rig.roles["leg.L"] == "thigh.L" and rig.roles["leg.R"] == "thigh.R"
+    for c in range(1, len(rig.chain_names)):
+        p = rig.chain_roles[rig.chain_parents[c]]
+        if p in ("leg", "toe"):
+            assert rig.chain_roles[c] == "toe", rig.chain_names[c]
+        if p in ("arm", "finger"):
+            assert rig.chain_roles[c] == "finger", rig.chain_names[c]
+    assert "toe" in rig.chain_roles and "finger" in rig.chain_roles
 
 
 def test_chains_are_twins_only_where_their_roots_mirror_each_other_too():

@@ -103,8 +103,8 @@ def _canonical_rig(
         adj = {belt: []}
     # Bulk (about the volume): each vertex counts with the ring radius of its node.
     mass = np.bincount(vown, reeb.radius[vown], minlength=len(reeb.f))
-    chains = find_chains(reeb, adj, belt, v, vown, mass, diag, root)
     cown = owner[reeb.node_of_cluster]
+    chains = find_chains(reeb, adj, belt, v, vown, mass, diag, root, cown[s.edges])
     reeb, cown = add_missed_limbs(s, reeb, chains, cown, vf, diag, options.min_limb_length * diag)
     vown = cown[s.cluster]
     bones, node_s = place_bones(reeb, chains, diag, options)

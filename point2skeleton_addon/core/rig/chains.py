@@ -4,8 +4,12 @@
   which faces -Y) join the body; without legs, the belt;
 - the spine runs from the root to the head, the unpaired end whose path from the root is
   bulkiest; the unpaired branches that leave it near the root are tails;
-- every other branch is one chain from where it leaves the body to its extremity; branches whose
-  extremities mirror each other (x -> -x) get ``.L`` / ``.R`` names and mirrored bones.
+- every other branch is one chain from where it leaves the body to its extremity (a leg: one
+  that ends near the ground, or at a foot that parts into toes there; the branches that leave a
+  leg are toes, those that leave an arm fingers); branches whose extremities mirror each other
+  (x -> -x) get ``.L`` / ``.R`` names and mirrored bones;
+- a branch that holds the belt (off the spine, on a deep chest's side) is torso, and siblings
+  that share most of their border (two halves of a face) are one chain.
 """
 
 from __future__ import annotations
@@ -22,8 +26,10 @@ EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of it
 TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
 MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
-ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail")  # a mirrored pair takes the first of its two roles
+ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
+TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
+DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
 
@@ -32,9 +38,11 @@ Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
 class Chain:
     """One chain of bones: Reeb ``nodes`` from where it leaves its ``parent`` chain (at the
     parent's node ``attach``) to its ``tip`` ``(3,)`` (an extremity vertex, or the last node's
-    centroid); its role, name, mirror chain (-1 for none), the ``extra`` nodes weighted to
-    its first bone (the rump before a tail), and whether it is its mirror chain's twin (their
-    roots mirror each other too, so that they share one line and its joints)."""
+    centroid); its role, name, mirror chain (-1 for none), the ``extra`` nodes off its path
+    weighted as one of its own nodes (``{node: chain node}``: the rump before a tail as the
+    first, the torso on the far side of a junction as the junction), and whether it is its
+    mirror chain's twin (their roots mirror each other too, so that they share one line and
+    its joints)."""
 
     nodes: list[int]
     tip: np.ndarray
@@ -43,7 +51,7 @@ class Chain:
     role: str = "limb"
     name: str = ""
     mirror: int = -1
-    extra: list[int] = field(default_factory=list)
+    extra: dict[int, int] = field(default_factory=dict)
     twin: bool = False
 
 
@@ -56,10 +64,12 @@ def find_chains(
     mass: np.ndarray,
     diag: float,
     root_choice: str | tuple[float, float, float],
+    links: np.ndarray | None = None,
 ) -> list[Chain]:
     """Chains of the kept Reeb tree ``adj`` (``belt``: its node on the belt), rooted at
     ``root_choice`` (``RigOptions.root``), with roles and names. ``v`` ``(V, 3)``: the vertices,
-    ``vown`` ``(V,)``: each vertex's kept node, ``mass`` ``(R,)``: each node's bulk."""
+    ``vown`` ``(V,)``: each vertex's kept node, ``mass`` ``(R,)``: each node's bulk; ``links``
+    ``(L, 2)``: the kept nodes at both ends of each surface edge (``_merge_touching``)."""
     leaves = _leaves(adj, belt)
     tips = _extremities(reeb, adj, belt, leaves, v, vown, diag)
     tip_arr = np.array([tips[leaf] for leaf in leaves])
@@ -68,9 +78,11 @@ def find_chains(
     pairs = mirror_pairs(tip_arr, diag, width)
     legs = [i for i, t in enumerate(tip_arr) if t[2] - zmin < LEG_HEIGHT * height]
     root = _root(reeb, adj, belt, leaves, tip_arr, pairs, legs, root_choice)
-    tree = _Tree(reeb, adj, root, mass, leaves, pairs)
+    tree = _Tree(reeb, adj, root, mass, leaves, pairs, -1 if belt in leaves else belt)
     leg_leaves = {leaves[i] for i in legs}
     chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves)).chains()
+    if links is not None:
+        chains = _merge_touching(chains, links, reeb)
     _pair_and_name(chains, diag, width, reeb.pos)
     return chains
 
@@ -142,10 +154,18 @@ def _root(
 
 class _Tree:
     """The kept Reeb tree rooted at ``root``: children lists (breadth first), each node's
-    parent, subtree bulk, and which branches end only in mirrored extremities."""
+    parent, subtree bulk, which branches end only in mirrored extremities, and the belt's node
+    (-1 where the belt ends a tube, or is not to be told apart)."""
 
     def __init__(
-        self, reeb: Reeb, adj: Adjacency, root: int, mass: np.ndarray, leaves: list[int], pairs: dict[int, int]
+        self,
+        reeb: Reeb,
+        adj: Adjacency,
+        root: int,
+        mass: np.ndarray,
+        leaves: list[int],
+        pairs: dict[int, int],
+        belt: int = -1,
     ):
         self.reeb, self.root = reeb, root
         self.children = rooted(adj, root)
@@ -153,6 +173,16 @@ class _Tree:
         self.parent_of = {c: u for u, cs in self.children.items() for c in cs}
         self.leaf_index = {leaf: i for i, leaf in enumerate(leaves)}
         self.pairs = pairs
+        self.belt = belt
+
+    def below(self, start: int) -> list[int]:
+        """``start`` and every node under it."""
+        out, stack = [], [start]
+        while stack:
+            u = stack.pop()
+            out.append(u)
+            stack.extend(self.children[u])
+        return out
 
     def is_paired(self, start: int) -> bool:
         """Whether every end below ``start`` (not the root) has a mirror image."""
@@ -236,6 +266,8 @@ class _Walk:
         """The role of the branch ``sub`` that leaves a chain of ``role`` at node ``n`` through ``c``."""
         if sub[-1] in self.leg_leaves:
             return "leg"
+        if self.tree.children[sub[-1]] and set(leaves_under(self.tree.children, sub[-1])) & self.leg_leaves:
+            return "leg"  # a foot that parts into toes on the ground
         paired = self.tree.is_paired(c)
         if role == "spine" and self.spine_frac[n] <= TAIL_SPINE and not paired:
             return "tail"
@@ -255,6 +287,9 @@ class _Walk:
     def _spawn(self, c: int, ci: int, n: int, role: str) -> None:
         """Queue the chain that leaves chain ``ci`` at node ``n`` through child ``c``."""
         tree = self.tree
+        if tree.belt >= 0 and tree.belt in tree.below(c):
+            self._torso(c, ci, n, role)
+            return
         sub = tree.limb_path(c)
         kind = self._role(sub, c, n, role)
         if kind == "tail":  # the rump before a thin tail belongs to the spine's root
@@ -264,12 +299,82 @@ class _Walk:
             if self._is_leg(c, sub, cut):
                 cut = 0  # the spine does not take a leg down to its ankle as a rump
             for j, t in enumerate(sub[:cut]):
-                self.out[ci].extra.append(t)
+                self.out[ci].extra[t] = self.out[ci].nodes[0]
                 for c2 in tree.children[t]:
                     if c2 != sub[j + 1]:
                         self._spawn(c2, ci, n, role)
             sub = sub[cut:]
         self.todo.append((sub, ci, n, kind))
+
+    def _torso(self, c: int, ci: int, n: int, role: str) -> None:
+        """The branch through ``c`` that holds the belt is torso, not a limb (the belt off the
+        spine, as a deep chest's side, whose rings around the belt would end in a dead end):
+        its path down to the belt, and the folds off it that rise no higher than ``c``, are
+        weighted as chain ``ci``'s node ``n``; the limbs that leave it leave chain ``ci`` at ``n``."""
+        tree, f = self.tree, self.tree.reeb.f
+        path = [tree.belt]
+        while path[-1] != c:
+            path.append(tree.parent_of[path[-1]])
+        body = set(path)
+        for t in path:
+            for c2 in tree.children[t]:
+                if c2 in body:
+                    continue
+                if max(f[u] for u in tree.below(c2)) <= f[c]:
+                    body |= set(tree.below(c2))
+                else:
+                    self._spawn(c2, ci, n, role)
+        for t in sorted(body):
+            self.out[ci].extra[t] = n
+
+
+def _merge_touching(chains: list[Chain], links: np.ndarray, reeb: Reeb) -> list[Chain]:
+    """The chains with each pair of siblings (chains leaving the same chain) that share more
+    than TOUCH of the smaller one's border with other chains made one: the smaller's nodes are
+    weighted as the larger's nodes of the nearest ``f``, and what hangs from it hangs from the
+    larger. Two halves of one part (a face whose rings part around the mouth from a belt on the
+    chest) would each turn alone and tear the seam between them. ``links`` ``(L, 2)``: the kept
+    Reeb nodes at both ends of each surface edge."""
+    while True:
+        owner = np.full(len(reeb.f), -1)
+        for ci in range(len(chains) - 1, -1, -1):  # a node on two chains counts for the first
+            owner[[*chains[ci].nodes, *chains[ci].extra]] = ci
+        a, b = owner[links[:, 0]], owner[links[:, 1]]
+        cross = (a != b) & (a >= 0) & (b >= 0)
+        n = len(chains)
+        touch = np.zeros((n, n))
+        np.add.at(touch, (a[cross], b[cross]), 1.0)
+        np.add.at(touch, (b[cross], a[cross]), 1.0)
+        border = touch.sum(1)
+        size = np.array([reeb.count[c.nodes].sum() for c in chains])
+        parent = np.array([c.parent for c in chains])
+        small = np.minimum(border[:, None], border[None])
+        ok = (parent[:, None] == parent[None]) & (parent[:, None] >= 0) & (touch > TOUCH * np.maximum(small, 1))
+        if not ok.any():
+            return chains
+        i, j = np.unravel_index(np.argmax(np.where(ok, touch, -1)), ok.shape)
+        keep, gone = (int(i), int(j)) if size[i] >= size[j] else (int(j), int(i))
+        chains = _merged(chains, keep, gone, reeb)
+
+
+def _merged(chains: list[Chain], keep: int, gone: int, reeb: Reeb) -> list[Chain]:
+    """``chains`` without chain ``gone``, whose nodes become ``keep``'s extra nodes (each as
+    its node of the nearest ``f``) and whose children hang from ``keep``."""
+    k = chains[keep]
+    kf = reeb.f[k.nodes]
+
+    def like(node: int) -> int:
+        return k.nodes[int(np.abs(kf - reeb.f[node]).argmin())]
+
+    for node in [*chains[gone].nodes, *chains[gone].extra]:
+        k.extra.setdefault(node, like(node))
+    for c in chains:
+        if c.parent == gone:
+            c.parent, c.attach = keep, like(c.attach)
+    out = [c for ci, c in enumerate(chains) if ci != gone]
+    for c in out:
+        c.parent = c.parent - (c.parent > gone)
+    return out
 
 
 def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarray) -> None:
@@ -278,7 +383,7 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
     other, hang from the same place (the one nearer the root) and share one line
     (``Chain.twin``); then the chains left whose tips alone mirror each other are paired by
     name only (a foot's branch whose tip mirrors a whole leg's keeps its leg and its own
-    line); others are numbered by role."""
+    line); others are numbered by role, the longest first."""
     tips = np.array([c.tip for c in chains])
     chain_pairs = mirror_pairs(tips, diag, width, np.array([pos[c.nodes[0]] for c in chains]))
     for i, j in chain_pairs.items():
@@ -288,8 +393,16 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
     rest = np.array([i for i in range(len(chains)) if i not in chain_pairs], dtype=np.int64)
     for i, j in mirror_pairs(tips[rest], diag, width).items():
         chain_pairs[int(rest[i])] = int(rest[j])
+    for i, c in enumerate(chains):  # each chain after its parent: a digit of a digit is one too
+        j = chain_pairs.get(i, -1)
+        if j > i and "spine" not in (c.role, chains[j].role):
+            c.role = chains[j].role = min((c.role, chains[j].role), key=ROLE_ORDER.index)
+        if c.parent >= 0 and chains[c.parent].role in DIGITS and c.role != "spine":
+            c.role = DIGITS[chains[c.parent].role]
     counters: dict[str, int] = {}
-    for i, c in enumerate(chains):
+    reach = [float(np.linalg.norm(c.tip - pos[c.nodes[0]])) for c in chains]
+    for i in sorted(range(len(chains)), key=lambda k: -reach[k]):  # of one role, the longest is first
+        c = chains[i]
         if c.name:
             continue
         j = chain_pairs.get(i, -1)

@@ -54,9 +54,9 @@ def surface_weights(
                 df = reeb.f[nb] - reeb.f[n]
                 slope[n] = (1.0 if df >= 0 else -1.0) * (1.0 if k + 1 < len(c.nodes) else -1.0)
     for ci, c in enumerate(chains):
-        for n in c.extra:
+        for n, like in c.extra.items():
             if chain_of[n] < 0:
-                chain_of[n], s_of[n], slope[n] = ci, 0.0, 0.0
+                chain_of[n], s_of[n], slope[n] = ci, s_of[like], 0.0
     # Nodes off every chain (a fold that was not on any path) take their nearest chain node.
     missing = np.flatnonzero(chain_of < 0)
     if len(missing):
