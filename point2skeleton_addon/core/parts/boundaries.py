@@ -99,11 +99,11 @@ def openness(label: np.ndarray, weights: Any, crease: Any, parts: int) -> tuple[
         undone); 0 where two parts do not touch.
     """
     w, c = weights.tocoo(), crease.tocoo()
+    base = w.data / np.maximum(c.data, CREASE_FLOOR)
     across = label[w.row] != label[w.col]
     key = label[w.row[across]] * parts + label[w.col[across]]
     kept = np.bincount(key, weights=w.data[across], minlength=parts * parts).reshape(parts, parts)
-    base = w.data[across] / np.maximum(c.data[across], CREASE_FLOOR)
-    length = np.bincount(key, weights=base, minlength=parts * parts).reshape(parts, parts)
+    length = np.bincount(key, weights=base[across], minlength=parts * parts).reshape(parts, parts)
     return np.where(length > 0, kept / np.maximum(length, 1e-30), 0.0), length
 
 

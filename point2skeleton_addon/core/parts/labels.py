@@ -27,6 +27,7 @@ from .surface import (
     power_cells,
     power_sphere,
     vertex_labels,
+    vote,
 )
 from .tubes import THICKER, median_radius
 
@@ -123,7 +124,7 @@ def _merged_on(
     label, merged, cost = merge_open(cost, samples, graph, skeleton, parts.labels, sphere, ones, curve)
     if len(cost[0]) < len(parts.kinds):
         parts = _merged(parts, merged, mass)
-    return parts, absorb_islands(label, graph[0], ones)
+    return parts, absorb_islands(vote(label, graph[0], options.smoothing), graph[0], ones)
 
 
 def _merged(parts: Decomposition, merged: np.ndarray, mass: np.ndarray) -> Decomposition:
@@ -216,7 +217,8 @@ def segment(
         if options.smoothing:
             graph = mesh_graph(mesh)
             fit = typical(skeleton, parts.labels, sphere, len(parts.kinds))
-            label = absorb_islands(grown_labels(cost, fit, sites, graph[1], weight), graph[0], weight)
+            label = vote(grown_labels(cost, fit, sites, graph[1], weight), graph[0], options.smoothing)
+            label = absorb_islands(label, graph[0], weight)
         else:
             label = cost.argmin(1).astype(np.int64)
     verts = vertex_labels(faces, label, weight, len(points), len(parts.kinds))

@@ -152,6 +152,31 @@ def relabel(cost: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
     return label
 
 
+def vote(label: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
+    """``label`` ``(M,)`` after ``rounds`` rounds of majority vote over ``graph`` (``(M, M)``,
+    symmetric, its links weakened across creases): each point takes the part carrying most link
+    weight among its neighbours and itself (its own label weighing as its mean link), so that
+    interleaved labels (a thin leg whose spheres two parts share) settle into whole patches while
+    a boundary on a crease, whose links are weak, stays. Returns a new ``(M,)`` int64 array."""
+    label = np.asarray(label, np.int64).copy()
+    m = len(label)
+    if graph.nnz == 0 or rounds == 0:
+        return label
+    p = int(label.max()) + 1
+    count = np.maximum(np.diff(graph.indptr), 1)
+    own = np.asarray(graph.sum(1)).ravel() / count  # a point's mean link
+    rows = np.arange(m)
+    for _ in range(rounds):
+        onehot = csr_matrix((np.ones(m, np.float32), (rows, label)), shape=(m, p))
+        votes = np.asarray((graph @ onehot).todense())
+        votes[rows, label] += own
+        new = votes.argmax(1).astype(np.int64)
+        if np.array_equal(new, label):
+            break
+        label = new
+    return label
+
+
 def absorb_islands(label: np.ndarray, graph: Any, weight: np.ndarray, rounds: int = 3) -> np.ndarray:
     """``label`` ``(M,)`` with each part's stray patches given to their neighbours: a connected
     patch of one part over ``graph`` (``(M, M)``, symmetric) carrying less ``weight`` (area,
