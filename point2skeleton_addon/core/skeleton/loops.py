@@ -11,8 +11,8 @@ the shape's genus (0 for a character, 1 for a mug).
 The rank is taken on the spanning tree's coordinates: with a minimum spanning tree of the links
 by length, every loop is the sum of the fundamental loops of the links it holds outside the tree,
 so a triangle's boundary is a row over those ``E - V + C`` links only, bit-packed into uint64
-words and reduced by Gaussian elimination (a loop over the columns, each step one numpy XOR over
-the rows). A row's pivot is its longest link outside the tree; the links that are no row's pivot
+words and reduced by Gaussian elimination (each row one integer of that many bits, reduced by
+the rows kept before it). A row's pivot is its longest link outside the tree; the links that are no row's pivot
 each close one unfilled loop, made of that link and the tree's path between its ends, every link
 of which is shorter than it: a short loop for each independent hole.
 """
@@ -53,25 +53,22 @@ def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
     """The pivot columns ``(rank,)`` int64 of a GF(2) matrix of bit-packed rows ``(R, W)``
     uint64 (``pack_bits``) with ``columns`` columns (default all the words' bits): the highest
     column of each row of an echelon form (the set of the highest columns of the row space's
-    vectors, whichever the elimination); their count is the rank. Gaussian elimination from the
-    highest column down: the first unused row holding the column's bit is its pivot row and is
-    XORed into every other unused row holding it (one numpy operation over the rows); a loop
-    over the columns only."""
-    m = np.array(packed, np.uint64, copy=True).reshape(len(packed), -1)
-    free = np.ones(len(m), dtype=bool)
-    pivots = []
-    for col in range(m.shape[1] * WORD - 1 if columns is None else columns - 1, -1, -1):
-        if not free.any():
-            break
-        w, bit = divmod(col, WORD)
-        holding = np.flatnonzero(free & ((m[:, w] >> np.uint64(bit)) & np.uint64(1)).astype(bool))
-        if not len(holding):
-            continue
-        top = holding[0]
-        m[holding[1:]] ^= m[top]
-        free[top] = False
-        pivots.append(col)
-    return np.array(pivots[::-1], np.int64)
+    vectors, whichever the elimination); their count is the rank. Each row, as one Python
+    integer (bit ``k``: column ``k``), is reduced by the rows kept before it, highest column
+    first, and kept where something is left, its highest column a pivot: a loop over the rows
+    and their reductions, each one XOR of a few hundred bits."""
+    m = np.ascontiguousarray(packed, dtype="<u8").reshape(len(packed), -1)
+    mask = (1 << (m.shape[1] * WORD if columns is None else columns)) - 1
+    lead: dict[int, int] = {}  # pivot column -> the kept row whose highest column it is
+    for words in m:
+        row = int.from_bytes(words.tobytes(), "little") & mask
+        while row:
+            top = row.bit_length() - 1
+            if top not in lead:
+                lead[top] = row
+                break
+            row ^= lead[top]
+    return np.array(sorted(lead), np.int64)
 
 
 def gf2_rank(packed: np.ndarray) -> int:
