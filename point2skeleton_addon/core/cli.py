@@ -89,7 +89,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument(
         "--skeleton",
         type=Path,
-        help=f"a file input's skeletal mesh ({', '.join(SKELETON_FORMATS)}); default: skeletonize",
+        help=f"the input's skeletal mesh ({', '.join(SKELETON_FORMATS)}); for a folder input, a folder of them by "
+        "name, as skeletonize writes a batch (input a/b.obj: a/b.npz, .obj or .ply; an input without one "
+        "fails); default: skeletonize",
     )
     g.add_argument(
         "--colored", type=_target, help="also write the input coloured by part (.ply); a folder for a batch (NAME.ply)"
@@ -221,6 +223,10 @@ def _run_segment(args: argparse.Namespace) -> int:
     _check_suffix(args.output, (".npz",), "output")
     if args.colored is not None:
         _check_suffix(args.colored, (".ply",), "colored")
+    if args.skeleton is not None and args.skeleton.is_dir():
+        raise InputError(
+            f"for a file input, --skeleton must be its skeletal mesh file, not the folder '{args.skeleton}'"
+        )
     data, normals = read_geometry(args.input)
     skel = SkeletalMesh.load(args.skeleton) if args.skeleton is not None else None
     parts = segment(
@@ -247,8 +253,8 @@ def _run_segment_batch(args: argparse.Namespace) -> int:
     from .batch.options import from_batch_arguments
     from .batch.outputs import is_url
 
-    if args.skeleton is not None:
-        raise InputError("--skeleton is for a file input; a folder's inputs are skeletonized")
+    if args.skeleton is not None and not args.skeleton.is_dir():
+        raise InputError(f"for a folder input, --skeleton must be a folder of skeletons by name, not '{args.skeleton}'")
     batch = from_batch_arguments(args)
     output = str(args.output)
     if Path(output).suffix.lower() == ".npz":
@@ -260,7 +266,9 @@ def _run_segment_batch(args: argparse.Namespace) -> int:
         outputs = {"colored": (str(args.colored), ".ply"), **outputs}  # the labels last: they mark a job done
     manifest_dir = args.manifest if args.manifest is not None else Path("." if is_url(output) else output)
     todo = plan(args.input, INPUT_FORMATS, outputs, batch, manifest_dir)
-    settings = SegmentSettings(from_arguments(args), SegmentOptions.from_arguments(args), model_file=args.model_file)
+    settings = SegmentSettings(
+        from_arguments(args), SegmentOptions.from_arguments(args), model_file=args.model_file, skeletons=args.skeleton
+    )
     counts = run(todo, segment_job, settings, batch, desc="segment")
     print(summary(counts, todo, output))
     return 1 if counts["failed"] + counts["failed before"] else 0

@@ -1,6 +1,6 @@
 """The command line's ``segment`` on a folder: one ``.npz`` of labels per input (and a coloured
-``.ply``), a bad file reported while the others are written, a non-zero exit, and a rerun that
-skips what is done."""
+``.ply``), a bad file reported while the others are written, a non-zero exit, a rerun that
+skips what is done, and a folder of skeletons by name (``--skeleton``) used for the inputs."""
 
 from __future__ import annotations
 
@@ -14,6 +14,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from point2skeleton_addon.core.engine import skeletonize
+from point2skeleton_addon.core.options import SkeletonizeOptions
+from point2skeleton_addon.core.parts import segment
+from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from point2skeleton_addon.core.surface.io import read_geometry
 from tests.support import ROOT
 
@@ -88,8 +92,43 @@ def test_a_folder_needs_folder_outputs(folder, tmp_path):
     r = _cli("segment", folder, "--output", tmp_path / "labels.npz")
     assert r.returncode == 2 and "must be a folder" in r.stderr
     r = _cli("segment", folder, "--output", tmp_path / "o", "--skeleton", tmp_path / "s.npz")
-    assert r.returncode == 2 and "--skeleton is for a file input" in r.stderr
+    assert r.returncode == 2 and "--skeleton must be a folder of skeletons" in r.stderr and "s.npz" in r.stderr
     assert not (tmp_path / "o").exists()
+    r = _cli("segment", CHAIR, "--output", tmp_path / "chair.npz", "--skeleton", folder)
+    assert r.returncode == 2 and "must be its skeletal mesh file" in r.stderr
+    assert not (tmp_path / "chair.npz").exists()
+
+
+def test_a_folder_is_segmented_by_its_skeletons_by_name(folder, tmp_path):
+    # the batch user's two steps: skeletonize the folder, then segment it by those skeletons
+    skeletons = tmp_path / "skeletons"
+    r = _cli("skeletonize", folder, "--output", skeletons)
+    assert r.returncode == 1 and (skeletons / "animals" / "wolf.npz").is_file()  # broken.ply fails here too
+    wolf_skel = SkeletalMesh.load(skeletons / "animals" / "wolf.npz")
+    # the chair's skeleton, from the other seed, as an .obj: found by name whatever its format
+    chair_skel = skeletonize(read_geometry(CHAIR)[0], options=SkeletonizeOptions(seed=1))
+    (skeletons / "chair.npz").unlink()
+    chair_skel.save(skeletons / "chair.obj")
+    chair_skel = SkeletalMesh.load(skeletons / "chair.obj")
+    out = tmp_path / "parts"
+    r = _cli("segment", folder, "--output", out, "--skeleton", skeletons)
+    assert r.returncode == 1 and "2 done" in r.stdout and "1 failed" in r.stdout
+    wolf = np.load(out / "animals" / "wolf.npz")
+    assert wolf["skeleton_labels"].shape == (wolf_skel.num_vertices,)
+    assert 3 <= len(wolf["part_kinds"]) <= 20  # body, legs, head, tail
+    chair = np.load(out / "chair.npz")
+    assert chair["skeleton_labels"].shape == (chair_skel.num_vertices,) and len(chair["part_kinds"]) >= 2
+    given = segment(read_geometry(CHAIR)[0], chair_skel)  # the labels by that skeleton, not by a fresh one
+    assert given.point_labels is not None and np.array_equal(chair["point_labels"], given.point_labels)
+    assert np.array_equal(chair["skeleton_labels"], given.skeleton_labels)
+
+    # an input without a skeleton fails, named, while the others are written
+    (skeletons / "chair.obj").unlink()
+    again = tmp_path / "again"
+    r = _cli("segment", folder, "--output", again, "--skeleton", skeletons)
+    assert r.returncode == 1 and "1 done" in r.stdout and "2 failed" in r.stdout
+    assert "no skeleton for chair.ply" in r.stderr and "chair.npz is absent" in r.stderr
+    assert (again / "animals" / "wolf.npz").is_file() and not (again / "chair.npz").exists()
 
 
 def test_one_file_is_segmented_and_a_bad_one_writes_nothing(tmp_path):

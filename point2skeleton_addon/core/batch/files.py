@@ -53,16 +53,39 @@ def skeletonize_job(job: Job, settings: SkeletonizeSettings) -> Record:
 @dataclass(frozen=True)
 class SegmentSettings:
     """What every file of a ``segment`` batch is segmented with (picklable, for worker processes):
-    the skeleton's settings, the parts' (a ``core.parts.SegmentOptions``) and the model file."""
+    the skeleton's settings, the parts' (a ``core.parts.SegmentOptions``), the model file and
+    ``skeletons``, a folder of the inputs' skeletal meshes by name (None: each input is
+    skeletonized)."""
 
     options: SkeletonizeOptions
     parts: Any
     model_file: Path | None = None
+    skeletons: Path | None = None
+
+
+def given_skeleton(job: Job, skeletons: Path) -> SkeletalMesh:
+    """The skeletal mesh of ``job``'s input in the folder ``skeletons``, by name, as the
+    ``skeletonize`` batch writes it: input ``a/b.obj``'s is ``a/b.npz`` (or ``.obj``, ``.ply``).
+
+    Raises:
+        InputError: none of those files is there (the message names the first), or it is unreadable.
+    """
+    from ..errors import InputError
+    from ..skeleton.skeletal_mesh import SKELETON_FORMATS, SkeletalMesh
+
+    suffix = job.source.suffix
+    stem = job.name[: -len(suffix)] if suffix else job.name  # as core.batch.plan names the outputs
+    for kind in SKELETON_FORMATS:
+        path = skeletons / (stem + kind)
+        if path.is_file():
+            return SkeletalMesh.load(path)
+    raise InputError(f"no skeleton for {job.name}: {skeletons / (stem + SKELETON_FORMATS[0])} is absent")
 
 
 def segment_job(job: Job, settings: SegmentSettings) -> Record:
-    """Segment ``job.source`` (skeletonizing it first) and write its "colored" ``.ply`` (when
-    asked) and then its "parts" ``.npz`` (``Parts.arrays``), each atomically. A user error or a
+    """Segment ``job.source`` (by its skeleton in ``settings.skeletons``, ``given_skeleton``, or
+    skeletonizing it first) and write its "colored" ``.ply`` (when asked) and then its "parts"
+    ``.npz`` (``Parts.arrays``), each atomically. A user error (a missing skeleton included) or a
     failed write is the record's error, with nothing written for the job; a bug raises."""
     from ..parts import segment, write_colored
     from ..surface.io import read_geometry
@@ -72,8 +95,9 @@ def segment_job(job: Job, settings: SegmentSettings) -> Record:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             data, normals = read_geometry(job.source)
+            skel = given_skeleton(job, settings.skeletons) if settings.skeletons is not None else None
             parts = segment(
-                data, None, settings.parts, settings.options, normals=normals, model_file=settings.model_file
+                data, skel, settings.parts, settings.options, normals=normals, model_file=settings.model_file
             )
             if "colored" in job.outputs:
                 write_atomic(job.outputs["colored"], lambda path: write_colored(data, parts, path))
