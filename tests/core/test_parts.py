@@ -1,8 +1,11 @@
 """Structural decomposition (``core.parts.segment``) on part-labelled unions of primitives, as
-meshes and as bare clouds: the Rand Index error against the primitives, the parts' kinds, every
-point labelled, labels stable under the seed, and bad input refused."""
+meshes and as bare clouds: the Rand Index error against the primitives, each primitive in one
+part, the parts' kinds, every point labelled, labels stable under the seed, bad input refused,
+and a real character's cloud normals (what the crease weights read)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,15 +15,17 @@ from point2skeleton_addon.core.engine import skeletonize
 from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.options import SkeletonizeOptions
 from point2skeleton_addon.core.parts import SegmentOptions, segment
+from point2skeleton_addon.core.parts.surface import cloud_normals, power_sphere
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
 
-# measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.073, tree 0.001 / 0.028, mug 0.040 / 0.41;
-# the mug is a thick solid cylinder (its skeleton: cones at its ends, an axis between) with a thin handle; as a
-# bare cloud its top cap comes apart from the body (it sticks out of the body's spheres by 1.8 of its own radii,
-# a head out of a torso by 1.65), a known defect, so only its mesh is held here
+# measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.046, tree 0.000 / 0.029, mug 0.000 / 0.031,
+# animal 0.000 / 0.122; the mug is a thick solid cylinder (its skeleton: cones at its ends, an axis between) with a
+# thin handle, whose caps are one part with its side (no crease between them); the animal's shoulders and hips
+# are its body's, its legs grown up to the crease where they meet it
 MESH_BOUND = {"table": 0.04, "tree": 0.04, "mug": 0.07}
-CLOUD_BOUND = {"table": 0.12, "tree": 0.12}
+CLOUD_BOUND = {"table": 0.12, "tree": 0.12, "mug": 0.10, "animal": 0.18}
+CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
 
 
 @pytest.mark.parametrize("name", ["table", "tree", "mug"])
@@ -33,13 +38,43 @@ def test_union_mesh_parts_match_its_primitives(name):
     assert abs(len(np.unique(parts.face_labels)) - (truth.max() + 1)) <= 1
 
 
-@pytest.mark.parametrize("name", ["table", "tree"])
+@pytest.mark.parametrize("name", ["table", "tree", "mug", "animal"])
 def test_union_cloud_parts_match_its_primitives(name):
     points, truth = labelled_cloud(name)
     parts = segment(points)
     assert parts.point_labels is not None
     assert rand_error(truth, parts.point_labels) <= CLOUD_BOUND[name]
     assert abs(len(np.unique(parts.point_labels)) - (truth.max() + 1)) <= 1
+
+
+@pytest.mark.parametrize(("name", "bound"), [("animal", 0.75), ("mug", 0.9)])
+def test_each_primitive_of_a_bare_cloud_lies_in_one_part(name, bound):
+    # a leg is the leg's up to the crease where it meets the body, not the body's shoulder's; a mug's side is
+    # one part with its caps (measured: the least share is 0.83 on the animal, 0.98 on the mug)
+    points, truth = labelled_cloud(name)
+    parts = segment(points)
+    assert parts.point_labels is not None
+    for t in range(int(truth.max()) + 1):
+        mine = parts.point_labels[truth == t]
+        assert np.bincount(mine).max() >= bound * len(mine), (name, t)
+
+
+def test_a_real_characters_cloud_normals_match_its_mesh():
+    # the bare cloud's normals that the crease weights read: fitted to the neighbours, turned out by the skeleton
+    path = CHARACTERS / "wolf" / "wolf-1.obj"
+    if not path.is_file():
+        pytest.skip(f"the real characters are not here ({path} is absent)")
+    mesh = trimesh.load(path, force="mesh")
+    points = np.asarray(mesh.vertices)[::4]
+    truth = np.asarray(mesh.vertex_normals)[::4]
+    skel = skeletonize(points)
+    sphere = power_sphere(points, skel.centers, skel.radii)
+    found = cloud_normals(points, points - skel.centers[sphere])
+    cos = (found * truth).sum(1)
+    assert np.allclose(np.linalg.norm(found, axis=1), 1.0)
+    # measured 0.95 and 0.92; a random outward side agrees on half the points
+    assert np.median(np.abs(cos)) > 0.9  # the tangent planes
+    assert (cos > 0).mean() > 0.85  # and the side that is out
 
 
 def test_plate_with_a_leg_is_one_sheet_and_one_curve():
