@@ -65,6 +65,7 @@ def test_a_real_characters_cloud_normals_match_its_mesh():
     if not path.is_file():
         pytest.skip(f"the real characters are not here ({path} is absent)")
     mesh = trimesh.load(path, force="mesh")
+    assert isinstance(mesh, trimesh.Trimesh)
     points = np.asarray(mesh.vertices)[::4]
     truth = np.asarray(mesh.vertex_normals)[::4]
     skel = skeletonize(points)
