@@ -15,6 +15,7 @@ import trimesh
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from point2skeleton_addon.core import InputError, SkeletonizeOptions, envelope, fill_missing, skeletonize
+from point2skeleton_addon.core.completion.boundary import boundary_points
 from point2skeleton_addon.core.completion.complete import PartialInputWarning, complete
 from point2skeleton_addon.core.completion.fill import write_fill
 from point2skeleton_addon.core.completion.symmetry import mirror_planes, reflect
@@ -108,9 +109,9 @@ def test_a_full_cloud_is_left_as_it_is(shape):
     assert fill_missing(shape, skel).empty
 
 
-def test_the_default_settings_do_not_complete(shape):
-    """Without Fill Missing a scan with holes is refined as it is given (no completion, no
-    warning); with it, the holes are completed."""
+def test_the_default_settings_warn_but_do_not_complete(shape):
+    """Without Fill Missing a scan with holes is refined as it is given (no completion) with a
+    warning that names Fill Missing; with it, the holes are completed (warned once each)."""
     kept = shape[two_holes(shape)]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -118,8 +119,27 @@ def test_the_default_settings_do_not_complete(shape):
         filled = skeletonize(kept, None, SkeletonizeOptions(seed=0, fill_missing=True))
     off, _ = _skeleton(kept, complete_gaps=False)
     np.testing.assert_array_equal(default.centers, off.centers)
-    assert sum(issubclass(w.category, PartialInputWarning) for w in caught) == 1
+    said = [str(w.message) for w in caught if issubclass(w.category, PartialInputWarning)]
+    assert len(said) == 2
+    assert "open or partial" in said[0] and "Fill Missing" in said[0]
+    assert "completed" in said[1]
     assert not np.array_equal(filled.centers, off.centers)
+
+
+def test_boundary_points_are_the_rims_of_holes(shape, validation):
+    """The points within a spacing of a removed region are flagged as boundary points, the others
+    mostly not: two holes in the bumped ellipsoid (measured 0.75 at the rims, 0.08 elsewhere, 0.07
+    on the full shape) and three in a ShapeNet mug (0.69 and 0.12)."""
+    keep = two_holes(shape)
+    full = bare_cloud(shape)
+    assert boundary_points(full.points, full.normals, full.neighbours).mean() < 0.12
+    i = int(np.flatnonzero(validation.categories == "mug")[0])
+    mug = validation.points[i].astype(np.float64)
+    for p, kept in ((shape, keep), (mug, ball_holes(mug, np.random.default_rng(i)))):
+        cloud = bare_cloud(p[kept])
+        flagged = boundary_points(cloud.points, cloud.normals, cloud.neighbours)
+        rim = cKDTree(p[~kept]).query(cloud.points)[0] < cloud.spacing
+        assert flagged[rim].mean() > 0.6 and flagged[~rim].mean() < 0.15
 
 
 def test_ball_holes_are_completed_from_the_mirror_image(shape):
@@ -161,21 +181,25 @@ def test_the_fill_lies_in_the_holes_where_the_input_had_no_points(shape):
     assert ((wound * (tri.mean(1) - shape.mean(0))).sum(1) > 0).mean() > 0.9
 
 
-def test_missing_rows_are_closed_and_a_single_view_is_no_worse(shape):
+def test_missing_rows_and_a_single_view_are_closed(shape):
     """A band of missing rows (11 % of the points across the +x end): the envelope closes it
-    (ratio under 0.5; measured 0.35, 0.92 without the completion). A single view (hidden-point
-    removal from a camera, 57 % unseen), whose unseen side the mirror image does not show: no
-    worse than without the completion."""
+    (ratio under 0.5; measured 0.36, 0.89 without the completion) and comes nearer the full
+    shape. A single view (hidden-point removal from a camera, 57 % unseen): the planes that the
+    seen half shows (the one mirror plane and the ellipsoid's own, which the bump breaks) close
+    much of it (ratio under 0.8; measured 0.66, 1.03 without the completion), the Chamfer distance
+    to the full shape no worse, at the cost of some surface off it where the approximate plane
+    reflects the bump (the envelope's mean distance to the full shape 0.020 of the diagonal,
+    0.009 without; bound 0.025)."""
     band = ~((shape[:, 0] > 0.3) & (shape[:, 0] < 0.5))
     view = visible(shape, np.array([4.0, 1.0, 2.0]))
-    for keep, bound in ((band, 0.5), (view, 1.1)):
+    for keep, bound, off_surface in ((band, 0.5, 0.0), (view, 0.8, 0.025)):
         on, _ = _skeleton(shape[keep])
         off, _ = _skeleton(shape[keep], complete_gaps=False)
         on_s = completion_scores(shape, keep, envelope(on), 4000, 0)
         off_s = completion_scores(shape, keep, envelope(off), 4000, 0)
-        assert on_s["ratio"] < bound
-        assert on_s["ratio"] <= off_s["ratio"] + 0.02
-        assert on_s["env_full"] <= off_s["env_full"] + 0.002
+        assert on_s["ratio"] < bound < 0.85 < off_s["ratio"]
+        assert on_s["cd"] <= off_s["cd"]
+        assert on_s["env_full"] <= max(off_s["env_full"], off_surface)
 
 
 @pytest.fixture(scope="module")
@@ -198,6 +222,22 @@ def test_shapenet_ball_holes_are_closed(validation, which):
         r = evaluate(p, "holes", i, 4000)
         off = evaluate(p, "holes", i, 4000, complete=False)
     assert r["ratio"] < 0.35 < 0.9 < off["ratio"]
+    assert r["env_full"] < 0.02
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_shapenet_holes_are_closed_from_several_planes(validation, which):
+    """Three holes of 20 % in all on the first two validation earphones, bare: their mirror planes
+    (each across a hole another misses) close them: the ratio is under 0.65 (measured 0.56 and
+    0.55; 0.78 and 0.81 from the best plane alone; above 0.9 with the completion off), and the
+    envelope stays within 2 % of the diagonal of the full shape."""
+    i = int(np.flatnonzero(validation.categories == "earphone")[which])
+    p = validation.points[i].astype(np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = evaluate(p, "holes", i, 4000)
+        off = evaluate(p, "holes", i, 4000, complete=False)
+    assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
     assert r["env_full"] < 0.02
 
 

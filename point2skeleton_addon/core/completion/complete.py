@@ -4,35 +4,49 @@ A scan misses what its sensor did not see (a side, an occluded patch, a dark reg
 refinement reads only the observed points, so its spheres stay under them and the envelope wraps
 the hole as an open bowl. Most made and living things are mirror symmetric, so where one side
 was missed its mirror image was often seen: ``complete`` reflects the observed points in their
-best mirror plane (``symmetry.mirror_planes``) and keeps the reflections that land in a gap; the
-refinement then reads a closed surface.
+mirror planes (``symmetry.mirror_planes``) and keeps the reflections that land in a gap reached
+by the cloud's open boundary; the refinement then reads a closed surface.
 
-- **The plane**: the best of ``mirror_planes`` (scoring at least its ``MIN_SCORE``). A true
-  symmetry of a full cloud reflects its points onto its points, leaving nothing in a gap; the
-  other planes that score well on a full cloud (a chair's front and back) are the ones that fill
-  it wrongly, so they are not used, which also leaves out a shape of several symmetries (an
-  ellipsoid) whose best plane the holes do not break.
 - **In a gap**: a reflected point farther than ``GAP`` point spacings (and ``GAP_DIAG`` of the
-  diagonal) from every observed point,
-  within that of their bounding box, and seen past the points along ``SEEN_FILL`` ray directions
-  or more (``occlusion``: a reflection inside the shape is hidden from every view). A plane whose
-  gap reflections are seen along more than ``SEEN_MEDIAN`` of the rays (their median) puts them
-  in free space beside the shape (an asymmetric part), not on a missing patch, which the shape
-  itself hides from its inner side; it is not used.
-- The reflections kept are thinned to about the observed density (``THIN``); the cloud is
-  *partial* when they make more than ``PARTIAL_SHARE`` of its points. The completed cloud holds
-  the observed points followed by them; a bare cloud's normals are estimated again on it
+  diagonal) from every observed point, within that of their bounding box, and seen past the
+  points along ``SEEN_FILL`` ray directions or more (``occlusion``: a reflection inside the
+  shape is hidden from every view).
+- **Reached by the boundary**: the reflections in gaps are linked into patches (within ``LINK``
+  spacings of each other); a patch is kept where it has ``MIN_PATCH`` points or more and, of
+  its points that touch the cloud (within ``CONTACT`` spacings of the gap's reach), at least
+  ``RIM_SHARE`` touch it at a boundary point (``boundary.boundary_points``: the rim of a hole or
+  a cut). A missing patch is bordered by the rim it was cut along; the mirror image of an
+  asymmetric part (a lamp's arm, a chair's back reflected to its front) floats in free space or
+  meets the cloud where its surface goes on. The edge of a thin part reads as a rim too, so a
+  patch seen along more than ``SEEN_PATCH`` of the ray directions on average (in free space
+  beside a wing, not in a gap that the rest of the shape hides from some side) is not kept.
+- **The planes**: every plane of ``mirror_planes`` (scoring at least its ``MIN_SCORE``), best
+  first. A true symmetry of a full cloud reflects its points onto its points: where the best
+  plane's patches hold fewer than ``FULL_SHARE`` of the points the cloud is full, and the lesser
+  planes (a rectangular table's diagonals, a chair's front and back) are not used. Otherwise
+  each plane adds its patches (a mug's holes on its handle's plane and across it; a side cut
+  away, which the best plane, along the cut, hardly sees), read against the points and the
+  patches of the planes before it: a patch's points that touch a gap filled before count neither
+  for nor against it (an approximate symmetry's image of a part that lands by a hole already
+  filled touches the surface beyond it, and is not kept), and the cloud is *partial* where they
+  hold ``PARTIAL_SHARE`` of the points or more.
+- The reflections kept are thinned to about the observed density (``THIN``). The completed cloud
+  holds the observed points followed by them; a bare cloud's normals are estimated again on it
   (``orient``), since an open bowl's inner side was seen, and voted outwards, through its gap.
 
 The network's own spheres, sampled on their union, were tried as a second source and brought
 spurious samples on full clouds: their radii, read from the observed points, stop at the far
-wall, and where they poke out of a thin part they are in sight.
+wall, and where they poke out of a thin part they are in sight. The winding number's 0.5 level
+set, tried as a third, closes a hole with a cap across its rim, which lies near the true surface
+only where the hole is small against the part; the holes of a scan that miss a part's end (a
+wing tip, a leg) it closes at the cut.
 """
 
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,30 +55,41 @@ from ..geometry.neighbours import Neighbours
 from ..surface.cloud import OrientedCloud
 from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
+from .boundary import boundary_points
 from .symmetry import mirror_planes, reflect
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
 GAP = 1.0  # point spacings: a candidate farther than this from every observed point is in a gap
 GAP_DIAG = 0.02  # and farther than this share of the diagonal (a dense surface's spacing is finer than any hole)
 SEEN_FILL = 1  # of the occlusion's ray directions, at least this many must leave a candidate
-SEEN_MEDIAN = 0.6  # share of the ray directions: a plane whose gap reflections are seen along more (the median)
-# puts them in free space beside the shape, not on a missing patch (hidden from the shape's inside; holes: 0.34-0.53)
+LINK = 1.5  # point spacings: reflections in a gap this near each other are one patch
+MIN_PATCH = 5  # reflections: a smaller patch is not kept
+CONTACT = 1.5  # point spacings beyond the gap's reach: a patch's reflection this near the cloud touches it
+RIM_SHARE = 0.5  # of a patch's reflections that touch the cloud, the share that must touch a boundary point
+# (ShapeNet validation patches: in a hole 0.6-1.0 mostly, an asymmetric part's image 0.0-0.3 mostly)
+SEEN_PATCH = 0.75  # share of the ray directions: a patch seen along more on average lies in free space
+# beside a thin part (a wing's image in front of it: 0.8-0.9), not on a missing patch (0.4-0.7), which the shape hides
 THIN = 0.6  # point spacings: the candidates are thinned to one per cell of this side (about the observed density)
-PARTIAL_SHARE = 0.02  # candidates kept, as a share of the observed points, from which a cloud is partial
+FULL_SHARE = 0.005  # the best plane's patches, as a share of the observed points, below which a cloud is full
+PARTIAL_SHARE = 0.02  # all the planes' patches, as a share of the observed points, from which a cloud is partial
 
 
 class PartialInputWarning(UserWarning):
-    """The input was open or partial: the skeleton's volume was completed where the surface is missing."""
+    """The input was open or partial: the skeleton's volume was (or can be) completed where the surface is missing."""
 
 
 @dataclass(frozen=True)
 class Completion:
     """A partial cloud completed: ``cloud`` is the observed points followed by the ``added``
-    samples ``(A, 3)`` with their outward normals; ``plane``: the mirror plane they came from
-    (unit normal ``(3,)``, offset); ``share``: the added samples over the observed points."""
+    samples ``(A, 3)`` with their outward normals; ``planes``: the mirror planes they came from
+    (each a unit normal ``(3,)`` and an offset), best first; ``share``: the added samples over
+    the observed points."""
 
     cloud: OrientedCloud
     added: np.ndarray
-    plane: tuple[np.ndarray, float]
+    planes: list[tuple[np.ndarray, float]]
     share: float
 
 
@@ -79,44 +104,109 @@ def thin(points: np.ndarray, cell: float) -> np.ndarray:
 
 
 def _in_gaps(
-    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion
+    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion, tree: cKDTree
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps, and along how many ray
-    directions each is seen ``(C,)``: farther than ``GAP`` spacings (and ``GAP_DIAG`` diagonals)
-    from every observed point,
-    within that of its bounding box, and seen past its points along ``SEEN_FILL`` ray directions
-    or more (``occlusion``: the cloud's, or made for it)."""
+    """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps and the share ``(C,)`` of
+    the ray directions each is seen along: farther than ``GAP`` spacings (and ``GAP_DIAG``
+    diagonals) from every point of ``tree`` (the observed points and the samples added so far),
+    within that of the cloud's bounding box, and seen past its points along ``SEEN_FILL`` ray
+    directions or more (``occlusion``: the cloud's, or made for it)."""
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
     far = ((x >= lo) & (x <= hi)).all(1)
-    far[far] = cloud.distance(x[far]) > reach
+    far[far] = np.asarray(tree.query(x[far])[0]) > reach
     x, n = x[far], n[far]
     seen = occlusion.seen(x) if len(x) else np.zeros(0, np.int64)
     ok = seen >= SEEN_FILL
-    return x[ok], n[ok], seen[ok]
+    return x[ok], n[ok], seen[ok] / (2 * len(occlusion.views))
 
 
-def complete(cloud: OrientedCloud) -> Completion | None:
+def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: np.ndarray, tree: cKDTree) -> np.ndarray:
+    """``(C,)`` bool: the candidates ``(C, 3)`` in gaps whose patch is kept (``MIN_PATCH`` of
+    them or more, ``RIM_SHARE`` of those touching the observed points of ``tree`` (its first
+    ``R``, the others added by earlier planes) touching them at a ``rim`` point, ``(R,)`` bool,
+    and seen along at most ``SEEN_PATCH`` of the ray
+    directions on average, ``seen`` ``(C,)``)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    if len(x) < MIN_PATCH:
+        return np.zeros(len(x), dtype=bool)
+    pairs = cKDTree(x).query_pairs(LINK * cloud.spacing, output_type="ndarray")
+    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(x), len(x)))
+    count, patch = connected_components(links, directed=False)
+    dist, j = tree.query(x)
+    touch = np.asarray(dist) < max(GAP * cloud.spacing, GAP_DIAG * cloud.diag) + CONTACT * cloud.spacing
+    j = np.asarray(j)
+    observed = j < len(rim)  # a sample added by an earlier plane is neither a rim nor evidence against one
+    at_rim = np.bincount(patch, touch & observed & rim[np.minimum(j, len(rim) - 1)], count)
+    touching = np.bincount(patch, touch & observed, count)
+    size = np.bincount(patch, None, count)
+    keep = (size >= MIN_PATCH) & (at_rim >= RIM_SHARE * np.maximum(touching, 1))
+    keep &= np.bincount(patch, seen, count) <= SEEN_PATCH * size
+    return keep[patch]
+
+
+def gap_reflections(cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, float]]]:
+    """The reflections ``(A, 3)`` (unit normals ``(A, 3)``) that fill the cloud's gaps, thinned to its
+    density, and the planes they came from; none for a full cloud (the module's docstring)."""
+    none = np.empty((0, 3)), np.empty((0, 3)), []
+    known = cloud.known
+    p, n = cloud.points[known], cloud.normals[known]
+    if len(p) < 16:
+        return none
+    near = cloud.neighbours if known.all() and cloud.neighbours is not None else Neighbours.of(p)
+    planes = mirror_planes(p, n, cloud.spacing, near)
+    if not planes:
+        return none
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
+    tree, rim = near.tree, np.zeros(0, dtype=bool)
+    xs, ns, used = [p], [n], []
+    for d, o, _ in planes:
+        x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree)
+        if len(x) and not len(rim):
+            rim = boundary_points(p, n, near)
+        keep = _rim_patches(cloud, x, seen, rim, tree) if len(rim) else np.zeros(len(x), dtype=bool)
+        if not used and keep.sum() < FULL_SHARE * len(p):
+            return none  # the best plane explains the cloud: it is full
+        if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it
+            xs.append(x[keep])
+            ns.append(m[keep])
+            used.append((d, o))
+            tree = cKDTree(np.vstack(xs))
+    x, m = np.vstack(xs[1:]), np.vstack(ns[1:])
+    if len(x) < PARTIAL_SHARE * len(p):
+        return none
+    first = thin(x, THIN * cloud.spacing)
+    return x[first], unitize(m[first]), used
+
+
+def complete(cloud: OrientedCloud, apply: bool = True) -> Completion | None:
     """The cloud completed where its surface is missing, or None when nothing is (a full cloud).
 
-    ``cloud``: the observed points, oriented. Warns ``PartialInputWarning`` when it completes,
-    saying how much and from what.
+    ``cloud``: the observed points, oriented. Warns ``PartialInputWarning`` when the cloud is
+    partial, saying how much is missing and, with ``apply``, that it was completed; without
+    ``apply`` (the default settings: a warning only) nothing is completed and None is returned.
     """
-    p = cloud.points[cloud.known]
-    if len(p) < 16:
+    sx, sn, planes = gap_reflections(cloud)
+    if not len(sx):
         return None
-    planes = mirror_planes(p, cloud.normals[cloud.known], cloud.spacing, cloud.neighbours)
-    if not planes:
+    share = len(sx) / int(cloud.known.sum())
+    missing = (
+        f"the input is open or partial: about {share:.0%} more surface was missing than was given "
+        "(holes or an unseen side)"
+    )
+    if not apply:
+        warnings.warn(
+            f"{missing}; the skeleton follows the surface given and stays open there (Fill Missing completes "
+            "the gaps from the shape's mirror image)",
+            PartialInputWarning,
+            stacklevel=3,
+        )
         return None
-    plane = planes[0][:2]  # the best: a full cloud's true symmetry reflects its points onto its points
-    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
-    sx, sn, seen = _in_gaps(cloud, *reflect(p, cloud.normals[cloud.known], plane), occlusion)
-    if not len(seen) or np.median(seen) > SEEN_MEDIAN * 2 * len(occlusion.views):
-        return None
-    keep = thin(sx, THIN * cloud.spacing)
-    if len(keep) < PARTIAL_SHARE * len(p):
-        return None
-    sx, sn = sx[keep], unitize(sn[keep])
     points = np.vstack([cloud.points, sx])
     normals = np.vstack([cloud.normals, sn])
     near = Neighbours.of(points)
@@ -124,11 +214,10 @@ def complete(cloud: OrientedCloud) -> Completion | None:
     if estimated:  # signed again on the closed surface: an open bowl's inside faces were seen through the gap
         normals = orient_normals(points, near).normals
     done = OrientedCloud.from_arrays(points, normals, near, estimated=estimated, noise=cloud.noise)
-    share = len(sx) / len(p)
     warnings.warn(
-        f"the input is open or partial: about {share:.0%} more surface was missing than was given (holes or an "
-        "unseen side); the skeleton's volume was completed across the gaps from the shape's mirror image",
+        f"{missing}; the skeleton's volume was completed across the gaps from the shape's mirror image "
+        f"({len(planes)} plane{'s' if len(planes) > 1 else ''})",
         PartialInputWarning,
         stacklevel=3,
     )
-    return Completion(done, sx, plane, share)
+    return Completion(done, sx, planes, share)

@@ -16,7 +16,9 @@ import numpy as np
 from ..geometry.neighbours import Neighbours
 
 MATCH = 1.0  # point spacings: a reflected point this near the cloud is matched
-MIN_SCORE = 0.7  # share of the reflections matched from which a plane is a symmetry
+MIN_SCORE = (
+    0.55  # share of the reflections matched from which a plane is a symmetry (a partial cloud: what was seen twice)
+)
 SUBSAMPLE = 128  # points reflected to score a plane
 OFFSETS = 9  # offsets tried across the extent, then as many again about the best
 SAME_NORMAL = 0.97  # cosine: a tried normal this near one tried before is the same

@@ -313,7 +313,7 @@ def refine(
     linked the same way.
     """
     with timed(timings, "refine"):
-        completed = complete(cloud) if options.complete else None  # a partial scan's gaps closed first
+        completed = complete(cloud, apply=options.complete)  # a partial scan warned of; its gaps closed first
         cloud = completed.cloud if completed is not None else cloud
         closed = cloud.closed(centers)
         if closed:

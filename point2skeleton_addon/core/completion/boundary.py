@@ -1,0 +1,39 @@
+"""The open boundary of a cloud: the points at the rim of a hole or of a cut.
+
+Inside a sampled surface a point's nearest neighbours, seen in its tangent plane, surround it;
+at the rim of a hole they all lie on one side. A point is on the boundary where the widest angle
+between the directions to its ``NEIGHBOURS`` nearest, projected into its tangent plane, exceeds
+``OPEN_ANGLE``. The edge of a part about a spacing thin (a wing, a table top sampled on both
+sides) reads so too: the boundary is evidence that a gap reaches a point, not proof of one
+(``complete`` asks for it where a mirror image lands in a gap).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.neighbours import Neighbours
+from ..surface.occlusion import image_axes
+
+NEIGHBOURS = 16  # nearest points (the point itself left out) whose directions are read
+OPEN_ANGLE = 0.6 * np.pi  # radians: a wider empty sector around a point makes it a boundary point
+
+
+def boundary_points(points: np.ndarray, normals: np.ndarray, neighbours: Neighbours | None = None) -> np.ndarray:
+    """``(P,)`` bool: the points ``(P, 3)`` (unit ``normals`` ``(P, 3)``) whose neighbours, projected
+    into their tangent plane, leave an empty sector wider than ``OPEN_ANGLE``. ``neighbours``: the
+    points' search, if made (its tree is used)."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    k = min(NEIGHBOURS + 1, len(p))
+    if k < 3:
+        return np.zeros(len(p), dtype=bool)
+    tree = neighbours.tree if neighbours is not None and len(neighbours.points) == len(p) else cKDTree(p)
+    _, j = tree.query(p, k=k)
+    u = p[np.asarray(j)[:, 1:]] - p[:, None]  # (P, k - 1, 3)
+    t1, t2 = image_axes(n)  # two axes of each tangent plane
+    angle = np.sort(np.arctan2((u * t2[:, None]).sum(-1), (u * t1[:, None]).sum(-1)), axis=1)
+    sectors = np.diff(np.concatenate([angle, angle[:, :1] + 2 * np.pi], axis=1), axis=1)
+    return sectors.max(1) > OPEN_ANGLE
