@@ -19,11 +19,14 @@ from .options import SegmentOptions
 from .pieces import CURVE, Decomposition, decompose
 from .surface import (
     MAX_COST,
+    NEIGHBOURS,
+    NORMAL_NEIGHBOURS,
     absorb_islands,
     cloud_graph,
     cloud_normals,
     merge_explained,
     mesh_graph,
+    nearest,
     power_cells,
     power_sphere,
     vertex_labels,
@@ -117,9 +120,10 @@ def _merged_on(
         return parts, cost.argmin(1).astype(np.int64)
     if sphere is None:
         sphere = power_sphere(samples, skeleton.centers, skeleton.radii)
+    near = nearest(samples, max(NORMAL_NEIGHBOURS, NEIGHBOURS + 1))
     if normals is None:
-        normals = cloud_normals(samples, samples - skeleton.centers[sphere])
-    graph = cloud_graph(samples, normals)
+        normals = cloud_normals(samples, samples - skeleton.centers[sphere], near)
+    graph = cloud_graph(samples, normals, near)
     curve = np.array([k == CURVE for k in parts.kinds])
     label, merged, cost = merge_open(cost, samples, graph, skeleton, parts.labels, sphere, ones, curve)
     if len(cost[0]) < len(parts.kinds):

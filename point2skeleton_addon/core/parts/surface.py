@@ -163,17 +163,21 @@ def vote(label: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
     if graph.nnz == 0 or rounds == 0:
         return label
     p = int(label.max()) + 1
-    count = np.maximum(np.diff(graph.indptr), 1)
-    own = np.asarray(graph.sum(1)).ravel() / count  # a point's mean link
-    rows = np.arange(m)
+    graph = graph.tocsr()
+    own = np.asarray(graph.sum(1)).ravel() / np.maximum(np.diff(graph.indptr), 1)  # a point's mean link
+    g = graph.tocoo()
     for _ in range(rounds):
-        onehot = csr_matrix((np.ones(m, np.float32), (rows, label)), shape=(m, p))
-        votes = np.asarray((graph @ onehot).todense())
-        votes[rows, label] += own
-        new = votes.argmax(1).astype(np.int64)
-        if np.array_equal(new, label):
+        # only a point with a neighbour of another part can change: its row of votes is all that is counted
+        edge = np.unique(g.row[label[g.row] != label[g.col]])
+        if not len(edge):
             break
-        label = new
+        onehot = csr_matrix((np.ones(m, np.float32), (np.arange(m), label)), shape=(m, p))
+        votes = np.asarray((graph[edge] @ onehot).todense())
+        votes[np.arange(len(edge)), label[edge]] += own[edge]
+        new = votes.argmax(1).astype(np.int64)
+        if np.array_equal(new, label[edge]):
+            break
+        label[edge] = new
     return label
 
 
@@ -215,33 +219,40 @@ def absorb_islands(label: np.ndarray, graph: Any, weight: np.ndarray, rounds: in
     return label
 
 
-def cloud_normals(points: np.ndarray, outward: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarray:
-    """Unit normals ``(M, 3)`` float64 of a bare cloud ``(M, 3)``: the least principal axis of each
-    point's ``k`` nearest, turned to agree with ``outward`` ``(M, 3)`` (a point less the center of
-    the sphere whose power cell holds it: the skeleton says which side is out)."""
+def nearest(points: np.ndarray, k: int) -> np.ndarray:
+    """``(M, min(k, M))`` int64: each of ``points`` ``(M, 3)``'s nearest, itself first (scipy's
+    ``cKDTree``), searched once for the normals and the links."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     m = len(points)
     k = min(k, m)
-    idx = np.asarray(cKDTree(points).query(points, k)[1], np.int64).reshape(m, k)
-    near = points[idx] - points[idx].mean(1, keepdims=True)
-    axes = np.linalg.eigh(np.einsum("mki,mkj->mij", near, near))[1]
+    return np.asarray(cKDTree(points).query(points, k)[1], np.int64).reshape(m, k)
+
+
+def cloud_normals(points: np.ndarray, outward: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
+    """Unit normals ``(M, 3)`` float64 of a bare cloud ``(M, 3)``: the least principal axis of each
+    point's ``NORMAL_NEIGHBOURS`` nearest (the first columns of ``near``, ``nearest``'s, when
+    given), turned to agree with ``outward`` ``(M, 3)`` (a point less the center of the sphere
+    whose power cell holds it: the skeleton says which side is out)."""
+    idx = (nearest(points, NORMAL_NEIGHBOURS) if near is None else near)[:, :NORMAL_NEIGHBOURS]
+    spread = points[idx] - points[idx].mean(1, keepdims=True)
+    axes = np.linalg.eigh(np.einsum("mki,mkj->mij", spread, spread))[1]
     n = axes[:, :, 0]
     return n * np.where((n * outward).sum(1) < 0, -1.0, 1.0)[:, None]
 
 
-def cloud_graph(points: np.ndarray, normals: np.ndarray | None = None) -> tuple[Any, Any]:
-    """Symmetric ``(M, M)`` links of each point to its ``NEIGHBOURS`` nearest, weakened across
+def cloud_graph(
+    points: np.ndarray, normals: np.ndarray | None = None, near: np.ndarray | None = None
+) -> tuple[Any, Any]:
+    """Symmetric ``(M, M)`` links of each point to its ``NEIGHBOURS`` nearest (after itself, the
+    first columns of ``near``, ``nearest``'s, when given), weakened across
     concave creases by ``exp(-(angle / CREASE)^2)`` when outward ``normals`` ``(M, 3)`` are given
     (the normals turn towards each other along the link: where a limb meets a body), as
     ``mesh_graph`` weakens a mesh's; 1 elsewhere. Returned twice: the links' weights and their
     crease factors (the same for a cloud, whose links weigh alike)."""
-    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
-
     m = len(points)
-    k = min(NEIGHBOURS + 1, m)
-    idx = np.asarray(cKDTree(points).query(points, k)[1], np.int64).reshape(m, k)[:, 1:]
-    rows, cols = np.repeat(np.arange(m), k - 1), idx.ravel()
+    idx = (nearest(points, NEIGHBOURS + 1) if near is None else near)[:, 1 : NEIGHBOURS + 1]
+    rows, cols = np.repeat(np.arange(m), idx.shape[1]), idx.ravel()
     w = np.ones(len(rows), np.float32)
     if normals is not None and len(rows):
         n = np.asarray(normals, np.float64)
