@@ -50,8 +50,9 @@ def component_labels(n: int, pairs: np.ndarray) -> np.ndarray:
     return rank[inverse.reshape(-1)]
 
 
-def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """Connected parts ``(M,)`` int64 of samples ``(M, 3)`` linked by ``pairs`` ``(L, 2)``.
+def part_labels(samples: np.ndarray, pairs: np.ndarray, repeats: bool = True) -> np.ndarray:
+    """Connected parts ``(M,)`` int64 of samples ``(M, 3)`` linked by ``pairs`` ``(L, 2)``;
+    ``repeats=False``: no position is given twice (the repeats need not be sought).
 
     A part with less than ``MIN_PART_SHARE`` of the samples, or fewer than ``MIN_PART_SAMPLES``
     distinct ones (a speck, or a tail's tip that the sample graph cut off at a sparse spot), belongs to the part
@@ -60,8 +61,11 @@ def part_labels(samples: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """
     s = np.asarray(samples, np.float64)
     label = component_labels(len(s), pairs)
-    place = np.unique(s, axis=0, return_inverse=True)[1].reshape(-1)  # repeated samples (an upsampled input) count once
-    distinct = np.bincount(np.unique(np.column_stack([label, place]), axis=0)[:, 0], minlength=label.max() + 1)
+    if repeats:  # repeated samples (an upsampled input) count once
+        place = np.unique(s, axis=0, return_inverse=True)[1].reshape(-1)
+        distinct = np.bincount(np.unique(np.column_stack([label, place]), axis=0)[:, 0], minlength=label.max() + 1)
+    else:
+        distinct = np.bincount(label, minlength=label.max() + 1)
     small = (np.bincount(label)[label] < MIN_PART_SHARE * len(s)) | (distinct[label] < MIN_PART_SAMPLES)
     if small.all():
         label[:] = 0
@@ -75,5 +79,7 @@ def distance_parts(search: Neighbours) -> np.ndarray:
     without normals), found once per search (``Neighbours.memo``): the engine splits its input
     into parts by them, and the power links join each part's pieces by the same parts."""
     if "parts" not in search.memo:
-        search.memo["parts"] = part_labels(search.points, sample_graph(search.points, None, search)[0])
+        idx, distance = search.first(2)  # a repeated position's nearest other point is at distance 0
+        repeats = idx.shape[1] > 1 and bool((distance[:, 1] == 0).any())
+        search.memo["parts"] = part_labels(search.points, sample_graph(search.points, None, search)[0], repeats)
     return search.memo["parts"]
