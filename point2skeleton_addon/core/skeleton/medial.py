@@ -186,11 +186,12 @@ def inside_links(
     segment_in = ok[len(f) :].reshape(-1, 3).all(1)[copy]
     edge_in = segment_in[: 3 * len(f)].reshape(-1, 3)
     keep = ok[: len(f)] & edge_in.all(1)
-    covered = {tuple(x) for x in sides.reshape(-1, 3, 2)[keep].reshape(-1, 2).tolist()}
+    key = np.array([len(c), 1])  # a sorted pair as one integer
+    covered = sides.reshape(-1, 3, 2)[keep].reshape(-1, 2) @ key
     freed = sides.reshape(-1, 3, 2)[~keep][edge_in[~keep]].reshape(-1, 2)
     curve = np.concatenate([e[segment_in[3 * len(f) :]], freed])
     curve = np.unique(np.sort(curve, axis=1), axis=0) if len(curve) else curve.reshape(0, 2)
-    curve = curve[[tuple(x) not in covered for x in curve.tolist()]] if len(curve) else curve
+    curve = curve[~np.isin(curve @ key, covered)] if len(curve) else curve
     return curve.reshape(-1, 2).astype(np.int64), f[keep]
 
 
