@@ -260,3 +260,19 @@ def test_a_hole_is_filled_along_its_own_rim_not_the_sheets_outer_one():
     from point2skeleton_addon.core.skeleton.cleanup import folded_pairs
 
     assert len(folded_pairs(c, f2, topology.FILL_FOLD)) == 0
+
+
+def test_part_shapes_keep_few_loops_beyond_their_genus():
+    """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes
+    and as bare clouds of 4000 samples: the crumpled sheets inside their solid parts (a figure's
+    body, an animal's legs) are filled or cut, so the loops beyond the genus (1 for the mug's
+    handle) average at most 1.5 on the meshes and 0.5 on the clouds, a cloud's at most 1 each."""
+    extra: dict[str, list[int]] = {"mesh": [], "cloud": []}
+    for name in evaluate_parts.SHAPES:
+        mesh = evaluate_parts.labelled_union(name)[0]
+        cloud = np.asarray(trimesh.sample.sample_surface(mesh, evaluate_parts.CLOUD_POINTS, seed=0)[0])
+        for kind, data in (("mesh", mesh), ("cloud", cloud)):
+            s = skeletonize(data)
+            extra[kind].append(betti1(s.centers, s.edges, s.faces) - (name == "mug"))
+    assert np.mean(extra["mesh"]) <= 1.5, extra
+    assert np.mean(extra["cloud"]) <= 0.5 and max(extra["cloud"]) <= 1, extra

@@ -195,6 +195,26 @@ def _tree_cycles(closing: np.ndarray, parent: np.ndarray, depth: np.ndarray) -> 
     return out
 
 
+def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int, int]:
+    """The first Betti number over GF(2) and the connected pieces (isolated spheres included) of
+    a skeletal mesh of ``count`` spheres, curve ``edges`` ``(E, 2)`` and ``faces`` ``(F, 3)``,
+    without its loops: the rank of the faces' boundaries over all the links. For judging many
+    changes of one mesh (``unfilled_loops`` gives the same numbers and a loop for each)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = count
+    f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
+    links = all_links(np.asarray(edges, np.int64), f)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    pieces = int(connected_components(graph, directed=False)[0])
+    rank = 0
+    if len(f):
+        col = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))
+        rank = len(gf2_pivots(pack_bits(np.repeat(np.arange(len(f)), 3), col, (len(f), len(links))), len(links)))
+    return len(links) - n + pieces - rank, pieces
+
+
 def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
     """The unfilled loops of a skeletal mesh, its first Betti number over GF(2) (``unfilled_loops``)."""
     return unfilled_loops(centers, edges, faces).b1

@@ -41,6 +41,11 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   are tried as well, shortest first, each filled the same way where its disc stays inside the
   shape and its fill closes an unfilled loop.
 
+- **A ring of sides that nothing fills** (``_cut_sides``, when a round changes nothing else):
+  a crumpled sheet inside a thick part, where every fan folds onto the sheet, is broken like a
+  ring of curves: one of its sides goes with the triangles that hold it (the least area first),
+  where that lowers ``b1`` without splitting a piece, never on a tunnel's loop.
+
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
 loops are judged again after each round of changes (``ROUNDS``), since a loop is any
@@ -54,7 +59,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .cleanup import crossing_pairs, fan, folded_pairs
-from .loops import Loops, all_links, unfilled_loops
+from .loops import Loops, all_links, betti_counts, unfilled_loops
 from .skeletal_mesh import face_edges
 
 TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel
@@ -75,6 +80,7 @@ RING_FOLD = 10.0  # degrees: the same for a ring of triangles' sides inside the 
 FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one by this factor
 APEXES = 3  # spheres off a loop tried as its fan's apex
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
+CUT_TRIES = 64  # sides of a loop tried as its cut (``_cut_sides``), the least area first
 
 PointFunction = Callable[[np.ndarray], np.ndarray]  # (X, 3) points -> (X,) values
 
@@ -279,6 +285,8 @@ def match_genus(
             break
         e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing)
         f, rims = _fill_rims(c, r, e, f, inside, radius, spacing)
+        if not (acted or rims):  # no fill and no link left to break: the rings of sides are cut
+            f, acted = _cut_sides(c, r, e, f, inside, radius, spacing)
         changed |= acted | rims
         if not (acted or rims):
             break
@@ -433,7 +441,7 @@ def _fill_rims(
     order = order[~tunnel[order]]
     if not len(order):
         return f, False
-    b1 = unfilled_loops(c, e, f).b1
+    b1 = betti_counts(len(c), e, f)[0]
     centroid = _discs(c, rims)[2]
     changed = False
     for i in order:  # a loop over the candidate rims (a few)
@@ -443,8 +451,59 @@ def _fill_rims(
         ok = _clear_fills(c, r, f, ways, np.full(len(ways), FILL_FOLD), radius)
         for w in np.flatnonzero(ok):  # the first clear way that closes a loop
             tried = np.unique(np.concatenate([f, np.sort(ways[w], axis=1)]), axis=0)
-            after = unfilled_loops(c, e, tried).b1
+            after = betti_counts(len(c), e, tried)[0]
             if after < b1:
                 f, b1, changed = tried, after, True
                 break
+    return f, changed
+
+
+def _cut_sides(
+    c: np.ndarray,
+    r: np.ndarray,
+    e: np.ndarray,
+    f: np.ndarray,
+    inside: PointFunction,
+    radius: PointFunction,
+    spacing: float,
+) -> tuple[np.ndarray, bool]:
+    """The unfilled loops that no fill closes and no curve link breaks, cut at one of their
+    sides: the faces ``(F', 3)`` and whether any was cut.
+
+    A loop of triangles' sides with no clear fill (every fan folds onto the sheet: a crumpled
+    sheet inside a thick part) is broken the way a ring of curves is: one of its sides goes, and
+    with it the triangles that hold it (their sides that no other triangle holds go too; a fin
+    on the sheet's rim goes with its two free sides). Taken only where that lowers ``b1``
+    without splitting a piece or leaving a sphere alone, never on a tunnel's loop
+    (``_disc_tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose triangles
+    have the least area (the slabs lost) first. The loops are found again after each cut (a
+    loop over the cuts and a loop's sides tried: a few; each judged with numpy)."""
+    n = len(c)
+    changed = False
+    while len(f):
+        loops = unfilled_loops(c, e, f)
+        if loops.b1 == 0:
+            break
+        tunnel, _ = _disc_tunnels(c, r, loops, inside, radius, spacing)
+        sides = face_edges(f) @ np.array([n, 1])  # (3F,), three per face
+        area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
+        cut = None
+        for i in np.flatnonzero(~tunnel):  # a loop over the loops left (a few)
+            cyc = loops.cycle(int(i))
+            ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
+            holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
+            cost = np.where(holds.any(1), holds @ area, np.inf)
+            for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
+                if not np.isfinite(cost[j]):
+                    break
+                tried = f[~holds[j]]
+                b1, pieces = betti_counts(n, e, tried)
+                if b1 < loops.b1 and pieces == loops.pieces:
+                    cut = tried
+                    break
+            if cut is not None:
+                break
+        if cut is None:
+            break
+        f, changed = cut, True
     return f, changed
