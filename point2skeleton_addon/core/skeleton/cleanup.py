@@ -126,23 +126,28 @@ def folded_pairs(vertices: np.ndarray, faces: np.ndarray, max_degrees: float = F
     key = sides[:, 0] * len(v) + sides[:, 1]
     order = np.argsort(key, kind="stable")
     key, sides, third, owner = key[order], sides[order], third[order], owner[order]
-    most = int(np.unique(key, return_counts=True)[1].max(initial=1))  # triangles on one side, at most
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])  # the runs of one side (key is sorted)
+    most = int(np.diff(np.r_[starts, len(key)]).max(initial=1))  # triangles on one side, at most
     same = [np.flatnonzero(key[gap:] == key[:-gap]) for gap in range(1, most)]  # each pair of them
     i = np.concatenate([np.zeros(0, np.int64), *same])
     j = i + np.concatenate([np.zeros(0, np.int64), *(np.full(len(k), gap) for gap, k in enumerate(same, 1))])
-    a, b = v[sides[i, 0]], v[sides[i, 1]]
-    axis = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-30)
+    # on coordinate rows (3, X): each product and sum a whole row at a time, in np.linalg.norm's order
+    a, b = v[sides[i, 0]].T, v[sides[i, 1]].T
+    side = b - a
+    length = np.sqrt(side[0] * side[0] + side[1] * side[1] + side[2] * side[2])
+    axis = side / np.maximum(length, 1e-30)
 
     def across(x: np.ndarray) -> np.ndarray:
-        d = v[x] - a
-        return d - (d * axis).sum(1, keepdims=True) * axis
+        d = v[x].T - a
+        return d - (d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2]) * axis
 
     ui, uj = across(third[i]), across(third[j])
-    hi, hj = np.linalg.norm(ui, axis=1), np.linalg.norm(uj, axis=1)
-    length = np.linalg.norm(b - a, axis=1)
+    hi = np.sqrt(ui[0] * ui[0] + ui[1] * ui[1] + ui[2] * ui[2])
+    hj = np.sqrt(uj[0] * uj[0] + uj[1] * uj[1] + uj[2] * uj[2])
     # a sliver (its third corner within SLIVER sides of the side's line) covers next to nothing
     tall = (hi > SLIVER * length) & (hj > SLIVER * length)
-    folded = tall & ((ui * uj).sum(1) > np.cos(np.radians(max_degrees)) * hi * hj)
+    cos = ui[0] * uj[0] + ui[1] * uj[1] + ui[2] * uj[2]
+    folded = tall & (cos > np.cos(np.radians(max_degrees)) * hi * hj)
     return np.column_stack([owner[i][folded], owner[j][folded]])
 
 
