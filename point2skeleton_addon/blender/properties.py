@@ -191,7 +191,7 @@ class P2S_Preferences(bpy.types.AddonPreferences):
         name="Load at Startup",
         default=True,  # type: ignore[valid-type]
         description=(
-            "Load the engine and the model (torch, where it is bundled) in the background when Blender "
+            "Load the engine and the model in the background when Blender "
             "starts, so that the first Skeletonize is quick; off: they load at the first Skeletonize"
         ),
     )
