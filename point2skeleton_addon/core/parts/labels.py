@@ -98,32 +98,33 @@ def _costs(sites: np.ndarray, skel: SkeletalMesh, parts: Decomposition) -> tuple
 
 def _merged_on(
     samples: np.ndarray,
-    normals: np.ndarray | None,
     sphere: np.ndarray | None,
     skeleton: SkeletalMesh,
     parts: Decomposition,
     mass: np.ndarray,
     options: SegmentOptions,
+    creases: bool,
 ) -> tuple[Decomposition, np.ndarray]:
     """``parts`` merged where, on the surface samples ``samples`` ``(S, 3)``, one part's spheres
-    explain another's surface (``merge_explained``) or, with smoothing, two parts' boundary
-    crosses no crease (``merge_open``), and the samples' labels ``(S,)`` int64.
+    explain another's surface (``merge_explained``) and, when ``creases`` (a bare cloud's) and
+    with smoothing, where two parts' boundary crosses no crease (``merge_open``), and the
+    samples' labels ``(S,)`` int64.
 
-    ``normals``: ``(S, 3)`` outward normals (None: fitted, ``cloud_normals``); ``sphere``: ``(S,)``
-    each sample's power cell (None: found); ``mass``: ``(N,)`` the surface each sphere carries."""
+    ``sphere``: ``(S,)`` each sample's power cell (None: found); ``mass``: ``(N,)`` the surface
+    each sphere carries. A mesh's creases are not read so: separately modelled pieces of it (a
+    table of five boxes, each leg's top face against the top's) touch back to back and read as
+    flat where they meet."""
     cost, reach = _costs(samples, skeleton, parts)
     ones = np.ones(len(samples))
     merged, cost = merge_explained(cost, reach, ones, EXPLAINED * options.min_protrusion())
     if len(cost[0]) < len(parts.kinds):
         parts = _merged(parts, merged, mass)
-    if not options.smoothing:
+    if not options.smoothing or not creases:
         return parts, cost.argmin(1).astype(np.int64)
     if sphere is None:
         sphere = power_sphere(samples, skeleton.centers, skeleton.radii)
     near = nearest(samples, max(NORMAL_NEIGHBOURS, NEIGHBOURS + 1))
-    if normals is None:
-        normals = cloud_normals(samples, samples - skeleton.centers[sphere], near)
-    graph = cloud_graph(samples, normals, near)
+    graph = cloud_graph(samples, cloud_normals(samples, samples - skeleton.centers[sphere], near), near)
     curve = np.array([k == CURVE for k in parts.kinds])
     label, merged, cost = merge_open(cost, samples, graph, skeleton, parts.labels, sphere, ones, curve)
     if len(cost[0]) < len(parts.kinds):
@@ -210,13 +211,12 @@ def segment(
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
     with timed(timings, "surface"):
         if mesh is None:
-            parts, label = _merged_on(points, None, sphere, skeleton, parts, mass, options)
+            parts, label = _merged_on(points, sphere, skeleton, parts, mass, options, creases=True)
             return Parts(skeleton, parts.labels, parts.kinds, point_labels=label)
-        # which parts are one is judged on the surface's samples, as for a cloud: a mesh's face centers are not
-        # samples (a coarse cylinder's side is a few long faces) and its faces bend little across a smooth crease
-        probes, face = trimesh.sample.sample_surface(mesh, PROBES, seed=0)[:2]
-        probes = np.asarray(probes, np.float64)
-        parts = _merged_on(probes, np.asarray(mesh.face_normals)[face], None, skeleton, parts, mass, options)[0]
+        # which parts explain each other is judged on the surface's samples: a mesh's face centers are not
+        # samples (a coarse cylinder's side is a few long faces that every part's spheres reach)
+        probes = np.asarray(trimesh.sample.sample_surface(mesh, PROBES, seed=0)[0], np.float64)
+        parts = _merged_on(probes, None, skeleton, parts, mass, options, creases=False)[0]
         cost = _costs(sites, skeleton, parts)[0]
         if options.smoothing:
             graph = mesh_graph(mesh)

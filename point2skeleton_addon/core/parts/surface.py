@@ -18,6 +18,7 @@ PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (
 CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
 MEDIAN_SAMPLES = 1000  # a part's cost quantile is taken over about this many of its points
 EXPLAINED_SHARE = 0.5  # ... the quantile: this share of a part's surface must be reached by the other's spheres
+CONVEX = 0.5  # a link between opposed normals is convex when their turn is within 60 degrees of it
 CREASE_FLOOR = 1e-3  # the least crease factor of a link (a crease weakens a link, never removes it)
 ISLAND = 0.25  # a patch of a part smaller than this share of the part's largest patch takes its neighbours' part
 
@@ -245,11 +246,12 @@ def cloud_graph(
     points: np.ndarray, normals: np.ndarray | None = None, near: np.ndarray | None = None
 ) -> tuple[Any, Any]:
     """Symmetric ``(M, M)`` links of each point to its ``NEIGHBOURS`` nearest (after itself, the
-    first columns of ``near``, ``nearest``'s, when given), weakened across
-    concave creases by ``exp(-(angle / CREASE)^2)`` when outward ``normals`` ``(M, 3)`` are given
-    (the normals turn towards each other along the link: where a limb meets a body), as
-    ``mesh_graph`` weakens a mesh's; 1 elsewhere. Returned twice: the links' weights and their
-    crease factors (the same for a cloud, whose links weigh alike)."""
+    first columns of ``near``, ``nearest``'s, when given), weakened across concave creases by
+    ``exp(-(angle / CREASE)^2)`` when outward ``normals`` ``(M, 3)`` are given (the normals turn
+    towards each other along the link: where a limb meets a body; or they are opposed and do not
+    part along it within ``CONVEX``: two surfaces back to back), as ``mesh_graph`` weakens a
+    mesh's; 1 elsewhere. Returned twice: the links' weights and their crease factors (the same
+    for a cloud, whose links weigh alike)."""
     m = len(points)
     idx = (nearest(points, NEIGHBOURS + 1) if near is None else near)[:, 1 : NEIGHBOURS + 1]
     rows, cols = np.repeat(np.arange(m), idx.shape[1]), idx.ravel()
@@ -257,7 +259,12 @@ def cloud_graph(
     if normals is not None and len(rows):
         n = np.asarray(normals, np.float64)
         angle = np.arccos(np.clip((n[rows] * n[cols]).sum(1), -1.0, 1.0))
-        concave = ((n[cols] - n[rows]) * (points[cols] - points[rows])).sum(1) < 0
+        turn, step = n[cols] - n[rows], points[cols] - points[rows]
+        part = (turn * step).sum(1)
+        # concave where the normals turn towards each other along the link; so is a link between opposed
+        # normals that does not clearly run apart along them (two faces that touch back to back)
+        back = (angle > np.pi / 2) & (part <= CONVEX * np.linalg.norm(turn, axis=1) * np.linalg.norm(step, axis=1))
+        concave = (part < 0) | back
         w = np.where(concave, np.maximum(np.exp(-((angle / CREASE) ** 2)), CREASE_FLOOR), 1.0).astype(np.float32)
     g = coo_matrix((w, (rows, cols)), shape=(m, m)).tocsr()
     g = g.maximum(g.T).tocsr()
