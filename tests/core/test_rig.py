@@ -109,6 +109,22 @@ def test_bone_count_and_length_controls():
         rigged("human", max_bones=3)
 
 
+def test_legs_start_where_they_leave_the_body():
+    """A leg's first ring lies past the junction (down the thigh, under the belly); its chain
+    starts back up its axis, at the hip: the human's above its crotch, the cow's within a
+    tenth of the belly's height of its underside."""
+    for name in ("human", "cow"):
+        ch, rig = character(name), rigged(name)
+        v = ch.mesh.vertices
+        for c, role in enumerate(rig.chain_roles):
+            if role != "leg":
+                continue
+            head = rig.bones.heads[np.flatnonzero(rig.bones.chains == c)[0]]
+            near = (np.abs(v[:, 0]) < 0.02 * diag(ch)) & (np.abs(v[:, 1] - head[1]) < 0.03 * diag(ch))
+            under = float(v[near, 2].min())  # the crotch, the belly
+            assert head[2] > 0.9 * under, (name, rig.chain_names[c], head, under)
+
+
 def test_root_choice():
     ch = character("human")
     center = rigged("human", root="center").bones.heads[0]

@@ -14,6 +14,9 @@ from .names import bone_names
 from .options import RigOptions
 from .reeb import Reeb
 
+ROOT_AXIS = 3  # a limb's axis at its root: from its first ring to this one
+ROOT_REACH = 2.0  # a limb's root is sought back along that axis over this many of its first ring's radii
+
 
 def _polyline(reeb: Reeb, chain: Chain) -> np.ndarray:
     """``(P, 3)``: the chain's ring centroids, lightly smoothed, on to its tip, four points per segment."""
@@ -125,8 +128,9 @@ def place_bones(reeb: Reeb, chains: list[Chain], diag: float, options: RigOption
     its joints ``[((N,), (J,)), ...]``. ``InputError`` when the chains need more than
     ``options.max_bones`` bones, one each."""
     lines = _chain_lines(reeb, chains)
-    node_s = [_project(reeb.pos[c.nodes], line) for c, line in zip(chains, lines)]
     cuts = _joint_cuts(reeb, chains, lines, options.min_bone_length * diag, options)
+    lines, cuts = _from_the_body(reeb, chains, lines, cuts)
+    node_s = [_project(reeb.pos[c.nodes], line) for c, line in zip(chains, lines)]
     prefix = "mixamorig:" if options.mixamo_prefix else ""
     chain_names = bone_names(chains, [len(k) - 1 for k in cuts], options.naming, prefix)
     heads, tails, radii, parents, names, chain_ids = [], [], [], [], [], []
@@ -175,6 +179,42 @@ def _chain_lines(reeb: Reeb, chains: list[Chain]) -> list[np.ndarray]:
         elif m > ci:
             lines[m] = lines[ci] * [-1.0, 1.0, 1.0]
     return lines
+
+
+def _from_the_body(
+    reeb: Reeb, chains: list[Chain], lines: list[np.ndarray], cuts: list[list[int]]
+) -> tuple[list[np.ndarray], list[list[int]]]:
+    """The lines and joints with each limb that leaves the spine (not a tail, which starts at
+    its rump already) begun where it leaves the body (``_root``): its first bone runs from
+    there, its other joints stay; a pair of twins keeps mirrored roots."""
+    starts: dict[int, np.ndarray] = {}
+    for ci, c in enumerate(chains):
+        if c.parent < 0 or chains[c.parent].role != "spine" or c.role == "tail":
+            continue
+        m = c.mirror if c.twin else -1
+        starts[ci] = starts[m] * [-1.0, 1.0, 1.0] if 0 <= m < ci and m in starts else _root(reeb, c, lines[c.parent])
+    out_lines, out_cuts = list(lines), [list(k) for k in cuts]
+    for ci, start in starts.items():
+        if np.linalg.norm(start - lines[ci][0]) > 1e-9:
+            out_lines[ci] = np.vstack([start[None], lines[ci]])
+            out_cuts[ci] = [0] + [k + 1 for k in cuts[ci][1:]]
+    return out_lines, out_cuts
+
+
+def _root(reeb: Reeb, chain: Chain, parent_line: np.ndarray) -> np.ndarray:
+    """``(3,)``: where a limb leaves the body. Its first ring lies past the junction (where the
+    band of ``f`` parts from the body: under a belly, down a thigh), so its axis is followed back
+    from there, at most ROOT_REACH of that ring's radius, to the point nearest the parent's line
+    ``parent_line`` ``(P, 3)``: the hip, the shoulder."""
+    first = reeb.pos[chain.nodes[0]]
+    ahead = reeb.pos[chain.nodes[min(ROOT_AXIS, len(chain.nodes) - 1)]] if len(chain.nodes) > 1 else chain.tip
+    axis = ahead - first
+    if np.linalg.norm(axis) < 1e-12 or len(parent_line) < 2:
+        return first
+    axis = axis / np.linalg.norm(axis)
+    back = first - np.linspace(0.0, ROOT_REACH * float(reeb.radius[chain.nodes[0]]), 17)[:, None] * axis
+    d, _ = point_segment_distance(back, parent_line[:-1], parent_line[1:])
+    return back[int(d.min(1).argmin())]
 
 
 def _joint_cuts(
