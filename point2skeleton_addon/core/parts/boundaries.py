@@ -1,7 +1,8 @@
 """Part boundaries on the surface: the parts grown from their sure points up to the concave
-creases and necks between them, and parts whose shared boundary crosses no crease (the end cap
-of a thick cylinder, a body's shoulders) merged, since a part boundary lies where the surface
-folds inwards (the minima rule), not across a flat or convex stretch of it."""
+creases and necks between them, and (on a cloud of surface points) parts whose shared boundary
+crosses no crease merged (the end cap of a thick cylinder, a body's shoulders), since a part
+boundary lies where the surface folds inwards (the minima rule), not across a flat or convex
+stretch of it."""
 
 from __future__ import annotations
 
@@ -126,8 +127,8 @@ def merge_open(
 
     Args:
         cost: ``(M, P)`` float32 each part's cost at each surface point (``power_cells``).
-        sites: ``(M, 3)`` the points (a mesh's face centers); ``graph``: their links' weights
-            and crease factors (``cloud_graph``, ``mesh_graph``).
+        sites: ``(M, 3)`` the surface points; ``graph``: their links' weights and crease
+            factors (``cloud_graph``).
         skel: the skeletal mesh (N spheres), ``sphere_label`` ``(N,)`` their parts (0..P-1),
             ``sphere`` ``(M,)`` each point's sphere (its power cell's). ``weight``: ``(M,)`` each
             point's area (1 for a cloud's points). ``curve``: ``(P,)`` bool, the curve parts: a

@@ -30,8 +30,8 @@ class SegmentOptions(Options):
     smoothing: int = setting(
         10,
         "Smoothing",
-        "Rounds of relabelling over the surface's neighbours, so that part boundaries follow creases and necks "
-        "(0: each point takes its nearest sphere's part by power distance)",
+        "Rounds of majority vote over the surface's neighbours once the parts are grown up to the surface's "
+        "creases and necks (0: each point takes its nearest sphere's part by power distance, nothing is grown)",
         min=0,
         max=100,
         group="parts",

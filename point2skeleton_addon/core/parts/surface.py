@@ -1,7 +1,9 @@
-"""Part labels carried from the skeleton to the surface: each point takes the part of the sphere
-whose power cell holds it (the least ``|x - c|^2 - r^2``), then the labels are relabelled over
-the surface's neighbour graph (a mesh's face adjacency, a cloud's nearest neighbours), so that
-boundaries follow concave creases and necks instead of the power diagram's zigzag."""
+"""Part labels carried from the skeleton to the surface: each point's cost for each part by the
+power cells (the least ``|x - c|^2 - r^2``), parts whose surface another's spheres explain
+merged, and the surface's neighbour graph (a mesh's face adjacency, a cloud's nearest
+neighbours, with a bare cloud's normals), its links weakened across concave creases, over which
+``boundaries`` grows the parts and the labels are smoothed by majority vote and stray patches
+absorbed, so that boundaries follow creases and necks instead of the power diagram's zigzag."""
 
 from __future__ import annotations
 
@@ -14,7 +16,6 @@ CHUNK = 8192  # points per block of the (points, spheres) power-distance matrix
 MAX_COST = 4.0  # a part's cost at a point, in the point's own squared distance to its sphere, is clipped here
 NEIGHBOURS = 8  # a cloud's neighbour graph links each point to this many nearest
 NORMAL_NEIGHBOURS = 12  # a bare cloud's normal is fitted to this many nearest points
-PULL = 1.5  # how much the neighbours' labels weigh against a point's own cost (both within 0..1 and 0..MAX_COST)
 CREASE = 0.35  # radians: a concave crease of this angle keeps exp(-1) of the link across it
 MEDIAN_SAMPLES = 1000  # a part's cost quantile is taken over about this many of its points
 EXPLAINED_SHARE = 0.5  # ... the quantile: this share of a part's surface must be reached by the other's spheres
@@ -129,28 +130,6 @@ def merge_explained(
     _, merged = np.unique(into, return_inverse=True)
     keep = np.flatnonzero(alive)
     return merged.astype(np.int64), cost[:, keep]
-
-
-def relabel(cost: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
-    """Labels ``(M,)`` int64 minimizing, point by point for ``rounds`` rounds, the point's cost
-    ``(M, P)`` less ``PULL`` times the share of its neighbours' link weight (``graph`` ``(M, M)``,
-    symmetric, non-negative) already on each part: a vectorized iterated-conditional-modes pass
-    of a Potts model, which keeps parts whole and moves their boundaries onto weak links."""
-    label = cost.argmin(1).astype(np.int64)
-    if rounds == 0 or graph.nnz == 0:
-        return label
-    m, p = cost.shape
-    degree = np.maximum(np.asarray(graph.sum(1)).ravel(), 1e-30)
-    degree = np.maximum(degree, np.median(degree))  # a point cut off by creases keeps its own cost
-    rows = np.arange(m)
-    for _ in range(rounds):
-        onehot = csr_matrix((np.ones(m, np.float32), (rows, label)), shape=(m, p))
-        votes = np.asarray((graph @ onehot).todense()) / degree[:, None]
-        new = (cost - PULL * votes).argmin(1)
-        if np.array_equal(new, label):
-            break
-        label = new
-    return label
 
 
 def vote(label: np.ndarray, graph: Any, rounds: int) -> np.ndarray:
