@@ -19,12 +19,13 @@ from point2skeleton_addon.core.parts.surface import cloud_normals, power_sphere
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
 
-# measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.046, tree 0.000 / 0.029, mug 0.000 / 0.031,
-# animal 0.000 / 0.122; the mug is a thick solid cylinder (its skeleton: cones at its ends, an axis between) with a
-# thin handle, whose caps are one part with its side (no crease between them); the animal's shoulders and hips
-# are its body's, its legs grown up to the crease where they meet it
+# measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.028, tree 0.000 / 0.029, mug 0.000 / 0.025,
+# animal 0.000 / 0.118, figure 0.022 / 0.039. The mug is a thick solid cylinder (its skeleton: cones at its ends,
+# an axis between) with a thin handle, whose caps are one part with its side (no crease between them); the
+# animal's shoulders and hips are its body's, its legs grown up to the crease where they meet it; the figure's
+# arm and leg, whose bare cloud's skeleton breaks in two, are one part each
 MESH_BOUND = {"table": 0.04, "tree": 0.04, "mug": 0.07}
-CLOUD_BOUND = {"table": 0.12, "tree": 0.12, "mug": 0.10, "animal": 0.18}
+CLOUD_BOUND = {"table": 0.12, "tree": 0.12, "mug": 0.10, "animal": 0.18, "figure": 0.10}
 CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
 
 
@@ -38,7 +39,7 @@ def test_union_mesh_parts_match_its_primitives(name):
     assert abs(len(np.unique(parts.face_labels)) - (truth.max() + 1)) <= 1
 
 
-@pytest.mark.parametrize("name", ["table", "tree", "mug", "animal"])
+@pytest.mark.parametrize("name", ["table", "tree", "mug", "animal", "figure"])
 def test_union_cloud_parts_match_its_primitives(name):
     points, truth = labelled_cloud(name)
     parts = segment(points)

@@ -13,7 +13,7 @@ from scipy.sparse import coo_matrix
 
 from ..skeleton.skeletal_mesh import SkeletalMesh
 from .surface import CREASE_FLOOR, ISLAND, MAX_COST
-from .tubes import THICKER, median_radius
+from .tubes import ALIGN, SAME_RADIUS, THICKER, median_radius
 
 SURE = 1.0  # a point is sure of its part when every other part costs at least this much there
 OPEN = 0.9  # two parts whose boundary keeps this share of its links' weight (no crease across it) are one
@@ -108,6 +108,30 @@ def openness(label: np.ndarray, weights: Any, crease: Any, parts: int) -> tuple[
     return np.where(length > 0, kept / np.maximum(length, 1e-30), 0.0), length
 
 
+def _one_tube(
+    skel: SkeletalMesh, part: np.ndarray, sphere: np.ndarray, label: np.ndarray, curve: np.ndarray
+) -> np.ndarray:
+    """``(P, P)`` bool: pairs of curve parts that are one tube a gap in the skeleton broke: as
+    thick (``SAME_RADIUS``, by their points' spheres' median radius) and along one axis (within
+    ``ALIGN``; a part's axis is the principal axis of its spheres' centers, ``part`` ``(N,)``)."""
+    q = len(curve)
+    r = np.asarray(skel.radii, np.float64)
+    thick = median_radius(r[sphere], label, q)
+    c = np.asarray(skel.centers, np.float64)
+    counts = np.bincount(part, minlength=q).astype(np.float64)
+    mean = (
+        np.stack([np.bincount(part, weights=c[:, k], minlength=q) for k in range(3)], 1)
+        / np.maximum(counts, 1)[:, None]
+    )
+    d = c - mean[part]
+    cov = np.zeros((q, 3, 3))
+    np.add.at(cov, part, d[:, :, None] * d[:, None, :])
+    axis = np.linalg.eigh(cov)[1][:, :, 2]
+    alike = np.minimum(thick[:, None], thick[None]) >= SAME_RADIUS * np.maximum(thick[:, None], thick[None])
+    aligned = np.abs(axis @ axis.T) >= ALIGN
+    return alike & aligned & curve[:, None] & curve[None] & (counts >= 2)[:, None] & (counts >= 2)[None]
+
+
 def merge_open(
     cost: np.ndarray,
     sites: np.ndarray,
@@ -155,7 +179,8 @@ def merge_open(
             break
         share, length = openness(label, weights, crease, len(live))  # symmetric: so are the links
         lower = np.arange(len(live))[:, None] < np.arange(len(live))[None]  # the lower number (more surface) stays
-        length = np.where((share >= OPEN) & lower & ~curve[live][None], length, 0.0)
+        tube = _one_tube(skel, part, sphere, label, curve[live])
+        length = np.where((share >= OPEN) & lower & (~curve[live][None] | tube), length, 0.0)
         if not length.any():
             break
         i, j = np.unravel_index(np.argmax(length), length.shape)
