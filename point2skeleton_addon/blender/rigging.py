@@ -25,7 +25,63 @@ WEIGHT_LEVELS = 64  # surface weights are written in this many steps, one vertex
 
 
 def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
-    """The ``(M, B)`` weights of the mesh's vertices in the vertex groups named ``names``."""
+    """The ``(M, B)`` weights of the mesh's vertices in the vertex groups named ``names`` (0
+    where a vertex is not in a group, or a group is missing).
+
+    Read in one evaluation of a geometry-nodes modifier that stores every group as a point
+    attribute, then one ``foreach_get`` per group: Blender has no array access to vertex
+    groups, and the loop over each vertex's groups costs about four times as much (50k
+    vertices, 4 groups each). The loop stays for an object outside the view layer, or a group
+    named like one of the mesh's attributes."""
+    mesh = mesh_data(obj)
+    present = [n for n in names if n in obj.vertex_groups]
+    w = np.zeros((len(mesh.vertices), len(names)))
+    if not present:
+        return w
+    if any(n in mesh.attributes for n in present) or obj.name not in bpy.context.view_layer.objects:
+        return _looped_weights(obj, names)
+    tree = bpy.data.node_groups.new("p2s_read_weights", "GeometryNodeTree")
+    modifier = obj.modifiers.new("p2s_read_weights", "NODES")
+    shown = [(m, m.show_viewport) for m in obj.modifiers if m != modifier]
+    try:
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        geometry = tree.nodes.new("NodeGroupInput").outputs[0]
+        for k, name in enumerate(present):
+            read = tree.nodes.new("GeometryNodeInputNamedAttribute")
+            read.data_type = "FLOAT"
+            read.inputs["Name"].default_value = name
+            store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+            store.data_type, store.domain = "FLOAT", "POINT"
+            store.inputs["Name"].default_value = f"p2s_weight_{k}"
+            tree.links.new(geometry, store.inputs["Geometry"])
+            tree.links.new(read.outputs["Attribute"], store.inputs["Value"])
+            geometry = store.outputs["Geometry"]
+        tree.links.new(geometry, tree.nodes.new("NodeGroupOutput").inputs[0])
+        modifier.node_group = tree
+        for m, _ in shown:  # the groups of the mesh as it is, not as other modifiers deform it
+            m.show_viewport = False
+        evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        result = evaluated.to_mesh()
+        try:
+            if len(result.vertices) != len(w):
+                return _looped_weights(obj, names)
+            buf = np.empty(len(w), dtype=np.float32)
+            for k, name in enumerate(present):
+                result.attributes[f"p2s_weight_{k}"].data.foreach_get("value", buf)
+                w[:, names.index(name)] = buf
+        finally:
+            evaluated.to_mesh_clear()
+    finally:
+        obj.modifiers.remove(modifier)
+        bpy.data.node_groups.remove(tree)
+        for m, state in shown:
+            m.show_viewport = state
+    return w
+
+
+def _looped_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
+    """``vertex_group_weights`` read vertex by vertex."""
     column = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
     vertices = mesh_data(obj).vertices
     w = np.zeros((len(vertices), len(names)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import re
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -371,3 +372,34 @@ def test_a_rigify_metarig_needs_a_biped_and_the_rigify_add_on(scene, rigify):
     with pytest.raises(RuntimeError, match="enable the Rigify add-on"):
         bpy.ops.point2skeleton.rigify_metarig()
     assert set(bpy.data.objects) == before
+
+
+CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
+
+
+def test_a_dense_captured_dancer_is_weighted_everywhere_and_read_back_as_written(scene):
+    """The captured dancer (20k triangles) subdivided once (60k quads, 120k triangles), rigged
+    through the operator with bone heat: every vertex weighted to a deforming bone, and the
+    weights read back in one evaluation (``vertex_group_weights``) are those Blender holds,
+    vertex by vertex, with the object's modifiers as they were and nothing left behind."""
+    rigging = importlib.import_module(f"{MODULE}.point2skeleton_addon.blender.rigging")
+    path = CHARACTERS / "crane" / "mesh_0000.obj"
+    if not path.exists():
+        pytest.skip(f"no {path}")
+    bpy.ops.wm.obj_import(filepath=str(path))
+    obj = bpy.context.selected_objects[0]
+    sub = obj.modifiers.new("subdivide", "SUBSURF")
+    sub.levels = 1
+    select(obj)
+    bpy.ops.object.modifier_apply(modifier=sub.name)
+    assert len(obj.data.polygons) == 60_000
+    arm = _rig(obj, skinning="AUTO")
+    names = [b.name for b in arm.data.bones]
+    deform = np.array([b.use_deform for b in arm.data.bones])
+    trees = len(bpy.data.node_groups)
+    w = rigging.vertex_group_weights(obj, names)
+    assert w.shape == (len(obj.data.vertices), len(names))
+    assert ((w * deform).sum(1) > 0).all()
+    assert np.array_equal(w, rigging._looped_weights(obj, names))
+    assert [m.type for m in obj.modifiers] == ["ARMATURE"] and obj.modifiers[0].show_viewport
+    assert len(bpy.data.node_groups) == trees
