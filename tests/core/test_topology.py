@@ -142,8 +142,20 @@ def test_a_mug_keeps_its_handle_loop(bare):
     assert through and b1 >= 1  # the handle is a tunnel: its loop stays
 
 
-@pytest.mark.xfail(strict=True, reason="the solid body's cone-shaped sheets keep holes that no fan fills")
-def test_a_mug_has_only_its_handle_loop():
+def test_a_bare_mug_has_only_its_handle_loop():
+    """The mug's bare cloud: the holes of the sheets in its solid body are filled along their
+    rims or cut (the one behind a second loop through the handle too), so the handle's loop is
+    the only one, as its genus says."""
+    mesh, _ = evaluate_parts.labelled_union("mug")
+    b1, through = _mug_loops(np.asarray(trimesh.sample.sample_surface(mesh, 4000, seed=0)[0]))
+    assert b1 == 1 and through
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the mesh's cone-shaped sheets are bands along their rims whose holes no fan fills nor cut frees",
+)
+def test_a_mug_mesh_has_only_its_handle_loop():
     assert _mug_loops(evaluate_parts.labelled_union("mug")[0])[0] == 1
 
 
@@ -266,7 +278,7 @@ def test_part_shapes_keep_few_loops_beyond_their_genus():
     """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes
     and as bare clouds of 4000 samples: the crumpled sheets inside their solid parts (a figure's
     body, an animal's legs) are filled or cut, so the loops beyond the genus (1 for the mug's
-    handle) average at most 1.5 on the meshes and 0.5 on the clouds, a cloud's at most 1 each."""
+    handle) average at most 1.5 on the meshes and 0.25 on the clouds, a cloud's at most 1 each."""
     extra: dict[str, list[int]] = {"mesh": [], "cloud": []}
     for name in evaluate_parts.SHAPES:
         mesh = evaluate_parts.labelled_union(name)[0]
@@ -275,4 +287,4 @@ def test_part_shapes_keep_few_loops_beyond_their_genus():
             s = skeletonize(data)
             extra[kind].append(betti1(s.centers, s.edges, s.faces) - (name == "mug"))
     assert np.mean(extra["mesh"]) <= 1.5, extra
-    assert np.mean(extra["cloud"]) <= 0.5 and max(extra["cloud"]) <= 1, extra
+    assert np.mean(extra["cloud"]) <= 0.25 and max(extra["cloud"]) <= 1, extra

@@ -44,7 +44,9 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
 - **A ring of sides that nothing fills** (``_cut_sides``, when a round changes nothing else):
   a crumpled sheet inside a thick part, where every fan folds onto the sheet, is broken like a
   ring of curves: one of its sides goes with the triangles that hold it (the least area first),
-  where that lowers ``b1`` without splitting a piece, never on a tunnel's loop.
+  where that lowers ``b1`` without splitting a piece, never on a tunnel's loop. A hole whose
+  only loop runs through a handle too (handle + hole: a tunnel) is found as that loop's sum with
+  the handle's own (``_differences``) and cut the same way.
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
@@ -476,34 +478,70 @@ def _cut_sides(
     on the sheet's rim goes with its two free sides). Taken only where that lowers ``b1``
     without splitting a piece or leaving a sphere alone, never on a tunnel's loop
     (``_disc_tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose triangles
-    have the least area (the slabs lost) first. The loops are found again after each cut (a
-    loop over the cuts and a loop's sides tried: a few; each judged with numpy)."""
-    n = len(c)
+    have the least area (the slabs lost) first; where no loop has such a cut, the sums of the
+    shortest tunnel loop and the others (``_differences``: the holes behind them) are tried.
+    The loops are found again after each cut (a loop over the cuts and a loop's sides tried: a
+    few; each judged with numpy)."""
     changed = False
     while len(f):
         loops = unfilled_loops(c, e, f)
         if loops.b1 == 0:
             break
         tunnel, _ = _disc_tunnels(c, r, loops, inside, radius, spacing)
-        sides = face_edges(f) @ np.array([n, 1])  # (3F,), three per face
-        area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
-        cut = None
-        for i in np.flatnonzero(~tunnel):  # a loop over the loops left (a few)
-            cyc = loops.cycle(int(i))
-            ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
-            holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
-            cost = np.where(holds.any(1), holds @ area, np.inf)
-            for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
-                if not np.isfinite(cost[j]):
-                    break
-                tried = f[~holds[j]]
-                b1, pieces = betti_counts(n, e, tried)
-                if b1 < loops.b1 and pieces == loops.pieces:
-                    cut = tried
-                    break
-            if cut is not None:
-                break
+        cut = _cut_one(c, e, f, [loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)], loops.b1, loops.pieces)
+        if cut is None and tunnel.sum() > 1:  # the holes behind the tunnels' loops, only then
+            extra = _differences(c, loops, tunnel)
+            if extra.b1:
+                inner = np.flatnonzero(~_disc_tunnels(c, r, extra, inside, radius, spacing)[0])
+                cut = _cut_one(c, e, f, [extra.cycle(int(k)) for k in inner], loops.b1, loops.pieces)
         if cut is None:
             break
         f, changed = cut, True
     return f, changed
+
+
+def _cut_one(
+    c: np.ndarray, e: np.ndarray, f: np.ndarray, cycles: list[np.ndarray], b1: int, pieces: int
+) -> np.ndarray | None:
+    """The faces ``(F', 3)`` with the first cut of ``_cut_sides`` found on the loops ``cycles``
+    (each ``(k,)`` spheres in order) that lowers ``b1`` and keeps the ``pieces``, or None."""
+    n = len(c)
+    sides = face_edges(f) @ np.array([n, 1])  # (3F,), three per face
+    area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
+    for cyc in cycles:  # a loop over the loops left (a few)
+        ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
+        holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
+        cost = np.where(holds.any(1), holds @ area, np.inf)
+        for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
+            if not np.isfinite(cost[j]):
+                break
+            tried = f[~holds[j]]
+            after, parts = betti_counts(n, e, tried)
+            if after < b1 and parts == pieces:
+                return tried
+    return None
+
+
+def _differences(c: np.ndarray, loops: Loops, tunnel: np.ndarray) -> Loops:
+    """The loops ``(D, K)`` (padded with -1, in a ``Loops`` of ``loops``' links) of the sums over
+    GF(2) of the shortest tunnel loop of ``loops`` (``tunnel`` ``(b1,)``) and each other tunnel
+    loop that shares a link with it: a hole's class is often represented by a loop through the
+    handle as well (handle + hole), which the tunnel test keeps; its sum with the handle's own
+    loop is the hole, a candidate to cut."""
+    pick = np.flatnonzero(tunnel)
+    loop, link = _loop_links(loops)
+    member = np.zeros((loops.b1, len(loops.links)), dtype=bool)
+    member[loop, link] = True
+    handle = pick[np.argmin(member[pick].sum(1))]
+    others = pick[(pick != handle) & (member[pick] & member[handle]).any(1)]  # sharing none: both of them
+    cycles = []
+    for a in others:  # a loop over the other tunnels (a few)
+        both = member[a] ^ member[handle]
+        at, local = np.unique(loops.links[both], return_inverse=True)  # its own spheres only
+        sub = unfilled_loops(c[at], local.reshape(-1, 2), np.empty((0, 3), np.int64))
+        cycles.extend(at[sub.cycle(k)] for k in range(sub.b1))
+    width = max((len(x) for x in cycles), default=0)
+    out = np.full((len(cycles), width), -1, np.int64)
+    for k, x in enumerate(cycles):  # a loop over the sums' loops (a few)
+        out[k, : len(x)] = x
+    return Loops(loops.count, loops.links, loops.pieces, loops.independent, len(cycles), np.zeros(0, np.int64), out)
