@@ -7,7 +7,7 @@ into Blender data.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import bpy
 import numpy as np
@@ -38,20 +38,20 @@ def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
     w = np.zeros((len(mesh.vertices), len(names)))
     if not present:
         return w
-    if any(n in mesh.attributes for n in present) or obj.name not in bpy.context.view_layer.objects:
+    if any(n in mesh.attributes for n in present) or obj.name not in view_layer_of(bpy.context).objects:
         return _looped_weights(obj, names)
-    tree = bpy.data.node_groups.new("p2s_read_weights", "GeometryNodeTree")
-    modifier = obj.modifiers.new("p2s_read_weights", "NODES")
+    tree: Any = bpy.data.node_groups.new("p2s_read_weights", "GeometryNodeTree")  # stubs: untyped nodes
+    modifier: Any = obj.modifiers.new("p2s_read_weights", "NODES")
     shown = [(m, m.show_viewport) for m in obj.modifiers if m != modifier]
     try:
         tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
         tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
         geometry = tree.nodes.new("NodeGroupInput").outputs[0]
         for k, name in enumerate(present):
-            read = tree.nodes.new("GeometryNodeInputNamedAttribute")
+            read: Any = tree.nodes.new("GeometryNodeInputNamedAttribute")
             read.data_type = "FLOAT"
             read.inputs["Name"].default_value = name
-            store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+            store: Any = tree.nodes.new("GeometryNodeStoreNamedAttribute")
             store.data_type, store.domain = "FLOAT", "POINT"
             store.inputs["Name"].default_value = f"p2s_weight_{k}"
             tree.links.new(geometry, store.inputs["Geometry"])
@@ -68,7 +68,8 @@ def vertex_group_weights(obj: bpy.types.Object, names: list[str]) -> np.ndarray:
                 return _looped_weights(obj, names)
             buf = np.empty(len(w), dtype=np.float32)
             for k, name in enumerate(present):
-                result.attributes[f"p2s_weight_{k}"].data.foreach_get("value", buf)
+                attribute: Any = result.attributes[f"p2s_weight_{k}"]
+                attribute.data.foreach_get("value", buf)
                 w[:, names.index(name)] = buf
         finally:
             evaluated.to_mesh_clear()
