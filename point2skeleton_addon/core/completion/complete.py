@@ -73,7 +73,8 @@ SEEN_PATCH = 0.75  # share of the ray directions: a patch seen along more on ave
 # beside a thin part (a wing's image in front of it: 0.8-0.9), not on a missing patch (0.4-0.7), which the shape hides
 THIN = 0.6  # point spacings: the candidates are thinned to one per cell of this side (about the observed density)
 FULL_SHARE = 0.005  # the best plane's patches, as a share of the observed points, below which a cloud is full
-PARTIAL_SHARE = 0.02  # all the planes' patches, as a share of the observed points, from which a cloud is partial
+PARTIAL_SHARE = 0.035  # all the planes' patches thinned, as a share of the observed points, from which a cloud
+# is partial (ShapeNet validation: with holes 0.04-0.14 where completed; full, an asymmetric part's image: 0.02-0.08)
 
 
 class PartialInputWarning(UserWarning):
@@ -178,9 +179,9 @@ def gap_reflections(cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray, list[
             used.append((d, o))
             tree = cKDTree(np.vstack(xs))
     x, m = np.vstack(xs[1:]), np.vstack(ns[1:])
-    if len(x) < PARTIAL_SHARE * len(p):
-        return none
     first = thin(x, THIN * cloud.spacing)
+    if len(first) < PARTIAL_SHARE * len(p):
+        return none
     return x[first], unitize(m[first]), used
 
 

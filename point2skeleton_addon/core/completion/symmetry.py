@@ -20,7 +20,7 @@ MIN_SCORE = (
     0.55  # share of the reflections matched from which a plane is a symmetry (a partial cloud: what was seen twice)
 )
 SUBSAMPLE = 128  # points reflected to score a plane
-OFFSETS = 9  # offsets tried across the extent, then as many again about the best
+OFFSETS = 25  # offsets tried across the extent, then as many again about the best
 SAME_NORMAL = 0.97  # cosine: a tried normal this near one tried before is the same
 REFINE_STEPS = 2  # steps of the offset onto the mean of its matches
 TRIVIAL = 0.25  # share of the points within MATCH spacings of the plane above which it is the plane of a sheet
