@@ -15,7 +15,7 @@ from .options import RigOptions
 from .reeb import Reeb
 
 ROOT_AXIS = 3  # a limb's axis at its root: from its first ring to this one
-ROOT_REACH = 2.0  # a limb's root is sought back along that axis over this many of its first ring's radii
+ROOT_REACH = 2.0  # a limb's root is sought back along that axis over this many of its radii there
 
 
 def _polyline(reeb: Reeb, chain: Chain) -> np.ndarray:
@@ -204,17 +204,20 @@ def _from_the_body(
 def _root(reeb: Reeb, chain: Chain, parent_line: np.ndarray) -> np.ndarray:
     """``(3,)``: where a limb leaves the body. Its first ring lies past the junction (where the
     band of ``f`` parts from the body: under a belly, down a thigh), so its axis is followed back
-    from there, at most ROOT_REACH of that ring's radius, to the point nearest the parent's line
-    ``parent_line`` ``(P, 3)``: the hip, the shoulder."""
+    from there, at most ROOT_REACH of the limb's radius there (its first rings'), toward the
+    parent's line ``parent_line`` ``(P, 3)``, to the point nearest it, or the first one radius
+    off it (two legs that converge on the spine keep two hips): the hip, the shoulder."""
     first = reeb.pos[chain.nodes[0]]
     ahead = reeb.pos[chain.nodes[min(ROOT_AXIS, len(chain.nodes) - 1)]] if len(chain.nodes) > 1 else chain.tip
     axis = ahead - first
     if np.linalg.norm(axis) < 1e-12 or len(parent_line) < 2:
         return first
-    axis = axis / np.linalg.norm(axis)
-    back = first - np.linspace(0.0, ROOT_REACH * float(reeb.radius[chain.nodes[0]]), 17)[:, None] * axis
+    axis, radius = axis / np.linalg.norm(axis), float(np.median(reeb.radius[chain.nodes[: ROOT_AXIS + 1]]))
+    back = first - np.linspace(0.0, ROOT_REACH * radius, 17)[:, None] * axis
     d, _ = point_segment_distance(back, parent_line[:-1], parent_line[1:])
-    return back[int(d.min(1).argmin())]
+    near = d.min(1)
+    inside = np.flatnonzero(near <= radius)
+    return back[int(inside[0]) if len(inside) else int(near.argmin())]
 
 
 def _joint_cuts(

@@ -28,6 +28,7 @@ MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror i
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
 ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
+STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
@@ -383,7 +384,8 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
     other, hang from the same place (the one nearer the root) and share one line
     (``Chain.twin``); then the chains left whose tips alone mirror each other are paired by
     name only (a foot's branch whose tip mirrors a whole leg's keeps its leg and its own
-    line); others are numbered by role, the longest first."""
+    line); others are numbered by role, in order, stubs (shorter than STUB of the longest of
+    their role) after the others."""
     tips = np.array([c.tip for c in chains])
     chain_pairs = mirror_pairs(tips, diag, width, np.array([pos[c.nodes[0]] for c in chains]))
     for i, j in chain_pairs.items():
@@ -400,8 +402,10 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
         if c.parent >= 0 and chains[c.parent].role in DIGITS and c.role != "spine":
             c.role = DIGITS[chains[c.parent].role]
     counters: dict[str, int] = {}
-    reach = [float(np.linalg.norm(c.tip - pos[c.nodes[0]])) for c in chains]
-    for i in sorted(range(len(chains)), key=lambda k: -reach[k]):  # of one role, the longest is first
+    reach = np.array([float(np.linalg.norm(c.tip - pos[c.nodes[0]])) for c in chains])
+    longest = {r: reach[[c.role == r for c in chains]].max() for r in {c.role for c in chains}}
+    stub = [reach[i] < STUB * longest[c.role] for i, c in enumerate(chains)]
+    for i in sorted(range(len(chains)), key=lambda k: (stub[k], k)):  # a stub (a shoulder's bump) after the limbs
         c = chains[i]
         if c.name:
             continue
