@@ -185,11 +185,9 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     dx, dy = np.mgrid[-reach : reach + 1, -reach : reach + 1].reshape(2, -1)
     disc = dx * dx + dy * dy <= (reach + 0.5) ** 2
     shifts = dx[disc] * side + dy[disc]
-    at = np.ascontiguousarray(flat.T)  # (V, P): a view's lookups stay in its own part of the buffer (in cache)
-    nearest = np.full(at.shape, np.inf)  # the nearest depth within a splat radius of each point, per view
+    nearest = np.full_like(depth, np.inf)  # the nearest depth within a splat radius of each point, per view
     for shift in shifts:  # a loop over the disc's cells (21), not over points
-        np.minimum(nearest, buffer[at + shift], out=nearest)
-    nearest = nearest.T
+        np.minimum(nearest, buffer[flat + shift], out=nearest)
     cos = axis @ views.T  # (P, V)
     sin = np.sqrt(np.maximum(1 - cos * cos, 0))
     slack = DEPTH_SLACK * radius + radius * sin / np.maximum(np.abs(cos), 0.2)  # a tilted disc's own depth range
