@@ -71,6 +71,52 @@ def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
     return np.array(sorted(lead), np.int64)
 
 
+def gf2_kernel(packed: np.ndarray, columns: int | None = None) -> tuple[int, list[int]]:
+    """The rank over GF(2) of bit-packed rows ``(R, W)`` uint64 (``pack_bits``) with ``columns``
+    columns, and a basis of the rows' dependencies: each a Python integer whose bit ``i`` says
+    row ``i`` is in a set of rows summing to zero (``R - rank`` of them). With it the rank of any
+    subset of the rows follows without a new elimination (``rank_without``). The elimination of
+    ``gf2_pivots``, each row carrying the set of rows it is the sum of."""
+    m = np.ascontiguousarray(packed, dtype="<u8").reshape(len(packed), -1)
+    mask = (1 << (m.shape[1] * WORD if columns is None else columns)) - 1
+    lead: dict[int, tuple[int, int]] = {}  # pivot column -> the kept row and the rows it sums
+    kernel: list[int] = []
+    for i, words in enumerate(m):
+        row, rows = int.from_bytes(words.tobytes(), "little") & mask, 1 << i
+        while row:
+            top = row.bit_length() - 1
+            if top not in lead:
+                lead[top] = (row, rows)
+                break
+            kept, sums = lead[top]
+            row, rows = row ^ kept, rows ^ sums
+        if not row:
+            kernel.append(rows)
+    return len(lead), kernel
+
+
+def rank_without(rank: int, kernel: list[int], removed: np.ndarray) -> int:
+    """The rank over GF(2) of a matrix's rows less the distinct rows ``removed`` ``(S,)``, from
+    its ``rank`` and dependencies ``kernel`` (``gf2_kernel``): ``rank - S + rank(K_S)``, ``K_S``
+    the dependencies restricted to the removed rows (those that vanish keep holding among the
+    rows left)."""
+    if not kernel:
+        return rank - len(removed)
+    mask = 0
+    for i in removed.tolist():  # a loop over the removed rows (a few)
+        mask |= 1 << i
+    lead: dict[int, int] = {}
+    for dep in kernel:  # a loop over the dependencies (a few)
+        row = dep & mask
+        while row:
+            top = row.bit_length() - 1
+            if top not in lead:
+                lead[top] = row
+                break
+            row ^= lead[top]
+    return rank - len(removed) + len(lead)
+
+
 def gf2_rank(packed: np.ndarray) -> int:
     """The rank over GF(2) of a matrix of bit-packed rows ``(R, W)`` uint64 (``gf2_pivots``)."""
     return len(gf2_pivots(packed))
@@ -218,3 +264,57 @@ def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int,
 def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
     """The unfilled loops of a skeletal mesh, its first Betti number over GF(2) (``unfilled_loops``)."""
     return unfilled_loops(centers, edges, faces).b1
+
+
+def count_pieces(n: int, links: np.ndarray) -> int:
+    """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones included."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    return int(connected_components(graph, directed=False)[0])
+
+
+class Closing:
+    """The first Betti number ``b1`` of a skeletal mesh of ``n`` spheres, curve links ``e``
+    ``(E, 2)`` and faces ``f`` ``(F, 3)`` (``betti_counts``), and that of the mesh with a few
+    triangles added (``b1_with``) from its eliminated boundaries: the added triangles' rows
+    reduced by the kept ones, their new links counted, the pieces they join found."""
+
+    def __init__(self, n: int, e: np.ndarray, f: np.ndarray) -> None:
+        self.n = n
+        self.links = all_links(e, f)
+        self.key = self.links @ np.array([n, 1])
+        self.pieces = count_pieces(n, self.links)
+        self.lead: dict[int, int] = {}
+        col = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))
+        words = pack_bits(np.repeat(np.arange(len(f)), 3), col, (len(f), max(len(self.links), 1)))
+        for row in words:  # a loop over the rows of the elimination
+            self._keep(int.from_bytes(np.ascontiguousarray(row, "<u8").tobytes(), "little"), self.lead)
+        self.b1 = len(self.links) - n + self.pieces - len(self.lead)
+
+    @staticmethod
+    def _keep(row: int, lead: dict[int, int]) -> bool:
+        """Reduce ``row`` by the kept rows ``lead`` (pivot column -> row); keep it where something is left."""
+        while row:
+            top = row.bit_length() - 1
+            if top not in lead:
+                lead[top] = row
+                return True
+            row ^= lead[top]
+        return False
+
+    def b1_with(self, tri: np.ndarray) -> int:
+        """``b1`` of the mesh with the triangles ``tri`` ``(T, 3)`` added (those already faces change nothing)."""
+        n = self.n
+        sides = face_edges(np.unique(np.sort(tri, axis=1), axis=0)) @ np.array([n, 1])
+        new = np.setdiff1d(sides, self.key)
+        ids = np.where(
+            np.isin(sides, self.key), np.searchsorted(self.key, sides), len(self.key) + np.searchsorted(new, sides)
+        )
+        lead = dict(self.lead)
+        for a, b, d in ids.reshape(-1, 3).tolist():  # a loop over the added triangles (a few)
+            self._keep((1 << a) ^ (1 << b) ^ (1 << d), lead)
+        both = np.concatenate([self.key, new])
+        pieces = count_pieces(n, np.column_stack([both // n, both % n])) if len(new) else self.pieces
+        return len(both) - n + pieces - len(lead)

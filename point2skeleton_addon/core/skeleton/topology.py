@@ -61,7 +61,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .cleanup import crossing_pairs, fan, folded_pairs
-from .loops import Loops, all_links, betti_counts, unfilled_loops
+from .loops import Closing, Loops, all_links, count_pieces, gf2_kernel, pack_bits, rank_without, unfilled_loops
 from .skeletal_mesh import face_edges
 
 TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel
@@ -443,19 +443,23 @@ def _fill_rims(
     order = order[~tunnel[order]]
     if not len(order):
         return f, False
-    b1 = betti_counts(len(c), e, f)[0]
     centroid = _discs(c, rims)[2]
+    ways = _fills(c, rims, order, centroid)
+    state = Closing(len(c), e, f)
     changed = False
-    for i in order:  # a loop over the candidate rims (a few)
-        if b1 == 0:
+    ok: list[np.ndarray] = []
+    for at in range(len(order)):  # a loop over the candidate rims (a few)
+        if state.b1 == 0:
             break
-        ways = _fills(c, rims, np.array([i]), centroid)[0]
-        ok = _clear_fills(c, r, f, ways, np.full(len(ways), FILL_FOLD), radius)
-        for w in np.flatnonzero(ok):  # the first clear way that closes a loop
-            tried = np.unique(np.concatenate([f, np.sort(ways[w], axis=1)]), axis=0)
-            after = betti_counts(len(c), e, tried)[0]
-            if after < b1:
-                f, b1, changed = tried, after, True
+        if not ok:  # the rims left judged at once against the faces, again after each fill
+            flat = [w for rim in ways[at:] for w in rim]
+            clear = _clear_fills(c, r, f, flat, np.full(len(flat), FILL_FOLD), radius)
+            ok = np.split(clear, np.cumsum([len(rim) for rim in ways[at:]])[:-1])[::-1]
+        clear = ok.pop()
+        for w in np.flatnonzero(clear):  # the first clear way that closes a loop
+            tried = np.unique(np.concatenate([f, np.sort(ways[at][w], axis=1)]), axis=0)
+            if state.b1_with(ways[at][w]) < state.b1:
+                f, state, changed, ok = tried, Closing(len(c), e, tried), True, []
                 break
     return f, changed
 
@@ -504,9 +508,22 @@ def _cut_one(
     c: np.ndarray, e: np.ndarray, f: np.ndarray, cycles: list[np.ndarray], b1: int, pieces: int
 ) -> np.ndarray | None:
     """The faces ``(F', 3)`` with the first cut of ``_cut_sides`` found on the loops ``cycles``
-    (each ``(k,)`` spheres in order) that lowers ``b1`` and keeps the ``pieces``, or None."""
+    (each ``(k,)`` spheres in order) that lowers ``b1`` and keeps the ``pieces``, or None.
+
+    A cut's ``b1`` is ``L' - V + C' - rank'`` (``betti_counts``), each from the mesh's own: the
+    links left ``L'`` (those that only the cut's triangles held go, curve links stay), the rank
+    of the triangles left (``rank_without``: one elimination for all the cuts) and, only for a
+    cut that would lower ``b1`` were it to split nothing (``C' >= C``), the pieces ``C'``."""
     n = len(c)
-    sides = face_edges(f) @ np.array([n, 1])  # (3F,), three per face
+    links = all_links(e, f)
+    key = links @ np.array([n, 1])
+    side_at = np.searchsorted(key, face_edges(f) @ np.array([n, 1]))  # (3F,), three per face
+    sides = key[side_at]
+    held = np.bincount(side_at, minlength=len(links))  # the faces' sides on each link
+    curve = np.isin(key, e @ np.array([n, 1]))
+    packed = pack_bits(np.repeat(np.arange(len(f)), 3), side_at, (len(f), len(links)))
+    rank, kernel = gf2_kernel(packed, len(links))
+    now = count_pieces(n, links)
     area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
     for cyc in cycles:  # a loop over the loops left (a few)
         ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
@@ -515,10 +532,15 @@ def _cut_one(
         for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
             if not np.isfinite(cost[j]):
                 break
-            tried = f[~holds[j]]
-            after, parts = betti_counts(n, e, tried)
-            if after < b1 and parts == pieces:
-                return tried
+            gone = np.flatnonzero(holds[j])
+            at, count = np.unique(side_at.reshape(-1, 3)[gone], return_counts=True)
+            lost = at[(count == held[at]) & ~curve[at]]  # links no face left holds
+            rest = len(links) - len(lost) - n - rank_without(rank, kernel, gone)
+            if rest + now >= b1:  # no lower even with no piece split
+                continue
+            parts = count_pieces(n, np.delete(links, lost, axis=0))
+            if rest + parts < b1 and parts == pieces:
+                return np.delete(f, gone, axis=0)
     return None
 
 
