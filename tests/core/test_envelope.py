@@ -9,8 +9,10 @@ from point2skeleton_addon.core.envelope import envelope, envelope_distance
 from point2skeleton_addon.core.envelope.cover import covered_primitives, merged_pairs
 from point2skeleton_addon.core.envelope.primitives import (
     EDGE_FRACTION,
+    MAX_SCALE,
     MIN_LEVEL,
     polytope_depth,
+    polytope_scale,
     primitive_spheres,
     safe_radii,
 )
@@ -34,6 +36,11 @@ def _chord_depth(radius, level):
     return radius * (1 - np.cos(edge))
 
 
+def _poke(radius, level):
+    """How far outside a sphere of ``radius`` its scaled level-``level`` polytope's vertices lie."""
+    return radius * (polytope_scale(level) - 1)
+
+
 @pytest.mark.parametrize(("r", "d"), [(0.3, 1.0), (0.1, 2.0)])
 def test_two_spheres_give_the_capsule(r, d):
     mesh = envelope(SkeletalMesh([[0, 0, 0], [d, 0, 0]], [r, r], [[0, 1]]), resolution=4, edge_fraction=0)
@@ -51,8 +58,10 @@ def test_unequal_spheres_give_the_tangent_cone():
     mesh = envelope(skel, resolution=4, edge_fraction=0)
     assert _closed(mesh)
     d = envelope_distance(skel, mesh.vertices)
-    assert d.max() < 1e-9 and d.min() > -_chord_depth(0.4, 4)  # on the spheres' polytopes, inside it
-    assert np.isclose(d, 0, atol=1e-9).mean() > 0.9  # most vertices are the polytopes' own, on a sphere
+    # on the spheres' polytopes, scaled to hold their balls' volume: a hair outside, never deep inside
+    assert d.max() < _poke(0.4, 4) + 1e-9 and d.min() > -_chord_depth(0.4, 4)
+    on_poly = np.isclose(d, _poke(0.4, 4), atol=1e-9) | np.isclose(d, _poke(0.1, 4), atol=1e-9)
+    assert on_poly.mean() > 0.9  # most vertices are the polytopes' own, on a scaled sphere
     # A point on the tangent line between the spheres' tops is on the surface.
     s = (0.4 - 0.1) / 1.0
     top0 = np.array([0.4 * s, 0.4 * np.sqrt(1 - s * s), 0])
@@ -64,7 +73,8 @@ def test_three_equal_spheres_give_a_flat_plate_of_thickness_2r():
     skel = SkeletalMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [r, r, r], faces=[[0, 1, 2]])
     mesh = envelope(skel, resolution=3, edge_fraction=0)
     assert _closed(mesh)
-    assert np.isclose(mesh.bounds[1, 2] - mesh.bounds[0, 2], 2 * r, rtol=1e-6)
+    # its spheres' polytopes scaled to their balls' volume
+    assert np.isclose(mesh.bounds[1, 2] - mesh.bounds[0, 2], 2 * r * polytope_scale(3), rtol=1e-6)
     # Probe the plate: at the triangle's centroid it spans exactly z in [-r, r].
     probe = np.array([[1 / 3, 1 / 3, z] for z in (-r, 0.0, r, 1.5 * r)])
     np.testing.assert_allclose(envelope_distance(skel, probe), [0, -r, 0, 0.5 * r], atol=1e-6)
@@ -152,21 +162,28 @@ def test_empty_skeleton_is_a_clear_error():
 
 def test_small_spheres_get_coarser_tessellations():
     """Each primitive takes the coarsest icosphere whose edges on its largest sphere are at
-    most ``edge_fraction`` of the diagonal, but none coarser than ``MIN_LEVEL``."""
+    most ``edge_fraction`` of the diagonal; the watertight polytopes are scaled to their balls'
+    volume (the icosahedron's by ``MAX_SCALE``)."""
     skel = SkeletalMesh([[0, 0, 0], [1.0, 0, 0], [2.5, 0, 0]], [0.5, 0.02, 0.01], edges=[[0, 1]])
     mesh = envelope(skel, watertight=False)
     fine = envelope(skel, watertight=False, edge_fraction=0)
-    assert MIN_LEVEL == 2
-    assert len(mesh.faces) == 1280 + 320  # capsule r=0.5: level 3; lone sphere r=0.01: level 0, raised to 2
+    assert MIN_LEVEL == 0
+    assert len(mesh.faces) == 1280 + 20  # capsule r=0.5: level 3; lone sphere r=0.01: level 0
     assert len(fine.faces) == 2 * 1280
-    assert len(envelope(skel, watertight=False, resolution=1).faces) == 2 * 80  # never finer than asked
+    assert len(envelope(skel, watertight=False, resolution=1).faces) == 80 + 20  # never finer than asked
     diag = np.linalg.norm(np.ptp(np.r_[skel.centers + 0.5, skel.centers - 0.5], axis=0))
     assert 0.5 * 0.14 < EDGE_FRACTION * diag < 0.5 * 0.28  # level 3's edges (0.14 r) fit, level 2's do not
     wt = envelope(skel)
     d = envelope_distance(skel, wt.vertices)
-    # Watertight, each sphere takes its own level: r 0.5 level 3, r 0.02 and 0.01 level 2.
-    assert _closed(wt) and d.max() < 1e-9
-    assert d.min() > -max(_chord_depth(0.5, 3), _chord_depth(0.02, 2))
+    # Watertight, each sphere takes its own level: r 0.5 level 3, r 0.02 and 0.01 level 0, the
+    # icosahedra scaled by MAX_SCALE: they poke out by a tenth of their small radius at most.
+    assert _closed(wt) and MAX_SCALE == polytope_scale(0) < polytope_scale(1) * 1.1
+    assert d.max() < max(_poke(0.5, 3), _poke(0.02, 0)) + 1e-9
+    assert d.max() > _poke(0.01, 0) - 1e-9  # the lone sphere's icosahedron is scaled
+    wt_volume = 4 / 3 * np.pi * 0.01**3
+    lone = wt.split(only_watertight=False)
+    assert abs(min(b.volume for b in lone) / wt_volume - 0.605 * MAX_SCALE**3) < 0.01  # icosahedron, scaled
+    assert d.min() > -max(_chord_depth(0.5, 3), _chord_depth(0.02, 0))
 
 
 def _sheet_tube(center, radius=0.3, length=1.0, ring=8, rows=6, r=0.12):
@@ -298,7 +315,7 @@ def test_character_envelopes_survive_merging_close_vertices(character_skeletons,
     loaded = trimesh.load(tmp_path / "e.ply")
     assert loaded.is_watertight and len(loaded.faces) == len(mesh.faces)
     d = envelope_distance(skel, mesh.vertices)
-    assert d.max() < 1e-6 * diag and d.min() > -0.01 * diag
+    assert d.max() < (MAX_SCALE - 1) * skel.radii.max() + 1e-6 * diag and d.min() > -0.01 * diag
 
 
 def test_a_closed_sheet_gives_one_body_without_the_inner_shell():

@@ -55,7 +55,8 @@ def envelope(
             bounding-box diagonal; each sphere (watertight) or primitive takes the coarsest
             subdivision (at most ``resolution``, at least ``primitives.MIN_LEVEL`` or
             ``resolution`` where that is less) that meets it, so small spheres get fewer
-            triangles. 0 gives every one ``resolution``.
+            triangles (watertight, their polytopes scaled to keep the balls' volume). 0 gives
+            every one ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented
             surface (manifold3d), one body per connected part of the skeleton, without the inner
             shells of enclosed pockets, welded so that no edge is shorter and no triangle
@@ -71,11 +72,14 @@ def envelope(
             merge), ``hulls`` (the primitives' convex hulls),
             ``union`` (the batch boolean and the inner shells' removal) and ``weld``.
 
-    Primitives: every vertex lies on the true envelope. Watertight: every vertex lies on or inside
-    it, on the spheres' polytopes, at most their chord depth ``r (1 - cos(edge angle))`` deep;
-    most vertices are the polytopes' own, on a sphere. With ``drop_covered``, where a primitive
-    was left out the surface lies up to ``union.COVER_DEPTHS`` polytope depths deeper, and where a pair
-    was merged up to as much outside. Zero or tiny radii are raised to 0.1% of
+    Primitives: every vertex lies on the true envelope. Watertight: every vertex lies on the
+    spheres' polytopes, each scaled to hold its ball's volume (``primitives.polytope_scale``):
+    at most ``(scale - 1) r`` outside the true envelope (an icosahedron, a small sphere's level
+    0: a tenth of its radius; level 3: 0.3 %) and at most the chord depth
+    ``r (1 - cos(edge angle))`` inside it; most vertices are the polytopes' own. With
+    ``drop_covered``, where a primitive was left out the surface lies up to
+    ``union.COVER_DEPTHS`` polytope depths deeper, and where a pair was merged up to as much
+    outside. Zero or tiny radii are raised to 0.1% of
     the bounding-box diagonal so every primitive has volume.
 
     Raises:

@@ -20,7 +20,8 @@ from ..skeleton.skeletal_mesh import SkeletalMesh
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 MAX_RESOLUTION = 5
 EDGE_FRACTION = 0.03  # default longest edge on a primitive's spheres, of the bounding-box diagonal
-MIN_LEVEL = 2  # no sphere's icosphere is coarser (its polytope keeps 96.6 % of the ball's volume; level 0, 61 %)
+MIN_LEVEL = 0  # no sphere's icosphere is coarser (the watertight polytopes are scaled up to their ball's volume)
+MAX_SCALE = 1.1  # watertight: a polytope is scaled by at most this to hold its ball's volume
 
 
 @functools.lru_cache(maxsize=8)
@@ -100,13 +101,27 @@ def primitive_meshes(skel: SkeletalMesh, resolution: int, edge_fraction: float) 
 def sphere_levels(radii: np.ndarray, diag: float, resolution: int, edge_fraction: float) -> np.ndarray:
     """The icosphere level ``(N,)`` of spheres of radii ``(N,)``: the coarsest whose edges are at
     most ``edge_fraction * diag`` long on the sphere, at least ``MIN_LEVEL`` and at most
-    ``resolution``. The floor is relative: an inscribed polytope loses a share of its ball that
-    depends on the level only, and a thin part's spheres, whose edges are short at any level,
-    would otherwise all lose the icosahedron's 39 % (the envelope of a chair 14 % of its volume)."""
+    ``resolution``. A coarse level's lost share of its ball (the icosahedron's 39 %) is made up
+    in the watertight envelope by scaling its polytope (``polytope_scale``), not by more triangles."""
     edge = np.array([unit_sphere(level)[2] for level in range(resolution + 1)])
     fine_enough = edge[None] * radii[:, None] <= edge_fraction * diag  # (N, levels)
     level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
     return np.maximum(level, min(MIN_LEVEL, resolution))
+
+
+@functools.lru_cache(maxsize=8)
+def polytope_scale(resolution: int) -> float:
+    """The factor by which the watertight envelope scales a sphere's level-``resolution``
+    icosphere: the one that gives it its ball's volume (level 1: 1.046, 2: 1.012, 3: 1.003), at
+    most ``MAX_SCALE``. An inscribed polytope loses a share of its ball that depends on the level
+    only (the icosahedron 39 %), so scaled coarse levels keep a thin part's volume without a fine
+    level's triangles (the union's cost). The icosahedron's own factor (1.182) is capped: the
+    hulls between spheres whose vertices poke out grow more than the spheres do, and the
+    part-labelled shapes' envelopes would lie up to 15 % outside their source (capped, 9 %)."""
+    v, f, _ = unit_sphere(resolution)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6
+    return min(float((4 / 3 * np.pi / volume) ** (1 / 3)), MAX_SCALE)
 
 
 @functools.lru_cache(maxsize=8)

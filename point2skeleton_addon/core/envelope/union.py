@@ -1,6 +1,7 @@
 """The watertight union of the primitives: every skeletal sphere gets one polytope, an icosphere
-with its own fixed pseudo-random rotation, and each primitive is the convex hull of its spheres'
-polytopes (manifold3d).
+with its own fixed pseudo-random rotation, scaled to hold its ball's volume
+(``primitives.polytope_scale``: coarse levels for small spheres keep their volume), and each
+primitive is the convex hull of its spheres' polytopes (manifold3d).
 
 Primitives that share a sphere share its polytope's vertices and triangles exactly, so their
 union (manifold3d's batch boolean) keeps them instead of crossing two tessellations of the same
@@ -16,7 +17,15 @@ import numpy as np
 from ..skeleton.skeletal_mesh import SkeletalMesh
 from ..timing import timed
 from .cover import covered_primitives, merged_pairs
-from .primitives import polytope_depth, primitive_spheres, rotations, safe_radii, sphere_levels, unit_sphere
+from .primitives import (
+    polytope_depth,
+    polytope_scale,
+    primitive_spheres,
+    rotations,
+    safe_radii,
+    sphere_levels,
+    unit_sphere,
+)
 
 COVER_DEPTHS = 1.0  # primitives covered or merged within this many chord depths of their spheres
 
@@ -25,7 +34,8 @@ def hull_primitives(
     skel: SkeletalMesh, resolution: int, edge_fraction: float, drop_covered: bool = True, timings: dict | None = None
 ) -> tuple[list, float]:
     """manifold3d Manifolds of the primitives, each the convex hull of its spheres' polytopes (one
-    rotated icosphere per skeletal sphere, shared by all its primitives), and the diagonal.
+    rotated icosphere per skeletal sphere, scaled by ``polytope_scale`` of its level and shared by
+    all its primitives), and the diagonal.
 
     ``drop_covered``: leave out the primitives that the others cover (``covered_primitives``) and
     give pairs whose hull is their union one hull (``merged_pairs``), both within ``COVER_DEPTHS``
@@ -55,7 +65,7 @@ def hull_primitives(
         polytopes: dict[int, np.ndarray] = {}
         for lv in np.unique(level):
             sel = level == lv
-            unit = unit_sphere(int(lv))[0]
+            unit = unit_sphere(int(lv))[0] * polytope_scale(int(lv))
             pts = c[used[sel], None] + radii[used[sel], None, None] * np.einsum("sij,vj->svi", rot[sel], unit)
             polytopes.update(zip(used[sel].tolist(), pts))
         parts = [
