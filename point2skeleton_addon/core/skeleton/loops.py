@@ -156,26 +156,30 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
         return np.zeros(0, dtype=bool), np.full(n, -1, np.int64), np.zeros(n, np.int64)
     w = np.asarray(weight, np.float64)
     w = w - w.min() + 1.0  # positive (a zero weight would be no edge), the same order
-    tree = minimum_spanning_tree(coo_matrix((w, (links[:, 0], links[:, 1])), shape=(n, n)).tocsr()).tocoo()
-    pairs = np.sort(np.column_stack([tree.row, tree.col]).astype(np.int64), axis=1)
+    graph = coo_matrix((w, (links[:, 0], links[:, 1])), shape=(n, n)).tocsr()
+    tree = minimum_spanning_tree(graph)
+    rows = np.repeat(np.arange(n), np.diff(tree.indptr))
+    pairs = np.sort(np.column_stack([rows, tree.indices]).astype(np.int64), axis=1)
     in_tree = np.isin(links @ np.array([n, 1]), pairs @ np.array([n, 1]))
-    # one breadth-first walk from a node joined to every piece's root
-    label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)))[1]
+    # one breadth-first walk from a node joined to every piece's root (its first sphere; the
+    # tree's pieces are the links')
+    label = connected_components(graph, directed=False)[1]
     roots = np.unique(label, return_index=True)[1]
     both = np.concatenate([pairs, np.column_stack([np.full(len(roots), n), roots])])
-    graph = coo_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n + 1, n + 1)).tocsr()
-    pred = breadth_first_order(graph, n, directed=False)[1]
+    walk = coo_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n + 1, n + 1)).tocsr()
+    pred = breadth_first_order(walk, n, directed=False)[1]
     parent = np.asarray(pred[:n], np.int64)
     parent[(parent == n) | (parent < 0)] = -1
-    # depths a tree level at a time (a loop over the levels, vectorized over the spheres)
-    depth = np.zeros(n, np.int64)
-    done = parent < 0
-    d = 0
-    while not done.all():
-        d += 1
-        nxt = ~done & done[np.maximum(parent, 0)]
-        depth[nxt] = d
-        done |= nxt
+    # depths by pointer jumping: ``depth[v]`` spheres from ``v`` up to ``up[v]``, each step
+    # doubling the reach (a loop over log2 of the tree's height, vectorized over the spheres)
+    up = np.where(parent < 0, np.arange(n), parent)
+    depth = (parent >= 0).astype(np.int64)
+    while True:
+        nxt = up[up]
+        if np.array_equal(nxt, up):
+            break
+        depth = depth + depth[up]
+        up = nxt
     return in_tree, parent, depth
 
 

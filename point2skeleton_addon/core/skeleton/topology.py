@@ -281,17 +281,20 @@ def match_genus(
     e = np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1)
     f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
     changed = False
+    loops = None
     for _ in range(ROUNDS):
-        loops = unfilled_loops(c, e, f)
+        loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:
             break
         e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing)
         f, rims = _fill_rims(c, r, e, f, inside, radius, spacing)
+        after = None  # the loops of the mesh the round leaves, where known
         if not (acted or rims):  # no fill and no link left to break: the rings of sides are cut
-            f, acted = _cut_sides(c, r, e, f, inside, radius, spacing)
+            f, acted, after = _cut_sides(c, r, e, f, loops, inside, radius, spacing)
         changed |= acted | rims
         if not (acted or rims):
             break
+        loops = after
     if not changed:
         return c, r, np.asarray(edges, np.int64).reshape(-1, 2), np.asarray(faces, np.int64).reshape(-1, 3)
     n = len(c)
@@ -469,12 +472,14 @@ def _cut_sides(
     r: np.ndarray,
     e: np.ndarray,
     f: np.ndarray,
+    loops: Loops,
     inside: PointFunction,
     radius: PointFunction,
     spacing: float,
-) -> tuple[np.ndarray, bool]:
+) -> tuple[np.ndarray, bool, Loops | None]:
     """The unfilled loops that no fill closes and no curve link breaks, cut at one of their
-    sides: the faces ``(F', 3)`` and whether any was cut.
+    sides: the faces ``(F', 3)``, whether any was cut and the loops of the mesh left (None
+    where no face is left). ``loops``: those of the mesh given (``unfilled_loops``).
 
     A loop of triangles' sides with no clear fill (every fan folds onto the sheet: a crumpled
     sheet inside a thick part) is broken the way a ring of curves is: one of its sides goes, and
@@ -488,7 +493,7 @@ def _cut_sides(
     few; each judged with numpy)."""
     changed = False
     while len(f):
-        loops = unfilled_loops(c, e, f)
+        loops = unfilled_loops(c, e, f) if changed else loops
         if loops.b1 == 0:
             break
         tunnel, _ = _disc_tunnels(c, r, loops, inside, radius, spacing)
@@ -501,7 +506,7 @@ def _cut_sides(
         if cut is None:
             break
         f, changed = cut, True
-    return f, changed
+    return f, changed, loops if len(f) else None
 
 
 def _cut_one(
