@@ -438,6 +438,9 @@ def _fill_rims(
     free = sides[count == 1]
     if len(free) < 3:
         return f, False
+    state = Closing(len(c), e, f)
+    if state.b1 == 0:  # no unfilled loop for a rim's fill to close
+        return f, False
     rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
     if rims.b1 == 0:
         return f, False
@@ -448,7 +451,6 @@ def _fill_rims(
         return f, False
     centroid = _discs(c, rims)[2]
     ways = _fills(c, rims, order, centroid)
-    state = Closing(len(c), e, f)
     changed = False
     ok: list[np.ndarray] = []
     for at in range(len(order)):  # a loop over the candidate rims (a few)
@@ -460,8 +462,8 @@ def _fill_rims(
             ok = np.split(clear, np.cumsum([len(rim) for rim in ways[at:]])[:-1])[::-1]
         clear = ok.pop()
         for w in np.flatnonzero(clear):  # the first clear way that closes a loop
-            tried = np.unique(np.concatenate([f, np.sort(ways[at][w], axis=1)]), axis=0)
             if state.b1_with(ways[at][w]) < state.b1:
+                tried = np.unique(np.concatenate([f, np.sort(ways[at][w], axis=1)]), axis=0)
                 f, state, changed, ok = tried, Closing(len(c), e, tried), True, []
                 break
     return f, changed
