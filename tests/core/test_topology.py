@@ -12,7 +12,16 @@ import pytest
 import trimesh
 
 from point2skeleton_addon.core.engine import skeletonize
-from point2skeleton_addon.core.skeleton.loops import betti1, gf2_rank, pack_bits, unfilled_loops
+from point2skeleton_addon.core.skeleton.loops import (
+    Closing,
+    betti1,
+    betti_counts,
+    gf2_kernel,
+    gf2_rank,
+    pack_bits,
+    rank_without,
+    unfilled_loops,
+)
 from point2skeleton_addon.core.skeleton.topology import match_genus
 from point2skeleton_addon.core.surface.cloud import OrientedCloud
 from tests.support.shapes import capsule_mesh, mesh_samples
@@ -55,6 +64,48 @@ def test_a_pair_given_twice_cancels():
     packed = pack_bits(np.array([0, 0, 1]), np.array([3, 3, 70]), (2, 71))
     assert packed.shape == (2, 2)
     assert not packed[0].any() and gf2_rank(packed) == 1
+
+
+@pytest.mark.parametrize("shape", [(12, 9), (60, 40), (90, 130)])
+def test_the_rank_without_some_rows_follows_from_the_dependencies(shape):
+    """``gf2_kernel``'s dependencies each sum their rows to zero, ``R - rank`` of them, and the
+    rank of the rows left after removing a subset (``rank_without``) is the rank by hand of
+    those rows, on matrices with repeated rows and sums of rows (the closed sheets of a mesh)."""
+    rng = np.random.default_rng(shape[0] + shape[1])
+    m = rng.random(shape) < 0.1
+    m[-3:] = [m[0] ^ m[1], m[2], m[3] ^ m[4] ^ m[5]]  # dependent rows
+    r, c = np.nonzero(m)
+    packed = pack_bits(r, c, shape)
+    rank, kernel = gf2_kernel(packed, shape[1])
+    assert rank == _rank_by_hand(m) and len(kernel) == shape[0] - rank >= 3
+    for dep in kernel:
+        rows = [i for i in range(shape[0]) if dep >> i & 1]
+        assert rows and not np.logical_xor.reduce(m[rows], axis=0).any()
+    for _ in range(40):
+        gone = np.flatnonzero(rng.random(shape[0]) < rng.choice([0.05, 0.2, 0.5]))
+        left = np.setdiff1d(np.arange(shape[0]), gone)
+        assert rank_without(rank, kernel, gone) == _rank_by_hand(m[left])
+
+
+def test_a_mesh_with_triangles_added_has_the_betti_number_counted_anew():
+    """``Closing``: the first Betti number of the bare mug's skeleton (its handle) and of it
+    with random triangles over its spheres added (loops closed, pieces joined, closed sheets
+    made) is ``betti_counts``' of the whole mesh each time."""
+    mesh = evaluate_parts.labelled_union("mug")[0]
+    s = skeletonize(np.asarray(trimesh.sample.sample_surface(mesh, evaluate_parts.CLOUD_POINTS, seed=0)[0]))
+    n, e, f = len(s.centers), s.edges, s.faces
+    state = Closing(n, e, f)
+    assert state.b1 == betti_counts(n, e, f)[0] >= 1
+    rng = np.random.default_rng(3)
+    seen = set()
+    for k in (1, 1, 2, 3, 5, 8, 20):
+        tri = np.array([rng.choice(n, 3, replace=False) for _ in range(k)])
+        if k == 2:
+            tri[1] = f[0]  # a face already there changes nothing
+        want = betti_counts(n, e, np.concatenate([f, tri]))[0]
+        assert state.b1_with(tri) == want
+        seen.add(want)
+    assert len(seen) > 1
 
 
 def _torus(n: int = 8, m: int = 6) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +315,7 @@ def test_a_hole_is_filled_along_its_own_rim_not_the_sheets_outer_one():
     r = cloud.radius(c)
     e = np.empty((0, 2), np.int64)
     assert betti1(c, e, f) == 1
-    f2, changed = topology._fill_rims(c, r, e, f, cloud.inside, cloud.radius, cloud.spacing)
+    f2, changed = topology._fill_rims(c, r, e, f, cloud.inside, cloud.radius, cloud.spacing, {})
     new = f2[~np.isin(np.sort(f2, 1) @ [10000, 100, 1], np.sort(f, 1) @ [10000, 100, 1])]
     assert changed and betti1(c, e, f2) == 0
     assert len(new) and np.linalg.norm(c[new].mean(1)[:, :2], axis=1).max() < 0.3

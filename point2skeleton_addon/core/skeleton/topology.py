@@ -282,15 +282,16 @@ def match_genus(
     f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
     changed = False
     loops = None
+    memo: dict[bytes, tuple[int, float, float]] = {}  # the loops' disc counts (``_disc_counts``)
     for _ in range(ROUNDS):
         loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:
             break
-        e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing)
-        f, rims = _fill_rims(c, r, e, f, inside, radius, spacing)
+        e, f, acted = _round(c, r, e, f, loops, inside, radius, spacing, memo)
+        f, rims = _fill_rims(c, r, e, f, inside, radius, spacing, memo)
         after = None  # the loops of the mesh the round leaves, where known
         if not (acted or rims):  # no fill and no link left to break: the rings of sides are cut
-            f, acted, after = _cut_sides(c, r, e, f, loops, inside, radius, spacing)
+            f, acted, after = _cut_sides(c, r, e, f, loops, inside, radius, spacing, memo)
         changed |= acted | rims
         if not (acted or rims):
             break
@@ -312,25 +313,16 @@ def _round(
     inside: PointFunction,
     radius: PointFunction,
     spacing: float,
+    memo: dict[bytes, tuple[int, float, float]],
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """One round of ``match_genus``: every unfilled loop of ``loops`` judged and broken, cut or
     filled. Returns the curve edges, the faces and whether anything changed."""
     n = len(c)
-    pts, owner, centroid = _discs(c, loops)
-    from scipy.spatial.distance import cdist
-
-    covered = (cdist(pts, c) < r[None]).any(1)
-    out = np.zeros(len(pts), dtype=bool)
-    open_ = np.flatnonzero(~covered)
-    if len(open_):
-        gone = ~inside(pts[open_])
-        far = radius(pts[open_[gone]]) > CLEAR * spacing
-        out[open_[np.flatnonzero(gone)[far]]] = True
+    centroid = _discs(c, loops)[2]
     b1 = loops.b1
-    total = np.bincount(owner, minlength=b1)
-    outside = np.bincount(owner, weights=out, minlength=b1)
+    total, outside, inner = _disc_counts(c, r, loops, inside, radius, spacing, memo)
     tunnel = (outside >= TUNNEL * total) | (outside >= TUNNEL_SAMPLES)
-    ring = ~tunnel & (np.bincount(owner, weights=covered, minlength=b1) >= COVERED * total)
+    ring = ~tunnel & (inner >= COVERED * total)
     sheet = ~tunnel & ~ring
 
     loop, link = _loop_links(loops)
@@ -341,7 +333,6 @@ def _round(
     pinch = _pinch(c, r, links, radius)
     curve = is_curve[link]
     has_curve = np.bincount(loop[curve], minlength=b1) > 0
-    # a tunnel's most pinched link, where under PINCH_CUT
     # a tunnel's most pinched link, where under PINCH_CUT (parts that touch), is cut
     cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
     cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
@@ -389,26 +380,56 @@ def _round(
     return e, f, bool(len(drop) or accepted.any())
 
 
+def _disc_counts(
+    c: np.ndarray,
+    r: np.ndarray,
+    loops: Loops,
+    inside: PointFunction,
+    radius: PointFunction,
+    spacing: float,
+    memo: dict[bytes, tuple[int, float, float]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per loop of ``loops`` ``(b1,)``: its disc's samples, those clearly outside the shape
+    (outside the spheres and the surface by more than ``CLEAR`` spacings) and those inside the
+    spheres. A loop's counts depend on its spheres only: ``memo`` (its spheres' bytes -> its
+    counts) keeps them for the loops found again after a change elsewhere."""
+    from scipy.spatial.distance import cdist
+
+    keys = [loops.cycle(i).tobytes() for i in range(loops.b1)]  # a loop over the loops (a few)
+    todo = [i for i, k in enumerate(keys) if k not in memo]
+    if todo:
+        sub = loops.cycles[todo]
+        pts, owner, _ = _discs(c, Loops(loops.count, loops.links, loops.pieces, 0, len(todo), loops.closing, sub))
+        covered = (cdist(pts, c) < r[None]).any(1)
+        out = np.zeros(len(pts), dtype=bool)
+        open_ = np.flatnonzero(~covered)
+        if len(open_):
+            gone = ~inside(pts[open_])
+            far = radius(pts[open_[gone]]) > CLEAR * spacing
+            out[open_[np.flatnonzero(gone)[far]]] = True
+        total = np.bincount(owner, minlength=len(todo))
+        outside = np.bincount(owner, weights=out, minlength=len(todo))
+        inner = np.bincount(owner, weights=covered, minlength=len(todo))
+        memo.update(zip([keys[i] for i in todo], zip(total.tolist(), outside.tolist(), inner.tolist(), strict=True)))
+    counts = np.array([memo[k] for k in keys], np.float64).reshape(-1, 3)
+    return counts[:, 0].astype(np.int64), counts[:, 1], counts[:, 2]
+
+
 def _disc_tunnels(
-    c: np.ndarray, r: np.ndarray, loops: Loops, inside: PointFunction, radius: PointFunction, spacing: float
+    c: np.ndarray,
+    r: np.ndarray,
+    loops: Loops,
+    inside: PointFunction,
+    radius: PointFunction,
+    spacing: float,
+    memo: dict[bytes, tuple[int, float, float]],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per loop of ``loops``: whether its disc passes outside the shape (a tunnel: ``TUNNEL`` of
     its samples or ``TUNNEL_SAMPLES`` of them outside the spheres and the surface by more than
-    ``CLEAR`` spacings) ``(b1,)`` bool, and the share of its samples inside the spheres ``(b1,)``."""
-    from scipy.spatial.distance import cdist
-
-    pts, owner, _ = _discs(c, loops)
-    covered = (cdist(pts, c) < r[None]).any(1)
-    out = np.zeros(len(pts), dtype=bool)
-    open_ = np.flatnonzero(~covered)
-    if len(open_):
-        gone = ~inside(pts[open_])
-        far = radius(pts[open_[gone]]) > CLEAR * spacing
-        out[open_[np.flatnonzero(gone)[far]]] = True
-    b1 = len(loops.cycles)
-    total = np.bincount(owner, minlength=b1)
-    outside = np.bincount(owner, weights=out, minlength=b1)
-    share = np.bincount(owner, weights=covered, minlength=b1) / np.maximum(total, 1)
+    ``CLEAR`` spacings) ``(b1,)`` bool, and the share of its samples inside the spheres ``(b1,)``
+    (``_disc_counts``, its ``memo``)."""
+    total, outside, inner = _disc_counts(c, r, loops, inside, radius, spacing, memo)
+    share = inner / np.maximum(total, 1)
     return (outside >= TUNNEL * total) | (outside >= TUNNEL_SAMPLES), share
 
 
@@ -420,6 +441,7 @@ def _fill_rims(
     inside: PointFunction,
     radius: PointFunction,
     spacing: float,
+    memo: dict[bytes, tuple[int, float, float]],
 ) -> tuple[np.ndarray, bool]:
     """The holes of the sheets filled along their own rims: the faces ``(F', 3)`` and whether any
     was filled.
@@ -444,7 +466,7 @@ def _fill_rims(
     rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
     if rims.b1 == 0:
         return f, False
-    tunnel, _ = _disc_tunnels(c, r, rims, inside, radius, spacing)
+    tunnel, _ = _disc_tunnels(c, r, rims, inside, radius, spacing, memo)
     order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
     order = order[~tunnel[order]]
     if not len(order):
@@ -478,6 +500,7 @@ def _cut_sides(
     inside: PointFunction,
     radius: PointFunction,
     spacing: float,
+    memo: dict[bytes, tuple[int, float, float]],
 ) -> tuple[np.ndarray, bool, Loops | None]:
     """The unfilled loops that no fill closes and no curve link breaks, cut at one of their
     sides: the faces ``(F', 3)``, whether any was cut and the loops of the mesh left (None
@@ -498,12 +521,12 @@ def _cut_sides(
         loops = unfilled_loops(c, e, f) if changed else loops
         if loops.b1 == 0:
             break
-        tunnel, _ = _disc_tunnels(c, r, loops, inside, radius, spacing)
+        tunnel, _ = _disc_tunnels(c, r, loops, inside, radius, spacing, memo)
         cut = _cut_one(c, e, f, [loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)], loops.b1, loops.pieces)
         if cut is None and tunnel.sum() > 1:  # the holes behind the tunnels' loops, only then
             extra = _differences(c, loops, tunnel)
             if extra.b1:
-                inner = np.flatnonzero(~_disc_tunnels(c, r, extra, inside, radius, spacing)[0])
+                inner = np.flatnonzero(~_disc_tunnels(c, r, extra, inside, radius, spacing, memo)[0])
                 cut = _cut_one(c, e, f, [extra.cycle(int(k)) for k in inner], loops.b1, loops.pieces)
         if cut is None:
             break
