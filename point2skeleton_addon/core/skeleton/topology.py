@@ -316,7 +316,7 @@ def _round(
     memo: dict[bytes, tuple[int, float, float]],
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """One round of ``match_genus``: every unfilled loop of ``loops`` judged and broken, cut or
-    filled. Returns the curve edges, the faces and whether anything changed."""
+    filled (``memo``: ``_disc_counts``). Returns the curve edges, the faces and whether anything changed."""
     n = len(c)
     centroid = _discs(c, loops)[2]
     b1 = loops.b1
@@ -453,7 +453,8 @@ def _fill_rims(
     stays inside the shape (no tunnel) is filled by its first way (``_fills``) that crosses no
     face, folds onto none by less than ``FILL_FOLD`` degrees and does not bulge out, where the
     fill closes an unfilled loop (``b1`` falls: an outer rim's fill would close a pocket
-    instead). A loop over the candidates (a few), each judged with numpy."""
+    instead). The candidates' fills are judged against the faces at once, again after each fill
+    taken, and each ``b1`` read off one elimination (``Closing``; ``memo``: ``_disc_counts``)."""
     if not len(f):
         return f, False
     sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
@@ -515,7 +516,7 @@ def _cut_sides(
     have the least area (the slabs lost) first; where no loop has such a cut, the sums of the
     shortest tunnel loop and the others (``_differences``: the holes behind them) are tried.
     The loops are found again after each cut (a loop over the cuts and a loop's sides tried: a
-    few; each judged with numpy)."""
+    few; each judged with numpy; ``memo``: ``_disc_counts``)."""
     changed = False
     while len(f):
         loops = unfilled_loops(c, e, f) if changed else loops
