@@ -45,8 +45,17 @@ def pack_bits(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> np.
     return out
 
 
-def _highest_bit(word: np.uint64) -> int:
-    return int(word).bit_length() - 1
+def _reduce_into(row: int, lead: dict[int, int]) -> bool:
+    """Reduce ``row`` (a Python integer, bit ``k``: column ``k``) by the kept rows ``lead``
+    (pivot column -> the kept row whose highest column it is) and keep it where something is
+    left: the one step of every elimination over GF(2) here. Whether it was kept."""
+    while row:
+        top = row.bit_length() - 1
+        if top not in lead:
+            lead[top] = row
+            return True
+        row ^= lead[top]
+    return False
 
 
 def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
@@ -61,13 +70,7 @@ def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
     mask = (1 << (m.shape[1] * WORD if columns is None else columns)) - 1
     lead: dict[int, int] = {}  # pivot column -> the kept row whose highest column it is
     for words in m:
-        row = int.from_bytes(words.tobytes(), "little") & mask
-        while row:
-            top = row.bit_length() - 1
-            if top not in lead:
-                lead[top] = row
-                break
-            row ^= lead[top]
+        _reduce_into(int.from_bytes(words.tobytes(), "little") & mask, lead)
     return np.array(sorted(lead), np.int64)
 
 
@@ -107,13 +110,7 @@ def rank_without(rank: int, kernel: list[int], removed: np.ndarray) -> int:
         mask |= 1 << i
     lead: dict[int, int] = {}
     for dep in kernel:  # a loop over the dependencies (a few)
-        row = dep & mask
-        while row:
-            top = row.bit_length() - 1
-            if top not in lead:
-                lead[top] = row
-                break
-            row ^= lead[top]
+        _reduce_into(dep & mask, lead)
     return rank - len(removed) + len(lead)
 
 
@@ -250,14 +247,10 @@ def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int,
     a skeletal mesh of ``count`` spheres, curve ``edges`` ``(E, 2)`` and ``faces`` ``(F, 3)``,
     without its loops: the rank of the faces' boundaries over all the links. For judging many
     changes of one mesh (``unfilled_loops`` gives the same numbers and a loop for each)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     n = count
     f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
     links = all_links(np.asarray(edges, np.int64), f)
-    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
-    pieces = int(connected_components(graph, directed=False)[0])
+    pieces = count_pieces(n, links)
     rank = 0
     if len(f):
         col = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))
@@ -294,19 +287,8 @@ class Closing:
         col = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))
         words = pack_bits(np.repeat(np.arange(len(f)), 3), col, (len(f), max(len(self.links), 1)))
         for row in words:  # a loop over the rows of the elimination
-            self._keep(int.from_bytes(np.ascontiguousarray(row, "<u8").tobytes(), "little"), self.lead)
+            _reduce_into(int.from_bytes(np.ascontiguousarray(row, "<u8").tobytes(), "little"), self.lead)
         self.b1 = len(self.links) - n + self.pieces - len(self.lead)
-
-    @staticmethod
-    def _keep(row: int, lead: dict[int, int]) -> bool:
-        """Reduce ``row`` by the kept rows ``lead`` (pivot column -> row); keep it where something is left."""
-        while row:
-            top = row.bit_length() - 1
-            if top not in lead:
-                lead[top] = row
-                return True
-            row ^= lead[top]
-        return False
 
     def b1_with(self, tri: np.ndarray) -> int:
         """``b1`` of the mesh with the triangles ``tri`` ``(T, 3)`` added (those already faces change nothing)."""
@@ -318,7 +300,7 @@ class Closing:
         )
         lead = dict(self.lead)
         for a, b, d in ids.reshape(-1, 3).tolist():  # a loop over the added triangles (a few)
-            self._keep((1 << a) ^ (1 << b) ^ (1 << d), lead)
+            _reduce_into((1 << a) ^ (1 << b) ^ (1 << d), lead)
         both = np.concatenate([self.key, new])
         pieces = count_pieces(n, np.column_stack([both // n, both % n])) if len(new) else self.pieces
         return len(both) - n + pieces - len(lead)
