@@ -10,7 +10,6 @@ from point2skeleton_addon.core.envelope.cover import covered_primitives, merged_
 from point2skeleton_addon.core.envelope.primitives import (
     EDGE_FRACTION,
     MAX_SCALE,
-    MIN_LEVEL,
     polytope_depth,
     polytope_scale,
     primitive_spheres,
@@ -167,7 +166,6 @@ def test_small_spheres_get_coarser_tessellations():
     skel = SkeletalMesh([[0, 0, 0], [1.0, 0, 0], [2.5, 0, 0]], [0.5, 0.02, 0.01], edges=[[0, 1]])
     mesh = envelope(skel, watertight=False)
     fine = envelope(skel, watertight=False, edge_fraction=0)
-    assert MIN_LEVEL == 0
     assert len(mesh.faces) == 1280 + 20  # capsule r=0.5: level 3; lone sphere r=0.01: level 0
     assert len(fine.faces) == 2 * 1280
     assert len(envelope(skel, watertight=False, resolution=1).faces) == 80 + 20  # never finer than asked

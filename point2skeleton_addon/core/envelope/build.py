@@ -53,8 +53,7 @@ def envelope(
         resolution: the finest icosphere subdivision of a sphere (0-5; 2 has 162 directions).
         edge_fraction: the longest edge wanted on a primitive's spheres, as a fraction of the
             bounding-box diagonal; each sphere (watertight) or primitive takes the coarsest
-            subdivision (at most ``resolution``, at least ``primitives.MIN_LEVEL`` or
-            ``resolution`` where that is less) that meets it, so small spheres get fewer
+            subdivision (at most ``resolution``) that meets it, so small spheres get fewer
             triangles (watertight, their polytopes scaled to keep the balls' volume). 0 gives
             every one ``resolution``.
         watertight: the union of all primitives as one closed, 2-manifold, outward-oriented

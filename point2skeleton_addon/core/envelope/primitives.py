@@ -20,7 +20,6 @@ from ..skeleton.skeletal_mesh import SkeletalMesh
 MIN_RADIUS_FRACTION = 1e-3  # of the skeletal mesh's bounding-box diagonal
 MAX_RESOLUTION = 5
 EDGE_FRACTION = 0.03  # default longest edge on a primitive's spheres, of the bounding-box diagonal
-MIN_LEVEL = 0  # no sphere's icosphere is coarser (the watertight polytopes are scaled up to their ball's volume)
 MAX_SCALE = 1.1  # watertight: a polytope is scaled by at most this to hold its ball's volume
 
 
@@ -100,13 +99,12 @@ def primitive_meshes(skel: SkeletalMesh, resolution: int, edge_fraction: float) 
 
 def sphere_levels(radii: np.ndarray, diag: float, resolution: int, edge_fraction: float) -> np.ndarray:
     """The icosphere level ``(N,)`` of spheres of radii ``(N,)``: the coarsest whose edges are at
-    most ``edge_fraction * diag`` long on the sphere, at least ``MIN_LEVEL`` and at most
-    ``resolution``. A coarse level's lost share of its ball (the icosahedron's 39 %) is made up
-    in the watertight envelope by scaling its polytope (``polytope_scale``), not by more triangles."""
+    most ``edge_fraction * diag`` long on the sphere, at most ``resolution``. A coarse level's
+    lost share of its ball (the icosahedron's 39 %) is made up in the watertight envelope by
+    scaling its polytope (``polytope_scale``), not by more triangles."""
     edge = np.array([unit_sphere(level)[2] for level in range(resolution + 1)])
     fine_enough = edge[None] * radii[:, None] <= edge_fraction * diag  # (N, levels)
-    level = np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
-    return np.maximum(level, min(MIN_LEVEL, resolution))
+    return np.where(fine_enough.any(1), fine_enough.argmax(1), resolution)
 
 
 @functools.lru_cache(maxsize=8)
