@@ -205,18 +205,23 @@ def validation():
     return shapenet.load(shapenet.DEFAULT_DATA, "val")
 
 
+def _holes_scored(validation, category: str, which: int) -> tuple[dict, dict]:
+    """``evaluate``'s scores of the ``which``-th validation shape of ``category`` with three ball
+    holes, bare, with the completion and without it."""
+    i = int(np.flatnonzero(validation.categories == category)[which])
+    p = validation.points[i].astype(np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return evaluate(p, "holes", i, 4000), evaluate(p, "holes", i, 4000, complete=False)
+
+
 @pytest.mark.parametrize("which", [0, 1])
 def test_shapenet_ball_holes_are_closed(validation, which):
     """Three holes of 20 % in all on the first two validation mugs, bare: the removed points'
     distance to the envelope is under 0.35 of no completion (measured 0.18 and 0.17; 1.05 and
     0.94 with the completion off), and the envelope stays within 2 % of the diagonal of the
     full shape."""
-    i = int(np.flatnonzero(validation.categories == "mug")[which])
-    p = validation.points[i].astype(np.float64)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = evaluate(p, "holes", i, 4000)
-        off = evaluate(p, "holes", i, 4000, complete=False)
+    r, off = _holes_scored(validation, "mug", which)
     assert r["ratio"] < 0.35 < 0.9 < off["ratio"]
     assert r["env_full"] < 0.02
 
@@ -227,12 +232,7 @@ def test_shapenet_holes_are_closed_from_several_planes(validation, which):
     (each across a hole another misses) close them: the ratio is under 0.65 (measured 0.57 and
     0.55; 0.78 and 0.81 from the best plane alone; above 0.9 with the completion off), and the
     envelope stays within 2 % of the diagonal of the full shape."""
-    i = int(np.flatnonzero(validation.categories == "earphone")[which])
-    p = validation.points[i].astype(np.float64)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = evaluate(p, "holes", i, 4000)
-        off = evaluate(p, "holes", i, 4000, complete=False)
+    r, off = _holes_scored(validation, "earphone", which)
     assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
     assert r["env_full"] < 0.02
 
