@@ -10,8 +10,9 @@ Dependencies are resolved here, not by pip: pip evaluates dependency markers aga
 machine (torch's Linux-only CUDA requirements would be pulled for a Windows zip), so each wheel
 is fetched with ``--no-deps`` and its ``Requires-Dist`` markers are evaluated for the target.
 
-Torch is bundled where a CPU wheel of the pinned version exists (``TORCH_CPU``); elsewhere the
-zip runs the same model with the numpy inference path (``core/numpy_net.py``).
+Every zip runs the model on the numpy inference path by default (``core/network/numpy_net.py``);
+torch is bundled too, for ``POINT2SKELETON_BACKEND=torch``, where a CPU wheel of the pinned
+version exists (``TORCH_CPU``).
 
     python -m tools.build_extension                          # linux-x64, Python 3.11 (Blender 4.2-5.0)
     python -m tools.build_extension --python 3.13            # linux-x64, Blender 5.1+
@@ -199,7 +200,7 @@ def resolve(platform: str, python: str, cache: Path) -> tuple[list[Path], bool]:
         wheel = fetch(f"{req.name}{req.specifier}", platform, python, cache)
         if wheel is None:
             if name == "torch" and platform.startswith("linux"):
-                print(f"  {platform} py{python}: no CPU torch wheel ({req}) reachable: numpy inference")
+                print(f"  {platform} py{python}: no CPU torch wheel ({req}) reachable: numpy only")
                 continue
             raise SystemExit(f"error: no wheel of {req} for {platform}, Python {python} on the package index")
         deps = for_target(requires(wheel), platform, python)
@@ -296,14 +297,14 @@ def main(argv: list[str] | None = None) -> None:
             built.append(b)
             print(
                 f"built {b.path} ({b.size / 2**20:.0f} MiB, {b.installed / 2**20:.0f} MiB installed, "
-                f"{'torch' if b.torch else 'numpy'} inference)",
+                f"{'numpy and torch' if b.torch else 'numpy'} bundled)",
                 flush=True,
             )
     if len(built) > 1:
-        print("\n| zip | inference | zip MiB | installed MiB |\n| --- | --- | --- | --- |")
+        print("\n| zip | bundled network backends | zip MiB | installed MiB |\n| --- | --- | --- | --- |")
         for b in built:
             print(
-                f"| {b.path.name} | {'torch' if b.torch else 'numpy'} | {b.size / 2**20:.0f} | "
+                f"| {b.path.name} | {'numpy, torch' if b.torch else 'numpy'} | {b.size / 2**20:.0f} | "
                 f"{b.installed / 2**20:.0f} |"
             )
 
