@@ -255,7 +255,7 @@ def test_a_fill_folded_onto_a_face_or_an_earlier_fill_is_refused():
     sheet with a bend): a sheet's hole (60 degrees) refuses the folded one, a ring of sides
     (10 degrees) takes it, and the flat one is taken by both. Of two fills taken for two holes,
     the later one folded onto the earlier one waits."""
-    from point2skeleton_addon.core.skeleton import topology
+    from point2skeleton_addon.core.skeleton import topology_fill
 
     a = np.radians(30.0)
     c = np.array(
@@ -268,11 +268,11 @@ def test_a_fill_folded_onto_a_face_or_an_earlier_fill_is_refused():
     def wide(x):
         return np.ones(len(x))
 
-    ok = topology._clear_fills(c, r, face, [folded, flat], np.array([60.0, 60.0]), wide)
+    ok = topology_fill.clear_fills(c, r, face, [folded, flat], np.array([60.0, 60.0]), wide)
     assert ok.tolist() == [False, True]
-    ok = topology._clear_fills(c, r, face, [folded, flat], np.array([10.0, 10.0]), wide)
+    ok = topology_fill.clear_fills(c, r, face, [folded, flat], np.array([10.0, 10.0]), wide)
     assert ok.tolist() == [True, True]
-    later = topology._folded_on_earlier(c, np.empty((0, 3), np.int64), [face, folded, flat], np.full(3, 60.0))
+    later = topology_fill.folded_on_earlier(c, np.empty((0, 3), np.int64), [face, folded, flat], np.full(3, 60.0))
     assert later.tolist() == [False, True, False]
 
 
@@ -306,7 +306,8 @@ def test_a_hole_is_filled_along_its_own_rim_not_the_sheets_outer_one():
     """The medial sheet of a flat disc with a hole in its middle, the outer rim (8 spheres)
     shorter than the hole's (24): the outer rim's fan would double the sheet, so the hole's own
     rim is filled, every new triangle inside it, and the loop is gone."""
-    from point2skeleton_addon.core.skeleton import topology
+    from point2skeleton_addon.core.skeleton import topology_fill
+    from point2skeleton_addon.core.skeleton.topology_discs import ShapeTests
 
     mesh = trimesh.creation.cylinder(radius=1.0, height=0.3, sections=64)
     p, n = mesh_samples(mesh, 6000)
@@ -315,14 +316,14 @@ def test_a_hole_is_filled_along_its_own_rim_not_the_sheets_outer_one():
     r = cloud.radius(c)
     e = np.empty((0, 2), np.int64)
     assert betti1(c, e, f) == 1
-    f2, changed = topology._fill_rims(c, r, e, f, cloud.inside, cloud.radius, cloud.spacing, {})
+    f2, changed = topology_fill.fill_rims(ShapeTests(c, r, cloud.inside, cloud.radius, cloud.spacing), e, f)
     new = f2[~np.isin(np.sort(f2, 1) @ [10000, 100, 1], np.sort(f, 1) @ [10000, 100, 1])]
     assert changed and betti1(c, e, f2) == 0
     assert len(new) and np.linalg.norm(c[new].mean(1)[:, :2], axis=1).max() < 0.3
     # the hole's fill does not lie on the sheet: no new triangle folds onto an old one
     from point2skeleton_addon.core.skeleton.cleanup import folded_pairs
 
-    assert len(folded_pairs(c, f2, topology.FILL_FOLD)) == 0
+    assert len(folded_pairs(c, f2, topology_fill.FILL_FOLD)) == 0
 
 
 def test_part_shapes_keep_few_loops_beyond_their_genus():

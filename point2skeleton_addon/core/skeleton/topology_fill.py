@@ -1,0 +1,140 @@
+"""The holes of a skeletal mesh's sheets filled with triangles (the topology stage's fills).
+
+A hole is filled by the fan from its corner of shortest diagonals or, where that crosses the
+mesh, from one of the ``APEXES`` spheres nearest its centroid (a cone's tip behind the hole). A
+way is taken only where no new triangle crosses a triangle of the mesh, folds onto one by less
+than ``FILL_FOLD`` degrees (a doubled sheet; ``RING_FOLD`` for a ring of triangles' sides inside
+the spheres, whose fold the spheres hide) or bulges out of the shape (``FILL_BULGE``).
+``fill_rims`` fills the holes along their own rims, where the short loop of a hole's class is the
+sheet's outer rim instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cleanup import crossing_pairs, fan, folded_pairs
+from .loops import Closing, Loops, unfilled_loops
+from .skeletal_mesh import face_edges
+from .topology_discs import PointFunction, ShapeTests, discs
+
+FILL_FOLD = 60.0  # degrees: a fill folded onto a triangle about a shared side by less doubles the sheet
+RING_FOLD = 10.0  # degrees: the same for a ring of triangles' sides inside the spheres
+FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one by this factor
+APEXES = 3  # spheres off a loop tried as its fan's apex
+
+
+def fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray) -> list[list[np.ndarray]]:
+    """The ways to fill each of loops ``which``, the preferred first: the fan ``(k - 2, 3)`` from
+    the loop's corner of shortest diagonals, then the fans ``(k, 3)`` from the ``APEXES`` spheres
+    off the loop nearest its ``centroid`` (a hole in a curved sheet, a cone's tip, is filled from
+    the sphere behind it rather than across it)."""
+    out = []
+    for i in which:  # a loop over the loops being filled (a few per round)
+        cyc = loops.cycle(int(i))
+        ring = np.column_stack([cyc, np.roll(cyc, -1)])
+        off = np.setdiff1d(np.arange(len(c)), cyc)
+        near = off[np.argsort(np.linalg.norm(c[off] - centroid[i], axis=1))[:APEXES]]
+        out.append([fan(c, cyc[None]), *(np.column_stack([np.full(len(cyc), v), ring]) for v in near)])
+    return out
+
+
+def clear_fills(
+    c: np.ndarray, r: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray, radius: PointFunction
+) -> np.ndarray:
+    """``(H,)`` bool: which of the fills ``(k_h, 3)`` of the faces ``f`` ``(F, 3)`` over spheres
+    ``c``, ``r`` cross no face, fold onto none by less than their ``fold`` ``(H,)`` degrees
+    (the fills are judged apart, not against each other), repeat no
+    sphere in a triangle and stay inside the shape: at each new triangle's centroid the radius
+    interpolated from its corners is at most ``FILL_BULGE`` times the inscribed one there
+    (``radius``), so its slab does not poke out of the surface. A triangle that is a face
+    already is no new one."""
+    tri = np.sort(np.concatenate(fills), axis=1)
+    which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
+    n = len(c)
+    new = ~np.isin(tri @ np.array([n * n, n, 1]), f @ np.array([n * n, n, 1]))  # a face already there is no fold
+    tri, which = tri[new], which[new]
+    # a fold shares a side: only the faces with a corner on a new triangle can fold onto one
+    near = f[np.isin(f, tri).any(1)]
+    crossed = crossing_pairs(c, np.concatenate([f, tri]), len(f), across=True).reshape(-1, 2)
+    bad = np.zeros(len(fills), dtype=bool)
+    bad[which[crossed.max(1) - len(f)]] = True  # against the faces only (not the other fills)
+    for degrees in np.unique(fold):
+        pair = folded_pairs(c, np.concatenate([near, tri]), float(degrees)).reshape(-1, 2)
+        pair = np.sort(pair[pair.max(1, initial=0) >= len(near)], axis=1) - len(near)  # a new one in each
+        h = which[pair[pair[:, 0] < 0, 1]]  # onto a face (the ways of one hole overlap each other)
+        bad[h[fold[h] == degrees]] = True
+    bad[which[(tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2])]] = True
+    if len(tri):
+        bad[which[r[tri].mean(1) > FILL_BULGE * radius(c[tri].mean(1))]] = True
+    return ~bad
+
+
+def folded_on_earlier(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray) -> np.ndarray:
+    """``(H,)`` bool: which of the fills ``(k_h, 3)``, each clear of the faces ``f`` ``(F, 3)``,
+    fold by less than its ``fold`` ``(H,)`` degrees onto a new triangle of an earlier fill (two
+    holes that share a side, filled across each other)."""
+    tri = np.sort(np.concatenate(fills), axis=1)
+    which = np.repeat(np.arange(len(fills)), [len(t) for t in fills])
+    n = len(c)
+    new = ~np.isin(tri @ np.array([n * n, n, 1]), f @ np.array([n * n, n, 1]))
+    tri, which = tri[new], which[new]
+    out = np.zeros(len(fills), dtype=bool)
+    for degrees in np.unique(fold):
+        pair = folded_pairs(c, tri, float(degrees)).reshape(-1, 2)
+        a, b = which[pair[:, 0]], which[pair[:, 1]]
+        later = np.maximum(a, b)[a != b]
+        out[later[fold[later] == degrees]] = True
+    return out
+
+
+def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The holes of the sheets filled along their own rims: the faces ``(F', 3)`` and whether any
+    was filled.
+
+    The short loop that ``unfilled_loops`` gives for a hole is any loop of its class, often the
+    sheet's outer rim rather than the hole's (a cone's base circle for a hole at its tip), and a
+    fan across the outer rim doubles the sheet. Here the loops of the sheets' free sides (sides of
+    one face: the rims, a hole's included) are the candidates, shortest first: each whose disc
+    stays inside the shape (no tunnel) is filled by its first way (``fills``) that crosses no
+    face, folds onto none by less than ``FILL_FOLD`` degrees and does not bulge out, where the
+    fill closes an unfilled loop (``b1`` falls: an outer rim's fill would close a pocket
+    instead). The candidates' fills are judged against the faces at once, again after each fill
+    taken, and each ``b1`` read off one elimination (``Closing``). ``e`` ``(E, 2)``: the curve
+    links, ``f`` ``(F, 3)``: the faces over the spheres of ``tests``."""
+    c, r = tests.c, tests.r
+    if not len(f):
+        return f, False
+    sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
+    free = sides[count == 1]
+    if len(free) < 3:
+        return f, False
+    state = Closing(len(c), e, f)
+    if state.b1 == 0:  # no unfilled loop for a rim's fill to close
+        return f, False
+    rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
+    if rims.b1 == 0:
+        return f, False
+    tunnel, _ = tests.tunnels(rims)
+    order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
+    order = order[~tunnel[order]]
+    if not len(order):
+        return f, False
+    centroid = discs(c, rims)[2]
+    ways = fills(c, rims, order, centroid)
+    changed = False
+    ok: list[np.ndarray] = []
+    for at in range(len(order)):  # a loop over the candidate rims (a few)
+        if state.b1 == 0:
+            break
+        if not ok:  # the rims left judged at once against the faces, again after each fill
+            flat = [w for rim in ways[at:] for w in rim]
+            clear = clear_fills(c, r, f, flat, np.full(len(flat), FILL_FOLD), tests.radius)
+            ok = np.split(clear, np.cumsum([len(rim) for rim in ways[at:]])[:-1])[::-1]
+        clear = ok.pop()
+        for w in np.flatnonzero(clear):  # the first clear way that closes a loop
+            if state.b1_with(ways[at][w]) < state.b1:
+                tried = np.unique(np.concatenate([f, np.sort(ways[at][w], axis=1)]), axis=0)
+                f, state, changed, ok = tried, Closing(len(c), e, tried), True, []
+                break
+    return f, changed
