@@ -10,11 +10,13 @@ everything around them is numpy, so the whole engine runs without torch.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from . import threads
+from .envelope.fit import envelope_radii
 from .geometry.measure import nearest_points
 from .geometry.neighbours import Neighbours
 from .network.inference import load_network, model_card
@@ -59,12 +61,14 @@ def skeletonize(
             (see ``inference``). ``model_file``: default the bundled model.
         drop_nonfinite: drop NaN/inf rows (with a warning) instead of raising.
         timings: if given, filled with per-stage milliseconds (prepare, network, orient, refine;
-            graph and mesh without refinement).
+            graph and mesh without refinement; envelope radii).
         progress: if given, called as each stage starts with its name and the share of the work
             done before it (0 to 1); an exception it raises stops the run there.
 
     Returns:
-        A ``SkeletalMesh`` in the input's frame and units.
+        A ``SkeletalMesh`` in the input's frame and units, with its ``envelope_radii`` fitted to
+        the surface samples (``envelope.fit.envelope_radii``), for the envelope to keep the volume
+        of parts whose section is not round.
 
     Raises:
         InputError (a ``ValueError``): unusable input, with the problem named.
@@ -102,7 +106,10 @@ def skeletonize(
                 refinement.for_surface(len(surface.points.points), config.input_points, options),
                 timings,
             )
-        return skel.in_frame(prep.offset, prep.scale)
+        out = skel.in_frame(prep.offset, prep.scale)
+    with timed(timings, "envelope radii"):
+        fitted = surface.points.points.astype(np.float64) * surface.points.scale + surface.points.offset
+        return replace(out, envelope_radii=envelope_radii(out, fitted))
 
 
 def _no_progress(stage: str, done: float) -> None:

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import trimesh
@@ -312,8 +314,10 @@ def test_character_envelopes_survive_merging_close_vertices(character_skeletons,
     mesh.export(tmp_path / "e.ply")
     loaded = trimesh.load(tmp_path / "e.ply")
     assert loaded.is_watertight and len(loaded.faces) == len(mesh.faces)
-    d = envelope_distance(skel, mesh.vertices)
-    assert d.max() < (MAX_SCALE - 1) * skel.radii.max() + 1e-6 * diag and d.min() > -0.01 * diag
+    # Its vertices lie on the spheres of the envelope's own radii (fitted to the surface).
+    assert skel.envelope_radii is not None
+    d = envelope_distance(replace(skel, radii=skel.envelope_radii), mesh.vertices)
+    assert d.max() < (MAX_SCALE - 1) * skel.envelope_radii.max() + 1e-6 * diag and d.min() > -0.01 * diag
 
 
 def test_a_closed_sheet_gives_one_body_without_the_inner_shell():

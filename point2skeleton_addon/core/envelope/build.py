@@ -44,6 +44,7 @@ def envelope(
     edge_fraction: float = EDGE_FRACTION,
     watertight: bool = True,
     drop_covered: bool = True,
+    fitted: bool = True,
     timings: dict[str, float] | None = None,
 ) -> trimesh.Trimesh:
     """The interpolated sphere/cone/slab surface of a skeletal mesh.
@@ -66,6 +67,9 @@ def envelope(
             sphere with them cover, and replace pairs of slabs across an edge (or of cones at a
             sphere) by the hull of their spheres where that hull is their union, both within
             ``union.COVER_DEPTHS`` chord depths of the spheres (fewer primitives: a faster union).
+        fitted: give the spheres the skeletal mesh's ``envelope_radii`` where it has them (fitted
+            to the input's surface by ``skeletonize``: ``fit.envelope_radii``), so that parts
+            whose section is not round keep their volume; False, or without them: the radii.
         timings: if given and watertight, filled with the milliseconds (wall, and ``" cpu"``:
             the process's CPU time) of its stages: ``cover`` (which primitives to leave out or
             merge), ``hulls`` (the primitives' convex hulls),
@@ -96,7 +100,8 @@ def envelope(
     # built about the skeleton's middle and moved back: far from the origin (a georeferenced scan)
     # the hulls and the union would lose the digits that the offset takes up
     origin = (skel.centers.min(0) + skel.centers.max(0)) / 2
-    skel = replace(skel, centers=skel.centers - origin)
+    radii = skel.radii if skel.envelope_radii is None or not fitted else skel.envelope_radii
+    skel = replace(skel, centers=skel.centers - origin, radii=radii)
     if not watertight:
         verts, faces, offset = [], [], 0
         for v, tris in primitive_meshes(skel, resolution, edge_fraction):

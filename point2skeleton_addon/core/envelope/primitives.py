@@ -13,7 +13,6 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-import trimesh
 
 from ..skeleton.skeletal_mesh import SkeletalMesh
 
@@ -26,6 +25,8 @@ MAX_SCALE = 1.1  # watertight: a polytope is scaled by at most this to hold its 
 @functools.lru_cache(maxsize=8)
 def unit_sphere(resolution: int) -> tuple[np.ndarray, np.ndarray, float]:
     """Icosphere vertices and faces, and its longest edge (unit radius)."""
+    import trimesh
+
     s = trimesh.creation.icosphere(subdivisions=resolution)
     v, f = np.asarray(s.vertices), np.asarray(s.faces, dtype=np.int64)
     return v, f, float(s.edges_unique_length.max())

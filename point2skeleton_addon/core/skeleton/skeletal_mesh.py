@@ -25,13 +25,17 @@ class SkeletalMesh:
     centers ``(N, 3)`` float64 (a scan in georeferenced coordinates, hundreds of kilometres from
     its origin, keeps its millimetres; float32 would round them to decimetres), radii ``(N,)``
     float32, edges ``(E, 2)`` int64 (1D curve segments
-    that belong to no face), faces ``(F, 3)`` int64 (2D sheet triangles).
+    that belong to no face), faces ``(F, 3)`` int64 (2D sheet triangles). ``envelope_radii``
+    ``(N,)`` float32 or None: the radii the envelope gives the spheres, fitted to the input's
+    surface by ``skeletonize`` (the spheres themselves stay maximal inscribed balls); None: the
+    radii.
     """
 
     centers: np.ndarray
     radii: np.ndarray
     edges: np.ndarray = field(default_factory=lambda: np.empty((0, 2), np.int64))
     faces: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
+    envelope_radii: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.centers = np.asarray(self.centers, dtype=np.float64).reshape(-1, 3)
@@ -41,6 +45,10 @@ class SkeletalMesh:
         n = len(self.centers)
         if len(self.radii) != n:
             raise InputError(f"the skeletal mesh has {n} centers but {len(self.radii)} radii")
+        if self.envelope_radii is not None:
+            self.envelope_radii = np.asarray(self.envelope_radii, dtype=np.float32).reshape(-1)
+            if len(self.envelope_radii) != n:
+                raise InputError(f"the skeletal mesh has {n} centers but {len(self.envelope_radii)} envelope radii")
         for name, idx in (("edges", self.edges), ("faces", self.faces)):
             if idx.size and (idx.min() < 0 or idx.max() >= n):
                 raise InputError(f"the skeletal mesh's {name} index a vertex outside 0..{n - 1}")
@@ -55,16 +63,17 @@ class SkeletalMesh:
         return np.unique(e, axis=0) if len(e) else e
 
     def save(self, path: str | Path) -> Path:
-        """Write ``.npz`` (keys centers, radii, edges, faces), ``.obj`` (radius as the vertex's
-        ``w`` coordinate, edges as ``l`` lines) or ``.ply`` (vertex property ``radius``, ``edge``
-        and ``face`` elements)."""
+        """Write ``.npz`` (keys centers, radii, edges, faces, and envelope_radii where there are
+        some), ``.obj`` (radius as the vertex's ``w`` coordinate, edges as ``l`` lines) or
+        ``.ply`` (vertex property ``radius``, ``edge`` and ``face`` elements)."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in SKELETON_FORMATS:
             raise InputError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
         path.parent.mkdir(parents=True, exist_ok=True)
         if suffix == ".npz":
-            np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces)
+            extra = {} if self.envelope_radii is None else {"envelope_radii": self.envelope_radii}
+            np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces, **extra)
         elif suffix == ".obj":
             _write_obj(self, path)
         else:
@@ -82,7 +91,8 @@ class SkeletalMesh:
         try:
             if suffix == ".npz":
                 with np.load(path, allow_pickle=False) as d:
-                    return cls(d["centers"], d["radii"], d["edges"], d["faces"])
+                    fitted = d["envelope_radii"] if "envelope_radii" in d else None
+                    return cls(d["centers"], d["radii"], d["edges"], d["faces"], fitted)
             if suffix == ".obj":
                 return _read_obj(path)
             return _read_ply(path)
