@@ -115,17 +115,38 @@ def _in_gaps(
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
     far = ((x >= lo) & (x <= hi)).all(1)
-    far[far] = np.asarray(tree.query(x[far])[0]) > reach
+    far[far] = ~np.isfinite(np.asarray(tree.query(x[far], distance_upper_bound=reach)[0]))
     x, n = x[far], n[far]
     seen = occlusion.seen(x) if len(x) else np.zeros(0, np.int64)
     ok = seen >= SEEN_FILL
     return x[ok], n[ok], seen[ok] / (2 * len(occlusion.views))
 
 
-def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: np.ndarray, tree: cKDTree) -> np.ndarray:
+class _Rim:
+    """Which observed points ``(R, 3)`` (normals ``(R, 3)``) are boundary points, found only for
+    the points asked about, each once (``boundary.boundary_points``)."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray, near: Neighbours):
+        self.points, self.normals, self.near = points, normals, near
+        self.known = np.zeros(len(points), dtype=bool)
+        self.rim = np.zeros(len(points), dtype=bool)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __getitem__(self, at: np.ndarray) -> np.ndarray:
+        """``(A,)`` bool for the point indices ``at`` ``(A,)``."""
+        new = np.unique(at[~self.known[at]])
+        if len(new):
+            self.rim[new] = boundary_points(self.points, self.normals, self.near, new)
+            self.known[new] = True
+        return self.rim[at]
+
+
+def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Rim, tree: cKDTree) -> np.ndarray:
     """``(C,)`` bool: the candidates ``(C, 3)`` in gaps whose patch is kept (``MIN_PATCH`` of
     them or more, ``RIM_SHARE`` of those touching the observed points of ``tree`` (its first
-    ``R``, the others added by earlier planes) touching them at a ``rim`` point, ``(R,)`` bool,
+    ``R``, the others added by earlier planes) touching them at a ``rim`` point (of the ``R``),
     and seen along at most ``SEEN_PATCH`` of the ray
     directions on average, ``seen`` ``(C,)``)."""
     from scipy.sparse import coo_matrix
@@ -141,7 +162,10 @@ def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: np.
     touch = np.asarray(dist) < max(GAP * cloud.spacing, GAP_DIAG * cloud.diag) + CONTACT * cloud.spacing
     j = np.asarray(j)
     observed = j < len(rim)  # a sample added by an earlier plane is neither a rim nor evidence against one
-    at_rim = np.bincount(patch, touch & observed & rim[np.minimum(j, len(rim) - 1)], count)
+    at = touch & observed
+    on_rim = np.zeros(len(x), dtype=bool)
+    on_rim[at] = rim[j[at]]
+    at_rim = np.bincount(patch, on_rim, count)
     touching = np.bincount(patch, touch & observed, count)
     size = np.bincount(patch, None, count)
     keep = (size >= MIN_PATCH) & (at_rim >= RIM_SHARE * np.maximum(touching, 1))
@@ -164,13 +188,11 @@ def gap_reflections(cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray, list[
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
-    tree, rim = near.tree, np.zeros(0, dtype=bool)
+    tree, rim = near.tree, _Rim(p, n, near)
     xs, ns, used = [p], [n], []
     for d, o, _ in planes:
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree)
-        if len(x) and not len(rim):
-            rim = boundary_points(p, n, near)
-        keep = _rim_patches(cloud, x, seen, rim, tree) if len(rim) else np.zeros(len(x), dtype=bool)
+        keep = _rim_patches(cloud, x, seen, rim, tree)
         if not used and keep.sum() < FULL_SHARE * len(p):
             return none  # the best plane explains the cloud: it is full
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.neighbours import Neighbours
+from ..surface.occlusion import image_axes
 
 MATCH = 1.0  # point spacings: a reflected point this near the cloud is matched
 MIN_SCORE = (
@@ -33,6 +34,67 @@ def reflect(points: np.ndarray, normals: np.ndarray, plane: tuple[np.ndarray, fl
     p = np.asarray(points, np.float64)
     n = np.asarray(normals, np.float64)
     return p - 2 * ((p @ d) - o)[:, None] * d[None], n - 2 * (n @ d)[:, None] * d[None]
+
+
+def _pairs(p: np.ndarray, ps: np.ndarray, normals: np.ndarray, reach: float) -> tuple[np.ndarray, ...]:
+    """For each tried normal ``d`` of ``normals`` ``(D, 3)``, the pairs of a subsample point of
+    ``ps`` ``(S, 3)`` and a point of ``p`` ``(P, 3)`` within ``reach`` of the line through it along
+    ``d``: the reflection of ``s`` in a plane of normal ``d`` moves along that line as the offset
+    does, so its match at any offset is one of them. Found for all the normals at once on a
+    grid of cells ``reach`` wide in each plane's coordinates. Returns the pairs' normal, subsample
+    point and point indices ``(C,)`` and their squared distance across ``d`` ``(C,)``."""
+    t1, t2 = image_axes(normals)
+    planes = len(normals)
+    ux, uy = (p @ t1.T).T.ravel(), (p @ t2.T).T.ravel()  # (D * P,): each plane's coordinates, plane by plane
+    sx, sy = (ps @ t1.T).T.ravel(), (ps @ t2.T).T.ravel()  # (D * S,)
+    plane_p, plane_s = np.repeat(np.arange(planes), len(p)), np.repeat(np.arange(planes), len(ps))
+    lx, ly = ux.reshape(planes, -1).min(1), uy.reshape(planes, -1).min(1)
+    cx = np.floor((ux - lx[plane_p]) / reach).astype(np.int64) + 1  # one empty cell's margin on each side
+    cy = np.floor((uy - ly[plane_p]) / reach).astype(np.int64) + 1
+    side = int(max(cx.max(), cy.max())) + 2
+    key = (plane_p * side + cx) * side + cy  # (D * P,)
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    ax = np.clip(np.floor((sx - lx[plane_s]) / reach).astype(np.int64) + 1, 0, side - 1)
+    ay = np.clip(np.floor((sy - ly[plane_s]) / reach).astype(np.int64) + 1, 0, side - 1)
+    step = np.array([-1, 0, 1])
+    around = ((plane_s * side + ax)[:, None, None] + step[:, None]) * side + (ay[:, None, None] + step[None, :])
+    around = around.ravel()  # (D * S * 9,): the 3 x 3 cells about each subsample point
+    first = np.searchsorted(key, around, "left")
+    many = np.searchsorted(key, around, "right") - first
+    query = np.repeat(np.arange(len(many)) // 9, many)  # (pairs,) into the (D * S) subsample points
+    slot = order[np.repeat(first - np.cumsum(many) + many, many) + np.arange(len(query))]  # into the (D * P) points
+    across = (ux[slot] - sx[query]) ** 2 + (uy[slot] - sy[query]) ** 2
+    near = across < reach**2
+    query, slot = query[near], slot[near]
+    return query // len(ps), query % len(ps), slot % len(p), across[near]
+
+
+def _scores(
+    pairs: tuple[np.ndarray, ...], middle: np.ndarray, facing: np.ndarray, offsets: np.ndarray, size: int, reach: float
+) -> np.ndarray:
+    """``(D, O)``: for each tried normal, the number of the ``size`` subsample points whose
+    reflection at each of its ``offsets`` ``(D, O)`` (evenly spaced, increasing) has its nearest
+    point within ``reach`` facing as it does. ``pairs`` (``_pairs``), with the offset
+    ``middle`` ``(C,)`` at which each pair's two points are level and whether they face alike,
+    ``facing`` ``(C,)``; a pair is read only at the offsets that bring the two within ``reach``."""
+    d, s = pairs[0], pairs[1]
+    planes, count = offsets.shape
+    start = offsets[d, 0]
+    step = offsets[d, 1] - start if count > 1 else np.ones(len(d))
+    half = reach / 2  # the reflection moves twice as fast as the offset
+    lo = np.clip(np.ceil((middle - half - start) / step), 0, count).astype(np.int64)
+    hi = np.clip(np.floor((middle + half - start) / step), -1, count - 1).astype(np.int64)
+    many = np.maximum(hi - lo + 1, 0)
+    pair = np.repeat(np.arange(len(many)), many)
+    k = lo[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(many) - many, many)
+    dist = pairs[3][pair] + 4 * (middle[pair] - offsets[d[pair], k]) ** 2  # squared
+    cell = (d[pair] * size + s[pair]) * count + k
+    alike = facing[pair]
+    seen, other = np.full(planes * size * count, np.inf), np.full(planes * size * count, np.inf)
+    np.minimum.at(seen, cell[alike], dist[alike])
+    np.minimum.at(other, cell[~alike], dist[~alike])
+    return ((seen < reach**2) & (seen <= other)).reshape(planes, size, count).sum(1)
 
 
 def mirror_planes(
@@ -59,35 +121,44 @@ def mirror_planes(
     for d in np.vstack([np.eye(3), axes.T]):
         if all(abs(float(d @ e)) < SAME_NORMAL for e in tried):
             tried.append(d)
+    normals = np.array(tried)  # (D, 3)
     reach = MATCH * spacing
+    size, rows = len(ps), np.arange(len(normals))
+    along_s = ps @ normals.T  # (S, D)
+    mirrored = ns[None] - 2 * (ns @ normals.T).T[..., None] * normals[:, None]  # (D, S, 3)
 
-    def matches(d: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """For planes of normal d at offsets (O,): the reflections (O, S, 3), whether each is
-        matched (O, S) and its match's index (O, S)."""
-        along = (ps @ d)[None] - offsets[:, None]  # (O, S)
-        x = ps[None] - 2 * along[..., None] * d
-        m = ns - 2 * (ns @ d)[:, None] * d[None]
+    def trivial(offsets: np.ndarray) -> np.ndarray:
+        """(D, O): the planes holding more than TRIVIAL of the subsample within reach."""
+        return (np.abs(along_s.T[:, None] - offsets[..., None]) < reach).mean(2) > TRIVIAL
+
+    def best(offsets: np.ndarray) -> np.ndarray:
+        """(D,): each normal's offset of the most matches among offsets (D, O), the first if tied."""
+        hits = np.where(trivial(offsets), 0, _scores(pairs, middle, facing, offsets, size, reach))
+        return offsets[rows, np.argmax(hits, 1)]
+
+    def matches(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each normal's plane at offsets (D,): the reflections (D, S, 3), whether each is
+        matched (D, S) and its match's index (D, S): one search for all the planes."""
+        along = along_s.T - offsets[:, None]  # (D, S)
+        x = ps[None] - 2 * along[..., None] * normals[:, None]
         dist, j = tree.query(x.reshape(-1, 3), distance_upper_bound=reach)
-        j = np.minimum(np.asarray(j), len(p) - 1).reshape(len(offsets), -1)
-        hit = np.isfinite(dist).reshape(len(offsets), -1) & ((m[None] * n[j]).sum(-1) > 0)
-        hit &= ((np.abs(along) < reach).mean(1) <= TRIVIAL)[:, None]
+        j = np.minimum(np.asarray(j), len(p) - 1).reshape(len(normals), -1)
+        hit = np.isfinite(dist).reshape(len(normals), -1) & ((mirrored * n[j]).sum(-1) > 0)
+        hit &= ~trivial(offsets[:, None])
         return x, hit, j
 
-    planes = []
-    for d in tried:
-        along = p @ d
-        lo, hi = float(along.min()), float(along.max())
-        grid = np.linspace(lo, hi, OFFSETS)
-        o = float(grid[int(np.argmax(matches(d, grid)[1].mean(1)))])
-        step = (hi - lo) / (OFFSETS - 1)
-        fine = np.linspace(o - step, o + step, OFFSETS)
-        o = float(fine[int(np.argmax(matches(d, fine)[1].mean(1)))])
-        for _ in range(REFINE_STEPS):  # onto the mean of the matches: the reflection of x is q where o moves by
-            x, hit, j = matches(d, np.array([o]))  # half their offset along d
-            if not hit.any():
-                break
-            o += float(((p[j[0][hit[0]]] - x[0][hit[0]]) @ d).mean()) / 2
-        score = float(matches(d, np.array([o]))[1].mean())
-        if score >= MIN_SCORE:
-            planes.append((score, d, o))
+    pairs = _pairs(p, ps, normals, reach)
+    middle = (along_s[pairs[1], pairs[0]] + (p[pairs[2]] * normals[pairs[0]]).sum(1)) / 2  # level at this offset
+    facing = (mirrored[pairs[0], pairs[1]] * n[pairs[2]]).sum(1) > 0
+    along = p @ normals.T
+    lo, hi = along.min(0), along.max(0)
+    o = best(np.linspace(lo, hi, OFFSETS, axis=1))
+    step = (hi - lo) / (OFFSETS - 1)
+    o = best(np.linspace(o - step, o + step, OFFSETS, axis=1))
+    for _ in range(REFINE_STEPS):  # onto the mean of the matches: the reflection of x is q where o moves by
+        x, hit, j = matches(o)  # half their offset along d (a plane without a match stays)
+        move = (((p[j] - x) * normals[:, None]).sum(-1) * hit).sum(1) / np.maximum(hit.sum(1), 1)
+        o = o + np.where(hit.any(1), move / 2, 0.0)
+    score = matches(o)[1].mean(1)
+    planes = [(float(score[i]), normals[i], float(o[i])) for i in range(len(normals)) if score[i] >= MIN_SCORE]
     return [(d, o, score) for score, d, o in sorted(planes, key=lambda x: -x[0])]
