@@ -202,12 +202,12 @@ def test_a_bare_mug_has_only_its_handle_loop():
     assert b1 == 1 and through
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the mesh's cone-shaped sheets are bands along their rims whose holes no fan fills nor cut frees",
-)
 def test_a_mug_mesh_has_only_its_handle_loop():
-    assert _mug_loops(evaluate_parts.labelled_union("mug")[0])[0] == 1
+    """The mug's mesh: the cone-shaped sheets under its top and bottom are bands along their
+    rims whose holes no fan fills (every fan folds onto the band); each band is cut across from
+    its hole's rim, so the handle's loop is the only one, as its genus says."""
+    b1, through = _mug_loops(evaluate_parts.labelled_union("mug")[0])
+    assert b1 == 1 and through
 
 
 def test_a_doubled_tube_becomes_one_curve():
@@ -330,7 +330,8 @@ def test_part_shapes_keep_few_loops_beyond_their_genus():
     """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes
     and as bare clouds of 4000 samples: the crumpled sheets inside their solid parts (a figure's
     body, an animal's legs) are filled or cut, so the loops beyond the genus (1 for the mug's
-    handle) average at most 1.5 on the meshes and 0.25 on the clouds, a cloud's at most 1 each."""
+    handle) average at most 1 on the meshes and 0.25 on the clouds, at most 2 on a mesh and 1 on
+    a cloud."""
     extra: dict[str, list[int]] = {"mesh": [], "cloud": []}
     for name in evaluate_parts.SHAPES:
         mesh = evaluate_parts.labelled_union(name)[0]
@@ -338,5 +339,41 @@ def test_part_shapes_keep_few_loops_beyond_their_genus():
         for kind, data in (("mesh", mesh), ("cloud", cloud)):
             s = skeletonize(data)
             extra[kind].append(betti1(s.centers, s.edges, s.faces) - (name == "mug"))
-    assert np.mean(extra["mesh"]) <= 1.5, extra
+    assert np.mean(extra["mesh"]) <= 1.0 and max(extra["mesh"]) <= 2, extra
     assert np.mean(extra["cloud"]) <= 0.25 and max(extra["cloud"]) <= 1, extra
+
+
+def _band_tests(c: np.ndarray, hole_inside: bool):
+    """``ShapeTests`` for the annulus's spheres ``c`` in a shape that holds the whole disc, or
+    (``hole_inside`` False) a washer whose hole (within 0.35 of the axis) is outside."""
+    from point2skeleton_addon.core.skeleton.topology_discs import ShapeTests
+
+    def inside(x):
+        return np.ones(len(x), bool) if hole_inside else np.linalg.norm(x[:, :2], axis=1) > 0.35
+
+    def radius(x):
+        return np.full(len(x), 0.1) if hole_inside else np.abs(np.linalg.norm(x[:, :2], axis=1) - 0.35) + 0.05
+
+    return ShapeTests(c, np.full(len(c), 0.05), inside, radius, 0.05)
+
+
+@pytest.mark.parametrize("hole_inside", [True, False])
+def test_a_band_whose_hole_no_fill_closes_is_cut_across_unless_its_hole_is_a_tunnel(hole_inside):
+    """The annulus of a sheet inside a solid part (its hole inside the shape, no fill tried
+    here: ``cut_sides`` is what is left when every fill folds) is cut across by a strip of a few
+    triangles from a rim to the other: no loop is left, the sheet stays one piece and keeps
+    most of its triangles. The same annulus around a washer's hole (a tunnel) keeps its loop."""
+    from point2skeleton_addon.core.skeleton.topology_cuts import cut_sides
+
+    c, f = _annulus()
+    e = np.empty((0, 2), np.int64)
+    loops = unfilled_loops(c, e, f)
+    assert loops.b1 == 1
+    f2, changed, after = cut_sides(_band_tests(c, hole_inside), e, f, loops)
+    if hole_inside:
+        assert changed and after is not None and after.b1 == 0 and after.pieces == 1
+        assert betti_counts(len(c), e, f2) == (0, 1)
+        assert len(f) - 3 <= len(f2) < len(f)
+        assert np.isin(np.sort(f2, 1) @ [10000, 100, 1], np.sort(f, 1) @ [10000, 100, 1]).all()  # only removed
+    else:
+        assert not changed and np.array_equal(f2, f)

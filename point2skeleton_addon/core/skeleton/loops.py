@@ -32,7 +32,11 @@ def all_links(edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """The distinct links ``(L, 2)`` int64, sorted pairs in lexicographic order: the curve
     ``edges`` ``(E, 2)`` and the sides of the ``faces`` ``(F, 3)``."""
     e = np.concatenate([np.sort(np.asarray(edges, np.int64).reshape(-1, 2), axis=1), face_edges(faces.reshape(-1, 3))])
-    return np.unique(e, axis=0) if len(e) else e.reshape(0, 2)
+    if not len(e):
+        return e.reshape(0, 2)
+    m = int(e.max()) + 1
+    key = np.unique(e[:, 0] * m + e[:, 1])  # one integer per pair, in the pairs' lexicographic order
+    return np.column_stack([key // m, key % m])
 
 
 def pack_bits(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -145,7 +149,6 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
     """A minimum spanning forest of ``count`` spheres linked by ``links`` ``(L, 2)`` with
     ``weight`` ``(L,)`` (a length): which links are in it ``(L,)`` bool, each sphere's parent
     ``(count,)`` (-1 at a piece's root) and its depth ``(count,)`` (0 at a root)."""
-    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
     n = count
@@ -153,7 +156,7 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
         return np.zeros(0, dtype=bool), np.full(n, -1, np.int64), np.zeros(n, np.int64)
     w = np.asarray(weight, np.float64)
     w = w - w.min() + 1.0  # positive (a zero weight would be no edge), the same order
-    graph = coo_matrix((w, (links[:, 0], links[:, 1])), shape=(n, n)).tocsr()
+    graph = _graph(n, links, w)
     tree = minimum_spanning_tree(graph)
     rows = np.repeat(np.arange(n), np.diff(tree.indptr))
     pairs = np.sort(np.column_stack([rows, tree.indices]).astype(np.int64), axis=1)
@@ -163,7 +166,7 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
     label = connected_components(graph, directed=False)[1]
     roots = np.unique(label, return_index=True)[1]
     both = np.concatenate([pairs, np.column_stack([np.full(len(roots), n), roots])])
-    walk = coo_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n + 1, n + 1)).tocsr()
+    walk = _graph(n + 1, both, np.ones(len(both)))
     pred = breadth_first_order(walk, n, directed=False)[1]
     parent = np.asarray(pred[:n], np.int64)
     parent[(parent == n) | (parent < 0)] = -1
@@ -180,15 +183,23 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
     return in_tree, parent, depth
 
 
-def _ancestors(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """``(n, n)`` bool: ``[v, u]`` where ``u`` is ``v`` or one of its ancestors in the tree of
-    ``parent`` ``(n,)`` (filled a tree level at a time)."""
+def _lifts(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``(B, n)``: row ``b`` the ``2**b``-th ancestor of each sphere in the tree of ``parent``
+    ``(n,)`` (a root its own), ``2**B`` above the tree's height (``depth`` ``(n,)``)."""
     n = len(parent)
-    a = np.eye(n, dtype=bool)
-    for d in range(1, int(depth.max(initial=0)) + 1):
-        at = np.flatnonzero(depth == d)
-        a[at] |= a[parent[at]]
-    return a
+    table = [np.where(parent < 0, np.arange(n), parent)]
+    for _ in range(int(depth.max(initial=0)).bit_length()):  # a loop over log2 of the height
+        table.append(table[-1][table[-1]])
+    return np.array(table)
+
+
+def _climb(lifts: np.ndarray, node: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The ancestors ``up`` steps above ``node`` (arrays of one shape; ``lifts``: ``_lifts``),
+    one jump per bit of ``up``."""
+    out = node
+    for b in range(len(lifts)):  # a loop over the bits (log2 of the height)
+        out = np.where((up >> b) & 1 == 1, lifts[b][out], out)
+    return out
 
 
 def unfilled_loops(
@@ -226,20 +237,22 @@ def _tree_cycles(closing: np.ndarray, parent: np.ndarray, depth: np.ndarray) -> 
     down to the second end."""
     if not len(closing):
         return np.empty((0, 0), np.int64)
-    anc = _ancestors(parent, depth)
+    lifts = _lifts(parent, depth)
     u, v = closing[:, 0], closing[:, 1]
-    au, av = anc[u], anc[v]
-    common = au & av
-    lca = np.where(common, depth[None], -1).argmax(1)
+    low = np.minimum(depth[u], depth[v])
+    x, y = _climb(lifts, u, depth[u] - low), _climb(lifts, v, depth[v] - low)  # to one depth
+    for b in range(len(lifts) - 1, -1, -1):  # the lowest common ancestor, one bit at a time
+        nx, ny = lifts[b][x], lifts[b][y]
+        apart = nx != ny
+        x, y = np.where(apart, nx, x), np.where(apart, ny, y)
+    lca = np.where(x == y, x, lifts[0][x])
     dl = depth[lca]
     length = depth[u] + depth[v] - 2 * dl + 1
-    out = np.full((len(closing), int(length.max())), -1, np.int64)
-    k, node = np.nonzero(au & ~av)
-    out[k, depth[u][k] - depth[node]] = node
-    out[np.arange(len(closing)), depth[u] - dl] = lca
-    k, node = np.nonzero(av & ~au)
-    out[k, depth[u][k] - dl[k] + depth[node] - dl[k]] = node
-    return out
+    at = np.arange(int(length.max()))[None]
+    rise = (depth[u] - dl)[:, None]  # positions 0..rise: up from the first end to the common one
+    from_u = _climb(lifts, u[:, None] + 0 * at, np.minimum(at, rise))
+    from_v = _climb(lifts, v[:, None] + 0 * at, np.maximum(length[:, None] - 1 - at, 0))
+    return np.where(at <= rise, from_u, np.where(at < length[:, None], from_v, -1))
 
 
 def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int, int]:
@@ -265,11 +278,21 @@ def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
 
 def count_pieces(n: int, links: np.ndarray) -> int:
     """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones included."""
-    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
-    return int(connected_components(graph, directed=False)[0])
+    return int(connected_components(_graph(n, links, np.ones(len(links))), directed=False)[0])
+
+
+def _graph(n: int, links: np.ndarray, weight: np.ndarray):
+    """The ``(n, n)`` sparse matrix (CSR, its columns sorted in each row) of distinct ``links``
+    ``(L, 2)`` with ``weight`` ``(L,)``, each link once (from its first sphere): a graph for
+    ``scipy.sparse.csgraph`` (undirected there), without a conversion from coordinates."""
+    from scipy.sparse import csr_matrix
+
+    links = np.asarray(links, np.int64).reshape(-1, 2)
+    order = np.argsort(links[:, 0] * n + links[:, 1], kind="stable")  # by row, then column
+    indptr = np.searchsorted(links[order, 0], np.arange(n + 1))
+    return csr_matrix((np.asarray(weight, np.float64)[order], links[order, 1], indptr), shape=(n, n))
 
 
 class Closing:

@@ -11,12 +11,14 @@ from .skeletal_mesh import face_edges
 from .topology_discs import ShapeTests, loop_links
 
 CUT_TRIES = 64  # sides of a loop tried as its cut (``cut_sides``), the least area first
+STRIP_TRIES = 16  # strips across a hole's band tried, the least area first
 
 
 def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tuple[np.ndarray, bool, Loops | None]:
-    """The unfilled loops that no fill closes and no curve link breaks, cut at one of their
-    sides: the faces ``(F', 3)``, whether any was cut and the loops of the mesh left (None
-    where no face is left). ``loops``: those of the mesh given (``unfilled_loops``).
+    """The unfilled loops that no fill closes and no curve link breaks, cut: the faces
+    ``(F', 3)``, whether any was cut and the loops of the mesh left (None where no face is left).
+    ``loops``: those of the mesh given (``unfilled_loops``); ``e`` ``(E, 2)``: the curve links,
+    ``f`` ``(F, 3)``: the faces over the spheres of ``tests``.
 
     A loop of triangles' sides with no clear fill (every fan folds onto the sheet: a crumpled
     sheet inside a thick part) is broken the way a ring of curves is: one of its sides goes, and
@@ -25,10 +27,13 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
     without splitting a piece or leaving a sphere alone, never on a tunnel's loop
     (``ShapeTests.tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose triangles
     have the least area (the slabs lost) first; where no loop has such a cut, the sums of the
-    shortest tunnel loop and the others (``differences``: the holes behind them) are tried.
-    The loops are found again after each cut (a loop over the cuts and a loop's sides tried: a
-    few; each judged with numpy). ``e`` ``(E, 2)``: the curve links, ``f`` ``(F, 3)``: the
-    faces over the spheres of ``tests``."""
+    shortest tunnel loop and the others (``differences``: the holes behind them) are tried, then
+    the bands around the holes: a strip of triangles across the band from a hole's rim (a loop
+    of the sheets' free sides that is no tunnel, the shortest first) to another rim or to a
+    junction of three sheets, the strips of least area first (``STRIP_TRIES`` of them per rim),
+    makes the band a strip, its hole open to the outside. The loops are found again after each
+    cut (a loop over the cuts, the loops and rims, and a loop's sides and strips tried: a few;
+    each judged with numpy)."""
     c = tests.c
     changed = False
     while len(f):
@@ -36,56 +41,121 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
         if loops.b1 == 0:
             break
         tunnel, _ = tests.tunnels(loops)
-        cut = cut_one(c, e, f, [loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)], loops.b1, loops.pieces)
+        cutter = _Cutter(c, e, f, loops.b1, loops.pieces)
+        cut = cutter.side_cut([loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)])
         if cut is None and tunnel.sum() > 1:  # the holes behind the tunnels' loops, only then
             extra = differences(c, loops, tunnel)
             if extra.b1:
                 inner = np.flatnonzero(~tests.tunnels(extra)[0])
-                cut = cut_one(c, e, f, [extra.cycle(int(k)) for k in inner], loops.b1, loops.pieces)
+                cut = cutter.side_cut([extra.cycle(int(k)) for k in inner])
+        if cut is None:
+            rims = cutter.rims()
+            if rims.b1:
+                open_ = np.flatnonzero(~tests.tunnels(rims)[0])
+                open_ = open_[np.argsort((rims.cycles[open_] >= 0).sum(1), kind="stable")]
+                for i in open_:  # a loop over the holes' rims (a few)
+                    cut = cutter.strip_cut(rims.cycle(int(i)))
+                    if cut is not None:
+                        break
         if cut is None:
             break
         f, changed = cut, True
     return f, changed, loops if len(f) else None
 
 
-def cut_one(
-    c: np.ndarray, e: np.ndarray, f: np.ndarray, cycles: list[np.ndarray], b1: int, pieces: int
-) -> np.ndarray | None:
-    """The faces ``(F', 3)`` with the first cut of ``cut_sides`` found on the loops ``cycles``
-    (each ``(k,)`` spheres in order) that lowers ``b1`` and keeps the ``pieces``, or None.
+class _Cutter:
+    """The cuts of ``cut_sides`` on one mesh of spheres ``c`` ``(N, 3)``, curve links ``e``
+    ``(E, 2)`` and faces ``f`` ``(F, 3)`` with ``b1`` unfilled loops in ``pieces`` pieces: one
+    elimination of its faces' boundaries serves every cut judged.
 
     A cut's ``b1`` is ``L' - V + C' - rank'`` (``betti_counts``), each from the mesh's own: the
     links left ``L'`` (those that only the cut's triangles held go, curve links stay), the rank
-    of the triangles left (``rank_without``: one elimination for all the cuts) and, only for a
-    cut that would lower ``b1`` were it to split nothing (``C' >= C``), the pieces ``C'``."""
-    n = len(c)
-    links = all_links(e, f)
-    key = links @ np.array([n, 1])
-    side_at = np.searchsorted(key, face_edges(f) @ np.array([n, 1]))  # (3F,), three per face
-    sides = key[side_at]
-    held = np.bincount(side_at, minlength=len(links))  # the faces' sides on each link
-    curve = np.isin(key, e @ np.array([n, 1]))
-    packed = pack_bits(np.repeat(np.arange(len(f)), 3), side_at, (len(f), len(links)))
-    rank, kernel = gf2_kernel(packed, len(links))
-    now = count_pieces(n, links)
-    area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
-    for cyc in cycles:  # a loop over the loops left (a few)
-        ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
-        holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
-        cost = np.where(holds.any(1), holds @ area, np.inf)
-        for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
-            if not np.isfinite(cost[j]):
-                break
-            gone = np.flatnonzero(holds[j])
-            at, count = np.unique(side_at.reshape(-1, 3)[gone], return_counts=True)
-            lost = at[(count == held[at]) & ~curve[at]]  # links no face left holds
-            rest = len(links) - len(lost) - n - rank_without(rank, kernel, gone)
-            if rest + now >= b1:  # no lower even with no piece split
-                continue
-            parts = count_pieces(n, np.delete(links, lost, axis=0))
-            if rest + parts < b1 and parts == pieces:
-                return np.delete(f, gone, axis=0)
-    return None
+    of the triangles left (``rank_without``) and, only for a cut that would lower ``b1`` were it
+    to split nothing (``C' >= C``), the pieces ``C'``."""
+
+    def __init__(self, c: np.ndarray, e: np.ndarray, f: np.ndarray, b1: int, pieces: int) -> None:
+        n = len(c)
+        self.c, self.f, self.b1, self.pieces = c, f, b1, pieces
+        self.links = all_links(e, f)
+        self.key = self.links @ np.array([n, 1])
+        self.side_at = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))  # (3F,), three per face
+        self.held = np.bincount(self.side_at, minlength=len(self.links))  # the faces' sides on each link
+        self.curve = np.isin(self.key, e @ np.array([n, 1]))
+        packed = pack_bits(np.repeat(np.arange(len(f)), 3), self.side_at, (len(f), len(self.links)))
+        self.rank, self.kernel = gf2_kernel(packed, len(self.links))
+        self.now = count_pieces(n, self.links)
+        self.area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
+
+    def lowers(self, gone: np.ndarray) -> bool:
+        """Whether removing the distinct faces ``gone`` ``(G,)`` lowers ``b1`` and keeps the pieces."""
+        n = len(self.c)
+        at, count = np.unique(self.side_at.reshape(-1, 3)[gone], return_counts=True)
+        lost = at[(count == self.held[at]) & ~self.curve[at]]  # links no face left holds
+        rest = len(self.links) - len(lost) - n - rank_without(self.rank, self.kernel, gone)
+        if rest + self.now >= self.b1:  # no lower even with no piece split
+            return False
+        parts = count_pieces(n, np.delete(self.links, lost, axis=0))
+        return rest + parts < self.b1 and parts == self.pieces
+
+    def side_cut(self, cycles: list[np.ndarray]) -> np.ndarray | None:
+        """The faces ``(F', 3)`` with the first cut found on the loops ``cycles`` (each ``(k,)``
+        spheres in order) at one side (the triangles that hold it, the least area first) that
+        lowers ``b1`` and keeps the pieces, or None."""
+        n = len(self.c)
+        sides = self.key[self.side_at]
+        for cyc in cycles:  # a loop over the loops left (a few)
+            ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
+            holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
+            cost = np.where(holds.any(1), holds @ self.area, np.inf)
+            for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
+                if not np.isfinite(cost[j]):
+                    break
+                gone = np.flatnonzero(holds[j])
+                if self.lowers(gone):
+                    return np.delete(self.f, gone, axis=0)
+        return None
+
+    def rims(self) -> Loops:
+        """The loops of the sheets' free sides (sides of one face: their rims, a hole's included)."""
+        free = self.links[self.held == 1]
+        return unfilled_loops(self.c, free, np.empty((0, 3), np.int64))
+
+    def strip_cut(self, rim: np.ndarray) -> np.ndarray | None:
+        """The faces ``(F', 3)`` less the first strip found across the band around the rim
+        ``rim`` ``(k,)`` (spheres in order) that lowers ``b1`` and keeps the pieces, or None.
+
+        A strip is a shortest path of triangles, each sharing a side held by two with the next,
+        by their area, from one holding a free side of the rim to one holding another free side
+        or a side held by three or more (a junction): ``dijkstra`` from all the rim's triangles
+        at once, the ``STRIP_TRIES`` cheapest ends tried."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        n, nf = len(self.c), len(self.f)
+        owner = np.repeat(np.arange(nf), 3)
+        order = np.argsort(self.side_at, kind="stable")
+        two = order[self.held[self.side_at[order]] == 2]  # the sides held by two, pairwise
+        a, b = owner[two[0::2]], owner[two[1::2]]
+        w = (self.area[a] + self.area[b]) / 2 + 1e-12  # a zero weight would be no edge
+        graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(nf, nf))
+        ring = np.sort(np.column_stack([rim, np.roll(rim, -1)]), axis=1) @ np.array([n, 1])
+        on_rim = np.isin(self.key, ring)
+        free = self.held == 1
+        start = np.flatnonzero((free & on_rim)[self.side_at].reshape(-1, 3).any(1))
+        if not len(start):
+            return None
+        dist, pred, source = dijkstra(graph.tocsr(), indices=start, min_only=True, return_predecessors=True)
+        end = ((free & ~on_rim) | (self.held >= 3))[self.side_at].reshape(-1, 3).any(1) & np.isfinite(dist)
+        ends = np.flatnonzero(end)
+        cost = dist[ends] + (self.area[source[ends]] + self.area[ends]) / 2
+        for t in ends[np.argsort(cost, kind="stable")][:STRIP_TRIES]:  # the strips, the least area first
+            path = [int(t)]
+            while path[-1] != source[t]:  # a loop along the strip (a few triangles)
+                path.append(int(pred[path[-1]]))
+            gone = np.array(path, np.int64)
+            if self.lowers(gone):
+                return np.delete(self.f, gone, axis=0)
+        return None
 
 
 def differences(c: np.ndarray, loops: Loops, tunnel: np.ndarray) -> Loops:
