@@ -1,4 +1,5 @@
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from point2skeleton_addon.core.envelope.primitives import (
     primitive_spheres,
     safe_radii,
 )
+from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
 
@@ -387,21 +389,129 @@ def _manifold(mesh: trimesh.Trimesh):
     )
 
 
-def test_part_shapes_envelopes_keep_their_volume_and_stay_inside():
-    """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes:
-    the watertight envelope of the default skeleton holds on average at least 0.93 of the
-    source's volume (each at least 0.9) and no more than a tenth of it lies outside the source
-    (exact booleans): the spheres of thin parts no longer lose an icosahedron's share."""
+@pytest.mark.parametrize("kind", ["mesh", "cloud"])
+def test_part_shapes_envelopes_keep_their_volume_and_stay_inside(kind):
+    """The part-labelled unions (table, chair, figure, animal, tree, lamp, mug, plane) as meshes
+    and as bare clouds of 4000 points: the watertight envelope of the default skeleton holds at
+    least 0.93 of each source's volume, at least 0.85 of it inside the source (0.9 on average), and no more than a
+    tenth of the source's volume lies outside it (exact booleans)."""
     from tools import evaluate_parts
 
     kept, outside, whole = [], [], []
     for name in evaluate_parts.SHAPES:
         mesh = evaluate_parts.labelled_union(name)[0]
         src = _manifold(trimesh.Trimesh(mesh.vertices, mesh.faces))
-        env = _manifold(envelope(skeletonize(mesh)))
+        if kind == "mesh":
+            data = mesh
+        else:
+            data = np.asarray(trimesh.sample.sample_surface(mesh, evaluate_parts.CLOUD_POINTS, seed=0)[0])
+        env = _manifold(envelope(skeletonize(data)))
         whole.append(env.volume() / src.volume())
         kept.append((src ^ env).volume() / src.volume())
         outside.append((env - src).volume() / src.volume())
-    assert np.mean(whole) >= 0.93 and min(whole) >= 0.9, whole
-    assert np.mean(kept) >= 0.88, kept
+    assert min(whole) >= 0.93, whole
+    assert min(kept) >= 0.85 and np.mean(kept) >= 0.9, kept
     assert max(outside) <= 0.1, outside
+
+
+def _tube_samples(a: float, b: float, length: float, count: int, seed: int = 0) -> np.ndarray:
+    """Area-uniform samples ``(count, 3)`` of the side of an elliptic cylinder along x, half axes
+    ``a`` (y) and ``b`` (z), from x = 0 to ``length``."""
+    t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+    ring = np.column_stack([a * np.cos(t), b * np.sin(t)])
+    step = np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1)  # arc length per parameter step
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(t), count, p=step / step.sum())
+    return np.column_stack([rng.uniform(0, length, count), ring[pick]])
+
+
+def test_fitted_radii_of_a_round_tube_stay_and_a_flattened_one_grow_to_its_section():
+    """A chain of spheres on a tube's axis: on a round tube (the spheres fill it) the envelope
+    radii are the radii; on an elliptic one (half axes 2 and 1, the balls of radius 1 keep half its
+    section) they grow to the round section that keeps most of it: between the quantile over the
+    directions of the section's distance from the axis and its median (1.22-1.27 here), within a
+    few percent; the envelope then keeps more than 0.65 of the tube instead of half, with under a
+    tenth of it outside."""
+    from point2skeleton_addon.core.envelope.fit import MAX_GROWTH, MIN_GROWTH, QUANTILE, envelope_radii
+
+    x = np.linspace(0, 8, 17)
+    chain = np.column_stack([np.arange(16), np.arange(1, 17)])
+    round_tube = SkeletalMesh(np.column_stack([x, np.zeros((17, 2))]), np.ones(17), chain)
+    inner = slice(3, -3)  # spheres away from the open ends
+    fitted = envelope_radii(round_tube, _tube_samples(1.0, 1.0, 8.0, 20000))
+    assert np.all(np.abs(fitted[inner] - 1) < 0.02), fitted
+    flat = envelope_radii(round_tube, _tube_samples(2.0, 1.0, 8.0, 20000))
+    theta = np.linspace(0, 2 * np.pi, 100_000, endpoint=False)
+    polar = 1 / np.sqrt((np.cos(theta) / 2) ** 2 + np.sin(theta) ** 2)  # the section's distance from the axis
+    low, high = np.quantile(polar, QUANTILE), np.median(polar)
+    assert 1.2 < low < high < MAX_GROWTH and MIN_GROWTH <= 1
+    assert np.all((flat[inner] > 0.97 * low) & (flat[inner] < 1.03 * high)), (flat, low, high)
+    import manifold3d as m3
+
+    # The cylinder from x = 1 to 7 (away from the open ends) against the envelopes there.
+    solid = m3.Manifold.cylinder(6.0, 1.0, 1.0, 512).scale((1.0, 2.0, 1.0)).rotate((0.0, 90.0, 0.0))
+    solid = solid.translate((1.0, 0.0, 0.0))
+    lo, hi = np.array([1.0, -3, -3]), np.array([7.0, 3, 3])
+    grown = _within(_manifold(envelope(replace(round_tube, envelope_radii=flat))), lo, hi)
+    balls = _within(_manifold(envelope(round_tube)), lo, hi)
+    kept, outside = (grown ^ solid).volume() / solid.volume(), (grown - solid).volume() / solid.volume()
+    assert kept > 0.65 and outside < 0.1, (kept, outside)
+    assert (balls ^ solid).volume() / solid.volume() < 0.52
+
+
+def test_envelope_radii_are_kept_and_used_only_when_fitted(tmp_path):
+    """``fitted=False`` (or a skeletal mesh without envelope radii) gives the balls' envelope; a
+    .npz round trip keeps the envelope radii, and a wrong count of them is refused."""
+    skel = SkeletalMesh(np.array([[0.0, 0, 0], [1, 0, 0]]), np.full(2, 0.2), np.array([[0, 1]]))
+    grown = replace(skel, envelope_radii=np.full(2, 0.3))
+    assert envelope(grown).volume > 1.5 * envelope(skel).volume
+    np.testing.assert_allclose(envelope(grown, fitted=False).vertices, envelope(skel).vertices)
+    loaded = SkeletalMesh.load(grown.save(tmp_path / "s.npz"))
+    assert loaded.envelope_radii is not None
+    np.testing.assert_allclose(loaded.envelope_radii, [0.3, 0.3])
+    assert SkeletalMesh.load(skel.save(tmp_path / "plain.npz")).envelope_radii is None
+    with pytest.raises(InputError):
+        SkeletalMesh(np.zeros((1, 3)), np.full(1, 0.2), envelope_radii=np.full(2, 0.3))
+
+
+DANCER = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters" / "crane" / "mesh_0000.obj"
+
+
+def _within(manifold, lo, hi):
+    """The part of a manifold3d solid inside the box from ``lo`` to ``hi`` ``(3,)``."""
+    import manifold3d as m3
+
+    return manifold ^ m3.Manifold.cube(tuple((hi - lo).tolist())).translate(tuple(lo.tolist()))
+
+
+@pytest.mark.parametrize("kind", ["mesh", "cloud"])
+def test_the_dancer_keeps_its_volume_and_its_hands(kind):
+    """The captured dancer (watertight; its thighs and torso are not round, so the balls' round
+    cones kept 0.80-0.84 of it), as a mesh and as a bare cloud of 20000 points: the watertight
+    envelope holds at least 0.93 of the source's volume with at most a tenth of it outside
+    (exact booleans), and each hand (the outer 12 % of the arm span) keeps at least 0.7 of its
+    volume (the balls kept 0.5-0.6) with at most a tenth of it outside: hands, not cones."""
+    if not DANCER.is_file():
+        pytest.skip(f"needs the character {DANCER}")
+    mesh = trimesh.load_mesh(DANCER, process=False)
+    source = trimesh.Trimesh(mesh.vertices, mesh.faces)
+    assert source.is_watertight
+    data = mesh if kind == "mesh" else np.asarray(trimesh.sample.sample_surface(mesh, 20000, seed=0)[0])
+    skel = skeletonize(data)
+    src, env = _manifold(source), _manifold(envelope(skel))
+    assert _closed(envelope(skel))
+    volume, outside = env.volume() / src.volume(), (env - src).volume() / src.volume()
+    assert volume >= 0.93 and outside <= 0.1, (volume, outside)
+    balls = _manifold(envelope(skel, fitted=False)).volume() / src.volume()
+    assert balls < volume - 0.05, (balls, volume)
+    lo, hi = source.bounds
+    span = int(np.argmax(np.delete(hi - lo, 1))) * 2  # the arms' axis (y is up): x or z
+    for end in (0, 1):
+        a, b = lo - 0.1, hi + 0.1
+        if end == 0:
+            b[span] = lo[span] + 0.12 * (hi - lo)[span]
+        else:
+            a[span] = hi[span] - 0.12 * (hi - lo)[span]
+        hand = _within(src, a, b).volume()
+        kept, out = _within(env, a, b).volume() / hand, _within(env - src, a, b).volume() / hand
+        assert kept >= 0.7 and out <= 0.1, (end, kept, out)
