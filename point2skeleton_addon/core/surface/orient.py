@@ -209,9 +209,11 @@ def _consistent(
     n, k = near.shape
     i = np.repeat(np.arange(n), k - 1)
     j = near[:, 1:].ravel()
-    dot = (axis[i] * axis[j]).sum(1)
+    # per point and neighbour (n, k - 1), each point's own rows broadcast rather than gathered
+    aj = axis[near[:, 1:]]
+    dot = (aj * axis[:, None]).sum(2).ravel()
     agree = np.where(dot < 0, -1.0, 1.0)
-    off = np.abs(((p[j] - p[i]) * (axis[i] + agree[:, None] * axis[j])).sum(1)) / 2
+    off = np.abs(((p[near[:, 1:]] - p[:, None]) * (axis[:, None] + agree.reshape(n, k - 1, 1) * aj)).sum(2)).ravel() / 2
     width = same_sheet * (spacing[i] + spacing[j]) / 2
     w = dot * dot * np.exp(-((off / width) ** 2))
     rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
