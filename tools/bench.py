@@ -12,6 +12,8 @@ job or a batch beside Blender would: the speed a user sees on a machine that is 
     python -m tools.bench --characters --no-skeleton-rows   # envelopes of ~120-sphere skeletons:
                                              # the validation shapes' and the five characters'
 
+The refinement's steps (``skeleton.medial.refine``: the partial-input check, the medial axis, the
+gap spheres, the links, the curves and the topology) get rows of their own, after it.
 Envelope rows give the wall clock and the process CPU time (which a busy machine distorts less)
 and the skeletons' median sphere count (the refined skeletons have 100-125 spheres).
 """
@@ -31,6 +33,9 @@ from tools import docs_page, shapenet
 CHARACTERS = ("human", "cow", "cat", "bear", "bird")
 
 STAGES = ("prepare", "network", "orient", "refine")
+REFINE_STEPS = tuple(
+    f"refine: {step}" for step in ("partial input", "medial axis", "gap spheres", "links", "curves", "topology")
+)  # skeleton.medial.refine's steps, timed within its stage
 ENGINE = "network+orient+refine"
 FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every sphere an icosphere of level 2
 
@@ -122,7 +127,7 @@ def main(argv=None) -> None:
         skeletonize(scan, timings=t_scan)
         scan_ms = 1000 * (time.perf_counter() - start)
     finally:
-        if competitor is not None:
+        if competitor is not None and stop is not None:
             stop.set()
             competitor.join(timeout=30)
 
@@ -139,7 +144,8 @@ def main(argv=None) -> None:
             print()
             print("| stage | median ms | p90 ms | max ms | CPU median ms | CPU max ms |")
             print("| --- | --- | --- | --- | --- | --- |")
-            for key in (*STAGES, ENGINE, "total"):
+            steps = [k for k in REFINE_STEPS if any(k in r for r in rows)]
+            for key in (*STAGES[:-1], "refine", *steps, ENGINE, "total"):
                 v, c = [r.get(key, 0.0) for r in rows], [r.get(key + " cpu", 0.0) for r in rows]
                 print(
                     f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} "

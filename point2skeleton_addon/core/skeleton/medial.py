@@ -293,7 +293,8 @@ def refine(
     Args:
         centers: the network's ``(N, 3)`` centers, normalized frame.
         cloud: the oriented input points.
-        timings: if given, milliseconds are added to its "refine" stage.
+        timings: if given, milliseconds are added to its "refine" stage and to its steps' ("refine:
+            partial input", "medial axis", "gap spheres", "links", "curves", "topology").
 
     With ``options.complete`` (Fill Missing), a partial scan (holes, missing rows) is completed
     first where its mirror image shows the missing surface (``completion.complete``, with a
@@ -314,26 +315,34 @@ def refine(
     linked the same way.
     """
     with timed(timings, "refine"):
-        completed = complete(cloud, apply=options.complete)  # a partial scan warned of; its gaps closed first
+        with timed(timings, "refine: partial input"):
+            completed = complete(cloud, apply=options.complete)  # a partial scan warned of; its gaps closed first
         cloud = completed.cloud if completed is not None else cloud
-        closed = cloud.closed(centers)
+        with timed(timings, "refine: medial axis"):
+            closed = cloud.closed(centers)
+            if closed:
+                moved = medial_refine(centers, cloud)
+                c, inside = moved.centers, moved.moved.copy()  # a center moved only to a point inside
+                inside[~moved.moved] = cloud.inside(c[~moved.moved])
+                c = c[inside] if inside.any() else c
+            else:
+                c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
+            r = cloud.radius(c)
         if closed:
-            c = medial_refine(centers, cloud).centers
-            inside = cloud.inside(c)
-            c = c[inside] if inside.any() else c
-            most = max(1, int(options.cover_max_new * len(centers)))
-            gap = max(options.cover_gap * cloud.diag, NOISE_GAP * cloud.noise)
-            add_c, _ = cover_gaps(c, cloud.radius(c), cloud, gap, most)
-            c = np.vstack([c, add_c])
-        else:
-            c = cloud.points[: len(centers)]  # the prepared points are in farthest-point order: evenly spread
-        r = cloud.radius(c)
-        keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
-        mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
+            with timed(timings, "refine: gap spheres"):
+                most = max(1, int(options.cover_max_new * len(centers)))
+                gap = max(options.cover_gap * cloud.diag, NOISE_GAP * cloud.noise)
+                add_c, _ = cover_gaps(c, r, cloud, gap, most)
+                c, r = np.vstack([c, add_c]), np.concatenate([r, cloud.radius(add_c)])  # each radius is its point's
+        with timed(timings, "refine: links"):
+            keep_links = (lambda e, f: inside_links(c, e, f, cloud, r)) if closed else None
+            mesh = power_links(c, r, cloud.points, cloud.normals if closed else None, keep_links, cloud.neighbours)
         c, r, edges, faces = c[mesh.keep], r[mesh.keep], mesh.edges, mesh.faces
         if closed:
-            kept, edges, faces = prune_spurs(c, r, edges, faces)
-            c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
-            r = cloud.radius(c)
-            c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing)
+            with timed(timings, "refine: curves"):
+                kept, edges, faces = prune_spurs(c, r, edges, faces)
+                c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
+                r = cloud.radius(c)
+            with timed(timings, "refine: topology"):
+                c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing)
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)
