@@ -32,11 +32,11 @@ from tools import docs_page, shapenet
 
 CHARACTERS = ("human", "cow", "cat", "bear", "bird")
 
-STAGES = ("prepare", "network", "orient", "refine")
+STAGES = ("prepare", "network", "orient", "refine", "envelope radii")  # skeletonize's stages, in its timings
 REFINE_STEPS = tuple(
     f"refine: {step}" for step in ("partial input", "medial axis", "gap spheres", "links", "curves", "topology")
 )  # skeleton.medial.refine's steps, timed within its stage
-ENGINE = "network+orient+refine"
+ENGINE = "network+orient+refine+envelope radii"
 FIXED_LEVEL_2 = {"resolution": 2, "edge_fraction": 0.0}  # every sphere an icosphere of level 2
 
 
@@ -145,7 +145,7 @@ def main(argv=None) -> None:
             print("| stage | median ms | p90 ms | max ms | CPU median ms | CPU max ms |")
             print("| --- | --- | --- | --- | --- | --- |")
             steps = [k for k in REFINE_STEPS if any(k in r for r in rows)]
-            for key in (*STAGES[:-1], "refine", *steps, ENGINE, "total"):
+            for key in (*STAGES[:4], *steps, *STAGES[4:], ENGINE, "total"):
                 v, c = [r.get(key, 0.0) for r in rows], [r.get(key + " cpu", 0.0) for r in rows]
                 print(
                     f"| {key} | {np.median(v):.1f} | {np.percentile(v, 90):.1f} | {np.max(v):.1f} "
