@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 COLLECTION = "Skeletons"
 RADIUS = "radius"
+ENVELOPE_RADIUS = "envelope_radius"  # the envelope's radii, fitted to the surface (SkeletalMesh.envelope_radii)
 PREVIEW_GROUP = "Point2Skeleton Sphere Preview"
 PREVIEW_MODIFIER = "Sphere Preview"
 
@@ -36,10 +37,13 @@ def collection(name: str, scene: bpy.types.Scene) -> bpy.types.Collection:
 
 def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props: dict[str, Any]) -> bpy.types.Object:
     """A mesh object ``<name>_skeleton``: vertices at the centers, curve edges and faces, the
-    float POINT attribute ``radius``, and ``props`` as custom properties. World placement is
-    identity: the centers are already in world space."""
+    float POINT attribute ``radius`` (and ``envelope_radius`` where the skeletal mesh has envelope
+    radii), and ``props`` as custom properties. World placement is identity: the centers are
+    already in world space."""
     mesh = new_mesh(f"{name}_skeleton", skel.centers, skel.edges, skel.faces)
     set_point_float(mesh, RADIUS, skel.radii)
+    if skel.envelope_radii is not None:
+        set_point_float(mesh, ENVELOPE_RADIUS, skel.envelope_radii)
     obj = bpy.data.objects.new(f"{name}_skeleton", mesh)
     for key, value in props.items():
         obj[key] = value
@@ -49,10 +53,11 @@ def skeleton_object(name: str, skel: SkeletalMesh, scene: bpy.types.Scene, props
 
 def skeleton_from_object(obj: bpy.types.Object) -> SkeletalMesh:
     """Read a ``*_skeleton`` mesh object back into a ``SkeletalMesh`` (world space): the
-    inverse of ``skeleton_object``. Raises ``InputError`` for an object that is not a mesh or
-    has no ``radius`` attribute."""
+    inverse of ``skeleton_object``, with the envelope radii where it has them. Raises
+    ``InputError`` for an object that is not a mesh or has no ``radius`` attribute."""
     mesh = mesh_data(obj)
     radii = get_point_float(mesh, RADIUS)
+    fitted = get_point_float(mesh, ENVELOPE_RADIUS)
     if radii is None:
         raise InputError(f"'{obj.name}' has no float point attribute '{RADIUS}'")
     m = np.array(obj.matrix_world)
@@ -67,7 +72,7 @@ def skeleton_from_object(obj: bpy.types.Object) -> SkeletalMesh:
     edges = edges.reshape(-1, 2)
     key = np.sort(edges, axis=1) @ [n, 1]
     curve = edges[~np.isin(key, face_edges(tris) @ [n, 1])]
-    return SkeletalMesh(world_vertices(obj), radii * scale, curve, tris)
+    return SkeletalMesh(world_vertices(obj), radii * scale, curve, tris, None if fitted is None else fitted * scale)
 
 
 def envelope_object(name: str, env: trimesh.Trimesh, scene: bpy.types.Scene, props: dict[str, Any]) -> bpy.types.Object:

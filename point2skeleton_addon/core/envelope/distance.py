@@ -100,15 +100,18 @@ def primitive_distance(
     return best
 
 
-def envelope_distance(skel: SkeletalMesh, query: np.ndarray) -> np.ndarray:
+def envelope_distance(skel: SkeletalMesh, query: np.ndarray, fitted: bool = True) -> np.ndarray:
     """Signed distance ``(Q,)`` of points ``(Q, 3)`` to the true envelope, in closed form.
 
     Per primitive, ``min over interpolation weights w of |q - Σ w_i c_i| - Σ w_i r_i``: the
     three round cones of its sphere pairs and its two tangent planes; then the minimum over
-    primitives. 0 on the envelope, negative inside. Radii are used as given.
+    primitives. 0 on the envelope, negative inside. Radii are used as given: the skeletal mesh's
+    ``envelope_radii`` where it has them and ``fitted`` (as ``build.envelope`` uses them), else
+    its radii.
     """
     prims = primitive_spheres(skel)
     c = skel.centers.astype(np.float64)[prims]  # (P, 3, 3)
-    r = np.maximum(skel.radii.astype(np.float64), 0)[prims]
+    radii = skel.radii if skel.envelope_radii is None or not fitted else skel.envelope_radii
+    r = np.maximum(radii.astype(np.float64), 0)[prims]
     q = np.asarray(query, dtype=np.float64).reshape(-1, 3)
     return primitive_distance(q[:, None], c[None], r[None]).min(1)
