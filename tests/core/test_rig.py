@@ -187,7 +187,7 @@ def test_weights_on_another_limb_are_implausible():
 
 
 def test_component_roots_pick_the_largest_sphere_per_part():
-    skel = SkeletalMesh(np.eye(4)[:, :3], [0.1, 0.3, 0.2, 0.5], [[0, 1], [2, 3]])
+    skel = SkeletalMesh(np.eye(4)[:, :3], np.array([0.1, 0.3, 0.2, 0.5]), np.array([[0, 1], [2, 3]]))
     assert sorted(component_roots(skel).tolist()) == [1, 3]
 
 
@@ -280,7 +280,9 @@ def test_the_standing_human_gets_standard_names_on_the_right_parts(naming):
     assert head == spine[-1] and np.linalg.norm(b.tails[head] - ch.ends["head"]) < 0.05 * d
     if naming == "MIXAMO":
         assert b.names[: len(spine)][-2] == "Neck" and b.names[1] == "Spine"
-    assert rig.roles["arm.L.002"] == STANDARD["hand.L"][col] and rig.roles["spine"] == b.names[hips]
+    last = max(k for k in rig.roles if k.startswith("arm.L"))  # the shoulder bone comes first
+    assert rig.roles["arm.L"] == ("LeftShoulder" if naming == "MIXAMO" else "shoulder.L")
+    assert rig.roles[last] == STANDARD["hand.L"][col] and rig.roles["spine"] == b.names[hips]
 
 
 def test_the_mixamo_prefix():
@@ -318,6 +320,41 @@ def test_the_captured_dancer_gets_mirrored_left_and_right_limbs():
     lefts = [n for n in rig.bones.names if n.startswith("Left")]
     assert len(lefts) >= 4, rig.bones.names
     assert_mirrored_pairs_on_opposite_sides(rig, lefts)
+
+
+def test_the_captured_dancer_has_shoulders_upper_arms_elbows_and_knees_on_the_right_parts():
+    v, f = real("crane/mesh_0000.obj")
+    rig = build_rig(v, f)
+    b = rig.bones
+    left, up = np.cross(-rig.forward, rig.up), rig.up
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    middle = b.heads[b.chains == 0].mean(0)
+    side, height = (v - middle) @ left, (v - v.min(0)) @ up
+    tall = float(height.max())
+
+    def at(name, end="heads"):
+        p = getattr(b, end)[b.names.index(name)]
+        return float((p - middle) @ left), float((p - v.min(0)) @ up)
+
+    for name in ("shoulder.L", "upper_arm.L", "forearm.L", "hand.L", "thigh.L", "shin.L", "foot.L"):
+        assert at(name, "tails")[0] > 0 and at(name.replace(".L", ".R"), "tails")[0] < 0, name
+    # The upper arm starts at the shoulder, on the torso's side, not half way down the arm.
+    lateral, shoulder = at("upper_arm.L")
+    assert lateral < 0.13 * d and shoulder > 0.73 * tall, (lateral / d, shoulder / tall)
+    assert at("shoulder.L")[0] < 0.04 * d  # the shoulder bone starts beside the spine
+    arm = sum(
+        np.linalg.norm(b.tails[i] - b.heads[i]) for i in map(b.names.index, ("upper_arm.L", "forearm.L", "hand.L"))
+    )
+    assert arm > 0.23 * d, arm / d  # shoulder to hand
+    # The skin of the upper arm above the armpit follows the arm, not the spine.
+    upper_arm = (side > 0.12 * d) & (height > 0.68 * tall) & (height < 0.78 * tall)
+    arm_bones = np.flatnonzero(b.chains == rig.chain_names.index("arm.L"))
+    assert upper_arm.sum() > 100 and np.isin(rig.weights[upper_arm].argmax(1), arm_bones).mean() > 0.9
+    # The spine stays in the middle (it does not run across a shoulder).
+    assert np.abs((b.tails[b.chains == 0] - middle) @ left).max() < 0.04 * d
+    # A straight leg gets its knee between the hip and the ankle.
+    thigh, shin = (np.linalg.norm(b.tails[i] - b.heads[i]) for i in map(b.names.index, ("thigh.L", "shin.L")))
+    assert 0.35 < thigh / (thigh + shin) < 0.65, thigh / (thigh + shin)
 
 
 REAL = ["alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj"]
@@ -385,7 +422,7 @@ def test_weights_along_a_turned_limb_stretch_no_edge_past_3x():
 
 def test_a_dense_real_mesh_and_one_of_several_shells_are_weighted_everywhere():
     v, f = real("crane/mesh_0000.obj")
-    dense_v, dense_f = trimesh.remesh.subdivide(v, f)  # 80k triangles
+    dense_v, dense_f = trimesh.remesh.subdivide(v, f)[:2]  # 80k triangles
     dense = build_rig(dense_v, dense_f)
     assert len(dense_f) == 80_000 and (dense.weights.sum(1) > 0.999).all()
     assert sorted(dense.chain_names) == sorted(build_rig(v, f).chain_names)

@@ -21,6 +21,7 @@ from .missed_limbs import add_missed_limbs
 from .names import bone_names
 from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
+from .shoulders import find_shoulders
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
 from .weights import region_edge_distance, smoothed, surface_weights
 
@@ -107,12 +108,14 @@ def _canonical_rig(
     chains = find_chains(reeb, adj, belt, v, vown, mass, diag, root, cown[s.edges])
     reeb, cown = add_missed_limbs(s, reeb, chains, cown, vf, diag, options.min_limb_length * diag)
     vown = cown[s.cluster]
-    bones, node_s = place_bones(reeb, chains, diag, options)
+    shoulders, reeb = find_shoulders(reeb, chains, v, vown)
+    bones, node_s = place_bones(reeb, chains, diag, options, shoulders)
 
     def edge(vchain: np.ndarray) -> np.ndarray:
         return region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)
 
-    weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf, edge)
+    claimed = {ci: sh.claimed for ci, sh in shoulders.items()}
+    weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf, edge, claimed, v)
     if v is not v0:
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]
     counts = np.bincount(bones.chains, minlength=len(chains)).tolist()

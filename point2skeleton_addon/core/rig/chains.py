@@ -43,7 +43,7 @@ class Chain:
     weighted as one of its own nodes (``{node: chain node}``: the rump before a tail as the
     first, the torso on the far side of a junction as the junction), and whether it is its
     mirror chain's twin (their roots mirror each other too, so that they share one line and
-    its joints)."""
+    its joints), and whether it is an arm that starts with a shoulder bone (``shoulders``)."""
 
     nodes: list[int]
     tip: np.ndarray
@@ -54,6 +54,7 @@ class Chain:
     mirror: int = -1
     extra: dict[int, int] = field(default_factory=dict)
     twin: bool = False
+    shoulder: bool = False
 
 
 def find_chains(
@@ -80,12 +81,24 @@ def find_chains(
     legs = [i for i, t in enumerate(tip_arr) if t[2] - zmin < LEG_HEIGHT * height]
     root = _root(reeb, adj, belt, leaves, tip_arr, pairs, legs, root_choice)
     tree = _Tree(reeb, adj, root, mass, leaves, pairs, -1 if belt in leaves else belt)
+    tree.belt_node = belt
     leg_leaves = {leaves[i] for i in legs}
     chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves)).chains()
     if links is not None:
         chains = _merge_touching(chains, links, reeb)
+    _siblings_where_they_part(chains)
     _pair_and_name(chains, diag, width, reeb.pos)
     return chains
+
+
+def _siblings_where_they_part(chains: list[Chain]) -> None:
+    """In place: a chain that leaves another where that one starts (at its first node: two
+    fingers parting from the palm at one ring) hangs beside it, from what that one hangs from,
+    so that it follows the hand rather than the other finger."""
+    for c in chains:
+        while c.parent >= 0 and chains[c.parent].parent >= 0 and c.attach == chains[c.parent].nodes[0]:
+            p = chains[c.parent]
+            c.parent, c.attach = p.parent, p.attach
 
 
 def _leaves(adj: Adjacency, belt: int) -> list[int]:
@@ -175,6 +188,7 @@ class _Tree:
         self.leaf_index = {leaf: i for i, leaf in enumerate(leaves)}
         self.pairs = pairs
         self.belt = belt
+        self.belt_node = belt  # the belt's node, also where it ends a branch
 
     def below(self, start: int) -> list[int]:
         """``start`` and every node under it."""
@@ -270,6 +284,8 @@ class _Walk:
         if self.tree.children[sub[-1]] and set(leaves_under(self.tree.children, sub[-1])) & self.leg_leaves:
             return "leg"  # a foot that parts into toes on the ground
         paired = self.tree.is_paired(c)
+        if c == self.tree.belt_node and not self.tree.children[c]:
+            return "limb"  # the belt alone off the spine (the front of a chest) is no tail
         if role == "spine" and self.spine_frac[n] <= TAIL_SPINE and not paired:
             return "tail"
         if paired:

@@ -53,9 +53,11 @@ class Rig:
 
     def allowed(self) -> np.ndarray:
         """``(V, B)`` bool: the bones a vertex may follow: its chain's and, for a limb, the
-        parent bone it hangs from."""
+        parent bone it hangs from and the rest of that bone's chain (the skin where a limb
+        leaves the body, an arm's above the armpit, blends into the body's bones there)."""
         b = self.bones
         ok = b.chains[None, :] == self.vertex_chain[:, None]
+        ok |= b.chains[None, :] == self.chain_parents[self.vertex_chain][:, None]
         pb = self.chain_parent_bone[self.vertex_chain]
         rows = np.flatnonzero(pb >= 0)
         ok[rows, pb[rows]] = True

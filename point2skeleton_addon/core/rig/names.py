@@ -25,9 +25,11 @@ MIXAMO = {
 }
 
 
-def _limb_names(parts: tuple[str, ...], optional_first: bool, count: int) -> list[str]:
-    """``count`` names from ``parts`` (the first skipped when optional and there are too few),
-    further bones numbered after the last part."""
+def _limb_names(parts: tuple[str, ...], optional_first: bool, count: int, first: bool = False) -> list[str]:
+    """``count`` names from ``parts`` (the first skipped when optional and there are too few,
+    unless ``first``: the chain starts with that part), further bones numbered after the last part."""
+    if first and count > 1:
+        return [parts[0], *_limb_names(parts[1:], False, count - 1)]
     names = list(parts[1:] if optional_first and count < len(parts) else parts)[:count]
     return names + [f"{names[-1]}#{k}" for k in range(1, count - len(names) + 1)]
 
@@ -74,7 +76,7 @@ def bone_names(chains: list[Chain], counts: list[int], naming: str, prefix: str 
         side = c.name[-2:] if c.name[-2:] in (".L", ".R") else ""
         if naming == "RIGIFY":
             if kind:
-                names = _limb_names(*RIGIFY[kind], n)
+                names = _limb_names(*RIGIFY[kind], n, c.shoulder)
                 names = [_numbered(m, side, ".{:03d}") for m in names]
             else:
                 names = generic
@@ -83,7 +85,7 @@ def bone_names(chains: list[Chain], counts: list[int], naming: str, prefix: str 
             if c.role == "spine":
                 names = _mixamo_spine(n)
             elif kind:
-                names = [word + m for m in _limb_names(*MIXAMO[kind], n)]
+                names = [word + m for m in _limb_names(*MIXAMO[kind], n, c.shoulder)]
                 names = [_numbered(m, "", "{}") for m in names]
             elif c.role in ("tail", "ear") and c.name in ("tail", "ear.L", "ear.R"):
                 base = word + c.role.title()

@@ -13,6 +13,7 @@ from scipy.sparse import coo_matrix, diags, identity
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
+from ..geometry.measure import point_segment_distance
 from .chains import Chain
 from .layout import Bones, Rig
 from .reeb import Reeb
@@ -32,6 +33,8 @@ def surface_weights(
     vown: np.ndarray,
     vf: np.ndarray,
     edge: Callable[[np.ndarray], np.ndarray] | None = None,
+    claimed: dict[int, np.ndarray] | None = None,
+    vertices: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each vertex's weights ``(V, B)`` (rows sum to 1) from its arc position along its own
     chain, and its chain ``(V,)``. ``node_s``: ``place_bones``' arc positions of each chain's
@@ -39,7 +42,10 @@ def surface_weights(
     ``edge``: given the vertices' chains, each vertex's distance along the surface to where its
     chain's region meets a chain that does not hang from it (``region_edge_distance``): a
     limb's weight grows from there, not from its arc position, so that where a limb's region
-    touches the body off its root (a flank), the skin on both sides follows the same bone."""
+    touches the body off its root (a flank), the skin on both sides follows the same bone.
+    ``claimed``: vertex indices by chain that follow that chain whatever their node (an arm's
+    skin above the armpit, ``shoulders``), at the arc position of their nearest point on its
+    bones (``vertices`` ``(V, 3)``, needed with it)."""
     n_nodes = len(reeb.f)
     chain_of = np.full(n_nodes, -1)
     s_of = np.zeros(n_nodes)
@@ -65,6 +71,9 @@ def surface_weights(
         chain_of[missing], s_of[missing], slope[missing] = chain_of[near], s_of[near], 0.0
     vchain = chain_of[vown]
     s = s_of[vown] + slope[vown] * (vf - reeb.f[vown])
+    for ci, ids in (claimed or {}).items():
+        if len(ids) and vertices is not None:
+            vchain[ids], s[ids] = ci, _bone_arc(vertices[ids], bones, node_s[ci][1], ci)
     from_edge = edge(vchain) if edge is not None else None
     w = np.zeros((len(vown), len(bones)))
     for ci in range(len(chains)):
@@ -95,6 +104,15 @@ def surface_weights(
             w[r, pb] += 1 - t
     w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
     return w, vchain
+
+
+def _bone_arc(points: np.ndarray, bones: Bones, joints: np.ndarray, ci: int) -> np.ndarray:
+    """``(K,)``: the arc positions along chain ``ci`` (its joints' arc positions ``joints``)
+    of the nearest points of its bones to ``points`` ``(K, 3)``."""
+    ids = np.flatnonzero(bones.chains == ci)
+    d, t = point_segment_distance(points, bones.heads[ids], bones.tails[ids])
+    k = d.argmin(1)
+    return joints[k] + t[np.arange(len(points)), k] * (joints[k + 1] - joints[k])
 
 
 def region_edge_distance(
