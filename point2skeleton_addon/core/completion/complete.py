@@ -33,10 +33,18 @@ by the cloud's open boundary; the refinement then reads a closed surface.
 - The reflections kept are thinned to about the observed density (``THIN``). The completed cloud
   holds the observed points followed by them; a bare cloud's normals are estimated again on it
   (``orient``), since an open bowl's inner side was seen, and voted outwards, through its gap.
+- **Across the rims** (Fill Missing, a bare cloud): a hole that no mirror image shows is bridged
+  from its rim to the rim across it, along the surface (``bridges.rim_bridges``), where the
+  bridges lie in a gap that no reflection filled. Given normals are sharp at a crease, which
+  reads as a rim, so a cloud with its own normals is completed from its mirror planes alone.
+  The default settings' warning reads the mirror planes only.
 
-The network's own spheres, sampled on their union, were tried as a second source and brought
+The network's own spheres, sampled on their union, were tried as a further source and brought
 spurious samples on full clouds: their radii, read from the observed points, stop at the far
-wall, and where they poke out of a thin part they are in sight. The winding number's 0.5 level
+wall, and where they poke out of a thin part they are in sight. Scaled to the balls inscribed in
+the observed points and read after the mirror planes, the part of their union's surface that
+falls in a gap lies within 1.5 % of the diagonal of the missing surface for 0-17 % of its
+samples (ShapeNet validation holes), so they are not used. The winding number's 0.5 level
 set, tried as a third, closes a hole with a cap across its rim, which lies near the true surface
 only where the hole is small against the part; the holes of a scan that miss a part's end (a
 wing tip, a leg) it closes at the cut.
@@ -56,6 +64,7 @@ from ..surface.cloud import OrientedCloud
 from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
 from .boundary import boundary_points
+from .bridges import rim_bridges
 from .symmetry import mirror_planes, reflect
 
 if TYPE_CHECKING:
@@ -173,21 +182,16 @@ def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Ri
     return keep[patch]
 
 
-def gap_reflections(cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, float]]]:
-    """The reflections ``(A, 3)`` (unit normals ``(A, 3)``) that fill the cloud's gaps, thinned to its
-    density, and the planes they came from; none for a full cloud (the module's docstring)."""
-    none = np.empty((0, 3)), np.empty((0, 3)), []
-    known = cloud.known
-    p, n = cloud.points[known], cloud.normals[known]
-    if len(p) < 16:
-        return none
-    near = cloud.neighbours if known.all() and cloud.neighbours is not None else Neighbours.of(p)
-    planes = mirror_planes(p, n, cloud.spacing, near)
-    if not planes:
-        return none
+def _mirrored(
+    cloud: OrientedCloud, p: np.ndarray, n: np.ndarray, near: Neighbours, occlusion: Occlusion
+) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, float]]]:
+    """The reflections ``(A, 3)`` (unit normals ``(A, 3)``) of the observed points ``p`` ``(P, 3)``
+    (normals ``n``, searched by ``near``) that fill the cloud's gaps, thinned to its density, and
+    the planes they came from; none for a full cloud (the module's docstring)."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
-    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
+    none = np.empty((0, 3)), np.empty((0, 3)), []
+    planes = mirror_planes(p, n, cloud.spacing, near)
     tree, rim = near.tree, _Rim(p, n, near)
     xs, ns, used = [p], [n], []
     for d, o, _ in planes:
@@ -200,11 +204,43 @@ def gap_reflections(cloud: OrientedCloud) -> tuple[np.ndarray, np.ndarray, list[
             ns.append(m[keep])
             used.append((d, o))
             tree = cKDTree(np.vstack(xs))
+    if not used:
+        return none
     x, m = np.vstack(xs[1:]), np.vstack(ns[1:])
     first = thin(x, THIN * cloud.spacing)
     if len(first) < PARTIAL_SHARE * len(p):
         return none
     return x[first], unitize(m[first]), used
+
+
+def gap_reflections(
+    cloud: OrientedCloud, across_rims: bool = False
+) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, float]], int]:
+    """The samples ``(A, 3)`` (unit normals ``(A, 3)``) that fill the cloud's gaps, thinned to its
+    density: the reflections in its mirror planes (``_mirrored``) and, with ``across_rims``, the
+    bridges across its holes where no reflection landed (``bridges.rim_bridges``, kept where
+    they are in a gap, as the reflections are); the planes used and how many of the samples
+    are the bridges'. None for a full cloud (the module's docstring)."""
+    none = np.empty((0, 3)), np.empty((0, 3)), [], 0
+    known = cloud.known
+    p, n = cloud.points[known], cloud.normals[known]
+    if len(p) < 16:
+        return none
+    near = cloud.neighbours if known.all() and cloud.neighbours is not None else Neighbours.of(p)
+    occlusion = cloud.occlusion or Occlusion.of(cloud.points, cloud.spacing)
+    x, m, used = _mirrored(cloud, p, n, near, occlusion)
+    if not across_rims or cloud.occlusion is None:  # given normals are sharp at a crease, which reads as a rim
+        return x, m, used, 0
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
+    bx, bm = rim_bridges(p, n, near, cloud.spacing, reach, occlusion)
+    tree = cKDTree(np.vstack([p, x])) if len(x) else near.tree
+    bx, bm, _ = _in_gaps(cloud, bx, bm, occlusion, tree)  # where a reflection landed, the reflection stays
+    first = thin(bx, THIN * cloud.spacing)
+    if len(first) < MIN_PATCH:
+        return x, m, used, 0
+    return np.vstack([x, bx[first]]), unitize(np.vstack([m, bm[first]])), used, len(first)
 
 
 def complete(cloud: OrientedCloud, apply: bool = True) -> Completion | None:
@@ -214,7 +250,7 @@ def complete(cloud: OrientedCloud, apply: bool = True) -> Completion | None:
     partial, saying how much is missing and, with ``apply``, that it was completed; without
     ``apply`` (the default settings: a warning only) nothing is completed and None is returned.
     """
-    sx, sn, planes = gap_reflections(cloud)
+    sx, sn, planes, bridged = gap_reflections(cloud, across_rims=apply)
     if not len(sx):
         return None
     share = len(sx) / int(cloud.known.sum())
@@ -237,9 +273,10 @@ def complete(cloud: OrientedCloud, apply: bool = True) -> Completion | None:
     if estimated:  # signed again on the closed surface: an open bowl's inside faces were seen through the gap
         normals = orient_normals(points, near).normals
     done = OrientedCloud.from_arrays(points, normals, near, estimated=estimated, noise=cloud.noise)
+    sources = [f"from the shape's mirror image ({len(planes)} plane{'s' if len(planes) > 1 else ''})"] if planes else []
+    sources += ["from the holes' rims"] if bridged else []
     warnings.warn(
-        f"{missing}; the skeleton's volume was completed across the gaps from the shape's mirror image "
-        f"({len(planes)} plane{'s' if len(planes) > 1 else ''})",
+        f"{missing}; the skeleton's volume was completed across the gaps {' and '.join(sources)}",
         PartialInputWarning,
         stacklevel=3,
     )
