@@ -1,6 +1,6 @@
 import numpy as np
 
-from point2skeleton_addon.core.geometry.measure import point_areas, winding_field, winding_number
+from point2skeleton_addon.core.geometry.measure import gram, point_areas, winding_field, winding_number
 from point2skeleton_addon.core.geometry.neighbours import Neighbours
 
 
@@ -45,3 +45,20 @@ def test_winding_number_of_one_query_is_that_of_a_batch():
     batch = field(q)
     assert np.array_equal(np.concatenate([field(x[None]) for x in q]), batch)
     assert np.array_equal(field(q[:129]), batch[:129])  # a last block of one query
+
+
+def test_gram_is_the_neighbourhoods_covariance_as_einsum_sums_it():
+    rng = np.random.default_rng(4)
+    spread = rng.normal(size=(300, 16, 3))
+    spread[:100, :, 2] = 0.0  # flat neighbourhoods: their covariance has no z row or column
+    spread[100:150, :, 1] = -0.0
+    cov = gram(spread)
+    assert cov.shape == (300, 3, 3)
+    expected = np.einsum("pki,pkj->pij", spread, spread)
+    assert np.array_equal(cov, expected)
+    assert np.array_equal(np.signbit(cov), np.signbit(expected))
+    assert not cov[:100, 2].any() and not cov[:100, :, 2].any()
+    np.testing.assert_allclose(cov, spread.transpose(0, 2, 1) @ spread, rtol=1e-12, atol=1e-12)
+    basis, z = rng.normal(size=(50, 16, 6)), rng.normal(size=(50, 16))
+    assert np.array_equal(gram(basis, basis), np.einsum("pki,pkj->pij", basis, basis))
+    assert np.array_equal(gram(basis, z[..., None])[..., 0], np.einsum("pki,pk->pi", basis, z))

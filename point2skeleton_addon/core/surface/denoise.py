@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.measure import gram
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
 from .orient import axes
@@ -65,13 +66,13 @@ def quadric_fits(
     rel = p[idx] - p[at][:, None]
     mean = (w[..., None] * rel).sum(1, keepdims=True) / np.maximum(count, 1)[:, None, None]
     spread = (rel - mean) * np.sqrt(w)[..., None]
-    _, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
+    _, vec = np.linalg.eigh(gram(spread))  # ascending
     axis, t1, t2 = vec[:, :, 0], vec[:, :, 2], vec[:, :, 1]
     x, y, z = (rel * t1[:, None]).sum(-1), (rel * t2[:, None]).sum(-1), (rel * axis[:, None]).sum(-1)
     basis = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], -1)  # (P, k, 6)
     weighted = basis * w[..., None]
-    gram = np.einsum("pki,pkj->pij", weighted, basis) + 1e-12 * np.eye(6)
-    coef = np.linalg.solve(gram, np.einsum("pki,pk->pi", weighted, z)[..., None])[..., 0]
+    normal = gram(weighted, basis) + 1e-12 * np.eye(6)
+    coef = np.linalg.solve(normal, gram(weighted, z[..., None]))[..., 0]
     residual = (z - np.einsum("pki,pi->pk", basis, coef)) * np.sqrt(w)
     enough = count >= MIN_SIDE
     sd = np.sqrt((residual**2).sum(1) / np.maximum(count - 6, 1))

@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry.measure import gram
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .occlusion import cell_size, image_axes, view_directions
 from .orient_head import OrientHead, bundled_head
@@ -102,9 +103,10 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     (``NEIGHBOURS`` nearest, searched again if it holds fewer)."""
     index, distance = near.first(NEIGHBOURS)
     spacing = np.maximum(distance[:, min(SPACING_RANK, index.shape[1] - 1)], 1e-12)
-    centroid = p[index].mean(1)
-    spread = p[index] - centroid[:, None]
-    lam, vec = np.linalg.eigh(np.einsum("pki,pkj->pij", spread, spread))  # ascending
+    around = p[index]  # (P, k, 3)
+    centroid = around.mean(1)
+    spread = around - centroid[:, None]
+    lam, vec = np.linalg.eigh(gram(spread))  # ascending
     axis = vec[:, :, 0]
     offset = p - centroid
     main = vec[:, :, 2]
