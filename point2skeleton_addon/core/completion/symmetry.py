@@ -78,19 +78,24 @@ def _scores(
     point within ``reach`` facing as it does. ``pairs`` (``_pairs``), with the offset
     ``middle`` ``(C,)`` at which each pair's two points are level and whether they face alike,
     ``facing`` ``(C,)``; a pair is read only at the offsets that bring the two within ``reach``."""
-    d, s = pairs[0], pairs[1]
     planes, count = offsets.shape
+    half = reach / 2  # the reflection moves twice as fast as the offset
+    d = pairs[0]
+    live = np.flatnonzero((middle > offsets[d, 0] - half) & (middle < offsets[d, -1] + half))  # in the range
+    d, s, middle, across, alike = d[live], pairs[1][live], middle[live], pairs[3][live], facing[live]
     start = offsets[d, 0]
     step = offsets[d, 1] - start if count > 1 else np.ones(len(d))
-    half = reach / 2  # the reflection moves twice as fast as the offset
     lo = np.clip(np.ceil((middle - half - start) / step), 0, count).astype(np.int64)
     hi = np.clip(np.floor((middle + half - start) / step), -1, count - 1).astype(np.int64)
     many = np.maximum(hi - lo + 1, 0)
-    pair = np.repeat(np.arange(len(many)), many)
-    k = lo[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(many) - many, many)
-    dist = pairs[3][pair] + 4 * (middle[pair] - offsets[d[pair], k]) ** 2  # squared
+    if len(many) and many.max() <= 1:  # offsets farther apart than reach: one offset a pair at most
+        pair, k = np.flatnonzero(many), lo[many > 0]
+    else:
+        pair = np.repeat(np.arange(len(many)), many)
+        k = lo[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(many) - many, many)
+    dist = across[pair] + 4 * (middle[pair] - offsets[d[pair], k]) ** 2  # squared
     cell = (d[pair] * size + s[pair]) * count + k
-    alike = facing[pair]
+    alike = alike[pair]
     seen, other = np.full(planes * size * count, np.inf), np.full(planes * size * count, np.inf)
     np.minimum.at(seen, cell[alike], dist[alike])
     np.minimum.at(other, cell[~alike], dist[~alike])
@@ -148,9 +153,12 @@ def mirror_planes(
         return x, hit, j
 
     pairs = _pairs(p, ps, normals, reach)
-    middle = (along_s[pairs[1], pairs[0]] + (p[pairs[2]] * normals[pairs[0]]).sum(1)) / 2  # level at this offset
-    facing = (mirrored[pairs[0], pairs[1]] * n[pairs[2]]).sum(1) > 0
-    along = p @ normals.T
+    along = p @ normals.T  # (P, D)
+    middle = (along_s[pairs[1], pairs[0]] + along[pairs[2], pairs[0]]) / 2  # the offset that levels the pair
+    # a reflected normal against its match's: ns . n - 2 (ns . d)(n . d)
+    facing = (ns @ n.T)[pairs[1], pairs[2]] > 2 * (ns @ normals.T)[pairs[1], pairs[0]] * (n @ normals.T)[
+        pairs[2], pairs[0]
+    ]
     lo, hi = along.min(0), along.max(0)
     o = best(np.linspace(lo, hi, OFFSETS, axis=1))
     step = (hi - lo) / (OFFSETS - 1)
