@@ -23,11 +23,16 @@ kept.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..geometry.neighbours import Neighbours
 from ..surface.occlusion import Occlusion
 from .boundary import OPEN_ANGLE, open_sectors
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
 
 WIDEST = 0.35  # of the diagonal: a wider gap is not bridged
 FACING = 0.8  # cosine: each end opens towards the other within this of the chord
@@ -62,14 +67,21 @@ def _hermite(a: np.ndarray, da: np.ndarray, b: np.ndarray, db: np.ndarray, t: np
 
 
 def rim_bridges(
-    points: np.ndarray, normals: np.ndarray, near: Neighbours, spacing: float, reach: float, occlusion: Occlusion
+    points: np.ndarray,
+    normals: np.ndarray,
+    near: Neighbours,
+    spacing: float,
+    reach: float,
+    occlusion: Occlusion,
+    tree: cKDTree | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The samples ``(S, 3)`` of the bridges across a cloud's holes and their unit normals
     ``(S, 3)`` (the module's docstring); none where fewer than ``MIN_BRIDGES`` are kept.
 
     ``points`` ``(P, 3)`` with unit ``normals``, searched by ``near``; ``spacing``: their median
     spacing; ``reach``: the distance from every point beyond which a place is in a gap;
-    ``occlusion``: the points' depth buffers."""
+    ``occlusion``: the depth buffers, and ``tree`` the search (``near``'s without it), of the
+    points and the samples added to them so far: a bridge under a filled patch is hidden."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     none = np.empty((0, 3)), np.empty((0, 3))
@@ -86,7 +98,8 @@ def rim_bridges(
     ok = (length > 2 * spacing) & ((out[i] * along).sum(1) > FACING) & ((out[j] * -along).sum(1) > FACING)
     ok &= (n[b[i]] * n[b[j]]).sum(1) > SAME_SIDE
     i, j, length = i[ok], j[ok], length[ok]
-    empty = ~np.isfinite(np.asarray(near.tree.query((p[b[i]] + p[b[j]]) / 2, distance_upper_bound=reach)[0]))
+    tree = near.tree if tree is None else tree
+    empty = ~np.isfinite(np.asarray(tree.query((p[b[i]] + p[b[j]]) / 2, distance_upper_bound=reach)[0]))
     i, j, length = i[empty], j[empty], length[empty]
     if len(i) < MIN_BRIDGES:
         return none
@@ -103,7 +116,7 @@ def rim_bridges(
     count = np.bincount(bridge, None, len(i))
     kept = np.bincount(bridge, seen, len(i)) >= SEEN_BRIDGE * count
     inner = np.minimum(t[:, 0], 1 - t[:, 0]) * length[bridge] > reach  # beyond the reach of its ends
-    touching = inner & np.isfinite(np.asarray(near.tree.query(x, distance_upper_bound=reach)[0]))
+    touching = inner & np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))
     kept &= np.bincount(bridge, touching, len(i)) == 0  # a bridge across a gap runs in it all the way
     if kept.sum() < MIN_BRIDGES:
         return none

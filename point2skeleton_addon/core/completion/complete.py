@@ -234,9 +234,11 @@ def gap_reflections(
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
-    bx, bm = rim_bridges(p, n, near, cloud.spacing, reach, occlusion)
     tree = cKDTree(np.vstack([p, x])) if len(x) else near.tree
-    bx, bm, _ = _in_gaps(cloud, bx, bm, occlusion, tree)  # where a reflection landed, the reflection stays
+    if len(x):  # where a reflection landed, the reflection stays: it hides what lies under it
+        occlusion = Occlusion.of(np.vstack([p, x]), cloud.spacing)
+    bx, bm = rim_bridges(p, n, near, cloud.spacing, reach, occlusion, tree)
+    bx, bm, _ = _in_gaps(cloud, bx, bm, occlusion, tree)
     first = thin(bx, THIN * cloud.spacing)
     if len(first) < MIN_PATCH:
         return x, m, used, 0
