@@ -98,8 +98,8 @@ def rim_bridges(
     ok = (length > 2 * spacing) & ((out[i] * along).sum(1) > FACING) & ((out[j] * -along).sum(1) > FACING)
     ok &= (n[b[i]] * n[b[j]]).sum(1) > SAME_SIDE
     i, j, length = i[ok], j[ok], length[ok]
-    tree = near.tree if tree is None else tree
-    empty = ~np.isfinite(np.asarray(tree.query((p[b[i]] + p[b[j]]) / 2, distance_upper_bound=reach)[0]))
+    search = near.tree if tree is None else tree
+    empty = ~np.isfinite(np.asarray(search.query((p[b[i]] + p[b[j]]) / 2, distance_upper_bound=reach)[0]))
     i, j, length = i[empty], j[empty], length[empty]
     if len(i) < MIN_BRIDGES:
         return none
@@ -116,7 +116,7 @@ def rim_bridges(
     count = np.bincount(bridge, None, len(i))
     kept = np.bincount(bridge, seen, len(i)) >= SEEN_BRIDGE * count
     inner = np.minimum(t[:, 0], 1 - t[:, 0]) * length[bridge] > reach  # beyond the reach of its ends
-    touching = inner & np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))
+    touching = inner & np.isfinite(np.asarray(search.query(x, distance_upper_bound=reach)[0]))
     kept &= np.bincount(bridge, touching, len(i)) == 0  # a bridge across a gap runs in it all the way
     if kept.sum() < MIN_BRIDGES:
         return none
