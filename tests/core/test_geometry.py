@@ -1,6 +1,14 @@
 import numpy as np
 
-from point2skeleton_addon.core.geometry.measure import gram, point_areas, winding_field, winding_number
+from point2skeleton_addon.core.geometry.measure import (
+    cross3,
+    dot3,
+    gram,
+    norm3,
+    point_areas,
+    winding_field,
+    winding_number,
+)
 from point2skeleton_addon.core.geometry.neighbours import Neighbours
 
 
@@ -62,3 +70,22 @@ def test_gram_is_the_neighbourhoods_covariance_as_einsum_sums_it():
     basis, z = rng.normal(size=(50, 16, 6)), rng.normal(size=(50, 16))
     assert np.array_equal(gram(basis, basis), np.einsum("pki,pkj->pij", basis, basis))
     assert np.array_equal(gram(basis, z[..., None])[..., 0], np.einsum("pki,pk->pi", basis, z))
+
+
+def test_dot3_cross3_norm3_are_numpys_sums_and_products_bit_for_bit():
+    rng = np.random.default_rng(5)
+    a, b = rng.normal(size=(400, 16, 3)), rng.normal(size=(400, 1, 3))
+    a[a > 1.5] = -0.0  # signed zeros: a sum from zero is never -0.0
+    a[:10] = -0.0
+    for x, y in ((a, b), (a.astype(np.float32), b.astype(np.float32)), (a[:, 0], a[:, 1])):
+        dot = dot3(x, y)
+        assert dot.dtype == (x * y).dtype and np.array_equal(dot, (x * y).sum(-1))
+        assert np.array_equal(np.signbit(dot), np.signbit((x * y).sum(-1)))
+        assert np.array_equal(cross3(x, y), np.cross(x, y))
+        assert np.array_equal(norm3(x), np.linalg.norm(x, axis=-1))
+    assert not np.signbit(dot3(a[:10], b[:10])).any()  # all -0.0 products: +0.0, as numpy's sum gives
+    e = np.eye(3)
+    np.testing.assert_array_equal(cross3(e[0], e[1]), e[2])  # x cross y is z
+    np.testing.assert_array_equal(norm3(np.array([[3.0, 4.0, 12.0]])), [13.0])
+    four = rng.normal(size=(5, 4))
+    assert np.array_equal(dot3(four, four), (four * four).sum(-1))  # not 3-vectors: numpy's own sum

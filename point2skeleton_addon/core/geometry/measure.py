@@ -22,10 +22,38 @@ ZERO_EXTENT = 1e-9  # a bounding box's size relative to its coordinates' magnitu
 MIN_RADIUS = 1e-4  # a sphere's smallest radius in the normalized frame (longest side 2)
 
 
+def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products ``(...)`` of 3-vectors ``a`` and ``b`` ``(..., 3)`` (broadcast): bit for bit
+    ``(a * b).sum(-1)``, whose sum starts from zero (so it is never -0.0), as three products of
+    whole components: numpy's reduction over a last axis of 3 runs its loop once per vector,
+    several times slower (2000 x 16 vectors: 0.60 -> 0.11 ms). Other vectors: ``(a * b).sum(-1)``."""
+    if np.shape(a)[-1] != 3 or np.shape(b)[-1] != 3:
+        return (a * b).sum(-1)
+    out = a[..., 0] * b[..., 0]
+    out += a[..., 1] * b[..., 1]
+    out += a[..., 2] * b[..., 2]
+    out += 0.0  # -0.0 -> 0.0, as the sum from zero gives
+    return out
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products ``(..., 3)`` of 3-vectors ``a`` and ``b`` ``(..., 3)`` (broadcast): bit for
+    bit ``np.cross(a, b)`` (the same products and differences), from whole components."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def norm3(v: np.ndarray) -> np.ndarray:
+    """Lengths ``(...)`` of 3-vectors ``(..., 3)``: bit for bit ``np.linalg.norm(v, axis=-1)``
+    (the root of ``dot3(v, v)``)."""
+    return np.sqrt(dot3(v, v))
+
+
 def unitize(v: np.ndarray, *, short: float = ZERO_LENGTH) -> np.ndarray:
     """Unit vectors ``(..., 3)`` along the last axis; vectors not longer than ``short`` become zero
     (an unknown direction)."""
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    length = norm3(v)[..., None]
     return np.where(length > short, v / np.maximum(length, short), 0.0)
 
 
@@ -161,7 +189,7 @@ def winding_field(
             return np.empty(0)
         x = np.empty((max(len(q), 2), 5), np.float32)  # two rows at least: BLAS takes another path for one
         x[: len(q), :3], x[len(q) :, :3] = q, q[-1:]
-        x[:, 3], x[:, 4] = (x[:, :3] * x[:, :3]).sum(1), 1
+        x[:, 3], x[:, 4] = dot3(x[:, :3], x[:, :3]), 1
         out = np.empty(len(x))
         blocks = getattr(scratch, "blocks", None)
         if blocks is None:  # separate arrays: numpy divides two views of one array several times slower

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InternalError
+from .measure import dot3
 
 CANDIDATE_EXTRA = 8  # candidates beyond the k nearest in nearest_candidates
 CANDIDATE_POINTS = 500  # points from which a KD-tree's candidates beat sorting whole rows (2000: 9 -> 2.4 ms)
@@ -53,7 +54,7 @@ def farthest_first_order(points: np.ndarray, n: int) -> np.ndarray:
 
 def square_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Pairwise squared distances ``(N, M)`` between ``(N, 3)`` and ``(M, 3)``, clamped at 0."""
-    d = (a * a).sum(-1)[:, None] + (b * b).sum(-1)[None, :] - 2 * a @ b.T
+    d = dot3(a, a)[:, None] + dot3(b, b)[None, :] - 2 * a @ b.T
     return np.maximum(d, 0, out=d)
 
 
@@ -110,7 +111,7 @@ def nearest_candidates(centers: np.ndarray, points: np.ndarray, k: int) -> tuple
     c = min(k + CANDIDATE_EXTRA, len(b))
     dist, near = cKDTree(b).query(a, k=c)
     dist, near = np.asarray(dist).reshape(len(a), c), np.asarray(near, np.int64).reshape(len(a), c)
-    reach = np.sqrt((a * a).sum(1)) + np.sqrt((b * b).sum(1).max(initial=0.0))
+    reach = np.sqrt(dot3(a, a)) + np.sqrt(dot3(b, b).max(initial=0.0))
     return near, dist[:, -1] ** 2 - SQUARE_ROUNDING * reach * reach
 
 
@@ -131,7 +132,7 @@ def nearest_distance(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarr
     ``b`` ``(M, 3)``, the distance from the coordinate differences (as ``ops.nearest_distance``)."""
     idx = square_distance(a, b).argmin(1)
     diff = a - b[idx]
-    return np.sqrt(np.maximum((diff * diff).sum(-1), 1e-12)), idx
+    return np.sqrt(np.maximum(dot3(diff, diff), 1e-12)), idx
 
 
 def prior_links(centers: np.ndarray, points: np.ndarray) -> np.ndarray:

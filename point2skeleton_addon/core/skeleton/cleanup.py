@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.measure import cross3, norm3
 from ..surface.samples import component_labels
 from .skeletal_mesh import face_edges
 
@@ -29,10 +30,8 @@ SLIVER = 0.1  # a triangle lower than this many times a side, over that side, is
 def triangle_altitude(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Smallest altitude ``(F,)`` of triangles with corners ``(F, 3)`` each: twice the area over
     the longest side."""
-    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    longest = np.max(
-        [np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1), np.linalg.norm(a - c, axis=1)], axis=0
-    )
+    area2 = norm3(cross3(b - a, c - a))
+    longest = np.max([norm3(b - a), norm3(c - b), norm3(a - c)], axis=0)
     return area2 / np.maximum(longest, 1e-30)
 
 
@@ -233,7 +232,7 @@ def fill_small_holes(c: np.ndarray, edges: np.ndarray, faces: np.ndarray, suppor
     fills = np.unique(fills.reshape(-1, 3), axis=0)
     key = np.array([n * n, n, 1])
     fills = fills[~np.isin(fills @ key, f @ key)]
-    area2 = np.linalg.norm(np.cross(c[fills[:, 1]] - c[fills[:, 0]], c[fills[:, 2]] - c[fills[:, 0]]), axis=1)
+    area2 = norm3(cross3(c[fills[:, 1]] - c[fills[:, 0]], c[fills[:, 2]] - c[fills[:, 0]]))
     fills = fills[area2 > 1e-12]
     if len(fills) == 0:
         return f
@@ -277,7 +276,7 @@ def fan(c: np.ndarray, loops: np.ndarray) -> np.ndarray:
         return np.empty((0, 3), np.int64)
     start = np.arange(k)[:, None]
     far = (start + np.arange(2, k - 1)[None]) % k  # (k, k - 3): the diagonals' far ends from each corner
-    length = np.linalg.norm(c[loops[:, :, None]] - c[loops[:, far]], axis=-1).sum(-1)  # (L, k)
+    length = norm3(c[loops[:, :, None]] - c[loops[:, far]]).sum(-1)  # (L, k)
     best = np.argmin(length, axis=1) if k > 3 else np.zeros(count, np.int64)
     i = np.arange(1, k - 1)
 
@@ -299,7 +298,7 @@ def drop_shortcuts(c: np.ndarray, r: np.ndarray, edges: np.ndarray, faces: np.nd
     if len(e) < 3:
         return e
     n = len(c)
-    d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+    d = norm3(c[:, None] - c[None])
     adj = np.zeros((n, n), dtype=bool)
     adj[e[:, 0], e[:, 1]] = adj[e[:, 1], e[:, 0]] = True
     length = d[e[:, 0], e[:, 1]][:, None]
@@ -377,7 +376,7 @@ def join_pieces(c, r, edges, faces, part_of_sample, label, used) -> np.ndarray:
     pieces = component_labels(n, np.concatenate([edges.reshape(-1, 2), face_edges(faces)]))[used_idx]
     if len(np.unique(pieces)) <= 1:
         return edges
-    gap = np.linalg.norm(c[used_idx][:, None] - c[used_idx][None], axis=-1) - r[used_idx][:, None] - r[used_idx][None]
+    gap = norm3(c[used_idx][:, None] - c[used_idx][None]) - r[used_idx][:, None] - r[used_idx][None]
     gap[(pieces[:, None] == pieces[None]) | (part[used_idx][:, None] != part[used_idx][None])] = np.inf
     # The shortest link between every two pieces of one part, then a minimum spanning tree.
     flat = np.argsort(gap, axis=None)

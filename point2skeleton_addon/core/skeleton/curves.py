@@ -27,6 +27,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..geometry.measure import dot3, norm3
+
 SPUR_SCALE = 1.2  # a branch inside the rest's spheres grown by 20 % is a spur (tools/evaluate_shapes.py)
 SPUR_ROUNDS = 2  # pruning rounds (a root left with one link may itself end a spur of the next round)
 STEPS = 5  # Laplacian steps
@@ -53,8 +55,8 @@ def kinks(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> np.ndarr
     c = np.asarray(centers, np.float64)
     at, nb = chain_neighbours(len(c), edges, faces)
     a, b = c[at] - c[nb[:, 0]], c[nb[:, 1]] - c[at]
-    norms = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-    cos = (a * b).sum(1) / np.maximum(norms, 1e-12)
+    norms = norm3(a) * norm3(b)
+    cos = dot3(a, b) / np.maximum(norms, 1e-12)
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
@@ -84,7 +86,7 @@ def straighten(
     for _ in range(STEPS):
         step = c[at] + STEP * ((c[nb[:, 0]] + c[nb[:, 1]]) / 2 - c[at])
         grown = radius(step)
-        ok = (grown >= r) & (np.linalg.norm(step - start, axis=1) <= reach)
+        ok = (grown >= r) & (norm3(step - start) <= reach)
         ok[ok] = inside(step[ok])
         c[at[ok]], r[ok] = step[ok], grown[ok]
     return c

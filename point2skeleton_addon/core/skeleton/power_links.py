@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.measure import cross3, dot3, norm3
 from ..geometry.neighbours import Neighbours
 from ..surface.samples import SAMPLE_NEIGHBOURS, distance_parts, sample_graph
 from .cleanup import drop_ribbons_and_conflicts, drop_shortcuts, fill_small_holes, join_pieces, minus
@@ -124,18 +125,18 @@ def disc_junctions(
     # the triples with the sample's own sphere: a junction of three others is another sample's
     tri = order[:, np.array([(0, *pair) for pair in itertools.combinations(range(1, k), 2)])]  # (M, T, 3)
     ca, cb, cc = c[tri[..., 0]], c[tri[..., 1]], c[tri[..., 2]]  # (M, T, 3)
-    lift = (c * c).sum(1) - r * r  # power equality |x - a|^2 - ra^2 = |x - b|^2 - rb^2 is linear in x
+    lift = dot3(c, c) - r * r  # power equality |x - a|^2 - ra^2 = |x - b|^2 - rb^2 is linear in x
     la, lb, lc = lift[tri[..., 0]], lift[tri[..., 1]], lift[tri[..., 2]]
     u, v = 2.0 * (cb - ca), 2.0 * (cc - ca)
     w = np.broadcast_to(tangent[:, None], u.shape)
-    rhs = np.stack([lb - la, lc - la, (w * samples[:, None]).sum(-1)], axis=-1)  # (M, T, 3)
-    vw, wu, uv = np.cross(v, w), np.cross(w, u), np.cross(u, v)
-    det = (u * vw).sum(-1)
-    scale = np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1)
+    rhs = np.stack([lb - la, lc - la, dot3(w, samples[:, None])], axis=-1)  # (M, T, 3)
+    vw, wu, uv = cross3(v, w), cross3(w, u), cross3(u, v)
+    det = dot3(u, vw)
+    scale = norm3(u) * norm3(v)
     ok = np.abs(det) > 1e-9 * np.maximum(scale, 1e-30)
     det = np.where(ok, det, 1.0)[..., None]
     x = (rhs[..., :1] * vw + rhs[..., 1:2] * wu + rhs[..., 2:] * uv) / det  # Cramer's rule, (M, T, 3)
-    ok &= np.linalg.norm(x - samples[:, None], axis=-1) <= reach[:, None]
+    ok &= norm3(x - samples[:, None]) <= reach[:, None]
     cand, seen = tri[ok], x[ok]
     if len(cand) == 0:
         return np.empty((0, 3), np.int64), np.zeros(0, np.int64)

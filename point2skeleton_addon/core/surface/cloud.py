@@ -24,6 +24,7 @@ from ..geometry.measure import (
     MIN_RADIUS,
     ZERO_LENGTH,
     bbox_diagonal,
+    dot3,
     nearest_distances,
     point_areas,
     unitize,
@@ -118,14 +119,14 @@ def shrinking_ball_radius(
             out[settled] = t[settled]
             todo = todo[smaller]
     rest = np.flatnonzero(np.isnan(out))
-    qt, qq = np.ascontiguousarray(q.T), (q * q).sum(1)[None]
+    qt, qq = np.ascontiguousarray(q.T), dot3(q, q)[None]
     for s in range(0, len(rest), BALL_CHUNK):
         rows = rest[s : s + BALL_CHUNK]
         oc, nc = o[rows], n[rows]
         if len(rows) == 1:  # BLAS takes another path for one row; with two, an origin's radius is that of any batch
             oc, nc = np.repeat(oc, 2, axis=0), np.repeat(nc, 2, axis=0)
-        along = (oc * nc).sum(1, keepdims=True) - nc @ qt - margin  # (p - q) . n - d, > 0 deeper than the margin
-        sq = (oc * oc).sum(1, keepdims=True) + qq - 2 * oc @ qt - margin**2
+        along = dot3(oc, nc)[:, None] - nc @ qt - margin  # (p - q) . n - d, > 0 deeper than the margin
+        sq = dot3(oc, oc)[:, None] + qq - 2 * oc @ qt - margin**2
         t = np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
         out[rows] = t.min(1)[: len(rows)]
     return out
@@ -135,8 +136,8 @@ def _tangent_radius(p: np.ndarray, n: np.ndarray, q: np.ndarray, margin: float) 
     """Radius ``(...)`` at which point ``q`` ``(..., 3)`` stops the ball tangent at ``p``
     ``(..., 3)`` inside its normal ``n`` (``shrinking_ball_radius``); inf where it never does."""
     u = q - p
-    along = -(u * n).sum(-1) - margin  # (p - q) . n - d
-    sq = (u * u).sum(-1) - margin**2
+    along = -dot3(u, n) - margin  # (p - q) . n - d
+    sq = dot3(u, u) - margin**2
     return np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
 
 
@@ -234,7 +235,7 @@ class OrientedCloud:
         n = unitize(np.asarray(normals, np.float64))
         near = neighbours if neighbours is not None else Neighbours.of(p)
         areas = point_areas(p, neighbours=near)
-        if (areas * ((p - p.mean(0)) * n).sum(1)).sum() < 0:  # 3 x the enclosed volume
+        if (areas * dot3(p - p.mean(0), n)).sum() < 0:  # 3 x the enclosed volume
             n = -n
         cloud = cls(p, n, areas, neighbours=near, noise=noise)
         if estimated and len(p) >= 4:
@@ -313,7 +314,7 @@ class OrientedCloud:
 
             _, j = cKDTree(ps).query(q, k=k)
         j = np.asarray(j).reshape(len(q), k)
-        return (((q[:, None] - ps[j]) * ns[j]).sum(-1) < 0).all(1)
+        return (dot3(q[:, None] - ps[j], ns[j]) < 0).all(1)
 
     def ball_radius(self, foot: np.ndarray) -> np.ndarray:
         """Shrinking-ball radius ``(F,)`` (``shrinking_ball_radius`` with ``MARGIN``, or
@@ -351,9 +352,9 @@ class OrientedCloud:
 
             j = np.asarray(cKDTree(p).query(p, k=k)[1]).reshape(len(p), k)
         u = p[j] - p[:, None]  # (K, k, 3)
-        deep = -(u * n[:, None]).sum(-1)  # > 0: behind the point
-        across = np.sqrt(np.maximum((u * u).sum(-1) - deep * deep, 0))
-        facing = (n[j] * n[:, None]).sum(-1) < OPPOSITE_FACING
+        deep = -dot3(u, n[:, None])  # > 0: behind the point
+        across = np.sqrt(np.maximum(dot3(u, u) - deep * deep, 0))
+        facing = dot3(n[j], n[:, None]) < OPPOSITE_FACING
         wall = facing & (deep > OPPOSITE_MIN * self.spacing) & (across < OPPOSITE_REACH * self.spacing)
         opposite = np.where(wall, deep, np.inf).min(1)
         self._opposite = opposite

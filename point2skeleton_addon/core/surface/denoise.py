@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.measure import gram
+from ..geometry.measure import dot3, gram
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
 from .orient import axes
@@ -61,14 +61,14 @@ def quadric_fits(
         w = np.ones(idx.shape)
     else:
         n = np.asarray(normals, np.float64)
-        w = ((n[idx] * n[at][:, None]).sum(-1) > SAME_SIDE).astype(np.float64)  # (P, k)
+        w = (dot3(n[idx], n[at][:, None]) > SAME_SIDE).astype(np.float64)  # (P, k)
     count = w.sum(1)
     rel = p[idx] - p[at][:, None]
     mean = (w[..., None] * rel).sum(1, keepdims=True) / np.maximum(count, 1)[:, None, None]
     spread = (rel - mean) * np.sqrt(w)[..., None]
     _, vec = np.linalg.eigh(gram(spread))  # ascending
     axis, t1, t2 = vec[:, :, 0], vec[:, :, 2], vec[:, :, 1]
-    x, y, z = (rel * t1[:, None]).sum(-1), (rel * t2[:, None]).sum(-1), (rel * axis[:, None]).sum(-1)
+    x, y, z = dot3(rel, t1[:, None]), dot3(rel, t2[:, None]), dot3(rel, axis[:, None])
     basis = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], -1)  # (P, k, 6)
     weighted = basis * w[..., None]
     normal = gram(weighted, basis) + 1e-12 * np.eye(6)
@@ -125,6 +125,6 @@ def resurface(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tupl
     axis = axes(p, near)
     n = np.asarray(normals, np.float64)
     around = n[near.first(AXIS_NEIGHBOURS)[0]]  # (P, k, 3), the point itself first
-    own_side = (around * n[:, None]).sum(-1, keepdims=True) > 0  # not the far face of a thin part
+    own_side = dot3(around, n[:, None])[..., None] > 0  # not the far face of a thin part
     facing = (around * own_side).sum(1)
-    return p, near, axis * np.where((axis * facing).sum(1) < 0, -1.0, 1.0)[:, None]
+    return p, near, axis * np.where(dot3(axis, facing) < 0, -1.0, 1.0)[:, None]

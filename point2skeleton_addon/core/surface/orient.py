@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry.measure import gram
+from ..geometry.measure import dot3, gram, norm3
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .occlusion import cell_size, image_axes, view_directions
 from .orient_head import OrientHead, bundled_head
@@ -110,11 +110,11 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     axis = vec[:, :, 0]
     offset = p - centroid
     main = vec[:, :, 2]
-    across = offset - (offset * main).sum(1, keepdims=True) * main
-    across_len = np.linalg.norm(across, axis=1)
+    across = offset - dot3(offset, main)[:, None] * main
+    across_len = norm3(across)
     tube = (lam[:, 0] > TUBE_RATIO * lam[:, 1]) & (across_len > TUBE_OFFSET * spacing)
     axis = np.where(tube[:, None], across / np.maximum(across_len, 1e-12)[:, None], axis)
-    offset_len = np.linalg.norm(offset, axis=1)
+    offset_len = norm3(offset)
     rim = (offset_len > LAPLACE_OFFSET * spacing) & (lam[:, 0] > RIM_PLANAR * lam[:, 1])
     axis = np.where(rim[:, None], offset / np.maximum(offset_len, 1e-12)[:, None], axis)
     return index, spacing, centroid, axis, lam
@@ -146,7 +146,7 @@ class LocalVotes:
         """The frames and votes of points ``(P, 3)`` float64 with their search ``near``."""
         index, spacing, centroid, axis, spreads = _local_frames(p, near)
         visibility = _visibility(p, axis, spacing)
-        curvature = np.clip(((p - centroid) * axis).sum(1) / (CURVATURE_SCALE * spacing), -1, 1)
+        curvature = np.clip(dot3(p - centroid, axis) / (CURVATURE_SCALE * spacing), -1, 1)
         return cls(index, spacing, axis, spreads, visibility, curvature)
 
 
@@ -159,9 +159,9 @@ def head_inputs(p: np.ndarray, votes: LocalVotes) -> tuple[np.ndarray, np.ndarra
     axis, spacing = votes.axis, votes.spacing
     j = votes.index[:, 1 : 1 + HEAD_NEIGHBOURS]
     rel = (p[j] - p[:, None]) / spacing[:, None, None]
-    along = (rel * axis[:, None]).sum(2)
-    across = np.linalg.norm(rel - along[..., None] * axis[:, None], axis=2)
-    agree = np.sign((axis[j] * axis[:, None]).sum(2))
+    along = dot3(rel, axis[:, None])
+    across = norm3(rel - along[..., None] * axis[:, None])
+    agree = np.sign(dot3(axis[j], axis[:, None]))
     neighbours = np.stack([across, along, votes.visibility[j] * agree, votes.curvature[j] * agree], -1)
     ratios = votes.spreads[:, :2] / np.maximum(votes.spreads[:, 1:], 1e-12)
     point = np.column_stack([votes.visibility, votes.curvature, ratios])
@@ -213,9 +213,9 @@ def _consistent(
     j = near[:, 1:].ravel()
     # per point and neighbour (n, k - 1), each point's own rows broadcast rather than gathered
     aj = axis[near[:, 1:]]
-    dot = (aj * axis[:, None]).sum(2).ravel()
+    dot = dot3(aj, axis[:, None]).ravel()
     agree = np.where(dot < 0, -1.0, 1.0)
-    off = np.abs(((p[near[:, 1:]] - p[:, None]) * (axis[:, None] + agree.reshape(n, k - 1, 1) * aj)).sum(2)).ravel() / 2
+    off = np.abs(dot3(p[near[:, 1:]] - p[:, None], axis[:, None] + agree.reshape(n, k - 1, 1) * aj)).ravel() / 2
     width = same_sheet * (spacing[i] + spacing[j]) / 2
     w = dot * dot * np.exp(-((off / width) ** 2))
     rows, cols, ws = np.concatenate([i, j]), np.concatenate([j, i]), np.concatenate([w * agree] * 2)
@@ -316,7 +316,7 @@ def given_sign_agreement(points: np.ndarray, normals: np.ndarray, near: Neighbou
     shape of thin parts', while on the test characters 87-96 % of the points are compared."""
     votes = SignVotes.of(points, near)
     found = votes.orientation()
-    cos = (found.normals * np.asarray(normals, np.float64)).sum(1)
+    cos = dot3(found.normals, np.asarray(normals, np.float64))
     compared = (np.abs(cos) > GIVEN_AXIS) & (found.confidence >= GIVEN_CONFIDENT)
     if compared.sum() < GIVEN_COMPARED * len(cos):
         return 1.0, votes

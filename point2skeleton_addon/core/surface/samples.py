@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.measure import dot3
 from ..geometry.neighbours import Neighbours
 from ..geometry.point_ops import square_distance
 
@@ -29,7 +30,7 @@ def sample_graph(
     if normals is not None:
         n = np.asarray(normals, np.float32)
         known = np.abs(n).sum(1) > 0
-        facing = ((n[:, None] * n[idx]).sum(-1) < 0) & known[:, None] & known[idx]
+        facing = (dot3(n[:, None], n[idx]) < 0) & known[:, None] & known[idx]
         ok &= ~facing
     rows = np.broadcast_to(np.arange(len(idx))[:, None], idx.shape)
     return np.column_stack([rows[ok], idx[ok]]).astype(np.int64), idx
