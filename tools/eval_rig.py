@@ -6,10 +6,11 @@ extension's own operator in bpy, as a user would run it.
 
 With ``--real``, the real characters of ``../shared/data/characters`` (alligator, beast, crane
 frame 0, wolf pose 0) are rigged by ``core.rig.build_rig``: the top-6 reach with the up and
-facing found from the shape, beside the rig built as imported (up +Z, facing -Y taken as given),
-and each limb posed 45 degrees with the rig's surface weights (``pose_checks``: linear blend
-skinning in numpy): vertices without weight, the worst leak outside the limb, the share of the
-chains hanging from a limb that do not follow it, and the worst edge stretch.
+facing found from the shape, beside the rigs of the same mesh turned 90 degrees about X and about
+Z on import (the worst one's reach, and how many give the same bones), and each limb posed 45
+degrees with the rig's surface weights (``pose_checks``: linear blend skinning in numpy):
+vertices without weight, the worst leak outside the limb, the share of the chains hanging from a
+limb that do not follow it, and the worst edge stretch.
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -155,27 +156,47 @@ def evaluate(name: str, faces: int, skinning: str) -> dict:
 REAL = ("alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj")
 
 
+TURNS = {  # the character turned on import: 90 degrees about X (up +Z becomes -Y), about Z (facing -Y becomes +X)
+    "about X": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    "about Z": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
+}
+
+
 def evaluate_real(path: Path) -> dict:
-    """The top-6 reach of the rig of one real character, found and as imported, with the frame found."""
+    """The top-6 reach of the rig of one real character with the frame found, and of the rig
+    of the same mesh turned (``TURNS``): its worst top-6 and how many turns give the same bones
+    (names, and heads and tails within 1e-6 of the diagonal once turned back)."""
     import trimesh
 
-    from point2skeleton_addon.core.rig import RigOptions, build_rig
+    from point2skeleton_addon.core.rig import build_rig
     from point2skeleton_addon.core.rig.frame import axis_name
 
     mesh = trimesh.load_mesh(path, process=False)
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
     diag = float(np.linalg.norm(mesh.extents))
     tips = geodesic_extremities(mesh)
-    out = {"name": path.stem if path.parent.name == "characters" else f"{path.parent.name}/{path.stem}"}
-    for key, options in (("found", RigOptions()), ("imported", RigOptions(up="+Z", forward="-Y"))):
-        rig = build_rig(mesh.vertices, mesh.faces, options)
+    out: dict = {"name": path.stem if path.parent.name == "characters" else f"{path.parent.name}/{path.stem}"}
+
+    def reach(rig, points: np.ndarray) -> int:
         last = [np.flatnonzero(rig.bones.chains == c)[-1] for c in range(len(rig.chain_names))]
         ends = rig.bones.tails[last]
-        out[key] = int((np.linalg.norm(tips[:, None] - ends[None], axis=-1).min(1) < NEAR * diag).sum())
-        out[f"{key}_chains"] = len(rig.chain_names)
-        if key == "found":
-            out["frame"] = f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
-            out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
-            out.update(pose_checks(rig, np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)))
+        return int((np.linalg.norm(points[:, None] - ends[None], axis=-1).min(1) < NEAR * diag).sum())
+
+    rig = build_rig(v, f)
+    out["found"], out["found_chains"] = reach(rig, tips), len(rig.chain_names)
+    out["frame"] = f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
+    out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
+    out.update(pose_checks(rig, v, f))
+    turned_reach, same = [], 0
+    for rot in TURNS.values():
+        t = build_rig(v @ rot.T, f)
+        turned_reach.append(reach(t, tips @ rot.T))
+        same += int(
+            t.bones.names == rig.bones.names
+            and np.abs(t.bones.heads @ rot - rig.bones.heads).max() < 1e-6 * diag
+            and np.abs(t.bones.tails @ rot - rig.bones.tails).max() < 1e-6 * diag
+        )
+    out["turned"], out["same"] = min(turned_reach), same
     out["faces"] = len(mesh.faces)
     return out
 
@@ -221,20 +242,21 @@ def main_real(args) -> None:
     rows = [evaluate_real(root / p) for p in REAL if (root / p).exists()]
     with docs_page.capture() as out:
         print(
-            "| character | faces | up and facing found | top-6 reached | chains (sided) | top-6 reached as imported | "
-            "chains as imported | unweighted | worst leak (chain) | hanging chains behind | worst stretch (chain) |"
+            "| character | faces | up and facing found | top-6 reached | chains (sided) | "
+            "top-6 reached turned (worst) | same rig turned | unweighted | worst leak (chain) | "
+            "hanging chains behind | worst stretch (chain) |"
         )
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
                 f"| {r['name']} | {r['faces']} | {r['frame']} | {r['found']}/6 | {r['found_chains']} ({r['sided']}) | "
-                f"{r['imported']}/6 | {r['imported_chains']} | {r['unweighted']} | {100 * r['leak']:.2f} % "
+                f"{r['turned']}/6 | {r['same']}/{len(TURNS)} | {r['unweighted']} | {100 * r['leak']:.2f} % "
                 f"({r['leak_chain']}) | {100 * r['behind']:.2f} % | {r['stretch']:.2f}x ({r['stretch_chain']}) |"
             )
         if rows:
             found = np.mean([r["found"] / 6 for r in rows])
-            imported = np.mean([r["imported"] / 6 for r in rows])
-            print(f"\ntop-6 reached: {100 * found:.0f} % on average ({100 * imported:.0f} % as imported)")
+            turned = np.mean([r["turned"] / 6 for r in rows])
+            print(f"\ntop-6 reached: {100 * found:.0f} % on average ({100 * turned:.0f} % turned, each one's worst)")
     docs_page.publish(args, "eval_rig", "real-characters", out.getvalue(), "core.rig.build_rig")
 
 

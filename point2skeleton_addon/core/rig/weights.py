@@ -23,6 +23,7 @@ SMOOTH = 0.02  # weights are diffused over the surface about this fraction of th
 INFLUENCES = 4  # the smoothed weights keep at most this many bones per vertex
 MIN_WEIGHT = 0.01  # and none lighter than this
 ROOT_BLEND = 0.5  # a limb's weight grows from 0 where it leaves its parent over this fraction of its first bone
+LEVER = 0.5  # or, where a limb's region meets the body farther off, over this share of its distance to the root
 
 
 def surface_weights(
@@ -95,10 +96,12 @@ def surface_weights(
             w[r, ids[j]] = t[near]
         pb = int(bones.parents[ids[0]])
         if pb >= 0:  # a limb's root blends from the bone it hangs from, with no step where it leaves it
-            h = ROOT_BLEND * length[0]
+            h = np.full(len(sel), ROOT_BLEND * length[0])
+            if vertices is not None and chains[ci].parent == 0:  # a limb off the body: wider far from its root
+                h = np.maximum(h, LEVER * np.linalg.norm(vertices[sel] - bones.heads[ids[0]], axis=1))
             ev = sv if from_edge is None else from_edge[sel]
             near = ev < h
-            t = ev[near] / max(h, 1e-12)
+            t = ev[near] / np.maximum(h[near], 1e-12)
             r = sel[near]
             w[r] *= t[:, None]
             w[r, pb] += 1 - t
