@@ -15,10 +15,10 @@ import trimesh
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from point2skeleton_addon.core import InputError, SkeletonizeOptions, envelope, fill_missing, skeletonize
-from point2skeleton_addon.core.completion.boundary import boundary_points
+from point2skeleton_addon.core.completion.boundary import boundary_points, open_sectors
 from point2skeleton_addon.core.completion.complete import PartialInputWarning, complete
 from point2skeleton_addon.core.completion.fill import write_fill
-from point2skeleton_addon.core.completion.symmetry import mirror_planes, reflect
+from point2skeleton_addon.core.completion.symmetry import _pairs, _scores, mirror_planes, reflect
 from point2skeleton_addon.core.geometry.neighbours import Neighbours
 from point2skeleton_addon.core.skeleton.medial import RefineOptions
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
@@ -56,9 +56,24 @@ def two_holes(p: np.ndarray) -> np.ndarray:
     return keep
 
 
+def wobbly_blob(n: int, seed: int = 1) -> np.ndarray:
+    """``(n, 3)`` samples of a squashed sphere whose radius wobbles with the angles: smooth, with
+    no mirror plane that its reflections land on well enough to fill a hole."""
+    m = trimesh.creation.icosphere(5)
+    v = np.asarray(m.vertices)
+    theta, phi = np.arccos(v[:, 2]), np.arctan2(v[:, 1], v[:, 0])
+    r = 1 + 0.18 * np.sin(3 * theta + 0.7) * np.cos(2 * phi + 0.4) + 0.12 * np.cos(5 * phi - 1.1) * np.sin(theta) ** 2
+    blob = trimesh.Trimesh(v * r[:, None] * [1.0, 0.8, 0.6], m.faces)
+    return np.asarray(trimesh.sample.sample_surface(blob, n, seed=seed)[0])
+
+
 def surface_distance(x: np.ndarray) -> np.ndarray:
     """Approximate distance ``(X,)`` of points to the bumped ellipsoid's surface (its dense samples)."""
     return np.asarray(cKDTree(bumped_ellipsoid(40000, seed=7)).query(x)[0])
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def bare_cloud(points: np.ndarray) -> OrientedCloud:
@@ -162,6 +177,76 @@ def test_ball_holes_are_completed_from_the_mirror_image(shape):
     assert warned and "mirror image" in warned[0]
 
 
+@pytest.mark.parametrize("at", [[0.9, 0.2, 0.2], [-0.3, -0.2, 0.55]])
+def test_a_hole_no_mirror_image_shows_is_bridged_from_its_rim(at):
+    """A hole (3 % of the points) in a smooth blob whose mirror image does not fill it: the
+    bridges from rim to rim add samples on the true surface (90 % within 0.03; measured 0.015 and
+    0.027), all in the hole (within 0.07 of a removed point; measured at most 0.059), covering
+    most of it (measured 0.81 and 0.80 of the removed points within 0.08 of a sample)."""
+    p = wobbly_blob(4000)
+    c = p[np.argmin(np.linalg.norm(p - np.array(at), axis=1))]
+    keep = np.linalg.norm(p - c, axis=1) > 0.3
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        done = complete(bare_cloud(p[keep]))
+    assert done is not None and not done.planes  # no mirror plane filled it
+    assert any("rims" in str(w.message) for w in caught)
+    dense = wobbly_blob(60000, seed=7)
+    assert np.quantile(cKDTree(dense).query(done.added)[0], 0.9) < 0.03
+    assert cKDTree(p[~keep]).query(done.added)[0].max() < 0.07
+    assert (cKDTree(done.added).query(p[~keep])[0] < 0.08).mean() > 0.7
+
+
+def test_the_rims_open_towards_their_hole(shape):
+    """At the rim of a hole the direction out of the surface (the middle of the widest empty
+    sector, in the tangent plane) points into the hole: within 60 degrees of the way to its
+    middle, seen in the tangent plane, for most rim points (measured all 72); the boundary of
+    some points is theirs in the whole."""
+    keep = two_holes(shape)
+    cloud = bare_cloud(shape[keep])
+    _, out = open_sectors(cloud.points, cloud.normals, cloud.neighbours)
+    assert np.abs((out * cloud.normals).sum(1)).max() < 1e-9
+    whole = boundary_points(cloud.points, cloud.normals, cloud.neighbours)
+    some = np.flatnonzero(whole)[::3]
+    np.testing.assert_array_equal(boundary_points(cloud.points, cloud.normals, cloud.neighbours, some), whole[some])
+    removed = shape[~keep]
+    label = np.linalg.norm(removed - [0.6, -0.3, 0.25], axis=1) > np.linalg.norm(removed - [0.5, 0.3, -0.25], axis=1)
+    middles = np.array([removed[~label].mean(0), removed[label].mean(0)])
+    dist, j = cKDTree(removed).query(cloud.points)
+    rim = whole & (dist < cloud.spacing)
+    way = middles[label[j[rim]].astype(int)] - cloud.points[rim]
+    way -= (way * cloud.normals[rim]).sum(1, keepdims=True) * cloud.normals[rim]  # in the tangent plane
+    assert rim.sum() > 20
+    assert ((out[rim] * unit(way)).sum(1) > 0.5).mean() > 0.8
+
+
+def test_the_mirror_scores_are_those_of_a_search_per_offset(validation):
+    """The mirror planes' offsets are scored for all the tried normals at once from the pairs of
+    points near each reflection's line: at each offset, the count of reflections whose nearest
+    point is within reach and faces as they do is the one a nearest-point search per reflection
+    gives, on a validation chair for the three axes at 25 offsets across it."""
+    p = validation.points[int(np.flatnonzero(validation.categories == "chair")[0])].astype(np.float64)
+    near = Neighbours.of(p)
+    n = orient_normals(p, near).normals
+    spacing = float(np.median(near.distance[:, 8]))
+    ps, ns = p[::16], n[::16]
+    d = np.eye(3)
+    along = p @ d.T
+    offsets = np.linspace(along.min(0), along.max(0), 25, axis=1)  # (3, 25)
+    pairs = _pairs(p, ps, d, spacing)
+    mirrored = ns[None] - 2 * (ns @ d.T).T[..., None] * d[:, None]
+    middle = ((ps @ d.T)[pairs[1], pairs[0]] + along[pairs[2], pairs[0]]) / 2
+    facing = (mirrored[pairs[0], pairs[1]] * n[pairs[2]]).sum(1) > 0
+    fast = _scores(pairs, middle, facing, offsets, len(ps), spacing)
+    for k in range(3):
+        x = ps[None] - 2 * ((ps @ d[k])[None] - offsets[k][:, None])[..., None] * d[k]  # (25, S, 3)
+        dist, j = near.tree.query(x.reshape(-1, 3))
+        faces = (mirrored[k][None] * n[np.asarray(j).reshape(25, -1)]).sum(-1) > 0
+        slow = ((np.asarray(dist).reshape(25, -1) < spacing) & faces).sum(1)
+        np.testing.assert_array_equal(fast[k], slow)
+    assert fast.max() > 0.8 * len(ps)  # the chair's mirror plane is among them
+
+
 def test_the_fill_lies_in_the_holes_where_the_input_had_no_points(shape):
     """The fill's points and patch: in the holes (each within 0.07 of a removed point; measured at
     most 0.062), on the true surface (0.06: the envelope's own fit; measured 0.047), none within
@@ -235,6 +320,28 @@ def test_shapenet_holes_are_closed_from_several_planes(validation, which):
     r, off = _holes_scored(validation, "earphone", which)
     assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
     assert r["env_full"] < 0.02
+
+
+def test_shapenet_holes_no_mirror_image_shows_are_bridged(validation):
+    """Three holes of 20 % in all on the second validation lamp, bare, which no mirror plane
+    fills: the bridges from the rims close most of two of them: the ratio is under 0.65
+    (measured 0.54; 0.95 with the completion off), and the envelope stays within 2 % of the
+    diagonal of the full shape."""
+    r, off = _holes_scored(validation, "lamp", 1)
+    assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
+    assert r["env_full"] < 0.02
+
+
+def test_fill_missing_completes_no_bare_full_validation_cloud(validation):
+    """The first five validation shapes of each category, full and bare, as the evaluation
+    seeds them: Fill Missing completes none of them (no partial-input warning, so the skeleton
+    is the default settings' one); a full table's facing edges or a wing's rim are no hole."""
+    for i in shapenet.first_per_category(validation.categories, 5):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            options = SkeletonizeOptions(seed=int(i), fill_missing=True)
+            skeletonize(validation.points[i].astype(np.float64), None, options)
+        assert not [w for w in caught if issubclass(w.category, PartialInputWarning)], (validation.categories[i], i)
 
 
 def test_shapenet_full_clouds_are_unchanged(validation):
