@@ -11,8 +11,9 @@ import numpy as np
 from .neighbours import Neighbours
 
 WINDING_CHUNK = 64  # queries per block of the O(Q P) winding-number sum, at most
-WINDING_BLOCK = 1 << 16  # float32 values per (chunk, P) block: two of them stay in a core's cache; kept between
-# calls (a fresh block of 512 KiB is mapped and faulted in on every call, which tripled a small call's time)
+WINDING_BLOCK = 1 << 17  # float32 values per (chunk, P) block (64 queries of 2000 points: 8 % faster per query than
+# 32, no faster beyond); kept between calls (a fresh block is mapped and faulted in on every call, which tripled a
+# small call's time). A query's sum does not depend on the block it is in, so the size changes no value
 
 # Named tolerances (float64 unless said): below these a quantity counts as zero.
 ZERO_LENGTH = 1e-12  # a length, a squared length or an area
