@@ -76,8 +76,8 @@ def main(argv=None) -> None:
     h.location.x, h.rotation_euler.z = -1.2, 0.35
     c.location.x, c.rotation_euler.z = 1.3, -1.2
     bpy.context.view_layer.update()
-    _rotate(h, "arm.L", (0, 1, 0), -1.0)
-    _rotate(h, "arm.R.001", (0, 1, 0), -1.0)
+    _rotate(h, "arm.L.001", (0, 1, 0), -1.0)  # the upper arm (after the shoulder bone)
+    _rotate(h, "arm.R.002", (0, 1, 0), -1.0)  # the forearm
     _rotate(h, "leg.R", (0, 1, 0), 0.45)
     _rotate(h, "leg.R.001", (1, 0, 0), -0.8)
     _rotate(c, "leg2.L", (1, 0, 0), 0.6)
