@@ -344,5 +344,6 @@ def refine(
                 c = straighten(c[kept], edges, faces, lambda x: cloud.inside(x) & cloud.behind(x), cloud.radius)
                 r = cloud.radius(c)
             with timed(timings, "refine: topology"):
-                c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing)
+                known = cloud.occlusion is None  # given normals: a bare cloud's holes' bands stay uncut
+                c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing, known)
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)

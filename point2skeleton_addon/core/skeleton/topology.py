@@ -155,8 +155,9 @@ def match_genus(
     inside: PointFunction,
     radius: PointFunction,
     spacing: float,
+    cut_bands: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The skeletal mesh with its spurious unfilled loops broken or filled (module docstring).
+    """The skeletal mesh with its spurious unfilled loops broken, filled or cut (module docstring).
 
     Args:
         centers: ``(N, 3)`` sphere centers, ``radii`` ``(N,)``, curve ``edges`` ``(E, 2)`` and
@@ -165,6 +166,10 @@ def match_genus(
         radius: ``(X, 3)`` points -> ``(X,)`` the inscribed radius there (``OrientedCloud.radius``:
             the distance to the nearest surface sample).
         spacing: the surface samples' spacing (``OrientedCloud.spacing``).
+        cut_bands: whether a hole's band may be cut across where nothing else closes it: the
+            surface's normals are known (a mesh, oriented points). With estimated normals the
+            inside test is unsure near thin parts, so the disc test may take a thick handle's
+            loop for a hole's, and its band's cut would lose the handle.
 
     Returns:
         ``centers`` ``(N, 3)`` and ``radii`` ``(N,)`` as given, the curve ``edges`` ``(E', 2)``
@@ -176,7 +181,7 @@ def match_genus(
     f = np.sort(np.asarray(faces, np.int64).reshape(-1, 3), axis=1)
     changed = False
     loops = None
-    tests = ShapeTests(c, r, inside, radius, spacing)  # it keeps the loops' disc counts
+    tests = ShapeTests(c, r, inside, radius, spacing, cut_bands)  # it keeps the loops' disc counts
     for _ in range(ROUNDS):
         loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:

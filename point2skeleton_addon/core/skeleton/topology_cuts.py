@@ -4,6 +4,8 @@ the sheet, is broken the way a ring of curves is."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from .loops import Loops, all_links, count_pieces, gf2_kernel, pack_bits, rank_without, unfilled_loops
@@ -11,7 +13,11 @@ from .skeletal_mesh import face_edges
 from .topology_discs import ShapeTests, loop_links
 
 CUT_TRIES = 64  # sides of a loop tried as its cut (``cut_sides``), the least area first
-STRIP_TRIES = 16  # strips across a hole's band tried, the least area first
+STRIP_TRIES = 16  # strips across a hole's band tried, the cheapest first
+STRIP_FLOOR = 0.05  # a strip's face costs its area times this plus the share of its slab no other sphere holds
+COVER_AT = np.array([[1, 1, 1], [4, 1, 1], [1, 4, 1], [1, 1, 4]]) / np.array(
+    [[3.0], [6.0], [6.0], [6.0]]
+)  # barycentric
 
 
 def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tuple[np.ndarray, bool, Loops | None]:
@@ -31,7 +37,7 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
     the bands around the holes: a strip of triangles across the band from a hole's rim (a loop
     of the sheets' free sides that is no tunnel, the shortest first) to another rim or to a
     junction of three sheets, the strips of least area first (``STRIP_TRIES`` of them per rim),
-    makes the band a strip, its hole open to the outside. The loops are found again after each
+    makes the band a strip, its hole open to the outside (where ``tests.bands``). The loops are found again after each
     cut (a loop over the cuts, the loops and rims, and a loop's sides and strips tried: a few;
     each judged with numpy)."""
     c = tests.c
@@ -41,30 +47,93 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
         if loops.b1 == 0:
             break
         tunnel, _ = tests.tunnels(loops)
-        cutter = _Cutter(c, e, f, loops.b1, loops.pieces)
+        cutter = _Cutter(c, tests.r, e, f, loops.b1, loops.pieces)
         cut = cutter.side_cut([loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)])
         if cut is None and tunnel.sum() > 1:  # the holes behind the tunnels' loops, only then
             extra = differences(c, loops, tunnel)
             if extra.b1:
                 inner = np.flatnonzero(~tests.tunnels(extra)[0])
                 cut = cutter.side_cut([extra.cycle(int(k)) for k in inner])
-        if cut is None:
-            rims = cutter.rims()
-            if rims.b1:
-                open_ = np.flatnonzero(~tests.tunnels(rims)[0])
-                open_ = open_[np.argsort((rims.cycles[open_] >= 0).sum(1), kind="stable")]
-                for i in open_:  # a loop over the holes' rims (a few)
-                    cut = cutter.strip_cut(rims.cycle(int(i)))
-                    if cut is not None:
-                        break
+        if cut is None and tests.bands:
+            cut = _strip(tests, e, cutter, loops, tunnel)
         if cut is None:
             break
         f, changed = cut, True
     return f, changed, loops if len(f) else None
 
 
+def _strip(tests: ShapeTests, e: np.ndarray, cutter: _Cutter, loops: Loops, tunnel: np.ndarray) -> np.ndarray | None:
+    """The faces ``(F', 3)`` of ``cutter``'s mesh (curve links ``e`` ``(E, 2)``, its ``loops``
+    and which are tunnels, ``tunnel`` ``(b1,)``) less the first strip across a hole's band
+    (``_Cutter.strips``: from the rims that are no tunnel, the shortest first) that keeps the
+    tunnels, or None.
+
+    A strip across a handle's ribbon (a thick handle's sheet) lowers ``b1`` too, by its tunnel.
+    A tunnel's loop whose links the strip leaves is still a loop that no triangle fills, so a
+    strip is taken where no tunnel loop loses a link, where the shortest one (the handle's own)
+    loses none and every other that does is the handle's plus holes (``_sums``: its sum with the
+    handle's is no tunnel), or else where the loops left have as many tunnels (the tunnels'
+    loops found again around the strip)."""
+    rims = cutter.rims()
+    if not rims.b1:
+        return None
+    member = _members(loops)
+    handle = int(np.flatnonzero(tunnel)[np.argmin(member[tunnel].sum(1))]) if tunnel.any() else -1
+    excused: np.ndarray | None = None  # the tunnel loops that are the handle's plus holes, once asked
+    open_ = np.flatnonzero(~tests.tunnels(rims)[0])
+    open_ = open_[np.argsort((rims.cycles[open_] >= 0).sum(1), kind="stable")]
+    for i in open_:  # a loop over the holes' rims (a few)
+        for cut, lost in cutter.strips(rims.cycle(int(i))):  # and the strips found (a few)
+            broken = tunnel & member[:, lost].any(1)
+            if broken.any() and excused is None:
+                excused = np.zeros(loops.b1, dtype=bool)
+                for t, sums in _sums(tests.c, loops, tunnel, member, handle):  # a loop over the tunnels (a few)
+                    excused[t] = len(sums) > 0 and not tests.tunnels(_padded(loops, sums))[0].any()
+            if not broken.any() or (excused is not None and not broken[handle] and excused[broken].all()):
+                return cut
+            if tests.tunnels(unfilled_loops(tests.c, e, cut))[0].sum() >= tunnel.sum():  # rerouted
+                return cut
+    return None
+
+
+def _members(loops: Loops) -> np.ndarray:
+    """``(b1, L)`` bool: the links (of ``loops.links``) of each loop."""
+    loop, link = loop_links(loops)
+    member = np.zeros((loops.b1, len(loops.links)), dtype=bool)
+    member[loop, link] = True
+    return member
+
+
+def _sums(
+    c: np.ndarray, loops: Loops, tunnel: np.ndarray, member: np.ndarray, handle: int
+) -> list[tuple[int, list[np.ndarray]]]:
+    """For each tunnel loop of ``loops`` (``tunnel`` ``(b1,)``; ``member``: ``_members``) but the
+    ``handle`` that shares a link with it, the loops (each ``(k,)`` spheres) of its sum over
+    GF(2) with the handle's: a hole's class is often represented by a loop through the handle
+    as well (handle + hole), which the tunnel test keeps; the sum is the hole."""
+    pick = np.flatnonzero(tunnel)
+    others = pick[(pick != handle) & (member[pick] & member[handle]).any(1)]  # sharing none: both of them
+    out = []
+    for a in others:  # a loop over the other tunnels (a few)
+        both = member[a] ^ member[handle]
+        at, local = np.unique(loops.links[both], return_inverse=True)  # its own spheres only
+        sub = unfilled_loops(c[at], local.reshape(-1, 2), np.empty((0, 3), np.int64))
+        out.append((int(a), [at[sub.cycle(k)] for k in range(sub.b1)]))
+    return out
+
+
+def _padded(loops: Loops, cycles: list[np.ndarray]) -> Loops:
+    """The loops ``cycles`` (each ``(k,)`` spheres in order) as a ``Loops`` of ``loops``' links,
+    padded with -1."""
+    width = max((len(x) for x in cycles), default=0)
+    out = np.full((len(cycles), width), -1, np.int64)
+    for k, x in enumerate(cycles):  # a loop over the loops (a few)
+        out[k, : len(x)] = x
+    return Loops(loops.count, loops.links, loops.pieces, loops.independent, len(cycles), np.zeros(0, np.int64), out)
+
+
 class _Cutter:
-    """The cuts of ``cut_sides`` on one mesh of spheres ``c`` ``(N, 3)``, curve links ``e``
+    """The cuts of ``cut_sides`` on one mesh of spheres ``c`` ``(N, 3)`` (radii ``r``), curve links ``e``
     ``(E, 2)`` and faces ``f`` ``(F, 3)`` with ``b1`` unfilled loops in ``pieces`` pieces: one
     elimination of its faces' boundaries serves every cut judged.
 
@@ -73,9 +142,9 @@ class _Cutter:
     of the triangles left (``rank_without``) and, only for a cut that would lower ``b1`` were it
     to split nothing (``C' >= C``), the pieces ``C'``."""
 
-    def __init__(self, c: np.ndarray, e: np.ndarray, f: np.ndarray, b1: int, pieces: int) -> None:
+    def __init__(self, c: np.ndarray, r: np.ndarray, e: np.ndarray, f: np.ndarray, b1: int, pieces: int) -> None:
         n = len(c)
-        self.c, self.f, self.b1, self.pieces = c, f, b1, pieces
+        self.c, self.r, self.f, self.b1, self.pieces = c, r, f, b1, pieces
         self.links = all_links(e, f)
         self.key = self.links @ np.array([n, 1])
         self.side_at = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))  # (3F,), three per face
@@ -85,17 +154,19 @@ class _Cutter:
         self.rank, self.kernel = gf2_kernel(packed, len(self.links))
         self.now = count_pieces(n, self.links)
         self.area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
+        self.cost: np.ndarray | None = None  # each face's cost in a strip (``strips``), once asked
 
-    def lowers(self, gone: np.ndarray) -> bool:
-        """Whether removing the distinct faces ``gone`` ``(G,)`` lowers ``b1`` and keeps the pieces."""
+    def lowers(self, gone: np.ndarray) -> np.ndarray | None:
+        """The links ``(X,)`` (indices into ``links``) that removing the distinct faces ``gone``
+        ``(G,)`` loses, where that lowers ``b1`` and keeps the pieces; else None."""
         n = len(self.c)
         at, count = np.unique(self.side_at.reshape(-1, 3)[gone], return_counts=True)
         lost = at[(count == self.held[at]) & ~self.curve[at]]  # links no face left holds
         rest = len(self.links) - len(lost) - n - rank_without(self.rank, self.kernel, gone)
         if rest + self.now >= self.b1:  # no lower even with no piece split
-            return False
+            return None
         parts = count_pieces(n, np.delete(self.links, lost, axis=0))
-        return rest + parts < self.b1 and parts == self.pieces
+        return lost if rest + parts < self.b1 and parts == self.pieces else None
 
     def side_cut(self, cycles: list[np.ndarray]) -> np.ndarray | None:
         """The faces ``(F', 3)`` with the first cut found on the loops ``cycles`` (each ``(k,)``
@@ -111,7 +182,7 @@ class _Cutter:
                 if not np.isfinite(cost[j]):
                     break
                 gone = np.flatnonzero(holds[j])
-                if self.lowers(gone):
+                if self.lowers(gone) is not None:
                     return np.delete(self.f, gone, axis=0)
         return None
 
@@ -120,64 +191,72 @@ class _Cutter:
         free = self.links[self.held == 1]
         return unfilled_loops(self.c, free, np.empty((0, 3), np.int64))
 
-    def strip_cut(self, rim: np.ndarray) -> np.ndarray | None:
-        """The faces ``(F', 3)`` less the first strip found across the band around the rim
-        ``rim`` ``(k,)`` (spheres in order) that lowers ``b1`` and keeps the pieces, or None.
+    def uncovered(self) -> np.ndarray:
+        """``(F,)``: the share of each face's slab that no other sphere holds, 0 to 1: at
+        ``COVER_AT`` points of the face, how far from 1 the depth inside the sphere that holds
+        it deepest (not a corner of the face) falls, in units of the radius interpolated there.
+        A face of a crumpled sheet inside a thick part is held by its neighbours' spheres (its
+        removal changes the envelope little); a plate's is not."""
+        from scipy.spatial.distance import cdist
+
+        f, c, r = self.f, self.c, self.r
+        at = np.einsum("sk,fkd->fsd", COVER_AT, c[f]).reshape(-1, 3)  # (F * S, 3)
+        want = (COVER_AT @ r[f].T).T.reshape(-1)
+        depth = r[None] - cdist(at, c)
+        rows = np.arange(len(at))[:, None]
+        depth[rows, np.repeat(f, len(COVER_AT), axis=0)] = -np.inf  # its own corners hold nothing
+        held = depth.max(1) / np.maximum(want, 1e-12)
+        return np.clip(1.0 - held, 0.0, 1.0).reshape(len(f), -1).mean(1)
+
+    def strips(self, rim: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The faces ``(F', 3)`` less each strip across the band around the rim ``rim`` ``(k,)``
+        (spheres in order) that lowers ``b1`` and keeps the pieces, the cheapest first, and the
+        links it loses (``lowers``)."""
+        """
 
         A strip is a shortest path of triangles, each sharing a side held by two with the next,
-        by their area, from one holding a free side of the rim to one holding another free side
-        or a side held by three or more (a junction): ``dijkstra`` from all the rim's triangles
-        at once, the ``STRIP_TRIES`` cheapest ends tried."""
+        from one holding a free side of the rim to one holding another free side or a side held
+        by three or more (a junction): ``dijkstra`` from all the rim's triangles at once, each
+        triangle costing its area times ``STRIP_FLOOR`` plus its uncovered share
+        (``uncovered``: the slabs lost), the ``STRIP_TRIES`` cheapest ends tried."""
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
         n, nf = len(self.c), len(self.f)
+        cost = self.area * (STRIP_FLOOR + self.uncovered()) if self.cost is None else self.cost
+        self.cost = cost
         owner = np.repeat(np.arange(nf), 3)
         order = np.argsort(self.side_at, kind="stable")
         two = order[self.held[self.side_at[order]] == 2]  # the sides held by two, pairwise
         a, b = owner[two[0::2]], owner[two[1::2]]
-        w = (self.area[a] + self.area[b]) / 2 + 1e-12  # a zero weight would be no edge
+        w = (cost[a] + cost[b]) / 2 + 1e-12  # a zero weight would be no edge
         graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(nf, nf))
         ring = np.sort(np.column_stack([rim, np.roll(rim, -1)]), axis=1) @ np.array([n, 1])
         on_rim = np.isin(self.key, ring)
         free = self.held == 1
         start = np.flatnonzero((free & on_rim)[self.side_at].reshape(-1, 3).any(1))
         if not len(start):
-            return None
+            return
         dist, pred, source = dijkstra(graph.tocsr(), indices=start, min_only=True, return_predecessors=True)
         end = ((free & ~on_rim) | (self.held >= 3))[self.side_at].reshape(-1, 3).any(1) & np.isfinite(dist)
         ends = np.flatnonzero(end)
-        cost = dist[ends] + (self.area[source[ends]] + self.area[ends]) / 2
-        for t in ends[np.argsort(cost, kind="stable")][:STRIP_TRIES]:  # the strips, the least area first
+        total = dist[ends] + (cost[source[ends]] + cost[ends]) / 2
+        for t in ends[np.argsort(total, kind="stable")][:STRIP_TRIES]:  # the strips, the cheapest first
             path = [int(t)]
             while path[-1] != source[t]:  # a loop along the strip (a few triangles)
                 path.append(int(pred[path[-1]]))
             gone = np.array(path, np.int64)
-            if self.lowers(gone):
-                return np.delete(self.f, gone, axis=0)
-        return None
+            lost = self.lowers(gone)
+            if lost is not None:
+                yield np.delete(self.f, gone, axis=0), lost
 
 
 def differences(c: np.ndarray, loops: Loops, tunnel: np.ndarray) -> Loops:
     """The loops ``(D, K)`` (padded with -1, in a ``Loops`` of ``loops``' links) of the sums over
     GF(2) of the shortest tunnel loop of ``loops`` (``tunnel`` ``(b1,)``) and each other tunnel
-    loop that shares a link with it: a hole's class is often represented by a loop through the
-    handle as well (handle + hole), which the tunnel test keeps; its sum with the handle's own
-    loop is the hole, a candidate to cut."""
+    loop that shares a link with it (``_sums``): the holes behind the loops through the handle
+    too, candidates to cut."""
+    member = _members(loops)
     pick = np.flatnonzero(tunnel)
-    loop, link = loop_links(loops)
-    member = np.zeros((loops.b1, len(loops.links)), dtype=bool)
-    member[loop, link] = True
-    handle = pick[np.argmin(member[pick].sum(1))]
-    others = pick[(pick != handle) & (member[pick] & member[handle]).any(1)]  # sharing none: both of them
-    cycles = []
-    for a in others:  # a loop over the other tunnels (a few)
-        both = member[a] ^ member[handle]
-        at, local = np.unique(loops.links[both], return_inverse=True)  # its own spheres only
-        sub = unfilled_loops(c[at], local.reshape(-1, 2), np.empty((0, 3), np.int64))
-        cycles.extend(at[sub.cycle(k)] for k in range(sub.b1))
-    width = max((len(x) for x in cycles), default=0)
-    out = np.full((len(cycles), width), -1, np.int64)
-    for k, x in enumerate(cycles):  # a loop over the sums' loops (a few)
-        out[k, : len(x)] = x
-    return Loops(loops.count, loops.links, loops.pieces, loops.independent, len(cycles), np.zeros(0, np.int64), out)
+    handle = int(pick[np.argmin(member[pick].sum(1))])
+    return _padded(loops, [x for _, sums in _sums(c, loops, tunnel, member, handle) for x in sums])

@@ -62,15 +62,17 @@ class ShapeTests:
     """The spheres of a skeletal mesh and the tests of its shape that judge its loops: centers
     ``c`` ``(N, 3)`` and radii ``r`` ``(N,)`` (normalized frame), ``inside`` (``(X, 3)`` points
     -> ``(X,)`` bool, inside the shape), ``radius`` (``(X, 3)`` -> ``(X,)`` the inscribed radius
-    there) and the surface samples' ``spacing``. A loop's disc counts depend on its spheres only:
-    ``memo`` (its spheres' bytes -> its counts) keeps them for the loops found again after a
-    change elsewhere."""
+    there) and the surface samples' ``spacing``. ``bands``: the tests tell a handle from a hole
+    well enough for a hole's band to be cut across (``topology_cuts``): the surface's normals are
+    known. A loop's disc counts depend on its spheres only: ``memo`` (its spheres' bytes -> its
+    counts) keeps them for the loops found again after a change elsewhere."""
 
     c: np.ndarray
     r: np.ndarray
     inside: PointFunction
     radius: PointFunction
     spacing: float
+    bands: bool = True
     memo: dict[bytes, tuple[int, float, float]] = field(default_factory=dict)
 
     def counts(self, loops: Loops) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
