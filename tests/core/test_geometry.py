@@ -4,6 +4,9 @@ from point2skeleton_addon.core.geometry.measure import (
     cross3,
     dot3,
     gram,
+    group_max,
+    group_mean,
+    group_sum,
     norm3,
     point_areas,
     winding_field,
@@ -89,3 +92,17 @@ def test_dot3_cross3_norm3_are_numpys_sums_and_products_bit_for_bit():
     np.testing.assert_array_equal(norm3(np.array([[3.0, 4.0, 12.0]])), [13.0])
     four = rng.normal(size=(5, 4))
     assert np.array_equal(dot3(four, four), (four * four).sum(-1))  # not 3-vectors: numpy's own sum
+
+
+def test_group_reductions_are_numpys_along_the_groups_bit_for_bit():
+    rng = np.random.default_rng(6)
+    for a in (rng.normal(size=(300, 16, 32)).astype(np.float32), rng.normal(size=(200, 16, 3))):
+        a[a < -1] = -0.0
+        for mine, theirs in ((group_max, a.max(1)), (group_sum, a.sum(1)), (group_mean, a.mean(1))):
+            out = mine(a)
+            assert out.dtype == theirs.dtype and np.array_equal(out, theirs)
+            assert np.array_equal(np.signbit(out), np.signbit(theirs))
+    groups = np.array([[[1.0, 5.0], [3.0, -2.0], [2.0, 4.0]]])  # one group of three 2-vectors
+    np.testing.assert_array_equal(group_max(groups), [[3.0, 5.0]])
+    np.testing.assert_array_equal(group_sum(groups), [[6.0, 7.0]])
+    np.testing.assert_array_equal(group_mean(groups), [[2.0, 7.0 / 3.0]])

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InternalError, WeightsError
-from ..geometry.measure import sphere_radii
+from ..geometry.measure import group_max, sphere_radii
 from ..geometry.point_ops import (
     nearest_candidates,
     nearest_distance,
@@ -96,14 +96,14 @@ def _grouped_mlp(
     set abstraction; the same sums in another order)."""
     local = (xyz[idx] - centers[:, None]) / np.float32(radius)  # (S, k, 3)
     if feats is None:
-        return _mlp(local, layers).max(axis=1)
+        return group_max(_mlp(local, layers))
     (w, b), rest = layers[0], layers[1:]
     per_point = feats @ w[3:]
     per_point += b
     h = (local.reshape(-1, 3) @ w[:3]).reshape(*idx.shape, -1)
     h += per_point[idx]
     np.maximum(h, 0, out=h)
-    return _mlp(h, rest).max(axis=1)
+    return group_max(_mlp(h, rest))
 
 
 class NumpyPoint2Skeleton:

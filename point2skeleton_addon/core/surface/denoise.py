@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.measure import dot3, gram
+from ..geometry.measure import dot3, gram, group_sum
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .orient import NEIGHBOURS as AXIS_NEIGHBOURS
 from .orient import axes
@@ -64,7 +64,7 @@ def quadric_fits(
         w = (dot3(n[idx], n[at][:, None]) > SAME_SIDE).astype(np.float64)  # (P, k)
     count = w.sum(1)
     rel = p[idx] - p[at][:, None]
-    mean = (w[..., None] * rel).sum(1, keepdims=True) / np.maximum(count, 1)[:, None, None]
+    mean = group_sum(w[..., None] * rel)[:, None] / np.maximum(count, 1)[:, None, None]
     spread = (rel - mean) * np.sqrt(w)[..., None]
     _, vec = np.linalg.eigh(gram(spread))  # ascending
     axis, t1, t2 = vec[:, :, 0], vec[:, :, 2], vec[:, :, 1]
@@ -126,5 +126,5 @@ def resurface(points: np.ndarray, near: Neighbours, normals: np.ndarray) -> tupl
     n = np.asarray(normals, np.float64)
     around = n[near.first(AXIS_NEIGHBOURS)[0]]  # (P, k, 3), the point itself first
     own_side = dot3(around, n[:, None])[..., None] > 0  # not the far face of a thin part
-    facing = (around * own_side).sum(1)
+    facing = group_sum(around * own_side)
     return p, near, axis * np.where(dot3(axis, facing) < 0, -1.0, 1.0)[:, None]

@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry.measure import dot3, gram, norm3
+from ..geometry.measure import dot3, gram, group_mean, norm3
 from ..geometry.neighbours import SPACING_RANK, Neighbours
 from .occlusion import cell_size, image_axes, view_directions
 from .orient_head import OrientHead, bundled_head
@@ -104,7 +104,7 @@ def _local_frames(p: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarr
     index, distance = near.first(NEIGHBOURS)
     spacing = np.maximum(distance[:, min(SPACING_RANK, index.shape[1] - 1)], 1e-12)
     around = p[index]  # (P, k, 3)
-    centroid = around.mean(1)
+    centroid = group_mean(around)
     spread = around - centroid[:, None]
     lam, vec = np.linalg.eigh(gram(spread))  # ascending
     axis = vec[:, :, 0]

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import WeightsError
+from ..geometry.measure import group_max, group_mean
 
 DEFAULT_HEAD = Path(__file__).resolve().parents[2] / "weights" / "orient_head.npz"
 NEIGHBOUR_FLIP = np.array([1.0, -1.0, -1.0, -1.0], np.float32)  # distance from the axis, offset, two votes
@@ -65,7 +66,7 @@ class OrientHead:
         f += b2
         np.maximum(f, 0, out=f)
         f = f.reshape(p, k, -1)  # (P, K, H)
-        g = np.concatenate([f.max(1), f.mean(1), point], 1) @ w3
+        g = np.concatenate([group_max(f), group_mean(f), point], 1) @ w3
         g += b3
         return (np.maximum(g, 0, out=g) @ w4 + b4)[:, 0]
 
