@@ -343,9 +343,10 @@ def test_part_shapes_keep_few_loops_beyond_their_genus():
     assert np.mean(extra["cloud"]) <= 0.25 and max(extra["cloud"]) <= 1, extra
 
 
-def _band_tests(c: np.ndarray, hole_inside: bool):
+def _band_tests(c: np.ndarray, hole_inside: bool, bands: bool = True):
     """``ShapeTests`` for the annulus's spheres ``c`` in a shape that holds the whole disc, or
-    (``hole_inside`` False) a washer whose hole (within 0.35 of the axis) is outside."""
+    (``hole_inside`` False) a washer whose hole (within 0.35 of the axis) is outside; ``bands``:
+    whether a band may be cut (the normals known)."""
     from point2skeleton_addon.core.skeleton.topology_discs import ShapeTests
 
     def inside(x):
@@ -354,7 +355,7 @@ def _band_tests(c: np.ndarray, hole_inside: bool):
     def radius(x):
         return np.full(len(x), 0.1) if hole_inside else np.abs(np.linalg.norm(x[:, :2], axis=1) - 0.35) + 0.05
 
-    return ShapeTests(c, np.full(len(c), 0.05), inside, radius, 0.05)
+    return ShapeTests(c, np.full(len(c), 0.05), inside, radius, 0.05, bands)
 
 
 @pytest.mark.parametrize("hole_inside", [True, False])
@@ -377,3 +378,14 @@ def test_a_band_whose_hole_no_fill_closes_is_cut_across_unless_its_hole_is_a_tun
         assert np.isin(np.sort(f2, 1) @ [10000, 100, 1], np.sort(f, 1) @ [10000, 100, 1]).all()  # only removed
     else:
         assert not changed and np.array_equal(f2, f)
+
+
+def test_a_band_stays_uncut_where_the_normals_were_estimated():
+    """The same annulus inside a solid part, judged with estimated normals (``bands`` False: the
+    inside test may take a thick handle's loop for a hole's): its loop stays, no face removed."""
+    from point2skeleton_addon.core.skeleton.topology_cuts import cut_sides
+
+    c, f = _annulus()
+    e = np.empty((0, 2), np.int64)
+    f2, changed, _ = cut_sides(_band_tests(c, True, bands=False), e, f, unfilled_loops(c, e, f))
+    assert not changed and np.array_equal(f2, f) and betti1(c, e, f2) == 1

@@ -48,6 +48,14 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   only loop runs through a handle too (handle + hole: a tunnel) is found as that loop's sum with
   the handle's own (``topology_cuts.differences``) and cut the same way.
 
+- **A band around a hole** (``topology_cuts.cut_sides``, where no side's cut lowers ``b1``): a
+  hole in a sheet that is a band of triangles several wide (the rim of a cone-shaped sheet
+  whose spheres stop short of its axis, a mug's under its top), every fan across it folded onto
+  the band, is cut across by a strip of triangles from its rim to another rim or a junction of
+  sheets, the strip whose slabs the other spheres hold most (its removal changes the envelope
+  least), where the tunnels stay. Only where the normals are known (``cut_bands``): with
+  estimated ones the inside test may take a thick handle's loop for a hole's.
+
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected
 (should several cuts together split a piece, the shortest cut that rejoins it is put back). The
 loops are judged again after each round of changes (``ROUNDS``), since a loop is any
