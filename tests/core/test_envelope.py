@@ -459,17 +459,20 @@ def test_fitted_radii_of_a_round_tube_stay_and_a_flattened_one_grow_to_its_secti
     assert (balls ^ solid).volume() / solid.volume() < 0.52
 
 
-def test_envelope_radii_are_kept_and_used_only_when_fitted(tmp_path):
-    """``fitted=False`` (or a skeletal mesh without envelope radii) gives the balls' envelope; a
-    .npz round trip keeps the envelope radii, and a wrong count of them is refused."""
+def test_envelope_radii_are_used_only_when_fitted(tmp_path):
+    """``fitted=False`` (or a skeletal mesh without envelope radii) gives the balls' envelope and
+    distance; the skeleton's files keep the balls' radii only (the .npz its four keys), and a
+    wrong count of envelope radii is refused."""
     skel = SkeletalMesh(np.array([[0.0, 0, 0], [1, 0, 0]]), np.full(2, 0.2), np.array([[0, 1]]))
     grown = replace(skel, envelope_radii=np.full(2, 0.3))
     assert envelope(grown).volume > 1.5 * envelope(skel).volume
     np.testing.assert_allclose(envelope(grown, fitted=False).vertices, envelope(skel).vertices)
-    loaded = SkeletalMesh.load(grown.save(tmp_path / "s.npz"))
-    assert loaded.envelope_radii is not None
-    np.testing.assert_allclose(loaded.envelope_radii, [0.3, 0.3])
-    assert SkeletalMesh.load(skel.save(tmp_path / "plain.npz")).envelope_radii is None
+    q = np.array([[0.5, 0.25, 0.0]])
+    np.testing.assert_allclose(envelope_distance(grown, q), [-0.05], atol=1e-6)
+    np.testing.assert_allclose(envelope_distance(grown, q, fitted=False), [0.05], atol=1e-6)
+    with np.load(grown.save(tmp_path / "s.npz")) as d:
+        assert sorted(d.files) == ["centers", "edges", "faces", "radii"]
+    assert SkeletalMesh.load(tmp_path / "s.npz").envelope_radii is None
     with pytest.raises(InputError):
         SkeletalMesh(np.zeros((1, 3)), np.full(1, 0.2), envelope_radii=np.full(2, 0.3))
 

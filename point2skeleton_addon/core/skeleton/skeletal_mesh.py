@@ -28,7 +28,8 @@ class SkeletalMesh:
     that belong to no face), faces ``(F, 3)`` int64 (2D sheet triangles). ``envelope_radii``
     ``(N,)`` float32 or None: the radii the envelope gives the spheres, fitted to the input's
     surface by ``skeletonize`` (the spheres themselves stay maximal inscribed balls); None: the
-    radii.
+    radii. They live with the object (and a Blender skeleton's ``envelope_radius`` attribute),
+    not in its files.
     """
 
     centers: np.ndarray
@@ -63,17 +64,16 @@ class SkeletalMesh:
         return np.unique(e, axis=0) if len(e) else e
 
     def save(self, path: str | Path) -> Path:
-        """Write ``.npz`` (keys centers, radii, edges, faces, and envelope_radii where there are
-        some), ``.obj`` (radius as the vertex's ``w`` coordinate, edges as ``l`` lines) or
-        ``.ply`` (vertex property ``radius``, ``edge`` and ``face`` elements)."""
+        """Write ``.npz`` (keys centers, radii, edges, faces), ``.obj`` (radius as the vertex's
+        ``w`` coordinate, edges as ``l`` lines) or ``.ply`` (vertex property ``radius``, ``edge``
+        and ``face`` elements). The files hold the balls' radii only, not ``envelope_radii``."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in SKELETON_FORMATS:
             raise InputError(f"cannot write a skeletal mesh as '{suffix}': use one of {', '.join(SKELETON_FORMATS)}")
         path.parent.mkdir(parents=True, exist_ok=True)
         if suffix == ".npz":
-            extra = {} if self.envelope_radii is None else {"envelope_radii": self.envelope_radii}
-            np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces, **extra)
+            np.savez(path, centers=self.centers, radii=self.radii, edges=self.edges, faces=self.faces)
         elif suffix == ".obj":
             _write_obj(self, path)
         else:
@@ -91,8 +91,7 @@ class SkeletalMesh:
         try:
             if suffix == ".npz":
                 with np.load(path, allow_pickle=False) as d:
-                    fitted = d["envelope_radii"] if "envelope_radii" in d else None
-                    return cls(d["centers"], d["radii"], d["edges"], d["faces"], fitted)
+                    return cls(d["centers"], d["radii"], d["edges"], d["faces"])
             if suffix == ".obj":
                 return _read_obj(path)
             return _read_ply(path)
