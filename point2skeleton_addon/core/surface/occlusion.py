@@ -62,17 +62,29 @@ def cell_size(points: np.ndarray, radius: float, max_cells: int) -> float:
 
 def _dilate(buffer: np.ndarray, reach: int, nearest: bool) -> np.ndarray:
     """The min (``nearest``) or max of ``buffer`` ``(V, S, S)`` over the disc of radius
-    ``reach + 0.5`` cells around each cell: one shifted copy per disc cell."""
+    ``reach + 0.5`` cells around each cell, row by row: the extremes over ``+-w`` cells along the
+    second image axis for each half-width ``w`` the disc's rows take (each from the one before
+    it: two shifted copies), then the disc's rows along the first axis (one shifted copy each),
+    in place of one shifted copy per disc cell (21 for reach 2: 8 copies instead of 20). The
+    same extremes (a min or max does not depend on the order it is taken in)."""
     pick = np.minimum if nearest else np.maximum
     v, s, _ = buffer.shape
-    padded = np.full((v, s + 2 * reach, s + 2 * reach), np.inf if nearest else -np.inf, buffer.dtype)
-    padded[:, reach : reach + s, reach : reach + s] = buffer
-    out = buffer.copy()
-    for dx in range(-reach, reach + 1):  # a loop over the disc's cells (21 for reach 2), not over points
-        for dy in range(-reach, reach + 1):
-            if (dx or dy) and dx * dx + dy * dy <= (reach + 0.5) ** 2:
-                pick(out, padded[:, reach + dx : reach + dx + s, reach + dy : reach + dy + s], out=out)
-    return out
+    fill = np.inf if nearest else -np.inf
+    half = [int(np.floor(np.sqrt((reach + 0.5) ** 2 - dx * dx))) for dx in range(reach + 1)]  # per |dx|
+    rows = np.full((v, s + 2 * reach, s + 2 * reach), fill, buffer.dtype)  # padded by reach on each side
+    rows[:, reach : reach + s, reach : reach + s] = buffer
+    level = [rows]  # level[w]: the extreme over +-w cells along the second axis, padded as rows
+    for w in range(1, max(half) + 1):
+        out = level[-1].copy()
+        pick(out[:, :, w:], rows[:, :, :-w], out=out[:, :, w:])
+        pick(out[:, :, :-w], rows[:, :, w:], out=out[:, :, :-w])
+        level.append(out)
+    result = level[half[0]][:, reach : reach + s, reach : reach + s].copy()
+    for dx in range(1, reach + 1):
+        row = level[half[dx]]
+        pick(result, row[:, reach + dx : reach + dx + s, reach : reach + s], out=result)
+        pick(result, row[:, reach - dx : reach - dx + s, reach : reach + s], out=result)
+    return result
 
 
 @dataclass(frozen=True)
