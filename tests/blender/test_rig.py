@@ -248,7 +248,9 @@ def test_the_figure_gets_rigify_names_on_its_own_sides(figure):
     names = {b.name for b in arm.data.bones}
     assert {"spine", "upper_arm.L", "forearm.R", "hand.L", "thigh.L", "shin.R"} <= names, names
     assert arm["p2s_orientation"] == "up +Z, facing -Y"
-    assert json.loads(arm["p2s_roles"])["arm.L.002"] == "hand.L"
+    roles = json.loads(arm["p2s_roles"])
+    assert roles[max(r for r in roles if r.startswith("arm.L"))] == "hand.L"  # after the shoulder bone
+    assert roles["arm.L"] == "shoulder.L"
     assert (arm.matrix_world @ arm.data.bones["hand.L"].tail_local).x > 0.5
 
 
@@ -271,19 +273,20 @@ def test_a_fixed_role_is_reapplied_and_the_weights_follow_the_names(figure):
     hand = _group_weights(figure, "hand.L")
     assert hand.max() > 0.5
     roles = json.loads(arm["p2s_roles"])
-    roles["arm.L.002"] = "palm.L"
+    role = next(r for r, name in roles.items() if name == "hand.L")
+    roles[role] = "palm.L"
     arm["p2s_roles"] = json.dumps(roles)
     select(arm)
     assert bpy.ops.point2skeleton.apply_names() == {"FINISHED"}
     names = {b.name for b in arm.data.bones}
     assert "palm.L" in names and "hand.L" not in names and "hand.R" in names
     assert "hand.L" not in figure.vertex_groups and np.allclose(_group_weights(figure, "palm.L"), hand)
-    assert arm.data.bones["palm.L"]["p2s_role"] == "arm.L.002"
+    assert arm.data.bones["palm.L"]["p2s_role"] == role
     assert bpy.ops.point2skeleton.apply_names(naming="MIXAMO", mixamo_prefix=True) == {"FINISHED"}
     names = {b.name for b in arm.data.bones}
     assert {"mixamorig:Hips", "mixamorig:LeftHand", "mixamorig:RightForeArm"} <= names, names
     assert np.allclose(_group_weights(figure, "mixamorig:LeftHand"), hand)
-    assert json.loads(arm["p2s_roles"])["arm.L.002"] == "mixamorig:LeftHand"
+    assert json.loads(arm["p2s_roles"])[role] == "mixamorig:LeftHand"
     assert (arm.matrix_world @ arm.data.bones["mixamorig:LeftHand"].tail_local).x > 0.5
 
 

@@ -23,7 +23,8 @@ from .reeb import Reeb
 SIDE_BAND = (5.0, 1.5)  # the torso's side is measured from this many arm radii below the first ring to this many
 SIDE_SLICE = 0.5  # in slices of the height this many arm radii thick
 ABOVE = 1.0  # the arm takes the spine's skin past the side from this many arm radii below its first ring up
-MARGIN = 0.25  # and lower down, where it lies this many arm radii past the side
+MARGIN = 0.25  # and down to LOWER arm radii below its first ring, where it lies this many arm radii past the side
+LOWER = 2.0
 OVER = 2.0  # and up to this many arm radii above the shoulder joint
 CLAVICLE = 0.15  # the shoulder bone starts this share of the way from the spine to the shoulder joint
 INSIDE = 0.5  # the shoulder joint lies at least this many arm radii nearer the mirror plane than the first ring
@@ -133,7 +134,7 @@ def _shoulder(reeb: Reeb, chain: Chain, v: np.ndarray, spine_v: np.ndarray) -> S
     past = (reach > side) & (height > -ABOVE * radius)
     section = past & (reach < side + radius)
     # Below that, the arm's skin the spine holds beside the armpit (past the side by a margin).
-    past |= (reach > side + MARGIN * radius) & (height > -SIDE_BAND[0] * radius)
+    past |= (reach > side + MARGIN * radius) & (height > -LOWER * radius)
     if section.sum() < MIN_CLAIM:
         return None
     joint = v[spine_v[section]].mean(0)
