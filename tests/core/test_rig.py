@@ -402,16 +402,22 @@ def posed_stretch(rig, v, f):
 # The worst stretch measured on each (eval_rig --real), with a margin: the beast is known to
 # exceed 3x on top of its head, where the back of the head (a chain from the neck) meets the
 # face (another).
-STRETCH = {"alligator.obj": 3.0, "crane/mesh_0000.obj": 3.0, "wolf/wolf-1.obj": 3.0, "beast.obj": 4.0}
-
-
 @pytest.mark.parametrize("path", REAL)
 def test_real_characters_are_weighted_everywhere_and_do_not_tear_when_a_limb_turns(path):
     v, f = real(path)
     rig = build_rig(v, f)
     w = rig.weights
     assert (w.sum(1) > 0.999).all() and ((w > 0).sum(1) <= 4).all()
-    assert posed_stretch(rig, v, f) < STRETCH[path]
+    assert posed_stretch(rig, v, f) < 3.0
+    # What hangs from a turned limb (fingers, toes, a finger's own fingers) turns with it.
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    for c in range(1, len(rig.chain_names)):
+        if (limb := pose_limb(rig, v, c)) is None:
+            continue
+        sub, turned, posed = limb
+        hanging = np.isin(rig.vertex_chain, sorted(sub - {c}))
+        behind = np.linalg.norm(posed - turned, axis=1)[hanging] > 0.005 * d
+        assert not hanging.any() or behind.mean() < 0.02, (rig.chain_names[c], behind.mean())
 
 
 def test_weights_along_a_turned_limb_stretch_no_edge_past_3x():
