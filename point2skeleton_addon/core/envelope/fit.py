@@ -30,67 +30,146 @@ NEAREST_SPHERES = 8  # candidate spheres per surface point, by center distance
 __all__ = ["MAX_GROWTH", "MIN_GROWTH", "QUANTILE", "envelope_radii"]
 
 
-def _cone_feet(q: np.ndarray, c1: np.ndarray, c2: np.ndarray, r1: np.ndarray, r2: np.ndarray):
-    """Signed distance ``(K,)`` from points ``(K, 3)`` to the round cones of sphere pairs
-    (``(K, 3)``, ``(K,)``) and the interpolation parameter ``t`` ``(K,)`` in [0, 1] of the
-    sphere ``(1 - t) s1 + t s2`` whose surface holds the nearest point."""
-    d = c2 - c1
-    length = np.linalg.norm(d, axis=-1)
-    axis = d / np.maximum(length, 1e-20)[:, None]
-    w = q - c1
-    to1 = np.linalg.norm(w, axis=-1) - r1
-    to2 = np.linalg.norm(q - c2, axis=-1) - r2
-    x = (w * axis).sum(-1)
-    y = np.sqrt(np.maximum((w * w).sum(-1) - x * x, 0.0))
-    s = (r1 - r2) / np.maximum(length, 1e-20)
-    k = np.sqrt(np.maximum(1 - s * s, 0.0))
-    u = x * k - y * s
-    t = np.clip(u / np.maximum(length * k, 1e-20), 0.0, 1.0)
-    dist = np.where(u < 0, to1, np.where(u > length * k, to2, x * s + y * k - r1))
-    nested = np.abs(r1 - r2) >= length  # one sphere holds the other: its own surface is the hull's
-    t = np.where(nested, (r2 > r1).astype(np.float64), t)
-    dist = np.where(nested, np.where(r2 > r1, to2, to1), dist)
-    return dist, t
+PAIRS = ((0, 1), (1, 2), (2, 0))  # a primitive's sphere pairs, each the axis of a round cone
+# Rows of a primitive's table (``_primitive_table``), columns by primitive:
+SPHERES = slice(0, 12)  # its spheres' centers (x, y, z of the first, second, third), then radii
+PLANES = slice(12, 46)  # per side of its tangent planes, ``PLANE`` rows
+PLANE = 17  # unit normal (3), offset along it, first tangent point (3), the tangent triangle's
+# edges from it (3, 3), their Gram entries e1·e1, e1·e2, e2·e2, and the Gram determinant
+CONES = slice(46, 70)  # per sphere pair (``PAIRS``), ``CONE`` rows
+CONE = 8  # unit axis (3), the slope's sine and cosine, the axial length of the cone's side L k and
+# it kept above 0, and 1 where one sphere holds the other (2 where the second is the larger)
 
 
-def _plane_feet(q: np.ndarray, c: np.ndarray, r: np.ndarray):
-    """Signed distance ``(K,)`` from points ``(K, 3)`` to the two tangent planes of sphere triples
-    (``(K, 3, 3)``, ``(K, 3)``) where the foot lies in the tangent triangle (``inf`` elsewhere),
-    and the foot's barycentric weights ``(K, 3)``: those of the interpolated sphere touching it."""
+def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What a point's foot on each primitive needs, for sphere triples (centers ``(P, 3, 3)``, radii
+    ``(P, 3)``): a table ``(70, P)`` (rows ``SPHERES``, ``PLANES``, ``CONES``) and whether its
+    tangent planes exist ``(P,)`` (``distance.tangent_planes``)."""
     from .distance import tangent_planes
 
+    table = np.empty((70, len(c)))
+    table[0:9] = c.reshape(-1, 9).T
+    table[9:12] = r.T
     normals, tangent, ok = tangent_planes(c, r)
-    best = np.full(len(q), np.inf)
-    weights = np.zeros((len(q), 3))
     for side in (0, 1):
         n, t = normals[:, side], tangent[:, side]
-        val = (q * n).sum(-1) - ((n * c[:, 0]).sum(-1) + r[:, 0])
-        f = q - val[:, None] * n - t[:, 0]
         e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
         d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
         det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
-        f1, f2 = (f * e1).sum(-1), (f * e2).sum(-1)
-        b = np.stack([np.zeros_like(f1), (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det], 1)
-        b[:, 0] = 1 - b[:, 1] - b[:, 2]
-        valid = ok & (b >= 0).all(1) & (val + (b * r).sum(1) >= 0) & (val < best)
-        best = np.where(valid, val, best)
-        weights[valid] = b[valid]
-    return best, weights
+        rows = np.column_stack([n, (n * c[:, 0]).sum(-1) + r[:, 0], t[:, 0], e1, e2, d11, d12, d22, det])
+        table[12 + side * PLANE : 12 + (side + 1) * PLANE] = rows.T
+    for i, (a, b) in enumerate(PAIRS):
+        d = c[:, b] - c[:, a]
+        length = np.linalg.norm(d, axis=-1)
+        s = (r[:, a] - r[:, b]) / np.maximum(length, 1e-20)
+        k = np.sqrt(np.maximum(1 - s * s, 0.0))
+        nested = np.where(np.abs(r[:, a] - r[:, b]) >= length, np.where(r[:, b] > r[:, a], 2.0, 1.0), 0.0)
+        lk = length * k
+        rows = np.column_stack([d / np.maximum(length, 1e-20)[:, None], s, k, lk, np.maximum(lk, 1e-20), nested])
+        table[46 + i * CONE : 46 + (i + 1) * CONE] = rows.T
+    return table, ok
 
 
-def _nearest_spheres(q: np.ndarray, c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For points ``(K, 3)`` on primitives of sphere triples (``(K, 3, 3)``, ``(K, 3)``): the
-    signed distance ``(K,)`` to the primitive and the interpolation weights ``(K, 3)`` of the
-    sphere whose surface holds the nearest point (its center ``Σ w c``, radius ``Σ w r``)."""
-    best, weights = _plane_feet(q, c, r)
-    for a, b in ((0, 1), (1, 2), (2, 0)):
-        d, t = _cone_feet(q, c[:, a], c[:, b], r[:, a], r[:, b])
-        better = d < best
-        best = np.where(better, d, best)
-        w = np.zeros((len(q), 3))
-        w[:, a], w[:, b] = 1 - t, t
-        weights[better] = w[better]
-    return best, weights
+def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Signed distances from points ``(3, K)`` to the two tangent planes of their slabs (``PLANES``
+    rows ``(34, K)``, radii ``(3, K)``) where the foot lies in the tangent triangle (``inf``
+    elsewhere, and on the second side where the first is as near), written to ``dist`` ``(2, K)``;
+    returns the foot's last two barycentric weights ``(2, 2, K)``."""
+    qx, qy, qz = q
+    bary = np.empty((2, 2, q.shape[1]))
+    for side in (0, 1):
+        nx, ny, nz, h, tx, ty, tz, ax, ay, az, bx, by, bz, d11, d12, d22, det = table[side * PLANE : (side + 1) * PLANE]
+        val = qx * nx + qy * ny + qz * nz - h
+        fx, fy, fz = qx - val * nx - tx, qy - val * ny - ty, qz - val * nz - tz
+        f1, f2 = fx * ax + fy * ay + fz * az, fx * bx + fy * by + fz * bz
+        b1, b2 = (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
+        b0 = 1 - b1 - b2
+        valid = (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + (b0 * r[0] + b1 * r[1] + b2 * r[2]) >= 0)
+        if side:
+            valid &= val < dist[0]
+        dist[side] = np.where(valid, val, np.inf)
+        bary[side, 0], bary[side, 1] = b1, b2
+    return bary
+
+
+def _cone_feet(w: np.ndarray, ww: np.ndarray, to1: np.ndarray, to2: np.ndarray, r1: np.ndarray, table: np.ndarray):
+    """Signed distance ``(K,)`` from points to round cones (``CONE`` rows ``(8, K)``) and the
+    foot's axial position ``u`` ``(K,)``, from each point's offset ``w`` ``(3, K)`` from the first
+    center, its square ``ww``, its distances ``to1``, ``to2`` from the two spheres and the first
+    radius ``r1`` ``(K,)``. ``t = u / (L k)`` clipped to [0, 1] is the parameter of the sphere
+    ``(1 - t) s1 + t s2`` whose surface holds the nearest point. In the plane of the axis, the
+    tangent line touches sphere 1 at ``r1 (s, k)``, sphere 2 at ``(L, 0) + r2 (s, k)``."""
+    ax, ay, az, s, k, lk, _, nested = table
+    x = w[0] * ax + w[1] * ay + w[2] * az
+    y = np.sqrt(np.maximum(ww - x * x, 0.0))
+    u = x * k - y * s
+    dist = np.where(u < 0, to1, np.where(u > lk, to2, x * s + y * k - r1))
+    held = np.flatnonzero(nested)
+    if len(held):
+        dist[held] = np.where(nested[held] == 2, to2[held], to1[held])
+    return dist, u
+
+
+def _nearest_feet(
+    q: np.ndarray, point: np.ndarray, cand: np.ndarray, table: np.ndarray, ok: np.ndarray, starts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest candidate primitive of each point and where on it the point's foot lies.
+
+    Args:
+        q: points ``(M, 3)``; ``point``, ``cand``: the candidate pairs ``(K,)`` (point index, sorted,
+            every point at least once; primitive index); ``starts``: each point's first position ``(M,)``.
+        table, ok: the primitives' ``_primitive_table``.
+
+    Returns:
+        The picked candidate ``(M,)`` (a position in ``cand``): the one of least signed distance
+        to its hull (the first of equals), and the interpolation weights ``(M, 3)`` over its three
+        spheres of the sphere whose surface holds the point's nearest place on it (zeros where no
+        distance is finite). Each hull's distance is the least of its two tangent planes' (where
+        the foot lies in the tangent triangle) and its three round cones' (``PAIRS``), in that order.
+    """
+    qp = np.ascontiguousarray(q.T).take(point, axis=1)  # (3, K)
+    spheres = table[SPHERES].take(cand, axis=1)
+    r = spheres[9:12]
+    dv = qp[None] - spheres[0:9].reshape(3, 3, -1)  # (3 spheres, 3, K)
+    ww = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1] + dv[:, 2] * dv[:, 2]  # (3, K) squared distances from the centers
+    gap = np.sqrt(ww) - r
+    dist = np.full((5, len(point)), np.inf)
+    sel = np.flatnonzero(ok[cand])
+    bary = np.empty((2, 2, 0))
+    if len(sel):
+        on_plane = np.full((2, len(sel)), np.inf)
+        bary = _plane_feet(qp[:, sel], table[PLANES].take(cand[sel], axis=1), r[:, sel], on_plane)
+        dist[:2, sel] = on_plane
+    cones = table[CONES].take(cand, axis=1)
+    axial = []
+    for i, (a, b) in enumerate(PAIRS):
+        rows = cones[i * CONE : (i + 1) * CONE]
+        dist[2 + i], u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], rows)
+        axial.append(u)
+    nearest = dist.min(0)
+    if np.isnan(nearest).any():
+        dist[np.isnan(dist)] = np.inf
+        nearest = dist.min(0)
+    pmin = np.minimum.reduceat(nearest, starts)
+    hits = np.flatnonzero(nearest == pmin[point])
+    pick = hits[np.searchsorted(point[hits], np.arange(len(q)))]
+    code = dist[:, pick].argmin(0)
+    weights = np.zeros((len(q), 3))
+    on = np.flatnonzero(code < 2)
+    if len(on):
+        slot = np.full(len(point), -1)
+        slot[sel] = np.arange(len(sel))
+        b1, b2 = bary[code[on], 0, slot[pick[on]]], bary[code[on], 1, slot[pick[on]]]
+        weights[on, 0], weights[on, 1], weights[on, 2] = 1 - b1 - b2, b1, b2
+    for i, (a, b) in enumerate(PAIRS):
+        on = np.flatnonzero(code == 2 + i)
+        if len(on):
+            rows = cones[i * CONE : (i + 1) * CONE, pick[on]]
+            t = np.clip(axial[i][pick[on]] / rows[6], 0.0, 1.0)
+            t = np.where(rows[7] == 0, t, (rows[7] == 2).astype(np.float64))
+            weights[on, a], weights[on, b] = 1 - t, t
+    weights[~np.isfinite(pmin)] = 0.0
+    return pick, weights
 
 
 def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
@@ -138,14 +217,9 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     point = np.repeat(np.arange(len(q)), count)
     pos = np.arange(len(point)) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start[sphere], count)
     cand = holder[order[pos]]
-    c, r = centers[prims[cand]], radii[prims[cand]]
-    dist, w = _nearest_spheres(q[point], c, r)
-    # The nearest candidate per point.
-    pick = np.lexsort((dist, point))
-    first = np.ones(len(pick), bool)
-    first[1:] = point[pick][1:] != point[pick][:-1]
-    pick = pick[first]
-    c, r, w, qp = c[pick], r[pick], w[pick], q[point[pick]]
+    table, ok = _primitive_table(centers[prims], radii[prims])
+    pick, w = _nearest_feet(q, point, cand, table, ok, np.cumsum(count) - count)
+    c, r, qp = centers[prims[cand[pick]]], radii[prims[cand[pick]]], q
     rho = np.linalg.norm(qp - np.einsum("kj,kjx->kx", w, c), axis=1)
     ratio = rho / np.maximum((w * r).sum(1), 1e-20)
     # Per sphere: the weighted quantile of its points' ratios.
