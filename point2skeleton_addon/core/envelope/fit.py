@@ -201,8 +201,10 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     k = min(NEAREST_SPHERES, n)
     _, near = cKDTree(centers).query(q, k=k)
     near = near.reshape(len(q), k)
-    gap = np.linalg.norm(q[:, None] - centers[near], axis=-1) - radii[near]
-    sphere = near[np.arange(len(q)), gap.argmin(1)]
+    qt, ct = np.ascontiguousarray(q.T), np.ascontiguousarray(centers.T)
+    dx, dy, dz = (qt[i][:, None] - ct[i].take(near) for i in range(3))
+    gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radii.take(near)
+    sphere = np.take_along_axis(near, gap.argmin(1)[:, None], 1)[:, 0]
     # Candidate primitives: those holding each point's nearest sphere (CSR by sphere).
     prims = primitive_spheres(skel)
     holder = np.repeat(np.arange(len(prims)), 3)
@@ -219,16 +221,21 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     cand = holder[order[pos]]
     table, ok = _primitive_table(centers[prims], radii[prims])
     pick, w = _nearest_feet(q, point, cand, table, ok, np.cumsum(count) - count)
-    c, r, qp = centers[prims[cand[pick]]], radii[prims[cand[pick]]], q
-    rho = np.linalg.norm(qp - np.einsum("kj,kjx->kx", w, c), axis=1)
-    ratio = rho / np.maximum((w * r).sum(1), 1e-20)
+    trip = prims.take(cand.take(pick), axis=0)  # (M, 3) the picked primitives' spheres
+    w0, w1, w2 = np.ascontiguousarray(w.T)
+    t0, t1, t2 = trip.T
+    foot = [w0 * ct[i].take(t0) + w1 * ct[i].take(t1) + w2 * ct[i].take(t2) for i in range(3)]
+    dx, dy, dz = (qt[i] - foot[i] for i in range(3))
+    rho = np.sqrt(dx * dx + dy * dy + dz * dz)
+    ratio = rho / np.maximum(w0 * radii.take(t0) + w1 * radii.take(t1) + w2 * radii.take(t2), 1e-20)
     # Per sphere: the weighted quantile of its points' ratios.
-    owner = prims[cand[pick]].ravel()
+    owner = trip.ravel()
     value = np.repeat(ratio, 3)
     weight = (w / np.maximum(rho, 1e-20)[:, None]).ravel()
     keep = weight > 0
     owner, value, weight = owner[keep], value[keep], weight[keep]
-    order = np.lexsort((value, owner))
+    order = np.argsort(value)  # by sphere, then value: equal pairs come from coincident points only
+    order = order[np.argsort(owner.astype(np.int16 if n < 2**15 else np.int64).take(order), kind="stable")]
     owner, value, cum = owner[order], value[order], np.cumsum(weight[order])
     start = np.searchsorted(owner, np.arange(n))
     end = np.searchsorted(owner, np.arange(n), side="right")
