@@ -355,7 +355,8 @@ def _band_tests(c: np.ndarray, hole_inside: bool, bands: bool = True):
     def radius(x):
         return np.full(len(x), 0.1) if hole_inside else np.abs(np.linalg.norm(x[:, :2], axis=1) - 0.35) + 0.05
 
-    return ShapeTests(c, np.full(len(c), 0.05), inside, radius, 0.05, bands)
+    r = np.where(np.linalg.norm(c[:, :2], axis=1) < 0.5, 0.04, 0.3)  # small along the hole, large outside
+    return ShapeTests(c, r, inside, radius, 0.05, bands)
 
 
 @pytest.mark.parametrize("hole_inside", [True, False])

@@ -53,7 +53,8 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   whose spheres stop short of its axis, a mug's under its top), every fan across it folded onto
   the band, is cut across by a strip of triangles from its rim to another rim or a junction of
   sheets, the strip whose slabs the other spheres hold most (its removal changes the envelope
-  least), where the tunnels stay. Only where the normals are known (``cut_bands``): with
+  least), where the skeleton left still reaches the surface there and the tunnels stay, and
+  only where a few loops are left. Only where the normals are known (``cut_bands``): with
   estimated ones the inside test may take a thick handle's loop for a hole's.
 
 A cut or broken link lies on an unfilled loop, so it is no bridge: the pieces stay connected

@@ -14,10 +14,13 @@ from .topology_discs import ShapeTests, loop_links
 
 CUT_TRIES = 64  # sides of a loop tried as its cut (``cut_sides``), the least area first
 STRIP_TRIES = 16  # strips across a hole's band tried, the cheapest first
+STRIP_LOOPS = 4  # bands are cut where at most this many loops are left (the skeleton nearly readable)
+STRIP_GAP = 0.5  # a strip is taken where the skeleton left reaches within this many radii of its slabs' surface
 STRIP_FLOOR = 0.05  # a strip's face costs its area times this plus the share of its slab no other sphere holds
-COVER_AT = np.array([[1, 1, 1], [4, 1, 1], [1, 4, 1], [1, 1, 4]]) / np.array(
-    [[3.0], [6.0], [6.0], [6.0]]
-)  # barycentric
+# barycentric points of a face where its slab is read: its centroid and halfway from it to each corner
+COVER_AT = np.array([[1, 1, 1], [4, 1, 1], [1, 4, 1], [1, 1, 4]]) / np.array([[3.0], [6.0], [6.0], [6.0]])
+GAP_AT = np.array([[i, j, 6 - i - j] for i in range(7) for j in range(7 - i)]) / 6.0  # a face's interpolated spheres
+_ALONG_LINK = np.array([0.25, 0.5, 0.75])  # and a curve link's
 
 
 def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tuple[np.ndarray, bool, Loops | None]:
@@ -36,10 +39,14 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
     shortest tunnel loop and the others (``differences``: the holes behind them) are tried, then
     the bands around the holes: a strip of triangles across the band from a hole's rim (a loop
     of the sheets' free sides that is no tunnel, the shortest first) to another rim or to a
-    junction of three sheets, the strips of least area first (``STRIP_TRIES`` of them per rim),
-    makes the band a strip, its hole open to the outside (where ``tests.bands``). The loops are found again after each
-    cut (a loop over the cuts, the loops and rims, and a loop's sides and strips tried: a few;
-    each judged with numpy)."""
+    junction of three sheets, the cheapest first (``STRIP_TRIES`` of them per rim), makes the
+    band a strip, its hole open to the outside. A strip is cut only where ``tests.bands`` (the
+    normals known), where at most ``STRIP_LOOPS`` loops are left (the skeleton nearly readable:
+    where more are, a sparse sample's sheets are missing widely and strips would lose surface
+    without making it readable), where the skeleton left still reaches the surface its slabs
+    reached (``_Cutter.gap`` at most ``STRIP_GAP``) and where the tunnels stay (``_strip``). The
+    loops are found again after each cut (a loop over the cuts, the loops and rims, and a
+    loop's sides and strips tried: a few; each judged with numpy)."""
     c = tests.c
     changed = False
     while len(f):
@@ -54,7 +61,7 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
             if extra.b1:
                 inner = np.flatnonzero(~tests.tunnels(extra)[0])
                 cut = cutter.side_cut([extra.cycle(int(k)) for k in inner])
-        if cut is None and tests.bands:
+        if cut is None and tests.bands and loops.b1 <= STRIP_LOOPS:
             cut = _strip(tests, e, cutter, loops, tunnel)
         if cut is None:
             break
@@ -83,7 +90,9 @@ def _strip(tests: ShapeTests, e: np.ndarray, cutter: _Cutter, loops: Loops, tunn
     open_ = np.flatnonzero(~tests.tunnels(rims)[0])
     open_ = open_[np.argsort((rims.cycles[open_] >= 0).sum(1), kind="stable")]
     for i in open_:  # a loop over the holes' rims (a few)
-        for cut, lost in cutter.strips(rims.cycle(int(i))):  # and the strips found (a few)
+        for cut, lost, gone in cutter.strips(rims.cycle(int(i))):  # and the strips found (a few)
+            if cutter.gap(gone, e) > STRIP_GAP:  # the skeleton left would no longer reach the surface there
+                continue
             broken = tunnel & member[:, lost].any(1)
             if broken.any() and excused is None:
                 excused = np.zeros(loops.b1, dtype=bool)
@@ -191,6 +200,40 @@ class _Cutter:
         free = self.links[self.held == 1]
         return unfilled_loops(self.c, free, np.empty((0, 3), np.int64))
 
+    def gap(self, gone: np.ndarray, e: np.ndarray) -> float:
+        """How far the skeleton left without the faces ``gone`` ``(G,)`` (and with the curve
+        links ``e`` ``(E, 2)``) falls short of the surface that their slabs reached, in units of
+        the radius interpolated there, at the most: at ``COVER_AT`` points of each face, the
+        points a radius away along its normal on both sides (where its slab touches the
+        surface), and their distance outside every sphere and every interpolated sphere of the
+        faces and curve links left (``GAP_AT`` of a face, ``_ALONG_LINK`` of a link)."""
+        from scipy.spatial.distance import cdist
+
+        c, r, f = self.c, self.r, self.f
+        at = np.einsum("sk,fkd->fsd", COVER_AT, c[f[gone]]).reshape(-1, 3)
+        want = (COVER_AT @ r[f[gone]].T).T.reshape(-1)
+        normal = np.cross(c[f[gone, 1]] - c[f[gone, 0]], c[f[gone, 2]] - c[f[gone, 0]])
+        normal = np.repeat(normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12), len(COVER_AT), 0)
+        touch = np.vstack([at + want[:, None] * normal, at - want[:, None] * normal])
+        left = np.delete(f, gone, axis=0)
+        t = _ALONG_LINK[:, None]
+        ball_c = np.vstack(
+            [
+                c,
+                np.einsum("sk,fkd->fsd", GAP_AT, c[left]).reshape(-1, 3),
+                (c[e[:, None, 0]] * (1 - t) + c[e[:, None, 1]] * t).reshape(-1, 3),
+            ]
+        )
+        ball_r = np.concatenate(
+            [
+                r,
+                (GAP_AT @ r[left].T).T.reshape(-1),
+                (r[e[:, None, 0]] * (1 - t[:, 0]) + r[e[:, None, 1]] * t[:, 0]).ravel(),
+            ]
+        )
+        short = np.maximum((cdist(touch, ball_c) - ball_r[None]).min(1), 0.0)
+        return float((short / np.maximum(np.concatenate([want, want]), 1e-12)).max(initial=0.0))
+
     def uncovered(self) -> np.ndarray:
         """``(F,)``: the share of each face's slab that no other sphere holds, 0 to 1: at
         ``COVER_AT`` points of the face, how far from 1 the depth inside the sphere that holds
@@ -208,10 +251,10 @@ class _Cutter:
         held = depth.max(1) / np.maximum(want, 1e-12)
         return np.clip(1.0 - held, 0.0, 1.0).reshape(len(f), -1).mean(1)
 
-    def strips(self, rim: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    def strips(self, rim: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """The faces ``(F', 3)`` less each strip across the band around the rim ``rim`` ``(k,)``
-        (spheres in order) that lowers ``b1`` and keeps the pieces, the cheapest first, and the
-        links it loses (``lowers``)."""
+        (spheres in order) that lowers ``b1`` and keeps the pieces, the cheapest first, the
+        links it loses (``lowers``) and its faces ``(G,)`` (indices into ``f``)."""
         """
 
         A strip is a shortest path of triangles, each sharing a side held by two with the next,
@@ -248,7 +291,7 @@ class _Cutter:
             gone = np.array(path, np.int64)
             lost = self.lowers(gone)
             if lost is not None:
-                yield np.delete(self.f, gone, axis=0), lost
+                yield np.delete(self.f, gone, axis=0), lost, gone
 
 
 def differences(c: np.ndarray, loops: Loops, tunnel: np.ndarray) -> Loops:
