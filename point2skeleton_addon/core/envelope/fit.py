@@ -50,23 +50,25 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     table = np.empty((70, len(c)))
     table[0:9] = c.reshape(-1, 9).T
     table[9:12] = r.T
-    normals, tangent, ok = tangent_planes(c, r)
-    for side in (0, 1):
-        n, t = normals[:, side], tangent[:, side]
-        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-        d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
-        det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
-        rows = np.column_stack([n, (n * c[:, 0]).sum(-1) + r[:, 0], t[:, 0], e1, e2, d11, d12, d22, det])
-        table[12 + side * PLANE : 12 + (side + 1) * PLANE] = rows.T
-    for i, (a, b) in enumerate(PAIRS):
-        d = c[:, b] - c[:, a]
-        length = np.linalg.norm(d, axis=-1)
-        s = (r[:, a] - r[:, b]) / np.maximum(length, 1e-20)
-        k = np.sqrt(np.maximum(1 - s * s, 0.0))
-        nested = np.where(np.abs(r[:, a] - r[:, b]) >= length, np.where(r[:, b] > r[:, a], 2.0, 1.0), 0.0)
-        lk = length * k
-        rows = np.column_stack([d / np.maximum(length, 1e-20)[:, None], s, k, lk, np.maximum(lk, 1e-20), nested])
-        table[46 + i * CONE : 46 + (i + 1) * CONE] = rows.T
+    normals, tangent, ok = tangent_planes(c, r)  # (P, 2, 3), (P, 2, 3, 3): both sides at once
+    e1, e2 = tangent[:, :, 1] - tangent[:, :, 0], tangent[:, :, 2] - tangent[:, :, 0]
+    d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
+    det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
+    offset = (normals * c[:, None, 0]).sum(-1) + r[:, None, 0]
+    scalars = np.stack([offset, d11, d12, d22, det], -1)
+    planes = np.concatenate([normals, scalars[..., :1], tangent[:, :, 0], e1, e2, scalars[..., 1:]], -1)
+    table[PLANES] = planes.transpose(1, 2, 0).reshape(2 * PLANE, -1)
+    first, second = np.array(PAIRS).T
+    c1, c2, r1, r2 = c[:, first], c[:, second], r[:, first], r[:, second]  # (P, 3 pairs, ...)
+    d = c2 - c1
+    length = np.linalg.norm(d, axis=-1)
+    s = (r1 - r2) / np.maximum(length, 1e-20)
+    k = np.sqrt(np.maximum(1 - s * s, 0.0))
+    nested = np.where(np.abs(r1 - r2) >= length, np.where(r2 > r1, 2.0, 1.0), 0.0)
+    lk = length * k
+    scalars = np.stack([s, k, lk, np.maximum(lk, 1e-20), nested], -1)
+    cones = np.concatenate([d / np.maximum(length, 1e-20)[..., None], scalars], -1)
+    table[CONES] = cones.transpose(1, 2, 0).reshape(3 * CONE, -1)
     return table, ok
 
 
