@@ -72,7 +72,7 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return table, ok
 
 
-def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, dist: np.ndarray) -> np.ndarray:
+def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, ok: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """Signed distances from points ``(3, K)`` to the two tangent planes of their slabs (``PLANES``
     rows ``(34, K)``, radii ``(3, K)``) where the foot lies in the tangent triangle (``inf``
     elsewhere, and on the second side where the first is as near), written to ``dist`` ``(2, K)``;
@@ -86,7 +86,7 @@ def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, dist: np.ndarra
         f1, f2 = fx * ax + fy * ay + fz * az, fx * bx + fy * by + fz * bz
         b1, b2 = (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
         b0 = 1 - b1 - b2
-        valid = (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + (b0 * r[0] + b1 * r[1] + b2 * r[2]) >= 0)
+        valid = ok & (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + (b0 * r[0] + b1 * r[1] + b2 * r[2]) >= 0)
         if side:
             valid &= val < dist[0]
         dist[side] = np.where(valid, val, np.inf)
@@ -113,14 +113,21 @@ def _cone_feet(w: np.ndarray, ww: np.ndarray, to1: np.ndarray, to2: np.ndarray, 
 
 
 def _nearest_feet(
-    q: np.ndarray, point: np.ndarray, cand: np.ndarray, table: np.ndarray, ok: np.ndarray, starts: np.ndarray
+    q: np.ndarray,
+    point: np.ndarray,
+    cand: np.ndarray,
+    table: np.ndarray,
+    ok: np.ndarray,
+    faces: int,
+    starts: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The nearest candidate primitive of each point and where on it the point's foot lies.
 
     Args:
         q: points ``(M, 3)``; ``point``, ``cand``: the candidate pairs ``(K,)`` (point index, sorted,
             every point at least once; primitive index); ``starts``: each point's first position ``(M,)``.
-        table, ok: the primitives' ``_primitive_table``.
+        table, ok: the primitives' ``_primitive_table``; ``faces``: how many primitives come first
+            that are faces (the others have no tangent planes).
 
     Returns:
         The picked candidate ``(M,)`` (a position in ``cand``): the one of least signed distance
@@ -129,45 +136,49 @@ def _nearest_feet(
         distance is finite). Each hull's distance is the least of its two tangent planes' (where
         the foot lies in the tangent triangle) and its three round cones' (``PAIRS``), in that order.
     """
-    qp = np.ascontiguousarray(q.T).take(point, axis=1)  # (3, K)
-    spheres = table[SPHERES].take(cand, axis=1)
+    # The candidates by primitive: each primitive's columns of the table repeat over its rows.
+    order = np.argsort(cand.astype(np.int16) if table.shape[1] < 2**15 else cand, kind="stable")
+    counts = np.bincount(cand, minlength=table.shape[1])
+    qp = np.ascontiguousarray(q.T).take(point.take(order), axis=1)  # (3, K)
+    spheres = np.repeat(table[SPHERES], counts, axis=1)
     r = spheres[9:12]
     dv = qp[None] - spheres[0:9].reshape(3, 3, -1)  # (3 spheres, 3, K)
     ww = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1] + dv[:, 2] * dv[:, 2]  # (3, K) squared distances from the centers
     gap = np.sqrt(ww) - r
-    dist = np.full((5, len(point)), np.inf)
-    sel = np.flatnonzero(ok[cand])
-    bary = np.empty((2, 2, 0))
-    if len(sel):
-        on_plane = np.full((2, len(sel)), np.inf)
-        bary = _plane_feet(qp[:, sel], table[PLANES].take(cand[sel], axis=1), r[:, sel], on_plane)
-        dist[:2, sel] = on_plane
-    cones = table[CONES].take(cand, axis=1)
+    dist = np.empty((5, len(point)))
+    on_face = int(counts[:faces].sum())  # the faces' rows come first
+    planes = np.repeat(table[PLANES, :faces], counts[:faces], axis=1)
+    held = np.repeat(ok[:faces], counts[:faces])
+    bary = _plane_feet(qp[:, :on_face], planes, r[:, :on_face], held, dist[:2, :on_face])
+    dist[:2, on_face:] = np.inf
+    cones = np.repeat(table[CONES], counts, axis=1)
     axial = []
     for i, (a, b) in enumerate(PAIRS):
-        rows = cones[i * CONE : (i + 1) * CONE]
-        dist[2 + i], u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], rows)
+        dist[2 + i], u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], cones[i * CONE : (i + 1) * CONE])
         axial.append(u)
     nearest = dist.min(0)
     if np.isnan(nearest).any():
         dist[np.isnan(dist)] = np.inf
         nearest = dist.min(0)
-    pmin = np.minimum.reduceat(nearest, starts)
-    hits = np.flatnonzero(nearest == pmin[point])
+    by_point = np.empty(len(point))
+    by_point[order] = nearest
+    pmin = np.minimum.reduceat(by_point, starts)
+    hits = np.flatnonzero(by_point == pmin[point])
     pick = hits[np.searchsorted(point[hits], np.arange(len(q)))]
-    code = dist[:, pick].argmin(0)
+    row = np.empty(len(point), np.int64)
+    row[order] = np.arange(len(point))
+    row = row[pick]  # the picked candidates' rows by primitive
+    code = dist[:, row].argmin(0)
     weights = np.zeros((len(q), 3))
     on = np.flatnonzero(code < 2)
     if len(on):
-        slot = np.full(len(point), -1)
-        slot[sel] = np.arange(len(sel))
-        b1, b2 = bary[code[on], 0, slot[pick[on]]], bary[code[on], 1, slot[pick[on]]]
+        b1, b2 = bary[code[on], 0, row[on]], bary[code[on], 1, row[on]]
         weights[on, 0], weights[on, 1], weights[on, 2] = 1 - b1 - b2, b1, b2
     for i, (a, b) in enumerate(PAIRS):
         on = np.flatnonzero(code == 2 + i)
         if len(on):
-            rows = cones[i * CONE : (i + 1) * CONE, pick[on]]
-            t = np.clip(axial[i][pick[on]] / rows[6], 0.0, 1.0)
+            rows = cones[i * CONE : (i + 1) * CONE, row[on]]
+            t = np.clip(axial[i][row[on]] / rows[6], 0.0, 1.0)
             t = np.where(rows[7] == 0, t, (rows[7] == 2).astype(np.float64))
             weights[on, a], weights[on, b] = 1 - t, t
     weights[~np.isfinite(pmin)] = 0.0
@@ -222,7 +233,7 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     pos = np.arange(len(point)) - np.repeat(np.cumsum(count) - count, count) + np.repeat(start[sphere], count)
     cand = holder[order[pos]]
     table, ok = _primitive_table(centers[prims], radii[prims])
-    pick, w = _nearest_feet(q, point, cand, table, ok, np.cumsum(count) - count)
+    pick, w = _nearest_feet(q, point, cand, table, ok, len(skel.faces), np.cumsum(count) - count)
     trip = prims.take(cand.take(pick), axis=0)  # (M, 3) the picked primitives' spheres
     w0, w1, w2 = np.ascontiguousarray(w.T)
     t0, t1, t2 = trip.T
