@@ -459,6 +459,36 @@ def test_fitted_radii_of_a_round_tube_stay_and_a_flattened_one_grow_to_its_secti
     assert (balls ^ solid).volume() / solid.volume() < 0.52
 
 
+def test_fitted_radii_of_a_slab_are_the_weighted_quantiles_of_its_points_heights():
+    """Three equal spheres spanning a slab and points above and below the inside of its triangle:
+    each point's nearest place is on a tangent plane, its interpolated sphere the one at its
+    projection's barycentric weights, so its ratio is its height over the radius. Each sphere's
+    envelope radius is then the radius times the ``QUANTILE`` of those ratios weighted by the
+    point's barycentric weight of the sphere over its height, computed here directly."""
+    from point2skeleton_addon.core.envelope.fit import MAX_GROWTH, MIN_GROWTH, QUANTILE, envelope_radii
+
+    r = 0.1
+    corners = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    slab = SkeletalMesh(corners, np.full(3, r), faces=np.array([[0, 1, 2]]))
+    rng = np.random.default_rng(0)
+    bary = rng.dirichlet(np.ones(3), 3000)
+    bary = bary[(bary > 0.05).all(1)]
+    height = r * rng.uniform(0.9, 1.5, len(bary)) * rng.choice([-1.0, 1.0], len(bary))
+    points = np.column_stack([bary @ corners[:, :2], height])
+    fitted = envelope_radii(slab, points)
+    ratio = np.abs(height) / r
+    order = np.argsort(ratio)
+    for sphere in range(3):
+        weight = (bary[:, sphere] / np.abs(height))[order]
+        cum = np.cumsum(weight)
+        quantile = ratio[order][np.searchsorted(cum, QUANTILE * cum[-1])]
+        assert 1 < quantile < 1.3
+        np.testing.assert_allclose(fitted[sphere], r * np.clip(quantile, MIN_GROWTH, MAX_GROWTH), rtol=1e-6)
+    # Points that reach into the balls shrink them, down to MIN_GROWTH.
+    shrunk = envelope_radii(slab, np.column_stack([points[:, :2], 0.5 * height]))
+    np.testing.assert_allclose(shrunk, MIN_GROWTH * r, rtol=1e-6)
+
+
 def test_envelope_radii_are_used_only_when_fitted(tmp_path):
     """``fitted=False`` (or a skeletal mesh without envelope radii) gives the balls' envelope and
     distance; the skeleton's files keep the balls' radii only (the .npz its four keys), and a
