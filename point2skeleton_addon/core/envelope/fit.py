@@ -36,9 +36,10 @@ SPHERES = slice(0, 12)  # its spheres' centers (x, y, z of the first, second, th
 PLANES = slice(12, 46)  # per side of its tangent planes, ``PLANE`` rows
 PLANE = 17  # unit normal (3), offset along it, first tangent point (3), the tangent triangle's
 # edges from it (3, 3), their Gram entries e1·e1, e1·e2, e2·e2, and the Gram determinant
-CONES = slice(46, 70)  # per sphere pair (``PAIRS``), ``CONE`` rows
-CONE = 8  # unit axis (3), the slope's sine and cosine, the axial length of the cone's side L k and
-# it kept above 0, and 1 where one sphere holds the other (2 where the second is the larger)
+CONES = slice(46, 64)  # per sphere pair (``PAIRS``), ``CONE`` rows
+CONE = 6  # unit axis (3), the slope's sine and cosine, the axial length of the cone's side L k
+SIDES = slice(64, 67)  # per sphere pair, L k kept above 0
+NESTED = slice(67, 70)  # per sphere pair, 1 where one sphere holds the other (2 where the second is the larger)
 
 
 def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,9 +67,9 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     k = np.sqrt(np.maximum(1 - s * s, 0.0))
     nested = np.where(np.abs(r1 - r2) >= length, np.where(r2 > r1, 2.0, 1.0), 0.0)
     lk = length * k
-    scalars = np.stack([s, k, lk, np.maximum(lk, 1e-20), nested], -1)
-    cones = np.concatenate([d / np.maximum(length, 1e-20)[..., None], scalars], -1)
+    cones = np.concatenate([d / np.maximum(length, 1e-20)[..., None], np.stack([s, k, lk], -1)], -1)
     table[CONES] = cones.transpose(1, 2, 0).reshape(3 * CONE, -1)
+    table[SIDES], table[NESTED] = np.maximum(lk, 1e-20).T, nested.T
     return table, ok
 
 
@@ -95,20 +96,18 @@ def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, ok: np.ndarray,
 
 
 def _cone_feet(w: np.ndarray, ww: np.ndarray, to1: np.ndarray, to2: np.ndarray, r1: np.ndarray, table: np.ndarray):
-    """Signed distance ``(K,)`` from points to round cones (``CONE`` rows ``(8, K)``) and the
+    """Signed distance ``(K,)`` from points to round cones (``CONE`` rows ``(6, K)``) and the
     foot's axial position ``u`` ``(K,)``, from each point's offset ``w`` ``(3, K)`` from the first
     center, its square ``ww``, its distances ``to1``, ``to2`` from the two spheres and the first
     radius ``r1`` ``(K,)``. ``t = u / (L k)`` clipped to [0, 1] is the parameter of the sphere
     ``(1 - t) s1 + t s2`` whose surface holds the nearest point. In the plane of the axis, the
-    tangent line touches sphere 1 at ``r1 (s, k)``, sphere 2 at ``(L, 0) + r2 (s, k)``."""
-    ax, ay, az, s, k, lk, _, nested = table
+    tangent line touches sphere 1 at ``r1 (s, k)``, sphere 2 at ``(L, 0) + r2 (s, k)``. Where one
+    sphere holds the other, the caller takes that sphere's distance instead."""
+    ax, ay, az, s, k, lk = table
     x = w[0] * ax + w[1] * ay + w[2] * az
     y = np.sqrt(np.maximum(ww - x * x, 0.0))
     u = x * k - y * s
     dist = np.where(u < 0, to1, np.where(u > lk, to2, x * s + y * k - r1))
-    held = np.flatnonzero(nested)
-    if len(held):
-        dist[held] = np.where(nested[held] == 2, to2[held], to1[held])
     return dist, u
 
 
@@ -156,6 +155,14 @@ def _nearest_feet(
     for i, (a, b) in enumerate(PAIRS):
         dist[2 + i], u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], cones[i * CONE : (i + 1) * CONE])
         axial.append(u)
+    nests = table[NESTED]
+    held = np.flatnonzero(np.repeat(nests.any(0), counts))  # rows of primitives with a sphere in another
+    if len(held):
+        nest = nests[:, cand.take(order.take(held))]
+        for i, (a, b) in enumerate(PAIRS):
+            dist[2 + i, held] = np.where(
+                nest[i] == 0, dist[2 + i, held], np.where(nest[i] == 2, gap[b, held], gap[a, held])
+            )
     nearest = dist.min(0)
     if np.isnan(nearest).any():
         dist[np.isnan(dist)] = np.inf
@@ -177,9 +184,10 @@ def _nearest_feet(
     for i, (a, b) in enumerate(PAIRS):
         on = np.flatnonzero(code == 2 + i)
         if len(on):
-            rows = cones[i * CONE : (i + 1) * CONE, row[on]]
-            t = np.clip(axial[i][row[on]] / rows[6], 0.0, 1.0)
-            t = np.where(rows[7] == 0, t, (rows[7] == 2).astype(np.float64))
+            prim = cand.take(pick[on])
+            nest = table[NESTED][i].take(prim)
+            t = np.clip(axial[i][row[on]] / table[SIDES][i].take(prim), 0.0, 1.0)
+            t = np.where(nest == 0, t, (nest == 2).astype(np.float64))
             weights[on, a], weights[on, b] = 1 - t, t
     weights[~np.isfinite(pmin)] = 0.0
     return pick, weights
