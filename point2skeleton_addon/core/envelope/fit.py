@@ -33,22 +33,23 @@ __all__ = ["MAX_GROWTH", "MIN_GROWTH", "QUANTILE", "envelope_radii"]
 PAIRS = ((0, 1), (1, 2), (2, 0))  # a primitive's sphere pairs, each the axis of a round cone
 # Rows of a primitive's table (``_primitive_table``), columns by primitive:
 SPHERES = slice(0, 12)  # its spheres' centers (x, y, z of the first, second, third), then radii
-PLANES = slice(12, 46)  # per side of its tangent planes, ``PLANE`` rows
-PLANE = 17  # unit normal (3), offset along it, first tangent point (3), the tangent triangle's
-# edges from it (3, 3), their Gram entries e1·e1, e1·e2, e2·e2, and the Gram determinant
-CONES = slice(46, 64)  # per sphere pair (``PAIRS``), ``CONE`` rows
+PLANES = slice(12, 36)  # per side of its tangent planes, ``PLANE`` rows
+PLANE = 12  # unit normal (3) and offset along it, then the foot's last two barycentric weights in
+# the tangent triangle as affine functions of the point (gradient (3), offset; twice)
+CONES = slice(36, 54)  # per sphere pair (``PAIRS``), ``CONE`` rows
 CONE = 6  # unit axis (3), the slope's sine and cosine, the axial length of the cone's side L k
-SIDES = slice(64, 67)  # per sphere pair, L k kept above 0
-NESTED = slice(67, 70)  # per sphere pair, 1 where one sphere holds the other (2 where the second is the larger)
+SIDES = slice(54, 57)  # per sphere pair, L k kept above 0
+NESTED = slice(57, 60)  # per sphere pair, 1 where one sphere holds the other (2 where the second is the larger)
+ROWS = 60
 
 
 def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """What a point's foot on each primitive needs, for sphere triples (centers ``(P, 3, 3)``, radii
-    ``(P, 3)``): a table ``(70, P)`` (rows ``SPHERES``, ``PLANES``, ``CONES``) and whether its
+    ``(P, 3)``): a table ``(ROWS, P)`` (rows ``SPHERES``, ``PLANES``, ``CONES``, ``SIDES``, ``NESTED``) and whether its
     tangent planes exist ``(P,)`` (``distance.tangent_planes``)."""
     from .distance import tangent_planes
 
-    table = np.empty((70, len(c)))
+    table = np.empty((ROWS, len(c)))
     table[0:9] = c.reshape(-1, 9).T
     table[9:12] = r.T
     normals, tangent, ok = tangent_planes(c, r)  # (P, 2, 3), (P, 2, 3, 3): both sides at once
@@ -56,8 +57,15 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
     det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
     offset = (normals * c[:, None, 0]).sum(-1) + r[:, None, 0]
-    scalars = np.stack([offset, d11, d12, d22, det], -1)
-    planes = np.concatenate([normals, scalars[..., :1], tangent[:, :, 0], e1, e2, scalars[..., 1:]], -1)
+    # The foot differs from the point along the normal only, which is orthogonal to the triangle's
+    # edges e1, e2: its weights b1, b2 solve their Gram system against (q - t0)·e1 and (q - t0)·e2,
+    # both affine in the point q.
+    g1 = (d22[..., None] * e1 - d12[..., None] * e2) / det[..., None]
+    g2 = (d11[..., None] * e2 - d12[..., None] * e1) / det[..., None]
+    t0 = tangent[:, :, 0]
+    planes = np.concatenate(
+        [normals, offset[..., None], g1, -(g1 * t0).sum(-1, keepdims=True), g2, -(g2 * t0).sum(-1, keepdims=True)], -1
+    )
     table[PLANES] = planes.transpose(1, 2, 0).reshape(2 * PLANE, -1)
     first, second = np.array(PAIRS).T
     c1, c2, r1, r2 = c[:, first], c[:, second], r[:, first], r[:, second]  # (P, 3 pairs, ...)
@@ -75,17 +83,15 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, ok: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """Signed distances from points ``(3, K)`` to the two tangent planes of their slabs (``PLANES``
-    rows ``(34, K)``, radii ``(3, K)``) where the foot lies in the tangent triangle (``inf``
+    rows ``(2 PLANE, K)``, radii ``(3, K)``) where the foot lies in the tangent triangle (``inf``
     elsewhere, and on the second side where the first is as near), written to ``dist`` ``(2, K)``;
     returns the foot's last two barycentric weights ``(2, 2, K)``."""
     qx, qy, qz = q
     bary = np.empty((2, 2, q.shape[1]))
     for side in (0, 1):
-        nx, ny, nz, h, tx, ty, tz, ax, ay, az, bx, by, bz, d11, d12, d22, det = table[side * PLANE : (side + 1) * PLANE]
+        nx, ny, nz, h, ax, ay, az, a0, bx, by, bz, b0 = table[side * PLANE : (side + 1) * PLANE]
         val = qx * nx + qy * ny + qz * nz - h
-        fx, fy, fz = qx - val * nx - tx, qy - val * ny - ty, qz - val * nz - tz
-        f1, f2 = fx * ax + fy * ay + fz * az, fx * bx + fy * by + fz * bz
-        b1, b2 = (d22 * f1 - d12 * f2) / det, (d11 * f2 - d12 * f1) / det
+        b1, b2 = qx * ax + qy * ay + qz * az + a0, qx * bx + qy * by + qz * bz + b0
         b0 = 1 - b1 - b2
         valid = ok & (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + (b0 * r[0] + b1 * r[1] + b2 * r[2]) >= 0)
         if side:
