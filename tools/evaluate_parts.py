@@ -5,8 +5,10 @@ union), each face labelled by the primitive it came from: a table, a chair, a fi
 a tree, a lamp, a mug and a plane. They are segmented as meshes and as bare clouds of 4000
 surface samples. The error is 1 - RI, area-weighted over the surface (two random surface points:
 the chance the parts and the truth disagree on whether they are together), as segmentation
-benchmarks report it; beside it the calibration of k-means on positions given the true part
-count and of one label for everything. Run: ``.venv/bin/python -m tools.evaluate_parts [--write-docs]``.
+benchmarks report it; the labels' coherence on the surface (``coherence``: the share of
+samples whose label their 8 nearest outvote, and the most patches one part has); beside it the
+calibration of k-means on positions given the true part count and of one label for everything.
+Run: ``.venv/bin/python -m tools.evaluate_parts [--write-docs]``.
 """
 
 from __future__ import annotations
@@ -149,6 +151,37 @@ def rand_error(truth: np.ndarray, found: np.ndarray, weight: np.ndarray | None =
     return float((joint.sum(1) ** 2).sum() + (joint.sum(0) ** 2).sum() - 2 * (joint**2).sum())
 
 
+def coherence(points: np.ndarray, labels: np.ndarray, k: int = 8, links=None) -> tuple[float, int]:
+    """How coherent a labelling ``(M,)`` of surface samples ``points`` ``(M, 3)`` is on the
+    surface: the share of samples whose label differs from the majority of their ``k`` nearest
+    (a speckle), and the most connected patches one label has over the symmetric ``k``-nearest
+    graph (1: every part is one patch), or over ``links`` ``(M, M)`` when given (a mesh's face
+    adjacency, ``points`` its face centers: a coarse mesh's centers are no even sample)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    labels = np.asarray(labels, np.int64)
+    m = len(labels)
+    k = min(k, m - 1)
+    if k < 1:
+        return 0.0, 1
+    near = np.asarray(cKDTree(points).query(points, k + 1)[1], np.int64)[:, 1:]
+    p = int(labels.max()) + 1
+    votes = np.zeros((m, p))
+    np.add.at(votes, (np.repeat(np.arange(m), k), labels[near].ravel()), 1.0)
+    speckle = float(np.mean(votes.argmax(1) != labels))
+    rows, cols = np.repeat(np.arange(m), k), near.ravel()
+    if links is not None:
+        g = links.tocoo()
+        rows, cols = g.row, g.col
+    same = labels[rows] == labels[cols]
+    graph = coo_matrix((np.ones(int(same.sum())), (rows[same], cols[same])), shape=(m, m))
+    _, patch = connected_components(graph, directed=False)
+    pairs = np.unique(np.column_stack([labels, patch]), axis=0)
+    return speckle, int(np.bincount(pairs[:, 0]).max())
+
+
 def kmeans_labels(points: np.ndarray, k: int, seed: int = 0) -> np.ndarray:
     """k-means on positions (scipy's ``kmeans2``, k-means++), the calibration's baseline."""
     from scipy.cluster.vq import kmeans2
@@ -159,6 +192,7 @@ def kmeans_labels(points: np.ndarray, k: int, seed: int = 0) -> np.ndarray:
 def evaluate(names: list[str]) -> list[dict]:
     """One row per shape and input: the error, the part counts and the seconds."""
     from point2skeleton_addon.core.parts import segment
+    from point2skeleton_addon.core.parts.surface import mesh_graph
 
     rows = []
     for name in names:
@@ -170,6 +204,9 @@ def evaluate(names: list[str]) -> list[dict]:
         assert parts.face_labels is not None
         centers = np.asarray(mesh.triangles_center)
         k = int(truth.max()) + 1
+        samples, face = trimesh.sample.sample_surface(mesh, CLOUD_POINTS, seed=1)[:2]
+        speckle = coherence(np.asarray(samples), parts.face_labels[face])[0]
+        patches = coherence(centers, parts.face_labels, links=mesh_graph(mesh)[1])[1]
         rows.append(
             {
                 "shape": name,
@@ -180,6 +217,8 @@ def evaluate(names: list[str]) -> list[dict]:
                 "truth": k,
                 "found": len(np.unique(parts.face_labels)),
                 "kinds": "/".join(sorted(parts.kinds)),
+                "speckle": speckle,
+                "patches": patches,
                 "seconds": took,
             }
         )
@@ -198,6 +237,8 @@ def evaluate(names: list[str]) -> list[dict]:
                 "truth": k,
                 "found": len(np.unique(parts.point_labels)),
                 "kinds": "/".join(sorted(parts.kinds)),
+                "speckle": coherence(pts, parts.point_labels)[0],
+                "patches": coherence(pts, parts.point_labels)[1],
                 "seconds": took,
             }
         )
@@ -206,8 +247,9 @@ def evaluate(names: list[str]) -> list[dict]:
 
 def _table_text(rows: list[dict]) -> str:
     lines = [
-        "| shape | input | 1 - RI | k-means (true count) | one label | parts (true) | kinds | s (with skeletonize) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| shape | input | 1 - RI | k-means (true count) | one label | parts (true) | kinds | speckle | patches | "
+        "s (with skeletonize) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         kinds = ", ".join(
@@ -215,7 +257,8 @@ def _table_text(rows: list[dict]) -> str:
         )
         lines.append(
             f"| {r['shape']} | {r['input']} | {r['error']:.3f} | {r['kmeans']:.3f} | {r['one']:.3f} | "
-            f"{r['found']} ({r['truth']}) | {kinds} | {r['seconds']:.2f} |"
+            f"{r['found']} ({r['truth']}) | {kinds} | {100 * r['speckle']:.1f} % | {r['patches']} | "
+            f"{r['seconds']:.2f} |"
         )
     for kind in ("mesh", "cloud"):
         sel = [r for r in rows if r["input"] == kind]
@@ -223,7 +266,8 @@ def _table_text(rows: list[dict]) -> str:
         lines.append(
             f"| **mean** | {kind} | **{np.mean([r['error'] for r in sel]):.3f}** | "
             f"{np.mean([r['kmeans'] for r in sel]):.3f} | {np.mean([r['one'] for r in sel]):.3f} | "
-            f"{within}/{len(sel)} within one | | |"
+            f"{within}/{len(sel)} within one | | {100 * np.mean([r['speckle'] for r in sel]):.1f} % | "
+            f"{max(r['patches'] for r in sel)} | |"
         )
     return "\n".join(lines)
 

@@ -33,7 +33,7 @@ def _shapes() -> list[tuple[str, object]]:
             shapes.append((name, trimesh.load(file, force="mesh", process=False)))
     beast = CHARACTERS / "beast.obj"
     if beast.is_file():
-        shapes.append(("beast (bare cloud)", np.asarray(trimesh.load(beast, force="mesh").vertices)[::8]))
+        shapes.append(("beast (bare cloud)", np.asarray(trimesh.load(beast, force="mesh").vertices)[::8]))  # pyright: ignore[reportAttributeAccessIssue]
     data = shapenet.load(shapenet.DEFAULT_DATA, "val")
     for category in ("chair", "airplane"):
         k = int(np.flatnonzero(data.categories == category)[0])
@@ -41,27 +41,44 @@ def _shapes() -> list[tuple[str, object]]:
     return shapes
 
 
+MESH_SAMPLES = 60000  # a mesh is drawn by this many area-uniform surface samples, each its face's part
+
+
 def _points_and_labels(data, parts) -> tuple[np.ndarray, np.ndarray]:
-    """The shape's samples and their parts: a mesh's face centers by face, a cloud's points."""
+    """The shape's samples and their parts: a mesh's dense surface samples by face, a cloud's points."""
     if isinstance(data, trimesh.Trimesh):
-        return np.asarray(data.triangles_center), parts.face_labels
+        points, face = trimesh.sample.sample_surface(data, MESH_SAMPLES, seed=0)[:2]
+        return np.asarray(points), parts.face_labels[face]
     return np.asarray(data, np.float64), parts.point_labels
+
+
+def _radius(points: np.ndarray, scale: float) -> int:
+    """The disc radius in pixels that closes the gaps between neighbouring samples (their median
+    spacing at ``scale`` pixels per unit), so that a surface hides what lies behind it."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    spacing = float(np.median(cKDTree(points).query(points, 2)[0][:, 1])) * scale
+    return int(np.clip(np.ceil(spacing), 2, 8))
 
 
 def _view(points: np.ndarray, colors: np.ndarray, axes: tuple[int, int, int]) -> Image.Image:
     """An orthographic view along ``axes[2]``, the shape filling the panel: each sample a disc of
-    its part's colour, nearer samples drawn over farther ones and brighter."""
+    its part's colour, brighter when nearer; each pixel shows the nearest disc over it (a depth
+    buffer), so the labels behind a surface do not show through it."""
     u, v, depth = points[:, axes[0]], points[:, axes[1]], points[:, axes[2]]
     scale = (PANEL - 30) / max(float(max(np.ptp(u), np.ptp(v))), 1e-9)
     x = np.round((u - u.min()) * scale + (PANEL - np.ptp(u) * scale) / 2).astype(int)
     y = np.round(PANEL - ((v - v.min()) * scale + (PANEL - np.ptp(v) * scale) / 2)).astype(int)
     shade = 0.55 + 0.45 * (depth - depth.min()) / max(float(np.ptp(depth)), 1e-9)
     rgb = np.clip(colors * shade[:, None] * 255, 0, 255).astype(np.uint8)
-    order = np.argsort(depth)  # the nearest last: it is written over the others
-    x, y, rgb = x[order], y[order], rgb[order]
+    r = _radius(points, scale)
+    offsets = np.array([(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1) if dx * dx + dy * dy <= r * r])
+    py = np.clip(y[None] + offsets[:, :1], 0, PANEL - 1).ravel()
+    px = np.clip(x[None] + offsets[:, 1:], 0, PANEL - 1).ravel()
+    z = np.tile(depth, len(offsets))
+    order = np.argsort(z, kind="stable")  # the nearest last: it is written over the others
     img = np.full((PANEL, PANEL, 3), 255, np.uint8)
-    for dy, dx in ((dy, dx) for dy in range(-2, 3) for dx in range(-2, 3) if dx * dx + dy * dy <= 5):
-        img[np.clip(y + dy, 0, PANEL - 1), np.clip(x + dx, 0, PANEL - 1)] = rgb
+    img[py[order], px[order]] = np.tile(rgb, (len(offsets), 1))[order]
     return Image.fromarray(img)
 
 

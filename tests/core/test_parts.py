@@ -164,3 +164,62 @@ def test_arms_either_side_of_a_thick_torso_stay_apart():
     torso_label = np.bincount(parts.face_labels[np.abs(c[:, 2]) > 0.5]).argmax()
     assert np.bincount(left).argmax() != np.bincount(right).argmax()
     assert torso_label not in (np.bincount(left).argmax(), np.bincount(right).argmax())
+
+
+def _render_view():
+    from tools.render_parts import _view
+
+    return _view
+
+
+def test_the_parts_picture_hides_the_labels_behind_a_surface():
+    # a sampled front sheet (red) over a back one (blue), seen along +Z: every pixel the sheets cover shows the
+    # front's colour, as an artist sees a surface (not the back's labels speckled through it)
+    u, v = np.meshgrid(np.linspace(0, 1, 60), np.linspace(0, 1, 60))
+    sheet = np.column_stack([u.ravel(), v.ravel(), np.zeros(u.size)])
+    back = sheet * [0.9, 0.9, 1.0] + [0.05 + 0.5 / 59, 0.05 + 0.5 / 59, 0]  # within the front, in its gaps
+    points = np.r_[sheet + [0, 0, 1.0], back]
+    colors = np.r_[np.tile([1.0, 0, 0], (len(sheet), 1)), np.tile([0, 0, 1.0], (len(sheet), 1))]
+    img = np.asarray(_render_view()(points, colors, (0, 1, 2))).astype(int)
+    covered = img.sum(2) < 3 * 255
+    blue = img[..., 2] > img[..., 0]
+    assert covered.sum() > 0.5 * covered.size
+    assert blue[covered].mean() == 0.0
+
+
+def _coherence_of_mesh(mesh: trimesh.Trimesh, face_labels: np.ndarray) -> tuple[float, int]:
+    from point2skeleton_addon.core.parts.surface import mesh_graph
+    from tools.evaluate_parts import coherence
+
+    samples, face = trimesh.sample.sample_surface(mesh, 5000, seed=0)[:2]
+    speckle = coherence(np.asarray(samples), face_labels[face])[0]
+    islands = coherence(np.asarray(mesh.triangles_center), face_labels, links=mesh_graph(mesh)[1])[1]
+    return speckle, islands
+
+
+@pytest.mark.skipif(not (CHARACTERS / "wolf" / "wolf-1.obj").is_file(), reason="the shared characters are absent")
+def test_a_real_characters_parts_are_whole_patches():
+    # each part of the wolf mesh lies in one patch of each of its three loose pieces at most, and few samples
+    # carry a label their 8 nearest do not (measured: 2.9 %, 3 patches: the loose pieces)
+    mesh = trimesh.load(CHARACTERS / "wolf" / "wolf-1.obj", force="mesh", process=False)
+    assert isinstance(mesh, trimesh.Trimesh)
+    parts = segment(mesh)
+    assert parts.face_labels is not None
+    speckle, islands = _coherence_of_mesh(mesh, parts.face_labels)
+    assert speckle < 0.04 and islands <= 3
+
+
+def test_a_shapenet_chairs_parts_are_whole_patches():
+    # a bare validation chair: every part one patch, or two where one post runs from a leg up to an armrest
+    # past the seat (measured: 0.6 % speckle, 2 patches)
+    from tools import shapenet
+    from tools.evaluate_parts import coherence
+
+    if not shapenet.DEFAULT_DATA.is_file():
+        pytest.skip("the ShapeNet sample is absent")
+    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
+    points = data.points[int(np.flatnonzero(data.categories == "chair")[0])]
+    parts = segment(points)
+    assert parts.point_labels is not None
+    speckle, islands = coherence(points, parts.point_labels)
+    assert speckle < 0.015 and islands <= 2
