@@ -81,35 +81,52 @@ def _primitive_table(c: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return table, ok
 
 
-def _plane_feet(q: np.ndarray, table: np.ndarray, r: np.ndarray, ok: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """Signed distances from points ``(3, K)`` to the two tangent planes of their slabs (``PLANES``
-    rows ``(2 PLANE, K)``, radii ``(3, K)``) where the foot lies in the tangent triangle (``inf``
-    elsewhere, and on the second side where the first is as near), written to ``dist`` ``(2, K)``;
-    returns the foot's last two barycentric weights ``(2, 2, K)``."""
+def _plane_feet(
+    q: list[np.ndarray], table: np.ndarray, counts: np.ndarray, r: list[np.ndarray], ok: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Signed distances ``(K,)`` from points (components ``(K,)``) to each of the two tangent planes
+    of their slabs where the foot lies in the tangent triangle (``inf`` elsewhere, and on the second
+    side where the first is as near), and the foot's last two barycentric weights ``(K,)`` on each
+    side. ``table``: the primitives' ``PLANES`` rows ``(2 PLANE, P)``, ``counts`` ``(P,)`` how many
+    rows each has (they come by primitive); ``r`` the radii ``(K,)`` of the three spheres, ``ok``
+    ``(K,)`` where the planes exist. The work stays in arrays of one value a row (small enough for
+    the allocator to reuse, not map afresh)."""
     qx, qy, qz = q
-    bary = np.empty((2, 2, q.shape[1]))
+    dist: list[np.ndarray] = []
+    bary: list[np.ndarray] = []
     for side in (0, 1):
-        nx, ny, nz, h, ax, ay, az, a0, bx, by, bz, b0 = table[side * PLANE : (side + 1) * PLANE]
+        nx, ny, nz, h, ax, ay, az, a0, bx, by, bz, b0 = (
+            np.repeat(row, counts) for row in table[side * PLANE : (side + 1) * PLANE]
+        )
         val = qx * nx + qy * ny + qz * nz - h
         b1, b2 = qx * ax + qy * ay + qz * az + a0, qx * bx + qy * by + qz * bz + b0
         b0 = 1 - b1 - b2
         valid = ok & (b0 >= 0) & (b1 >= 0) & (b2 >= 0) & (val + (b0 * r[0] + b1 * r[1] + b2 * r[2]) >= 0)
         if side:
             valid &= val < dist[0]
-        dist[side] = np.where(valid, val, np.inf)
-        bary[side, 0], bary[side, 1] = b1, b2
-    return bary
+        dist.append(np.where(valid, val, np.inf))
+        bary += [b1, b2]
+    return dist, bary
 
 
-def _cone_feet(w: np.ndarray, ww: np.ndarray, to1: np.ndarray, to2: np.ndarray, r1: np.ndarray, table: np.ndarray):
-    """Signed distance ``(K,)`` from points to round cones (``CONE`` rows ``(6, K)``) and the
-    foot's axial position ``u`` ``(K,)``, from each point's offset ``w`` ``(3, K)`` from the first
+def _cone_feet(
+    w: list[np.ndarray],
+    ww: np.ndarray,
+    to1: np.ndarray,
+    to2: np.ndarray,
+    r1: np.ndarray,
+    table: np.ndarray,
+    counts: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance ``(K,)`` from points to round cones (the primitives' ``CONE`` rows ``(6, P)``
+    of one pair, ``counts`` ``(P,)`` rows each, by primitive) and the foot's axial position ``u``
+    ``(K,)``, from each point's offset ``w`` (components ``(K,)``) from the first
     center, its square ``ww``, its distances ``to1``, ``to2`` from the two spheres and the first
     radius ``r1`` ``(K,)``. ``t = u / (L k)`` clipped to [0, 1] is the parameter of the sphere
     ``(1 - t) s1 + t s2`` whose surface holds the nearest point. In the plane of the axis, the
     tangent line touches sphere 1 at ``r1 (s, k)``, sphere 2 at ``(L, 0) + r2 (s, k)``. Where one
     sphere holds the other, the caller takes that sphere's distance instead."""
-    ax, ay, az, s, k, lk = table
+    ax, ay, az, s, k, lk = (np.repeat(row, counts) for row in table)
     x = w[0] * ax + w[1] * ay + w[2] * az
     y = np.sqrt(np.maximum(ww - x * x, 0.0))
     u = x * k - y * s
@@ -144,35 +161,38 @@ def _nearest_feet(
     # The candidates by primitive: each primitive's columns of the table repeat over its rows.
     order = np.argsort(cand.astype(np.int16) if table.shape[1] < 2**15 else cand, kind="stable")
     counts = np.bincount(cand, minlength=table.shape[1])
-    qp = np.ascontiguousarray(q.T).take(point.take(order), axis=1)  # (3, K)
-    spheres = np.repeat(table[SPHERES], counts, axis=1)
-    r = spheres[9:12]
-    dv = qp[None] - spheres[0:9].reshape(3, 3, -1)  # (3 spheres, 3, K)
-    ww = dv[:, 0] * dv[:, 0] + dv[:, 1] * dv[:, 1] + dv[:, 2] * dv[:, 2]  # (3, K) squared distances from the centers
-    gap = np.sqrt(ww) - r
-    dist = np.empty((5, len(point)))
+    by_prim = point.take(order)
+    qp = [np.ascontiguousarray(x).take(by_prim) for x in q.T]
+    c = [np.repeat(row, counts) for row in table[SPHERES]]
+    r = c[9:12]
+    dv = [[qp[x] - c[3 * i + x] for x in range(3)] for i in range(3)]  # offsets from the three centers
+    ww = [d[0] * d[0] + d[1] * d[1] + d[2] * d[2] for d in dv]  # their squares
+    gap = [np.sqrt(ww[i]) - r[i] for i in range(3)]
     on_face = int(counts[:faces].sum())  # the faces' rows come first
-    planes = np.repeat(table[PLANES, :faces], counts[:faces], axis=1)
-    held = np.repeat(ok[:faces], counts[:faces])
-    bary = _plane_feet(qp[:, :on_face], planes, r[:, :on_face], held, dist[:2, :on_face])
-    dist[:2, on_face:] = np.inf
-    cones = np.repeat(table[CONES], counts, axis=1)
-    axial = []
+    on_faces = np.where(np.arange(len(counts)) < faces, counts, 0)
+    head = slice(0, on_face)
+    planes, bary = _plane_feet(
+        [x[head] for x in qp], table[PLANES], on_faces, [x[head] for x in r], np.repeat(ok, on_faces)
+    )
+    cones, axial = [], []
     for i, (a, b) in enumerate(PAIRS):
-        dist[2 + i], u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], cones[i * CONE : (i + 1) * CONE])
+        d, u = _cone_feet(dv[a], ww[a], gap[a], gap[b], r[a], table[CONES][i * CONE : (i + 1) * CONE], counts)
+        cones.append(d)
         axial.append(u)
     nests = table[NESTED]
     held = np.flatnonzero(np.repeat(nests.any(0), counts))  # rows of primitives with a sphere in another
     if len(held):
         nest = nests[:, cand.take(order.take(held))]
         for i, (a, b) in enumerate(PAIRS):
-            dist[2 + i, held] = np.where(
-                nest[i] == 0, dist[2 + i, held], np.where(nest[i] == 2, gap[b, held], gap[a, held])
-            )
-    nearest = dist.min(0)
+            inner = np.where(nest[i] == 2, gap[b][held], gap[a][held])
+            cones[i][held] = np.where(nest[i] == 0, cones[i][held], inner)
+    nearest = np.minimum(np.minimum(cones[0], cones[1]), cones[2])
+    nearest[head] = np.minimum(nearest[head], np.minimum(planes[0], planes[1]))
     if np.isnan(nearest).any():
-        dist[np.isnan(dist)] = np.inf
-        nearest = dist.min(0)
+        for d in planes + cones:
+            d[np.isnan(d)] = np.inf
+        nearest = np.minimum(np.minimum(cones[0], cones[1]), cones[2])
+        nearest[head] = np.minimum(nearest[head], np.minimum(planes[0], planes[1]))
     by_point = np.empty(len(point))
     by_point[order] = nearest
     pmin = np.minimum.reduceat(by_point, starts)
@@ -181,12 +201,17 @@ def _nearest_feet(
     row = np.empty(len(point), np.int64)
     row[order] = np.arange(len(point))
     row = row[pick]  # the picked candidates' rows by primitive
-    code = dist[:, row].argmin(0)
+    face_row = np.minimum(row, max(on_face - 1, 0))
+    planar = [
+        np.where(row < on_face, d.take(face_row), np.inf) if on_face else np.full(len(row), np.inf) for d in planes
+    ]
+    code = np.stack(planar + [d.take(row) for d in cones]).argmin(0)
     weights = np.zeros((len(q), 3))
-    on = np.flatnonzero(code < 2)
-    if len(on):
-        b1, b2 = bary[code[on], 0, row[on]], bary[code[on], 1, row[on]]
-        weights[on, 0], weights[on, 1], weights[on, 2] = 1 - b1 - b2, b1, b2
+    for side in (0, 1):
+        on = np.flatnonzero(code == side)
+        if len(on):
+            b1, b2 = bary[2 * side].take(row[on]), bary[2 * side + 1].take(row[on])
+            weights[on, 0], weights[on, 1], weights[on, 2] = 1 - b1 - b2, b1, b2
     for i, (a, b) in enumerate(PAIRS):
         on = np.flatnonzero(code == 2 + i)
         if len(on):
