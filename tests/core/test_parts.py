@@ -223,3 +223,21 @@ def test_a_shapenet_chairs_parts_are_whole_patches():
     assert parts.point_labels is not None
     speckle, islands = coherence(points, parts.point_labels)
     assert speckle < 0.015 and islands <= 2
+
+
+def test_a_shapenet_airplanes_wings_are_apart_from_its_fuselage():
+    # a bare validation airplane whose skeleton is one sheet, thin wings run on into a thick fuselage: the
+    # fuselage (the thick spheres) is a part of its own, the wing tips are another's
+    from tools import shapenet
+
+    if not shapenet.DEFAULT_DATA.is_file():
+        pytest.skip("the ShapeNet sample is absent")
+    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
+    points = data.points[int(np.flatnonzero(data.categories == "airplane")[0])]
+    parts = segment(points)
+    assert parts.point_labels is not None
+    span = np.abs(points[:, 0])  # the wings span x
+    tips, axis = parts.point_labels[span > 0.6], parts.point_labels[span < 0.05]
+    tip, body = np.bincount(tips).argmax(), np.bincount(axis).argmax()
+    assert tip != body
+    assert (tips == tip).mean() > 0.9 and (axis == body).mean() > 0.6

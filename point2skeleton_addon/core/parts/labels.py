@@ -132,6 +132,45 @@ def _merged_on(
     return parts, absorb_islands(vote(label, graph[0], options.smoothing), graph[0], ones)
 
 
+SLAB = 3.0  # a sheet's spheres thicker than this many times its median radius are a body the sheet runs from
+SLAB_RATIO = 5.0  # ... when their median radius is this many times the rest's (a thin wing on a thick fuselage)
+BODY = 0.1  # ... and they carry at least this share of the surface (a body, not a sheet's thick rim)
+
+
+def _thick_split(skel: SkeletalMesh, parts: Decomposition, mass: np.ndarray, min_share: float) -> Decomposition:
+    """``parts`` with each sheet part's thick spheres (over ``SLAB`` times its median radius, the
+    largest connected run of them over the skeleton) a curve part of their own, where both that
+    run and the rest carry at least ``min_share`` of the surface: a wing's thin sheet blended into
+    a thick fuselage whose skeleton the sheet runs through."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    r = np.asarray(skel.radii, np.float64)
+    label = parts.labels.copy()
+    kinds = list(parts.kinds)
+    pairs = skel.all_edges()
+    total = float(mass.sum())
+    for part in [i for i, k in enumerate(parts.kinds) if k != CURVE]:  # one per part (a few dozen at most)
+        mine = label == part
+        thick = mine & (r > SLAB * np.median(r[mine]))
+        both = thick[pairs[:, 0]] & thick[pairs[:, 1]]
+        n = len(r)
+        _, comp = connected_components(
+            coo_matrix((np.ones(int(both.sum())), (pairs[both, 0], pairs[both, 1])), shape=(n, n)), directed=False
+        )
+        if not thick.any():
+            continue
+        carried = np.bincount(comp[thick], weights=mass[thick])
+        run = thick & (comp == int(np.argmax(carried)))
+        if mass[run].sum() < BODY * total or mass[mine & ~run].sum() < min_share * total:
+            continue
+        if np.median(r[run]) < SLAB_RATIO * np.median(r[mine & ~run]):
+            continue
+        label[run] = len(kinds)
+        kinds.append(CURVE)
+    return Decomposition(label, tuple(kinds))
+
+
 def _merged(parts: Decomposition, merged: np.ndarray, mass: np.ndarray) -> Decomposition:
     """``parts`` with part ``i`` renumbered ``merged[i]``; a merged part's kind is that of the
     part in it carrying most of the surface."""
@@ -209,6 +248,7 @@ def segment(
         mass = np.bincount(sphere, weights=weight, minlength=skeleton.num_vertices)
     with timed(timings, "parts"):
         parts = decompose(skeleton, mass, options.min_share(), options.crease_angle, options.min_protrusion())
+        parts = _thick_split(skeleton, parts, mass, options.min_share())
     with timed(timings, "surface"):
         if mesh is None:
             parts, label = _merged_on(points, sphere, skeleton, parts, mass, options, creases=True)
