@@ -13,6 +13,12 @@ of its points' ratios ``d / r`` (each point weighted by its interpolation weight
 over ``d``: area-uniform samples stand for an angle ``1 / d`` around an axis), clipped to
 ``[MIN_GROWTH, MAX_GROWTH]``: a sphere that reaches past the surface shrinks a little, and none
 grows into a blob.
+
+A point is measured only to the primitives that hold its nearest sphere. What a foot on a
+primitive needs (its tangent planes' normals and barycentric gradients, its cones' axes and
+slopes) is tabled once per primitive and repeated over the primitive's candidate points, and the
+work runs on one component a row at a time, so a call costs a few milliseconds at the engine's
+2000 points.
 """
 
 from __future__ import annotations
@@ -245,7 +251,8 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
 
     radii, _ = safe_radii(skel)
     q = np.asarray(points, np.float64).reshape(-1, 3)
-    q = q[np.isfinite(q).all(1)]
+    if not np.isfinite(q).all():
+        q = q[np.isfinite(q).all(1)]
     n = skel.num_vertices
     if not len(q) or not n:
         return radii.astype(np.float32)
