@@ -259,11 +259,11 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     centers = skel.centers.astype(np.float64)
     k = min(NEAREST_SPHERES, n)
     _, near = cKDTree(centers).query(q, k=k)
-    near = near.reshape(len(q), k)
+    near = np.ascontiguousarray(np.reshape(near, (len(q), k)).T)  # (k, M), nearest first
     qt, ct = np.ascontiguousarray(q.T), np.ascontiguousarray(centers.T)
-    dx, dy, dz = (qt[i][:, None] - ct[i].take(near) for i in range(3))
+    dx, dy, dz = (qt[i] - ct[i].take(near) for i in range(3))
     gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radii.take(near)
-    sphere = np.take_along_axis(near, gap.argmin(1)[:, None], 1)[:, 0]
+    sphere = near[gap.argmin(0), np.arange(len(q))]
     # Candidate primitives: those holding each point's nearest sphere (CSR by sphere).
     prims = primitive_spheres(skel)
     holder = np.repeat(np.arange(len(prims)), 3)
