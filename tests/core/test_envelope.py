@@ -459,12 +459,15 @@ def test_fitted_radii_of_a_round_tube_stay_and_a_flattened_one_grow_to_its_secti
     assert (balls ^ solid).volume() / solid.volume() < 0.52
 
 
-def test_fitted_radii_of_a_slab_are_the_weighted_quantiles_of_its_points_heights():
-    """Three equal spheres spanning a slab and points above and below the inside of its triangle:
-    each point's nearest place is on a tangent plane, its interpolated sphere the one at its
-    projection's barycentric weights, so its ratio is its height over the radius. Each sphere's
-    envelope radius is then the radius times the ``QUANTILE`` of those ratios weighted by the
-    point's barycentric weight of the sphere over its height, computed here directly."""
+def test_fitted_radii_of_a_slab_are_the_weighted_quantiles_of_its_points_distances():
+    """Three equal spheres spanning a slab, points above and below the inside of its triangle and
+    points around one rim. An inside point's nearest place is on a tangent plane and its
+    interpolated sphere the one at its projection's barycentric weights: its ratio is its height
+    over the radius. A rim point's is on the round cone (here a cylinder) of that edge's two
+    spheres, its sphere the one at its projection on the edge: its ratio is its distance from the
+    edge over the radius. Each sphere's envelope radius is then the radius times the ``QUANTILE``
+    of its points' ratios weighted by their interpolation weights of it over their distances,
+    computed here directly."""
     from point2skeleton_addon.core.envelope.fit import MAX_GROWTH, MIN_GROWTH, QUANTILE, envelope_radii
 
     r = 0.1
@@ -474,18 +477,24 @@ def test_fitted_radii_of_a_slab_are_the_weighted_quantiles_of_its_points_heights
     bary = rng.dirichlet(np.ones(3), 3000)
     bary = bary[(bary > 0.05).all(1)]
     height = r * rng.uniform(0.9, 1.5, len(bary)) * rng.choice([-1.0, 1.0], len(bary))
-    points = np.column_stack([bary @ corners[:, :2], height])
-    fitted = envelope_radii(slab, points)
-    ratio = np.abs(height) / r
+    inside = np.column_stack([bary @ corners[:, :2], height])
+    along = rng.uniform(0.15, 0.85, 600)  # the rim from sphere 0 to sphere 1 (y = z = 0), beyond y < 0
+    reach = r * rng.uniform(1.0, 1.4, len(along))
+    angle = rng.uniform(-1.2, 1.2, len(along))
+    rim = np.column_stack([along, -reach * np.cos(angle), reach * np.sin(angle)])
+    fitted = envelope_radii(slab, np.vstack([inside, rim]))
+    distance = np.concatenate([np.abs(height), reach])
+    weights = np.vstack([bary, np.column_stack([1 - along, along, np.zeros_like(along)])]) / distance[:, None]
+    ratio = distance / r
     order = np.argsort(ratio)
     for sphere in range(3):
-        weight = (bary[:, sphere] / np.abs(height))[order]
+        weight = weights[order, sphere]
         cum = np.cumsum(weight)
         quantile = ratio[order][np.searchsorted(cum, QUANTILE * cum[-1])]
         assert 1 < quantile < 1.3
         np.testing.assert_allclose(fitted[sphere], r * np.clip(quantile, MIN_GROWTH, MAX_GROWTH), rtol=1e-6)
     # Points that reach into the balls shrink them, down to MIN_GROWTH.
-    shrunk = envelope_radii(slab, np.column_stack([points[:, :2], 0.5 * height]))
+    shrunk = envelope_radii(slab, np.column_stack([inside[:, :2], 0.5 * height]))
     np.testing.assert_allclose(shrunk, MIN_GROWTH * r, rtol=1e-6)
 
 
