@@ -244,8 +244,12 @@ def envelope_radii(skel: SkeletalMesh, points: np.ndarray) -> np.ndarray:
     distance from its center to its radius. Each sphere's radius is scaled by the weighted
     ``QUANTILE`` of the ratios of its points (weight: the point's interpolation weight of the
     sphere over ``d``), clipped to ``[MIN_GROWTH, MAX_GROWTH]`` (see the module docstring);
-    spheres that no point reaches keep their radius. Zero or tiny radii are first raised as the envelope raises them
-    (``primitives.safe_radii``).
+    spheres that no point reaches keep their radius. Zero or tiny radii are first raised as the
+    envelope raises them (``primitives.safe_radii``).
+
+    Points that are not finite are left out; without points or spheres the radii come back as
+    raised. Raises nothing for such input. Cost: about ``M`` times the number of primitives around
+    a sphere (a few milliseconds for the engine's 2000 points and ~130 spheres).
     """
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
