@@ -241,3 +241,23 @@ def test_a_shapenet_airplanes_wings_are_apart_from_its_fuselage():
     tip, body = np.bincount(tips).argmax(), np.bincount(axis).argmax()
     assert tip != body
     assert (tips == tip).mean() > 0.9 and (axis == body).mean() > 0.6
+
+
+def test_a_wolfs_head_part_stops_above_its_forelegs():
+    # the wolf (Y-up, facing +Z) has one foreleg whose thin spheres are one part with its thick body: its surface
+    # is the body's part, not the head's, whose spheres end at the chest (the head's part once ran down the front
+    # of that leg to the paw, at y = -3.47; measured now: no face of it below y = -0.80)
+    path = CHARACTERS / "wolf" / "wolf-1.obj"
+    if not path.is_file():
+        pytest.skip(f"the real characters are not here ({path} is absent)")
+    mesh = trimesh.load(path, force="mesh", process=False)
+    assert isinstance(mesh, trimesh.Trimesh)
+    parts = segment(mesh)
+    assert parts.face_labels is not None
+    center = np.asarray(mesh.triangles_center)
+    head = parts.face_labels[int(np.argmax(center[:, 1]))]  # the part of the top of the head
+    # the shoulder height: the underside of the chest on the midline between the forelegs (y = -1.15)
+    between = (np.abs(center[:, 0]) < 0.1) & (center[:, 2] > 1.3) & (center[:, 2] < 1.9)
+    shoulder = float(center[between, 1].min())
+    mine = parts.face_labels == head
+    assert center[mine, 1].min() > shoulder

@@ -19,6 +19,7 @@ SURE = 1.0  # a point is sure of its part when every other part costs at least t
 OPEN = 0.9  # two parts whose boundary keeps this share of its links' weight (no crease across it) are one
 FLAT = 0.8  # a link keeping this share of its weight crosses no crease
 MIN_SPAN = 1e-12  # the least length of a link (two points at one place)
+REACH = MAX_COST  # a part's cost where its spheres reach nowhere near a point (the clipped cost)
 
 
 def typical(skel: SkeletalMesh, sphere_label: np.ndarray, sphere: np.ndarray, parts: int) -> np.ndarray:
@@ -45,10 +46,12 @@ def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: A
     other point takes the part of the sure point nearest it along the links of ``crease`` (``(M, M)``,
     symmetric, in ``CREASE_FLOOR``..1: 1 on a flat or convex surface, near 0 across a concave
     crease), a link's length being the distance between its ``sites`` ``(M, 3)`` over its crease
-    factor: a part grows up to a crease, where the other part reaches from its side.
+    factor: a part grows up to a crease, where the other part reaches from its side. A point
+    whose sphere is not ``fit`` and onto which a part whose spheres reach nowhere near it
+    (its cost ``REACH``) grew keeps its own part and grows it as a sure point does: a leg whose
+    thin spheres are one part with a thick body stays the body's, where the nearest sure points
+    along a smooth surface (a chest running into the front of the leg) are a head's.
     """
-    from scipy.sparse.csgraph import dijkstra
-
     m, p = cost.shape
     own = cost.argmin(1)
     if p == 1 or crease.nnz == 0:
@@ -63,7 +66,21 @@ def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: A
     sure &= _main_patches(sure, own, g, weight, p)
     length = np.linalg.norm(sites[g.row] - sites[g.col], axis=1) / np.maximum(g.data, CREASE_FLOOR)
     links = coo_matrix((np.maximum(length, MIN_SPAN), (g.row, g.col)), shape=(m, m)).tocsr()
-    found = dijkstra(links, directed=False, indices=np.flatnonzero(sure), return_predecessors=True, min_only=True)
+    grown = _grown_from(links, sure, own)
+    # a thin run of spheres in a thick part (a leg that is one part with the body) has no sure point, and the part
+    # grown onto it may be one whose spheres reach nowhere near it (a head's, down the front of the leg)
+    stray = ~fit & (grown != own) & (cost[np.arange(m), grown] >= REACH)
+    if stray.any():
+        grown = _grown_from(links, sure | stray, own)
+    return grown
+
+
+def _grown_from(links: Any, sources: np.ndarray, own: np.ndarray) -> np.ndarray:
+    """``(M,)`` int64: the part ``own`` ``(M,)`` of the point of ``sources`` ``(M,)`` bool nearest
+    each point along ``links`` (``(M, M)`` lengths); its own part where none is connected."""
+    from scipy.sparse.csgraph import dijkstra
+
+    found = dijkstra(links, directed=False, indices=np.flatnonzero(sources), return_predecessors=True, min_only=True)
     source = np.asarray(found[2], np.int64)
     return np.where(source >= 0, own[np.maximum(source, 0)], own).astype(np.int64)
 
