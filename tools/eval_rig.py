@@ -3,6 +3,7 @@ extension's own operator in bpy, as a user would run it.
 
     .venv/bin/python -m tools.eval_rig [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
     .venv/bin/python -m tools.eval_rig --real [--write-docs]
+    .venv/bin/python -m tools.eval_rig --frames [--write-docs]
 
 With ``--real``, the real characters of ``../shared/data/characters`` (alligator, beast, crane
 frame 0, wolf pose 0) are rigged by ``core.rig.build_rig``: the top-6 reach with the up and
@@ -11,6 +12,10 @@ Z on import (the worst one's reach, and how many give the same bones), and each 
 degrees with the rig's surface weights (``pose_checks``: linear blend skinning in numpy):
 vertices without weight, the worst leak outside the limb, the share of the chains hanging from a
 limb that do not follow it, and the worst edge stretch.
+
+With ``--frames``, every frame of the captured dancer's walk (``crane/mesh_*.obj``) is rigged
+the same way (without the turned imports): its chains, how many are sided (``.L`` / ``.R``), their
+names, the top-6 reach and the worst leak and stretch of ``pose_checks``.
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -260,14 +265,56 @@ def main_real(args) -> None:
     docs_page.publish(args, "eval_rig", "real-characters", out.getvalue(), "core.rig.build_rig")
 
 
+def evaluate_frame(path: Path) -> dict:
+    """The rig of one frame of a captured sequence: its chain names, sided chains, top-6 reach
+    and ``pose_checks``."""
+    import trimesh
+
+    from point2skeleton_addon.core.rig import build_rig
+
+    mesh = trimesh.load_mesh(path, process=False)
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    diag = float(np.linalg.norm(mesh.extents))
+    rig = build_rig(v, f)
+    last = [np.flatnonzero(rig.bones.chains == c)[-1] for c in range(len(rig.chain_names))]
+    gap = np.linalg.norm(geodesic_extremities(mesh)[:, None] - rig.bones.tails[last][None], axis=-1)
+    out = {"name": path.stem, "chain_names": list(rig.chain_names), "found": int((gap.min(1) < NEAR * diag).sum())}
+    out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
+    out.update(pose_checks(rig, v, f))
+    return out
+
+
+def main_frames(args) -> None:
+    """The table of the captured dancer's walk, one row a frame (``--frames``)."""
+    root = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters" / "crane"
+    rows = [evaluate_frame(p) for p in sorted(root.glob("mesh_*.obj"))]
+    with docs_page.capture() as out:
+        print("| frame | chains (sided) | chain names | top-6 reached | worst leak (chain) | worst stretch (chain) |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(
+                f"| {r['name']} | {len(r['chain_names'])} ({r['sided']}) | {', '.join(r['chain_names'])} | "
+                f"{r['found']}/6 | {100 * r['leak']:.2f} % ({r['leak_chain']}) | "
+                f"{r['stretch']:.2f}x ({r['stretch_chain']}) |"
+            )
+        if rows:
+            both = sum({"leg.L", "leg.R"} <= set(r["chain_names"]) for r in rows)
+            print(f"\nframes with a left and a right leg: {both} of {len(rows)}")
+    docs_page.publish(args, "eval_rig", "crane-frames", out.getvalue(), "core.rig.build_rig")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--faces", type=int, default=40_000)
     p.add_argument("--skinning", choices=["AUTO", "SURFACE"], default="AUTO")
     p.add_argument("--only", nargs="*", default=None)
     p.add_argument("--real", action="store_true", help="the real characters of ../shared/data/characters")
+    p.add_argument("--frames", action="store_true", help="every frame of the captured dancer's walk")
     docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
+    if args.frames:
+        main_frames(args)
+        return
     if args.real:
         main_real(args)
         return

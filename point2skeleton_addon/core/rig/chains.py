@@ -30,6 +30,7 @@ ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrore
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
+SIDE_ROOT = 0.02  # unpaired limbs of one role pair by side where their roots are this share of the width off the plane
 DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -411,6 +412,8 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
     rest = np.array([i for i in range(len(chains)) if i not in chain_pairs], dtype=np.int64)
     for i, j in mirror_pairs(tips[rest], diag, width).items():
         chain_pairs[int(rest[i])] = int(rest[j])
+    sided = side_pairs(chains, chain_pairs, width, pos)  # told left from right by their roots
+    chain_pairs.update(sided)
     for i, c in enumerate(chains):  # each chain after its parent: a digit of a digit is one too
         j = chain_pairs.get(i, -1)
         if j > i and "spine" not in (c.role, chains[j].role):
@@ -434,13 +437,32 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
             n = counters.get(c.role, 0)
             counters[c.role] = n + 1
             base = c.role if n == 0 else f"{c.role}{n + 1}"
-            left, right = (i, j) if c.tip[0] > 0 else (j, i)
+            x = pos[c.nodes[0], 0] if i in sided else c.tip[0]
+            left, right = (i, j) if x > 0 else (j, i)
             chains[left].name, chains[right].name = f"{base}.L", f"{base}.R"
             chains[left].mirror, chains[right].mirror = right, left
         else:
             n = counters.get(c.role + "_", 0)
             counters[c.role + "_"] = n + 1
             c.name = c.role if n == 0 else f"{c.role}{n + 1}"
+
+
+def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, int]:
+    """Pairs by role and side, ``{i: j}`` both ways, of the chains not in ``paired``: where
+    exactly two unpaired legs (or arms) leave the same chain with their roots (their first
+    Reeb nodes at ``pos``) on opposite sides of the mirror plane x = 0, each SIDE_ROOT of the
+    ``width`` from it. In a stride the limbs are no mirror images in position (one leg forward,
+    the other back), yet a walker still has a left and a right one."""
+    out: dict[int, int] = {}
+    for role in ("leg", "arm"):
+        free = [i for i, c in enumerate(chains) if c.role == role and i not in paired and c.parent >= 0]
+        if len(free) != 2 or chains[free[0]].parent != chains[free[1]].parent:
+            continue
+        i, j = free
+        xi, xj = float(pos[chains[i].nodes[0], 0]), float(pos[chains[j].nodes[0], 0])
+        if xi * xj < 0 and min(abs(xi), abs(xj)) > SIDE_ROOT * width:
+            out[i], out[j] = j, i
+    return out
 
 
 def _ancestor(chains: list[Chain], a: int, b: int) -> bool:
