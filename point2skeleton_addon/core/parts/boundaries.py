@@ -33,7 +33,9 @@ def typical(skel: SkeletalMesh, sphere_label: np.ndarray, sphere: np.ndarray, pa
     return own * THICKER >= median_radius(own, part, parts)[part]
 
 
-def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: Any, weight: np.ndarray) -> np.ndarray:
+def grown_labels(
+    cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: Any, weight: np.ndarray, *, keep_stray: bool = False
+) -> np.ndarray:
     """Labels ``(M,)`` int64 grown over the surface from each part's sure points, so that part
     boundaries settle on concave creases and necks rather than where the power cells meet.
 
@@ -46,11 +48,15 @@ def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: A
     other point takes the part of the sure point nearest it along the links of ``crease`` (``(M, M)``,
     symmetric, in ``CREASE_FLOOR``..1: 1 on a flat or convex surface, near 0 across a concave
     crease), a link's length being the distance between its ``sites`` ``(M, 3)`` over its crease
-    factor: a part grows up to a crease, where the other part reaches from its side. A point
-    whose sphere is not ``fit`` and onto which a part whose spheres reach nowhere near it
-    (its cost ``REACH``) grew keeps its own part and grows it as a sure point does: a leg whose
-    thin spheres are one part with a thick body stays the body's, where the nearest sure points
-    along a smooth surface (a chest running into the front of the leg) are a head's.
+    factor: a part grows up to a crease, where the other part reaches from its side.
+
+    With ``keep_stray`` (a mesh's final labels), a point whose sphere is not ``fit`` and onto
+    which a part whose spheres reach nowhere near it (its cost ``REACH``) grew keeps its own part
+    and grows it as a sure point does: a leg whose thin spheres are one part with a thick body
+    stays the body's, where the nearest sure points along a smooth surface (a chest running into
+    the front of the leg) are a head's. Without it (``merge_open``, which merges a bare cloud's
+    body pieces by where they grow) such a point, often a piece about to merge, takes the part
+    grown onto it.
     """
     m, p = cost.shape
     own = cost.argmin(1)
@@ -67,6 +73,8 @@ def grown_labels(cost: np.ndarray, fit: np.ndarray, sites: np.ndarray, crease: A
     length = np.linalg.norm(sites[g.row] - sites[g.col], axis=1) / np.maximum(g.data, CREASE_FLOOR)
     links = coo_matrix((np.maximum(length, MIN_SPAN), (g.row, g.col)), shape=(m, m)).tocsr()
     grown = _grown_from(links, sure, own)
+    if not keep_stray:
+        return grown
     # a thin run of spheres in a thick part (a leg that is one part with the body) has no sure point, and the part
     # grown onto it may be one whose spheres reach nowhere near it (a head's, down the front of the leg)
     stray = ~fit & (grown != own) & (cost[np.arange(m), grown] >= REACH)

@@ -261,7 +261,7 @@ def segment(
         if options.smoothing:
             graph = mesh_graph(mesh)
             fit = typical(skeleton, parts.labels, sphere, len(parts.kinds))
-            label = vote(grown_labels(cost, fit, sites, graph[1], weight), graph[0], options.smoothing)
+            label = vote(grown_labels(cost, fit, sites, graph[1], weight, keep_stray=True), graph[0], options.smoothing)
             label = absorb_islands(label, graph[0], weight)
         else:
             label = cost.argmin(1).astype(np.int64)
