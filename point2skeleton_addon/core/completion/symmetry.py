@@ -85,8 +85,10 @@ def _scores(
     d, s, middle, across, alike = d[live], pairs[1][live], middle[live], pairs[3][live], facing[live]
     start = offsets[d, 0]
     step = offsets[d, 1] - start if count > 1 else np.ones(len(d))
-    lo = np.clip(np.ceil((middle - half - start) / step), 0, count).astype(np.int64)
-    hi = np.clip(np.floor((middle + half - start) / step), -1, count - 1).astype(np.int64)
+    flat = step <= 0  # a normal along which the shape has no extent: its offsets are one, all in reach
+    step = np.where(flat, 1.0, step)
+    lo = np.where(flat, 0, np.clip(np.ceil((middle - half - start) / step), 0, count)).astype(np.int64)
+    hi = np.where(flat, count - 1, np.clip(np.floor((middle + half - start) / step), -1, count - 1)).astype(np.int64)
     many = np.maximum(hi - lo + 1, 0)
     if len(many) and many.max() <= 1:  # offsets farther apart than reach: one offset a pair at most
         pair, k = np.flatnonzero(many), lo[many > 0]
