@@ -552,17 +552,20 @@ def test_chains_are_twins_only_where_their_roots_mirror_each_other_too():
     assert mirror_pairs(tips, 10.0, 2.0, roots) == {0: 2, 2: 0}
 
 
-@pytest.mark.parametrize("frame", ["0060", "0080"])
-def test_a_walkers_legs_pair_by_side_of_the_mirror_plane(frame):
-    """In a stride the dancer's legs are no mirror images (one forward, one back), yet each
-    leaves the hips on its own side of the mirror plane: Rigify's thigh.L starts on the left
-    (+X of the canonical frame), thigh.R on the right."""
+@pytest.mark.parametrize("frame", ["0020", "0060", "0100"])
+def test_a_walkers_legs_and_arms_pair_by_side_of_the_mirror_plane(frame):
+    """In a stride the dancer's limbs are no mirror images (one leg forward, one back and its
+    foot lifted, a hand raised), yet each leaves the body on its own side of the mirror plane:
+    Rigify's thigh.L and upper_arm.L start on the left (+X of the canonical frame), thigh.R and
+    upper_arm.R on the right."""
     from point2skeleton_addon.core.rig.frame import character_frame
 
     v, f = real(f"crane/mesh_{frame}.obj")
     rig = build_rig(v, f)
     b = rig.bones
-    assert {"leg.L", "leg.R"} <= set(rig.chain_names), rig.chain_names
+    assert {"leg.L", "leg.R", "arm.L", "arm.R"} <= set(rig.chain_names), rig.chain_names
     assert rig.roles["leg.L"] == "thigh.L" and rig.roles["leg.R"] == "thigh.R"
-    x = character_frame(v, f).canonical(b.heads[[b.names.index("thigh.L"), b.names.index("thigh.R")]])[:, 0]
-    assert x[0] > 0 > x[1], x
+    canonical = character_frame(v, f).canonical
+    for left, right in (("thigh.L", "thigh.R"), ("upper_arm.L", "upper_arm.R")):
+        x = canonical(b.heads[[b.names.index(left), b.names.index(right)]])[:, 0]
+        assert x[0] > 0 > x[1], (left, x)

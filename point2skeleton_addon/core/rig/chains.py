@@ -27,10 +27,13 @@ TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal fr
 MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
 ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
+HEAD_PLANE = 0.42  # the head ends within this share of the width of the mirror plane, where any end does
+LIFTED = 0.5  # a branch off the spine's lower end whose tip lies this share of the way down to the ground is a leg
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 SIDE_ROOT = 0.02  # unpaired limbs of one role pair by side where their roots are this share of the width off the plane
+ARM_ROOT = 0.2  # unpaired limbs whose roots are this share of the width off the plane, one each side, are arms
 DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -84,7 +87,7 @@ def find_chains(
     tree = _Tree(reeb, adj, root, mass, leaves, pairs, -1 if belt in leaves else belt)
     tree.belt_node = belt
     leg_leaves = {leaves[i] for i in legs}
-    chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves)).chains()
+    chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves), zmin).chains()
     if links is not None:
         chains = _merge_touching(chains, links, reeb)
     _siblings_where_they_part(chains)
@@ -229,7 +232,9 @@ class _Tree:
 def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
     """The spine's nodes from the root to the head: the unpaired end (a tip, or a node where
     only mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
-    (a head through the chest beats a thin tail)."""
+    (a head through the chest beats a thin tail); where that one ends off the mirror plane
+    (HEAD_PLANE), the bulkiest of those near it and above the root, if any: a hand raised off
+    to one side, or one hanging in front of the hips, is no head."""
     children, root = tree.children, tree.root
     heads = [
         n
@@ -242,8 +247,13 @@ def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
         )
     ]
     path = [root]
+    width = float(np.ptp(tree.reeb.pos[:, 0])) or 1.0
+    pos = tree.reeb.pos
+    centred = [n for n in heads if abs(pos[n, 0]) < HEAD_PLANE * width and pos[n, 2] > pos[root, 2]]
     if heads:
         n = max(heads, key=tree.bulk)
+        if abs(pos[n, 0]) >= HEAD_PLANE * width and centred:
+            n = max(centred, key=tree.bulk)
         while n != root:
             path.insert(1, n)
             n = tree.parent_of[n]
@@ -254,8 +264,10 @@ class _Walk:
     """The chains, breadth first from the spine: every branch leaving a chain is queued as a
     chain of its own, with its role."""
 
-    def __init__(self, tree: _Tree, tips: dict[int, np.ndarray], leg_leaves: set[int], spine: list[int]):
-        self.tree, self.tips, self.leg_leaves = tree, tips, leg_leaves
+    def __init__(
+        self, tree: _Tree, tips: dict[int, np.ndarray], leg_leaves: set[int], spine: list[int], ground: float = -np.inf
+    ):
+        self.tree, self.tips, self.leg_leaves, self.ground = tree, tips, leg_leaves, ground
         pos = tree.reeb.pos[spine]
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         self.spine_frac = {n: arc[k] / max(arc[-1], 1e-12) for k, n in enumerate(spine)}
@@ -288,10 +300,22 @@ class _Walk:
         if c == self.tree.belt_node and not self.tree.children[c]:
             return "limb"  # the belt alone off the spine (the front of a chest) is no tail
         if role == "spine" and self.spine_frac[n] <= TAIL_SPINE and not paired:
-            return "tail"
+            return "leg" if self._lifted(sub) else "tail"
         if paired:
             return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
         return "limb"
+
+    def _lifted(self, sub: list[int]) -> bool:
+        """Whether the branch ``sub`` off the spine's lower end is a leg whose foot is lifted
+        off the ground (a stride's swinging leg): other legs stand on the ground, and its tip
+        lies LIFTED of the way down from the root to the ground."""
+        if not self.leg_leaves or not np.isfinite(self.ground):
+            return False
+        pos = self.tree.reeb.pos
+        hips = float(pos[self.tree.root, 2])
+        end = self.tips.get(sub[-1])
+        tip = float(pos[sub[-1], 2] if end is None else end[2])
+        return hips - tip > LIFTED * (hips - self.ground)
 
     def _is_leg(self, c: int, sub: list[int], cut: int) -> bool:
         """Whether the branch ``sub`` (through ``c``), thin from ``cut`` on, is a leg whose twin
@@ -449,19 +473,25 @@ def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarr
 
 def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, int]:
     """Pairs by role and side, ``{i: j}`` both ways, of the chains not in ``paired``: where
-    exactly two unpaired legs (or arms) leave the same chain with their roots (their first
-    Reeb nodes at ``pos``) on opposite sides of the mirror plane x = 0, each SIDE_ROOT of the
-    ``width`` from it. In a stride the limbs are no mirror images in position (one leg forward,
-    the other back), yet a walker still has a left and a right one."""
+    exactly two unpaired legs leave the same chain with their roots (their first Reeb nodes at
+    ``pos``) on opposite sides of the mirror plane x = 0, each SIDE_ROOT of the ``width`` from
+    it; likewise two unpaired arms or limbs whose roots lie ARM_ROOT of the width off it (arms
+    from the shoulders, not a bump on the chest), which become arms. In a stride the limbs are
+    no mirror images in position (one leg forward, the other back, a hand raised), yet a walker
+    still has a left and a right one."""
     out: dict[int, int] = {}
-    for role in ("leg", "arm"):
-        free = [i for i, c in enumerate(chains) if c.role == role and i not in paired and c.parent >= 0]
+    for role, roles, off in (("leg", ("leg",), SIDE_ROOT), ("arm", ("arm", "limb"), ARM_ROOT)):
+        free = [
+            i
+            for i, c in enumerate(chains)
+            if c.role in roles and i not in paired and c.parent >= 0 and abs(pos[c.nodes[0], 0]) > off * width
+        ]
         if len(free) != 2 or chains[free[0]].parent != chains[free[1]].parent:
             continue
         i, j = free
-        xi, xj = float(pos[chains[i].nodes[0], 0]), float(pos[chains[j].nodes[0], 0])
-        if xi * xj < 0 and min(abs(xi), abs(xj)) > SIDE_ROOT * width:
+        if pos[chains[i].nodes[0], 0] * pos[chains[j].nodes[0], 0] < 0:
             out[i], out[j] = j, i
+            chains[i].role = chains[j].role = role
     return out
 
 
