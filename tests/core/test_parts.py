@@ -209,16 +209,22 @@ def test_a_real_characters_parts_are_whole_patches():
     assert speckle < 0.04 and islands <= 3
 
 
-def test_a_shapenet_chairs_parts_are_whole_patches():
-    # a bare validation chair: every part one patch, or two where one post runs from a leg up to an armrest
-    # past the seat (measured: 0.6 % speckle, 2 patches)
+def _first_validation_cloud(category: str) -> np.ndarray:
+    """The first ShapeNet validation cloud of ``category``, ``(N, 3)``; skips where the data is absent."""
     from tools import shapenet
-    from tools.evaluate_parts import coherence
 
     if not shapenet.DEFAULT_DATA.is_file():
         pytest.skip("the ShapeNet sample is absent")
     data = shapenet.load(shapenet.DEFAULT_DATA, "val")
-    points = data.points[int(np.flatnonzero(data.categories == "chair")[0])]
+    return data.points[int(np.flatnonzero(data.categories == category)[0])]
+
+
+def test_a_shapenet_chairs_parts_are_whole_patches():
+    # a bare validation chair: every part one patch, or two where one post runs from a leg up to an armrest
+    # past the seat (measured: 0.6 % speckle, 2 patches)
+    from tools.evaluate_parts import coherence
+
+    points = _first_validation_cloud("chair")
     parts = segment(points)
     assert parts.point_labels is not None
     speckle, islands = coherence(points, parts.point_labels)
@@ -228,12 +234,7 @@ def test_a_shapenet_chairs_parts_are_whole_patches():
 def test_a_shapenet_airplanes_wings_are_apart_from_its_fuselage():
     # a bare validation airplane whose skeleton is one sheet, thin wings run on into a thick fuselage: the
     # fuselage (the thick spheres) is a part of its own, the wing tips are another's
-    from tools import shapenet
-
-    if not shapenet.DEFAULT_DATA.is_file():
-        pytest.skip("the ShapeNet sample is absent")
-    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
-    points = data.points[int(np.flatnonzero(data.categories == "airplane")[0])]
+    points = _first_validation_cloud("airplane")
     parts = segment(points)
     assert parts.point_labels is not None
     span = np.abs(points[:, 0])  # the wings span x
