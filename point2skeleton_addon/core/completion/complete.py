@@ -20,10 +20,14 @@ by the cloud's open boundary; the refinement then reads a closed surface.
   meets the cloud where its surface goes on. The edge of a thin part reads as a rim too, so a
   patch seen along more than ``SEEN_PATCH`` of the ray directions on average (in free space
   beside a wing, not in a gap that the rest of the shape hides from some side) is not kept.
+- **A side cut away**: a patch beyond a plane that bounds the cloud, large and met at open rims
+  (``cut.cut_patches``), is kept from any plane scoring ``cut.CUT_SCORE`` or more, and whatever
+  the best plane shows: a side cut across the shape's mirror plane leaves the best plane
+  nothing to see, and the lesser planes fewer points whose image was seen.
 - **The planes**: every plane of ``mirror_planes`` (scoring at least its ``MIN_SCORE``), best
   first. A true symmetry of a full cloud reflects its points onto its points: where the best
   plane's patches hold fewer than ``FULL_SHARE`` of the points the cloud is full, and the lesser
-  planes (a rectangular table's diagonals, a chair's front and back) are not used. Otherwise
+  planes (a rectangular table's diagonals, a chair's front and back) add only cut patches. Otherwise
   each plane adds its patches (a mug's holes on its handle's plane and across it; a side cut
   away, which the best plane, along the cut, hardly sees), read against the points and the
   patches of the planes before it: a patch's points that touch a gap filled before count neither
@@ -65,7 +69,8 @@ from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
 from .boundary import boundary_points
 from .bridges import rim_bridges
-from .symmetry import mirror_planes, reflect
+from .cut import CUT_SCORE, cut_patches
+from .symmetry import MIN_SCORE, mirror_planes, reflect
 
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] (scipy loads it lazily)
@@ -152,7 +157,9 @@ class _Rim:
         return self.rim[at]
 
 
-def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Rim, tree: cKDTree) -> np.ndarray:
+def _rim_patches(
+    cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Rim, tree: cKDTree
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(C,)`` bool: the candidates ``(C, 3)`` in gaps whose patch is kept (``MIN_PATCH`` of
     them or more, ``RIM_SHARE`` of those touching the observed points of ``tree`` (its first
     ``R``, the others added by earlier planes) touching them at a ``rim`` point (of the ``R``),
@@ -163,7 +170,7 @@ def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Ri
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     if len(x) < MIN_PATCH:
-        return np.zeros(len(x), dtype=bool)
+        return np.zeros(len(x), dtype=bool), np.zeros(len(x), np.int64), np.full(len(x), -1)
     pairs = cKDTree(x).query_pairs(LINK * cloud.spacing, output_type="ndarray")
     links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(x), len(x)))
     count, patch = connected_components(links, directed=False)
@@ -179,7 +186,7 @@ def _rim_patches(cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Ri
     size = np.bincount(patch, None, count)
     keep = (size >= MIN_PATCH) & (at_rim >= RIM_SHARE * np.maximum(touching, 1))
     keep &= np.bincount(patch, seen, count) <= SEEN_PATCH * size
-    return keep[patch]
+    return keep[patch], patch, np.where(at, j, -1)
 
 
 def _mirrored(
@@ -191,14 +198,18 @@ def _mirrored(
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     none = np.empty((0, 3)), np.empty((0, 3)), []
-    planes = mirror_planes(p, n, cloud.spacing, near)
+    planes = mirror_planes(p, n, cloud.spacing, near, min(MIN_SCORE, CUT_SCORE))
     tree, rim = near.tree, _Rim(p, n, near)
     xs, ns, used = [p], [n], []
-    for d, o, _ in planes:
+    reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
+    full = False
+    for i, (d, o, score) in enumerate(planes):
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree)
-        keep = _rim_patches(cloud, x, seen, rim, tree)
-        if not used and keep.sum() < FULL_SHARE * len(p):
-            return none  # the best plane explains the cloud: it is full
+        keep, patch, touching = _rim_patches(cloud, x, seen, rim, tree)
+        cut = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
+        if i == 0 and (score < MIN_SCORE or keep.sum() < FULL_SHARE * len(p)):
+            full = True  # the best plane explains the cloud but for a side cut away, which it may not see
+        keep = cut | (keep & (not full and score >= MIN_SCORE))
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it
             xs.append(x[keep])
             ns.append(m[keep])

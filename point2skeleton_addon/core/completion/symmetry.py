@@ -105,12 +105,16 @@ def _scores(
 
 
 def mirror_planes(
-    points: np.ndarray, normals: np.ndarray, spacing: float, neighbours: Neighbours | None = None
+    points: np.ndarray,
+    normals: np.ndarray,
+    spacing: float,
+    neighbours: Neighbours | None = None,
+    min_score: float = MIN_SCORE,
 ) -> list[tuple[np.ndarray, float, float]]:
     """The mirror planes of a cloud ``(P, 3)`` whose median spacing is ``spacing``, best first,
     each as (unit normal ``(3,)``, offset, score): of each normal tried (the coordinate axes and the principal axes,
     those within ``SAME_NORMAL`` of one tried before left out), the best offset, refined onto
-    the mean of its matches, where it scores ``MIN_SCORE`` or more. ``normals`` ``(P, 3)`` score
+    the mean of its matches, where it scores ``min_score`` (``MIN_SCORE``) or more. ``normals`` ``(P, 3)`` score
     the match too: a reflected point must face as its match does. A plane that holds a large
     share of the points (``TRIVIAL``: a flat part's own plane, which maps it onto itself) is not
     taken. ``neighbours``: the points' search, if made (its tree is used)."""
@@ -170,5 +174,5 @@ def mirror_planes(
         move = (((p[j] - x) * normals[:, None]).sum(-1) * hit).sum(1) / np.maximum(hit.sum(1), 1)
         o = o + np.where(hit.any(1), move / 2, 0.0)
     score = matches(o)[1].mean(1)
-    planes = [(float(score[i]), normals[i], float(o[i])) for i in range(len(normals)) if score[i] >= MIN_SCORE]
+    planes = [(float(score[i]), normals[i], float(o[i])) for i in range(len(normals)) if score[i] >= min_score]
     return [(d, o, score) for score, d, o in sorted(planes, key=lambda x: -x[0])]
