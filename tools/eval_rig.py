@@ -2,13 +2,15 @@
 extension's own operator in bpy, as a user would run it.
 
     .venv/bin/python -m tools.eval_rig [--faces 40000] [--skinning AUTO|SURFACE] [--only human cow] [--write-docs]
-    .venv/bin/python -m tools.eval_rig --real [--write-docs]
+    .venv/bin/python -m tools.eval_rig --real [--turns 6] [--write-docs]
     .venv/bin/python -m tools.eval_rig --frames [--write-docs]
+    .venv/bin/python -m tools.eval_rig --dense [--write-docs]
 
 With ``--real``, the real characters of ``../shared/data/characters`` (alligator, beast, crane
 frame 0, wolf pose 0) are rigged by ``core.rig.build_rig``: the top-6 reach with the up and
-facing found from the shape, beside the rigs of the same mesh turned 90 degrees about X and about
-Z on import (the worst one's reach, and how many give the same bones), and each limb posed 45
+facing found from the shape; the same mesh turned on import by each of the 24 rotations between
+the axes (how many find the same up and facing), and rigged for ``--turns`` of them (the worst
+one's reach, and how many give the same chains, roles and bones); and each limb posed 45
 degrees with the rig's surface weights (``pose_checks``: linear blend skinning in numpy):
 vertices without weight, the worst leak outside the limb, the share of the chains hanging from a
 limb that do not follow it, and the worst edge stretch.
@@ -16,6 +18,10 @@ limb that do not follow it, and the worst edge stretch.
 With ``--frames``, every frame of the captured dancer's walk (``crane/mesh_*.obj``) is rigged
 the same way (without the turned imports): its chains, how many are sided (``.L`` / ``.R``), their
 names, the top-6 reach and the worst leak and stretch of ``pose_checks``.
+
+With ``--dense``, dense, open and several-shell meshes made from the real characters
+(``dense_cases``): their shells and open edges, ``pose_checks``, and the CPU seconds of the rig
+and of its weights.
 
 Per character:
 - ends: the share of its named extremities (hands, feet, head, tail tip, ears...) within 8 % of
@@ -31,6 +37,7 @@ Per character:
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import re
 from pathlib import Path
@@ -161,20 +168,27 @@ def evaluate(name: str, faces: int, skinning: str) -> dict:
 REAL = ("alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj")
 
 
-TURNS = {  # the character turned on import: 90 degrees about X (up +Z becomes -Y), about Z (facing -Y becomes +X)
-    "about X": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
-    "about Z": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),
-}
+def axis_turns() -> list[np.ndarray]:
+    """The 24 rotations ``(3, 3)`` that carry each axis onto an axis (the ways a mesh can be
+    imported with its axes swapped), the identity first."""
+    turns = [
+        np.eye(3)[list(p)] * np.array(s)[:, None]
+        for p in itertools.permutations(range(3))
+        for s in itertools.product((1.0, -1.0), repeat=3)
+    ]
+    return [t for t in turns if np.linalg.det(t) > 0]
 
 
-def evaluate_real(path: Path) -> dict:
-    """The top-6 reach of the rig of one real character with the frame found, and of the rig
-    of the same mesh turned (``TURNS``): its worst top-6 and how many turns give the same bones
-    (names, and heads and tails within 1e-6 of the diagonal once turned back)."""
+def evaluate_real(path: Path, rigged_turns: int = 6) -> dict:
+    """The top-6 reach of the rig of one real character with the frame found, and the same mesh
+    turned on import by each of the 24 ``axis_turns``: how many find the same up and facing,
+    and for ``rigged_turns`` of them (spread over the 24, the identity left out) the worst
+    top-6 and how many give the same rig (chain names and roles, bone names, and heads and
+    tails within 1e-6 of the diagonal once turned back)."""
     import trimesh
 
     from point2skeleton_addon.core.rig import build_rig
-    from point2skeleton_addon.core.rig.frame import axis_name
+    from point2skeleton_addon.core.rig.frame import axis_name, character_frame
 
     mesh = trimesh.load_mesh(path, process=False)
     v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
@@ -192,16 +206,25 @@ def evaluate_real(path: Path) -> dict:
     out["frame"] = f"up {axis_name(rig.up)}, facing {axis_name(rig.forward)}"
     out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
     out.update(pose_checks(rig, v, f))
+    turns = axis_turns()
+    out["turns"] = len(turns)
+    out["same_frame"] = 0
+    for rot in turns:
+        g = character_frame(v @ rot.T, f)
+        out["same_frame"] += int(np.allclose(g.up @ rot, rig.up) and np.allclose(g.forward @ rot, rig.forward))
+    picked = np.unique(np.linspace(1, len(turns) - 1, max(1, min(rigged_turns, len(turns) - 1))).round().astype(int))
     turned_reach, same = [], 0
-    for rot in TURNS.values():
+    for rot in (turns[i] for i in picked):
         t = build_rig(v @ rot.T, f)
         turned_reach.append(reach(t, tips @ rot.T))
         same += int(
-            t.bones.names == rig.bones.names
+            t.chain_names == rig.chain_names
+            and t.chain_roles == rig.chain_roles
+            and t.bones.names == rig.bones.names
             and np.abs(t.bones.heads @ rot - rig.bones.heads).max() < 1e-6 * diag
             and np.abs(t.bones.tails @ rot - rig.bones.tails).max() < 1e-6 * diag
         )
-    out["turned"], out["same"] = min(turned_reach), same
+    out["turned"], out["same"], out["rigged_turns"] = min(turned_reach), same, len(picked)
     out["faces"] = len(mesh.faces)
     return out
 
@@ -244,19 +267,20 @@ def pose_checks(rig, vertices: np.ndarray, faces: np.ndarray) -> dict:
 def main_real(args) -> None:
     """The table of the real characters (``--real``)."""
     root = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters"
-    rows = [evaluate_real(root / p) for p in REAL if (root / p).exists()]
+    rows = [evaluate_real(root / p, args.turns) for p in REAL if (root / p).exists()]
     with docs_page.capture() as out:
         print(
-            "| character | faces | up and facing found | top-6 reached | chains (sided) | "
-            "top-6 reached turned (worst) | same rig turned | unweighted | worst leak (chain) | "
+            "| character | faces | up and facing found | top-6 reached | chains (sided) | same frame turned | "
+            "same rig turned | top-6 reached turned (worst) | unweighted | worst leak (chain) | "
             "hanging chains behind | worst stretch (chain) |"
         )
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
                 f"| {r['name']} | {r['faces']} | {r['frame']} | {r['found']}/6 | {r['found_chains']} ({r['sided']}) | "
-                f"{r['turned']}/6 | {r['same']}/{len(TURNS)} | {r['unweighted']} | {100 * r['leak']:.2f} % "
-                f"({r['leak_chain']}) | {100 * r['behind']:.2f} % | {r['stretch']:.2f}x ({r['stretch_chain']}) |"
+                f"{r['same_frame']}/{r['turns']} | {r['same']}/{r['rigged_turns']} | {r['turned']}/6 | "
+                f"{r['unweighted']} | {100 * r['leak']:.2f} % ({r['leak_chain']}) | {100 * r['behind']:.2f} % | "
+                f"{r['stretch']:.2f}x ({r['stretch_chain']}) |"
             )
         if rows:
             found = np.mean([r["found"] / 6 for r in rows])
@@ -303,6 +327,100 @@ def main_frames(args) -> None:
     docs_page.publish(args, "eval_rig", "crane-frames", out.getvalue(), "core.rig.build_rig")
 
 
+def dense_cases(root: Path) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The meshes of ``--dense``, each a name, vertices ``(V, 3)`` and triangles ``(F, 3)``: the
+    wolf subdivided twice (160k triangles), the beast (open, its feet shells of their own)
+    subdivided once (260k), the dancer with the top of its head cut open, and the wolf with a
+    separate ball above its back (two closed shells)."""
+    import trimesh
+
+    def load(path: str) -> tuple[np.ndarray, np.ndarray]:
+        m = trimesh.load_mesh(root / path, process=False)
+        return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+    def subdivided(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sub = trimesh.remesh.subdivide(v, f)
+        return np.asarray(sub[0], dtype=np.float64), np.asarray(sub[1], dtype=np.int64)
+
+    out = []
+    if (root / "wolf/wolf-1.obj").exists():
+        v, f = load("wolf/wolf-1.obj")
+        out.append(("wolf, subdivided twice", *subdivided(*subdivided(v, f))))
+        d = float(np.linalg.norm(np.ptp(v, 0)))
+        ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03 * d)
+        top = v[v[:, 1].argmax()] + [0, 0.06 * d, 0]
+        out.append(
+            ("wolf and a ball above it", np.vstack([v, ball.vertices + top]), np.vstack([f, ball.faces + len(v)]))
+        )
+    if (root / "beast.obj").exists():
+        out.append(("beast (open, several shells), subdivided", *subdivided(*load("beast.obj"))))
+    if (root / "crane/mesh_0000.obj").exists():
+        v, f = load("crane/mesh_0000.obj")
+        h = v[:, 1]
+        cut = (h[f] > h.max() - 0.03 * np.ptp(h)).all(1)  # the crown of the head taken off: an open mesh
+        out.append(("dancer, head cut open", v, f[~cut]))
+    return out
+
+
+def evaluate_dense(name: str, v: np.ndarray, f: np.ndarray) -> dict:
+    """One ``--dense`` mesh: its shells and open edges, the rig's ``pose_checks`` and the CPU
+    seconds (the process clock) of the whole rig and of its weights (``surface_weights`` and
+    ``smoothed``, timed where ``core.rig.build`` calls them)."""
+    import time
+
+    from point2skeleton_addon.core.rig import build
+    from point2skeleton_addon.core.rig.surface import components
+
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges, uses = np.unique(e, axis=0, return_counts=True)
+    used = np.unique(f)
+    shells = len(np.unique(components(len(v), edges)[used]))
+    spent = [0.0]
+
+    def timed(fn):
+        def run(*a, **k):
+            start = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[0] += time.process_time() - start
+
+        return run
+
+    kept = build.surface_weights, build.smoothed
+    build.surface_weights, build.smoothed = timed(kept[0]), timed(kept[1])
+    try:
+        start = time.process_time()
+        rig = build.build_rig(v, f)
+        total = time.process_time() - start
+    finally:
+        build.surface_weights, build.smoothed = kept
+    out = {"name": name, "faces": len(f), "vertices": len(used), "shells": shells, "open_edges": int((uses == 1).sum())}
+    out.update(pose_checks(rig, v, f))
+    out.update(chains=len(rig.chain_names), seconds=total, weights_seconds=spent[0])
+    return out
+
+
+def main_dense(args) -> None:
+    """The table of the dense, open and several-shell meshes (``--dense``)."""
+    root = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters"
+    rows = [evaluate_dense(*case) for case in dense_cases(root)]
+    with docs_page.capture() as out:
+        print(
+            "| mesh | faces | shells | open edges | chains | unweighted | worst leak (chain) | "
+            "worst stretch (chain) | rig CPU s | weights CPU s |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(
+                f"| {r['name']} | {r['faces']} | {r['shells']} | {r['open_edges']} | {r['chains']} | "
+                f"{r['unweighted']} | "
+                f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['stretch']:.2f}x ({r['stretch_chain']}) | "
+                f"{r['seconds']:.1f} | {r['weights_seconds']:.1f} |"
+            )
+    docs_page.publish(args, "eval_rig", "dense-meshes", out.getvalue(), "core.rig.build_rig, 1 thread")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--faces", type=int, default=40_000)
@@ -310,10 +428,15 @@ def main(argv=None) -> None:
     p.add_argument("--only", nargs="*", default=None)
     p.add_argument("--real", action="store_true", help="the real characters of ../shared/data/characters")
     p.add_argument("--frames", action="store_true", help="every frame of the captured dancer's walk")
+    p.add_argument("--dense", action="store_true", help="dense (100k+ faces), open and several-shell meshes")
+    p.add_argument("--turns", type=int, default=6, help="with --real: how many of the 24 axis turns are rigged")
     docs_page.add_options(p, "quality.md")
     args = p.parse_args(argv)
     if args.frames:
         main_frames(args)
+        return
+    if args.dense:
+        main_dense(args)
         return
     if args.real:
         main_real(args)

@@ -1,5 +1,6 @@
 """The rig from a surface (core.rig): chains, names, roots, weights, on the procedural characters."""
 
+import itertools
 from functools import cache
 from pathlib import Path
 
@@ -9,7 +10,7 @@ import trimesh
 
 from point2skeleton_addon.core.errors import InputError
 from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots, implausible_weights, missed_limbs
-from point2skeleton_addon.core.rig.frame import geodesic_extremities
+from point2skeleton_addon.core.rig.frame import character_frame, geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
 from tests.support.posing import pose_limb
@@ -385,6 +386,31 @@ def test_a_drawn_side_view_stands_as_drawn_with_a_chain_to_each_foot():
     assert np.allclose(rig.weights.sum(1), 1, atol=1e-5)
 
 
+TURNS = [  # the 24 rotations carrying the axes onto the axes: a mesh imported with its axes swapped
+    t
+    for p in itertools.permutations(range(3))
+    for sign in itertools.product((1.0, -1.0), repeat=3)
+    if np.linalg.det(t := np.eye(3)[list(p)] * np.array(sign)[:, None]) > 0
+]
+
+
+@pytest.mark.parametrize("path", ["alligator.obj", "crane/mesh_0000.obj"])
+def test_a_real_character_rigs_the_same_under_each_of_the_24_axis_turns(path):
+    """The alligator (a low, long side view drawn flat) and the dancer turned by each of the 24
+    rotations between the axes: the same up and facing are found, and (on five of the turns)
+    the same chains, roles and bones, turned with the mesh."""
+    v, f = real(path)
+    rig, d = build_rig(v, f), float(np.linalg.norm(np.ptp(v, 0)))
+    for i, t in enumerate(TURNS):
+        frame = character_frame(v @ t.T, f)
+        assert np.allclose(frame.up, t @ rig.up) and np.allclose(frame.forward, t @ rig.forward), i
+        if i % 5 == 1:
+            turned = build_rig(v @ t.T, f)
+            assert (turned.chain_names, turned.chain_roles) == (rig.chain_names, rig.chain_roles), i
+            assert turned.bones.names == rig.bones.names, i
+            assert np.abs(turned.bones.heads @ t - rig.bones.heads).max() < 1e-6 * d, i
+
+
 def posed_stretch(rig, v, f):
     """The worst edge stretch (posed length over rest length) over every limb chain's first bone
     turned 45 degrees, the mesh deformed by linear blend skinning with the rig's weights."""
@@ -558,8 +584,6 @@ def test_a_walkers_legs_and_arms_pair_by_side_of_the_mirror_plane(frame):
     foot lifted, a hand raised), yet each leaves the body on its own side of the mirror plane:
     Rigify's thigh.L and upper_arm.L start on the left (+X of the canonical frame), thigh.R and
     upper_arm.R on the right."""
-    from point2skeleton_addon.core.rig.frame import character_frame
-
     v, f = real(f"crane/mesh_{frame}.obj")
     rig = build_rig(v, f)
     b = rig.bones

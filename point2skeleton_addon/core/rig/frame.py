@@ -6,8 +6,9 @@ left on +X) and mapped back, so that a character rigs the same whichever way it 
 - the left-right axis is the normal of the best mirror plane (of the three axes, the one whose
   reflection carries the surface closest onto itself); a flat shape (a drawn silhouette) is seen
   from the front when its outline mirrors onto itself in its plane, else from the side, so that its
-  plane's normal is then the left-right axis; it stands as drawn (up along +-Y when drawn in the
-  XY plane, +-Z otherwise), the feet choosing the sign;
+  plane's normal is then the left-right axis; seen from the side, it stands on the side of its
+  plane above which its surface parts into legs spanning the least of its width, else as drawn
+  (up along +-Y when drawn in the XY plane, +-Z otherwise), the feet choosing the sign;
 - down is the side, of the four left, where the most geodesic extremities (feet) touch a common
   plane, more of the surface lying on it breaking ties (flat soles, not the tips of the toes);
 - forward is where the soles reach past the ankles (toes ahead), else where the upper body's
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from ..errors import InputError
@@ -39,6 +40,9 @@ FLAT = 0.01  # an axis along which the shape spans less than this fraction of th
 LEAN_TIE = 0.01  # feet or bulk leaning less than this fraction of the diagonal say nothing
 FOOT = 0.05  # a silhouette's extremity touches the ground where its surface within this fraction of the diagonal does
 OUTLINE_MIRROR = 0.005  # a flat shape whose outline mirrors this closely (of the diagonal) faces the viewer
+LEG_BAND = (0.05, 0.25)  # a silhouette's legs: its surface this band of heights (of the height) above the ground
+PIECE = 0.05  # a piece of that band with more than this share of its vertices counts (a leg, not a claw's tip)
+LEG_TIE = 0.1  # stances whose legs span widths closer than this (fractions of the width across) are a tie
 
 
 @dataclass(frozen=True)
@@ -135,10 +139,15 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
             lr = flat[0]
     if given_up is None:
         rest = [k for k in range(3) if k != lr and (given_fw is None or abs(given_fw[k]) < 0.5)]
-        if drawn:  # a silhouette stands as drawn: a flat axis is no stance, nor its depth
-            vertical = [k for k in rest if k == (1 if flat[0] == 2 else 2)]
-            rest = vertical or [k for k in rest if k not in flat] or rest
-        u = _down(v, regions, rest, drawn) * -1.0
+        if drawn:  # a silhouette's stance is in its plane: a flat axis is no stance, nor its depth
+            rest = [k for k in rest if k not in flat] or rest
+        stance = _legs_down(v, f, rest) if drawn and len(rest) > 1 else None
+        if stance is not None:
+            u = -stance
+        else:
+            if drawn:  # no legs to tell: a silhouette stands as drawn
+                rest = [k for k in rest if k == (1 if flat[0] == 2 else 2)] or rest
+            u = _down(v, regions, rest, drawn) * -1.0
     else:
         u = given_up
     if given_fw is None:
@@ -224,6 +233,52 @@ def _down(v: np.ndarray, regions: list[np.ndarray], axes: list[int], drawn: bool
     out = np.zeros(3)
     out[best[0]] = best[1]
     return out
+
+
+def _legs_down(v: np.ndarray, f: np.ndarray, axes: list[int]) -> np.ndarray | None:
+    """``(3,)`` down for a silhouette seen from the side, whose two in-plane ``axes`` could
+    each be its height: the signed axis above whose lowest point the surface (the band LEG_BAND
+    of the height above it) parts into two or more pieces (legs standing apart) spanning the
+    least of the width across; None when no side stands on legs or two sides tie within
+    LEG_TIE. A long, low quadruped drawn head-down or tail-down has one piece there (the head,
+    the tail), lying on its back a wide one: the same stance whichever way it was drawn."""
+    best: list[tuple[float, int, float]] = []
+    for k in axes:
+        across = next(j for j in axes if j != k)
+        width = float(np.ptp(v[:, across])) or 1.0
+        for s in (-1.0, 1.0):
+            pieces, spans = _band_pieces(v, f, s * v[:, k], v[:, across])
+            if pieces >= 2:
+                best.append((spans / width, k, s))
+    if not best:
+        return None
+    best.sort()
+    if len(best) > 1 and best[1][0] - best[0][0] < LEG_TIE:
+        return None
+    out = np.zeros(3)
+    out[best[0][1]] = best[0][2]
+    return out
+
+
+def _band_pieces(v: np.ndarray, f: np.ndarray, depth: np.ndarray, across: np.ndarray) -> tuple[int, float]:
+    """The pieces of the surface (triangles with every corner in the band LEG_BAND of the
+    height above the lowest point, ``depth`` ``(V,)`` growing downward) of more than PIECE of
+    the band's vertices: how many, and the sum of their spans of ``across`` ``(V,)``."""
+    h = depth.max() - depth
+    height = float(h.max()) or 1.0
+    inside = (h >= LEG_BAND[0] * height) & (h <= LEG_BAND[1] * height)
+    tri = f[inside[f].all(1)]
+    if len(tri) == 0:
+        return 0, 0.0
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]]])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
+    label = connected_components(g, directed=False)[1]
+    used = np.unique(tri)
+    ids, counts = np.unique(label[used], return_counts=True)
+    big = ids[counts > PIECE * len(used)]
+    lab = label[used]
+    span = sum(float(np.ptp(across[used[lab == b]])) for b in big)
+    return len(big), span
 
 
 def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float, soles: bool = True) -> float:
