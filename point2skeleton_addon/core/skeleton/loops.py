@@ -70,11 +70,35 @@ def gf2_pivots(packed: np.ndarray, columns: int | None = None) -> np.ndarray:
     integer (bit ``k``: column ``k``), is reduced by the rows kept before it, highest column
     first, and kept where something is left, its highest column a pivot: a loop over the rows
     and their reductions, each one XOR of a few hundred bits."""
+    return _pivots(_packed_rows(packed, columns))
+
+
+def _packed_rows(packed: np.ndarray, columns: int | None) -> list[int]:
+    """The rows ``(R, W)`` uint64 of ``pack_bits`` as Python integers (bit ``k``: column ``k``),
+    cut to ``columns`` columns (default all the words' bits)."""
     m = np.ascontiguousarray(packed, dtype="<u8").reshape(len(packed), -1)
     mask = (1 << (m.shape[1] * WORD if columns is None else columns)) - 1
+    return [int.from_bytes(words.tobytes(), "little") & mask for words in m]
+
+
+def side_rows(columns: np.ndarray) -> list[int]:
+    """The GF(2) rows of triangles' boundaries, each a Python integer (bit ``k``: column ``k``),
+    from the columns ``(F, 3)`` int of each triangle's three sides (-1: a side with no column,
+    no bit; a column given twice cancels): the rows of ``pack_bits`` for three ones a row, made
+    without the packing."""
+    c = np.asarray(columns, np.int64).reshape(-1, 3)
+    if not len(c):
+        return []
+    bit = [1 << k for k in range(int(c.max()) + 1)] + [0]  # bit[-1]: a side with no column
+    return [bit[a] ^ bit[b] ^ bit[d] for a, b, d in c.tolist()]  # a loop over the triangles
+
+
+def _pivots(rows: list[int]) -> np.ndarray:
+    """The pivot columns ``(rank,)`` int64 of the GF(2) rows ``rows`` (Python integers), each
+    reduced by the rows kept before it (``gf2_pivots``)."""
     lead: dict[int, int] = {}  # pivot column -> the kept row whose highest column it is
-    for words in m:
-        _reduce_into(int.from_bytes(words.tobytes(), "little") & mask, lead)
+    for row in rows:  # a loop over the rows of the elimination
+        _reduce_into(row, lead)
     return np.array(sorted(lead), np.int64)
 
 
@@ -84,21 +108,25 @@ def gf2_kernel(packed: np.ndarray, columns: int | None = None) -> tuple[int, lis
     row ``i`` is in a set of rows summing to zero (``R - rank`` of them). With it the rank of any
     subset of the rows follows without a new elimination (``rank_without``). The elimination of
     ``gf2_pivots``, each row carrying the set of rows it is the sum of."""
-    m = np.ascontiguousarray(packed, dtype="<u8").reshape(len(packed), -1)
-    mask = (1 << (m.shape[1] * WORD if columns is None else columns)) - 1
+    return kernel_of(_packed_rows(packed, columns))
+
+
+def kernel_of(rows: list[int]) -> tuple[int, list[int]]:
+    """``gf2_kernel`` of the GF(2) rows ``rows`` (Python integers, bit ``k``: column ``k``;
+    ``side_rows``)."""
     lead: dict[int, tuple[int, int]] = {}  # pivot column -> the kept row and the rows it sums
     kernel: list[int] = []
-    for i, words in enumerate(m):
-        row, rows = int.from_bytes(words.tobytes(), "little") & mask, 1 << i
+    for i, start in enumerate(rows):  # a loop over the rows of the elimination
+        row, rows_in = start, 1 << i
         while row:
             top = row.bit_length() - 1
             if top not in lead:
-                lead[top] = (row, rows)
+                lead[top] = (row, rows_in)
                 break
             kept, sums = lead[top]
-            row, rows = row ^ kept, rows ^ sums
+            row, rows_in = row ^ kept, rows_in ^ sums
         if not row:
-            kernel.append(rows)
+            kernel.append(rows_in)
     return len(lead), kernel
 
 
@@ -148,39 +176,55 @@ class Loops:
 def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A minimum spanning forest of ``count`` spheres linked by ``links`` ``(L, 2)`` with
     ``weight`` ``(L,)`` (a length): which links are in it ``(L,)`` bool, each sphere's parent
-    ``(count,)`` (-1 at a piece's root) and its depth ``(count,)`` (0 at a root)."""
-    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+    ``(count,)`` (-1 at a piece's root, its first sphere) and its depth ``(count,)`` (0 at a root).
 
+    Kruskal's: the links by weight (a stable sort of them in the order of their pairs, so that
+    equal weights give the tree of ``scipy.sparse.csgraph.minimum_spanning_tree`` on the links'
+    CSR graph, each link once from its first sphere), each kept where it joins two trees of a
+    union-find; then one breadth-first walk from each piece's first sphere. A loop over the links
+    and the spheres, a few hundred of each: the sparse graphs' construction and checks cost
+    more than the walk."""
     n = count
+    links = np.asarray(links, np.int64).reshape(-1, 2)
+    in_tree = np.zeros(len(links), dtype=bool)
+    parent = np.full(n, -1, np.int64)
+    depth = np.zeros(n, np.int64)
     if not len(links):
-        return np.zeros(0, dtype=bool), np.full(n, -1, np.int64), np.zeros(n, np.int64)
+        return in_tree, parent, depth
     w = np.asarray(weight, np.float64)
-    w = w - w.min() + 1.0  # positive (a zero weight would be no edge), the same order
-    graph = _graph(n, links, w)
-    tree = minimum_spanning_tree(graph)
-    rows = np.repeat(np.arange(n), np.diff(tree.indptr))
-    pairs = np.sort(np.column_stack([rows, tree.indices]).astype(np.int64), axis=1)
-    in_tree = np.isin(links @ np.array([n, 1]), pairs @ np.array([n, 1]))
-    # one breadth-first walk from a node joined to every piece's root (its first sphere; the
-    # tree's pieces are the links')
-    label = connected_components(graph, directed=False)[1]
-    roots = np.unique(label, return_index=True)[1]
-    both = np.concatenate([pairs, np.column_stack([np.full(len(roots), n), roots])])
-    walk = _graph(n + 1, both, np.ones(len(both)))
-    pred = breadth_first_order(walk, n, directed=False)[1]
-    parent = np.asarray(pred[:n], np.int64)
-    parent[(parent == n) | (parent < 0)] = -1
-    # depths by pointer jumping: ``depth[v]`` spheres from ``v`` up to ``up[v]``, each step
-    # doubling the reach (a loop over log2 of the tree's height, vectorized over the spheres)
-    up = np.where(parent < 0, np.arange(n), parent)
-    depth = (parent >= 0).astype(np.int64)
-    while True:
-        nxt = up[up]
-        if np.array_equal(nxt, up):
-            break
-        depth = depth + depth[up]
-        up = nxt
-    return in_tree, parent, depth
+    w = w - w.min() + 1.0  # positive, the same order (and the same ties) as the sparse graph's weights
+    by_pair = np.argsort(links[:, 0] * n + links[:, 1], kind="stable")
+    order = by_pair[np.argsort(w[by_pair], kind="stable")]
+    root = list(range(n))
+    ends = links[order].tolist()
+    kept = []
+    for at, (a, b) in zip(order.tolist(), ends, strict=True):  # a loop over the links
+        while root[a] != a:
+            root[a] = a = root[root[a]]
+        while root[b] != b:
+            root[b] = b = root[root[b]]
+        if a != b:
+            root[a] = b
+            kept.append(at)
+    in_tree[kept] = True
+    near: list[list[int]] = [[] for _ in range(n)]
+    for a, b in links[in_tree].tolist():  # a loop over the tree's links
+        near[a].append(b)
+        near[b].append(a)
+    up, level = [-1] * n, [0] * n
+    seen = [False] * n
+    for start in range(n):  # a loop over the spheres: each piece walked from its first one
+        if seen[start]:
+            continue
+        seen[start] = True
+        queue = [start]
+        for v in queue:  # the walk
+            for u in near[v]:
+                if not seen[u]:
+                    seen[u] = True
+                    up[u], level[u] = v, level[v] + 1
+                    queue.append(u)
+    return in_tree, np.array(up, np.int64), np.array(level, np.int64)
 
 
 def _lifts(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -221,10 +265,7 @@ def unfilled_loops(
     column = np.full(len(links), -1, np.int64)
     column[free] = np.arange(len(free))
     sides = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))  # (3F,), per face
-    col = column[sides]
-    row = np.repeat(np.arange(len(f)), 3)
-    packed = pack_bits(row[col >= 0], col[col >= 0], (len(f), len(free)))
-    pivots = gf2_pivots(packed, len(free)) if len(f) else np.zeros(0, int)
+    pivots = _pivots(side_rows(column[sides].reshape(-1, 3)))  # the tree's links have no column
     open_cols = np.setdiff1d(np.arange(len(free)), pivots)
     closing = free[open_cols]
     cycles = _tree_cycles(links[closing], parent, depth)
@@ -267,7 +308,7 @@ def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int,
     rank = 0
     if len(f):
         col = np.searchsorted(links @ np.array([n, 1]), face_edges(f) @ np.array([n, 1]))
-        rank = len(gf2_pivots(pack_bits(np.repeat(np.arange(len(f)), 3), col, (len(f), len(links))), len(links)))
+        rank = len(_pivots(side_rows(col.reshape(-1, 3))))
     return len(links) - n + pieces - rank, pieces
 
 
@@ -277,22 +318,19 @@ def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
 
 
 def count_pieces(n: int, links: np.ndarray) -> int:
-    """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones included."""
-    from scipy.sparse.csgraph import connected_components
-
-    return int(connected_components(_graph(n, links, np.ones(len(links))), directed=False)[0])
-
-
-def _graph(n: int, links: np.ndarray, weight: np.ndarray):
-    """The ``(n, n)`` sparse matrix (CSR, its columns sorted in each row) of distinct ``links``
-    ``(L, 2)`` with ``weight`` ``(L,)``, each link once (from its first sphere): a graph for
-    ``scipy.sparse.csgraph`` (undirected there), without a conversion from coordinates."""
-    from scipy.sparse import csr_matrix
-
-    links = np.asarray(links, np.int64).reshape(-1, 2)
-    order = np.argsort(links[:, 0] * n + links[:, 1], kind="stable")  # by row, then column
-    indptr = np.searchsorted(links[order, 0], np.arange(n + 1))
-    return csr_matrix((np.asarray(weight, np.float64)[order], links[order, 1], indptr), shape=(n, n))
+    """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones
+    included: a union-find over the links (a loop over them, a few hundred)."""
+    root = list(range(n))
+    pieces = n
+    for a, b in np.asarray(links, np.int64).reshape(-1, 2).tolist():  # a loop over the links
+        while root[a] != a:
+            root[a] = a = root[root[a]]
+        while root[b] != b:
+            root[b] = b = root[root[b]]
+        if a != b:
+            root[a] = b
+            pieces -= 1
+    return pieces
 
 
 class Closing:
@@ -308,9 +346,8 @@ class Closing:
         self.pieces = count_pieces(n, self.links)
         self.lead: dict[int, int] = {}
         col = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))
-        words = pack_bits(np.repeat(np.arange(len(f)), 3), col, (len(f), max(len(self.links), 1)))
-        for row in words:  # a loop over the rows of the elimination
-            _reduce_into(int.from_bytes(np.ascontiguousarray(row, "<u8").tobytes(), "little"), self.lead)
+        for row in side_rows(col.reshape(-1, 3)):  # a loop over the rows of the elimination
+            _reduce_into(row, self.lead)
         self.b1 = len(self.links) - n + self.pieces - len(self.lead)
 
     def b1_with(self, tri: np.ndarray) -> int:

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .loops import Loops, all_links, count_pieces, gf2_kernel, pack_bits, rank_without, unfilled_loops
+from .loops import Loops, all_links, count_pieces, kernel_of, rank_without, side_rows, unfilled_loops
 from .skeletal_mesh import face_edges
 from .topology_discs import ShapeTests, loop_links
 
@@ -159,8 +159,7 @@ class _Cutter:
         self.side_at = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))  # (3F,), three per face
         self.held = np.bincount(self.side_at, minlength=len(self.links))  # the faces' sides on each link
         self.curve = np.isin(self.key, e @ np.array([n, 1]))
-        packed = pack_bits(np.repeat(np.arange(len(f)), 3), self.side_at, (len(f), len(self.links)))
-        self.rank, self.kernel = gf2_kernel(packed, len(self.links))
+        self.rank, self.kernel = kernel_of(side_rows(self.side_at.reshape(-1, 3)))
         self.now = count_pieces(n, self.links)
         self.area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
         self.cost: np.ndarray | None = None  # each face's cost in a strip (``strips``), once asked

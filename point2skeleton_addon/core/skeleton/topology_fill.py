@@ -29,13 +29,27 @@ def fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray) 
     the loop's corner of shortest diagonals, then the fans ``(k, 3)`` from the ``APEXES`` spheres
     off the loop nearest its ``centroid`` (a hole in a curved sheet, a cone's tip, is filled from
     the sphere behind it rather than across it)."""
+    which = np.asarray(which, np.int64).reshape(-1)
+    if not len(which):
+        return []
+    cyc = loops.cycles[which]  # (W, K), padded with -1
+    k = (cyc >= 0).sum(1)
+    dist = np.linalg.norm(c[None] - centroid[which][:, None], axis=2)  # (W, N)
+    row, at = np.nonzero(cyc >= 0)
+    dist[row, cyc[row, at]] = np.inf  # a loop's own spheres are no apex
+    near = np.argsort(dist, axis=1, kind="stable")[:, :APEXES]
+    reach = np.minimum(APEXES, len(c) - k)  # the spheres off each loop, at most APEXES
+    corner = [np.empty((0, 3), np.int64)] * len(which)
+    for size in np.unique(k).tolist():  # a loop over the loops' lengths (a few)
+        rows = np.flatnonzero(k == size)
+        tri = fan(c, cyc[rows, :size]).reshape(len(rows), -1, 3)
+        for j, t in zip(rows.tolist(), tri, strict=True):
+            corner[j] = t
     out = []
-    for i in which:  # a loop over the loops being filled (a few per round)
-        cyc = loops.cycle(int(i))
-        ring = np.column_stack([cyc, np.roll(cyc, -1)])
-        off = np.setdiff1d(np.arange(len(c)), cyc)
-        near = off[np.argsort(np.linalg.norm(c[off] - centroid[i], axis=1))[:APEXES]]
-        out.append([fan(c, cyc[None]), *(np.column_stack([np.full(len(cyc), v), ring]) for v in near)])
+    for j in range(len(which)):  # a loop over the loops being filled (a few per round)
+        ring = np.column_stack([cyc[j, : k[j]], np.roll(cyc[j, : k[j]], -1)])
+        apexes = (np.column_stack([np.full(k[j], v), ring]) for v in near[j, : reach[j]].tolist())
+        out.append([corner[j], *apexes])
     return out
 
 
