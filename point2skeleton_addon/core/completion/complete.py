@@ -69,7 +69,7 @@ from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
 from .boundary import boundary_points
 from .bridges import rim_bridges
-from .cut import CUT_SCORE, cut_patches
+from .cut import CUT_SCORE, continued, cut_patches
 from .symmetry import MIN_SCORE, mirror_planes, reflect
 
 if TYPE_CHECKING:
@@ -203,10 +203,12 @@ def _mirrored(
     xs, ns, used = [p], [n], []
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     full = False
+    cuts: list[tuple[np.ndarray, float, float]] = []
     for i, (d, o, score) in enumerate(planes):
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree)
         keep, patch, touching = _rim_patches(cloud, x, seen, rim, tree)
-        cut = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
+        cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
+        cuts += found
         if i == 0 and (score < MIN_SCORE or keep.sum() < FULL_SHARE * len(p)):
             full = True  # the best plane explains the cloud but for a side cut away, which it may not see
         keep = cut | (keep & (not full and score >= MIN_SCORE))
@@ -215,6 +217,10 @@ def _mirrored(
             ns.append(m[keep])
             used.append((d, o))
             tree = cKDTree(np.vstack(xs))
+    if cuts:  # the walls cut across go on where no mirror image shows them
+        cx, cn = continued(p, n, cuts, tree, cloud.spacing, reach, near)
+        xs.append(cx)
+        ns.append(cn)
     if not used:
         return none
     x, m = np.vstack(xs[1:]), np.vstack(ns[1:])
