@@ -266,19 +266,27 @@ class OrientedCloud:
         ellipsoid missing its bottom 5 %: median radius 0.32 -> 0.03). A wrongly signed thin
         part's outside lies within a spacing of it, and a cup's cavity is seen along more
         directions or, where its inner wall was signed inwards, has a winding number far above
-        1 (1.6): both stay outside."""
-        w = self._winding(x)
-        inside = w > 0.5
-        if self.occlusion is not None and inside.any():
-            q = np.asarray(x, np.float64).reshape(-1, 3)
-            at = np.flatnonzero(inside)
-            seen = self.occlusion.seen(q[at])
-            inside[at] = seen <= SEEN  # hidden (Occlusion.hidden)
-            # seen along a few rays: inside where the winding number is sure and the point deep
-            few = at[(seen > SEEN) & (seen <= SURE_SEEN)]
-            few = few[(w[few] >= SURE_WINDING) & (w[few] <= 2 - SURE_WINDING)]
-            if len(few):
-                inside[few] = self.distance(q[few]) > SURE_DEPTH * self.spacing
+        1 (1.6): both stay outside.
+
+        With ``occlusion`` the views are looked up first (a few dozen lookups a point) and the
+        winding number (a sum over all the samples) is taken only at the points seen along at
+        most ``SURE_SEEN`` directions: the others are outside whatever it is (a disc's samples
+        or a ray's beyond the surface)."""
+        if self.occlusion is None:
+            return self._winding(x) > 0.5
+        q = np.asarray(x, np.float64).reshape(-1, 3)
+        inside = np.zeros(len(q), dtype=bool)
+        seen = self.occlusion.seen(q)
+        at = np.flatnonzero(seen <= SURE_SEEN)
+        if not len(at):
+            return inside
+        w = self._winding(q[at])
+        seen = seen[at]
+        inside[at] = (w > 0.5) & (seen <= SEEN)  # hidden (Occlusion.hidden)
+        # seen along a few rays: inside where the winding number is sure and the point deep
+        few = at[(w > 0.5) & (seen > SEEN) & (w >= SURE_WINDING) & (w <= 2 - SURE_WINDING)]
+        if len(few):
+            inside[few] = self.distance(q[few]) > SURE_DEPTH * self.spacing
         return inside
 
     def winding(self, x: np.ndarray) -> np.ndarray:
