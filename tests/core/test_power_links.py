@@ -7,7 +7,12 @@ import trimesh
 
 from point2skeleton_addon.core import SkeletalMesh, skeletonize
 from point2skeleton_addon.core.geometry.measure import nearest_distances
-from point2skeleton_addon.core.skeleton.cleanup import crossing_pairs, folded_pairs, triangle_altitude
+from point2skeleton_addon.core.skeleton.cleanup import (
+    _segment_hits_triangle,
+    crossing_pairs,
+    folded_pairs,
+    triangle_altitude,
+)
 from point2skeleton_addon.core.skeleton.power_links import least_power, power_links
 from point2skeleton_addon.core.surface.samples import part_labels, sample_graph
 from tests.support.shapes import capsule_mesh, curve_share, mesh_samples, pieces, plate_mesh, u_shape
@@ -32,6 +37,33 @@ def test_crossing_triangles_are_found_and_neighbours_are_not():
     assert crossing_pairs(v, faces).tolist() == [[0, 1]]  # [1, 2, 6] shares vertices: not a crossing
     fan = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.6, 0.6, -1], [0.6, 0.6, 1]], float)
     assert crossing_pairs(fan, np.array([[0, 1, 2], [0, 3, 4]])).tolist() == [[0, 1]]  # one shared corner
+
+
+def test_crossing_pairs_are_those_of_every_edge_tested_against_every_triangle():
+    """The pairs of a soup of small triangles over shared corners (many share one) are those
+    found by testing every edge of each against the other (away from a shared corner), without
+    the bounding boxes or the planes that skip most pairs."""
+    rng = np.random.default_rng(5)
+    v = rng.uniform(-1, 1, (60, 3))
+    f = np.unique(np.sort(rng.integers(0, 60, (400, 3)), axis=1), axis=0)
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2])]
+    f = f[np.linalg.norm(v[f].max(1) - v[f].min(1), axis=1) < 1.2]  # small ones: boxes that overlap some
+    expected = []
+    for a in range(len(f)):
+        for b in range(a + 1, len(f)):
+            shared = set(f[a].tolist()) & set(f[b].tolist())
+            if len(shared) > 1:
+                continue
+            edges = [(x, y, f[b]) for x, y in zip(f[a], np.roll(f[a], -1)) if not {x, y} & shared]
+            edges += [(x, y, f[a]) for x, y in zip(f[b], np.roll(f[b], -1)) if not {x, y} & shared]
+            p = np.array([v[x] for x, _, _ in edges])
+            q = np.array([v[y] for _, y, _ in edges])
+            tri = np.array([v[t] for _, _, t in edges])
+            if len(edges) and _segment_hits_triangle(p, q, tri).any():
+                expected.append([a, b])
+    found = crossing_pairs(v, f)
+    assert len(expected) > 10
+    assert sorted(found.tolist()) == expected
 
 
 def test_the_least_power_spheres_are_found_through_the_lifted_tree():

@@ -24,6 +24,7 @@ from .skeletal_mesh import face_edges
 RIBBON = 0.5  # a triangle whose smallest altitude is below this many mean radii is not a sheet
 FOLD_DEGREES = 60.0  # two triangles sharing a side at a smaller angle about it lie folded onto each other
 HOLE_SIDES = 4  # a loop of a sheet's rim with at most this many links is a hole to fill
+PLANE_CLEAR = 1e-6  # of the largest coordinate: a corner nearer a triangle's plane may touch it (crossing_pairs)
 SLIVER = 0.1  # a triangle lower than this many times a side, over that side, is a sliver there (never folded)
 
 
@@ -68,6 +69,15 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, acro
     keep = same.any(2).sum(1) <= 1
     i, j, same = i[keep], j[keep], same[keep]
     on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
+    # a pair where the corners of one not shared with the other lie clearly on one side of the
+    # other's plane cannot cross (that one meets the plane at the shared corner at most)
+    normal = cross3(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # (F, 3)
+    level = np.einsum("fd,fd->f", normal, tri[:, 0])
+    clear = PLANE_CLEAR * float(np.abs(v).max(initial=0.0)) * norm3(normal)  # (F,): a length times |normal|
+    apart = _one_side(tri[i], on_i, normal[j], level[j], clear[j]) | _one_side(
+        tri[j], on_j, normal[i], level[i], clear[i]
+    )
+    i, j, on_i, on_j = i[~apart], j[~apart], on_i[~apart], on_j[~apart]
     # every edge of either triangle not through a shared corner (which lies in the other's plane)
     side = np.array([[0, 1], [1, 2], [2, 0]])
     on = np.concatenate([on_i, on_j], 1)  # (P, 6): the corners of i, then those of j
@@ -79,6 +89,18 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, acro
     hit = np.zeros(len(i), dtype=bool)
     hit[pair[hits]] = True
     return np.column_stack([i[hit], j[hit]])
+
+
+def _one_side(
+    corners: np.ndarray, shared: np.ndarray, normal: np.ndarray, level: np.ndarray, clear: np.ndarray
+) -> np.ndarray:
+    """``(P,)`` bool: the corners ``(P, 3, 3)`` of triangles, less those ``shared`` ``(P, 3)``
+    with the other triangle of their pair, all lie more than ``clear`` ``(P,)`` (a length times
+    ``|normal|``) on one side of the other's plane ``x . normal = level`` (``(P, 3)``, ``(P,)``)."""
+    side = np.einsum("pkd,pd->pk", corners, normal) - level[:, None]  # (P, 3), times |normal|
+    above = (side > clear[:, None]) | shared
+    below = (side < -clear[:, None]) | shared
+    return above.all(1) | below.all(1)
 
 
 def _boxes_overlap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
