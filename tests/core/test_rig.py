@@ -227,13 +227,6 @@ def test_a_character_rigs_the_same_whichever_way_it_was_imported(name, rot):
     assert_same_rig_rotated(ch.mesh.vertices, ch.mesh.faces, rot)
 
 
-@pytest.mark.parametrize("rot", [ROT_X, ROT_Z], ids=["about-x", "about-z"])
-def test_the_captured_dancer_rigs_the_same_turned(rot):
-    v, f = real("crane/mesh_0000.obj")
-    assert np.allclose(build_rig(v, f).up, [0, 1, 0])  # captured Y-up
-    assert_same_rig_rotated(v, f, rot)
-
-
 def test_up_and_forward_can_be_given():
     ch = character("cow")
     v = ch.mesh.vertices @ ROT_X.T  # up is now -Y, facing -Z
@@ -401,6 +394,7 @@ def test_a_real_character_rigs_the_same_under_each_of_the_24_axis_turns(path):
     the same chains, roles and bones, turned with the mesh."""
     v, f = real(path)
     rig, d = build_rig(v, f), float(np.linalg.norm(np.ptp(v, 0)))
+    assert np.allclose(rig.up, [0, 1, 0])  # both drawn and captured Y-up
     for i, t in enumerate(TURNS):
         frame = character_frame(v @ t.T, f)
         assert np.allclose(frame.up, t @ rig.up) and np.allclose(frame.forward, t @ rig.forward), i
@@ -453,11 +447,21 @@ def test_weights_along_a_turned_limb_stretch_no_edge_past_3x():
 
 
 def test_a_dense_real_mesh_and_one_of_several_shells_are_weighted_everywhere():
+    """The dancer subdivided twice (320k triangles): every vertex weighted, and each limb turned
+    45 degrees moves under 2 % of the vertices outside it and stretches no edge past 3x (weights
+    cut in a step would tear its short edges). The wolf with a separate ball is weighted too."""
     v, f = real("crane/mesh_0000.obj")
-    dense_v, dense_f = trimesh.remesh.subdivide(v, f)[:2]  # 80k triangles
-    dense = build_rig(dense_v, dense_f)
-    assert len(dense_f) == 80_000 and (dense.weights.sum(1) > 0.999).all()
-    assert sorted(dense.chain_names) == sorted(build_rig(v, f).chain_names)
+    dense_v, dense_f = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(v, f)[:2])[:2]
+    dense, d = build_rig(dense_v, dense_f), float(np.linalg.norm(np.ptp(v, 0)))
+    assert len(dense_f) >= 100_000 and (dense.weights.sum(1) > 0.999).all()
+    assert {"arm.L", "arm.R", "leg.L", "leg.R"} <= set(dense.chain_names), dense.chain_names
+    for c in range(1, len(dense.chain_names)):
+        if (limb := pose_limb(dense, dense_v, c)) is None:
+            continue
+        outside = ~np.isin(dense.vertex_chain, sorted(limb[0]))
+        moved = np.linalg.norm(limb[2] - dense_v, axis=1)[outside] > 0.005 * d
+        assert moved.mean() < 0.02, (dense.chain_names[c], moved.mean())
+    assert posed_stretch(dense, dense_v, dense_f) < 3.0
     wv, wf = real("wolf/wolf-1.obj")
     d = float(np.linalg.norm(np.ptp(wv, 0)))
     ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03 * d)  # a separate shell above the back

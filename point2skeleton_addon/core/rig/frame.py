@@ -9,8 +9,10 @@ left on +X) and mapped back, so that a character rigs the same whichever way it 
   plane's normal is then the left-right axis; seen from the side, it stands on the side of its
   plane above which its surface parts into legs spanning the least of its width, else as drawn
   (up along +-Y when drawn in the XY plane, +-Z otherwise), the feet choosing the sign;
-- down is the side, of the four left, where the most geodesic extremities (feet) touch a common
-  plane, more of the surface lying on it breaking ties (flat soles, not the tips of the toes);
+- down is the side with over 1.5 times the surface lying on its lowest plane of any other
+  (flat soles, found before the mirror plane: a stride's mirror is poor), else the side, of the
+  four left, where the most geodesic extremities (feet) touch a common plane, more of the surface
+  lying on it breaking ties (flat soles, not the tips of the toes);
 - forward is where the soles reach past the ankles (toes ahead), else where the upper body's
   bulk leans (a head and neck ahead of a thin tail).
 
@@ -33,6 +35,7 @@ SAMPLES = 4000  # the surface is compared with its mirror image on at most this 
 EXTREMITIES = 8  # geodesic extremities sought for the feet
 TOUCH = 0.08  # an extremity this fraction of the extent above the lowest point touches the ground
 SOLE = 0.02  # the surface this fraction of the extent above the lowest point lies on the ground
+SOLE_LEAD = 1.5  # soles this many times the surface on any other side's lowest plane say down alone
 MIRROR_TIE = 0.003  # mirror errors (fractions of the diagonal) closer than this are a tie
 ANKLE = (0.1, 0.2)  # the ankle: the surface this band of heights (fractions of the height) above a foot
 CENTERED = 0.01  # a mirror plane this fraction of the diagonal from the origin is taken to be the origin's
@@ -131,6 +134,10 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
     flat = [k for k in lr_candidates if np.ptp(v[:, k]) <= FLAT * diag]
     thick = [k for k in lr_candidates if k not in flat]
     drawn = bool(flat and thick)  # a silhouette's feet are its toes' soles: they touch, their tips need not
+    if given_up is None and not drawn and (soles := _soles_down(v, lr_candidates)) is not None:
+        given_up = -soles  # flat soles on one plane: a stride's, whose lifted foot leaves one foot touching
+        lr_candidates = [k for k in lr_candidates if abs(given_up[k]) < 0.5]
+        thick = [k for k in thick if k in lr_candidates]
     _, regions = _extremity_regions(v, f, EXTREMITIES, FOOT * diag if drawn else 0.0)
     lr = _mirror_axis(v, diag, thick or lr_candidates)
     if drawn and given_up is None:  # a silhouette: seen from the side unless its outline mirrors
@@ -232,6 +239,23 @@ def _down(v: np.ndarray, regions: list[np.ndarray], axes: list[int], drawn: bool
     assert best is not None
     out = np.zeros(3)
     out[best[0]] = best[1]
+    return out
+
+
+def _soles_down(v: np.ndarray, axes: list[int]) -> np.ndarray | None:
+    """``(3,)`` down among the signed ``axes`` where the surface lying on the lowest plane (SOLE
+    of the extent above it) is more than SOLE_LEAD times that on any other side (a standing
+    figure's flat soles, however many feet touch), else None."""
+    share = sorted(
+        (float((h.max() - h < SOLE * (float(np.ptp(h)) or 1.0)).mean()), k, s)
+        for k in axes
+        for s in (-1.0, 1.0)
+        for h in (s * v[:, k],)
+    )
+    if len(share) < 2 or share[-1][0] <= SOLE_LEAD * share[-2][0]:
+        return None
+    out = np.zeros(3)
+    out[share[-1][1]] = share[-1][2]
     return out
 
 

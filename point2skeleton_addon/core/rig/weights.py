@@ -154,7 +154,8 @@ def smoothed(weights: np.ndarray, vertices: np.ndarray, faces: np.ndarray, diag:
     leg, where their regions meet off the leg's root). One implicit heat step, ``(I + t L) w =
     w0`` with the edges' Laplacian weighted by 1 / length^2, so that the spread is a distance
     whatever the mesh's density (its tiny edges near a claw as much as its long ones); then at
-    most INFLUENCES bones per vertex, none under MIN_WEIGHT."""
+    most INFLUENCES bones per vertex, none under MIN_WEIGHT, each weight faded to 0 where it is
+    cut (continuous over the surface: no edge straddles a step however short it is)."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     e = np.unique(np.sort(e, axis=1), axis=0)
     n = len(vertices)
@@ -169,10 +170,15 @@ def smoothed(weights: np.ndarray, vertices: np.ndarray, faces: np.ndarray, diag:
     w = solve.solve(np.asarray(weights, dtype=np.float64))
     w = np.clip(w, 0.0, None)
     w /= np.maximum(w.sum(1, keepdims=True), 1e-12)
-    # At most INFLUENCES bones per vertex, none under MIN_WEIGHT (the vertex's own best kept).
+    # At most INFLUENCES bones per vertex, none under MIN_WEIGHT (the vertex's own best kept):
+    # every weight less the larger of MIN_WEIGHT and the next bone's past INFLUENCES, so that a
+    # weight fades to 0 where it is cut instead of stepping there. A step of even MIN_WEIGHT
+    # tears the short edges of a dense mesh (a 1 % step of an arm's turn across a 2 mm edge).
+    cut = np.full(len(w), MIN_WEIGHT)
     if w.shape[1] > INFLUENCES:
-        w[w < np.partition(w, -INFLUENCES, axis=1)[:, -INFLUENCES][:, None]] = 0.0
-    w[(w < MIN_WEIGHT) & (w < w.max(1, keepdims=True))] = 0.0
+        cut = np.maximum(cut, np.partition(w, -INFLUENCES - 1, axis=1)[:, -INFLUENCES - 1])
+    cut = np.minimum(cut, 0.5 * w.max(1))
+    w = np.clip(w - cut[:, None], 0.0, None)
     return w / np.maximum(w.sum(1, keepdims=True), 1e-12)
 
 
