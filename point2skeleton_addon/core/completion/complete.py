@@ -69,7 +69,7 @@ from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
 from .boundary import boundary_points
 from .bridges import rim_bridges
-from .cut import CUT_SCORE, continued, cut_patches
+from .cut import CUT_SCORE, CUT_SHARE, continued, cut_patches
 from .symmetry import MIN_SCORE, mirror_planes, reflect
 
 if TYPE_CHECKING:
@@ -119,16 +119,17 @@ def thin(points: np.ndarray, cell: float) -> np.ndarray:
 
 
 def _in_gaps(
-    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion, tree: cKDTree
+    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion, tree: cKDTree, box: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps and the share ``(C,)`` of
     the ray directions each is seen along: farther than ``GAP`` spacings (and ``GAP_DIAG``
     diagonals) from every point of ``tree`` (the observed points and the samples added so far),
-    within that of the cloud's bounding box, and seen past its points along ``SEEN_FILL`` ray
-    directions or more (``occlusion``: the cloud's, or made for it)."""
+    within that of the cloud's bounding box (with ``box``; a side cut away lies beyond it), and
+    seen past its points along ``SEEN_FILL`` ray directions or more (``occlusion``: the cloud's,
+    or made for it)."""
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
-    far = ((x >= lo) & (x <= hi)).all(1)
+    far = ((x >= lo) & (x <= hi)).all(1) if box else np.isfinite(x).all(1)
     far[far] = ~np.isfinite(np.asarray(tree.query(x[far], distance_upper_bound=reach)[0]))
     x, n = x[far], n[far]
     seen = occlusion.seen(x) if len(x) else np.zeros(0, np.int64)
@@ -204,14 +205,24 @@ def _mirrored(
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     full = False
     cuts: list[tuple[np.ndarray, float, float]] = []
+    lo, hi = p.min(0) - reach, p.max(0) + reach
     for i, (d, o, score) in enumerate(planes):
-        x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree)
-        keep, patch, touching = _rim_patches(cloud, x, seen, rim, tree)
-        cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
-        cuts += found
+        x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False)
+        inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
+        holes = i == 0 or not (full or score < MIN_SCORE)  # whether a hole's patch may be kept
+        if not holes and len(x) < CUT_SHARE * len(p):
+            continue  # only a cut patch could be kept, and there are too few reflections in gaps for one
+        keep = np.zeros(len(x), dtype=bool)
+        if holes:
+            keep[inbox] = _rim_patches(cloud, x[inbox], seen[inbox], rim, tree)[0]
         if i == 0 and (score < MIN_SCORE or keep.sum() < FULL_SHARE * len(p)):
             full = True  # the best plane explains the cloud but for a side cut away, which it may not see
-        keep = cut | (keep & (not full and score >= MIN_SCORE))
+        keep &= not full and score >= MIN_SCORE
+        if len(x) >= CUT_SHARE * len(p):
+            _, patch, touching = _rim_patches(cloud, x, seen, rim, tree)
+            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
+            keep |= cut
+            cuts += found
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it
             xs.append(x[keep])
             ns.append(m[keep])

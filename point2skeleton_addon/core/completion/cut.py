@@ -16,10 +16,11 @@ within the extent of the cloud and its mirror image.
 A patch is a cut patch where it holds ``CUT_SHARE`` of the observed points or more, for one of
 ``DIRECTIONS`` directions spread over the sphere ``BEYOND`` of its reflections or more lie beyond
 the cloud's farthest point along it (less the gap's reach), and of the observed points that
-those reflections touch, ``CUT_RIM`` or more are boundary points; the reflections beyond the
-plane are kept. The mirror image of an asymmetric part of a full cloud (a chair's back reflected
-in front of its seat, as large as a third of the cloud) lands beyond the cloud too, but it
-meets the cloud where its surface goes on, not at open rims.
+those reflections touch (``CUT_MET`` or more), ``CUT_RIM`` or more are boundary points; the
+reflections beyond the plane are kept, inside the cloud's bounding box or outside it. The
+mirror image of an asymmetric part of a full cloud (a chair's back reflected in front of its
+seat, as large as a third of the cloud) lands beyond the cloud too, but it meets the cloud where
+its surface goes on, not at open rims.
 """
 
 from __future__ import annotations
@@ -37,8 +38,9 @@ if TYPE_CHECKING:
 
 CUT_SHARE = 0.07  # of the observed points: a smaller patch is no side cut away
 BEYOND = 0.9  # share of a patch's reflections beyond the bounding plane
-CUT_RIM = 0.5  # of the observed points that a cut patch touches, the share that must be boundary points
-# (ShapeNet validation, bare: 0.6-1.0 at a side cut away, 0.0-0.25 at an asymmetric part's image on a full cloud)
+CUT_RIM = 0.55  # of the observed points that a cut patch touches, the share that must be boundary points
+# (ShapeNet validation, bare: 0.58-1.0 at a side cut away, 0.0-0.5 at an asymmetric part's image)
+CUT_MET = 5  # observed points that a cut patch touches, at least
 CUT_SCORE = 0.45  # a mirror plane scoring this (below symmetry.MIN_SCORE) shows a side cut away: a side
 # cut across the plane leaves fewer points whose mirror image was seen
 DIRECTIONS = 256
@@ -89,7 +91,7 @@ def cut_patches(
             continue
         at = at[beyond[:, best]]
         met = np.unique(touching[at][touching[at] >= 0])
-        if len(met) and rim(met).mean() >= CUT_RIM:
+        if len(met) >= CUT_MET and rim(met).mean() >= CUT_RIM:
             keep[at] = True
             plane = top[best] + reach
             cuts.append((u[best], float(plane), float((x[at] @ u[best]).max() - plane)))
