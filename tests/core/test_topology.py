@@ -16,10 +16,13 @@ from point2skeleton_addon.core.skeleton.loops import (
     Closing,
     betti1,
     betti_counts,
+    count_pieces,
     gf2_kernel,
     gf2_rank,
     pack_bits,
     rank_without,
+    side_rows,
+    spanning_tree,
     unfilled_loops,
 )
 from point2skeleton_addon.core.skeleton.topology import match_genus
@@ -29,6 +32,44 @@ from tools import evaluate_parts, metrics
 
 CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
 REAL = ("alligator.obj", "beast.obj", "crane/mesh_0000.obj", "wolf/wolf-1.obj")
+
+
+def test_the_spanning_forest_is_scipys_with_equal_weights_and_its_walk_is_rooted_at_each_first_sphere():
+    """Graphs with many equal weights: the links kept are those of scipy's minimum spanning
+    tree, each sphere's parent is one link up towards its piece's first sphere, and the pieces
+    are scipy's connected components."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+
+    rng = np.random.default_rng(2)
+    for trial in range(200):
+        n = int(rng.integers(3, 60))
+        pairs = np.sort(rng.integers(0, n, (3 * n, 2)), axis=1)
+        links = np.unique(pairs[pairs[:, 0] != pairs[:, 1]], axis=0)
+        weight = rng.integers(1, 4, len(links)).astype(float) if trial % 2 else np.ones(len(links))
+        graph = csr_matrix((weight, (links[:, 0], links[:, 1])), shape=(n, n))
+        tree = minimum_spanning_tree(graph).tocoo()
+        in_tree, parent, depth = spanning_tree(n, links, weight)
+        assert sorted(map(tuple, links[in_tree].tolist())) == sorted(zip(tree.row.tolist(), tree.col.tolist()))
+        pieces, label = connected_components(graph, directed=False)
+        roots = np.flatnonzero(parent < 0)
+        assert count_pieces(n, links) == pieces == len(roots)
+        assert (roots == np.unique(label, return_index=True)[1]).all()  # each piece's first sphere
+        child = np.flatnonzero(parent >= 0)
+        up = np.sort(np.column_stack([child, parent[child]]), axis=1)
+        assert sorted(map(tuple, up.tolist())) == sorted(map(tuple, links[in_tree].tolist()))
+        assert (depth[child] == depth[parent[child]] + 1).all() and (depth[roots] == 0).all()
+
+
+def test_side_rows_are_the_packed_rows():
+    """A triangle's row from its sides' columns (-1: none) is the integer of ``pack_bits``'
+    words, a column given twice cancelling."""
+    cols = np.array([[0, 3, 70], [5, -1, 5], [-1, -1, -1], [64, 63, 1]])
+    rows = np.repeat(np.arange(len(cols)), 3)
+    ok = cols.ravel() >= 0
+    packed = pack_bits(rows[ok], cols.ravel()[ok], (len(cols), 71))
+    assert side_rows(cols) == [int.from_bytes(w.astype("<u8").tobytes(), "little") for w in packed]
+    assert side_rows(cols)[1] == 0 and side_rows(cols)[2] == 0
 
 
 def _rank_by_hand(m: np.ndarray) -> int:
