@@ -177,6 +177,31 @@ def test_ball_holes_are_completed_from_the_mirror_image(shape):
     assert warned and "mirror image" in warned[0]
 
 
+@pytest.mark.parametrize("toward", [[1.0, 0.0, 0.0], [0.9, 0.0, 0.45]])
+def test_a_side_cut_away_is_completed_from_the_mirror_image(shape, toward):
+    """A quarter of the points cut away by a plane across the mirror plane, along it and at a
+    slant: the reflections land beyond the cut, outside the kept cloud's bounding box, on the
+    true surface (90 % within 0.08; measured 0.029 and 0.061), covering the side cut away (all
+    but 5 % of the removed points within 0.08 of a sample; measured 1.0 and 0.98); the envelope
+    closes it (ratio under 0.3, measured 0.17 and 0.18; 1.03 and 1.04 without the completion)."""
+    d = np.array(toward) / np.linalg.norm(toward)
+    along = shape @ d
+    keep = along < np.quantile(along, 0.75)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        done = complete(bare_cloud(shape[keep]))
+    assert done is not None and done.share > 0.1
+    assert ((done.added @ d) > along[keep].max()).mean() > 0.9  # beyond the cut
+    assert np.quantile(surface_distance(done.added), 0.9) < 0.08
+    assert (cKDTree(done.added).query(shape[~keep])[0] < 0.08).mean() > 0.95
+    skel, warned = _skeleton(shape[keep])
+    off, _ = _skeleton(shape[keep], complete_gaps=False)
+    on_ratio = completion_scores(shape, keep, envelope(skel), 4000, 0)["ratio"]
+    off_ratio = completion_scores(shape, keep, envelope(off), 4000, 0)["ratio"]
+    assert on_ratio < 0.3 < 0.9 < off_ratio
+    assert warned and "mirror image" in warned[0]
+
+
 @pytest.mark.parametrize("at", [[0.9, 0.2, 0.2], [-0.3, -0.2, 0.55]])
 def test_a_hole_no_mirror_image_shows_is_bridged_from_its_rim(at):
     """A hole (3 % of the points) in a smooth blob whose mirror image does not fill it: the
@@ -328,6 +353,37 @@ def test_shapenet_holes_no_mirror_image_shows_are_bridged(validation):
     (measured 0.54; 0.95 with the completion off), and the envelope stays within 2 % of the
     diagonal of the full shape."""
     r, off = _holes_scored(validation, "lamp", 1)
+    assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
+    assert r["env_full"] < 0.02
+
+
+def _side_scored(validation, category: str, which: int) -> tuple[dict, dict]:
+    """``evaluate``'s scores of the ``which``-th validation shape of ``category`` with a quarter
+    cut away by a plane, bare, with the completion and without it."""
+    i = int(np.flatnonzero(validation.categories == category)[which])
+    p = validation.points[i].astype(np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return evaluate(p, "side", i, 4000), evaluate(p, "side", i, 4000, complete=False)
+
+
+def test_shapenet_side_cut_is_completed_from_a_lesser_plane(validation):
+    """A quarter of the second validation table cut away at a slant: its best mirror plane,
+    along the cut, shows nothing missing, the plane across it shows the side cut away beyond the
+    cloud: the ratio is under 0.35 (measured 0.21; 1.03 with the completion off), and the
+    envelope stays within 3 % of the diagonal of the full shape (measured 0.024)."""
+    r, off = _side_scored(validation, "table", 1)
+    assert r["ratio"] < 0.35 < 0.9 < off["ratio"]
+    assert r["env_full"] < 0.03
+
+
+def test_shapenet_side_cut_walls_go_on_across_the_cut(validation):
+    """A quarter of the second validation chair cut away, the cut crossing its mirror plane, so
+    that the image shows only part of what is missing: the walls that leave the cut go on across
+    it (a leg of the star base comes back): the ratio is under 0.65 (measured 0.52; 0.77 with
+    the mirror image alone, 1.07 with the completion off), and the envelope stays within 2 % of
+    the diagonal of the full shape (measured 0.0135)."""
+    r, off = _side_scored(validation, "chair", 1)
     assert r["ratio"] < 0.65 < 0.9 < off["ratio"]
     assert r["env_full"] < 0.02
 

@@ -119,19 +119,27 @@ def thin(points: np.ndarray, cell: float) -> np.ndarray:
 
 
 def _in_gaps(
-    cloud: OrientedCloud, x: np.ndarray, n: np.ndarray, occlusion: Occlusion, tree: cKDTree, box: bool = True
+    cloud: OrientedCloud,
+    x: np.ndarray,
+    n: np.ndarray,
+    occlusion: Occlusion,
+    tree: cKDTree,
+    box: bool = True,
+    least: float = 0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The candidates ``(C, 3)`` (normals ``(C, 3)``) in the cloud's gaps and the share ``(C,)`` of
     the ray directions each is seen along: farther than ``GAP`` spacings (and ``GAP_DIAG``
     diagonals) from every point of ``tree`` (the observed points and the samples added so far),
     within that of the cloud's bounding box (with ``box``; a side cut away lies beyond it), and
     seen past its points along ``SEEN_FILL`` ray directions or more (``occlusion``: the cloud's,
-    or made for it)."""
+    or made for it). None where fewer than ``least`` are far from every point (the rays not cast)."""
     reach = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag)
     lo, hi = cloud.points.min(0) - reach, cloud.points.max(0) + reach
     far = ((x >= lo) & (x <= hi)).all(1) if box else np.isfinite(x).all(1)
     far[far] = ~np.isfinite(np.asarray(tree.query(x[far], distance_upper_bound=reach)[0]))
     x, n = x[far], n[far]
+    if len(x) < least:
+        return x[:0], n[:0], np.zeros(0)
     seen = occlusion.seen(x) if len(x) else np.zeros(0, np.int64)
     ok = seen >= SEEN_FILL
     return x[ok], n[ok], seen[ok] / (2 * len(occlusion.views))
@@ -207,9 +215,10 @@ def _mirrored(
     cuts: list[tuple[np.ndarray, float, float]] = []
     lo, hi = p.min(0) - reach, p.max(0) + reach
     for i, (d, o, score) in enumerate(planes):
-        x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False)
-        inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
         holes = i == 0 or not (full or score < MIN_SCORE)  # whether a hole's patch may be kept
+        least = 0 if holes else CUT_SHARE * len(p)
+        x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False, least=least)
+        inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
         if not holes and len(x) < CUT_SHARE * len(p):
             continue  # only a cut patch could be kept, and there are too few reflections in gaps for one
         keep = np.zeros(len(x), dtype=bool)

@@ -17,7 +17,9 @@ A patch is a cut patch where it holds ``CUT_SHARE`` of the observed points or mo
 ``DIRECTIONS`` directions spread over the sphere ``BEYOND`` of its reflections or more lie beyond
 the cloud's farthest point along it (less the gap's reach), and of the observed points that
 those reflections touch (``CUT_MET`` or more), ``CUT_RIM`` or more are boundary points; the
-reflections beyond the plane are kept, inside the cloud's bounding box or outside it. The
+reflections beyond the plane are kept, inside the cloud's bounding box or outside it, where
+they reach no farther beyond it than ``CUT_DEPTH`` of the cloud's diagonal (the image in a plane
+off the shape's middle, a guitar's neck reflected past its body, reaches farther). The
 mirror image of an asymmetric part of a full cloud (a chair's back reflected in front of its
 seat, as large as a third of the cloud) lands beyond the cloud too, but it meets the cloud where
 its surface goes on, not at open rims.
@@ -41,6 +43,8 @@ BEYOND = 0.9  # share of a patch's reflections beyond the bounding plane
 CUT_RIM = 0.55  # of the observed points that a cut patch touches, the share that must be boundary points
 # (ShapeNet validation, bare: 0.58-1.0 at a side cut away, 0.0-0.5 at an asymmetric part's image)
 CUT_MET = 5  # observed points that a cut patch touches, at least
+CUT_DEPTH = 0.3  # of the cloud's diagonal: a cut patch reaches no farther beyond its plane (ShapeNet validation,
+# bare: 0.03-0.25 at a side cut away or an unseen side, 0.37-0.41 at the image in a plane off the shape's middle)
 CUT_SCORE = 0.45  # a mirror plane scoring this (below symmetry.MIN_SCORE) shows a side cut away: a side
 # cut across the plane leaves fewer points whose mirror image was seen
 DIRECTIONS = 256
@@ -82,6 +86,7 @@ def cut_patches(
     if not len(big):
         return keep, cuts
     u = sphere_directions(DIRECTIONS)
+    diag = float(np.linalg.norm(np.ptp(points, axis=0)))
     top = (points @ u.T).max(0) - reach  # (D,): the bounding plane along each direction
     for k in big:  # a few large patches
         at = np.flatnonzero(patch == k)
@@ -91,10 +96,11 @@ def cut_patches(
             continue
         at = at[beyond[:, best]]
         met = np.unique(touching[at][touching[at] >= 0])
-        if len(met) >= CUT_MET and rim(met).mean() >= CUT_RIM:
+        plane = top[best] + reach
+        depth = float((x[at] @ u[best]).max() - plane)
+        if len(met) >= CUT_MET and rim(met).mean() >= CUT_RIM and depth <= CUT_DEPTH * diag:
             keep[at] = True
-            plane = top[best] + reach
-            cuts.append((u[best], float(plane), float((x[at] @ u[best]).max() - plane)))
+            cuts.append((u[best], float(plane), depth))
     return keep, cuts
 
 
