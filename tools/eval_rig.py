@@ -418,7 +418,7 @@ def main_dense(args) -> None:
                 f"{100 * r['leak']:.2f} % ({r['leak_chain']}) | {r['stretch']:.2f}x ({r['stretch_chain']}) | "
                 f"{r['seconds']:.1f} | {r['weights_seconds']:.1f} |"
             )
-    docs_page.publish(args, "eval_rig", "dense-meshes", out.getvalue(), "core.rig.build_rig, 1 thread")
+    docs_page.publish(args, "eval_rig", "dense-meshes", out.getvalue(), "core.rig.build_rig, process CPU time")
 
 
 def main(argv=None) -> None:
