@@ -446,33 +446,6 @@ def test_weights_along_a_turned_limb_stretch_no_edge_past_3x():
         assert posed_stretch(rigged(name), ch.mesh.vertices, ch.mesh.faces) < 3.0, name
 
 
-def test_a_dense_real_mesh_and_one_of_several_shells_are_weighted_everywhere():
-    """The dancer subdivided twice (320k triangles): every vertex weighted, and each limb turned
-    45 degrees moves under 2 % of the vertices outside it and stretches no edge past 3x (weights
-    cut in a step would tear its short edges). The wolf with a separate ball is weighted too."""
-    v, f = real("crane/mesh_0000.obj")
-    dense_v, dense_f = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(v, f)[:2])[:2]
-    dense, d = build_rig(dense_v, dense_f), float(np.linalg.norm(np.ptp(v, 0)))
-    assert len(dense_f) >= 100_000 and (dense.weights.sum(1) > 0.999).all()
-    assert {"arm.L", "arm.R", "leg.L", "leg.R"} <= set(dense.chain_names), dense.chain_names
-    for c in range(1, len(dense.chain_names)):
-        if (limb := pose_limb(dense, dense_v, c)) is None:
-            continue
-        outside = ~np.isin(dense.vertex_chain, sorted(limb[0]))
-        moved = np.linalg.norm(limb[2] - dense_v, axis=1)[outside] > 0.005 * d
-        assert moved.mean() < 0.02, (dense.chain_names[c], moved.mean())
-    assert posed_stretch(dense, dense_v, dense_f) < 3.0
-    wv, wf = real("wolf/wolf-1.obj")
-    d = float(np.linalg.norm(np.ptp(wv, 0)))
-    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03 * d)  # a separate shell above the back
-    top = wv[wv[:, 1].argmax()] + [0, 0.06 * d, 0]
-    sv = np.vstack([wv, ball.vertices + top])
-    sf = np.vstack([wf, ball.faces + len(wv)])
-    rig = build_rig(sv, sf)
-    assert (rig.weights.sum(1) > 0.999).all() and ((rig.weights > 0).sum(1) <= 4).all()
-    assert len(rig.chain_names) >= 6  # the wolf's own chains are still found
-
-
 def drawn_silhouette(step=0.1):
     """A flat side view in the XY plane, as a drawing: a long body, a head at -X, a tapering tail
     at +X and two short, wide legs below (feet at y = 0, x = 2.5 and 7), cells of ``step``."""

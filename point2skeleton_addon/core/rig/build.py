@@ -11,6 +11,7 @@ the branch they leave), the chains an animator expects (``chains``), the limbs t
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from ..errors import InputError
 from .bones import place_bones
@@ -33,7 +34,7 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     The character's up and facing (``options.up``, ``options.forward``, found from the shape
     when ``"auto"``; ``core.rig.frame``) give the canonical frame (up +Z, facing -Y) the rig is
     built in, so that it is the same whichever way the mesh was imported; ``Rig.up`` and
-    ``Rig.forward`` say them.
+    ``Rig.forward`` say them. Vertices in no triangle take the weights of the nearest one in one.
 
     Raises:
         InputError: the mesh is empty, flat to a point, has no triangles, NaN or infinite
@@ -54,12 +55,28 @@ def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = Rig
     diag = float(np.linalg.norm(v0.max(0) - v0.min(0)))
     if diag <= 0:
         raise InputError("the mesh has zero size")
+    used = np.unique(f0)
+    if len(used) < len(v0):
+        return _with_loose_vertices(v0, f0, used, options)
     frame = character_frame(v0, f0, options.up, options.forward)
     root = options.root
     if not isinstance(root, str):
         root = tuple(frame.canonical(np.asarray(root, dtype=np.float64)[None])[0].tolist())
     rig = _canonical_rig(frame.canonical(v0), f0, diag, options, root)
     return _mapped_back(rig, frame)
+
+
+def _with_loose_vertices(v0: np.ndarray, f0: np.ndarray, used: np.ndarray, options: RigOptions) -> Rig:
+    """The rig of the mesh's triangles alone (its vertices ``used`` by them), the vertices in
+    no triangle weighted as the nearest one in one. Loose vertices (left by deleting faces)
+    would otherwise be shells of their own: extremities and limbs where there are none."""
+    local = np.full(len(v0), -1)
+    local[used] = np.arange(len(used))
+    rig = build_rig(v0[used], local[f0], options)
+    loose = np.flatnonzero(local < 0)
+    local[loose] = cKDTree(v0[used]).query(v0[loose])[1]
+    rig.weights, rig.vertex_chain = rig.weights[local], rig.vertex_chain[local]
+    return rig
 
 
 def _mapped_back(rig: Rig, frame: Frame) -> Rig:

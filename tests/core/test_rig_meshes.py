@@ -1,0 +1,79 @@
+"""The rig (core.rig) on real meshes as they come: dense, open, with loose vertices, of several shells."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from point2skeleton_addon.core.rig import build_rig
+from tests.support.posing import pose_limb
+
+CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
+
+
+def real(path):
+    if not (CHARACTERS / path).exists():
+        pytest.skip(f"the real characters are not here ({CHARACTERS / path} is absent)")
+    m = trimesh.load_mesh(CHARACTERS / path, process=False)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def posed_limbs(rig, v, f):
+    """Each limb chain's first bone turned 45 degrees, the mesh deformed by linear blend skinning
+    with the rig's weights: its name, the share of the vertices outside it (its chain and those
+    hanging from it) that move more than 0.5 % of the diagonal, and its longest edge over its
+    rest length."""
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    rest = np.maximum(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 1e-12)
+    out = []
+    for c in range(1, len(rig.chain_names)):
+        if (limb := pose_limb(rig, v, c)) is None:
+            continue
+        sub, _, posed = limb
+        outside = ~np.isin(rig.vertex_chain, sorted(sub))
+        leak = float((np.linalg.norm(posed - v, axis=1)[outside] > 0.005 * d).mean())
+        stretch = float((np.linalg.norm(posed[e[:, 0]] - posed[e[:, 1]], axis=1) / rest).max())
+        out.append((rig.chain_names[c], leak, stretch))
+    return out
+
+
+def test_a_dense_real_mesh_is_weighted_everywhere_and_its_limbs_turn_alone():
+    """The dancer subdivided twice (320k triangles): every vertex weighted, and each limb turned
+    45 degrees moves under 2 % of the vertices outside it and stretches no edge past 3x (weights
+    cut in a step would tear its short edges)."""
+    v, f = real("crane/mesh_0000.obj")
+    dense_v, dense_f = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(v, f)[:2])[:2]
+    dense = build_rig(dense_v, dense_f)
+    assert len(dense_f) >= 100_000 and (dense.weights.sum(1) > 0.999).all()
+    assert {"arm.L", "arm.R", "leg.L", "leg.R"} <= set(dense.chain_names), dense.chain_names
+    for name, leak, stretch in posed_limbs(dense, dense_v, dense_f):
+        assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
+
+
+def test_an_open_mesh_with_loose_vertices_rigs_as_the_closed_one():
+    """The dancer with the crown of its head cut off, the vertices there left in no triangle (as
+    deleting faces leaves them): the same chains as the whole dancer, not limbs at the loose
+    vertices or round the hole's rim, and every vertex weighted."""
+    v, f = real("crane/mesh_0000.obj")
+    h = v[:, 1]
+    cut = f[~(h[f] > h.max() - 0.03 * np.ptp(h)).all(1)]
+    assert len(np.unique(cut)) < len(v)
+    rig = build_rig(v, cut)
+    assert rig.chain_names == build_rig(v, f).chain_names
+    assert rig.weights.shape[0] == len(v) and (rig.weights.sum(1) > 0.999).all()
+    for name, leak, _ in posed_limbs(rig, v, cut):
+        assert leak < 0.02, (name, leak)
+
+
+def test_a_mesh_of_several_shells_is_weighted_everywhere():
+    wv, wf = real("wolf/wolf-1.obj")
+    d = float(np.linalg.norm(np.ptp(wv, 0)))
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03 * d)  # a separate shell above the back
+    top = wv[wv[:, 1].argmax()] + [0, 0.06 * d, 0]
+    sv = np.vstack([wv, ball.vertices + top])
+    sf = np.vstack([wf, ball.faces + len(wv)])
+    rig = build_rig(sv, sf)
+    assert (rig.weights.sum(1) > 0.999).all() and ((rig.weights > 0).sum(1) <= 4).all()
+    assert len(rig.chain_names) >= 6  # the wolf's own chains are still found
