@@ -330,8 +330,8 @@ def main_frames(args) -> None:
 def dense_cases(root: Path) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The meshes of ``--dense``, each a name, vertices ``(V, 3)`` and triangles ``(F, 3)``: the
     wolf subdivided twice (160k triangles), the beast (open, its feet shells of their own)
-    subdivided once (260k), the dancer with the top of its head cut open, and the wolf with a
-    separate ball above its back (two closed shells)."""
+    subdivided once (260k), the dancer with the faces of the top of its head taken off (an open
+    mesh with vertices in no triangle), and the wolf with a separate ball above its back."""
     import trimesh
 
     def load(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -357,8 +357,9 @@ def dense_cases(root: Path) -> list[tuple[str, np.ndarray, np.ndarray]]:
     if (root / "crane/mesh_0000.obj").exists():
         v, f = load("crane/mesh_0000.obj")
         h = v[:, 1]
-        cut = (h[f] > h.max() - 0.03 * np.ptp(h)).all(1)  # the crown of the head taken off: an open mesh
-        out.append(("dancer, head cut open", v, f[~cut]))
+        cut = (h[f] > h.max() - 0.03 * np.ptp(h)).all(1)  # the crown's faces taken off, its vertices left loose
+        loose = len(v) - len(np.unique(f[~cut]))
+        out.append((f"dancer, head cut open ({loose} loose vertices)", v, f[~cut]))
     return out
 
 
