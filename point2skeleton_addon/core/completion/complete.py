@@ -87,6 +87,8 @@ SEEN_PATCH = 0.75  # share of the ray directions: a patch seen along more on ave
 # beside a thin part (a wing's image in front of it: 0.8-0.9), not on a missing patch (0.4-0.7), which the shape hides
 THIN = 0.6  # point spacings: the candidates are thinned to one per cell of this side (about the observed density)
 FULL_SHARE = 0.005  # the best plane's patches, as a share of the observed points, below which a cloud is full
+PROBE_POINTS = 256  # a lesser plane's reflections first read on this many points, evenly spread in the cloud's order
+PROBE = 0.5  # of cut.CUT_SHARE: a lesser plane whose probe finds fewer in gaps has no cut patch
 PARTIAL_SHARE = 0.035  # all the planes' patches thinned, as a share of the observed points, from which a cloud
 # is partial (ShapeNet validation: with holes 0.04-0.14 where completed; full, an asymmetric part's image: 0.02-0.08)
 
@@ -145,6 +147,11 @@ def _in_gaps(
     return x[ok], n[ok], seen[ok] / (2 * len(occlusion.views))
 
 
+def _gap_share(x: np.ndarray, tree: cKDTree, reach: float) -> float:
+    """The share of the points ``x`` ``(X, 3)`` farther than ``reach`` from every point of ``tree``."""
+    return float((~np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))).mean()) if len(x) else 0.0
+
+
 class _Rim:
     """Which observed points ``(R, 3)`` (normals ``(R, 3)``) are boundary points, found only for
     the points asked about, each once (``boundary.boundary_points``)."""
@@ -166,36 +173,50 @@ class _Rim:
         return self.rim[at]
 
 
-def _rim_patches(
-    cloud: OrientedCloud, x: np.ndarray, seen: np.ndarray, rim: _Rim, tree: cKDTree
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(C,)`` bool: the candidates ``(C, 3)`` in gaps whose patch is kept (``MIN_PATCH`` of
-    them or more, ``RIM_SHARE`` of those touching the observed points of ``tree`` (its first
-    ``R``, the others added by earlier planes) touching them at a ``rim`` point (of the ``R``),
-    and seen along at most ``SEEN_PATCH`` of the ray
-    directions on average, ``seen`` ``(C,)``)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _links(cloud: OrientedCloud, x: np.ndarray, tree: cKDTree, observed: int) -> tuple[np.ndarray, np.ndarray]:
+    """For the candidates ``x`` ``(C, 3)`` in gaps: the pairs ``(L, 2)`` within ``LINK`` spacings
+    of each other (the links of their patches) and the index ``(C,)`` of the observed point each
+    touches (within ``CONTACT`` spacings of the gap's reach: one of the first ``observed`` points
+    of ``tree``, the others added by earlier planes), -1 where it touches none."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
-    if len(x) < MIN_PATCH:
-        return np.zeros(len(x), dtype=bool), np.zeros(len(x), np.int64), np.full(len(x), -1)
     pairs = cKDTree(x).query_pairs(LINK * cloud.spacing, output_type="ndarray")
-    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(x), len(x)))
-    count, patch = connected_components(links, directed=False)
-    dist, j = tree.query(x)
-    touch = np.asarray(dist) < max(GAP * cloud.spacing, GAP_DIAG * cloud.diag) + CONTACT * cloud.spacing
+    contact = max(GAP * cloud.spacing, GAP_DIAG * cloud.diag) + CONTACT * cloud.spacing
+    dist, j = tree.query(x, distance_upper_bound=contact)
     j = np.asarray(j)
-    observed = j < len(rim)  # a sample added by an earlier plane is neither a rim nor evidence against one
-    at = touch & observed
-    on_rim = np.zeros(len(x), dtype=bool)
-    on_rim[at] = rim[j[at]]
+    at = np.isfinite(np.asarray(dist)) & (j < observed)  # an added sample is neither a rim nor evidence against one
+    return pairs, np.where(at, j, -1)
+
+
+def _patches(pairs: np.ndarray, among: np.ndarray) -> tuple[int, np.ndarray]:
+    """The patches of the candidates ``among`` (``(C,)`` bool) linked by ``pairs`` ``(L, 2)``
+    with both ends among them: their count and each one's label ``(A,)``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    at = np.flatnonzero(among)
+    index = np.full(len(among), -1)
+    index[at] = np.arange(len(at))
+    pairs = index[pairs[among[pairs].all(1)]].reshape(-1, 2)
+    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(at), len(at)))
+    count, patch = connected_components(links, directed=False)
+    return int(count), np.asarray(patch)
+
+
+def _rim_patches(seen: np.ndarray, rim: _Rim, count: int, patch: np.ndarray, touching: np.ndarray) -> np.ndarray:
+    """``(C,)`` bool: the candidates in gaps whose patch (of ``count``; each one's ``patch``
+    ``(C,)``) is kept: ``MIN_PATCH`` of them or more, ``RIM_SHARE`` of those touching an observed
+    point (``touching`` ``(C,)``: its index, -1 for none) touching it at a ``rim`` point, and seen
+    along at most ``SEEN_PATCH`` of the ray directions on average (``seen`` ``(C,)``)."""
+    at = touching >= 0
+    on_rim = np.zeros(len(patch), dtype=bool)
+    on_rim[at] = rim[touching[at]]
     at_rim = np.bincount(patch, on_rim, count)
-    touching = np.bincount(patch, touch & observed, count)
+    touched = np.bincount(patch, at, count)
     size = np.bincount(patch, None, count)
-    keep = (size >= MIN_PATCH) & (at_rim >= RIM_SHARE * np.maximum(touching, 1))
+    keep = (size >= MIN_PATCH) & (at_rim >= RIM_SHARE * np.maximum(touched, 1))
     keep &= np.bincount(patch, seen, count) <= SEEN_PATCH * size
-    return keep[patch], patch, np.where(at, j, -1)
+    return keep[patch]
 
 
 def _mirrored(
@@ -214,21 +235,26 @@ def _mirrored(
     full = False
     cuts: list[tuple[np.ndarray, float, float]] = []
     lo, hi = p.min(0) - reach, p.max(0) + reach
+    few = np.linspace(0, len(p) - 1, min(PROBE_POINTS, len(p))).astype(np.int64)
     for i, (d, o, score) in enumerate(planes):
         holes = i == 0 or not (full or score < MIN_SCORE)  # whether a hole's patch may be kept
         least = 0 if holes else CUT_SHARE * len(p)
+        if not holes and _gap_share(reflect(p[few], n[few], (d, o))[0], tree, reach) < PROBE * CUT_SHARE:
+            continue  # too few of a subsample's reflections are in gaps for a cut patch: not searched in full
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False, least=least)
         inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
         if not holes and len(x) < CUT_SHARE * len(p):
             continue  # only a cut patch could be kept, and there are too few reflections in gaps for one
         keep = np.zeros(len(x), dtype=bool)
-        if holes:
-            keep[inbox] = _rim_patches(cloud, x[inbox], seen[inbox], rim, tree)[0]
+        pairs, touching = _links(cloud, x, tree, len(p)) if len(x) >= MIN_PATCH else (None, None)
+        if holes and pairs is not None and touching is not None and inbox.sum() >= MIN_PATCH:
+            count, patch = _patches(pairs, inbox)
+            keep[inbox] = _rim_patches(seen[inbox], rim, count, patch, touching[inbox])
         if i == 0 and (score < MIN_SCORE or keep.sum() < FULL_SHARE * len(p)):
             full = True  # the best plane explains the cloud but for a side cut away, which it may not see
         keep &= not full and score >= MIN_SCORE
-        if len(x) >= CUT_SHARE * len(p):
-            _, patch, touching = _rim_patches(cloud, x, seen, rim, tree)
+        if pairs is not None and touching is not None and len(x) >= CUT_SHARE * len(p):
+            _, patch = _patches(pairs, np.ones(len(x), dtype=bool))
             cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
             keep |= cut
             cuts += found
