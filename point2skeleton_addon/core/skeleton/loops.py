@@ -39,6 +39,15 @@ def all_links(edges: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.column_stack([key // m, key % m])
 
 
+def unique_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
+    """The distinct rows ``(T', 3)`` int64 of ``triangles`` ``(T, 3)`` over spheres ``0..n-1``
+    in lexicographic order, as ``np.unique(triangles, axis=0)`` gives them, through one integer
+    per row."""
+    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+    key = np.unique((t[:, 0] * n + t[:, 1]) * n + t[:, 2])
+    return np.column_stack([key // (n * n), key // n % n, key % n])
+
+
 def pack_bits(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """The GF(2) matrix of ``shape`` ``(R, K)`` with a one at each ``(rows[i], cols[i])``, a pair
     given twice cancelling, as ``(R, ceil(K / 64))`` uint64 words (column ``k``: bit ``k % 64``
@@ -227,25 +236,6 @@ def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np
     return in_tree, np.array(up, np.int64), np.array(level, np.int64)
 
 
-def _lifts(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """``(B, n)``: row ``b`` the ``2**b``-th ancestor of each sphere in the tree of ``parent``
-    ``(n,)`` (a root its own), ``2**B`` above the tree's height (``depth`` ``(n,)``)."""
-    n = len(parent)
-    table = [np.where(parent < 0, np.arange(n), parent)]
-    for _ in range(int(depth.max(initial=0)).bit_length()):  # a loop over log2 of the height
-        table.append(table[-1][table[-1]])
-    return np.array(table)
-
-
-def _climb(lifts: np.ndarray, node: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """The ancestors ``up`` steps above ``node`` (arrays of one shape; ``lifts``: ``_lifts``),
-    one jump per bit of ``up``."""
-    out = node
-    for b in range(len(lifts)):  # a loop over the bits (log2 of the height)
-        out = np.where((up >> b) & 1 == 1, lifts[b][out], out)
-    return out
-
-
 def unfilled_loops(
     centers: np.ndarray, edges: np.ndarray, faces: np.ndarray, weight: np.ndarray | None = None
 ) -> Loops:
@@ -275,25 +265,29 @@ def unfilled_loops(
 def _tree_cycles(closing: np.ndarray, parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """The loops ``(K, M)`` (padded with -1) that links ``closing`` ``(K, 2)`` close with the
     tree's path between their ends: from the first end up to their lowest common ancestor and
-    down to the second end."""
+    down to the second end. Each path walked up from both ends in Python (a loop over the loops
+    and their spheres: a few dozen loops of a few dozen spheres)."""
     if not len(closing):
         return np.empty((0, 0), np.int64)
-    lifts = _lifts(parent, depth)
-    u, v = closing[:, 0], closing[:, 1]
-    low = np.minimum(depth[u], depth[v])
-    x, y = _climb(lifts, u, depth[u] - low), _climb(lifts, v, depth[v] - low)  # to one depth
-    for b in range(len(lifts) - 1, -1, -1):  # the lowest common ancestor, one bit at a time
-        nx, ny = lifts[b][x], lifts[b][y]
-        apart = nx != ny
-        x, y = np.where(apart, nx, x), np.where(apart, ny, y)
-    lca = np.where(x == y, x, lifts[0][x])
-    dl = depth[lca]
-    length = depth[u] + depth[v] - 2 * dl + 1
-    at = np.arange(int(length.max()))[None]
-    rise = (depth[u] - dl)[:, None]  # positions 0..rise: up from the first end to the common one
-    from_u = _climb(lifts, u[:, None] + 0 * at, np.minimum(at, rise))
-    from_v = _climb(lifts, v[:, None] + 0 * at, np.maximum(length[:, None] - 1 - at, 0))
-    return np.where(at <= rise, from_u, np.where(at < length[:, None], from_v, -1))
+    up, level = parent.tolist(), depth.tolist()
+    paths = []
+    for a, b in closing.tolist():  # a loop over the loops
+        left, right = [a], [b]
+        while level[a] > level[b]:
+            a = up[a]
+            left.append(a)
+        while level[b] > level[a]:
+            b = up[b]
+            right.append(b)
+        while a != b:  # up to the common ancestor, one level at a time
+            a, b = up[a], up[b]
+            left.append(a)
+            right.append(b)
+        paths.append(left + right[-2::-1])
+    out = np.full((len(paths), max(len(x) for x in paths)), -1, np.int64)
+    for k, x in enumerate(paths):  # a loop over the loops
+        out[k, : len(x)] = x
+    return out
 
 
 def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int, int]:
@@ -353,7 +347,7 @@ class Closing:
     def b1_with(self, tri: np.ndarray) -> int:
         """``b1`` of the mesh with the triangles ``tri`` ``(T, 3)`` added (those already faces change nothing)."""
         n = self.n
-        sides = face_edges(np.unique(np.sort(tri, axis=1), axis=0)) @ np.array([n, 1])
+        sides = face_edges(unique_triangles(np.sort(tri, axis=1), n)) @ np.array([n, 1])
         new = np.setdiff1d(sides, self.key)
         ids = np.where(
             np.isin(sides, self.key), np.searchsorted(self.key, sides), len(self.key) + np.searchsorted(new, sides)

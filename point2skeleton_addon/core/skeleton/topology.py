@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .loops import Loops, all_links, unfilled_loops
+from .loops import Loops, all_links, unfilled_loops, unique_triangles
 from .skeletal_mesh import face_edges
 from .topology_cuts import cut_sides
 from .topology_discs import TUNNEL, TUNNEL_SAMPLES, PointFunction, ShapeTests, discs, loop_links
@@ -265,7 +265,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
         accepted[fill[took]] = True
         if len(took):
             new = np.concatenate([ways[j][first[j]] for j in took])
-            f = np.unique(np.concatenate([f, np.sort(new, axis=1)]), axis=0)
+            f = unique_triangles(np.concatenate([f, np.sort(new, axis=1)]), n)
     broken = np.where(tunnel, cuts, breaks)
     broken[accepted] = -1
     drop = np.unique(broken[broken >= 0])

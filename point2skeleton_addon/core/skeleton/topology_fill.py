@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cleanup import crossing_pairs, fan, folded_pairs
-from .loops import Closing, Loops, unfilled_loops
+from .loops import Closing, Loops, unfilled_loops, unique_triangles
 from .skeletal_mesh import face_edges
 from .topology_discs import PointFunction, ShapeTests, discs
 
@@ -119,8 +119,9 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
     c, r = tests.c, tests.r
     if not len(f):
         return f, False
-    sides, count = np.unique(face_edges(f), axis=0, return_counts=True)
-    free = sides[count == 1]
+    n = len(c)
+    sides, count = np.unique(face_edges(f) @ np.array([n, 1]), return_counts=True)  # in the pairs' order
+    free = np.column_stack([sides // n, sides % n])[count == 1]
     if len(free) < 3:
         return f, False
     state = Closing(len(c), e, f)
@@ -148,7 +149,7 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
         clear = ok.pop()
         for w in np.flatnonzero(clear):  # the first clear way that closes a loop
             if state.b1_with(ways[at][w]) < state.b1:
-                tried = np.unique(np.concatenate([f, np.sort(ways[at][w], axis=1)]), axis=0)
+                tried = unique_triangles(np.concatenate([f, np.sort(ways[at][w], axis=1)]), n)
                 f, state, changed, ok = tried, Closing(len(c), e, tried), True, []
                 break
     return f, changed
