@@ -387,11 +387,12 @@ TURNS = [  # the 24 rotations carrying the axes onto the axes: a mesh imported w
 ]
 
 
-@pytest.mark.parametrize("path", ["alligator.obj", "crane/mesh_0000.obj"])
+@pytest.mark.parametrize("path", ["alligator.obj", "crane/mesh_0000.obj", "crane/mesh_0040.obj"])
 def test_a_real_character_rigs_the_same_under_each_of_the_24_axis_turns(path):
-    """The alligator (a low, long side view drawn flat) and the dancer turned by each of the 24
-    rotations between the axes: the same up and facing are found, and (on five of the turns)
-    the same chains, roles and bones, turned with the mesh."""
+    """The alligator (a low, long side view drawn flat) and the dancer, standing and in a stride
+    (one foot lifted, a poor mirror), turned by each of the 24 rotations between the axes: the
+    same up and facing are found, and (on five of the turns) the same chains, roles and bones,
+    turned with the mesh."""
     v, f = real(path)
     rig, d = build_rig(v, f), float(np.linalg.norm(np.ptp(v, 0)))
     assert np.allclose(rig.up, [0, 1, 0])  # both drawn and captured Y-up
