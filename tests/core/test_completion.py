@@ -26,7 +26,7 @@ from point2skeleton_addon.core.surface.cloud import OrientedCloud
 from point2skeleton_addon.core.surface.io import read_geometry
 from point2skeleton_addon.core.surface.orient import orient_normals
 from tools import shapenet
-from tools.evaluate_completion import ball_holes, completion_scores, evaluate, visible
+from tools.evaluate_completion import ball_holes, completion_scores, cut_side, evaluate, visible
 
 ROOT = Path(__file__).resolve().parents[2]
 CHARACTERS = ROOT.parent / "shared" / "data" / "characters"
@@ -412,12 +412,8 @@ def test_shapenet_full_clouds_are_unchanged(validation):
             np.testing.assert_array_equal(on.centers, off.centers)
 
 
-def test_a_real_character_with_holes_is_completed():
-    """The captured dancer (crane, first frame) as a bare scan with three holes of 20 % in all:
-    the completion warns and the envelope comes nearer the removed points (ratio under 0.65;
-    measured 0.50, 1.03 without the completion) without moving off the full surface. A posed
-    character is mirror symmetric only roughly: a side cut away, or the wolf's holes, find no
-    plane that scores, and are left as they are (docs/quality.md, "Partial scans")."""
+def _dancer() -> np.ndarray:
+    """6000 surface samples of the captured dancer (crane, first frame); skips without it."""
     path = CHARACTERS / "crane" / "mesh_0000.obj"
     if not path.is_file():
         pytest.skip(f"needs the character {path}")
@@ -425,7 +421,32 @@ def test_a_real_character_with_holes_is_completed():
 
     mesh = trimesh.load(path, force="mesh", process=False)
     assert isinstance(mesh, trimesh.Trimesh)
-    p, _ = sample_surface(np.asarray(mesh.vertices), np.asarray(mesh.faces), 6000, seed=0)
+    return sample_surface(np.asarray(mesh.vertices), np.asarray(mesh.faces), 6000, seed=0)[0]
+
+
+def test_a_real_character_with_a_side_cut_away_is_completed():
+    """The captured dancer as a bare scan with a quarter cut away by a plane (the evaluation's
+    cut, seed 0): its rough mirror plane shows the side cut away, and the envelope reaches it
+    (ratio under 0.4; measured 0.15, 1.05 without the completion), staying on the full surface
+    (envelope to full measured 0.0067, 0.0066 without)."""
+    p = _dancer()
+    keep = cut_side(p, np.random.default_rng(0))
+    on, warned = _skeleton(p[keep])
+    off, _ = _skeleton(p[keep], complete_gaps=False)
+    assert warned and "mirror image" in warned[0]
+    on_s = completion_scores(p, keep, envelope(on, watertight=True), 4000, 0)
+    off_s = completion_scores(p, keep, envelope(off, watertight=True), 4000, 0)
+    assert on_s["ratio"] < 0.4 < 0.9 < off_s["ratio"]
+    assert on_s["env_full"] < off_s["env_full"] + 0.002
+
+
+def test_a_real_character_with_holes_is_completed():
+    """The captured dancer (crane, first frame) as a bare scan with three holes of 20 % in all:
+    the completion warns and the envelope comes nearer the removed points (ratio under 0.65;
+    measured 0.50, 1.03 without the completion) without moving off the full surface. A posed
+    character is mirror symmetric only roughly: the wolf's holes find no plane that scores, and
+    are left as they are (docs/quality.md, "Partial scans")."""
+    p = _dancer()
     keep = ball_holes(p, np.random.default_rng(0))
     on, warned = _skeleton(p[keep])
     off, _ = _skeleton(p[keep], complete_gaps=False)
