@@ -185,55 +185,58 @@ class Loops:
 def spanning_tree(count: int, links: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A minimum spanning forest of ``count`` spheres linked by ``links`` ``(L, 2)`` with
     ``weight`` ``(L,)`` (a length): which links are in it ``(L,)`` bool, each sphere's parent
-    ``(count,)`` (-1 at a piece's root, its first sphere) and its depth ``(count,)`` (0 at a root).
+    ``(count,)`` (-1 at a piece's root) and its depth ``(count,)`` (0 at a root)."""
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-    Kruskal's: the links by weight (a stable sort of them in the order of their pairs, so that
-    equal weights give the tree of ``scipy.sparse.csgraph.minimum_spanning_tree`` on the links'
-    CSR graph, each link once from its first sphere), each kept where it joins two trees of a
-    union-find; then one breadth-first walk from each piece's first sphere. A loop over the links
-    and the spheres, a few hundred of each: the sparse graphs' construction and checks cost
-    more than the walk."""
     n = count
-    links = np.asarray(links, np.int64).reshape(-1, 2)
-    in_tree = np.zeros(len(links), dtype=bool)
-    parent = np.full(n, -1, np.int64)
-    depth = np.zeros(n, np.int64)
     if not len(links):
-        return in_tree, parent, depth
+        return np.zeros(0, dtype=bool), np.full(n, -1, np.int64), np.zeros(n, np.int64)
     w = np.asarray(weight, np.float64)
-    w = w - w.min() + 1.0  # positive, the same order (and the same ties) as the sparse graph's weights
-    by_pair = np.argsort(links[:, 0] * n + links[:, 1], kind="stable")
-    order = by_pair[np.argsort(w[by_pair], kind="stable")]
-    root = list(range(n))
-    ends = links[order].tolist()
-    kept = []
-    for at, (a, b) in zip(order.tolist(), ends, strict=True):  # a loop over the links
-        while root[a] != a:
-            root[a] = a = root[root[a]]
-        while root[b] != b:
-            root[b] = b = root[root[b]]
-        if a != b:
-            root[a] = b
-            kept.append(at)
-    in_tree[kept] = True
-    near: list[list[int]] = [[] for _ in range(n)]
-    for a, b in links[in_tree].tolist():  # a loop over the tree's links
-        near[a].append(b)
-        near[b].append(a)
-    up, level = [-1] * n, [0] * n
-    seen = [False] * n
-    for start in range(n):  # a loop over the spheres: each piece walked from its first one
-        if seen[start]:
-            continue
-        seen[start] = True
-        queue = [start]
-        for v in queue:  # the walk
-            for u in near[v]:
-                if not seen[u]:
-                    seen[u] = True
-                    up[u], level[u] = v, level[v] + 1
-                    queue.append(u)
-    return in_tree, np.array(up, np.int64), np.array(level, np.int64)
+    w = w - w.min() + 1.0  # positive (a zero weight would be no edge), the same order
+    graph = _graph(n, links, w)
+    tree = minimum_spanning_tree(graph)
+    rows = np.repeat(np.arange(n), np.diff(tree.indptr))
+    pairs = np.sort(np.column_stack([rows, tree.indices]).astype(np.int64), axis=1)
+    in_tree = np.isin(links @ np.array([n, 1]), pairs @ np.array([n, 1]))
+    # one breadth-first walk from a node joined to every piece's root (its first sphere; the
+    # tree's pieces are the links')
+    label = connected_components(graph, directed=False)[1]
+    roots = np.unique(label, return_index=True)[1]
+    both = np.concatenate([pairs, np.column_stack([np.full(len(roots), n), roots])])
+    walk = _graph(n + 1, both, np.ones(len(both)))
+    pred = breadth_first_order(walk, n, directed=False)[1]
+    parent = np.asarray(pred[:n], np.int64)
+    parent[(parent == n) | (parent < 0)] = -1
+    # depths by pointer jumping: ``depth[v]`` spheres from ``v`` up to ``up[v]``, each step
+    # doubling the reach (a loop over log2 of the tree's height, vectorized over the spheres)
+    up = np.where(parent < 0, np.arange(n), parent)
+    depth = (parent >= 0).astype(np.int64)
+    while True:
+        nxt = up[up]
+        if np.array_equal(nxt, up):
+            break
+        depth = depth + depth[up]
+        up = nxt
+    return in_tree, parent, depth
+
+
+def _lifts(parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``(B, n)``: row ``b`` the ``2**b``-th ancestor of each sphere in the tree of ``parent``
+    ``(n,)`` (a root its own), ``2**B`` above the tree's height (``depth`` ``(n,)``)."""
+    n = len(parent)
+    table = [np.where(parent < 0, np.arange(n), parent)]
+    for _ in range(int(depth.max(initial=0)).bit_length()):  # a loop over log2 of the height
+        table.append(table[-1][table[-1]])
+    return np.array(table)
+
+
+def _climb(lifts: np.ndarray, node: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The ancestors ``up`` steps above ``node`` (arrays of one shape; ``lifts``: ``_lifts``),
+    one jump per bit of ``up``."""
+    out = node
+    for b in range(len(lifts)):  # a loop over the bits (log2 of the height)
+        out = np.where((up >> b) & 1 == 1, lifts[b][out], out)
+    return out
 
 
 def unfilled_loops(
@@ -265,29 +268,25 @@ def unfilled_loops(
 def _tree_cycles(closing: np.ndarray, parent: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """The loops ``(K, M)`` (padded with -1) that links ``closing`` ``(K, 2)`` close with the
     tree's path between their ends: from the first end up to their lowest common ancestor and
-    down to the second end. Each path walked up from both ends in Python (a loop over the loops
-    and their spheres: a few dozen loops of a few dozen spheres)."""
+    down to the second end."""
     if not len(closing):
         return np.empty((0, 0), np.int64)
-    up, level = parent.tolist(), depth.tolist()
-    paths = []
-    for a, b in closing.tolist():  # a loop over the loops
-        left, right = [a], [b]
-        while level[a] > level[b]:
-            a = up[a]
-            left.append(a)
-        while level[b] > level[a]:
-            b = up[b]
-            right.append(b)
-        while a != b:  # up to the common ancestor, one level at a time
-            a, b = up[a], up[b]
-            left.append(a)
-            right.append(b)
-        paths.append(left + right[-2::-1])
-    out = np.full((len(paths), max(len(x) for x in paths)), -1, np.int64)
-    for k, x in enumerate(paths):  # a loop over the loops
-        out[k, : len(x)] = x
-    return out
+    lifts = _lifts(parent, depth)
+    u, v = closing[:, 0], closing[:, 1]
+    low = np.minimum(depth[u], depth[v])
+    x, y = _climb(lifts, u, depth[u] - low), _climb(lifts, v, depth[v] - low)  # to one depth
+    for b in range(len(lifts) - 1, -1, -1):  # the lowest common ancestor, one bit at a time
+        nx, ny = lifts[b][x], lifts[b][y]
+        apart = nx != ny
+        x, y = np.where(apart, nx, x), np.where(apart, ny, y)
+    lca = np.where(x == y, x, lifts[0][x])
+    dl = depth[lca]
+    length = depth[u] + depth[v] - 2 * dl + 1
+    at = np.arange(int(length.max()))[None]
+    rise = (depth[u] - dl)[:, None]  # positions 0..rise: up from the first end to the common one
+    from_u = _climb(lifts, u[:, None] + 0 * at, np.minimum(at, rise))
+    from_v = _climb(lifts, v[:, None] + 0 * at, np.maximum(length[:, None] - 1 - at, 0))
+    return np.where(at <= rise, from_u, np.where(at < length[:, None], from_v, -1))
 
 
 def betti_counts(count: int, edges: np.ndarray, faces: np.ndarray) -> tuple[int, int]:
@@ -312,19 +311,22 @@ def betti1(centers: np.ndarray, edges: np.ndarray, faces: np.ndarray) -> int:
 
 
 def count_pieces(n: int, links: np.ndarray) -> int:
-    """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones
-    included: a union-find over the links (a loop over them, a few hundred)."""
-    root = list(range(n))
-    pieces = n
-    for a, b in np.asarray(links, np.int64).reshape(-1, 2).tolist():  # a loop over the links
-        while root[a] != a:
-            root[a] = a = root[root[a]]
-        while root[b] != b:
-            root[b] = b = root[root[b]]
-        if a != b:
-            root[a] = b
-            pieces -= 1
-    return pieces
+    """The connected pieces of ``n`` spheres linked by ``links`` ``(L, 2)``, isolated ones included."""
+    from scipy.sparse.csgraph import connected_components
+
+    return int(connected_components(_graph(n, links, np.ones(len(links))), directed=False)[0])
+
+
+def _graph(n: int, links: np.ndarray, weight: np.ndarray):
+    """The ``(n, n)`` sparse matrix (CSR, its columns sorted in each row) of distinct ``links``
+    ``(L, 2)`` with ``weight`` ``(L,)``, each link once (from its first sphere): a graph for
+    ``scipy.sparse.csgraph`` (undirected there), without a conversion from coordinates."""
+    from scipy.sparse import csr_matrix
+
+    links = np.asarray(links, np.int64).reshape(-1, 2)
+    order = np.argsort(links[:, 0] * n + links[:, 1], kind="stable")  # by row, then column
+    indptr = np.searchsorted(links[order, 0], np.arange(n + 1))
+    return csr_matrix((np.asarray(weight, np.float64)[order], links[order, 1], indptr), shape=(n, n))
 
 
 class Closing:
