@@ -255,7 +255,7 @@ def _mirrored(
         keep &= not full and score >= MIN_SCORE
         if pairs is not None and touching is not None and len(x) >= CUT_SHARE * len(p):
             _, patch = _patches(pairs, np.ones(len(x), dtype=bool))
-            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__)
+            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__, n)
             keep |= cut
             cuts += found
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it

@@ -16,13 +16,14 @@ within the extent of the cloud and its mirror image.
 A patch is a cut patch where it holds ``CUT_SHARE`` of the observed points or more, for one of
 ``DIRECTIONS`` directions spread over the sphere ``BEYOND`` of its reflections or more lie beyond
 the cloud's farthest point along it (less the gap's reach), and of the observed points that
-those reflections touch (``CUT_MET`` or more), ``CUT_RIM`` or more are boundary points; the
-reflections beyond the plane are kept, inside the cloud's bounding box or outside it, where
-they reach no farther beyond it than ``CUT_DEPTH`` of the cloud's diagonal (the image in a plane
-off the shape's middle, a guitar's neck reflected past its body, reaches farther). The
-mirror image of an asymmetric part of a full cloud (a chair's back reflected in front of its
-seat, as large as a third of the cloud) lands beyond the cloud too, but it meets the cloud where
-its surface goes on, not at open rims.
+those reflections touch (``CUT_MET`` or more), ``CUT_RIM`` or more are boundary points, their
+normals not all alike (``CUT_ALIKE``: the edge of an open sheet with its normals to one side is
+no cut through a closed surface); the reflections beyond the plane are kept, inside the cloud's
+bounding box or outside it, where they reach no farther beyond it than ``CUT_DEPTH`` of the
+cloud's diagonal (the image in a plane off the shape's middle, a guitar's neck reflected past
+its body, reaches farther). The mirror image of an asymmetric part of a full cloud (a chair's
+back reflected in front of its seat, as large as a third of the cloud) lands beyond the cloud
+too, but it meets the cloud where its surface goes on, not at open rims.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ BEYOND = 0.9  # share of a patch's reflections beyond the bounding plane
 CUT_RIM = 0.55  # of the observed points that a cut patch touches, the share that must be boundary points
 # (ShapeNet validation, bare: 0.58-1.0 at a side cut away, 0.0-0.5 at an asymmetric part's image)
 CUT_MET = 5  # observed points that a cut patch touches, at least
+CUT_ALIKE = 0.95  # length of the mean of the met rim points' unit normals above which they face one way: the
+# edge of an open sheet seen from one side, not a wall cut around (ShapeNet validation cut patches: 0.21-0.92)
 CUT_DEPTH = 0.3  # of the cloud's diagonal: a cut patch reaches no farther beyond its plane (ShapeNet validation,
 # bare: 0.03-0.25 at a side cut away or an unseen side, 0.37-0.41 at the image in a plane off the shape's middle)
 CUT_SCORE = 0.45  # a mirror plane scoring this (below symmetry.MIN_SCORE) shows a side cut away: a side
@@ -68,15 +71,16 @@ def cut_patches(
     reach: float,
     touching: np.ndarray,
     rim: Callable[[np.ndarray], np.ndarray],
+    normals: np.ndarray,
 ) -> tuple[np.ndarray, list[tuple[np.ndarray, float, float]]]:
     """``(C,)`` bool: the candidates ``x`` ``(C, 3)`` (reflections in the gaps of the cloud
     ``points`` ``(P, 3)``, labelled by their patch ``patch`` ``(C,)``) that lie in a cut patch,
     beyond its plane (the module's docstring). ``reach``: the gaps' (a reflection in a gap is
     at least that far from every point); ``touching`` ``(C,)``: the index of the observed point
     each candidate touches, -1 where none; ``rim``: whether observed points (indices ``(A,)``)
-    are boundary points, ``(A,)`` bool. Also the cuts found, each as the unit normal ``(3,)``
-    of its plane (pointing away from the cloud), the plane's offset along it and the depth of its
-    patch beyond the plane."""
+    are boundary points, ``(A,)`` bool; ``normals`` ``(P, 3)``: the points' unit normals. Also
+    the cuts found, each as the unit normal ``(3,)`` of its plane (pointing away from the cloud),
+    the plane's offset along it and the depth of its patch beyond the plane."""
     keep = np.zeros(len(x), dtype=bool)
     cuts: list[tuple[np.ndarray, float, float]] = []
     if not len(x):
@@ -98,7 +102,9 @@ def cut_patches(
         met = np.unique(touching[at][touching[at] >= 0])
         plane = top[best] + reach
         depth = float((x[at] @ u[best]).max() - plane)
-        if len(met) >= CUT_MET and rim(met).mean() >= CUT_RIM and depth <= CUT_DEPTH * diag:
+        if len(met) < CUT_MET or rim(met).mean() < CUT_RIM or depth > CUT_DEPTH * diag:
+            continue
+        if np.linalg.norm(normals[met].mean(0)) <= CUT_ALIKE:  # a one-sided open sheet's edge faces one way
             keep[at] = True
             cuts.append((u[best], float(plane), depth))
     return keep, cuts
