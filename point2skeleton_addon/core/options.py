@@ -210,10 +210,10 @@ class SkeletonizeOptions(Options):
     fill_missing: bool = setting(
         False,
         "Fill Missing",
-        "For a partial scan (holes, missing rows): close its gaps from its mirror image, or across a hole from "
-        "its rim, before refining (with a warning saying how much was missing), and also write the completed "
-        "surface where the input has none, as points and a mesh patch cut from the watertight envelope, to merge "
-        "with the scan",
+        "For a partial scan (holes, missing rows, a side cut away): close its gaps from its mirror image, or "
+        "across a hole from its rim, before refining (with a warning saying how much was missing), and also "
+        "write the completed surface where the input has none, as points and a mesh patch cut from the "
+        "watertight envelope, to merge with the scan",
         cli="",
     )
     envelope: bool = setting(
