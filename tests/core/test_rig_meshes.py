@@ -77,3 +77,34 @@ def test_a_mesh_of_several_shells_is_weighted_everywhere():
     rig = build_rig(sv, sf)
     assert (rig.weights.sum(1) > 0.999).all() and ((rig.weights > 0).sum(1) <= 4).all()
     assert len(rig.chain_names) >= 6  # the wolf's own chains are still found
+
+
+def subdivided_beast():
+    """The beast (open, its feet shells of their own) and it subdivided once (258k triangles)."""
+    v, f = real("beast.obj")
+    sv, sf = trimesh.remesh.subdivide(v, f)[:2]
+    return (v, f), (np.asarray(sv, dtype=np.float64), np.asarray(sf, dtype=np.int64))
+
+
+def test_the_beast_subdivided_keeps_its_head_on_the_spine_and_turns_its_limbs_alone():
+    """The beast subdivided once: its spine ends on the mirror plane (x = 0 as imported), not at
+    a hand whose fingers mirror the other hand's; it has a left and a right leg; every vertex is
+    weighted, and each limb turned 45 degrees moves under 2 % of the vertices outside it and
+    stretches no edge past 3x."""
+    _, (v, f) = subdivided_beast()
+    rig = build_rig(v, f)
+    width = float(np.ptp(v[:, 0]))
+    assert rig.chain_roles[0] == "spine" and abs(rig.extremities[0, 0]) < 0.05 * width, rig.extremities[0]
+    assert {"leg.L", "leg.R"} <= set(rig.chain_names), rig.chain_names
+    assert (rig.weights.sum(1) > 0.999).all()
+    for name, leak, stretch in posed_limbs(rig, v, f):
+        assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
+
+
+@pytest.mark.xfail(
+    strict=True, reason="the subdivided beast's chains still part differently: its hump and horns are found otherwise"
+)
+def test_the_beast_subdivided_gets_the_beasts_chain_roles():
+    """Subdividing a mesh keeps its surface: the same chains with the same roles."""
+    (v, f), (sv, sf) = subdivided_beast()
+    assert sorted(build_rig(sv, sf).chain_roles) == sorted(build_rig(v, f).chain_roles)

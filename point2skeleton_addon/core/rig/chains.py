@@ -208,6 +208,13 @@ class _Tree:
         ends = leaves_under(self.children, start)
         return all(self.leaf_index.get(lf, -1) in self.pairs for lf in ends) and start != self.root
 
+    def pairs_within(self, start: int) -> bool:
+        """Whether the mirror image of every end below ``start`` is below it too (a head's two
+        ears), not on another branch (a hand's fingers, mirrored by the other hand's)."""
+        ends = leaves_under(self.children, start)
+        mine = {self.leaf_index.get(lf, -1) for lf in ends}
+        return all(self.pairs.get(i, -2) in mine for i in mine)
+
     def limb_path(self, start: int) -> list[int]:
         """A limb from ``start``: on through its longest branch to a tip, ending where a stem
         parts into a mirrored pair (two wings)."""
@@ -232,9 +239,11 @@ class _Tree:
 def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
     """The spine's nodes from the root to the head: the unpaired end (a tip, or a node where
     only mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
-    (a head through the chest beats a thin tail); where that one ends off the mirror plane
-    (HEAD_PLANE), the bulkiest of those near it and above the root, if any: a hand raised off
-    to one side, or one hanging in front of the hips, is no head."""
+    (a head through the chest beats a thin tail), such a node counting only where the mirror
+    image of each end below it is below it too (not a hand whose fingers mirror the other
+    hand's); where that one ends off the mirror plane (HEAD_PLANE), the bulkiest of those near
+    it and above the root, if any: a hand raised off to one side, or one hanging in front of the
+    hips, is no head."""
     children, root = tree.children, tree.root
     heads = [
         n
@@ -243,7 +252,7 @@ def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
         and n not in leg_leaves
         and (
             (not children[n] and not tree.is_paired(n))
-            or (len(children[n]) >= 2 and all(tree.is_paired(c) for c in children[n]))
+            or (len(children[n]) >= 2 and all(tree.is_paired(c) for c in children[n]) and tree.pairs_within(n))
         )
     ]
     path = [root]
