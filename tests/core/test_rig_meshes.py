@@ -108,3 +108,17 @@ def test_the_beast_subdivided_gets_the_beasts_chain_roles():
     """Subdividing a mesh keeps its surface: the same chains with the same roles."""
     (v, f), (sv, sf) = subdivided_beast()
     assert sorted(build_rig(sv, sf).chain_roles) == sorted(build_rig(v, f).chain_roles)
+
+
+@pytest.mark.parametrize("frame", ["0020", "0040"])
+def test_the_dancers_arms_turn_from_their_shoulders_without_tearing_the_armpit(frame):
+    """The captured dancer in its walk, an arm raised to the side (0020) and one swinging (0040):
+    each arm turned 45 degrees from its shoulder bone stretches no edge past 3x (the skin above
+    the armpit that follows the arm grows its weight from where it meets the torso, with no step
+    there) and moves under 2 % of the vertices outside it."""
+    v, f = real(f"crane/mesh_{frame}.obj")
+    rig = build_rig(v, f)
+    arms = [r for r in posed_limbs(rig, v, f) if r[0].startswith("arm")]
+    assert len(arms) == 2, rig.chain_names
+    for name, leak, stretch in arms:
+        assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)

@@ -24,7 +24,7 @@ from .options import RigOptions
 from .reeb import BAND, geodesic_field, kept_tree, reeb_graph, undirected
 from .shoulders import find_shoulders
 from .surface import CELLS, cluster_gradient, clustered_surface, nearest_targets, subdivide, union_of_parts
-from .weights import region_edge_distance, smoothed, surface_weights
+from .weights import region_edge_distance, smoothed, surface_weights, vertex_edge_distance
 
 
 def build_rig(vertices: np.ndarray, faces: np.ndarray, options: RigOptions = RigOptions()) -> Rig:
@@ -128,10 +128,17 @@ def _canonical_rig(
     shoulders, reeb = find_shoulders(reeb, chains, v, vown)
     bones, node_s = place_bones(reeb, chains, diag, options, shoulders)
 
-    def edge(vchain: np.ndarray) -> np.ndarray:
-        return region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)
-
     claimed = {ci: sh.claimed for ci, sh in shoulders.items()}
+    mesh_edges = np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0) if claimed else None
+
+    def edge(vchain: np.ndarray) -> np.ndarray:
+        out = region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)
+        if mesh_edges is not None:  # an arm's region with skin taken from the spine: its border vertex by vertex
+            near = vertex_edge_distance(v, mesh_edges, chains, vchain)
+            own = np.isin(vchain, list(claimed))
+            out[own] = near[own]
+        return out
+
     weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf, edge, claimed, v)
     if v is not v0:
         weights, vchain = weights[: len(v0)], vchain[: len(v0)]

@@ -118,6 +118,17 @@ def _bone_arc(points: np.ndarray, bones: Bones, joints: np.ndarray, ci: int) -> 
     return joints[k] + t[np.arange(len(points)), k] * (joints[k + 1] - joints[k])
 
 
+def _below(chains: list[Chain]) -> np.ndarray:
+    """``(C, C)`` bool: ``below[a, b]``, chain b is chain a or hangs from it."""
+    below = np.zeros((len(chains), len(chains)), dtype=bool)
+    for b in range(len(chains)):
+        a = b
+        while a >= 0:
+            below[a, b] = True
+            a = chains[a].parent
+    return below
+
+
 def region_edge_distance(
     cluster: np.ndarray, edges: np.ndarray, lengths: np.ndarray, chains: list[Chain], vchain: np.ndarray
 ) -> np.ndarray:
@@ -128,12 +139,7 @@ def region_edge_distance(
     n = int(cluster.max()) + 1
     cchain = np.full(n, -1)
     cchain[cluster] = vchain  # a cluster's vertices share their node, so their chain
-    below = np.zeros((len(chains), len(chains)), dtype=bool)  # below[a, b]: b is a or hangs from a
-    for b in range(len(chains)):
-        a = b
-        while a >= 0:
-            below[a, b] = True
-            a = chains[a].parent
+    below = _below(chains)
     ca, cb = cchain[edges[:, 0]], cchain[edges[:, 1]]
     crossing = (ca != cb) & (ca >= 0) & (cb >= 0)
     edge_a = crossing & ~below[ca, cb]
@@ -145,6 +151,29 @@ def region_edge_distance(
         g = coo_matrix((lengths[inside], (edges[inside, 0], edges[inside, 1])), shape=(n, n)).tocsr()
         out = dijkstra(g, directed=False, indices=sources, min_only=True)
     return out[cluster]
+
+
+def vertex_edge_distance(
+    vertices: np.ndarray, edges: np.ndarray, chains: list[Chain], vchain: np.ndarray
+) -> np.ndarray:
+    """``(V,)``: as ``region_edge_distance``, but along the mesh's own ``edges`` ``(E, 2)``
+    between ``vertices`` ``(V, 3)``: each vertex's distance to the nearest vertex of its own
+    chain (``vchain`` ``(V,)``) with a neighbour of a chain that does not hang from it; inf
+    where there is none. For regions that do not follow the clusters (an arm's skin above the
+    armpit, taken from the spine's clusters vertex by vertex), whose border with the body the
+    clusters do not see."""
+    below = _below(chains)
+    ca, cb = vchain[edges[:, 0]], vchain[edges[:, 1]]
+    crossing = (ca != cb) & (ca >= 0) & (cb >= 0)
+    sources = np.unique(np.concatenate([edges[crossing & ~below[ca, cb], 0], edges[crossing & ~below[cb, ca], 1]]))
+    inside = ca == cb
+    n = len(vertices)
+    if not len(sources):
+        return np.full(n, np.inf)
+    e = edges[inside]
+    length = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+    g = coo_matrix((np.maximum(length, 1e-12), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    return dijkstra(g, directed=False, indices=sources, min_only=True)
 
 
 def smoothed(weights: np.ndarray, vertices: np.ndarray, faces: np.ndarray, diag: float) -> np.ndarray:
