@@ -133,10 +133,12 @@ def _canonical_rig(
 
     def edge(vchain: np.ndarray) -> np.ndarray:
         out = region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)
-        if mesh_edges is not None:  # an arm's region with skin taken from the spine: its border vertex by vertex
+        # An arm's region with skin taken from the spine's clusters: the clusters see no border
+        # there (inf), so the nearer of that and its border vertex by vertex.
+        if mesh_edges is not None:
             near = vertex_edge_distance(v, mesh_edges, chains, vchain)
             own = np.isin(vchain, list(claimed))
-            out[own] = near[own]
+            out[own] = np.minimum(out[own], near[own])
         return out
 
     weights, vchain = surface_weights(reeb, chains, bones, node_s, vown, vf, edge, claimed, v)
