@@ -2,7 +2,6 @@
 
 import itertools
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,8 @@ from point2skeleton_addon.core.rig import RigOptions, build_rig, component_roots
 from point2skeleton_addon.core.rig.frame import character_frame, geodesic_extremities
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from tests.support import characters
-from tests.support.posing import pose_limb
+from tests.support.posing import pose_limb, posed_limbs
+from tests.support.real import real
 from tests.support.shapes import capsule_mesh
 
 FACES = 15_000
@@ -194,14 +194,6 @@ def test_component_roots_pick_the_largest_sphere_per_part():
 
 ROT_X = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # 90 degrees about X: up +Z becomes -Y
 ROT_Z = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])  # 90 degrees about Z: facing -Y becomes +X
-CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
-
-
-def real(path):
-    if not (CHARACTERS / path).exists():
-        pytest.skip(f"the real characters are not here ({CHARACTERS / path} is absent)")
-    m = trimesh.load_mesh(CHARACTERS / path, process=False)
-    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
 def test_up_and_forward_are_found_on_the_procedural_characters():
@@ -409,15 +401,7 @@ def test_a_real_character_rigs_the_same_under_each_of_the_24_axis_turns(path):
 def posed_stretch(rig, v, f):
     """The worst edge stretch (posed length over rest length) over every limb chain's first bone
     turned 45 degrees, the mesh deformed by linear blend skinning with the rig's weights."""
-    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
-    rest = np.maximum(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 1e-12)
-    worst = 1.0
-    for c in range(1, len(rig.chain_names)):
-        if (limb := pose_limb(rig, v, c)) is None:
-            continue
-        posed = limb[2]
-        worst = max(worst, float((np.linalg.norm(posed[e[:, 0]] - posed[e[:, 1]], axis=1) / rest).max()))
-    return worst
+    return max([1.0, *(stretch for _, _, stretch in posed_limbs(rig, v, f))])
 
 
 # The worst stretch measured on each (eval_rig --real), with a margin: the beast is known to

@@ -1,42 +1,12 @@
 """The rig (core.rig) on real meshes as they come: dense, open, with loose vertices, of several shells."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
 
 from point2skeleton_addon.core.rig import build_rig
-from tests.support.posing import pose_limb
-
-CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
-
-
-def real(path):
-    if not (CHARACTERS / path).exists():
-        pytest.skip(f"the real characters are not here ({CHARACTERS / path} is absent)")
-    m = trimesh.load_mesh(CHARACTERS / path, process=False)
-    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
-
-
-def posed_limbs(rig, v, f):
-    """Each limb chain's first bone turned 45 degrees, the mesh deformed by linear blend skinning
-    with the rig's weights: its name, the share of the vertices outside it (its chain and those
-    hanging from it) that move more than 0.5 % of the diagonal, and its longest edge over its
-    rest length."""
-    d = float(np.linalg.norm(np.ptp(v, 0)))
-    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
-    rest = np.maximum(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 1e-12)
-    out = []
-    for c in range(1, len(rig.chain_names)):
-        if (limb := pose_limb(rig, v, c)) is None:
-            continue
-        sub, _, posed = limb
-        outside = ~np.isin(rig.vertex_chain, sorted(sub))
-        leak = float((np.linalg.norm(posed - v, axis=1)[outside] > 0.005 * d).mean())
-        stretch = float((np.linalg.norm(posed[e[:, 0]] - posed[e[:, 1]], axis=1) / rest).max())
-        out.append((rig.chain_names[c], leak, stretch))
-    return out
+from tests.support.posing import posed_limbs
+from tests.support.real import real
 
 
 def test_a_dense_real_mesh_is_weighted_everywhere_and_its_limbs_turn_alone():

@@ -35,3 +35,23 @@ def pose_limb(
     turned = (vertices - head) @ rot.T + head
     posed = vertices + w[:, np.isin(b.chains, sorted(sub))].sum(1, keepdims=True) * (turned - vertices)
     return sub, turned, posed
+
+
+def posed_limbs(rig: Rig, v: np.ndarray, f: np.ndarray) -> list[tuple[str, float, float]]:
+    """Each limb chain's first bone turned 45 degrees, the mesh ``v`` ``(V, 3)`` with faces ``f``
+    ``(F, 3)`` deformed by linear blend skinning with the rig's weights: per limb its name, the
+    share of the vertices outside it (its chain and those hanging from it) that move more than
+    0.5 % of the diagonal, and its longest edge over its rest length."""
+    d = float(np.linalg.norm(np.ptp(v, 0)))
+    e = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    rest = np.maximum(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 1e-12)
+    out = []
+    for c in range(1, len(rig.chain_names)):
+        if (limb := pose_limb(rig, v, c)) is None:
+            continue
+        sub, _, posed = limb
+        outside = ~np.isin(rig.vertex_chain, sorted(sub))
+        leak = float((np.linalg.norm(posed - v, axis=1)[outside] > 0.005 * d).mean())
+        stretch = float((np.linalg.norm(posed[e[:, 0]] - posed[e[:, 1]], axis=1) / rest).max())
+        out.append((rig.chain_names[c], leak, stretch))
+    return out
