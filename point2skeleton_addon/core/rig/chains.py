@@ -14,51 +14,23 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
+from .pairing import Chain, mirror_pairs, pair_and_name
 from .reeb import Reeb, leaves_under, rooted, subtree_sums
 
+__all__ = ["Chain", "find_chains", "mirror_pairs"]
+
 LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the lowest point is a leg
-MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's mirror image pair up
 EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
 TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
-MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
-ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
 HEAD_PLANE = 0.42  # the head ends within this share of the width of the mirror plane, where any end does
 LIFTED = 0.5  # a branch off the spine's lower end whose tip lies this share of the way down to the ground is a leg
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
-STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
-SIDE_ROOT = 0.02  # unpaired limbs of one role pair by side where their roots are this share of the width off the plane
-ARM_ROOT = 0.2  # unpaired limbs whose roots are this share of the width off the plane, one each side, are arms
-DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
-
-
-@dataclass
-class Chain:
-    """One chain of bones: Reeb ``nodes`` from where it leaves its ``parent`` chain (at the
-    parent's node ``attach``) to its ``tip`` ``(3,)`` (an extremity vertex, or the last node's
-    centroid); its role, name, mirror chain (-1 for none), the ``extra`` nodes off its path
-    weighted as one of its own nodes (``{node: chain node}``: the rump before a tail as the
-    first, the torso on the far side of a junction as the junction), and whether it is its
-    mirror chain's twin (their roots mirror each other too, so that they share one line and
-    its joints), and whether it is an arm that starts with a shoulder bone (``shoulders``)."""
-
-    nodes: list[int]
-    tip: np.ndarray
-    parent: int = -1
-    attach: int = -1
-    role: str = "limb"
-    name: str = ""
-    mirror: int = -1
-    extra: dict[int, int] = field(default_factory=dict)
-    twin: bool = False
-    shoulder: bool = False
 
 
 def find_chains(
@@ -91,7 +63,7 @@ def find_chains(
     if links is not None:
         chains = _merge_touching(chains, links, reeb)
     _siblings_where_they_part(chains)
-    _pair_and_name(chains, diag, width, reeb.pos)
+    pair_and_name(chains, diag, width, reeb.pos)
     return chains
 
 
@@ -428,91 +400,6 @@ def _merged(chains: list[Chain], keep: int, gone: int, reeb: Reeb) -> list[Chain
     return out
 
 
-def _pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarray) -> None:
-    """Name the chains in place: mirrored pairs share a base name with ``.L`` (+X) / ``.R``.
-    Twins, whose tips and roots (the first of their Reeb nodes at ``pos``) both mirror each
-    other, hang from the same place (the one nearer the root) and share one line
-    (``Chain.twin``); then the chains left whose tips alone mirror each other are paired by
-    name only (a foot's branch whose tip mirrors a whole leg's keeps its leg and its own
-    line); others are numbered by role, in order, stubs (shorter than STUB of the longest of
-    their role) after the others."""
-    tips = np.array([c.tip for c in chains])
-    chain_pairs = mirror_pairs(tips, diag, width, np.array([pos[c.nodes[0]] for c in chains]))
-    for i, j in chain_pairs.items():
-        chains[i].twin = True
-        if chains[i].parent != chains[j].parent and _ancestor(chains, chains[i].parent, chains[j].parent):
-            chains[j].parent, chains[j].attach = chains[i].parent, chains[i].attach
-    rest = np.array([i for i in range(len(chains)) if i not in chain_pairs], dtype=np.int64)
-    for i, j in mirror_pairs(tips[rest], diag, width).items():
-        chain_pairs[int(rest[i])] = int(rest[j])
-    sided = side_pairs(chains, chain_pairs, width, pos)  # told left from right by their roots
-    chain_pairs.update(sided)
-    for i, c in enumerate(chains):  # each chain after its parent: a digit of a digit is one too
-        j = chain_pairs.get(i, -1)
-        if j > i and "spine" not in (c.role, chains[j].role):
-            c.role = chains[j].role = min((c.role, chains[j].role), key=ROLE_ORDER.index)
-        if c.parent >= 0 and chains[c.parent].role in DIGITS and c.role != "spine":
-            c.role = DIGITS[chains[c.parent].role]
-    counters: dict[str, int] = {}
-    reach = np.array([float(np.linalg.norm(c.tip - pos[c.nodes[0]])) for c in chains])
-    longest = {r: reach[[c.role == r for c in chains]].max() for r in {c.role for c in chains}}
-    stub = [reach[i] < STUB * longest[c.role] for i, c in enumerate(chains)]
-    for i in sorted(range(len(chains)), key=lambda k: (stub[k], k)):  # a stub (a shoulder's bump) after the limbs
-        c = chains[i]
-        if c.name:
-            continue
-        j = chain_pairs.get(i, -1)
-        if c.role == "spine":
-            c.name = "spine"
-            continue
-        if j >= 0 and chains[j].role != "spine" and not chains[j].name:
-            c.role = chains[j].role = min((c.role, chains[j].role), key=ROLE_ORDER.index)
-            n = counters.get(c.role, 0)
-            counters[c.role] = n + 1
-            base = c.role if n == 0 else f"{c.role}{n + 1}"
-            x = pos[c.nodes[0], 0] if i in sided else c.tip[0]
-            left, right = (i, j) if x > 0 else (j, i)
-            chains[left].name, chains[right].name = f"{base}.L", f"{base}.R"
-            chains[left].mirror, chains[right].mirror = right, left
-        else:
-            n = counters.get(c.role + "_", 0)
-            counters[c.role + "_"] = n + 1
-            c.name = c.role if n == 0 else f"{c.role}{n + 1}"
-
-
-def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, int]:
-    """Pairs by role and side, ``{i: j}`` both ways, of the chains not in ``paired``: where
-    exactly two unpaired legs leave the same chain with their roots (their first Reeb nodes at
-    ``pos``) on opposite sides of the mirror plane x = 0, each SIDE_ROOT of the ``width`` from
-    it; likewise two unpaired arms or limbs whose roots lie ARM_ROOT of the width off it (arms
-    from the shoulders, not a bump on the chest), which become arms. In a stride the limbs are
-    no mirror images in position (one leg forward, the other back, a hand raised), yet a walker
-    still has a left and a right one."""
-    out: dict[int, int] = {}
-    for role, roles, off in (("leg", ("leg",), SIDE_ROOT), ("arm", ("arm", "limb"), ARM_ROOT)):
-        free = [
-            i
-            for i, c in enumerate(chains)
-            if c.role in roles and i not in paired and c.parent >= 0 and abs(pos[c.nodes[0], 0]) > off * width
-        ]
-        if len(free) != 2 or chains[free[0]].parent != chains[free[1]].parent:
-            continue
-        i, j = free
-        if pos[chains[i].nodes[0], 0] * pos[chains[j].nodes[0], 0] < 0:
-            out[i], out[j] = j, i
-            chains[i].role = chains[j].role = role
-    return out
-
-
-def _ancestor(chains: list[Chain], a: int, b: int) -> bool:
-    """Whether chain ``a`` is ``b`` or one of its ancestors."""
-    while b >= 0:
-        if a == b:
-            return True
-        b = chains[b].parent
-    return False
-
-
 def _height(reeb: Reeb, children: Adjacency, start: int) -> float:
     """How far ``f`` rises over the subtree below ``start``."""
     best, stack = reeb.f[start], [start]
@@ -550,27 +437,3 @@ def _meeting(pa: list[int], pb: list[int]) -> int:
 def _junction_on(path: list[int], adj: Adjacency) -> int:
     """The first branching node along ``path`` after its start (its end when none)."""
     return next((n for n in path[1:] if len(adj.get(n, [])) >= 3), path[-1])
-
-
-def mirror_pairs(tips: np.ndarray, diag: float, width: float, roots: np.ndarray | None = None) -> dict[int, int]:
-    """Chains whose tips mirror each other (x -> -x), greedily closest first: {i: j} both ways.
-    With ``roots`` ``(n, 3)`` (where each chain starts), their roots must mirror each other too,
-    within MIRROR_ROOT of the diagonal ``diag``, and count in which pairs are closest."""
-    n = len(tips)
-    if n < 2:
-        return {}
-    d = np.linalg.norm(tips[:, None] - (tips * [-1, 1, 1])[None], axis=-1)
-    side = tips[:, 0]
-    ok = (side[:, None] * side[None] < 0) & (np.abs(side)[:, None] > 0.05 * width)
-    d = np.where(ok & (d < MIRROR_TOLERANCE * diag), d, np.inf)
-    if roots is not None:
-        dr = np.linalg.norm(roots[:, None] - (roots * [-1, 1, 1])[None], axis=-1)
-        d = np.where(dr <= MIRROR_ROOT * diag, d + dr, np.inf)
-    pairs: dict[int, int] = {}
-    for k in np.argsort(d, axis=None).tolist():
-        i, j = divmod(k, n)
-        if not np.isfinite(d[i, j]):
-            break
-        if i not in pairs and j not in pairs:
-            pairs[i], pairs[j] = j, i
-    return pairs
