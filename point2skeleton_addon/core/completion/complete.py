@@ -69,7 +69,7 @@ from ..surface.occlusion import Occlusion
 from ..surface.orient import orient_normals
 from .boundary import boundary_points
 from .bridges import rim_bridges
-from .cut import CUT_SCORE, CUT_SHARE, continued, cut_patches
+from .cut import CUT_SCORE, CUT_SHARE, bounding_planes, continued, cut_patches, may_cut
 from .symmetry import MIN_SCORE, mirror_planes, reflect
 
 if TYPE_CHECKING:
@@ -236,6 +236,7 @@ def _mirrored(
     cuts: list[tuple[np.ndarray, float, float]] = []
     lo, hi = p.min(0) - reach, p.max(0) + reach
     few = np.linspace(0, len(p) - 1, min(PROBE_POINTS, len(p))).astype(np.int64)
+    bounding = bounding_planes(p, reach)
     for i, (d, o, score) in enumerate(planes):
         holes = i == 0 or not (full or score < MIN_SCORE)  # whether a hole's patch may be kept
         least = 0 if holes else CUT_SHARE * len(p)
@@ -243,8 +244,9 @@ def _mirrored(
             continue  # too few of a subsample's reflections are in gaps for a cut patch: not searched in full
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False, least=least)
         inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
-        if not holes and len(x) < CUT_SHARE * len(p):
-            continue  # only a cut patch could be kept, and there are too few reflections in gaps for one
+        cutting = may_cut(x, bounding, len(p))
+        if not holes and not cutting:
+            continue  # only a cut patch could be kept, and too few reflections in gaps lie beyond the cloud for one
         keep = np.zeros(len(x), dtype=bool)
         pairs, touching = _links(cloud, x, tree, len(p)) if len(x) >= MIN_PATCH else (None, None)
         if holes and pairs is not None and touching is not None and inbox.sum() >= MIN_PATCH:
@@ -253,9 +255,9 @@ def _mirrored(
         if i == 0 and (score < MIN_SCORE or keep.sum() < FULL_SHARE * len(p)):
             full = True  # the best plane explains the cloud but for a side cut away, which it may not see
         keep &= not full and score >= MIN_SCORE
-        if pairs is not None and touching is not None and len(x) >= CUT_SHARE * len(p):
+        if pairs is not None and touching is not None and cutting:
             _, patch = _patches(pairs, np.ones(len(x), dtype=bool))
-            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__, n)
+            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__, n, bounding)
             keep |= cut
             cuts += found
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it

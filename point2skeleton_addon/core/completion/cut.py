@@ -64,6 +64,25 @@ def sphere_directions(count: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
+def bounding_planes(points: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``DIRECTIONS`` unit directions ``(D, 3)`` (``sphere_directions``) and, along each, the
+    plane bounding the cloud ``points`` ``(P, 3)`` less ``reach`` ``(D,)``: a reflection beyond it
+    lies beyond the cloud (the planes that ``cut_patches`` reads)."""
+    u = sphere_directions(DIRECTIONS)
+    return u, (np.asarray(points, np.float64) @ u.T).max(0) - reach
+
+
+def may_cut(x: np.ndarray, planes: tuple[np.ndarray, np.ndarray], observed: int) -> bool:
+    """Whether the candidates ``x`` ``(C, 3)`` could hold a cut patch of a cloud of ``observed``
+    points bounded by ``planes`` (``bounding_planes``): a cut patch holds ``CUT_SHARE`` of them
+    or more, ``BEYOND`` of its candidates beyond one plane, so at least that many of ``x`` lie
+    beyond it. Cheaper than linking them into patches, and exact as a condition for it."""
+    if len(x) < CUT_SHARE * observed:
+        return False
+    u, top = planes
+    return int(((x @ u.T) > top).sum(0).max()) >= BEYOND * CUT_SHARE * observed
+
+
 def cut_patches(
     points: np.ndarray,
     x: np.ndarray,
@@ -72,13 +91,15 @@ def cut_patches(
     touching: np.ndarray,
     rim: Callable[[np.ndarray], np.ndarray],
     normals: np.ndarray,
+    planes: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, list[tuple[np.ndarray, float, float]]]:
     """``(C,)`` bool: the candidates ``x`` ``(C, 3)`` (reflections in the gaps of the cloud
     ``points`` ``(P, 3)``, labelled by their patch ``patch`` ``(C,)``) that lie in a cut patch,
     beyond its plane (the module's docstring). ``reach``: the gaps' (a reflection in a gap is
     at least that far from every point); ``touching`` ``(C,)``: the index of the observed point
     each candidate touches, -1 where none; ``rim``: whether observed points (indices ``(A,)``)
-    are boundary points, ``(A,)`` bool; ``normals`` ``(P, 3)``: the points' unit normals. Also
+    are boundary points, ``(A,)`` bool; ``normals`` ``(P, 3)``: the points' unit normals;
+    ``planes``: ``bounding_planes(points, reach)``, if made. Also
     the cuts found, each as the unit normal ``(3,)`` of its plane (pointing away from the cloud),
     the plane's offset along it and the depth of its patch beyond the plane."""
     keep = np.zeros(len(x), dtype=bool)
@@ -89,9 +110,8 @@ def cut_patches(
     big = np.flatnonzero(size >= max(CUT_SHARE * len(points), 1))
     if not len(big):
         return keep, cuts
-    u = sphere_directions(DIRECTIONS)
+    u, top = bounding_planes(points, reach) if planes is None else planes  # (D,): the bounding plane along each
     diag = float(np.linalg.norm(np.ptp(points, axis=0)))
-    top = (points @ u.T).max(0) - reach  # (D,): the bounding plane along each direction
     for k in big:  # a few large patches
         at = np.flatnonzero(patch == k)
         beyond = (x[at] @ u.T) > top  # (A, D)
