@@ -5,8 +5,6 @@ and a real character's cloud normals (what the crease weights read)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
@@ -17,6 +15,7 @@ from point2skeleton_addon.core.options import SkeletonizeOptions
 from point2skeleton_addon.core.parts import SegmentOptions, segment
 from point2skeleton_addon.core.parts.surface import cloud_normals, power_sphere
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
+from tests.support.real import CHARACTERS
 from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
 
 # measured (tools/evaluate_parts.py), mesh / cloud: table 0.000 / 0.028, tree 0.000 / 0.029, mug 0.000 / 0.025,
@@ -26,7 +25,6 @@ from tools.evaluate_parts import labelled_cloud, labelled_union, rand_error
 # arm and leg, whose bare cloud's skeleton breaks in two, are one part each
 MESH_BOUND = {"table": 0.04, "tree": 0.04, "mug": 0.07}
 CLOUD_BOUND = {"table": 0.12, "tree": 0.12, "mug": 0.10, "animal": 0.18, "figure": 0.10}
-CHARACTERS = Path(__file__).resolve().parents[3] / "shared" / "data" / "characters"
 
 
 @pytest.mark.parametrize("name", ["table", "tree", "mug"])

@@ -20,8 +20,8 @@ from point2skeleton_addon.core.parts import segment
 from point2skeleton_addon.core.skeleton.skeletal_mesh import SkeletalMesh
 from point2skeleton_addon.core.surface.io import read_geometry
 from tests.support import ROOT
+from tests.support.real import CHARACTERS
 
-CHARACTERS = ROOT.parent / "shared" / "data" / "characters"
 WOLF = CHARACTERS / "wolf" / "wolf-1.obj"
 CHAIR = ROOT / "tools" / "samples" / "chair.ply"
 
