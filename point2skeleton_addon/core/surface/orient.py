@@ -187,14 +187,19 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     dx, dy = np.mgrid[-reach : reach + 1, -reach : reach + 1].reshape(2, -1)
     disc = dx * dx + dy * dy <= (reach + 0.5) ** 2
     shifts = dx[disc] * side + dy[disc]
-    nearest = np.full_like(depth, np.inf)  # the nearest depth within a splat radius of each point, per view
-    for shift in shifts:  # a loop over the disc's cells (21), not over points
-        np.minimum(nearest, buffer[flat + shift], out=nearest)
     cos = axis @ views.T  # (P, V)
-    sin = np.sqrt(np.maximum(1 - cos * cos, 0))
-    slack = DEPTH_SLACK * radius + radius * sin / np.maximum(np.abs(cos), 0.2)  # a tilted disc's own depth range
-    seen = depth <= nearest + slack
-    weight = np.where(np.abs(cos) > VIEW_CONE, np.abs(cos), 0.0)
+    weight = np.abs(cos)
+    # only the (point, view) pairs within VIEW_CONE vote (about half): the others' sight is weighted by 0
+    voting = np.flatnonzero(weight > VIEW_CONE)
+    at, c = flat.ravel()[voting], cos.ravel()[voting]
+    nearest = np.full(len(voting), np.inf)  # the nearest depth within a splat radius of each voting pair's point
+    for shift in shifts:  # a loop over the disc's cells (21), not over points
+        np.minimum(nearest, buffer[at + shift], out=nearest)
+    sin = np.sqrt(np.maximum(1 - c * c, 0))
+    slack = DEPTH_SLACK * radius + radius * sin / np.maximum(np.abs(c), 0.2)  # a tilted disc's own depth range
+    seen = np.zeros(depth.shape, dtype=bool)
+    seen.ravel()[voting] = depth.ravel()[voting] <= nearest + slack
+    weight[weight <= VIEW_CONE] = 0.0
     front, back = weight * (cos > 0), weight * (cos < 0)
     f = (seen * front).sum(1) / np.maximum(front.sum(1), 1e-12)
     b = (seen * back).sum(1) / np.maximum(back.sum(1), 1e-12)
