@@ -57,7 +57,9 @@ wing tip, a leg) it closes at the cut.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -89,6 +91,9 @@ THIN = 0.6  # point spacings: the candidates are thinned to one per cell of this
 FULL_SHARE = 0.005  # the best plane's patches, as a share of the observed points, below which a cloud is full
 PROBE_POINTS = 256  # a lesser plane's reflections first read on this many points, evenly spread in the cloud's order
 PROBE = 0.5  # of cut.CUT_SHARE: a lesser plane whose probe finds fewer in gaps has no cut patch
+PROBE_RIM = 0.4  # of the observed points the probe's reflections beyond the cloud touch, the boundary points'
+# share below which a lesser plane has no cut patch (cut.CUT_RIM, with a margin for the probe's few: ShapeNet
+# validation, bare: 0.64-0.94 where a lesser plane showed a cut patch, 0.0-0.5 mostly where not)
 PARTIAL_SHARE = 0.035  # all the planes' patches thinned, as a share of the observed points, from which a cloud
 # is partial (ShapeNet validation: with holes 0.04-0.14 where completed; full, an asymmetric part's image: 0.02-0.08)
 
@@ -147,9 +152,32 @@ def _in_gaps(
     return x[ok], n[ok], seen[ok] / (2 * len(occlusion.views))
 
 
-def _gap_share(x: np.ndarray, tree: cKDTree, reach: float) -> float:
-    """The share of the points ``x`` ``(X, 3)`` farther than ``reach`` from every point of ``tree``."""
-    return float((~np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))).mean()) if len(x) else 0.0
+def _probe_cut(
+    x: np.ndarray,
+    tree: cKDTree,
+    observed: int,
+    reach: float,
+    contact: float,
+    planes: Callable[[], tuple[np.ndarray, np.ndarray]],
+    rim: _Rim,
+) -> bool:
+    """Whether a lesser plane's reflections of the probe points, ``x`` ``(X, 3)``, may show a cut
+    patch: ``PROBE`` of ``cut.CUT_SHARE`` of them or more farther than ``reach`` from every point
+    of ``tree`` (the first ``observed`` of them the observed points), and of the observed points
+    that those beyond the bounding plane most of them lie beyond (``planes()``:
+    ``cut.bounding_planes``) touch (within ``contact``), ``PROBE_RIM`` or more boundary points
+    (``rim``): a cut patch meets the cloud at the open rims of a cut, the image of an asymmetric
+    part where its surface goes on."""
+    if not len(x):
+        return False
+    far = ~np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))
+    if far.mean() < PROBE * CUT_SHARE:
+        return False
+    u, top = planes()
+    beyond = (x[far] @ u.T) > top  # (F, D)
+    dist, j = tree.query(x[far][beyond[:, int(np.argmax(beyond.sum(0)))]], distance_upper_bound=contact)
+    met = np.unique(np.asarray(j)[np.isfinite(np.asarray(dist)) & (np.asarray(j) < observed)])
+    return bool(len(met)) and float(rim[met].mean()) >= PROBE_RIM
 
 
 class _Rim:
@@ -191,14 +219,16 @@ def _links(cloud: OrientedCloud, x: np.ndarray, tree: cKDTree, observed: int) ->
 def _patches(pairs: np.ndarray, among: np.ndarray) -> tuple[int, np.ndarray]:
     """The patches of the candidates ``among`` (``(C,)`` bool) linked by ``pairs`` ``(L, 2)``
     with both ends among them: their count and each one's label ``(A,)``."""
-    from scipy.sparse import coo_matrix
+    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 
     at = np.flatnonzero(among)
-    index = np.full(len(among), -1)
-    index[at] = np.arange(len(at))
+    index = np.full(len(among), -1, np.int32)
+    index[at] = np.arange(len(at), dtype=np.int32)
     pairs = index[pairs[among[pairs].all(1)]].reshape(-1, 2)
-    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(at), len(at)))
+    starts = np.concatenate([[0], np.cumsum(np.bincount(pairs[:, 0], minlength=len(at)))]).astype(np.int32)
+    ends = pairs[np.argsort(pairs[:, 0], kind="stable"), 1]  # each row's links, in rows of the first end
+    links = csr_matrix((np.ones(len(pairs)), ends, starts), shape=(len(at), len(at)))
     count, patch = connected_components(links, directed=False)
     return int(count), np.asarray(patch)
 
@@ -236,15 +266,17 @@ def _mirrored(
     cuts: list[tuple[np.ndarray, float, float]] = []
     lo, hi = p.min(0) - reach, p.max(0) + reach
     few = np.linspace(0, len(p) - 1, min(PROBE_POINTS, len(p))).astype(np.int64)
-    bounding = bounding_planes(p, reach)
+    bounding = cache(lambda: bounding_planes(p, reach))  # read where a cut patch may be
+    contact = reach + CONTACT * cloud.spacing
     for i, (d, o, score) in enumerate(planes):
         holes = i == 0 or not (full or score < MIN_SCORE)  # whether a hole's patch may be kept
         least = 0 if holes else CUT_SHARE * len(p)
-        if not holes and _gap_share(reflect(p[few], n[few], (d, o))[0], tree, reach) < PROBE * CUT_SHARE:
-            continue  # too few of a subsample's reflections are in gaps for a cut patch: not searched in full
+        if not holes:  # only a cut patch could be kept: a subsample's reflections first
+            if not _probe_cut(reflect(p[few], n[few], (d, o))[0], tree, len(p), reach, contact, bounding, rim):
+                continue  # they show no cut patch: not searched in full
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False, least=least)
         inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
-        cutting = may_cut(x, bounding, len(p))
+        cutting = len(x) >= CUT_SHARE * len(p) and may_cut(x, bounding(), len(p))
         if not holes and not cutting:
             continue  # only a cut patch could be kept, and too few reflections in gaps lie beyond the cloud for one
         keep = np.zeros(len(x), dtype=bool)
@@ -257,7 +289,7 @@ def _mirrored(
         keep &= not full and score >= MIN_SCORE
         if pairs is not None and touching is not None and cutting:
             _, patch = _patches(pairs, np.ones(len(x), dtype=bool))
-            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__, n, bounding)
+            cut, found = cut_patches(p, x, patch, reach, touching, rim.__getitem__, n, bounding())
             keep |= cut
             cuts += found
         if keep.any():  # the next plane reads the gaps left: a patch filled here is no rim to it

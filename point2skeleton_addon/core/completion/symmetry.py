@@ -81,22 +81,25 @@ def _scores(
     planes, count = offsets.shape
     half = reach / 2  # the reflection moves twice as fast as the offset
     d = pairs[0]
-    live = np.flatnonzero((middle > offsets[d, 0] - half) & (middle < offsets[d, -1] + half))  # in the range
+    first = offsets[:, 0]
+    live = np.flatnonzero((middle > first[d] - half) & (middle < offsets[:, -1][d] + half))  # in the range
     d, s, middle, across, alike = d[live], pairs[1][live], middle[live], pairs[3][live], facing[live]
-    start = offsets[d, 0]
-    step = offsets[d, 1] - start if count > 1 else np.ones(len(d))
+    step = offsets[:, 1] - first if count > 1 else np.ones(planes)
     flat = step <= 0  # a normal along which the shape has no extent: its offsets are one, all in reach
     step = np.where(flat, 1.0, step)
-    lo = np.where(flat, 0, np.clip(np.ceil((middle - half - start) / step), 0, count)).astype(np.int64)
-    hi = np.where(flat, count - 1, np.clip(np.floor((middle + half - start) / step), -1, count - 1)).astype(np.int64)
+    start, step, flat = first[d], step[d], flat[d]
+    lo = np.clip(np.ceil((middle - half - start) / step), 0, count).astype(np.int64)
+    hi = np.clip(np.floor((middle + half - start) / step), -1, count - 1).astype(np.int64)
+    lo[flat], hi[flat] = 0, count - 1
     many = np.maximum(hi - lo + 1, 0)
     if len(many) and many.max() <= 1:  # offsets farther apart than reach: one offset a pair at most
         pair, k = np.flatnonzero(many), lo[many > 0]
     else:
         pair = np.repeat(np.arange(len(many)), many)
         k = lo[pair] + np.arange(len(pair)) - np.repeat(np.cumsum(many) - many, many)
-    dist = across[pair] + 4 * (middle[pair] - offsets[d[pair], k]) ** 2  # squared
-    cell = (d[pair] * size + s[pair]) * count + k
+    d = d[pair]
+    dist = across[pair] + 4 * (middle[pair] - offsets[d, k]) ** 2  # squared
+    cell = (d * size + s[pair]) * count + k
     alike = alike[pair]
     seen, other = np.full(planes * size * count, np.inf), np.full(planes * size * count, np.inf)
     np.minimum.at(seen, cell[alike], dist[alike])
