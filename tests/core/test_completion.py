@@ -513,3 +513,36 @@ def test_the_command_line_writes_the_fill(shape, tmp_path):
         cwd=ROOT,
     )
     assert folder.returncode != 0 and "--fill-missing is for one input file" in folder.stderr
+
+
+def test_a_lesser_planes_probe_sees_a_side_cut_and_not_an_asymmetric_part(validation, monkeypatch):
+    """A lesser mirror plane is searched for a cut patch only where its probe (a subsample's
+    reflections in gaps beyond the cloud) touches the cloud at boundary points: the second
+    validation table with a quarter cut away, as the evaluation seeds it, passes on the plane
+    across the cut (and is completed, 0.21 measured); on the first five full bare validation
+    clouds of each category, the lesser planes whose probe lands in gaps show their asymmetric
+    parts' images, which meet the cloud where its surface goes on: most of them (measured 33 of
+    44) are not searched, and no cloud is completed."""
+    import point2skeleton_addon.core.completion.complete as module
+
+    seen: list[tuple[bool, bool]] = []
+    probe = module._probe_cut
+
+    def spy(x, tree, observed, reach, contact, planes, rim) -> bool:
+        far = ~np.isfinite(np.asarray(tree.query(x, distance_upper_bound=reach)[0]))
+        found = probe(x, tree, observed, reach, contact, planes, rim)
+        seen.append((bool(far.mean() >= module.PROBE * module.CUT_SHARE), found))
+        return found
+
+    monkeypatch.setattr(module, "_probe_cut", spy)
+    r, _ = _side_scored(validation, "table", 1)
+    assert any(found for _, found in seen) and r["ratio"] < 0.35
+    seen.clear()
+    for i in shapenet.first_per_category(validation.categories, 5):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            options = SkeletonizeOptions(seed=int(i), fill_missing=True)
+            skeletonize(validation.points[i].astype(np.float64), None, options)
+        assert not [w for w in caught if issubclass(w.category, PartialInputWarning)], (validation.categories[i], i)
+    in_gaps = [found for far, found in seen if far]
+    assert len(in_gaps) >= 10 and sum(in_gaps) < 0.4 * len(in_gaps), (sum(in_gaps), len(in_gaps))
