@@ -19,11 +19,16 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   than the spacing the inside test fails, and cutting there loses the part's reconstruction.)
 - **A ring inside one part**: at least ``COVERED`` of the disc lies inside the spheres (maximal
   inscribed balls, so inside the shape), as a ring of crowded spheres' does, or the strip between
-  two chains along one tube. The weakest of the loop's curve links goes: the most pinched where
-  one is pinched under ``PINCH_WEAK`` (legs side by side, linked where they touch), else the one
-  whose interpolated spheres the other spheres hold deepest (its removal changes the envelope
-  least) less ``FREE_END_COST`` for each of its spheres it would leave with one link (a ring
-  broken beside a junction leaves one dangling strand, not two).
+  two chains along one tube. The weakest of the loop's curve links goes. Where the surface is
+  known (``surface``), the links whose cut leaves the surface best reached come first
+  (``topology_reach``: the worst error ``| |p - c| - r |`` left at the surface points whose
+  nearest interpolated sphere the cut takes, in steps of ``REACH_STEP`` spacings): in a thick
+  body the spheres interpolated along a link may be the only ones that reach its surface, and
+  a point whose nearest sphere is cut falls to a small sphere of another part. Among those,
+  the most pinched where one is pinched under ``PINCH_WEAK`` (legs side by side, linked where
+  they touch), else the one whose interpolated spheres the other spheres hold deepest (its
+  removal changes the envelope least) less ``FREE_END_COST`` for each of its spheres it would
+  leave with one link (a ring broken beside a junction leaves one dangling strand, not two).
 - **A hole in a sheet**: the disc is inside the shape but not inside the spheres (a plate's
   triangles missing over a region thick in two directions), or the loop is a ring of triangles'
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
@@ -43,8 +48,11 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
 
 - **A ring of sides that nothing fills** (``topology_cuts.cut_sides``, when a round changes nothing else):
   a crumpled sheet inside a thick part, where every fan folds onto the sheet, is broken like a
-  ring of curves: one of its sides goes with the triangles that hold it (the least area first),
-  where that lowers ``b1`` without splitting a piece, never on a tunnel's loop. A hole whose
+  ring of curves: one of its sides goes with the triangles that hold it (those whose cut leaves
+  the surface best reached first, then the least area), where that lowers ``b1`` without
+  splitting a piece, never on a tunnel's loop, and, where the surface is known, never where it
+  leaves a surface point worse reached than the worst one before the stage (the loop stays: a
+  sheet that alone reaches a part's surface is kept whole). A hole whose
   only loop runs through a handle too (handle + hole: a tunnel) is found as that loop's sum with
   the handle's own (``topology_cuts.differences``) and cut the same way.
 
@@ -72,12 +80,14 @@ from .skeletal_mesh import face_edges
 from .topology_cuts import cut_sides
 from .topology_discs import TUNNEL, TUNNEL_SAMPLES, PointFunction, ShapeTests, discs, loop_links
 from .topology_fill import FILL_FOLD, RING_FOLD, clear_fills, fill_rims, fills, folded_on_earlier
+from .topology_reach import REACH_STEP, Reach, link_keys
 
 COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
 PINCH_CUT = 0.38  # a tunnel's link whose inscribed radius falls under this share of its spheres' is cut
 PINCH_WEAK = 0.5  # a ring's link pinched under this goes first (else the one the other spheres hold)
 FREE_END_COST = 1.0  # a ring's link scores this much worse per sphere its removal leaves with one link
 PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
+REACH_RANK = 100.0  # a ring's link scores this much worse per step of reach its cut loses (over any other score)
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
 
 
@@ -165,6 +175,7 @@ def match_genus(
     radius: PointFunction,
     spacing: float,
     cut_bands: bool = True,
+    surface: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The skeletal mesh with its spurious unfilled loops broken, filled or cut (module docstring).
 
@@ -179,6 +190,8 @@ def match_genus(
             surface's normals are known (a mesh, oriented points). With estimated normals the
             inside test is unsure near thin parts, so the disc test may take a thick handle's
             loop for a hole's, and its band's cut would lose the handle.
+        surface: ``(P, 3)`` the surface samples (``OrientedCloud.points``), if the cuts are to
+            be chosen by the reach they keep (``topology_reach``); None: by cover and area only.
 
     Returns:
         ``centers`` ``(N, 3)`` and ``radii`` ``(N,)`` as given, the curve ``edges`` ``(E', 2)``
@@ -191,6 +204,8 @@ def match_genus(
     changed = False
     loops = None
     tests = ShapeTests(c, r, inside, radius, spacing, cut_bands)  # it keeps the loops' disc counts
+    if surface is not None:
+        tests.reach = Reach(c, r, e, f, surface)
     for _ in range(ROUNDS):
         loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:
@@ -243,6 +258,11 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     held = -spare + FREE_END_COST * ends
     score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0 - 2 * FREE_END_COST, held[link])
     breakable = curve & ~tunnel[loop]
+    if tests.reach is not None and breakable.any():  # the cut that leaves the surface best reached first
+        cand = np.unique(link[breakable])
+        price = np.zeros(len(links))
+        price[cand] = tests.reach.cost(tests.reach.alive(e, f), link_keys(links[cand], n)[:, None])
+        score = score + np.floor(price[link] / (REACH_STEP * tests.spacing)) * REACH_RANK
     breaks = _weakest(loop[breakable], link[breakable], score[breakable], b1)
 
     # sheets (and rings of triangles' sides only) are filled where no new triangle conflicts with
@@ -256,7 +276,8 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     accepted = np.zeros(b1, dtype=bool)
     if len(hole):
         fold_of = np.where(sheet[fill], FILL_FOLD, RING_FOLD)  # a sheet's hole, or a ring of sides
-        ok = clear_fills(c, r, f, [ways[j][o] for j, o in zip(hole, option, strict=True)], fold_of[hole], radius)
+        flat = [ways[j][o] for j, o in zip(hole, option, strict=True)]
+        ok = clear_fills(c, r, f, flat, fold_of[hole], radius)
         first = np.full(len(fill), len(option), np.int64)
         np.minimum.at(first, hole[ok], option[ok])
         took = np.flatnonzero(first < len(option))

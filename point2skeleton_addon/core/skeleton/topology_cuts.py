@@ -11,6 +11,7 @@ import numpy as np
 from .loops import Loops, all_links, count_pieces, kernel_of, rank_without, side_rows, unfilled_loops
 from .skeletal_mesh import face_edges
 from .topology_discs import ShapeTests, loop_links
+from .topology_reach import REACH_STEP, Reach, face_keys
 
 CUT_TRIES = 64  # sides of a loop tried as its cut (``cut_sides``), the least area first
 STRIP_TRIES = 16  # strips across a hole's band tried, the cheapest first
@@ -34,8 +35,10 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
     with it the triangles that hold it (their sides that no other triangle holds go too; a fin
     on the sheet's rim goes with its two free sides). Taken only where that lowers ``b1``
     without splitting a piece or leaving a sphere alone, never on a tunnel's loop
-    (``ShapeTests.tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose triangles
-    have the least area (the slabs lost) first; where no loop has such a cut, the sums of the
+    (``ShapeTests.tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose cut
+    leaves the surface best reached first (``ShapeTests.reach``, where the surface is known:
+    never one that leaves a point worse reached than the worst before the stage), then those
+    whose triangles have the least area (the slabs lost); where no loop has such a cut, the sums of the
     shortest tunnel loop and the others (``differences``: the holes behind them) are tried, then
     the bands around the holes: a strip of triangles across the band from a hole's rim (a loop
     of the sheets' free sides that is no tunnel, the shortest first) to another rim or to a
@@ -55,6 +58,10 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
             break
         tunnel, _ = tests.tunnels(loops)
         cutter = _Cutter(c, tests.r, e, f, loops.b1, loops.pieces)
+        cutter.reach, cutter.spacing = tests.reach, tests.spacing
+        if tests.reach is not None:
+            cutter.alive = tests.reach.alive(e, f)
+            cutter.allow = tests.reach.start
         cut = cutter.side_cut([loops.cycle(int(i)) for i in np.flatnonzero(~tunnel)])
         if cut is None and tunnel.sum() > 1:  # the holes behind the tunnels' loops, only then
             extra = differences(c, loops, tunnel)
@@ -163,6 +170,10 @@ class _Cutter:
         self.now = count_pieces(n, self.links)
         self.area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
         self.cost: np.ndarray | None = None  # each face's cost in a strip (``strips``), once asked
+        self.reach: Reach | None = None  # the surface's reach, where the surface is known (``cut_sides``)
+        self.spacing = 0.0
+        self.alive = np.zeros((0, 0), dtype=bool)
+        self.allow = 0.0
 
     def lowers(self, gone: np.ndarray) -> np.ndarray | None:
         """The links ``(X,)`` (indices into ``links``) that removing the distinct faces ``gone``
@@ -178,20 +189,42 @@ class _Cutter:
 
     def side_cut(self, cycles: list[np.ndarray]) -> np.ndarray | None:
         """The faces ``(F', 3)`` with the first cut found on the loops ``cycles`` (each ``(k,)``
-        spheres in order) at one side (the triangles that hold it, the least area first) that
-        lowers ``b1`` and keeps the pieces, or None."""
+        spheres in order) at one side (the triangles that hold it) that lowers ``b1`` and keeps
+        the pieces, or None. The sides of every loop are tried together, those whose cut leaves
+        the surface best reached first (``Reach.cost``, in steps of ``REACH_STEP`` spacings,
+        where the surface is known), then those whose triangles have the least area (the slabs
+        lost), ``CUT_TRIES`` per loop at most."""
         n = len(self.c)
+        if not cycles:
+            return None
         sides = self.key[self.side_at]
-        for cyc in cycles:  # a loop over the loops left (a few)
-            ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1) @ np.array([n, 1])
-            holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (k, F)
-            cost = np.where(holds.any(1), holds @ self.area, np.inf)
-            for j in np.argsort(cost, kind="stable")[:CUT_TRIES]:  # the loop's sides, the least area first
-                if not np.isfinite(cost[j]):
-                    break
-                gone = np.flatnonzero(holds[j])
-                if self.lowers(gone) is not None:
-                    return np.delete(self.f, gone, axis=0)
+        k = np.array([len(x) for x in cycles])
+        cyc = np.concatenate(cycles)
+        ring = np.sort(np.column_stack([cyc, np.roll(cyc, -1)]), axis=1)
+        last = np.cumsum(k) - 1
+        ring[last] = np.sort(np.column_stack([cyc[last], cyc[last - k + 1]]), axis=1)  # each loop's closing side
+        ring = ring @ np.array([n, 1])
+        owner = np.repeat(np.arange(len(cycles)), k)
+        holds = (sides[None, :] == ring[:, None]).reshape(len(ring), -1, 3).any(2)  # (sum k, F)
+        area = np.where(holds.any(1), holds @ self.area, np.inf)
+        price = np.zeros(len(ring))
+        if self.reach is not None and holds.any():
+            row, col = np.nonzero(holds)
+            width = np.bincount(row, minlength=len(holds))
+            slot = np.arange(len(row)) - np.repeat(np.cumsum(width) - width, width)
+            cuts = np.full((len(holds), int(width.max())), -2, np.int64)
+            cuts[row, slot] = face_keys(self.f[col], n)
+            worst = self.reach.cost(self.alive, cuts)
+            price = np.floor(worst / (REACH_STEP * self.spacing))
+            area = np.where(worst <= self.allow, area, np.inf)  # no cut leaves a point worse reached than any was
+        rank = np.empty(len(ring), np.int64)  # each side's place among its loop's, the least area first
+        by_loop = np.lexsort((area, owner))
+        rank[by_loop] = np.arange(len(ring)) - np.repeat(np.cumsum(k) - k, k)
+        order = np.lexsort((area, price))
+        for j in order[np.isfinite(area[order]) & (rank[order] < CUT_TRIES)]:  # the sides tried (a few)
+            gone = np.flatnonzero(holds[j])
+            if self.lowers(gone) is not None:
+                return np.delete(self.f, gone, axis=0)
         return None
 
     def rims(self) -> Loops:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .loops import Loops
+from .topology_reach import Reach
 
 TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel
 TUNNEL_SAMPLES = 3  # or this many of them
@@ -65,7 +66,9 @@ class ShapeTests:
     there) and the surface samples' ``spacing``. ``bands``: the tests tell a handle from a hole
     well enough for a hole's band to be cut across (``topology_cuts``): the surface's normals are
     known. A loop's disc counts depend on its spheres only: ``memo`` (its spheres' bytes -> its
-    counts) keeps them for the loops found again after a change elsewhere."""
+    counts) keeps them for the loops found again after a change elsewhere. ``reach``: the
+    surface points' nearest interpolated spheres, which price the cuts, where the surface is
+    known (``topology_reach.Reach``)."""
 
     c: np.ndarray
     r: np.ndarray
@@ -74,6 +77,7 @@ class ShapeTests:
     spacing: float
     bands: bool = True
     memo: dict[bytes, tuple[int, float, float]] = field(default_factory=dict)
+    reach: Reach | None = None
 
     def counts(self, loops: Loops) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per loop of ``loops`` ``(b1,)``: its disc's samples, those clearly outside the shape
