@@ -345,5 +345,7 @@ def refine(
                 r = cloud.radius(c)
             with timed(timings, "refine: topology"):
                 known = cloud.occlusion is None  # given normals: a bare cloud's holes' bands stay uncut
-                c, r, edges, faces = match_genus(c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing, known)
+                c, r, edges, faces = match_genus(
+                    c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing, known, cloud.points
+                )
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)
