@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from point2skeleton_addon.core.rig import build_rig
+from point2skeleton_addon.core.rig.frame import character_frame
 from tests.support.posing import posed_limbs
 from tests.support.real import real
 
@@ -92,3 +93,52 @@ def test_the_dancers_arms_turn_from_their_shoulders_without_tearing_the_armpit(f
     assert len(arms) == 2, rig.chain_names
     for name, leak, stretch in arms:
         assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
+
+
+@pytest.mark.parametrize("frame", ["0120", "0140"])
+def test_the_dancers_legs_and_arms_pair_by_side_in_a_twisted_stride(frame):
+    """The dancer in a stride that twists its hips (0120: both thighs leave from the left of the
+    mirror plane) and with a knee raised high (0140: the foot hangs halfway up, no mirror image
+    of the standing leg): both legs and both arms are found and sided, the left ones leaving the
+    body to the left of the right ones (+X of the canonical frame), and nothing on an upright
+    figure is a tail."""
+    v, f = real(f"crane/mesh_{frame}.obj")
+    rig = build_rig(v, f)
+    assert {"leg.L", "leg.R", "arm.L", "arm.R"} <= set(rig.chain_names), rig.chain_names
+    assert "tail" not in rig.chain_roles, rig.chain_names
+    canonical = character_frame(v, f).canonical
+    b = rig.bones
+    for left, right in (("leg.L", "leg.R"), ("arm.L", "arm.R")):
+        first = [np.flatnonzero(b.chains == rig.chain_names.index(name))[0] for name in (left, right)]
+        x = canonical(b.heads[first])[:, 0]
+        assert x[0] > x[1], (left, x)
+    for name, leak, stretch in posed_limbs(rig, v, f):
+        assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
+
+
+def test_the_drawn_alligator_has_its_spine_from_the_hips_to_the_jaws_and_one_tail():
+    """The alligator (a side view drawn flat, its head at -X): the spine runs from behind its
+    hind legs (the body behind the front legs' junction is no rump) to the jaws, and its only
+    tail is the tail, ending at the far +X end; the jaws are no tails."""
+    v, f = real("alligator.obj")
+    rig = build_rig(v, f)
+    length = float(np.ptp(v[:, 0]))
+    b = rig.bones
+    spine = np.flatnonzero(b.chains == 0)
+    assert rig.chain_roles[0] == "spine"
+    assert rig.extremities[0, 0] < v[:, 0].min() + 0.05 * length, rig.extremities[0]  # the jaws
+    assert b.heads[spine[0], 0] > 581.5, b.heads[spine[0]]  # behind the hind foot
+    tails = [i for i, r in enumerate(rig.chain_roles) if r == "tail"]
+    assert len(tails) == 1, rig.chain_names
+    assert rig.extremities[tails[0], 0] > v[:, 0].max() - 0.05 * length, rig.extremities[tails[0]]
+    for name, leak, stretch in posed_limbs(rig, v, f):
+        assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
+
+
+def test_the_beasts_head_is_no_tail():
+    """The beast stands upright: the back of its head, a branch from its neck that reaches up,
+    is no tail (a tail leaves the hips away from the head); its legs are sided."""
+    v, f = real("beast.obj")
+    rig = build_rig(v, f)
+    assert "tail" not in rig.chain_roles, rig.chain_names
+    assert {"leg.L", "leg.R", "arm.L", "arm.R"} <= set(rig.chain_names), rig.chain_names

@@ -2,8 +2,11 @@
 
 - the root is where the legs (the branches ending on the ground, the hind pair of a quadruped,
   which faces -Y) join the body; without legs, the belt;
-- the spine runs from the root to the head, the unpaired end whose path from the root is
-  bulkiest; the unpaired branches that leave it near the root are tails;
+- the spine runs from the root to the head, the unpaired end above or in front of the root
+  whose path from the root is bulkiest; the unpaired branches that leave it near the root and
+  reach back, away from the head, are tails (where what would be a tail's rump is a long body,
+  a drawn quadruped's whose hind legs the rings missed, the spine runs through it instead);
+  those that reach down as far as a raised knee, as bulky as a standing leg, are legs;
 - every other branch is one chain from where it leaves the body to its extremity (a leg: one
   that ends near the ground, or at a foot that parts into toes there; the branches that leave a
   leg are toes, those that leave an arm fingers); branches whose extremities mirror each other
@@ -25,9 +28,13 @@ LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the
 EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
 TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
+RUMP_SPAN = 4.0  # a rump longer than this many of the root's ring radii is a body the spine runs through
 HEAD_PLANE = 0.42  # the head ends within this share of the width of the mirror plane, where any end does
 LIFTED = 0.5  # a branch off the spine's lower end whose tip lies this share of the way down to the ground is a leg
+LIFTED_KNEE = 0.3  # ... or this share, where its path from the root is LEG_BULK as bulky as a standing leg's
+LEG_BULK = 0.6
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
+TAIL_AHEAD = 0.5  # ... where their tips lie less than this share of their distance from the root toward the head
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -122,8 +129,9 @@ def _root(
     root_choice: str | tuple[float, float, float],
 ) -> int:
     """The root node: the node nearest a point; the belt for "center"; for "hips", where the
-    hind pair of legs (the pair farthest toward +Y) meets, else the junction above the lowest
-    leg, else the belt."""
+    hind pair of legs (the pair farthest toward +Y) meets, else, where a leg stands on the
+    ground, the junction above the hindmost end of those below LIFTED of the belt's height (a
+    drawn quadruped's legs mirror no others, and its hind foot may be lifted), else the belt."""
     if not isinstance(root_choice, str):
         point = np.asarray(root_choice, dtype=np.float64)
         return min(sorted(adj), key=lambda n: float(np.linalg.norm(reeb.pos[n] - point)))
@@ -137,7 +145,9 @@ def _root(
         i, j = leg_pairs[0]
         return _meeting(_path(adj, leaves[i], belt), _path(adj, leaves[j], belt))
     if legs:
-        i = min(legs, key=lambda k: tip_arr[k, 2])
+        zmin = tip_arr[legs, 2].min()
+        low = np.flatnonzero(tip_arr[:, 2] - zmin < LIFTED * (reeb.pos[belt, 2] - zmin))
+        i = max({*legs, *low.tolist()}, key=lambda k: tip_arr[k, 1])
         return _junction_on(_path(adj, leaves[i], belt), adj)
     return belt
 
@@ -209,8 +219,9 @@ class _Tree:
 
 
 def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
-    """The spine's nodes from the root to the head: the unpaired end (a tip, or a node where
-    only mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
+    """The spine's nodes from the root to the head: of the ends above or in front of the root
+    (where any is: a tail lies behind it), the unpaired end (a tip, or a node where only
+    mirrored pairs go on, as a head with two ears) whose path from the root is bulkiest
     (a head through the chest beats a thin tail), such a node counting only where the mirror
     image of each end below it is below it too (not a hand whose fingers mirror the other
     hand's); where that one ends off the mirror plane (HEAD_PLANE), the bulkiest of those near
@@ -230,6 +241,8 @@ def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
     path = [root]
     width = float(np.ptp(tree.reeb.pos[:, 0])) or 1.0
     pos = tree.reeb.pos
+    ahead = [n for n in heads if pos[n, 2] - pos[root, 2] > pos[n, 1] - pos[root, 1]]
+    heads = ahead or heads  # a head lies above or in front of the hips, a tail behind them
     centred = [n for n in heads if abs(pos[n, 0]) < HEAD_PLANE * width and pos[n, 2] > pos[root, 2]]
     if heads:
         n = max(heads, key=tree.bulk)
@@ -252,6 +265,8 @@ class _Walk:
         pos = tree.reeb.pos[spine]
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         self.spine_frac = {n: arc[k] / max(arc[-1], 1e-12) for k, n in enumerate(spine)}
+        ahead = pos[-1] - pos[0]
+        self.ahead = ahead / max(float(np.linalg.norm(ahead)), 1e-12)  # from the root toward the head
         self.todo: list[tuple[list[int], int, int, str]] = [(spine, -1, -1, "spine")]
         self.out: list[Chain] = []
 
@@ -281,22 +296,46 @@ class _Walk:
         if c == self.tree.belt_node and not self.tree.children[c]:
             return "limb"  # the belt alone off the spine (the front of a chest) is no tail
         if role == "spine" and self.spine_frac[n] <= TAIL_SPINE and not paired:
-            return "leg" if self._lifted(sub) else "tail"
+            if self._lifted(sub):
+                return "leg"
+            return "tail" if self._behind(sub) else "limb"
         if paired:
             return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
         return "limb"
 
+    def _long(self, n: int, rump: list[int]) -> bool:
+        """Whether the ``rump`` (nodes from ``n`` on) is longer than RUMP_SPAN of ``n``'s ring
+        radius: a body, not the rump before a tail."""
+        pos = self.tree.reeb.pos[[n, *rump]]
+        span = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
+        return span > RUMP_SPAN * float(self.tree.reeb.radius[n])
+
+    def _behind(self, sub: list[int]) -> bool:
+        """Whether the branch ``sub`` off the spine's lower end reaches back from the root, away
+        from the head, as a tail does: its tip lies less than TAIL_AHEAD of its distance from the
+        root toward the head (an upright figure's arm from a low shoulder rises along the spine)."""
+        pos = self.tree.reeb.pos
+        end = self.tips.get(sub[-1])
+        reach = (pos[sub[-1]] if end is None else end) - pos[self.tree.root]
+        return float(reach @ self.ahead) < TAIL_AHEAD * float(np.linalg.norm(reach))
+
     def _lifted(self, sub: list[int]) -> bool:
         """Whether the branch ``sub`` off the spine's lower end is a leg whose foot is lifted
         off the ground (a stride's swinging leg): other legs stand on the ground, and its tip
-        lies LIFTED of the way down from the root to the ground."""
+        lies LIFTED of the way down from the root to the ground, or LIFTED_KNEE of the way (a
+        knee raised, the shin hanging from it) where it is as bulky as a leg, its path from the
+        root LEG_BULK of the bulkiest standing leg's (a tail is thinner)."""
         if not self.leg_leaves or not np.isfinite(self.ground):
             return False
         pos = self.tree.reeb.pos
         hips = float(pos[self.tree.root, 2])
         end = self.tips.get(sub[-1])
         tip = float(pos[sub[-1], 2] if end is None else end[2])
-        return hips - tip > LIFTED * (hips - self.ground)
+        drop = (hips - tip) / max(hips - self.ground, 1e-12)
+        if drop > LIFTED:
+            return True
+        legs = [self.tree.bulk(leaf) for leaf in self.leg_leaves if leaf in self.tree.parent_of]
+        return drop > LIFTED_KNEE and bool(legs) and self.tree.bulk(sub[-1]) >= LEG_BULK * max(legs)
 
     def _is_leg(self, c: int, sub: list[int], cut: int) -> bool:
         """Whether the branch ``sub`` (through ``c``), thin from ``cut`` on, is a leg whose twin
@@ -315,18 +354,28 @@ class _Walk:
             return
         sub = tree.limb_path(c)
         kind = self._role(sub, c, n, role)
-        if kind == "tail":  # the rump before a thin tail belongs to the spine's root
-            radius = tree.reeb.radius
+        radius = tree.reeb.radius
+        chest = kind == "limb" and role == "spine" and radius[sub[0]] >= radius[tree.root]
+        if kind == "tail" or chest:  # the rump before a thin tail belongs to the spine's root,
+            # the torso before a limb that leaves it as thick as the hips to where it leaves
             thin = np.flatnonzero(radius[sub] < TAIL_NECK * radius[sub[0]])
             cut = int(thin[0]) if len(thin) and thin[0] < len(sub) - 1 else 0
             if self._is_leg(c, sub, cut):
                 cut = 0  # the spine does not take a leg down to its ankle as a rump
-            for j, t in enumerate(sub[:cut]):
-                self.out[ci].extra[t] = self.out[ci].nodes[0]
+            rump = sub[:cut]
+            body = kind == "tail" and ci == 0 and n == tree.root and self._long(n, rump)
+            if body:  # the body goes on behind the root (a drawn quadruped's, its hind legs
+                # missed by the rings): the spine runs through it, from where the tail thins
+                self.out[ci].nodes = rump[::-1] + self.out[ci].nodes
+                self.spine_frac.update(dict.fromkeys(rump, 0.0))
+            for j, t in enumerate(rump):
+                if not body:
+                    self.out[ci].extra[t] = n if chest else self.out[ci].nodes[0]
                 for c2 in tree.children[t]:
                     if c2 != sub[j + 1]:
-                        self._spawn(c2, ci, n, role)
+                        self._spawn(c2, ci, t if body else n, role)
             sub = sub[cut:]
+            n = rump[-1] if body else n  # the tail leaves the spine where it starts
         self.todo.append((sub, ci, n, kind))
 
     def _torso(self, c: int, ci: int, n: int, role: str) -> None:

@@ -13,8 +13,11 @@ MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's 
 MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
 ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
 STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
-SIDE_ROOT = 0.02  # unpaired limbs of one role pair by side where their roots are this share of the width off the plane
+SIDE_ROOT = (
+    0.02  # two unpaired legs pair by side where their roots are 2 of this share of the width apart across the plane
+)
 ARM_ROOT = 0.2  # unpaired limbs whose roots are this share of the width off the plane, one each side, are arms
+ARM_REACH = 0.25  # ... where they reach this share of the spine's reach from the hips to the head
 DIGITS = {"leg": "toe", "arm": "finger", "toe": "toe", "finger": "finger"}  # the role of a branch leaving each
 
 
@@ -58,7 +61,6 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
     for i, j in mirror_pairs(tips[rest], diag, width).items():
         chain_pairs[int(rest[i])] = int(rest[j])
     sided = side_pairs(chains, chain_pairs, width, pos)  # told left from right by their roots
-    chain_pairs.update(sided)
     for i, c in enumerate(chains):  # each chain after its parent: a digit of a digit is one too
         j = chain_pairs.get(i, -1)
         if j > i and "spine" not in (c.role, chains[j].role):
@@ -82,8 +84,8 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
             n = counters.get(c.role, 0)
             counters[c.role] = n + 1
             base = c.role if n == 0 else f"{c.role}{n + 1}"
-            x = pos[c.nodes[0], 0] if i in sided else c.tip[0]
-            left, right = (i, j) if x > 0 else (j, i)
+            xi, xj = (sided[k] if k in sided else chains[k].tip[0] for k in (i, j))
+            left, right = (i, j) if xi > xj else (j, i)
             chains[left].name, chains[right].name = f"{base}.L", f"{base}.R"
             chains[left].mirror, chains[right].mirror = right, left
         else:
@@ -92,28 +94,60 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
             c.name = c.role if n == 0 else f"{c.role}{n + 1}"
 
 
-def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, int]:
-    """Pairs by role and side, ``{i: j}`` both ways, of the chains not in ``paired``: where
-    exactly two unpaired legs leave the same chain with their roots (their first Reeb nodes at
-    ``pos``) on opposite sides of the mirror plane x = 0, each SIDE_ROOT of the ``width`` from
-    it; likewise two unpaired arms or limbs whose roots lie ARM_ROOT of the width off it (arms
-    from the shoulders, not a bump on the chest), which become arms. In a stride the limbs are
-    no mirror images in position (one leg forward, the other back, a hand raised), yet a walker
-    still has a left and a right one."""
-    out: dict[int, int] = {}
-    for role, roles, off in (("leg", ("leg",), SIDE_ROOT), ("arm", ("arm", "limb"), ARM_ROOT)):
-        free = [
-            i
-            for i, c in enumerate(chains)
-            if c.role in roles and i not in paired and c.parent >= 0 and abs(pos[c.nodes[0], 0]) > off * width
-        ]
-        if len(free) != 2 or chains[free[0]].parent != chains[free[1]].parent:
-            continue
-        i, j = free
-        if pos[chains[i].nodes[0], 0] * pos[chains[j].nodes[0], 0] < 0:
-            out[i], out[j] = j, i
-            chains[i].role = chains[j].role = role
+def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, float]:
+    """Pairs by role and side of the chains not in ``paired``, which is updated in place
+    (``{i: j}`` both ways); returns the x by which each chain of those pairs was told left (the
+    larger) from right. Where exactly two unpaired legs leave the same chain with their roots
+    (their first Reeb nodes at ``pos``) 2 SIDE_ROOT of the ``width`` apart across the mirror
+    plane x = 0 (a stride twists the hips, so that both roots may lie on one side of it); where
+    unpaired arms or limbs leave the spine, one on each side of it ARM_ROOT of the width off
+    it, by its root (arms from the shoulders, not a bump on the chest) or else by its tip (an arm
+    whose rings part from the chest's middle, reaching across it, its tip above the hips), each
+    reaching ARM_REACH as far as the spine does; of several on one side, one sided by its root
+    first, then the one reaching farthest: the two become arms. In a stride
+    the limbs are no mirror images in position (one leg forward, the other back, a hand
+    raised), yet a walker still has a left and a right one."""
+    out: dict[int, float] = {}
+    root_x = np.array([pos[c.nodes[0], 0] for c in chains])
+    tip_x = np.array([c.tip[0] for c in chains])
+    tip_z = np.array([c.tip[2] for c in chains])
+    reach = np.array([np.linalg.norm(c.tip - pos[c.nodes[0]]) for c in chains])
+    for role, roles in (("leg", ("leg",)), ("arm", ("arm", "limb"))):
+        free = [i for i, c in enumerate(chains) if c.role in roles and i not in paired and c.parent >= 0]
+        for parent in sorted({chains[i].parent for i in free}):
+            two = [i for i in free if chains[i].parent == parent]
+            if role == "arm" and chains[parent].role != "spine":
+                continue
+            if role == "leg":
+                if len(two) == 2 and abs(root_x[two[0]] - root_x[two[1]]) > 2 * SIDE_ROOT * width:
+                    _sided(chains, paired, out, two, root_x, role)
+                continue
+            by_root = np.abs(root_x[two]) > ARM_ROOT * width
+            x = root_x.copy()
+            x[two] = np.where(by_root, root_x[two], tip_x[two])
+            # an arm reaches ARM_REACH as far as the spine, and one sided by its tip reaches up
+            # from the hips (not a bump on a quadruped's chest, nor an ear)
+            hips = pos[chains[parent].nodes[0]]
+            long = reach[two] >= ARM_REACH * np.linalg.norm(chains[parent].tip - hips)
+            up = tip_z[two] > hips[2]
+            two = [i for i, ok in zip(two, long & (by_root | up)) if ok]
+            by_root = np.abs(root_x[two]) > ARM_ROOT * width
+            # per side, a chain whose root is off the plane first, then the one reaching farthest
+            rank = [two[k] for k in np.lexsort((-reach[two], ~by_root))]
+            ends = [next((i for i in rank if abs(x[i]) > ARM_ROOT * width and x[i] * side > 0), -1) for side in (1, -1)]
+            if min(ends) >= 0:
+                _sided(chains, paired, out, ends, x, role)
     return out
+
+
+def _sided(
+    chains: list[Chain], paired: dict[int, int], out: dict[int, float], two: list[int], x: np.ndarray, role: str
+) -> None:
+    """Pair the chains ``two`` in ``paired`` with ``role``, each told apart by its ``x``."""
+    i, j = two
+    paired[i], paired[j] = j, i
+    out[i], out[j] = float(x[i]), float(x[j])
+    chains[i].role = chains[j].role = role
 
 
 def _ancestor(chains: list[Chain], a: int, b: int) -> bool:
