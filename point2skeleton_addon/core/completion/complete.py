@@ -23,7 +23,10 @@ by the cloud's open boundary; the refinement then reads a closed surface.
 - **A side cut away**: a patch beyond a plane that bounds the cloud, large and met at open rims
   (``cut.cut_patches``), is kept from any plane scoring ``cut.CUT_SCORE`` or more, and whatever
   the best plane shows: a side cut across the shape's mirror plane leaves the best plane
-  nothing to see, and the lesser planes fewer points whose image was seen.
+  nothing to see, and the lesser planes fewer points whose image was seen. A lesser plane that
+  can add only a cut patch is first read on ``PROBE_POINTS`` of the points (``_probe_cut``):
+  searched in full only where their reflections land in gaps and, beyond the cloud, meet it at
+  boundary points (an asymmetric part's image meets it where its surface goes on).
 - **The planes**: every plane of ``mirror_planes`` (scoring at least its ``MIN_SCORE``), best
   first. A true symmetry of a full cloud reflects its points onto its points: where the best
   plane's patches hold fewer than ``FULL_SHARE`` of the points the cloud is full, and the lesser
