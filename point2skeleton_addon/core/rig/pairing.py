@@ -97,14 +97,14 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
 def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, float]:
     """Pairs by role and side of the chains not in ``paired``, which is updated in place
     (``{i: j}`` both ways); returns the x by which each chain of those pairs was told left (the
-    larger) from right. Where exactly two unpaired legs leave the same chain with their roots
+    larger) from right. Where exactly group unpaired legs leave the same chain with their roots
     (their first Reeb nodes at ``pos``) 2 SIDE_ROOT of the ``width`` apart across the mirror
     plane x = 0 (a stride twists the hips, so that both roots may lie on one side of it); where
     unpaired arms or limbs leave the spine, one on each side of it ARM_ROOT of the width off
     it, by its root (arms from the shoulders, not a bump on the chest) or else by its tip (an arm
     whose rings part from the chest's middle, reaching across it, its tip above the hips), each
     reaching ARM_REACH as far as the spine does; of several on one side, one sided by its root
-    first, then the one reaching farthest: the two become arms. In a stride
+    first, then the one reaching farthest: the group become arms. In a stride
     the limbs are no mirror images in position (one leg forward, the other back, a hand
     raised), yet a walker still has a left and a right one."""
     out: dict[int, float] = {}
@@ -115,25 +115,25 @@ def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: n
     for role, roles in (("leg", ("leg",)), ("arm", ("arm", "limb"))):
         free = [i for i, c in enumerate(chains) if c.role in roles and i not in paired and c.parent >= 0]
         for parent in sorted({chains[i].parent for i in free}):
-            two = [i for i in free if chains[i].parent == parent]
+            group = [i for i in free if chains[i].parent == parent]
             if role == "arm" and chains[parent].role != "spine":
                 continue
             if role == "leg":
-                if len(two) == 2 and abs(root_x[two[0]] - root_x[two[1]]) > 2 * SIDE_ROOT * width:
-                    _sided(chains, paired, out, two, root_x, role)
+                if len(group) == 2 and abs(root_x[group[0]] - root_x[group[1]]) > 2 * SIDE_ROOT * width:
+                    _sided(chains, paired, out, group, root_x, role)
                 continue
-            by_root = np.abs(root_x[two]) > ARM_ROOT * width
+            by_root = np.abs(root_x[group]) > ARM_ROOT * width
             x = root_x.copy()
-            x[two] = np.where(by_root, root_x[two], tip_x[two])
+            x[group] = np.where(by_root, root_x[group], tip_x[group])
             # an arm reaches ARM_REACH as far as the spine, and one sided by its tip reaches up
             # from the hips (not a bump on a quadruped's chest, nor an ear)
             hips = pos[chains[parent].nodes[0]]
-            long = reach[two] >= ARM_REACH * np.linalg.norm(chains[parent].tip - hips)
-            up = tip_z[two] > hips[2]
-            two = [i for i, ok in zip(two, long & (by_root | up)) if ok]
-            by_root = np.abs(root_x[two]) > ARM_ROOT * width
+            long = reach[group] >= ARM_REACH * np.linalg.norm(chains[parent].tip - hips)
+            up = tip_z[group] > hips[2]
+            group = [i for i, ok in zip(group, long & (by_root | up)) if ok]
+            by_root = np.abs(root_x[group]) > ARM_ROOT * width
             # per side, a chain whose root is off the plane first, then the one reaching farthest
-            rank = [two[k] for k in np.lexsort((-reach[two], ~by_root))]
+            rank = [group[k] for k in np.lexsort((-reach[group], ~by_root))]
             ends = [next((i for i in rank if abs(x[i]) > ARM_ROOT * width and x[i] * side > 0), -1) for side in (1, -1)]
             if min(ends) >= 0:
                 _sided(chains, paired, out, ends, x, role)
