@@ -124,9 +124,6 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
     free = np.column_stack([sides // n, sides % n])[count == 1]
     if len(free) < 3:
         return f, False
-    state = Closing(len(c), e, f)
-    if state.b1 == 0:  # no unfilled loop for a rim's fill to close
-        return f, False
     rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
     if rims.b1 == 0:
         return f, False
@@ -134,6 +131,9 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
     order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
     order = order[~tunnel[order]]
     if not len(order):
+        return f, False
+    state = Closing(len(c), e, f)
+    if state.b1 == 0:  # no unfilled loop for a rim's fill to close
         return f, False
     centroid = discs(c, rims)[2]
     ways = fills(c, rims, order, centroid)

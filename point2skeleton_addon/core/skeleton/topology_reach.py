@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 REACH_STEP = 0.25  # spacings: cuts whose worst errors differ by less are priced alike
-NEAREST = 16  # samples found per surface point; beyond them a point falls to its nearest sphere
+NEAREST = 24  # samples found per surface point; beyond them a point falls to its nearest sphere
 ALONG = np.arange(1, 6) / 6.0  # where along a curve link its interpolated spheres are sampled
 _GRID = np.array([[i, j, 4 - i - j] for i in range(5) for j in range(5 - i)], np.float64) / 4.0
 ACROSS = _GRID[(_GRID < 1.0).all(1)]  # barycentric samples of a triangle, its corners left out
