@@ -79,7 +79,7 @@ from .loops import Loops, all_links, unfilled_loops, unique_triangles
 from .skeletal_mesh import face_edges
 from .topology_cuts import cut_sides
 from .topology_discs import TUNNEL, TUNNEL_SAMPLES, PointFunction, ShapeTests, discs, loop_links
-from .topology_fill import FILL_FOLD, RING_FOLD, clear_fills, fill_rims, fills, folded_on_earlier
+from .topology_fill import FILL_FOLD, RING_FOLD, fill_rims, fills, folded_on_earlier, known_clear
 from .topology_reach import REACH_STEP, Reach, link_keys
 
 COVERED = 0.8  # share of the disc inside the spheres for the loop to be a ring inside one part
@@ -277,7 +277,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     if len(hole):
         fold_of = np.where(sheet[fill], FILL_FOLD, RING_FOLD)  # a sheet's hole, or a ring of sides
         flat = [ways[j][o] for j, o in zip(hole, option, strict=True)]
-        ok = clear_fills(c, r, f, flat, fold_of[hole], radius)
+        ok = known_clear(tests, f, flat, fold_of[hole])
         first = np.full(len(fill), len(option), np.int64)
         np.minimum.at(first, hole[ok], option[ok])
         took = np.flatnonzero(first < len(option))

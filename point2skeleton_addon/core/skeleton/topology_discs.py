@@ -68,7 +68,10 @@ class ShapeTests:
     known. A loop's disc counts depend on its spheres only: ``memo`` (its spheres' bytes -> its
     counts) keeps them for the loops found again after a change elsewhere. ``reach``: the
     surface points' nearest interpolated spheres, which price the cuts, where the surface is
-    known (``topology_reach.Reach``)."""
+    known (``topology_reach.Reach``). ``clear`` (the faces' bytes -> a fill's triangles' bytes
+    and fold -> whether it is clear, ``topology_fill.clear_fills``) and ``rims`` (the faces'
+    bytes -> the rims, the candidates among them and their fills, ``topology_fill.fill_rims``) keep what
+    depends on the faces alone, for the rounds that leave the faces as they were."""
 
     c: np.ndarray
     r: np.ndarray
@@ -78,6 +81,8 @@ class ShapeTests:
     bands: bool = True
     memo: dict[bytes, tuple[int, float, float]] = field(default_factory=dict)
     reach: Reach | None = None
+    clear: dict[bytes, dict[tuple[bytes, float], bool]] = field(default_factory=dict)
+    rims: dict[bytes, tuple[Loops | None, np.ndarray, list[list[np.ndarray]] | None]] = field(default_factory=dict)
 
     def counts(self, loops: Loops) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per loop of ``loops`` ``(b1,)``: its disc's samples, those clearly outside the shape

@@ -84,6 +84,20 @@ def clear_fills(
     return ~bad
 
 
+def known_clear(tests: ShapeTests, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray) -> np.ndarray:
+    """``clear_fills`` of the fills ``(k_h, 3)`` with their ``fold`` ``(H,)`` against the faces
+    ``f`` ``(F, 3)`` over the spheres of ``tests``, each fill judged once per faces (``tests.clear``):
+    a fill's judgement depends on the faces and on it alone, and the rounds that leave the faces
+    as they were ask again of the same fills."""
+    seen = tests.clear.setdefault(f.tobytes(), {})
+    keys = [(np.asarray(t, np.int64).tobytes(), float(d)) for t, d in zip(fills, fold.tolist(), strict=True)]
+    todo = [i for i, k in enumerate(keys) if k not in seen]  # a loop over the fills (a few dozen)
+    if todo:
+        ok = clear_fills(tests.c, tests.r, f, [fills[i] for i in todo], fold[todo], tests.radius)
+        seen.update(zip([keys[i] for i in todo], ok.tolist(), strict=True))
+    return np.array([seen[k] for k in keys], dtype=bool)
+
+
 def folded_on_earlier(c: np.ndarray, f: np.ndarray, fills: list[np.ndarray], fold: np.ndarray) -> np.ndarray:
     """``(H,)`` bool: which of the fills ``(k_h, 3)``, each clear of the faces ``f`` ``(F, 3)``,
     fold by less than its ``fold`` ``(H,)`` degrees onto a new triangle of an earlier fill (two
@@ -116,27 +130,30 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
     instead). The candidates' fills are judged against the faces at once, again after each fill
     taken, and each ``b1`` read off one elimination (``Closing``). ``e`` ``(E, 2)``: the curve
     links, ``f`` ``(F, 3)``: the faces over the spheres of ``tests``."""
-    c, r = tests.c, tests.r
+    c = tests.c
     if not len(f):
         return f, False
     n = len(c)
-    sides, count = np.unique(face_edges(f) @ np.array([n, 1]), return_counts=True)  # in the pairs' order
-    free = np.column_stack([sides // n, sides % n])[count == 1]
-    if len(free) < 3:
-        return f, False
-    rims = unfilled_loops(c, free, np.empty((0, 3), np.int64))
-    if rims.b1 == 0:
-        return f, False
-    tunnel, _ = tests.tunnels(rims)
-    order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
-    order = order[~tunnel[order]]
-    if not len(order):
+    known = tests.rims.get(f.tobytes())  # the faces' rims and candidates, where judged before
+    if known is None:
+        sides, count = np.unique(face_edges(f) @ np.array([n, 1]), return_counts=True)  # in the pairs' order
+        free = np.column_stack([sides // n, sides % n])[count == 1]
+        rims = unfilled_loops(c, free, np.empty((0, 3), np.int64)) if len(free) >= 3 else None
+        order = np.zeros(0, np.int64)
+        if rims is not None and rims.b1:
+            tunnel, _ = tests.tunnels(rims)
+            order = np.argsort((rims.cycles >= 0).sum(1), kind="stable")
+            order = order[~tunnel[order]]
+        known = tests.rims[f.tobytes()] = (rims, order, None)
+    rims, order, ways = known
+    if rims is None or not len(order):
         return f, False
     state = Closing(len(c), e, f)
     if state.b1 == 0:  # no unfilled loop for a rim's fill to close
         return f, False
-    centroid = discs(c, rims)[2]
-    ways = fills(c, rims, order, centroid)
+    if ways is None:
+        ways = fills(c, rims, order, discs(c, rims)[2])
+        tests.rims[f.tobytes()] = (rims, order, ways)
     changed = False
     ok: list[np.ndarray] = []
     for at in range(len(order)):  # a loop over the candidate rims (a few)
@@ -144,7 +161,7 @@ def fill_rims(tests: ShapeTests, e: np.ndarray, f: np.ndarray) -> tuple[np.ndarr
             break
         if not ok:  # the rims left judged at once against the faces, again after each fill
             flat = [w for rim in ways[at:] for w in rim]
-            clear = clear_fills(c, r, f, flat, np.full(len(flat), FILL_FOLD), tests.radius)
+            clear = known_clear(tests, f, flat, np.full(len(flat), FILL_FOLD))
             ok = np.split(clear, np.cumsum([len(rim) for rim in ways[at:]])[:-1])[::-1]
         clear = ok.pop()
         for w in np.flatnonzero(clear):  # the first clear way that closes a loop
