@@ -135,6 +135,29 @@ def test_the_drawn_alligator_has_its_spine_from_the_hips_to_the_jaws_and_one_tai
         assert leak < 0.02 and stretch < 3.0, (name, leak, stretch)
 
 
+def test_the_drawn_alligators_lower_jaw_is_its_jaw():
+    """Where the alligator's head forks in two, both ends reaching forward (-X as imported), the
+    lower one is the jaw (Rigify's ``jaw``), hanging from the spine, whose end is the upper jaw:
+    the jaw's tip at the front, below the spine's; it is no limb, and nothing else is a jaw."""
+    v, f = real("alligator.obj")
+    rig = build_rig(v, f)
+    length = float(np.ptp(v[:, 0]))
+    assert rig.chain_roles.count("jaw") == 1 and "limb" not in rig.chain_roles, rig.chain_names
+    jaw = rig.chain_roles.index("jaw")
+    assert rig.chain_names[jaw] == "jaw" and rig.chain_parents[jaw] == 0
+    tip = rig.extremities[jaw]
+    assert tip[0] < v[:, 0].min() + 0.05 * length, tip
+    assert tip[1] < rig.extremities[0, 1] - 0.02 * length, (tip, rig.extremities[0])
+
+
+@pytest.mark.parametrize("path", ["beast.obj", "wolf/wolf-1.obj", "crane/mesh_0000.obj"])
+def test_a_head_that_does_not_fork_forward_has_no_jaw(path):
+    """The beast, the wolf and the dancer: no branch off their heads is a jaw (an ear rises above
+    the head's end, the dancer's head ends in one)."""
+    v, f = real(path)
+    assert "jaw" not in build_rig(v, f).chain_roles
+
+
 def test_the_beasts_head_is_no_tail():
     """The beast stands upright: the back of its head, a branch from its neck that reaches up,
     is no tail (a tail leaves the hips away from the head); its legs are sided."""

@@ -7,6 +7,8 @@
   reach back, away from the head, are tails (where what would be a tail's rump is a long body,
   a drawn quadruped's whose hind legs the rings missed, the spine runs through it instead);
   those that reach down as far as a raised knee, as bulky as a standing leg, are legs;
+- where the head forks in two at the spine's last fork, both ends reaching forward, the lower
+  end is the jaw (Rigify's ``jaw``), the spine's end the upper one;
 - every other branch is one chain from where it leaves the body to its extremity (a leg: one
   that ends near the ground, or at a foot that parts into toes there; the branches that leave a
   leg are toes, those that leave an arm fingers); branches whose extremities mirror each other
@@ -35,6 +37,8 @@ LIFTED_KNEE = 0.3  # ... or this share, where its path from the root is LEG_BULK
 LEG_BULK = 0.6
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 TAIL_AHEAD = 0.5  # ... where their tips lie less than this share of their distance from the root toward the head
+JAW_AHEAD = 0.8  # a branch off the head whose reach from it points this far toward the head (cosine) ...
+JAW_REACH = 0.5  # ... that reaches this share as far as the head's end from there, below it, is the lower jaw
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -267,6 +271,8 @@ class _Walk:
         self.spine_frac = {n: arc[k] / max(arc[-1], 1e-12) for k, n in enumerate(spine)}
         ahead = pos[-1] - pos[0]
         self.ahead = ahead / max(float(np.linalg.norm(ahead)), 1e-12)  # from the root toward the head
+        self.spine = list(spine)
+        self.head_tip = np.asarray(tips.get(spine[-1], pos[-1]), dtype=np.float64)  # the spine's end
         self.todo: list[tuple[list[int], int, int, str]] = [(spine, -1, -1, "spine")]
         self.out: list[Chain] = []
 
@@ -301,7 +307,27 @@ class _Walk:
             return "tail" if self._behind(sub) else "limb"
         if paired:
             return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
+        if role == "spine" and self._jaw(sub, n):
+            return "jaw"
         return "limb"
+
+    def _jaw(self, sub: list[int], n: int) -> bool:
+        """Whether the unpaired branch ``sub``, leaving the spine at ``n``, is the lower jaw
+        (Rigify's ``jaw``): the head forks in two there (the spine's last fork: nothing else
+        leaves it beyond ``n``), both ends reach forward, the way the spine runs from the root
+        (JAW_AHEAD), the branch's tip below the spine's, as far as JAW_REACH of the spine's reach
+        from ``n`` (an ear rises, a tuft is short)."""
+        tree, spine = self.tree, self.spine
+        if n not in spine or any(len(tree.children[m]) > 1 for m in spine[spine.index(n) + 1 :]):
+            return False
+        pos = tree.reeb.pos
+        end = self.tips.get(sub[-1])
+        tip = pos[sub[-1]] if end is None else end
+        head = self.head_tip - pos[n]
+        reach = tip - pos[n]
+        length, head_length = float(np.linalg.norm(reach)), float(np.linalg.norm(head))
+        forward = reach @ self.ahead >= JAW_AHEAD * length and head @ self.ahead >= JAW_AHEAD * head_length
+        return bool(forward and tip[2] < self.head_tip[2] and length >= JAW_REACH * head_length > 0)
 
     def _long(self, n: int, rump: list[int]) -> bool:
         """Whether the ``rump`` (nodes from ``n`` on) is longer than RUMP_SPAN of ``n``'s ring

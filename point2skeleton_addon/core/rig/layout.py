@@ -31,7 +31,7 @@ class Bones:
 class Rig:
     """The bones, the skin weights ``(V, B)`` float32 of the mesh's vertices (rows sum to 1),
     each vertex's chain ``(V,)`` int, each chain's name (``"spine"``, ``"arm.L"``, ...), role
-    (``"spine" "leg" "arm" "tail" "ear" "limb" "toe" "finger"``), parent chain ``(C,)`` (-1 for the spine),
+    (``"spine" "leg" "arm" "tail" "ear" "jaw" "limb" "toe" "finger"``), parent chain ``(C,)`` (-1 for the spine),
     the bone of the parent chain it hangs from ``(C,)`` (-1 for the spine), its extremity
     ``(C, 3)``, and the character's up and facing ``(3,)`` unit vectors (the rig's canonical
     frame: up +Z, facing -Y, in the mesh's coordinates); ``roles`` maps each bone's generic

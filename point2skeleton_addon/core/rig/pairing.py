@@ -11,7 +11,8 @@ import numpy as np
 
 MIRROR_TOLERANCE = 0.08  # tips this fraction of the diagonal from each other's mirror image pair up
 MIRROR_ROOT = 0.25  # chains are twins only where their roots, too, are mirror images this close
-ROLE_ORDER = ("leg", "ear", "arm", "limb", "tail", "toe", "finger")  # a mirrored pair takes the first of its two roles
+# a mirrored pair takes the first of its two roles
+ROLE_ORDER = ("leg", "ear", "arm", "jaw", "limb", "tail", "toe", "finger")
 STUB = 0.5  # a chain shorter than this share of the longest of its role is named after the others
 SIDE_ROOT = (
     0.02  # two unpaired legs pair by side where their roots are 2 of this share of the width apart across the plane
