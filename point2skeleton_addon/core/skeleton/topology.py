@@ -245,7 +245,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     m = n  # the base of the links' keys
     key = links @ np.array([m, 1])
     is_curve = ~np.isin(key, face_edges(f) @ np.array([m, 1]))
-    pinch = _pinch(c, r, links, radius)
+    pinch = tests.remembered("pinch", key, lambda at: _pinch(c, r, links[at], radius))
     curve = is_curve[link]
     has_curve = np.bincount(loop[curve], minlength=b1) > 0
     # a tunnel's most pinched link, where under PINCH_CUT (parts that touch), is cut
@@ -253,7 +253,11 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
     # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres
     # cover most, less FREE_END_COST per sphere its removal leaves with one link (a free end)
-    spare = _covered_by_others(c, r, links, np.unique(link))
+    spare = np.zeros(len(links))
+    which = np.unique(link)
+    spare[which] = tests.remembered(
+        "spare", key[which], lambda at: _covered_by_others(c, r, links[which[at]], np.arange(len(at)))
+    )
     ends = (np.bincount(links.ravel(), minlength=n)[links] == 2).sum(1)
     held = -spare + FREE_END_COST * ends
     score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0 - 2 * FREE_END_COST, held[link])

@@ -83,6 +83,25 @@ class ShapeTests:
     reach: Reach | None = None
     clear: dict[bytes, dict[tuple[bytes, float], bool]] = field(default_factory=dict)
     rims: dict[bytes, tuple[Loops | None, np.ndarray, list[list[np.ndarray]] | None]] = field(default_factory=dict)
+    per_link: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    def remembered(self, name: str, keys: np.ndarray, compute: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """``(K,)`` float: the value ``name`` of each of the distinct links ``keys`` ``(K,)``
+        int64 (``topology_reach.link_keys``), those not asked before found by ``compute`` (the
+        indices ``(M,)`` into ``keys`` -> their values ``(M,)``) and kept: a link's value depends
+        on its spheres alone, and each round asks again of the links of the loops it left."""
+        keys = np.asarray(keys, np.int64).reshape(-1)
+        known, values = self.per_link.get(name, (np.zeros(0, np.int64), np.zeros(0)))
+        at = np.minimum(np.searchsorted(known, keys), max(len(known) - 1, 0))
+        hit = known[at] == keys if len(known) else np.zeros(len(keys), dtype=bool)
+        out = np.zeros(len(keys))
+        out[hit] = values[at[hit]]
+        miss = np.flatnonzero(~hit)
+        if len(miss):
+            out[miss] = compute(miss)
+            both, first = np.unique(np.concatenate([known, keys[miss]]), return_index=True)
+            self.per_link[name] = (both, np.concatenate([values, out[miss]])[first])
+        return out
 
     def counts(self, loops: Loops) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per loop of ``loops`` ``(b1,)``: its disc's samples, those clearly outside the shape
