@@ -167,7 +167,6 @@ class _Cutter:
         self.held = np.bincount(self.side_at, minlength=len(self.links))  # the faces' sides on each link
         self.curve = np.isin(self.key, e @ np.array([n, 1]))
         self.rank, self.kernel = kernel_of(side_rows(self.side_at.reshape(-1, 3)))
-        self.now = count_pieces(n, self.links)
         self.area = np.linalg.norm(np.cross(c[f[:, 1]] - c[f[:, 0]], c[f[:, 2]] - c[f[:, 0]]), axis=1) / 2
         self.cost: np.ndarray | None = None  # each face's cost in a strip (``strips``), once asked
         self.reach: Reach | None = None  # the surface's reach, where the surface is known (``cut_sides``)
@@ -182,7 +181,7 @@ class _Cutter:
         at, count = np.unique(self.side_at.reshape(-1, 3)[gone], return_counts=True)
         lost = at[(count == self.held[at]) & ~self.curve[at]]  # links no face left holds
         rest = len(self.links) - len(lost) - n - rank_without(self.rank, self.kernel, gone)
-        if rest + self.now >= self.b1:  # no lower even with no piece split
+        if rest + self.pieces >= self.b1:  # no lower even with no piece split
             return None
         parts = count_pieces(n, np.delete(self.links, lost, axis=0))
         return lost if rest + parts < self.b1 and parts == self.pieces else None

@@ -24,6 +24,25 @@ FILL_BULGE = 1.25  # a fill's interpolated radius may exceed the inscribed one b
 APEXES = 3  # spheres off a loop tried as its fan's apex
 
 
+def _nearest(dist: np.ndarray, count: int) -> np.ndarray:
+    """``(W, min(count, N))``: per row of ``dist`` ``(W, N)``, the columns of its ``count`` least
+    values, least first and of equal values the lowest column first (the first columns of a
+    stable argsort), from a partition: only the values up to the ``count``-th least are sorted."""
+    w, m = dist.shape
+    count = min(count, m)
+    if not count or not w:
+        return np.zeros((w, count), np.int64)
+    kth = np.partition(dist, count - 1, axis=1)[:, count - 1 : count]
+    rows, cols = np.nonzero(dist <= kth)  # the count least and any equal to the count-th
+    order = np.lexsort((cols, dist[rows, cols], rows))
+    rows, cols = rows[order], cols[order]
+    rank = np.arange(len(rows)) - np.searchsorted(rows, np.arange(w))[rows]
+    keep = rank < count
+    out = np.zeros((w, count), np.int64)
+    out[rows[keep], rank[keep]] = cols[keep]
+    return out
+
+
 def fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray) -> list[list[np.ndarray]]:
     """The ways to fill each of loops ``which``, the preferred first: the fan ``(k - 2, 3)`` from
     the loop's corner of shortest diagonals, then the fans ``(k, 3)`` from the ``APEXES`` spheres
@@ -37,7 +56,7 @@ def fills(c: np.ndarray, loops: Loops, which: np.ndarray, centroid: np.ndarray) 
     dist = np.linalg.norm(c[None] - centroid[which][:, None], axis=2)  # (W, N)
     row, at = np.nonzero(cyc >= 0)
     dist[row, cyc[row, at]] = np.inf  # a loop's own spheres are no apex
-    near = np.argsort(dist, axis=1, kind="stable")[:, :APEXES]
+    near = _nearest(dist, APEXES)
     reach = np.minimum(APEXES, len(c) - k)  # the spheres off each loop, at most APEXES
     corner = [np.empty((0, 3), np.int64)] * len(which)
     for size in np.unique(k).tolist():  # a loop over the loops' lengths (a few)
