@@ -336,10 +336,13 @@ class Closing:
     reduced by the kept ones, their new links counted, the pieces they join found."""
 
     def __init__(self, n: int, e: np.ndarray, f: np.ndarray) -> None:
+        from scipy.sparse.csgraph import connected_components
+
         self.n = n
         self.links = all_links(e, f)
         self.key = self.links @ np.array([n, 1])
-        self.pieces = count_pieces(n, self.links)
+        count, self.label = connected_components(_graph(n, self.links, np.ones(len(self.links))), directed=False)
+        self.pieces = int(count)  # and each sphere's piece (``label`` ``(n,)``), for the pieces a fill joins
         self.lead: dict[int, int] = {}
         col = np.searchsorted(self.key, face_edges(f) @ np.array([n, 1]))
         for row in side_rows(col.reshape(-1, 3)):  # a loop over the rows of the elimination
@@ -357,6 +360,12 @@ class Closing:
         lead = dict(self.lead)
         for a, b, d in ids.reshape(-1, 3).tolist():  # a loop over the added triangles (a few)
             _reduce_into((1 << a) ^ (1 << b) ^ (1 << d), lead)
-        both = np.concatenate([self.key, new])
-        pieces = count_pieces(n, np.column_stack([both // n, both % n])) if len(new) else self.pieces
-        return len(both) - n + pieces - len(lead)
+        pieces = self.pieces
+        if len(new):  # the pieces the new links join: a graph over the pieces they touch
+            from scipy.sparse.csgraph import connected_components
+
+            touched, at = np.unique(self.label[np.concatenate([new // n, new % n])], return_inverse=True)
+            pair = at.reshape(2, -1).T
+            joined = connected_components(_graph(len(touched), pair, np.ones(len(pair))), directed=False)[0]
+            pieces -= len(touched) - int(joined)
+        return len(self.key) + len(new) - n + pieces - len(lead)
