@@ -16,7 +16,9 @@ from tests.support.shapes import capsule_mesh, mesh_samples
 from tools import metrics, shapenet
 
 REACHED = 0.1  # spacings: the worst point-to-sphere error may grow by this much at the most
-SHAPES = (863, 872, 878)  # validation shapes with rings to break: an earphone and two mugs
+# validation shapes with rings to break (an earphone and two mugs) and, with their seeds, a mug
+# with crowded rings, a chair with a hole's band and an airplane with a pinched tunnel link
+SHAPES = ((863, 0), (872, 0), (878, 0), (878, 2), (92, 1), (3, 1))
 
 
 def _chain(count: int = 9) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -71,8 +73,9 @@ def test_a_triangle_cut_with_its_neighbour_is_priced_with_both():
 
 @pytest.mark.skipif(not shapenet.DEFAULT_DATA.exists(), reason="the ShapeNet data are not here")
 def test_real_shapes_keep_their_reach_through_the_topology_stage(monkeypatch):
-    """An earphone and two mugs, with their normals: the rings and crumpled sheets that the
-    topology stage breaks are broken where their interpolated spheres' surface stays reached, so
+    """An earphone, two mugs, a chair and an airplane, with their normals: the rings, pinched
+    tunnel links, crumpled sheets and bands that the topology stage cuts are cut where their
+    interpolated spheres' surface stays reached, and a round's cuts are priced together, so
     the worst point-to-sphere error (the authors' protocol on 50000 sample spheres) after the
     stage is at most ``REACHED`` spacings above the skeleton's before it (the cuts chosen by
     area and by cover lost up to 0.38 spacings on these)."""
@@ -86,13 +89,13 @@ def test_real_shapes_keep_their_reach_through_the_topology_stage(monkeypatch):
         return out
 
     monkeypatch.setattr(medial, "match_genus", recorded)
-    for i in SHAPES:
+    for i, seed in SHAPES:
         seen.clear()
-        skeletonize(data.points[i], data.normals[i], SkeletonizeOptions(seed=0))
+        skeletonize(data.points[i], data.normals[i], SkeletonizeOptions(seed=seed))
         (before, after, surface, spacing) = seen[0]
         worst = []
         for c, r, e, f in (before, after):
             s = metrics.sample_skeletal_mesh(SkeletalMesh(c, r, e, f), 50000, 0)
             d, j = cKDTree(s[:, :3]).query(surface)
             worst.append(float(np.abs(d - s[j, 3]).max()))
-        assert worst[1] <= worst[0] + REACHED * spacing, (i, worst, spacing)
+        assert worst[1] <= worst[0] + REACHED * spacing, (i, seed, worst, spacing)

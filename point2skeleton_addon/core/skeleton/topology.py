@@ -15,8 +15,10 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   of its curve links squeezes through a neck much thinner than its spheres (the radius inscribed
   at its ``PROBES`` under ``PINCH_CUT`` of the radius interpolated between its ends): two legs or
   feet that touch, whose link the inside test of the links lets pass where they are closer than
-  the sample spacing. That link is cut. (A probe judged outside is no evidence: in a part thinner
-  than the spacing the inside test fails, and cutting there loses the part's reconstruction.)
+  the sample spacing. That link is cut, where the surface is known only if its cut leaves no
+  surface point worse reached than the worst one before the stage (``topology_reach``). (A probe
+  judged outside is no evidence: in a part thinner than the spacing the inside test fails, and
+  cutting there loses the part's reconstruction.)
 - **A ring inside one part**: at least ``COVERED`` of the disc lies inside the spheres (maximal
   inscribed balls, so inside the shape), as a ring of crowded spheres' does, or the strip between
   two chains along one tube. The weakest of the loop's curve links goes. Where the surface is
@@ -29,6 +31,10 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
   they touch), else the one whose interpolated spheres the other spheres hold deepest (its
   removal changes the envelope least) less ``FREE_END_COST`` for each of its spheres it would
   leave with one link (a ring broken beside a junction leaves one dangling strand, not two).
+  Each link is priced alone, but a round's links are cut together, and side by side (crowded
+  rings in a thick body) they may take every sphere that reached a patch of the surface: so the
+  cheapest are cut first, only as many as leave no surface point worse reached than the worst
+  before the stage (``_affordable``), and a ring that would cost more stays.
 - **A hole in a sheet**: the disc is inside the shape but not inside the spheres (a plate's
   triangles missing over a region thick in two directions), or the loop is a ring of triangles'
   sides only (no curve link to break). It is filled: by the fan from its corner of shortest
@@ -250,6 +256,12 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     has_curve = np.bincount(loop[curve], minlength=b1) > 0
     # a tunnel's most pinched link, where under PINCH_CUT (parts that touch), is cut
     cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
+    breakable = curve & ~tunnel[loop]
+    price = np.zeros(len(links))
+    if tests.reach is not None and (breakable | cut_ok).any():  # what each cut leaves of the surface's reach
+        cand = np.unique(link[breakable | cut_ok])
+        price[cand] = tests.reach.cost(tests.reach.alive(e, f), link_keys(links[cand], n)[:, None])
+        cut_ok &= price[link] <= tests.reach.start  # no pinch is cut that leaves a point worse reached than any was
     cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
     # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres
     # cover most, less FREE_END_COST per sphere its removal leaves with one link (a free end)
@@ -261,11 +273,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     ends = (np.bincount(links.ravel(), minlength=n)[links] == 2).sum(1)
     held = -spare + FREE_END_COST * ends
     score = np.where(pinch[link] < PINCH_WEAK, pinch[link] - 2.0 - 2 * FREE_END_COST, held[link])
-    breakable = curve & ~tunnel[loop]
     if tests.reach is not None and breakable.any():  # the cut that leaves the surface best reached first
-        cand = np.unique(link[breakable])
-        price = np.zeros(len(links))
-        price[cand] = tests.reach.cost(tests.reach.alive(e, f), link_keys(links[cand], n)[:, None])
         score = score + np.floor(price[link] / (REACH_STEP * tests.spacing)) * REACH_RANK
     breaks = _weakest(loop[breakable], link[breakable], score[breakable], b1)
 
@@ -293,7 +301,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
             f = unique_triangles(np.concatenate([f, np.sort(new, axis=1)]), n)
     broken = np.where(tunnel, cuts, breaks)
     broken[accepted] = -1
-    drop = np.unique(broken[broken >= 0])
+    drop = _affordable(tests, e, f, links, np.unique(broken[broken >= 0]), price)
     if len(drop):
         gone = links[drop]
         all_e = all_links(e, f)
@@ -303,3 +311,33 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
             gone = gone[~np.isin(gone @ np.array([m, 1]), back @ np.array([m, 1]))]
         e = e[~np.isin(e @ np.array([m, 1]), gone @ np.array([m, 1]))]
     return e, f, bool(len(drop) or accepted.any())
+
+
+def _affordable(
+    tests: ShapeTests, e: np.ndarray, f: np.ndarray, links: np.ndarray, drop: np.ndarray, price: np.ndarray
+) -> np.ndarray:
+    """The links ``drop`` (indices into ``links`` ``(L, 2)``) that a round cuts together, the
+    cheapest first (``price`` ``(L,)``: what each alone leaves of the surface's reach), as many as
+    leave no surface point worse reached than any was (the stage's start, or the round's own
+    worst where that is worse): each is priced alone, and cuts side by side (a ring of crowded
+    spheres in a thick body) may together take every sphere that reached a patch of surface.
+    All of them where the surface is not known (``tests.reach`` None)."""
+    reach = tests.reach
+    if reach is None or not len(drop):
+        return drop
+    n = len(tests.c)
+    drop = drop[np.argsort(price[drop], kind="stable")]
+    key = link_keys(e, n)
+    allow = max(reach.start, float(reach.now(reach.alive(e, f)).max(initial=0.0)))
+
+    def worst(k: int) -> float:
+        left = e[~np.isin(key, link_keys(links[drop[:k]], n))]
+        return float(reach.now(reach.alive(left, f)).max(initial=0.0))
+
+    if worst(len(drop)) <= allow:
+        return np.sort(drop)
+    lo, hi = 0, len(drop) - 1  # the longest prefix within ``allow``: the worst error grows with it
+    while lo < hi:  # a bisection (a few steps)
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if worst(mid) <= allow else (lo, mid - 1)
+    return np.sort(drop[:lo])

@@ -100,6 +100,8 @@ def _strip(tests: ShapeTests, e: np.ndarray, cutter: _Cutter, loops: Loops, tunn
         for cut, lost, gone in cutter.strips(rims.cycle(int(i))):  # and the strips found (a few)
             if cutter.gap(gone, e) > STRIP_GAP:  # the skeleton left would no longer reach the surface there
                 continue
+            if cutter.reach is not None and cutter.priced(gone) > cutter.allow:  # a point worse reached than any was
+                continue
             broken = tunnel & member[:, lost].any(1)
             if broken.any() and excused is None:
                 excused = np.zeros(loops.b1, dtype=bool)
@@ -225,6 +227,14 @@ class _Cutter:
             if self.lowers(gone) is not None:
                 return np.delete(self.f, gone, axis=0)
         return None
+
+    def priced(self, gone: np.ndarray) -> float:
+        """The worst error that cutting the faces ``gone`` ``(G,)`` (indices into ``f``) leaves at
+        the surface points whose nearest interpolated sphere they hold (``Reach.cost``; 0 where
+        the surface is not known)."""
+        if self.reach is None or not len(gone):
+            return 0.0
+        return float(self.reach.cost(self.alive, face_keys(self.f[gone], len(self.c))[None, :])[0])
 
     def rims(self) -> Loops:
         """The loops of the sheets' free sides (sides of one face: their rims, a hole's included)."""
