@@ -110,7 +110,12 @@ class Reach:
         ``(E, 2)`` or the triangles ``f`` ``(F, 3)`` (sorted) still there."""
         keys = np.concatenate([link_keys(e, self.n), face_keys(f, self.n)])
         self.found  # noqa: B018  (the samples, found on first use)
-        return ((self._owners < 0) | np.isin(self._owners, keys))[self._which]
+        owners = self._owners  # sorted (``np.unique``): each key found by bisection
+        at = np.minimum(np.searchsorted(owners, keys), max(len(owners) - 1, 0))
+        there = owners < 0
+        if len(owners):
+            there[at[owners[at] == keys]] = True
+        return there[self._which]
 
     def now(self, alive: np.ndarray) -> np.ndarray:
         """``(P,)``: each surface point's error to its nearest interpolated sphere alive."""
