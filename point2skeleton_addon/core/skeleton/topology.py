@@ -258,9 +258,11 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
     cut_ok = curve & tunnel[loop] & (pinch[link] < PINCH_CUT)
     breakable = curve & ~tunnel[loop]
     price = np.zeros(len(links))
+    alive = None  # the surface's reach before the round's cuts, where priced
     if tests.reach is not None and (breakable | cut_ok).any():  # what each cut leaves of the surface's reach
         cand = np.unique(link[breakable | cut_ok])
-        price[cand] = tests.reach.cost(tests.reach.alive(e, f), link_keys(links[cand], n)[:, None])
+        alive = tests.reach.alive(e, f)
+        price[cand] = tests.reach.cost(alive, link_keys(links[cand], n)[:, None])
         cut_ok &= price[link] <= tests.reach.start  # no pinch is cut that leaves a point worse reached than any was
     cuts = _weakest(loop[cut_ok], link[cut_ok], pinch[link[cut_ok]], b1)
     # a ring's weakest link: the most pinched under PINCH_WEAK, else the one the other spheres
@@ -301,7 +303,7 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
             f = unique_triangles(np.concatenate([f, np.sort(new, axis=1)]), n)
     broken = np.where(tunnel, cuts, breaks)
     broken[accepted] = -1
-    drop = _affordable(tests, e, f, links, np.unique(broken[broken >= 0]), price)
+    drop = _affordable(tests, e, f, links, np.unique(broken[broken >= 0]), price, alive)
     if len(drop):
         gone = links[drop]
         all_e = all_links(e, f)
@@ -314,21 +316,28 @@ def _round(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> tup
 
 
 def _affordable(
-    tests: ShapeTests, e: np.ndarray, f: np.ndarray, links: np.ndarray, drop: np.ndarray, price: np.ndarray
+    tests: ShapeTests,
+    e: np.ndarray,
+    f: np.ndarray,
+    links: np.ndarray,
+    drop: np.ndarray,
+    price: np.ndarray,
+    alive: np.ndarray | None,
 ) -> np.ndarray:
     """The links ``drop`` (indices into ``links`` ``(L, 2)``) that a round cuts together, the
     cheapest first (``price`` ``(L,)``: what each alone leaves of the surface's reach), as many as
     leave no surface point worse reached than any was (the stage's start, or the round's own
     worst where that is worse): each is priced alone, and cuts side by side (a ring of crowded
     spheres in a thick body) may together take every sphere that reached a patch of surface.
-    All of them where the surface is not known (``tests.reach`` None)."""
+    ``alive``: ``Reach.alive`` of the curve links ``e`` and faces ``f`` before the cuts (fills
+    add no sample), as priced. All of them where the surface is not known (``tests.reach`` None)."""
     reach = tests.reach
-    if reach is None or not len(drop):
+    if reach is None or alive is None or not len(drop):
         return drop
     n = len(tests.c)
     drop = drop[np.argsort(price[drop], kind="stable")]
     key = link_keys(e, n)
-    allow = max(reach.start, float(reach.now(reach.alive(e, f)).max(initial=0.0)))
+    allow = max(reach.start, float(reach.now(alive).max(initial=0.0)))
 
     def worst(k: int) -> float:
         left = e[~np.isin(key, link_keys(links[drop[:k]], n))]

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .loops import Loops
-from .topology_reach import Reach
+from .topology_reach import Reach, sorted_lookup
 
 TUNNEL = 0.03  # share of a loop's disc samples clearly outside the shape for the loop to be a tunnel
 TUNNEL_SAMPLES = 3  # or this many of them
@@ -92,8 +92,7 @@ class ShapeTests:
         on its spheres alone, and each round asks again of the links of the loops it left."""
         keys = np.asarray(keys, np.int64).reshape(-1)
         known, values = self.per_link.get(name, (np.zeros(0, np.int64), np.zeros(0)))
-        at = np.minimum(np.searchsorted(known, keys), max(len(known) - 1, 0))
-        hit = known[at] == keys if len(known) else np.zeros(len(keys), dtype=bool)
+        at, hit = sorted_lookup(known, keys)
         out = np.zeros(len(keys))
         out[hit] = values[at[hit]]
         miss = np.flatnonzero(~hit)

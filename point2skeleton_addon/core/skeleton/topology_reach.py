@@ -35,6 +35,15 @@ def face_keys(faces: np.ndarray, n: int) -> np.ndarray:
     return n * n + (faces[:, 0] * n + faces[:, 1]) * n + faces[:, 2]
 
 
+def sorted_lookup(known: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each of ``keys`` ``(K,)`` int64 lies in the sorted distinct ``known`` ``(M,)``:
+    its index ``(K,)`` (clipped into range) and whether it is there ``(K,)`` bool, by bisection
+    (cheaper than ``np.isin`` for the few keys a round asks of many)."""
+    at = np.minimum(np.searchsorted(known, keys), max(len(known) - 1, 0))
+    hit = known[at] == keys if len(known) else np.zeros(len(keys), dtype=bool)
+    return at, hit
+
+
 class Reach:
     """The surface points' nearest interpolated spheres of a skeletal mesh: spheres ``c``
     ``(N, 3)``, ``r`` ``(N,)``, curve links ``e`` ``(E, 2)`` and triangles ``f`` ``(F, 3)``
@@ -110,11 +119,9 @@ class Reach:
         ``(E, 2)`` or the triangles ``f`` ``(F, 3)`` (sorted) still there."""
         keys = np.concatenate([link_keys(e, self.n), face_keys(f, self.n)])
         self.found  # noqa: B018  (the samples, found on first use)
-        owners = self._owners  # sorted (``np.unique``): each key found by bisection
-        at = np.minimum(np.searchsorted(owners, keys), max(len(owners) - 1, 0))
-        there = owners < 0
-        if len(owners):
-            there[at[owners[at] == keys]] = True
+        at, hit = sorted_lookup(self._owners, keys)  # the owners are sorted (``np.unique``)
+        there = self._owners < 0
+        there[at[hit]] = True
         return there[self._which]
 
     def now(self, alive: np.ndarray) -> np.ndarray:
