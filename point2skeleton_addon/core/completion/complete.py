@@ -279,7 +279,7 @@ def _mirrored(
                 continue  # they show no cut patch: not searched in full
         x, m, seen = _in_gaps(cloud, *reflect(p, n, (d, o)), occlusion, tree, box=False, least=least)
         inbox = ((x >= lo) & (x <= hi)).all(1)  # a hole's patch lies in the cloud's box, a side cut's need not
-        cutting = len(x) >= CUT_SHARE * len(p) and may_cut(x, bounding(), len(p))
+        cutting = may_cut(x, bounding, len(p))
         if not holes and not cutting:
             continue  # only a cut patch could be kept, and too few reflections in gaps lie beyond the cloud for one
         keep = np.zeros(len(x), dtype=bool)

@@ -72,14 +72,15 @@ def bounding_planes(points: np.ndarray, reach: float) -> tuple[np.ndarray, np.nd
     return u, (np.asarray(points, np.float64) @ u.T).max(0) - reach
 
 
-def may_cut(x: np.ndarray, planes: tuple[np.ndarray, np.ndarray], observed: int) -> bool:
+def may_cut(x: np.ndarray, planes: Callable[[], tuple[np.ndarray, np.ndarray]], observed: int) -> bool:
     """Whether the candidates ``x`` ``(C, 3)`` could hold a cut patch of a cloud of ``observed``
-    points bounded by ``planes`` (``bounding_planes``): a cut patch holds ``CUT_SHARE`` of them
-    or more, ``BEYOND`` of its candidates beyond one plane, so at least that many of ``x`` lie
-    beyond it. Cheaper than linking them into patches, and exact as a condition for it."""
+    points bounded by ``planes()`` (``bounding_planes``, asked only where there are enough
+    candidates): a cut patch holds ``CUT_SHARE`` of them or more, ``BEYOND`` of its candidates
+    beyond one plane, so at least that many of ``x`` lie beyond it. Cheaper than linking them
+    into patches, and exact as a condition for it."""
     if len(x) < CUT_SHARE * observed:
         return False
-    u, top = planes
+    u, top = planes()
     return int(((x @ u.T) > top).sum(0).max()) >= BEYOND * CUT_SHARE * observed
 
 
