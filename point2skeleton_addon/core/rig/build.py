@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from ..errors import InputError
+from ..skeleton.skeletal_mesh import face_edges
 from .bones import place_bones
 from .chains import find_chains
 from .frame import Frame, character_frame
@@ -129,7 +130,7 @@ def _canonical_rig(
     bones, node_s = place_bones(reeb, chains, diag, options, shoulders)
 
     claimed = {ci: sh.claimed for ci, sh in shoulders.items()}
-    mesh_edges = np.unique(np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0) if claimed else None
+    mesh_edges = np.unique(face_edges(f), axis=0) if claimed else None
 
     def edge(vchain: np.ndarray) -> np.ndarray:
         out = region_edge_distance(s.cluster, s.edges, s.lengths, chains, vchain)

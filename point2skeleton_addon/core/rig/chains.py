@@ -272,9 +272,14 @@ class _Walk:
         ahead = pos[-1] - pos[0]
         self.ahead = ahead / max(float(np.linalg.norm(ahead)), 1e-12)  # from the root toward the head
         self.spine = list(spine)
-        self.head_tip = np.asarray(tips.get(spine[-1], pos[-1]), dtype=np.float64)  # the spine's end
+        self.head_tip = self._tip_of(spine[-1])  # the spine's end
         self.todo: list[tuple[list[int], int, int, str]] = [(spine, -1, -1, "spine")]
         self.out: list[Chain] = []
+
+    def _tip_of(self, node: int) -> np.ndarray:
+        """``(3,)`` float64: the extremity of the branch ending at Reeb node ``node`` (its
+        extremity vertex, else the node's centroid)."""
+        return np.asarray(self.tips.get(node, self.tree.reeb.pos[node]), dtype=np.float64)
 
     def chains(self) -> list[Chain]:
         """Every chain, each after the one it leaves."""
@@ -282,8 +287,8 @@ class _Walk:
         while self.todo:
             path, parent, attach, role = self.todo.pop(0)
             last = path[-1]
-            tip = self.tips.get(last, tree.reeb.pos[last]) if last != root else tree.reeb.pos[last]
-            self.out.append(Chain(path, np.asarray(tip, dtype=np.float64), parent, attach, role))
+            tip = self._tip_of(last) if last != root else np.asarray(tree.reeb.pos[last], dtype=np.float64)
+            self.out.append(Chain(path, tip, parent, attach, role))
             ci = len(self.out) - 1
             for k, n in enumerate(path):
                 for c in tree.children[n]:
@@ -321,8 +326,7 @@ class _Walk:
         if n not in spine or any(len(tree.children[m]) > 1 for m in spine[spine.index(n) + 1 :]):
             return False
         pos = tree.reeb.pos
-        end = self.tips.get(sub[-1])
-        tip = pos[sub[-1]] if end is None else end
+        tip = self._tip_of(sub[-1])
         head = self.head_tip - pos[n]
         reach = tip - pos[n]
         length, head_length = float(np.linalg.norm(reach)), float(np.linalg.norm(head))
@@ -340,9 +344,7 @@ class _Walk:
         """Whether the branch ``sub`` off the spine's lower end reaches back from the root, away
         from the head, as a tail does: its tip lies less than TAIL_AHEAD of its distance from the
         root toward the head (an upright figure's arm from a low shoulder rises along the spine)."""
-        pos = self.tree.reeb.pos
-        end = self.tips.get(sub[-1])
-        reach = (pos[sub[-1]] if end is None else end) - pos[self.tree.root]
+        reach = self._tip_of(sub[-1]) - self.tree.reeb.pos[self.tree.root]
         return float(reach @ self.ahead) < TAIL_AHEAD * float(np.linalg.norm(reach))
 
     def _lifted(self, sub: list[int]) -> bool:
@@ -355,8 +357,7 @@ class _Walk:
             return False
         pos = self.tree.reeb.pos
         hips = float(pos[self.tree.root, 2])
-        end = self.tips.get(sub[-1])
-        tip = float(pos[sub[-1], 2] if end is None else end[2])
+        tip = float(self._tip_of(sub[-1])[2])
         drop = (hips - tip) / max(hips - self.ground, 1e-12)
         if drop > LIFTED:
             return True

@@ -14,6 +14,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
 from ..geometry.measure import point_segment_distance
+from ..skeleton.skeletal_mesh import face_edges
 from .chains import Chain
 from .layout import Bones, Rig
 from .reeb import Reeb
@@ -185,8 +186,7 @@ def smoothed(weights: np.ndarray, vertices: np.ndarray, faces: np.ndarray, diag:
     whatever the mesh's density (its tiny edges near a claw as much as its long ones); then at
     most INFLUENCES bones per vertex, none under MIN_WEIGHT, each weight faded to 0 where it is
     cut (continuous over the surface: no edge straddles a step however short it is)."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.unique(np.sort(e, axis=1), axis=0)
+    e = np.unique(face_edges(faces), axis=0)
     n = len(vertices)
     if len(e) == 0:
         return weights
