@@ -388,16 +388,22 @@ def test_shapenet_side_cut_walls_go_on_across_the_cut(validation):
     assert r["env_full"] < 0.02
 
 
-def test_fill_missing_completes_no_bare_full_validation_cloud(validation):
-    """The first five validation shapes of each category, full and bare, as the evaluation
-    seeds them: Fill Missing completes none of them (no partial-input warning, so the skeleton
-    is the default settings' one); a full table's facing edges or a wing's rim are no hole."""
+def _assert_none_completed(validation) -> None:
+    """The first five validation shapes of each category, full and bare, as the evaluation seeds
+    them, skeletonized with Fill Missing: none warns of a partial input (none is completed)."""
     for i in shapenet.first_per_category(validation.categories, 5):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             options = SkeletonizeOptions(seed=int(i), fill_missing=True)
             skeletonize(validation.points[i].astype(np.float64), None, options)
         assert not [w for w in caught if issubclass(w.category, PartialInputWarning)], (validation.categories[i], i)
+
+
+def test_fill_missing_completes_no_bare_full_validation_cloud(validation):
+    """The first five validation shapes of each category, full and bare, as the evaluation
+    seeds them: Fill Missing completes none of them (no partial-input warning, so the skeleton
+    is the default settings' one); a full table's facing edges or a wing's rim are no hole."""
+    _assert_none_completed(validation)
 
 
 def test_shapenet_full_clouds_are_unchanged(validation):
@@ -538,11 +544,6 @@ def test_a_lesser_planes_probe_sees_a_side_cut_and_not_an_asymmetric_part(valida
     r, _ = _side_scored(validation, "table", 1)
     assert any(found for _, found in seen) and r["ratio"] < 0.35
     seen.clear()
-    for i in shapenet.first_per_category(validation.categories, 5):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            options = SkeletonizeOptions(seed=int(i), fill_missing=True)
-            skeletonize(validation.points[i].astype(np.float64), None, options)
-        assert not [w for w in caught if issubclass(w.category, PartialInputWarning)], (validation.categories[i], i)
+    _assert_none_completed(validation)
     in_gaps = [found for far, found in seen if far]
     assert len(in_gaps) >= 10 and sum(in_gaps) < 0.4 * len(in_gaps), (sum(in_gaps), len(in_gaps))
