@@ -129,6 +129,7 @@ def render(
     cam_data = bpy.data.cameras.new("camera")
     cam_data.type = "ORTHO"
     cam_data.ortho_scale = max(3 * width * 1.05, 1.25 * diag * size[0] / size[1])
+    cam_data.clip_start, cam_data.clip_end = 0.01 * diag, 10 * diag  # a character in centimetres is far from 100 units
     cam = bpy.data.objects.new("camera", cam_data)
     scene.collection.objects.link(cam)
     direction = Vector((0.35, -1.0, 0.45)).normalized()
