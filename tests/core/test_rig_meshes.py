@@ -165,3 +165,27 @@ def test_the_beasts_head_is_no_tail():
     rig = build_rig(v, f)
     assert "tail" not in rig.chain_roles, rig.chain_names
     assert {"leg.L", "leg.R", "arm.L", "arm.R"} <= set(rig.chain_names), rig.chain_names
+
+
+def test_the_beasts_spine_ends_in_its_head_and_its_nape_is_a_branch_of_its_own():
+    """The beast's hunched head: the rings from its chest go on over the crown and down the back
+    of its neck to a hump. The spine ends at the top of the head (above 85 % of the height, where
+    it was at the hump, 58 %), and the hump behind the neck is the end of a chain of its own that
+    leaves the spine, lower and behind the spine's end."""
+    v, f = real("beast.obj")
+    rig = build_rig(v, f)
+    canonical = character_frame(v, f).canonical
+    cv = canonical(v)
+    zmin, height = cv[:, 2].min(), float(np.ptp(cv[:, 2]))
+    b = rig.bones
+    spine = np.flatnonzero(b.chains == 0)
+    head = canonical(b.tails[spine[-1:]])[0]
+    assert head[2] - zmin > 0.85 * height, head
+    tips = canonical(rig.extremities)
+    hump = [
+        i
+        for i in range(1, len(rig.chain_names))
+        if rig.chain_parents[i] == 0 and tips[i, 1] > head[1] + 0.1 * height and tips[i, 2] < head[2] - 0.2 * height
+    ]
+    assert len(hump) == 1, [(n, t) for n, t in zip(rig.chain_names, tips.round(1))]
+    assert abs(tips[hump[0], 0]) < 0.05 * float(np.ptp(cv[:, 0]))  # on the mirror plane

@@ -39,6 +39,7 @@ TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tai
 TAIL_AHEAD = 0.5  # ... where their tips lie less than this share of their distance from the root toward the head
 JAW_AHEAD = 0.8  # a branch off the head whose reach from it points this far toward the head (cosine) ...
 JAW_REACH = 0.5  # ... that reaches this share as far as the head's end from there, below it, is the lower jaw
+TURN_BACK = 2.0  # a spine whose end lies this many ring radii below and one behind its highest node turns back there
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -70,7 +71,8 @@ def find_chains(
     tree = _Tree(reeb, adj, root, mass, leaves, pairs, -1 if belt in leaves else belt)
     tree.belt_node = belt
     leg_leaves = {leaves[i] for i in legs}
-    chains = _Walk(tree, tips, leg_leaves, _spine(tree, leg_leaves), zmin).chains()
+    spine = _head_turn(_spine(tree, leg_leaves), reeb, tips)
+    chains = _Walk(tree, tips, leg_leaves, spine, zmin).chains()
     if links is not None:
         chains = _merge_touching(chains, links, reeb)
     _siblings_where_they_part(chains)
@@ -258,6 +260,26 @@ def _spine(tree: _Tree, leg_leaves: set[int]) -> list[int]:
     return path
 
 
+def _head_turn(spine: list[int], reeb: Reeb, tips: dict[int, np.ndarray]) -> list[int]:
+    """The spine's nodes from the root up to the head: where the path rises to its highest node
+    and then turns back down, its end (the tip of its last stretch) TURN_BACK of that node's ring
+    radii below it and one radius behind it (+Y: the rings of a hunched head go on over the crown
+    and down the back of the neck to a hump), the spine ends at that node and what lies beyond
+    is a branch of its own. A head lowered forward (a grazing quadruped's) reaches on ahead, and
+    keeps its path."""
+    if len(spine) < 3:
+        return spine
+    pos = reeb.pos[spine]
+    k = int(pos[1:, 2].argmax()) + 1
+    if k >= len(spine) - 1:
+        return spine
+    tip = np.asarray(tips.get(spine[-1], pos[-1]), dtype=np.float64)
+    r = float(reeb.radius[spine[k]])
+    if tip[2] < pos[k, 2] - TURN_BACK * r and tip[1] > pos[k, 1] + r:
+        return spine[: k + 1]
+    return spine
+
+
 class _Walk:
     """The chains, breadth first from the spine: every branch leaving a chain is queued as a
     chain of its own, with its role."""
@@ -428,8 +450,9 @@ class _Walk:
 
 
 def _merge_touching(chains: list[Chain], links: np.ndarray, reeb: Reeb) -> list[Chain]:
-    """The chains with each pair of siblings (chains leaving the same chain) that share more
-    than TOUCH of the smaller one's border with other chains made one: the smaller's nodes are
+    """The chains with each pair of siblings (chains leaving the same chain, where they leave it
+    within the ring radius of either's start on it) that share more than TOUCH of the smaller
+    one's border with other chains made one: the smaller's nodes are
     weighted as the larger's nodes of the nearest ``f``, and what hangs from it hangs from the
     larger. Two halves of one part (a face whose rings part around the mouth from a belt on the
     chest) would each turn alone and tear the seam between them. ``links`` ``(L, 2)``: the kept
@@ -448,7 +471,10 @@ def _merge_touching(chains: list[Chain], links: np.ndarray, reeb: Reeb) -> list[
         size = np.array([reeb.count[c.nodes].sum() for c in chains])
         parent = np.array([c.parent for c in chains])
         small = np.minimum(border[:, None], border[None])
-        ok = (parent[:, None] == parent[None]) & (parent[:, None] >= 0) & (touch > TOUCH * np.maximum(small, 1))
+        at = np.array([max(c.attach, 0) for c in chains])
+        gap = np.linalg.norm(reeb.pos[at][:, None] - reeb.pos[at][None], axis=2)
+        near = gap <= np.maximum(reeb.radius[at][:, None], reeb.radius[at][None])
+        ok = (parent[:, None] == parent[None]) & (parent[:, None] >= 0) & (touch > TOUCH * np.maximum(small, 1)) & near
         if not ok.any():
             return chains
         i, j = np.unravel_index(np.argmax(np.where(ok, touch, -1)), ok.shape)
