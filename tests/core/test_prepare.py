@@ -6,6 +6,7 @@ import trimesh
 
 from point2skeleton_addon.core.surface.prepare import (
     InputError,
+    first_rows,
     prepare_points,
     sample_surface,
     stray_points,
@@ -168,3 +169,16 @@ def test_stray_normals_are_left_out_with_their_points():
     side = np.abs(prep.points[:, 0]) < 0.8 / prep.scale
     radial = prep.points[side, 1:] / np.linalg.norm(prep.points[side, 1:], axis=1, keepdims=True)
     assert ((prep.normals[side, 1:] * radial).sum(1) > 0.9).all()
+
+
+def test_first_rows_keeps_the_first_of_each_distinct_row():
+    rng = np.random.default_rng(3)
+    rows = rng.normal(size=(300, 3)).astype(np.float32)
+    rows[[40, 120, 299]] = rows[7]  # three repeats of row 7
+    rows[200] = rows[150]
+    rows[60, 0], rows[61] = 0.0, rows[60]
+    rows[61, 0] = -0.0  # -0.0 equals 0.0, as np.unique compares rows
+    keep = first_rows(rows)
+    assert np.array_equal(keep, np.sort(np.unique(rows, axis=0, return_index=True)[1]))
+    assert len(keep) == 300 - 5 and not {40, 120, 299, 200, 61} & set(keep.tolist())
+    assert np.array_equal(first_rows(rows[:0]), np.zeros(0, np.int64))
