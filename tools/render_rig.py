@@ -2,11 +2,17 @@
 Workbench, headless).
 
     python -m tools.render_rig --output docs/rig.png
+    python -m tools.render_rig --mesh ../shared/data/characters/beast.obj --output /tmp/beast.png
+
 
 The characters are tests/support/characters.py's ``human`` and ``cow``; each is rigged by the extension's
 "Armature from Skeleton" and posed through its bones (drawn as orange sticks): the human raises
 its left arm, bends its right forearm and lifts its right leg sideways; the cow lifts a front
 leg, lowers its head and raises its tail.
+
+With ``--mesh``, each mesh file (a real character) is turned into its own frame (up +Z, facing
+-Y, as ``core.rig.frame`` finds it), rigged by the same operator and drawn at rest from the front
+and from its left side, its bones as sticks over the see-through mesh: ``<output>_<name>.png``.
 """
 
 from __future__ import annotations
@@ -58,13 +64,73 @@ def _character(name: str) -> bpy.types.Object:
     return obj
 
 
+def _render(output: Path, scale: float, location, rotation, size=(1200, 620)) -> None:
+    """Render the scene (Workbench, X-ray) to ``output`` through an orthographic camera."""
+    scene = bpy.context.scene
+    lens = bpy.data.cameras.new("camera")
+    lens.type, lens.ortho_scale, lens.clip_end = "ORTHO", scale, 100.0 * scale
+    cam = bpy.data.objects.new("camera", lens)
+    cam.location, cam.rotation_euler = location, rotation
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "BLENDER_WORKBENCH"
+    shading = scene.display.shading
+    shading.light, shading.color_type = "STUDIO", "OBJECT"
+    shading.show_xray, shading.xray_alpha = True, 0.6
+    scene.render.resolution_x, scene.render.resolution_y = size
+    output.parent.mkdir(parents=True, exist_ok=True)
+    scene.render.filepath = str(output.resolve())
+    bpy.ops.render.render(write_still=True)
+    print(f"wrote {output}")
+
+
+def render_meshes(paths: list[Path], output: Path) -> None:
+    """Each mesh of ``paths`` in its own frame, rigged at rest, from the front and from its left
+    side side by side: ``<output stem>_<mesh stem>.png``."""
+    import trimesh
+
+    from point2skeleton_addon.core.rig.frame import character_frame
+
+    for path in paths:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        blender.register("point2skeleton_addon")
+        m = trimesh.load_mesh(path, process=False)
+        f = np.asarray(m.faces)
+        v = character_frame(np.asarray(m.vertices, dtype=np.float64), f).canonical(m.vertices)
+        v = (v - [0.5 * (v[:, 0].min() + v[:, 0].max()), 0.0, v[:, 2].min()]) / np.ptp(v[:, 2])  # 1 tall
+        depth = float(np.ptp(v[:, 0]))
+        side = v @ np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]]).T + [depth + 0.2, 0, 0]  # its left side
+        name = path.stem
+        for label, pts in ((name, v), (f"{name}_side", side)):
+            obj = bpy.data.objects.new(label, new_mesh(label, pts, faces=f))
+            bpy.context.scene.collection.objects.link(obj)
+            select(obj)
+            assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+            bpy.data.objects[f"{label}_skeleton"].hide_render = True
+            obj.color = (0.75, 0.75, 0.72, 0.35)
+            _bone_sticks(bpy.data.objects[f"{label}_rig"], f"{label}_bones").color = (0.9, 0.45, 0.15, 1)
+        bpy.context.view_layer.update()
+        width = depth + 0.2 + float(np.ptp(side[:, 0]))
+        middle = 0.5 * (v[:, 0].min() + side[:, 0].max())
+        _render(
+            output.with_name(f"{output.stem}_{name}.png"),
+            1.1 * max(width, 1.9),
+            (middle, -10, 0.5),
+            (np.pi / 2, 0, 0),
+            (1000, 560),
+        )
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--output", type=Path, default=ROOT / "docs" / "rig.png")
+    p.add_argument("--mesh", type=Path, nargs="*", default=[], help="real characters to draw at rest instead")
     args = p.parse_args(argv)
+    if args.mesh:
+        render_meshes(args.mesh, args.output)
+        return
     bpy.ops.wm.read_factory_settings(use_empty=True)
     blender.register("point2skeleton_addon")
-    scene = bpy.context.scene
 
     # Rigged where they were modelled (symmetric about x = 0), then placed by moving the rigs.
     human, cow = _character("human"), _character("cow")
@@ -91,22 +157,7 @@ def main(argv=None) -> None:
         _bone_sticks(arm, f"{obj.name}_bones").color = (0.9, 0.45, 0.15, 1)
     bpy.context.view_layer.update()
 
-    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 4.9
-    cam.location = (0.3, -10, 0.9)
-    cam.rotation_euler = (np.pi / 2, 0, 0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.engine = "BLENDER_WORKBENCH"
-    shading = scene.display.shading
-    shading.light, shading.color_type = "STUDIO", "OBJECT"
-    shading.show_xray, shading.xray_alpha = True, 0.6
-    scene.render.resolution_x, scene.render.resolution_y = 1200, 620
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    scene.render.filepath = str(args.output.resolve())
-    bpy.ops.render.render(write_still=True)
-    print(f"wrote {args.output}")
+    _render(args.output, 4.9, (0.3, -10, 0.9), (np.pi / 2, 0, 0))
 
 
 if __name__ == "__main__":
