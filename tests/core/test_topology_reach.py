@@ -99,3 +99,37 @@ def test_real_shapes_keep_their_reach_through_the_topology_stage(monkeypatch):
             d, j = cKDTree(s[:, :3]).query(surface)
             worst.append(float(np.abs(d - s[j, 3]).max()))
         assert worst[1] <= worst[0] + REACHED * spacing, (i, seed, worst, spacing)
+
+
+# validation mugs, with their seeds, whose thin walls are read as sheets with many holes
+WALLS = ((872, 0), (876, 0), (872, 2))
+MEAN_REACHED = 0.005  # spacings: the authors' CD may grow by this much at the most
+
+
+@pytest.mark.skipif(not shapenet.DEFAULT_DATA.exists(), reason="the ShapeNet data are not here")
+def test_a_mugs_wall_keeps_its_mean_reach_through_the_topology_stage(monkeypatch):
+    """Two mugs with their normals, whose sparse walls the power diagram leaves as sheets with
+    many holes: cutting a side between two holes merges them (a wider window) and loses the
+    surface the side's triangles reached without making the skeleton readable, so those cuts
+    are not kept, and the authors' CD (mean point-to-sphere plus sphere-to-point error, on
+    50000 sample spheres) after the stage is at most ``MEAN_REACHED`` spacings above the
+    skeleton's before it (the cuts kept: +0.006, +0.015 and +0.011 spacings)."""
+    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
+    seen: list[tuple] = []
+    stage = medial.match_genus
+
+    def recorded(c, r, e, f, *args):
+        out = stage(c, r, e, f, *args)
+        seen.append(((c, r, e, f), out, args[-1], args[2]))
+        return out
+
+    monkeypatch.setattr(medial, "match_genus", recorded)
+    for i, seed in WALLS:
+        seen.clear()
+        skeletonize(data.points[i], data.normals[i], SkeletonizeOptions(seed=seed))
+        (before, after, surface, spacing) = seen[0]
+        cd = [
+            metrics.sphere_recon(surface, metrics.sample_skeletal_mesh(SkeletalMesh(*mesh), 50000, 0))[0]
+            for mesh in (before, after)
+        ]
+        assert cd[1] <= cd[0] + MEAN_REACHED * spacing, (i, seed, cd, spacing)

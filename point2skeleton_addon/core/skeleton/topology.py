@@ -54,13 +54,19 @@ it, the disc that spans it: a fan of triangles from its spheres' centroid, sampl
 
 - **A ring of sides that nothing fills** (``topology_cuts.cut_sides``, when a round changes nothing else):
   a crumpled sheet inside a thick part, where every fan folds onto the sheet, is broken like a
-  ring of curves: one of its sides goes with the triangles that hold it (those whose cut leaves
-  the surface best reached first, then the least area), where that lowers ``b1`` without
-  splitting a piece, never on a tunnel's loop, and, where the surface is known, never where it
-  leaves a surface point worse reached than the worst one before the stage (the loop stays: a
-  sheet that alone reaches a part's surface is kept whole). A hole whose
+  ring of curves: one of its sides goes with the triangles that hold it (those whose cut adds
+  the least error where it takes the surface's nearest interpolated spheres first, the mean
+  error's rise: CD-like; else the least area), where that lowers ``b1`` without splitting a
+  piece, never on a tunnel's loop, and, where the surface is known, never where it leaves a
+  surface point worse reached than the worst one before the stage (the loop stays: a sheet
+  that alone reaches a part's surface is kept whole). A hole whose
   only loop runs through a handle too (handle + hole: a tunnel) is found as that loop's sum with
-  the handle's own (``topology_cuts.differences``) and cut the same way.
+  the handle's own (``topology_cuts.differences``) and cut the same way. Each such cut merges
+  two holes of a sheet into one and loses the surface its triangles reached; the cuts stay only
+  where the stage ends with at most ``READABLE`` loops beyond the tunnels found when the first
+  was made (the skeleton made readable). Where more are left (a sparse sample of a thin wall,
+  a mug's body, read as a sheet with many holes) the cuts would only widen its windows, and
+  the mesh goes back to what it was before them.
 
 - **A band around a hole** (``topology_cuts.cut_sides``, where no side's cut lowers ``b1``): a
   hole in a sheet that is a band of triangles several wide (the rim of a cone-shaped sheet
@@ -95,6 +101,7 @@ FREE_END_COST = 1.0  # a ring's link scores this much worse per sphere its remov
 PROBES = np.array([0.25, 0.5, 0.75])  # where along a link its inscribed radius is read
 REACH_RANK = 100.0  # a ring's link scores this much worse per step of reach its cut loses (over any other score)
 ROUNDS = 4  # judge, change, and judge the new loops again, at most this many times
+READABLE = 2  # the sides' cuts stay where they leave at most this many loops beyond the tunnels
 
 
 def _pinch(c: np.ndarray, r: np.ndarray, links: np.ndarray, radius: PointFunction) -> np.ndarray:
@@ -212,6 +219,7 @@ def match_genus(
     tests = ShapeTests(c, r, inside, radius, spacing, cut_bands)  # it keeps the loops' disc counts
     if surface is not None:
         tests.reach = Reach(c, r, e, f, surface)
+    uncut = None  # the mesh before the first cut of its sides, and the tunnels then
     for _ in range(ROUNDS):
         loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:
@@ -220,11 +228,18 @@ def match_genus(
         f, rims = fill_rims(tests, e, f)
         after = None  # the loops of the mesh the round leaves, where known
         if not (acted or rims):  # no fill and no link left to break: the rings of sides are cut
+            before = f
             f, acted, after = cut_sides(tests, e, f, loops)
+            if acted and uncut is None:
+                uncut = (e, before, changed, int(tests.tunnels(loops)[0].sum()))
         changed |= acted | rims
         if not (acted or rims):
             break
         loops = after
+    if uncut is not None:  # the sides' cuts stay only where they leave the skeleton readable
+        left = loops if loops is not None else unfilled_loops(c, e, f)
+        if left.b1 > uncut[3] + READABLE:
+            e, f, changed = uncut[0], uncut[1], uncut[2]
     if not changed:
         return c, r, np.asarray(edges, np.int64).reshape(-1, 2), np.asarray(faces, np.int64).reshape(-1, 3)
     n = len(c)

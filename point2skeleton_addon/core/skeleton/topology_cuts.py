@@ -11,7 +11,7 @@ import numpy as np
 from .loops import Loops, all_links, count_pieces, kernel_of, rank_without, side_rows, unfilled_loops
 from .skeletal_mesh import face_edges
 from .topology_discs import ShapeTests, loop_links
-from .topology_reach import REACH_STEP, Reach, face_keys
+from .topology_reach import Reach, face_keys
 
 CUT_TRIES = 64  # sides of a loop tried as its cut (``cut_sides``), the least area first
 STRIP_TRIES = 16  # strips across a hole's band tried, the cheapest first
@@ -36,9 +36,10 @@ def cut_sides(tests: ShapeTests, e: np.ndarray, f: np.ndarray, loops: Loops) -> 
     on the sheet's rim goes with its two free sides). Taken only where that lowers ``b1``
     without splitting a piece or leaving a sphere alone, never on a tunnel's loop
     (``ShapeTests.tunnels``), trying at most ``CUT_TRIES`` of a loop's sides, those whose cut
-    leaves the surface best reached first (``ShapeTests.reach``, where the surface is known:
-    never one that leaves a point worse reached than the worst before the stage), then those
-    whose triangles have the least area (the slabs lost); where no loop has such a cut, the sums of the
+    adds the least error where it takes the nearest interpolated sphere first
+    (``ShapeTests.reach``, where the surface is known: never one that leaves a point worse
+    reached than the worst before the stage), else those whose triangles have the least area
+    (the slabs lost); where no loop has such a cut, the sums of the
     shortest tunnel loop and the others (``differences``: the holes behind them) are tried, then
     the bands around the holes: a strip of triangles across the band from a hole's rim (a loop
     of the sheets' free sides that is no tunnel, the shortest first) to another rim or to a
@@ -191,10 +192,12 @@ class _Cutter:
     def side_cut(self, cycles: list[np.ndarray]) -> np.ndarray | None:
         """The faces ``(F', 3)`` with the first cut found on the loops ``cycles`` (each ``(k,)``
         spheres in order) at one side (the triangles that hold it) that lowers ``b1`` and keeps
-        the pieces, or None. The sides of every loop are tried together, those whose cut leaves
-        the surface best reached first (``Reach.cost``, in steps of ``REACH_STEP`` spacings,
-        where the surface is known), then those whose triangles have the least area (the slabs
-        lost), ``CUT_TRIES`` per loop at most."""
+        the pieces, or None. The sides of every loop are tried together, where the surface is
+        known those whose cut adds the least error at the surface points whose nearest
+        interpolated sphere it takes first (``Reach.losses``: their errors' rise summed, the
+        mean error's, CD-like; a cut that leaves a point worse reached than any was is not
+        taken), else those whose triangles have the least area (the slabs lost), ``CUT_TRIES``
+        per loop at most."""
         n = len(self.c)
         if not cycles:
             return None
@@ -215,8 +218,8 @@ class _Cutter:
             slot = np.arange(len(row)) - np.repeat(np.cumsum(width) - width, width)
             cuts = np.full((len(holds), int(width.max())), -2, np.int64)
             cuts[row, slot] = face_keys(self.f[col], n)
-            worst = self.reach.cost(self.alive, cuts)
-            price = np.floor(worst / (REACH_STEP * self.spacing))
+            worst, rise = self.reach.losses(self.alive, cuts)
+            price = rise  # the error the cut adds, summed: the rise of the mean (CD-like)
             area = np.where(worst <= self.allow, area, np.inf)  # no cut leaves a point worse reached than any was
         rank = np.empty(len(ring), np.int64)  # each side's place among its loop's, the least area first
         by_loop = np.lexsort((area, owner))

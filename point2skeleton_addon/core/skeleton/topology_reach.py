@@ -132,11 +132,20 @@ class Reach:
         """``(J,)``: per candidate cut ``cuts`` ``(J, W)`` (the keys of the links and triangles
         it removes, padded with -2), the worst error it leaves at the surface points whose
         nearest sample alive (``alive``: ``alive``) it removes; 0 where it removes none."""
+        return self.losses(alive, cuts)[0]
+
+    def losses(self, alive: np.ndarray, cuts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per candidate cut ``cuts`` ``(J, W)`` (as ``cost``): the worst error it leaves at the
+        surface points whose nearest sample alive it removes ``(J,)`` (``cost``: HD-like) and
+        the sum over those points of the error it adds ``(J,)`` (their errors after less before,
+        in the frame's units: times the points' count, the rise of the mean error, CD-like);
+        both 0 where it removes none."""
         cuts = np.asarray(cuts, np.int64).reshape(len(cuts), -1)
         out = np.zeros(len(cuts))
+        rise = np.zeros(len(cuts))
         owner = self.found[1]
         if not len(cuts) or not owner.size:
-            return out
+            return out, rise
         first = self._first(alive)
         k = owner.shape[1]
         nearest = np.where(first < k, owner[np.arange(len(first)), np.minimum(first, k - 1)], -1)
@@ -151,11 +160,12 @@ class Reach:
         count = np.where(nearest >= 0, hi - lo, 0)
         point = np.repeat(np.arange(len(first)), count)  # (pairs,): a point and a cut that takes its nearest
         if not len(point):
-            return out
+            return out, rise
         start = np.repeat(lo, count) + (np.arange(len(point)) - np.repeat(np.cumsum(count) - count, count))
         j = cand[start]
         removed = (owner[point][:, :, None] == cuts[j][:, None, :]).any(2)  # (pairs, K)
         left = alive[point] & ~removed
         err = self._error_at(self._first(left), point)
         np.maximum.at(out, j, err)
-        return out
+        np.add.at(rise, j, err - self._error_at(first[point], point))
+        return out, rise
