@@ -407,9 +407,10 @@ def test_fill_missing_completes_no_bare_full_validation_cloud(validation):
 
 
 def test_shapenet_full_clouds_are_unchanged(validation):
-    """The first two validation shapes of four categories, full and bare: the skeleton is the one
-    made with the completion off."""
-    for category in ("airplane", "chair", "table", "mug"):
+    """The first two validation shapes of five categories, full and bare: the skeleton is the one
+    made with the completion off (no curve continued either: a lamp's pole, a fuselage's axis in
+    pieces, are no holes)."""
+    for category in ("airplane", "chair", "table", "mug", "lamp"):
         for i in np.flatnonzero(validation.categories == category)[:2]:
             p = validation.points[i]
             on, warned = _skeleton(p)

@@ -1,8 +1,9 @@
 """The fill: the completed surface where the input had none, as points and as a mesh patch.
 
-The skeleton of a partial scan closes its gaps (``complete``), so its watertight envelope is a
-surface across them. The fill is the part of that envelope near the samples that ``complete``
-adds to the input (within ``COMPLETED_REACH`` spacings: where the skeleton was completed),
+The skeleton of a partial scan closes its gaps (``complete``, ``spans``), so its watertight
+envelope is a surface across them. The fill is the part of that envelope near the samples that
+``complete`` adds to the input or the balls of the spheres that lie in a gap (a curve continued
+across a hole) (within ``COMPLETED_REACH`` spacings: where the skeleton was completed),
 farther than ``FILL_GAP`` of the
 input's point spacings from every input point and seen past the input's points from outside
 (``occlusion``: where the envelope lies under the input's surface, it is the input's inside, not
@@ -40,6 +41,7 @@ RAY_HIT = 0.5  # input point spacings: a ray passing an input point this near is
 MIN_FACES = 8  # a patch of fewer faces is not filled
 COMPLETION_POINTS = 2000  # input points read to find where the completion adds samples (as the refinement reads)
 COMPLETED_REACH = 3.0  # input point spacings: a fill face is this near a sample the completion added
+GAP_SPHERES = 4  # nearest spheres in gaps read for a fill face
 MESH_SAMPLES = 8000  # a mesh input is read as this many surface samples
 
 
@@ -87,6 +89,32 @@ def completed_samples(points: np.ndarray, normals: np.ndarray | None) -> np.ndar
         warnings.simplefilter("ignore", PartialInputWarning)  # the skeleton's run warned already
         done = complete(OrientedCloud.from_arrays(p, n, near, estimated=estimated))
     return done.added if done is not None else np.empty((0, 3))
+
+
+def _completed(
+    x: np.ndarray, points: np.ndarray, normals: np.ndarray | None, skel: SkeletalMesh, near: Neighbours, spacing: float
+) -> np.ndarray:
+    """``(X,)`` bool: the places ``x`` ``(X, 3)`` where the skeleton of the input ``points``
+    ``(M, 3)`` (``normals`` where known; searched by ``near``, of median ``spacing``) was
+    completed: within ``COMPLETED_REACH`` spacings of a sample that ``complete`` adds
+    (``completed_samples``), or of the ball of a sphere that lies in a gap (farther than
+    ``FILL_GAP`` spacings beyond its radius from every input point: a curve continued across a
+    hole, ``spans.span_gaps``; a refined sphere touches the input)."""
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
+
+    reach = COMPLETED_REACH * spacing
+    done = np.zeros(len(x), dtype=bool)
+    c, r = skel.centers.astype(np.float64), skel.radii.astype(np.float64)
+    gap = np.asarray(near.tree.query(c)[0]) - r > FILL_GAP * spacing
+    if gap.any():
+        k = min(GAP_SPHERES, int(gap.sum()))
+        dist, j = cKDTree(c[gap]).query(x, k=k)
+        dist, j = np.asarray(dist).reshape(len(x), k), np.asarray(j).reshape(len(x), k)
+        done |= (dist < r[gap][j] + reach).any(1)
+    added = completed_samples(points, normals)
+    if len(added):
+        done |= np.asarray(cKDTree(added).query(x)[0]) < reach
+    return done
 
 
 def _components(faces: np.ndarray, count: int) -> np.ndarray:
@@ -139,13 +167,8 @@ def fill_missing(data, skel: SkeletalMesh, options: SkeletonizeOptions = Skeleto
     far = np.asarray(near.tree.query(v)[0]) > reach
     far[far] = Occlusion.of(points, spacing).seen(v[far]) > 0  # hidden: under the input's surface, not in a gap
     faces = f[far[f].all(1)]
-    added = completed_samples(points, given) if len(faces) else np.empty((0, 3))
-    if len(added):  # where the completion added samples: elsewhere an envelope far from the input is its own error
-        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
-
-        faces = faces[np.asarray(cKDTree(added).query(v[faces].mean(1))[0]) < COMPLETED_REACH * spacing]
-    else:
-        faces = faces[:0]
+    if len(faces):  # where the skeleton was completed: elsewhere an envelope far from the input is its own error
+        faces = faces[_completed(v[faces].mean(1), points, given, skel, near, spacing)]
     if len(faces):  # facing open space: the inner side of a wrapped gap faces the input's far wall
         tri = v[faces]
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
