@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..completion.complete import complete
+from ..completion.spans import span_gaps
 from ..geometry.measure import (
     ZERO_LENGTH,
     ZERO_WEIGHT,
@@ -348,4 +349,6 @@ def refine(
                 c, r, edges, faces = match_genus(
                     c, r, edges, faces, cloud.inside, cloud.radius, cloud.spacing, known, cloud.points
                 )
+            if options.complete:  # Fill Missing: a curve continued across the hole it stops at
+                c, r, edges = span_gaps(c, r, edges, faces, cloud)
     return NormalizedSkeleton(centers=c, radii=r, edges=edges, faces=faces)
