@@ -34,15 +34,15 @@ from tools.render import skeleton_look
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _bone_sticks(armature: bpy.types.Object, name: str) -> bpy.types.Object:
-    """Posed bones as a mesh of segments (armatures do not render)."""
+def _bone_sticks(armature: bpy.types.Object, name: str, thickness: float = 0.012) -> bpy.types.Object:
+    """Posed bones as a mesh of segments (armatures do not render), tubes ``thickness`` in radius."""
     heads = np.array([armature.matrix_world @ b.head for b in armature.pose.bones])
     tails = np.array([armature.matrix_world @ b.tail for b in armature.pose.bones])
     verts = np.vstack([heads, tails])
     edges = np.column_stack([np.arange(len(heads)), np.arange(len(heads)) + len(heads)])
     obj = bpy.data.objects.new(name, new_mesh(name, verts, edges))
     bpy.context.scene.collection.objects.link(obj)
-    skeleton_look(obj, 0.012)
+    skeleton_look(obj, thickness)
     return obj
 
 
@@ -85,40 +85,43 @@ def _render(output: Path, scale: float, location, rotation, size=(1200, 620)) ->
 
 
 def render_meshes(paths: list[Path], output: Path) -> None:
-    """Each mesh of ``paths`` in its own frame, rigged at rest, from the front and from its left
-    side side by side: ``<output stem>_<mesh stem>.png``."""
+    """Each mesh of ``paths`` turned into its own frame (as found, not moved or scaled: the rig
+    is what a user gets), rigged at rest, drawn from the front and from its left side:
+    ``<output stem>_<mesh stem>_front.png`` and ``..._side.png``."""
     import trimesh
 
     from point2skeleton_addon.core.rig.frame import character_frame
 
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    blender.register("point2skeleton_addon")
     for path in paths:
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        blender.register("point2skeleton_addon")
+        for old in list(bpy.data.objects):
+            bpy.data.objects.remove(old)
         m = trimesh.load_mesh(path, process=False)
         f = np.asarray(m.faces)
         v = character_frame(np.asarray(m.vertices, dtype=np.float64), f).canonical(m.vertices)
-        v = (v - [0.5 * (v[:, 0].min() + v[:, 0].max()), 0.0, v[:, 2].min()]) / np.ptp(v[:, 2])  # 1 tall
-        depth = float(np.ptp(v[:, 0]))
-        side = v @ np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]]).T + [depth + 0.2, 0, 0]  # its left side
-        name = path.stem
-        for label, pts in ((name, v), (f"{name}_side", side)):
-            obj = bpy.data.objects.new(label, new_mesh(label, pts, faces=f))
-            bpy.context.scene.collection.objects.link(obj)
-            select(obj)
-            assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
-            bpy.data.objects[f"{label}_skeleton"].hide_render = True
-            obj.color = (0.75, 0.75, 0.72, 0.35)
-            _bone_sticks(bpy.data.objects[f"{label}_rig"], f"{label}_bones").color = (0.9, 0.45, 0.15, 1)
+        obj = bpy.data.objects.new(path.stem, new_mesh(path.stem, v, faces=f))
+        bpy.context.scene.collection.objects.link(obj)
+        select(obj)
+        assert bpy.ops.point2skeleton.armature() == {"FINISHED"}
+        bpy.data.objects[f"{path.stem}_skeleton"].hide_render = True
+        obj.color = (0.75, 0.75, 0.72, 0.35)
+        lo, hi = v.min(0), v.max(0)
+        mid, size = 0.5 * (lo + hi), float(np.ptp(v, 0).max())
+        sticks = _bone_sticks(bpy.data.objects[f"{path.stem}_rig"], f"{path.stem}_bones", 0.006 * size)
+        sticks.color = (0.9, 0.45, 0.15, 1)
         bpy.context.view_layer.update()
-        width = depth + 0.2 + float(np.ptp(side[:, 0]))
-        middle = 0.5 * (v[:, 0].min() + side[:, 0].max())
+        scale = 1.15 * size
+        stem = output.with_name(f"{output.stem}_{path.stem}")
         _render(
-            output.with_name(f"{output.stem}_{name}.png"),
-            1.1 * max(width, 1.9),
-            (middle, -10, 0.5),
+            stem.with_name(stem.name + "_front.png"),
+            scale,
+            (mid[0], lo[1] - 10 * size, mid[2]),
             (np.pi / 2, 0, 0),
-            (1000, 560),
+            (800, 800),
         )
+        side = (hi[0] + 10 * size, mid[1], mid[2])  # from +X, the character's left
+        _render(stem.with_name(stem.name + "_side.png"), scale, side, (np.pi / 2, 0, np.pi / 2), (800, 800))
 
 
 def main(argv=None) -> None:
