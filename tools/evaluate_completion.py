@@ -12,7 +12,8 @@ Partial inputs (each a boolean mask of the points kept, seeded):
 Scores, in the normalized frame (bounding box centered, longest side [-1, 1]):
 
 - **ratio**: the mean distance of the removed points to the envelope over their mean distance to
-  the nearest kept point (1.0: nothing completed; 0: the envelope passes through them);
+  the nearest kept point (1.0: nothing completed; 0: the envelope passes through them); with
+  holes, also each hole's own (``hole_ratios``, printed per shape: which holes stay open);
 - **envelope to full**: the mean distance of the envelope's samples to the full shape, as a
   fraction of its bounding-box diagonal;
 - **CD-L1**: the PCN-style symmetric Chamfer distance between the envelope's samples and the full
@@ -40,6 +41,8 @@ KINDS = ("holes", "side", "view", "band")
 HOLE_SHARE, HOLES = 0.2, 3
 SIDE_SHARE = 0.25
 BAND_SHARE = 0.12
+HOLE_LINK = 0.03  # of the diagonal: removed points this near each other are one removed region (hole_ratios)
+HOLE_POINTS = 20  # removed points: a smaller region is not scored on its own
 HPR_RADIUS = 3.0  # log10 of the spherical flip's radius over the farthest point (Katz et al.: larger sees more)
 
 
@@ -113,6 +116,27 @@ def completion_scores(points: np.ndarray, keep: np.ndarray, env: trimesh.Trimesh
     }
 
 
+def hole_ratios(points: np.ndarray, keep: np.ndarray, env: trimesh.Trimesh, samples: int, seed: int) -> list[float]:
+    """The ratio (``completion_scores``) of each region removed from ``points`` ``(M, 3)`` alone,
+    largest first: the removed points ``points[~keep]`` linked within ``HOLE_LINK`` of the
+    diagonal are one region (a ball hole; holes that overlap are one)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    removed = points[~keep]
+    diag = float(np.linalg.norm(np.ptp(points, axis=0)))
+    pairs = cKDTree(removed).query_pairs(HOLE_LINK * diag, output_type="ndarray")
+    links = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(removed),) * 2)
+    _, region = connected_components(links, directed=False)
+    surf = np.asarray(trimesh.sample.sample_surface(env, samples, seed=seed)[0])
+    size = np.bincount(region)
+    big = np.flatnonzero(size >= HOLE_POINTS)
+    big = big[np.argsort(-size[big], kind="stable")]
+    to_env = np.bincount(region, np.asarray(cKDTree(surf).query(removed)[0]))[big]
+    to_kept = np.bincount(region, np.asarray(cKDTree(points[keep]).query(removed)[0]))[big]
+    return [float(x) for x in to_env / np.maximum(to_kept, 1e-12)]
+
+
 def evaluate(
     points: np.ndarray, kind: str, seed: int, samples: int, refine: bool = True, complete: bool = True
 ) -> dict:
@@ -133,7 +157,8 @@ def evaluate(
     else:
         full = envelope(skeletonize(points, None, options), watertight=True)
     floor = completion_scores(points, keep, full, samples, seed)["ratio"]
-    return completion_scores(points, keep, env, samples, seed) | {"floor": floor, "seconds": seconds}
+    holes = hole_ratios(points, keep, env, samples, seed) if kind == "holes" else []
+    return completion_scores(points, keep, env, samples, seed) | {"floor": floor, "seconds": seconds, "holes": holes}
 
 
 def main(argv=None) -> None:
@@ -160,7 +185,9 @@ def main(argv=None) -> None:
                 data.points[i], kind, args.seed + int(i), args.samples, not args.no_refine, not args.no_complete
             )
             rows[kind][str(data.categories[i])].append(r)
-            print(kind, data.categories[i], {k: round(v, 4) for k, v in r.items()}, flush=True)
+            shown = {k: round(v, 4) for k, v in r.items() if k != "holes"}
+            each = [round(h, 2) for h in r["holes"]]
+            print(kind, data.categories[i], int(i), shown, *(["holes' own ratios", each] if each else []), flush=True)
 
     with docs_page.capture() as out:
         if args.no_refine:
