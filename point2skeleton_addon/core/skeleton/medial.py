@@ -34,6 +34,7 @@ all but a few (a scan's hole where it stood: ``OrientedCloud.inside``).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from math import ceil
 
 import numpy as np
 
@@ -59,7 +60,7 @@ SEED_REACH = 3.0  # a new sphere's seed may rank by up to this many of its ball'
 NOISE_GAP = 3.0  # noise standard deviations: the gap covering's reach in a noisy scan, where that is more
 FOOT_SOFTENING = 1e-3  # fraction of the diagonal added to a foot's distance in its inverse-distance weight
 SEED_STEP = 1e-3  # fraction of the diagonal: a new sphere's search starts this far inside its surface point
-ROUND_SHARE = 0.5  # cover_gaps spends at most this share of its remaining spheres per round (7 rounds for 50)
+ROUND_SHARE = 0.5  # cover_gaps spends at most this share of its remaining spheres per round, rounded up (6 for 50)
 UNBOUNDED = 1e30  # stands for an infinite shrinking-ball radius in the seed ranking
 LINK_SLACK = 0.75  # spacings along the sheet: a thin link's probe this near a sample is on it (sampling resolution)
 THIN_LINK = 0.75  # spacings: a link of a smaller interpolated radius lies where the winding number is unreliable
@@ -212,9 +213,10 @@ def cover_gaps(
     comes before a point near the spheres, and a point in the middle of a face before one
     near an edge or a corner, whose inscribed balls are small and cover little.
     The greedy runs in rounds (``_seeds``): each round picks up to ``ROUND_SHARE`` of the
-    spheres still allowed, in that order, with each seed's ball foreseen as its shrinking ball,
-    refines them all at once, and the next round starts from the spheres they actually made (so
-    the last spheres go where the first ones, as made, left the largest gaps).
+    spheres still allowed (rounded up: the last few are not added one a round), in that order,
+    with each seed's ball foreseen as its shrinking ball, refines them all at once, and the next
+    round starts from the spheres they actually made (so the last spheres go where the first
+    ones, as made, left the largest gaps).
     Returns the new centers ``(A, 3)`` and radii ``(A,)``.
     """
     known = cloud.known
@@ -226,7 +228,7 @@ def cover_gaps(
     new_c, new_r = [np.empty((0, 3))], [np.empty(0)]
     added = 0
     while added < max_new and not covered.all():
-        seeds = _seeds(p, n, outside, covered, cloud, gap, max(1, int(ROUND_SHARE * (max_new - added))))
+        seeds = _seeds(p, n, outside, covered, cloud, gap, max(1, ceil(ROUND_SHARE * (max_new - added))))
         ball = medial_refine(p[seeds] - step * n[seeds], cloud)
         covered[seeds[~ball.moved]] = True  # no inscribed ball found here: do not try these points again
         bc, br = ball.centers[ball.moved], ball.radius[ball.moved]
