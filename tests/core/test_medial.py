@@ -56,9 +56,6 @@ def test_the_inward_chord_of_a_plate_is_its_thickness():
     diag = float(np.linalg.norm(plate.extents))
     chord = inside_chord(pts[top], -normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag)
     np.testing.assert_allclose(chord, 0.1, atol=0.02)
-    coarse = inside_chord(pts[top], -normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag, 4)
-    assert (np.abs(coarse - chord) <= 0.02 * chord).all()  # a bare cloud's bisections: within 2 % of the finer exit
-    assert not np.array_equal(coarse, chord)
     away = inside_chord(pts[top], normals[top], lambda x: winding_number(x, pts, normals) > 0.5, diag)
     assert np.isnan(away).all()  # a ray that points out of the shape never enters it
 

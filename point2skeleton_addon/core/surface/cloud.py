@@ -38,8 +38,6 @@ if TYPE_CHECKING:
 
 RAY_SAMPLES = 16  # geometric depth steps from MIN_DEPTH to the bounding-box diagonal
 BISECTIONS = 5  # then the exit is the middle of its interval: within 0.9 % of its depth, as the end after 6
-BARE_BISECTIONS = 4  # for a bare cloud, within 1.8 %: its inside test, by depth buffers of splats a spacing wide,
-# places the exit no closer (on the 80 bare validation clouds HD authors 0.1114 at 4 bisections, 0.1118 at 5)
 MIN_DEPTH = 1e-3  # fraction of the bounding-box diagonal
 MARGIN = 0.01  # fraction of the diagonal: a ball is stopped only by points this deep inside it
 NOISE_MARGIN = 3.0  # noise standard deviations: the margin in a noisy scan, where that is more (denoise.py)
@@ -143,15 +141,13 @@ def _tangent_radius(p: np.ndarray, n: np.ndarray, q: np.ndarray, margin: float) 
     return np.where((along > ZERO_LENGTH) & (sq > ZERO_LENGTH), sq / np.maximum(along, ZERO_LENGTH) / 2, np.inf)
 
 
-def inside_chord(
-    origins: np.ndarray, directions: np.ndarray, inside, diag: float, bisections: int = BISECTIONS
-) -> np.ndarray:
+def inside_chord(origins: np.ndarray, directions: np.ndarray, inside, diag: float) -> np.ndarray:
     """Depth ``(Q,)`` at which each ray ``origins + t directions`` leaves the shape again after
     entering it within ``MAX_ENTRY * diag``; NaN for a ray that does not enter.
 
     ``inside(x)`` maps ``(X, 3)`` points to ``(X,)`` bool. Depths are sampled geometrically from
     ``MIN_DEPTH * diag`` to ``diag``, every other one (``_MARCH``) until the ray leaves, then the
-    one skipped before the first sample outside, then the exit is bisected ``bisections`` times. The samples are
+    one skipped before the first sample outside, then the exit is bisected. The samples are
     taken depth by depth (a few depths per call when few rays are left), each only for the rays
     still undecided (not yet left, or still able to enter), and only the rays that count are
     bisected.
@@ -185,7 +181,7 @@ def inside_chord(
         earlier = ~inside(origins[left] + t[exit_idx[left] - 1][:, None] * directions[left])
         exit_idx[left[earlier]] -= 1
     lo, hi = t[exit_idx[ok] - 1], t[exit_idx[ok]]
-    for _ in range(bisections):
+    for _ in range(BISECTIONS):
         if not len(ok):
             break
         mid = (lo + hi) / 2
@@ -392,9 +388,9 @@ class OrientedCloud:
                     confirmed[at] = self.inside(ps[at] - deep * (ball[at, None] * ns[at]))
             depth = ball.copy()
             if (~confirmed).any():
-                steps = BISECTIONS if self.occlusion is None else BARE_BISECTIONS
-                chord = inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag, steps)
-                depth[~confirmed] = np.minimum(ball[~confirmed], chord / 2)
+                depth[~confirmed] = np.minimum(
+                    ball[~confirmed], inside_chord(ps[~confirmed], -ns[~confirmed], self.inside, self.diag) / 2
+                )
             if self.occlusion is None:  # given normals (see opposite_offset)
                 half = self.opposite_offset()[missing] / 2
                 depth = np.where(np.isfinite(half), np.fmin(depth, half), depth)  # fmin: half where depth is NaN
