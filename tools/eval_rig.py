@@ -290,11 +290,11 @@ def main_real(args) -> None:
 
 
 def evaluate_frame(path: Path) -> dict:
-    """The rig of one frame of a captured sequence: its chain names, sided chains, top-6 reach
-    and ``pose_checks``."""
+    """The rig of one frame of a captured sequence: its up and facing, chain names, sided
+    chains, top-6 reach and ``pose_checks``."""
     import trimesh
 
-    from point2skeleton_addon.core.rig import build_rig
+    from point2skeleton_addon.core.rig import build_rig, frame
 
     mesh = trimesh.load_mesh(path, process=False)
     v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
@@ -304,6 +304,7 @@ def evaluate_frame(path: Path) -> dict:
     gap = np.linalg.norm(geodesic_extremities(mesh)[:, None] - rig.bones.tails[last][None], axis=-1)
     out = {"name": path.stem, "chain_names": list(rig.chain_names), "found": int((gap.min(1) < NEAR * diag).sum())}
     out["sided"] = sum(n.endswith((".L", ".R")) for n in rig.chain_names)
+    out["frame"] = f"up {frame.axis_name(rig.up)}, facing {frame.axis_name(rig.forward)}"
     out.update(pose_checks(rig, v, f))
     return out
 
@@ -313,11 +314,15 @@ def main_frames(args) -> None:
     root = Path(__file__).resolve().parents[2] / "shared" / "data" / "characters" / "crane"
     rows = [evaluate_frame(p) for p in sorted(root.glob("mesh_*.obj"))]
     with docs_page.capture() as out:
-        print("| frame | chains (sided) | chain names | top-6 reached | worst leak (chain) | worst stretch (chain) |")
-        print("| --- | --- | --- | --- | --- | --- |")
+        print(
+            "| frame | up and facing found | chains (sided) | chain names | top-6 reached | worst leak (chain) | "
+            "worst stretch (chain) |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             print(
-                f"| {r['name']} | {len(r['chain_names'])} ({r['sided']}) | {', '.join(r['chain_names'])} | "
+                f"| {r['name']} | {r['frame']} | {len(r['chain_names'])} ({r['sided']}) | "
+                f"{', '.join(r['chain_names'])} | "
                 f"{r['found']}/6 | {100 * r['leak']:.2f} % ({r['leak_chain']}) | "
                 f"{r['stretch']:.2f}x ({r['stretch_chain']}) |"
             )

@@ -189,3 +189,34 @@ def test_the_beasts_spine_ends_in_its_head_and_its_nape_is_a_branch_of_its_own()
     ]
     assert len(hump) == 1, [(n, t) for n, t in zip(rig.chain_names, tips.round(1))]
     assert abs(tips[hump[0], 0]) < 0.05 * float(np.ptp(cv[:, 0]))  # on the mirror plane
+
+
+def test_the_dancer_faces_the_way_it_walks():
+    """The dancer's walk (frames 0000-0080, its legs apart front-back and its mirror plane poor):
+    every frame faces within 30 degrees of the way its body moves from the first frame to the
+    last (its toes point there, whichever foot is planted), and every frame of the take is
+    upright the same way."""
+    frames = [real(f"crane/mesh_{k:04d}.obj") for k in range(0, 160, 20)]
+    found = [character_frame(v, f) for v, f in frames]
+    assert all(np.allclose(fr.up, found[0].up) for fr in found), [fr.up for fr in found]
+    up = found[0].up
+    heading = frames[4][0].mean(0) - frames[0][0].mean(0)
+    heading -= (heading @ up) * up
+    heading /= np.linalg.norm(heading)
+    cosines = np.array([fr.forward @ heading for fr in found[:5]])
+    assert (cosines > np.cos(np.radians(30))).all(), cosines
+
+
+def test_the_dancers_arms_start_at_its_shoulders_with_a_knee_raised():
+    """The dancer with a knee raised and turned (0140): both arms start at the shoulders (above
+    3/4 of its height, not at a forearm) and reach out to their own sides."""
+    v, f = real("crane/mesh_0140.obj")
+    rig = build_rig(v, f)
+    c = character_frame(v, f).canonical
+    low, height = c(v)[:, 2].min(), float(np.ptp(c(v)[:, 2]))
+    b = rig.bones
+    for name, side in (("arm.L", 1.0), ("arm.R", -1.0)):
+        chain = np.flatnonzero(b.chains == rig.chain_names.index(name))
+        head, tail = c(b.heads[chain[:1]])[0], c(b.tails[chain[-1:]])[0]
+        assert head[2] - low > 0.75 * height, (name, (head[2] - low) / height)
+        assert side * tail[0] > 0.2 * height, (name, tail[0] / height)

@@ -13,8 +13,11 @@ left on +X) and mapped back, so that a character rigs the same whichever way it 
   (flat soles, found before the mirror plane: a stride's mirror is poor), else the side, of the
   four left, where the most geodesic extremities (feet) touch a common plane, more of the surface
   lying on it breaking ties (flat soles, not the tips of the toes);
-- forward is where the soles reach past the ankles (toes ahead), else where the upper body's
-  bulk leans (a head and neck ahead of a thin tail).
+- forward is where the feet on the ground reach past their own ankles, foot by foot (toes
+  ahead: a stride's planted foot, ahead or behind, does not lean it), else where the upper
+  body's bulk leans (a head and neck ahead of a thin tail); where the mirror plane is poor (a
+  stride, arms swung, a turned torso: no plane MIRROR_LEAD times better than the others) the
+  level axis nearest the toes' direction is the facing one and the other level axis left-right.
 
 Near ties keep the axes as imported.
 """
@@ -37,7 +40,6 @@ TOUCH = 0.08  # an extremity this fraction of the extent above the lowest point 
 SOLE = 0.02  # the surface this fraction of the extent above the lowest point lies on the ground
 SOLE_LEAD = 1.5  # soles this many times the surface on any other side's lowest plane say down alone
 MIRROR_TIE = 0.001  # mirror errors (fractions of the diagonal) closer than this are a tie
-ANKLE = (0.1, 0.2)  # the ankle: the surface this band of heights (fractions of the height) above a foot
 CENTERED = 0.01  # a mirror plane this fraction of the diagonal from the origin is taken to be the origin's
 FLAT = 0.01  # an axis along which the shape spans less than this fraction of the diagonal is not left-right
 LEAN_TIE = 0.01  # feet or bulk leaning less than this fraction of the diagonal say nothing
@@ -46,6 +48,9 @@ OUTLINE_MIRROR = 0.005  # a flat shape whose outline mirrors this closely (of th
 LEG_BAND = (0.05, 0.25)  # a silhouette's legs: its surface this band of heights (of the height) above the ground
 PIECE = 0.05  # a piece of that band with more than this share of its vertices counts (a leg, not a claw's tip)
 LEG_TIE = 0.1  # stances whose legs span widths closer than this (fractions of the width across) are a tie
+MIRROR_LEAD = 1.3  # a mirror plane this many times closer than any other is the left-right one, else the toes say
+FOOT_TOP = 0.06  # a foot: the surface of a leg's end up to this fraction of the height
+ANKLE_TOP = 0.1  # a leg's end: its foot and its ankle, the surface up to this fraction of the height
 
 
 @dataclass(frozen=True)
@@ -139,7 +144,7 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
         lr_candidates = [k for k in lr_candidates if abs(given_up[k]) < 0.5]
         thick = [k for k in thick if k in lr_candidates]
     _, regions = _extremity_regions(v, f, EXTREMITIES, FOOT * diag if drawn else 0.0)
-    lr = _mirror_axis(v, diag, thick or lr_candidates)
+    lr, strong = _mirror_axis(v, diag, thick or lr_candidates)
     if drawn and given_up is None:  # a silhouette: seen from the side unless its outline mirrors
         outline = v[_boundary(f)]
         if len(outline) < 3 or _mirror_error(outline, v, diag, lr) > OUTLINE_MIRROR:
@@ -158,9 +163,13 @@ def _found(v: np.ndarray, f: np.ndarray, diag: float, up: str, forward: str) -> 
     else:
         u = given_up
     if given_fw is None:
+        toes = _toes(v, f, u) if not drawn else np.zeros(3)
+        level = [k for k in range(3) if abs(u[k]) < 0.5]
+        if not strong and len(level) == 2 and float(np.abs(toes[level]).max()) >= LEAN_TIE * diag:
+            lr = next(k for k in level if k != level[int(np.abs(toes[level]).argmax())])  # a poor mirror: the toes
         k = next(k for k in range(3) if k != lr and abs(u[k]) < 0.5)
         fw = np.zeros(3)
-        fw[k] = _facing(v, u, k, diag, soles=not drawn)
+        fw[k] = _facing(v, u, k, diag, toes)
     else:
         fw = given_fw
     return u, fw
@@ -208,12 +217,15 @@ def _mirror_error(pts: np.ndarray, v: np.ndarray, diag: float, k: int) -> float:
     return float(cKDTree(pts).query(m)[0].mean()) / diag
 
 
-def _mirror_axis(v: np.ndarray, diag: float, candidates: list[int]) -> int:
+def _mirror_axis(v: np.ndarray, diag: float, candidates: list[int]) -> tuple[int, bool]:
     """Of ``candidates`` (axis indices), the normal of the best mirror plane (through the middle
-    of the extent); X, then Y, on a near tie."""
+    of the extent); X, then Y, on a near tie. And whether it is strong: its error MIRROR_LEAD
+    times below every other's (a stride, arms swung or a turned torso leave several poor ones)."""
     errors = [_mirror_error(v, v, diag, k) for k in candidates]
     best = min(errors)
-    return next(k for k, e in zip(candidates, errors) if e <= best + MIRROR_TIE)
+    k = next(k for k, e in zip(candidates, errors) if e <= best + MIRROR_TIE)
+    others = [e for j, e in zip(candidates, errors) if j != k]
+    return k, not others or min(others) > MIRROR_LEAD * best
 
 
 def _down(v: np.ndarray, regions: list[np.ndarray], axes: list[int], drawn: bool = False) -> np.ndarray:
@@ -305,17 +317,44 @@ def _band_pieces(v: np.ndarray, f: np.ndarray, depth: np.ndarray, across: np.nda
     return len(big), span
 
 
-def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float, soles: bool = True) -> float:
-    """The sign (+1 or -1) of axis ``k`` that the character faces: where its soles reach past
-    its ankles (toes ahead; not asked of a drawn silhouette, whose raised toes leave only its
-    heels on the ground, ``soles=False``), else where its upper bulk leans; -1 for Y (+1 for
-    another axis) when neither says."""
+def _toes(v: np.ndarray, f: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``(3,)`` where the feet on the ground point, level (perpendicular to ``up``), in the mesh's
+    units: summed over the legs' ends (the pieces of the surface below ANKLE_TOP of the height)
+    that touch the ground (SOLE of the height), each foot's surface (below FOOT_TOP) less its
+    ankle's (above it): the foot reaches ahead of the leg (the toes), little behind (the heel).
+    Foot by foot, so that a stride's legs apart front-back, the planted one ahead or behind, do
+    not lean it."""
     h = v @ up
     h = h - h.min()
     height = float(h.max()) or 1.0
-    sole = h < SOLE * height
-    ankle = (h > ANKLE[0] * height) & (h < ANKLE[1] * height)
-    lean = float(v[sole, k].mean() - v[ankle, k].mean()) if soles and sole.any() and ankle.any() else 0.0
+    low = h < ANKLE_TOP * height
+    tri = f[low[f].all(1)]
+    if len(tri) == 0:
+        return np.zeros(3)
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
+    count, label = connected_components(g, directed=False)
+    used = np.zeros(len(v), dtype=bool)
+    used[tri.ravel()] = True
+    touching = np.bincount(label[used & (h < SOLE * height)], minlength=count) > 0
+    foot, ankle = used & (h < FOOT_TOP * height), used & (h >= FOOT_TOP * height)
+    n_foot, n_ankle = np.bincount(label[foot], minlength=count), np.bincount(label[ankle], minlength=count)
+    keep = touching & (n_foot > 0) & (n_ankle > 0)
+    sums = [np.bincount(label[m], weights=v[m, j], minlength=count) for m in (foot, ankle) for j in range(3)]
+    at_foot = np.stack(sums[:3], 1)[keep] / n_foot[keep, None]
+    at_ankle = np.stack(sums[3:], 1)[keep] / n_ankle[keep, None]
+    d = (at_foot - at_ankle).sum(0)
+    return d - (d @ up) * up
+
+
+def _facing(v: np.ndarray, up: np.ndarray, k: int, diag: float, toes: np.ndarray) -> float:
+    """The sign (+1 or -1) of axis ``k`` that the character faces: where its ``toes`` ``(3,)``
+    point (``_toes``; zero for a drawn silhouette, whose raised toes leave only its heels on the
+    ground), else where its upper bulk leans; -1 for Y (+1 for another axis) when neither says."""
+    h = v @ up
+    h = h - h.min()
+    height = float(h.max()) or 1.0
+    lean = float(toes[k])
     if abs(lean) < LEAN_TIE * diag:
         upper = h > 0.5 * height
         mid = 0.5 * (v[:, k].min() + v[:, k].max())
