@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..skeleton.skeletal_mesh import face_edges
 
@@ -16,23 +18,11 @@ FLAT = 0.01  # a surface thinner than this fraction of its diagonal is a flat sh
 
 
 def components(n: int, edges: np.ndarray) -> np.ndarray:
-    """Connected-component labels ``(n,)`` (0..K-1) of a graph given by ``edges`` ``(E, 2)``:
-    minimum-label propagation with pointer jumping, vectorized over the edges."""
-    label = np.arange(n)
-    a, b = edges[:, 0], edges[:, 1]
-    while True:
-        low = np.minimum(label[a], label[b])
-        new = label.copy()
-        np.minimum.at(new, a, low)
-        np.minimum.at(new, b, low)
-        np.minimum.at(new, label, new)  # a root takes the smallest label of its members
-        new = new[new]
-        while not np.array_equal(new, new[new]):
-            new = new[new]
-        if np.array_equal(new, label):
-            break
-        label = new
-    return np.unique(label, return_inverse=True)[1]
+    """Connected-component labels ``(n,)`` int (0..K-1, numbered by each component's smallest
+    node) of the undirected graph over ``n`` nodes given by ``edges`` ``(E, 2)`` int."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(e), dtype=np.int8), (e[:, 0], e[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1].astype(np.int64)
 
 
 def clusters(vertices: np.ndarray, edges: np.ndarray, cell: float) -> np.ndarray:
