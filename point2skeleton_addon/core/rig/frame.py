@@ -28,11 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
 from ..errors import InputError
+from ..skeleton.skeletal_mesh import face_edges
 from .options import AXES
+from .surface import components
 
 SAMPLES = 4000  # the surface is compared with its mirror image on at most this many vertices
 EXTREMITIES = 8  # geodesic extremities sought for the feet
@@ -296,6 +298,14 @@ def _legs_down(v: np.ndarray, f: np.ndarray, axes: list[int]) -> np.ndarray | No
     return out
 
 
+def _pieces(f: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The triangles ``(T, 3)`` of ``f`` ``(F, 3)`` with every corner ``inside`` ``(V,)`` bool
+    (a band of heights), and each vertex's piece ``(V,)`` int over their edges (a vertex in none
+    is a piece of its own): the legs' pieces that the stance and the facing read."""
+    tri = f[inside[f].all(1)]
+    return tri, components(len(inside), face_edges(tri))
+
+
 def _band_pieces(v: np.ndarray, f: np.ndarray, depth: np.ndarray, across: np.ndarray) -> tuple[int, float]:
     """The pieces of the surface (triangles with every corner in the band LEG_BAND of the
     height above the lowest point, ``depth`` ``(V,)`` growing downward) of more than PIECE of
@@ -303,12 +313,9 @@ def _band_pieces(v: np.ndarray, f: np.ndarray, depth: np.ndarray, across: np.nda
     h = depth.max() - depth
     height = float(h.max()) or 1.0
     inside = (h >= LEG_BAND[0] * height) & (h <= LEG_BAND[1] * height)
-    tri = f[inside[f].all(1)]
+    tri, label = _pieces(f, inside)
     if len(tri) == 0:
         return 0, 0.0
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]]])
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
-    label = connected_components(g, directed=False)[1]
     used = np.unique(tri)
     ids, counts = np.unique(label[used], return_counts=True)
     big = ids[counts > PIECE * len(used)]
@@ -327,13 +334,10 @@ def _toes(v: np.ndarray, f: np.ndarray, up: np.ndarray) -> np.ndarray:
     h = v @ up
     h = h - h.min()
     height = float(h.max()) or 1.0
-    low = h < ANKLE_TOP * height
-    tri = f[low[f].all(1)]
+    tri, label = _pieces(f, h < ANKLE_TOP * height)
     if len(tri) == 0:
         return np.zeros(3)
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
-    count, label = connected_components(g, directed=False)
+    count = int(label.max()) + 1
     used = np.zeros(len(v), dtype=bool)
     used[tri.ravel()] = True
     touching = np.bincount(label[used & (h < SOLE * height)], minlength=count) > 0
