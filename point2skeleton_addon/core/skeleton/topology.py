@@ -219,7 +219,8 @@ def match_genus(
     tests = ShapeTests(c, r, inside, radius, spacing, cut_bands)  # it keeps the loops' disc counts
     if surface is not None:
         tests.reach = Reach(c, r, e, f, surface)
-    uncut = None  # the mesh before the first cut of its sides, and the tunnels then
+    uncut = None  # the curve links, faces and ``changed`` before the first cut of the sheets' sides
+    tunnels = 0  # the tunnels found when it was made
     for _ in range(ROUNDS):
         loops = unfilled_loops(c, e, f) if loops is None else loops
         if loops.b1 == 0:
@@ -231,15 +232,15 @@ def match_genus(
             before = f
             f, acted, after = cut_sides(tests, e, f, loops)
             if acted and uncut is None:
-                uncut = (e, before, changed, int(tests.tunnels(loops)[0].sum()))
+                uncut, tunnels = (e, before, changed), int(tests.tunnels(loops)[0].sum())
         changed |= acted | rims
         if not (acted or rims):
             break
         loops = after
     if uncut is not None:  # the sides' cuts stay only where they leave the skeleton readable
         left = loops if loops is not None else unfilled_loops(c, e, f)
-        if left.b1 > uncut[3] + READABLE:
-            e, f, changed = uncut[0], uncut[1], uncut[2]
+        if left.b1 > tunnels + READABLE:
+            e, f, changed = uncut
     if not changed:
         return c, r, np.asarray(edges, np.int64).reshape(-1, 2), np.asarray(faces, np.int64).reshape(-1, 3)
     n = len(c)

@@ -218,8 +218,7 @@ class _Cutter:
             slot = np.arange(len(row)) - np.repeat(np.cumsum(width) - width, width)
             cuts = np.full((len(holds), int(width.max())), -2, np.int64)
             cuts[row, slot] = face_keys(self.f[col], n)
-            worst, rise = self.reach.losses(self.alive, cuts)
-            price = rise  # the error the cut adds, summed: the rise of the mean (CD-like)
+            worst, price = self.reach.losses(self.alive, cuts)  # price: the error the cut adds, summed (CD-like)
             area = np.where(worst <= self.allow, area, np.inf)  # no cut leaves a point worse reached than any was
         rank = np.empty(len(ring), np.int64)  # each side's place among its loop's, the least area first
         by_loop = np.lexsort((area, owner))
