@@ -71,14 +71,10 @@ def test_a_triangle_cut_with_its_neighbour_is_priced_with_both():
     assert 0.0 < one <= both
 
 
-@pytest.mark.skipif(not shapenet.DEFAULT_DATA.exists(), reason="the ShapeNet data are not here")
-def test_real_shapes_keep_their_reach_through_the_topology_stage(monkeypatch):
-    """An earphone, two mugs, a chair and an airplane, with their normals: the rings, pinched
-    tunnel links, crumpled sheets and bands that the topology stage cuts are cut where their
-    interpolated spheres' surface stays reached, and a round's cuts are priced together, so
-    the worst point-to-sphere error (the authors' protocol on 50000 sample spheres) after the
-    stage is at most ``REACHED`` spacings above the skeleton's before it (the cuts chosen by
-    area and by cover lost up to 0.38 spacings on these)."""
+def _through_the_stage(i: int, seed: int) -> tuple[tuple, tuple, np.ndarray, float]:
+    """Validation shape ``i`` skeletonized with its normals and ``seed``: the skeletal mesh
+    ``(c, r, e, f)`` that the topology stage (``medial.match_genus``) was given and the one it
+    returned, the surface samples it priced its cuts by, and their spacing."""
     data = shapenet.load(shapenet.DEFAULT_DATA, "val")
     seen: list[tuple] = []
     stage = medial.match_genus
@@ -88,11 +84,22 @@ def test_real_shapes_keep_their_reach_through_the_topology_stage(monkeypatch):
         seen.append(((c, r, e, f), out, args[-1], args[2]))
         return out
 
-    monkeypatch.setattr(medial, "match_genus", recorded)
-    for i, seed in SHAPES:
-        seen.clear()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(medial, "match_genus", recorded)
         skeletonize(data.points[i], data.normals[i], SkeletonizeOptions(seed=seed))
-        (before, after, surface, spacing) = seen[0]
+    return seen[0]
+
+
+@pytest.mark.skipif(not shapenet.DEFAULT_DATA.exists(), reason="the ShapeNet data are not here")
+def test_real_shapes_keep_their_reach_through_the_topology_stage():
+    """An earphone, two mugs, a chair and an airplane, with their normals: the rings, pinched
+    tunnel links, crumpled sheets and bands that the topology stage cuts are cut where their
+    interpolated spheres' surface stays reached, and a round's cuts are priced together, so
+    the worst point-to-sphere error (the authors' protocol on 50000 sample spheres) after the
+    stage is at most ``REACHED`` spacings above the skeleton's before it (the cuts chosen by
+    area and by cover lost up to 0.38 spacings on these)."""
+    for i, seed in SHAPES:
+        before, after, surface, spacing = _through_the_stage(i, seed)
         worst = []
         for c, r, e, f in (before, after):
             s = metrics.sample_skeletal_mesh(SkeletalMesh(c, r, e, f), 50000, 0)
@@ -107,27 +114,15 @@ MEAN_REACHED = 0.005  # spacings: the authors' CD may grow by this much at the m
 
 
 @pytest.mark.skipif(not shapenet.DEFAULT_DATA.exists(), reason="the ShapeNet data are not here")
-def test_a_mugs_wall_keeps_its_mean_reach_through_the_topology_stage(monkeypatch):
+def test_a_mugs_wall_keeps_its_mean_reach_through_the_topology_stage():
     """Two mugs with their normals, whose sparse walls the power diagram leaves as sheets with
     many holes: cutting a side between two holes merges them (a wider window) and loses the
     surface the side's triangles reached without making the skeleton readable, so those cuts
     are not kept, and the authors' CD (mean point-to-sphere plus sphere-to-point error, on
     50000 sample spheres) after the stage is at most ``MEAN_REACHED`` spacings above the
     skeleton's before it (the cuts kept: +0.006, +0.015 and +0.011 spacings)."""
-    data = shapenet.load(shapenet.DEFAULT_DATA, "val")
-    seen: list[tuple] = []
-    stage = medial.match_genus
-
-    def recorded(c, r, e, f, *args):
-        out = stage(c, r, e, f, *args)
-        seen.append(((c, r, e, f), out, args[-1], args[2]))
-        return out
-
-    monkeypatch.setattr(medial, "match_genus", recorded)
     for i, seed in WALLS:
-        seen.clear()
-        skeletonize(data.points[i], data.normals[i], SkeletonizeOptions(seed=seed))
-        (before, after, surface, spacing) = seen[0]
+        before, after, surface, spacing = _through_the_stage(i, seed)
         cd = [
             metrics.sphere_recon(surface, metrics.sample_skeletal_mesh(SkeletalMesh(*mesh), 50000, 0))[0]
             for mesh in (before, after)
