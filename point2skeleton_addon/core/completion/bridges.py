@@ -11,13 +11,18 @@ a tube, a curved shell); it is sampled every ``STEP`` point spacings, the normal
 its ends'.
 
 Two kinds of boundary are not holes. The edge of a thin part (a wing, a table top sampled on
-both sides) reads as a rim too, but the part's other side lies a thickness away, facing the
-other way: a rim point with a point among its ``THIN_NEAREST`` nearest whose normal is within
-``THIN`` of its opposite is left out. And two parts' edges face each other across open space (a
-chair's slats, a lamp's arms): a bridge there runs in sight of the outside along most of its
-length or inside the shape, while one across a hole is seen through the hole; a bridge is kept
-where its samples are seen along ``SEEN_BRIDGE`` of the ray directions or more on average
-(``occlusion``). A cloud is completed across its holes where ``MIN_BRIDGES`` bridges or more are
+both sides) reads as a rim too, its other side a thickness away, facing the other way (a rim
+point with a point among its ``THIN_NEAREST`` nearest whose normal is within ``THIN`` of its
+opposite); so does the rim of a window through the part (a hole through a wing, a seat, a
+rifle's stock), but a window's rim opens towards its middle from all around, while two thin
+edges facing each other across open space (a wing's trailing edge and the tail's leading edge,
+a chair's slats) open along one line: a bridge with an end on a thin part is kept where the
+rim points it is linked with by the bridges open all around (``_enclosed``), each face of the
+part bridged on its own (the ends' normals agree). And two parts' edges face each other across
+open space (a chair's slats, a lamp's arms): a bridge there runs in sight of the outside along
+most of its length or inside the shape, while one across a hole is seen through the hole; a
+bridge is kept where its samples are seen along ``SEEN_BRIDGE`` of the ray directions or more
+on average (``occlusion``). A cloud is completed across its holes where ``MIN_BRIDGES`` bridges or more are
 kept.
 """
 
@@ -41,22 +46,44 @@ THIN = -0.5  # cosine: a nearby normal this near the opposite one makes a rim po
 THIN_NEAREST = 32  # nearest points read for the other side of a thin part
 STEP = 0.6  # point spacings between a bridge's samples
 SEEN_BRIDGE = 0.25  # share of the ray directions: a bridge's samples seen along fewer on average are inside
+ENCLOSED = 0.2  # second eigenvalue of a group's rim directions' second moment: a window's rim opens all around
 MIN_BRIDGES = 12  # bridges kept: fewer do not say that a hole is there (ShapeNet validation, bare: a hole's
 # rim 13-72 where bridged, a full cloud's facing edges at most 9)
 
 
-def _rims(p: np.ndarray, n: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray]:
-    """The rim points' indices ``(B,)`` and their directions out of the surface ``(B, 3)``: the
-    boundary points that are not a thin part's edge."""
+def _rims(p: np.ndarray, n: np.ndarray, near: Neighbours) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boundary points' indices ``(B,)``, their directions out of the surface ``(B, 3)`` and
+    ``(B,)`` bool: which lie on a thin part (its other side, facing the other way, among their
+    ``THIN_NEAREST`` nearest points): the edge of the part or the rim of a window through it."""
     angle, out = open_sectors(p, n, near)
     b = np.flatnonzero(angle > OPEN_ANGLE)
     if not len(b):
-        return b, out[:0]
+        return b, out[:0], np.zeros(0, dtype=bool)
     k = min(THIN_NEAREST, len(p))
     _, j = near.tree.query(p[b], k=k)
     j = np.asarray(j).reshape(len(b), k)
-    edge = ((n[j] * n[b, None]).sum(-1) < THIN).any(1)
-    return b[~edge], out[b[~edge]]
+    return b, out[b], ((n[j] * n[b, None]).sum(-1) < THIN).any(1)
+
+
+def _enclosed(i: np.ndarray, j: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``(L,)`` bool: whether the bridge from rim point ``i`` to rim point ``j`` (each ``(L,)``,
+    indices into ``out``, the rim points' unit directions out of the surface ``(B, 3)``) crosses
+    a window: of the rim points that the bridges link into one group (with it), the directions'
+    second moment has its second eigenvalue ``ENCLOSED`` or more. A window's rim opens towards
+    its middle from all around (0.5 for a round one); two edges facing each other across open
+    space (a wing's trailing edge and the tail's leading edge, a chair's slats) open along one
+    line (near 0)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    links = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(out), len(out)))
+    count, group = connected_components(links, directed=False)
+    used = np.zeros(len(out), dtype=bool)
+    used[i] = used[j] = True
+    moment = np.zeros((count, 3, 3))
+    np.add.at(moment, group[used], out[used, :, None] * out[used, None, :])
+    moment /= np.maximum(np.bincount(group[used], minlength=count), 1)[:, None, None]
+    return np.linalg.eigvalsh(moment)[:, 1][group[i]] >= ENCLOSED
 
 
 def _hermite(a: np.ndarray, da: np.ndarray, b: np.ndarray, db: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -86,7 +113,7 @@ def rim_bridges(
 
     none = np.empty((0, 3)), np.empty((0, 3))
     p, n = np.asarray(points, np.float64), np.asarray(normals, np.float64)
-    b, out = _rims(p, n, near)
+    b, out, plate = _rims(p, n, near)
     if len(b) < 2:
         return none
     diag = float(np.linalg.norm(np.ptp(p, axis=0)))
@@ -118,6 +145,7 @@ def rim_bridges(
     inner = np.minimum(t[:, 0], 1 - t[:, 0]) * length[bridge] > reach  # beyond the reach of its ends
     touching = inner & np.isfinite(np.asarray(search.query(x, distance_upper_bound=reach)[0]))
     kept &= np.bincount(bridge, touching, len(i)) == 0  # a bridge across a gap runs in it all the way
+    kept[kept] = ~(plate[i] | plate[j])[kept] | _enclosed(i[kept], j[kept], out)
     if kept.sum() < MIN_BRIDGES:
         return none
     return x[kept[bridge]], m[kept[bridge]]

@@ -24,7 +24,9 @@ SUBSAMPLE = 128  # points reflected to score a plane
 OFFSETS = 25  # offsets tried across the extent, then as many again about the best
 SAME_NORMAL = 0.97  # cosine: a tried normal this near one tried before is the same
 REFINE_STEPS = 2  # steps of the offset onto the mean of its matches
-TRIVIAL = 0.25  # share of the points within MATCH spacings of the plane above which it is the plane of a sheet
+TRIVIAL = 0.13  # share of the points within MATCH spacings of the plane, facing across it, above which it is the
+# plane of a sheet (ShapeNet validation: a wing's plane 0.17, the mirror planes of the partial clouds at most 0.10)
+ACROSS = 0.7  # cosine: a point facing along the plane's normal within this faces across it (a sheet in the plane)
 
 
 def reflect(points: np.ndarray, normals: np.ndarray, plane: tuple[np.ndarray, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -119,8 +121,9 @@ def mirror_planes(
     those within ``SAME_NORMAL`` of one tried before left out), the best offset, refined onto
     the mean of its matches, where it scores ``min_score`` (``MIN_SCORE``) or more. ``normals`` ``(P, 3)`` score
     the match too: a reflected point must face as its match does. A plane that holds a large
-    share of the points (``TRIVIAL``: a flat part's own plane, which maps it onto itself) is not
-    taken. ``neighbours``: the points' search, if made (its tree is used)."""
+    share of the points facing across it (``TRIVIAL``, ``ACROSS``: a flat part's own plane, which
+    maps it onto itself) is not taken; a part straddling the plane (a fuselage) faces along it.
+    ``neighbours``: the points' search, if made (its tree is used)."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
     p = np.asarray(points, np.float64)
@@ -141,9 +144,18 @@ def mirror_planes(
     along_s = ps @ normals.T  # (S, D)
     mirrored = ns[None] - 2 * (ns @ normals.T).T[..., None] * normals[:, None]  # (D, S, 3)
 
+    # the points facing across each normal, by their offset along it, in one sorted array (each normal's apart)
+    along = p @ normals.T  # (P, D)
+    shift = float(np.ptp(along)) + 4 * reach + 1
+    row, at = np.nonzero((np.abs(n @ normals.T) > ACROSS).T)  # (A,): each facing point's normal and point
+    flat = np.sort(along[at, row] + row * shift)
+
     def trivial(offsets: np.ndarray) -> np.ndarray:
-        """(D, O): the planes holding more than TRIVIAL of the subsample within reach."""
-        return (np.abs(along_s.T[:, None] - offsets[..., None]) < reach).mean(2) > TRIVIAL
+        """(D, O): the planes holding more than TRIVIAL of the points within reach, facing across
+        them (a sheet in the plane; a part that straddles it, a fuselage, faces along it)."""
+        base = offsets + rows[:, None] * shift
+        count = np.searchsorted(flat, base + reach, "left") - np.searchsorted(flat, base - reach, "right")
+        return count > TRIVIAL * len(p)
 
     def best(offsets: np.ndarray) -> np.ndarray:
         """(D,): each normal's offset of the most matches among offsets (D, O), the first if tied."""
@@ -162,7 +174,6 @@ def mirror_planes(
         return x, hit, j
 
     pairs = _pairs(p, ps, normals, reach)
-    along = p @ normals.T  # (P, D)
     middle = (along_s[pairs[1], pairs[0]] + along[pairs[2], pairs[0]]) / 2  # the offset that levels the pair
     # a reflected normal against its match's: ns . n - 2 (ns . d)(n . d)
     facing = (ns @ n.T)[pairs[1], pairs[2]] > 2 * (ns @ normals.T)[pairs[1], pairs[0]] * (n @ normals.T)[
