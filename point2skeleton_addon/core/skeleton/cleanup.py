@@ -53,7 +53,9 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, acro
         return np.empty((0, 2), np.int64)
     v = np.asarray(vertices, np.float64)
     tri = v[f]  # (F, 3, 3)
-    lo, hi = tri.min(1), tri.max(1)
+    # each box's corners as two element-wise extremes of the three (a reduction over an axis of three is slower)
+    lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])
+    hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
     later = np.arange(first, len(f))
     if first:  # each later triangle with the ones before it (across) or with every earlier one
         width = first if across else len(f)
@@ -65,10 +67,9 @@ def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, first: int = 0, acro
     else:
         overlap = _boxes_overlap(lo, hi, lo, hi)
         i, j = np.nonzero(np.triu(overlap, 1))
-    same = f[i][:, :, None] == f[j][:, None, :]  # (P, 3, 3): corner a of i is corner b of j
-    keep = same.any(2).sum(1) <= 1
-    i, j, same = i[keep], j[keep], same[keep]
-    on_i, on_j = same.any(2), same.any(1)  # (P, 3): corners shared with the other triangle
+    on_i, on_j = _shared_corners(f[i], f[j])  # (P, 3): corners shared with the other triangle
+    keep = on_i[:, 0].astype(np.int8) + on_i[:, 1] + on_i[:, 2] <= 1  # share a side (two corners): never cross
+    i, j, on_i, on_j = i[keep], j[keep], on_i[keep], on_j[keep]
     # a pair where the corners of one not shared with the other lie clearly on one side of the
     # other's plane cannot cross (that one meets the plane at the shared corner at most)
     normal = cross3(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # (F, 3)
@@ -100,7 +101,17 @@ def _one_side(
     side = np.einsum("pkd,pd->pk", corners, normal) - level[:, None]  # (P, 3), times |normal|
     above = (side > clear[:, None]) | shared
     below = (side < -clear[:, None]) | shared
-    return above.all(1) | below.all(1)
+    return (above[:, 0] & above[:, 1] & above[:, 2]) | (below[:, 0] & below[:, 1] & below[:, 2])
+
+
+def _shared_corners(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, 3)`` bool each: which corners of triangles ``a`` ``(P, 3)`` are corners of ``b``
+    ``(P, 3)``, and which of ``b`` are of ``a``; column by column (a reduction over an axis of
+    three costs more than the nine comparisons)."""
+    eq = [[a[:, x] == b[:, y] for y in range(3)] for x in range(3)]  # eq[x][y]: corner x of a is corner y of b
+    on_a = np.column_stack([eq[x][0] | eq[x][1] | eq[x][2] for x in range(3)])
+    on_b = np.column_stack([eq[0][y] | eq[1][y] | eq[2][y] for y in range(3)])
+    return on_a, on_b
 
 
 def _boxes_overlap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
