@@ -182,8 +182,10 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     iy = np.floor((y - y.min(0)) / cell).astype(np.int64) + reach
     side = int(max(ix.max(), iy.max())) + 1 + reach
     flat = (np.arange(VIEWS)[None] * side + ix) * side + iy  # (P, V)
-    buffer = np.full(VIEWS * side * side, np.inf)
-    np.minimum.at(buffer, flat.ravel(), depth.ravel())
+    # float32 depths: half the memory the lookups below go through (a depth's rounding, 1e-7 of the
+    # cloud's size, is far below the DEPTH_SLACK a point is seen within)
+    buffer = np.full(VIEWS * side * side, np.inf, np.float32)
+    np.minimum.at(buffer, flat.ravel(), depth.ravel().astype(np.float32))
     dx, dy = np.mgrid[-reach : reach + 1, -reach : reach + 1].reshape(2, -1)
     disc = dx * dx + dy * dy <= (reach + 0.5) ** 2
     shifts = dx[disc] * side + dy[disc]
@@ -192,9 +194,12 @@ def _visibility(p: np.ndarray, axis: np.ndarray, spacing: np.ndarray) -> np.ndar
     # only the (point, view) pairs within VIEW_CONE vote (about half): the others' sight is weighted by 0
     voting = np.flatnonzero(weight > VIEW_CONE)
     at, c = flat.ravel()[voting], cos.ravel()[voting]
-    nearest = np.full(len(voting), np.inf)  # the nearest depth within a splat radius of each voting pair's point
+    nearest = np.full(len(voting), np.inf, np.float32)  # the nearest depth within a splat radius of each pair's point
+    looked, value = np.empty_like(at), np.empty_like(nearest)
     for shift in shifts:  # a loop over the disc's cells (21), not over points
-        np.minimum(nearest, buffer[at + shift], out=nearest)
+        np.add(at, shift, out=looked)
+        np.take(buffer, looked, out=value)
+        np.minimum(nearest, value, out=nearest)
     sin = np.sqrt(np.maximum(1 - c * c, 0))
     slack = DEPTH_SLACK * radius + radius * sin / np.maximum(np.abs(c), 0.2)  # a tilted disc's own depth range
     seen = np.zeros(depth.shape, dtype=bool)
