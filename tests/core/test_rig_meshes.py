@@ -6,6 +6,7 @@ import trimesh
 
 from point2skeleton_addon.core.rig import build_rig
 from point2skeleton_addon.core.rig.frame import character_frame
+from point2skeleton_addon.core.rig.surface import CELLS
 from tests.support.posing import posed_limbs
 from tests.support.real import real
 
@@ -79,6 +80,31 @@ def test_the_beast_subdivided_gets_the_beasts_chain_roles():
     """Subdividing a mesh keeps its surface: the same chains with the same roles."""
     (v, f), (sv, sf) = subdivided_beast()
     assert sorted(build_rig(sv, sf).chain_roles) == sorted(build_rig(v, f).chain_roles)
+
+
+BODY = ("spine", "arm", "leg", "tail", "jaw")  # the roles an animator poses the body by
+CELL_SHIFTS = [(0.25, 0, 0), (0.5, 0, 0), (0, 0.25, 0), (0, 0.5, 0), (0, 0, 0.25), (0, 0, 0.5), (0.25, 0.25, 0.25)]
+
+
+def body_chains(rig) -> list[str]:
+    """The sorted names of ``rig``'s spine, arms, legs, tails and jaw."""
+    return sorted(n for n, r in zip(rig.chain_names, rig.chain_roles) if r in BODY)
+
+
+@pytest.mark.parametrize("path", ["wolf/wolf-1.obj", "alligator.obj"])
+def test_a_moved_copy_rigs_as_the_character_does(path):
+    """The character moved by a quarter and by half a clustering cell (the diagonal / CELLS)
+    along each axis and along the three at once, so that the cells fall elsewhere on it: the
+    same spine, legs, tail and jaw (the drawn alligator's front foot, whose rings end a little
+    above the lowest point on some grids, is still a leg, not a second tail), and as many
+    chains give or take one."""
+    v, f = real(path)
+    cell = float(np.linalg.norm(np.ptp(v, 0))) / CELLS
+    rig = build_rig(v, f)
+    for shift in CELL_SHIFTS:
+        moved = build_rig(v + np.array(shift) * cell, f)
+        assert body_chains(moved) == body_chains(rig), (shift, moved.chain_names, rig.chain_names)
+        assert abs(len(moved.chain_names) - len(rig.chain_names)) <= 1, (shift, moved.chain_names)
 
 
 @pytest.mark.parametrize("frame", ["0020", "0040"])

@@ -37,6 +37,7 @@ LIFTED_KNEE = 0.3  # ... or this share, where its path from the root is LEG_BULK
 LEG_BULK = 0.6
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 TAIL_AHEAD = 0.5  # ... where their tips lie less than this share of their distance from the root toward the head
+TAIL_REACH = 2.0  # ... and farther from the root than this many of its ring radii (a fold of the belly is no tail)
 JAW_AHEAD = 0.8  # a branch off the head whose reach from it points this far toward the head (cosine) ...
 JAW_REACH = 0.5  # ... that reaches this share as far as the head's end from there, below it, is the lower jaw
 TURN_BACK = 2.0  # a spine whose end lies this many ring radii below and one behind its highest node turns back there
@@ -365,17 +366,22 @@ class _Walk:
     def _behind(self, sub: list[int]) -> bool:
         """Whether the branch ``sub`` off the spine's lower end reaches back from the root, away
         from the head, as a tail does: its tip lies less than TAIL_AHEAD of its distance from the
-        root toward the head (an upright figure's arm from a low shoulder rises along the spine)."""
-        reach = self._tip_of(sub[-1]) - self.tree.reeb.pos[self.tree.root]
-        return float(reach @ self.ahead) < TAIL_AHEAD * float(np.linalg.norm(reach))
+        root toward the head (an upright figure's arm from a low shoulder rises along the spine),
+        farther from the root than TAIL_REACH of its ring radius (a fold of the belly or of a loose
+        shirt ends beside the hips)."""
+        reeb, root = self.tree.reeb, self.tree.root
+        reach = self._tip_of(sub[-1]) - reeb.pos[root]
+        length = float(np.linalg.norm(reach))
+        return float(reach @ self.ahead) < TAIL_AHEAD * length and length > TAIL_REACH * float(reeb.radius[root])
 
     def _lifted(self, sub: list[int]) -> bool:
         """Whether the branch ``sub`` off the spine's lower end is a leg whose foot is lifted
-        off the ground (a stride's swinging leg): other legs stand on the ground, and its tip
-        lies LIFTED of the way down from the root to the ground, or LIFTED_KNEE of the way (a
-        knee raised, the shin hanging from it) where it is as bulky as a leg, its path from the
-        root LEG_BULK of the bulkiest standing leg's (a tail is thinner)."""
-        if not self.leg_leaves or not np.isfinite(self.ground):
+        off the ground (a stride's swinging leg, or a drawn foot that ends just above the lowest
+        point): its tip lies LIFTED of the way down from the root to the ground, or, where other
+        legs stand on the ground, LIFTED_KNEE of the way (a knee raised, the shin hanging from
+        it) where it is as bulky as a leg, its path from the root LEG_BULK of the bulkiest
+        standing leg's (a tail is thinner)."""
+        if not np.isfinite(self.ground):
             return False
         pos = self.tree.reeb.pos
         hips = float(pos[self.tree.root, 2])
@@ -383,6 +389,8 @@ class _Walk:
         drop = (hips - tip) / max(hips - self.ground, 1e-12)
         if drop > LIFTED:
             return True
+        if not self.leg_leaves:
+            return False
         legs = [self.tree.bulk(leaf) for leaf in self.leg_leaves if leaf in self.tree.parent_of]
         return drop > LIFTED_KNEE and bool(legs) and self.tree.bulk(sub[-1]) >= LEG_BULK * max(legs)
 
