@@ -37,10 +37,11 @@ LIFTED_KNEE = 0.3  # ... or this share, where its path from the root is LEG_BULK
 LEG_BULK = 0.6
 TAIL_SPINE = 0.3  # unpaired branches that leave it before this fraction are tails
 TAIL_AHEAD = 0.5  # ... where their tips lie less than this share of their distance from the root toward the head
-TAIL_REACH = 2.0  # ... and farther from the root than this many of its ring radii (a fold of the belly is no tail)
+TAIL_REACH = 2.0  # ... and away from the head or farther from the root than this many of its ring radii
 JAW_AHEAD = 0.8  # a branch off the head whose reach from it points this far toward the head (cosine) ...
 JAW_REACH = 0.5  # ... that reaches this share as far as the head's end from there, below it, is the lower jaw
 TURN_BACK = 2.0  # a spine whose end lies this many ring radii below and one behind its highest node turns back there
+PAIRED_SHARE = 0.5  # a branch most of whose ends mirror others' (this share) is one of a mirrored pair
 TOUCH = 0.5  # siblings sharing more than this share of the smaller's border with other chains are one part
 
 Adjacency = dict[int, list[int]]  # the kept Reeb tree: each node's neighbours
@@ -204,6 +205,14 @@ class _Tree:
         mine = {self.leaf_index.get(lf, -1) for lf in ends}
         return all(self.pairs.get(i, -2) in mine for i in mine)
 
+    def mostly_paired(self, start: int) -> bool:
+        """Whether most ends below ``start`` (not the root), PAIRED_SHARE of them, have a mirror
+        image: a hand one of whose fingers the rings find on one side only still mirrors the
+        other hand."""
+        ends = leaves_under(self.children, start)
+        mirrored = sum(self.leaf_index.get(lf, -1) in self.pairs for lf in ends)
+        return mirrored >= PAIRED_SHARE * len(ends) and start != self.root
+
     def limb_path(self, start: int) -> list[int]:
         """A limb from ``start``: on through its longest branch to a tip, ending where a stem
         parts into a mirrored pair (two wings)."""
@@ -333,7 +342,7 @@ class _Walk:
             if self._lifted(sub):
                 return "leg"
             return "tail" if self._behind(sub) else "limb"
-        if paired:
+        if paired or self.tree.mostly_paired(c):  # a hand one of whose fingers is found on one side only
             return "ear" if role == "spine" and self.spine_frac[n] >= EAR_SPINE else "arm"
         if role == "spine" and self._jaw(sub, n):
             return "jaw"
@@ -367,12 +376,13 @@ class _Walk:
         """Whether the branch ``sub`` off the spine's lower end reaches back from the root, away
         from the head, as a tail does: its tip lies less than TAIL_AHEAD of its distance from the
         root toward the head (an upright figure's arm from a low shoulder rises along the spine),
-        farther from the root than TAIL_REACH of its ring radius (a fold of the belly or of a loose
-        shirt ends beside the hips)."""
+        and either away from the head or farther from the root than TAIL_REACH of its ring radius
+        (a fold of the belly or of a loose shirt ends beside the hips)."""
         reeb, root = self.tree.reeb, self.tree.root
         reach = self._tip_of(sub[-1]) - reeb.pos[root]
         length = float(np.linalg.norm(reach))
-        return float(reach @ self.ahead) < TAIL_AHEAD * length and length > TAIL_REACH * float(reeb.radius[root])
+        ahead = float(reach @ self.ahead)
+        return ahead < TAIL_AHEAD * length and (ahead < 0 or length > TAIL_REACH * float(reeb.radius[root]))
 
     def _lifted(self, sub: list[int]) -> bool:
         """Whether the branch ``sub`` off the spine's lower end is a leg whose foot is lifted

@@ -70,6 +70,7 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
             c.role = DIGITS[chains[c.parent].role]
     counters: dict[str, int] = {}
     reach = np.array([float(np.linalg.norm(c.tip - pos[c.nodes[0]])) for c in chains])
+    _bumps_are_limbs(chains, chain_pairs, reach)
     longest = {r: reach[[c.role == r for c in chains]].max() for r in {c.role for c in chains}}
     stub = [reach[i] < STUB * longest[c.role] for i, c in enumerate(chains)]
     for i in sorted(range(len(chains)), key=lambda k: (stub[k], k)):  # a stub (a shoulder's bump) after the limbs
@@ -93,6 +94,20 @@ def pair_and_name(chains: list[Chain], diag: float, width: float, pos: np.ndarra
             n = counters.get(c.role + "_", 0)
             counters[c.role + "_"] = n + 1
             c.name = c.role if n == 0 else f"{c.role}{n + 1}"
+
+
+def _bumps_are_limbs(chains: list[Chain], pairs: dict[int, int], reach: np.ndarray) -> None:
+    """In place: arms (a mirrored pair's, or one alone) that reach, both, under STUB as far as
+    the longest arm are bumps (a shoulder's muscles, found on some grids and not on others),
+    limbs; so are the chains that leave them and would be fingers."""
+    arms = np.array([c.role == "arm" for c in chains])
+    if not arms.any():
+        return
+    partner = np.array([pairs.get(i, i) for i in range(len(chains))])
+    bumps = arms & (np.maximum(reach, reach[partner]) < STUB * reach[arms].max())
+    for c, bump in zip(chains, bumps.tolist()):
+        if bump or (c.role == "finger" and c.parent >= 0 and bumps[c.parent]):
+            c.role = "limb"
 
 
 def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: np.ndarray) -> dict[int, float]:
