@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
+from point2skeleton_addon.core.completion import complete as completion
 from point2skeleton_addon.core.completion.bridges import rim_bridges
 from point2skeleton_addon.core.geometry.neighbours import Neighbours
 from point2skeleton_addon.core.surface.occlusion import Occlusion
@@ -95,3 +96,40 @@ def test_a_lamps_side_cut_is_completed_across_its_pole(validation):
     r, off = _scored(validation, "side", "lamp", 1)
     assert r["ratio"] < 0.4 < 1.0 < off["ratio"]
     assert r["env_full"] < 0.01
+
+
+def test_holes_through_a_seat_on_its_mirror_plane_are_bridged(validation):
+    """The second validation chair with three ball holes, bare, as the evaluation seeds it: two
+    of them cut through the seat where the mirror plane crosses it, so no mirror image shows
+    them; their rims are a thin plate's, their few bridges linked along the rim open all round,
+    and both are bridged (the holes' own ratios measured 0.75 and 0.54, from 1.10 and 1.02), the
+    envelope within 0.02 of the diagonal of the full shape."""
+    r, _ = _scored(validation, "holes", "chair", 1)
+    assert len(r["holes"]) == 2
+    assert max(r["holes"]) < 0.85
+    assert r["env_full"] < 0.02
+
+
+def test_a_barrels_axial_plane_is_not_the_rifles_mirror_plane(validation, monkeypatch):
+    """The first validation rifle with three ball holes, bare, as the evaluation seeds it: a
+    horizontal plane through its barrel and stock maps them onto themselves (a quarter of the
+    points lie within a spacing of it, facing along it), but those points land on themselves
+    and are not scored, so the rifle's true mirror plane, across its width (z), comes first
+    (measured 0.61 against the barrel's plane 0.58; 0.625 against 0.633 when they were scored)."""
+    found: list[list[tuple[np.ndarray, float, float]]] = []
+    planes = completion.mirror_planes
+
+    def recorded(*args, **kwargs):
+        found.append(planes(*args, **kwargs))
+        return found[-1]
+
+    monkeypatch.setattr(completion, "mirror_planes", recorded)
+    i = int(np.flatnonzero(validation.categories == "rifle")[0])
+    p = validation.points[i].astype(np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        evaluate(p, "holes", i, 4000)
+    best = found[0]  # the partial cloud's planes, best first
+    assert len(best) >= 2
+    assert abs(best[0][0][2]) > 0.95  # across the rifle's width
+    assert all(abs(d[1]) < 0.95 or score < best[0][2] for d, _, score in best)

@@ -17,13 +17,13 @@ opposite); so does the rim of a window through the part (a hole through a wing, 
 rifle's stock), but a window's rim opens towards its middle from all around, while two thin
 edges facing each other across open space (a wing's trailing edge and the tail's leading edge,
 a chair's slats) open along one line: a bridge with an end on a thin part is kept where the
-rim points it is linked with by the bridges open all around (``_enclosed``), each face of the
-part bridged on its own (the ends' normals agree). And two parts' edges face each other across
-open space (a chair's slats, a lamp's arms): a bridge there runs in sight of the outside along
-most of its length or inside the shape, while one across a hole is seen through the hole; a
-bridge is kept where its samples are seen along ``SEEN_BRIDGE`` of the ray directions or more
-on average (``occlusion``). A cloud is completed across its holes where ``MIN_BRIDGES`` bridges or more are
-kept.
+rim points it is linked with, by the bridges and along the rim, open all around
+(``_enclosed``), each face of the part bridged on its own (the ends' normals agree).
+And two parts' edges face each other across open space (a chair's slats, a lamp's arms): a
+bridge there runs in sight of the outside along most of its length or inside the shape, while
+one across a hole is seen through the hole; a bridge is kept where its samples are seen along
+``SEEN_BRIDGE`` of the ray directions or more on average (``occlusion``). A cloud is completed
+across its holes where ``MIN_BRIDGES`` bridges or more are kept.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ THIN_NEAREST = 32  # nearest points read for the other side of a thin part
 STEP = 0.6  # point spacings between a bridge's samples
 SEEN_BRIDGE = 0.25  # share of the ray directions: a bridge's samples seen along fewer on average are inside
 ENCLOSED = 0.2  # second eigenvalue of a group's rim directions' second moment: a window's rim opens all around
+RIM_LINK = 3.0  # point spacings: the bridges' ends this near each other are one rim (``_enclosed``)
 MIN_BRIDGES = 12  # bridges kept: fewer do not say that a hole is there (ShapeNet validation, bare: a hole's
 # rim 13-72 where bridged, a full cloud's facing edges at most 9)
 
@@ -65,18 +66,25 @@ def _rims(p: np.ndarray, n: np.ndarray, near: Neighbours) -> tuple[np.ndarray, n
     return b, out[b], ((n[j] * n[b, None]).sum(-1) < THIN).any(1)
 
 
-def _enclosed(i: np.ndarray, j: np.ndarray, out: np.ndarray) -> np.ndarray:
+def _enclosed(i: np.ndarray, j: np.ndarray, out: np.ndarray, at: np.ndarray, spacing: float) -> np.ndarray:
     """``(L,)`` bool: whether the bridge from rim point ``i`` to rim point ``j`` (each ``(L,)``,
-    indices into ``out``, the rim points' unit directions out of the surface ``(B, 3)``) crosses
-    a window: of the rim points that the bridges link into one group (with it), the directions'
-    second moment has its second eigenvalue ``ENCLOSED`` or more. A window's rim opens towards
-    its middle from all around (0.5 for a round one); two edges facing each other across open
-    space (a wing's trailing edge and the tail's leading edge, a chair's slats) open along one
-    line (near 0)."""
+    indices into ``out``, the rim points' unit directions out of the surface ``(B, 3)``, and
+    ``at``, their positions ``(B, 3)``) crosses a window: of the rim points that the bridges and
+    the rim link into one group (with it; the bridges' ends within ``RIM_LINK`` point spacings,
+    ``spacing``, of each other are linked along the rim), the directions' second moment has its
+    second eigenvalue ``ENCLOSED`` or more. A window's rim opens towards its middle from all
+    around (0.5 for a round one); two edges facing each other across open space (a wing's
+    trailing edge and the tail's leading edge, a chair's slats) open along one line (near 0).
+    Linked along the rim, the few bridges across a small window (a seat's, sparse where its
+    rim is thin) read as one group, not as pairs each opening along its own line."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
-    links = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(out), len(out)))
+    ends = np.unique(np.concatenate([i, j]))
+    rim = ends[cKDTree(at[ends]).query_pairs(RIM_LINK * spacing, output_type="ndarray")].reshape(-1, 2)
+    rows, cols = np.concatenate([i, rim[:, 0]]), np.concatenate([j, rim[:, 1]])
+    links = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(out), len(out)))
     count, group = connected_components(links, directed=False)
     used = np.zeros(len(out), dtype=bool)
     used[i] = used[j] = True
@@ -145,7 +153,7 @@ def rim_bridges(
     inner = np.minimum(t[:, 0], 1 - t[:, 0]) * length[bridge] > reach  # beyond the reach of its ends
     touching = inner & np.isfinite(np.asarray(search.query(x, distance_upper_bound=reach)[0]))
     kept &= np.bincount(bridge, touching, len(i)) == 0  # a bridge across a gap runs in it all the way
-    kept[kept] = ~(plate[i] | plate[j])[kept] | _enclosed(i[kept], j[kept], out)
+    kept[kept] = ~(plate[i] | plate[j])[kept] | _enclosed(i[kept], j[kept], out, p[b], spacing)
     if kept.sum() < MIN_BRIDGES:
         return none
     return x[kept[bridge]], m[kept[bridge]]

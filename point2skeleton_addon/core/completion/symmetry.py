@@ -27,6 +27,8 @@ REFINE_STEPS = 2  # steps of the offset onto the mean of its matches
 TRIVIAL = 0.13  # share of the points within MATCH spacings of the plane, facing across it, above which it is the
 # plane of a sheet (ShapeNet validation: a wing's plane 0.17, the mirror planes of the partial clouds at most 0.10)
 ACROSS = 0.7  # cosine: a point facing along the plane's normal within this faces across it (a sheet in the plane)
+SELF = 0.5  # of MATCH: a point this near the plane, facing along it, lands within MATCH of itself: its match is no
+# evidence of a symmetry (ShapeNet validation: a rifle's barrel's axial plane 0.63 -> 0.58, its true mirror plane 0.61)
 
 
 def reflect(points: np.ndarray, normals: np.ndarray, plane: tuple[np.ndarray, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -122,7 +124,8 @@ def mirror_planes(
     the mean of its matches, where it scores ``min_score`` (``MIN_SCORE``) or more. ``normals`` ``(P, 3)`` score
     the match too: a reflected point must face as its match does. A plane that holds a large
     share of the points facing across it (``TRIVIAL``, ``ACROSS``: a flat part's own plane, which
-    maps it onto itself) is not taken; a part straddling the plane (a fuselage) faces along it.
+    maps it onto itself) is not taken; a part straddling the plane (a fuselage) faces along it,
+    and its points within ``SELF`` matches of the plane, which land on themselves, are not scored.
     ``neighbours``: the points' search, if made (its tree is used)."""
     from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue]
 
@@ -187,6 +190,9 @@ def mirror_planes(
         x, hit, j = matches(o)  # half their offset along d (a plane without a match stays)
         move = (((p[j] - x) * normals[:, None]).sum(-1) * hit).sum(1) / np.maximum(hit.sum(1), 1)
         o = o + np.where(hit.any(1), move / 2, 0.0)
-    score = matches(o)[1].mean(1)
+    # a point that straddles the plane, facing along it, lands on itself: the score reads the others
+    # (a long part's axial plane, a rifle's barrel cut lengthwise, maps the part onto itself, not the shape)
+    own = (np.abs(along_s.T - o[:, None]) < SELF * reach) & (np.abs(ns @ normals.T).T <= ACROSS)  # (D, S)
+    score = (matches(o)[1] & ~own).sum(1) / np.maximum((~own).sum(1), 1)
     planes = [(float(score[i]), normals[i], float(o[i])) for i in range(len(normals)) if score[i] >= min_score]
     return [(d, o, score) for score, d, o in sorted(planes, key=lambda x: -x[0])]
