@@ -92,13 +92,14 @@ def test_the_beast_subdivided_gets_the_beasts_body_chains():
     assert body_chains(build_rig(sv, sf)) == body
 
 
-@pytest.mark.parametrize("path", ["wolf/wolf-1.obj", "alligator.obj"])
+@pytest.mark.parametrize("path", ["wolf/wolf-1.obj", "alligator.obj", "crane/mesh_0140.obj"])
 def test_a_moved_copy_rigs_as_the_character_does(path):
     """The character moved by a quarter and by half a clustering cell (the diagonal / CELLS)
     along each axis and along the three at once, so that the cells fall elsewhere on it: the
     same spine, legs, tail and jaw (the drawn alligator's front foot, whose rings end a little
-    above the lowest point on some grids, is still a leg, not a second tail), and as many
-    chains give or take one."""
+    above the lowest point on some grids, is still a leg, not a second tail; the dancer's raised
+    right arm, whose upper part the rings give to the torso on some, is still its right arm),
+    and as many chains give or take one."""
     v, f = real(path)
     cell = float(np.linalg.norm(np.ptp(v, 0))) / CELLS
     rig = build_rig(v, f)

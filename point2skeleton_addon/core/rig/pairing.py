@@ -119,15 +119,18 @@ def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: n
     unpaired arms or limbs leave the spine, one on each side of it ARM_ROOT of the width off
     it, by its root (arms from the shoulders, not a bump on the chest) or else by its tip (an arm
     whose rings part from the chest's middle, reaching across it, its tip above the hips), each
-    reaching ARM_REACH as far as the spine does; of several on one side, one sided by its root
-    first, then the one reaching farthest: the group become arms. In a stride
-    the limbs are no mirror images in position (one leg forward, the other back, a hand
-    raised), yet a walker still has a left and a right one."""
+    reaching, from where it leaves the spine, ARM_REACH as far as the spine does; of several
+    on one side, one sided by its root first, then the one reaching farthest: the group become
+    arms. In a stride the limbs are no mirror images in position (one leg forward, the other
+    back, a hand raised), yet a walker still has a left and a right one."""
     out: dict[int, float] = {}
     root_x = np.array([pos[c.nodes[0], 0] for c in chains])
     tip_x = np.array([c.tip[0] for c in chains])
     tip_z = np.array([c.tip[2] for c in chains])
     reach = np.array([np.linalg.norm(c.tip - pos[c.nodes[0]]) for c in chains])
+    # how far each reaches from where it leaves its parent (an arm whose upper part the rings
+    # gave to the torso starts at its elbow, yet reaches from the shoulder)
+    span = np.array([np.linalg.norm(c.tip - pos[c.attach if c.attach >= 0 else c.nodes[0]]) for c in chains])
     for role, roles in (("leg", ("leg",)), ("arm", ("arm", "limb"))):
         free = [i for i, c in enumerate(chains) if c.role in roles and i not in paired and c.parent >= 0]
         for parent in sorted({chains[i].parent for i in free}):
@@ -144,7 +147,7 @@ def side_pairs(chains: list[Chain], paired: dict[int, int], width: float, pos: n
             # an arm reaches ARM_REACH as far as the spine, and one sided by its tip reaches up
             # from the hips (not a bump on a quadruped's chest, nor an ear)
             hips = pos[chains[parent].nodes[0]]
-            long = reach[group] >= ARM_REACH * np.linalg.norm(chains[parent].tip - hips)
+            long = span[group] >= ARM_REACH * np.linalg.norm(chains[parent].tip - hips)
             up = tip_z[group] > hips[2]
             group = [i for i, ok in zip(group, long & (by_root | up)) if ok]
             by_root = np.abs(root_x[group]) > ARM_ROOT * width
