@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from point2skeleton_addon.core.rig import build_rig
 from point2skeleton_addon.core.rig.frame import character_frame
@@ -248,3 +250,44 @@ def test_the_dancers_arms_start_at_its_shoulders_with_a_knee_raised():
         head, tail = c(b.heads[chain[:1]])[0], c(b.tails[chain[-1:]])[0]
         assert head[2] - low > 0.75 * height, (name, (head[2] - low) / height)
         assert side * tail[0] > 0.2 * height, (name, tail[0] / height)
+
+
+def tail_sections(v: np.ndarray, f: np.ndarray, back: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centres ``(S, 3)`` and radii ``(S,)`` of the mesh's cross-sections through its tail,
+    planes across ``back`` (unit, from the head toward the tail) 2 % of the length apart from
+    the rearmost vertex forward: in each, the part (faces joined across edges) nearest the
+    previous section's centre."""
+    mesh = trimesh.Trimesh(v, f, process=False)
+    along = v @ back
+    adj = mesh.face_adjacency
+    prev, centres, radii = v[along.argmax()], [], []
+    for t in np.arange(along.max(), along.min(), -0.02 * np.ptp(along))[1:]:
+        seg, faces = trimesh.intersections.mesh_plane(mesh, back, back * t, return_faces=True)
+        on = np.zeros(len(f), dtype=bool)
+        on[faces] = True
+        a = adj[on[adj].all(1)]
+        graph = coo_matrix((np.ones(len(a)), (a[:, 0], a[:, 1])), shape=(len(f), len(f)))
+        label = connected_components(graph, directed=False)[1][faces]
+        near = label[np.linalg.norm(seg.mean(1) - prev, axis=1).argmin()]
+        part = seg[label == near].reshape(-1, 3)
+        prev = part.mean(0)
+        centres.append(prev)
+        radii.append(np.linalg.norm(part - prev, axis=1).max())
+    return np.array(centres), np.array(radii)
+
+
+def test_the_wolfs_tail_starts_where_it_leaves_the_body():
+    """The wolf's tail chain starts where the tail leaves the rump: within 1.5 tail radii of the
+    centre of the last cross-section through the tail (from its tip forward) before the section
+    widens abruptly (more than doubles) into the body, not a third of the way down the tail,
+    whose upper part as thick as its root the rump's rings would keep for the spine."""
+    v, f = real("wolf/wolf-1.obj")
+    rig = build_rig(v, f)
+    tails = [i for i, r in enumerate(rig.chain_roles) if r == "tail"]
+    assert len(tails) == 1, rig.chain_names
+    centres, radii = tail_sections(v, f, -rig.forward / np.linalg.norm(rig.forward))
+    body = 1 + int(np.flatnonzero(radii[1:] > 2.0 * radii[:-1])[0])
+    radius = float(np.median(radii[:body]))
+    head = rig.bones.heads[np.flatnonzero(rig.bones.chains == tails[0])[0]]
+    gap = float(np.linalg.norm(head - centres[body - 1]))
+    assert gap < 1.5 * radius, (gap, radius, head, centres[body - 1])

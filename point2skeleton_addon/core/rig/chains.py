@@ -30,6 +30,7 @@ LEG_HEIGHT = 0.08  # a branch whose tip is this fraction of the height above the
 EAR_SPINE = 0.7  # paired branches that leave the spine past this fraction of its length are ears
 TIP_REACH = 0.15  # an extremity is sought over this fraction of the diagonal from a branch's end
 TAIL_NECK = 0.5  # a tail starts where the rings get thinner than this share of the rump's
+TAIL_GROW = 1.5  # ... back to the last ring before them as wide as this many of that thin ring's radius
 RUMP_SPAN = 4.0  # a rump longer than this many of the root's ring radii is a body the spine runs through
 HEAD_PLANE = 0.42  # the head ends within this share of the width of the mirror plane, where any end does
 LIFTED = 0.5  # a branch off the spine's lower end whose tip lies this share of the way down to the ground is a leg
@@ -431,6 +432,12 @@ class _Walk:
                 cut = 0  # the spine does not take a leg down to its ankle as a rump
             rump = sub[:cut]
             body = kind == "tail" and ci == 0 and n == tree.root and self._long(n, rump)
+            if kind == "tail" and not body and cut:  # the tail leaves the rump where its rings grow
+                # abruptly toward the body, before they thin to TAIL_NECK (a tail as thick along
+                # its upper part as at its root, whose first rings are not the rump's)
+                wide = np.flatnonzero(radius[rump] >= TAIL_GROW * radius[sub[cut]])
+                cut = int(wide[-1]) + 1
+                rump = sub[:cut]
             if body:  # the body goes on behind the root (a drawn quadruped's, its hind legs
                 # missed by the rings): the spine runs through it, from where the tail thins
                 self.out[ci].nodes = rump[::-1] + self.out[ci].nodes
