@@ -3,12 +3,10 @@
 import numpy as np
 import pytest
 import trimesh
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from point2skeleton_addon.core.rig import build_rig
 from point2skeleton_addon.core.rig.frame import character_frame
-from point2skeleton_addon.core.rig.surface import CELLS
+from point2skeleton_addon.core.rig.surface import CELLS, components
 from tests.support.posing import posed_limbs
 from tests.support.real import real
 
@@ -265,9 +263,7 @@ def tail_sections(v: np.ndarray, f: np.ndarray, back: np.ndarray) -> tuple[np.nd
         seg, faces = trimesh.intersections.mesh_plane(mesh, back, back * t, return_faces=True)
         on = np.zeros(len(f), dtype=bool)
         on[faces] = True
-        a = adj[on[adj].all(1)]
-        graph = coo_matrix((np.ones(len(a)), (a[:, 0], a[:, 1])), shape=(len(f), len(f)))
-        label = connected_components(graph, directed=False)[1][faces]
+        label = components(len(f), adj[on[adj].all(1)])[faces]
         near = label[np.linalg.norm(seg.mean(1) - prev, axis=1).argmin()]
         part = seg[label == near].reshape(-1, 3)
         prev = part.mean(0)

@@ -145,12 +145,13 @@ def mirror_planes(
     reach = MATCH * spacing
     size, rows = len(ps), np.arange(len(normals))
     along_s = ps @ normals.T  # (S, D)
-    mirrored = ns[None] - 2 * (ns @ normals.T).T[..., None] * normals[:, None]  # (D, S, 3)
+    cos_s, cos_p = ns @ normals.T, n @ normals.T  # (S, D), (P, D): the normals against each plane's
+    mirrored = ns[None] - 2 * cos_s.T[..., None] * normals[:, None]  # (D, S, 3)
 
     # the points facing across each normal, by their offset along it, in one sorted array (each normal's apart)
     along = p @ normals.T  # (P, D)
     shift = float(np.ptp(along)) + 4 * reach + 1
-    row, at = np.nonzero((np.abs(n @ normals.T) > ACROSS).T)  # (A,): each facing point's normal and point
+    row, at = np.nonzero((np.abs(cos_p) > ACROSS).T)  # (A,): each facing point's normal and point
     flat = np.sort(along[at, row] + row * shift)
 
     def trivial(offsets: np.ndarray) -> np.ndarray:
@@ -179,9 +180,7 @@ def mirror_planes(
     pairs = _pairs(p, ps, normals, reach)
     middle = (along_s[pairs[1], pairs[0]] + along[pairs[2], pairs[0]]) / 2  # the offset that levels the pair
     # a reflected normal against its match's: ns . n - 2 (ns . d)(n . d)
-    facing = (ns @ n.T)[pairs[1], pairs[2]] > 2 * (ns @ normals.T)[pairs[1], pairs[0]] * (n @ normals.T)[
-        pairs[2], pairs[0]
-    ]
+    facing = (ns @ n.T)[pairs[1], pairs[2]] > 2 * cos_s[pairs[1], pairs[0]] * cos_p[pairs[2], pairs[0]]
     lo, hi = along.min(0), along.max(0)
     o = best(np.linspace(lo, hi, OFFSETS, axis=1))
     step = (hi - lo) / (OFFSETS - 1)
@@ -192,7 +191,7 @@ def mirror_planes(
         o = o + np.where(hit.any(1), move / 2, 0.0)
     # a point that straddles the plane, facing along it, lands on itself: the score reads the others
     # (a long part's axial plane, a rifle's barrel cut lengthwise, maps the part onto itself, not the shape)
-    own = (np.abs(along_s.T - o[:, None]) < SELF * reach) & (np.abs(ns @ normals.T).T <= ACROSS)  # (D, S)
+    own = (np.abs(along_s.T - o[:, None]) < SELF * reach) & (np.abs(cos_s).T <= ACROSS)  # (D, S)
     score = (matches(o)[1] & ~own).sum(1) / np.maximum((~own).sum(1), 1)
     planes = [(float(score[i]), normals[i], float(o[i])) for i in range(len(normals)) if score[i] >= min_score]
     return [(d, o, score) for score, d, o in sorted(planes, key=lambda x: -x[0])]
